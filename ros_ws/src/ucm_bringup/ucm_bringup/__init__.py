@@ -1,0 +1,1 @@
+"""ucm_bringup."""

@@ -1,0 +1,1 @@
+"""ucm_controllers."""

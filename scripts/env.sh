@@ -1,0 +1,10 @@
+# Sourced by every scripts/* entry: the environment every ucm process runs in.
+# Loopback-only discovery for every process (see shared notes on ROS from pip).
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+UCM_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+export UCM_ROOT
+export AMENT_PREFIX_PATH="$UCM_ROOT/.venv"
+export PYTHONDONTWRITEBYTECODE=1
+export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$UCM_ROOT/.venv/numba_cache}"
+"$UCM_ROOT/scripts/setup"
+UCM_PY="$UCM_ROOT/.venv/bin/python"
