@@ -1,0 +1,48 @@
+"""Session-wide test setup: an isolated ROS domain per pytest run.
+
+Every test run takes its own ``ROS_DOMAIN_ID`` (an flock on a per-id file, so concurrent
+runs on one machine never share a domain) and loopback-only discovery. Child processes
+inherit both through ``os.environ``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from pathlib import Path
+
+import pytest
+
+_LOCK_DIR = Path(os.environ.get('TMPDIR', '/tmp')) / 'ucm_ros_domains'
+_held_lock = None
+
+
+def _acquire_domain_id() -> int:
+    """Lock the first free domain id in 1..100 for this process and return it."""
+    global _held_lock
+    _LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    start = os.getpid() % 100
+    for offset in range(100):
+        domain = 1 + (start + offset) % 100
+        handle = open(_LOCK_DIR / f'{domain}.lock', 'w')  # noqa: SIM115 (held for the run)
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _held_lock = handle
+        return domain
+    raise RuntimeError('no free ROS_DOMAIN_ID in 1..100 for this test run')
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ['ROS_DOMAIN_ID'] = str(_acquire_domain_id())
+    repo = Path(__file__).resolve().parents[1]
+    os.environ.setdefault('AMENT_PREFIX_PATH', str(repo / '.venv'))
+
+
+@pytest.fixture(scope='session')
+def ros_domain_id() -> int:
+    """The ROS_DOMAIN_ID this test run owns."""
+    return int(os.environ['ROS_DOMAIN_ID'])
