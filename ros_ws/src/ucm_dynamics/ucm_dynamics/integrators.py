@@ -1,0 +1,309 @@
+"""Time integration of second-order systems ``q'' = accel(t, q, v)``.
+
+One facade, :func:`integrate`, over fixed-step methods (Störmer–Verlet, the modified
+predictor–corrector Verlet of the beam spec §11 / thesis app. H, classical RK4) and the
+adaptive methods of :func:`scipy.integrate.solve_ivp` (DOP853 by default, as the thesis's
+``ode113`` runs with ``RelTol = 1e-10``, ``AbsTol = 1e-13``).
+
+:func:`step_interval` advances one sample-and-hold interval. Plant nodes and the in-process
+sampled-data simulation both call it, so a lockstep ROS run reproduces the in-process run
+bit for bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau, solve_ivp
+
+Accel = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+Observer = Callable[[float, np.ndarray, np.ndarray], None]
+Progress = Callable[[float], None]
+
+FIXED_STEP_METHODS = ('verlet', 'modified_verlet', 'rk4')
+ADAPTIVE_METHODS = ('DOP853', 'RK45', 'RK23', 'Radau', 'BDF', 'LSODA')
+METHODS = FIXED_STEP_METHODS + ADAPTIVE_METHODS
+_SCIPY_SOLVERS = {
+    'DOP853': DOP853,
+    'RK45': RK45,
+    'RK23': RK23,
+    'Radau': Radau,
+    'BDF': BDF,
+    'LSODA': LSODA,
+}
+
+
+@dataclass(frozen=True)
+class IntegratorConfig:
+    """How to integrate: method name, fixed step ``dt`` [s] or tolerances."""
+
+    method: str = 'DOP853'
+    dt: float | None = None
+    rtol: float = 1e-10
+    atol: float = 1e-13
+
+    def __post_init__(self) -> None:
+        validate_method(self.method, self.dt, self.rtol, self.atol)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Samples of an integration.
+
+    Attributes
+    ----------
+    t : ndarray, shape (k,)
+        Sample times [s].
+    q, v : ndarray, shape (k, n)
+        Coordinates and velocities at ``t``.
+    nfev : int
+        Number of acceleration evaluations.
+    nsteps : int
+        Number of integrator steps taken.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    nfev: int
+    nsteps: int
+
+
+def validate_method(method: str, dt: float | None, rtol: float, atol: float) -> None:
+    """Raise ValueError naming the argument when the integrator settings are unusable."""
+    if method not in METHODS:
+        raise ValueError(f'`method` must be one of {", ".join(METHODS)}; got {method!r}')
+    if method in FIXED_STEP_METHODS:
+        if dt is None or not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f'`dt` must be a positive step [s] for method {method!r}; got {dt}')
+    else:
+        if not (math.isfinite(rtol) and 0 < rtol < 1):
+            raise ValueError(f'`rtol` must lie in (0, 1); got {rtol}')
+        if not (math.isfinite(atol) and atol > 0):
+            raise ValueError(f'`atol` must be positive; got {atol}')
+
+
+# ---------------------------------------------------------------------------------------
+# Fixed-step methods. Each advances (t, q, v, a) by one step and returns the new tuple,
+# where `a` is the acceleration at the returned state (re-used by the next Verlet step).
+
+
+def _verlet_step(accel: Accel, t, q, v, a, dt):
+    """Störmer–Verlet, velocity form (beam spec §11): one force evaluation per step.
+
+    Meant for ``a = a(q, t)``, where it is symplectic and second order. The acceleration
+    is handed the old velocity; for velocity-dependent forces (feedback control) it drops
+    to first order: use ``modified_verlet`` there.
+    """
+    q_new = q + dt * v + (0.5 * dt * dt) * a
+    a_new = accel(t + dt, q_new, v)
+    v_new = v + (0.5 * dt) * (a + a_new)
+    return t + dt, q_new, v_new, a_new
+
+
+def _modified_verlet_step(accel: Accel, t, q, v, a, dt):
+    """Modified Störmer–Verlet (thesis app. H): predictor ``v* = v + a dt``, then corrector."""
+    q_new = q + dt * v + (0.5 * dt * dt) * a
+    a_new = accel(t + dt, q_new, v + dt * a)
+    v_new = v + (0.5 * dt) * (a + a_new)
+    return t + dt, q_new, v_new, a_new
+
+
+def _rk4_step(accel: Accel, t, q, v, a, dt):
+    """Classical 4-stage Runge–Kutta on x = (q, v); ``a`` is the first stage."""
+    h2 = 0.5 * dt
+    q2, v2 = q + h2 * v, v + h2 * a
+    a2 = accel(t + h2, q2, v2)
+    q3, v3 = q + h2 * v2, v + h2 * a2
+    a3 = accel(t + h2, q3, v3)
+    q4, v4 = q + dt * v3, v + dt * a3
+    a4 = accel(t + dt, q4, v4)
+    q_new = q + (dt / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
+    v_new = v + (dt / 6.0) * (a + 2.0 * a2 + 2.0 * a3 + a4)
+    t_new = t + dt
+    return t_new, q_new, v_new, accel(t_new, q_new, v_new)
+
+
+_FIXED_STEPPERS = {
+    'verlet': (_verlet_step, 1),
+    'modified_verlet': (_modified_verlet_step, 1),
+    'rk4': (_rk4_step, 4),
+}
+
+
+def _check_state(q0, v0) -> tuple[np.ndarray, np.ndarray]:
+    q0 = np.array(q0, dtype=float).ravel()
+    v0 = np.array(v0, dtype=float).ravel()
+    if q0.shape != v0.shape:
+        raise ValueError(f'`q0` and `v0` must have the same length; got {q0.size} and {v0.size}')
+    if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
+        raise ValueError('`q0` and `v0` must be finite')
+    return q0, v0
+
+
+def _fixed_steps(t0: float, t1: float, dt: float) -> tuple[int, float]:
+    """Number of steps and the uniform step that lands exactly on ``t1`` (≤ ``dt``)."""
+    steps = max(1, math.ceil((t1 - t0) / dt - 1e-9))
+    return steps, (t1 - t0) / steps
+
+
+def step_interval(
+    accel: Accel,
+    t0: float,
+    t1: float,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    config: IntegratorConfig,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Advance ``(q0, v0)`` from ``t0`` to ``t1`` [s]; returns ``(q1, v1, nfev)``.
+
+    Fixed-step methods take ``ceil((t1 - t0)/dt)`` equal steps ending exactly on ``t1``;
+    adaptive methods restart at ``t0`` (as a sample-and-hold plant must: the held control
+    jumps at ``t0``). Deterministic: the same inputs give bit-identical outputs.
+    """
+    q0 = np.asarray(q0, dtype=float)
+    v0 = np.asarray(v0, dtype=float)
+    if config.method in _FIXED_STEPPERS:
+        stepper, _ = _FIXED_STEPPERS[config.method]
+        steps, h = _fixed_steps(t0, t1, config.dt)
+        t, q, v = t0, q0, v0
+        a = accel(t, q, v)
+        nfev = 1
+        per_step = _FIXED_STEPPERS[config.method][1]
+        for _ in range(steps):
+            t, q, v, a = stepper(accel, t, q, v, a, h)
+        return q, v, nfev + per_step * steps
+    n = q0.size
+
+    def rhs(t, x):
+        return np.concatenate((x[n:], accel(t, x[:n], x[n:])))
+
+    sol = solve_ivp(
+        rhs,
+        (t0, t1),
+        np.concatenate((q0, v0)),
+        method=config.method,
+        rtol=config.rtol,
+        atol=config.atol,
+    )
+    if not sol.success:
+        raise RuntimeError(f'integration failed on [{t0}, {t1}]: {sol.message}')
+    x1 = sol.y[:, -1]
+    return x1[:n].copy(), x1[n:].copy(), int(sol.nfev)
+
+
+def _record_times(t0: float, t1: float, record_period: float | None) -> np.ndarray:
+    if record_period is None:
+        return np.array([t0, t1])
+    count = math.floor((t1 - t0) / record_period + 1e-9)
+    times = t0 + record_period * np.arange(count + 1)
+    if t1 - times[-1] > 1e-9 * record_period:
+        times = np.append(times, t1)
+    return times
+
+
+def integrate(
+    accel: Accel,
+    t_span: tuple[float, float],
+    q0: np.ndarray,
+    v0: np.ndarray,
+    *,
+    method: str = 'DOP853',
+    dt: float | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-13,
+    record_period: float | None = None,
+    observer: Observer | None = None,
+    progress: Progress | None = None,
+) -> Trajectory:
+    """Integrate ``q'' = accel(t, q, v)`` over ``t_span``.
+
+    Parameters
+    ----------
+    accel : callable ``accel(t, q, v) -> ndarray, shape (n,)``
+        Acceleration [m/s² or rad/s²]; must not modify its arguments.
+    t_span : (float, float)
+        Start and end time [s], ``t1 > t0``.
+    q0, v0 : ndarray, shape (n,)
+        Initial coordinates and velocities.
+    method : str
+        ``'verlet'``, ``'modified_verlet'``, ``'rk4'`` (fixed step ``dt``) or a
+        :func:`scipy.integrate.solve_ivp` method (``'DOP853'`` default).
+    dt : float, optional
+        Fixed step [s]; required by the fixed-step methods.
+    rtol, atol : float
+        Tolerances of the adaptive methods.
+    record_period : float, optional
+        Sampling period [s] of the returned trajectory (default: only the two ends).
+        Fixed-step methods sample at the step nearest each instant's grid (the step is
+        shortened so that every record instant is a step boundary); adaptive methods
+        evaluate their dense output.
+    observer : callable ``observer(t, q, v)``, optional
+        Called at every record instant, in order.
+    progress : callable ``progress(t)``, optional
+        Called at every record instant with the current time (for progress bars).
+
+    Returns
+    -------
+    Trajectory
+    """
+    t0, t1 = (float(t_span[0]), float(t_span[1]))
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise ValueError(f'`t_span` must be finite with t1 > t0; got {t_span}')
+    if record_period is not None and not (math.isfinite(record_period) and record_period > 0):
+        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
+    validate_method(method, dt, rtol, atol)
+    q0, v0 = _check_state(q0, v0)
+    times = _record_times(t0, t1, record_period)
+    n = q0.size
+    qs = np.empty((times.size, n))
+    vs = np.empty((times.size, n))
+
+    def emit(i, t, q, v):
+        qs[i], vs[i] = q, v
+        if observer is not None:
+            observer(t, q, v)
+        if progress is not None:
+            progress(t)
+
+    if method in _FIXED_STEPPERS:
+        stepper, per_step = _FIXED_STEPPERS[method]
+        t, q, v = t0, q0, v0
+        a = accel(t, q, v)
+        nfev, nsteps = 1, 0
+        emit(0, t, q, v)
+        for i in range(1, times.size):
+            steps, h = _fixed_steps(times[i - 1], times[i], dt)
+            for _ in range(steps):
+                t, q, v, a = stepper(accel, t, q, v, a, h)
+            t = times[i]  # keep the clock on the grid (no drift from summing h)
+            nfev += per_step * steps
+            nsteps += steps
+            emit(i, t, q, v)
+        return Trajectory(times, qs, vs, nfev, nsteps)
+
+    def rhs(t, x):
+        return np.concatenate((x[n:], accel(t, x[:n], x[n:])))
+
+    # Drive scipy's OdeSolver step by step (what solve_ivp does inside) so that the
+    # observer and the progress callback run while the integration goes on.
+    solver = _SCIPY_SOLVERS[method](
+        rhs, t0, np.concatenate((q0, v0)), t1, rtol=rtol, atol=atol, vectorized=False
+    )
+    emit(0, t0, q0, v0)
+    i, nsteps = 1, 0
+    while i < times.size:
+        message = solver.step()
+        if solver.status == 'failed':
+            raise RuntimeError(f'integration failed at t = {solver.t:.6g} s: {message}')
+        nsteps += 1
+        if solver.t >= times[i] or solver.status == 'finished':
+            dense = solver.dense_output()
+            while i < times.size and (times[i] <= solver.t or solver.status == 'finished'):
+                x = solver.y if times[i] == solver.t else dense(times[i])
+                emit(i, times[i], x[:n], x[n:])
+                i += 1
+    return Trajectory(times, qs, vs, int(solver.nfev), nsteps)
