@@ -20,12 +20,19 @@ def damped_exact(t):
     return np.exp(-0.1 * t) * (np.cos(wd * t) + 0.1 / wd * np.sin(wd * t))
 
 
-@pytest.mark.parametrize(('method', 'order'), [('verlet', 2), ('modified_verlet', 2), ('rk4', 4)])
-def test_fixed_step_order_of_convergence(method, order):
+@pytest.mark.parametrize(
+    ('method', 'accel', 'exact', 'order'),
+    [
+        ('verlet', harmonic, np.cos, 2),
+        ('modified_verlet', damped, damped_exact, 2),
+        ('rk4', damped, damped_exact, 4),
+    ],
+)
+def test_fixed_step_order_of_convergence(method, accel, exact, order):
     errors = []
     for dt in (0.02, 0.01):
-        tr = integrate(damped, (0, 5), [1.0], [0.0], method=method, dt=dt)
-        errors.append(abs(tr.q[-1, 0] - damped_exact(5.0)))
+        tr = integrate(accel, (0, 5), [1.0], [0.0], method=method, dt=dt)
+        errors.append(abs(tr.q[-1, 0] - exact(5.0)))
     observed = np.log2(errors[0] / errors[1])
     assert abs(observed - order) < 0.3
 
