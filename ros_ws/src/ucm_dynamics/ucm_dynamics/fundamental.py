@@ -1,0 +1,402 @@
+"""The Udwadia-Kalaba fundamental equation: the control force that makes ``A q'' = b`` hold.
+
+A plant ``M q'' = F + F_C`` with unconstrained acceleration ``a = M^-1 F`` and constraints in
+second-order form ``A q'' = b`` (spec §1.2) gets the force (spec §1.3, eq. 2.6-2.7)::
+
+    F_C = M^(1/2) (A M^(-1/2))^+ (b - A a)          (form 1, `uk_force`)
+        = A^T (A M^-1 A^T)^+ (b - A a)              (form 2, `uk_force_gram`)
+
+which satisfies the constraints exactly when they are consistent and minimises Gauss's
+function ``F_C^T M^-1 F_C``. For a user cost ``F_C^T N F_C`` (spec §1.4)::
+
+    F_C = N^(-1/2) (A M^-1 N^(-1/2))^+ (b - A a)    (`uk_force(..., N=N)`)
+
+The Moore-Penrose inverse is taken by SVD with the numpy tolerance: singular values
+``s <= rcond * s_max`` count as zero, ``rcond = max(m, n) * eps`` by default. Redundant rows
+(rank r < m) are therefore harmless, and inconsistent rows give the least-squares
+acceleration, with the remaining ``||A q'' - b||`` reported as ``UKResult.residual``.
+
+Mass matrices come as a dense SPD array ``(n, n)``, a 1-D array of diagonal masses ``(n,)``
+or a `MassMatrix` factorised once (symmetric square roots by ``eigh``) and reused across calls.
+The diagonal path never forms an ``n x n`` matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ['MassMatrix', 'UKResult', 'as_mass_matrix', 'pinv_solve', 'uk_force', 'uk_force_gram']
+
+_EPS = np.finfo(float).eps
+
+
+@dataclass(frozen=True, eq=False)
+class MassMatrix:
+    """A symmetric positive definite matrix with its square roots, factorised once.
+
+    Dense matrices are factorised by the symmetric eigen-decomposition ``M = V diag(w) V^T``
+    (``numpy.linalg.eigh``), which gives the symmetric roots ``M^(+-1/2) = V diag(w^(+-1/2))
+    V^T`` used literally in spec eq. 2.7. A Cholesky factor ``L`` would give the same force
+    (``F_C = L (A L^-T)^+ (b - A a)``), but the symmetric root is the one the spec writes.
+    Diagonal matrices keep only the vectors ``m``, ``m^(1/2)``, ``m^(-1/2)``, ``1/m``.
+
+    The same class serves for the cost weight ``N`` of the weighted form.
+
+    Build it with `from_dense` or `from_diagonal`; do not call the constructor directly.
+
+    Attributes
+    ----------
+    n : int
+        Dimension.
+    diagonal : ndarray, shape (n,) or None
+        The diagonal entries [kg] when the matrix is diagonal, otherwise None.
+    """
+
+    n: int
+    diagonal: np.ndarray | None
+    _dense: np.ndarray | None
+    _sqrt: np.ndarray
+    _inv_sqrt: np.ndarray
+    _inv: np.ndarray
+
+    @classmethod
+    def from_dense(cls, M: np.ndarray, *, name: str = 'M') -> MassMatrix:
+        """Factorise a dense symmetric positive definite matrix.
+
+        Parameters
+        ----------
+        M : ndarray, shape (n, n)
+            Symmetric (to relative 1e-10) positive definite, every entry finite.
+        name : str
+            Name of the argument, used in error messages.
+
+        Raises
+        ------
+        ValueError
+            If `M` is not square, not finite, not symmetric or not positive definite.
+        """
+        M = np.asarray(M, dtype=float)
+        if M.ndim != 2 or M.shape[0] != M.shape[1]:
+            raise ValueError(f'`{name}` must be a square matrix (n, n), got shape {M.shape}')
+        if not np.all(np.isfinite(M)):
+            raise ValueError(f'`{name}` must be finite')
+        scale = np.max(np.abs(M), initial=0.0)
+        if np.max(np.abs(M - M.T), initial=0.0) > 1e-10 * scale:
+            raise ValueError(f'`{name}` must be symmetric')
+        M = 0.5 * (M + M.T)
+        w, V = np.linalg.eigh(M)
+        n = M.shape[0]
+        if n and not w[0] > max(n, 1) * _EPS * w[-1]:
+            raise ValueError(
+                f'`{name}` must be positive definite (smallest eigenvalue {w[0]:.3g}, '
+                f'largest {w[-1]:.3g})'
+            )
+        root = np.sqrt(w)
+        return cls(
+            n=n,
+            diagonal=None,
+            _dense=M,
+            _sqrt=(V * root) @ V.T,
+            _inv_sqrt=(V / root) @ V.T,
+            _inv=(V / w) @ V.T,
+        )
+
+    @classmethod
+    def from_diagonal(cls, m: np.ndarray, *, name: str = 'M') -> MassMatrix:
+        """Store a diagonal matrix ``diag(m)`` without forming an ``n x n`` array.
+
+        Parameters
+        ----------
+        m : ndarray, shape (n,)
+            Diagonal entries, each finite and > 0 [kg].
+        name : str
+            Name of the argument, used in error messages.
+
+        Raises
+        ------
+        ValueError
+            If `m` is not 1-D, not finite or has an entry <= 0.
+        """
+        m = np.array(m, dtype=float)
+        if m.ndim != 1:
+            raise ValueError(f'`{name}` diagonal masses must be 1-D (n,), got shape {m.shape}')
+        if not np.all(np.isfinite(m)) or not np.all(m > 0.0):
+            raise ValueError(f'`{name}` diagonal masses must be finite and > 0')
+        m.setflags(write=False)
+        root = np.sqrt(m)
+        return cls(
+            n=m.size, diagonal=m, _dense=None, _sqrt=root, _inv_sqrt=1.0 / root, _inv=1.0 / m
+        )
+
+    @property
+    def is_diagonal(self) -> bool:
+        """True when only the diagonal is stored."""
+        return self.diagonal is not None
+
+    def to_dense(self) -> np.ndarray:
+        """The matrix as a dense ``(n, n)`` array (for tests and small systems)."""
+        return np.diag(self.diagonal) if self.is_diagonal else self._dense.copy()
+
+    def matvec(self, x: np.ndarray) -> np.ndarray:
+        """``M x`` for ``x`` of shape (n,)."""
+        return self.diagonal * x if self.is_diagonal else self._dense @ x
+
+    def solve(self, x: np.ndarray) -> np.ndarray:
+        """``M^-1 x`` for ``x`` of shape (n,)."""
+        return self._inv * x if self.is_diagonal else self._inv @ x
+
+    def sqrt_matvec(self, x: np.ndarray) -> np.ndarray:
+        """``M^(1/2) x`` for ``x`` of shape (n,)."""
+        return self._sqrt * x if self.is_diagonal else self._sqrt @ x
+
+    def inv_sqrt_matvec(self, x: np.ndarray) -> np.ndarray:
+        """``M^(-1/2) x`` for ``x`` of shape (n,)."""
+        return self._inv_sqrt * x if self.is_diagonal else self._inv_sqrt @ x
+
+    def times_inv_sqrt(self, A: np.ndarray) -> np.ndarray:
+        """``A M^(-1/2)`` for ``A`` of shape (m, n)."""
+        return A * self._inv_sqrt if self.is_diagonal else A @ self._inv_sqrt
+
+    def times_inv(self, A: np.ndarray) -> np.ndarray:
+        """``A M^-1`` for ``A`` of shape (m, n)."""
+        return A * self._inv if self.is_diagonal else A @ self._inv
+
+
+@dataclass(frozen=True)
+class UKResult:
+    """Output of the fundamental equation.
+
+    Attributes
+    ----------
+    force : ndarray, shape (n,)
+        Generalised control force ``F_C`` [N (or N m for angles)].
+    acceleration : ndarray, shape (n,)
+        Constrained acceleration ``q'' = a + M^-1 F_C`` [m/s^2].
+    residual : float
+        ``||A q'' - b||_2``: round-off when the constraints are consistent, the least-squares
+        residual when they are not.
+    rank : int
+        Numerical rank of the pseudo-inverted matrix (``A M^(-1/2)``, ``A M^-1 N^(-1/2)`` or
+        the Gram matrix), at most ``min(m, n)``.
+    """
+
+    force: np.ndarray
+    acceleration: np.ndarray
+    residual: float
+    rank: int
+
+
+def as_mass_matrix(M: np.ndarray | MassMatrix | None, n: int, *, name: str = 'M') -> MassMatrix:
+    """Turn any accepted mass-matrix form into a `MassMatrix` of dimension `n`.
+
+    Parameters
+    ----------
+    M : ndarray (n, n), ndarray (n,), MassMatrix or None
+        Dense SPD matrix, diagonal masses, a factorised matrix, or None for the identity.
+    n : int
+        Required dimension.
+    name : str
+        Name of the argument, used in error messages.
+    """
+    if M is None:
+        return MassMatrix.from_diagonal(np.ones(n), name=name)
+    if isinstance(M, MassMatrix):
+        mass = M
+    else:
+        M = np.asarray(M, dtype=float)
+        if M.ndim == 1:
+            mass = MassMatrix.from_diagonal(M, name=name)
+        elif M.ndim == 2:
+            mass = MassMatrix.from_dense(M, name=name)
+        else:
+            raise ValueError(
+                f'`{name}` must be an (n, n) SPD matrix, (n,) diagonal masses or a MassMatrix, '
+                f'got shape {M.shape}'
+            )
+    if mass.n != n:
+        raise ValueError(f'`{name}` has dimension {mass.n}, the constraints have n = {n} columns')
+    return mass
+
+
+def pinv_solve(B: np.ndarray, y: np.ndarray, rcond: float | None = None) -> tuple[np.ndarray, int]:
+    """Minimum-norm least-squares solution ``x = B^+ y`` by SVD, with the numerical rank.
+
+    Parameters
+    ----------
+    B : ndarray, shape (m, n)
+    y : ndarray, shape (m,)
+    rcond : float or None
+        Relative cut-off: singular values ``s <= rcond * s_max`` are treated as zero. None
+        means ``max(m, n) * eps``, as ``numpy.linalg.pinv`` and ``matrix_rank``.
+
+    Returns
+    -------
+    x : ndarray, shape (n,)
+    rank : int
+    """
+    m, n = B.shape
+    if m == 0 or n == 0:
+        return np.zeros(n), 0
+    U, s, Vt = np.linalg.svd(B, full_matrices=False)
+    if rcond is None:
+        rcond = max(m, n) * _EPS
+    rank = int(np.count_nonzero(s > rcond * s[0])) if s[0] > 0.0 else 0
+    coefficients = (U[:, :rank].T @ y) / s[:rank]
+    return Vt[:rank].T @ coefficients, rank
+
+
+def _check_inputs(A, b, a, F, rcond):
+    """Validate the shapes and finiteness of A, b, a/F and rcond; return float arrays."""
+    A = np.asarray(A, dtype=float)
+    if A.ndim != 2:
+        raise ValueError(f'`A` must be a 2-D array (m, n), got shape {A.shape}')
+    m, n = A.shape
+    b = np.asarray(b, dtype=float)
+    if b.shape != (m,):
+        raise ValueError(f'`b` must have shape ({m},) to match `A`, got {b.shape}')
+    if (a is None) == (F is None):
+        raise ValueError('give exactly one of `a` (unconstrained acceleration) and `F` (force)')
+    vector, label = (a, 'a') if a is not None else (F, 'F')
+    vector = np.asarray(vector, dtype=float)
+    if vector.shape != (n,):
+        raise ValueError(f'`{label}` must have shape ({n},) to match `A`, got {vector.shape}')
+    for value, label_ in ((A, 'A'), (b, 'b'), (vector, label)):
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f'`{label_}` must be finite')
+    if rcond is not None and not (np.isfinite(rcond) and 0.0 <= rcond < 1.0):
+        raise ValueError(f'`rcond` must be None or a float in [0, 1), got {rcond!r}')
+    if a is not None:
+        return A, b, vector, None
+    return A, b, None, vector
+
+
+def _prepare(A, b, a, M, F, rcond, check):
+    """Common front end: validated arrays, the factorised M and the acceleration a."""
+    if check:
+        A, b, a, F = _check_inputs(A, b, a, F, rcond)
+    mass = M if isinstance(M, MassMatrix) else as_mass_matrix(M, A.shape[1])
+    if check and mass.n != A.shape[1]:
+        raise ValueError(f'`M` has dimension {mass.n}, `A` has n = {A.shape[1]} columns')
+    if a is None:
+        a = mass.solve(F)
+    return A, b, a, mass
+
+
+def _result(A, b, a, mass, force, rank) -> UKResult:
+    acceleration = a + mass.solve(force)
+    residual = float(np.linalg.norm(A @ acceleration - b)) if A.shape[0] else 0.0
+    return UKResult(force=force, acceleration=acceleration, residual=residual, rank=rank)
+
+
+def uk_force(
+    A: np.ndarray,
+    b: np.ndarray,
+    a: np.ndarray | None = None,
+    M: np.ndarray | MassMatrix | None = None,
+    *,
+    F: np.ndarray | None = None,
+    N: np.ndarray | MassMatrix | None = None,
+    rcond: float | None = None,
+    check: bool = True,
+) -> UKResult:
+    """Control force of the fundamental equation (spec §1.3 form 1, §1.4 weighted form).
+
+    ::
+
+        F_C = M^(1/2) (A M^(-1/2))^+ (b - A a)              (N not given: Gauss, J = F^T M^-1 F)
+        F_C = N^(-1/2) (A M^-1 N^(-1/2))^+ (b - A a)        (N given: J = F^T N F)
+        q'' = a + M^-1 F_C
+
+    Among all forces for which ``q''`` minimises ``||A q'' - b||`` (so satisfies ``A q'' = b``
+    when that is possible), ``F_C`` minimises ``J``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+        Constraint matrix of ``A q'' = b``; may be rank-deficient; m = 0 gives zero force.
+    b : ndarray, shape (m,)
+        Right-hand side.
+    a : ndarray, shape (n,), optional
+        Unconstrained acceleration ``M^-1 F`` [m/s^2]. Give `a` or `F`, not both.
+    M : ndarray (n, n) SPD, ndarray (n,) of masses, MassMatrix, or None
+        Mass matrix [kg]; None is the identity. Pass a `MassMatrix` to factorise once.
+    F : ndarray, shape (n,), optional, keyword only
+        Applied force [N]; then ``a = M^-1 F``.
+    N : ndarray (n, n) SPD, ndarray (n,), MassMatrix, or None, keyword only
+        Weight of the control cost ``F_C^T N F_C``; None uses Gauss's ``N = M^-1``.
+    rcond : float or None, keyword only
+        SVD cut-off relative to the largest singular value; None is ``max(m, n) * eps``.
+    check : bool, keyword only
+        Validate shapes and finiteness (default). ``False`` is the inner-loop fast path: the
+        caller guarantees float arrays of the right shapes (and a `MassMatrix` for speed).
+
+    Returns
+    -------
+    UKResult
+        ``force``, ``acceleration``, ``residual = ||A q'' - b||`` and ``rank``.
+
+    Raises
+    ------
+    ValueError
+        On a bad shape, a non-finite entry, a non-SPD `M` or `N`, or a bad `rcond`.
+    """
+    A, b, a, mass = _prepare(A, b, a, M, F, rcond, check)
+    y = b - A @ a
+    if N is None:
+        g, rank = pinv_solve(mass.times_inv_sqrt(A), y, rcond)
+        force = mass.sqrt_matvec(g)
+    else:
+        weight = N if isinstance(N, MassMatrix) else as_mass_matrix(N, A.shape[1], name='N')
+        if check and weight.n != A.shape[1]:
+            raise ValueError(f'`N` has dimension {weight.n}, `A` has n = {A.shape[1]} columns')
+        g, rank = pinv_solve(weight.times_inv_sqrt(mass.times_inv(A)), y, rcond)
+        force = weight.inv_sqrt_matvec(g)
+    return _result(A, b, a, mass, force, rank)
+
+
+def uk_force_gram(
+    A: np.ndarray,
+    b: np.ndarray,
+    a: np.ndarray | None = None,
+    M: np.ndarray | MassMatrix | None = None,
+    *,
+    F: np.ndarray | None = None,
+    rcond: float | None = None,
+    check: bool = True,
+) -> UKResult:
+    """Control force by form 2 of the fundamental equation (spec §1.3).
+
+    ::
+
+        F_C = A^T (A M^-1 A^T)^+ (b - A a)
+
+    Equal to `uk_force` in exact arithmetic for every SPD ``M``. The Gram matrix squares the
+    condition number, so directions with ``s / s_max`` below about ``sqrt(m eps)`` ~ 1e-8 are
+    lost; use it as an independent cross-check or when ``m << n``.
+
+    Parameters
+    ----------
+    A, b, a, M, F, check
+        As in `uk_force`.
+    rcond : float or None
+        Cut-off on the eigenvalues of the Gram matrix relative to the largest; None is
+        ``m * eps``.
+
+    Returns
+    -------
+    UKResult
+        ``rank`` is the numerical rank of ``A M^-1 A^T``.
+    """
+    A, b, a, mass = _prepare(A, b, a, M, F, rcond, check)
+    m = A.shape[0]
+    if m == 0:
+        return _result(A, b, a, mass, np.zeros(A.shape[1]), 0)
+    gram = mass.times_inv(A) @ A.T
+    w, V = np.linalg.eigh(0.5 * (gram + gram.T))
+    if rcond is None:
+        rcond = m * _EPS
+    keep = w > rcond * w[-1] if w[-1] > 0.0 else np.zeros(m, dtype=bool)
+    multipliers = V[:, keep] @ ((V[:, keep].T @ (b - A @ a)) / w[keep])
+    return _result(A, b, a, mass, A.T @ multipliers, int(np.count_nonzero(keep)))
