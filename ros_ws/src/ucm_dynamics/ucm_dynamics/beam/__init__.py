@@ -1,0 +1,12 @@
+"""Hyperelastic ANCF cantilever beam (thesis ch. 5; spec/beam.md).
+
+Modules: ``elements`` (shape functions), ``quadrature`` (Gauss rules, SRI), ``materials``
+(Neo-Hookean, Mooney–Rivlin, Yeoh), ``elastic`` (numpy reference kernels), ``mass`` (exact
+mass and gravity), ``boundary`` (clamps, reduced coordinates), ``model`` (`BeamModel`),
+``diagnostics``, ``stability`` (largest stable step) and ``reproduce`` (thesis numbers).
+"""
+
+from ucm_dynamics.beam.materials import Material, mooney_rivlin, neo_hookean, yeoh
+from ucm_dynamics.beam.model import BeamModel, BeamParams
+
+__all__ = ['BeamModel', 'BeamParams', 'Material', 'mooney_rivlin', 'neo_hookean', 'yeoh']
