@@ -1,0 +1,146 @@
+"""Energy control of a lattice by the fundamental equation (lattice spec §2.5–2.6).
+
+Objective: ``H(q, q') -> H* > 0``. The constraint ``Φ = H - H* = 0`` is stabilised as
+``Φ' + γ Φ = 0`` and joined by "no control on unactuated masses", ``N (M q'' - F) = 0``
+(eq. 3.12–3.15). With ``γ = α0 q_C'^T M_C q_C'`` (eq. 3.17) the UK force has the closed
+form (eq. 3.18)::
+
+    F_C = -α0 (H - H*) C^T C M q'
+
+:func:`energy_control_force` evaluates the closed form; :func:`energy_control_force_uk`
+builds ``A, b`` of eq. 3.15 and calls the general solver; they agree to round-off.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ucm_dynamics import fundamental
+from ucm_dynamics.lattice.model import Lattice
+
+SOLVERS = ('closed_form', 'uk')
+
+
+def validate_actuators(actuators: Sequence[int], n: int) -> np.ndarray:
+    """Check 0-based actuator indices; return them sorted as an int array."""
+    idx = np.array(sorted(set(int(i) for i in actuators)), dtype=int)
+    if idx.size == 0:
+        raise ValueError('`actuators` must name at least one mass')
+    if idx[0] < 0 or idx[-1] >= n:
+        bad = idx[0] if idx[0] < 0 else idx[-1]
+        raise ValueError(f'`actuators` must be masses 1..{n}; got mass {bad + 1}')
+    return idx
+
+
+def placement_is_sufficient(actuators: np.ndarray, n: int) -> bool:
+    """Sufficient condition for global convergence (§2.6, App. F).
+
+    True if the actuated set holds the first mass, the last mass, or two neighbours.
+    """
+    act = set(int(i) for i in actuators)
+    return 0 in act or (n - 1) in act or any(i + 1 in act for i in act)
+
+
+def placement_message(actuators: np.ndarray, n: int) -> str:
+    names = ', '.join(f'm{i + 1}' for i in actuators)
+    return (
+        f'`control.actuators` = {{{names}}} does not meet the sufficient condition for '
+        f'H -> H* (it needs m1, m{n}, or two neighbouring masses); set '
+        '`control.insist: true` to run it anyway'
+    )
+
+
+@dataclass(frozen=True)
+class EnergyLaw:
+    """Energy-control law ``u = law(t, q, v)`` for one lattice (pure).
+
+    Parameters
+    ----------
+    lattice : Lattice
+    h_star : float
+        Target energy H* [J], > 0.
+    alpha0 : float
+        Gain α0 [1/(J·s)], > 0 (eq. 3.17).
+    actuators : ndarray of int
+        0-based indices of the actuated masses.
+    solver : {'closed_form', 'uk'}
+        Closed form (eq. 3.18) or the general fundamental equation with A, b of eq. 3.15.
+    """
+
+    lattice: Lattice
+    h_star: float
+    alpha0: float
+    actuators: np.ndarray
+    solver: str = 'closed_form'
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.h_star) and self.h_star > 0):
+            raise ValueError(f'`control.h_star` must be positive [J]; got {self.h_star}')
+        if not (np.isfinite(self.alpha0) and self.alpha0 > 0):
+            raise ValueError(f'`control.alpha0` must be positive; got {self.alpha0}')
+        if self.solver not in SOLVERS:
+            raise ValueError(f'`control.solver` must be one of {SOLVERS}; got {self.solver!r}')
+        idx = validate_actuators(self.actuators, self.lattice.n)
+        idx.setflags(write=False)
+        object.__setattr__(self, 'actuators', idx)
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if self.solver == 'uk':
+            return energy_control_force_uk(
+                self.lattice, q, v, self.h_star, self.alpha0, self.actuators
+            )
+        return energy_control_force(self.lattice, q, v, self.h_star, self.alpha0, self.actuators)
+
+
+def energy_control_force(
+    lattice: Lattice,
+    q: np.ndarray,
+    v: np.ndarray,
+    h_star: float,
+    alpha0: float,
+    actuators: np.ndarray,
+) -> np.ndarray:
+    """Closed-form energy control ``F_C = -α0 (H - H*) C^T C M q'`` [N] (eq. 3.18)."""
+    force = np.zeros_like(v)
+    gain = -alpha0 * (lattice.energy(q, v) - h_star)
+    force[actuators] = gain * lattice.masses[actuators] * v[actuators]
+    return force
+
+
+def energy_constraint_matrices(
+    lattice: Lattice,
+    q: np.ndarray,
+    v: np.ndarray,
+    h_star: float,
+    alpha0: float,
+    actuators: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` ((n-k+1)×n) and ``b`` of eq. 3.15 with ``γ = α0 q_C'^T M_C q_C'`` (3.17)."""
+    m = lattice.masses
+    force = lattice.force(q)
+    unactuated = np.setdiff1d(np.arange(lattice.n), actuators)
+    gamma = alpha0 * float(np.dot(m[actuators], v[actuators] ** 2))
+    A = np.zeros((unactuated.size + 1, lattice.n))
+    A[0] = v * m
+    A[1 + np.arange(unactuated.size), unactuated] = m[unactuated]
+    b = np.empty(unactuated.size + 1)
+    b[0] = float(np.dot(v, force)) - gamma * (lattice.energy(q, v) - h_star)
+    b[1:] = force[unactuated]
+    return A, b
+
+
+def energy_control_force_uk(
+    lattice: Lattice,
+    q: np.ndarray,
+    v: np.ndarray,
+    h_star: float,
+    alpha0: float,
+    actuators: np.ndarray,
+) -> np.ndarray:
+    """Energy control from the general fundamental equation (spec §1.3 with eq. 3.15)."""
+    A, b = energy_constraint_matrices(lattice, q, v, h_star, alpha0, actuators)
+    a = lattice.accel(0.0, q, v)
+    return fundamental.uk_force(A, b, a, lattice.masses).force

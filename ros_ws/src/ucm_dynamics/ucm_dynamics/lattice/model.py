@@ -1,0 +1,196 @@
+"""Inhomogeneous nonlinear lattice: n masses on a line joined by nonlinear springs.
+
+Equations of motion (lattice spec §2.3, thesis eq. 3.4–3.10)::
+
+    m_i q_i'' = f_i(q_{i+1} - q_i) - f_{i-1}(q_i - q_{i-1}) + u_i,    i = 1..n
+
+with ``q_0 ≡ 0`` (left wall), ``q_{n+1} ≡ 0`` (fixed-fixed, n+1 springs) or spring n
+removed (fixed-free, n springs). Energy (§2.4, eq. 3.3)::
+
+    H(q, q') = Σ ½ m_i q_i'^2 + Σ_springs u_i(q_{i+1} - q_i)
+
+The model is pure: a frozen dataclass of parameters and stateless functions of (q, q').
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ucm_dynamics.lattice import potentials
+
+BOUNDARIES = ('fixed-fixed', 'fixed-free')
+
+
+def _as_spring_array(name: str, value, count: int) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(count, float(arr))
+    if arr.shape != (count,):
+        raise ValueError(f'`{name}` must be a scalar or a list of {count} values; got {arr.size}')
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f'`{name}` must be finite')
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Lattice:
+    """Parameters of an n-mass lattice.
+
+    Parameters
+    ----------
+    masses : ndarray, shape (n,)
+        Masses m_i [kg], positive.
+    kinds : ndarray of int, shape (s,)
+        Spring family per spring (0..6, see :mod:`.potentials`); ``s = n + 1``
+        (fixed-fixed) or ``n`` (fixed-free).
+    a, b : ndarray, shape (s,)
+        Spring parameters, positive (``b`` unused by kinds 0, 2, 4).
+    boundary : {'fixed-fixed', 'fixed-free'}
+    """
+
+    masses: np.ndarray
+    kinds: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    boundary: str = 'fixed-fixed'
+    _groups: tuple = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.boundary not in BOUNDARIES:
+            raise ValueError(f'`boundary` must be one of {BOUNDARIES}; got {self.boundary!r}')
+        masses = np.array(self.masses, dtype=float).ravel()
+        n = masses.size
+        if n < 1:
+            raise ValueError('`masses` must hold at least one mass')
+        if not np.all(np.isfinite(masses) & (masses > 0)):
+            bad = int(np.argmax(~(np.isfinite(masses) & (masses > 0))))
+            raise ValueError(f'`masses` must be positive [kg]; mass {bad + 1} is {masses[bad]}')
+        springs = n + 1 if self.boundary == 'fixed-fixed' else n
+        kinds = np.array(self.kinds).ravel()
+        if kinds.size == 1:
+            kinds = np.full(springs, kinds[0])
+        if kinds.shape != (springs,) or not np.all(np.isin(kinds, potentials.KINDS)):
+            raise ValueError(
+                f'`kinds` must be a kind in 0..6 or a list of {springs} of them; got {kinds}'
+            )
+        kinds = kinds.astype(int)
+        a = _as_spring_array('a', self.a, springs)
+        b = _as_spring_array('b', self.b, springs)
+        if np.any(a <= 0):
+            bad = int(np.argmax(a <= 0))
+            raise ValueError(f'`a` must be positive; spring {bad} has a = {a[bad]}')
+        needs_b = ~np.isin(kinds, potentials.SINGLE_PARAMETER_KINDS)
+        if np.any(needs_b & (b <= 0)):
+            bad = int(np.argmax(needs_b & (b <= 0)))
+            raise ValueError(f'`b` must be positive; spring {bad} has b = {b[bad]}')
+        # spring index groups per kind, so each family is evaluated vectorised
+        groups = tuple(
+            (int(k), np.flatnonzero(kinds == k), a[kinds == k], b[kinds == k])
+            for k in np.unique(kinds)
+        )
+        for name, value in (('masses', masses), ('kinds', kinds), ('a', a), ('b', b)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, '_groups', groups)
+
+    @property
+    def n(self) -> int:
+        """Number of moving masses (degrees of freedom)."""
+        return self.masses.size
+
+    @property
+    def spring_count(self) -> int:
+        return self.kinds.size
+
+    def stretches(self, q: np.ndarray) -> np.ndarray:
+        """Spring stretches ``x_i = q_{i+1} - q_i`` [m], shape (s,), walls at 0."""
+        if self.boundary == 'fixed-fixed':
+            padded = np.empty(q.size + 2)
+            padded[0] = padded[-1] = 0.0
+            padded[1:-1] = q
+        else:
+            padded = np.empty(q.size + 1)
+            padded[0] = 0.0
+            padded[1:] = q
+        return np.diff(padded)
+
+    def tensions(self, q: np.ndarray) -> np.ndarray:
+        """Spring tensions ``f_i(x_i)`` [N], shape (s,)."""
+        x = self.stretches(q)
+        if len(self._groups) == 1:
+            kind, _, a, b = self._groups[0]
+            return potentials.tension(kind, x, a, b)
+        s = np.empty_like(x)
+        for kind, index, a, b in self._groups:
+            s[index] = potentials.tension(kind, x[index], a, b)
+        return s
+
+    def force(self, q: np.ndarray) -> np.ndarray:
+        """Spring force on each mass ``F_i = f_i - f_{i-1}`` [N], shape (n,) (§2.3)."""
+        s = self.tensions(q)
+        if self.boundary == 'fixed-fixed':
+            return s[1:] - s[:-1]
+        force = -s
+        force[:-1] += s[1:]
+        return force
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Total spring energy ``Σ u_i(x_i)`` [J]."""
+        x = self.stretches(q)
+        return float(
+            sum(
+                np.sum(potentials.potential(kind, x[index], a, b))
+                for kind, index, a, b in self._groups
+            )
+        )
+
+    def kinetic_energy(self, v: np.ndarray) -> float:
+        """``Σ ½ m_i q_i'^2`` [J]."""
+        return 0.5 * float(np.dot(self.masses, v * v))
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Total energy H(q, q') [J] (eq. 3.3)."""
+        return self.kinetic_energy(v) + self.potential_energy(q)
+
+    def accel(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray | None = None):
+        """Acceleration ``q'' = M^-1 (F(q) + u)`` [m/s²]; ``u`` is the control force [N]."""
+        force = self.force(q)
+        if u is not None:
+            force = force + u
+        return force / self.masses
+
+
+def draw_toda_lattice(rng: np.random.Generator, n: int, boundary: str) -> dict:
+    """Random inhomogeneous Toda lattice by the spec's seeded draw convention (§5.3).
+
+    Draws ``a ~ U(1.5, 2.5, n+1)``, then ``b ~ U(0.5, 1.5, n+1)``, then
+    ``m ~ U(0.5, 1.5, n)``; a fixed-free lattice uses the first n springs.
+    """
+    a = rng.uniform(1.5, 2.5, n + 1)
+    b = rng.uniform(0.5, 1.5, n + 1)
+    m = rng.uniform(0.5, 1.5, n)
+    springs = n + 1 if boundary == 'fixed-fixed' else n
+    return {
+        'masses': m,
+        'kinds': np.full(springs, potentials.TODA),
+        'a': a[:springs],
+        'b': b[:springs],
+    }
+
+
+def draw_mixed_lattice(
+    rng: np.random.Generator, n: int, boundary: str, mass_range=(0.5, 1.5)
+) -> dict:
+    """Random lattice with a random family per spring (Example 6, spec §5.3).
+
+    ``kinds = rng.integers(0, 7, n+1)``, then ``a, b ~ U(0.5, 1.5)`` (each n+1), then the
+    masses ``~ U(mass_range)`` (n).
+    """
+    kinds = rng.integers(0, 7, n + 1)
+    a = rng.uniform(0.5, 1.5, n + 1)
+    b = rng.uniform(0.5, 1.5, n + 1)
+    m = rng.uniform(mass_range[0], mass_range[1], n)
+    springs = n + 1 if boundary == 'fixed-fixed' else n
+    return {'masses': m, 'kinds': kinds[:springs], 'a': a[:springs], 'b': b[:springs]}

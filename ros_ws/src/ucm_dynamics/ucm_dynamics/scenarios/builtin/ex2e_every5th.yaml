@@ -1,0 +1,19 @@
+# Ex. 2: Ex. 1 random Toda lattice, alpha0 = 0.01, raise H to 150 with every 5th mass from m1 (21 actuators)
+# Source: Mylapilli 2015, Table 3.1; lattice spec §2.8 and §5.
+name: ex2e_every5th
+description: 'Ex. 2: Ex. 1 random Toda lattice, alpha0 = 0.01, raise H to 150 with
+  every 5th mass from m1 (21 actuators)'
+plant: lattice
+lattice:
+  n: 101
+  boundary: fixed-fixed
+  random: {family: toda, seed: 17711}
+initial:
+  q: {51: 3.0}
+control:
+  law: energy
+  h_star: 150.0
+  alpha0: 0.01
+  actuators: [1, 6, 11, 16, 21, 26, 31, 36, 41, 46, 51, 56, 61, 66, 71, 76, 81, 86,
+    91, 96, 101]
+run: {duration: 400.0, record_period: 0.01}
