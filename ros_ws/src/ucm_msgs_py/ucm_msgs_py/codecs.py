@@ -1,0 +1,273 @@
+"""numpy <-> ROS message conversions for every ucm topic (pure functions, bit-exact).
+
+Conventions (DESIGN.md, "Data flow of one run"; docs/messages.md):
+
+- times are integer nanoseconds of sim time; ``header.stamp = (ns // 1e9, ns % 1e9)``;
+- ``/<plant>/state``: JointState, ``name`` = generalised coordinates, ``position`` = q,
+  ``velocity`` = q', ``effort`` = control force applied over the interval ending at the stamp;
+- ``/<plant>/control``: JointState, ``name`` = actuated coordinates, ``effort`` = control;
+- ``/<plant>/wrench``: one WrenchStamped per actuated body, ``header.frame_id`` = the body;
+- ``/<plant>/energy``: JointState, ``name`` = ``ENERGY_NAMES`` (or any labels), ``position``
+  = the energies [J];
+- ``/<controller>/constraint_error``: JointState, ``name`` = constraint labels, ``position``
+  = residual phi, ``velocity`` = its rate (empty if not available).
+
+Arrays enter messages as ``array.array('d')`` built from the raw float64 bytes (one memcpy,
+~1 us, instead of a per-element conversion) and leave as numpy copies of those bytes, so a
+round trip is bit-exact (NaN payloads and signed zeros included).
+"""
+
+from __future__ import annotations
+
+from array import array
+from collections.abc import Mapping, Sequence
+import struct
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+_NS = 1_000_000_000
+_MAX_STAMP_NS = (2**31 - 1) * _NS + _NS - 1
+
+# The labels of the energy message of a plant, in this order [J].
+ENERGY_NAMES = ('kinetic', 'potential', 'total', 'target')
+
+_EMPTY = np.empty(0, dtype=np.float64)
+
+
+def _check_stamp(stamp_ns: int) -> int:
+    stamp = int(stamp_ns)
+    if stamp != stamp_ns or not 0 <= stamp <= _MAX_STAMP_NS:
+        raise ValueError(
+            f'`stamp_ns` must be an integer number of ns in [0, {_MAX_STAMP_NS}], got {stamp_ns!r}'
+        )
+    return stamp
+
+
+def stamp_to_time(stamp_ns: int) -> Time:
+    """Return a ``builtin_interfaces/Time`` for `stamp_ns` [ns]."""
+    sec, nanosec = divmod(_check_stamp(stamp_ns), _NS)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def time_to_ns(stamp: Time) -> int:
+    """Return the integer nanoseconds of a ``builtin_interfaces/Time``."""
+    return stamp.sec * _NS + stamp.nanosec
+
+
+def _set_stamp(header, stamp_ns: int) -> None:
+    sec, nanosec = divmod(_check_stamp(stamp_ns), _NS)
+    header.stamp.sec = sec
+    header.stamp.nanosec = nanosec
+
+
+def _to_array(values, n: int | None, what: str) -> array:
+    """float64 vector -> array('d') through its bytes (bit-exact, one copy)."""
+    if values is None:
+        return array('d')
+    a = np.ascontiguousarray(values, dtype=np.float64)
+    if a.ndim != 1:
+        raise ValueError(f'`{what}` must be a 1-D array, got shape {a.shape}')
+    if n is not None and a.shape[0] != n:
+        raise ValueError(f'`{what}` must have one entry per name ({n}), got {a.shape[0]}')
+    return array('d', a.tobytes())
+
+
+def _from_array(values: array) -> np.ndarray:
+    """array('d') -> a numpy copy of its bytes (independent of the message)."""
+    if len(values) == 0:
+        return _EMPTY.copy()
+    return np.frombuffer(values, dtype=np.float64).copy()
+
+
+def _names(names: Sequence[str], what: str = 'names') -> list[str]:
+    out = list(names)
+    for name in out:
+        if not isinstance(name, str):
+            raise ValueError(f'`{what}` must be strings, got {type(name).__name__}')
+    return out
+
+
+def state_msg(names: Sequence[str], q, v, effort, stamp_ns: int) -> JointState:
+    """Build a ``/<plant>/state`` message.
+
+    Parameters
+    ----------
+    names : sequence of str, length n
+        Generalised coordinates (``'q0'`` ... or body names).
+    q, v : array_like, shape (n,)
+        Generalised positions [m or rad] and velocities [m/s or rad/s].
+    effort : array_like, shape (n,), or None
+        Control force applied over the interval that ends at `stamp_ns` [N or N m];
+        None leaves ``effort`` empty.
+    stamp_ns : int
+        Sim time of the state [ns].
+    """
+    name_list = _names(names)
+    n = len(name_list)
+    msg = JointState()
+    _set_stamp(msg.header, stamp_ns)
+    msg.name = name_list
+    msg.position = _to_array(q, n, 'q')
+    msg.velocity = _to_array(v, n, 'v')
+    msg.effort = _to_array(effort, n, 'effort')
+    return msg
+
+
+def state_from_msg(msg: JointState) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """Return ``(stamp_ns, q, v, effort)`` of a state message (effort may be empty)."""
+    return (
+        time_to_ns(msg.header.stamp),
+        _from_array(msg.position),
+        _from_array(msg.velocity),
+        _from_array(msg.effort),
+    )
+
+
+def control_msg(names: Sequence[str], effort, stamp_ns: int) -> JointState:
+    """Build a ``/<plant>/control`` message: ``effort`` [N or N m] on the `names` coordinates,
+    stamped like the state it answers [ns]."""
+    name_list = _names(names)
+    msg = JointState()
+    _set_stamp(msg.header, stamp_ns)
+    msg.name = name_list
+    msg.effort = _to_array(effort, len(name_list), 'effort')
+    return msg
+
+
+def control_from_msg(msg: JointState) -> tuple[int, list[str], np.ndarray]:
+    """Return ``(stamp_ns, names, effort)`` of a control message."""
+    return time_to_ns(msg.header.stamp), list(msg.name), _from_array(msg.effort)
+
+
+def wrench_msgs(frames: Sequence[str], forces, torques, stamp_ns: int) -> list[WrenchStamped]:
+    """Build the ``/<plant>/wrench`` messages of one tick, one per actuated body.
+
+    Parameters
+    ----------
+    frames : sequence of str, length k
+        Body names, written to ``header.frame_id`` (``'m75'``, ``'slave3'``, ``'node31'``).
+    forces, torques : array_like, shape (k, 3)
+        Force [N] and torque [N m] on each body; None means zeros.
+    stamp_ns : int
+        Sim time [ns].
+    """
+    frame_list = _names(frames, 'frames')
+    k = len(frame_list)
+    f = np.zeros((k, 3)) if forces is None else np.asarray(forces, dtype=np.float64)
+    t = np.zeros((k, 3)) if torques is None else np.asarray(torques, dtype=np.float64)
+    for arr, what in ((f, 'forces'), (t, 'torques')):
+        if arr.shape != (k, 3):
+            raise ValueError(f'`{what}` must have shape ({k}, 3), got {arr.shape}')
+    sec, nanosec = divmod(_check_stamp(stamp_ns), _NS)
+    # .tolist() gives Python floats with the same bits as the float64 entries.
+    f_rows, t_rows = f.tolist(), t.tolist()
+    out = []
+    for frame, (fx, fy, fz), (tx, ty, tz) in zip(frame_list, f_rows, t_rows, strict=True):
+        msg = WrenchStamped()
+        msg.header.stamp.sec = sec
+        msg.header.stamp.nanosec = nanosec
+        msg.header.frame_id = frame
+        force, torque = msg.wrench.force, msg.wrench.torque
+        force.x, force.y, force.z = fx, fy, fz
+        torque.x, torque.y, torque.z = tx, ty, tz
+        out.append(msg)
+    return out
+
+
+def wrench_from_msg(msg: WrenchStamped) -> tuple[int, str, np.ndarray, np.ndarray]:
+    """Return ``(stamp_ns, frame, force (3,), torque (3,))`` of one wrench message."""
+    f, t = msg.wrench.force, msg.wrench.torque
+    return (
+        time_to_ns(msg.header.stamp),
+        msg.header.frame_id,
+        np.array([f.x, f.y, f.z]),
+        np.array([t.x, t.y, t.z]),
+    )
+
+
+def named_values_msg(stamp_ns: int, names: Sequence[str], values, rates=None) -> JointState:
+    """Build a diagnostic JointState: ``name`` = labels, ``position`` = values,
+    ``velocity`` = their rates (optional)."""
+    name_list = _names(names)
+    msg = JointState()
+    _set_stamp(msg.header, stamp_ns)
+    msg.name = name_list
+    msg.position = _to_array(values, len(name_list), 'values')
+    msg.velocity = _to_array(rates, len(name_list), 'rates')
+    return msg
+
+
+def energy_msg(stamp_ns: int, values: Mapping[str, float]) -> JointState:
+    """Build a ``/<plant>/energy`` message from ``{label: energy [J]}``.
+
+    The usual labels are `ENERGY_NAMES`: ``kinetic``, ``potential``, ``total`` (H) and
+    ``target`` (H*); the order of `values` is kept.
+    """
+    if not isinstance(values, Mapping) or not values:
+        raise ValueError('`values` must be a non-empty mapping label -> energy [J]')
+    return named_values_msg(stamp_ns, list(values.keys()), list(values.values()))
+
+
+def energy_from_msg(msg: JointState) -> tuple[int, dict[str, float]]:
+    """Return ``(stamp_ns, {label: energy})`` of an energy message."""
+    return time_to_ns(msg.header.stamp), dict(zip(msg.name, msg.position, strict=True))
+
+
+def constraint_error_msg(stamp_ns: int, names: Sequence[str], phi, phi_dot=None) -> JointState:
+    """Build a ``/<controller>/constraint_error`` message: residuals phi and, optionally,
+    their time derivatives (units of each constraint)."""
+    return named_values_msg(stamp_ns, names, phi, phi_dot)
+
+
+def constraint_error_from_msg(msg: JointState) -> tuple[int, list[str], np.ndarray, np.ndarray]:
+    """Return ``(stamp_ns, names, phi, phi_dot)``; phi_dot is empty if it was not sent."""
+    return (
+        time_to_ns(msg.header.stamp),
+        list(msg.name),
+        _from_array(msg.position),
+        _from_array(msg.velocity),
+    )
+
+
+def clock_msg(stamp_ns: int) -> Clock:
+    """Build a ``/clock`` message for sim time `stamp_ns` [ns]."""
+    msg = Clock()
+    sec, nanosec = divmod(_check_stamp(stamp_ns), _NS)
+    msg.clock.sec = sec
+    msg.clock.nanosec = nanosec
+    return msg
+
+
+def clock_from_msg(msg: Clock) -> int:
+    """Return the sim time of a ``/clock`` message [ns]."""
+    return time_to_ns(msg.clock)
+
+
+_STAMP = struct.Struct('<iI')
+# Types whose CDR encoding begins with a builtin_interfaces/Time (a Header, or Clock).
+STAMP_FIRST_TYPES = frozenset(
+    {
+        'sensor_msgs/msg/JointState',
+        'geometry_msgs/msg/WrenchStamped',
+        'rosgraph_msgs/msg/Clock',
+        'diagnostic_msgs/msg/DiagnosticArray',
+        'std_msgs/msg/Header',
+    }
+)
+
+
+def stamp_from_cdr(data: bytes) -> int:
+    """Read the leading stamp [ns] of a serialized message without deserializing it.
+
+    Valid for `STAMP_FIRST_TYPES`: after the 4-byte CDR encapsulation header the first field
+    is ``builtin_interfaces/Time`` (int32 sec, uint32 nanosec), 4-byte aligned.
+    """
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+        raise ValueError('`data` is not a CDR message with a leading stamp')
+    fmt = _STAMP if data[1] == 1 else struct.Struct('>iI')
+    sec, nanosec = fmt.unpack_from(data, 4)
+    return sec * _NS + nanosec

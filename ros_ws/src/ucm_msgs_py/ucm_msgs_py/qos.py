@@ -1,0 +1,187 @@
+"""QoS profiles of every ucm topic, in one place, each with the reason it is what it is.
+
+Compatibility rule that drives the choices (DDS request/offer): a RELIABLE offer serves both
+RELIABLE and BEST_EFFORT subscribers, a BEST_EFFORT offer serves only BEST_EFFORT ones; a
+TRANSIENT_LOCAL offer serves VOLATILE and TRANSIENT_LOCAL subscribers. Publishers therefore
+offer the strongest policy any reader needs, and the recorder requests what the topic offers.
+
+Depth: in lockstep at most one state and one control per plant are outstanding per tick, but
+the recorder is not part of the barrier and may fall behind the loop for a while (a burst
+of ticks while it compresses a chunk). `LOSSLESS_DEPTH` messages of history on the writer
+and on the reader let it catch up without a drop (measured in docs/messages.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+from rclpy.duration import Duration
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+from ucm_msgs_py import topics
+
+# History kept per reliable writer and reader; sized for a recorder that lags the loop.
+LOSSLESS_DEPTH = 1000
+
+# State: reliable, deep history - a lost state stalls the lockstep barrier or, worse, makes
+# the controller answer a stale state; the recorder must see every tick.
+STATE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=LOSSLESS_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# Control: same as state - one control per tick is the plant's only input; losing one holds a
+# wrong force for a whole control period and breaks determinism.
+CONTROL_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=LOSSLESS_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# Wrench: reliable like state - it is the recorded physical view of the control, and counts of
+# one wrench per actuated body per tick are checked on recordings.
+WRENCH_QOS = CONTROL_QOS
+
+# /clock offer: reliable, so that it serves rclpy's time source (best effort, depth 1) and
+# also reliable readers that need every tick (recorder, lockstep participants).
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=LOSSLESS_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# What rclpy's own time source requests on /clock (rclpy/time_source.py): only the latest time
+# matters to now(), so a late clock sample is worthless and is dropped.
+TIME_SOURCE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# Lockstep barrier (tick reports, acknowledgements, registration): reliable, deep - a lost
+# report stalls the barrier until the participant timeout fires.
+BARRIER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=LOSSLESS_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# Diagnostics (energy, constraint error): best effort - they must never apply back-pressure to
+# the loop, and a lost sample is recomputable from the recorded state.
+DIAGNOSTIC_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=LOSSLESS_DEPTH,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# Static data (model description, run parameters): transient local, depth 1 - a node or a
+# recorder that joins late still receives the one message that describes the run.
+STATIC_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+_SUFFIX_QOS = {
+    'state': STATE_QOS,
+    'control': CONTROL_QOS,
+    'wrench': WRENCH_QOS,
+    'energy': DIAGNOSTIC_QOS,
+    'constraint_error': DIAGNOSTIC_QOS,
+}
+
+
+def qos_for_topic(topic: str) -> QoSProfile | None:
+    """Return the conventional QoS of `topic` (see `ucm_msgs_py.topics`), or None."""
+    if topic == topics.CLOCK:
+        return CLOCK_QOS
+    if topics.type_for_topic(topic) is None:
+        return None
+    return _SUFFIX_QOS[topic.strip('/').split('/')[-1]]
+
+
+def _duration_yaml(name: str, value: Duration) -> list[str]:
+    sec, nsec = divmod(int(value.nanoseconds), 1_000_000_000)
+    return [f'  {name}:', f'    sec: {sec}', f'    nsec: {nsec}']
+
+
+def rosbag2_qos_yaml(profile: QoSProfile | Sequence[QoSProfile]) -> str:
+    """Render QoS profiles as rosbag2 (Jazzy, metadata version 9) writes `offered_qos_profiles`.
+
+    rosbag2 stores, per topic, the list of profiles the publishers offered, as a YAML block
+    sequence with policy names in lower case (``keep_last``, ``reliable``, ``volatile``,
+    ``automatic``) and durations as ``{sec, nsec}``.
+
+    Parameters
+    ----------
+    profile : QoSProfile or sequence of QoSProfile
+        One profile or the profiles of several publishers.
+
+    Returns
+    -------
+    str
+        The YAML text (empty string for an empty sequence, as rosbag2 writes).
+    """
+    profiles = [profile] if isinstance(profile, QoSProfile) else list(profile)
+    lines: list[str] = []
+    for p in profiles:
+        if not isinstance(p, QoSProfile):
+            raise ValueError(f'`profile` must be QoSProfile items, got {type(p).__name__}')
+        lines.append(f'- history: {p.history.name.lower()}')
+        lines.append(f'  depth: {int(p.depth)}')
+        lines.append(f'  reliability: {p.reliability.name.lower()}')
+        lines.append(f'  durability: {p.durability.name.lower()}')
+        lines += _duration_yaml('deadline', p.deadline)
+        lines += _duration_yaml('lifespan', p.lifespan)
+        lines.append(f'  liveliness: {p.liveliness.name.lower()}')
+        lines += _duration_yaml('liveliness_lease_duration', p.liveliness_lease_duration)
+        avoid = 'true' if p.avoid_ros_namespace_conventions else 'false'
+        lines.append(f'  avoid_ros_namespace_conventions: {avoid}')
+    return '\n'.join(lines)
+
+
+def _policy(enum, value):
+    if isinstance(value, int):
+        return enum(value)
+    return enum[str(value).upper()]
+
+
+def _duration(d) -> Duration:
+    return Duration(nanoseconds=int(d['sec']) * 1_000_000_000 + int(d['nsec']))
+
+
+def qos_from_rosbag2_yaml(text: str) -> list[QoSProfile]:
+    """Parse `offered_qos_profiles` text (versions 8 and 9: integer or named policies)."""
+    import yaml
+
+    items: Iterable[dict] = yaml.safe_load(text) or []
+    profiles = []
+    for item in items:
+        profiles.append(
+            QoSProfile(
+                history=_policy(HistoryPolicy, item['history']),
+                depth=max(1, int(item['depth'])),
+                reliability=_policy(ReliabilityPolicy, item['reliability']),
+                durability=_policy(DurabilityPolicy, item['durability']),
+                deadline=_duration(item['deadline']),
+                lifespan=_duration(item['lifespan']),
+                liveliness=_policy(LivelinessPolicy, item['liveliness']),
+                liveliness_lease_duration=_duration(item['liveliness_lease_duration']),
+                avoid_ros_namespace_conventions=bool(item['avoid_ros_namespace_conventions']),
+            )
+        )
+    return profiles

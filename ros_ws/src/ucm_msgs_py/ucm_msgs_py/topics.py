@@ -1,0 +1,117 @@
+"""Topic names and the message type each topic carries (DESIGN.md, "Data flow of one run").
+
+Every name is absolute. A namespace prefix (``/robot1``) may precede the plant or controller
+name; ``/clock`` is never namespaced because rclpy's time source always reads ``/clock``.
+
+=============================================  ===================================
+topic                                          type
+=============================================  ===================================
+``/clock``                                     ``rosgraph_msgs/msg/Clock``
+``[/ns]/<plant>/state``                        ``sensor_msgs/msg/JointState``
+``[/ns]/<plant>/control``                      ``sensor_msgs/msg/JointState``
+``[/ns]/<plant>/wrench``                       ``geometry_msgs/msg/WrenchStamped``
+``[/ns]/<plant>/energy``                       ``sensor_msgs/msg/JointState``
+``[/ns]/<controller>/constraint_error``        ``sensor_msgs/msg/JointState``
+=============================================  ===================================
+"""
+
+from __future__ import annotations
+
+import re
+
+CLOCK = '/clock'
+
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
+WRENCH_TYPE = 'geometry_msgs/msg/WrenchStamped'
+TRIGGER_TYPE = 'std_srvs/srv/Trigger'
+
+# The last name component of a per-plant or per-controller topic -> its message type.
+SUFFIX_TYPES: dict[str, str] = {
+    'state': JOINT_STATE_TYPE,
+    'control': JOINT_STATE_TYPE,
+    'wrench': WRENCH_TYPE,
+    'energy': JOINT_STATE_TYPE,
+    'constraint_error': JOINT_STATE_TYPE,
+}
+
+# Service that asks the recorder to finalise its file and exit (std_srvs/srv/Trigger).
+RECORD_STOP_SERVICE = '/ucm/record/stop'
+
+_TOKEN = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
+
+
+def _validate_token(value: str, what: str) -> None:
+    if not isinstance(value, str) or not _TOKEN.match(value):
+        raise ValueError(
+            f'`{what}` must be a ROS name token (a letter, then letters, digits or _), '
+            f'got {value!r}'
+        )
+
+
+def _prefix(namespace: str) -> str:
+    """Normalise a namespace to '' or '/a/b' (no trailing slash)."""
+    if namespace in ('', '/'):
+        return ''
+    parts = namespace.strip('/').split('/')
+    for part in parts:
+        _validate_token(part, 'namespace')
+    return '/' + '/'.join(parts)
+
+
+def _topic(owner: str, suffix: str, namespace: str, what: str) -> str:
+    _validate_token(owner, what)
+    return f'{_prefix(namespace)}/{owner}/{suffix}'
+
+
+def state_topic(plant: str, namespace: str = '') -> str:
+    """Return ``[/ns]/<plant>/state``: q, q' and the applied control (JointState)."""
+    return _topic(plant, 'state', namespace, 'plant')
+
+
+def control_topic(plant: str, namespace: str = '') -> str:
+    """Return ``[/ns]/<plant>/control``: the generalised control force (JointState.effort)."""
+    return _topic(plant, 'control', namespace, 'plant')
+
+
+def wrench_topic(plant: str, namespace: str = '') -> str:
+    """Return ``[/ns]/<plant>/wrench``: one WrenchStamped per actuated body per tick."""
+    return _topic(plant, 'wrench', namespace, 'plant')
+
+
+def energy_topic(plant: str, namespace: str = '') -> str:
+    """Return ``[/ns]/<plant>/energy``: energies as a named JointState (see codecs)."""
+    return _topic(plant, 'energy', namespace, 'plant')
+
+
+def constraint_error_topic(controller: str, namespace: str = '') -> str:
+    """Return ``[/ns]/<controller>/constraint_error``: constraint residuals (JointState)."""
+    return _topic(controller, 'constraint_error', namespace, 'controller')
+
+
+def plant_topics(plant: str, namespace: str = '') -> list[str]:
+    """Return the four topics a plant node publishes, in a fixed order."""
+    return [
+        state_topic(plant, namespace),
+        control_topic(plant, namespace),
+        wrench_topic(plant, namespace),
+        energy_topic(plant, namespace),
+    ]
+
+
+def type_for_topic(topic: str) -> str | None:
+    """Return the conventional message type of `topic`, or None if it follows no convention.
+
+    Examples
+    --------
+    >>> type_for_topic('/lattice/state')
+    'sensor_msgs/msg/JointState'
+    >>> type_for_topic('/robot1/gyros/wrench')
+    'geometry_msgs/msg/WrenchStamped'
+    """
+    if topic == CLOCK:
+        return CLOCK_TYPE
+    parts = topic.strip('/').split('/')
+    if len(parts) < 2:
+        return None
+    return SUFFIX_TYPES.get(parts[-1])
