@@ -32,9 +32,10 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message, serialize_message
+import yaml
+
 from ucm_msgs_py import qos as ucm_qos
 from ucm_msgs_py import schemas
-import yaml
 
 _COMPRESSION = {
     'zstd': CompressionType.ZSTD,
