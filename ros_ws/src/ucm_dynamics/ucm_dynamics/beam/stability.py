@@ -1,0 +1,136 @@
+"""Largest stable explicit step of the beam (spec §15 "Stable Verlet steps", [R-3]).
+
+Linearised about a state f, the free beam obeys M_f δf̈ + K_f δf = 0 with the tangent
+stiffness K_f = ∂Q_el,f/∂f. With ω_max² the largest eigenvalue of K_f x = ω² M_f x, the
+Störmer–Verlet (and modified Verlet) step is stable for Δt < 2/ω_max and classical RK4 for
+Δt < 2√2/ω_max. At the undeformed state this gives 3.39e-6 s (8 elements), 2.74e-6 s (30)
+and 1.69e-6 s (60) for the thesis beam (SRI, classical).
+
+K_f is built by central differences of the elastic force, perturbing many coordinates at
+once: a coordinate of node i only moves the forces of nodes i−1 … i+1, so coordinates of
+nodes three apart never share a row. 2 · 3 · 3P force evaluations give the whole banded
+K_f, whatever the number of elements.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+import weakref
+
+import numpy as np
+import scipy.linalg
+
+from ucm_dynamics.beam.model import BeamModel
+
+STABILITY_FACTORS = {'verlet': 2.0, 'modified_verlet': 2.0, 'rk4': 2.0 * math.sqrt(2.0)}
+_UNDEFORMED_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def tangent_stiffness(model: BeamModel, f: np.ndarray | None = None, step: float = 1e-6):
+    """K_f = ∂Q_el,f/∂f at ``f`` (default: undeformed), dense (n_f, n_f), symmetrised.
+
+    Parameters
+    ----------
+    model : BeamModel
+    f : ndarray, shape (n_f,), optional
+        State to linearise about [m, –].
+    step : float
+        Central-difference step on each coordinate (positions in m, gradients unitless).
+    """
+    if f is None:
+        f = model.initial_state()[0]
+    f = np.asarray(f, dtype=float)
+    block = 3 * model.vectors_per_node
+    free = model.clamp.free
+    node = free // block
+    slot = free % block
+    K = np.zeros((free.size, free.size))
+    for s in range(block):
+        for residue in range(3):
+            members = np.nonzero((slot == s) & (node % 3 == residue))[0]
+            if members.size == 0:
+                continue
+            direction = np.zeros(free.size)
+            direction[members] = step
+            dQ = (model.elastic_force(f + direction) - model.elastic_force(f - direction)) / (
+                2.0 * step
+            )
+            for j in members:
+                rows = np.abs(node - node[j]) <= 1
+                K[rows, j] = dQ[rows]
+    return 0.5 * (K + K.T)
+
+
+def frequencies(model: BeamModel, f: np.ndarray | None = None, count: int | None = None):
+    """Angular frequencies ω [rad/s] of K_f x = ω² M_f x, ascending (all, or the lowest
+    ``count``). Negative eigenvalues (a buckling state) come out as negative ω = −√|λ|."""
+    K = tangent_stiffness(model, f)
+    M = model.mass_solver.dense()
+    subset = None if count is None else [0, min(count, K.shape[0]) - 1]
+    eigenvalues = scipy.linalg.eigh(K, M, eigvals_only=True, subset_by_index=subset)
+    return np.sign(eigenvalues) * np.sqrt(np.abs(eigenvalues))
+
+
+def max_frequency(model: BeamModel, f: np.ndarray | None = None) -> float:
+    """ω_max [rad/s] of the linearised beam at ``f`` (default: undeformed, cached)."""
+    if f is None and model in _UNDEFORMED_CACHE:
+        return _UNDEFORMED_CACHE[model]
+    K = tangent_stiffness(model, f)
+    M = model.mass_solver.dense()
+    n = K.shape[0]
+    top = scipy.linalg.eigh(K, M, eigvals_only=True, subset_by_index=[n - 1, n - 1])[0]
+    omega = math.sqrt(top)
+    if f is None:
+        _UNDEFORMED_CACHE[model] = omega
+    return omega
+
+
+def stable_step(model: BeamModel, method: str = 'verlet', f: np.ndarray | None = None) -> float:
+    """Largest stable fixed step [s] of ``method`` for the beam linearised at ``f``.
+
+    ``'verlet'``/``'modified_verlet'``: 2/ω_max; ``'rk4'``: 2√2/ω_max.
+    """
+    if method not in STABILITY_FACTORS:
+        raise ValueError(f'`method` must be one of {tuple(STABILITY_FACTORS)}, got {method!r}')
+    return STABILITY_FACTORS[method] / max_frequency(model, f)
+
+
+def check_time_step(
+    model: BeamModel,
+    dt: float,
+    method: str = 'verlet',
+    f: np.ndarray | None = None,
+    action: str = 'raise',
+) -> float:
+    """Refuse (or warn about) a fixed step above the linear stability limit.
+
+    Adaptive methods are not checked. Returns the limit [s] (inf when not applicable).
+
+    Parameters
+    ----------
+    dt : float, [s]
+    method : str
+    f : ndarray, optional
+        State for the linearisation (default undeformed). Controlled, stretched beams have
+        a larger ω_max (spec §15): check at the deformed state there.
+    action : str
+        ``'raise'`` (ValueError) or ``'warn'`` (RuntimeWarning).
+    """
+    if action not in ('raise', 'warn'):
+        raise ValueError(f"`action` must be 'raise' or 'warn', got {action!r}")
+    if method not in STABILITY_FACTORS:
+        return math.inf
+    if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f'`dt` must be a positive step [s], got {dt!r}')
+    limit = stable_step(model, method, f)
+    if dt > limit:
+        message = (
+            f'`dt` = {dt:.4g} s is above the {method} stability limit {limit:.4g} s '
+            f'({STABILITY_FACTORS[method]:.4g}/omega_max) of this {model.params.n_elements}-'
+            f'element beam; use dt <= {limit:.4g} s'
+        )
+        if action == 'raise':
+            raise ValueError(message)
+        warnings.warn(message, RuntimeWarning, stacklevel=2)
+    return limit
