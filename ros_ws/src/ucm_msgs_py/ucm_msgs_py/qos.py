@@ -27,7 +27,7 @@ from rclpy.qos import (
 from ucm_msgs_py import topics
 
 # History kept per reliable writer and reader; sized for a recorder that lags the loop.
-LOSSLESS_DEPTH = 1000
+LOSSLESS_DEPTH = 10000
 
 # State: reliable, deep history - a lost state stalls the lockstep barrier or, worse, makes
 # the controller answer a stale state; the recorder must see every tick.

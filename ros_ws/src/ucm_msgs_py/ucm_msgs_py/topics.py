@@ -37,6 +37,10 @@ SUFFIX_TYPES: dict[str, str] = {
 
 # Service that asks the recorder to finalise its file and exit (std_srvs/srv/Trigger).
 RECORD_STOP_SERVICE = '/ucm/record/stop'
+# The recorder's flow-control report (rosgraph_msgs/Clock): every state and control message
+# stamped up to this sim time has been received. A lockstep clock that must never outrun the
+# recorder keeps tick k within a window of this stamp (BARRIER_QOS).
+RECORD_PROGRESS = '/ucm/record/progress'
 
 _TOKEN = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 

@@ -1,0 +1,370 @@
+"""Recorder node: every topic of a run into one rosbag2-compatible MCAP, losing nothing.
+
+Usage::
+
+    python -m ucm_bringup.record --ros-args -p output:=run.mcap -p use_sim_time:=true \\
+        -p topics:="['/clock', '/lattice/state', '/lattice/control']" \\
+        -p record_periods:="['lattice/state:0.01']"
+
+Parameters (ROS; also ``--params-file``):
+
+- ``output`` (string, required): the MCAP file; written as ``output.part`` until finalised.
+- ``topics`` (string[]): topics to record; empty = every topic that appears in the graph
+  (except ``/rosout`` and ``/parameter_events``).
+- ``record_periods`` (string[]): ``'topic:period_s'`` entries. A listed topic keeps the first
+  message of each period bucket ``floor(stamp / period)`` of its header stamp (sim time,
+  integer ns), so with a control period that divides the record period the kept states are
+  exactly those at t = k period. What was decimated goes to the ``ucm_decimation`` metadata.
+- ``compression`` (``zstd`` | ``lz4`` | ``none``), ``metadata_file`` (YAML mapping
+  record name -> {key: value}, written into the file), ``drain_timeout`` [s].
+
+How it records: subscriptions are ``raw=True`` (the CDR bytes go to the file without being
+deserialized); types come from the ucm topic conventions (`ucm_msgs_py.topics`) or from the
+graph; the subscription QoS is the ucm profile of the topic (reliable, deep history) or, for
+other topics, adapted to the publishers' offers as rosbag2 does. ``log_time`` is the receive
+time on this node's clock, i.e. sim time under ``use_sim_time`` (what rosbag2 does), and
+``publish_time`` the header stamp (sim time) of stamped types, else the receive time. (rosbag2
+writes the DDS source timestamp there; the EventsExecutor of this rclpy cannot deliver
+message info, and a stamp in the same time base as ``log_time`` is more useful anyway.)
+
+Stopping: SIGINT, SIGTERM or a call of the ``/ucm/record/stop`` service (std_srvs/Trigger)
+set a flag; the node keeps receiving until no message arrived for ``drain_timeout``, then
+`RunWriter.close` finalises the file and renames it, and one line with the counts is
+printed. rclpy's own signal handlers are not installed, so the file is finalised in the
+main thread after the executor returns, never from inside a callback.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import json
+import signal
+import sys
+import time
+
+from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+import yaml
+
+from ucm_bringup.mcap_io import RunWriter
+from ucm_msgs_py import codecs, schemas, topics
+from ucm_msgs_py import qos as ucm_qos
+
+_IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events'})
+_NS = 1_000_000_000
+# Longest time spent draining after a stop request, whatever the traffic [s].
+_MAX_DRAIN_S = 10.0
+
+
+@dataclass
+class Decimator:
+    """Keep the first message of each period bucket of the header stamp.
+
+    ``keep(stamp)`` is True when ``stamp // period_ns`` differs from the bucket of the last
+    kept message (so a backward jump of sim time starts a new bucket).
+    """
+
+    period_ns: int
+    kept: int = 0
+    dropped: int = 0
+    _bucket: int | None = None
+
+    def keep(self, stamp_ns: int) -> bool:
+        bucket = stamp_ns // self.period_ns
+        if bucket == self._bucket:
+            self.dropped += 1
+            return False
+        self._bucket = bucket
+        self.kept += 1
+        return True
+
+
+def normalise_topic(topic: str) -> str:
+    """``'lattice/state'`` -> ``'/lattice/state'`` (recorded names are absolute)."""
+    topic = topic.strip()
+    if not topic or topic == '/':
+        raise ValueError('`topics` entries must be non-empty topic names')
+    return '/' + topic.lstrip('/')
+
+
+def parse_record_periods(entries: list[str]) -> dict[str, int]:
+    """Parse ``['topic:period_s', ...]`` into ``{'/topic': period_ns}``."""
+    periods = {}
+    for entry in entries:
+        topic, sep, value = entry.rpartition(':')
+        try:
+            period = float(value)
+        except ValueError:
+            period = float('nan')
+        if not sep or not topic or not period > 0 or period == float('inf'):
+            raise ValueError(
+                f'`record_periods` entries must be "topic:period_s" with period_s > 0, '
+                f'got {entry!r}'
+            )
+        periods[normalise_topic(topic)] = max(1, round(period * _NS))
+    return periods
+
+
+def adapted_qos(offers: list[QoSProfile]) -> QoSProfile:
+    """Request that matches every offer (rosbag2 ``adapt_request_to_offers``), deep history."""
+    reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    transient = bool(offers) and all(
+        o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers
+    )
+    return QoSProfile(
+        depth=ucm_qos.LOSSLESS_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
+
+
+class Recorder(Node):
+    """Subscribes raw to the run's topics and streams them into a `RunWriter`."""
+
+    def __init__(self):
+        super().__init__('ucm_recorder')
+        output = self._declare('output', '', 'MCAP file to write (required)')
+        wanted = self._declare('topics', [''], 'topics to record; empty = all in the graph')
+        periods = self._declare(
+            'record_periods', [''], "'topic:period_s' entries: decimate by header stamp"
+        )
+        compression = self._declare('compression', 'zstd', 'chunk compression zstd|lz4|none')
+        metadata_file = self._declare('metadata_file', '', 'YAML of extra metadata records')
+        self.drain_timeout = self._declare(
+            'drain_timeout', 0.5, 'after a stop, wait this long for the last messages [s]'
+        )
+        discovery_period = self._declare(
+            'discovery_period', 0.2, 'how often to look for new topics in the graph [s]'
+        )
+        progress = self._declare(
+            'progress_topics',
+            [''],
+            'topics whose lowest latest stamp is published on /ucm/record/progress; '
+            'empty = the recorded state and control topics',
+        )
+        if not output:
+            raise ValueError('`output` must be set (the MCAP file to write)')
+        self.topics = [normalise_topic(t) for t in wanted if t.strip()]
+        self.periods = parse_record_periods([p for p in periods if p.strip()])
+        extra = {}
+        if metadata_file:
+            with open(metadata_file) as f:
+                extra = yaml.safe_load(f) or {}
+        self.writer = RunWriter(output, compression=compression)
+        self.writer.add_metadata(
+            'ucm_recorder',
+            {
+                'node': self.get_fully_qualified_name(),
+                'topics': json.dumps(self.topics),
+                'record_periods': json.dumps({t: p / _NS for t, p in self.periods.items()}),
+                'log_time': 'receive time on the recorder clock (sim time if use_sim_time)',
+                'use_sim_time': str(self.get_parameter('use_sim_time').value),
+            },
+        )
+        for name, data in extra.items():
+            self.writer.add_metadata(str(name), {str(k): str(v) for k, v in data.items()})
+        self.decimators = {t: Decimator(p) for t, p in self.periods.items()}
+        self.received: dict[str, int] = {}
+        self.subscriptions_by_topic: dict[str, object] = {}
+        self.stop_reason: str | None = None
+        self.last_receive = time.monotonic()
+        self.progress_topics = [normalise_topic(t) for t in progress] or [
+            t for t in self.topics if t.rsplit('/', 1)[-1] in ('state', 'control')
+        ]
+        self.latest_stamp: dict[str, int] = {}
+        self.progress_ns = -1
+        self.progress_pub = self.create_publisher(
+            Clock, topics.RECORD_PROGRESS, ucm_qos.BARRIER_QOS
+        )
+        self.create_service(Trigger, topics.RECORD_STOP_SERVICE, self._stop_callback)
+        for topic in self.topics:
+            type_name = topics.type_for_topic(topic)
+            if type_name is not None:
+                self._subscribe(topic, type_name, ucm_qos.qos_for_topic(topic))
+        self.discovery_timer = self.create_timer(discovery_period, self._discover)
+
+    def _declare(self, name, default, description):
+        value = self.declare_parameter(
+            name, default, ParameterDescriptor(description=description)
+        ).value
+        return [v for v in value if v] if isinstance(value, list) else value
+
+    # -- subscriptions -----------------------------------------------------------------
+    def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
+        cls = schemas.message_class(type_name)
+        full = schemas.full_type_name(type_name)
+        offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+        self.writer.register(topic, full, offers or qos)
+        self.received[topic] = 0
+        decimator = self.decimators.get(topic)
+        if decimator is not None and full not in codecs.STAMP_FIRST_TYPES:
+            self.get_logger().warning(
+                f'{topic} ({full}) has no leading stamp: decimating by receive time'
+            )
+        callback = self._make_callback(topic, full, decimator)
+        self.subscriptions_by_topic[topic] = self.create_subscription(
+            cls, topic, callback, qos, raw=True
+        )
+        self.get_logger().info(f'recording {topic} [{full}]')
+
+    def _make_callback(self, topic: str, type_name: str, decimator: Decimator | None):
+        write = self.writer.write_serialized
+        clock = self.get_clock()
+        received = self.received
+        stamped = type_name in codecs.STAMP_FIRST_TYPES
+        stamp_of = codecs.stamp_from_cdr
+        reports_progress = stamped and topic in self.progress_topics
+
+        def callback(data: bytes) -> None:
+            now_ns = clock.now().nanoseconds
+            self.last_receive = time.monotonic()
+            received[topic] += 1
+            stamp_ns = stamp_of(data) if stamped else now_ns
+            if reports_progress:
+                self._report_progress(topic, stamp_ns)
+            if decimator is not None and not decimator.keep(stamp_ns):
+                return
+            write(topic, type_name, data, now_ns, stamp_ns)
+
+        return callback
+
+    def _report_progress(self, topic: str, stamp_ns: int) -> None:
+        latest = self.latest_stamp
+        latest[topic] = stamp_ns
+        if len(latest) < len(self.progress_topics):
+            return
+        progress = min(latest.values())
+        if progress > self.progress_ns:
+            self.progress_ns = progress
+            self.progress_pub.publish(codecs.clock_msg(progress))
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subscriptions_by_topic or topic in _IGNORED_TOPICS:
+                continue
+            if self.topics and topic not in self.topics:
+                continue
+            if not types:
+                continue
+            type_name = topics.type_for_topic(topic) or types[0]
+            qos = ucm_qos.qos_for_topic(topic)
+            if qos is None:
+                qos = adapted_qos(
+                    [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+                )
+            try:
+                self._subscribe(topic, type_name, qos)
+            except ValueError as exc:
+                self.get_logger().warning(f'not recording {topic}: {exc}')
+                self.subscriptions_by_topic[topic] = None
+
+    # -- stopping ------------------------------------------------------------------------
+    def request_stop(self, reason: str) -> None:
+        if self.stop_reason is None:
+            self.stop_reason = reason
+
+    def _stop_callback(self, request, response):
+        self.request_stop('service')
+        response.success = True
+        response.message = json.dumps(self.writer.counts)
+        return response
+
+    def finish(self) -> dict[str, int]:
+        """Destroy the subscriptions, write the decimation and count metadata, close."""
+        for sub in self.subscriptions_by_topic.values():
+            if sub is not None:
+                self.destroy_subscription(sub)
+        self.subscriptions_by_topic.clear()
+        written = self.writer.counts
+        if self.decimators:
+            self.writer.add_metadata(
+                'ucm_decimation',
+                {
+                    topic: json.dumps(
+                        {
+                            'period_s': d.period_ns / _NS,
+                            'period_ns': d.period_ns,
+                            'kept': d.kept,
+                            'dropped': d.dropped,
+                            'rule': 'first message of each floor(header.stamp / period) bucket',
+                        }
+                    )
+                    for topic, d in self.decimators.items()
+                },
+            )
+        self.writer.add_metadata(
+            'ucm_recorder_counts',
+            {
+                'received': json.dumps(self.received),
+                'written': json.dumps(written),
+                'stop_reason': self.stop_reason or 'shutdown',
+            },
+        )
+        self.writer.close()
+        return written
+
+
+def spin_until_stopped(node: Recorder, executor) -> None:
+    """Spin until a stop is requested, then drain until `drain_timeout` of silence."""
+    while node.stop_reason is None and rclpy.ok():
+        executor.spin_once(timeout_sec=0.1)
+    started = time.monotonic()
+    node.last_receive = max(node.last_receive, started)
+    while rclpy.ok():
+        now = time.monotonic()
+        if now - node.last_receive > node.drain_timeout or now - started > _MAX_DRAIN_S:
+            break
+        executor.spin_once(timeout_sec=0.02)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    try:
+        node = Recorder()
+    except (ValueError, OSError) as exc:
+        print(f'ucm_recorder: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+
+    def on_signal(signum, frame):
+        node.request_stop(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    from ucm_plants.executors import make_executor
+
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        spin_until_stopped(node, executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        node.request_stop('shutdown')
+    finally:
+        try:
+            written = node.finish()
+            total = sum(written.values())
+            per_topic = ', '.join(f'{t}: {n}' for t, n in written.items())
+            print(
+                f'ucm_recorder: wrote {total} messages to {node.writer.path} '
+                f'({per_topic}); stop: {node.stop_reason}',
+                flush=True,
+            )
+        except Exception as exc:  # report, never a traceback; the .part file stays
+            print(f'ucm_recorder: could not finalise {node.writer.path}: {exc}', file=sys.stderr)
+            code = 1
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
