@@ -1,0 +1,59 @@
+"""Largest stable Verlet step (spec §15): eigen-estimate, validation, and that Verlet
+really blows up just above the limit."""
+
+import numpy as np
+import pytest
+
+from ucm_dynamics.beam import BeamModel, diagnostics, stability
+from ucm_dynamics.beam.simulation import simulate
+
+
+def test_coloured_stiffness_equals_column_by_column_differences():
+    model = BeamModel.from_params(n_elements=4, clamp='partial', material='yeoh')
+    rng = np.random.default_rng(50)
+    f = model.initial_state()[0] + 1e-3 * rng.standard_normal(model.n_free)
+    K = stability.tangent_stiffness(model, f)
+    h = 1e-6
+    K_plain = np.empty_like(K)
+    for j in range(model.n_free):
+        d = np.zeros(model.n_free)
+        d[j] = h
+        K_plain[:, j] = (model.elastic_force(f + d) - model.elastic_force(f - d)) / (2 * h)
+    np.testing.assert_allclose(K, 0.5 * (K_plain + K_plain.T), rtol=0, atol=1e-7 * np.abs(K).max())
+    assert np.abs(K_plain - K_plain.T).max() < 1e-6 * np.abs(K).max()  # a true Hessian
+
+
+@pytest.mark.parametrize(('n_elements', 'expected'), [(8, 3.39e-6), (30, 2.74e-6)])
+def test_stable_verlet_steps_match_the_spec(n_elements, expected):
+    model = BeamModel.from_params(n_elements=n_elements)
+    assert stability.stable_step(model) == pytest.approx(expected, rel=0.01)
+    assert stability.stable_step(model, 'rk4') == pytest.approx(expected * np.sqrt(2), rel=0.01)
+
+
+def test_first_frequency_of_the_locked_five_element_beam():
+    model = BeamModel.from_params(n_elements=5, integration='full')
+    omega = stability.frequencies(model, count=1)[0]
+    assert omega / (2 * np.pi) == pytest.approx(4.45, abs=0.01)
+    sri = BeamModel.from_params(n_elements=5, integration='sri')
+    assert stability.frequencies(sri, count=1)[0] / (2 * np.pi) == pytest.approx(0.228, abs=0.002)
+
+
+def test_verlet_is_stable_below_and_unstable_above_the_estimate():
+    model = BeamModel.from_params(n_elements=8)
+    limit = stability.stable_step(model)
+    below = simulate(model, 0.01, 0.97 * limit)
+    with np.errstate(all='ignore'):  # the unstable run overflows on purpose
+        above = simulate(model, 0.01, 1.03 * limit, check_step=None)
+    tip_below = diagnostics.tip_position(model, below.q[-1])
+    assert np.all(np.isfinite(below.q)) and abs(tip_below[2]) < 0.01
+    assert not np.all(np.isfinite(above.q)) or np.abs(above.q[-1]).max() > 1e3
+
+
+def test_step_above_the_limit_is_refused_with_the_limit_in_the_message():
+    model = BeamModel.from_params(n_elements=8)
+    with pytest.raises(ValueError, match=r'`dt` = 4e-06 s is above .* 3\.389e-06 s') as info:
+        simulate(model, 0.01, 4e-6)
+    assert '\n' not in str(info.value)
+    with pytest.warns(RuntimeWarning, match='3.389e-06'):
+        stability.check_time_step(model, 4e-6, 'verlet', action='warn')
+    assert stability.check_time_step(model, 4e-6, 'rk4') == pytest.approx(4.79e-6, rel=0.01)
