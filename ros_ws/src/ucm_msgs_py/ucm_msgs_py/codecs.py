@@ -12,6 +12,12 @@ Conventions (DESIGN.md, "Data flow of one run"; docs/messages.md):
 - ``/<controller>/constraint_error``: JointState, ``name`` = constraint labels, ``position``
   = residual phi, ``velocity`` = its rate (empty if not available).
 
+Every JointState built here fills all three arrays (``position``, ``velocity``, ``effort``)
+with one entry per name; the ones a topic does not use carry zeros. The reason is
+interoperability: rclpy's CDR serializer reports 4 more bytes than it wrote for every empty
+float64[] (its size estimate assumes alignment padding), the extra bytes end up after the
+message, and rosbags refuses more than 3 trailing bytes ("CDR message size mismatch").
+
 Arrays enter messages as ``array.array('d')`` built from the raw float64 bytes (one memcpy,
 ~1 us, instead of a per-element conversion) and leave as numpy copies of those bytes, so a
 round trip is bit-exact (NaN payloads and signed zeros included).
@@ -102,7 +108,7 @@ def state_msg(names: Sequence[str], q, v, effort, stamp_ns: int) -> JointState:
         Generalised positions [m or rad] and velocities [m/s or rad/s].
     effort : array_like, shape (n,), or None
         Control force applied over the interval that ends at `stamp_ns` [N or N m];
-        None leaves ``effort`` empty.
+        None means no control: zeros.
     stamp_ns : int
         Sim time of the state [ns].
     """
@@ -113,7 +119,7 @@ def state_msg(names: Sequence[str], q, v, effort, stamp_ns: int) -> JointState:
     msg.name = name_list
     msg.position = _to_array(q, n, 'q')
     msg.velocity = _to_array(v, n, 'v')
-    msg.effort = _to_array(effort, n, 'effort')
+    msg.effort = _to_array(np.zeros(n) if effort is None else effort, n, 'effort')
     return msg
 
 
@@ -129,12 +135,16 @@ def state_from_msg(msg: JointState) -> tuple[int, np.ndarray, np.ndarray, np.nda
 
 def control_msg(names: Sequence[str], effort, stamp_ns: int) -> JointState:
     """Build a ``/<plant>/control`` message: ``effort`` [N or N m] on the `names` coordinates,
-    stamped like the state it answers [ns]."""
+    stamped like the state it answers [ns]; ``position`` and ``velocity`` are zeros."""
     name_list = _names(names)
+    n = len(name_list)
     msg = JointState()
     _set_stamp(msg.header, stamp_ns)
     msg.name = name_list
-    msg.effort = _to_array(effort, len(name_list), 'effort')
+    msg.effort = _to_array(effort, n, 'effort')
+    zeros = np.zeros(n)
+    msg.position = _to_array(zeros, n, 'position')
+    msg.velocity = _to_array(zeros, n, 'velocity')
     return msg
 
 
@@ -191,13 +201,16 @@ def wrench_from_msg(msg: WrenchStamped) -> tuple[int, str, np.ndarray, np.ndarra
 
 def named_values_msg(stamp_ns: int, names: Sequence[str], values, rates=None) -> JointState:
     """Build a diagnostic JointState: ``name`` = labels, ``position`` = values,
-    ``velocity`` = their rates (optional)."""
+    ``velocity`` = their rates (zeros if None), ``effort`` = zeros (unused, see above)."""
     name_list = _names(names)
+    n = len(name_list)
     msg = JointState()
     _set_stamp(msg.header, stamp_ns)
     msg.name = name_list
-    msg.position = _to_array(values, len(name_list), 'values')
-    msg.velocity = _to_array(rates, len(name_list), 'rates')
+    msg.position = _to_array(values, n, 'values')
+    zeros = np.zeros(n)
+    msg.velocity = _to_array(zeros if rates is None else rates, n, 'rates')
+    msg.effort = _to_array(zeros, n, 'effort')
     return msg
 
 
@@ -224,7 +237,7 @@ def constraint_error_msg(stamp_ns: int, names: Sequence[str], phi, phi_dot=None)
 
 
 def constraint_error_from_msg(msg: JointState) -> tuple[int, list[str], np.ndarray, np.ndarray]:
-    """Return ``(stamp_ns, names, phi, phi_dot)``; phi_dot is empty if it was not sent."""
+    """Return ``(stamp_ns, names, phi, phi_dot)``; phi_dot is zeros if it was not sent."""
     return (
         time_to_ns(msg.header.stamp),
         list(msg.name),
