@@ -102,7 +102,7 @@ def test_mcap_ros2_decodes_what_was_written(tmp_path, rng):
             elif channel.topic == '/lattice/energy':
                 energies.append(decoded)
     assert len(controls) == len(run)
-    for msg, (_, _, _, u, energy) in zip(controls, run, strict=True):
+    for msg, (_, _, _, u, _) in zip(controls, run, strict=True):
         assert list(msg.name) == FRAMES and bits(msg.effort) == bits(u)
     for msg, (_, _, _, _, energy) in zip(energies, run, strict=True):
         assert dict(zip(msg.name, msg.position, strict=True)) == energy
@@ -158,7 +158,7 @@ def test_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match='`compression`'):
         RunWriter(tmp_path / 'a.mcap', compression='gzip')
     with RunWriter(tmp_path / 'b.mcap') as w:
-        with pytest.raises(ValueError, match='metadata `x.k`'):
+        with pytest.raises(ValueError, match=r'metadata `x\.k`'):
             w.add_metadata('x', {'k': [1, 2]})
         w.write('/clock', codecs.clock_msg(1), 1)
         with pytest.raises(ValueError, match='`type_name`'):
@@ -229,11 +229,13 @@ RSS_CHILD = textwrap.dedent(
     from ucm_bringup.mcap_io import RunWriter
     from ucm_msgs_py import codecs
     path, total = sys.argv[1], int(sys.argv[2])
+    JOINT_STATE = 'sensor_msgs/msg/JointState'
     names = [f'q{i}' for i in range(101)]
     rng = np.random.default_rng(0)
     # Pre-serialized states with distinct payloads; the stamp bytes are patched per message.
-    pool = [bytearray(serialize_message(codecs.state_msg(names, *rng.standard_normal((3, 101)), 0)))
-            for _ in range(64)]
+    def state(q, v, u):
+        return bytearray(serialize_message(codecs.state_msg(names, q, v, u, 0)))
+    pool = [state(*rng.standard_normal((3, 101))) for _ in range(64)]
     def rss_mb():
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     t0 = time.perf_counter()
@@ -241,7 +243,7 @@ RSS_CHILD = textwrap.dedent(
         for k in range(total):
             data = pool[k % 64]
             struct.pack_into('<iI', data, 4, *divmod(k * 1000, 10**9))
-            w.write_serialized('/lattice/state', 'sensor_msgs/msg/JointState', bytes(data), k * 1000)
+            w.write_serialized('/lattice/state', JOINT_STATE, bytes(data), k * 1000)
             if k == total // 10:
                 early = rss_mb()
     rate = total / (time.perf_counter() - t0)
