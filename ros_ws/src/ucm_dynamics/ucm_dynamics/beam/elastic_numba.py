@@ -1,0 +1,532 @@
+"""Compiled elastic force and energy of the hyperelastic ANCF beam (spec §5–§7).
+
+Same signature and array layout as the numpy reference ``ucm_dynamics.beam.elastic``
+(docs/architecture.md, "Beam kernels"). For each element k (nodes k and k + 1) and each
+quadrature point X_p with weight w_p (weights include the Jacobian l b h / 8):
+
+    F = Σ_a e_a ∇s_aᵀ                         (spec §5, a = 1 … 2P)
+    U^k = Σ_p w_p U_dist(F_p) + Σ_q w_q ½κ(J_q − 1)²      (dist points p, vol points q)
+    Q^k_a = ∂U^k/∂e_a = Σ_p w_p P_dist(F_p) ∇s_a + Σ_q w_q P_vol(F_q) ∇s_a     (spec §6)
+
+with the hand-derived first Piola stress (spec §6)
+
+    P_dist = W1 ∂Ī1/∂F + W2 ∂Ī2/∂F,   P_vol = κ(J − 1) cof F,
+    ∂Ī1/∂F = 2 J^{−2/3}(F − (I1/3J) cof F),
+    ∂Ī2/∂F = 2 J^{−4/3}(I1 F − F C − (2 I2/3J) cof F).
+
+How the kernel is laid out, and why (measured on the 2-core VM, ``scripts/bench beam``):
+
+- Elements are processed in blocks of ``BLOCK`` = 16, and the element index is the
+  innermost loop of every phase (F assembly, cofactor and invariants, J^{−1/3}, stress,
+  contraction Q_a,i += w (P ∇s_a)_i). All per-point scratch rows of a block live in one
+  array at compile-time-constant offsets with a constant trip count, so the compiler can
+  prove the rows independent and vectorises each phase (the F assembly, the contraction
+  and J^{−1/3} take the width as a run-time argument instead: with a constant trip count
+  LLVM unrolls them fully and then fails to vectorise). No floating-point sum is
+  reordered (sums over shape functions and points run in a fixed order per element), so
+  ``fastmath=False`` costs nothing. The last block is padded with copies of its last
+  element, whose results are discarded.
+- Shape-function gradient entries that are exactly zero (half of them for the classical
+  element: ∂s1/∂y = 0, ...) are skipped in the F assembly and the contraction; adding an
+  exact 0·e would not change a finite result.
+- J^{−1/3} (for Ī1 = J^{−2/3} I1) uses a cubic Chebyshev start and three Newton steps,
+  y ← y (4 − J y³)/3, accurate to 2 ulp for 0.5 <= J <= 2, which vectorises; ``np.cbrt`` is
+  a libm call (~24 ns, a third of the whole kernel at 30 elements) and is kept only as the
+  fallback outside that range.
+- Element forces go to a per-element buffer and are scatter-added serially in element
+  order, so the result is bit-for-bit the same in every run and for any thread count.
+
+The optional ``parallel=True`` variant distributes element blocks over threads with the
+same per-element arithmetic and the same serial scatter-add, hence identical bits. On the
+shared 2-core machine it does not pay for the beam sizes of the thesis (see
+``scripts/bench beam --parallel``); the serial kernel is the default.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+NEO_HOOKEAN, MOONEY_RIVLIN, YEOH = 0, 1, 2
+N_MATERIAL_PARAMS = 5  # [mu10, mu01, mu20, mu30, kappa]
+
+BLOCK = 16  # elements per block: 16 beat 8 and 32 on 8/30/90 elements (bench_beam.py)
+# Rows of the block scratch S, each BLOCK wide. 3x3 matrices are stored by columns, F_ij,
+# (cof F)_ij and w P_ij at row base + 3j + i, so that column j (r_x, r_y, r_z for F) is
+# one contiguous run of 3 BLOCK values and the F assembly and the contraction are single
+# long multiply-adds per nonzero ∇s_a,j.
+_F, _COF, _PS, _J, _I1, _Y, _U = 0, 9, 18, 27, 28, 29, 30
+_N_ROWS = 31
+
+# Which of [mu10, mu01, mu20, mu30, kappa] each material uses (spec §6 table).
+_USED_PARAMS = {
+    NEO_HOOKEAN: np.array([1.0, 0.0, 0.0, 0.0, 1.0]),
+    MOONEY_RIVLIN: np.array([1.0, 1.0, 0.0, 0.0, 1.0]),
+    YEOH: np.array([1.0, 0.0, 1.0, 1.0, 1.0]),
+}
+
+_JIT = {'cache': True, 'fastmath': False, 'nogil': True, 'error_model': 'numpy'}
+
+# Cubic Chebyshev interpolant of J^{-1/3} on [0.5, 2] (relative error 5e-3), in powers of J.
+_C0, _C1 = 1.7188829664126855, -1.197447683862215
+_C2, _C3 = 0.5886707983253701, -0.11086599290587487
+_J_LO, _J_HI = 0.5, 2.0
+
+
+@numba.njit(**_JIT)
+def _load_block(E, k0, nb, Eb):
+    """Eb[(3a + i) BLOCK + k] = e_a,i of element k0 + k; padding repeats the last element."""
+    P = E.shape[1]
+    for a in range(2 * P):
+        for i in range(3):
+            base = (3 * a + i) * BLOCK
+            for k in range(BLOCK):
+                Eb[base + k] = E[k0 + min(k, nb - 1) + a // P, a % P, i]
+
+
+@numba.njit(**_JIT)
+def _assemble_F(Eb, G, p, S, width):
+    """F_ij = Σ_a e_a,i ∇s_a,j(X_p) for the block (spec §5); exact zeros of ∇s_a skipped."""
+    for r in range(9 * width):
+        S[_F * width + r] = 0.0
+    for a in range(G.shape[1]):
+        for j in range(3):
+            gaj = G[p, a, j]
+            if gaj == 0.0:
+                continue
+            for i in range(3):
+                out = (_F + 3 * j + i) * width
+                src = (3 * a + i) * width
+                for k in range(width):
+                    S[out + k] += gaj * Eb[src + k]
+
+
+@numba.njit(**_JIT)
+def _contract(G, p, S, Qb, width):
+    """Q_a,i += Σ_j (w P)_ij ∇s_a,j(X_p) for the block (Q = ∫ P G dV, spec §6)."""
+    for a in range(G.shape[1]):
+        for j in range(3):
+            gaj = G[p, a, j]
+            if gaj == 0.0:
+                continue
+            for i in range(3):
+                out = (3 * a + i) * width
+                src = (_PS + 3 * j + i) * width
+                for k in range(width):
+                    Qb[out + k] += gaj * S[src + k]
+
+
+@numba.njit(**_JIT)
+def _kinematics(S):
+    """cof F = [r_y × r_z, r_z × r_x, r_x × r_y] (columns), J = r_x · (r_y × r_z), I1 = tr FᵀF."""
+    for k in range(BLOCK):
+        f00 = S[(_F + 0) * BLOCK + k]
+        f10 = S[(_F + 1) * BLOCK + k]
+        f20 = S[(_F + 2) * BLOCK + k]
+        f01 = S[(_F + 3) * BLOCK + k]
+        f11 = S[(_F + 4) * BLOCK + k]
+        f21 = S[(_F + 5) * BLOCK + k]
+        f02 = S[(_F + 6) * BLOCK + k]
+        f12 = S[(_F + 7) * BLOCK + k]
+        f22 = S[(_F + 8) * BLOCK + k]
+        c00 = f11 * f22 - f21 * f12
+        c10 = f21 * f02 - f01 * f22
+        c20 = f01 * f12 - f11 * f02
+        S[(_COF + 0) * BLOCK + k] = c00
+        S[(_COF + 1) * BLOCK + k] = c10
+        S[(_COF + 2) * BLOCK + k] = c20
+        S[(_COF + 3) * BLOCK + k] = f12 * f20 - f22 * f10
+        S[(_COF + 4) * BLOCK + k] = f22 * f00 - f02 * f20
+        S[(_COF + 5) * BLOCK + k] = f02 * f10 - f12 * f00
+        S[(_COF + 6) * BLOCK + k] = f10 * f21 - f20 * f11
+        S[(_COF + 7) * BLOCK + k] = f20 * f01 - f00 * f21
+        S[(_COF + 8) * BLOCK + k] = f00 * f11 - f10 * f01
+        S[_J * BLOCK + k] = f00 * c00 + f10 * c10 + f20 * c20
+        S[_I1 * BLOCK + k] = (
+            f00 * f00 + f01 * f01 + f02 * f02
+            + f10 * f10 + f11 * f11 + f12 * f12
+            + f20 * f20 + f21 * f21 + f22 * f22
+        )  # fmt: skip
+
+
+@numba.njit(**_JIT)
+def _inverse_cube_root(S, width):
+    """y = J^{−1/3}: Newton y ← y (4 − J y³)/3 from a Chebyshev start; libm outside [0.5, 2]."""
+    for k in range(width):
+        x = S[_J * width + k]
+        r = _C0 + x * (_C1 + x * (_C2 + x * _C3))
+        r = r * (4.0 - x * r * r * r) / 3.0
+        r = r * (4.0 - x * r * r * r) / 3.0
+        r = r * (4.0 - x * r * r * r) / 3.0
+        S[_Y * width + k] = r
+    for k in range(width):
+        x = S[_J * width + k]
+        if not (_J_LO <= x <= _J_HI):
+            S[_Y * width + k] = 1.0 / np.cbrt(x)
+
+
+@numba.njit(**_JIT)
+def _neo_hookean_yeoh_stress(S, wp, mu10, mu20, mu30, kappa_here):
+    """U and w P at one point for Neo-Hookean (μ20 = μ30 = 0) and Yeoh (spec §6).
+
+    With j = J^{−2/3} and d = Ī1 − 3 = j I1 − 3: U = μ10 d + μ20 d² + μ30 d³,
+    W1 = μ10 + 2μ20 d + 3μ30 d², P = 2 W1 j (F − I1/(3J) cof F). ``kappa_here`` > 0 adds
+    ½κ(J − 1)² and κ(J − 1) cof F at this point (the full rule, same points and weights).
+    """
+    for k in range(BLOCK):
+        J = S[_J * BLOCK + k]
+        I1 = S[_I1 * BLOCK + k]
+        y = S[_Y * BLOCK + k]
+        j23 = y * y
+        d1 = j23 * I1 - 3.0
+        Jm1 = J - 1.0
+        U = mu10 * d1 + mu20 * d1 * d1 + mu30 * d1 * d1 * d1
+        S[_U * BLOCK + k] += wp * (U + 0.5 * kappa_here * Jm1 * Jm1)
+        g1 = 2.0 * (mu10 + 2.0 * mu20 * d1 + 3.0 * mu30 * d1 * d1) * j23
+        a_F = wp * g1
+        a_cof = wp * (kappa_here * Jm1 - g1 * I1 / (3.0 * J))
+        for r in range(9):
+            S[(_PS + r) * BLOCK + k] = (
+                a_F * S[(_F + r) * BLOCK + k] + a_cof * S[(_COF + r) * BLOCK + k]
+            )
+
+
+@numba.njit(**_JIT)
+def _mooney_rivlin_stress(S, wp, mu10, mu01, kappa_here):
+    """U and w P at one point for Mooney–Rivlin, U = μ10 (Ī1 − 3) + μ01 (Ī2 − 3) (spec §6).
+
+    P = 2μ10 j (F − I1/(3J) cof F) + 2μ01 j² (I1 F − F C − 2 I2/(3J) cof F), j = J^{−2/3},
+    C = FᵀF, I2 = ½(I1² − tr C²); F C is a 3x3 loop over the symmetric C.
+    """
+    for k in range(BLOCK):
+        f00 = S[(_F + 0) * BLOCK + k]
+        f10 = S[(_F + 1) * BLOCK + k]
+        f20 = S[(_F + 2) * BLOCK + k]
+        f01 = S[(_F + 3) * BLOCK + k]
+        f11 = S[(_F + 4) * BLOCK + k]
+        f21 = S[(_F + 5) * BLOCK + k]
+        f02 = S[(_F + 6) * BLOCK + k]
+        f12 = S[(_F + 7) * BLOCK + k]
+        f22 = S[(_F + 8) * BLOCK + k]
+        C00 = f00 * f00 + f10 * f10 + f20 * f20
+        C11 = f01 * f01 + f11 * f11 + f21 * f21
+        C22 = f02 * f02 + f12 * f12 + f22 * f22
+        C01 = f00 * f01 + f10 * f11 + f20 * f21
+        C02 = f00 * f02 + f10 * f12 + f20 * f22
+        C12 = f01 * f02 + f11 * f12 + f21 * f22
+        J = S[_J * BLOCK + k]
+        I1 = S[_I1 * BLOCK + k]
+        y = S[_Y * BLOCK + k]
+        trC2 = C00 * C00 + C11 * C11 + C22 * C22 + 2.0 * (C01 * C01 + C02 * C02 + C12 * C12)
+        I2 = 0.5 * (I1 * I1 - trC2)
+        j23 = y * y
+        Jm1 = J - 1.0
+        U = mu10 * (j23 * I1 - 3.0) + mu01 * (j23 * j23 * I2 - 3.0)
+        S[_U * BLOCK + k] += wp * (U + 0.5 * kappa_here * Jm1 * Jm1)
+        g1 = 2.0 * mu10 * j23
+        g2 = 2.0 * mu01 * j23 * j23
+        a_F = wp * (g1 + g2 * I1)
+        a_cof = wp * (kappa_here * Jm1 - (g1 * I1 + 2.0 * g2 * I2) / (3.0 * J))
+        a_FC = -wp * g2
+        for i in range(3):  # row i of F, cof F and w P (columns j at rows 3j + i)
+            fi0 = S[(_F + i) * BLOCK + k]
+            fi1 = S[(_F + 3 + i) * BLOCK + k]
+            fi2 = S[(_F + 6 + i) * BLOCK + k]
+            S[(_PS + i) * BLOCK + k] = (
+                a_F * fi0
+                + a_cof * S[(_COF + i) * BLOCK + k]
+                + a_FC * (fi0 * C00 + fi1 * C01 + fi2 * C02)
+            )
+            S[(_PS + 3 + i) * BLOCK + k] = (
+                a_F * fi1
+                + a_cof * S[(_COF + 3 + i) * BLOCK + k]
+                + a_FC * (fi0 * C01 + fi1 * C11 + fi2 * C12)
+            )
+            S[(_PS + 6 + i) * BLOCK + k] = (
+                a_F * fi2
+                + a_cof * S[(_COF + 6 + i) * BLOCK + k]
+                + a_FC * (fi0 * C02 + fi1 * C12 + fi2 * C22)
+            )
+
+
+@numba.njit(**_JIT)
+def _volumetric_stress(S, wp, kappa):
+    """U = ½κ(J − 1)² and w P = w κ(J − 1) cof F at one volumetric point (spec §6)."""
+    for k in range(BLOCK):
+        Jm1 = S[_J * BLOCK + k] - 1.0
+        S[_U * BLOCK + k] += wp * 0.5 * kappa * Jm1 * Jm1
+        s = wp * kappa * Jm1
+        for r in range(9):
+            S[(_PS + r) * BLOCK + k] = s * S[(_COF + r) * BLOCK + k]
+
+
+@numba.njit(**_JIT)
+def _element_block(E, k0, nb, G_d, w_d, G_v, w_v, code, params, fused, with_force, S, Eb, Qb,
+                   Qe, Ue, width):  # fmt: skip
+    """Forces Qe[k0 + k] (2P, 3) and energies Ue[k0 + k] of elements k0 … k0 + nb − 1."""
+    mu10, mu01, mu20, mu30, kappa = params[0], params[1], params[2], params[3], params[4]
+    kappa_dist = kappa if fused else 0.0
+    m = 3 * G_d.shape[1]
+    _load_block(E, k0, nb, Eb)
+    for r in range(m * BLOCK):
+        Qb[r] = 0.0
+    for k in range(BLOCK):
+        S[_U * BLOCK + k] = 0.0
+    for p in range(G_d.shape[0]):
+        _assemble_F(Eb, G_d, p, S, width)
+        _kinematics(S)
+        _inverse_cube_root(S, width)
+        if code == MOONEY_RIVLIN:
+            _mooney_rivlin_stress(S, w_d[p], mu10, mu01, kappa_dist)
+        else:
+            _neo_hookean_yeoh_stress(S, w_d[p], mu10, mu20, mu30, kappa_dist)
+        if with_force:
+            _contract(G_d, p, S, Qb, width)
+    if not fused:
+        for p in range(G_v.shape[0]):
+            _assemble_F(Eb, G_v, p, S, width)
+            _kinematics(S)
+            _volumetric_stress(S, w_v[p], kappa)
+            if with_force:
+                _contract(G_v, p, S, Qb, width)
+    for k in range(nb):
+        Ue[k0 + k] = S[_U * BLOCK + k]
+    if with_force:
+        for k in range(nb):
+            for a in range(m // 3):
+                for i in range(3):
+                    Qe[k0 + k, a, i] = Qb[(3 * a + i) * BLOCK + k]
+
+
+@numba.njit(**_JIT)
+def _scratch(P):
+    """Block scratch S, element data Eb and force accumulators Qb (allocated once per call)."""
+    return (
+        np.empty(_N_ROWS * BLOCK),
+        np.empty(6 * P * BLOCK),
+        np.empty(6 * P * BLOCK),
+    )
+
+
+@numba.njit(**_JIT)
+def _scatter_add(Qe, n_nodes):
+    """Q[k] += Qe[k, :P], Q[k + 1] += Qe[k, P:], serially in element order (deterministic)."""
+    P = Qe.shape[1] // 2
+    Q = np.zeros((n_nodes, P, 3))
+    for k in range(Qe.shape[0]):
+        for a in range(2 * P):
+            for i in range(3):
+                Q[k + a // P, a % P, i] += Qe[k, a, i]
+    return Q
+
+
+@numba.njit(**_JIT)
+def _evaluate_serial(E, G_d, w_d, G_v, w_v, code, params, fused, with_force, width):
+    n_el = E.shape[0] - 1
+    Qe = np.empty((n_el if with_force else 0, G_d.shape[1], 3))
+    Ue = np.empty(n_el)
+    S, Eb, Qb = _scratch(E.shape[1])
+    for k0 in range(0, n_el, BLOCK):
+        nb = min(BLOCK, n_el - k0)
+        _element_block(E, k0, nb, G_d, w_d, G_v, w_v, code, params, fused, with_force, S, Eb,
+                       Qb, Qe, Ue, width)  # fmt: skip
+    return Qe, Ue
+
+
+# Not cached: numba cannot cache this parallel function; it compiles on first use only.
+@numba.njit(parallel=True, fastmath=False, nogil=True, error_model='numpy')
+def _evaluate_parallel(E, G_d, w_d, G_v, w_v, code, params, fused, with_force, width):
+    n_el = E.shape[0] - 1
+    Qe = np.empty((n_el if with_force else 0, G_d.shape[1], 3))
+    Ue = np.empty(n_el)
+    n_blocks = (n_el + BLOCK - 1) // BLOCK
+    n_chunks = min(numba.get_num_threads(), n_blocks)
+    for c in numba.prange(n_chunks):
+        # Contiguous runs of whole blocks, one scratch set each; per-element results only,
+        # so the arithmetic of every element is the serial one.
+        S, Eb, Qb = _scratch(E.shape[1])
+        for b in range(c * n_blocks // n_chunks, (c + 1) * n_blocks // n_chunks):
+            k0 = b * BLOCK
+            nb = min(BLOCK, n_el - k0)
+            _element_block(E, k0, nb, G_d, w_d, G_v, w_v, code, params, fused, with_force,
+                           S, Eb, Qb, Qe, Ue, width)  # fmt: skip
+    return Qe, Ue
+
+
+@numba.njit(**_JIT)
+def _sum_in_order(values):
+    """Σ values, left to right (the same bits whichever driver filled them)."""
+    total = 0.0
+    for v in values:
+        total += v
+    return total
+
+
+# --- public API ----------------------------------------------------------------------------
+
+
+def _validated(E, grads_dist, w_dist, grads_vol, w_vol, material_code, material_params):
+    """Check shapes and codes once at the boundary; return contiguous float64 arrays."""
+    E = np.ascontiguousarray(E, dtype=np.float64)
+    if E.ndim != 3 or E.shape[2] != 3 or E.shape[0] < 2:
+        raise ValueError(f'`E` must have shape (n_nodes >= 2, P, 3), got {E.shape}')
+    P = E.shape[1]
+    arrays = []
+    for name, grads, weights in (('dist', grads_dist, w_dist), ('vol', grads_vol, w_vol)):
+        grads = np.ascontiguousarray(grads, dtype=np.float64)
+        weights = np.ascontiguousarray(weights, dtype=np.float64)
+        if grads.ndim != 3 or grads.shape[1:] != (2 * P, 3) or grads.shape[0] < 1:
+            raise ValueError(
+                f'`grads_{name}` must have shape (n_points >= 1, {2 * P}, 3) for P = {P}, '
+                f'got {grads.shape}'
+            )
+        if weights.shape != (grads.shape[0],):
+            raise ValueError(
+                f'`w_{name}` must have shape ({grads.shape[0]},), got {weights.shape}'
+            )
+        arrays += [grads, weights]
+    if material_code not in (NEO_HOOKEAN, MOONEY_RIVLIN, YEOH):
+        raise ValueError(
+            f'`material_code` must be 0 (Neo-Hookean), 1 (Mooney-Rivlin) or 2 (Yeoh), '
+            f'got {material_code!r}'
+        )
+    params = np.ascontiguousarray(material_params, dtype=np.float64)
+    if params.shape != (N_MATERIAL_PARAMS,):
+        raise ValueError(
+            f'`material_params` must be [mu10, mu01, mu20, mu30, kappa], shape (5,), '
+            f'got {params.shape}'
+        )
+    # Constants the model does not use are zeroed, so one formula serves NH and Yeoh.
+    params = params * _USED_PARAMS[int(material_code)]
+    gd, wd, gv, wv = arrays
+    # A full rule (same points and weights for both terms) is evaluated in one pass.
+    fused = gd.shape == gv.shape and np.array_equal(gd, gv) and np.array_equal(wd, wv)
+    return E, gd, wd, gv, wv, int(material_code), params, fused
+
+
+def elastic_force_numba(
+    E: np.ndarray,
+    grads_dist: np.ndarray,
+    w_dist: np.ndarray,
+    grads_vol: np.ndarray,
+    w_vol: np.ndarray,
+    material_code: int,
+    material_params: np.ndarray,
+    *,
+    parallel: bool = False,
+) -> np.ndarray:
+    """Assembled generalised elastic force Q = ∂U/∂E of the beam [N or N·m] (spec §6).
+
+    Parameters
+    ----------
+    E : ndarray, shape (n_nodes, P, 3)
+        Node-major nodal vectors (P = 4 classical/lower-order, 5 for 3253); element k uses
+        nodes k and k + 1 (spec §3) [m for positions, 1 for gradients].
+    grads_dist, grads_vol : ndarray, shape (n_points, 2P, 3), [1/m or 1]
+        Material gradients ∇s_a of the 2P shape functions at the distortional and the
+        volumetric quadrature points of one element (all elements have the same length).
+    w_dist, w_vol : ndarray, shape (n_points,), [m³]
+        Quadrature weights including the Jacobian l b h / 8 (spec §7).
+    material_code : int
+        0 Neo-Hookean, 1 Mooney–Rivlin, 2 Yeoh.
+    material_params : ndarray, shape (5,), [Pa]
+        ``[mu10, mu01, mu20, mu30, kappa]``.
+    parallel : bool
+        Distribute element blocks over numba threads (identical bits; see module notes).
+
+    Returns
+    -------
+    Q : ndarray, shape (n_nodes, P, 3)
+        Q = Σ_k Λᵏᵀ ∫ P(F) G dV, with the quadrature of the arguments.
+    """
+    args = _validated(E, grads_dist, w_dist, grads_vol, w_vol, material_code, material_params)
+    driver = _evaluate_parallel if parallel else _evaluate_serial
+    Qe, _ = driver(*args, True, BLOCK)
+    return _scatter_add(Qe, args[0].shape[0])
+
+
+def elastic_energy_numba(
+    E: np.ndarray,
+    grads_dist: np.ndarray,
+    w_dist: np.ndarray,
+    grads_vol: np.ndarray,
+    w_vol: np.ndarray,
+    material_code: int,
+    material_params: np.ndarray,
+    *,
+    parallel: bool = False,
+) -> float:
+    """Elastic energy U = Σ_k [Σ_p w_p U_dist(F_p) + Σ_q w_q ½κ(J_q − 1)²] [J] (spec §6, §10).
+
+    Same arguments as `elastic_force_numba`; its force is the exact gradient of this energy.
+    """
+    args = _validated(E, grads_dist, w_dist, grads_vol, w_vol, material_code, material_params)
+    driver = _evaluate_parallel if parallel else _evaluate_serial
+    _, Ue = driver(*args, False, BLOCK)
+    return float(_sum_in_order(Ue))
+
+
+# --- a small independent element for tests and the benchmark ---------------------------
+
+
+def classical_gradients(
+    counts: tuple[int, int, int], length: float, width: float, height: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """∇s_a of the classical element (spec §2.1) at a tensor Gauss rule, with weights (§7).
+
+    Written independently of ``ucm_dynamics.beam.elements``/``quadrature`` so that tests
+    comparing this kernel with the numpy reference compare two separate formulations.
+
+    Parameters
+    ----------
+    counts : (n_x, n_y, n_z)
+        Gauss points per direction, e.g. (5, 3, 3) or (5, 1, 1).
+    length, width, height : float, [m]
+        l, b (y) and h (z).
+
+    Returns
+    -------
+    grads : ndarray, shape (n_x n_y n_z, 8, 3)
+        Rows ordered (r_A, r_x,A, r_y,A, r_z,A, r_B, r_x,B, r_y,B, r_z,B); x varies slowest.
+    weights : ndarray, shape (n_x n_y n_z,), [m³]
+        w_i w_j w_k l b h / 8.
+    """
+    if len(counts) != 3 or any(int(n) != n or n < 1 for n in counts):
+        raise ValueError(f'`counts` must be three positive integers, got {counts!r}')
+    for name, value in (('length', length), ('width', width), ('height', height)):
+        if not np.isfinite(value) or value <= 0.0:
+            raise ValueError(f'`{name}` must be a finite length > 0 [m], got {value!r}')
+    l = float(length)
+    rules = [np.polynomial.legendre.leggauss(int(n)) for n in counts]
+    grads, weights = [], []
+    for qx, wx in zip(*rules[0], strict=True):
+        xi = (qx + 1.0) / 2.0  # shape-function ξ = x/l
+        for qy, wy in zip(*rules[1], strict=True):
+            y = width * qy / 2.0
+            for qz, wz in zip(*rules[2], strict=True):
+                z = height * qz / 2.0
+                grads.append(
+                    [
+                        [(-6.0 * xi + 6.0 * xi**2) / l, 0.0, 0.0],
+                        [1.0 - 4.0 * xi + 3.0 * xi**2, 0.0, 0.0],
+                        [-y / l, 1.0 - xi, 0.0],
+                        [-z / l, 0.0, 1.0 - xi],
+                        [(6.0 * xi - 6.0 * xi**2) / l, 0.0, 0.0],
+                        [-2.0 * xi + 3.0 * xi**2, 0.0, 0.0],
+                        [y / l, xi, 0.0],
+                        [z / l, 0.0, xi],
+                    ]
+                )
+                weights.append(wx * wy * wz * l * width * height / 8.0)
+    return np.array(grads), np.array(weights)
+
+
+def classical_reference_nodes(n_elements: int, length: float) -> np.ndarray:
+    """Undeformed straight beam along +x (spec §9): r = ((i)l, 0, 0), [r_x r_y r_z] = I."""
+    if int(n_elements) != n_elements or n_elements < 1:
+        raise ValueError(f'`n_elements` must be a positive integer, got {n_elements!r}')
+    n_nodes = int(n_elements) + 1
+    E = np.zeros((n_nodes, 4, 3))
+    E[:, 0, 0] = np.arange(n_nodes) * length / n_elements
+    E[:, 1:, :] = np.eye(3)
+    return E
