@@ -86,7 +86,9 @@ PUBLISHER = textwrap.dedent(
         print('stop answered', future.result().success, flush=True)
     else:
         print('ready for signal', flush=True)
-        time.sleep(30)
+        deadline = time.monotonic() + 30
+        while rclpy.ok() and time.monotonic() < deadline:  # until the test terminates us
+            time.sleep(0.05)
     node.destroy_node()
     rclpy.try_shutdown()
     """
