@@ -21,7 +21,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from ucm_bringup.mcap_io import read_channels, read_metadata, read_run
+from ucm_bringup.mcap_io import RunWriter, read_channels, read_metadata, read_run
 from ucm_msgs_py import codecs
 
 pytestmark = pytest.mark.ros
@@ -163,9 +163,9 @@ def check_recording(out: Path, ticks: int, rec_out: str) -> None:
     assert re.search(rf'wrote {total} messages', rec_out), rec_out
     run = read_run(out, topics=['/lattice/state', '/lattice/control', '/gyros/state'])
     base = np.linspace(-1.0, 1.0, 101)
-    for k, (_, msg) in enumerate(run.topics['/lattice/state']):
+    for k, (log_ns, msg) in enumerate(run.topics['/lattice/state']):
         stamp, q, v, _ = codecs.state_from_msg(msg)
-        assert stamp == k * DT_NS
+        assert log_ns == stamp == k * DT_NS
         np.testing.assert_array_equal(q, base * k)
         np.testing.assert_array_equal(v, base * k + 0.5)
     for k, (_, msg) in enumerate(run.topics['/lattice/control']):
@@ -214,3 +214,41 @@ def test_recorder_rejects_a_bad_record_period(tmp_path):
         "got 'lattice/state:-1'"
     ]
     assert not out.exists() and not os.path.exists(str(out) + '.part')
+
+
+def test_replay_into_the_recorder_reproduces_the_recording(tmp_path):
+    source = tmp_path / 'source.mcap'
+    rng = np.random.default_rng(3)
+    names = [f'q{i}' for i in range(5)]
+    states = []
+    with RunWriter(source) as w:
+        for k in range(300):
+            t = k * DT_NS
+            q, v = rng.standard_normal(5), rng.standard_normal(5)
+            states.append((t, q, v))
+            w.write('/clock', codecs.clock_msg(t), t)
+            w.write('/lattice/state', codecs.state_msg(names, q, v, None, t), t)
+    copy = tmp_path / 'copy.mcap'
+    recorder = start_recorder(copy)
+    try:
+        replay = subprocess.run(
+            [PY, '-m', 'ucm_bringup.replay', str(source), '--rate', '0', '--wait-for-subscribers'],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert replay.returncode == 0, replay.stderr
+        assert 'published 600 messages' in replay.stdout
+        recorder.send_signal(signal.SIGINT)
+        rec_out, _ = recorder.communicate(timeout=60)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+            recorder.wait()
+    assert recorder.returncode == 0, rec_out
+    run = read_run(copy)
+    assert len(run.topics['/clock']) == 300
+    replayed = [codecs.state_from_msg(m) for _, m in run.topics['/lattice/state']]
+    assert len(replayed) == 300
+    for (t, q, v), (t2, q2, v2, _) in zip(states, replayed, strict=True):
+        assert t2 == t and q2.tobytes() == q.tobytes() and v2.tobytes() == v.tobytes()
+    # log_time is the header stamp (default `log_time:=stamp`), as in the source recording.
+    assert [log for log, _ in run.topics['/lattice/state']] == [t for t, _, _ in states]

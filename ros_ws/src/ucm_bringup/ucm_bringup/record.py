@@ -21,11 +21,16 @@ Parameters (ROS; also ``--params-file``):
 How it records: subscriptions are ``raw=True`` (the CDR bytes go to the file without being
 deserialized); types come from the ucm topic conventions (`ucm_msgs_py.topics`) or from the
 graph; the subscription QoS is the ucm profile of the topic (reliable, deep history) or, for
-other topics, adapted to the publishers' offers as rosbag2 does. ``log_time`` is the receive
-time on this node's clock, i.e. sim time under ``use_sim_time`` (what rosbag2 does), and
-``publish_time`` the header stamp (sim time) of stamped types, else the receive time. (rosbag2
-writes the DDS source timestamp there; the EventsExecutor of this rclpy cannot deliver
-message info, and a stamp in the same time base as ``log_time`` is more useful anyway.)
+other topics, adapted to the publishers' offers as rosbag2 does.
+
+Times (parameter ``log_time``): with ``stamp`` (default) ``log_time`` is the header stamp of
+stamped types (sim time of the sample, as the embedded run writes it) and ``publish_time``
+the receive time on this node's clock (sim time under ``use_sim_time``), so a recording of a
+lockstep run is deterministic and receive lag stays visible. With ``receive`` the two are
+swapped, as rosbag2 does (log = receive, publish = send). Why not receive time by default: a
+recorder that lags the loop reads a sim clock that has already moved on (rclpy's time source
+keeps only the latest /clock); replaying 300 ticks of 1 ms as fast as possible gave receive
+times up to 63 ms ahead of the stamps. Unstamped types always log the receive time.
 
 Stopping: SIGINT, SIGTERM or a call of the ``/ucm/record/stop`` service (std_srvs/Trigger)
 set a flag; the node keeps receiving until no message arrived for ``drain_timeout``, then
@@ -142,6 +147,12 @@ class Recorder(Node):
         discovery_period = self._declare(
             'discovery_period', 0.2, 'how often to look for new topics in the graph [s]'
         )
+        log_time = self._declare(
+            'log_time', 'stamp', "MCAP log_time: 'stamp' (header stamp) or 'receive' time"
+        )
+        if log_time not in ('stamp', 'receive'):
+            raise ValueError(f"`log_time` must be 'stamp' or 'receive', got {log_time!r}")
+        self.log_by_stamp = log_time == 'stamp'
         progress = self._declare(
             'progress_topics',
             [''],
@@ -163,7 +174,7 @@ class Recorder(Node):
                 'node': self.get_fully_qualified_name(),
                 'topics': json.dumps(self.topics),
                 'record_periods': json.dumps({t: p / _NS for t, p in self.periods.items()}),
-                'log_time': 'receive time on the recorder clock (sim time if use_sim_time)',
+                'log_time': log_time,
                 'use_sim_time': str(self.get_parameter('use_sim_time').value),
             },
         )
@@ -220,6 +231,7 @@ class Recorder(Node):
         stamped = type_name in codecs.STAMP_FIRST_TYPES
         stamp_of = codecs.stamp_from_cdr
         reports_progress = stamped and topic in self.progress_topics
+        by_stamp = self.log_by_stamp
 
         def callback(data: bytes) -> None:
             now_ns = clock.now().nanoseconds
@@ -230,7 +242,10 @@ class Recorder(Node):
                 self._report_progress(topic, stamp_ns)
             if decimator is not None and not decimator.keep(stamp_ns):
                 return
-            write(topic, type_name, data, now_ns, stamp_ns)
+            if by_stamp:
+                write(topic, type_name, data, stamp_ns, now_ns)
+            else:
+                write(topic, type_name, data, now_ns, stamp_ns)
 
         return callback
 

@@ -1,0 +1,155 @@
+"""Replay a recording: republish its messages, with /clock, at a chosen rate.
+
+Usage::
+
+    python -m ucm_bringup.replay RUN.mcap [--rate R] [--topics T ...] [--wait-for-subscribers]
+
+Messages are published in log-time order as the recorded CDR bytes (no deserialization),
+each topic with the QoS its publishers offered (``offered_qos_profiles`` of the channel;
+ucm conventions if absent). Sim time: if the recording has ``/clock``, its messages are
+republished as recorded; otherwise a ``/clock`` message with the log time is published
+before the first message of each new log time. Listeners run with ``use_sim_time: true``.
+
+``--rate R`` plays R seconds of recorded time per wall second (``0``: as fast as
+possible). ``--wait-for-subscribers`` waits (up to 30 s) until every publisher has a
+subscriber before the first message, so that a recorder started alongside misses nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock
+
+from ucm_bringup.mcap_io import iter_raw, read_channels
+from ucm_msgs_py import codecs, schemas, topics
+from ucm_msgs_py import qos as ucm_qos
+
+_WAIT_FOR_SUBSCRIBERS_S = 30.0
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog='ucm replay', description=__doc__.splitlines()[0])
+    parser.add_argument('recording', help='MCAP file written by ucm (or any rosbag2 MCAP)')
+    parser.add_argument(
+        '--rate', type=float, default=1.0, help='recorded seconds per wall second; 0 = no pacing'
+    )
+    parser.add_argument('--topics', nargs='+', help='replay only these topics')
+    parser.add_argument(
+        '--wait-for-subscribers',
+        action='store_true',
+        help='wait until every publisher is matched before the first message',
+    )
+    args = parser.parse_args(argv)
+    if not args.rate >= 0 or args.rate == float('inf'):
+        parser.error(f'`--rate` must be a finite number >= 0, got {args.rate}')
+    return args
+
+
+def _qos(topic: str, metadata: dict[str, str]):
+    offered = ucm_qos.qos_from_rosbag2_yaml(metadata.get('offered_qos_profiles', ''))
+    return offered[0] if offered else (ucm_qos.qos_for_topic(topic) or ucm_qos.STATE_QOS)
+
+
+class Replayer(Node):
+    """Publishers for the recorded topics, plus /clock."""
+
+    def __init__(self, channels, wanted: list[str] | None):
+        super().__init__('ucm_replay')
+        self.publishers_by_topic = {}
+        for topic, info in channels.items():
+            if wanted and topic not in wanted:
+                continue
+            cls = schemas.message_class(info.type_name)
+            self.publishers_by_topic[topic] = self.create_publisher(
+                cls, topic, _qos(topic, info.metadata)
+            )
+        self.has_clock = topics.CLOCK in self.publishers_by_topic
+        if not self.has_clock:
+            self.clock_pub = self.create_publisher(Clock, topics.CLOCK, ucm_qos.CLOCK_QOS)
+
+    def wait_for_delivery(self, timeout_s: float) -> None:
+        """Block until reliable subscribers acknowledged everything (or `timeout_s`)."""
+        pubs = list(self.publishers_by_topic.values())
+        if not self.has_clock:
+            pubs.append(self.clock_pub)
+        for pub in pubs:
+            if pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+                pub.wait_for_all_acked(Duration(seconds=timeout_s))
+
+    def wait_for_subscribers(self, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if all(p.get_subscription_count() > 0 for p in self.publishers_by_topic.values()):
+                return True
+            time.sleep(0.02)
+        return False
+
+
+def replay(node: Replayer, path: str, rate: float, stop: list[bool]) -> int:
+    """Publish the recording; return the number of messages published."""
+    count = 0
+    last_clock = -1
+    wall0 = time.monotonic()
+    t0 = None
+    for topic, _type, log_ns, _pub_ns, data in iter_raw(path, list(node.publishers_by_topic)):
+        if stop[0]:
+            break
+        if t0 is None:
+            t0 = log_ns
+        if rate > 0:
+            delay = wall0 + (log_ns - t0) / 1e9 / rate - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        if not node.has_clock and log_ns > last_clock:
+            node.clock_pub.publish(codecs.clock_msg(log_ns))
+            last_clock = log_ns
+        node.publishers_by_topic[topic].publish(data)
+        count += 1
+    return count
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv if argv is None else argv
+    args = parse_args(remove_ros_args(argv)[1:])
+    try:
+        channels = read_channels(args.recording)
+    except (OSError, ValueError) as exc:
+        print(f'ucm replay: cannot read {args.recording}: {exc}', file=sys.stderr)
+        return 2
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = [False]
+
+    def on_signal(signum, frame):
+        stop[0] = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    node = Replayer(channels, args.topics)
+    code = 0
+    try:
+        if args.wait_for_subscribers and not node.wait_for_subscribers(_WAIT_FOR_SUBSCRIBERS_S):
+            print('ucm replay: not every topic has a subscriber; replaying anyway', flush=True)
+        count = replay(node, args.recording, args.rate, stop)
+        node.wait_for_delivery(_WAIT_FOR_SUBSCRIBERS_S)
+        print(f'ucm replay: published {count} messages from {args.recording}', flush=True)
+    except (OSError, ValueError) as exc:
+        print(f'ucm replay: {exc}', file=sys.stderr)
+        code = 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
