@@ -333,6 +333,13 @@ def _evaluate_serial(E, G_d, w_d, G_v, w_v, code, params, fused, with_force, wid
     return Qe, Ue
 
 
+@numba.njit(**_JIT)
+def _force_serial(E, G_d, w_d, G_v, w_v, code, params, fused, width):
+    """Serial force with the scatter-add in the same compiled call (one dispatch per step)."""
+    Qe, _ = _evaluate_serial(E, G_d, w_d, G_v, w_v, code, params, fused, True, width)
+    return _scatter_add(Qe, E.shape[0])
+
+
 # Not cached: numba cannot cache this parallel function; it compiles on first use only.
 @numba.njit(parallel=True, fastmath=False, nogil=True, error_model='numpy')
 def _evaluate_parallel(E, G_d, w_d, G_v, w_v, code, params, fused, with_force, width):
@@ -440,9 +447,10 @@ def elastic_force_numba(
         Q = Σ_k Λᵏᵀ ∫ P(F) G dV, with the quadrature of the arguments.
     """
     args = _validated(E, grads_dist, w_dist, grads_vol, w_vol, material_code, material_params)
-    driver = _evaluate_parallel if parallel else _evaluate_serial
-    Qe, _ = driver(*args, True, BLOCK)
-    return _scatter_add(Qe, args[0].shape[0])
+    if parallel:
+        Qe, _ = _evaluate_parallel(*args, True, BLOCK)
+        return _scatter_add(Qe, args[0].shape[0])
+    return _force_serial(*args, BLOCK)
 
 
 def elastic_energy_numba(

@@ -1,0 +1,383 @@
+"""Benchmark of the hyperelastic ANCF beam: compiled vs plain numpy, in the same run.
+
+Usage: ``scripts/bench beam [--quick] [--json] [--elements 8 30 90] [--parallel]``.
+
+What it measures (issue 4, spec §15):
+
+1. Verlet steps per second of the real model (``BeamModel``, classical element, selective
+   reduced integration, fully clamped, Neo-Hookean): each step is one elastic force
+   evaluation plus the reduced-coordinate solve with the factorised constant mass matrix,
+   driven by ``ucm_dynamics.integrators.integrate``. Both backends (``'numpy'``,
+   ``'numba'``) are measured alternately, best of several repeats, and their ratio printed.
+2. The time of one force evaluation alone, the floating-point operations it executes
+   (counted analytically per quadrature point, see `flops_per_point`) and the resulting
+   GFLOP/s as a fraction of the machine's peak (theoretical, from /proc/cpuinfo, and a
+   measured single-thread numpy matmul in a subprocess).
+3. The thesis anchor: 0.5 s of the 8-element beam with Verlet at Δt = 3.3e-6 s
+   (151 515 steps) with the compiled backend, next to the MATLAB 3 h 10 min (11 400 s).
+
+The machine is shared: the table reports wall-clock rates (what a user sees) and CPU-time
+rates (less sensitive to other jobs), and the load average when the run started.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+import platform
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from ucm_dynamics.beam import BeamModel, elastic_numba
+from ucm_dynamics.beam.simulation import simulate
+from ucm_dynamics.integrators import integrate
+
+THESIS_SECONDS = 3 * 3600 + 10 * 60  # MATLAB, 8 elements, Verlet, 0.5 s (spec §13)
+THESIS_DT = 3.3e-6
+THESIS_DURATION = 0.5
+# Stable Verlet steps (spec §15 limits 3.39e-6, 2.74e-6, 1.17e-6 s for 8, 30, 90 elements).
+STABLE_DT = {8: 3.3e-6, 30: 2.6e-6, 60: 1.6e-6, 90: 1.1e-6}
+ISSUE_NUMPY_TARGETS = {8: 8.7e3, 30: 5.3e3}  # steps/s of a careful numpy code (issue 4)
+
+
+# --- floating-point operation count ---------------------------------------------------
+
+
+def flops_per_point(nnz: int, kind: str, material: str) -> int:
+    """Floating-point operations the compiled kernel executes at one element point.
+
+    Counted from ``elastic_numba`` (a multiply-add is 2, a division 1):
+
+    - F assembly: F_:,j += ∇s_a,j e_a for each nonzero ∇s_a,j: 3 multiply-adds → 6 nnz;
+    - cofactor (9 × 3), J (5), I1 (17): 49;
+    - J^{−1/3} (distortional points only): Horner 6 + three Newton steps 6 each: 24;
+    - stress and energy: Neo-Hookean/Yeoh 61 (coefficients 34, w P = a_F F + a_cof cof F
+      27), Mooney–Rivlin 170 (C, tr C², I2, coefficients, and F C in each of the 9 terms),
+      volumetric 17;
+    - contraction Q_a += Σ_j (w P)_:,j ∇s_a,j: again 6 nnz.
+    """
+    stress = {'dist': {'mooney_rivlin': 170}.get(material, 61), 'vol': 17}[kind]
+    root = 24 if kind == 'dist' else 0
+    return 6 * nnz + 49 + root + stress + 6 * nnz
+
+
+def flops_per_force(model: BeamModel) -> tuple[int, int]:
+    """(executed, dense-equivalent) operations of one force evaluation of ``model``.
+
+    Dense-equivalent counts every ∇s_a,j entry, zero or not (2 · 9 · 2P per assembly and
+    per contraction), as a kernel that ignores the sparsity of the shape functions would.
+    """
+    material = model.params.material.model
+    n_el = model.params.n_elements
+    two_p = model.grads_dist.shape[1]
+    executed = dense = 0
+    for grads, kind in ((model.grads_dist, 'dist'), (model.grads_vol, 'vol')):
+        for G in grads:
+            nnz = int(np.count_nonzero(G))
+            executed += flops_per_point(nnz, kind, material)
+            dense += flops_per_point(3 * two_p, kind, material)
+    scatter = 3 * two_p  # one add per entry of the element force
+    return n_el * (executed + scatter), n_el * (dense + scatter)
+
+
+# --- machine peak ------------------------------------------------------------------------
+
+
+def theoretical_peak() -> dict:
+    """Double-precision peak of one core from /proc/cpuinfo flags and clock.
+
+    Assumes two FMA units per core (Xeon Sapphire Rapids and most server cores since
+    Skylake-SP): flops/cycle = 2 units × 2 (FMA) × vector width in doubles.
+    """
+    info = Path('/proc/cpuinfo').read_text() if Path('/proc/cpuinfo').exists() else ''
+    flags = set()
+    mhz = None
+    model_name = platform.processor() or 'unknown'
+    for line in info.splitlines():
+        key, _, value = line.partition(':')
+        key = key.strip()
+        if key == 'flags' and not flags:
+            flags = set(value.split())
+        elif key == 'cpu MHz' and mhz is None:
+            mhz = float(value)
+        elif key == 'model name':
+            model_name = value.strip()
+    width = 8 if 'avx512f' in flags else 4 if 'avx2' in flags else 2
+    fma = 2 if 'fma' in flags else 1
+    per_cycle = 2 * fma * width
+    ghz = (mhz or 0.0) / 1e3
+    return {
+        'cpu': model_name,
+        'cores': os.cpu_count(),
+        'ghz': ghz,
+        'simd_doubles': width,
+        'flops_per_cycle_per_core': per_cycle,
+        'peak_gflops_per_core': per_cycle * ghz,
+        # What LLVM emits here: 256-bit vectors (it prefers them on AVX-512 parts).
+        'peak_gflops_per_core_avx2': 2 * fma * min(width, 4) * ghz,
+    }
+
+
+_MATMUL_SNIPPET = """
+import time, numpy as np
+n = {n}
+a = np.random.default_rng(0).standard_normal((n, n)); b = a.copy(); a @ b
+best = 1e9
+for _ in range({repeats}):
+    t = time.perf_counter(); a @ b; best = min(best, time.perf_counter() - t)
+print(2 * n**3 / best / 1e9)
+"""
+
+
+def measured_matmul_gflops(quick: bool) -> float | None:
+    """Single-thread numpy (OpenBLAS) dgemm GFLOP/s, measured in a subprocess."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS='1', OMP_NUM_THREADS='1', MKL_NUM_THREADS='1')
+    code = _MATMUL_SNIPPET.format(n=600 if quick else 1200, repeats=3 if quick else 5)
+    try:
+        out = subprocess.run(
+            [sys.executable, '-c', code], env=env, capture_output=True, text=True, timeout=120
+        )
+        return float(out.stdout.strip())
+    except (subprocess.SubprocessError, ValueError):
+        return None
+
+
+# --- timings -------------------------------------------------------------------------
+
+
+def _model(n_elements: int, backend: str) -> BeamModel:
+    return BeamModel.from_params(
+        element='classical',
+        n_elements=n_elements,
+        integration='sri',
+        clamp='full',
+        backend=backend,
+    )
+
+
+def _verlet_run(model: BeamModel, steps: int, dt: float, q0, v0) -> tuple[float, float]:
+    """(wall, cpu) seconds of ``steps`` Verlet steps through the shared integrator."""
+
+    def accel(t, q, v):
+        return model.accel(t, q, v)
+
+    wall, cpu = time.perf_counter(), time.process_time()
+    trajectory = integrate(accel, (0.0, steps * dt), q0, v0, method='verlet', dt=dt)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    if trajectory.nsteps != steps or not np.all(np.isfinite(trajectory.q[-1])):
+        raise RuntimeError(f'bench run went wrong: {trajectory.nsteps} steps, finite end state?')
+    return wall, cpu
+
+
+def _force_time(model: BeamModel, E: np.ndarray, calls: int) -> tuple[float, float]:
+    """(wall, cpu) seconds per elastic force evaluation (kernel call alone)."""
+    args = (
+        model.grads_dist,
+        model.w_dist,
+        model.grads_vol,
+        model.w_vol,
+        model.material_code,
+        model.material_params,
+    )
+    model.kernel(E, *args)
+    wall, cpu = time.perf_counter(), time.process_time()
+    for _ in range(calls):
+        model.kernel(E, *args)
+    return (time.perf_counter() - wall) / calls, (time.process_time() - cpu) / calls
+
+
+def _parallel_force_time(model: BeamModel, E: np.ndarray, calls: int) -> tuple[float, float]:
+    args = (
+        model.grads_dist,
+        model.w_dist,
+        model.grads_vol,
+        model.w_vol,
+        model.material_code,
+        model.material_params,
+    )
+    elastic_numba.elastic_force_numba(E, *args, parallel=True)
+    wall, cpu = time.perf_counter(), time.process_time()
+    for _ in range(calls):
+        elastic_numba.elastic_force_numba(E, *args, parallel=True)
+    return (time.perf_counter() - wall) / calls, (time.process_time() - cpu) / calls
+
+
+def bench_size(n_elements: int, steps: int, repeats: int, parallel: bool) -> dict:
+    """Steps/s of both backends and the force-evaluation breakdown for one beam size."""
+    dt = STABLE_DT.get(n_elements, 1.0e-6)
+    models = {backend: _model(n_elements, backend) for backend in ('numpy', 'numba')}
+    q0, v0 = models['numpy'].initial_state()
+    # Warm-up (compilation or cache load) and a realistic, already bent state for timing.
+    warm = integrate(
+        lambda t, q, v: models['numba'].accel(t, q, v),
+        (0.0, 2000 * dt),
+        q0,
+        v0,
+        method='verlet',
+        dt=dt,
+    )
+    q_bent, v_bent = warm.q[-1], warm.v[-1]
+    _verlet_run(models['numpy'], 10, dt, q_bent, v_bent)
+    best = {b: [np.inf, np.inf] for b in models}
+    for _ in range(repeats):
+        for backend, model in models.items():  # alternate, so load changes hit both
+            wall, cpu = _verlet_run(model, steps, dt, q_bent, v_bent)
+            best[backend] = [min(best[backend][0], wall), min(best[backend][1], cpu)]
+    E = models['numba'].nodes(q_bent)
+    calls = max(50, steps // 2)
+    force = {
+        b: _force_time(m, E, calls if b == 'numba' else calls // 4) for b, m in models.items()
+    }
+    executed, dense = flops_per_force(models['numba'])
+    result = {
+        'n_elements': n_elements,
+        'n_free': models['numba'].n_free,
+        'dt': dt,
+        'steps': steps,
+        'steps_per_s': {b: steps / best[b][0] for b in models},
+        'steps_per_s_cpu': {b: steps / best[b][1] for b in models},
+        'force_us': {b: 1e6 * force[b][0] for b in models},
+        'force_us_cpu': {b: 1e6 * force[b][1] for b in models},
+        'flops_per_force': executed,
+        'flops_per_force_dense': dense,
+    }
+    result['ratio'] = result['steps_per_s']['numba'] / result['steps_per_s']['numpy']
+    result['ratio_cpu'] = result['steps_per_s_cpu']['numba'] / result['steps_per_s_cpu']['numpy']
+    result['kernel_gflops_cpu'] = executed / (force['numba'][1] * 1e9)
+    if parallel:
+        wall, cpu = _parallel_force_time(models['numba'], E, calls)
+        result['parallel_force_us'] = 1e6 * wall
+        result['parallel_force_us_cpu'] = 1e6 * cpu
+    return result
+
+
+def thesis_run(quick: bool) -> dict:
+    """The 0.5 s, 8-element Verlet run (Δt = 3.3e-6 s) with the compiled backend."""
+    model = _model(8, 'numba')
+    duration = 0.05 if quick else THESIS_DURATION
+    simulate(model, 20 * THESIS_DT, THESIS_DT, check_step=None)  # compile / load cache
+    wall, cpu = time.perf_counter(), time.process_time()
+    trajectory = simulate(model, duration, THESIS_DT, check_step=None)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    tip_z = trajectory.q[-1][model.free_index(8, '1', 2)]
+    scale = THESIS_DURATION / duration
+    return {
+        'duration': duration,
+        'steps': int(trajectory.nsteps),
+        'wall_s': wall,
+        'cpu_s': cpu,
+        'wall_s_for_0.5s': wall * scale,
+        'extrapolated': quick,
+        'tip_z_end': float(tip_z),
+        'thesis_s': THESIS_SECONDS,
+        'speedup_vs_thesis': THESIS_SECONDS / (wall * scale),
+    }
+
+
+# --- report -------------------------------------------------------------------------------
+
+
+def _table(results: list[dict], run: dict | None, peak: dict, matmul: float | None, load):
+    lines = [
+        'ucm beam benchmark: classical ANCF, SRI (5x3x3 + 5x1x1), fully clamped, Neo-Hookean,',
+        'Störmer–Verlet via ucm_dynamics.integrators (1 force + 1 mass solve per step).',
+        f'load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} '
+        f'on {peak["cores"]} cores (shared machine: wall rates vary; CPU-time rates in [])',
+        '',
+        f'{"elements":>8} {"n_f":>5} {"numpy steps/s":>20} {"numba steps/s":>20} '
+        f'{"ratio":>12} {"force numpy":>12} {"force numba":>12}',
+    ]
+    for r in results:
+        sp, sc = r['steps_per_s'], r['steps_per_s_cpu']
+        lines.append(
+            f'{r["n_elements"]:>8} {r["n_free"]:>5} '
+            f'{sp["numpy"]:>9.0f} [{sc["numpy"]:>8.0f}] {sp["numba"]:>9.0f} [{sc["numba"]:>8.0f}] '
+            f'{r["ratio"]:>5.1f}x [{r["ratio_cpu"]:>4.1f}x] '
+            f'{r["force_us"]["numpy"]:>9.1f} us {r["force_us"]["numba"]:>9.1f} us'
+        )
+    targets = ', '.join(f'{n} el {v / 1e3:.1f}k' for n, v in ISSUE_NUMPY_TARGETS.items())
+    lines.append(f'(issue 4: careful plain numpy ~ {targets} steps/s; aim 30 el >= 15k)')
+    if any('parallel_force_us' in r for r in results):
+        lines.append('')
+        lines.append('parallel=True kernel (prange over element blocks, same bits):')
+        for r in results:
+            lines.append(
+                f'  {r["n_elements"]:>3} el: {r["parallel_force_us"]:.1f} us wall '
+                f'[{r["parallel_force_us_cpu"]:.1f} us CPU, all threads] vs serial '
+                f'{r["force_us"]["numba"]:.1f} us'
+            )
+    lines += ['', 'floating-point work of one force evaluation (compiled kernel, counted):']
+    for r in results:
+        lines.append(
+            f'  {r["n_elements"]:>3} el: {r["flops_per_force"] / 1e3:.0f} kflop executed '
+            f'({r["flops_per_force_dense"] / 1e3:.0f} kflop dense-equivalent), '
+            f'{r["flops_per_force"] / r["n_elements"] / 1e3:.1f} kflop/element; '
+            f'{r["kernel_gflops_cpu"]:.1f} GFLOP/s = '
+            f'{100 * r["kernel_gflops_cpu"] / peak["peak_gflops_per_core"]:.0f}% of the '
+            f'AVX-512 core peak, '
+            f'{100 * r["kernel_gflops_cpu"] / peak["peak_gflops_per_core_avx2"]:.0f}% of AVX2'
+        )
+    lines.append(
+        f'  peak (theoretical, /proc/cpuinfo: {peak["cpu"]}, {peak["ghz"]:.2f} GHz, '
+        f'{peak["simd_doubles"]} doubles/vector, 2 FMA units assumed): '
+        f'{peak["peak_gflops_per_core"]:.1f} GFLOP/s per core '
+        f'({peak["peak_gflops_per_core_avx2"]:.1f} with the 256-bit vectors LLVM emits)'
+    )
+    if matmul is not None:
+        lines.append(f'  measured: single-thread numpy dgemm {matmul:.1f} GFLOP/s')
+    if run is not None:
+        how = 'extrapolated from a 0.05 s run' if run['extrapolated'] else 'measured'
+        lines += [
+            '',
+            f'thesis anchor: 8 elements, 0.5 s, Verlet dt = {THESIS_DT:g} s '
+            f'({run["steps"] if not run["extrapolated"] else 151516} steps):',
+            f'  numba: {run["wall_s_for_0.5s"]:.1f} s wall ({how}); MATLAB (thesis): '
+            f'{run["thesis_s"]} s = 3 h 10 min -> {run["speedup_vs_thesis"]:.0f}x faster; '
+            f'tip z at end {run["tip_z_end"]:.4f} m',
+        ]
+    return '\n'.join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='short smoke run (a few s)')
+    parser.add_argument('--json', action='store_true', help='print the results as JSON')
+    parser.add_argument(
+        '--elements', type=int, nargs='+', default=None, help='beam sizes (default 8 30 90)'
+    )
+    parser.add_argument(
+        '--parallel', action='store_true', help='also time the parallel=True kernel'
+    )
+    parser.add_argument('--no-thesis-run', action='store_true', help='skip the 0.5 s run')
+    args = parser.parse_args(argv)
+    sizes = args.elements or ([8, 30] if args.quick else [8, 30, 90])
+    if any(n < 1 or n > 1000 for n in sizes):
+        parser.error('`--elements` must be integers in 1..1000')
+    steps, repeats = (300, 2) if args.quick else (3000, 5)
+    load = os.getloadavg()
+    results = [bench_size(n, steps, repeats, args.parallel) for n in sizes]
+    run = None if args.no_thesis_run else thesis_run(args.quick)
+    peak = theoretical_peak()
+    matmul = measured_matmul_gflops(args.quick)
+    if args.json:
+        payload = {
+            'load_average': load,
+            'sizes': results,
+            'thesis_run': run,
+            'peak': peak,
+            'matmul_gflops_single_thread': matmul,
+            'numba_block': elastic_numba.BLOCK,
+        }
+        print(json.dumps(payload, indent=2))
+    else:
+        print(_table(results, run, peak, matmul, load))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
