@@ -49,6 +49,8 @@ import time
 
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
+from rclpy.clock import Clock as RclpyClock
+from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -153,6 +155,9 @@ class Recorder(Node):
         if log_time not in ('stamp', 'receive'):
             raise ValueError(f"`log_time` must be 'stamp' or 'receive', got {log_time!r}")
         self.log_by_stamp = log_time == 'stamp'
+        progress_period = self._declare(
+            'progress_period', 0.01, 'wall period of /ucm/record/progress reports [s]'
+        )
         progress = self._declare(
             'progress_topics',
             [''],
@@ -190,15 +195,23 @@ class Recorder(Node):
         ]
         self.latest_stamp: dict[str, int] = {}
         self.progress_ns = -1
+        self.published_progress_ns = -1
         self.progress_pub = self.create_publisher(
             Clock, topics.RECORD_PROGRESS, ucm_qos.BARRIER_QOS
+        )
+        # Progress goes out on a wall timer, not per message: one report per tick would cost
+        # the recorder a publish and every listener a callback per tick.
+        # Both timers run on the steady clock: sim time may be paused or not started yet.
+        steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
+        self.progress_timer = self.create_timer(
+            progress_period, self._publish_progress, clock=steady
         )
         self.create_service(Trigger, topics.RECORD_STOP_SERVICE, self._stop_callback)
         for topic in self.topics:
             type_name = topics.type_for_topic(topic)
             if type_name is not None:
                 self._subscribe(topic, type_name, ucm_qos.qos_for_topic(topic))
-        self.discovery_timer = self.create_timer(discovery_period, self._discover)
+        self.discovery_timer = self.create_timer(discovery_period, self._discover, clock=steady)
 
     def _declare(self, name, default, description):
         value = self.declare_parameter(
@@ -254,10 +267,12 @@ class Recorder(Node):
         latest[topic] = stamp_ns
         if len(latest) < len(self.progress_topics):
             return
-        progress = min(latest.values())
-        if progress > self.progress_ns:
-            self.progress_ns = progress
-            self.progress_pub.publish(codecs.clock_msg(progress))
+        self.progress_ns = min(latest.values())
+
+    def _publish_progress(self) -> None:
+        if self.progress_ns > self.published_progress_ns:
+            self.published_progress_ns = self.progress_ns
+            self.progress_pub.publish(codecs.clock_msg(self.progress_ns))
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
