@@ -174,8 +174,8 @@ def _verlet_run(model: BeamModel, steps: int, dt: float, q0, v0) -> tuple[float,
     return wall, cpu
 
 
-def _force_time(model: BeamModel, E: np.ndarray, calls: int) -> tuple[float, float]:
-    """(wall, cpu) seconds per elastic force evaluation (kernel call alone)."""
+def _force_time(model: BeamModel, E: np.ndarray, calls: int, repeats: int) -> tuple[float, float]:
+    """(wall, cpu) seconds per elastic force evaluation (kernel call alone), best block."""
     args = (
         model.grads_dist,
         model.w_dist,
@@ -185,10 +185,14 @@ def _force_time(model: BeamModel, E: np.ndarray, calls: int) -> tuple[float, flo
         model.material_params,
     )
     model.kernel(E, *args)
-    wall, cpu = time.perf_counter(), time.process_time()
-    for _ in range(calls):
-        model.kernel(E, *args)
-    return (time.perf_counter() - wall) / calls, (time.process_time() - cpu) / calls
+    best_wall = best_cpu = np.inf
+    for _ in range(repeats):
+        wall, cpu = time.perf_counter(), time.process_time()
+        for _ in range(calls):
+            model.kernel(E, *args)
+        best_wall = min(best_wall, (time.perf_counter() - wall) / calls)
+        best_cpu = min(best_cpu, (time.process_time() - cpu) / calls)
+    return best_wall, best_cpu
 
 
 def _parallel_force_time(model: BeamModel, E: np.ndarray, calls: int) -> tuple[float, float]:
@@ -229,9 +233,10 @@ def bench_size(n_elements: int, steps: int, repeats: int, parallel: bool) -> dic
             wall, cpu = _verlet_run(model, steps, dt, q_bent, v_bent)
             best[backend] = [min(best[backend][0], wall), min(best[backend][1], cpu)]
     E = models['numba'].nodes(q_bent)
-    calls = max(50, steps // 2)
+    calls = max(50, steps // 3)
     force = {
-        b: _force_time(m, E, calls if b == 'numba' else calls // 4) for b, m in models.items()
+        backend: _force_time(model, E, calls if backend == 'numba' else calls // 4, repeats)
+        for backend, model in models.items()
     }
     executed, dense = flops_per_force(models['numba'])
     result = {
@@ -336,7 +341,8 @@ def _table(results: list[dict], run: dict | None, peak: dict, matmul: float | No
             '',
             f'thesis anchor: 8 elements, 0.5 s, Verlet dt = {THESIS_DT:g} s '
             f'({run["steps"] if not run["extrapolated"] else 151516} steps):',
-            f'  numba: {run["wall_s_for_0.5s"]:.1f} s wall ({how}); MATLAB (thesis): '
+            f'  numba: {run["wall_s_for_0.5s"]:.1f} s wall ({how}; CPU '
+            f'{run["cpu_s"] * THESIS_DURATION / run["duration"]:.1f} s); MATLAB (thesis): '
             f'{run["thesis_s"]} s = 3 h 10 min -> {run["speedup_vs_thesis"]:.0f}x faster; '
             f'tip z at end {run["tip_z_end"]:.4f} m',
         ]
@@ -358,7 +364,9 @@ def main(argv: list[str] | None = None) -> int:
     sizes = args.elements or ([8, 30] if args.quick else [8, 30, 90])
     if any(n < 1 or n > 1000 for n in sizes):
         parser.error('`--elements` must be integers in 1..1000')
-    steps, repeats = (300, 2) if args.quick else (3000, 5)
+    # Many short repeats, best of them: on the shared machine the minimum is the estimate of
+    # the uncontended speed least disturbed by other jobs.
+    steps, repeats = (300, 2) if args.quick else (1500, 9)
     load = os.getloadavg()
     results = [bench_size(n, steps, repeats, args.parallel) for n in sizes]
     run = None if args.no_thesis_run else thesis_run(args.quick)
