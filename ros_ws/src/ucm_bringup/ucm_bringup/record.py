@@ -162,7 +162,7 @@ class Recorder(Node):
             'progress_topics',
             [''],
             'topics whose lowest latest stamp is published on /ucm/record/progress; '
-            'empty = the recorded state and control topics',
+            'empty = every recorded state and control topic',
         )
         if not output:
             raise ValueError('`output` must be set (the MCAP file to write)')
@@ -190,9 +190,9 @@ class Recorder(Node):
         self.subscriptions_by_topic: dict[str, object] = {}
         self.stop_reason: str | None = None
         self.last_receive = time.monotonic()
-        self.progress_topics = [normalise_topic(t) for t in progress] or [
-            t for t in self.topics if t.rsplit('/', 1)[-1] in ('state', 'control')
-        ]
+        # Explicit list, else every recorded state and control topic (added on subscription).
+        self.progress_topics = [normalise_topic(t) for t in progress]
+        self.progress_auto = not self.progress_topics
         self.latest_stamp: dict[str, int] = {}
         self.progress_ns = -1
         self.published_progress_ns = -1
@@ -226,6 +226,8 @@ class Recorder(Node):
         offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
         self.writer.register(topic, full, offers or qos)
         self.received[topic] = 0
+        if self.progress_auto and topic.rsplit('/', 1)[-1] in ('state', 'control'):
+            self.progress_topics.append(topic)
         decimator = self.decimators.get(topic)
         if decimator is not None and full not in codecs.STAMP_FIRST_TYPES:
             self.get_logger().warning(
