@@ -341,3 +341,21 @@ def test_invalid_arguments_name_the_parameter(change, name):
         elastic_force_numba(**args)
     with pytest.raises(ValueError, match=name):
         elastic_energy_numba(**args)
+
+
+def test_each_material_uses_only_its_own_constants():
+    """[mu10, mu01, mu20, mu30, kappa]: NH ignores mu01..mu30, MR mu20, mu30, Yeoh mu01."""
+    rng = np.random.default_rng(43)
+    rules = _rules('sri', 3)
+    E = _deformed(3, rng, 5e-2)
+    clean = {0: [1e6, 0, 0, 0, 1e9], 1: [1e6, 3e5, 0, 0, 1e9], 2: [1e6, 0, 2e5, -1e4, 1e9]}
+    noisy = {0: [1e6, 3e5, 2e5, -1e4, 1e9], 1: [1e6, 3e5, 2e5, -1e4, 1e9]}
+    noisy[2] = [1e6, 3e5, 2e5, -1e4, 1e9]
+    for code in (0, 1, 2):
+        Q = elastic_force_numba(E, *rules, code, np.array(clean[code], dtype=float))
+        Q_noisy = elastic_force_numba(E, *rules, code, np.array(noisy[code], dtype=float))
+        assert np.array_equal(Q, Q_noisy)
+    # ... and the constants a model does use do matter.
+    Q_nh = elastic_force_numba(E, *rules, 0, np.array(clean[0], dtype=float))
+    Q_mr = elastic_force_numba(E, *rules, 1, np.array(clean[1], dtype=float))
+    assert _relative(Q_mr, Q_nh) > 1e-3

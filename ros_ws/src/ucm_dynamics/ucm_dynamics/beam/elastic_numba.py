@@ -58,13 +58,6 @@ BLOCK = 16  # elements per block: 16 beat 8 and 32 on 8/30/90 elements (bench_be
 _F, _COF, _PS, _J, _I1, _Y, _U = 0, 9, 18, 27, 28, 29, 30
 _N_ROWS = 31
 
-# Which of [mu10, mu01, mu20, mu30, kappa] each material uses (spec §6 table).
-_USED_PARAMS = {
-    NEO_HOOKEAN: np.array([1.0, 0.0, 0.0, 0.0, 1.0]),
-    MOONEY_RIVLIN: np.array([1.0, 1.0, 0.0, 0.0, 1.0]),
-    YEOH: np.array([1.0, 0.0, 1.0, 1.0, 1.0]),
-}
-
 _JIT = {'cache': True, 'fastmath': False, 'nogil': True, 'error_model': 'numpy'}
 
 # Cubic Chebyshev interpolant of J^{-1/3} on [0.5, 2] (relative error 5e-3), in powers of J.
@@ -265,6 +258,8 @@ def _element_block(E, k0, nb, G_d, w_d, G_v, w_v, code, params, fused, with_forc
                    Qe, Ue, width):  # fmt: skip
     """Forces Qe[k0 + k] (2P, 3) and energies Ue[k0 + k] of elements k0 … k0 + nb − 1."""
     mu10, mu01, mu20, mu30, kappa = params[0], params[1], params[2], params[3], params[4]
+    if code == NEO_HOOKEAN:  # the constants a model does not use are ignored (spec §6)
+        mu20 = mu30 = 0.0
     kappa_dist = kappa if fused else 0.0
     m = 3 * G_d.shape[1]
     _load_block(E, k0, nb, Eb)
@@ -403,8 +398,6 @@ def _validated(E, grads_dist, w_dist, grads_vol, w_vol, material_code, material_
             f'`material_params` must be [mu10, mu01, mu20, mu30, kappa], shape (5,), '
             f'got {params.shape}'
         )
-    # Constants the model does not use are zeroed, so one formula serves NH and Yeoh.
-    params = params * _USED_PARAMS[int(material_code)]
     gd, wd, gv, wv = arrays
     # A full rule (same points and weights for both terms) is evaluated in one pass.
     fused = gd.shape == gv.shape and np.array_equal(gd, gv) and np.array_equal(wd, wv)
