@@ -157,6 +157,9 @@ def test_exception_inside_with_still_finalises(tmp_path):
 def test_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match='`compression`'):
         RunWriter(tmp_path / 'a.mcap', compression='gzip')
+    with pytest.raises(ValueError, match=r'metadata `m\.seed`'):
+        RunWriter(tmp_path / 'c.mcap', {'m': {'seed': None}})
+    assert list(tmp_path.iterdir()) == []  # bad input leaves no file behind
     with RunWriter(tmp_path / 'b.mcap') as w:
         with pytest.raises(ValueError, match=r'metadata `x\.k`'):
             w.add_metadata('x', {'k': [1, 2]})

@@ -119,6 +119,8 @@ class RunWriter:
             raise ValueError(f'`compression` must be one of {sorted(_COMPRESSION)}')
         if int(chunk_size) < 1024:
             raise ValueError(f'`chunk_size` must be >= 1024 bytes, got {chunk_size}')
+        # Validate the metadata before a file exists, so bad input leaves nothing behind.
+        records = {name: _metadata_strings(name, data) for name, data in (metadata or {}).items()}
         self.path = Path(path)
         if self.path.is_dir():
             raise ValueError(f'`path` {self.path} is a directory')
@@ -140,7 +142,7 @@ class RunWriter:
         self._pending_signal: int | None = None
         self._old_handlers: dict[int, Any] = {}
         atexit.register(self.close)
-        for name, data in (metadata or {}).items():
+        for name, data in records.items():
             self.add_metadata(name, data)
 
     # -- registration -------------------------------------------------------------------
@@ -314,14 +316,18 @@ class RunWriter:
             if self._closed:
                 return
             self._closed = True
+            self._busy = True  # a signal now is deferred until the file is complete
             atexit.unregister(self.close)
-            self._restore_signals()
             self._writer.add_metadata('rosbag2', {'serialized_metadata': self.rosbag2_metadata()})
             self._writer.finish()
             self._stream.flush()
             os.fsync(self._stream.fileno())
             self._stream.close()
             os.replace(self.part_path, self.path)
+            self._busy = False
+            self._restore_signals()
+        if self._pending_signal is not None:
+            self._raise_pending()
 
     def __enter__(self) -> RunWriter:
         return self
