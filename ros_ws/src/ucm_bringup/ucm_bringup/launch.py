@@ -1,0 +1,558 @@
+"""Run a scenario as a ROS 2 graph: sim clock, plant, controller, recorder.
+
+`run_graph` is what ``scripts/ucm run SCENARIO --mode lockstep|realtime`` calls. It writes
+one params file (every node reads its own section), then either
+
+- starts each node as its own ``python -m`` process (the venv's python; loopback discovery;
+  the caller's ``ROS_DOMAIN_ID``), prefixes their output (``[plant] ...``), shows progress
+  (sim time, ticks/s) on stderr, and stops them cleanly, or
+- with ``single_process=True`` builds the same node classes on one executor in this process.
+
+Failures propagate: a node that exits on its own, a watchdog verdict of the clock, a graph
+that never becomes ready, or Ctrl-C end the run with a non-zero `RunSummary.exit_code` and a
+one-line `RunSummary.reason` that names the node; the recorder is always stopped with
+SIGINT first, so the MCAP is finalised with everything received up to that point.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+import contextlib
+from dataclasses import dataclass, field
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from typing import Any, TextIO
+
+import yaml
+
+from ucm_msgs_py import topics
+
+EXIT_OK = 0
+EXIT_NODE_FAILED = 1
+EXIT_WATCHDOG = 3
+EXIT_INTERRUPTED = 130
+MODES = ('lockstep', 'realtime')
+
+# plant name -> (module, class, node name); controller law -> (module, class, node name)
+PLANTS = {'lattice': ('ucm_plants.lattice', 'LatticePlant', 'lattice')}
+CONTROLLERS = {'energy': ('ucm_controllers.energy', 'EnergyController', 'energy')}
+CLOCK = ('ucm_plants.sim_clock', 'SimClock', 'sim_clock')
+RECORDER = ('ucm_bringup.record', 'Recorder', 'ucm_recorder')
+
+# Time allowed for the graph to become ready (processes start, import, discover) [s].
+STARTUP_TIMEOUT = 60.0
+# Grace per child on stop (SIGINT, then SIGTERM, then SIGKILL) [s]; the recorder gets more
+# because it drains and finalises the MCAP.
+STOP_GRACE = 5.0
+RECORDER_GRACE = 20.0
+
+
+@dataclass
+class RunSummary:
+    """Outcome of `run_graph`. ``exit_code`` 0 = the run reached its duration."""
+
+    exit_code: int
+    mode: str
+    out: Path | None
+    ticks: int = 0
+    sim_time: float = 0.0
+    wall_s: float = 0.0
+    ticks_per_s: float = 0.0
+    failed: str | None = None
+    reason: str = ''
+    logs: dict[str, list[str]] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.exit_code == EXIT_OK
+
+
+def _nest(flat: dict[str, Any]) -> dict:
+    """``{'a.b': 1}`` -> ``{'a': {'b': 1}}`` (the params-file form of dotted names)."""
+    tree: dict = {}
+    for key, value in flat.items():
+        node = tree
+        parts = key.split('.')
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return tree
+
+
+def graph_parameters(
+    scenario,
+    *,
+    mode: str,
+    out: Path | None,
+    duration: float,
+    control_period: float,
+    real_time_factor: float = 1.0,
+    participant_timeout: float = 5.0,
+    record_periods: dict[str, float] | None = None,
+    recorder_window: int = 50,
+) -> dict[str, dict]:
+    """Node name -> parameters of one run (the content of the params file)."""
+    if mode not in MODES:
+        raise ValueError(f'`mode` must be one of {MODES}, got {mode!r}')
+    if scenario.plant not in PLANTS:
+        raise ValueError(f'`plant` {scenario.plant!r} has no node (known: {tuple(PLANTS)})')
+    plant = scenario.plant
+    plant_node = PLANTS[plant][2]
+    law = scenario.data['control']['law']
+    controller = CONTROLLERS.get(law)
+    flat = scenario.to_ros_params()
+    flat['run.duration'] = float(duration)
+    flat['run.control_period'] = float(control_period)
+    state, control = topics.state_topic(plant), topics.control_topic(plant)
+    wrench, energy = topics.wrench_topic(plant), topics.energy_topic(plant)
+    record = out is not None
+    participants = [f'{plant_node}={state}']
+    if controller is not None:
+        participants.append(f'{controller[2]}={control}')
+    # Subscriptions that must exist before tick 0 (docs/ros_graph.md, "Start").
+    wait = {
+        state: 1 + (controller is not None) + record,
+        control: 2 + record if controller is not None else 0,
+        # plant: its tick subscription + rclpy's time source; controller: time source
+        topics.CLOCK: 2 + (controller is not None) + 2 * record,
+        wrench: int(record),
+        energy: int(record),
+    }
+    params = {
+        CLOCK[2]: {
+            'mode': mode,
+            'period': float(control_period),
+            'duration': float(duration),
+            'participants': participants,
+            'wait_subscribers': [f'{t}={c}' for t, c in wait.items() if c > 0],
+            'real_time_factor': float(real_time_factor),
+            'participant_timeout': float(participant_timeout),
+            'recorder_window': int(recorder_window) if record and mode == 'lockstep' else 0,
+        },
+        plant_node: {
+            'use_sim_time': True,
+            'mode': mode,
+            'controlled': controller is not None,
+            'wait_matched': [f'{t}={wait[t]}' for t in (state, wrench, energy) if wait[t] > 0],
+            **_nest(flat),
+        },
+    }
+    if controller is not None:
+        params[controller[2]] = {
+            'use_sim_time': True,
+            'wait_matched': [f'{control}={wait[control]}'],
+            **_nest(flat),
+        }
+    if record:
+        rec = {
+            'use_sim_time': True,
+            'output': str(out),
+            'topics': [topics.CLOCK, state, control, wrench, energy],
+        }
+        if record_periods:
+            rec['record_periods'] = [f'{t}:{p!r}' for t, p in record_periods.items()]
+        params[RECORDER[2]] = rec
+    return params
+
+
+def write_params_file(params: dict[str, dict], path: Path) -> Path:
+    """Write node name -> parameters as a ROS 2 params file (``ros__parameters``)."""
+    doc = {name: {'ros__parameters': values} for name, values in params.items()}
+    # rcl's parser refuses YAML aliases, so shared lists are written out in full.
+    dumper = type('NoAliasDumper', (yaml.SafeDumper,), {'ignore_aliases': lambda *a: True})
+    path.write_text(
+        yaml.dump(doc, Dumper=dumper, sort_keys=False, default_flow_style=None, width=99)
+    )
+    return path
+
+
+def _node_env(env: dict[str, str] | None) -> dict[str, str]:
+    out = dict(os.environ if env is None else env)
+    out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    out.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    out['PYTHONUNBUFFERED'] = '1'
+    return out
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM if the launcher dies (no orphaned nodes)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+class _Child:
+    """One node process: its output is prefixed and kept (last lines) for the summary."""
+
+    def __init__(self, label: str, module: str, params_file: Path, env, log: TextIO, sink):
+        self.label = label
+        self.lines: deque[str] = deque(maxlen=40)
+        self.log = log
+        self.sink = sink
+        cmd = [sys.executable, '-m', module, '--ros-args', '--params-file', str(params_file)]
+        self.proc = subprocess.Popen(
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=env,
+            text=True,
+            bufsize=1,
+            process_group=0,  # Ctrl-C reaches the launcher only; it stops children in order
+            preexec_fn=_die_with_parent,
+        )
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        for raw in self.proc.stdout:
+            line = raw.rstrip('\n')
+            self.lines.append(line)
+            if not self.sink(self.label, line):
+                print(f'[{self.label}] {line}', file=self.log, flush=True)
+
+    def exited(self) -> int | None:
+        return self.proc.poll()
+
+    def last_error(self) -> str:
+        for line in reversed(self.lines):
+            if line.strip():
+                return line.strip()
+        return ''
+
+    def stop(self, sig: int = signal.SIGINT) -> None:
+        if self.proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                self.proc.send_signal(sig)
+
+    def wait_or_kill(self, grace: float) -> int:
+        try:
+            return self.proc.wait(grace)
+        except subprocess.TimeoutExpired:
+            self.proc.terminate()
+        try:
+            return self.proc.wait(grace / 2)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            return self.proc.wait()
+
+
+class _Progress:
+    """Parses the clock's lines: start, progress, done, failure."""
+
+    def __init__(self, log: TextIO, last_tick_time: float, show: bool):
+        self.log = log
+        self.show = show
+        self.total = last_tick_time
+        self.started = False
+        self.done: dict[str, str] | None = None
+        self.failure = ''
+        self.tick = 0
+        self.t_ns = 0
+
+    def __call__(self, label: str, line: str) -> bool:
+        if label != 'clock':
+            return False
+        if line.startswith('ucm_clock started'):
+            self.started = True
+            return not self.show
+        if line.startswith('ucm_clock progress') or line.startswith('ucm_clock done'):
+            fields = dict(item.split('=', 1) for item in line.split()[2:] if '=' in item)
+            self.tick = int(fields.get('tick', fields.get('ticks', self.tick)))
+            self.t_ns = int(fields.get('t_ns', self.t_ns))
+            if line.startswith('ucm_clock done'):
+                self.done = fields
+            if self.show:
+                rate = float(fields.get('ticks_per_s', 0.0))
+                print(
+                    f'[ucm] t = {self.t_ns * 1e-9:.6g} / {self.total:g} s, tick {self.tick}, '
+                    f'{rate:.0f} ticks/s',
+                    file=self.log,
+                    flush=True,
+                )
+            return True
+        if line.startswith('ucm_clock: FAILED'):
+            self.failure = line.split('FAILED', 1)[1].strip()
+        return False
+
+
+def _check_run_args(mode: str, duration: float, control_period: float) -> None:
+    if mode not in MODES:
+        raise ValueError(f'`mode` must be one of {MODES}, got {mode!r}')
+    if not duration > 0:
+        raise ValueError(f'`duration` must be positive [s], got {duration}')
+    if not control_period > 0 or control_period > duration:
+        raise ValueError(
+            f'`control_period` must be in (0, duration] [s], got {control_period} '
+            '(lockstep and realtime runs are sampled-data: pass --control-period)'
+        )
+
+
+def run_graph(
+    scenario,
+    mode: str = 'lockstep',
+    out: str | os.PathLike | None = 'run.mcap',
+    duration: float | None = None,
+    control_period: float | None = None,
+    single_process: bool = False,
+    *,
+    real_time_factor: float = 1.0,
+    participant_timeout: float = 5.0,
+    record_periods: dict[str, float] | None = None,
+    show_progress: bool = True,
+    log: TextIO | None = None,
+    env: dict[str, str] | None = None,
+    workdir: str | os.PathLike | None = None,
+) -> RunSummary:
+    """Run `scenario` as a ROS graph and return its `RunSummary`.
+
+    Parameters
+    ----------
+    scenario : ucm_dynamics.scenarios.Scenario
+    mode : {'lockstep', 'realtime'}
+    out : path or None
+        The MCAP to record (None: no recorder).
+    duration : float, optional
+        Sim time [s]; default ``scenario.duration``.
+    control_period : float, optional
+        Sample-and-hold period = tick period [s]; default ``scenario.control_period``, else
+        ``scenario.record_period``.
+    single_process : bool
+        Run every node on one executor in this process instead of one process per node.
+    real_time_factor : float
+        Realtime mode: sim seconds per wall second.
+    participant_timeout : float
+        The clock's watchdog [s] (wall time a participant may stay silent).
+    record_periods : dict topic -> period [s], optional
+        Recorder decimation by header stamp (default: every message).
+    """
+    log = sys.stderr if log is None else log
+    duration = float(scenario.duration if duration is None else duration)
+    if control_period is None:
+        control_period = scenario.control_period or scenario.record_period
+    control_period = float(control_period)
+    _check_run_args(mode, duration, control_period)
+    out_path = None if out is None else Path(out).resolve()
+    params = graph_parameters(
+        scenario,
+        mode=mode,
+        out=out_path,
+        duration=duration,
+        control_period=control_period,
+        real_time_factor=real_time_factor,
+        participant_timeout=participant_timeout,
+        record_periods=record_periods,
+    )
+    with tempfile.TemporaryDirectory(prefix='ucm_run_', dir=workdir) as tmp:
+        params_file = write_params_file(params, Path(tmp) / 'params.yaml')
+        if single_process:
+            return _run_single_process(params, params_file, mode, out_path, duration, log)
+        return _run_processes(
+            params,
+            params_file,
+            mode,
+            out_path,
+            duration,
+            participant_timeout,
+            env,
+            log,
+            show_progress,
+        )
+
+
+def _labels(params: dict[str, dict]) -> list[tuple[str, tuple[str, str, str]]]:
+    """(label, spec) of the run's nodes in start order: recorder, plant, controller, clock."""
+    out = []
+    if RECORDER[2] in params:
+        out.append(('recorder', RECORDER))
+    for spec in PLANTS.values():
+        if spec[2] in params:
+            out.append(('plant', spec))
+    for spec in CONTROLLERS.values():
+        if spec[2] in params:
+            out.append(('controller', spec))
+    out.append(('clock', CLOCK))
+    return out
+
+
+def _run_processes(
+    params, params_file, mode, out, duration, timeout, env, log, show_progress
+) -> RunSummary:
+    progress = _Progress(log, duration, show_progress)
+    node_env = _node_env(env)
+    children: dict[str, _Child] = {}
+    interrupted = []
+    previous = signal.getsignal(signal.SIGINT)
+    previous_term = signal.getsignal(signal.SIGTERM)
+
+    def on_signal(signum, frame):
+        interrupted.append(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    wall0 = time.monotonic()
+    code, failed, reason = EXIT_OK, None, ''
+    try:
+        for label, spec in _labels(params):
+            children[label] = _Child(label, spec[0], params_file, node_env, log, progress)
+        clock = children['clock']
+        dead_since = None
+        while True:
+            time.sleep(0.05)
+            if interrupted:
+                code, failed = EXIT_INTERRUPTED, None
+                reason = (
+                    f'interrupted ({interrupted[0]}) at sim time t = {progress.t_ns * 1e-9:.9g} s'
+                )
+                break
+            clock_code = clock.exited()
+            if clock_code is not None:
+                clock.reader.join(1.0)
+                if clock_code == 0 and progress.done is not None:
+                    break
+                code = EXIT_WATCHDOG if clock_code == EXIT_WATCHDOG else EXIT_NODE_FAILED
+                failed = 'clock'
+                reason = progress.failure or f'clock exited with code {clock_code}: ' + (
+                    clock.last_error()
+                )
+                if progress.failure:
+                    failed = _silent_label(progress.failure, params) or 'clock'
+                break
+            for label, child in children.items():
+                child_code = child.exited()
+                if label == 'clock' or child_code is None:
+                    continue
+                child.reader.join(1.0)
+                failed = failed or label
+                reason = reason or (
+                    f'{label} ({child.proc.args[2]}) exited with code {child_code}: '
+                    f'{child.last_error()}'
+                )
+                dead_since = dead_since or time.monotonic()
+            # Before tick 0 nobody is waiting for the watchdog; after, let the clock name the
+            # silent participant and its sim time (the better message) before giving up.
+            if dead_since is not None and (
+                not progress.started or time.monotonic() - dead_since > timeout + 3.0
+            ):
+                code = EXIT_NODE_FAILED
+                break
+            if not progress.started and time.monotonic() - wall0 > STARTUP_TIMEOUT:
+                code, failed = EXIT_NODE_FAILED, 'clock'
+                reason = f'the graph did not become ready within {STARTUP_TIMEOUT:g} s'
+                break
+    finally:
+        _stop_all(children)
+        signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGTERM, previous_term)
+    wall = time.monotonic() - wall0
+    done = progress.done or {}
+    finalised = out if out is not None and out.exists() else None
+    if out is not None and finalised is None and code == EXIT_OK:
+        code, failed, reason = EXIT_NODE_FAILED, 'recorder', f'{out} was not finalised'
+    return RunSummary(
+        exit_code=code,
+        mode=mode,
+        out=finalised,
+        ticks=int(done.get('ticks', progress.tick)),
+        sim_time=int(done.get('t_ns', progress.t_ns)) * 1e-9,
+        wall_s=wall,
+        ticks_per_s=float(done.get('ticks_per_s', 0.0)),
+        failed=failed,
+        reason=reason,
+        logs={label: list(child.lines) for label, child in children.items()},
+    )
+
+
+def _silent_label(failure: str, params: dict) -> str | None:
+    """Map the clock's "participant 'energy' ..." to the launcher label ('controller')."""
+    for label, spec in _labels(params):
+        if f"'{spec[2]}'" in failure:
+            return label
+    return 'recorder' if "'recorder'" in failure else None
+
+
+def _stop_all(children: dict[str, _Child]) -> None:
+    """Clock first (no more ticks), then everyone with SIGINT; recorder last to be killed."""
+    if 'clock' in children:
+        children['clock'].stop(signal.SIGINT)
+        children['clock'].wait_or_kill(STOP_GRACE)
+    for child in children.values():
+        child.stop(signal.SIGINT)
+    for label, child in children.items():
+        child.wait_or_kill(RECORDER_GRACE if label == 'recorder' else STOP_GRACE)
+        child.reader.join(2.0)
+
+
+def _run_single_process(params, params_file, mode, out, duration, log) -> RunSummary:
+    """The same node classes on one executor in this process."""
+    import importlib
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from ucm_plants.executors import make_executor
+
+    rclpy.init(
+        args=['--ros-args', '--params-file', str(params_file)],
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    interrupted = []
+    previous = signal.signal(signal.SIGINT, lambda s, f: interrupted.append('SIGINT'))
+    nodes: dict[str, Any] = {}
+    wall0 = time.monotonic()
+    code, failed, reason = EXIT_OK, None, ''
+    executor = make_executor()
+    try:
+        for label, (module, cls, _) in _labels(params):
+            try:
+                nodes[label] = getattr(importlib.import_module(module), cls)()
+            except ValueError as exc:
+                code, failed, reason = EXIT_NODE_FAILED, label, f'{label}: {exc}'
+                break
+            executor.add_node(nodes[label])
+        clock = nodes.get('clock')
+        while code == EXIT_OK and clock.exit_code is None and not interrupted:
+            executor.spin_once(timeout_sec=0.1)
+        if interrupted:
+            code, reason = EXIT_INTERRUPTED, 'interrupted (SIGINT)'
+        elif clock is not None and clock.exit_code not in (None, 0):
+            code, reason = EXIT_WATCHDOG, clock.failure
+            failed = _silent_label(clock.failure, params) or 'clock'
+        recorder = nodes.get('recorder')
+        if recorder is not None:
+            from ucm_bringup.record import spin_until_stopped
+
+            recorder.request_stop('run finished' if code == EXIT_OK else 'run failed')
+            spin_until_stopped(recorder, executor)
+            recorder.finish()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        executor.shutdown()
+        for node in nodes.values():
+            node.destroy_node()
+        rclpy.try_shutdown()
+    wall = time.monotonic() - wall0
+    clock = nodes.get('clock')
+    ticks = clock.tick if clock is not None else 0
+    period_ns = clock.period_ns if clock is not None else 0
+    run_wall = time.monotonic() - clock.wall_start if clock is not None and clock.started else 0
+    return RunSummary(
+        exit_code=code,
+        mode=mode,
+        out=out if out is not None and out.exists() else None,
+        ticks=max(ticks, 0),
+        sim_time=max(ticks, 0) * period_ns * 1e-9,
+        wall_s=wall,
+        ticks_per_s=max(ticks, 0) / run_wall if run_wall else 0.0,
+        failed=failed,
+        reason=reason,
+    )

@@ -1,0 +1,57 @@
+"""The Jazzy-form ``main`` every ucm node shares: init, build, spin, one-line errors.
+
+Exit codes: 0 after a normal stop (SIGINT/SIGTERM or shutdown), 2 for a bad parameter (one
+line ``<node>: <reason>`` on stderr, no traceback), 1 for a failure while running (one line).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from ucm_plants.executors import make_executor
+
+EXIT_OK = 0
+EXIT_RUNTIME = 1
+EXIT_BAD_PARAMETER = 2
+
+
+def spin_forever(executor) -> None:
+    """Spin until shutdown with ``spin_once`` calls.
+
+    Measured here: ``EventsExecutor.spin()`` of this rclpy never ran a subscription callback
+    for messages from another process, while ``spin_once`` in a loop delivers them all
+    (docs/ros_graph.md, "Executor").
+    """
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=0.5)
+
+
+def run_node(label: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Initialise rclpy, build the node with `factory`, spin it until shutdown."""
+    rclpy.init(args=args)
+    try:
+        node = factory()
+    except ValueError as exc:
+        print(f'{label}: {exc}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return EXIT_BAD_PARAMETER
+    executor = make_executor()
+    executor.add_node(node)
+    code = EXIT_OK
+    try:
+        spin_forever(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = EXIT_OK
+    except Exception as exc:  # one line, never a traceback (DESIGN.md "Errors")
+        print(f'{label}: {type(exc).__name__}: {" ".join(str(exc).split())}', file=sys.stderr)
+        code = EXIT_RUNTIME
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code

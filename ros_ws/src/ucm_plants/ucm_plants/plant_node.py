@@ -1,0 +1,178 @@
+"""Plant node base: sim-time ticks in, sample-and-hold integration, state out.
+
+A plant node is wiring only (DESIGN.md "Data flow of one run"): parameters -> `Scenario`
+(`ucm_plants.node_params`), ``/clock`` and ``/<plant>/control`` in, ``/<plant>/state``,
+``/<plant>/wrench`` and ``/<plant>/energy`` out. Subclasses say how to advance the model over
+one interval and what the wrench and energy views are; the physics lives in
+`ucm_dynamics`.
+
+Tick protocol (docs/ros_graph.md). With ``t_k`` the k-th ``/clock`` time [ns]:
+
+- first ``/clock``: publish the initial state stamped with it (effort = zeros);
+- ``lockstep``: at ``/clock`` = t_{k+1}, wait for the control stamped t_k (the answer to the
+  state of t_k; it can arrive after the clock, on another path), then integrate
+  [t_k, t_{k+1}] with it held and publish the state stamped t_{k+1}, whose effort is that
+  control. This is `ucm_dynamics.simulate.simulate_sampled` step for step;
+- ``realtime``: at every new ``/clock`` integrate from the last state to it with the latest
+  control received (whatever its stamp);
+- a repeated ``/clock`` (the clock resends a stalled tick 0) repeats the last messages.
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as RclpyClock
+from rclpy.clock_type import ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from ucm_msgs_py import codecs, qos, topics
+from ucm_plants.node_params import declare_wait_matched, scenario_from_node
+
+MODES = ('lockstep', 'realtime')
+
+
+class PlantNode(Node):
+    """Base of every plant node; subclasses set `plant` and implement the three views."""
+
+    plant = ''
+
+    def __init__(self, node_name: str, **node_kwargs):
+        super().__init__(node_name, **node_kwargs)
+        self.mode = self.declare_parameter(
+            'mode', 'lockstep', ParameterDescriptor(description='lockstep | realtime')
+        ).value
+        if self.mode not in MODES:
+            raise ValueError(f'`mode` must be one of {MODES}, got {self.mode!r}')
+        self.controlled = self.declare_parameter(
+            'controlled',
+            True,
+            ParameterDescriptor(description='lockstep: wait for a control each tick'),
+        ).value
+        self.wait_matched = declare_wait_matched(self)
+        self.scenario = scenario_from_node(self, self.plant)
+        self.names = list(self.scenario.coordinate_names)
+        self.actuated = np.asarray(self.scenario.actuated, dtype=int)
+        self.actuated_names = [self.names[i] for i in self.actuated]
+        self.q = np.array(self.scenario.q0, dtype=float)
+        self.v = np.array(self.scenario.v0, dtype=float)
+        n = self.q.size
+        self.applied = np.zeros(n)  # force over the interval that ends at t_ns
+        self.held = np.zeros(n)  # force for the next interval
+        self.held_stamp_ns = -1
+        self.t_ns: int | None = None
+        self.pending_ns: int | None = None
+        self.last_messages: list = []
+
+        self.state_pub = self.create_publisher(
+            JointState, topics.state_topic(self.plant), qos.STATE_QOS
+        )
+        self.wrench_pub = self.create_publisher(
+            WrenchStamped, topics.wrench_topic(self.plant), qos.WRENCH_QOS
+        )
+        self.energy_pub = self.create_publisher(
+            JointState, topics.energy_topic(self.plant), qos.DIAGNOSTIC_QOS
+        )
+        self.gate_timer = None
+        self.create_subscription(Clock, topics.CLOCK, self._clock_callback, qos.CLOCK_QOS)
+        self.create_subscription(
+            JointState, topics.control_topic(self.plant), self._control_callback, qos.CONTROL_QOS
+        )
+
+    # -- what a subclass provides -------------------------------------------------------
+    def advance(self, u, t0: float, t1: float, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate [t0, t1] [s] with the force `u` held; return (q1, v1)."""
+        raise NotImplementedError
+
+    def wrench_view(self, u) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """(frames, forces (k, 3) [N], torques (k, 3) [N m]) of the actuated bodies."""
+        raise NotImplementedError
+
+    def energies(self, q, v) -> dict[str, float]:
+        """Energy labels -> values [J] for ``/<plant>/energy``."""
+        raise NotImplementedError
+
+    # -- callbacks ----------------------------------------------------------------------
+    def _clock_callback(self, msg: Clock) -> None:
+        t_ns = codecs.clock_from_msg(msg)
+        if self.t_ns is None:
+            self.t_ns = t_ns
+            self._publish_when_matched()
+            return
+        if t_ns == self.t_ns:
+            for pub, message in self.last_messages:
+                pub.publish(message)
+            return
+        if t_ns < self.t_ns:
+            self.get_logger().warning(f'/clock went back to {t_ns} ns; ignored')
+            return
+        if self.mode == 'realtime':
+            self._step_to(t_ns)
+            return
+        self.pending_ns = t_ns
+        self._try_step()
+
+    def _control_callback(self, msg: JointState) -> None:
+        stamp_ns, names, effort = codecs.control_from_msg(msg)
+        if names != self.actuated_names:
+            raise ValueError(
+                f'control names {names[:4]} do not match the actuated coordinates '
+                f'{self.actuated_names[:4]}'
+            )
+        u = np.zeros(self.q.size)
+        u[self.actuated] = effort
+        self.held = u
+        self.held_stamp_ns = stamp_ns
+        if self.mode == 'lockstep':
+            self._try_step()
+
+    def _matched(self) -> bool:
+        pubs = {p.topic_name: p for p in (self.state_pub, self.wrench_pub, self.energy_pub)}
+        return all(
+            topic not in pubs or pubs[topic].get_subscription_count() >= count
+            for topic, count in self.wait_matched.items()
+        )
+
+    def _publish_when_matched(self) -> None:
+        if self._matched():
+            self._publish()
+            return
+        # A wall-clock timer: the node's own clock is sim time, which stands still here.
+        self.gate_timer = self.create_timer(
+            0.02, self._gate_callback, clock=RclpyClock(clock_type=ClockType.STEADY_TIME)
+        )
+
+    def _gate_callback(self) -> None:
+        if self._matched() and self.gate_timer is not None:
+            self.destroy_timer(self.gate_timer)
+            self.gate_timer = None
+            self._publish()
+
+    def _try_step(self) -> None:
+        answered = not self.controlled or self.held_stamp_ns == self.t_ns
+        if self.pending_ns is not None and answered:
+            self._step_to(self.pending_ns)
+
+    def _step_to(self, t1_ns: int) -> None:
+        u = self.held
+        self.q, self.v = self.advance(u, self.t_ns * 1e-9, t1_ns * 1e-9, self.q, self.v)
+        self.applied = u
+        self.t_ns = t1_ns
+        self.pending_ns = None
+        self._publish()
+
+    def _publish(self) -> None:
+        t = self.t_ns
+        frames, forces, torques = self.wrench_view(self.applied)
+        messages = [
+            (self.state_pub, codecs.state_msg(self.names, self.q, self.v, self.applied, t))
+        ]
+        messages += [(self.wrench_pub, m) for m in codecs.wrench_msgs(frames, forces, torques, t)]
+        messages.append((self.energy_pub, codecs.energy_msg(t, self.energies(self.q, self.v))))
+        # Diagnostics first, state last: the state releases the controller and the clock.
+        for pub, message in messages[1:] + messages[:1]:
+            pub.publish(message)
+        self.last_messages = messages

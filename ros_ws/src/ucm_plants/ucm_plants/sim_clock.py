@@ -1,0 +1,429 @@
+"""Sim clock node: owns sim time (integer ns) and publishes ``/clock``.
+
+Usage::
+
+    python -m ucm_plants.sim_clock --ros-args -p mode:=lockstep -p period:=0.01 \\
+        -p duration:=10.0 -p participants:="['lattice=/lattice/state', 'energy=/lattice/control']"
+
+Protocol (docs/ros_graph.md, DESIGN.md "Time and modes"). Tick k is sim time
+``t_k = k * period_ns`` (`ucm_dynamics.simulate.tick_time`, the definition the embedded
+sampled-data run uses).
+
+- ``lockstep``: the clock publishes tick k on ``/clock`` and advances to k+1 only when every
+  participant has published a message stamped ``t_k`` on its topic (plants: their state,
+  controllers: their control) and, if ``recorder_window`` > 0, the recorder has confirmed
+  (``/ucm/record/progress``) every state and control up to ``t_{k+1-window}``. Participants
+  are fixed by the ``participants`` parameter (``'name=topic'`` entries): the launcher knows
+  the graph it starts, and a fixed list makes a missing node an error, not a smaller run.
+- ``realtime``: tick ``k = floor(rtf * wall / period)`` is published from a wall-clock timer;
+  nobody waits (ticks that the timer overran are skipped, not queued).
+
+Start: the clock publishes tick 0 only once every participant topic has a publisher, every
+topic in ``wait_subscribers`` ('topic=count') has that many subscribers, and then
+``settle`` seconds have passed (endpoint matching can trail graph discovery). If tick 0 is
+still incomplete after ``resend_period`` the current tick is published again; plants and
+controllers answer a repeated tick by repeating their message.
+
+Services (std_srvs/Trigger): ``~/pause``, ``~/resume``, ``~/step`` (one tick while paused);
+run-until: set parameter ``pause_at`` [s] (live; 0 = never), the clock pauses once it has
+published the first tick at or after it (``python -m ucm_plants.clock_ctl until 5.0``).
+
+Watchdog: a participant (or the recorder) that has not reported for the current tick for
+longer than ``participant_timeout`` [s] of wall time (realtime: has sent nothing for that
+long) ends the run: one line ``ucm_clock: FAILED participant 'energy' (/lattice/control)
+silent for 2.0 s at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3.
+Progress lines ``ucm_clock progress t_ns=... tick=... ticks_per_s=...`` go to stdout once a
+second; the launcher turns them into its progress display. Exit 0 when tick
+``round(duration / period)`` is complete.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+import sys
+import time
+
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from ucm_dynamics.simulate import period_ns
+from ucm_msgs_py import codecs, qos, topics
+from ucm_plants.executors import make_executor
+
+MODES = ('lockstep', 'realtime')
+EXIT_DONE = 0
+EXIT_BAD_PARAMETER = 2
+EXIT_WATCHDOG = 3
+
+
+@dataclass
+class Participant:
+    """One barrier member: a node name and the topic whose stamps report its ticks."""
+
+    name: str
+    topic: str
+    last_stamp_ns: int = -1
+    last_heard: float = field(default_factory=time.monotonic)
+
+
+def parse_participants(entries: list[str]) -> list[Participant]:
+    """Parse ``['name=topic', ...]``; raises ValueError naming `participants`."""
+    out = []
+    for entry in entries:
+        name, sep, topic = entry.partition('=')
+        if not sep or not name.strip() or not topic.strip().startswith('/'):
+            raise ValueError(f'`participants` entries must be "name=/topic", got {entry!r}')
+        out.append(Participant(name.strip(), topic.strip()))
+    names = [p.name for p in out]
+    if len(set(names)) != len(names):
+        raise ValueError(f'`participants` names must be unique, got {names}')
+    return out
+
+
+def parse_counts(entries: list[str]) -> dict[str, int]:
+    """Parse ``['topic=count', ...]`` (the `wait_subscribers` parameter)."""
+    out = {}
+    for entry in entries:
+        topic, sep, count = entry.rpartition('=')
+        if not sep or not topic.startswith('/') or not count.isdigit():
+            raise ValueError(f'`wait_subscribers` entries must be "/topic=count", got {entry!r}')
+        out[topic] = int(count)
+    return out
+
+
+class SimClock(Node):
+    """Publishes ``/clock``; lockstep barrier or realtime pacing; pause/step/run-until."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__('sim_clock', **node_kwargs)
+        p = self._declare_all()
+        if p['mode'] not in MODES:
+            raise ValueError(f'`mode` must be one of {MODES}, got {p["mode"]!r}')
+        self.mode = p['mode']
+        self.period_ns = period_ns(p['period'])
+        if self.period_ns <= 0:
+            raise ValueError(f'`period` must be at least 1 ns [s], got {p["period"]}')
+        if not (math.isfinite(p['duration']) and p['duration'] > 0):
+            raise ValueError(f'`duration` must be positive [s], got {p["duration"]}')
+        # Same tick count as ucm_dynamics.simulate.simulate_sampled.
+        self.last_tick = round(p['duration'] * 1e9 / self.period_ns)
+        self.participants = parse_participants(p['participants'])
+        if self.mode == 'lockstep' and not self.participants:
+            raise ValueError('`participants` must not be empty in lockstep mode')
+        self.wait_subscribers = parse_counts(p['wait_subscribers'])
+        self.rtf = p['real_time_factor']
+        if not self.rtf > 0:
+            raise ValueError(f'`real_time_factor` must be positive, got {self.rtf}')
+        self.timeout = p['participant_timeout']
+        self.settle = p['settle']
+        self.resend_period = p['resend_period']
+        self.recorder_window = p['recorder_window']
+        self.pause_at_ns = round(p['pause_at'] * 1e9)
+        self.paused = p['start_paused']
+
+        self.tick = -1  # last published tick
+        self.published_at = time.monotonic()
+        self.resent_at = self.published_at
+        self.started = False
+        self.ready_since: float | None = None
+        self.recorder_progress_ns = -1
+        self.recorder_heard = time.monotonic()
+        self.step_requested = False
+        self.exit_code: int | None = None
+        self.failure = ''
+        self.wall_start = 0.0
+        self.progress_at = time.monotonic()
+        self.progress_tick = 0
+
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK_QOS)
+        for part in self.participants:
+            self.create_subscription(
+                JointState,
+                part.topic,
+                self._report_callback(part),
+                qos.qos_for_topic(part.topic) or qos.BARRIER_QOS,
+            )
+        if self.recorder_window > 0:
+            self.create_subscription(
+                Clock, topics.RECORD_PROGRESS, self._recorder_callback, qos.BARRIER_QOS
+            )
+        self.create_service(Trigger, '~/pause', self._pause_callback)
+        self.create_service(Trigger, '~/resume', self._resume_callback)
+        self.create_service(Trigger, '~/step', self._step_callback)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        timer_period = 0.05
+        if self.mode == 'realtime':
+            timer_period = min(0.05, max(1e-4, self.period_ns * 1e-9 / self.rtf))
+        self.create_timer(timer_period, self._timer_callback)
+
+    def _declare_all(self) -> dict:
+        specs = [
+            ('mode', 'lockstep', 'lockstep | realtime'),
+            ('period', 0.01, 'tick period = control period [s], > 0'),
+            ('duration', 1.0, 'run length [s]; the run ends after tick round(duration/period)'),
+            ('participants', [''], "barrier members, 'name=/topic' (lockstep)"),
+            ('wait_subscribers', [''], "'/topic=count': subscribers required before tick 0"),
+            ('real_time_factor', 1.0, 'sim seconds per wall second (realtime) [-], > 0'),
+            ('participant_timeout', 5.0, 'watchdog: longest silence of a participant [s]'),
+            ('settle', 0.3, 'wait after discovery before tick 0 [s]'),
+            ('resend_period', 1.0, 'republish a stalled tick 0 after this long [s]'),
+            ('recorder_window', 0, 'max ticks ahead of the recorder progress; 0 = off'),
+            ('pause_at', 0.0, 'run-until: pause at the first tick >= this [s]; 0 = never'),
+            ('start_paused', False, 'wait for ~/resume or ~/step before tick 0'),
+        ]
+        out = {}
+        for name, default, description in specs:
+            value = self.declare_parameter(
+                name, default, ParameterDescriptor(description=description)
+            ).value
+            out[name] = [v for v in value if v] if isinstance(value, list) else value
+        return out
+
+    # -- reports -----------------------------------------------------------------------
+    def _report_callback(self, part: Participant):
+        def callback(msg: JointState) -> None:
+            part.last_stamp_ns = codecs.time_to_ns(msg.header.stamp)
+            part.last_heard = time.monotonic()
+            if self.mode == 'lockstep':
+                self._try_advance()
+
+        return callback
+
+    def _recorder_callback(self, msg: Clock) -> None:
+        self.recorder_progress_ns = codecs.clock_from_msg(msg)
+        self.recorder_heard = time.monotonic()
+        if self.mode == 'lockstep':
+            self._try_advance()
+
+    # -- services and live parameters --------------------------------------------------
+    def _pause_callback(self, request, response):
+        self.paused = True
+        response.success, response.message = True, f'paused at tick {self.tick}'
+        return response
+
+    def _resume_callback(self, request, response):
+        self.paused = False
+        response.success, response.message = True, f'resumed at tick {self.tick}'
+        self._try_advance()
+        return response
+
+    def _step_callback(self, request, response):
+        self.step_requested = True
+        self._try_advance()
+        response.success, response.message = True, f'stepped to tick {self.tick}'
+        return response
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for param in params:
+            if param.name == 'pause_at':
+                if not param.value >= 0:
+                    return SetParametersResult(successful=False, reason='`pause_at` >= 0 [s]')
+                self.pause_at_ns = round(param.value * 1e9)
+            elif param.name not in ('use_sim_time',):
+                return SetParametersResult(
+                    successful=False, reason=f'`{param.name}` cannot change during a run'
+                )
+        return SetParametersResult(successful=True)
+
+    # -- ticking -----------------------------------------------------------------------
+    def _publish_tick(self, k: int) -> None:
+        now = time.monotonic()
+        if k != self.tick:
+            self.published_at = now  # the watchdog measures silence from a tick's first send
+        self.resent_at = now
+        self.tick = k
+        self.clock_pub.publish(codecs.clock_msg(k * self.period_ns))
+        if self.pause_at_ns > 0 and k * self.period_ns >= self.pause_at_ns:
+            self.pause_at_ns = 0
+            self.paused = True
+            self.get_logger().info(f'paused at t = {k * self.period_ns * 1e-9:.9g} s (run-until)')
+
+    def _tick_complete(self) -> bool:
+        stamp = self.tick * self.period_ns
+        return all(p.last_stamp_ns >= stamp for p in self.participants)
+
+    def _recorder_allows(self, k: int) -> bool:
+        if self.recorder_window <= 0:
+            return True
+        return (k - self.recorder_window) * self.period_ns <= self.recorder_progress_ns
+
+    def _may_advance(self) -> bool:
+        if not self.paused:
+            return True
+        if self.step_requested:
+            self.step_requested = False
+            return True
+        return False
+
+    def _try_advance(self) -> None:
+        if not self.started or self.exit_code is not None or not self._tick_complete():
+            return
+        if self.tick >= self.last_tick:
+            if self._recorder_allows(self.tick + self.recorder_window):
+                self._finish(EXIT_DONE, '')
+            return
+        if self._recorder_allows(self.tick + 1) and self._may_advance():
+            self._publish_tick(self.tick + 1)
+
+    def _graph_ready(self) -> bool:
+        for part in self.participants:
+            if self.count_publishers(part.topic) < 1:
+                return False
+        for topic, count in self.wait_subscribers.items():
+            if self.count_subscribers(topic) < count:
+                return False
+        # /clock: DDS-matched readers of our own publisher, not only discovered ones.
+        needed = self.wait_subscribers.get(topics.CLOCK, 1 if self.participants else 0)
+        return self.clock_pub.get_subscription_count() >= needed
+
+    def _timer_callback(self) -> None:
+        if self.exit_code is not None:
+            return
+        now = time.monotonic()
+        if not self.started:
+            self._start_when_ready(now)
+            return
+        self._report_progress(now)
+        if self.mode == 'realtime':
+            self._realtime_tick(now)
+        else:
+            self._lockstep_housekeeping(now)
+        self._watchdog(now)
+
+    def _start_when_ready(self, now: float) -> None:
+        if not self._graph_ready():
+            self.ready_since = None
+            return
+        if self.ready_since is None:
+            self.ready_since = now
+        if now - self.ready_since < self.settle:
+            return
+        if self.paused and not self.step_requested:
+            return
+        self.step_requested = False
+        self.started = True
+        self.wall_start = now
+        for part in self.participants:
+            part.last_heard = now
+        self.recorder_heard = now
+        print(f'ucm_clock started mode={self.mode} period_ns={self.period_ns}', flush=True)
+        self._publish_tick(0)
+
+    def _lockstep_housekeeping(self, now: float) -> None:
+        # A tick that completed while paused or window-blocked is advanced here too.
+        self._try_advance()
+        stalled = now - self.resent_at > self.resend_period
+        if self.tick == 0 and stalled and not self._tick_complete():
+            self.get_logger().warning('tick 0 incomplete: publishing it again')
+            self._publish_tick(0)
+
+    def _realtime_tick(self, now: float) -> None:
+        if self.paused and not self.step_requested:
+            self.wall_start += now - getattr(self, '_last_timer', now)
+            self._last_timer = now
+            return
+        self._last_timer = now
+        k = min(
+            self.last_tick, math.floor((now - self.wall_start) * self.rtf * 1e9 / self.period_ns)
+        )
+        if self.step_requested:
+            self.step_requested = False
+            k = self.tick + 1
+        if k > self.tick:
+            self._publish_tick(k)
+        if self.tick >= self.last_tick:
+            self._finish(EXIT_DONE, '')
+
+    def _watchdog(self, now: float) -> None:
+        if self.paused:
+            for part in self.participants:
+                part.last_heard = now
+            self.recorder_heard = now
+            return
+        stamp = self.tick * self.period_ns
+        for part in self.participants:
+            if self.mode == 'realtime':
+                since = now - part.last_heard
+            elif part.last_stamp_ns < stamp:
+                since = now - max(part.last_heard, self.published_at)
+            else:
+                continue
+            if since > self.timeout:
+                self._finish(EXIT_WATCHDOG, self._silence(part.name, part.topic, since))
+                return
+        if self.recorder_window > 0 and not self._recorder_allows(self.tick + 1):
+            since = now - max(self.recorder_heard, self.published_at)
+            if since > self.timeout:
+                self._finish(
+                    EXIT_WATCHDOG, self._silence('recorder', topics.RECORD_PROGRESS, since)
+                )
+
+    def _silence(self, name: str, topic: str, since: float) -> str:
+        t = self.tick * self.period_ns * 1e-9
+        return (
+            f"participant '{name}' ({topic}) silent for {since:.1f} s "
+            f'(timeout {self.timeout:g} s) at sim time t = {t:.9g} s (tick {self.tick})'
+        )
+
+    def _report_progress(self, now: float) -> None:
+        if now - self.progress_at < 1.0:
+            return
+        rate = (self.tick - self.progress_tick) / (now - self.progress_at)
+        self.progress_at, self.progress_tick = now, self.tick
+        print(
+            f'ucm_clock progress t_ns={self.tick * self.period_ns} tick={self.tick} '
+            f'last={self.last_tick} ticks_per_s={rate:.1f}',
+            flush=True,
+        )
+
+    def _finish(self, code: int, failure: str) -> None:
+        self.exit_code = code
+        self.failure = failure
+        wall = time.monotonic() - self.wall_start
+        if code == EXIT_DONE:
+            print(
+                f'ucm_clock done ticks={self.tick} t_ns={self.tick * self.period_ns} '
+                f'wall_s={wall:.3f} ticks_per_s={self.tick / max(wall, 1e-9):.1f}',
+                flush=True,
+            )
+        else:
+            print(f'ucm_clock: FAILED {failure}', file=sys.stderr, flush=True)
+
+
+def spin_until_finished(node: SimClock, executor) -> int:
+    """Spin until the clock has finished; returns its exit code."""
+    while node.exit_code is None and rclpy.ok():
+        executor.spin_once(timeout_sec=0.1)
+    return EXIT_DONE if node.exit_code is None else node.exit_code
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = SimClock()
+    except ValueError as exc:
+        print(f'sim_clock: {exc}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return EXIT_BAD_PARAMETER
+    executor = make_executor()
+    executor.add_node(node)
+    code = 130
+    try:
+        code = spin_until_finished(node, executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
