@@ -5,6 +5,8 @@ UCM_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export UCM_ROOT
 export AMENT_PREFIX_PATH="$UCM_ROOT/.venv"
 export PYTHONDONTWRITEBYTECODE=1
+# Small dense linear algebra (UK solves, 100x101) is 10x slower with threaded BLAS on 2 cores.
+export OPENBLAS_NUM_THREADS=1
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$UCM_ROOT/.venv/numba_cache}"
 "$UCM_ROOT/scripts/setup"
 UCM_PY="$UCM_ROOT/.venv/bin/python"

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ucm_dynamics import fundamental
+from ucm_dynamics import constraints, fundamental
 from ucm_dynamics.lattice.model import Lattice
 
 SOLVERS = ('closed_form', 'uk')
@@ -118,18 +118,15 @@ def energy_constraint_matrices(
     alpha0: float,
     actuators: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``A`` ((n-k+1)×n) and ``b`` of eq. 3.15 with ``γ = α0 q_C'^T M_C q_C'`` (3.17)."""
-    m = lattice.masses
-    force = lattice.force(q)
-    unactuated = np.setdiff1d(np.arange(lattice.n), actuators)
-    gamma = alpha0 * float(np.dot(m[actuators], v[actuators] ** 2))
-    A = np.zeros((unactuated.size + 1, lattice.n))
-    A[0] = v * m
-    A[1 + np.arange(unactuated.size), unactuated] = m[unactuated]
-    b = np.empty(unactuated.size + 1)
-    b[0] = float(np.dot(v, force)) - gamma * (lattice.energy(q, v) - h_star)
-    b[1:] = force[unactuated]
-    return A, b
+    """``A`` ((n-k+1)×n) and ``b`` of eq. 3.15 with ``γ = α0 q_C'^T M_C q_C'`` (3.17).
+
+    The rows come from the constraint library: the stabilised energy constraint plus
+    "no control on the unactuated masses", evaluated at this state.
+    """
+    objective = constraints.energy_control_constraints(
+        lattice.energy(q, v), lattice.force(q), lattice.masses, h_star, alpha0, actuators
+    )
+    return constraints.stack(objective, 0.0, q, v)
 
 
 def energy_control_force_uk(
