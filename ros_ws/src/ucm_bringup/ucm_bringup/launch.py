@@ -96,6 +96,7 @@ def graph_parameters(
     participant_timeout: float = 5.0,
     record_periods: dict[str, float] | None = None,
     recorder_window: int = 50,
+    node_overrides: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, dict]:
     """Node name -> parameters of one run (the content of the params file)."""
     if mode not in MODES:
@@ -158,6 +159,10 @@ def graph_parameters(
         if record_periods:
             rec['record_periods'] = [f'{t}:{p!r}' for t, p in record_periods.items()]
         params[RECORDER[2]] = rec
+    for name, values in (node_overrides or {}).items():
+        if name not in params:
+            raise ValueError(f'`node_overrides` names a node not in this run: {name!r}')
+        params[name].update(_nest(values))
     return params
 
 
@@ -308,6 +313,7 @@ def run_graph(
     real_time_factor: float = 1.0,
     participant_timeout: float = 5.0,
     record_periods: dict[str, float] | None = None,
+    node_overrides: dict[str, dict[str, Any]] | None = None,
     show_progress: bool = True,
     log: TextIO | None = None,
     env: dict[str, str] | None = None,
@@ -334,6 +340,9 @@ def run_graph(
         The clock's watchdog [s] (wall time a participant may stay silent).
     record_periods : dict topic -> period [s], optional
         Recorder decimation by header stamp (default: every message).
+    node_overrides : dict node name -> {dotted parameter: value}, optional
+        Parameters of one node on top of the generated ones (e.g. another integrator for
+        the plant only; tests use it to start a plant with an invalid parameter).
     """
     log = sys.stderr if log is None else log
     duration = float(scenario.duration if duration is None else duration)
@@ -351,6 +360,7 @@ def run_graph(
         real_time_factor=real_time_factor,
         participant_timeout=participant_timeout,
         record_periods=record_periods,
+        node_overrides=node_overrides,
     )
     with tempfile.TemporaryDirectory(prefix='ucm_run_', dir=workdir) as tmp:
         params_file = write_params_file(params, Path(tmp) / 'params.yaml')
@@ -556,3 +566,49 @@ def _run_single_process(params, params_file, mode, out, duration, log) -> RunSum
         failed=failed,
         reason=reason,
     )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m ucm_bringup.launch SCENARIO [--mode M] [--out F] ...``: run_graph from a
+    shell (the user's door is ``scripts/ucm run``; this entry serves tests and debugging)."""
+    import argparse
+
+    from ucm_dynamics import scenarios
+
+    parser = argparse.ArgumentParser(prog='python -m ucm_bringup.launch')
+    parser.add_argument('scenario')
+    parser.add_argument('--mode', default='lockstep', choices=MODES)
+    parser.add_argument('--out', default='run.mcap')
+    parser.add_argument('--duration', type=float)
+    parser.add_argument('--control-period', type=float)
+    parser.add_argument('--single-process', action='store_true')
+    parser.add_argument('--timeout', type=float, default=5.0, help='watchdog [s]')
+    parser.add_argument('--real-time-factor', type=float, default=1.0)
+    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    args = parser.parse_args(argv)
+    try:
+        scenario = scenarios.load(args.scenario, args.set)
+        summary = run_graph(
+            scenario,
+            args.mode,
+            out=args.out,
+            duration=args.duration,
+            control_period=args.control_period,
+            single_process=args.single_process,
+            participant_timeout=args.timeout,
+            real_time_factor=args.real_time_factor,
+        )
+    except ValueError as exc:
+        print(f'ucm run: {exc}', file=sys.stderr)
+        return 2
+    status = 'ok' if summary.ok else f'FAILED ({summary.failed}): {summary.reason}'
+    print(
+        f'ucm run: {status}; {summary.ticks} ticks, t = {summary.sim_time:.9g} s, '
+        f'{summary.ticks_per_s:.0f} ticks/s, wall {summary.wall_s:.1f} s, out {summary.out}',
+        file=sys.stderr,
+    )
+    return summary.exit_code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
