@@ -7,10 +7,10 @@ lattice_and_gyros.md §2.5.
 
 from __future__ import annotations
 
+from graph_helpers import DURATION, PERIOD, recorded_states, small_scenario
 import numpy as np
 import pytest
 
-from graph_helpers import DURATION, PERIOD, recorded_states, small_scenario
 from ucm_bringup.launch import run_graph
 from ucm_dynamics.simulate import simulate_sampled
 
