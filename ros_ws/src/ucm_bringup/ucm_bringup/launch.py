@@ -554,7 +554,6 @@ def _run_single_process(params, params_file, mode, out, duration, log) -> RunSum
     clock = nodes.get('clock')
     ticks = clock.tick if clock is not None else 0
     period_ns = clock.period_ns if clock is not None else 0
-    run_wall = time.monotonic() - clock.wall_start if clock is not None and clock.started else 0
     return RunSummary(
         exit_code=code,
         mode=mode,
@@ -562,7 +561,7 @@ def _run_single_process(params, params_file, mode, out, duration, log) -> RunSum
         ticks=max(ticks, 0),
         sim_time=max(ticks, 0) * period_ns * 1e-9,
         wall_s=wall,
-        ticks_per_s=max(ticks, 0) / run_wall if run_wall else 0.0,
+        ticks_per_s=getattr(clock, 'ticks_per_s', 0.0),
         failed=failed,
         reason=reason,
     )

@@ -386,6 +386,7 @@ class SimClock(Node):
         self.exit_code = code
         self.failure = failure
         wall = time.monotonic() - self.wall_start
+        self.ticks_per_s = self.tick / max(wall, 1e-9)
         if code == EXIT_DONE:
             print(
                 f'ucm_clock done ticks={self.tick} t_ns={self.tick * self.period_ns} '
