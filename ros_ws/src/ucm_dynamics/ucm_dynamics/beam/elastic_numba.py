@@ -36,9 +36,14 @@ How the kernel is laid out, and why (measured on the 2-core VM, ``scripts/bench 
 - Element forces go to a per-element buffer and are scatter-added serially in element
   order, so the result is bit-for-bit the same in every run and for any thread count.
 
+Tried and not kept: a block width chosen per beam size (8 for <= 8 elements, 32 above 16;
+each width is a separate compiled copy through ``numba.literally``) was 10-14 % faster in
+the kernel but tripled the cold compile time (~10 s to ~30 s).
+
 The optional ``parallel=True`` variant distributes element blocks over threads with the
 same per-element arithmetic and the same serial scatter-add, hence identical bits. On the
-shared 2-core machine it does not pay for the beam sizes of the thesis (see
+shared 2-core machine it does not pay: with the other core busy, the OpenMP threads wait
+for it and one force evaluation takes milliseconds instead of tens of microseconds (see
 ``scripts/bench beam --parallel``); the serial kernel is the default.
 """
 
