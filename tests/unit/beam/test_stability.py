@@ -57,3 +57,32 @@ def test_step_above_the_limit_is_refused_with_the_limit_in_the_message():
     with pytest.warns(RuntimeWarning, match='3.389e-06'):
         stability.check_time_step(model, 4e-6, 'verlet', action='warn')
     assert stability.check_time_step(model, 4e-6, 'rk4') == pytest.approx(4.79e-6, rel=0.01)
+
+
+@pytest.mark.parametrize(
+    ('integration', 'expected'),
+    [
+        ('full', {'classical': 4.45, 'lower': 3.22, '3253': 1.11}),
+        ('sri', {'classical': 0.228, 'lower': 2.75, '3253': 0.219}),
+    ],
+)
+def test_element_ranking_of_the_first_frequency(integration, expected):
+    # spec §15: locking severity classical > lower > 3253 under full integration; SRI frees
+    # the fully parameterised elements, the x-linear lower-order element stays stiff
+    for element, hz in expected.items():
+        model = BeamModel.from_params(n_elements=5, element=element, integration=integration)
+        first = stability.frequencies(model, count=1)[0] / (2 * np.pi)
+        assert first == pytest.approx(hz, rel=0.01), element
+
+
+def test_sri_bending_frequency_is_euler_bernoulli_with_four_thirds_mu():
+    # spec §15: SRI bends with E = 4μ/3; cantilever f1 = (1.8751²/2π) √(EI / (ρ A L⁴))
+    model = BeamModel.from_params(n_elements=30)
+    p = model.params
+    E = 4 * (2 * p.material.mu10) / 3
+    I = p.width * p.height**3 / 12
+    rho_A = p.density * p.width * p.height
+    f_eb = 1.87510407**2 / (2 * np.pi) * np.sqrt(E * I / (rho_A * p.length**4))
+    first = stability.frequencies(model, count=1)[0] / (2 * np.pi)
+    assert f_eb == pytest.approx(0.2267, abs=1e-4)
+    assert first == pytest.approx(f_eb, rel=2e-3)

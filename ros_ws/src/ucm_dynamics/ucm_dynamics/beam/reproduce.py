@@ -21,7 +21,7 @@ from ucm_dynamics.beam.simulation import simulate
 
 CASES = ('locking', 'stable', 'solvers', 'convergence', 'clamp')
 THESIS_STEPS = {8: 3.3e-6, 30: 2.6e-6, 60: 1.6e-6}
-CONVERGENCE_ELEMENTS = (5, 10, 15, 30, 60, 90)
+CONVERGENCE_ELEMENTS = (5, 10, 15, 30, 60, 90, 150)
 SAMPLE_PERIOD = 5e-3  # [s] sampling of trajectories for comparisons
 
 
@@ -36,7 +36,7 @@ def _run(model, horizon, dt, method='verlet', record_period=SAMPLE_PERIOD):
     return trajectory, time.perf_counter() - start
 
 
-def case_locking(backend: str, horizon: float) -> None:
+def case_locking(backend: str, horizon: float, finest: int) -> None:
     """5 elements, full 5×3×3 integration, both clamps: lowest tip point (thesis 0.04 m at
     0.115 s; spec §15 −0.039 m at 0.113 s)."""
     print('== locking: 5 elements, classical, full integration, Verlet dt = 3.3e-6 s')
@@ -59,7 +59,7 @@ def case_locking(backend: str, horizon: float) -> None:
     )
 
 
-def case_stable(backend: str, horizon: float) -> None:
+def case_stable(backend: str, horizon: float, finest: int) -> None:
     """Linearised Verlet limits 2/ω_max at the undeformed state vs the thesis's steps."""
     print('== largest stable step (2/omega_max, undeformed, SRI, full clamp)')
     for n in (5, 8, 30, 60, 90):
@@ -69,7 +69,7 @@ def case_stable(backend: str, horizon: float) -> None:
         print(f'  {n:3d} elements: Verlet {verlet:.4g} s, RK4 {rk4:.4g} s  {thesis}')
 
 
-def case_solvers(backend: str, horizon: float) -> None:
+def case_solvers(backend: str, horizon: float, finest: int) -> None:
     """8 elements, 0.5 s: Verlet 3.3e-6 vs RK4 4e-6 (thesis steps), energy drift, J ≈ 1."""
     horizon = min(horizon, 0.5) if horizon else 0.5
     print(f'== solvers: 8 elements, SRI, full clamp, {horizon} s')
@@ -115,23 +115,23 @@ def _sri_run(n: int, clamp: str, backend: str, horizon: float):
     return _CACHE[key]
 
 
-def case_convergence(backend: str, horizon: float) -> None:
-    """SRI classical beams of 5 … 90 elements; LRMS (5.46) of the positions at x = L/5 … L
-    against the 90-element run."""
+def case_convergence(backend: str, horizon: float, finest: int) -> None:
+    """SRI classical beams of 5 … ``finest`` elements; LRMS (5.46) of the positions at
+    x = L/5 … L against the finest run (thesis: 150)."""
     horizon = horizon or 0.3
     print(
         f'== convergence: SRI, full clamp, {horizon} s, points x = L/5 ... L, '
         f'sampled every {SAMPLE_PERIOD} s'
     )
     points = diagnostics.axis_points(np.arange(1, 6) * 0.35 / 5)
-    finest = CONVERGENCE_ELEMENTS[-1]
+    counts = [n for n in CONVERGENCE_ELEMENTS if n < finest]
     ref_model, ref_run, ref_wall = _sri_run(finest, 'full', backend, horizon)
     reference = diagnostics.position_history(ref_model, ref_run.q, points)
     print(
         f'  reference {finest} elements: {ref_run.nsteps} steps in {ref_wall:.0f} s, '
         f'tip at {horizon} s = {reference[-1, -1].round(5)} m'
     )
-    for n in CONVERGENCE_ELEMENTS[:-1]:
+    for n in counts:
         model, run, wall = _sri_run(n, 'full', backend, horizon)
         positions = diagnostics.position_history(model, run.q, points)
         x, _, z = diagnostics.lrms_error(reference, positions)
@@ -142,12 +142,12 @@ def case_convergence(backend: str, horizon: float) -> None:
         )
 
 
-def case_clamp(backend: str, horizon: float) -> None:
-    """Full vs partial clamp, SRI, 30 and 60 elements."""
+def case_clamp(backend: str, horizon: float, finest: int) -> None:
+    """Full vs partial clamp, SRI, 30 elements up to ``finest`` (at most 90)."""
     horizon = horizon or 0.3
     print(f'== clamping: full vs partial, SRI, {horizon} s')
     points = diagnostics.axis_points([0.175, 0.35])
-    for n in (30, 60):
+    for n in [n for n in (30, 60, 90) if n <= finest]:
         model_f, run_f, _ = _sri_run(n, 'full', backend, horizon)
         model_p, run_p, _ = _sri_run(n, 'partial', backend, horizon)
         xf = diagnostics.position_history(model_f, run_f.q, points)
@@ -166,10 +166,13 @@ def main(argv=None) -> int:
         default=None,
         help='duration [s] of the convergence/clamp/solver runs',
     )
+    parser.add_argument(
+        '--finest', type=int, default=90, help='element count of the convergence reference'
+    )
     args = parser.parse_args(argv)
     cases = CASES if 'all' in args.cases else args.cases
     for case in cases:
-        globals()[f'case_{case}'](args.backend, args.horizon)
+        globals()[f'case_{case}'](args.backend, args.horizon, args.finest)
     return 0
 
 
