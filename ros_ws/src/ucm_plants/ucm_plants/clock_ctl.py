@@ -1,0 +1,70 @@
+"""Step a live simulation from another terminal (there is no ``ros2`` CLI in the wheels).
+
+Usage::
+
+    python -m ucm_plants.clock_ctl pause | resume | step | status
+    python -m ucm_plants.clock_ctl until T      # run until sim time T [s], then pause
+
+``pause``/``resume``/``step`` call the clock's std_srvs/Trigger services
+``/sim_clock/{pause,resume,step}``; ``until`` sets the clock's live parameter ``pause_at``
+through the standard ``/sim_clock/set_parameters`` service and then resumes. Use the run's
+``ROS_DOMAIN_ID``.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+import rclpy
+from std_srvs.srv import Trigger
+
+CLOCK_NODE = '/sim_clock'
+
+
+def _call(node, srv_type, name: str, request, timeout: float = 5.0):
+    client = node.create_client(srv_type, name)
+    if not client.wait_for_service(timeout_sec=timeout):
+        raise RuntimeError(f'service {name} not available (is a run going, same ROS_DOMAIN_ID?)')
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    if future.result() is None:
+        raise RuntimeError(f'service {name} did not answer within {timeout:g} s')
+    return future.result()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] not in ('pause', 'resume', 'step', 'until'):
+        print('usage: python -m ucm_plants.clock_ctl pause|resume|step|until T', file=sys.stderr)
+        return 2
+    rclpy.init()
+    node = rclpy.create_node('ucm_clock_ctl')
+    try:
+        if argv[0] == 'until':
+            if len(argv) != 2:
+                print('clock_ctl: `until` needs the sim time T [s]', file=sys.stderr)
+                return 2
+            value = ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE, double_value=float(argv[1])
+            )
+            request = SetParameters.Request(parameters=[Parameter(name='pause_at', value=value)])
+            result = _call(node, SetParameters, f'{CLOCK_NODE}/set_parameters', request)
+            if not result.results[0].successful:
+                print(f'clock_ctl: {result.results[0].reason}', file=sys.stderr)
+                return 1
+            argv = ['resume']
+        answer = _call(node, Trigger, f'{CLOCK_NODE}/{argv[0]}', Trigger.Request())
+        print(answer.message)
+        return 0 if answer.success else 1
+    except (RuntimeError, ValueError) as exc:
+        print(f'clock_ctl: {exc}', file=sys.stderr)
+        return 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())
