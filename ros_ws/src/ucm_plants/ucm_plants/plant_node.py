@@ -15,7 +15,8 @@ Tick protocol (docs/ros_graph.md). With ``t_k`` the k-th ``/clock`` time [ns]:
   control. This is `ucm_dynamics.simulate.simulate_sampled` step for step;
 - ``realtime``: at every new ``/clock`` integrate from the last state to it with the latest
   control received (whatever its stamp);
-- a repeated ``/clock`` (the clock resends a stalled tick 0) repeats the last messages.
+- a repeated ``/clock`` (the clock resends a stalled tick 0) is ignored once seen: the first
+  messages are held until every writer is matched (``wait_matched``), so they are not lost.
 """
 
 from __future__ import annotations
@@ -65,7 +66,6 @@ class PlantNode(Node):
         self.held_stamp_ns = -1
         self.t_ns: int | None = None
         self.pending_ns: int | None = None
-        self.last_messages: list = []
 
         self.state_pub = self.create_publisher(
             JointState, topics.state_topic(self.plant), qos.STATE_QOS
@@ -103,8 +103,9 @@ class PlantNode(Node):
             self._publish_when_matched()
             return
         if t_ns == self.t_ns:
-            for pub, message in self.last_messages:
-                pub.publish(message)
+            # The clock resends a stalled tick 0 in case /clock was lost; this plant has it
+            # (and has published, or will once its writers are matched): nothing to repeat,
+            # a second state would be a duplicate in the recording.
             return
         if t_ns < self.t_ns:
             self.get_logger().warning(f'/clock went back to {t_ns} ns; ignored')
@@ -175,4 +176,3 @@ class PlantNode(Node):
         # Diagnostics first, state last: the state releases the controller and the clock.
         for pub, message in messages[1:] + messages[:1]:
             pub.publish(message)
-        self.last_messages = messages
