@@ -316,7 +316,20 @@ def _table(results: list[dict], run: dict | None, peak: dict, matmul: float | No
                 f'[{r["parallel_force_us_cpu"]:.1f} us CPU, all threads] vs serial '
                 f'{r["force_us"]["numba"]:.1f} us'
             )
-    lines += ['', 'floating-point work of one force evaluation (compiled kernel, counted):']
+    lines += ['', 'where a compiled step goes (CPU time): force kernel + the rest (Python glue,']
+    lines.append('  reduced-coordinate solve, Verlet updates):')
+    for r in results:
+        step = 1e6 / r['steps_per_s_cpu']['numba']
+        force = r['force_us_cpu']['numba']
+        lines.append(
+            f'  {r["n_elements"]:>3} el: step {step:.1f} us = force {force:.1f} us + rest '
+            f'{step - force:.1f} us'
+        )
+    lines += [
+        '',
+        'floating-point work of one force evaluation (compiled kernel, counted per point for',
+        'the real elements; the padded lanes of the last element block are not counted):',
+    ]
     for r in results:
         lines.append(
             f'  {r["n_elements"]:>3} el: {r["flops_per_force"] / 1e3:.0f} kflop executed '
