@@ -74,3 +74,11 @@ def test_energy_pieces_match_their_definitions():
     assert model.gravitational_energy(lifted) > 0
     assert model.gravitational_energy(lifted) < partial_mass * 9.81 * 0.01
     assert e['total'] == pytest.approx(e['kinetic'] + e['elastic'] + e['gravitational'])
+
+
+@pytest.mark.parametrize('material', ['neo_hookean', 'mooney_rivlin', 'yeoh'])
+def test_flat_parameters_round_trip(material):
+    model = BeamModel.from_params(n_elements=7, clamp='partial', material=material, kappa=2e9)
+    flat = model.params.to_flat()
+    assert all(isinstance(value, str | int | float) for value in flat.values())
+    assert BeamModel.from_params(**flat).params == model.params

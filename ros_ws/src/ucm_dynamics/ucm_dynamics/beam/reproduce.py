@@ -19,7 +19,16 @@ import numpy as np
 from ucm_dynamics.beam import BeamModel, diagnostics, stability
 from ucm_dynamics.beam.simulation import simulate
 
-CASES = ('locking', 'stable', 'solvers', 'convergence', 'clamp')
+CASES = (
+    'locking',
+    'stable',
+    'solvers',
+    'convergence',
+    'clamp',
+    'timestep',
+    'elements',
+    'materials',
+)
 THESIS_STEPS = {8: 3.3e-6, 30: 2.6e-6, 60: 1.6e-6}
 CONVERGENCE_ELEMENTS = (5, 10, 15, 30, 60, 90, 150)
 SAMPLE_PERIOD = 5e-3  # [s] sampling of trajectories for comparisons
@@ -154,6 +163,55 @@ def case_clamp(backend: str, horizon: float, finest: int) -> None:
         xp = diagnostics.position_history(model_p, run_p.q, points)
         d = np.abs(xf - xp).max(axis=(0, 2))
         print(f'  {n:3d} elements: max |full − partial| tip {d[1]:.2e} m, mid-span {d[0]:.2e} m')
+
+
+def case_timestep(backend: str, horizon: float, finest: int) -> None:
+    """30 elements, Verlet at 2.5e-6 s vs 1.25e-6 s (thesis §5.8.6.1: 60 elements, ~1e-9)."""
+    horizon = horizon or 0.5
+    print(f'== time step: 30 elements, SRI, Verlet 2.5e-6 vs 1.25e-6 s, {horizon} s')
+    model = BeamModel.from_params(n_elements=30, backend=backend)
+    points = diagnostics.axis_points([0.175, 0.35])
+    coarse, _ = _run(model, horizon, 2.5e-6)
+    fine, _ = _run(model, horizon, 1.25e-6)
+    d = np.abs(
+        diagnostics.position_history(model, coarse.q, points)
+        - diagnostics.position_history(model, fine.q, points)
+    ).max(axis=(0, 2))
+    print(f'  max difference: tip {d[1]:.2e} m, mid-span {d[0]:.2e} m')
+
+
+def case_elements(backend: str, horizon: float, finest: int) -> None:
+    """30 elements, SRI, full clamp: classical vs 3253 vs lower-order (thesis Fig. 5.11)."""
+    horizon = horizon or 0.5
+    print(f'== elements: 30 elements, SRI, full clamp, {horizon} s (vs classical)')
+    points = diagnostics.axis_points([0.175, 0.35])
+    histories = {}
+    for element in ('classical', '3253', 'lower'):
+        model = BeamModel.from_params(n_elements=30, element=element, backend=backend)
+        run, wall = _run(model, horizon, _safe_step(model))
+        histories[element] = diagnostics.position_history(model, run.q, points)
+        tip = histories[element][-1, 1]
+        print(f'  {element:9s}: tip at {horizon} s = {tip.round(5)} m ({wall:.0f} s)')
+    for element in ('3253', 'lower'):
+        d = np.abs(histories[element] - histories['classical']).max(axis=(0, 2))
+        print(f'  max |{element} − classical|: tip {d[1]:.2e} m, mid-span {d[0]:.2e} m')
+
+
+def case_materials(backend: str, horizon: float, finest: int) -> None:
+    """30 elements, SRI, full clamp: Neo-Hookean, Mooney–Rivlin, Yeoh (thesis §5.8.7)."""
+    horizon = horizon or 0.5
+    print(f'== materials: 30 elements, SRI, full clamp, {horizon} s')
+    for material in ('neo_hookean', 'mooney_rivlin', 'yeoh'):
+        model = BeamModel.from_params(n_elements=30, material=material, backend=backend)
+        run, wall = _run(model, horizon, _safe_step(model))
+        z = [diagnostics.tip_position(model, q)[2] for q in run.q]
+        e = diagnostics.energy_history(model, run.q[::10], run.v[::10])
+        drift = np.abs(e['total'] - e['total'][0]).max() / np.abs(e['gravitational']).max()
+        print(
+            f'  {material:13s}: lowest tip z {min(z):.4f} m, tip at {horizon} s '
+            f'{diagnostics.tip_position(model, run.q[-1]).round(4)} m, relative energy drift '
+            f'{drift:.1e} ({wall:.0f} s)'
+        )
 
 
 def main(argv=None) -> int:
