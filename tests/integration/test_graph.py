@@ -122,3 +122,26 @@ def test_state_effort_is_the_control_of_the_previous_tick(runs):
     actuated = runs[0].actuated
     assert np.all(rec['effort'][0] == 0.0)
     assert np.array_equal(rec['effort'][1:, actuated], rec['control'][:-1])
+
+
+def test_uk_solver_node_equals_closed_form(runs, tmp_path):
+    """The controller's general UK solver (pinv of A M^-1/2, eq. 3.15) and the closed form
+    (eq. 3.18) are two formulations of one force, so the lockstep runs agree. Not to
+    round-off: in the first ticks the actuated velocities are ~1e-11 m/s, A is nearly rank
+    deficient and the pinv cut-off changes the (tiny, ~1e-6 N) force in its 3rd digit; measured
+    max difference 3.6e-8 N against a peak force of 13.6 N."""
+    summary = run_graph(
+        small_scenario(**{'control.solver': 'uk'}),
+        'lockstep',
+        out=tmp_path / 'uk.mcap',
+        duration=DURATION,
+        control_period=PERIOD,
+        single_process=True,
+        show_progress=False,
+    )
+    assert summary.ok, (summary.failed, summary.reason)
+    uk, closed = recorded_states(summary.out), runs[1]['single'][1]
+    assert np.array_equal(uk['stamp'], closed['stamp'])
+    scale = np.max(np.abs(closed['control']))
+    assert np.max(np.abs(uk['control'] - closed['control'])) <= 1e-8 * scale
+    assert np.max(np.abs(uk['q'] - closed['q'])) <= 1e-8 * np.max(np.abs(closed['q']))
