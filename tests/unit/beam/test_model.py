@@ -82,3 +82,16 @@ def test_flat_parameters_round_trip(material):
     flat = model.params.to_flat()
     assert all(isinstance(value, str | int | float) for value in flat.values())
     assert BeamModel.from_params(**flat).params == model.params
+
+
+def test_importing_the_beam_pulls_in_neither_rclpy_nor_numba():
+    import subprocess
+    import sys
+
+    code = (
+        'import sys; from ucm_dynamics.beam import BeamModel; '
+        'BeamModel.from_params(n_elements=2).accel(0.0, *BeamModel.from_params(n_elements=2)'
+        '.initial_state()); print("rclpy" in sys.modules, "numba" in sys.modules)'
+    )
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ['False', 'False']

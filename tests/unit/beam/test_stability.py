@@ -86,3 +86,18 @@ def test_sri_bending_frequency_is_euler_bernoulli_with_four_thirds_mu():
     first = stability.frequencies(model, count=1)[0] / (2 * np.pi)
     assert f_eb == pytest.approx(0.2267, abs=1e-4)
     assert first == pytest.approx(f_eb, rel=2e-3)
+
+
+@pytest.mark.parametrize('clamp', ['full', 'partial'])
+def test_reduced_integration_leaves_zero_energy_modes_in_the_full_elements(clamp):
+    # thesis Tables 5.1–5.3: 1×3×3 is "absurd" (free fall) for classical and 3253, but
+    # "promising" for the lower-order element: the linearised beam has a mechanism (ω ≈ 0)
+    # in the first two and a genuine first bending frequency in the third
+    first = {}
+    for element in ('classical', '3253', 'lower'):
+        model = BeamModel.from_params(
+            n_elements=5, element=element, integration='reduced', clamp=clamp
+        )
+        first[element] = abs(stability.frequencies(model, count=1)[0]) / (2 * np.pi)
+    assert first['classical'] < 0.01 and first['3253'] < 0.01
+    assert first['lower'] == pytest.approx(0.48, abs=0.01)
