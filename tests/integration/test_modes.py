@@ -54,7 +54,26 @@ def _ctl(*args) -> str:
     return result.stdout.strip()
 
 
-def test_pause_step_and_run_until(tmp_path):
+_SET_H_STAR = """
+import sys
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+rclpy.init()
+node = rclpy.create_node('set_h_star')
+value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(sys.argv[1]))
+request = SetParameters.Request(parameters=[Parameter(name='control.h_star', value=value)])
+for target in ('/energy', '/lattice'):
+    client = node.create_client(SetParameters, target + '/set_parameters')
+    assert client.wait_for_service(timeout_sec=10)
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+    assert future.result().results[0].successful, future.result().results[0].reason
+print('ok')
+"""
+
+
+def test_pause_step_live_gain_and_run_until(tmp_path):
     out = tmp_path / 'ctl.mcap'
     proc = start_launcher(out, duration=600.0, timeout=30.0)
     seen: list[str] = []
@@ -65,9 +84,13 @@ def test_pause_step_and_run_until(tmp_path):
         time.sleep(0.5)
         assert _ctl('step').endswith(f'tick {tick + 1}')
         assert _ctl('step').endswith(f'tick {tick + 2}')
-        target = round((tick + 2) * PERIOD + 1.0, 2)  # one more second of sim time
+        # a live gain while paused: H* 50 -> 55 J on the controller (and the plant's target)
+        result = run_python(['-c', _SET_H_STAR, '55.0'], timeout=60)
+        assert result.returncode == 0, result.stderr
+        changed_at = (tick + 2) * round(PERIOD * 1e9)
+        target = round((tick + 2) * PERIOD + 4.0, 2)  # four more seconds of sim time
         _ctl('until', str(target))
-        time.sleep(6.0)  # 100 ticks take well under that; then it stays paused
+        time.sleep(8.0)  # 400 ticks take well under that; then it stays paused
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=40)
     finally:
@@ -76,3 +99,11 @@ def test_pause_step_and_run_until(tmp_path):
     rec = recorded_states(out)
     assert rec['stamp'][-1] == round(target * 1e9)
     assert np.array_equal(rec['stamp'], np.arange(rec['stamp'].size) * round(PERIOD * 1e9))
+    scenario = small_scenario()
+    h_end = scenario.model.energy(rec['q'][-1], rec['v'][-1])
+    assert abs(h_end - 55.0) < 1e-3 * 55.0  # the new target is reached
+    # (energy is a best-effort diagnostic: compare what was recorded, not every tick)
+    before = [v['target'] for stamp, v in rec['energy'] if stamp <= changed_at]
+    after = [v['target'] for stamp, v in rec['energy'] if stamp > changed_at + 10**9]
+    assert before and set(before) == {50.0}
+    assert after and set(after) == {55.0}

@@ -5,19 +5,26 @@ Wiring only: parameters are read once at construction (the configure step) into 
 empty configuration is rejected); the pure law ``u = law(t, q, v)`` comes from the subclass;
 ``/<plant>/state`` in, ``/<plant>/control`` out with ``name`` = the actuated coordinates and
 ``effort`` = u on them. A repeated state stamp (the clock resent tick 0) repeats the last
-control instead of answering twice.
+control instead of answering twice. Live gains: a set of a non-read-only scenario field
+(``control.h_star``, ``control.alpha0``) is validated as a scenario and takes effect from the
+next state.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RclpyClock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ucm_msgs_py import codecs, qos, topics
-from ucm_plants.node_params import declare_wait_matched, scenario_from_node
+from ucm_plants.node_params import (
+    declare_scenario_parameters,
+    declare_wait_matched,
+    rebuild_scenario,
+)
 
 
 class ControllerNode(Node):
@@ -28,8 +35,10 @@ class ControllerNode(Node):
     def __init__(self, node_name: str, **node_kwargs):
         super().__init__(node_name, **node_kwargs)
         self.wait_matched = declare_wait_matched(self)
-        self.scenario = scenario_from_node(self, self.plant)
+        self.flat = declare_scenario_parameters(self, self.plant)
+        self.scenario = rebuild_scenario(self.flat, [])
         self.law = self.make_law(self.scenario)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         names = list(self.scenario.coordinate_names)
         self.actuated = np.asarray(self.scenario.actuated, dtype=int)
         self.actuated_names = [names[i] for i in self.actuated]
@@ -43,6 +52,25 @@ class ControllerNode(Node):
         )
         self.gated: list[JointState] = []
         self.gate_timer = None
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        """Live gains (the schema's non-read-only fields, e.g. ``control.h_star``): validate
+        the changed scenario like a YAML one and switch to its law from the next state on."""
+        changes = [p for p in params if p.name in self.flat]
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            scenario = rebuild_scenario(self.flat, changes)
+            law = self.make_law(scenario)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        for p in changes:
+            self.flat[p.name] = p.value
+        self.scenario, self.law = scenario, law
+        self.get_logger().info(
+            'law updated: ' + ', '.join(f'{p.name} = {p.value}' for p in changes)
+        )
+        return SetParametersResult(successful=True)
 
     def make_law(self, scenario):
         """Return the pure law ``u = law(t [s], q, v) -> ndarray (n,)``."""

@@ -28,8 +28,11 @@ class LatticePlant(PlantNode):
     def __init__(self, **node_kwargs):
         super().__init__('lattice', **node_kwargs)
         self.model = self.scenario.model
-        law = self.scenario.law
-        self.h_star = float(getattr(law, 'h_star', 0.0))
+        self.live_change(self.scenario)
+
+    def live_change(self, scenario) -> None:
+        # only the target of the energy diagnostic follows a live control.h_star
+        self.h_star = float(getattr(scenario.law, 'h_star', 0.0))
 
     def advance(self, u, t0, t1, q, v):
         q1, v1, _ = advance_held(self.model, u, t0, t1, q, v, self.scenario.integrator)

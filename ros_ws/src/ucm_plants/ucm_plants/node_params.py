@@ -100,6 +100,23 @@ def scenario_from_node(node: Node, plant: str) -> scenarios.Scenario:
         raise ValueError(_one_line(exc)) from None
 
 
+def rebuild_scenario(flat: dict, params) -> scenarios.Scenario:
+    """The scenario of `flat` with the rclpy `params` applied (for on-set callbacks).
+
+    Raises a one-line ValueError when the result fails the scenario validation, so a live
+    change is checked exactly like a YAML scenario.
+    """
+    changed = dict(flat)
+    for param in params:
+        if param.name in changed:
+            value = param.value
+            changed[param.name] = list(value) if isinstance(value, list | tuple) else value
+    try:
+        return scenarios.from_ros_params(changed)
+    except ValueError as exc:
+        raise ValueError(_one_line(exc)) from None
+
+
 def _one_line(exc: Exception) -> str:
     return ' '.join(str(exc).split())
 

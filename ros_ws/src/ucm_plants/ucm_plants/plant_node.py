@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock as RclpyClock
 from rclpy.clock_type import ClockType
 from rclpy.node import Node
@@ -31,7 +31,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from ucm_msgs_py import codecs, qos, topics
-from ucm_plants.node_params import declare_wait_matched, scenario_from_node
+from ucm_plants.node_params import (
+    declare_scenario_parameters,
+    declare_wait_matched,
+    rebuild_scenario,
+)
 
 MODES = ('lockstep', 'realtime')
 
@@ -54,7 +58,9 @@ class PlantNode(Node):
             ParameterDescriptor(description='lockstep: wait for a control each tick'),
         ).value
         self.wait_matched = declare_wait_matched(self)
-        self.scenario = scenario_from_node(self, self.plant)
+        self.flat = declare_scenario_parameters(self, self.plant)
+        self.scenario = rebuild_scenario(self.flat, [])
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.names = list(self.scenario.coordinate_names)
         self.actuated = np.asarray(self.scenario.actuated, dtype=int)
         self.actuated_names = [self.names[i] for i in self.actuated]
@@ -94,6 +100,22 @@ class PlantNode(Node):
     def energies(self, q, v) -> dict[str, float]:
         """Energy labels -> values [J] for ``/<plant>/energy``."""
         raise NotImplementedError
+
+    def live_change(self, scenario) -> None:
+        """A live (non-read-only) scenario field changed; the model itself cannot change."""
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        changes = [p for p in params if p.name in self.flat]
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            scenario = rebuild_scenario(self.flat, changes)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        for p in changes:
+            self.flat[p.name] = p.value
+        self.live_change(scenario)
+        return SetParametersResult(successful=True)
 
     # -- callbacks ----------------------------------------------------------------------
     def _clock_callback(self, msg: Clock) -> None:
