@@ -23,7 +23,8 @@ def _element_F(E: np.ndarray, grads: np.ndarray) -> np.ndarray:
     # F[i, j, e, p] = Σ_a Ee[e, a, i] G[p, a, j] as one matmul: (3 n_el, 2P) @ (2P, 3 n_p).
     lhs = Ee.transpose(2, 0, 1).reshape(3 * n_el, 2 * P)
     rhs = grads.transpose(1, 2, 0).reshape(2 * P, 3 * n_points)
-    return (lhs @ rhs).reshape(3, n_el, 3, n_points).transpose(0, 2, 1, 3)
+    # contiguous, because the material law gathers and slices it many times
+    return np.ascontiguousarray((lhs @ rhs).reshape(3, n_el, 3, n_points).transpose(0, 2, 1, 3))
 
 
 def _assemble(stress: np.ndarray, grads: np.ndarray, weights: np.ndarray, n_nodes: int, P: int):

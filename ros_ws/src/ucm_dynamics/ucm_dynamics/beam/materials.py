@@ -125,8 +125,9 @@ def from_name(name: str, **constants: float) -> Material:
 # (3, 3, ...)), so each formula is a handful of whole-array numpy operations; this is what
 # makes the reference kernel fast. The public functions take (..., 3, 3) and move the axes.
 
-_NEXT = np.array([1, 2, 0])
-_AFTER = np.array([2, 0, 1])
+# Rows/columns (i+1, i+2, i+3=i, i+2, i+3, i+4) mod 3: one gather gives the four shifted
+# copies of F that the cofactor needs (one fancy index instead of four: ~2x faster here).
+_SHIFTS = np.array([1, 2, 0, 2, 0, 1])
 
 
 def _cf(F: np.ndarray) -> np.ndarray:
@@ -141,10 +142,8 @@ def _from_cf(Fc: np.ndarray) -> np.ndarray:
 
 def cofactor_cf(Fc: np.ndarray) -> np.ndarray:
     """cof F, cof_ij = F_{i+1,j+1} F_{i+2,j+2} − F_{i+2,j+1} F_{i+1,j+2} (indices mod 3)."""
-    return (
-        Fc[np.ix_(_NEXT, _NEXT)] * Fc[np.ix_(_AFTER, _AFTER)]
-        - Fc[np.ix_(_AFTER, _NEXT)] * Fc[np.ix_(_NEXT, _AFTER)]
-    )
+    shifted = Fc[np.ix_(_SHIFTS, _SHIFTS)]
+    return shifted[:3, :3] * shifted[3:, 3:] - shifted[3:, :3] * shifted[:3, 3:]
 
 
 def _right_cauchy_green_cf(Fc: np.ndarray) -> np.ndarray:
@@ -168,8 +167,9 @@ def distortional_stress_cf(Fc: np.ndarray, code: int, params: np.ndarray) -> np.
         W1 = mu10
     else:
         raise ValueError(f'`material_code` must be 0, 1 or 2, got {code!r}')
-    # W1 dĪ1/dF = 2 W1 J^{-2/3} (F − (I1/3) cof/J)
-    P = (2.0 * W1 * j23) * (Fc - (I1 / (3.0 * J)) * cof)
+    # W1 dĪ1/dF = 2 W1 J^{-2/3} (F − (I1/3) cof/J), as c F − c I1/(3J) cof
+    c = 2.0 * W1 * j23
+    P = c * Fc - (c * I1 / (3.0 * J)) * cof
     if code == MOONEY_RIVLIN:
         C = _right_cauchy_green_cf(Fc)
         I2 = 0.5 * (I1**2 - np.sum(C * C, axis=(0, 1)))
