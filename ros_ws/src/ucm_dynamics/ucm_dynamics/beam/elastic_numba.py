@@ -56,10 +56,8 @@ NEO_HOOKEAN, MOONEY_RIVLIN, YEOH = 0, 1, 2
 N_MATERIAL_PARAMS = 5  # [mu10, mu01, mu20, mu30, kappa]
 
 BLOCK = 16  # elements per block: 16 beat 8 and 32 on 8/30/90 elements (bench_beam.py)
-# Rows of the block scratch S, each BLOCK wide. 3x3 matrices are stored by columns, F_ij,
-# (cof F)_ij and w P_ij at row base + 3j + i, so that column j (r_x, r_y, r_z for F) is
-# one contiguous run of 3 BLOCK values and the F assembly and the contraction are single
-# long multiply-adds per nonzero ∇s_a,j.
+# Rows of the block scratch S, each BLOCK wide: F_ij, (cof F)_ij and w P_ij at row
+# base + 3j + i (3x3 matrices by columns: r_x, r_y, r_z for F), then J, I1, J^{-1/3}, U.
 _F, _COF, _PS, _J, _I1, _Y, _U = 0, 9, 18, 27, 28, 29, 30
 _N_ROWS = 31
 
