@@ -359,6 +359,14 @@ def _table(results: list[dict], run: dict | None, peak: dict, matmul: float | No
             f'{run["thesis_s"]} s = 3 h 10 min -> {run["speedup_vs_thesis"]:.0f}x faster; '
             f'tip z at end {run["tip_z_end"]:.4f} m',
         ]
+        eight = next((r for r in results if r['n_elements'] == 8), None)
+        if eight is not None:
+            steps = round(THESIS_DURATION / THESIS_DT)
+            lines.append(
+                f'  numpy (estimated from its 8-element steps/s above): '
+                f'{steps / eight["steps_per_s"]["numpy"]:.0f} s wall, '
+                f'{steps / eight["steps_per_s_cpu"]["numpy"]:.0f} s CPU'
+            )
     return '\n'.join(lines)
 
 

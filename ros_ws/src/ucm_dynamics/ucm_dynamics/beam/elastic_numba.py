@@ -38,7 +38,11 @@ How the kernel is laid out, and why (measured on the 2-core VM, ``scripts/bench 
 
 Tried and not kept: a block width chosen per beam size (8 for <= 8 elements, 32 above 16;
 each width is a separate compiled copy through ``numba.literally``) was 10-14 % faster in
-the kernel but tripled the cold compile time (~10 s to ~30 s).
+the kernel but tripled the cold compile time (~10 s to ~30 s). One fused element loop per
+point with P as a compile-time constant (F, stress and contraction in registers, all
+∇s_a,j entries, zero or not) vectorised but was ~30 % slower: it does twice the
+multiply-adds. Assembling the three rows of an F column in one loop was 2.4x slower: LLVM
+cannot prove rows at run-time distances independent and leaves it scalar.
 
 The optional ``parallel=True`` variant distributes element blocks over threads with the
 same per-element arithmetic and the same serial scatter-add, hence identical bits. On the
