@@ -85,6 +85,24 @@ def flops_per_force(model: BeamModel) -> tuple[int, int]:
     return n_el * (executed + scatter), n_el * (dense + scatter)
 
 
+def flops_per_step(model: BeamModel) -> int:
+    """Operations of one Verlet step: one force, the mass solve and the vector updates.
+
+    Solve (``boundary.MassSolver``, full clamp: m_f ⊗ I₃ with r = n_f/3 scalar rows): a
+    dense inverse times 3 columns, 2 r² · 3, for r <= its dense limit, else the two banded
+    triangular solves, 2 · 2 r (b + 1) · 3 for half-bandwidth b. Verlet and the right-hand
+    side (q + dt v + dt²/2 a, v + dt/2 (a + a_new), Q_ext − Q_el): about 8 n_f.
+    """
+    solver = model.mass_solver
+    rows = solver.matrix.shape[0]
+    columns = 3 if solver.kronecker else 1
+    if solver.inverse is not None:
+        solve = 2 * rows * rows * columns
+    else:
+        solve = 2 * 2 * rows * solver.factor.shape[0] * columns
+    return flops_per_force(model)[0] + solve + 8 * model.n_free
+
+
 # --- machine peak ------------------------------------------------------------------------
 
 
@@ -254,6 +272,8 @@ def bench_size(n_elements: int, steps: int, repeats: int, parallel: bool) -> dic
     result['ratio'] = result['steps_per_s']['numba'] / result['steps_per_s']['numpy']
     result['ratio_cpu'] = result['steps_per_s_cpu']['numba'] / result['steps_per_s_cpu']['numpy']
     result['kernel_gflops_cpu'] = executed / (force['numba'][1] * 1e9)
+    result['flops_per_step'] = flops_per_step(models['numba'])
+    result['step_gflops_cpu'] = result['flops_per_step'] * result['steps_per_s_cpu']['numba'] / 1e9
     if parallel:
         wall, cpu = _parallel_force_time(models['numba'], E, calls)
         result['parallel_force_us'] = 1e6 * wall
@@ -339,6 +359,14 @@ def _table(results: list[dict], run: dict | None, peak: dict, matmul: float | No
             f'{100 * r["kernel_gflops_cpu"] / peak["peak_gflops_per_core"]:.0f}% of the '
             f'AVX-512 core peak, '
             f'{100 * r["kernel_gflops_cpu"] / peak["peak_gflops_per_core_avx2"]:.0f}% of AVX2'
+        )
+    lines.append('whole Verlet step (force + mass solve + updates), compiled backend:')
+    for r in results:
+        lines.append(
+            f'  {r["n_elements"]:>3} el: {r["flops_per_step"] / 1e3:.0f} kflop/step, '
+            f'{r["step_gflops_cpu"]:.1f} GFLOP/s = '
+            f'{100 * r["step_gflops_cpu"] / peak["peak_gflops_per_core"]:.0f}% of the AVX-512 '
+            f'core peak'
         )
     lines.append(
         f'  peak (theoretical, /proc/cpuinfo: {peak["cpu"]}, {peak["ghz"]:.2f} GHz, '
