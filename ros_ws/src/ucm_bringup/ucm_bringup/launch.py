@@ -365,7 +365,9 @@ def run_graph(
     with tempfile.TemporaryDirectory(prefix='ucm_run_', dir=workdir) as tmp:
         params_file = write_params_file(params, Path(tmp) / 'params.yaml')
         if single_process:
-            return _run_single_process(params, params_file, mode, out_path, duration, log)
+            return _run_single_process(
+                params, params_file, mode, out_path, duration, log, show_progress
+            )
         return _run_processes(
             params,
             params_file,
@@ -502,7 +504,7 @@ def _stop_all(children: dict[str, _Child]) -> None:
         child.reader.join(2.0)
 
 
-def _run_single_process(params, params_file, mode, out, duration, log) -> RunSummary:
+def _run_single_process(params, params_file, mode, out, duration, log, show) -> RunSummary:
     """The same node classes on one executor in this process."""
     import importlib
 
@@ -530,6 +532,14 @@ def _run_single_process(params, params_file, mode, out, duration, log) -> RunSum
                 break
             executor.add_node(nodes[label])
         clock = nodes.get('clock')
+        if clock is not None:
+            progress = _Progress(log, duration, show)
+
+            def report(line: str) -> None:
+                if not progress('clock', line):
+                    print(f'[clock] {line}', file=log, flush=True)
+
+            clock.report = report
         while code == EXIT_OK and clock.exit_code is None and not interrupted:
             executor.spin_once(timeout_sec=0.1)
         if interrupted:

@@ -20,18 +20,20 @@ sampled-data run uses).
 
 Start: the clock publishes tick 0 only once every participant topic has a publisher, every
 topic in ``wait_subscribers`` ('topic=count') has that many subscribers, and then
-``settle`` seconds have passed (endpoint matching can trail graph discovery). If tick 0 is
-still incomplete after ``resend_period`` the current tick is published again; plants and
-controllers answer a repeated tick by repeating their message.
+``settle`` seconds have passed (endpoint matching can trail graph discovery); its own
+``/clock`` writer must have the ``/clock`` count of *matched* readers. Optionally
+(``resend_period`` > 0; off by default, since it puts a second tick-0 ``/clock`` into the
+recording) a stalled tick 0 is published again.
 
 Services (std_srvs/Trigger): ``~/pause``, ``~/resume``, ``~/step`` (one tick while paused);
 run-until: set parameter ``pause_at`` [s] (live; 0 = never), the clock pauses once it has
 published the first tick at or after it (``python -m ucm_plants.clock_ctl until 5.0``).
 
 Watchdog: a participant (or the recorder) that has not reported for the current tick for
-longer than ``participant_timeout`` [s] of wall time (realtime: has sent nothing for that
-long) ends the run: one line ``ucm_clock: FAILED participant 'energy' (/lattice/control)
-silent for 2.0 s at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3.
+longer than ``participant_timeout`` [s] of wall time (tick 0: ``startup_timeout``, since
+writers may still be matching; realtime: has sent nothing for that long) ends the run:
+one line ``ucm_clock: FAILED participant 'energy' (/lattice/control) silent for 2.0 s
+(timeout 2 s) at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3.
 Progress lines ``ucm_clock progress t_ns=... tick=... ticks_per_s=...`` go to stdout once a
 second; the launcher turns them into its progress display. Exit 0 when tick
 ``round(duration / period)`` is complete.
@@ -122,6 +124,7 @@ class SimClock(Node):
             raise ValueError(f'`real_time_factor` must be positive, got {self.rtf}')
         self.timeout = p['participant_timeout']
         self.settle = p['settle']
+        self.startup_timeout = max(p['startup_timeout'], self.timeout)
         self.resend_period = p['resend_period']
         self.recorder_window = p['recorder_window']
         self.pause_at_ns = round(p['pause_at'] * 1e9)
@@ -162,6 +165,13 @@ class SimClock(Node):
             timer_period = min(0.05, max(1e-4, self.period_ns * 1e-9 / self.rtf))
         self.create_timer(timer_period, self._timer_callback)
 
+    @staticmethod
+    def report(line: str) -> None:
+        """Machine-readable status lines (start, progress, done on stdout; FAILED on stderr);
+        the launcher parses them. Replace on the instance to redirect (single-process mode)."""
+        stream = sys.stderr if line.startswith('ucm_clock: FAILED') else sys.stdout
+        print(line, file=stream, flush=True)
+
     def _declare_all(self) -> dict:
         specs = [
             ('mode', 'lockstep', 'lockstep | realtime'),
@@ -172,7 +182,8 @@ class SimClock(Node):
             ('real_time_factor', 1.0, 'sim seconds per wall second (realtime) [-], > 0'),
             ('participant_timeout', 5.0, 'watchdog: longest silence of a participant [s]'),
             ('settle', 0.3, 'wait after discovery before tick 0 [s]'),
-            ('resend_period', 1.0, 'republish a stalled tick 0 after this long [s]'),
+            ('startup_timeout', 15.0, 'watchdog for tick 0 (writers still matching) [s]'),
+            ('resend_period', 0.0, 'republish a stalled tick 0 after this long [s]; 0 = never'),
             ('recorder_window', 0, 'max ticks ahead of the recorder progress; 0 = off'),
             ('pause_at', 0.0, 'run-until: pause at the first tick >= this [s]; 0 = never'),
             ('start_paused', False, 'wait for ~/resume or ~/step before tick 0'),
@@ -312,13 +323,13 @@ class SimClock(Node):
         for part in self.participants:
             part.last_heard = now
         self.recorder_heard = now
-        print(f'ucm_clock started mode={self.mode} period_ns={self.period_ns}', flush=True)
+        self.report(f'ucm_clock started mode={self.mode} period_ns={self.period_ns}')
         self._publish_tick(0)
 
     def _lockstep_housekeeping(self, now: float) -> None:
         # A tick that completed while paused or window-blocked is advanced here too.
         self._try_advance()
-        stalled = now - self.resent_at > self.resend_period
+        stalled = self.resend_period > 0 and now - self.resent_at > self.resend_period
         if self.tick == 0 and stalled and not self._tick_complete():
             self.get_logger().warning('tick 0 incomplete: publishing it again')
             self._publish_tick(0)
@@ -354,21 +365,23 @@ class SimClock(Node):
                 since = now - max(part.last_heard, self.published_at)
             else:
                 continue
-            if since > self.timeout:
-                self._finish(EXIT_WATCHDOG, self._silence(part.name, part.topic, since))
+            limit = self.startup_timeout if self.tick == 0 else self.timeout
+            if since > limit:
+                self._finish(EXIT_WATCHDOG, self._silence(part.name, part.topic, since, limit))
                 return
         if self.recorder_window > 0 and not self._recorder_allows(self.tick + 1):
             since = now - max(self.recorder_heard, self.published_at)
             if since > self.timeout:
                 self._finish(
-                    EXIT_WATCHDOG, self._silence('recorder', topics.RECORD_PROGRESS, since)
+                    EXIT_WATCHDOG,
+                    self._silence('recorder', topics.RECORD_PROGRESS, since, self.timeout),
                 )
 
-    def _silence(self, name: str, topic: str, since: float) -> str:
+    def _silence(self, name: str, topic: str, since: float, limit: float) -> str:
         t = self.tick * self.period_ns * 1e-9
         return (
             f"participant '{name}' ({topic}) silent for {since:.1f} s "
-            f'(timeout {self.timeout:g} s) at sim time t = {t:.9g} s (tick {self.tick})'
+            f'(timeout {limit:g} s) at sim time t = {t:.9g} s (tick {self.tick})'
         )
 
     def _report_progress(self, now: float) -> None:
@@ -376,10 +389,9 @@ class SimClock(Node):
             return
         rate = (self.tick - self.progress_tick) / (now - self.progress_at)
         self.progress_at, self.progress_tick = now, self.tick
-        print(
+        self.report(
             f'ucm_clock progress t_ns={self.tick * self.period_ns} tick={self.tick} '
-            f'last={self.last_tick} ticks_per_s={rate:.1f}',
-            flush=True,
+            f'last={self.last_tick} ticks_per_s={rate:.1f}'
         )
 
     def _finish(self, code: int, failure: str) -> None:
@@ -388,13 +400,12 @@ class SimClock(Node):
         wall = time.monotonic() - self.wall_start
         self.ticks_per_s = self.tick / max(wall, 1e-9)
         if code == EXIT_DONE:
-            print(
+            self.report(
                 f'ucm_clock done ticks={self.tick} t_ns={self.tick * self.period_ns} '
-                f'wall_s={wall:.3f} ticks_per_s={self.tick / max(wall, 1e-9):.1f}',
-                flush=True,
+                f'wall_s={wall:.3f} ticks_per_s={self.tick / max(wall, 1e-9):.1f}'
             )
         else:
-            print(f'ucm_clock: FAILED {failure}', file=sys.stderr, flush=True)
+            self.report(f'ucm_clock: FAILED {failure}')
 
 
 def spin_until_finished(node: SimClock, executor) -> int:
