@@ -1,0 +1,206 @@
+"""End-to-end: the CLI as a user runs it, recordings read back by independent readers."""
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from ucm_dynamics import scenarios
+from ucm_dynamics.simulate import simulate_continuous
+
+REPO = Path(__file__).resolve().parents[2]
+FAST = ['--set', 'run.record_period=0.05']
+
+
+def ucm(*args, check=True, timeout=300):
+    env = dict(os.environ, OPENBLAS_NUM_THREADS='1')
+    proc = subprocess.run(
+        [sys.executable, '-m', 'ucm_bringup.cli', *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        cwd=REPO,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f'ucm {args} failed ({proc.returncode}): {proc.stderr}')
+    return proc
+
+
+def test_scripts_ucm_wrapper_lists_every_builtin():
+    proc = subprocess.run(
+        [str(REPO / 'scripts' / 'ucm'), 'list'],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
+    listed = [line.split()[0] for line in proc.stdout.splitlines()]
+    assert listed == scenarios.builtin_names()
+
+
+def test_show_prints_yaml_that_loads_back_identically(tmp_path):
+    text = ucm('show', 'ex4_random_state', '--set', 'control.h_star=240').stdout
+    path = tmp_path / 'edited.yaml'
+    path.write_text(text)
+    again = scenarios.load(str(path))
+    ref = scenarios.load('ex4_random_state', {'control.h_star': 240.0})
+    assert again.data == ref.data
+    assert np.array_equal(again.q0, ref.q0)
+    assert yaml.safe_load(text)['lattice']['random']['seed'] == 12345
+
+
+def test_embedded_recording_equals_the_simulation_in_two_readers(tmp_path):
+    out = tmp_path / 'ex5.mcap'
+    ucm('run', 'ex5_fpu', '--mode', 'embedded', '--duration', '10', '--out', str(out), *FAST)
+    sc = scenarios.load('ex5_fpu', {'run.duration': 10.0, 'run.record_period': 0.05})
+    expected = []
+    simulate_continuous(
+        sc.model,
+        sc.law,
+        sc.q0,
+        sc.v0,
+        10.0,
+        sc.integrator,
+        0.05,
+        lambda t, q, v, u: expected.append((round(t * 1e9), q.copy(), u.copy())),
+    )
+
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([out]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/lattice/state']
+        got = [
+            (ts, reader.deserialize(raw, c.msgtype))
+            for c, ts, raw in reader.messages(connections=conns)
+        ]
+        topics = {c.topic for c in reader.connections}
+    assert topics == {
+        '/clock',
+        '/lattice/state',
+        '/lattice/control',
+        '/lattice/wrench',
+        '/lattice/energy',
+    }
+    assert len(got) == len(expected) == 201
+    for (ts, msg), (ns, q, u) in zip(got, expected, strict=True):
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        assert stamp == ns == ts
+        assert np.array_equal(msg.position, q)
+        assert np.array_equal(msg.effort, u)
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(out, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        controls = [
+            m.effort for _, _, _, m in reader.iter_decoded_messages(topics=['/lattice/control'])
+        ]
+    assert len(controls) == 201
+    assert np.array_equal(np.array(controls), np.array([u[[74, 75]] for _, _, u in expected]))
+
+
+def test_analyze_reports_the_thesis_numbers_and_writes_plots(tmp_path):
+    out = tmp_path / 'ex1.mcap'
+    run = ucm(
+        'run',
+        'ex1_homogeneous',
+        '--mode',
+        'embedded',
+        '--duration',
+        '26',
+        '--out',
+        str(out),
+        *FAST,
+    )
+    assert 'control onset' in run.stdout and '36.2706' in run.stdout
+    import json
+
+    proc = ucm(
+        'analyze',
+        str(out),
+        '--json',
+        '--plots',
+        str(tmp_path / 'plots'),
+        '--csv',
+        str(tmp_path / 'states.csv'),
+    )
+    summary = json.loads(proc.stdout)
+    assert summary['H0'] == pytest.approx(36.27065, abs=1e-4)
+    assert summary['control_onset'] == pytest.approx(8.56, abs=0.05)
+    assert summary['time_to_1pct'] == pytest.approx(9.22, abs=0.05)
+    assert summary['H_end'] == pytest.approx(150.0, abs=1e-4)
+    for name in ('energy.png', 'control.png', 'spacetime.png'):
+        assert (tmp_path / 'plots' / name).stat().st_size > 10_000
+    header = (tmp_path / 'states.csv').read_text().splitlines()[0].split(',')
+    assert header[:2] == ['t', 'q_m1'] and len(header) == 1 + 3 * 101
+
+
+@pytest.mark.parametrize(
+    ('args', 'needle'),
+    [
+        (['run', 'ex1_homogeneous', '--set', 'lattice.masses=-1'], '`lattice.masses`'),
+        (['run', 'ex1_homogeneous', '--set', 'control.actuators=[200]'], '`control.actuators`'),
+        (['run', 'ex1_homogeneous', '--set', 'control.alpha0=0'], '`control.alpha0`'),
+        (['run', 'ex1_homogeneous', '--set', 'initial.q={}'], '`initial.q`'),
+        (['run', 'ex1_homogeneous', '--duration', '-3'], '`run.duration`'),
+        (['run', 'ex1_homogeneous', '--set', 'typo=1'], '`typo`'),
+        (['run', 'no_such_thing'], '`SCENARIO`'),
+        (['run', 'ex1_homogeneous', '--mode', 'warp'], 'invalid choice'),
+        (['run', 'appf_counterexample', '--set', 'control.insist=false'], 'sufficient'),
+        (['analyze', '/nonexistent.mcap'], '`RUN.mcap`'),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle):
+    out = tmp_path / 'never.mcap'
+    proc = ucm(*args, *(['--out', str(out)] if args[0] == 'run' else []), check=False)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('ucm: error:') and needle in lines[0]
+    assert 'Traceback' not in proc.stderr
+    assert not out.exists() and not Path(str(out) + '.part').exists()
+
+
+def test_ctrl_c_during_an_embedded_run_leaves_a_valid_recording(tmp_path):
+    out = tmp_path / 'interrupted.mcap'
+    env = dict(os.environ, OPENBLAS_NUM_THREADS='1')
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            '-m',
+            'ucm_bringup.cli',
+            'run',
+            'ex1_homogeneous',
+            '--mode',
+            'embedded',
+            '--out',
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=REPO,
+    )
+    part = Path(str(out) + '.part')
+    deadline = time.monotonic() + 60
+    while not (part.exists() and part.stat().st_size > 200_000) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode != 0
+    assert out.exists() and not part.exists()
+    from ucm_bringup import analysis
+
+    rec = analysis.load_recording(out)
+    assert 0 < rec.t[-1] < 500
+    assert np.all(np.diff(rec.t) > 0)
+    assert 'Traceback' not in err
