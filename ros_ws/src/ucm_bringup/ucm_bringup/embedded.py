@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ucm_bringup.mcap_io import RunWriter
+from ucm_bringup.run_metadata import run_metadata
 from ucm_dynamics.simulate import simulate_continuous, simulate_sampled
 from ucm_msgs_py import codecs, topics
 
@@ -32,21 +33,6 @@ def plant_views(scenario, q: np.ndarray, v: np.ndarray, u: np.ndarray):
         'target': float(getattr(scenario.law, 'h_star', 0.0)),
     }
     return frames, forces, energies
-
-
-def run_metadata(scenario, mode: str, control_period: float | None, command: str) -> dict:
-    """The metadata records every ucm recording carries (scenario, seed, mode)."""
-    return {
-        'ucm_run': {
-            'scenario': scenario.name,
-            'plant': scenario.plant,
-            'mode': mode,
-            'control_period': 'continuous' if control_period is None else repr(control_period),
-            'seed': 'none' if scenario.seed is None else str(scenario.seed),
-            'command': command,
-        },
-        'ucm_scenario': {'yaml': scenario.to_yaml()},
-    }
 
 
 def run_embedded(
