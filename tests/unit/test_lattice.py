@@ -136,7 +136,8 @@ def run_energy(name, duration, overrides=None):
 
 def test_appendix_f_counterexample_never_moves_energy():
     sc, _, energy = run_energy('appf_counterexample', 50.0)
-    assert np.max(np.abs(energy - energy[0])) < 1e-9
+    # the invariant set is unstable, so round-off grows slowly; the valid set moves H by 1.1
+    assert np.max(np.abs(energy - energy[0])) < 1e-7
     assert sc.data['control']['h_star'] == pytest.approx(2 * energy[0], rel=1e-5)
 
 
