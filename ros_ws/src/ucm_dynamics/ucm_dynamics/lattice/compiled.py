@@ -213,18 +213,32 @@ def _initial_step(params, t0, y0, f0, t_bound, rtol, atol):
 
 
 @njit(cache=True)
-def _stage_state(K, stages, row, y, h, out):
-    """``out = y + h Σ_{j<stages} row_j K_j`` (``np.dot(K[:s].T, a[:s]) * h`` in scipy)."""
-    for k in range(y.size):
-        acc = 0.0
-        for j in range(stages):
-            acc += K[j, k] * row[j]
-        out[k] = y[k] + acc * h
+def _combine(K, stages, row, out):
+    """``out = Σ_{j<stages} row_j K_j``, summed over j in order for every component.
+
+    The per-component order of the sums is that of a plain dot product; the loop over
+    components is innermost so it vectorises, and zero tableau entries are skipped
+    (adding ``0 K_j`` changes nothing).
+    """
+    out[:] = 0.0
+    for j in range(stages):
+        c = row[j]
+        if c != 0.0:
+            for k in range(out.size):
+                out[k] += K[j, k] * c
 
 
 @njit(cache=True)
-def _try_step(params, tableau, t, y, h, K, y_new, work, rtol, atol):
-    """One DOP853 attempt of step ``h`` from ``(t, y)`` with ``K[0] = f(t, y)``.
+def _stage_state(K, stages, row, y, h, out):
+    """``out = y + h Σ_{j<stages} row_j K_j`` (``y + np.dot(K[:s].T, a[:s]) * h``)."""
+    _combine(K, stages, row, out)
+    for k in range(y.size):
+        out[k] = y[k] + out[k] * h
+
+
+@njit(cache=True)
+def _try_step(params, tableau, y, h, K, y_new, work, err5, err3, rtol, atol):
+    """One DOP853 attempt of step ``h`` from ``y`` with ``K[0] = f(t, y)``.
 
     Fills ``K[1..12]`` (``K[12] = f(t + h, y_new)``), writes ``y_new`` and returns the
     scaled error norm of scipy's ``DOP853._estimate_error_norm``.
@@ -236,17 +250,14 @@ def _try_step(params, tableau, t, y, h, K, y_new, work, rtol, atol):
         _rhs(params, work, K[s])
     _stage_state(K, _N_STAGES, B, y, h, y_new)
     _rhs(params, y_new, K[_N_STAGES])
+    _combine(K, _N_STAGES + 1, E5, err5)
+    _combine(K, _N_STAGES + 1, E3, err3)
     err5_sq = 0.0
     err3_sq = 0.0
     for k in range(y.size):
         scale = atol + max(abs(y[k]), abs(y_new[k])) * rtol
-        e5 = 0.0
-        e3 = 0.0
-        for j in range(_N_STAGES + 1):
-            e5 += K[j, k] * E5[j]
-            e3 += K[j, k] * E3[j]
-        e5 /= scale
-        e3 /= scale
+        e5 = err5[k] / scale
+        e3 = err3[k] / scale
         err5_sq += e5 * e5
         err3_sq += e3 * e3
     if err5_sq == 0.0 and err3_sq == 0.0:
@@ -255,22 +266,21 @@ def _try_step(params, tableau, t, y, h, K, y_new, work, rtol, atol):
 
 
 @njit(cache=True)
-def _prepare_dense(params, tableau, t_old, y_old, y, h, K, F, work):
+def _prepare_dense(params, tableau, y_old, y, h, K, F, work):
     """Three extra stages and the interpolant coefficients ``F`` (scipy's Dop853 dense)."""
     A, _, _, _, _, D = tableau
     for s in range(_N_STAGES + 1, K.shape[0]):
         _stage_state(K, s, A[s], y_old, h, work)
         _rhs(params, work, K[s])
+    for r in range(D.shape[0]):
+        _combine(K, K.shape[0], D[r], F[3 + r])
     for k in range(y.size):
         dy = y[k] - y_old[k]
         F[0, k] = dy
         F[1, k] = h * K[0, k] - dy
         F[2, k] = 2.0 * dy - h * (K[_N_STAGES, k] + K[0, k])
         for r in range(D.shape[0]):
-            acc = 0.0
-            for j in range(K.shape[0]):
-                acc += D[r, j] * K[j, k]
-            F[3 + r, k] = h * acc
+            F[3 + r, k] *= h
 
 
 @njit(cache=True)
@@ -313,6 +323,8 @@ def _advance(
     n_state = y.size
     work = np.empty(n_state)
     y_new = np.empty(n_state)
+    err5 = np.empty(n_state)
+    err3 = np.empty(n_state)
     i = first
     while i < last:
         t = scalars[_T]
@@ -342,7 +354,7 @@ def _advance(
             h = t_new - t
             h_abs = abs(h)
             K[0, :] = f
-            error_norm = _try_step(params, tableau, t, y, h, K, y_new, work, rtol, atol)
+            error_norm = _try_step(params, tableau, y, h, K, y_new, work, err5, err3, rtol, atol)
             scalars[_NFEV] += _N_STAGES
             if error_norm < 1.0:
                 if error_norm == 0.0:
@@ -370,7 +382,7 @@ def _advance(
             scalars[_STATUS] = _FINISHED
         if t_new >= times[i] or scalars[_STATUS] == _FINISHED:
             # the interpolant only where a record instant falls in the step (3 rhs calls)
-            _prepare_dense(params, tableau, t, y_old, y, h, K, F, work)
+            _prepare_dense(params, tableau, y_old, y, h, K, F, work)
             scalars[_NFEV] += 3.0
             scalars[_HAS_DENSE] = 1.0
     return i
