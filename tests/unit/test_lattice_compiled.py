@@ -9,6 +9,7 @@ from ucm_dynamics.integrators import IntegratorConfig
 from ucm_dynamics.lattice import EnergyLaw, Lattice, draw_mixed_lattice
 from ucm_dynamics.lattice.compiled import (
     closed_loop_rhs,
+    control_forces,
     energies,
     simulate_energy_control_dop853,
     supports,
@@ -116,6 +117,10 @@ def test_ex1_onset_and_energy_of_the_thesis(ex1_runs):
     h = energies(sc.model, q, v)
     assert h[0] == pytest.approx(36.27065, abs=1e-4)
     force = -sc.law.alpha0 * (h - sc.law.h_star)[:, None] * v[:, sc.law.actuators]
+    law_rows = np.array([sc.law(0.0, a, b) for a, b in zip(q[::97], v[::97], strict=True)])
+    np.testing.assert_allclose(
+        control_forces(sc.model, sc.law, q[::97], v[::97]), law_rows, rtol=1e-9, atol=1e-12
+    )
     onset = t[np.argmax(np.abs(force).max(axis=1) > 1.0)]
     assert onset == pytest.approx(8.56, abs=1e-9)
     assert h[np.searchsorted(t, 25.0)] == pytest.approx(149.999984, abs=1e-5)

@@ -504,8 +504,33 @@ def simulate_energy_control_dop853(
     return times, out[:, :n].copy(), out[:, n:].copy(), int(scalars[_NFEV])
 
 
+@njit(cache=True)
+def _energies(params, states, out):
+    for k in range(states.shape[0]):
+        out[k] = _energy(params, states[k])
+
+
 def energies(lattice: Lattice, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """H(q, q') [J] of each row of ``q, v`` (shape (k, n)), compiled (eq. 3.3)."""
-    params = kernel_params(lattice, None)
-    y = np.ascontiguousarray(np.hstack((np.atleast_2d(q), np.atleast_2d(v))), dtype=float)
-    return np.array([_energy(params, row) for row in y])
+    states = np.ascontiguousarray(np.hstack((np.atleast_2d(q), np.atleast_2d(v))), dtype=float)
+    if states.shape[1] != 2 * lattice.n:
+        raise ValueError(f'`q` and `v` must have {lattice.n} columns; got {states.shape}')
+    out = np.empty(states.shape[0])
+    _energies(kernel_params(lattice, None), states, out)
+    return out
+
+
+def control_forces(lattice: Lattice, law: EnergyLaw, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Closed-form ``F_C = -α0 (H - H*) C^T C M q'`` [N] for each row of ``q, v`` (k, n).
+
+    The force the compiled run applied at the record instants (eq. 3.18), row for row
+    what ``law(t, q, v)`` returns.
+    """
+    kernel_params(lattice, law)  # validates the pair
+    q = np.atleast_2d(q)
+    v = np.atleast_2d(v)
+    gain = -law.alpha0 * (energies(lattice, q, v) - law.h_star)
+    force = np.zeros_like(v, dtype=float)
+    act = law.actuators
+    force[:, act] = gain[:, None] * lattice.masses[act] * v[:, act]
+    return force
