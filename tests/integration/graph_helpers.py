@@ -79,6 +79,18 @@ def wait_for_line(proc: subprocess.Popen, needle: str, limit: float, seen: list[
     raise AssertionError(f'no line with {needle!r} within {limit} s; last: {seen[-5:]}')
 
 
+def wait_for_progress(proc: subprocess.Popen, min_tick: int, limit: float, seen: list[str]):
+    """Read the launcher's stderr until its progress display shows tick >= `min_tick`
+    (past tick 0: the graph is up and the barrier is cycling)."""
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        wait_for_line(proc, '[ucm] t = ', deadline - time.monotonic(), seen)
+        tick = int(seen[-1].rsplit('tick ', 1)[1].split(',')[0])
+        if tick >= min_tick:
+            return
+    raise AssertionError(f'no progress past tick {min_tick} within {limit} s: {seen[-5:]}')
+
+
 def children_of(pid: int) -> dict[int, str]:
     """pid -> command line of the direct children of `pid` (from /proc)."""
     out = {}

@@ -18,7 +18,7 @@ from graph_helpers import (
     run_python,
     small_scenario,
     start_launcher,
-    wait_for_line,
+    wait_for_progress,
 )
 import numpy as np
 import pytest
@@ -47,7 +47,7 @@ def test_controller_killed_mid_run(tmp_path):
     proc = start_launcher(out, duration=600.0, timeout=WATCHDOG)
     seen: list[str] = []
     try:
-        wait_for_line(proc, '[ucm] t = ', 90.0, seen)
+        wait_for_progress(proc, 20, 90.0, seen)
         controllers = [
             pid for pid, cmd in children_of(proc.pid).items() if 'ucm_controllers.energy' in cmd
         ]
@@ -80,7 +80,7 @@ def test_sigint_stops_every_child_and_finalises(tmp_path):
     proc = start_launcher(out, duration=600.0, timeout=5.0)
     seen: list[str] = []
     try:
-        wait_for_line(proc, '[ucm] t = ', 90.0, seen)
+        wait_for_progress(proc, 20, 90.0, seen)
         kids = children_of(proc.pid)
         assert len(kids) == 4, kids  # recorder, plant, controller, clock
         proc.send_signal(signal.SIGINT)

@@ -11,7 +11,7 @@ from graph_helpers import (
     run_python,
     small_scenario,
     start_launcher,
-    wait_for_line,
+    wait_for_progress,
 )
 import numpy as np
 import pytest
@@ -23,7 +23,7 @@ pytestmark = pytest.mark.ros
 
 def test_realtime_run_follows_wall_time_and_raises_energy(tmp_path):
     scenario = small_scenario()
-    duration, rtf = 2.0, 2.0
+    duration, rtf = 4.0, 2.0
     summary = run_graph(
         scenario, 'realtime', out=tmp_path / 'rt.mcap', duration=duration,
         control_period=PERIOD, real_time_factor=rtf, show_progress=False,
@@ -78,7 +78,7 @@ def test_pause_step_live_gain_and_run_until(tmp_path):
     proc = start_launcher(out, duration=600.0, timeout=30.0)
     seen: list[str] = []
     try:
-        wait_for_line(proc, '[ucm] t = ', 90.0, seen)
+        wait_for_progress(proc, 20, 90.0, seen)
         paused = _ctl('pause')
         tick = int(paused.split()[-1])
         time.sleep(0.5)

@@ -23,6 +23,7 @@ from ucm_msgs_py import codecs, qos, topics
 from ucm_plants.node_params import (
     declare_scenario_parameters,
     declare_wait_matched,
+    lockstep_qos,
     rebuild_scenario,
 )
 
@@ -45,10 +46,13 @@ class ControllerNode(Node):
         self.last_stamp_ns = -1
         self.last_control = None
         self.control_pub = self.create_publisher(
-            JointState, topics.control_topic(self.plant), qos.CONTROL_QOS
+            JointState, topics.control_topic(self.plant), lockstep_qos(qos.CONTROL_QOS)
         )
         self.create_subscription(
-            JointState, topics.state_topic(self.plant), self._state_callback, qos.STATE_QOS
+            JointState,
+            topics.state_topic(self.plant),
+            self._state_callback,
+            lockstep_qos(qos.STATE_QOS),
         )
         self.gated: list[JointState] = []
         self.gate_timer = None
@@ -81,6 +85,13 @@ class ControllerNode(Node):
         return self.control_pub.get_subscription_count() >= count
 
     def _gate_callback(self) -> None:
+        self.gate_polls = getattr(self, 'gate_polls', 0) + 1
+        if self.gate_polls % 100 == 0:  # every 2 s
+            self.get_logger().warning(
+                f'waiting for readers of {self.control_pub.topic_name}: '
+                f'{self.control_pub.get_subscription_count()} matched, '
+                f'{self.wait_matched.get(self.control_pub.topic_name, 0)} required'
+            )
         if self._matched() and self.gate_timer is not None:
             self.destroy_timer(self.gate_timer)
             self.gate_timer = None

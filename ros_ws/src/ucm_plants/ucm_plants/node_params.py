@@ -142,3 +142,23 @@ def declare_wait_matched(node: Node) -> dict[str, int]:
             raise ValueError(f'`wait_matched` entries must be "/topic=count", got {entry!r}')
         out[topic] = int(count)
     return out
+
+
+def lockstep_qos(profile):
+    """`profile` with TRANSIENT_LOCAL durability, for the barrier's own writers and readers.
+
+    Why: after a crash, a dead node's endpoints stay in DDS discovery until their lease
+    expires (~20 s), so "enough matched readers" can be satisfied by a dead reader while the
+    real one has not matched yet; a volatile writer would then drop tick 0 for it and the
+    lockstep barrier would stall. A transient-local writer hands its history to a reader that
+    matches late, exactly once. (Volatile readers such as the recorder still match; the
+    writer keeps the history for reliability anyway, so it costs no extra memory.)
+    """
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+
+    return QoSProfile(
+        history=profile.history,
+        depth=profile.depth,
+        reliability=profile.reliability,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )

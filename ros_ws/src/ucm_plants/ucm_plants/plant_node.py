@@ -34,6 +34,7 @@ from ucm_msgs_py import codecs, qos, topics
 from ucm_plants.node_params import (
     declare_scenario_parameters,
     declare_wait_matched,
+    lockstep_qos,
     rebuild_scenario,
 )
 
@@ -74,7 +75,7 @@ class PlantNode(Node):
         self.pending_ns: int | None = None
 
         self.state_pub = self.create_publisher(
-            JointState, topics.state_topic(self.plant), qos.STATE_QOS
+            JointState, topics.state_topic(self.plant), lockstep_qos(qos.STATE_QOS)
         )
         self.wrench_pub = self.create_publisher(
             WrenchStamped, topics.wrench_topic(self.plant), qos.WRENCH_QOS
@@ -83,9 +84,14 @@ class PlantNode(Node):
             JointState, topics.energy_topic(self.plant), qos.DIAGNOSTIC_QOS
         )
         self.gate_timer = None
-        self.create_subscription(Clock, topics.CLOCK, self._clock_callback, qos.CLOCK_QOS)
         self.create_subscription(
-            JointState, topics.control_topic(self.plant), self._control_callback, qos.CONTROL_QOS
+            Clock, topics.CLOCK, self._clock_callback, lockstep_qos(qos.CLOCK_QOS)
+        )
+        self.create_subscription(
+            JointState,
+            topics.control_topic(self.plant),
+            self._control_callback,
+            lockstep_qos(qos.CONTROL_QOS),
         )
 
     # -- what a subclass provides -------------------------------------------------------
@@ -124,6 +130,11 @@ class PlantNode(Node):
             self.t_ns = t_ns
             self._publish_when_matched()
             return
+        if self.gate_timer is not None:
+            # Still waiting for the first state's readers (realtime keeps ticking): the first
+            # state goes out at the first tick once they are matched, then integration
+            # follows the clock from there.
+            return
         if t_ns == self.t_ns:
             # The clock resends a stalled tick 0 in case /clock was lost; this plant has it
             # (and has published, or will once its writers are matched): nothing to repeat,
@@ -152,8 +163,11 @@ class PlantNode(Node):
         if self.mode == 'lockstep':
             self._try_step()
 
+    def _writers(self):
+        return (self.state_pub, self.wrench_pub, self.energy_pub)
+
     def _matched(self) -> bool:
-        pubs = {p.topic_name: p for p in (self.state_pub, self.wrench_pub, self.energy_pub)}
+        pubs = {p.topic_name: p for p in self._writers()}
         return all(
             topic not in pubs or pubs[topic].get_subscription_count() >= count
             for topic, count in self.wait_matched.items()
@@ -169,6 +183,11 @@ class PlantNode(Node):
         )
 
     def _gate_callback(self) -> None:
+        self.gate_polls = getattr(self, 'gate_polls', 0) + 1
+        if self.gate_polls % 100 == 0:  # every 2 s
+            counts = {p.topic_name: p.get_subscription_count() for p in self._writers()}
+            self.get_logger().warning(f'waiting for readers: matched {counts}, required '
+                                      f'{self.wait_matched}')  # fmt: skip
         if self._matched() and self.gate_timer is not None:
             self.destroy_timer(self.gate_timer)
             self.gate_timer = None
@@ -195,6 +214,7 @@ class PlantNode(Node):
         ]
         messages += [(self.wrench_pub, m) for m in codecs.wrench_msgs(frames, forces, torques, t)]
         messages.append((self.energy_pub, codecs.energy_msg(t, self.energies(self.q, self.v))))
-        # Diagnostics first, state last: the state releases the controller and the clock.
-        for pub, message in messages[1:] + messages[:1]:
+        # State first: it releases the controller (the critical path of a lockstep tick);
+        # the diagnostics go out while the controller works.
+        for pub, message in messages:
             pub.publish(message)

@@ -57,6 +57,7 @@ from std_srvs.srv import Trigger
 from ucm_dynamics.simulate import period_ns
 from ucm_msgs_py import codecs, qos, topics
 from ucm_plants.executors import make_executor
+from ucm_plants.node_params import lockstep_qos
 
 MODES = ('lockstep', 'realtime')
 EXIT_DONE = 0
@@ -144,13 +145,14 @@ class SimClock(Node):
         self.progress_at = time.monotonic()
         self.progress_tick = 0
 
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK_QOS)
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, lockstep_qos(qos.CLOCK_QOS))
         for part in self.participants:
             self.create_subscription(
                 JointState,
                 part.topic,
                 self._report_callback(part),
-                qos.qos_for_topic(part.topic) or qos.BARRIER_QOS,
+                lockstep_qos(qos.qos_for_topic(part.topic) or qos.BARRIER_QOS),
+                raw=True,  # only the stamp matters: read it from the CDR bytes
             )
         if self.recorder_window > 0:
             self.create_subscription(
@@ -198,8 +200,8 @@ class SimClock(Node):
 
     # -- reports -----------------------------------------------------------------------
     def _report_callback(self, part: Participant):
-        def callback(msg: JointState) -> None:
-            part.last_stamp_ns = codecs.time_to_ns(msg.header.stamp)
+        def callback(data: bytes) -> None:
+            part.last_stamp_ns = codecs.stamp_from_cdr(data)
             part.last_heard = time.monotonic()
             if self.mode == 'lockstep':
                 self._try_advance()
@@ -345,10 +347,12 @@ class SimClock(Node):
         )
         if self.step_requested:
             self.step_requested = False
-            k = self.tick + 1
+            k = min(self.last_tick, self.tick + 1)
         if k > self.tick:
             self._publish_tick(k)
-        if self.tick >= self.last_tick:
+        # The run ends once every participant has answered the last tick (the watchdog
+        # bounds the wait), so the recording holds the final state and control.
+        if self.tick >= self.last_tick and self._tick_complete():
             self._finish(EXIT_DONE, '')
 
     def _watchdog(self, now: float) -> None:
