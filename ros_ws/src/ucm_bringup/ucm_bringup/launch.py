@@ -21,6 +21,7 @@ import contextlib
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
+import shlex
 import signal
 import subprocess
 import sys
@@ -318,6 +319,7 @@ def run_graph(
     log: TextIO | None = None,
     env: dict[str, str] | None = None,
     workdir: str | os.PathLike | None = None,
+    command: str = '',
 ) -> RunSummary:
     """Run `scenario` as a ROS graph and return its `RunSummary`.
 
@@ -340,6 +342,8 @@ def run_graph(
         The clock's watchdog [s] (wall time a participant may stay silent).
     record_periods : dict topic -> period [s], optional
         Recorder decimation by header stamp (default: every message).
+    command : str
+        The command line recorded in the ``ucm_run`` metadata (default: ``sys.argv``).
     node_overrides : dict node name -> {dotted parameter: value}, optional
         Parameters of one node on top of the generated ones (e.g. another integrator for
         the plant only; tests use it to start a plant with an invalid parameter).
@@ -363,6 +367,14 @@ def run_graph(
         node_overrides=node_overrides,
     )
     with tempfile.TemporaryDirectory(prefix='ucm_run_', dir=workdir) as tmp:
+        if RECORDER[2] in params:
+            # the records every ucm recording carries (ucm_run, ucm_scenario)
+            from ucm_bringup.run_metadata import run_metadata
+
+            meta = run_metadata(scenario, mode, control_period, command or shlex.join(sys.argv))
+            meta_file = Path(tmp) / 'metadata.yaml'
+            meta_file.write_text(yaml.safe_dump(meta, sort_keys=False))
+            params[RECORDER[2]]['metadata_file'] = str(meta_file)
         params_file = write_params_file(params, Path(tmp) / 'params.yaml')
         if single_process:
             return _run_single_process(
