@@ -16,7 +16,8 @@ sampled-data run uses).
   are fixed by the ``participants`` parameter (``'name=topic'`` entries): the launcher knows
   the graph it starts, and a fixed list makes a missing node an error, not a smaller run.
 - ``realtime``: tick ``k = floor(rtf * wall / period)`` is published from a wall-clock timer;
-  nobody waits (ticks that the timer overran are skipped, not queued).
+  nobody waits (ticks that the timer overran are skipped, not queued). Wall time starts
+  once every participant has answered tick 0.
 
 Start: the clock publishes tick 0 only once every participant topic has a publisher, every
 topic in ``wait_subscribers`` ('topic=count') has that many subscribers, and then
@@ -337,6 +338,11 @@ class SimClock(Node):
             self._publish_tick(0)
 
     def _realtime_tick(self, now: float) -> None:
+        if self.tick == 0 and not self._tick_complete():
+            # Wall pacing starts once every participant has answered tick 0 (their writers
+            # are matched), so a slow start is not integrated as one long uncontrolled step.
+            self.wall_start = now
+            return
         if self.paused and not self.step_requested:
             self.wall_start += now - getattr(self, '_last_timer', now)
             self._last_timer = now
