@@ -37,6 +37,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ucm_dynamics import scenarios
+from ucm_dynamics.integrators import record_times
 from ucm_dynamics.lattice import compiled
 from ucm_dynamics.simulate import simulate_continuous
 
@@ -138,7 +139,7 @@ def _tail_error(t: np.ndarray, h: np.ndarray, h_star: float) -> float:
 def run_baseline(sc, duration: float) -> dict:
     m = sc.model
     rhs = baseline_rhs(m.masses, m.a, m.b, sc.law.h_star, sc.law.alpha0, sc.law.actuators)
-    times = compiled.record_times(duration, RECORD_PERIOD)
+    times = record_times(0.0, duration, RECORD_PERIOD)
     x0 = np.concatenate((sc.q0, sc.v0))
 
     def go():
@@ -160,13 +161,21 @@ def run_model(sc, duration: float) -> dict:
 
     stats, wall, cpu = _timed(
         lambda: simulate_continuous(
-            sc.model, sc.law, sc.q0, sc.v0, duration, sc.integrator, RECORD_PERIOD, recorder
+            sc.model,
+            sc.law,
+            sc.q0,
+            sc.v0,
+            duration,
+            sc.integrator,
+            RECORD_PERIOD,
+            recorder,
+            compiled=False,
         )
     )
     x = np.array(rows)
     n = sc.model.n
     h = compiled.energies(sc.model, x[:, :n], x[:, n:])
-    t = compiled.record_times(duration, RECORD_PERIOD)
+    t = record_times(0.0, duration, RECORD_PERIOD)
     return {'wall': wall, 'cpu': cpu, 'nfev': stats.nfev, 't': t, 'h': h}
 
 
@@ -269,7 +278,7 @@ def _table(r: dict) -> str:
     ]
     labels = {
         'baseline': 'baseline solve_ivp + numpy rhs',
-        'model': 'ours: simulate_continuous',
+        'model': 'ours: simulate_continuous(compiled=False)',
         'compiled': 'ours: compiled DOP853',
     }
     for name, run in r['runs'].items():

@@ -204,3 +204,20 @@ def test_ctrl_c_during_an_embedded_run_leaves_a_valid_recording(tmp_path):
     assert 0 < rec.t[-1] < 500
     assert np.all(np.diff(rec.t) > 0)
     assert 'Traceback' not in err
+
+
+def test_beam_embedded_run_reproduces_locking_and_exports_the_tip(tmp_path):
+    out = tmp_path / 'beam.mcap'
+    ucm('run', 'beam_5_locking', '--mode', 'embedded', '--duration', '0.13', '--out', str(out))
+    import json
+
+    csv_path = tmp_path / 'tip.csv'
+    summary = json.loads(ucm('analyze', str(out), '--json', '--tip-csv', str(csv_path)).stdout)
+    # beam spec §15: 5 elements, full integration lock at about -0.039 m, t = 0.113 s
+    assert summary['tip_lowest_z'] == pytest.approx(-0.0391, abs=5e-4)
+    assert summary['tip_lowest_time'] == pytest.approx(0.113, abs=0.002)
+    assert summary['tip_max_abs_y'] < 1e-12
+    assert summary['energy_drift_relative'] < 1e-7
+    table = np.loadtxt(csv_path, delimiter=',', skiprows=1)
+    assert table.shape == (131, 7)
+    assert table[0, 1] == pytest.approx(0.35) and np.min(table[:, 3]) == summary['tip_lowest_z']

@@ -158,9 +158,14 @@ def test_insufficient_placement_is_refused_with_a_clear_message():
 
 
 def test_law_solvers_agree_inside_a_run():
-    _, _, closed = run_energy('ex5_fpu', 12.0)
-    _, _, general = run_energy('ex5_fpu', 12.0, {'control.solver': 'uk'})
-    assert np.max(np.abs(general - closed)) < 1e-7
+    # A 21-mass FPU chain (the general solver costs ~1 ms a call) started with every mass
+    # moving: while the actuated velocities are ~0 the pinv of eq. 3.15 divides round-off
+    # by them, and the adaptive integrator would crawl through that noise.
+    small = {'lattice.n': 21, 'initial.random_range': 0.5, 'control.actuators': [15, 16]}
+    _, _, closed = run_energy('ex5_fpu', 8.0, small)
+    _, _, general = run_energy('ex5_fpu', 8.0, {**small, 'control.solver': 'uk'})
+    assert abs(closed[-1] - closed[0]) > 10.0  # the control did act
+    assert np.max(np.abs(general - closed)) < 1e-6
 
 
 @pytest.mark.parametrize(

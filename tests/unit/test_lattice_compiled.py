@@ -73,7 +73,15 @@ def scipy_run(sc, q0, duration):
         rows.append(np.concatenate(([t], q, v)))
 
     stats = simulate_continuous(
-        sc.model, sc.law, q0, sc.v0, duration, IntegratorConfig('DOP853'), 0.01, recorder
+        sc.model,
+        sc.law,
+        q0,
+        sc.v0,
+        duration,
+        IntegratorConfig('DOP853'),
+        0.01,
+        recorder,
+        compiled=False,
     )
     rows = np.array(rows)
     n = sc.model.n

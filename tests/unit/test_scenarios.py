@@ -15,8 +15,14 @@ def test_every_builtin_loads_and_round_trips(name, tmp_path):
     path.write_text(sc.to_yaml())
     again = scenarios.load(str(path))
     assert again.data == sc.data
-    assert np.array_equal(again.model.masses, sc.model.masses)
+    if sc.plant == 'lattice':
+        assert np.array_equal(again.model.masses, sc.model.masses)
     assert np.array_equal(again.q0, sc.q0) and np.array_equal(again.v0, sc.v0)
+    if sc.plant == 'beam':
+        assert len(sc.coordinate_names) == sc.model.n_free
+        with pytest.raises(scenarios.ScenarioError, match='no ROS plant node'):
+            sc.to_ros_params()
+        return
     ros = scenarios.from_ros_params(sc.to_ros_params())
     for attr in ('masses', 'kinds', 'a', 'b'):
         assert np.array_equal(getattr(ros.model, attr), getattr(sc.model, attr))
@@ -76,3 +82,19 @@ def test_bad_yaml_is_a_one_line_error(tmp_path, text):
 def test_unknown_scenario_name():
     with pytest.raises(scenarios.ScenarioError, match='`SCENARIO`'):
         scenarios.load('no_such_scenario')
+
+
+@pytest.mark.parametrize(
+    ('overrides', 'field'),
+    [
+        ({'integrator.dt': 1e-5}, '`integrator.dt`'),
+        ({'beam.n_elements': 0}, '`beam.n_elements`'),
+        ({'beam.mu': -1.0}, '`beam.mu`'),
+        ({'beam.element': 'quadratic'}, '`beam.element`'),
+        ({'beam.kappa': 0.0}, '`beam.kappa`'),
+    ],
+)
+def test_bad_beam_input_names_the_parameter(overrides, field):
+    with pytest.raises(scenarios.ScenarioError, match=field) as info:
+        scenarios.load('beam_8_verlet', overrides)
+    assert '\n' not in str(info.value)

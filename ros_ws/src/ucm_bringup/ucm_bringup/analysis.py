@@ -20,6 +20,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ucm_bringup.mcap_io import read_channels, read_metadata, read_run
 from ucm_msgs_py import codecs
@@ -107,6 +108,53 @@ def _settling_time(t: np.ndarray, outside: np.ndarray) -> float | None:
     return float(t[0]) if idx.size == 0 else float(t[idx[-1] + 1])
 
 
+def recorded_scenario(rec: Recording):
+    """The scenario a recording was made from (its ``ucm_scenario`` metadata)."""
+    from ucm_dynamics import scenarios
+
+    text = rec.metadata.get('ucm_scenario', {}).get('yaml')
+    if not text:
+        raise ValueError('`RUN.mcap` carries no ucm_scenario metadata (not a ucm recording)')
+    return scenarios.build(scenarios.resolve(yaml.safe_load(text)))
+
+
+def beam_tip(rec: Recording) -> np.ndarray:
+    """Tip centroid position (k, 3) [m] from the recorded free-end node coordinates."""
+    last = max(int(name.split('.')[0][4:]) for name in rec.names if name.startswith('node'))
+    idx = [rec.names.index(f'node{last}.r.{axis}') for axis in 'xyz']
+    return rec.q[:, idx]
+
+
+def write_tip_csv(rec: Recording, path: str | os.PathLike) -> Path:
+    """Beam recordings: tip and mid-span centroid history as CSV (beam diagnostics)."""
+    from ucm_dynamics.beam.diagnostics import tip_history_csv
+
+    if rec.plant != 'beam':
+        raise ValueError('`--tip-csv` applies to beam recordings only')
+    path = Path(path)
+    tmp = path.with_name(path.name + '.part')
+    tip_history_csv(recorded_scenario(rec).model, rec.t, rec.q, tmp)
+    tmp.replace(path)
+    return path
+
+
+def _beam_metrics(rec: Recording) -> dict:
+    tip = beam_tip(rec)
+    low = int(np.argmin(tip[:, 2]))
+    out = {
+        'tip_end': [float(x) for x in tip[-1]],
+        'tip_lowest_z': float(tip[low, 2]),
+        'tip_lowest_time': float(rec.t[low]),
+        'tip_max_abs_y': float(np.max(np.abs(tip[:, 1]))),
+    }
+    if 'total' in rec.energy and rec.energy['total'].size:
+        total = rec.energy['total']
+        scale = max(np.max(np.abs(rec.energy.get('gravitational', total))), 1e-300)
+        out['energy_drift'] = float(np.max(np.abs(total - total[0])))
+        out['energy_drift_relative'] = out['energy_drift'] / scale
+    return out
+
+
 def summarize(rec: Recording) -> dict:
     """The run's metrics (see the module docstring)."""
     out: dict = {
@@ -117,7 +165,9 @@ def summarize(rec: Recording) -> dict:
         'samples': int(rec.t.size),
         't_end': float(rec.t[-1]),
     }
-    if 'total' in rec.energy and rec.energy['total'].size:
+    if rec.plant == 'beam':
+        out.update(_beam_metrics(rec))
+    elif 'total' in rec.energy and rec.energy['total'].size:
         h, t = rec.energy['total'], rec.energy_t
         h_star = float(rec.energy['target'][0]) if 'target' in rec.energy else float('nan')
         tail = t >= t[0] + 0.9 * (t[-1] - t[0])
@@ -148,6 +198,8 @@ def format_summary(summary: dict) -> str:
             return 'never'
         if isinstance(value, float):
             return f'{value:.6g}'
+        if isinstance(value, list):
+            return ', '.join(f'{x:.6g}' for x in value)
         return str(value)
 
     labels = [
@@ -163,6 +215,12 @@ def format_summary(summary: dict) -> str:
         ('time_to_1pct', 'time to reach 1% of H* (and stay) [s]'),
         ('time_to_0p1pct', 'time to reach 0.1% of H* (and stay) [s]'),
         ('peak_control', 'peak |F_C| [N]'),
+        ('tip_lowest_z', 'beam tip lowest z [m]'),
+        ('tip_lowest_time', 'beam tip lowest at [s]'),
+        ('tip_end', 'beam tip at the end (x, y, z) [m]'),
+        ('tip_max_abs_y', 'beam tip max |y| (symmetry) [m]'),
+        ('energy_drift', 'max |E - E0| (total energy) [J]'),
+        ('energy_drift_relative', 'relative to max |V_grav|'),
     ]
     width = max(len(label) for _, label in labels)
     return '\n'.join(
@@ -203,16 +261,20 @@ def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
     title = rec.metadata.get('ucm_run', {}).get('scenario', rec.plant)
     if 'total' in rec.energy:
         h, t = rec.energy['total'], rec.energy_t
-        h_star = rec.energy.get('target', np.full_like(h, np.nan))
         fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        ax1.plot(t, h, label='H')
-        ax1.plot(t, h_star, '--', label='H*')
+        if 'target' in rec.energy:  # energy control: H against H*, then |H - H*|
+            ax1.plot(t, h, label='H')
+            ax1.plot(t, rec.energy['target'], '--', label='H*')
+            err, err_label = np.abs(h - rec.energy['target']), '|H - H*| [J]'
+        else:  # an uncontrolled plant: the parts and the drift of the total
+            for label, values in rec.energy.items():
+                ax1.plot(t, values, label=label)
+            err, err_label = np.abs(h - h[0]), '|E - E(0)| [J]'
         ax1.set_ylabel('energy [J]')
         ax1.legend()
-        ax1.set_title(f'{title}: total energy')
-        err = np.abs(h - h_star)
+        ax1.set_title(f'{title}: energy')
         ax2.semilogy(t, np.where(err > 0, err, np.nan))
-        ax2.set_ylabel('|H - H*| [J]')
+        ax2.set_ylabel(err_label)
         ax2.set_xlabel('t [s]')
         fig.tight_layout()
         written.append(out_dir / 'energy.png')
@@ -230,7 +292,19 @@ def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
         written.append(out_dir / 'control.png')
         fig.savefig(written[-1], dpi=110)
         plt.close(fig)
-    if rec.q.shape[1] > 1:
+    if rec.plant == 'beam':
+        tip = beam_tip(rec)
+        fig, ax = plt.subplots(figsize=(6, 5))
+        ax.plot(tip[:, 0], tip[:, 2])
+        ax.set_xlabel('tip x [m]')
+        ax.set_ylabel('tip z [m]')
+        ax.set_aspect('equal')
+        ax.set_title(f'{title}: tip path')
+        fig.tight_layout()
+        written.append(out_dir / 'tip.png')
+        fig.savefig(written[-1], dpi=110)
+        plt.close(fig)
+    elif rec.q.shape[1] > 1:
         fig, ax = plt.subplots(figsize=(8, 4))
         limit = float(np.max(np.abs(rec.q))) or 1.0
         image = ax.imshow(

@@ -148,6 +148,8 @@ def _cmd_analyze(args) -> int:
             print(f'[ucm] wrote {path}', file=sys.stderr)
     if args.csv:
         print(f'[ucm] wrote {analysis.write_csv(rec, args.csv)}', file=sys.stderr)
+    if args.tip_csv:
+        print(f'[ucm] wrote {analysis.write_tip_csv(rec, args.tip_csv)}', file=sys.stderr)
     return 0
 
 
@@ -182,6 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument('--plots', metavar='DIR', help='write PNG plots here')
     analyze.add_argument('--json', action='store_true', help='print the metrics as JSON')
     analyze.add_argument('--csv', metavar='FILE', help='export every state sample as CSV')
+    analyze.add_argument('--tip-csv', metavar='FILE', help='beam: tip and mid-span history CSV')
     analyze.set_defaults(func=_cmd_analyze)
     replay = sub.add_parser('replay', help='republish a recording with /clock')
     replay.add_argument('run', help='RUN.mcap')

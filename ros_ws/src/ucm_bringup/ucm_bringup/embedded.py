@@ -21,18 +21,26 @@ from ucm_msgs_py import codecs, topics
 
 
 def plant_views(scenario, q: np.ndarray, v: np.ndarray, u: np.ndarray):
-    """Wrench frames/forces and energy values of one lattice sample (the plant node's views)."""
+    """Wrench frames/forces and energy values of one sample (the plant node's views).
+
+    Lattice: force.x on each actuated mass; energies kinetic, potential, total (H), target
+    (H*). Beam: no actuators yet; energies kinetic, elastic, gravitational, total.
+    """
     model = scenario.model
+    if scenario.plant == 'beam':
+        from ucm_dynamics.beam.diagnostics import energies
+
+        return [], np.zeros((0, 3)), energies(model, q, v)
     forces = np.zeros((scenario.actuated.size, 3))
     forces[:, 0] = u[scenario.actuated]
     frames = [f'm{i + 1}' for i in scenario.actuated]
-    energies = {
+    energy = {
         'kinetic': model.kinetic_energy(v),
         'potential': model.potential_energy(q),
         'total': model.energy(q, v),
         'target': float(getattr(scenario.law, 'h_star', 0.0)),
     }
-    return frames, forces, energies
+    return frames, forces, energy
 
 
 def run_embedded(
@@ -69,7 +77,9 @@ def run_embedded(
             ns = round(t * 1e9)
             writer.write(topics.CLOCK, codecs.clock_msg(ns), ns)
             writer.write(state_t, codecs.state_msg(names, q, v, u, ns), ns)
-            writer.write(control_t, codecs.control_msg(act_names, u[scenario.actuated], ns), ns)
+            if act_names:
+                control = codecs.control_msg(act_names, u[scenario.actuated], ns)
+                writer.write(control_t, control, ns)
             frames, forces, energies = plant_views(scenario, q, v, u)
             for msg in codecs.wrench_msgs(frames, forces, np.zeros_like(forces), ns):
                 writer.write(wrench_t, msg, ns)

@@ -195,7 +195,8 @@ def step_interval(
     return x1[:n].copy(), x1[n:].copy(), int(sol.nfev)
 
 
-def _record_times(t0: float, t1: float, record_period: float | None) -> np.ndarray:
+def record_times(t0: float, t1: float, record_period: float | None) -> np.ndarray:
+    """Record instants ``t0, t0 + P, ...`` and ``t1`` [s] (only the two ends without P)."""
     if record_period is None:
         return np.array([t0, t1])
     count = math.floor((t1 - t0) / record_period + 1e-9)
@@ -257,7 +258,7 @@ def integrate(
         raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
     validate_method(method, dt, rtol, atol)
     q0, v0 = _check_state(q0, v0)
-    times = _record_times(t0, t1, record_period)
+    times = record_times(t0, t1, record_period)
     n = q0.size
     qs = np.empty((times.size, n))
     vs = np.empty((times.size, n))

@@ -64,8 +64,27 @@ def simulate_continuous(
     record_period: float,
     recorder: Recorder | None = None,
     progress: Callable[[float], None] | None = None,
+    compiled: bool = True,
 ) -> RunStats:
-    """Integrate with the law inside the right-hand side; record every ``record_period``."""
+    """Integrate with the law inside the right-hand side; record every ``record_period``.
+
+    With ``compiled`` (default), a lattice under the closed-form energy law (or none) with
+    DOP853 runs on the compiled integrator of `ucm_dynamics.lattice.compiled`, which takes
+    scipy's DOP853 steps to round-off about 13x faster; ``compiled=False`` forces the scipy
+    path (tests compare the two).
+    """
+    if compiled and config.method == 'DOP853':
+        fast = _compiled_run(model, law, q0, v0, duration, config, record_period)
+        if fast is not None:
+            times, qs, vs, nfev = fast
+            # the integration takes well under a second; handing the samples on (to an
+            # MCAP writer) is what takes time, so that is what progress reports
+            for t, q, v in zip(times, qs, vs, strict=True):
+                if recorder is not None:
+                    recorder(t, q, v, law(t, q, v))
+                if progress is not None:
+                    progress(t)
+            return RunStats(nfev, 0)
 
     def accel(t, q, v):
         return model.accel(t, q, v, law(t, q, v))
@@ -88,6 +107,18 @@ def simulate_continuous(
         progress=progress,
     )
     return RunStats(traj.nfev, 0)
+
+
+def _compiled_run(model, law, q0, v0, duration, config, record_period):
+    """The compiled DOP853 lattice run, or None when it does not cover this model/law."""
+    from ucm_dynamics.lattice import Lattice, compiled
+
+    kernel_law = None if getattr(law, 'is_zero', False) else law
+    if not isinstance(model, Lattice) or not compiled.supports(kernel_law):
+        return None
+    return compiled.simulate_energy_control_dop853(
+        model, kernel_law, q0, v0, duration, config.rtol, config.atol, record_period
+    )
 
 
 def simulate_sampled(

@@ -32,7 +32,7 @@ from numba import njit
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dop853
 
-from ucm_dynamics.integrators import validate_method
+from ucm_dynamics.integrators import record_times, validate_method
 from ucm_dynamics.lattice.control import EnergyLaw
 from ucm_dynamics.lattice.model import Lattice
 
@@ -392,15 +392,6 @@ def _advance(
 # public run
 
 
-def record_times(duration: float, record_period: float) -> np.ndarray:
-    """Record instants ``0, P, 2P, ...`` and ``duration`` [s], as ``integrate`` samples."""
-    count = math.floor(duration / record_period + 1e-9)
-    times = record_period * np.arange(count + 1)
-    if duration - times[-1] > 1e-9 * record_period:
-        times = np.append(times, duration)
-    return times
-
-
 def simulate_energy_control_dop853(
     lattice: Lattice,
     law: EnergyLaw | None,
@@ -463,7 +454,7 @@ def simulate_energy_control_dop853(
         raise ValueError(f'`q0` and `v0` must have {n} values; got {q0.size} and {v0.size}')
     if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
         raise ValueError('`q0` and `v0` must be finite')
-    times = record_times(float(duration), float(record_period))
+    times = record_times(0.0, float(duration), float(record_period))
     t_bound = float(duration)
     out = np.empty((times.size, 2 * n))
     y = np.empty(2 * n)

@@ -235,6 +235,7 @@ class Scenario:
     actuated: np.ndarray
     integrator: IntegratorConfig
     seed: int | None
+    names: tuple[str, ...] = ()
 
     @property
     def name(self) -> str:
@@ -254,11 +255,12 @@ class Scenario:
 
     @property
     def control_period(self) -> float | None:
-        return self.data['run']['control_period']
+        return self.data['run'].get('control_period')
 
     @property
     def coordinate_names(self) -> list[str]:
-        return [f'm{i + 1}' for i in range(self.model.n)]
+        """Names of the generalised coordinates (``m1``.. or ``node2.r.x``..)."""
+        return list(self.names)
 
     def to_yaml(self) -> str:
         """The resolved scenario as YAML (every field; compact arrays stay compact)."""
@@ -278,6 +280,10 @@ class Scenario:
 
     def to_ros_params(self) -> dict[str, Any]:
         """Flat dotted parameter names -> ROS-compatible values (no None, explicit lists)."""
+        if self.plant != 'lattice':
+            raise ScenarioError(
+                f'`plant` {self.plant!r} has no ROS plant node yet; use --mode embedded'
+            )
         flat = _flatten(self.explicit_data())
         for name in ('integrator.dt', 'run.control_period'):
             flat[name] = 0.0 if flat[name] is None else float(flat[name])
@@ -331,6 +337,73 @@ def load(name_or_path: str, overrides: Mapping[str, Any] | Iterable[str] | None 
 
 def build(data: dict) -> Scenario:
     """Build the model, initial state and law of a resolved scenario mapping."""
+    if data['plant'] == 'beam':
+        return _build_beam(data)
+    return _build_lattice(data)
+
+
+def _integrator(data: dict) -> IntegratorConfig:
+    integ = data['integrator']
+    try:
+        return IntegratorConfig(integ['method'], integ['dt'], integ['rtol'], integ['atol'])
+    except ValueError as exc:
+        raise ScenarioError(str(exc).replace('`', '`integrator.', 1)) from None
+
+
+def _build_beam(data: dict) -> Scenario:
+    """The uncontrolled ANCF beam of beam spec §1-§9 (control objectives come later)."""
+    from ucm_dynamics.beam import stability
+    from ucm_dynamics.beam.model import BeamModel
+
+    flat = dict(data['beam'])
+    material = flat['material']
+    unused = {
+        'neo_hookean': ('mu10', 'mu01', 'mu20', 'mu30'),
+        'mooney_rivlin': ('mu', 'mu20', 'mu30'),
+        'yeoh': ('mu', 'mu01'),
+    }[material]
+    for name in unused:
+        flat.pop(name)
+    try:
+        model = BeamModel.from_params(**flat)
+    except ValueError as exc:
+        raise ScenarioError(str(exc).replace('`', '`beam.', 1)) from None
+    config = _integrator(data)
+    if config.dt is not None:
+        try:
+            stability.check_time_step(model, config.dt, config.method)
+        except ValueError as exc:
+            raise ScenarioError(str(exc).replace('`dt`', '`integrator.dt`', 1)) from None
+    q0, v0 = model.initial_state()
+    return Scenario(
+        data,
+        model,
+        q0,
+        v0,
+        ZeroLaw(model.n_free),
+        np.zeros(0, dtype=int),
+        config,
+        None,
+        tuple(beam_coordinate_names(model)),
+    )
+
+
+def beam_coordinate_names(model) -> list[str]:
+    """``node<k>.<vector>.<x|y|z>`` for every free coordinate (nodes 1-based; vector r, rx,
+    ry, rz, ryz)."""
+    from ucm_dynamics.beam import elements
+
+    ops = elements.nodal_operators(model.params.element)
+    labels = ['r' if op == '1' else f'r{op}' for op in ops]
+    names = []
+    for e_index in model.clamp.free:
+        node, rest = divmod(int(e_index), 3 * len(ops))
+        vector, component = divmod(rest, 3)
+        names.append(f'node{node + 1}.{labels[vector]}.{"xyz"[component]}')
+    return names
+
+
+def _build_lattice(data: dict) -> Scenario:
     lat = data['lattice']
     n = lat['n']
     boundary = lat['boundary']
@@ -380,15 +453,12 @@ def build(data: dict) -> Scenario:
         law = EnergyLaw(model, ctrl['h_star'], ctrl['alpha0'], actuated, ctrl['solver'])
     else:
         law = ZeroLaw(n)
-    integ = data['integrator']
-    try:
-        config = IntegratorConfig(integ['method'], integ['dt'], integ['rtol'], integ['atol'])
-    except ValueError as exc:
-        raise ScenarioError(str(exc).replace('`', '`integrator.', 1)) from None
+    config = _integrator(data)
     run = data['run']
     if run['control_period'] is not None and run['control_period'] > run['duration']:
         raise ScenarioError('`run.control_period` must not exceed `run.duration`')
-    return Scenario(data, model, q0, v0, law, actuated, config, seed)
+    names = tuple(f'm{i + 1}' for i in range(n))
+    return Scenario(data, model, q0, v0, law, actuated, config, seed, names)
 
 
 @dataclass(frozen=True)
@@ -396,6 +466,7 @@ class ZeroLaw:
     """The uncontrolled plant: ``u = 0``."""
 
     n: int
+    is_zero = True
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return np.zeros(self.n)

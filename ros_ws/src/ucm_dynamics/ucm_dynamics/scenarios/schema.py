@@ -37,7 +37,7 @@ class Field:
 LATTICE_FIELDS: tuple[Field, ...] = (
     Field('name', 'str', 'custom', 'scenario name'),
     Field('description', 'str', '', 'one line saying what the scenario shows'),
-    Field('plant', 'str', 'lattice', 'plant model', choices=('lattice',)),
+    Field('plant', 'str', 'lattice', 'plant model', choices=('lattice', 'beam')),
     Field('lattice.n', 'int', 101, 'number of moving masses', lo=1, hi=100000, strict=False),
     Field(
         'lattice.boundary',
@@ -156,3 +156,92 @@ def fields_for(plant: str) -> tuple[Field, ...]:
     if plant not in FIELDS:
         raise ValueError(f'`plant` must be one of {tuple(FIELDS)}; got {plant!r}')
     return FIELDS[plant]
+
+
+def _common(plant: str, method: str, dt, duration: float, record_period: float) -> tuple:
+    """Name, integrator and run fields, with a plant's defaults."""
+    by_name = {f.name: f for f in LATTICE_FIELDS}
+
+    def like(name, **changes):
+        field = by_name[name]
+        return Field(**{**field.__dict__, **changes})
+
+    return (
+        like('name'),
+        like('description'),
+        like('plant', default=plant, choices=tuple(FIELDS_PLANTS)),
+        like('integrator.method', default=method),
+        like('integrator.rtol'),
+        like('integrator.atol'),
+        like('integrator.dt', default=dt),
+        like('run.duration', default=duration),
+        like('run.record_period', default=record_period),
+    )
+
+
+FIELDS_PLANTS = ('lattice', 'beam')
+
+BEAM_FIELDS: tuple[Field, ...] = (
+    *_common('beam', 'verlet', 3.3e-6, 0.5, 1e-3),
+    Field(
+        'beam.element',
+        'str',
+        'classical',
+        'ANCF element (beam spec §2)',
+        choices=('classical', 'lower', '3253'),
+    ),
+    Field('beam.n_elements', 'int', 8, 'number of equal elements', lo=1, hi=1000, strict=False),
+    Field(
+        'beam.clamp', 'str', 'full', 'clamp at the left end (spec §8)', choices=('full', 'partial')
+    ),
+    Field(
+        'beam.integration',
+        'str',
+        'sri',
+        'Gauss rule (spec §7): selective reduced, full, reduced',
+        choices=('sri', 'full', 'reduced'),
+    ),
+    Field(
+        'beam.material',
+        'str',
+        'neo_hookean',
+        'hyperelastic law (spec §6)',
+        choices=('neo_hookean', 'mooney_rivlin', 'yeoh'),
+    ),
+    Field('beam.mu', 'float', 1.906036e6, 'Neo-Hookean shear modulus', 'Pa', 0),
+    Field('beam.mu10', 'float', 0.8e6, 'mu10 (Mooney-Rivlin, Yeoh)', 'Pa', 0),
+    Field('beam.mu01', 'float', 0.2e6, 'mu01 (Mooney-Rivlin)', 'Pa', -INF),
+    Field('beam.mu20', 'float', 0.0610498e6, 'mu20 (Yeoh)', 'Pa', -INF),
+    Field('beam.mu30', 'float', -0.000802537e6, 'mu30 (Yeoh)', 'Pa', -INF),
+    Field('beam.kappa', 'float', 1e9, 'volumetric penalty', 'Pa', 0),
+    Field('beam.length', 'float', 0.35, 'length L', 'm', 0),
+    Field('beam.width', 'float', 7e-3, 'width b (y)', 'm', 0),
+    Field('beam.height', 'float', 5e-3, 'height h (z)', 'm', 0),
+    Field('beam.density', 'float', 2150.0, 'density rho', 'kg/m^3', 0),
+    Field('beam.gravity', 'float', 9.81, 'gravity along -z', 'm/s^2', 0, strict=False),
+    Field('beam.backend', 'str', 'numba', 'elastic-force kernel', choices=('numba', 'numpy')),
+    Field(
+        'control.law', 'str', 'none', 'control law (beam tracking comes later)', choices=('none',)
+    ),
+)
+
+FIELDS['beam'] = BEAM_FIELDS
+
+
+def markdown_table(plant: str) -> str:
+    """The schema of one plant as a Markdown table (docs/scenarios.md is built from it)."""
+    rows = ['| field | type | default | unit | allowed | meaning |', '|---|---|---|---|---|---|']
+    for f in fields_for(plant):
+        if f.choices:
+            allowed = ' / '.join(f.choices)
+        elif f.kind in ('int', 'float', 'floats', 'ints', 'optional_float'):
+            low = '-∞' if math.isinf(f.lo) else f.lo
+            high = '∞' if math.isinf(f.hi) else f.hi
+            allowed = f'{"(" if f.strict else "["}{low}, {high}]'
+        else:
+            allowed = ''
+        default = 'null' if f.default is None else f.default
+        rows.append(
+            f'| `{f.name}` | {f.kind} | `{default}` | {f.unit} | {allowed} | {f.description} |'
+        )
+    return '\n'.join(rows)
