@@ -34,12 +34,7 @@ def plant_views(scenario, q: np.ndarray, v: np.ndarray, u: np.ndarray):
     forces = np.zeros((scenario.actuated.size, 3))
     forces[:, 0] = u[scenario.actuated]
     frames = [f'm{i + 1}' for i in scenario.actuated]
-    energy = {
-        'kinetic': model.kinetic_energy(v),
-        'potential': model.potential_energy(q),
-        'total': model.energy(q, v),
-        'target': float(getattr(scenario.law, 'h_star', 0.0)),
-    }
+    energy = {**model.energies(q, v), 'target': float(getattr(scenario.law, 'h_star', 0.0))}
     return frames, forces, energy
 
 

@@ -44,14 +44,7 @@ class LatticePlant(PlantNode):
         return self.actuated_names, forces, np.zeros_like(forces)
 
     def energies(self, q, v):
-        kinetic = self.model.kinetic_energy(v)
-        potential = self.model.potential_energy(q)
-        return {
-            'kinetic': kinetic,
-            'potential': potential,
-            'total': self.model.energy(q, v),
-            'target': self.h_star,
-        }
+        return {**self.model.energies(q, v), 'target': self.h_star}
 
 
 def main(args: list[str] | None = None) -> int:

@@ -154,6 +154,12 @@ class Lattice:
         """Total energy H(q, q') [J] (eq. 3.3)."""
         return self.kinetic_energy(v) + self.potential_energy(q)
 
+    def energies(self, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
+        """Kinetic, potential and total energy [J]: the plant's energy diagnostic."""
+        kinetic = self.kinetic_energy(v)
+        potential = self.potential_energy(q)
+        return {'kinetic': kinetic, 'potential': potential, 'total': kinetic + potential}
+
     def accel(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray | None = None):
         """Acceleration ``q'' = M^-1 (F(q) + u)`` [m/s²]; ``u`` is the control force [N]."""
         force = self.force(q)
