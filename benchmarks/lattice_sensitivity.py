@@ -50,7 +50,7 @@ def main() -> None:
             args.duration,
             sc.integrator,
             0.01,
-            lambda t, q, v, u: rows.append((t, np.max(np.abs(u)), sc.model.energy(q, v))),
+            lambda t, q, v, u, rows=rows: rows.append((t, np.abs(u).max(), sc.model.energy(q, v))),
             compiled=compiled,
         )
         r = np.array(rows)
