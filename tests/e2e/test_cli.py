@@ -221,3 +221,37 @@ def test_beam_embedded_run_reproduces_locking_and_exports_the_tip(tmp_path):
     table = np.loadtxt(csv_path, delimiter=',', skiprows=1)
     assert table.shape == (131, 7)
     assert table[0, 1] == pytest.approx(0.35) and np.min(table[:, 3]) == summary['tip_lowest_z']
+
+
+SMALL = [
+    '--set',
+    'lattice.n=11',
+    '--set',
+    'initial.q={6: 2.0}',
+    '--set',
+    'control.actuators=[8, 9]',
+    '--set',
+    'control.h_star=40',
+    '--set',
+    'run.record_period=0.01',
+]
+
+
+def test_lockstep_cli_run_decimates_and_equals_the_embedded_sampled_run(tmp_path):
+    """`ucm run --mode lockstep --control-period P` (processes, ROS) recording at the scenario's
+    record period equals `--mode embedded --control-period P` bit for bit at those instants."""
+    ros_out, emb_out = tmp_path / 'ros.mcap', tmp_path / 'emb.mcap'
+    common = ['--duration', '1.5', '--control-period', '0.002', *SMALL]
+    ucm('run', 'ex1_homogeneous', '--mode', 'lockstep', '--out', str(ros_out), *common)
+    ucm('run', 'ex1_homogeneous', '--mode', 'embedded', '--out', str(emb_out), *common)
+    from ucm_bringup import analysis
+    from ucm_bringup.mcap_io import read_channels
+
+    ros, emb = analysis.load_recording(ros_out), analysis.load_recording(emb_out)
+    assert np.array_equal(ros.t, emb.t) and ros.t.size == 151
+    assert np.array_equal(ros.q, emb.q) and np.array_equal(ros.v, emb.v)
+    assert np.array_equal(ros.control, emb.control)
+    assert abs(ros.energy['total'][-1] - ros.energy['total'][0]) > 1.0  # the control acted
+    assert read_channels(ros_out)['/lattice/wrench'].count == 2 * 151  # m8 and m9 every kept tick
+    assert ros.metadata['ucm_run']['scenario'] == 'ex1_homogeneous'
+    assert 'ucm_decimation' in ros.metadata or any('decimat' in k for k in ros.metadata)

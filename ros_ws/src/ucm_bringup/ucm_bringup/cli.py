@@ -109,8 +109,15 @@ def _cmd_run(args) -> int:
         run_embedded(sc, out, command=command, progress=_progress_printer(sc.duration))
     else:
         from ucm_bringup.launch import run_graph
+        from ucm_msgs_py import topics
 
         period = sc.control_period if sc.control_period is not None else sc.record_period
+        # Ticking faster than the record period (the beam ticks every few microseconds):
+        # the recorder keeps one message per record period of each plant topic; the rest
+        # is counted and the decimation written into the file's metadata.
+        record_periods = None
+        if period < sc.record_period:
+            record_periods = {topic: sc.record_period for topic in topics.plant_topics(sc.plant)}
         result = run_graph(
             sc,
             mode=args.mode,
@@ -118,6 +125,8 @@ def _cmd_run(args) -> int:
             control_period=period,
             single_process=args.single_process,
             real_time_factor=args.real_time_factor,
+            record_periods=record_periods,
+            command=command,
         )
         if not result.ok:
             who = f' ({result.failed})' if result.failed else ''

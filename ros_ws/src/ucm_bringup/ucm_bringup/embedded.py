@@ -73,8 +73,10 @@ def run_embedded(
             writer.write(topics.CLOCK, codecs.clock_msg(ns), ns)
             writer.write(state_t, codecs.state_msg(names, q, v, u, ns), ns)
             if act_names:
-                control = codecs.control_msg(act_names, u[scenario.actuated], ns)
-                writer.write(control_t, control, ns)
+                # the control answering this state (u_k), as a controller node publishes
+                # it; `u` is the force applied over the interval ending here (u_{k-1})
+                answer = scenario.law(t, q, v)[scenario.actuated]
+                writer.write(control_t, codecs.control_msg(act_names, answer, ns), ns)
             frames, forces, energies = plant_views(scenario, q, v, u)
             for msg in codecs.wrench_msgs(frames, forces, np.zeros_like(forces), ns):
                 writer.write(wrench_t, msg, ns)

@@ -71,23 +71,29 @@ _MAX_DRAIN_S = 10.0
 
 @dataclass
 class Decimator:
-    """Keep the first message of each period bucket of the header stamp.
+    """Keep the messages of the first stamp in each period bucket of the header stamp.
 
     ``keep(stamp)`` is True when ``stamp // period_ns`` differs from the bucket of the last
-    kept message (so a backward jump of sim time starts a new bucket).
+    kept message (so a backward jump of sim time starts a new bucket), and for every further
+    message with that same stamp (one wrench per actuated body per tick stay together).
     """
 
     period_ns: int
     kept: int = 0
     dropped: int = 0
     _bucket: int | None = None
+    _stamp: int | None = None
 
     def keep(self, stamp_ns: int) -> bool:
         bucket = stamp_ns // self.period_ns
+        if stamp_ns == self._stamp:
+            self.kept += 1
+            return True
         if bucket == self._bucket:
             self.dropped += 1
             return False
         self._bucket = bucket
+        self._stamp = stamp_ns
         self.kept += 1
         return True
 
