@@ -37,7 +37,10 @@ one line ``ucm_clock: FAILED participant 'energy' (/lattice/control) silent for 
 (timeout 2 s) at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3.
 Progress lines ``ucm_clock progress t_ns=... tick=... ticks_per_s=...`` go to stdout once a
 second; the launcher turns them into its progress display. Exit 0 when tick
-``round(duration / period)`` is complete.
+``round(duration / period)`` is complete; the ``ucm_clock done`` line then gives
+``ticks_per_s`` of the loop from the moment tick 0 was complete (``start_s`` after it was
+published: the wait for DDS matching, 0.004 s or ~2.6 s with a recorder, which
+would otherwise dominate a short run).
 """
 
 from __future__ import annotations
@@ -143,6 +146,9 @@ class SimClock(Node):
         self.exit_code: int | None = None
         self.failure = ''
         self.wall_start = 0.0
+        # When tick 0 was complete: ticks/s counts the loop from here, not the DDS matching
+        # that tick 0 waits for (plant and controller hold it until their writers matched).
+        self.loop_start: float | None = None
         self.progress_at = time.monotonic()
         self.progress_tick = 0
 
@@ -278,6 +284,8 @@ class SimClock(Node):
     def _try_advance(self) -> None:
         if not self.started or self.exit_code is not None or not self._tick_complete():
             return
+        if self.loop_start is None:
+            self.loop_start = time.monotonic()
         if self.tick >= self.last_tick:
             if self._recorder_allows(self.tick + self.recorder_window):
                 self._finish(EXIT_DONE, '')
@@ -407,12 +415,18 @@ class SimClock(Node):
     def _finish(self, code: int, failure: str) -> None:
         self.exit_code = code
         self.failure = failure
-        wall = time.monotonic() - self.wall_start
-        self.ticks_per_s = self.tick / max(wall, 1e-9)
+        now = time.monotonic()
+        wall = now - self.wall_start
+        # Ticks 1..N after tick 0 was complete; realtime resets wall_start to that moment.
+        loop_start = self.wall_start if self.loop_start is None else self.loop_start
+        if self.mode == 'realtime':
+            loop_start = self.wall_start
+        self.ticks_per_s = self.tick / max(now - loop_start, 1e-9)
         if code == EXIT_DONE:
             self.report(
                 f'ucm_clock done ticks={self.tick} t_ns={self.tick * self.period_ns} '
-                f'wall_s={wall:.3f} ticks_per_s={self.tick / max(wall, 1e-9):.1f}'
+                f'wall_s={wall:.3f} start_s={loop_start - self.wall_start:.3f} '
+                f'ticks_per_s={self.ticks_per_s:.1f}'
             )
         else:
             self.report(f'ucm_clock: FAILED {failure}')
