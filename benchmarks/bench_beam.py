@@ -194,14 +194,7 @@ def _verlet_run(model: BeamModel, steps: int, dt: float, q0, v0) -> tuple[float,
 
 def _force_time(model: BeamModel, E: np.ndarray, calls: int, repeats: int) -> tuple[float, float]:
     """(wall, cpu) seconds per elastic force evaluation (kernel call alone), best block."""
-    args = (
-        model.grads_dist,
-        model.w_dist,
-        model.grads_vol,
-        model.w_vol,
-        model.material_code,
-        model.material_params,
-    )
+    args = model.kernel_args
     model.kernel(E, *args)
     best_wall = best_cpu = np.inf
     for _ in range(repeats):
@@ -214,14 +207,7 @@ def _force_time(model: BeamModel, E: np.ndarray, calls: int, repeats: int) -> tu
 
 
 def _parallel_force_time(model: BeamModel, E: np.ndarray, calls: int) -> tuple[float, float]:
-    args = (
-        model.grads_dist,
-        model.w_dist,
-        model.grads_vol,
-        model.w_vol,
-        model.material_code,
-        model.material_params,
-    )
+    args = model.kernel_args
     elastic_numba.elastic_force_numba(E, *args, parallel=True)
     wall, cpu = time.perf_counter(), time.process_time()
     for _ in range(calls):

@@ -13,17 +13,6 @@ LAWS = {
 }
 
 
-def _kernel_args(model):
-    return (
-        model.grads_dist,
-        model.w_dist,
-        model.grads_vol,
-        model.w_vol,
-        model.material_code,
-        model.material_params,
-    )
-
-
 def _rotation(angle_axis):
     theta = np.linalg.norm(angle_axis)
     k = np.asarray(angle_axis) / theta
@@ -45,7 +34,7 @@ def test_force_is_the_gradient_of_the_energy(element, material, integration):
     )
     rng = np.random.default_rng(20)
     E = _deformed(model, rng, 2e-3)
-    args = _kernel_args(model)
+    args = model.kernel_args
     Q = elastic.elastic_force(E, *args)
     h = 1e-7
     fd = np.zeros(E.size)
@@ -64,7 +53,7 @@ def test_force_is_the_gradient_of_the_energy(element, material, integration):
 @pytest.mark.parametrize('element', elements.ELEMENTS)
 def test_reference_configuration_is_stress_free(element):
     model = BeamModel.from_params(element=element, n_elements=8, integration='full')
-    args = _kernel_args(model)
+    args = model.kernel_args
     force_scale = model.material_params[4] * model.params.width * model.params.height  # κ A
     assert np.abs(elastic.elastic_force(model.reference, *args)).max() < 1e-13 * force_scale
     assert abs(elastic.elastic_energy(model.reference, *args)) < 1e-18 * force_scale
@@ -78,7 +67,7 @@ def test_rigid_rotation_and_translation_give_zero_force(element):
     R = _rotation([0.3, -1.1, 0.7])
     E = model.reference @ R.T  # rotates positions and gradients alike
     E[:, 0] += [0.2, -0.1, 0.05]  # translation acts on positions only
-    args = _kernel_args(model)
+    args = model.kernel_args
     force_scale = model.material_params[4] * model.params.width * model.params.height
     assert np.abs(elastic.elastic_force(E, *args)).max() < 1e-12 * force_scale
     assert abs(elastic.elastic_energy(E, *args)) < 1e-17 * force_scale
@@ -89,7 +78,7 @@ def test_force_rotates_with_the_body():
     rng = np.random.default_rng(21)
     E = _deformed(model, rng)
     R = _rotation([1.0, 0.4, -0.2])
-    args = _kernel_args(model)
+    args = model.kernel_args
     Q = elastic.elastic_force(E, *args)
     np.testing.assert_allclose(
         elastic.elastic_force(E @ R.T, *args), Q @ R.T, rtol=0, atol=1e-9 * np.abs(Q).max()
@@ -109,4 +98,4 @@ def test_homogeneous_stretch_energy_is_exact(integration):
     p = model.params
     V = p.length * p.width * p.height
     expected = V * (mu10 * (lam ** (-2 / 3) * (lam**2 + 2) - 3) + 0.5 * kappa * (lam - 1) ** 2)
-    assert elastic.elastic_energy(E, *_kernel_args(model)) == pytest.approx(expected, rel=1e-12)
+    assert elastic.elastic_energy(E, *model.kernel_args) == pytest.approx(expected, rel=1e-12)

@@ -133,14 +133,7 @@ def test_matches_the_numpy_reference_kernel(material, scheme):
     """Kernel with ``classical_gradients`` vs ``elastic.elastic_force`` with the model's."""
     n = 5
     model = BeamModel.from_params(n_elements=n, integration=scheme, material=LAWS[material])
-    ref_args = (
-        model.grads_dist,
-        model.w_dist,
-        model.grads_vol,
-        model.w_vol,
-        model.material_code,
-        model.material_params,
-    )
+    ref_args = model.kernel_args
     counts = {'full': RULES['full'], 'sri': RULES['sri'], 'reduced': ((1, 3, 3), (1, 3, 3))}
     l = L / n
     own = (
@@ -166,14 +159,7 @@ def test_other_elements_match_the_numpy_reference(element):
     rng = np.random.default_rng(12)
     for law in LAWS.values():
         model = BeamModel.from_params(element=element, n_elements=4, material=law)
-        args = (
-            model.grads_dist,
-            model.w_dist,
-            model.grads_vol,
-            model.w_vol,
-            model.material_code,
-            model.material_params,
-        )
+        args = model.kernel_args
         E = model.reference + 1e-2 * rng.standard_normal(model.reference.shape)
         assert _relative(elastic_force_numba(E, *args), elastic.elastic_force(E, *args)) < RTOL
         U_ref = elastic.elastic_energy(E, *args)

@@ -31,8 +31,19 @@ def spin_forever(executor) -> None:
         executor.spin_once(timeout_sec=0.5)
 
 
-def run_node(label: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Initialise rclpy, build the node with `factory`, spin it until shutdown."""
+def run_node(
+    label: str,
+    factory: Callable[[], Node],
+    args: list[str] | None = None,
+    *,
+    spin: Callable | None = None,
+    interrupt_code: int = EXIT_OK,
+) -> int:
+    """Initialise rclpy, build the node with `factory`, spin it until shutdown.
+
+    ``spin(node, executor) -> int`` replaces the default spin-until-shutdown loop and gives
+    the exit code (the sim clock's ends the run); ``interrupt_code`` is returned on Ctrl-C.
+    """
     rclpy.init(args=args)
     try:
         node = factory()
@@ -44,9 +55,12 @@ def run_node(label: str, factory: Callable[[], Node], args: list[str] | None = N
     executor.add_node(node)
     code = EXIT_OK
     try:
-        spin_forever(executor)
+        if spin is None:
+            spin_forever(executor)
+        else:
+            code = spin(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
-        code = EXIT_OK
+        code = interrupt_code
     except Exception as exc:  # one line, never a traceback (DESIGN.md "Errors")
         print(f'{label}: {type(exc).__name__}: {" ".join(str(exc).split())}', file=sys.stderr)
         code = EXIT_RUNTIME

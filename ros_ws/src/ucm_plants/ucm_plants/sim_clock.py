@@ -52,7 +52,6 @@ import time
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -60,13 +59,14 @@ from std_srvs.srv import Trigger
 
 from ucm_dynamics.simulate import period_ns
 from ucm_msgs_py import codecs, qos, topics
-from ucm_plants.executors import make_executor
+from ucm_plants.node_main import run_node
 from ucm_plants.node_params import lockstep_qos
 
 MODES = ('lockstep', 'realtime')
 EXIT_DONE = 0
 EXIT_BAD_PARAMETER = 2
 EXIT_WATCHDOG = 3
+EXIT_INTERRUPTED = 130
 
 
 @dataclass
@@ -440,25 +440,9 @@ def spin_until_finished(node: SimClock, executor) -> int:
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = SimClock()
-    except ValueError as exc:
-        print(f'sim_clock: {exc}', file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return EXIT_BAD_PARAMETER
-    executor = make_executor()
-    executor.add_node(node)
-    code = 130
-    try:
-        code = spin_until_finished(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 130
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(
+        'sim_clock', SimClock, args, spin=spin_until_finished, interrupt_code=EXIT_INTERRUPTED
+    )
 
 
 if __name__ == '__main__':

@@ -233,10 +233,10 @@ class BeamModel:
 
     # --- forces and energies ---------------------------------------------------------------
 
-    def elastic_force(self, f: np.ndarray) -> np.ndarray:
-        """Q_el,f = Bᵀ ∂U/∂e at e = B f + C, shape (n_f,)."""
-        Q = self.kernel(
-            self.nodes(f),
+    @property
+    def kernel_args(self) -> tuple:
+        """The arguments after E of the elastic kernels (docs/architecture.md, "Beam kernels")."""
+        return (
             self.grads_dist,
             self.w_dist,
             self.grads_vol,
@@ -244,19 +244,14 @@ class BeamModel:
             self.material_code,
             self.material_params,
         )
-        return Q.reshape(-1)[self.clamp.free]
+
+    def elastic_force(self, f: np.ndarray) -> np.ndarray:
+        """Q_el,f = Bᵀ ∂U/∂e at e = B f + C, shape (n_f,)."""
+        return self.kernel(self.nodes(f), *self.kernel_args).reshape(-1)[self.clamp.free]
 
     def elastic_energy(self, f: np.ndarray) -> float:
         """U_el [J] with the force's quadrature (spec §10; numpy reference)."""
-        return elastic.elastic_energy(
-            self.nodes(f),
-            self.grads_dist,
-            self.w_dist,
-            self.grads_vol,
-            self.w_vol,
-            self.material_code,
-            self.material_params,
-        )
+        return elastic.elastic_energy(self.nodes(f), *self.kernel_args)
 
     def kinetic_energy(self, fdot: np.ndarray) -> float:
         """T = ½ ḟᵀ M_f ḟ [J]."""
