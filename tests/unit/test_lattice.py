@@ -15,7 +15,7 @@ from ucm_dynamics.lattice import (
     energy_control_force_uk,
     potentials,
 )
-from ucm_dynamics.simulate import simulate_continuous
+from ucm_dynamics.simulate import simulate_scenario
 
 
 @pytest.mark.parametrize(
@@ -123,14 +123,16 @@ def test_closed_form_equals_general_uk_solver_on_random_states():
 
 
 def run_energy(name, duration, overrides=None):
-    sc = scenarios.load(name, {'run.duration': duration, **(overrides or {})})
+    sc = scenarios.load(
+        name, {'run.duration': duration, 'run.record_period': 0.05, **(overrides or {})}
+    )
     times, energy = [], []
 
     def rec(t, q, v, u):
         times.append(t)
         energy.append(sc.model.energy(q, v))
 
-    simulate_continuous(sc.model, sc.law, sc.q0, sc.v0, duration, sc.integrator, 0.05, rec)
+    simulate_scenario(sc, duration, recorder=rec)
     return sc, np.array(times), np.array(energy)
 
 

@@ -81,7 +81,6 @@ def scipy_run(sc, q0, duration):
         IntegratorConfig('DOP853'),
         0.01,
         recorder,
-        compiled=False,
     )
     rows = np.array(rows)
     n = sc.model.n

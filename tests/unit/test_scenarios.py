@@ -15,17 +15,12 @@ def test_every_builtin_loads_and_round_trips(name, tmp_path):
     path.write_text(sc.to_yaml())
     again = scenarios.load(str(path))
     assert again.data == sc.data
-    if sc.plant == 'lattice':
-        assert np.array_equal(again.model.masses, sc.model.masses)
     assert np.array_equal(again.q0, sc.q0) and np.array_equal(again.v0, sc.v0)
-    if sc.plant == 'beam':
-        assert len(sc.coordinate_names) == sc.model.n_free
-        with pytest.raises(scenarios.ScenarioError, match='no ROS plant node'):
-            sc.to_ros_params()
-        return
+    assert len(sc.coordinate_names) == sc.q0.size
+    # every plant's scenario survives the generic ROS-parameter flattening exactly
     ros = scenarios.from_ros_params(sc.to_ros_params())
-    for attr in ('masses', 'kinds', 'a', 'b'):
-        assert np.array_equal(getattr(ros.model, attr), getattr(sc.model, attr))
+    assert ros.data == scenarios.from_ros_params(ros.to_ros_params()).data
+    assert ros.to_ros_params() == sc.to_ros_params()
     assert np.array_equal(ros.q0, sc.q0) and np.array_equal(ros.v0, sc.v0)
     assert np.array_equal(ros.actuated, sc.actuated)
     assert ros.control_period == sc.control_period and ros.integrator == sc.integrator
@@ -52,6 +47,7 @@ def test_user_file_sets_per_mass_values(tmp_path):
         yaml.safe_dump(
             {
                 'name': 'mine',
+                'plant': 'lattice',
                 'lattice': {
                     'n': 4,
                     'boundary': 'fixed-free',
@@ -98,3 +94,31 @@ def test_bad_beam_input_names_the_parameter(overrides, field):
     with pytest.raises(scenarios.ScenarioError, match=field) as info:
         scenarios.load('beam_8_verlet', overrides)
     assert '\n' not in str(info.value)
+
+
+def test_a_scenario_without_plant_names_the_choices(tmp_path):
+    path = tmp_path / 'noplant.yaml'
+    path.write_text('name: x\nlattice: {n: 3}\n')
+    with pytest.raises(scenarios.ScenarioError, match='`plant` must be given: one of lattice'):
+        scenarios.load(str(path))
+
+
+@pytest.mark.parametrize(
+    ('text', 'value'),
+    [('1e-12', 1e-12), ('1e3', 1000.0), ('-2.5E+2', -250.0), ('.5', 0.5), ('010', 10)],
+)
+def test_yaml_1_2_numbers_in_files_and_overrides(tmp_path, text, value):
+    """PyYAML's YAML 1.1 reads 1e-12 as a string; ucm reads YAML 1.2 scalars everywhere."""
+    assert scenarios.parse_overrides([f'x={text}']) == {'x': value}
+    assert scenarios.parse_yaml(f'x: {text}') == {'x': value}
+    if 0 < value < 1:
+        assert (
+            scenarios.load('ex1_homogeneous', [f'integrator.rtol={text}']).integrator.rtol == value
+        )
+
+
+@pytest.mark.parametrize('text', ['yes', 'no', 'on', 'off', 'y', 'n'])
+def test_yaml_1_1_booleans_stay_strings(text):
+    assert scenarios.parse_overrides([f'x={text}']) == {'x': text}
+    with pytest.raises(scenarios.ScenarioError, match='`control.insist` must be true or false'):
+        scenarios.load('ex1_homogeneous', [f'control.insist={text}'])

@@ -1,12 +1,15 @@
-"""docs/scenarios.md documents every schema field (the page must not fall behind the code)."""
+"""docs/scenarios.md documents every schema field of every plant (the page must not fall
+behind the code)."""
 
 from pathlib import Path
 
-from ucm_dynamics.scenarios.schema import FIELDS
+import pytest
+
+from ucm_dynamics import plants
 
 
-def test_every_field_is_documented():
+@pytest.mark.parametrize('plant', plants.names())
+def test_every_field_is_documented(plant):
     page = (Path(__file__).resolve().parents[2] / 'docs' / 'scenarios.md').read_text()
-    for fields in FIELDS.values():
-        for field in fields:
-            assert f'`{field.name}`' in page, field.name
+    for field in plants.get(plant).fields:
+        assert f'`{field.name}`' in page, field.name

@@ -11,6 +11,11 @@
   <exec_depend>ucm_msgs_py</exec_depend>
   <exec_depend>ucm_plants</exec_depend>
   <exec_depend>ucm_controllers</exec_depend>
+  <exec_depend>ucm_nodes</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- mcap, mcap-ros2-support: pip (requirements.txt), no rosdep key -->
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

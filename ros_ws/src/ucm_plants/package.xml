@@ -3,12 +3,16 @@
 <package format="3">
   <name>ucm_plants</name>
   <version>0.1.0</version>
-  <description>Plant nodes (lattice, gyros, beam) and the sim clock node.</description>
+  <description>The plant node (every registered plant) and the sim clock node.</description>
   <maintainer email="ucm@localhost">ucm developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ucm_dynamics</exec_depend>
   <exec_depend>ucm_msgs_py</exec_depend>
+  <exec_depend>ucm_nodes</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

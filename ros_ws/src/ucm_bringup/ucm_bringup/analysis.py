@@ -1,47 +1,24 @@
 """Turn a recording into numbers and pictures (``ucm analyze RUN.mcap``).
 
 The same summary serves every mode (embedded, lockstep, realtime): it is computed from
-the MCAP, never from the live run. Metrics of an energy-control run (lattice spec §5.2):
-
-- ``H0``, ``H_end`` [J] and ``H_star`` [J];
-- ``max_error_last_10pct``: max |H - H*| over the last 10 % of the run [J];
-- ``control_onset``: first time max |F_C| exceeds 1 N (the thesis's "around 9 s"), and
-  ``control_onset_1e-3`` for the 1e-3 N threshold;
-- ``time_to_1pct``: first time after which |H - H*| stays within 1 % of H*;
-- ``peak_control`` [N] and when it occurs.
+the MCAP, never from the live run. Generic metrics: scenario, mode, seed, sim time;
+``control_onset`` (first time max |F_C| exceeds 1, the lattice thesis's "around 9 s"; and
+``control_onset_1e-3``), ``peak_control`` and when it occurs. Each plant adds its own
+numbers, plots and CSV exports through its registry entry (`ucm_dynamics.plants`).
 """
 
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
 import json
 import os
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ucm_bringup.mcap_io import read_channels, read_metadata, read_run
-from ucm_msgs_py import codecs
-
-
-@dataclass(frozen=True)
-class Recording:
-    """The arrays of one recorded plant run."""
-
-    plant: str
-    metadata: dict
-    names: list[str]
-    t: np.ndarray  # state stamps [s], shape (k,)
-    q: np.ndarray  # (k, n)
-    v: np.ndarray  # (k, n)
-    effort: np.ndarray  # (k, n): control applied over the interval ending at t
-    energy_t: np.ndarray
-    energy: dict[str, np.ndarray]
-    control_t: np.ndarray
-    control: np.ndarray  # (kc, k_actuated)
-    control_names: list[str]
+from ucm_dynamics.recording import Recording, Series
+from ucm_msgs_py import codecs, topics
 
 
 def _plant_of(channels) -> str:
@@ -62,7 +39,10 @@ def load_recording(path: str | os.PathLike) -> Recording:
         raise ValueError(f'`RUN.mcap` {path} is not a finalised MCAP recording ({exc})') from None
     plant = _plant_of(channels)
     base = f'/{plant}'
-    run = read_run(path, [f'{base}/state', f'{base}/control', f'{base}/energy'])
+    diagnostic_topics = [t for t in channels if _is_diagnostic(t, plant)]
+    run = read_run(
+        path, [f'{base}/state', f'{base}/control', f'{base}/energy', *diagnostic_topics]
+    )
     states = [codecs.state_from_msg(m) for _, m in run.topics.get(f'{base}/state', [])]
     if not states:
         raise ValueError(f'`RUN.mcap` {path} has no state messages')
@@ -79,6 +59,16 @@ def load_recording(path: str | os.PathLike) -> Recording:
     control_t = np.array([c[0] for c in controls]) * 1e-9
     control = np.array([c[2] for c in controls]) if controls else np.zeros((0, 0))
     control_names = list(controls[0][1]) if controls else []
+    diagnostics = {}
+    for topic in diagnostic_topics:
+        rows = [codecs.constraint_error_from_msg(m) for _, m in run.topics.get(topic, [])]
+        if rows:
+            diagnostics[topic.rsplit('/', 1)[-1]] = Series(
+                np.array([r[0] for r in rows]) * 1e-9,
+                list(rows[0][1]),
+                np.array([r[2] for r in rows]),
+                np.array([r[3] for r in rows]),
+            )
     return Recording(
         plant,
         read_metadata(path),
@@ -92,7 +82,14 @@ def load_recording(path: str | os.PathLike) -> Recording:
         control_t,
         control,
         control_names,
+        diagnostics,
     )
+
+
+def _is_diagnostic(topic: str, plant: str) -> bool:
+    """A JointState diagnostic of a controller (``/<controller>/constraint_error``)."""
+    parts = topic.strip('/').split('/')
+    return len(parts) == 2 and parts[0] != plant and topics.type_for_topic(topic) is not None
 
 
 def _first_time(t: np.ndarray, mask: np.ndarray) -> float | None:
@@ -100,85 +97,38 @@ def _first_time(t: np.ndarray, mask: np.ndarray) -> float | None:
     return float(t[idx[0]]) if idx.size else None
 
 
-def _settling_time(t: np.ndarray, outside: np.ndarray) -> float | None:
-    """First time after which ``outside`` is False for good (None if it never settles)."""
-    if outside[-1]:
-        return None
-    idx = np.flatnonzero(outside)
-    return float(t[0]) if idx.size == 0 else float(t[idx[-1] + 1])
+def _spec(rec: Recording):
+    from ucm_dynamics import plants
+
+    return plants.get(rec.plant)
 
 
-def recorded_scenario(rec: Recording):
-    """The scenario a recording was made from (its ``ucm_scenario`` metadata)."""
-    from ucm_dynamics import scenarios
-
-    text = rec.metadata.get('ucm_scenario', {}).get('yaml')
-    if not text:
-        raise ValueError('`RUN.mcap` carries no ucm_scenario metadata (not a ucm recording)')
-    return scenarios.build(scenarios.resolve(yaml.safe_load(text)))
-
-
-def beam_tip(rec: Recording) -> np.ndarray:
-    """Tip centroid position (k, 3) [m] from the recorded free-end node coordinates."""
-    last = max(int(name.split('.')[0][4:]) for name in rec.names if name.startswith('node'))
-    idx = [rec.names.index(f'node{last}.r.{axis}') for axis in 'xyz']
-    return rec.q[:, idx]
-
-
-def write_tip_csv(rec: Recording, path: str | os.PathLike) -> Path:
-    """Beam recordings: tip and mid-span centroid history as CSV (beam diagnostics)."""
-    from ucm_dynamics.beam.diagnostics import tip_history_csv
-
-    if rec.plant != 'beam':
-        raise ValueError('`--tip-csv` applies to beam recordings only')
-    path = Path(path)
-    tmp = path.with_name(path.name + '.part')
-    tip_history_csv(recorded_scenario(rec).model, rec.t, rec.q, tmp)
-    tmp.replace(path)
-    return path
-
-
-def _beam_metrics(rec: Recording) -> dict:
-    tip = beam_tip(rec)
-    low = int(np.argmin(tip[:, 2]))
-    out = {
-        'tip_end': [float(x) for x in tip[-1]],
-        'tip_lowest_z': float(tip[low, 2]),
-        'tip_lowest_time': float(rec.t[low]),
-        'tip_max_abs_y': float(np.max(np.abs(tip[:, 1]))),
-    }
-    if 'total' in rec.energy and rec.energy['total'].size:
-        total = rec.energy['total']
-        scale = max(np.max(np.abs(rec.energy.get('gravitational', total))), 1e-300)
-        out['energy_drift'] = float(np.max(np.abs(total - total[0])))
-        out['energy_drift_relative'] = out['energy_drift'] / scale
-    return out
+GENERIC_LABELS = (
+    ('scenario', 'scenario'),
+    ('mode', 'mode'),
+    ('seed', 'seed'),
+    ('t_end', 'sim time [s]'),
+)
+CONTROL_LABELS = (
+    ('control_onset', 'control onset, max|F_C| > 1 N [s]'),
+    ('peak_control', 'peak |F_C| [N]'),
+)
 
 
 def summarize(rec: Recording) -> dict:
-    """The run's metrics (see the module docstring)."""
+    """The run's metrics: the generic ones, the control's, and the plant's own."""
+    run = rec.metadata.get('ucm_run', {})
     out: dict = {
         'plant': rec.plant,
-        'scenario': rec.metadata.get('ucm_run', {}).get('scenario', ''),
-        'mode': rec.metadata.get('ucm_run', {}).get('mode', ''),
-        'seed': rec.metadata.get('ucm_run', {}).get('seed', 'none'),
+        'scenario': run.get('scenario', ''),
+        'mode': run.get('mode', ''),
+        'seed': run.get('seed', 'none'),
         'samples': int(rec.t.size),
         't_end': float(rec.t[-1]),
     }
-    if rec.plant == 'beam':
-        out.update(_beam_metrics(rec))
-    elif 'total' in rec.energy and rec.energy['total'].size:
-        h, t = rec.energy['total'], rec.energy_t
-        h_star = float(rec.energy['target'][0]) if 'target' in rec.energy else float('nan')
-        tail = t >= t[0] + 0.9 * (t[-1] - t[0])
-        out.update(
-            H0=float(h[0]),
-            H_end=float(h[-1]),
-            H_star=h_star,
-            max_error_last_10pct=float(np.max(np.abs(h[tail] - h_star))),
-            time_to_1pct=_settling_time(t, np.abs(h - h_star) > 0.01 * h_star),
-            time_to_0p1pct=_settling_time(t, np.abs(h - h_star) > 0.001 * h_star),
-        )
+    spec = _spec(rec)
+    if spec.metrics is not None:
+        out.update(spec.metrics(rec))
     if rec.control.size:
         mag = np.max(np.abs(rec.control), axis=1)
         out.update(
@@ -192,6 +142,7 @@ def summarize(rec: Recording) -> dict:
 
 def format_summary(summary: dict) -> str:
     """Human-readable lines of a summary."""
+    from ucm_dynamics import plants
 
     def fmt(value):
         if value is None:
@@ -202,54 +153,78 @@ def format_summary(summary: dict) -> str:
             return ', '.join(f'{x:.6g}' for x in value)
         return str(value)
 
-    labels = [
-        ('scenario', 'scenario'),
-        ('mode', 'mode'),
-        ('seed', 'seed'),
-        ('t_end', 'sim time [s]'),
-        ('H0', 'H0 [J]'),
-        ('H_end', 'H at the end [J]'),
-        ('H_star', 'H* [J]'),
-        ('max_error_last_10pct', 'max |H - H*| over the last 10% [J]'),
-        ('control_onset', 'control onset, max|F_C| > 1 N [s]'),
-        ('time_to_1pct', 'time to reach 1% of H* (and stay) [s]'),
-        ('time_to_0p1pct', 'time to reach 0.1% of H* (and stay) [s]'),
-        ('peak_control', 'peak |F_C| [N]'),
-        ('tip_lowest_z', 'beam tip lowest z [m]'),
-        ('tip_lowest_time', 'beam tip lowest at [s]'),
-        ('tip_end', 'beam tip at the end (x, y, z) [m]'),
-        ('tip_max_abs_y', 'beam tip max |y| (symmetry) [m]'),
-        ('energy_drift', 'max |E - E0| (total energy) [J]'),
-        ('energy_drift_relative', 'relative to max |V_grav|'),
-    ]
+    labels = [*GENERIC_LABELS, *CONTROL_LABELS]
+    if summary.get('plant') in plants.names():
+        labels[4:4] = plants.get(summary['plant']).summary_labels
     width = max(len(label) for _, label in labels)
     return '\n'.join(
         f'  {label:<{width}}  {fmt(summary[key])}' for key, label in labels if key in summary
     )
 
 
-def write_csv(rec: Recording, path: str | os.PathLike) -> Path:
-    """Write t, q_i, v_i, effort_i of every state sample as CSV (one row per stamp)."""
-    path = Path(path)
+def _write_table(path: Path, header: list[str], columns: list[np.ndarray]) -> Path:
+    """CSV with exact float text (repr), written to ``path.part`` and renamed."""
     tmp = path.with_name(path.name + '.part')
     with open(tmp, 'w', newline='') as handle:
         writer = csv.writer(handle)
-        writer.writerow(
-            ['t']
-            + [f'q_{n}' for n in rec.names]
-            + [f'v_{n}' for n in rec.names]
-            + [f'effort_{n}' for n in rec.names]
-        )
-        for row in zip(rec.t, rec.q, rec.v, rec.effort, strict=True):
-            writer.writerow(
-                [repr(float(row[0]))] + [repr(float(x)) for x in np.concatenate(row[1:])]
-            )
+        writer.writerow(header)
+        table = np.column_stack(columns) if columns else np.zeros((0, 0))
+        for row in table:
+            writer.writerow([repr(float(x)) for x in row])
     tmp.replace(path)
     return path
 
 
+def write_csv(rec: Recording, path: str | os.PathLike) -> list[Path]:
+    """State samples (t, q_i, v_i, effort_i) to ``path``; next to it ``<stem>_energy.csv``,
+    ``<stem>_control.csv``, one file per diagnostic, and the plant's own exports."""
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise ValueError(f'`--csv` {path}: the directory {path.parent} does not exist')
+    stem = path.with_suffix('')
+    written = [
+        _write_table(
+            path,
+            ['t']
+            + [f'q_{n}' for n in rec.names]
+            + [f'v_{n}' for n in rec.names]
+            + [f'effort_{n}' for n in rec.names],
+            [rec.t, rec.q, rec.v, rec.effort],
+        )
+    ]
+    if rec.energy:
+        labels = list(rec.energy)
+        written.append(
+            _write_table(
+                stem.with_name(stem.name + '_energy.csv'),
+                ['t'] + [f'{k} [J]' for k in labels],
+                [rec.energy_t, *[rec.energy[k] for k in labels]],
+            )
+        )
+    if rec.control.size:
+        written.append(
+            _write_table(
+                stem.with_name(stem.name + '_control.csv'),
+                ['t', *rec.control_names],
+                [rec.control_t, rec.control],
+            )
+        )
+    for suffix, series in rec.diagnostics.items():
+        written.append(
+            _write_table(
+                stem.with_name(f'{stem.name}_{suffix}.csv'),
+                ['t'] + [f'{n}' for n in series.names] + [f'{n}_rate' for n in series.names],
+                [series.t, series.position, series.velocity],
+            )
+        )
+    exports = _spec(rec).exports
+    if exports is not None:
+        written += exports(rec, stem)
+    return written
+
+
 def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
-    """PNG plots: energy, energy error (log), control forces, space-time displacements."""
+    """PNG plots: energy (and its error), control forces, then the plant's own."""
     import matplotlib
 
     matplotlib.use('Agg')
@@ -258,11 +233,11 @@ def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
     out_dir = Path(directory)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    title = rec.metadata.get('ucm_run', {}).get('scenario', rec.plant)
+    title = rec.title
     if 'total' in rec.energy:
         h, t = rec.energy['total'], rec.energy_t
         fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        if 'target' in rec.energy:  # energy control: H against H*, then |H - H*|
+        if 'target' in rec.energy and np.any(rec.energy['target']):  # H against H*
             ax1.plot(t, h, label='H')
             ax1.plot(t, rec.energy['target'], '--', label='H*')
             err, err_label = np.abs(h - rec.energy['target']), '|H - H*| [J]'
@@ -285,46 +260,16 @@ def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
         for j, name in enumerate(rec.control_names[:12]):
             ax.plot(rec.control_t, rec.control[:, j], lw=0.8, label=name)
         ax.set_xlabel('t [s]')
-        ax.set_ylabel('control force [N]')
+        ax.set_ylabel('control force')
         ax.set_title(f'{title}: UK control forces')
         ax.legend(fontsize=7, ncol=4)
         fig.tight_layout()
         written.append(out_dir / 'control.png')
         fig.savefig(written[-1], dpi=110)
         plt.close(fig)
-    if rec.plant == 'beam':
-        tip = beam_tip(rec)
-        fig, ax = plt.subplots(figsize=(6, 5))
-        ax.plot(tip[:, 0], tip[:, 2])
-        ax.set_xlabel('tip x [m]')
-        ax.set_ylabel('tip z [m]')
-        ax.set_aspect('equal')
-        ax.set_title(f'{title}: tip path')
-        fig.tight_layout()
-        written.append(out_dir / 'tip.png')
-        fig.savefig(written[-1], dpi=110)
-        plt.close(fig)
-    elif rec.q.shape[1] > 1:
-        fig, ax = plt.subplots(figsize=(8, 4))
-        limit = float(np.max(np.abs(rec.q))) or 1.0
-        image = ax.imshow(
-            rec.q.T,
-            aspect='auto',
-            origin='lower',
-            cmap='RdBu_r',
-            vmin=-limit,
-            vmax=limit,
-            extent=(rec.t[0], rec.t[-1], 0.5, rec.q.shape[1] + 0.5),
-            interpolation='nearest',
-        )
-        fig.colorbar(image, ax=ax, label='displacement q [m]')
-        ax.set_xlabel('t [s]')
-        ax.set_ylabel('mass')
-        ax.set_title(f'{title}: displacements in space and time')
-        fig.tight_layout()
-        written.append(out_dir / 'spacetime.png')
-        fig.savefig(written[-1], dpi=110)
-        plt.close(fig)
+    plots = _spec(rec).plots
+    if plots is not None:
+        written += plots(rec, out_dir)
     return written
 
 

@@ -108,26 +108,22 @@ def _cmd_run(args) -> int:
         )
         run_embedded(sc, out, command=command, progress=_progress_printer(sc.duration))
     else:
-        from ucm_bringup.launch import run_graph
-        from ucm_msgs_py import topics
+        from ucm_bringup.launch import RunConfig, run_graph
 
         period = sc.control_period if sc.control_period is not None else sc.record_period
         # Ticking faster than the record period (the beam ticks every few microseconds):
-        # the recorder keeps one message per record period of each plant topic; the rest
-        # is counted and the decimation written into the file's metadata.
-        record_periods = None
-        if period < sc.record_period:
-            record_periods = {topic: sc.record_period for topic in topics.plant_topics(sc.plant)}
-        result = run_graph(
-            sc,
+        # the recorder keeps one message per record period of each topic; the rest is
+        # counted and the decimation written into the file's metadata.
+        config = RunConfig(
             mode=args.mode,
             out=out,
             control_period=period,
             single_process=args.single_process,
             real_time_factor=args.real_time_factor,
-            record_periods=record_periods,
+            record_period=sc.record_period if period < sc.record_period else None,
             command=command,
         )
+        result = run_graph(sc, config)
         if not result.ok:
             who = f' ({result.failed})' if result.failed else ''
             print(f'ucm: run failed{who}: {result.reason}', file=sys.stderr)
@@ -156,16 +152,16 @@ def _cmd_analyze(args) -> int:
         for path in analysis.make_plots(rec, args.plots):
             print(f'[ucm] wrote {path}', file=sys.stderr)
     if args.csv:
-        print(f'[ucm] wrote {analysis.write_csv(rec, args.csv)}', file=sys.stderr)
-    if args.tip_csv:
-        print(f'[ucm] wrote {analysis.write_tip_csv(rec, args.tip_csv)}', file=sys.stderr)
+        for path in analysis.write_csv(rec, args.csv):
+            print(f'[ucm] wrote {path}', file=sys.stderr)
     return 0
 
 
 def _cmd_replay(args) -> int:
     from ucm_bringup import replay
 
-    argv = [args.run] + (['--rate', str(args.rate)] if args.rate is not None else [])
+    # replay.main reads argv as sys.argv does: the program name first
+    argv = ['ucm replay', args.run] + (['--rate', str(args.rate)] if args.rate is not None else [])
     return replay.main(argv)
 
 
@@ -192,8 +188,12 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument('run', help='RUN.mcap')
     analyze.add_argument('--plots', metavar='DIR', help='write PNG plots here')
     analyze.add_argument('--json', action='store_true', help='print the metrics as JSON')
-    analyze.add_argument('--csv', metavar='FILE', help='export every state sample as CSV')
-    analyze.add_argument('--tip-csv', metavar='FILE', help='beam: tip and mid-span history CSV')
+    analyze.add_argument(
+        '--csv',
+        metavar='FILE',
+        help="export the states as CSV; energy, control, diagnostics and the plant's own "
+        'histories go next to it (FILE_energy.csv, ...)',
+    )
     analyze.set_defaults(func=_cmd_analyze)
     replay = sub.add_parser('replay', help='republish a recording with /clock')
     replay.add_argument('run', help='RUN.mcap')

@@ -1,9 +1,11 @@
 """The ``embedded`` mode: simulate a scenario in this process and record it to MCAP.
 
 No ROS graph: the control law runs inside the integrator (continuous) or at every tick
-of a sample-and-hold period, via `ucm_dynamics.simulate`. The recording holds the topics
-a ROS run records (``/clock``, ``/<plant>/state``, ``/<plant>/control``,
-``/<plant>/wrench``, ``/<plant>/energy``), at the record period, stamped in sim time.
+of a sample-and-hold period, via `ucm_dynamics.simulate.simulate_scenario`. The recording
+holds the topics a ROS run records, written from the same view functions the nodes call
+(the plant's registry entry), at the record period, stamped in sim time:
+``/clock``, ``/<plant>/state`` and ``/<plant>/energy`` (the plant's), and with a controller
+``/<plant>/control``, ``/<plant>/wrench`` and ``/<controller>/<diagnostic>`` (its).
 """
 
 from __future__ import annotations
@@ -16,26 +18,37 @@ import numpy as np
 
 from ucm_bringup.mcap_io import RunWriter
 from ucm_bringup.run_metadata import run_metadata
-from ucm_dynamics.simulate import simulate_continuous, simulate_sampled
+from ucm_dynamics.simulate import simulate_scenario
 from ucm_msgs_py import codecs, topics
 
 
-def plant_views(scenario, q: np.ndarray, v: np.ndarray, u: np.ndarray):
-    """Wrench frames/forces and energy values of one sample (the plant node's views).
+def sample_messages(scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray):
+    """``[(topic, message)]`` of one sample, as the graph's nodes publish them.
 
-    Lattice: force.x on each actuated mass; energies kinetic, potential, total (H), target
-    (H*). Beam: no actuators yet; energies kinetic, elastic, gravitational, total.
+    ``u`` is the force applied over the interval that ends at ``t`` (the state's effort);
+    the controller's messages carry its answer to this state, ``u_k = law(t, q, v)``.
     """
-    model = scenario.model
-    if scenario.plant == 'beam':
-        from ucm_dynamics.beam.diagnostics import energies
-
-        return [], np.zeros((0, 3)), energies(model, q, v)
-    forces = np.zeros((scenario.actuated.size, 3))
-    forces[:, 0] = u[scenario.actuated]
-    frames = [f'm{i + 1}' for i in scenario.actuated]
-    energy = {**model.energies(q, v), 'target': float(getattr(scenario.law, 'h_star', 0.0))}
-    return frames, forces, energy
+    spec, plant, ns = scenario.spec, scenario.plant, round(t * 1e9)
+    out = [
+        (topics.CLOCK, codecs.clock_msg(ns)),
+        (topics.state_topic(plant), codecs.state_msg(scenario.names, q, v, u, ns)),
+    ]
+    controller = scenario.controller
+    if controller is not None:
+        answer = np.asarray(scenario.law(t, q, v), dtype=float)
+        control = codecs.control_msg(scenario.actuated_names, answer[scenario.actuated], ns)
+        out.append((topics.control_topic(plant), control))
+        frames, forces, torques = spec.wrenches(scenario, answer)
+        out += [
+            (topics.wrench_topic(plant), m)
+            for m in codecs.wrench_msgs(frames, forces, torques, ns)
+        ]
+        for suffix, (names, pos, vel) in spec.diagnostics(scenario, t, q, v).items():
+            topic = topics.diagnostic_topic(controller.node, suffix)
+            out.append((topic, codecs.named_values_msg(ns, names, pos, vel)))
+    energy = codecs.energy_msg(ns, spec.energies(scenario, t, q, v))
+    out.append((topics.energy_topic(plant), energy))
+    return out
 
 
 def run_embedded(
@@ -56,44 +69,16 @@ def run_embedded(
     control_period : float, optional
         Sample-and-hold period [s]; default the scenario's (None = continuous law).
     """
-    duration = scenario.duration if duration is None else duration
     if control_period is None:
         control_period = scenario.control_period
-    plant = scenario.plant
-    names = scenario.coordinate_names
-    act_names = [names[i] for i in scenario.actuated]
-    state_t, control_t = topics.state_topic(plant), topics.control_topic(plant)
-    wrench_t, energy_t = topics.wrench_topic(plant), topics.energy_topic(plant)
     meta = run_metadata(scenario, 'embedded', control_period, command)
     with RunWriter(out, meta) as writer:
         writer.finalise_on_signals()
 
         def record(t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> None:
             ns = round(t * 1e9)
-            writer.write(topics.CLOCK, codecs.clock_msg(ns), ns)
-            writer.write(state_t, codecs.state_msg(names, q, v, u, ns), ns)
-            if act_names:
-                # the control answering this state (u_k), as a controller node publishes
-                # it; `u` is the force applied over the interval ending here (u_{k-1})
-                answer = scenario.law(t, q, v)[scenario.actuated]
-                writer.write(control_t, codecs.control_msg(act_names, answer, ns), ns)
-            frames, forces, energies = plant_views(scenario, q, v, u)
-            for msg in codecs.wrench_msgs(frames, forces, np.zeros_like(forces), ns):
-                writer.write(wrench_t, msg, ns)
-            writer.write(energy_t, codecs.energy_msg(ns, energies), ns)
+            for topic, message in sample_messages(scenario, t, q, v, u):
+                writer.write(topic, message, ns)
 
-        args = (scenario.model, scenario.law, scenario.q0, scenario.v0, duration)
-        if control_period is None:
-            simulate_continuous(
-                *args, scenario.integrator, scenario.record_period, record, progress
-            )
-        else:
-            simulate_sampled(
-                *args,
-                control_period,
-                scenario.integrator,
-                scenario.record_period,
-                record,
-                progress,
-            )
+        simulate_scenario(scenario, duration, control_period, record, progress)
     return Path(out)

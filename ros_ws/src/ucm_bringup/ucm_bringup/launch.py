@@ -18,7 +18,8 @@ from __future__ import annotations
 
 from collections import deque
 import contextlib
-from dataclasses import dataclass, field
+import copy
+from dataclasses import dataclass, field, replace
 import os
 from pathlib import Path
 import shlex
@@ -39,12 +40,6 @@ EXIT_NODE_FAILED = 1
 EXIT_WATCHDOG = 3
 EXIT_INTERRUPTED = 130
 MODES = ('lockstep', 'realtime')
-
-# plant name -> (module, class, node name); controller law -> (module, class, node name)
-PLANTS = {'lattice': ('ucm_plants.lattice', 'LatticePlant', 'lattice')}
-CONTROLLERS = {'energy': ('ucm_controllers.energy', 'EnergyController', 'energy')}
-CLOCK = ('ucm_plants.sim_clock', 'SimClock', 'sim_clock')
-RECORDER = ('ucm_bringup.record', 'Recorder', 'ucm_recorder')
 
 # Time allowed for the graph to become ready (processes start, import, discover) [s].
 STARTUP_TIMEOUT = 60.0
@@ -86,85 +81,202 @@ def _nest(flat: dict[str, Any]) -> dict:
     return tree
 
 
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of a run: how to start it and what it publishes and subscribes.
+
+    The launcher derives from these, for any number of plants and controllers, the
+    subscriber counts every publisher waits for before tick 0 and the recorder's topics.
+    ``factory`` is ``(module, callable, args)`` building the node in this process
+    (``--single-process``).
+    """
+
+    label: str
+    name: str
+    module: str
+    factory: tuple[str, str, tuple]
+    publishes: tuple[str, ...] = ()
+    subscribes: tuple[str, ...] = ()
+    #: rclpy's time source subscribes to /clock (use_sim_time)
+    sim_time: bool = True
+
+
+CLOCK_NODE = 'sim_clock'
+RECORDER_NODE = 'ucm_recorder'
+
+
+def graph_nodes(scenario, record: bool) -> list[NodeSpec]:
+    """The nodes of a run of `scenario`, in start order: recorder, plant, controller, clock."""
+    plant = scenario.plant
+    state, control = topics.state_topic(plant), topics.control_topic(plant)
+    controller = scenario.controller
+    plant_node = NodeSpec(
+        'plant',
+        plant,
+        scenario.spec.node_module,
+        ('ucm_plants.plant_node', 'PlantNode', (plant,)),
+        publishes=(state, topics.energy_topic(plant)),
+        subscribes=(topics.CLOCK, *([control] if controller else [])),
+    )
+    nodes = [plant_node]
+    if controller is not None:
+        law = scenario.data['control']['law']
+        diagnostics = tuple(
+            topics.diagnostic_topic(controller.node, d) for d in controller.diagnostics
+        )
+        nodes.append(
+            NodeSpec(
+                'controller',
+                controller.node,
+                controller.module,
+                ('ucm_controllers.controller_node', 'ControllerNode', (plant, law)),
+                publishes=(control, topics.wrench_topic(plant), *diagnostics),
+                subscribes=(state,),
+            )
+        )
+    barrier = tuple(n.publishes[0] for n in nodes)  # each participant's tick report
+    nodes.append(
+        NodeSpec(
+            'clock',
+            CLOCK_NODE,
+            'ucm_plants.sim_clock',
+            ('ucm_plants.sim_clock', 'SimClock', ()),
+            publishes=(topics.CLOCK,),
+            subscribes=barrier,
+            sim_time=False,
+        )
+    )
+    if record:
+        recorded = (topics.CLOCK, *(t for n in nodes for t in n.publishes if t != topics.CLOCK))
+        nodes.insert(
+            0,
+            NodeSpec(
+                'recorder',
+                RECORDER_NODE,
+                'ucm_bringup.record',
+                ('ucm_bringup.record', 'Recorder', ()),
+                subscribes=recorded,
+            ),
+        )
+    return nodes
+
+
+def subscriber_counts(nodes: list[NodeSpec]) -> dict[str, int]:
+    """Published topic -> how many subscriptions the run's nodes make to it (time sources
+    included for /clock): what each publisher must see matched before tick 0."""
+    published = dict.fromkeys(t for n in nodes for t in n.publishes)
+    counts = {t: sum(t in n.subscribes for n in nodes) for t in published}
+    if topics.CLOCK in counts:
+        counts[topics.CLOCK] += sum(n.sim_time for n in nodes)
+    return counts
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """How to run a scenario as a graph (`run_graph`).
+
+    Attributes
+    ----------
+    mode : {'lockstep', 'realtime'}
+    out : path or None
+        The MCAP to record (None: no recorder).
+    duration : float, optional
+        Sim time [s]; default the scenario's ``run.duration``.
+    control_period : float, optional
+        Sample-and-hold period = tick period [s]; default the scenario's
+        ``run.control_period``, else its ``run.record_period``.
+    single_process : bool
+        Every node on one executor in this process instead of one process per node.
+    real_time_factor : float
+        Realtime mode: sim seconds per wall second.
+    participant_timeout : float
+        The clock's watchdog [s] (wall time a participant may stay silent).
+    record_period : float, optional
+        Keep one message per record period [s] (by header stamp) of every recorded topic
+        but /clock (ticking faster than recording: the beam).
+    node_overrides : dict node name -> {dotted parameter: value}, optional
+        Parameters of one node on top of the generated ones (tests start a plant with an
+        invalid parameter this way).
+    show_progress, log, env, workdir, command
+        Progress lines on `log` (default stderr); the children's environment; where the
+        params file goes; the command line recorded in the ``ucm_run`` metadata.
+    """
+
+    mode: str = 'lockstep'
+    out: str | os.PathLike | None = 'run.mcap'
+    duration: float | None = None
+    control_period: float | None = None
+    single_process: bool = False
+    real_time_factor: float = 1.0
+    participant_timeout: float = 5.0
+    record_period: float | None = None
+    node_overrides: dict[str, dict[str, Any]] | None = None
+    show_progress: bool = True
+    log: TextIO | None = None
+    env: dict[str, str] | None = None
+    workdir: str | os.PathLike | None = None
+    command: str = ''
+
+
 def graph_parameters(
     scenario,
+    nodes: list[NodeSpec],
+    config: RunConfig,
     *,
-    mode: str,
-    out: Path | None,
     duration: float,
     control_period: float,
-    real_time_factor: float = 1.0,
-    participant_timeout: float = 5.0,
-    record_periods: dict[str, float] | None = None,
+    out: Path | None,
     recorder_window: int = 50,
-    node_overrides: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, dict]:
     """Node name -> parameters of one run (the content of the params file)."""
-    if mode not in MODES:
-        raise ValueError(f'`mode` must be one of {MODES}, got {mode!r}')
-    if scenario.plant not in PLANTS:
-        raise ValueError(f'`plant` {scenario.plant!r} has no node (known: {tuple(PLANTS)})')
-    plant = scenario.plant
-    plant_node = PLANTS[plant][2]
-    law = scenario.data['control']['law']
-    controller = CONTROLLERS.get(law)
+    if config.mode not in MODES:
+        raise ValueError(f'`mode` must be one of {MODES}, got {config.mode!r}')
     flat = scenario.to_ros_params()
     flat['run.duration'] = float(duration)
     flat['run.control_period'] = float(control_period)
-    state, control = topics.state_topic(plant), topics.control_topic(plant)
-    wrench, energy = topics.wrench_topic(plant), topics.energy_topic(plant)
-    record = out is not None
-    participants = [f'{plant_node}={state}']
-    if controller is not None:
-        participants.append(f'{controller[2]}={control}')
-    # Subscriptions that must exist before tick 0 (docs/ros_graph.md, "Start").
-    wait = {
-        state: 1 + (controller is not None) + record,
-        control: 2 + record if controller is not None else 0,
-        # plant: its tick subscription + rclpy's time source; controller: time source
-        topics.CLOCK: 2 + (controller is not None) + 2 * record,
-        wrench: int(record),
-        energy: int(record),
-    }
-    params = {
-        CLOCK[2]: {
-            'mode': mode,
-            'period': float(control_period),
-            'duration': float(duration),
-            'participants': participants,
-            'wait_subscribers': [f'{t}={c}' for t, c in wait.items() if c > 0],
-            'real_time_factor': float(real_time_factor),
-            'participant_timeout': float(participant_timeout),
-            'recorder_window': int(recorder_window) if record and mode == 'lockstep' else 0,
-        },
-        plant_node: {
-            'use_sim_time': True,
-            'mode': mode,
-            'controlled': controller is not None,
-            'wait_matched': [f'{t}={wait[t]}' for t in (state, wrench, energy) if wait[t] > 0],
-            **_nest(flat),
-        },
-    }
-    if controller is not None:
-        params[controller[2]] = {
-            'use_sim_time': True,
-            'wait_matched': [f'{control}={wait[control]}'],
-            **_nest(flat),
-        }
-    if record:
-        rec = {
-            'use_sim_time': True,
-            'output': str(out),
-            'topics': [topics.CLOCK, state, control, wrench, energy],
-        }
-        if record_periods:
-            rec['record_periods'] = [f'{t}:{p!r}' for t, p in record_periods.items()]
-        params[RECORDER[2]] = rec
-    for name, values in (node_overrides or {}).items():
+    scenario_params = _nest(flat)
+    wait = subscriber_counts(nodes)
+    by_label = {n.label: n for n in nodes}
+    participants = [f'{n.name}={n.publishes[0]}' for n in nodes if n.label in PARTICIPANTS]
+    record = 'recorder' in by_label
+    params: dict[str, dict] = {}
+    for node in nodes:
+        if node.label == 'clock':
+            params[node.name] = {
+                'mode': config.mode,
+                'period': float(control_period),
+                'duration': float(duration),
+                'participants': participants,
+                'wait_subscribers': [f'{t}={c}' for t, c in wait.items() if c > 0],
+                'real_time_factor': float(config.real_time_factor),
+                'participant_timeout': float(config.participant_timeout),
+                'recorder_window': int(recorder_window)
+                if record and config.mode == 'lockstep'
+                else 0,
+            }
+            continue
+        own = {'use_sim_time': True}
+        if node.label == 'recorder':
+            own.update(output=str(out), topics=list(node.subscribes))
+            if config.record_period is not None:
+                own['record_periods'] = [
+                    f'{t}:{config.record_period!r}' for t in node.subscribes if t != topics.CLOCK
+                ]
+        else:
+            own['wait_matched'] = [f'{t}={wait[t]}' for t in node.publishes if wait[t] > 0]
+            if node.label == 'plant':
+                own.update(mode=config.mode, controlled='controller' in by_label)
+            own.update(copy.deepcopy(scenario_params))
+        params[node.name] = own
+    for name, values in (config.node_overrides or {}).items():
         if name not in params:
             raise ValueError(f'`node_overrides` names a node not in this run: {name!r}')
         params[name].update(_nest(values))
     return params
+
+
+#: labels of the barrier's participants (their first published topic reports each tick)
+PARTICIPANTS = ('plant', 'controller')
 
 
 def write_params_file(params: dict[str, dict], path: Path) -> Path:
@@ -303,116 +415,44 @@ def _check_run_args(mode: str, duration: float, control_period: float) -> None:
         )
 
 
-def run_graph(
-    scenario,
-    mode: str = 'lockstep',
-    out: str | os.PathLike | None = 'run.mcap',
-    duration: float | None = None,
-    control_period: float | None = None,
-    single_process: bool = False,
-    *,
-    real_time_factor: float = 1.0,
-    participant_timeout: float = 5.0,
-    record_periods: dict[str, float] | None = None,
-    node_overrides: dict[str, dict[str, Any]] | None = None,
-    show_progress: bool = True,
-    log: TextIO | None = None,
-    env: dict[str, str] | None = None,
-    workdir: str | os.PathLike | None = None,
-    command: str = '',
-) -> RunSummary:
+def run_graph(scenario, config: RunConfig | None = None, **fields: Any) -> RunSummary:
     """Run `scenario` as a ROS graph and return its `RunSummary`.
 
-    Parameters
-    ----------
-    scenario : ucm_dynamics.scenarios.Scenario
-    mode : {'lockstep', 'realtime'}
-    out : path or None
-        The MCAP to record (None: no recorder).
-    duration : float, optional
-        Sim time [s]; default ``scenario.duration``.
-    control_period : float, optional
-        Sample-and-hold period = tick period [s]; default ``scenario.control_period``, else
-        ``scenario.record_period``.
-    single_process : bool
-        Run every node on one executor in this process instead of one process per node.
-    real_time_factor : float
-        Realtime mode: sim seconds per wall second.
-    participant_timeout : float
-        The clock's watchdog [s] (wall time a participant may stay silent).
-    record_periods : dict topic -> period [s], optional
-        Recorder decimation by header stamp (default: every message).
-    command : str
-        The command line recorded in the ``ucm_run`` metadata (default: ``sys.argv``).
-    node_overrides : dict node name -> {dotted parameter: value}, optional
-        Parameters of one node on top of the generated ones (e.g. another integrator for
-        the plant only; tests use it to start a plant with an invalid parameter).
+    ``config`` (a `RunConfig`) says how; keyword arguments are `RunConfig` fields on top
+    of it (``run_graph(sc, mode='realtime', out=None)``).
     """
-    log = sys.stderr if log is None else log
-    duration = float(scenario.duration if duration is None else duration)
+    config = replace(config or RunConfig(), **fields)
+    log = sys.stderr if config.log is None else config.log
+    duration = float(scenario.duration if config.duration is None else config.duration)
+    control_period = config.control_period
     if control_period is None:
         control_period = scenario.control_period or scenario.record_period
     control_period = float(control_period)
-    _check_run_args(mode, duration, control_period)
-    out_path = None if out is None else Path(out).resolve()
+    _check_run_args(config.mode, duration, control_period)
+    out_path = None if config.out is None else Path(config.out).resolve()
+    nodes = graph_nodes(scenario, record=out_path is not None)
     params = graph_parameters(
-        scenario,
-        mode=mode,
-        out=out_path,
-        duration=duration,
-        control_period=control_period,
-        real_time_factor=real_time_factor,
-        participant_timeout=participant_timeout,
-        record_periods=record_periods,
-        node_overrides=node_overrides,
+        scenario, nodes, config, duration=duration, control_period=control_period, out=out_path
     )
-    with tempfile.TemporaryDirectory(prefix='ucm_run_', dir=workdir) as tmp:
-        if RECORDER[2] in params:
+    with tempfile.TemporaryDirectory(prefix='ucm_run_', dir=config.workdir) as tmp:
+        if out_path is not None:
             # the records every ucm recording carries (ucm_run, ucm_scenario)
             from ucm_bringup.run_metadata import run_metadata
 
-            meta = run_metadata(scenario, mode, control_period, command or shlex.join(sys.argv))
+            command = config.command or shlex.join(sys.argv)
+            meta = run_metadata(scenario, config.mode, control_period, command)
             meta_file = Path(tmp) / 'metadata.yaml'
             meta_file.write_text(yaml.safe_dump(meta, sort_keys=False))
-            params[RECORDER[2]]['metadata_file'] = str(meta_file)
+            params[RECORDER_NODE]['metadata_file'] = str(meta_file)
         params_file = write_params_file(params, Path(tmp) / 'params.yaml')
-        if single_process:
-            return _run_single_process(
-                params, params_file, mode, out_path, duration, log, show_progress
-            )
-        return _run_processes(
-            params,
-            params_file,
-            mode,
-            out_path,
-            duration,
-            participant_timeout,
-            env,
-            log,
-            show_progress,
-        )
+        run = _run_single_process if config.single_process else _run_processes
+        return run(nodes, params_file, config, out_path, duration, log)
 
 
-def _labels(params: dict[str, dict]) -> list[tuple[str, tuple[str, str, str]]]:
-    """(label, spec) of the run's nodes in start order: recorder, plant, controller, clock."""
-    out = []
-    if RECORDER[2] in params:
-        out.append(('recorder', RECORDER))
-    for spec in PLANTS.values():
-        if spec[2] in params:
-            out.append(('plant', spec))
-    for spec in CONTROLLERS.values():
-        if spec[2] in params:
-            out.append(('controller', spec))
-    out.append(('clock', CLOCK))
-    return out
-
-
-def _run_processes(
-    params, params_file, mode, out, duration, timeout, env, log, show_progress
-) -> RunSummary:
-    progress = _Progress(log, duration, show_progress)
-    node_env = _node_env(env)
+def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary:
+    progress = _Progress(log, duration, config.show_progress)
+    node_env = _node_env(config.env)
+    timeout = config.participant_timeout
     children: dict[str, _Child] = {}
     interrupted = []
     previous = signal.getsignal(signal.SIGINT)
@@ -426,8 +466,10 @@ def _run_processes(
     wall0 = time.monotonic()
     code, failed, reason = EXIT_OK, None, ''
     try:
-        for label, spec in _labels(params):
-            children[label] = _Child(label, spec[0], params_file, node_env, log, progress)
+        for node in nodes:
+            children[node.label] = _Child(
+                node.label, node.module, params_file, node_env, log, progress
+            )
         clock = children['clock']
         dead_since = None
         while True:
@@ -449,7 +491,7 @@ def _run_processes(
                     clock.last_error()
                 )
                 if progress.failure:
-                    failed = _silent_label(progress.failure, params) or 'clock'
+                    failed = _silent_label(progress.failure, nodes) or 'clock'
                 break
             for label, child in children.items():
                 child_code = child.exited()
@@ -484,7 +526,7 @@ def _run_processes(
         code, failed, reason = EXIT_NODE_FAILED, 'recorder', f'{out} was not finalised'
     return RunSummary(
         exit_code=code,
-        mode=mode,
+        mode=config.mode,
         out=finalised,
         ticks=int(done.get('ticks', progress.tick)),
         sim_time=int(done.get('t_ns', progress.t_ns)) * 1e-9,
@@ -496,11 +538,11 @@ def _run_processes(
     )
 
 
-def _silent_label(failure: str, params: dict) -> str | None:
+def _silent_label(failure: str, nodes: list[NodeSpec]) -> str | None:
     """Map the clock's "participant 'energy' ..." to the launcher label ('controller')."""
-    for label, spec in _labels(params):
-        if f"'{spec[2]}'" in failure:
-            return label
+    for node in nodes:
+        if f"'{node.name}'" in failure:
+            return node.label
     return 'recorder' if "'recorder'" in failure else None
 
 
@@ -516,14 +558,14 @@ def _stop_all(children: dict[str, _Child]) -> None:
         child.reader.join(2.0)
 
 
-def _run_single_process(params, params_file, mode, out, duration, log, show) -> RunSummary:
+def _run_single_process(specs, params_file, config, out, duration, log) -> RunSummary:
     """The same node classes on one executor in this process."""
     import importlib
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from ucm_plants.executors import make_executor
+    from ucm_nodes.executors import make_executor
 
     rclpy.init(
         args=['--ros-args', '--params-file', str(params_file)],
@@ -536,16 +578,17 @@ def _run_single_process(params, params_file, mode, out, duration, log, show) -> 
     code, failed, reason = EXIT_OK, None, ''
     executor = make_executor()
     try:
-        for label, (module, cls, _) in _labels(params):
+        for spec in specs:
+            module, factory, args = spec.factory
             try:
-                nodes[label] = getattr(importlib.import_module(module), cls)()
+                nodes[spec.label] = getattr(importlib.import_module(module), factory)(*args)
             except ValueError as exc:
-                code, failed, reason = EXIT_NODE_FAILED, label, f'{label}: {exc}'
+                code, failed, reason = EXIT_NODE_FAILED, spec.label, f'{spec.label}: {exc}'
                 break
-            executor.add_node(nodes[label])
+            executor.add_node(nodes[spec.label])
         clock = nodes.get('clock')
         if clock is not None:
-            progress = _Progress(log, duration, show)
+            progress = _Progress(log, duration, config.show_progress)
 
             def report(line: str) -> None:
                 if not progress('clock', line):
@@ -558,7 +601,7 @@ def _run_single_process(params, params_file, mode, out, duration, log, show) -> 
             code, reason = EXIT_INTERRUPTED, 'interrupted (SIGINT)'
         elif clock is not None and clock.exit_code not in (None, 0):
             code, reason = EXIT_WATCHDOG, clock.failure
-            failed = _silent_label(clock.failure, params) or 'clock'
+            failed = _silent_label(clock.failure, specs) or 'clock'
         recorder = nodes.get('recorder')
         if recorder is not None:
             from ucm_bringup.record import spin_until_stopped
@@ -578,7 +621,7 @@ def _run_single_process(params, params_file, mode, out, duration, log, show) -> 
     period_ns = clock.period_ns if clock is not None else 0
     return RunSummary(
         exit_code=code,
-        mode=mode,
+        mode=config.mode,
         out=out if out is not None and out.exists() else None,
         ticks=max(ticks, 0),
         sim_time=max(ticks, 0) * period_ns * 1e-9,
@@ -611,7 +654,7 @@ def main(argv: list[str] | None = None) -> int:
         scenario = scenarios.load(args.scenario, args.set)
         summary = run_graph(
             scenario,
-            args.mode,
+            mode=args.mode,
             out=args.out,
             duration=args.duration,
             control_period=args.control_period,

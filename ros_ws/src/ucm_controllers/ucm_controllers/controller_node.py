@@ -1,61 +1,77 @@
-"""Controller node base: one control message per state, stamped like the state.
+"""The controller node, one class for every controller: one answer per state.
 
 Wiring only: parameters are read once at construction (the configure step) into a
-`Scenario` (`ucm_plants.node_params`, the same schema and validation as YAML scenarios; an
-empty configuration is rejected); the pure law ``u = law(t, q, v)`` comes from the subclass;
-``/<plant>/state`` in, ``/<plant>/control`` out with ``name`` = the actuated coordinates and
-``effort`` = u on them. A repeated state stamp (the clock resent tick 0) repeats the last
-control instead of answering twice. Live gains: a set of a non-read-only scenario field
-(``control.h_star``, ``control.alpha0``) is validated as a scenario and takes effect from the
-next state.
+`Scenario` (`ucm_nodes.params`: the plant's schema and validation, an empty configuration
+refused); the pure law ``u = scenario.law(t, q, v)`` and the views come from the plant's
+registry entry (`ucm_dynamics.plants`). ``/<plant>/state`` in; out, per state and stamped
+like it:
+
+- ``/<plant>/control``: ``name`` = the actuated coordinates, ``effort`` = u on them (the
+  exact generalised force the plant applies, one atomic message);
+- ``/<plant>/wrench``: one WrenchStamped per actuated body (the physical view of u);
+- ``/<controller>/<diagnostic>`` (e.g. ``constraint_error``) when the plant defines it.
+
+A repeated state stamp (the clock resent tick 0) repeats the last control instead of
+answering twice. Live gains: a set of a non-read-only scenario field (``control.h_star``)
+is validated as a scenario and takes effect from the next state.
 """
 
 from __future__ import annotations
 
+from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock as RclpyClock
-from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from ucm_dynamics import plants
 from ucm_msgs_py import codecs, qos, topics
-from ucm_plants.node_params import (
-    declare_scenario_parameters,
-    declare_wait_matched,
-    lockstep_qos,
-    rebuild_scenario,
-)
+from ucm_nodes.gate import MatchGate
+from ucm_nodes.main import run_node
+from ucm_nodes.params import declare_scenario_parameters, declare_wait_matched, rebuild_scenario
 
 
 class ControllerNode(Node):
-    """Base of every controller node; subclasses set `plant` and implement `make_law`."""
+    """The node of the controller of law `law` of plant `plant`."""
 
-    plant = ''
-
-    def __init__(self, node_name: str, **node_kwargs):
-        super().__init__(node_name, **node_kwargs)
-        self.wait_matched = declare_wait_matched(self)
-        self.flat = declare_scenario_parameters(self, self.plant)
-        self.scenario = rebuild_scenario(self.flat, [])
-        self.law = self.make_law(self.scenario)
+    def __init__(self, plant: str, law: str, **node_kwargs):
+        spec = plants.get(plant)
+        self.controller = spec.controllers[law]
+        super().__init__(self.controller.node, **node_kwargs)
+        self.plant, self.law_name = plant, law
+        wait_matched = declare_wait_matched(self)
+        self.flat = declare_scenario_parameters(self, plant)
+        self.scenario = self._checked(rebuild_scenario(self.flat))
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        names = list(self.scenario.coordinate_names)
         self.actuated = np.asarray(self.scenario.actuated, dtype=int)
-        self.actuated_names = [names[i] for i in self.actuated]
+        self.actuated_names = self.scenario.actuated_names
         self.last_stamp_ns = -1
-        self.last_control = None
+        self.last_messages: list = []
         self.control_pub = self.create_publisher(
-            JointState, topics.control_topic(self.plant), lockstep_qos(qos.CONTROL_QOS)
+            JointState, topics.control_topic(plant), qos.LOCKSTEP_CONTROL_QOS
         )
+        self.wrench_pub = self.create_publisher(
+            WrenchStamped, topics.wrench_topic(plant), qos.WRENCH_QOS
+        )
+        self.diagnostic_pubs = {
+            suffix: self.create_publisher(
+                JointState,
+                topics.diagnostic_topic(self.controller.node, suffix),
+                qos.DIAGNOSTIC_QOS,
+            )
+            for suffix in self.controller.diagnostics
+        }
+        writers = [self.control_pub, self.wrench_pub, *self.diagnostic_pubs.values()]
+        self.gate = MatchGate(self, writers, wait_matched)
         self.create_subscription(
-            JointState,
-            topics.state_topic(self.plant),
-            self._state_callback,
-            lockstep_qos(qos.STATE_QOS),
+            JointState, topics.state_topic(plant), self._state_callback, qos.LOCKSTEP_STATE_QOS
         )
-        self.gated: list[JointState] = []
-        self.gate_timer = None
+
+    def _checked(self, scenario):
+        law = scenario.data['control']['law']
+        if law != self.law_name:
+            raise ValueError(f'`control.law` must be {self.law_name!r} for this node, got {law!r}')
+        return scenario
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         """Live gains (the schema's non-read-only fields, e.g. ``control.h_star``): validate
@@ -64,58 +80,50 @@ class ControllerNode(Node):
         if not changes:
             return SetParametersResult(successful=True)
         try:
-            scenario = rebuild_scenario(self.flat, changes)
-            law = self.make_law(scenario)
+            scenario = self._checked(rebuild_scenario(self.flat, changes))
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         for p in changes:
             self.flat[p.name] = p.value
-        self.scenario, self.law = scenario, law
+        self.scenario = scenario
         self.get_logger().info(
             'law updated: ' + ', '.join(f'{p.name} = {p.value}' for p in changes)
         )
         return SetParametersResult(successful=True)
 
-    def make_law(self, scenario):
-        """Return the pure law ``u = law(t [s], q, v) -> ndarray (n,)``."""
-        raise NotImplementedError
-
-    def _matched(self) -> bool:
-        count = self.wait_matched.get(self.control_pub.topic_name, 0)
-        return self.control_pub.get_subscription_count() >= count
-
-    def _gate_callback(self) -> None:
-        self.gate_polls = getattr(self, 'gate_polls', 0) + 1
-        if self.gate_polls % 100 == 0:  # every 2 s
-            self.get_logger().warning(
-                f'waiting for readers of {self.control_pub.topic_name}: '
-                f'{self.control_pub.get_subscription_count()} matched, '
-                f'{self.wait_matched.get(self.control_pub.topic_name, 0)} required'
-            )
-        if self._matched() and self.gate_timer is not None:
-            self.destroy_timer(self.gate_timer)
-            self.gate_timer = None
-            for msg in self.gated:
-                self._answer(msg)
-            self.gated = []
-
     def _state_callback(self, msg: JointState) -> None:
-        # Until the control publisher is matched with every reader, hold the states back.
-        if self.gate_timer is not None or (self.last_stamp_ns < 0 and not self._matched()):
-            self.gated.append(msg)
-            if self.gate_timer is None:
-                self.gate_timer = self.create_timer(
-                    0.02, self._gate_callback, clock=RclpyClock(clock_type=ClockType.STEADY_TIME)
-                )
-            return
-        self._answer(msg)
+        # Until every writer is matched with its readers, the answers are held back.
+        self.gate.run(lambda: self._answer(msg))
 
     def _answer(self, msg: JointState) -> None:
         stamp_ns, q, v, _ = codecs.state_from_msg(msg)
-        if stamp_ns == self.last_stamp_ns and self.last_control is not None:
-            self.control_pub.publish(self.last_control)
-            return
-        u = self.law(stamp_ns * 1e-9, q, v)
-        control = codecs.control_msg(self.actuated_names, u[self.actuated], stamp_ns)
-        self.control_pub.publish(control)
-        self.last_stamp_ns, self.last_control = stamp_ns, control
+        if stamp_ns != self.last_stamp_ns or not self.last_messages:
+            self.last_messages = self.messages(stamp_ns, q, v)
+            self.last_stamp_ns = stamp_ns
+        for pub, message in self.last_messages:
+            pub.publish(message)
+
+    def messages(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> list:
+        """``[(publisher, message)]`` answering the state (t, q, v): control first (it
+        releases the plant), then the views (`ucm_bringup.embedded.sample_messages` writes
+        the same)."""
+        sc, t = self.scenario, stamp_ns * 1e-9
+        u = np.asarray(sc.law(t, q, v), dtype=float)
+        out = [
+            (self.control_pub, codecs.control_msg(self.actuated_names, u[self.actuated], stamp_ns))
+        ]
+        frames, forces, torques = sc.spec.wrenches(sc, u)
+        out += [
+            (self.wrench_pub, m) for m in codecs.wrench_msgs(frames, forces, torques, stamp_ns)
+        ]
+        for suffix, (names, pos, vel) in sc.spec.diagnostics(sc, t, q, v).items():
+            out.append(
+                (self.diagnostic_pubs[suffix], codecs.named_values_msg(stamp_ns, names, pos, vel))
+            )
+        return out
+
+
+def controller_main(plant: str, law: str, args: list[str] | None = None) -> int:
+    """``python -m ucm_controllers.<node> --ros-args --params-file F.yaml``."""
+    node = plants.get(plant).controllers[law].node
+    return run_node(node, lambda: ControllerNode(plant, law), args)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-import math
 
 import numpy as np
 
@@ -64,27 +63,25 @@ def simulate_continuous(
     record_period: float,
     recorder: Recorder | None = None,
     progress: Callable[[float], None] | None = None,
-    compiled: bool = True,
+    fast: Callable[[], tuple | None] | None = None,
 ) -> RunStats:
     """Integrate with the law inside the right-hand side; record every ``record_period``.
 
-    With ``compiled`` (default), a lattice under the closed-form energy law (or none) with
-    DOP853 runs on the compiled integrator of `ucm_dynamics.lattice.compiled`, which takes
-    scipy's DOP853 steps to round-off about 13x faster; ``compiled=False`` forces the scipy
-    path (tests compare the two).
+    ``fast``, if given, is tried first: ``fast() -> (t, q, v, nfev)`` at the record
+    instants (a plant's compiled simulator, `PlantSpec.fast_simulator`), or None when it
+    does not cover this model, law or integrator; then the generic path runs.
     """
-    if compiled and config.method == 'DOP853':
-        fast = _compiled_run(model, law, q0, v0, duration, config, record_period)
-        if fast is not None:
-            times, qs, vs, nfev = fast
-            # the integration takes well under a second; handing the samples on (to an
-            # MCAP writer) is what takes time, so that is what progress reports
-            for t, q, v in zip(times, qs, vs, strict=True):
-                if recorder is not None:
-                    recorder(t, q, v, law(t, q, v))
-                if progress is not None:
-                    progress(t)
-            return RunStats(nfev, 0)
+    samples = fast() if fast is not None else None
+    if samples is not None:
+        times, qs, vs, nfev = samples
+        # the integration is done; handing the samples on (to an MCAP writer) is what takes
+        # time, so that is what progress reports
+        for t, q, v in zip(times, qs, vs, strict=True):
+            if recorder is not None:
+                recorder(t, q, v, law(t, q, v))
+            if progress is not None:
+                progress(t)
+        return RunStats(nfev, 0)
 
     def accel(t, q, v):
         return model.accel(t, q, v, law(t, q, v))
@@ -107,18 +104,6 @@ def simulate_continuous(
         progress=progress,
     )
     return RunStats(traj.nfev, 0)
-
-
-def _compiled_run(model, law, q0, v0, duration, config, record_period):
-    """The compiled DOP853 lattice run, or None when it does not cover this model/law."""
-    from ucm_dynamics.lattice import Lattice, compiled
-
-    kernel_law = None if getattr(law, 'is_zero', False) else law
-    if not isinstance(model, Lattice) or not compiled.supports(kernel_law):
-        return None
-    return compiled.simulate_energy_control_dop853(
-        model, kernel_law, q0, v0, duration, config.rtol, config.atol, record_period
-    )
 
 
 def simulate_sampled(
@@ -162,6 +147,28 @@ def simulate_sampled(
     return RunStats(nfev, ticks)
 
 
-def check_duration(duration: float) -> None:
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f'`run.duration` must be positive [s]; got {duration}')
+def simulate_scenario(
+    scenario,
+    duration: float | None = None,
+    control_period: float | None = None,
+    recorder: Recorder | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> RunStats:
+    """Run a `Scenario` in-process: continuous (its plant's fast simulator if it has one)
+    or, with a control period [s], sample-and-hold. Defaults come from the scenario."""
+    duration = scenario.duration if duration is None else duration
+    if control_period is None:
+        control_period = scenario.control_period
+    args = (scenario.model, scenario.law, scenario.q0, scenario.v0, duration)
+    if control_period is not None:
+        return simulate_sampled(
+            *args, control_period, scenario.integrator, scenario.record_period, recorder, progress
+        )
+    fast = scenario.spec.fast_simulator
+
+    def fast_run():
+        return None if fast is None else fast(scenario, duration, scenario.record_period)
+
+    return simulate_continuous(
+        *args, scenario.integrator, scenario.record_period, recorder, progress, fast_run
+    )

@@ -96,6 +96,31 @@ STATIC_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
+
+def lockstep_qos(profile: QoSProfile) -> QoSProfile:
+    """`profile` with TRANSIENT_LOCAL durability, for the barrier's own writers and readers.
+
+    Why: after a crash, a dead node's endpoints stay in DDS discovery until their lease
+    expires (~20 s), so "enough matched readers" can be satisfied by a dead reader while the
+    real one has not matched yet; a volatile writer would then drop tick 0 for it and the
+    lockstep barrier would stall. A transient-local writer hands its history to a reader that
+    matches late, exactly once. (Volatile readers such as the recorder still match; the
+    writer keeps the history for reliability anyway, so it costs no extra memory.)
+    """
+    return QoSProfile(
+        history=profile.history,
+        depth=profile.depth,
+        reliability=profile.reliability,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+# The profiles the lockstep participants use on their own topics (see `lockstep_qos`).
+LOCKSTEP_STATE_QOS = lockstep_qos(STATE_QOS)
+LOCKSTEP_CONTROL_QOS = lockstep_qos(CONTROL_QOS)
+LOCKSTEP_CLOCK_QOS = lockstep_qos(CLOCK_QOS)
+
+
 _SUFFIX_QOS = {
     'state': STATE_QOS,
     'control': CONTROL_QOS,

@@ -24,7 +24,6 @@ CLOCK = '/clock'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 WRENCH_TYPE = 'geometry_msgs/msg/WrenchStamped'
-TRIGGER_TYPE = 'std_srvs/srv/Trigger'
 
 # The last name component of a per-plant or per-controller topic -> its message type.
 SUFFIX_TYPES: dict[str, str] = {
@@ -90,7 +89,14 @@ def energy_topic(plant: str, namespace: str = '') -> str:
 
 def constraint_error_topic(controller: str, namespace: str = '') -> str:
     """Return ``[/ns]/<controller>/constraint_error``: constraint residuals (JointState)."""
-    return _topic(controller, 'constraint_error', namespace, 'controller')
+    return diagnostic_topic(controller, 'constraint_error', namespace)
+
+
+def diagnostic_topic(owner: str, suffix: str, namespace: str = '') -> str:
+    """Return ``[/ns]/<owner>/<suffix>`` for a diagnostic whose suffix is in `SUFFIX_TYPES`."""
+    if suffix not in SUFFIX_TYPES:
+        raise ValueError(f'`suffix` must be one of {tuple(SUFFIX_TYPES)}, got {suffix!r}')
+    return _topic(owner, suffix, namespace, 'owner')
 
 
 def plant_topics(plant: str, namespace: str = '') -> list[str]:

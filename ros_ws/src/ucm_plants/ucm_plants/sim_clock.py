@@ -59,8 +59,8 @@ from std_srvs.srv import Trigger
 
 from ucm_dynamics.simulate import period_ns
 from ucm_msgs_py import codecs, qos, topics
-from ucm_plants.node_main import run_node
-from ucm_plants.node_params import lockstep_qos
+from ucm_nodes.main import run_node
+from ucm_nodes.params import parse_counts
 
 MODES = ('lockstep', 'realtime')
 EXIT_DONE = 0
@@ -93,17 +93,6 @@ def parse_participants(entries: list[str]) -> list[Participant]:
     return out
 
 
-def parse_counts(entries: list[str]) -> dict[str, int]:
-    """Parse ``['topic=count', ...]`` (the `wait_subscribers` parameter)."""
-    out = {}
-    for entry in entries:
-        topic, sep, count = entry.rpartition('=')
-        if not sep or not topic.startswith('/') or not count.isdigit():
-            raise ValueError(f'`wait_subscribers` entries must be "/topic=count", got {entry!r}')
-        out[topic] = int(count)
-    return out
-
-
 class SimClock(Node):
     """Publishes ``/clock``; lockstep barrier or realtime pacing; pause/step/run-until."""
 
@@ -123,7 +112,7 @@ class SimClock(Node):
         self.participants = parse_participants(p['participants'])
         if self.mode == 'lockstep' and not self.participants:
             raise ValueError('`participants` must not be empty in lockstep mode')
-        self.wait_subscribers = parse_counts(p['wait_subscribers'])
+        self.wait_subscribers = parse_counts(p['wait_subscribers'], 'wait_subscribers')
         self.rtf = p['real_time_factor']
         if not self.rtf > 0:
             raise ValueError(f'`real_time_factor` must be positive, got {self.rtf}')
@@ -152,13 +141,13 @@ class SimClock(Node):
         self.progress_at = time.monotonic()
         self.progress_tick = 0
 
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, lockstep_qos(qos.CLOCK_QOS))
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.LOCKSTEP_CLOCK_QOS)
         for part in self.participants:
             self.create_subscription(
                 JointState,
                 part.topic,
                 self._report_callback(part),
-                lockstep_qos(qos.qos_for_topic(part.topic) or qos.BARRIER_QOS),
+                qos.lockstep_qos(qos.qos_for_topic(part.topic) or qos.BARRIER_QOS),
                 raw=True,  # only the stamp matters: read it from the CDR bytes
             )
         if self.recorder_window > 0:

@@ -1,10 +1,13 @@
 """Scenarios: the thesis examples as data (YAML), loading, overrides and validation.
 
-A scenario is a nested mapping whose fields are listed in :mod:`.schema` (and in
+A scenario is a nested mapping whose fields are its plant's schema (`ucm_dynamics.plants`,
 ``docs/scenarios.md``). :func:`load` takes a built-in name or a YAML path plus
-``--set``-style overrides, fills the defaults, validates every field at this boundary
-and returns a :class:`Scenario`: the pure model, the initial state, the control law and
-the run settings.
+``--set``-style overrides, fills the defaults, validates every field at this boundary and
+hands the mapping to the plant's ``build``, which returns a :class:`Scenario`: the pure
+model, the initial state, the control law and the run settings. Nothing here knows a plant.
+
+YAML is read with YAML 1.2 core-schema scalars (`parse_yaml`): ``1e-12`` is a number and
+``yes``/``no``/``on``/``off`` are strings, in files and in ``--set`` values alike.
 """
 
 from __future__ import annotations
@@ -15,15 +18,15 @@ from dataclasses import dataclass
 from importlib import resources
 import math
 from pathlib import Path
+import re
 from typing import Any
 
 import numpy as np
 import yaml
 
+from ucm_dynamics import plants
 from ucm_dynamics.integrators import IntegratorConfig
-from ucm_dynamics.lattice import EnergyLaw, Lattice, draw_mixed_lattice, draw_toda_lattice
-from ucm_dynamics.lattice.control import placement_is_sufficient, placement_message
-from ucm_dynamics.scenarios.schema import Field, fields_for
+from ucm_dynamics.scenarios.schema import Field
 
 
 class ScenarioError(ValueError):
@@ -31,16 +34,64 @@ class ScenarioError(ValueError):
 
 
 # ---------------------------------------------------------------------------------------
+# YAML 1.2 scalars
+
+
+class _Yaml12Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with the YAML 1.2 core schema for bool, int and float."""
+
+
+_Yaml12Loader.yaml_implicit_resolvers = {
+    first: [
+        (tag, regexp)
+        for tag, regexp in resolvers
+        if tag
+        not in ('tag:yaml.org,2002:bool', 'tag:yaml.org,2002:int', 'tag:yaml.org,2002:float')
+    ]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Yaml12Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:bool', re.compile(r'^(?:true|True|TRUE|false|False|FALSE)$'), list('tTfF')
+)
+_Yaml12Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:int',
+    re.compile(r'^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$'),
+    list('-+0123456789'),
+)
+_Yaml12Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(
+        r'^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?'
+        r'|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$'
+    ),
+    list('-+0123456789.'),
+)
+
+
+def _construct_int(loader: yaml.SafeLoader, node: yaml.Node) -> int:
+    text = loader.construct_scalar(node)
+    if text.startswith('0o'):
+        return int(text[2:], 8)
+    if text.startswith('0x'):
+        return int(text[2:], 16)
+    return int(text, 10)  # YAML 1.2: a leading zero is decimal, not octal
+
+
+_Yaml12Loader.add_constructor('tag:yaml.org,2002:int', _construct_int)
+
+
+def parse_yaml(text: str, what: str = '`SCENARIO`') -> Any:
+    """Parse YAML text with YAML 1.2 scalars; one-line ScenarioError naming `what`."""
+    try:
+        return yaml.load(text, Loader=_Yaml12Loader)
+    except yaml.YAMLError as exc:
+        line = getattr(getattr(exc, 'problem_mark', None), 'line', None)
+        where = f' (line {line + 1})' if line is not None else ''
+        raise ScenarioError(f'{what} is not valid YAML{where}') from None
+
+
+# ---------------------------------------------------------------------------------------
 # nested-dict helpers
-
-
-def _get(tree: Mapping, dotted: str, default: Any = None) -> Any:
-    node: Any = tree
-    for part in dotted.split('.'):
-        if not isinstance(node, Mapping) or part not in node:
-            return default
-        node = node[part]
-    return node
 
 
 def _set(tree: dict, dotted: str, value: Any) -> None:
@@ -53,19 +104,25 @@ def _set(tree: dict, dotted: str, value: Any) -> None:
     node[parts[-1]] = value
 
 
-def _flatten(tree: Mapping, prefix: str = '') -> dict[str, Any]:
+def _flatten(tree: Mapping, leaves: frozenset[str] = frozenset(), prefix: str = '') -> dict:
+    """Dotted names -> values; a mapping under a name in `leaves` stays one value."""
     flat: dict[str, Any] = {}
     for key, value in tree.items():
         name = f'{prefix}{key}'
-        if isinstance(value, Mapping) and not _is_sparse_map(name):
-            flat.update(_flatten(value, name + '.'))
+        if isinstance(value, Mapping) and name not in leaves:
+            flat.update(_flatten(value, leaves, name + '.'))
         else:
             flat[name] = value
     return flat
 
 
-def _is_sparse_map(name: str) -> bool:
-    return name in ('initial.q', 'initial.v')
+def _fields_of(plant: Any) -> dict[str, Field]:
+    if not isinstance(plant, str) or not plant:
+        raise ScenarioError(f'`plant` must be given: one of {", ".join(plants.names())}')
+    try:
+        return {f.name: f for f in plants.get(plant).fields}
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 # ---------------------------------------------------------------------------------------
@@ -87,7 +144,7 @@ def builtin_descriptions() -> list[tuple[str, str]]:
 
 
 def _read_builtin(name: str) -> dict:
-    return yaml.safe_load((_builtin_dir() / f'{name}.yaml').read_text())
+    return parse_yaml((_builtin_dir() / f'{name}.yaml').read_text(), f'built-in {name}')
 
 
 def read_raw(name_or_path: str) -> dict:
@@ -100,12 +157,7 @@ def read_raw(name_or_path: str) -> dict:
             f'`SCENARIO` must be a built-in name (see `ucm list`) or a YAML file; '
             f'{name_or_path!r} is neither'
         )
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        line = getattr(getattr(exc, 'problem_mark', None), 'line', None)
-        where = f' (line {line + 1})' if line is not None else ''
-        raise ScenarioError(f'`SCENARIO` {path} is not valid YAML{where}') from None
+    raw = parse_yaml(path.read_text(), f'`SCENARIO` {path}')
     if not isinstance(raw, dict):
         raise ScenarioError(f'`SCENARIO` {path} must hold a mapping of fields')
     return raw
@@ -116,15 +168,15 @@ def read_raw(name_or_path: str) -> dict:
 
 
 def parse_overrides(pairs: Iterable[str]) -> dict[str, Any]:
-    """Turn ``['key=value', ...]`` into ``{key: YAML-parsed value}``."""
+    """Turn ``['key=value', ...]`` into ``{key: YAML-1.2-parsed value}``."""
     out: dict[str, Any] = {}
     for pair in pairs:
         if '=' not in pair:
             raise ScenarioError(f'`--set` takes key=value; got {pair!r}')
         key, text = pair.split('=', 1)
         try:
-            out[key.strip()] = yaml.safe_load(text)
-        except yaml.YAMLError:
+            out[key.strip()] = parse_yaml(text)
+        except ScenarioError:
             raise ScenarioError(f'`--set {key}`: {text!r} is not a YAML value') from None
     return out
 
@@ -165,18 +217,27 @@ def _check_field(field: Field, value: Any) -> Any:
         return _number(field, value, field.kind == 'int')
     if field.kind == 'optional_float':
         return None if value is None else _number(field, value, False)
+    if field.kind == 'strs':
+        if not isinstance(value, list | tuple) or not all(isinstance(s, str) for s in value):
+            raise ScenarioError(f'`{field.name}` must be a list of strings; got {value!r}')
+        bad = [s for s in value if field.choices and s not in field.choices]
+        if bad:
+            raise ScenarioError(
+                f'`{field.name}` entries must be one of {", ".join(field.choices)}; got {bad[0]!r}'
+            )
+        return list(value)
+    if field.kind == 'matrix':
+        if not isinstance(value, list | tuple) or not all(
+            isinstance(row, list | tuple) for row in value
+        ):
+            raise ScenarioError(f'`{field.name}` must be a list of lists of numbers')
+        return [[_number(field, x, False) for x in row] for row in value]
     integer = field.kind == 'ints'
     if isinstance(value, Mapping):
-        if not _is_sparse_map(field.name):
+        if not field.sparse:
             raise ScenarioError(f'`{field.name}` must be a number or a list')
-        return {
-            int(
-                _number(
-                    Field(f'{field.name} mass index', 'int', 1, '', lo=1, strict=False), k, True
-                )
-            ): _number(field, v, integer)
-            for k, v in value.items()
-        }
+        index = Field(f'{field.name} index', 'int', 1, '', lo=1, strict=False)
+        return {int(_number(index, k, True)): _number(field, v, integer) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_number(field, v, integer) for v in value]
     return _number(field, value, integer)
@@ -185,13 +246,14 @@ def _check_field(field: Field, value: Any) -> Any:
 def resolve(raw: Mapping, overrides: Mapping[str, Any] | None = None) -> dict:
     """Fill defaults, apply overrides and check every field; return the nested mapping."""
     raw = copy.deepcopy(dict(raw))
-    plant = raw.get('plant', 'lattice')
-    fields = {f.name: f for f in fields_for(plant)}
-    for key, value in (overrides or {}).items():
+    overrides = dict(overrides or {})
+    fields = _fields_of(overrides.pop('plant', raw.get('plant')))
+    sparse = frozenset(name for name, f in fields.items() if f.sparse)
+    for key, value in overrides.items():
         if key not in fields:
             raise ScenarioError(f'`{key}` is not a scenario field (see docs/scenarios.md)')
         _set(raw, key, value)
-    flat = _flatten(raw)
+    flat = _flatten(raw, sparse)
     for key in flat:
         if key not in fields:
             raise ScenarioError(f'`{key}` is not a scenario field (see docs/scenarios.md)')
@@ -206,29 +268,18 @@ def resolve(raw: Mapping, overrides: Mapping[str, Any] | None = None) -> dict:
 # the scenario object
 
 
-def _expand(name: str, value: Any, n: int) -> np.ndarray:
-    """Scalar -> full array; list -> checked array; {mass: value} -> zeros + entries."""
-    if isinstance(value, Mapping):
-        arr = np.zeros(n)
-        for mass, entry in value.items():
-            if not 1 <= mass <= n:
-                raise ScenarioError(f'`{name}` names mass {mass}; the lattice has 1..{n}')
-            arr[mass - 1] = entry
-        return arr
-    arr = np.array(value, dtype=float)
-    if arr.ndim == 0:
-        return np.full(n, float(arr))
-    if arr.size != n:
-        raise ScenarioError(f'`{name}` must be a scalar or a list of {n}; got {arr.size}')
-    return arr
-
-
 @dataclass(frozen=True, eq=False)
 class Scenario:
-    """A validated scenario: the pure model, initial state, law and run settings."""
+    """A validated scenario: the pure model, initial state, law and run settings.
+
+    ``model`` is the plant's pure model (``model.accel(t, q, v, u)``); ``law`` the pure
+    control law ``u = law(t, q, v)`` over all coordinates (`ZeroLaw` when uncontrolled);
+    ``actuated`` the 0-based coordinates the controller acts on; ``names`` the coordinate
+    names (the state message's ``name``).
+    """
 
     data: dict
-    model: Lattice
+    model: Any
     q0: np.ndarray
     v0: np.ndarray
     law: Any
@@ -244,6 +295,16 @@ class Scenario:
     @property
     def plant(self) -> str:
         return self.data['plant']
+
+    @property
+    def spec(self) -> plants.PlantSpec:
+        """The plant's registry entry."""
+        return plants.get(self.plant)
+
+    @property
+    def controller(self) -> plants.ControllerSpec | None:
+        """The controller node of this scenario's law (None: the plant runs uncontrolled)."""
+        return self.spec.controller_for(self.data)
 
     @property
     def duration(self) -> float:
@@ -262,62 +323,78 @@ class Scenario:
         """Names of the generalised coordinates (``m1``.. or ``node2.r.x``..)."""
         return list(self.names)
 
+    @property
+    def actuated_names(self) -> list[str]:
+        return [self.names[i] for i in self.actuated]
+
     def to_yaml(self) -> str:
         """The resolved scenario as YAML (every field; compact arrays stay compact)."""
         return yaml.safe_dump(self.data, sort_keys=False, default_flow_style=None, width=99)
 
     def explicit_data(self) -> dict:
         """The scenario with every array explicit (drawn values in place of the seed)."""
-        data = copy.deepcopy(self.data)
-        lat = data['lattice']
-        lat['masses'] = self.model.masses.tolist()
-        lat['kinds'] = self.model.kinds.tolist()
-        lat['a'] = self.model.a.tolist()
-        lat['b'] = self.model.b.tolist()
-        lat['random']['family'] = 'none'
-        data['initial'] = {'q': self.q0.tolist(), 'v': self.v0.tolist(), 'random_range': 0.0}
-        return data
+        explicit = self.spec.explicit
+        return copy.deepcopy(self.data) if explicit is None else explicit(self)
 
     def to_ros_params(self) -> dict[str, Any]:
-        """Flat dotted parameter names -> ROS-compatible values (no None, explicit lists)."""
-        if self.plant != 'lattice':
-            raise ScenarioError(
-                f'`plant` {self.plant!r} has no ROS plant node yet; use --mode embedded'
-            )
+        """Flat dotted parameter names -> ROS-compatible values (`ros_value` of each kind)."""
+        fields = {f.name: f for f in self.spec.fields}
         flat = _flatten(self.explicit_data())
-        for name in ('integrator.dt', 'run.control_period'):
-            flat[name] = 0.0 if flat[name] is None else float(flat[name])
-        for name in (
-            'lattice.masses',
-            'lattice.a',
-            'lattice.b',
-            'initial.q',
-            'initial.v',
-            'lattice.random.mass_range',
-        ):
-            flat[name] = [float(x) for x in flat[name]]
-        flat['control.actuators'] = [int(i) for i in np.atleast_1d(flat['control.actuators'])]
-        flat['lattice.kinds'] = [int(k) for k in flat['lattice.kinds']]
-        return flat
+        return {name: ros_value(fields[name], value) for name, value in flat.items()}
+
+
+def ros_value(field: Field, value: Any) -> Any:
+    """A scenario value as a ROS parameter value, by the field's kind.
+
+    ROS parameters hold no null, no maps and no nested lists: an unset optional float is
+    0.0 (its range excludes 0), 'floats'/'ints' become a float/int or a list of them, and a
+    'matrix' is its YAML flow text (exact: floats are written with repr).
+    """
+    if field.kind == 'optional_float':
+        return 0.0 if value is None else float(value)
+    if field.kind in ('floats', 'ints'):
+        cast = float if field.kind == 'floats' else int
+        if isinstance(value, Mapping):
+            raise ScenarioError(
+                f'`{field.name}`: a sparse map has no ROS form; the plant must write it out'
+            )
+        return [cast(x) for x in value] if isinstance(value, list | tuple) else cast(value)
+    if field.kind == 'float':
+        return float(value)
+    if field.kind == 'strs':
+        return [str(s) for s in value]
+    if field.kind == 'matrix':
+        return yaml.safe_dump([[float(x) for x in row] for row in value], default_flow_style=True)
+    return value
+
+
+def _from_ros_value(field: Field, value: Any) -> Any:
+    if isinstance(value, tuple | np.ndarray) or type(value).__name__ == 'array':
+        value = list(value)
+    if field.kind == 'optional_float' and not value:
+        return None
+    if field.kind == 'matrix' and isinstance(value, str):
+        return parse_yaml(value, f'`{field.name}`')
+    if field.kind == 'strs' and value == ['']:
+        return []
+    return value
 
 
 def from_ros_params(flat: Mapping[str, Any]) -> Scenario:
-    """Rebuild a scenario from flat ROS parameters (0.0 means "unset" for optional floats)."""
-    flat = dict(flat)
-    for name in ('integrator.dt', 'run.control_period'):
-        if name in flat and not flat[name]:
-            flat[name] = None
+    """Rebuild a scenario from flat ROS parameters (the inverse of `to_ros_params`)."""
+    fields = _fields_of(flat.get('plant'))
     raw: dict = {}
     for key, value in flat.items():
-        if isinstance(value, tuple | np.ndarray) or type(value).__name__ == 'array':
-            value = list(value)
-        _set(raw, key, value)
+        field = fields.get(key)
+        if field is None:
+            raise ScenarioError(f'`{key}` is not a scenario field (see docs/scenarios.md)')
+        _set(raw, key, _from_ros_value(field, value))
     return build(resolve(raw))
 
 
-def ros_parameter_specs(plant: str = 'lattice') -> list[Field]:
+def ros_parameter_specs(plant: str) -> list[Field]:
     """The schema fields a node declares as ROS parameters (for descriptors and ranges)."""
-    return list(fields_for(plant))
+    return list(_fields_of(plant).values())
 
 
 def load(name_or_path: str, overrides: Mapping[str, Any] | Iterable[str] | None = None):
@@ -337,12 +414,15 @@ def load(name_or_path: str, overrides: Mapping[str, Any] | Iterable[str] | None 
 
 def build(data: dict) -> Scenario:
     """Build the model, initial state and law of a resolved scenario mapping."""
-    if data['plant'] == 'beam':
-        return _build_beam(data)
-    return _build_lattice(data)
+    scenario = plants.get(data['plant']).build(data)
+    run = data['run']
+    if run['control_period'] is not None and run['control_period'] > run['duration']:
+        raise ScenarioError('`run.control_period` must not exceed `run.duration`')
+    return scenario
 
 
-def _integrator(data: dict) -> IntegratorConfig:
+def integrator_config(data: dict) -> IntegratorConfig:
+    """The `IntegratorConfig` of a resolved scenario mapping (one-line ScenarioError)."""
     integ = data['integrator']
     try:
         return IntegratorConfig(integ['method'], integ['dt'], integ['rtol'], integ['atol'])
@@ -350,115 +430,23 @@ def _integrator(data: dict) -> IntegratorConfig:
         raise ScenarioError(str(exc).replace('`', '`integrator.', 1)) from None
 
 
-def _build_beam(data: dict) -> Scenario:
-    """The uncontrolled ANCF beam of beam spec §1-§9 (control objectives come later)."""
-    from ucm_dynamics.beam import stability
-    from ucm_dynamics.beam.model import BeamModel
-
-    flat = dict(data['beam'])
-    material = flat['material']
-    unused = {
-        'neo_hookean': ('mu10', 'mu01', 'mu20', 'mu30'),
-        'mooney_rivlin': ('mu', 'mu20', 'mu30'),
-        'yeoh': ('mu', 'mu01'),
-    }[material]
-    for name in unused:
-        flat.pop(name)
-    try:
-        model = BeamModel.from_params(**flat)
-    except ValueError as exc:
-        raise ScenarioError(str(exc).replace('`', '`beam.', 1)) from None
-    config = _integrator(data)
-    if config.dt is not None:
-        try:
-            stability.check_time_step(model, config.dt, config.method)
-        except ValueError as exc:
-            raise ScenarioError(str(exc).replace('`dt`', '`integrator.dt`', 1)) from None
-    q0, v0 = model.initial_state()
-    return Scenario(
-        data,
-        model,
-        q0,
-        v0,
-        ZeroLaw(model.n_free),
-        np.zeros(0, dtype=int),
-        config,
-        None,
-        tuple(beam_coordinate_names(model)),
-    )
+def reraise_as(prefix: str):
+    """A context manager: a model's ``ValueError('`x` ...')`` -> ScenarioError naming
+    ``prefix.x`` (the model names its argument; the user knows the scenario field)."""
+    return _Reraise(prefix)
 
 
-def beam_coordinate_names(model) -> list[str]:
-    """``node<k>.<vector>.<x|y|z>`` for every free coordinate (nodes 1-based; vector r, rx,
-    ry, rz, ryz)."""
-    from ucm_dynamics.beam import elements
+class _Reraise:
+    def __init__(self, prefix: str) -> None:
+        self.prefix = prefix
 
-    ops = elements.nodal_operators(model.params.element)
-    labels = ['r' if op == '1' else f'r{op}' for op in ops]
-    names = []
-    for e_index in model.clamp.free:
-        node, rest = divmod(int(e_index), 3 * len(ops))
-        vector, component = divmod(rest, 3)
-        names.append(f'node{node + 1}.{labels[vector]}.{"xyz"[component]}')
-    return names
+    def __enter__(self) -> None:
+        return None
 
-
-def _build_lattice(data: dict) -> Scenario:
-    lat = data['lattice']
-    n = lat['n']
-    boundary = lat['boundary']
-    family = lat['random']['family']
-    uses_rng = family != 'none' or data['initial']['random_range'] > 0
-    seed = lat['random']['seed'] if uses_rng else None
-    rng = np.random.default_rng(seed)
-    if family == 'toda':
-        params = draw_toda_lattice(rng, n, boundary)
-    elif family == 'mixed':
-        mass_range = lat['random']['mass_range']
-        if not (isinstance(mass_range, list) and len(mass_range) == 2):
-            raise ScenarioError('`lattice.random.mass_range` must be [low, high]')
-        params = draw_mixed_lattice(rng, n, boundary, tuple(mass_range))
-    else:
-        springs = n + 1 if boundary == 'fixed-fixed' else n
-        params = {
-            'masses': _expand('lattice.masses', lat['masses'], n),
-            'kinds': _expand('lattice.kinds', lat['kinds'], springs).astype(int),
-            'a': _expand('lattice.a', lat['a'], springs),
-            'b': _expand('lattice.b', lat['b'], springs),
-        }
-    try:
-        model = Lattice(boundary=boundary, **params)
-    except ValueError as exc:
-        raise ScenarioError(str(exc).replace('`', '`lattice.', 1)) from None
-    init = data['initial']
-    if init['random_range'] > 0:
-        state = rng.uniform(-init['random_range'], init['random_range'], 2 * n)
-        q0, v0 = state[:n], state[n:]
-    else:
-        q0 = _expand('initial.q', init['q'], n)
-        v0 = _expand('initial.v', init['v'], n)
-    if not (np.any(q0) or np.any(v0)):
-        raise ScenarioError(
-            '`initial.q`/`initial.v` are all zero: H0 = 0 is the equilibrium and cannot be '
-            'steered; excite at least one mass'
-        )
-    ctrl = data['control']
-    actuators = np.atleast_1d(np.array(ctrl['actuators'], dtype=int))
-    if actuators.size == 0 or actuators.min() < 1 or actuators.max() > n:
-        raise ScenarioError(f'`control.actuators` must be masses 1..{n}; got {ctrl["actuators"]}')
-    actuated = np.unique(actuators - 1)
-    if ctrl['law'] == 'energy':
-        if not placement_is_sufficient(actuated, n) and not ctrl['insist']:
-            raise ScenarioError(placement_message(actuated, n))
-        law = EnergyLaw(model, ctrl['h_star'], ctrl['alpha0'], actuated, ctrl['solver'])
-    else:
-        law = ZeroLaw(n)
-    config = _integrator(data)
-    run = data['run']
-    if run['control_period'] is not None and run['control_period'] > run['duration']:
-        raise ScenarioError('`run.control_period` must not exceed `run.duration`')
-    names = tuple(f'm{i + 1}' for i in range(n))
-    return Scenario(data, model, q0, v0, law, actuated, config, seed, names)
+    def __exit__(self, kind, exc, tb) -> bool:
+        if kind is not None and issubclass(kind, ValueError) and kind is not ScenarioError:
+            raise ScenarioError(str(exc).replace('`', f'`{self.prefix}.', 1)) from None
+        return False
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from ucm_plants.executors import make_executor
+from ucm_nodes.executors import make_executor
 
 EXIT_OK = 0
 EXIT_RUNTIME = 1

@@ -2,10 +2,11 @@
 
 Measured on this machine (``scripts/bench ros``, see ``docs/ros_graph.md``): a cross-process
 JointState ping-pong takes roughly 3x less time per round trip through
-``rclpy.experimental.EventsExecutor`` than through ``SingleThreadedExecutor``, and ``spin()``
-of the EventsExecutor does deliver messages across processes in this rclpy (7.1.6). The
-EventsExecutor is therefore the default; ``UCM_EXECUTOR=single`` selects the
-SingleThreadedExecutor (for comparison, or if a future rclpy breaks the experimental one).
+``rclpy.experimental.EventsExecutor`` than through ``SingleThreadedExecutor``. Its ``spin()``
+delivers nothing from another process in this rclpy (7.1.6), so every node spins it with
+``spin_once`` in a loop (`ucm_nodes.main.spin_forever`). The EventsExecutor is the default;
+``UCM_EXECUTOR=single`` selects the SingleThreadedExecutor (for comparison, or if a
+future rclpy breaks the experimental one).
 """
 
 from __future__ import annotations

@@ -1,0 +1,162 @@
+"""The lattice's registry entry (`ucm_dynamics.plants`): build, views, fast simulator.
+
+Views (the same functions serve the embedded run and the nodes): energies kinetic,
+potential, total (H) and target (H*) [J]; wrenches force.x on each actuated mass
+``m<i>`` (1-based) [N].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+import copy
+from typing import Any
+
+import numpy as np
+
+from ucm_dynamics.lattice import analysis, schema
+from ucm_dynamics.lattice.control import EnergyLaw, placement_is_sufficient, placement_message
+from ucm_dynamics.lattice.model import Lattice, draw_mixed_lattice, draw_toda_lattice
+from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
+from ucm_dynamics.scenarios import (
+    Scenario,
+    ScenarioError,
+    ZeroLaw,
+    integrator_config,
+    reraise_as,
+)
+from ucm_dynamics.scenarios.schema import plant_schema
+
+
+def _expand(name: str, value: Any, n: int) -> np.ndarray:
+    """Scalar -> full array; list -> checked array; {mass: value} -> zeros + entries."""
+    if isinstance(value, Mapping):
+        arr = np.zeros(n)
+        for mass, entry in value.items():
+            if not 1 <= mass <= n:
+                raise ScenarioError(f'`{name}` names mass {mass}; the lattice has 1..{n}')
+            arr[mass - 1] = entry
+        return arr
+    arr = np.array(value, dtype=float)
+    if arr.ndim == 0:
+        return np.full(n, float(arr))
+    if arr.size != n:
+        raise ScenarioError(f'`{name}` must be a scalar or a list of {n}; got {arr.size}')
+    return arr
+
+
+def _lattice_params(lat: dict, rng: np.random.Generator) -> dict:
+    n, boundary, family = lat['n'], lat['boundary'], lat['random']['family']
+    if family == 'toda':
+        return draw_toda_lattice(rng, n, boundary)
+    if family == 'mixed':
+        mass_range = lat['random']['mass_range']
+        if not (isinstance(mass_range, list) and len(mass_range) == 2):
+            raise ScenarioError('`lattice.random.mass_range` must be [low, high]')
+        return draw_mixed_lattice(rng, n, boundary, tuple(mass_range))
+    springs = n + 1 if boundary == 'fixed-fixed' else n
+    return {
+        'masses': _expand('lattice.masses', lat['masses'], n),
+        'kinds': _expand('lattice.kinds', lat['kinds'], springs).astype(int),
+        'a': _expand('lattice.a', lat['a'], springs),
+        'b': _expand('lattice.b', lat['b'], springs),
+    }
+
+
+def build(data: dict) -> Scenario:
+    """The lattice, its initial state and the energy law of a resolved scenario."""
+    lat = data['lattice']
+    n = lat['n']
+    uses_rng = lat['random']['family'] != 'none' or data['initial']['random_range'] > 0
+    seed = lat['random']['seed'] if uses_rng else None
+    rng = np.random.default_rng(seed)
+    params = _lattice_params(lat, rng)
+    with reraise_as('lattice'):
+        model = Lattice(boundary=lat['boundary'], **params)
+    init = data['initial']
+    if init['random_range'] > 0:
+        state = rng.uniform(-init['random_range'], init['random_range'], 2 * n)
+        q0, v0 = state[:n], state[n:]
+    else:
+        q0 = _expand('initial.q', init['q'], n)
+        v0 = _expand('initial.v', init['v'], n)
+    if not (np.any(q0) or np.any(v0)):
+        raise ScenarioError(
+            '`initial.q`/`initial.v` are all zero: H0 = 0 is the equilibrium and cannot be '
+            'steered; excite at least one mass'
+        )
+    ctrl = data['control']
+    actuators = np.atleast_1d(np.array(ctrl['actuators'], dtype=int))
+    if actuators.size == 0 or actuators.min() < 1 or actuators.max() > n:
+        raise ScenarioError(f'`control.actuators` must be masses 1..{n}; got {ctrl["actuators"]}')
+    actuated = np.unique(actuators - 1)
+    if ctrl['law'] == 'energy':
+        if not placement_is_sufficient(actuated, n) and not ctrl['insist']:
+            raise ScenarioError(placement_message(actuated, n))
+        law = EnergyLaw(model, ctrl['h_star'], ctrl['alpha0'], actuated, ctrl['solver'])
+    else:
+        law = ZeroLaw(n)
+    names = tuple(f'm{i + 1}' for i in range(n))
+    return Scenario(data, model, q0, v0, law, actuated, integrator_config(data), seed, names)
+
+
+def explicit(scenario: Scenario) -> dict:
+    """Every per-mass array written out (the drawn values in place of the seed)."""
+    data = copy.deepcopy(scenario.data)
+    lat = data['lattice']
+    model = scenario.model
+    lat['masses'] = model.masses.tolist()
+    lat['kinds'] = model.kinds.tolist()
+    lat['a'] = model.a.tolist()
+    lat['b'] = model.b.tolist()
+    lat['random']['family'] = 'none'
+    data['control']['actuators'] = [int(i) for i in np.atleast_1d(data['control']['actuators'])]
+    data['initial'] = {'q': scenario.q0.tolist(), 'v': scenario.v0.tolist(), 'random_range': 0.0}
+    return data
+
+
+def energies(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
+    """Kinetic, potential, total (H) [J] and the target H* [J] (0 when uncontrolled)."""
+    return {**scenario.model.energies(q, v), 'target': float(getattr(scenario.law, 'h_star', 0.0))}
+
+
+def wrenches(scenario: Scenario, u: np.ndarray):
+    """force.x [N] on each actuated mass, frames ``m<i>``."""
+    forces = np.zeros((scenario.actuated.size, 3))
+    forces[:, 0] = u[scenario.actuated]
+    return scenario.actuated_names, forces, np.zeros_like(forces)
+
+
+def fast_simulator(scenario: Scenario, duration: float, record_period: float):
+    """The compiled DOP853 lattice run (13x scipy's, same steps), or None if not covered."""
+    from ucm_dynamics.lattice import compiled
+
+    config, law = scenario.integrator, scenario.law
+    kernel_law = None if getattr(law, 'is_zero', False) else law
+    if config.method != 'DOP853' or not compiled.supports(kernel_law):
+        return None
+    return compiled.simulate_energy_control_dop853(
+        scenario.model,
+        kernel_law,
+        scenario.q0,
+        scenario.v0,
+        duration,
+        config.rtol,
+        config.atol,
+        record_period,
+    )
+
+
+SPEC = PlantSpec(
+    name='lattice',
+    fields=plant_schema('lattice', schema.FIELDS, plants=names()),
+    build=build,
+    node_module='ucm_plants.lattice',
+    controllers={'energy': ControllerSpec('energy', 'ucm_controllers.energy')},
+    energies=energies,
+    wrenches=wrenches,
+    explicit=explicit,
+    fast_simulator=fast_simulator,
+    metrics=analysis.metrics,
+    summary_labels=analysis.SUMMARY_LABELS,
+    plots=analysis.plots,
+)

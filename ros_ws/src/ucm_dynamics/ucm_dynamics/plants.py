@@ -1,0 +1,147 @@
+"""The plant registry: what the generic layers know about each plant, in one place.
+
+Adding a plant is a folder in ``ucm_dynamics`` with a ``plant.py`` that defines ``SPEC``
+(a `PlantSpec`) plus one line in `_ENTRIES` (docs/adding_a_plant.md). Everything generic
+(scenarios, simulate, embedded runs, analysis, the CLI, the launcher, the node bases) asks
+this module and never names a plant.
+
+The views are pure functions of a scenario and arrays, used by BOTH the embedded run and
+the ROS nodes, so that the two write the very same messages:
+
+- plant views (the plant node publishes them): ``energies(scenario, t, q, v)``;
+- controller views (the controller node publishes them with its control):
+  ``wrenches(scenario, u)`` from the full generalised control vector ``u`` and
+  ``diagnostics(scenario, t, q, v)`` (e.g. the constraint error).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+import importlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ucm_dynamics.scenarios.schema import Field
+
+#: plant name -> module whose ``SPEC`` is the plant's `PlantSpec` (one line per plant)
+_ENTRIES: dict[str, str] = {
+    'lattice': 'ucm_dynamics.lattice.plant',
+    'beam': 'ucm_dynamics.beam.plant',
+}
+
+#: (frames, forces (k, 3) [N], torques (k, 3) [N m]) of the actuated bodies
+Wrenches = tuple[list[str], np.ndarray, np.ndarray]
+#: diagnostic topic suffix -> (names, position-like values, velocity-like values)
+Diagnostics = dict[str, tuple[list[str], np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A controller node of a plant.
+
+    Attributes
+    ----------
+    node : str
+        Node name (also the namespace of its diagnostic topics, ``/<node>/<suffix>``).
+    module : str
+        The ``python -m`` entry point of the node.
+    diagnostics : tuple of str
+        Suffixes of the diagnostic topics it publishes (``'constraint_error'``).
+    """
+
+    node: str
+    module: str
+    diagnostics: tuple[str, ...] = ()
+
+
+def no_wrenches(scenario, u: np.ndarray) -> Wrenches:
+    """The view of a plant without actuated bodies."""
+    return [], np.zeros((0, 3)), np.zeros((0, 3))
+
+
+def no_diagnostics(scenario, t: float, q: np.ndarray, v: np.ndarray) -> Diagnostics:
+    return {}
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """Everything the generic layers need of one plant.
+
+    Attributes
+    ----------
+    name : str
+        Registry name: the ``plant`` field, the topic prefix ``/<name>/...``, the plant
+        node's name.
+    fields : tuple of Field
+        The full scenario schema (`ucm_dynamics.scenarios.schema.plant_schema`).
+    build : callable
+        ``build(data) -> Scenario`` from a resolved scenario mapping (one-line
+        ScenarioError on bad input).
+    node_module : str
+        The plant node's ``python -m`` entry point.
+    controllers : mapping
+        ``control.law`` value -> `ControllerSpec` (a law not listed runs without one).
+    energies : callable
+        ``energies(scenario, t, q, v) -> {label: J}`` for ``/<plant>/energy``.
+    wrenches : callable
+        ``wrenches(scenario, u) -> (frames, forces, torques)`` for ``/<plant>/wrench``.
+    diagnostics : callable
+        ``diagnostics(scenario, t, q, v) -> {suffix: (names, position, velocity)}``.
+    explicit : callable, optional
+        ``explicit(scenario) -> data``: the scenario mapping with every drawn or sparse
+        value written out (ROS parameters cannot hold maps or seeds to re-draw).
+    fast_simulator : callable, optional
+        ``fast(scenario, duration, record_period) -> (t, q, v, nfev) or None``: a
+        compiled continuous run at the record instants (None when it does not cover the
+        scenario's law or integrator).
+    metrics : callable, optional
+        ``metrics(recording) -> dict`` of the plant's own numbers for ``ucm analyze``.
+    summary_labels : tuple of (key, label)
+        How `metrics` keys read in the summary, in order.
+    plots : callable, optional
+        ``plots(recording, directory) -> [Path]``: the plant's own PNG plots.
+    exports : callable, optional
+        ``exports(recording, stem) -> [Path]``: extra CSV files next to ``--csv``.
+    """
+
+    name: str
+    fields: tuple[Field, ...]
+    build: Callable[[dict], Any]
+    node_module: str
+    energies: Callable[..., dict[str, float]]
+    controllers: Mapping[str, ControllerSpec] = field(default_factory=dict)
+    wrenches: Callable[..., Wrenches] = no_wrenches
+    diagnostics: Callable[..., Diagnostics] = no_diagnostics
+    explicit: Callable[[Any], dict] | None = None
+    fast_simulator: Callable | None = None
+    metrics: Callable[[Any], dict] | None = None
+    summary_labels: tuple[tuple[str, str], ...] = ()
+    plots: Callable[[Any, Path], list[Path]] | None = None
+    exports: Callable[[Any, Path], list[Path]] | None = None
+
+    def controller_for(self, data: Mapping) -> ControllerSpec | None:
+        """The controller node of a resolved scenario mapping (None: uncontrolled)."""
+        return self.controllers.get(data['control']['law'])
+
+
+def names() -> tuple[str, ...]:
+    """The registered plant names."""
+    return tuple(_ENTRIES)
+
+
+_LOADED: dict[str, PlantSpec] = {}
+
+
+def get(name: str) -> PlantSpec:
+    """The `PlantSpec` of plant `name` (ValueError naming `plant` if unknown)."""
+    if name not in _ENTRIES:
+        raise ValueError(f'`plant` must be one of {", ".join(_ENTRIES)}; got {name!r}')
+    if name not in _LOADED:
+        spec = importlib.import_module(_ENTRIES[name]).SPEC
+        if spec.name != name:
+            raise RuntimeError(f'{_ENTRIES[name]}.SPEC is named {spec.name!r}, not {name!r}')
+        _LOADED[name] = spec
+    return _LOADED[name]

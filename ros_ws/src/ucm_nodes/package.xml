@@ -1,0 +1,17 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ucm_nodes</name>
+  <version>0.1.0</version>
+  <description>What every ucm node shares: main, executor, scenario parameters, start-up gating.</description>
+  <maintainer email="ucm@localhost">ucm developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ucm_dynamics</exec_depend>
+  <exec_depend>ucm_msgs_py</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
