@@ -2,7 +2,7 @@
 the sampled-data study of Ex. 1.
 
 1. Floor: a JointState ping-pong between two processes (101 positions, velocities and
-   efforts, like a lattice state), with the executor of `ucm_plants.executors` and the
+   efforts, like a lattice state), with the executor of `ucm_nodes.executors` and the
    state QoS, for both executor kinds. A lockstep tick needs three hops (clock -> plant ->
    controller -> clock/plant), i.e. 1.5 round trips, so the floor is
    ``round_trips_per_s / 1.5`` ticks/s.
@@ -39,7 +39,7 @@ def _echo(kind: str) -> None:
     from sensor_msgs.msg import JointState
 
     from ucm_msgs_py import qos
-    from ucm_plants.executors import make_executor
+    from ucm_nodes.executors import make_executor
 
     rclpy.init()
     node = rclpy.create_node('ucm_bench_echo')
@@ -61,7 +61,7 @@ def ping_pong(kind: str, round_trips: int) -> dict[str, float]:
     from sensor_msgs.msg import JointState
 
     from ucm_msgs_py import codecs, qos
-    from ucm_plants.executors import make_executor
+    from ucm_nodes.executors import make_executor
 
     child = subprocess.Popen([sys.executable, __file__, '--echo', kind])
     context = rclpy.Context()
@@ -136,7 +136,7 @@ def lockstep_rate(scenario, period, duration, single, kind, workdir, record=True
     try:
         summary = run_graph(
             scenario,
-            'lockstep',
+            mode='lockstep',
             out=Path(workdir) / f'rate_{kind}_{int(single)}.mcap' if record else None,
             duration=duration,
             control_period=period,
@@ -183,11 +183,11 @@ def sampled_study(periods, horizon, workdir, plot_path):
         t0 = time.perf_counter()
         summary = run_graph(
             scenario,
-            'lockstep',
+            mode='lockstep',
             out=Path(workdir) / f'study_{period:g}.mcap',
             duration=horizon,
             control_period=period,
-            record_periods={'/lattice/state': grid},
+            record_period=grid,
             show_progress=False,
             participant_timeout=30.0,
         )
@@ -271,7 +271,7 @@ def main(argv=None) -> int:
     os.environ.setdefault('ROS_DOMAIN_ID', str(90 + os.getpid() % 10))
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     from ucm_dynamics import scenarios
-    from ucm_plants.executors import DEFAULT_EXECUTOR
+    from ucm_nodes.executors import DEFAULT_EXECUTOR
 
     print(f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, default executor: {DEFAULT_EXECUTOR}')
     floors = {}

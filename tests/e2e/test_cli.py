@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from ucm_dynamics import scenarios
-from ucm_dynamics.simulate import simulate_continuous
+from ucm_dynamics.simulate import simulate_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 FAST = ['--set', 'run.record_period=0.05']
@@ -61,15 +61,8 @@ def test_embedded_recording_equals_the_simulation_in_two_readers(tmp_path):
     ucm('run', 'ex5_fpu', '--mode', 'embedded', '--duration', '10', '--out', str(out), *FAST)
     sc = scenarios.load('ex5_fpu', {'run.duration': 10.0, 'run.record_period': 0.05})
     expected = []
-    simulate_continuous(
-        sc.model,
-        sc.law,
-        sc.q0,
-        sc.v0,
-        10.0,
-        sc.integrator,
-        0.05,
-        lambda t, q, v, u: expected.append((round(t * 1e9), q.copy(), u.copy())),
+    simulate_scenario(
+        sc, recorder=lambda t, q, v, u: expected.append((round(t * 1e9), q.copy(), u.copy()))
     )
 
     from rosbags.highlevel import AnyReader
@@ -212,13 +205,13 @@ def test_beam_embedded_run_reproduces_locking_and_exports_the_tip(tmp_path):
     import json
 
     csv_path = tmp_path / 'tip.csv'
-    summary = json.loads(ucm('analyze', str(out), '--json', '--tip-csv', str(csv_path)).stdout)
+    summary = json.loads(ucm('analyze', str(out), '--json', '--csv', str(csv_path)).stdout)
     # beam spec §15: 5 elements, full integration lock at about -0.039 m, t = 0.113 s
     assert summary['tip_lowest_z'] == pytest.approx(-0.0391, abs=5e-4)
     assert summary['tip_lowest_time'] == pytest.approx(0.113, abs=0.002)
     assert summary['tip_max_abs_y'] < 1e-12
     assert summary['energy_drift_relative'] < 1e-7
-    table = np.loadtxt(csv_path, delimiter=',', skiprows=1)
+    table = np.loadtxt(tmp_path / 'tip_tip.csv', delimiter=',', skiprows=1)
     assert table.shape == (131, 7)
     assert table[0, 1] == pytest.approx(0.35) and np.min(table[:, 3]) == summary['tip_lowest_z']
 
@@ -255,3 +248,26 @@ def test_lockstep_cli_run_decimates_and_equals_the_embedded_sampled_run(tmp_path
     assert read_channels(ros_out)['/lattice/wrench'].count == 2 * 151  # m8 and m9 every kept tick
     assert ros.metadata['ucm_run']['scenario'] == 'ex1_homogeneous'
     assert 'ucm_decimation' in ros.metadata or any('decimat' in k for k in ros.metadata)
+
+
+def test_beam_lockstep_run_is_its_own_plant_node_and_equals_embedded(tmp_path):
+    """The beam as a ROS plant node (free fall, no controller): `ucm run beam_8_verlet
+    --mode lockstep --control-period 1e-4` records /beam/state and /beam/energy equal to
+    the embedded sample-and-hold run bit for bit."""
+    ros_out, emb_out = tmp_path / 'ros.mcap', tmp_path / 'emb.mcap'
+    common = ['--control-period', '0.0001', '--duration', '0.02']
+    ucm('run', 'beam_8_verlet', '--mode', 'lockstep', '--out', str(ros_out), *common)
+    ucm('run', 'beam_8_verlet', '--mode', 'embedded', '--out', str(emb_out), *common)
+    from ucm_bringup import analysis
+    from ucm_bringup.mcap_io import read_channels
+
+    ros, emb = analysis.load_recording(ros_out), analysis.load_recording(emb_out)
+    assert ros.t.size == 21 and np.array_equal(ros.t, emb.t)
+    assert np.array_equal(ros.q, emb.q) and np.array_equal(ros.v, emb.v)
+    assert ros.energy.keys() == emb.energy.keys() == {'kinetic', 'elastic', 'gravitational',
+                                                       'total'}  # fmt: skip
+    for label in ros.energy:
+        assert np.array_equal(ros.energy[label], emb.energy[label])
+    assert ros.q[-1, ros.names.index('node9.r.z')] < -1e-3  # it fell
+    channels = read_channels(ros_out)
+    assert {'/beam/state', '/beam/energy', '/clock'} == set(channels)

@@ -122,7 +122,7 @@ def test_plant_with_invalid_parameter_exits_with_one_line(tmp_path):
 def test_run_reports_which_node_failed_and_why(tmp_path):
     summary = run_graph(
         small_scenario(),
-        'lockstep',
+        mode='lockstep',
         out=tmp_path / 'bad.mcap',
         duration=1.0,
         control_period=PERIOD,

@@ -26,7 +26,7 @@ def runs(tmp_path_factory):
     for name, single in (('a', False), ('b', False), ('single', True)):
         summary = run_graph(
             scenario,
-            'lockstep',
+            mode='lockstep',
             out=tmp / f'{name}.mcap',
             duration=DURATION,
             control_period=PERIOD,
@@ -132,7 +132,7 @@ def test_uk_solver_node_equals_closed_form(runs, tmp_path):
     max difference 3.6e-8 N against a peak force of 13.6 N."""
     summary = run_graph(
         small_scenario(**{'control.solver': 'uk'}),
-        'lockstep',
+        mode='lockstep',
         out=tmp_path / 'uk.mcap',
         duration=DURATION,
         control_period=PERIOD,

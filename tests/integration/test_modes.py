@@ -25,7 +25,7 @@ def test_realtime_run_follows_wall_time_and_raises_energy(tmp_path):
     scenario = small_scenario()
     duration, rtf = 4.0, 2.0
     summary = run_graph(
-        scenario, 'realtime', out=tmp_path / 'rt.mcap', duration=duration,
+        scenario, mode='realtime', out=tmp_path / 'rt.mcap', duration=duration,
         control_period=PERIOD, real_time_factor=rtf, show_progress=False,
     )  # fmt: skip
     assert summary.ok, (summary.failed, summary.reason)

@@ -377,7 +377,7 @@ def main(args: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    from ucm_plants.executors import make_executor
+    from ucm_nodes.executors import make_executor
 
     executor = make_executor()
     executor.add_node(node)
