@@ -2,7 +2,7 @@
 
 The same summary serves every mode (embedded, lockstep, realtime): it is computed from
 the MCAP, never from the live run. Generic metrics: scenario, mode, seed, sim time;
-``control_onset`` (first time max |F_C| exceeds 1, the lattice thesis's "around 9 s"; and
+``control_onset`` (first time max |F_C| exceeds 1, the thesis's "around 9 s" of ch. 3; and
 ``control_onset_1e-3``), ``peak_control`` and when it occurs. Each plant adds its own
 numbers, plots and CSV exports through its registry entry (`ucm_dynamics.plants`).
 """

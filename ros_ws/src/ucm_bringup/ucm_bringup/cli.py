@@ -111,7 +111,7 @@ def _cmd_run(args) -> int:
         from ucm_bringup.launch import RunConfig, run_graph
 
         period = sc.control_period if sc.control_period is not None else sc.record_period
-        # Ticking faster than the record period (the beam ticks every few microseconds):
+        # Ticking faster than the record period (a stiff plant ticks every few µs):
         # the recorder keeps one message per record period of each topic; the rest is
         # counted and the decimation written into the file's metadata.
         config = RunConfig(

@@ -193,7 +193,7 @@ class RunConfig:
         The clock's watchdog [s] (wall time a participant may stay silent).
     record_period : float, optional
         Keep one message per record period [s] (by header stamp) of every recorded topic
-        but /clock (ticking faster than recording: the beam).
+        but /clock (a plant that ticks faster than it is recorded).
     node_overrides : dict node name -> {dotted parameter: value}, optional
         Parameters of one node on top of the generated ones (tests start a plant with an
         invalid parameter this way).

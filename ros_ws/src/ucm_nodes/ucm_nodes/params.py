@@ -1,7 +1,7 @@
 """Scenario parameters of a node: declared from its plant's schema, read once, validated.
 
 Plant and controller nodes of one run read the same flat, dotted parameters
-(``lattice.n``, ``control.h_star``, ... as `Scenario.to_ros_params` writes them) and build
+(``<plant>.n``, ``control.*``, ... as `Scenario.to_ros_params` writes them) and build
 the same `Scenario` with `ucm_dynamics.scenarios.from_ros_params`, so a node accepts exactly
 what a YAML scenario accepts. Descriptors carry the schema's description with its unit and
 its range; structural fields (sizes, kinds, the integrator) are read-only. The ``plant``
