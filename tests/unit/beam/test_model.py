@@ -76,14 +76,6 @@ def test_energy_pieces_match_their_definitions():
     assert e['total'] == pytest.approx(e['kinetic'] + e['elastic'] + e['gravitational'])
 
 
-@pytest.mark.parametrize('material', ['neo_hookean', 'mooney_rivlin', 'yeoh'])
-def test_flat_parameters_round_trip(material):
-    model = BeamModel.from_params(n_elements=7, clamp='partial', material=material, kappa=2e9)
-    flat = model.params.to_flat()
-    assert all(isinstance(value, str | int | float) for value in flat.values())
-    assert BeamModel.from_params(**flat).params == model.params
-
-
 def test_importing_the_beam_pulls_in_neither_rclpy_nor_numba():
     import subprocess
     import sys

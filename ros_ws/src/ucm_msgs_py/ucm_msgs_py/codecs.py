@@ -103,7 +103,9 @@ def state_msg(names: Sequence[str], q, v, effort, stamp_ns: int) -> JointState:
     Parameters
     ----------
     names : sequence of str, length n
-        Generalised coordinates (``'q0'`` ... or body names).
+        Generalised coordinate names: ``m1`` ... ``mN`` (lattice), ``master``, ``slave1`` ...
+        (gyros), ``node<k>.<r|rx|ry|rz|ryz>.<x|y|z>`` (beam); the plant's registry entry
+        gives them (`Scenario.coordinate_names`).
     q, v : array_like, shape (n,)
         Generalised positions [m or rad] and velocities [m/s or rad/s].
     effort : array_like, shape (n,), or None

@@ -91,21 +91,6 @@ class BeamParams:
         if self.backend not in BACKENDS:
             raise ValueError(f'`backend` must be one of {BACKENDS}, got {self.backend!r}')
 
-    def to_flat(self) -> dict[str, str | int | float]:
-        """Flat scalar parameters (for ROS parameters); ``BeamModel.from_params(**flat)``
-        rebuilds the same model."""
-        flat = {name: getattr(self, name) for name in BeamParams.__dataclass_fields__}
-        material = flat.pop('material')
-        flat['material'] = material.model
-        for name in ('mu10', 'mu01', 'mu20', 'mu30', 'kappa'):
-            flat[name] = getattr(material, name)
-        if material.model == 'neo_hookean':
-            flat['mu'] = 2.0 * flat.pop('mu10')
-        for name in ('mu01', 'mu20', 'mu30'):
-            if flat.get(name) == 0.0:
-                flat.pop(name)
-        return flat
-
     @property
     def element_length(self) -> float:
         """l = L / n_e [m]."""
