@@ -97,8 +97,6 @@ class NodeSpec:
     factory: tuple[str, str, tuple]
     publishes: tuple[str, ...] = ()
     subscribes: tuple[str, ...] = ()
-    #: rclpy's time source subscribes to /clock (use_sim_time)
-    sim_time: bool = True
 
 
 CLOCK_NODE = 'sim_clock'
@@ -143,11 +141,11 @@ def graph_nodes(scenario, record: bool) -> list[NodeSpec]:
             ('ucm_plants.sim_clock', 'SimClock', ()),
             publishes=(topics.CLOCK,),
             subscribes=barrier,
-            sim_time=False,
         )
     )
     if record:
-        recorded = (topics.CLOCK, *(t for n in nodes for t in n.publishes if t != topics.CLOCK))
+        # the recorder writes /clock from the state's stamps instead of reading it
+        recorded = tuple(t for n in nodes for t in n.publishes if t != topics.CLOCK)
         nodes.insert(
             0,
             NodeSpec(
@@ -162,13 +160,15 @@ def graph_nodes(scenario, record: bool) -> list[NodeSpec]:
 
 
 def subscriber_counts(nodes: list[NodeSpec]) -> dict[str, int]:
-    """Published topic -> how many subscriptions the run's nodes make to it (time sources
-    included for /clock): what each publisher must see matched before tick 0."""
+    """Published topic -> how many subscriptions the run's nodes make to it: what each
+    publisher must see matched before tick 0.
+
+    No node runs rclpy's time source (``use_sim_time: false``): the plant reads /clock for
+    its ticks anyway and the others follow sim time from the stamps they receive
+    (`ucm_nodes.simtime`), which saves one /clock delivery per node and tick.
+    """
     published = dict.fromkeys(t for n in nodes for t in n.publishes)
-    counts = {t: sum(t in n.subscribes for n in nodes) for t in published}
-    if topics.CLOCK in counts:
-        counts[topics.CLOCK] += sum(n.sim_time for n in nodes)
-    return counts
+    return {t: sum(t in n.subscribes for n in nodes) for t in published}
 
 
 @dataclass(frozen=True)
@@ -237,7 +237,8 @@ def graph_parameters(
     scenario_params = _nest(flat)
     wait = subscriber_counts(nodes)
     by_label = {n.label: n for n in nodes}
-    participants = [f'{n.name}={n.publishes[0]}' for n in nodes if n.label in PARTICIPANTS]
+    participants = [f'{n.name}={n.publishes[0]}' for n in nodes if n.label == 'plant']
+    followers = [f'{n.name}={n.publishes[0]}' for n in nodes if n.label == 'controller']
     record = 'recorder' in by_label
     params: dict[str, dict] = {}
     for node in nodes:
@@ -247,6 +248,7 @@ def graph_parameters(
                 'period': float(control_period),
                 'duration': float(duration),
                 'participants': participants,
+                'followers': followers or [''],
                 'wait_subscribers': [f'{t}={c}' for t, c in wait.items() if c > 0],
                 'real_time_factor': float(config.real_time_factor),
                 'participant_timeout': float(config.participant_timeout),
@@ -255,9 +257,10 @@ def graph_parameters(
                 else 0,
             }
             continue
-        own = {'use_sim_time': True}
+        own: dict[str, Any] = {'use_sim_time': False}
         if node.label == 'recorder':
-            own.update(output=str(out), topics=list(node.subscribes))
+            state = topics.state_topic(scenario.plant)
+            own.update(output=str(out), topics=[topics.CLOCK, *node.subscribes], clock_from=state)
             if config.record_period is not None:
                 own['record_periods'] = [
                     f'{t}:{config.record_period!r}' for t in node.subscribes if t != topics.CLOCK
@@ -273,10 +276,6 @@ def graph_parameters(
             raise ValueError(f'`node_overrides` names a node not in this run: {name!r}')
         params[name].update(_nest(values))
     return params
-
-
-#: labels of the barrier's participants (their first published topic reports each tick)
-PARTICIPANTS = ('plant', 'controller')
 
 
 def write_params_file(params: dict[str, dict], path: Path) -> Path:

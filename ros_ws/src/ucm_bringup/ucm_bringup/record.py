@@ -15,6 +15,11 @@ Parameters (ROS; also ``--params-file``):
   message of each period bucket ``floor(stamp / period)`` of its header stamp (sim time,
   integer ns), so with a control period that divides the record period the kept states are
   exactly those at t = k period. What was decimated goes to the ``ucm_decimation`` metadata.
+- ``clock_from`` (string): a stamped topic (the plant's state) whose stamps give ``/clock``:
+  the recorder does not read ``/clock`` (one delivery per tick saved, docs/ros_graph.md) but
+  writes a ``/clock`` message before each kept message of that topic with a new stamp, and
+  its own clock follows those stamps (`ucm_nodes.simtime`); empty = record ``/clock`` as
+  published.
 - ``compression`` (``zstd`` | ``lz4`` | ``none``), ``metadata_file`` (YAML mapping
   record name -> {key: value}, written into the file), ``drain_timeout`` [s].
 
@@ -54,6 +59,7 @@ from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
@@ -62,6 +68,7 @@ import yaml
 from ucm_bringup.mcap_io import RunWriter
 from ucm_msgs_py import codecs, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
+from ucm_nodes.simtime import follow_sim_time
 
 _IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events'})
 _NS = 1_000_000_000
@@ -149,6 +156,9 @@ class Recorder(Node):
         )
         compression = self._declare('compression', 'zstd', 'chunk compression zstd|lz4|none')
         metadata_file = self._declare('metadata_file', '', 'YAML of extra metadata records')
+        self.clock_from = self._declare(
+            'clock_from', '', 'stamped topic whose stamps give /clock (not subscribed then)'
+        )
         self.drain_timeout = self._declare(
             'drain_timeout', 0.5, 'after a stop, wait this long for the last messages [s]'
         )
@@ -213,9 +223,13 @@ class Recorder(Node):
             progress_period, self._publish_progress, clock=steady
         )
         self.create_service(Trigger, topics.RECORD_STOP_SERVICE, self._stop_callback)
+        self.clock_written_ns = -1
+        if self.clock_from:
+            self.writer.register(topics.CLOCK, topics.CLOCK_TYPE, ucm_qos.LOCKSTEP_CLOCK_QOS)
+            self.received[topics.CLOCK] = 0
         for topic in self.topics:
             type_name = topics.type_for_topic(topic)
-            if type_name is not None:
+            if type_name is not None and not (self.clock_from and topic == topics.CLOCK):
                 self._subscribe(topic, type_name, ucm_qos.qos_for_topic(topic))
         self.discovery_timer = self.create_timer(discovery_period, self._discover, clock=steady)
 
@@ -253,16 +267,24 @@ class Recorder(Node):
         stamp_of = codecs.stamp_from_cdr
         reports_progress = stamped and topic in self.progress_topics
         by_stamp = self.log_by_stamp
+        gives_clock = stamped and topic == self.clock_from
 
         def callback(data: bytes) -> None:
-            now_ns = clock.now().nanoseconds
             self.last_receive = time.monotonic()
             received[topic] += 1
+            if gives_clock:
+                follow_sim_time(self, stamp_of(data))
+            now_ns = clock.now().nanoseconds
             stamp_ns = stamp_of(data) if stamped else now_ns
             if reports_progress:
                 self._report_progress(topic, stamp_ns)
             if decimator is not None and not decimator.keep(stamp_ns):
                 return
+            if gives_clock and stamp_ns > self.clock_written_ns:
+                self.clock_written_ns = stamp_ns
+                received[topics.CLOCK] += 1
+                clock_data = serialize_message(codecs.clock_msg(stamp_ns))
+                write(topics.CLOCK, topics.CLOCK_TYPE, clock_data, stamp_ns, stamp_ns)
             if by_stamp:
                 write(topic, type_name, data, stamp_ns, now_ns)
             else:
@@ -285,6 +307,8 @@ class Recorder(Node):
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subscriptions_by_topic or topic in _IGNORED_TOPICS:
+                continue
+            if self.clock_from and topic == topics.CLOCK:
                 continue
             if self.topics and topic not in self.topics:
                 continue

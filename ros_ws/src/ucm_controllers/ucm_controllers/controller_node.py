@@ -29,6 +29,7 @@ from ucm_msgs_py import codecs, qos, topics
 from ucm_nodes.gate import MatchGate
 from ucm_nodes.main import run_node
 from ucm_nodes.params import declare_scenario_parameters, declare_wait_matched, rebuild_scenario
+from ucm_nodes.simtime import follow_sim_time
 
 
 class ControllerNode(Node):
@@ -97,6 +98,7 @@ class ControllerNode(Node):
 
     def _answer(self, msg: JointState) -> None:
         stamp_ns, q, v, _ = codecs.state_from_msg(msg)
+        follow_sim_time(self, stamp_ns)
         if stamp_ns != self.last_stamp_ns or not self.last_messages:
             self.last_messages = self.messages(stamp_ns, q, v)
             self.last_stamp_ns = stamp_ns

@@ -11,10 +11,12 @@ Tick protocol (docs/ros_graph.md). With ``t_k`` the k-th ``/clock`` time [ns]:
 
 - first ``/clock``: publish the initial state stamped with it (effort = zeros), once every
   reader of the state is matched (`ucm_nodes.gate.MatchGate`);
-- ``lockstep``: at ``/clock`` = t_{k+1}, wait for the control stamped t_k (the answer to the
-  state of t_k; it can arrive after the clock, on another path), then integrate
-  [t_k, t_{k+1}] with it held and publish the state stamped t_{k+1}, whose effort is that
-  control. This is `ucm_dynamics.simulate.simulate_sampled` step for step;
+- ``lockstep``: once the force of [t_k, t_{k+1}] is known (the control stamped t_k, the
+  answer to the state of t_k; or zero when uncontrolled) integrate the interval at once
+  (t_{k+1} = t_k + P is known), and publish the state stamped t_{k+1}, whose effort is that
+  control, when ``/clock`` reaches t_{k+1} (the clock may pause or stop there). Control and
+  clock can arrive in either order; the integration overlaps the clock's hop. This is
+  `ucm_dynamics.simulate.simulate_sampled` step for step;
 - ``realtime``: at every new ``/clock`` integrate from the last state to it with the latest
   control received (whatever its stamp);
 - a repeated ``/clock`` (the clock resends a stalled tick 0) is ignored once seen.
@@ -38,6 +40,7 @@ from ucm_msgs_py import codecs, qos, topics
 from ucm_nodes.gate import MatchGate
 from ucm_nodes.main import run_node
 from ucm_nodes.params import declare_scenario_parameters, declare_wait_matched, rebuild_scenario
+from ucm_nodes.simtime import follow_sim_time
 
 MODES = ('lockstep', 'realtime')
 
@@ -76,7 +79,11 @@ class PlantNode(Node):
         self.held = np.zeros(n)  # force for the next interval
         self.held_stamp_ns = -1
         self.t_ns: int | None = None
-        self.pending_ns: int | None = None
+        self.pending_ns: int | None = None  # a /clock tick not yet answered
+        # lockstep: the interval [t_k, t_k + P] integrated as soon as its force was known
+        self.next_state: tuple | None = None
+        period = self.scenario.control_period
+        self.period_ns = round(period * 1e9) if period else 0
         self.control_topic = topics.control_topic(plant)
 
         self.state_pub = self.create_publisher(
@@ -109,6 +116,7 @@ class PlantNode(Node):
     # -- callbacks ----------------------------------------------------------------------
     def _clock_callback(self, msg: Clock) -> None:
         t_ns = codecs.clock_from_msg(msg)
+        follow_sim_time(self, t_ns)
         if self.t_ns is None:
             self.t_ns = t_ns
             self.gate.run(self._publish)
@@ -136,6 +144,7 @@ class PlantNode(Node):
         self.held = u
         self.held_stamp_ns = stamp_ns
         if self.mode == 'lockstep':
+            self._integrate_ahead()
             self._try_step()
 
     def _check_control(self, stamp_ns: int, names: list[str], effort: np.ndarray) -> None:
@@ -153,18 +162,33 @@ class PlantNode(Node):
         if bad.size:
             raise ControlError(f'{where}: `effort` of {names[bad[0]]} is {effort[bad[0]]}')
 
-    def _try_step(self) -> None:
-        answered = not self.controlled or self.held_stamp_ns == self.t_ns
-        if self.pending_ns is not None and answered:
-            self._step_to(self.pending_ns)
+    def _answered(self) -> bool:
+        return not self.controlled or self.held_stamp_ns == self.t_ns
 
-    def _step_to(self, t1_ns: int) -> None:
-        u = self.held
-        self.q, self.v, _ = advance_held(
+    def _integrate_ahead(self) -> None:
+        """Lockstep: integrate [t_k, t_k + P] as soon as its force is known."""
+        if self.next_state is None and self.period_ns and self._answered():
+            t1_ns = self.t_ns + self.period_ns
+            self.next_state = (t1_ns, *self._advance(self.held, t1_ns), self.held)
+
+    def _advance(self, u: np.ndarray, t1_ns: int) -> tuple[np.ndarray, np.ndarray]:
+        q, v, _ = advance_held(
             self.scenario.model, u, self.t_ns * 1e-9, t1_ns * 1e-9, self.q, self.v,
             self.scenario.integrator,
         )  # fmt: skip
-        self.applied = u
+        return q, v
+
+    def _try_step(self) -> None:
+        if self.pending_ns is not None and self._answered():
+            self._step_to(self.pending_ns)
+
+    def _step_to(self, t1_ns: int) -> None:
+        ahead, self.next_state = self.next_state, None
+        if ahead is not None and ahead[0] == t1_ns:
+            _, self.q, self.v, self.applied = ahead
+        else:  # realtime, or a tick that is not t_k + P: integrate to it now
+            self.q, self.v = self._advance(self.held, t1_ns)
+            self.applied = self.held
         self.t_ns = t1_ns
         self.pending_ns = None
         self._publish()
@@ -176,6 +200,8 @@ class PlantNode(Node):
         self.state_pub.publish(codecs.state_msg(self.names, self.q, self.v, self.applied, t))
         energies = self.scenario.spec.energies(self.scenario, t * 1e-9, self.q, self.v)
         self.energy_pub.publish(codecs.energy_msg(t, energies))
+        if self.mode == 'lockstep' and not self.controlled:
+            self._integrate_ahead()  # the force is zero: the next interval can start now
 
 
 def plant_main(plant: str, args: list[str] | None = None) -> int:

@@ -10,11 +10,15 @@ Protocol (docs/ros_graph.md, DESIGN.md "Time and modes"). Tick k is sim time
 sampled-data run uses).
 
 - ``lockstep``: the clock publishes tick k on ``/clock`` and advances to k+1 only when every
-  participant has published a message stamped ``t_k`` on its topic (plants: their state,
-  controllers: their control) and, if ``recorder_window`` > 0, the recorder has confirmed
-  (``/ucm/record/progress``) every state and control up to ``t_{k+1-window}``. Participants
-  are fixed by the ``participants`` parameter (``'name=topic'`` entries): the launcher knows
-  the graph it starts, and a fixed list makes a missing node an error, not a smaller run.
+  participant (``participants``: the plants, by their state) has published a message
+  stamped ``t_k`` and every follower (``followers``: the controllers, by their control) one
+  stamped ``t_{k-1}``, and, if ``recorder_window`` > 0, the recorder has confirmed
+  (``/ucm/record/progress``) every state and control up to ``t_{k+1-window}``. Why followers
+  lag one tick: a plant cannot publish t_{k+1} before it has the control of t_k, so tick
+  k+1 may go out as soon as state k is in, and the clock's hop runs in parallel with the
+  controller's instead of after it (docs/ros_graph.md, "Cost per tick"). Both lists are
+  ``'name=topic'`` entries fixed by the launcher: it knows the graph it starts, and a fixed
+  list makes a missing node an error, not a smaller run.
 - ``realtime``: tick ``k = floor(rtf * wall / period)`` is published from a wall-clock timer;
   nobody waits (ticks that the timer overran are skipped, not queued). Wall time starts
   once every participant has answered tick 0.
@@ -75,18 +79,22 @@ class Participant:
 
     name: str
     topic: str
+    #: ticks the participant may trail the clock's last tick before the next goes out
+    lag: int = 0
     last_stamp_ns: int = -1
     last_heard: float = field(default_factory=time.monotonic)
 
 
-def parse_participants(entries: list[str]) -> list[Participant]:
-    """Parse ``['name=topic', ...]``; raises ValueError naming `participants`."""
+def parse_participants(
+    entries: list[str], what: str = 'participants', lag: int = 0
+) -> list[Participant]:
+    """Parse ``['name=topic', ...]``; raises ValueError naming parameter `what`."""
     out = []
     for entry in entries:
         name, sep, topic = entry.partition('=')
         if not sep or not name.strip() or not topic.strip().startswith('/'):
-            raise ValueError(f'`participants` entries must be "name=/topic", got {entry!r}')
-        out.append(Participant(name.strip(), topic.strip()))
+            raise ValueError(f'`{what}` entries must be "name=/topic", got {entry!r}')
+        out.append(Participant(name.strip(), topic.strip(), lag))
     names = [p.name for p in out]
     if len(set(names)) != len(names):
         raise ValueError(f'`participants` names must be unique, got {names}')
@@ -109,7 +117,9 @@ class SimClock(Node):
             raise ValueError(f'`duration` must be positive [s], got {p["duration"]}')
         # Same tick count as ucm_dynamics.simulate.simulate_sampled.
         self.last_tick = round(p['duration'] * 1e9 / self.period_ns)
-        self.participants = parse_participants(p['participants'])
+        self.participants = parse_participants(p['participants']) + parse_participants(
+            p['followers'], 'followers', lag=1
+        )
         if self.mode == 'lockstep' and not self.participants:
             raise ValueError('`participants` must not be empty in lockstep mode')
         self.wait_subscribers = parse_counts(p['wait_subscribers'], 'wait_subscribers')
@@ -176,6 +186,7 @@ class SimClock(Node):
             ('period', 0.01, 'tick period = control period [s], > 0'),
             ('duration', 1.0, 'run length [s]; the run ends after tick round(duration/period)'),
             ('participants', [''], "barrier members, 'name=/topic' (lockstep)"),
+            ('followers', [''], "barrier members one tick behind, 'name=/topic' (lockstep)"),
             ('wait_subscribers', [''], "'/topic=count': subscribers required before tick 0"),
             ('real_time_factor', 1.0, 'sim seconds per wall second (realtime) [-], > 0'),
             ('participant_timeout', 5.0, 'watchdog: longest silence of a participant [s]'),
@@ -254,8 +265,20 @@ class SimClock(Node):
             self.get_logger().info(f'paused at t = {k * self.period_ns * 1e-9:.9g} s (run-until)')
 
     def _tick_complete(self) -> bool:
+        """Every participant and follower has reported the last published tick."""
         stamp = self.tick * self.period_ns
         return all(p.last_stamp_ns >= stamp for p in self.participants)
+
+    def _next_allowed(self) -> bool:
+        """Participants reported the last tick, followers the one before (lockstep)."""
+        return all(
+            p.last_stamp_ns >= (self.tick - p.lag) * self.period_ns for p in self.participants
+        )
+
+    def _laggard(self) -> Participant:
+        """Who the loop waits for: the earliest report, a participant before a follower of
+        the same stamp (the chain is state k, control k, state k+1, ...)."""
+        return min(self.participants, key=lambda p: (p.last_stamp_ns, p.lag))
 
     def _recorder_allows(self, k: int) -> bool:
         if self.recorder_window <= 0:
@@ -271,14 +294,16 @@ class SimClock(Node):
         return False
 
     def _try_advance(self) -> None:
-        if not self.started or self.exit_code is not None or not self._tick_complete():
+        if not self.started or self.exit_code is not None:
+            return
+        if self.tick >= self.last_tick:
+            if self._tick_complete() and self._recorder_allows(self.tick + self.recorder_window):
+                self._finish(EXIT_DONE, '')
+            return
+        if not self._next_allowed():
             return
         if self.loop_start is None:
             self.loop_start = time.monotonic()
-        if self.tick >= self.last_tick:
-            if self._recorder_allows(self.tick + self.recorder_window):
-                self._finish(EXIT_DONE, '')
-            return
         if self._recorder_allows(self.tick + 1) and self._may_advance():
             self._publish_tick(self.tick + 1)
 
@@ -364,17 +389,19 @@ class SimClock(Node):
                 part.last_heard = now
             self.recorder_heard = now
             return
-        stamp = self.tick * self.period_ns
-        for part in self.participants:
-            if self.mode == 'realtime':
-                since = now - part.last_heard
-            elif part.last_stamp_ns < stamp:
-                since = now - max(part.last_heard, self.published_at)
-            else:
-                continue
-            limit = self.startup_timeout if self.tick == 0 else self.timeout
+        limit = self.startup_timeout if self.tick == 0 else self.timeout
+        if self.mode == 'realtime':
+            late = [(p, now - p.last_heard) for p in self.participants]
+        elif not (self._tick_complete() if self.tick >= self.last_tick else self._next_allowed()):
+            part = self._laggard()
+            late = [(part, now - max(part.last_heard, self.published_at))]
+        else:
+            late = []
+        for part, since in late:
             if since > limit:
-                self._finish(EXIT_WATCHDOG, self._silence(part.name, part.topic, since, limit))
+                owed = self.tick if self.mode == 'realtime' else self._owed_tick(part)
+                message = self._silence(part.name, part.topic, since, limit, owed)
+                self._finish(EXIT_WATCHDOG, message)
                 return
         if self.recorder_window > 0 and not self._recorder_allows(self.tick + 1):
             since = now - max(self.recorder_heard, self.published_at)
@@ -384,11 +411,18 @@ class SimClock(Node):
                     self._silence('recorder', topics.RECORD_PROGRESS, since, self.timeout),
                 )
 
-    def _silence(self, name: str, topic: str, since: float, limit: float) -> str:
-        t = self.tick * self.period_ns * 1e-9
+    def _owed_tick(self, part: Participant) -> int:
+        """The tick whose report `part` has not sent (the one after its last)."""
+        return 0 if part.last_stamp_ns < 0 else part.last_stamp_ns // self.period_ns + 1
+
+    def _silence(
+        self, name: str, topic: str, since: float, limit: float, tick: int | None = None
+    ) -> str:
+        tick = self.tick if tick is None else tick
+        t = tick * self.period_ns * 1e-9
         return (
             f"participant '{name}' ({topic}) silent for {since:.1f} s "
-            f'(timeout {limit:g} s) at sim time t = {t:.9g} s (tick {self.tick})'
+            f'(timeout {limit:g} s) at sim time t = {t:.9g} s (tick {tick})'
         )
 
     def _report_progress(self, now: float) -> None:
