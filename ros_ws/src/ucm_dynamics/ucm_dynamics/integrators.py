@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau, solve_ivp
 
 Accel = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 Observer = Callable[[float, np.ndarray, np.ndarray], None]
@@ -26,14 +25,15 @@ Progress = Callable[[float], None]
 FIXED_STEP_METHODS = ('verlet', 'modified_verlet', 'rk4')
 ADAPTIVE_METHODS = ('DOP853', 'RK45', 'RK23', 'Radau', 'BDF', 'LSODA')
 METHODS = FIXED_STEP_METHODS + ADAPTIVE_METHODS
-_SCIPY_SOLVERS = {
-    'DOP853': DOP853,
-    'RK45': RK45,
-    'RK23': RK23,
-    'Radau': Radau,
-    'BDF': BDF,
-    'LSODA': LSODA,
-}
+
+
+def _scipy_solver(method: str):
+    """scipy's OdeSolver class of an adaptive method, imported on first use: importing
+    scipy.integrate costs ~0.6-2.5 s, which every node of a run would pay at start-up even
+    when it never integrates (the clock, the recorder, the controller)."""
+    import scipy.integrate
+
+    return getattr(scipy.integrate, method)
 
 
 @dataclass(frozen=True)
@@ -181,6 +181,8 @@ def step_interval(
     def rhs(t, x):
         return np.concatenate((x[n:], accel(t, x[:n], x[n:])))
 
+    from scipy.integrate import solve_ivp
+
     sol = solve_ivp(
         rhs,
         (t0, t1),
@@ -291,7 +293,7 @@ def integrate(
 
     # Drive scipy's OdeSolver step by step (what solve_ivp does inside) so that the
     # observer and the progress callback run while the integration goes on.
-    solver = _SCIPY_SOLVERS[method](
+    solver = _scipy_solver(method)(
         rhs, t0, np.concatenate((q0, v0)), t1, rtol=rtol, atol=atol, vectorized=False
     )
     emit(0, t0, q0, v0)
