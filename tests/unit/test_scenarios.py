@@ -120,5 +120,5 @@ def test_yaml_1_2_numbers_in_files_and_overrides(tmp_path, text, value):
 @pytest.mark.parametrize('text', ['yes', 'no', 'on', 'off', 'y', 'n'])
 def test_yaml_1_1_booleans_stay_strings(text):
     assert scenarios.parse_overrides([f'x={text}']) == {'x': text}
-    with pytest.raises(scenarios.ScenarioError, match='`control.insist` must be true or false'):
+    with pytest.raises(scenarios.ScenarioError, match=r'`control\.insist` must be true or false'):
         scenarios.load('ex1_homogeneous', [f'control.insist={text}'])

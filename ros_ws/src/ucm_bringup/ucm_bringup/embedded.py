@@ -18,15 +18,19 @@ import numpy as np
 
 from ucm_bringup.mcap_io import RunWriter
 from ucm_bringup.run_metadata import run_metadata
+from ucm_dynamics import plants
 from ucm_dynamics.simulate import simulate_scenario
-from ucm_msgs_py import codecs, topics
+from ucm_msgs_py import codecs, markers, topics
 
 
-def sample_messages(scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray):
+def sample_messages(
+    scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, with_markers: bool = False
+):
     """``[(topic, message)]`` of one sample, as the graph's nodes publish them.
 
     ``u`` is the force applied over the interval that ends at ``t`` (the state's effort);
-    the controller's messages carry its answer to this state, ``u_k = law(t, q, v)``.
+    the controller's messages carry its answer to this state, ``u_k = law(t, q, v)``;
+    ``with_markers`` adds the plant's 3-D picture (the caller keeps the frame rate).
     """
     spec, plant, ns = scenario.spec, scenario.plant, round(t * 1e9)
     out = [
@@ -48,6 +52,9 @@ def sample_messages(scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.ndar
             out.append((topic, codecs.named_values_msg(ns, names, pos, vel)))
     energy = codecs.energy_msg(ns, spec.energies(scenario, t, q, v))
     out.append((topics.energy_topic(plant), energy))
+    if with_markers and spec.markers is not None:
+        shapes = spec.markers(scenario, t, q, v, u)
+        out.append((topics.markers_topic(plant), markers.marker_array(shapes, ns)))
     return out
 
 
@@ -75,9 +82,16 @@ def run_embedded(
     with RunWriter(out, meta) as writer:
         writer.finalise_on_signals()
 
+        rate = scenario.data['run']['marker_rate']
+        last_frame = [-1]
+
         def record(t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> None:
             ns = round(t * 1e9)
-            for topic, message in sample_messages(scenario, t, q, v, u):
+            frame = plants.marker_frame(t, rate)
+            drawn = frame is not None and frame > last_frame[0]
+            if drawn:
+                last_frame[0] = frame
+            for topic, message in sample_messages(scenario, t, q, v, u, drawn):
                 writer.write(topic, message, ns)
 
         simulate_scenario(scenario, duration, control_period, record, progress)

@@ -113,7 +113,7 @@ def graph_nodes(scenario, record: bool) -> list[NodeSpec]:
         plant,
         scenario.spec.node_module,
         ('ucm_plants.plant_node', 'PlantNode', (plant,)),
-        publishes=(state, topics.energy_topic(plant)),
+        publishes=(state, topics.energy_topic(plant), *_markers(scenario)),
         subscribes=(topics.CLOCK, *([control] if controller else [])),
     )
     nodes = [plant_node]
@@ -157,6 +157,12 @@ def graph_nodes(scenario, record: bool) -> list[NodeSpec]:
             ),
         )
     return nodes
+
+
+def _markers(scenario) -> tuple[str, ...]:
+    """The plant's markers topic, if it draws itself and the rate is not 0."""
+    shown = scenario.spec.markers is not None and scenario.data['run']['marker_rate'] > 0
+    return (topics.markers_topic(scenario.plant),) if shown else ()
 
 
 def subscriber_counts(nodes: list[NodeSpec]) -> dict[str, int]:

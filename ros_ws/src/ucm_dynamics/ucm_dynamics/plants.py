@@ -105,6 +105,10 @@ class PlantSpec:
         ``plots(recording, directory) -> [Path]``: the plant's own PNG plots.
     exports : callable, optional
         ``exports(recording, stem) -> [Path]``: extra CSV files next to ``--csv``.
+    markers : callable, optional
+        ``markers(scenario, t, q, v, u) -> [ucm_dynamics.scene.Shape]``: the plant's 3-D
+        picture for ``/<plant>/markers`` (``u``: the force applied over the interval
+        ending at t).
     """
 
     name: str
@@ -121,10 +125,22 @@ class PlantSpec:
     summary_labels: tuple[tuple[str, str], ...] = ()
     plots: Callable[[Any, Path], list[Path]] | None = None
     exports: Callable[[Any, Path], list[Path]] | None = None
+    markers: Callable[..., list] | None = None
 
     def controller_for(self, data: Mapping) -> ControllerSpec | None:
         """The controller node of a resolved scenario mapping (None: uncontrolled)."""
         return self.controllers.get(data['control']['law'])
+
+
+def marker_frame(t: float, rate: float) -> int | None:
+    """The 3-D frame index of sim time `t` [s] at `rate` frames/s (None: no markers).
+
+    A sample at `t` publishes markers when its frame index is higher than the last one
+    published (frames at floor(t * rate)); the plant node and the embedded run share it.
+    """
+    if rate <= 0:
+        return None
+    return int(np.floor(t * rate + 1e-9))
 
 
 def names() -> tuple[str, ...]:

@@ -121,12 +121,22 @@ LOCKSTEP_CONTROL_QOS = lockstep_qos(CONTROL_QOS)
 LOCKSTEP_CLOCK_QOS = lockstep_qos(CLOCK_QOS)
 
 
+# Markers (the 3-D picture, a few per simulated second): reliable and shallow - a recording
+# should hold every frame, but a viewer that falls behind only needs the latest.
+MARKERS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
 _SUFFIX_QOS = {
     'state': STATE_QOS,
     'control': CONTROL_QOS,
     'wrench': WRENCH_QOS,
     'energy': DIAGNOSTIC_QOS,
     'constraint_error': DIAGNOSTIC_QOS,
+    'markers': MARKERS_QOS,
 }
 
 

@@ -11,6 +11,7 @@ topic                                          type
 ``[/ns]/<plant>/control``                      ``sensor_msgs/msg/JointState``
 ``[/ns]/<plant>/wrench``                       ``geometry_msgs/msg/WrenchStamped``
 ``[/ns]/<plant>/energy``                       ``sensor_msgs/msg/JointState``
+``[/ns]/<plant>/markers``                      ``visualization_msgs/msg/MarkerArray``
 ``[/ns]/<controller>/constraint_error``        ``sensor_msgs/msg/JointState``
 =============================================  ===================================
 """
@@ -24,6 +25,7 @@ CLOCK = '/clock'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 WRENCH_TYPE = 'geometry_msgs/msg/WrenchStamped'
+MARKERS_TYPE = 'visualization_msgs/msg/MarkerArray'
 
 # The last name component of a per-plant or per-controller topic -> its message type.
 SUFFIX_TYPES: dict[str, str] = {
@@ -32,6 +34,7 @@ SUFFIX_TYPES: dict[str, str] = {
     'wrench': WRENCH_TYPE,
     'energy': JOINT_STATE_TYPE,
     'constraint_error': JOINT_STATE_TYPE,
+    'markers': MARKERS_TYPE,
 }
 
 # Service that asks the recorder to finalise its file and exit (std_srvs/srv/Trigger).
@@ -85,6 +88,11 @@ def wrench_topic(plant: str, namespace: str = '') -> str:
 def energy_topic(plant: str, namespace: str = '') -> str:
     """Return ``[/ns]/<plant>/energy``: energies as a named JointState (see codecs)."""
     return _topic(plant, 'energy', namespace, 'plant')
+
+
+def markers_topic(plant: str, namespace: str = '') -> str:
+    """Return ``[/ns]/<plant>/markers``: the 3-D picture (MarkerArray, frame ``world``)."""
+    return _topic(plant, 'markers', namespace, 'plant')
 
 
 def constraint_error_topic(controller: str, namespace: str = '') -> str:

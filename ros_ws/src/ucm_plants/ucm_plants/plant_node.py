@@ -2,7 +2,8 @@
 
 A plant node is wiring only (DESIGN.md "Data flow of one run"): parameters -> `Scenario`
 (`ucm_nodes.params`, the plant's schema from `ucm_dynamics.plants`), ``/clock`` and
-``/<plant>/control`` in, ``/<plant>/state`` and ``/<plant>/energy`` out. One interval is
+``/<plant>/control`` in, ``/<plant>/state``, ``/<plant>/energy`` and, at ``run.marker_rate``
+frames per simulated second, ``/<plant>/markers`` (the 3-D picture) out. One interval is
 `ucm_dynamics.simulate.advance_held` (the function the embedded sampled-data run calls) and
 the energy message is the plant's registry view, so a lockstep run reproduces
 ``ucm run --mode embedded --control-period P`` bit for bit. Wrenches are the controller's.
@@ -34,9 +35,11 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
+from ucm_dynamics import plants
 from ucm_dynamics.simulate import advance_held
-from ucm_msgs_py import codecs, qos, topics
+from ucm_msgs_py import codecs, markers, qos, topics
 from ucm_nodes.gate import MatchGate
 from ucm_nodes.main import run_node
 from ucm_nodes.params import declare_scenario_parameters, declare_wait_matched, rebuild_scenario
@@ -92,7 +95,16 @@ class PlantNode(Node):
         self.energy_pub = self.create_publisher(
             JointState, topics.energy_topic(plant), qos.DIAGNOSTIC_QOS
         )
-        self.gate = MatchGate(self, [self.state_pub, self.energy_pub], wait_matched)
+        writers = [self.state_pub, self.energy_pub]
+        self.marker_rate = self.scenario.data['run']['marker_rate']
+        self.markers_pub = None
+        if self.scenario.spec.markers is not None and self.marker_rate > 0:
+            self.markers_pub = self.create_publisher(
+                MarkerArray, topics.markers_topic(plant), qos.MARKERS_QOS
+            )
+            writers.append(self.markers_pub)
+        self.last_frame = -1
+        self.gate = MatchGate(self, writers, wait_matched)
         self.create_subscription(Clock, topics.CLOCK, self._clock_callback, qos.LOCKSTEP_CLOCK_QOS)
         self.create_subscription(
             JointState, self.control_topic, self._control_callback, qos.LOCKSTEP_CONTROL_QOS
@@ -200,6 +212,13 @@ class PlantNode(Node):
         self.state_pub.publish(codecs.state_msg(self.names, self.q, self.v, self.applied, t))
         energies = self.scenario.spec.energies(self.scenario, t * 1e-9, self.q, self.v)
         self.energy_pub.publish(codecs.energy_msg(t, energies))
+        frame = plants.marker_frame(t * 1e-9, self.marker_rate)
+        if self.markers_pub is not None and frame > self.last_frame:
+            self.last_frame = frame
+            shapes = self.scenario.spec.markers(
+                self.scenario, t * 1e-9, self.q, self.v, self.applied
+            )
+            self.markers_pub.publish(markers.marker_array(shapes, t))
         if self.mode == 'lockstep' and not self.controlled:
             self._integrate_ahead()  # the force is zero: the next interval can start now
 

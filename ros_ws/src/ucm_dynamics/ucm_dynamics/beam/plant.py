@@ -22,6 +22,7 @@ from ucm_dynamics.scenarios import (
     reraise_as,
 )
 from ucm_dynamics.scenarios.schema import plant_schema
+from ucm_dynamics.scene import Shape
 
 # Material constants that a material does not use (they stay in the schema, unused).
 _UNUSED_CONSTANTS = {
@@ -67,6 +68,35 @@ def energies(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray) -> dict
     return diagnostics.energies(scenario.model, q, v)
 
 
+#: nodes whose cross-section frame (r_x, r_y, r_z) is drawn: root, middle, tip
+def _frame_nodes(n_nodes: int) -> list[int]:
+    return sorted({0, n_nodes // 2, n_nodes - 1})
+
+
+def nodal_vectors(model: BeamModel, q: np.ndarray) -> np.ndarray:
+    """The nodal vectors e, shape (n_nodes, P, 3): r then its gradients (spec §3)."""
+    ops = elements.nodal_operators(model.params.element)
+    return model.clamp.expand(q).reshape(-1, len(ops), 3)
+
+
+def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray):
+    """The centreline through the nodes (LINE_STRIP), the cross-section frames (r_x, r_y,
+    r_z) of the root, middle and tip nodes, and the tip target when the law has one."""
+    model = scenario.model
+    e = nodal_vectors(model, q)
+    ops = elements.nodal_operators(model.params.element)
+    blue = np.array([0.2, 0.5, 1.0, 1.0])
+    shapes = [Shape('line_strip', 'centreline', e[:, 0, :], blue, 0.004)]
+    nodes = _frame_nodes(e.shape[0])
+    frames = np.stack([e[nodes, ops.index(axis), :] for axis in 'xyz'], axis=1)
+    shapes.append(Shape('axes', 'sections', e[nodes, 0, :], blue, 0.02, frames))
+    target = getattr(scenario.law, 'target', None)
+    if callable(target):
+        point = np.atleast_2d(target(t))
+        shapes.append(Shape('spheres', 'target', point, np.array([1.0, 0.3, 0.1, 0.8]), 0.01))
+    return shapes
+
+
 def exports(rec, stem: Path) -> list[Path]:
     """``<stem>_tip.csv``: tip and mid-span centroid history."""
     path = stem.with_name(stem.name + '_tip.csv')
@@ -94,4 +124,5 @@ SPEC = PlantSpec(
     summary_labels=analysis.SUMMARY_LABELS,
     plots=analysis.plots,
     exports=exports,
+    markers=markers,
 )

@@ -25,6 +25,7 @@ from ucm_dynamics.scenarios import (
     reraise_as,
 )
 from ucm_dynamics.scenarios.schema import plant_schema
+from ucm_dynamics.scene import Shape, diverging_colors
 
 
 def _expand(name: str, value: Any, n: int) -> np.ndarray:
@@ -126,6 +127,30 @@ def wrenches(scenario: Scenario, u: np.ndarray):
     return scenario.actuated_names, forces, np.zeros_like(forces)
 
 
+#: spacing of the masses' rest positions along x in the 3-D picture [m]
+MARKER_SPACING = 2.0
+#: arrow length per newton of control force [m/N]
+MARKER_FORCE_SCALE = 0.05
+
+
+def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray):
+    """Spheres at x_i = 2 m * i + q_i (colour: velocity, blue < 0 < red), the actuated
+    masses ringed in yellow, the applied control force as arrows along x (0.05 m/N)."""
+    n = q.size
+    centres = np.zeros((n, 3))
+    centres[:, 0] = MARKER_SPACING * np.arange(1, n + 1) + q
+    shapes = [Shape('spheres', 'masses', centres, diverging_colors(v), 0.6)]
+    act = scenario.actuated
+    if act.size:
+        yellow = np.array([1.0, 0.85, 0.1, 0.5])
+        shapes.append(Shape('spheres', 'actuated', centres[act], yellow, 0.9))
+        arrows = np.zeros((act.size, 3))
+        arrows[:, 0] = MARKER_FORCE_SCALE * u[act]
+        tails = centres[act] + [0.0, 0.0, 0.6]
+        shapes.append(Shape('arrows', 'control_force', tails, yellow, 0.12, arrows))
+    return shapes
+
+
 def fast_simulator(scenario: Scenario, duration: float, record_period: float):
     """The compiled DOP853 lattice run (13x scipy's, same steps), or None if not covered."""
     from ucm_dynamics.lattice import compiled
@@ -159,4 +184,5 @@ SPEC = PlantSpec(
     metrics=analysis.metrics,
     summary_labels=analysis.SUMMARY_LABELS,
     plots=analysis.plots,
+    markers=markers,
 )

@@ -76,6 +76,15 @@ COMMON_FIELDS: tuple[Field, ...] = (
         's',
         0,
     ),
+    Field(
+        'run.marker_rate',
+        'float',
+        30.0,
+        '3-D frames (/<plant>/markers) per simulated second; 0 = none',
+        '1/s',
+        0,
+        strict=False,
+    ),
 )
 
 

@@ -1,0 +1,41 @@
+"""The 3-D views (`PlantSpec.markers`) and their MarkerArray form: geometry that follows the
+state, frames at the marker rate, stable namespaces and ids."""
+
+import numpy as np
+import pytest
+from visualization_msgs.msg import Marker
+
+from ucm_dynamics import plants, scenarios
+from ucm_msgs_py import markers
+
+
+def test_lattice_spheres_sit_at_rest_position_plus_displacement():
+    sc = scenarios.load('ex1_homogeneous')
+    u = np.zeros(sc.q0.size)
+    u[sc.actuated] = [10.0, -20.0]
+    shapes = {s.name: s for s in sc.spec.markers(sc, 0.0, sc.q0, sc.v0, u)}
+    x = shapes['masses'].points[:, 0]
+    assert np.allclose(x - 2.0 * np.arange(1, 102), sc.q0)
+    assert np.allclose(shapes['control_force'].vectors[:, 0], 0.05 * np.array([10.0, -20.0]))
+    array = markers.marker_array(list(shapes.values()), 123)
+    spheres = array.markers[0]
+    assert spheres.type == Marker.SPHERE_LIST and len(spheres.points) == 101
+    assert spheres.header.frame_id == 'world' and spheres.header.stamp.nanosec == 123
+
+
+def test_beam_centreline_is_the_nodes_and_the_root_frame_is_the_identity():
+    sc = scenarios.load('beam_8_verlet')
+    shapes = {s.name: s for s in sc.spec.markers(sc, 0.0, sc.q0, sc.v0, np.zeros(sc.q0.size))}
+    line = shapes['centreline'].points
+    assert np.allclose(line[:, 0], np.linspace(0.0, 0.35, 9)) and np.allclose(line[:, 1:], 0)
+    # undeformed: every cross-section frame (r_x, r_y, r_z) is the identity
+    assert np.allclose(shapes['sections'].vectors, np.eye(3))
+    array = markers.marker_array(list(shapes.values()), 0)
+    assert [m.type for m in array.markers][:1] == [Marker.LINE_STRIP]
+    ids = [(m.ns, m.id) for m in array.markers]
+    assert len(ids) == len(set(ids))  # a viewer replaces, never accumulates
+
+
+@pytest.mark.parametrize(('t', 'rate', 'frame'), [(0.0, 30, 0), (1 / 30, 30, 1), (0.5, 0, None)])
+def test_marker_frames(t, rate, frame):
+    assert plants.marker_frame(t, rate) == frame
