@@ -272,3 +272,17 @@ def test_beam_lockstep_run_is_its_own_plant_node_and_equals_embedded(tmp_path):
     channels = read_channels(ros_out)
     assert {'/beam/state', '/beam/energy', '/beam/markers', '/clock'} == set(channels)
     assert channels['/beam/markers'].type_name == 'visualization_msgs/msg/MarkerArray'
+
+
+def test_analyze_animates_and_draws_the_beam_shapes(tmp_path):
+    out = tmp_path / 'beam.mcap'
+    ucm('run', 'beam_5_locking', '--mode', 'embedded', '--duration', '0.05', '--out', str(out))
+    gif, plots = tmp_path / 'beam.gif', tmp_path / 'plots'
+    ucm('analyze', str(out), '--plots', str(plots), '--animate', str(gif))
+    from PIL import Image
+
+    with Image.open(gif) as image:
+        assert image.n_frames >= 20 and image.size[0] > 300
+    assert {p.name for p in plots.iterdir()} >= {'energy.png', 'tip.png', 'shapes.png'}
+    bad = ucm('analyze', str(out), '--animate', str(tmp_path / 'x.png'), check=False)
+    assert bad.returncode == 2 and bad.stderr.count('\n') == 1 and '.gif' in bad.stderr

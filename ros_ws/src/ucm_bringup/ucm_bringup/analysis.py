@@ -273,5 +273,50 @@ def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
     return written
 
 
+def animate(
+    rec: Recording, path: str | os.PathLike, *, seconds: float = 6.0, fps: int = 20
+) -> Path:
+    """A GIF of the plant's outline over time (matplotlib + pillow): the lattice's
+    displacement profile, the beam's deformed centreline; about `seconds` long."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    if path.suffix.lower() != '.gif':
+        raise ValueError(f'`--animate` must name a .gif file; got {path}')
+    if not path.parent.is_dir():
+        raise ValueError(f'`--animate` {path}: the directory {path.parent} does not exist')
+    outline = _spec(rec).outline
+    if outline is None:
+        raise ValueError(f'`--animate`: plant {rec.plant!r} has no outline to animate')
+    x_label, y_label, xs, ys = outline(rec)
+    frames = np.unique(np.linspace(0, rec.t.size - 1, max(2, int(seconds * fps))).astype(int))
+    fig, ax = plt.subplots(figsize=(7, 4))
+    pad = 0.05 * (max(np.ptp(ys), np.ptp(xs)) or 1.0)
+    ax.set_xlim(np.min(xs) - pad, np.max(xs) + pad)
+    ax.set_ylim(np.min(ys) - pad, np.max(ys) + pad)
+    if x_label.endswith('[m]') and y_label.endswith('[m]'):
+        ax.set_aspect('equal', adjustable='box')  # keep the limits: the whole path shows
+    ax.set_xlabel(x_label)
+    ax.set_ylabel(y_label)
+    ax.grid(alpha=0.3)
+    (line,) = ax.plot([], [], '.-', lw=1.5)
+    title = ax.set_title('')
+
+    def draw(i):
+        line.set_data(xs[i], ys[i])
+        title.set_text(f'{rec.title}: t = {rec.t[i]:.4g} s')
+        return line, title
+
+    tmp = path.with_name(path.stem + '.part.gif')
+    FuncAnimation(fig, draw, frames=frames, blit=False).save(tmp, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
 def summary_json(summary: dict) -> str:
     return json.dumps(summary, indent=2, sort_keys=True)

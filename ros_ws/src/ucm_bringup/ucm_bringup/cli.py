@@ -6,7 +6,7 @@ Subcommands::
     ucm show SCENARIO [--set k=v ...]         the fully resolved YAML, ready to edit
     ucm run SCENARIO [--mode embedded|lockstep|realtime] [--duration T] [--out RUN.mcap]
                      [--control-period P] [--single-process] [--set k=v ...]
-    ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE]
+    ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE] [--animate FILE.gif]
     ucm replay RUN.mcap [--rate R]
 
 Bad input ends with one line ``ucm: error: ...`` and exit code 2; a failed run exits 1.
@@ -154,6 +154,8 @@ def _cmd_analyze(args) -> int:
     if args.csv:
         for path in analysis.write_csv(rec, args.csv):
             print(f'[ucm] wrote {path}', file=sys.stderr)
+    if args.animate:
+        print(f'[ucm] wrote {analysis.animate(rec, args.animate)}', file=sys.stderr)
     return 0
 
 
@@ -193,6 +195,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar='FILE',
         help="export the states as CSV; energy, control, diagnostics and the plant's own "
         'histories go next to it (FILE_energy.csv, ...)',
+    )
+    analyze.add_argument(
+        '--animate', metavar='FILE.gif', help='a GIF of the plant over time (a few seconds)'
     )
     analyze.set_defaults(func=_cmd_analyze)
     replay = sub.add_parser('replay', help='republish a recording with /clock')

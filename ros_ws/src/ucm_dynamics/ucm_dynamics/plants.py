@@ -105,6 +105,9 @@ class PlantSpec:
         ``plots(recording, directory) -> [Path]``: the plant's own PNG plots.
     exports : callable, optional
         ``exports(recording, stem) -> [Path]``: extra CSV files next to ``--csv``.
+    outline : callable, optional
+        ``outline(recording) -> (x label, y label, X (k, m), Y (k, m))``: the curve per
+        sample that ``ucm analyze --animate`` draws (a displacement profile, a shape).
     markers : callable, optional
         ``markers(scenario, t, q, v, u) -> [ucm_dynamics.scene.Shape]``: the plant's 3-D
         picture for ``/<plant>/markers`` (``u``: the force applied over the interval
@@ -125,6 +128,7 @@ class PlantSpec:
     summary_labels: tuple[tuple[str, str], ...] = ()
     plots: Callable[[Any, Path], list[Path]] | None = None
     exports: Callable[[Any, Path], list[Path]] | None = None
+    outline: Callable[[Any], tuple] | None = None
     markers: Callable[..., list] | None = None
 
     def controller_for(self, data: Mapping) -> ControllerSpec | None:

@@ -124,5 +124,6 @@ SPEC = PlantSpec(
     summary_labels=analysis.SUMMARY_LABELS,
     plots=analysis.plots,
     exports=exports,
+    outline=analysis.outline,
     markers=markers,
 )

@@ -50,6 +50,12 @@ def metrics(rec: Recording) -> dict:
     }
 
 
+def outline(rec: Recording):
+    """The displacement profile q_i over the mass index for ``ucm analyze --animate``."""
+    index = np.broadcast_to(np.arange(1, rec.q.shape[1] + 1), rec.q.shape)
+    return 'mass', 'displacement q [m]', index, rec.q
+
+
 def plots(rec: Recording, directory: Path) -> list[Path]:
     """``spacetime.png``: displacement of every mass over time (colour: q [m])."""
     if rec.q.shape[1] < 2:

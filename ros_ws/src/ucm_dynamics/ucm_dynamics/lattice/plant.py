@@ -184,5 +184,6 @@ SPEC = PlantSpec(
     metrics=analysis.metrics,
     summary_labels=analysis.SUMMARY_LABELS,
     plots=analysis.plots,
+    outline=analysis.outline,
     markers=markers,
 )
