@@ -308,3 +308,30 @@ def test_mass_dimension_must_match():
         uk_force(np.ones((1, 3)), np.ones(1), np.ones(3), MassMatrix.from_diagonal(np.ones(2)))
     with pytest.raises(ValueError, match='`M`'):
         as_mass_matrix(np.eye(2), 3)
+
+
+def test_every_plant_mass_is_a_mass_operator_for_form_2():
+    """One protocol (n, solve) for the lattice's diagonal, the identity, a dense M and the
+    beam's banded reduced M: form 2 gives the same force with each as with the dense M."""
+    from ucm_dynamics.beam import BeamModel
+    from ucm_dynamics.fundamental import MassOperator
+
+    rng = np.random.default_rng(3)
+    beam = BeamModel.from_params(n_elements=3)
+    banded = beam.mass_solver
+    dense = banded.dense()
+    diagonal = rng.uniform(0.5, 2.0, 7)
+    cases = [
+        (MassMatrix.from_diagonal(diagonal), np.diag(diagonal)),
+        (MassMatrix.identity(5), np.eye(5)),
+        (banded, dense),
+    ]
+    for operator, matrix in cases:
+        assert isinstance(operator, MassOperator)
+        n = matrix.shape[0]
+        A, b, a = rng.normal(size=(3, n)), rng.normal(size=3), rng.normal(size=n)
+        X = rng.normal(size=(n, 4))
+        np.testing.assert_allclose(operator.solve(X), np.linalg.solve(matrix, X), rtol=1e-9)
+        got = uk_force_gram(A, b, a, operator).force
+        ref = uk_force(A, b, a, MassMatrix.from_dense(matrix)).force
+        np.testing.assert_allclose(got, ref, rtol=1e-8, atol=1e-10 * np.abs(ref).max())

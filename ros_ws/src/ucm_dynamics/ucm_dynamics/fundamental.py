@@ -24,6 +24,7 @@ The diagonal path never forms an ``n x n`` matrix.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -130,6 +131,11 @@ class MassMatrix:
             n=m.size, diagonal=m, _dense=None, _sqrt=root, _inv_sqrt=1.0 / root, _inv=1.0 / m
         )
 
+    @classmethod
+    def identity(cls, n: int) -> MassMatrix:
+        """The identity (the gyros' master-slave system, spec §3.3: M = I)."""
+        return cls.from_diagonal(np.ones(n), name='M')
+
     @property
     def is_diagonal(self) -> bool:
         """True when only the diagonal is stored."""
@@ -144,8 +150,10 @@ class MassMatrix:
         return self.diagonal * x if self.is_diagonal else self._dense @ x
 
     def solve(self, x: np.ndarray) -> np.ndarray:
-        """``M^-1 x`` for ``x`` of shape (n,)."""
-        return self._inv * x if self.is_diagonal else self._inv @ x
+        """``M^-1 x`` for ``x`` of shape (n,) or (n, k)."""
+        if not self.is_diagonal:
+            return self._inv @ x
+        return self._inv * x if np.ndim(x) == 1 else self._inv[:, None] * x
 
     def sqrt_matvec(self, x: np.ndarray) -> np.ndarray:
         """``M^(1/2) x`` for ``x`` of shape (n,)."""
@@ -162,6 +170,24 @@ class MassMatrix:
     def times_inv(self, A: np.ndarray) -> np.ndarray:
         """``A M^-1`` for ``A`` of shape (m, n)."""
         return A * self._inv if self.is_diagonal else A @ self._inv
+
+
+@runtime_checkable
+class MassOperator(Protocol):
+    """What the fundamental equation needs of a mass matrix: its size and ``M^-1 x``.
+
+    Every plant's M implements it, each factorised once: the lattice's diagonal and the
+    gyros' identity (`MassMatrix.from_diagonal`, `MassMatrix.identity`), a dense SPD matrix
+    (`MassMatrix.from_dense`) and the beam's banded reduced mass
+    (`ucm_dynamics.beam.boundary.MassSolver`). Form 2 (`uk_force_gram`) accepts any of
+    them; form 1 (`uk_force`) needs the symmetric root ``M^(1/2)``, a `MassMatrix`.
+    """
+
+    n: int
+
+    def solve(self, x: np.ndarray) -> np.ndarray:
+        """``M^-1 x`` for ``x`` of shape (n,) or (n, k)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -276,12 +302,17 @@ def _prepare(A, b, a, M, F, rcond, check):
     """Common front end: validated arrays, the factorised M and the acceleration a."""
     if check:
         A, b, a, F = _check_inputs(A, b, a, F, rcond)
-    mass = M if isinstance(M, MassMatrix) else as_mass_matrix(M, A.shape[1])
+    mass = M if _is_operator(M) else as_mass_matrix(M, A.shape[1])
     if check and mass.n != A.shape[1]:
         raise ValueError(f'`M` has dimension {mass.n}, `A` has n = {A.shape[1]} columns')
     if a is None:
         a = mass.solve(F)
     return A, b, a, mass
+
+
+def _is_operator(M) -> bool:
+    """A factorised mass (`MassMatrix` or any other `MassOperator`), not an array."""
+    return isinstance(M, MassMatrix) or (hasattr(M, 'solve') and hasattr(M, 'n'))
 
 
 def _result(A, b, a, mass, force, rank) -> UKResult:
@@ -343,6 +374,10 @@ def uk_force(
         On a bad shape, a non-finite entry, a non-SPD `M` or `N`, or a bad `rcond`.
     """
     A, b, a, mass = _prepare(A, b, a, M, F, rcond, check)
+    if not isinstance(mass, MassMatrix):
+        raise ValueError(
+            '`M` must be a MassMatrix for form 1 (it needs M^(1/2)); use uk_force_gram'
+        )
     y = b - A @ a
     if N is None:
         g, rank = pinv_solve(mass.times_inv_sqrt(A), y, rcond)
@@ -360,7 +395,7 @@ def uk_force_gram(
     A: np.ndarray,
     b: np.ndarray,
     a: np.ndarray | None = None,
-    M: np.ndarray | MassMatrix | None = None,
+    M: np.ndarray | MassOperator | None = None,
     *,
     F: np.ndarray | None = None,
     rcond: float | None = None,
@@ -393,7 +428,7 @@ def uk_force_gram(
     m = A.shape[0]
     if m == 0:
         return _result(A, b, a, mass, np.zeros(A.shape[1]), 0)
-    gram = mass.times_inv(A) @ A.T
+    gram = A @ mass.solve(A.T)  # A M^-1 A^T through the operator (M symmetric)
     w, V = np.linalg.eigh(0.5 * (gram + gram.T))
     if rcond is None:
         rcond = m * _EPS

@@ -143,18 +143,21 @@ class MassSolver:
 
     DENSE_LIMIT = 160
 
+    @property
+    def n(self) -> int:
+        """Dimension n_f (the `ucm_dynamics.fundamental.MassOperator` protocol)."""
+        return self.size
+
     def solve(self, rhs: np.ndarray) -> np.ndarray:
-        """x = M_f⁻¹ rhs for rhs of shape (n_f,)."""
+        """x = M_f⁻¹ rhs for rhs of shape (n_f,) or (n_f, k)."""
+        columns = rhs.shape[1:]
+        if self.kronecker:  # m_f acts on the node index, the same on x, y, z and columns
+            rhs = rhs.reshape(self.matrix.shape[0], -1)
         if self.inverse is not None:
-            if self.kronecker:
-                return (self.inverse @ rhs.reshape(-1, 3)).reshape(-1)
-            return self.inverse @ rhs
-        if self.kronecker:
-            x = scipy.linalg.cho_solve_banded(
-                (self.factor, False), rhs.reshape(-1, 3), check_finite=False
-            )
-            return x.reshape(-1)
-        return scipy.linalg.cho_solve_banded((self.factor, False), rhs, check_finite=False)
+            x = self.inverse @ rhs
+        else:
+            x = scipy.linalg.cho_solve_banded((self.factor, False), rhs, check_finite=False)
+        return x.reshape(self.size, *columns)
 
     def dense(self) -> np.ndarray:
         """M_f as a dense (n_f, n_f) matrix."""
