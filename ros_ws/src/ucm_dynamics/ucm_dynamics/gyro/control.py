@@ -162,7 +162,7 @@ class SyncLaw:
     def analytic_error(
         self, t: np.ndarray | float, e0: np.ndarray, e0_dot: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``(e(t), e'(t))`` of ``e'' + c e' + k e = 0`` from ``(e0, e0')`` (see `error_solution`)."""
+        """``(e(t), e'(t))`` of ``e'' + c e' + k e = 0`` from ``(e0, e0')`` (`error_solution`)."""
         return error_solution(t, e0, e0_dot, self.c, self.k)
 
 

@@ -1,4 +1,4 @@
-"""Torsional couplings between slave gyros (spec lattice_and_gyros.md §3.2, eq. 4.3-4.6, 4.16-4.19).
+"""Torsional couplings between slave gyros (spec lattice_and_gyros.md §3.2, eq. 4.3-4.19).
 
 Every coupling is a potential ``V(Δ)`` of the angle difference ``Δ = θ_j - θ_i`` (i < j)
 with force ``F(Δ) = V'(Δ)``:

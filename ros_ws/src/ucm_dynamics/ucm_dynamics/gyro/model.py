@@ -56,7 +56,7 @@ PARAMETER_NAMES = {
 SINGULAR_AT = {SLEEPING: 'θ = ±π', NON_SLEEPING: 'θ = 0 and θ = ±π'}
 
 
-class GyroSingularity(FloatingPointError):
+class GyroSingularity(FloatingPointError):  # noqa: N818 (the name the issue fixes)
     """A gyro reached a singularity of its equation of motion (one-line message).
 
     Attributes

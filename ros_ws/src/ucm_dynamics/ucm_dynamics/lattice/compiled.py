@@ -10,17 +10,11 @@ physics. This module compiles both:
 
       F_C = -α0 (H(q, q') - H*) C^T C M q'
 
-- :func:`simulate_energy_control_dop853`: the same Dormand–Prince 8(5,3) method as
-  :class:`scipy.integrate.DOP853` (Hairer's coefficients, read from scipy at import
-  time; the same error norm, step-size control and initial-step selection), with the
-  7th-order dense output at the record instants, exactly as
-  :func:`ucm_dynamics.integrators.integrate` drives scipy. The two paths take the same
-  steps up to round-off, so their results agree to the integrator tolerance.
-
-References
-----------
-E. Hairer, S. P. Nørsett, G. Wanner, *Solving Ordinary Differential Equations I:
-Nonstiff Problems*, 2nd ed., Springer 1993, §II.4 (initial step), §II.10 (DOP853).
+- :func:`simulate_energy_control_dop853`: that rhs in the shared compiled DOP853 of
+  :mod:`ucm_dynamics.compiled_dop853` (scipy's DOP853 step for step, with the 7th-order
+  dense output at the record instants, as :func:`ucm_dynamics.integrators.integrate`
+  drives scipy). The two paths take the same steps up to round-off, so their results
+  agree to the integrator tolerance.
 """
 
 from __future__ import annotations
@@ -30,34 +24,10 @@ import math
 
 from numba import njit
 import numpy as np
-from scipy.integrate._ivp import dop853_coefficients as _dop853
 
-from ucm_dynamics.integrators import record_times, validate_method
+from ucm_dynamics import compiled_dop853
 from ucm_dynamics.lattice.control import EnergyLaw
 from ucm_dynamics.lattice.model import Lattice
-
-# Hairer's DOP853 tableau, as scipy uses it: 12 stages plus the FSAL stage (row 12) and
-# three extra stages (rows 13-15) for the dense output.
-_N_STAGES = _dop853.N_STAGES
-_A = np.ascontiguousarray(_dop853.A, dtype=float)
-_B = np.ascontiguousarray(_dop853.B, dtype=float)
-_C = np.ascontiguousarray(_dop853.C, dtype=float)
-_E3 = np.ascontiguousarray(_dop853.E3, dtype=float)
-_E5 = np.ascontiguousarray(_dop853.E5, dtype=float)
-_D = np.ascontiguousarray(_dop853.D, dtype=float)
-_TABLEAU = (_A, _B, _C, _E3, _E5, _D)
-
-# scipy.integrate._ivp.rk constants
-_SAFETY = 0.9
-_MIN_FACTOR = 0.2
-_MAX_FACTOR = 10.0
-_ERROR_EXPONENT = -1.0 / 8.0  # -1 / (error estimator order 7 + 1)
-
-# kernel status codes
-_RUNNING, _FINISHED, _TOO_SMALL_STEP = 0, 1, -1
-# slots of the scalar state vector carried between kernel calls
-_T, _H_ABS, _T_OLD, _H_PREV, _NFEV, _NSTEPS, _STATUS, _HAS_DENSE = range(8)
-
 
 # ---------------------------------------------------------------------------------------
 # right-hand side
@@ -183,209 +153,13 @@ def closed_loop_rhs(lattice: Lattice, law: EnergyLaw | None, y: np.ndarray) -> n
     return dydt
 
 
-# ---------------------------------------------------------------------------------------
-# DOP853 (scipy.integrate._ivp.rk.DOP853, step for step)
-
-
 @njit(cache=True)
-def _rms(x):
-    return math.sqrt(np.sum(x * x) / x.size)
+def _rhs_t(params, t, y, dydt):
+    """:func:`_rhs` in the shared integrator's form ``rhs(params, t, y, dydt)`` (autonomous)."""
+    _rhs(params, y, dydt)
 
 
-@njit(cache=True)
-def _initial_step(params, t0, y0, f0, t_bound, rtol, atol):
-    """scipy's ``select_initial_step`` (Hairer §II.4) for order 7; one rhs evaluation."""
-    interval = abs(t_bound - t0)
-    scale = atol + np.abs(y0) * rtol
-    d0 = _rms(y0 / scale)
-    d1 = _rms(f0 / scale)
-    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
-    h0 = min(h0, interval)
-    y1 = y0 + h0 * f0
-    f1 = np.empty_like(y0)
-    _rhs(params, y1, f1)
-    d2 = _rms((f1 - f0) / scale) / h0
-    if d1 <= 1e-15 and d2 <= 1e-15:
-        h1 = max(1e-6, h0 * 1e-3)
-    else:
-        h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
-    return min(100.0 * h0, h1, interval)
-
-
-@njit(cache=True)
-def _combine(K, stages, row, out):
-    """``out = Σ_{j<stages} row_j K_j``, summed over j in order for every component.
-
-    The per-component order of the sums is that of a plain dot product; the loop over
-    components is innermost so it vectorises, and zero tableau entries are skipped
-    (adding ``0 K_j`` changes nothing).
-    """
-    out[:] = 0.0
-    for j in range(stages):
-        c = row[j]
-        if c != 0.0:
-            for k in range(out.size):
-                out[k] += K[j, k] * c
-
-
-@njit(cache=True)
-def _stage_state(K, stages, row, y, h, out):
-    """``out = y + h Σ_{j<stages} row_j K_j`` (``y + np.dot(K[:s].T, a[:s]) * h``)."""
-    _combine(K, stages, row, out)
-    for k in range(y.size):
-        out[k] = y[k] + out[k] * h
-
-
-@njit(cache=True)
-def _try_step(params, tableau, y, h, K, y_new, work, err5, err3, rtol, atol):
-    """One DOP853 attempt of step ``h`` from ``y`` with ``K[0] = f(t, y)``.
-
-    Fills ``K[1..12]`` (``K[12] = f(t + h, y_new)``), writes ``y_new`` and returns the
-    scaled error norm of scipy's ``DOP853._estimate_error_norm``.
-    """
-    # the lattice is autonomous: the stage times (C) are not needed
-    A, B, _, E3, E5, _ = tableau
-    for s in range(1, _N_STAGES):
-        _stage_state(K, s, A[s], y, h, work)
-        _rhs(params, work, K[s])
-    _stage_state(K, _N_STAGES, B, y, h, y_new)
-    _rhs(params, y_new, K[_N_STAGES])
-    _combine(K, _N_STAGES + 1, E5, err5)
-    _combine(K, _N_STAGES + 1, E3, err3)
-    err5_sq = 0.0
-    err3_sq = 0.0
-    for k in range(y.size):
-        scale = atol + max(abs(y[k]), abs(y_new[k])) * rtol
-        e5 = err5[k] / scale
-        e3 = err3[k] / scale
-        err5_sq += e5 * e5
-        err3_sq += e3 * e3
-    if err5_sq == 0.0 and err3_sq == 0.0:
-        return 0.0
-    return abs(h) * err5_sq / math.sqrt((err5_sq + 0.01 * err3_sq) * y.size)
-
-
-@njit(cache=True)
-def _prepare_dense(params, tableau, y_old, y, h, K, F, work):
-    """Three extra stages and the interpolant coefficients ``F`` (scipy's Dop853 dense)."""
-    A, _, _, _, _, D = tableau
-    for s in range(_N_STAGES + 1, K.shape[0]):
-        _stage_state(K, s, A[s], y_old, h, work)
-        _rhs(params, work, K[s])
-    for r in range(D.shape[0]):
-        _combine(K, K.shape[0], D[r], F[3 + r])
-    for k in range(y.size):
-        dy = y[k] - y_old[k]
-        F[0, k] = dy
-        F[1, k] = h * K[0, k] - dy
-        F[2, k] = 2.0 * dy - h * (K[_N_STAGES, k] + K[0, k])
-        for r in range(D.shape[0]):
-            F[3 + r, k] *= h
-
-
-@njit(cache=True)
-def _dense_at(t, t_old, t_new, y_old, F, out):
-    """Evaluate the 7th-order interpolant at ``t`` in ``[t_old, t_new]``."""
-    x = (t - t_old) / (t_new - t_old)
-    for k in range(y_old.size):
-        value = 0.0
-        for i in range(F.shape[0]):
-            value += F[F.shape[0] - 1 - i, k]
-            value *= x if i % 2 == 0 else 1.0 - x
-        out[k] = value + y_old[k]
-
-
-@njit(cache=True)
-def _start(params, t0, y0, t_bound, rtol, atol, y, f, scalars):
-    """Initial derivative and step (scipy's ``RungeKutta.__init__``): 2 rhs evaluations."""
-    y[:] = y0
-    _rhs(params, y, f)
-    scalars[_T] = t0
-    scalars[_H_ABS] = _initial_step(params, t0, y, f, t_bound, rtol, atol)
-    scalars[_NFEV] = 2.0
-    scalars[_NSTEPS] = 0.0
-    scalars[_STATUS] = _RUNNING
-    scalars[_HAS_DENSE] = 0.0
-
-
-@njit(cache=True)
-def _advance(
-    params, tableau, t_bound, rtol, atol, times, first, last, y, f, y_old, K, F, scalars, out
-):
-    """Step on until the record instants ``times[first:last]`` are written into ``out``.
-
-    The integrator state (``y``, ``f = f(t, y)``, the stages ``K`` and interpolant
-    ``y_old, F`` of the last step, and ``scalars``) carries over between calls, so a run
-    cut into chunks takes the same steps as one call. Returns the index of the first
-    instant not written: ``last`` on success, less if the step size fell below scipy's
-    minimum (status ``_TOO_SMALL_STEP``).
-    """
-    n_state = y.size
-    work = np.empty(n_state)
-    y_new = np.empty(n_state)
-    err5 = np.empty(n_state)
-    err3 = np.empty(n_state)
-    i = first
-    while i < last:
-        t = scalars[_T]
-        finished = scalars[_STATUS] == _FINISHED
-        if scalars[_HAS_DENSE] == 1.0 and (times[i] <= t or finished):
-            if times[i] == t:
-                out[i, :] = y
-            else:
-                _dense_at(times[i], scalars[_T_OLD], t, y_old, F, out[i])
-            i += 1
-            continue
-        if finished:
-            break
-        # --- one accepted step (scipy's RungeKutta._step_impl) ---
-        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
-        h_abs = scalars[_H_ABS]
-        if h_abs < min_step:
-            h_abs = min_step
-        rejected = False
-        while True:
-            if h_abs < min_step:
-                scalars[_STATUS] = _TOO_SMALL_STEP
-                return i
-            t_new = t + h_abs
-            if t_new - t_bound > 0:
-                t_new = t_bound
-            h = t_new - t
-            h_abs = abs(h)
-            K[0, :] = f
-            error_norm = _try_step(params, tableau, y, h, K, y_new, work, err5, err3, rtol, atol)
-            scalars[_NFEV] += _N_STAGES
-            if error_norm < 1.0:
-                if error_norm == 0.0:
-                    factor = _MAX_FACTOR
-                else:
-                    factor = min(_MAX_FACTOR, _SAFETY * error_norm**_ERROR_EXPONENT)
-                if rejected:
-                    factor = min(1.0, factor)
-                h_abs *= factor
-                break
-            factor = _SAFETY * error_norm**_ERROR_EXPONENT
-            # max(MIN_FACTOR, factor) as Python evaluates it (a NaN factor gives MIN_FACTOR)
-            h_abs *= factor if factor > _MIN_FACTOR else _MIN_FACTOR
-            rejected = True
-        y_old[:] = y
-        y[:] = y_new
-        f[:] = K[_N_STAGES]
-        scalars[_T_OLD] = t
-        scalars[_T] = t_new
-        scalars[_H_PREV] = h
-        scalars[_H_ABS] = h_abs
-        scalars[_NSTEPS] += 1.0
-        scalars[_HAS_DENSE] = 0.0
-        if t_new - t_bound >= 0:
-            scalars[_STATUS] = _FINISHED
-        if t_new >= times[i] or scalars[_STATUS] == _FINISHED:
-            # the interpolant only where a record instant falls in the step (3 rhs calls)
-            _prepare_dense(params, tableau, y_old, y, h, K, F, work)
-            scalars[_NFEV] += 3.0
-            scalars[_HAS_DENSE] = 1.0
-    return i
+_KERNELS = compiled_dop853.build(_rhs_t, name='lattice', sources=[__file__])
 
 
 # ---------------------------------------------------------------------------------------
@@ -440,13 +214,10 @@ def simulate_energy_control_dop853(
         Right-hand-side evaluations (as scipy counts them).
     """
     params = kernel_params(lattice, law)
-    validate_method('DOP853', None, rtol, atol)
     if not (math.isfinite(duration) and duration > 0):
         raise ValueError(f'`duration` must be positive [s]; got {duration}')
     if not (math.isfinite(record_period) and record_period > 0):
         raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
-    if int(chunk) < 1:
-        raise ValueError(f'`chunk` must be a positive number of record instants; got {chunk}')
     n = lattice.n
     q0 = np.asarray(q0, dtype=float).ravel()
     v0 = np.asarray(v0, dtype=float).ravel()
@@ -454,45 +225,18 @@ def simulate_energy_control_dop853(
         raise ValueError(f'`q0` and `v0` must have {n} values; got {q0.size} and {v0.size}')
     if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
         raise ValueError('`q0` and `v0` must be finite')
-    times = record_times(0.0, float(duration), float(record_period))
-    t_bound = float(duration)
-    out = np.empty((times.size, 2 * n))
-    y = np.empty(2 * n)
-    f = np.empty(2 * n)
-    y_old = np.empty(2 * n)
-    K = np.empty((_dop853.N_STAGES_EXTENDED, 2 * n))
-    F = np.empty((_dop853.INTERPOLATOR_POWER, 2 * n))
-    scalars = np.zeros(8)
-    _start(params, 0.0, np.concatenate((q0, v0)), t_bound, rtol, atol, y, f, scalars)
-    out[0] = y
-    done = 1
-    while done < times.size:
-        last = min(done + int(chunk), times.size)
-        done = _advance(
-            params,
-            _TABLEAU,
-            t_bound,
-            rtol,
-            atol,
-            times,
-            done,
-            last,
-            y,
-            f,
-            y_old,
-            K,
-            F,
-            scalars,
-            out,
-        )
-        if scalars[_STATUS] == _TOO_SMALL_STEP:
-            raise RuntimeError(
-                f'integration failed at t = {scalars[_T]:.6g} s: required step size is less '
-                'than spacing between numbers'
-            )
-        if progress is not None:
-            progress(float(times[done - 1]))
-    return times, out[:, :n].copy(), out[:, n:].copy(), int(scalars[_NFEV])
+    times, out, nfev = compiled_dop853.integrate(
+        _KERNELS,
+        params,
+        np.concatenate((q0, v0)),
+        (0.0, float(duration)),
+        rtol,
+        atol,
+        float(record_period),
+        progress,
+        chunk,
+    )
+    return times, out[:, :n].copy(), out[:, n:].copy(), nfev
 
 
 @njit(cache=True)

@@ -1,0 +1,472 @@
+"""A compiled DOP853 integrator for any plant with a numba right-hand side.
+
+scipy's DOP853 spends an embedded closed-loop run in per-step Python bookkeeping, not in
+the physics. This module compiles the whole step loop around a plant's numba rhs: the same
+Dormand–Prince 8(5,3) method as :class:`scipy.integrate.DOP853` (Hairer's coefficients,
+read from scipy at import time; the same stage times, error norm, step-size control and
+initial-step selection), with the 7th-order dense output at the record instants, exactly
+as :func:`ucm_dynamics.integrators.integrate` drives scipy. The two paths take the same
+steps up to round-off.
+
+A plant supplies two numba functions and gets its own compiled kernels from `build`:
+
+- ``rhs(params, t, y, dydt)``: write ``y' = f(t, y)`` into ``dydt``; ``params`` is any
+  tuple of arrays and scalars numba can type;
+- ``guard(params, t, y) -> int`` (optional): called on every accepted state; a value
+  ``>= 0`` stops the run and is reported by `GuardTrippedError` (e.g. the index of a gyro
+  that reached a singularity); ``-1`` means the state is fine.
+
+How the kernels are specialised and cached: numba cannot cache a kernel that receives
+the rhs as an argument (the dispatcher's type differs in every process), and a 19 s
+compile per process is not acceptable. `build` therefore copies the template functions
+below with their own globals (``_plant_rhs``, ``_plant_guard`` and the other kernels)
+and compiles the copies with ``cache=True``. The cache entry of a copy is named after
+the plant and a digest of this file and the plant's source files, so editing either
+recompiles instead of loading a stale kernel (numba itself only checks the file of the
+cached function).
+
+References
+----------
+E. Hairer, S. P. Nørsett, G. Wanner, *Solving Ordinary Differential Equations I:
+Nonstiff Problems*, 2nd ed., Springer 1993, §II.4 (initial step), §II.10 (DOP853).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+import hashlib
+import math
+from pathlib import Path
+import types
+from typing import NamedTuple
+
+from numba import njit
+import numpy as np
+from scipy.integrate._ivp import dop853_coefficients as _dop853
+
+from ucm_dynamics.integrators import record_times, validate_method
+
+# Hairer's DOP853 tableau, as scipy uses it: 12 stages plus the FSAL stage (row 12) and
+# three extra stages (rows 13-15) for the dense output; C holds all 16 stage times.
+N_STAGES = _dop853.N_STAGES
+N_STAGES_EXTENDED = _dop853.N_STAGES_EXTENDED
+INTERPOLATOR_POWER = _dop853.INTERPOLATOR_POWER
+_A = np.ascontiguousarray(_dop853.A, dtype=float)
+_B = np.ascontiguousarray(_dop853.B, dtype=float)
+_C = np.ascontiguousarray(_dop853.C, dtype=float)
+_E3 = np.ascontiguousarray(_dop853.E3, dtype=float)
+_E5 = np.ascontiguousarray(_dop853.E5, dtype=float)
+_D = np.ascontiguousarray(_dop853.D, dtype=float)
+TABLEAU = (_A, _B, _C, _E3, _E5, _D)
+_N_STAGES = N_STAGES
+
+# scipy.integrate._ivp.rk constants
+_SAFETY = 0.9
+_MIN_FACTOR = 0.2
+_MAX_FACTOR = 10.0
+_ERROR_EXPONENT = -1.0 / 8.0  # -1 / (error estimator order 7 + 1)
+
+# kernel status codes
+RUNNING, FINISHED, TOO_SMALL_STEP, GUARD_TRIPPED = 0, 1, -1, -2
+# slots of the scalar state vector carried between kernel calls
+_T, _H_ABS, _T_OLD, _H_PREV, _NFEV, _NSTEPS, _STATUS, _HAS_DENSE, _GUARD = range(9)
+N_SCALARS = 9
+
+
+class GuardTrippedError(RuntimeError):
+    """The plant's guard refused an accepted state.
+
+    Attributes
+    ----------
+    code : int
+        What the guard returned (>= 0).
+    t : float
+        Time of the refused state [s].
+    y : ndarray
+        The refused state.
+    """
+
+    def __init__(self, code: int, t: float, y: np.ndarray):
+        self.code, self.t, self.y = int(code), float(t), np.array(y)
+        super().__init__(f'the state guard refused the state at t = {t:.9g} s (code {code})')
+
+
+# ---------------------------------------------------------------------------------------
+# helpers that do not call the plant (compiled once, shared by every plant)
+
+
+@njit(cache=True)
+def _rms(x):
+    return math.sqrt(np.sum(x * x) / x.size)
+
+
+@njit(cache=True)
+def _combine(K, stages, row, out):
+    """``out = Σ_{j<stages} row_j K_j``, summed over j in order for every component.
+
+    The per-component order of the sums is that of a plain dot product; the loop over
+    components is innermost so it vectorises, and zero tableau entries are skipped
+    (adding ``0 K_j`` changes nothing).
+    """
+    out[:] = 0.0
+    for j in range(stages):
+        c = row[j]
+        if c != 0.0:
+            for k in range(out.size):
+                out[k] += K[j, k] * c
+
+
+@njit(cache=True)
+def _stage_state(K, stages, row, y, h, out):
+    """``out = y + h Σ_{j<stages} row_j K_j`` (``y + np.dot(K[:s].T, a[:s]) * h``)."""
+    _combine(K, stages, row, out)
+    for k in range(y.size):
+        out[k] = y[k] + out[k] * h
+
+
+@njit(cache=True)
+def _dense_at(t, t_old, t_new, y_old, F, out):
+    """Evaluate the 7th-order interpolant at ``t`` in ``[t_old, t_new]``."""
+    x = (t - t_old) / (t_new - t_old)
+    for k in range(y_old.size):
+        value = 0.0
+        for i in range(F.shape[0]):
+            value += F[F.shape[0] - 1 - i, k]
+            value *= x if i % 2 == 0 else 1.0 - x
+        out[k] = value + y_old[k]
+
+
+@njit(cache=True)
+def no_guard(params, t, y):
+    """The default guard: every state is fine."""
+    return -1
+
+
+# ---------------------------------------------------------------------------------------
+# templates: copied per plant by `build`, with `_plant_rhs` and `_plant_guard` bound
+
+
+def _plant_rhs(params, t, y, dydt):  # pragma: no cover - replaced in every copy
+    raise NotImplementedError('bound per plant by build()')
+
+
+def _plant_guard(params, t, y):  # pragma: no cover - replaced in every copy
+    raise NotImplementedError('bound per plant by build()')
+
+
+def _initial_step(params, t0, y0, f0, t_bound, rtol, atol):
+    """scipy's ``select_initial_step`` (Hairer §II.4) for order 7; one rhs evaluation."""
+    interval = abs(t_bound - t0)
+    scale = atol + np.abs(y0) * rtol
+    d0 = _rms(y0 / scale)
+    d1 = _rms(f0 / scale)
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, interval)
+    y1 = y0 + h0 * f0
+    f1 = np.empty_like(y0)
+    _plant_rhs(params, t0 + h0, y1, f1)
+    d2 = _rms((f1 - f0) / scale) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+    return min(100.0 * h0, h1, interval)
+
+
+def _try_step(params, tableau, t, y, h, K, y_new, work, err5, err3, rtol, atol):
+    """One DOP853 attempt of step ``h`` from ``(t, y)`` with ``K[0] = f(t, y)``.
+
+    Fills ``K[1..12]`` (``K[12] = f(t + h, y_new)``), writes ``y_new`` and returns the
+    scaled error norm of scipy's ``DOP853._estimate_error_norm``.
+    """
+    A, B, C, E3, E5, _ = tableau
+    for s in range(1, _N_STAGES):
+        _stage_state(K, s, A[s], y, h, work)
+        _plant_rhs(params, t + C[s] * h, work, K[s])
+    _stage_state(K, _N_STAGES, B, y, h, y_new)
+    _plant_rhs(params, t + h, y_new, K[_N_STAGES])
+    _combine(K, _N_STAGES + 1, E5, err5)
+    _combine(K, _N_STAGES + 1, E3, err3)
+    err5_sq = 0.0
+    err3_sq = 0.0
+    for k in range(y.size):
+        scale = atol + max(abs(y[k]), abs(y_new[k])) * rtol
+        e5 = err5[k] / scale
+        e3 = err3[k] / scale
+        err5_sq += e5 * e5
+        err3_sq += e3 * e3
+    if err5_sq == 0.0 and err3_sq == 0.0:
+        return 0.0
+    return abs(h) * err5_sq / math.sqrt((err5_sq + 0.01 * err3_sq) * y.size)
+
+
+def _prepare_dense(params, tableau, t_old, y_old, y, h, K, F, work):
+    """Three extra stages and the interpolant coefficients ``F`` (scipy's Dop853 dense)."""
+    A, _, C, _, _, D = tableau
+    for s in range(_N_STAGES + 1, K.shape[0]):
+        _stage_state(K, s, A[s], y_old, h, work)
+        _plant_rhs(params, t_old + C[s] * h, work, K[s])
+    for r in range(D.shape[0]):
+        _combine(K, K.shape[0], D[r], F[3 + r])
+    for k in range(y.size):
+        dy = y[k] - y_old[k]
+        F[0, k] = dy
+        F[1, k] = h * K[0, k] - dy
+        F[2, k] = 2.0 * dy - h * (K[_N_STAGES, k] + K[0, k])
+        for r in range(D.shape[0]):
+            F[3 + r, k] *= h
+
+
+def _start(params, t0, y0, t_bound, rtol, atol, y, f, scalars):
+    """Initial derivative and step (scipy's ``RungeKutta.__init__``): 2 rhs evaluations."""
+    y[:] = y0
+    _plant_rhs(params, t0, y, f)
+    scalars[_T] = t0
+    scalars[_H_ABS] = _initial_step(params, t0, y, f, t_bound, rtol, atol)
+    scalars[_NFEV] = 2.0
+    scalars[_NSTEPS] = 0.0
+    scalars[_STATUS] = RUNNING
+    scalars[_HAS_DENSE] = 0.0
+    scalars[_GUARD] = -1.0
+
+
+def _advance(
+    params, tableau, t_bound, rtol, atol, times, first, last, y, f, y_old, K, F, scalars, out
+):
+    """Step on until the record instants ``times[first:last]`` are written into ``out``.
+
+    The integrator state (``y``, ``f = f(t, y)``, the stages ``K`` and interpolant
+    ``y_old, F`` of the last step, and ``scalars``) carries over between calls, so a run
+    cut into chunks takes the same steps as one call. Returns the index of the first
+    instant not written: ``last`` on success, less if the step size fell below scipy's
+    minimum (status ``TOO_SMALL_STEP``) or the guard refused an accepted state (status
+    ``GUARD_TRIPPED``, the guard's code in ``scalars[_GUARD]``, ``y`` the refused state).
+    """
+    n_state = y.size
+    work = np.empty(n_state)
+    y_new = np.empty(n_state)
+    err5 = np.empty(n_state)
+    err3 = np.empty(n_state)
+    i = first
+    while i < last:
+        t = scalars[_T]
+        finished = scalars[_STATUS] == FINISHED
+        if scalars[_HAS_DENSE] == 1.0 and (times[i] <= t or finished):
+            if times[i] == t:
+                out[i, :] = y
+            else:
+                _dense_at(times[i], scalars[_T_OLD], t, y_old, F, out[i])
+            i += 1
+            continue
+        if finished:
+            break
+        # --- one accepted step (scipy's RungeKutta._step_impl) ---
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+        h_abs = scalars[_H_ABS]
+        if h_abs < min_step:
+            h_abs = min_step
+        rejected = False
+        while True:
+            if h_abs < min_step:
+                scalars[_STATUS] = TOO_SMALL_STEP
+                return i
+            t_new = t + h_abs
+            if t_new - t_bound > 0:
+                t_new = t_bound
+            h = t_new - t
+            h_abs = abs(h)
+            K[0, :] = f
+            error_norm = _try_step(
+                params, tableau, t, y, h, K, y_new, work, err5, err3, rtol, atol
+            )
+            scalars[_NFEV] += _N_STAGES
+            if error_norm < 1.0:
+                if error_norm == 0.0:
+                    factor = _MAX_FACTOR
+                else:
+                    factor = min(_MAX_FACTOR, _SAFETY * error_norm**_ERROR_EXPONENT)
+                if rejected:
+                    factor = min(1.0, factor)
+                h_abs *= factor
+                break
+            factor = _SAFETY * error_norm**_ERROR_EXPONENT
+            # max(MIN_FACTOR, factor) as Python evaluates it (a NaN factor gives MIN_FACTOR)
+            h_abs *= factor if factor > _MIN_FACTOR else _MIN_FACTOR
+            rejected = True
+        y_old[:] = y
+        y[:] = y_new
+        f[:] = K[_N_STAGES]
+        scalars[_T_OLD] = t
+        scalars[_T] = t_new
+        scalars[_H_PREV] = h
+        scalars[_H_ABS] = h_abs
+        scalars[_NSTEPS] += 1.0
+        scalars[_HAS_DENSE] = 0.0
+        code = _plant_guard(params, t_new, y)
+        if code >= 0:
+            scalars[_GUARD] = code
+            scalars[_STATUS] = GUARD_TRIPPED
+            return i
+        if t_new - t_bound >= 0:
+            scalars[_STATUS] = FINISHED
+        if t_new >= times[i] or scalars[_STATUS] == FINISHED:
+            # the interpolant only where a record instant falls in the step (3 rhs calls)
+            _prepare_dense(params, tableau, scalars[_T_OLD], y_old, y, h, K, F, work)
+            scalars[_NFEV] += 3.0
+            scalars[_HAS_DENSE] = 1.0
+    return i
+
+
+_TEMPLATES = (_initial_step, _try_step, _prepare_dense, _start, _advance)
+
+
+class Kernels(NamedTuple):
+    """A plant's compiled DOP853: ``start`` and ``advance`` (see the templates)."""
+
+    name: str
+    rhs: Callable
+    guard: Callable
+    start: Callable
+    advance: Callable
+
+
+def _digest(sources: Sequence[str | Path]) -> str:
+    """sha256 of this file and the plant's source files (or of their names if unreadable)."""
+    hasher = hashlib.sha256()
+    for path in (__file__, *sources):
+        try:
+            hasher.update(Path(path).read_bytes())
+        except OSError:
+            hasher.update(str(path).encode())
+    return hasher.hexdigest()[:16]
+
+
+def build(
+    rhs: Callable, guard: Callable | None = None, *, name: str, sources: Sequence[str | Path]
+) -> Kernels:
+    """Compile (or load from numba's cache) DOP853 kernels around a plant's rhs.
+
+    Parameters
+    ----------
+    rhs : numba dispatcher ``rhs(params, t, y, dydt)``
+        The plant's right-hand side (``@njit``; ``cache=True`` recommended).
+    guard : numba dispatcher ``guard(params, t, y) -> int``, optional
+        Checked on every accepted state (default: none).
+    name : str
+        Plant name (an identifier), part of the cache key.
+    sources : sequence of paths
+        The files that define `rhs` and `guard`; their content is part of the cache key.
+
+    Returns
+    -------
+    Kernels
+    """
+    if not name.isidentifier():
+        raise ValueError(f'`name` must be an identifier; got {name!r}')
+    key = f'{name}_{_digest(sources)}'
+    namespace = dict(globals())
+    namespace['_plant_rhs'] = rhs
+    namespace['_plant_guard'] = guard if guard is not None else no_guard
+    compiled = {}
+    for template in _TEMPLATES:
+        copy = types.FunctionType(
+            template.__code__, namespace, template.__name__, template.__defaults__
+        )
+        copy.__qualname__ = f'{key}.{template.__name__}'
+        copy.__module__ = __name__
+        copy.__doc__ = template.__doc__
+        jitted = njit(cache=True)(copy)
+        namespace[template.__name__] = jitted
+        compiled[template.__name__] = jitted
+    return Kernels(name, rhs, namespace['_plant_guard'], compiled['_start'], compiled['_advance'])
+
+
+def integrate(
+    kernels: Kernels,
+    params: tuple,
+    y0: np.ndarray,
+    t_span: tuple[float, float],
+    rtol: float,
+    atol: float,
+    record_period: float | None,
+    progress: Callable[[float], None] | None = None,
+    chunk: int = 2000,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Integrate ``y' = rhs(params, t, y)`` with the compiled DOP853.
+
+    Takes the steps scipy's DOP853 takes (to round-off) and samples the 7th-order dense
+    output at ``record_times(t0, t1, record_period)``, like `integrators.integrate`.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        From `build`.
+    params : tuple
+        The plant's parameters as its rhs reads them.
+    y0 : ndarray, shape (m,)
+        Initial state, finite.
+    t_span : (float, float)
+        Start and end time [s], ``t1 > t0``.
+    rtol, atol : float
+        DOP853 tolerances.
+    record_period : float or None
+        Sampling period [s] (None: only the two ends).
+    progress : callable ``progress(t)``, optional
+        Called with the sim time [s] after every ``chunk`` record instants.
+    chunk : int
+        Record instants per compiled call (only matters for ``progress``).
+
+    Returns
+    -------
+    t : ndarray, shape (k,)
+        Record instants [s].
+    y : ndarray, shape (k, m)
+        States at ``t``.
+    nfev : int
+        Right-hand-side evaluations (as scipy counts them).
+
+    Raises
+    ------
+    GuardTrippedError
+        The guard refused an accepted state.
+    RuntimeError
+        The step size fell below the spacing of floating-point numbers.
+    """
+    validate_method('DOP853', None, rtol, atol)
+    t0, t1 = float(t_span[0]), float(t_span[1])
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise ValueError(f'`duration` must be positive [s]; got {t1 - t0}')
+    if record_period is not None and not (math.isfinite(record_period) and record_period > 0):
+        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
+    if int(chunk) < 1:
+        raise ValueError(f'`chunk` must be a positive number of record instants; got {chunk}')
+    y0 = np.ascontiguousarray(y0, dtype=float).ravel()
+    if not np.all(np.isfinite(y0)):
+        raise ValueError('`y0` must be finite')
+    m = y0.size
+    times = record_times(t0, t1, None if record_period is None else float(record_period))
+    out = np.empty((times.size, m))
+    y = np.empty(m)
+    f = np.empty(m)
+    y_old = np.empty(m)
+    K = np.empty((N_STAGES_EXTENDED, m))
+    F = np.empty((INTERPOLATOR_POWER, m))
+    scalars = np.zeros(N_SCALARS)
+    kernels.start(params, t0, y0, t1, rtol, atol, y, f, scalars)
+    out[0] = y
+    done = 1
+    while done < times.size:
+        last = min(done + int(chunk), times.size)
+        done = kernels.advance(
+            params, TABLEAU, t1, rtol, atol, times, done, last, y, f, y_old, K, F, scalars, out
+        )
+        if scalars[_STATUS] == GUARD_TRIPPED:
+            raise GuardTrippedError(int(scalars[_GUARD]), scalars[_T], y)
+        if scalars[_STATUS] == TOO_SMALL_STEP:
+            raise RuntimeError(
+                f'integration failed at t = {scalars[_T]:.6g} s: required step size is less '
+                'than spacing between numbers'
+            )
+        if progress is not None:
+            progress(float(times[done - 1]))
+    return times, out, int(scalars[_NFEV])
