@@ -1,6 +1,12 @@
 """Coupled gyroscopes: master-slave synchronisation (spec lattice_and_gyros.md §3)."""
 
-from ucm_dynamics.gyro.control import NoControl, SyncLaw, error_solution, tracking_matrix
+from ucm_dynamics.gyro.control import (
+    ClosedLoop,
+    NoControl,
+    SyncLaw,
+    error_solution,
+    tracking_matrix,
+)
 from ucm_dynamics.gyro.coupling import TYPES as COUPLING_TYPES
 from ucm_dynamics.gyro.coupling import Bond, Coupling
 from ucm_dynamics.gyro.model import (
@@ -22,6 +28,7 @@ __all__ = [
     'PARAMETER_NAMES',
     'SLEEPING',
     'Bond',
+    'ClosedLoop',
     'Coupling',
     'GyroGroup',
     'GyroSingularity',

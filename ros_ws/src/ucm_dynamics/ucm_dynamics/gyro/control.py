@@ -212,6 +212,25 @@ def error_solution(
     return e, e_dot
 
 
+@dataclass(frozen=True, eq=False)
+class ClosedLoop:
+    """The synchronised system ``q'' = a + F_c`` as a model: ``accel`` and ``jacobian``.
+
+    For :func:`ucm_dynamics.lyapunov.spectrum`: its spectrum is the master's plus
+    ``Re(-c/2 ± sqrt(c^2/4 - k))`` twice per slave (-0.5 for c = 1, k = 2).
+    """
+
+    law: SyncLaw
+
+    def accel(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.law.system.accel(t, q, v, self.law(t, q, v))
+
+    def jacobian(
+        self, t: float, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.law.closed_loop_jacobian(t, q, v)
+
+
 @dataclass(frozen=True)
 class NoControl:
     """The uncontrolled system: ``u = 0`` (``control.law: none``)."""

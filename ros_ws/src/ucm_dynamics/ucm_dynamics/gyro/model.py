@@ -445,6 +445,26 @@ class GyroGroup:
             generalized = generalized + u
         return float(np.sum(gyros.inertia * v * generalized))
 
+    def guard(self, q0: np.ndarray) -> SingularityGuard:
+        """The open θ interval each gyro started in, as a trajectory check (spec §3.1).
+
+        Sleeping: ``(-π, π)``; non-sleeping: ``(0, π)`` or ``(-π, 0)`` by the sign of θ0.
+        """
+        q0 = np.asarray(q0, dtype=float)
+        if self.gyros.form == SLEEPING:
+            lo, hi = np.full(self.n, -math.pi), np.full(self.n, math.pi)
+        else:
+            positive = q0 > 0
+            lo = np.where(positive, 0.0, -math.pi)
+            hi = np.where(positive, math.pi, 0.0)
+        return SingularityGuard(lo, hi, self.names, self.gyros.form)
+
+    def compiled_variational(self, q0: np.ndarray) -> tuple:
+        """Compiled variational system for :func:`ucm_dynamics.lyapunov.spectrum`."""
+        from ucm_dynamics.gyro.compiled import variational_kernels
+
+        return variational_kernels(self, q0)
+
     def divergence(self, t: float, q: np.ndarray, v: np.ndarray) -> float:
         """Divergence of the uncontrolled flow ``-Σ (c_i + 3 e_i θ_i'^2)`` [1/s] (spec §3.7)."""
         return float(-np.sum(self.gyros.c + 3.0 * self.gyros.e * v * v))
@@ -634,14 +654,11 @@ class GyroSystem:
 
     def guard(self, q0: np.ndarray) -> SingularityGuard:
         """The open θ interval each gyro started in, as a trajectory check (spec §3.1)."""
-        q0 = np.asarray(q0, dtype=float)
-        if self.form == SLEEPING:
-            lo, hi = np.full(self.n, -math.pi), np.full(self.n, math.pi)
-        else:
-            positive = q0 > 0
-            lo = np.where(positive, 0.0, -math.pi)
-            hi = np.where(positive, math.pi, 0.0)
-        return SingularityGuard(lo, hi, self.names, self.form)
+        return self.group.guard(q0)
+
+    def compiled_variational(self, q0: np.ndarray) -> tuple:
+        """Compiled variational system of the uncontrolled system (`ucm_dynamics.lyapunov`)."""
+        return self.group.compiled_variational(q0)
 
 
 @dataclass(frozen=True, eq=False)
