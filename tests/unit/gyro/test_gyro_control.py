@@ -1,9 +1,9 @@
 """Synchronisation (spec §3.4-3.5): closed form == general UK solver, A^2 = I, zero control
 for identical gyros, and the error obeys e'' + c e' + k e = 0 exactly (analytic oracle)."""
 
+from gyro_helpers import finite_difference_jacobian, random_system
 import numpy as np
 import pytest
-from test_gyro_model import finite_difference_jacobian, random_system
 
 from ucm_dynamics.gyro import Coupling, Gyros, GyroSystem, SyncLaw, error_solution
 from ucm_dynamics.integrators import integrate

@@ -3,56 +3,14 @@ Jacobian, the energy-like function, singularity reporting and parameter validati
 
 import math
 
+from gyro_helpers import finite_difference_jacobian, random_gyros, random_system
 import numpy as np
 import pytest
 
-from ucm_dynamics.gyro import (
-    Coupling,
-    Gyros,
-    GyroSingularity,
-    GyroSystem,
-)
+from ucm_dynamics.gyro import Coupling, Gyros, GyroSingularity, GyroSystem
 from ucm_dynamics.integrators import integrate
 
 EPS = np.finfo(float).eps
-
-
-def random_gyros(rng, form, count, *, damped=True):
-    rows = []
-    for _ in range(count):
-        alpha = rng.uniform(0.8, 3.0) if form == 'non_sleeping' else rng.uniform(5, 11)
-        c, e, f = (rng.uniform(0.3, 0.6), rng.uniform(0.01, 0.05), rng.uniform(30, 40))
-        if not damped:
-            c = e = f = 0.0
-        row = [alpha, rng.uniform(0.5, 1.5), c, e, f, rng.uniform(1.8, 3.0)]
-        row += [rng.uniform(0.5, 2.0)] if form == 'sleeping' else list(rng.uniform(1.4, 2.6, 2))
-        rows.append(row)
-    return Gyros.from_sets(form, rows)
-
-
-def mixed_coupling(n):
-    """An incidence coupling using all four laws on n >= 4 gyros."""
-    gamma = np.zeros((n, n), dtype=int)
-    pairs = [(0, 1, 1), (0, 3, 2), (1, 2, 3), (2, 3, 4), (1, n - 1, 1)]
-    for i, j, label in pairs:
-        gamma[i, j] = gamma[j, i] = label
-    return Coupling.from_incidence(
-        gamma.tolist(),
-        ['toda', 'linear', 'sine', 'linear_cubic'],
-        [[1.5, 0.3], [0.5], [2.0], [0.8, 0.4]],
-        n,
-    )
-
-
-def random_system(seed, form, n_slaves=4, *, damped=True):
-    rng = np.random.default_rng(seed)
-    master = random_gyros(rng, form, 1, damped=damped)
-    slaves = random_gyros(rng, form, n_slaves, damped=damped)
-    system = GyroSystem(master, slaves, mixed_coupling(n_slaves))
-    low, high = (-1.4, 1.4) if form == 'sleeping' else (0.3, 2.8)
-    q = rng.uniform(low, high, system.n)
-    v = rng.uniform(-2, 2, system.n)
-    return system, q, v, rng
 
 
 def test_sleeping_term_equals_the_thesis_form_and_is_smooth_at_zero():
@@ -97,19 +55,6 @@ def test_system_with_odd_couplings_is_odd():
     q = rng.uniform(-1.4, 1.4, 5)
     v = rng.uniform(-2, 2, 5)
     np.testing.assert_allclose(system.accel(3.1, -q, -v), -system.accel(3.1, q, v), rtol=1e-15)
-
-
-def finite_difference_jacobian(accel, t, q, v, h=1e-6):
-    n = q.size
-    dq = np.empty((n, n))
-    dv = np.empty((n, n))
-    for k in range(n):
-        step = np.zeros(n)
-        step[k] = h
-        dq[:, k] = (accel(t, q + step, v) - accel(t, q - step, v)) / (2 * h)
-        dv[:, k] = (accel(t, q, v + step) - accel(t, q, v - step)) / (2 * h)
-    dt = (accel(t + h, q, v) - accel(t - h, q, v)) / (2 * h)
-    return dq, dv, dt
 
 
 @pytest.mark.parametrize('form', ['sleeping', 'non_sleeping'])
