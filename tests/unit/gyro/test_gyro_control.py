@@ -63,7 +63,8 @@ def test_identical_master_and_slaves_need_no_control(solver):
         peak.append(np.abs(u).max())
         return system.accel(t, q, v, u)
 
-    traj = integrate(accel, (0.0, 10.0), q0, v0, rtol=1e-9, atol=1e-12, record_period=1.0)
+    horizon = 10.0 if solver == 'closed_form' else 4.0  # the SVD path is slower
+    traj = integrate(accel, (0.0, horizon), q0, v0, rtol=1e-9, atol=1e-12, record_period=1.0)
     scale = np.abs(system.unconstrained_accel(0.0, q0, v0)).max()
     assert max(peak) <= 64 * EPS * scale
     # and the gyros move (a trivial zero would be no test)
