@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import time
 
@@ -84,6 +85,12 @@ def test_pause_step_live_gain_and_run_until(tmp_path):
         time.sleep(0.5)
         assert _ctl('step').endswith(f'tick {tick + 1}')
         assert _ctl('step').endswith(f'tick {tick + 2}')
+        # StepSimulation-like: N ticks, then paused again (GetSimulationState: 2 = paused)
+        _ctl('step', '5')
+        time.sleep(1.0)
+        state = json.loads(_ctl('state'))
+        assert state['state'] == 2 and state['tick'] == tick + 7, state
+        tick += 5
         # a live gain while paused: H* 50 -> 55 J on the controller (and the plant's target)
         result = run_python(['-c', _SET_H_STAR, '55.0'], timeout=60)
         assert result.returncode == 0, result.stderr

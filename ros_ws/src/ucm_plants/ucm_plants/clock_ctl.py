@@ -2,11 +2,13 @@
 
 Usage::
 
-    python -m ucm_plants.clock_ctl pause | resume | step | status
+    python -m ucm_plants.clock_ctl pause | resume | step | state
+    python -m ucm_plants.clock_ctl step N       # N ticks, then pause
     python -m ucm_plants.clock_ctl until T      # run until sim time T [s], then pause
 
-``pause``/``resume``/``step`` call the clock's std_srvs/Trigger services
-``/sim_clock/{pause,resume,step}``; ``until`` sets the clock's live parameter ``pause_at``
+``pause``/``resume``/``step``/``state`` call the clock's std_srvs/Trigger services
+``/sim_clock/{pause,resume,step,get_state}``; ``step N`` sets the live parameter
+``step_ticks``; ``until`` sets the clock's live parameter ``pause_at``
 through the standard ``/sim_clock/set_parameters`` service and then resumes. Use the run's
 ``ROS_DOMAIN_ID``.
 """
@@ -36,8 +38,11 @@ def _call(node, srv_type, name: str, request, timeout: float = 5.0):
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0] not in ('pause', 'resume', 'step', 'until'):
-        print('usage: python -m ucm_plants.clock_ctl pause|resume|step|until T', file=sys.stderr)
+    if not argv or argv[0] not in ('pause', 'resume', 'step', 'state', 'until'):
+        print(
+            'usage: python -m ucm_plants.clock_ctl pause|resume|step [N]|state|until T',
+            file=sys.stderr,
+        )
         return 2
     rclpy.init()
     node = rclpy.create_node('ucm_clock_ctl')
@@ -55,7 +60,23 @@ def main(argv: list[str] | None = None) -> int:
                 print(f'clock_ctl: {result.results[0].reason}', file=sys.stderr)
                 return 1
             argv = ['resume']
-        answer = _call(node, Trigger, f'{CLOCK_NODE}/{argv[0]}', Trigger.Request())
+        elif argv[0] == 'step' and len(argv) == 2:
+            if not argv[1].isdigit():
+                print(
+                    f'clock_ctl: `step N` needs a tick count >= 0, got {argv[1]!r}',
+                    file=sys.stderr,
+                )
+                return 2
+            value = ParameterValue(
+                type=ParameterType.PARAMETER_INTEGER, integer_value=int(argv[1])
+            )
+            request = SetParameters.Request(parameters=[Parameter(name='step_ticks', value=value)])
+            result = _call(node, SetParameters, f'{CLOCK_NODE}/set_parameters', request)
+            ok = result.results[0].successful
+            print(f'stepping {argv[1]} ticks' if ok else f'clock_ctl: {result.results[0].reason}')
+            return 0 if ok else 1
+        service = 'get_state' if argv[0] == 'state' else argv[0]
+        answer = _call(node, Trigger, f'{CLOCK_NODE}/{service}', Trigger.Request())
         print(answer.message)
         return 0 if answer.success else 1
     except (RuntimeError, ValueError) as exc:

@@ -30,9 +30,15 @@ topic in ``wait_subscribers`` ('topic=count') has that many subscribers, and the
 (``resend_period`` > 0; off by default, since it puts a second tick-0 ``/clock`` into the
 recording) a stalled tick 0 is published again.
 
-Services (std_srvs/Trigger): ``~/pause``, ``~/resume``, ``~/step`` (one tick while paused);
+Sim control, shaped after ROS 2 ``simulation_interfaces`` where std types allow it
+(std_srvs/Trigger services): ``~/pause``, ``~/resume``, ``~/step`` (one tick while paused);
+step N ticks: set the live parameter ``step_ticks`` to N (like ``StepSimulation.steps``: the
+clock advances N ticks, then pauses); ``~/get_state`` answers with the ``GetSimulationState``
+fields as JSON (``state``: 0 stopped, 1 playing, 2 paused, 3 quitting; ``tick``, ``t``);
 run-until: set parameter ``pause_at`` [s] (live; 0 = never), the clock pauses once it has
 published the first tick at or after it (``python -m ucm_plants.clock_ctl until 5.0``).
+Reset to the initial state is not offered: a lockstep run's recording and the plant's
+integration are one pass forward in time (start a new run instead).
 
 Watchdog: a participant (or the recorder) that has not reported for the current tick for
 longer than ``participant_timeout`` [s] of wall time (tick 0: ``startup_timeout``, since
@@ -50,6 +56,7 @@ would otherwise dominate a short run).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import json
 import math
 import sys
 import time
@@ -167,6 +174,8 @@ class SimClock(Node):
         self.create_service(Trigger, '~/pause', self._pause_callback)
         self.create_service(Trigger, '~/resume', self._resume_callback)
         self.create_service(Trigger, '~/step', self._step_callback)
+        self.create_service(Trigger, '~/get_state', self._state_callback)
+        self.steps_left = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         timer_period = 0.05
         if self.mode == 'realtime':
@@ -196,6 +205,7 @@ class SimClock(Node):
             ('recorder_window', 0, 'max ticks ahead of the recorder progress; 0 = off'),
             ('pause_at', 0.0, 'run-until: pause at the first tick >= this [s]; 0 = never'),
             ('start_paused', False, 'wait for ~/resume or ~/step before tick 0'),
+            ('step_ticks', 0, 'live: advance this many ticks, then pause (StepSimulation)'),
         ]
         out = {}
         for name, default, description in specs:
@@ -239,9 +249,36 @@ class SimClock(Node):
         response.success, response.message = True, f'stepped to tick {self.tick}'
         return response
 
+    #: simulation_interfaces/SimulationState values
+    STATE_STOPPED, STATE_PLAYING, STATE_PAUSED, STATE_QUITTING = 0, 1, 2, 3
+
+    def _state_callback(self, request, response):
+        if self.exit_code is not None:
+            state = self.STATE_QUITTING
+        elif not self.started:
+            state = self.STATE_STOPPED
+        else:
+            state = self.STATE_PAUSED if self.paused else self.STATE_PLAYING
+        tick = max(self.tick, 0)
+        response.success = True
+        response.message = json.dumps(
+            {
+                'state': state,
+                'tick': tick,
+                't': tick * self.period_ns * 1e-9,
+                'last_tick': self.last_tick,
+            }
+        )
+        return response
+
     def _on_set_parameters(self, params) -> SetParametersResult:
         for param in params:
-            if param.name == 'pause_at':
+            if param.name == 'step_ticks':
+                if not (isinstance(param.value, int) and param.value >= 0):
+                    return SetParametersResult(successful=False, reason='`step_ticks` >= 0')
+                self.steps_left = param.value
+                self.paused = True
+            elif param.name == 'pause_at':
                 if not param.value >= 0:
                     return SetParametersResult(successful=False, reason='`pause_at` >= 0 [s]')
                 self.pause_at_ns = round(param.value * 1e9)
@@ -290,6 +327,9 @@ class SimClock(Node):
             return True
         if self.step_requested:
             self.step_requested = False
+            return True
+        if self.steps_left > 0:
+            self.steps_left -= 1
             return True
         return False
 
