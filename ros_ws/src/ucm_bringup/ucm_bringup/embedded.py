@@ -33,9 +33,10 @@ def sample_messages(
     ``with_markers`` adds the plant's 3-D picture (the caller keeps the frame rate).
     """
     spec, plant, ns = scenario.spec, scenario.plant, round(t * 1e9)
+    effort = spec.state_effort(scenario, u)
     out = [
         (topics.CLOCK, codecs.clock_msg(ns)),
-        (topics.state_topic(plant), codecs.state_msg(scenario.names, q, v, u, ns)),
+        (topics.state_topic(plant), codecs.state_msg(scenario.names, q, v, effort, ns)),
     ]
     controller = scenario.controller
     if controller is not None:

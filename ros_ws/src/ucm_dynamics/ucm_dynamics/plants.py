@@ -29,6 +29,7 @@ from ucm_dynamics.scenarios.schema import Field
 #: plant name -> module whose ``SPEC`` is the plant's `PlantSpec` (one line per plant)
 _ENTRIES: dict[str, str] = {
     'lattice': 'ucm_dynamics.lattice.plant',
+    'gyros': 'ucm_dynamics.gyro.plant',
     'beam': 'ucm_dynamics.beam.plant',
 }
 
@@ -66,6 +67,11 @@ def no_diagnostics(scenario, t: float, q: np.ndarray, v: np.ndarray) -> Diagnost
     return {}
 
 
+def applied_force(scenario, u: np.ndarray) -> np.ndarray:
+    """The state's effort when it is the generalised force itself."""
+    return u
+
+
 @dataclass(frozen=True)
 class PlantSpec:
     """Everything the generic layers need of one plant.
@@ -86,6 +92,9 @@ class PlantSpec:
         ``control.law`` value -> `ControllerSpec` (a law not listed runs without one).
     energies : callable
         ``energies(scenario, t, q, v) -> {label: J}`` for ``/<plant>/energy``.
+    state_effort : callable
+        ``state_effort(scenario, u) -> effort``: what the state message's effort holds for
+        the applied generalised force ``u`` (default ``u``; the gyros: torques I_i u_i).
     wrenches : callable
         ``wrenches(scenario, u) -> (frames, forces, torques)`` for ``/<plant>/wrench``.
     diagnostics : callable
@@ -120,6 +129,7 @@ class PlantSpec:
     node_module: str
     energies: Callable[..., dict[str, float]]
     controllers: Mapping[str, ControllerSpec] = field(default_factory=dict)
+    state_effort: Callable[..., np.ndarray] = applied_force
     wrenches: Callable[..., Wrenches] = no_wrenches
     diagnostics: Callable[..., Diagnostics] = no_diagnostics
     explicit: Callable[[Any], dict] | None = None

@@ -209,7 +209,8 @@ class PlantNode(Node):
         t = self.t_ns
         # State first: it releases the controller (the critical path of a lockstep tick);
         # the energy goes out while the controller works.
-        self.state_pub.publish(codecs.state_msg(self.names, self.q, self.v, self.applied, t))
+        effort = self.scenario.spec.state_effort(self.scenario, self.applied)
+        self.state_pub.publish(codecs.state_msg(self.names, self.q, self.v, effort, t))
         energies = self.scenario.spec.energies(self.scenario, t * 1e-9, self.q, self.v)
         self.energy_pub.publish(codecs.energy_msg(t, energies))
         frame = plants.marker_frame(t * 1e-9, self.marker_rate)

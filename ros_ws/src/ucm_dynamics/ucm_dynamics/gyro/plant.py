@@ -1,0 +1,137 @@
+"""The gyroscopes' registry entry (`ucm_dynamics.plants`): build, views, fast simulator.
+
+Coordinates ``master``, ``slave1`` ... ``slaveN`` (nutation θ [rad]); M = I, so the control
+is in acceleration units and the physical torque is ``I_i F_c,i`` (spec §3.5). Views:
+
+- plant: energies kinetic, potential, total [J] (`GyroSystem.energies`); the state's effort is
+  the applied torque ``I_i u_i`` [N m];
+- controller ``sync``: ``/gyros/wrench`` torque.x about slave i's nodal axis, frame
+  ``slave<i>``; ``/sync/constraint_error`` e_i = θ_m - θ_i and e_i' per slave.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ucm_dynamics.gyro import analysis
+from ucm_dynamics.gyro.model import GyroSystem, SingularityGuard
+from ucm_dynamics.gyro.scenario import FIELDS, build_parts
+from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
+from ucm_dynamics.scenarios import Scenario, integrator_config, reraise_as
+from ucm_dynamics.scenarios.schema import plant_schema
+from ucm_dynamics.scene import Shape
+
+
+@dataclass(frozen=True, eq=False)
+class GuardedGyros:
+    """The gyro system with its singularity guard in every acceleration (spec §3.1): a
+    trajectory that reaches θ = 0 (non-sleeping) or π raises `GyroSingularity` naming the
+    gyro, the time and the value, in the generic integrators and the plant node alike."""
+
+    system: GyroSystem
+    guard: SingularityGuard
+
+    def accel(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray | None = None):
+        self.guard(t, q)
+        return self.system.accel(t, q, v, u)
+
+    def __getattr__(self, name: str):
+        return getattr(self.system, name)
+
+
+def build(data: dict) -> Scenario:
+    with reraise_as('gyros'):
+        system, q0, v0, law, actuated, coordinate_names = build_parts(data)
+    model = GuardedGyros(system, system.guard(q0))
+    config = integrator_config(data)
+    return Scenario(data, model, q0, v0, law, actuated, config, None, coordinate_names)
+
+
+def energies(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
+    return scenario.model.energies(q, v)
+
+
+def state_effort(scenario: Scenario, u: np.ndarray) -> np.ndarray:
+    """The applied torque ``I_i u_i`` [N m] (the state message's effort)."""
+    return scenario.model.torques(u)
+
+
+def wrenches(scenario: Scenario, u: np.ndarray):
+    """torque.x [N m] about each slave's nodal axis, frames ``slave<i>``."""
+    torques = np.zeros((scenario.actuated.size, 3))
+    torques[:, 0] = scenario.model.torques(u)[scenario.actuated]
+    return scenario.actuated_names, np.zeros_like(torques), torques
+
+
+def diagnostics(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray):
+    """``constraint_error``: e_i = θ_m - θ_i [rad] and e_i' [rad/s] per slave (spec §3.4)."""
+    e, e_dot = q[0] - q[1:], v[0] - v[1:]
+    return {'constraint_error': (list(scenario.names[1:]), e, e_dot)}
+
+
+#: gyro spacing along x and body length in the 3-D picture [m]
+MARKER_SPACING, MARKER_LENGTH = 1.5, 1.0
+
+
+def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray):
+    """Each gyro a cylinder from its support, tilted by its nutation θ from the upward
+    vertical in the xz-plane (master red, slaves blue), its spin axis as an arrow."""
+    n = q.size
+    base = np.zeros((n, 3))
+    base[:, 0] = MARKER_SPACING * np.arange(n)
+    axis = MARKER_LENGTH * np.stack((np.sin(q), np.zeros(n), np.cos(q)), axis=1)
+    colors = np.tile([0.2, 0.45, 1.0, 0.9], (n, 1))
+    colors[0] = [0.9, 0.2, 0.2, 0.9]
+    return [
+        Shape('cylinders', 'bodies', base + 0.5 * axis, colors, 0.25, axis),
+        Shape('arrows', 'spin_axes', base, colors, 0.04, 1.2 * axis),
+    ]
+
+
+def fast_simulator(scenario: Scenario, duration: float, record_period: float):
+    """The compiled DOP853 closed loop (`gyro.compiled.simulate_fast`), or None."""
+    from ucm_dynamics.gyro import compiled
+
+    config = scenario.integrator
+    if config.method != 'DOP853':
+        return None
+    return compiled.simulate_fast(
+        scenario.model.system,
+        scenario.law,
+        scenario.q0,
+        scenario.v0,
+        duration,
+        config.rtol,
+        config.atol,
+        record_period,
+    )
+
+
+SPEC = PlantSpec(
+    name='gyros',
+    fields=plant_schema(
+        'gyros',
+        FIELDS,
+        plants=names(),
+        integrator__rtol=1e-9,
+        integrator__atol=1e-12,
+        run__duration=200.0,
+    ),
+    build=build,
+    node_module='ucm_plants.gyros',
+    controllers={
+        'sync': ControllerSpec('sync', 'ucm_controllers.sync', diagnostics=('constraint_error',))
+    },
+    energies=energies,
+    state_effort=state_effort,
+    wrenches=wrenches,
+    diagnostics=diagnostics,
+    fast_simulator=fast_simulator,
+    metrics=analysis.metrics,
+    summary_labels=analysis.SUMMARY_LABELS,
+    plots=analysis.plots,
+    outline=analysis.outline,
+    markers=markers,
+)
