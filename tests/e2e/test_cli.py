@@ -286,3 +286,28 @@ def test_analyze_animates_and_draws_the_beam_shapes(tmp_path):
     assert {p.name for p in plots.iterdir()} >= {'energy.png', 'tip.png', 'shapes.png'}
     bad = ucm('analyze', str(out), '--animate', str(tmp_path / 'x.png'), check=False)
     assert bad.returncode == 2 and bad.stderr.count('\n') == 1 and '.gif' in bad.stderr
+
+
+def test_gyro_lockstep_equals_embedded_sampled_and_synchronises(tmp_path):
+    """Gyros over ROS: plant `gyros`, controller `sync`; lockstep == embedded
+    --control-period P bit for bit, /sync/constraint_error recorded, errors decaying."""
+    ros_out, emb_out = tmp_path / 'ros.mcap', tmp_path / 'emb.mcap'
+    common = ['--duration', '3', '--control-period', '0.01', '--set', 'run.record_period=0.05']
+    ucm('run', 'gyro_ex1_sine_chain', '--mode', 'lockstep', '--out', str(ros_out), *common)
+    ucm('run', 'gyro_ex1_sine_chain', '--mode', 'embedded', '--out', str(emb_out), *common)
+    from ucm_bringup import analysis
+    from ucm_bringup.mcap_io import read_channels
+
+    ros, emb = analysis.load_recording(ros_out), analysis.load_recording(emb_out)
+    assert ros.names == ['master', 'slave1', 'slave2', 'slave3', 'slave4']
+    assert ros.t.size == 61 and np.array_equal(ros.t, emb.t)
+    assert np.array_equal(ros.q, emb.q) and np.array_equal(ros.v, emb.v)
+    assert np.array_equal(ros.effort, emb.effort) and np.array_equal(ros.control, emb.control)
+    error = ros.diagnostics['constraint_error']
+    assert error.names == ['slave1', 'slave2', 'slave3', 'slave4']
+    assert np.array_equal(error.position, ros.q[:, :1] - ros.q[:, 1:])
+    # sample-and-hold at 0.01 s keeps e'' + e' + 2e = 0 to first order: decaying as e^(-t/2)
+    assert np.max(np.abs(error.position[-1])) < 0.5 * np.max(np.abs(error.position[0]))
+    channels = read_channels(ros_out)
+    assert channels['/gyros/wrench'].count == 4 * 61
+    assert {'/gyros/state', '/gyros/control', '/sync/constraint_error'} <= set(channels)
