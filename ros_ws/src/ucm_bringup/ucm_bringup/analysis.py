@@ -276,8 +276,8 @@ def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
 def animate(
     rec: Recording, path: str | os.PathLike, *, seconds: float = 6.0, fps: int = 20
 ) -> Path:
-    """A GIF of the plant's outline over time (matplotlib + pillow): the lattice's
-    displacement profile, the beam's deformed centreline; about `seconds` long."""
+    """A GIF of the plant's outline over time (matplotlib + pillow; the registry's
+    ``outline``: a displacement profile, a deformed shape), about `seconds` long."""
     import matplotlib
 
     matplotlib.use('Agg')

@@ -94,7 +94,7 @@ class PlantSpec:
         ``energies(scenario, t, q, v) -> {label: J}`` for ``/<plant>/energy``.
     state_effort : callable
         ``state_effort(scenario, u) -> effort``: what the state message's effort holds for
-        the applied generalised force ``u`` (default ``u``; the gyros: torques I_i u_i).
+        the applied generalised force ``u`` (default ``u``; e.g. torques I_i u_i).
     wrenches : callable
         ``wrenches(scenario, u) -> (frames, forces, torques)`` for ``/<plant>/wrench``.
     diagnostics : callable
