@@ -1,0 +1,99 @@
+"""Gyro synchronisation under sample-and-hold: sync error versus the control period.
+
+``scripts/bench gyros-sampled [--horizon T] [--periods P,...] [--plot FILE]``: Example 1
+(Table 4.1) run as a lockstep ROS graph (clock, plant ``gyros``, controller ``sync``,
+recorder) at each control period, the recorded errors e_i = θ_m - θ_i compared with the
+continuous (embedded, law inside the right-hand side) run and with the in-process
+sample-and-hold simulation of the same period (which the lockstep run equals bit for bit).
+Prints a table and writes a PNG (max |e| over the run's second half vs P).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+import tempfile
+
+import numpy as np
+
+from ucm_bringup import analysis
+from ucm_bringup.launch import run_graph
+from ucm_dynamics import scenarios
+from ucm_dynamics.simulate import simulate_scenario
+
+
+def _sampled_errors(scenario, period: float) -> tuple[np.ndarray, np.ndarray]:
+    rows = []
+
+    def record(t, q, v, u):
+        rows.append((t, q[0] - q[1:]))
+
+    simulate_scenario(scenario, control_period=period, recorder=record)
+    return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='scripts/bench gyros-sampled')
+    parser.add_argument('--horizon', type=float, default=20.0, help='sim time [s]')
+    parser.add_argument('--periods', default='0.1,0.05,0.02,0.01,0.005')
+    parser.add_argument('--plot', type=Path, default=Path('benchmarks/out/gyro_sampled.png'))
+    args = parser.parse_args(argv)
+    periods = [float(p) for p in args.periods.split(',')]
+    base = {'run.duration': args.horizon, 'run.record_period': 0.1}
+    continuous = scenarios.load('gyro_ex1_sine_chain', base)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix='ucm_gyro_sampled_') as tmp:
+        for period in periods:
+            sc = scenarios.load('gyro_ex1_sine_chain', {**base, 'run.control_period': period})
+            summary = run_graph(
+                sc,
+                mode='lockstep',
+                out=Path(tmp) / f'p{period:g}.mcap',
+                control_period=period,
+                record_period=0.1 if period < 0.1 else None,
+                show_progress=False,
+                participant_timeout=30.0,
+            )
+            if not summary.ok:
+                print(f'P = {period}: run failed: {summary.reason}', file=sys.stderr)
+                return 1
+            rec = analysis.load_recording(summary.out)
+            e_ros = rec.diagnostics['constraint_error'].position
+            t_in, e_in = _sampled_errors(sc, period)
+            keep = np.isin(np.round(t_in * 1e9), np.round(rec.t * 1e9))
+            same = float(np.max(np.abs(e_in[keep] - e_ros)))
+            half = rec.t >= args.horizon / 2
+            rows.append(
+                (period, summary.ticks, summary.ticks_per_s, np.max(np.abs(e_ros[half])), same)
+            )
+    t_c, e_c = _sampled_errors(continuous, None)
+    floor = float(np.max(np.abs(e_c[t_c >= args.horizon / 2])))
+    print(f'Ex. 1 (Table 4.1), horizon {args.horizon:g} s; continuous law: max |e| over the '
+          f'second half {floor:.2e} rad')  # fmt: skip
+    print('| P [s] | ticks | ticks/s | max abs(e_i) over the second half [rad] | '
+          'lockstep - in-process sampled |')  # fmt: skip
+    print('|---|---|---|---|---|')
+    for period, ticks, rate, err, same in rows:
+        print(f'| {period:g} | {ticks} | {rate:.0f} | {err:.2e} | {same:.1f} |')
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    args.plot.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.loglog([r[0] for r in rows], [r[3] for r in rows], 'o-', label='lockstep (sampled)')
+    ax.axhline(floor, color='k', ls='--', lw=0.8, label='continuous law')
+    ax.set_xlabel('control period P [s]')
+    ax.set_ylabel(f'max |e_i| over [{args.horizon / 2:g}, {args.horizon:g}] s [rad]')
+    ax.set_title('gyro_ex1_sine_chain: synchronisation under sample-and-hold')
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(args.plot, dpi=110)
+    print(f'wrote {args.plot}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
