@@ -117,6 +117,10 @@ class PlantSpec:
     outline : callable, optional
         ``outline(recording) -> (x label, y label, X (k, m), Y (k, m))``: the curve per
         sample that ``ucm analyze --animate`` draws (a displacement profile, a shape).
+    lyapunov_systems : callable, optional
+        ``lyapunov_systems(scenario) -> [(label, model, q0, v0)]``: the (sub)systems whose
+        Lyapunov spectra ``ucm lyapunov`` computes; each model has ``accel`` and
+        ``jacobian`` (`ucm_dynamics.lyapunov.spectrum`).
     markers : callable, optional
         ``markers(scenario, t, q, v, u) -> [ucm_dynamics.scene.Shape]``: the plant's 3-D
         picture for ``/<plant>/markers`` (``u``: the force applied over the interval
@@ -139,6 +143,7 @@ class PlantSpec:
     plots: Callable[[Any, Path], list[Path]] | None = None
     exports: Callable[[Any, Path], list[Path]] | None = None
     outline: Callable[[Any], tuple] | None = None
+    lyapunov_systems: Callable[[Any], list] | None = None
     markers: Callable[..., list] | None = None
 
     def controller_for(self, data: Mapping) -> ControllerSpec | None:

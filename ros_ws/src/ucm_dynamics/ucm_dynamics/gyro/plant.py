@@ -90,6 +90,15 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
     ]
 
 
+def lyapunov_systems(scenario: Scenario) -> list:
+    """The master and the uncontrolled slave system (spec §3.7, §5.4)."""
+    system, q0, v0 = scenario.model.system, scenario.q0, scenario.v0
+    return [
+        ('master', system.master_group(), q0[:1], v0[:1]),
+        ('slaves (uncontrolled)', system.slave_group(), q0[1:], v0[1:]),
+    ]
+
+
 def fast_simulator(scenario: Scenario, duration: float, record_period: float):
     """The compiled DOP853 closed loop (`gyro.compiled.simulate_fast`), or None."""
     from ucm_dynamics.gyro import compiled
@@ -133,5 +142,6 @@ SPEC = PlantSpec(
     summary_labels=analysis.SUMMARY_LABELS,
     plots=analysis.plots,
     outline=analysis.outline,
+    lyapunov_systems=lyapunov_systems,
     markers=markers,
 )
