@@ -268,8 +268,11 @@ def graph_parameters(
             state = topics.state_topic(scenario.plant)
             own.update(output=str(out), topics=[topics.CLOCK, *node.subscribes], clock_from=state)
             if config.record_period is not None:
+                # markers come at their own visual rate and carry no top-level stamp
                 own['record_periods'] = [
-                    f'{t}:{config.record_period!r}' for t in node.subscribes if t != topics.CLOCK
+                    f'{t}:{config.record_period!r}'
+                    for t in node.subscribes
+                    if topics.type_for_topic(t) != topics.MARKERS_TYPE
                 ]
         else:
             own['wait_matched'] = [f'{t}={wait[t]}' for t in node.publishes if wait[t] > 0]
