@@ -20,6 +20,7 @@ from collections import deque
 import contextlib
 import copy
 from dataclasses import dataclass, field, replace
+from importlib import resources
 import os
 from pathlib import Path
 import shlex
@@ -40,6 +41,9 @@ EXIT_NODE_FAILED = 1
 EXIT_WATCHDOG = 3
 EXIT_INTERRUPTED = 130
 MODES = ('lockstep', 'realtime')
+
+#: the Fast DDS discovery profile of every node (ucm_nodes/dds_profile.xml says why)
+DDS_PROFILE = str(resources.files('ucm_nodes') / 'dds_profile.xml')
 
 # Time allowed for the graph to become ready (processes start, import, discover) [s].
 STARTUP_TIMEOUT = 60.0
@@ -301,6 +305,7 @@ def write_params_file(params: dict[str, dict], path: Path) -> Path:
 def _node_env(env: dict[str, str] | None) -> dict[str, str]:
     out = dict(os.environ if env is None else env)
     out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    out.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', DDS_PROFILE)
     out.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     out['PYTHONUNBUFFERED'] = '1'
     return out
