@@ -123,7 +123,8 @@ class _ChunkedMcap:
         else:
             self._compress = bytes
         self.pos = 0
-        self.chunk = bytearray()
+        self.chunk: list = []  # the open chunk's records, joined when it is closed
+        self.chunk_len = 0
         self.chunk_messages = 0
         self.chunk_start = _U64_MAX
         self.chunk_end = 0
@@ -146,6 +147,10 @@ class _ChunkedMcap:
         record.write(builder)
         return builder.end()
 
+    def _append(self, data: bytes) -> None:
+        self.chunk.append(data)
+        self.chunk_len += len(data)
+
     def start(self, profile: str, library: str) -> None:
         self._write(_MAGIC)
         self._write(self._record_bytes(mcap_records.Header(profile=profile, library=library)))
@@ -155,7 +160,7 @@ class _ChunkedMcap:
             id=len(self.schemas) + 1, data=data, encoding=encoding, name=name
         )
         self.schemas.append(schema)
-        self.chunk += self._record_bytes(schema)
+        self._append(self._record_bytes(schema))
         return schema.id
 
     def register_channel(self, topic: str, encoding: str, schema_id: int, metadata) -> int:
@@ -168,14 +173,18 @@ class _ChunkedMcap:
         )
         self.channels.append(channel)
         self.channel_counts[channel.id] = 0
-        self.chunk += self._record_bytes(channel)
+        self._append(self._record_bytes(channel))
         return channel.id
 
     def add_message(self, channel_id: int, log: int, data, publish: int, sequence: int) -> None:
-        chunk = self.chunk
-        offset = len(chunk)
-        chunk += _MSG_HEADER.pack(_OP_MESSAGE, 22 + len(data), channel_id, sequence, log, publish)
-        chunk += data
+        if type(data) is not bytes:
+            data = bytes(data)  # the caller may reuse a mutable buffer
+        offset = self.chunk_len
+        self.chunk.append(
+            _MSG_HEADER.pack(_OP_MESSAGE, 22 + len(data), channel_id, sequence, log, publish)
+        )
+        self.chunk.append(data)
+        self.chunk_len = offset + _MSG_HEADER_SIZE + len(data)
         index = self.index.get(channel_id)
         if index is None:
             index = self.index[channel_id] = (array('Q'), array('Q'))
@@ -187,7 +196,7 @@ class _ChunkedMcap:
             self.chunk_end = log
         self.chunk_messages += 1
         self.channel_counts[channel_id] += 1
-        if len(chunk) > self.chunk_size:
+        if self.chunk_len > self.chunk_size:
             self.finish_chunk()
 
     def add_records(self, records: np.ndarray, parts, log: np.ndarray) -> None:
@@ -196,10 +205,10 @@ class _ChunkedMcap:
         k_total, width = records.shape
         i = 0
         while i < k_total:
-            room = self.chunk_size - len(self.chunk)
+            room = self.chunk_size - self.chunk_len
             n = min(k_total - i, max(1, room // width + 1))
-            base = len(self.chunk)
-            self.chunk += records[i : i + n].data
+            base = self.chunk_len
+            self._append(records[i : i + n].tobytes())
             ticks = log[i : i + n]
             rows = base + width * np.arange(n, dtype=np.uint64)
             for channel_id, column in parts:
@@ -213,7 +222,7 @@ class _ChunkedMcap:
             self.chunk_end = max(self.chunk_end, int(ticks.max()))
             self.chunk_messages += n * len(parts)
             i += n
-            if len(self.chunk) > self.chunk_size:
+            if self.chunk_len > self.chunk_size:
                 self.finish_chunk()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -225,7 +234,7 @@ class _ChunkedMcap:
     def finish_chunk(self) -> None:
         if self.chunk_messages == 0:
             return
-        data = bytes(self.chunk)
+        data = b''.join(self.chunk)
         compressed = self._compress(data)
         name = self.compression.encode()
         body = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(compressed)
@@ -266,7 +275,8 @@ class _ChunkedMcap:
         self.message_count += self.chunk_messages
         self.start_time = min(self.start_time, self.chunk_start)
         self.end_time = max(self.end_time, self.chunk_end)
-        self.chunk = bytearray()
+        self.chunk = []
+        self.chunk_len = 0
         self.chunk_messages = 0
         self.chunk_start, self.chunk_end = _U64_MAX, 0
         self.index = {}
