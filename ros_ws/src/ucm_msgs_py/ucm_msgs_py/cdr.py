@@ -41,7 +41,7 @@ import struct
 from typing import NamedTuple
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
@@ -521,11 +521,13 @@ class Decoder:
 def gather_rows(buf: np.ndarray, starts: np.ndarray, size: int) -> np.ndarray:
     """Copy the messages of `size` bytes at `starts` of `buf` into a ``(k, size)`` array.
 
-    One fancy index over a sliding-window view: numpy copies each row as one block.
+    One fancy index over a sliding-window view: numpy copies each row as one block. The
+    offsets must lie in the buffer (``0 <= start <= buf.size - size``): they are not checked.
     """
     if starts.size == 0:
         return np.empty((0, size), _U8)
-    return sliding_window_view(buf, size)[starts]
+    windows = as_strided(buf, shape=(buf.size - size + 1, size), strides=(1, 1), writeable=False)
+    return windows[starts]
 
 
 def stamps_of_rows(rows: np.ndarray) -> np.ndarray:
@@ -679,6 +681,8 @@ class StreamDecoder:
         return self._assemble(k, parts)
 
     def _assemble(self, k: int, parts: list) -> DecodedBatch:
+        if len(parts) == 1 and parts[0][1] is None:
+            return self._views(*parts[0])
         batch = DecodedBatch(stamp_ns=np.empty(k, np.int64), names=self.selected)
         wrench = self.type_name == WRENCH_STAMPED
         if wrench:
@@ -707,6 +711,22 @@ class StreamDecoder:
                 if self._columns is not None and block.shape[1]:
                     block = block[:, self._columns]
                 out[where] = block
+        return batch
+
+    def _views(self, layout: Layout, _sel, rows: np.ndarray) -> DecodedBatch:
+        """All messages of one layout: the blocks as float64 views of the gathered rows."""
+        batch = DecodedBatch(stamp_ns=stamps_of_rows(rows), names=self.selected)
+        blocks = layout.block_views(rows)
+        if self.type_name == WRENCH_STAMPED:
+            batch.names = self.names
+            batch.frame = np.full(rows.shape[0], self.names.index(layout.frame_id), np.int32)
+            batch.force, batch.torque = blocks[0][:, :3], blocks[0][:, 3:]
+        elif self.type_name == JOINT_STATE:
+            for name, block in zip(JOINT_STATE_FIELDS, blocks, strict=True):
+                if name in self.fields:
+                    if self._columns is not None and block.shape[1]:
+                        block = block[:, self._columns]
+                    setattr(batch, name, block)
         return batch
 
 
