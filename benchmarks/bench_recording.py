@@ -306,8 +306,8 @@ else:
         rows['/lattice/state'] += len(b)
     result = float(peak.max())
 dt, dc = time.perf_counter() - t0, cpu() - c0
-print(json.dumps({'seconds': dt, 'cpu_seconds': dc, 'rss_after_imports_MB': base, 'peak_rss_MB': hwm(),
-                  'rows': rows, 'result': result}))
+print(json.dumps({'seconds': dt, 'cpu_seconds': dc, 'rss_after_imports_MB': base,
+                  'peak_rss_MB': hwm(), 'rows': rows, 'result': result}))
 """
 
 
