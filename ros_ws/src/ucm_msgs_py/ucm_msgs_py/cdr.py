@@ -169,15 +169,27 @@ class Layout:
         if len(data) != self.size:
             return False
         try:
-            for start, end, expected, mask, masked in self._checks:
-                # zero padding (ours) compares equal in place; rclpy's is uninitialised
-                if not data.startswith(expected, start) and (
-                    mask is None or int.from_bytes(data[start:end], 'little') & mask != masked
-                ):
-                    return False
-        except AttributeError:  # a memoryview or an ndarray: no startswith
-            return self.matches(bytes(data))
+            startswith = data.startswith
+        except AttributeError:  # a memoryview or an ndarray
+            data = bytes(data)
+            startswith = data.startswith
+        for start, expected in self._prefixes:
+            # zero padding (ours) compares equal in place; rclpy's is uninitialised
+            if not startswith(expected, start):
+                return self._matches_masked(data)
         return True
+
+    def _matches_masked(self, data: bytes) -> bool:
+        for start, end, expected, mask, masked in self._checks:
+            if not data.startswith(expected, start) and (
+                mask is None or int.from_bytes(data[start:end], 'little') & mask != masked
+            ):
+                return False
+        return True
+
+    @cached_property
+    def _prefixes(self) -> tuple:
+        return tuple((start, expected) for start, _, expected, _, _ in self._checks)
 
     @cached_property
     def _checks(self) -> tuple:
@@ -229,15 +241,22 @@ class Layout:
         The arrays are views into `data` (read-only if `data` is bytes).
         """
         sec, nanosec = _STAMP.unpack_from(data, 4)
-        if not self.blocks:
+        slices = self._slices
+        if not slices:
             return sec * _NS + nanosec, []
         # every float64 block starts at 4 mod 8: one view of the words from byte 4
-        words = np.frombuffer(data, _F8, (self.size - 4) // 8, 4)
-        return sec * _NS + nanosec, [words[w : w + n] for w, n in self._block_words]
+        words = np.frombuffer(data, _F8, self._words, 4)
+        if len(slices) == 3:
+            return sec * _NS + nanosec, [words[slices[0]], words[slices[1]], words[slices[2]]]
+        return sec * _NS + nanosec, [words[s] for s in slices]
 
     @cached_property
-    def _block_words(self) -> tuple[tuple[int, int], ...]:
-        return tuple(((off - 4) // 8, n) for off, n in self.blocks)
+    def _slices(self) -> tuple[slice, ...]:
+        return tuple(slice((off - 4) // 8, (off - 4) // 8 + n) for off, n in self.blocks)
+
+    @cached_property
+    def _words(self) -> int:
+        return (self.size - 4) // 8
 
     def block_views(self, rows: np.ndarray) -> list[np.ndarray]:
         """float64 views ``(k, count)`` of each block of a ``(k, size)`` uint8 array."""
