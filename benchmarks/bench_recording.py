@@ -68,6 +68,7 @@ def per_message(quick: bool) -> dict:
     ours = enc.encode(t, q, v, u)
     dec = cdr.Decoder(cdr.JOINT_STATE)
     dec.decode(theirs), dec.decode(ours)
+    layout = dec.layout_of(ours)
     k = 1000
     stamps = t + np.arange(k) * PERIOD_NS
     qs, vs, us = (np.tile(x, (k, 1)) for x in (q, v, u))
@@ -89,6 +90,7 @@ def per_message(quick: bool) -> dict:
         ),
         'cdr_decode_rclpy_bytes': lambda: dec.decode(theirs),
         'cdr_decode_own_bytes': lambda: dec.decode(ours),
+        'cdr_layout_decode_unchecked': lambda: layout.decode(ours),
     }
     batch_cases = {
         'cdr_encode_batch': lambda: enc.encode_batch(stamps, qs, vs, us),
@@ -111,6 +113,8 @@ def per_message(quick: bool) -> dict:
         / times['cdr_decode_own_bytes'],
         'decode_vs_deserialize_to_numpy': times['rclpy_deserialize_to_numpy']
         / times['cdr_decode_rclpy_bytes'],
+        'unchecked_layout_decode_vs_deserialize': times['rclpy_deserialize']
+        / times['cdr_layout_decode_unchecked'],
         'stream_decode_vs_deserialize': times['rclpy_deserialize'] / times['cdr_stream_decode'],
     }
     return {'message_bytes': len(ours), 'us_per_message': us_, 'ratios': ratios}

@@ -468,9 +468,14 @@ class RunWriter:
         publish_time_ns: int | None = None,
     ) -> None:
         """Serialize `msg` (CDR) and append it to `topic` at `log_time_ns` [ns]."""
-        self.write_serialized(
-            topic, schemas.type_name_of(msg), serialize_message(msg), log_time_ns, publish_time_ns
-        )
+        channel = self._channels.get(topic)
+        if channel is None:  # the type is checked when the channel is created, as before
+            self.write_serialized(
+                topic, schemas.type_name_of(msg), serialize_message(msg), log_time_ns,
+                publish_time_ns,
+            )  # fmt: skip
+        else:
+            self.write_raw(channel.id, serialize_message(msg), log_time_ns, publish_time_ns)
 
     def write_serialized(
         self,

@@ -168,12 +168,15 @@ class Layout:
         """True if `data` is a message of this layout (every structure byte equal)."""
         if len(data) != self.size:
             return False
+        small, small_expected, large = self._fast_checks
+        if small is not None and small.unpack_from(data) != small_expected:
+            return False
         try:
             startswith = data.startswith
         except AttributeError:  # a memoryview or an ndarray
             data = bytes(data)
             startswith = data.startswith
-        for start, expected in self._prefixes:
+        for start, expected in large:
             # zero padding (ours) compares equal in place; rclpy's is uninitialised
             if not startswith(expected, start):
                 return self._matches_masked(data)
@@ -188,8 +191,18 @@ class Layout:
         return True
 
     @cached_property
-    def _prefixes(self) -> tuple:
-        return tuple((start, expected) for start, _, expected, _, _ in self._checks)
+    def _fast_checks(self) -> tuple:
+        """Short regions without padding, read by one ``struct`` call, and the others."""
+        fmt, pos, small, large = '<', 0, [], []
+        for start, end, expected, mask, _ in self._checks:
+            if mask is None and end - start <= 8:
+                fmt += f'{start - pos}x{end - start}s'
+                pos = end
+                small.append(expected)
+            else:
+                large.append((start, expected))
+        unpacker = struct.Struct(fmt) if small else None
+        return unpacker, tuple(small), tuple(large)
 
     @cached_property
     def _checks(self) -> tuple:
