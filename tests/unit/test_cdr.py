@@ -144,6 +144,22 @@ def test_names_and_frame_ids_of_any_length_and_utf8(rng):
             assert_joint_state_identical(42, names, *values, frame_id=frame)
 
 
+def test_rosbags_reads_our_empty_arrays_and_refuses_rclpys():
+    from rosbags.serde.errors import SerdeError
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for names, lengths in ((['a', 'bc'], (0, 0, 0)), (['a'], (1, 0, 0)), ([], (0, 0, 0))):
+        arrays = [np.ones(n) for n in lengths]
+        ours = cdr.encode_joint_state(3, names, *arrays)
+        msg = store.deserialize_cdr(ours, 'sensor_msgs/msg/JointState')
+        assert list(msg.name) == names and len(msg.velocity) == lengths[1]
+        theirs = serialize_message(joint_state(3, names, *arrays))
+        assert len(theirs) > len(ours)
+        with pytest.raises(SerdeError, match='size mismatch'):
+            store.deserialize_cdr(theirs, 'sensor_msgs/msg/JointState')
+
+
 def test_what_rclpy_accepts_and_we_refuse():
     # rclpy silently cuts a string at an embedded NUL; we refuse it (and surrogates).
     msg = joint_state(0, ['a\x00b'], [1.0], [1.0], [1.0])
