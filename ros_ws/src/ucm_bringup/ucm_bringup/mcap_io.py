@@ -125,10 +125,9 @@ class _ChunkedMcap:
         self.pos = 0
         self.chunk: list = []  # the open chunk's records, joined when it is closed
         self.chunk_len = 0
-        self.chunk_messages = 0
-        self.chunk_start = _U64_MAX
-        self.chunk_end = 0
-        self.index: dict[int, tuple[array, array]] = {}  # channel -> (log times, offsets)
+        # per channel of the open chunk: (log times, offsets); the chunk's message count and
+        # time range are computed from them when it closes (less work per message)
+        self.index: dict[int, tuple[array, array]] = {}
         self.schemas: list[mcap_records.Schema] = []
         self.channels: list[mcap_records.Channel] = []
         self.channel_counts: dict[int, int] = {}
@@ -190,12 +189,6 @@ class _ChunkedMcap:
             index = self.index[channel_id] = (array('Q'), array('Q'))
         index[0].append(log)
         index[1].append(offset)
-        if log < self.chunk_start:
-            self.chunk_start = log
-        if log > self.chunk_end:
-            self.chunk_end = log
-        self.chunk_messages += 1
-        self.channel_counts[channel_id] += 1
         if self.chunk_len > self.chunk_size:
             self.finish_chunk()
 
@@ -217,10 +210,6 @@ class _ChunkedMcap:
                     index = self.index[channel_id] = (array('Q'), array('Q'))
                 index[0].frombytes(ticks.tobytes())
                 index[1].frombytes((rows + np.uint64(column)).tobytes())
-                self.channel_counts[channel_id] += n
-            self.chunk_start = min(self.chunk_start, int(ticks.min()))
-            self.chunk_end = max(self.chunk_end, int(ticks.max()))
-            self.chunk_messages += n * len(parts)
             i += n
             if self.chunk_len > self.chunk_size:
                 self.finish_chunk()
@@ -231,8 +220,27 @@ class _ChunkedMcap:
         self._write(record)
         self.metadata_indexes.append(mcap_records.MetadataIndex(offset, len(record), name))
 
+    def open_chunk_stats(self) -> tuple[int, int, int, dict[int, int]]:
+        """(messages, first log time, last log time, messages per channel) of the open
+        chunk (``_U64_MAX, 0`` as the times of an empty chunk)."""
+        counts = {cid: len(logs) for cid, (logs, _) in self.index.items()}
+        first, last = _U64_MAX, 0
+        for logs, _ in self.index.values():
+            if len(logs):
+                times = np.frombuffer(logs, np.uint64)
+                first, last = min(first, int(times.min())), max(last, int(times.max()))
+        return sum(counts.values()), first, last, counts
+
+    def counts(self) -> dict[int, int]:
+        """Messages per channel so far, the open chunk included."""
+        out = dict(self.channel_counts)
+        for cid, (logs, _) in self.index.items():
+            out[cid] += len(logs)
+        return out
+
     def finish_chunk(self) -> None:
-        if self.chunk_messages == 0:
+        messages, chunk_start, chunk_end, counts = self.open_chunk_stats()
+        if messages == 0:
             return
         data = b''.join(self.chunk)
         compressed = self._compress(data)
@@ -240,7 +248,7 @@ class _ChunkedMcap:
         body = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(compressed)
         start = self.pos
         self._write(
-            struct.pack('<BQQQQI', _OP_CHUNK, body, self.chunk_start, self.chunk_end, len(data),
+            struct.pack('<BQQQQI', _OP_CHUNK, body, chunk_start, chunk_end, len(data),
                         zlib.crc32(data))
             + struct.pack('<I', len(name)) + name + struct.pack('<Q', len(compressed))
         )  # fmt: skip
@@ -261,8 +269,8 @@ class _ChunkedMcap:
             self._write(pairs.tobytes())
         self.chunk_indexes.append(
             mcap_records.ChunkIndex(
-                message_start_time=self.chunk_start,
-                message_end_time=self.chunk_end,
+                message_start_time=chunk_start,
+                message_end_time=chunk_end,
                 chunk_start_offset=start,
                 chunk_length=chunk_length,
                 message_index_offsets=offsets,
@@ -272,13 +280,13 @@ class _ChunkedMcap:
                 uncompressed_size=len(data),
             )
         )
-        self.message_count += self.chunk_messages
-        self.start_time = min(self.start_time, self.chunk_start)
-        self.end_time = max(self.end_time, self.chunk_end)
+        self.message_count += messages
+        for cid, n in counts.items():
+            self.channel_counts[cid] += n
+        self.start_time = min(self.start_time, chunk_start)
+        self.end_time = max(self.end_time, chunk_end)
         self.chunk = []
         self.chunk_len = 0
-        self.chunk_messages = 0
-        self.chunk_start, self.chunk_end = _U64_MAX, 0
         self.index = {}
 
     def finish(self) -> None:
@@ -370,8 +378,8 @@ class RunWriter:
     Three ways in, from the most convenient to the fastest (docs/messages.md, "Fast CDR
     encoding and streaming reads"): `write` (an rclpy message), `write_serialized` /
     `write_raw` (CDR bytes, e.g. from `ucm_msgs_py.cdr` encoders; `write_raw` takes the
-    channel id from `register` and costs about 1 us), and `write_ticks` / `write_batch`
-    (many messages as numpy rows, written as one block: about 0.1 us per message).
+    channel id from `register`: ~3 us per message here), and `write_ticks` / `write_batch`
+    (many messages as numpy rows, written as one block: ~0.25 us per message).
 
     Examples
     --------
@@ -624,12 +632,13 @@ class RunWriter:
     @property
     def counts(self) -> dict[str, int]:
         """Messages written per topic so far."""
-        counts = self._mcap.channel_counts
+        counts = self._mcap.counts()
         return {topic: counts[ch.id] for topic, ch in self._channels.items()}
 
     @property
     def message_count(self) -> int:
-        return self._mcap.message_count + self._mcap.chunk_messages
+        core = self._mcap
+        return core.message_count + sum(len(logs) for logs, _ in core.index.values())
 
     @property
     def closed(self) -> bool:
@@ -642,10 +651,11 @@ class RunWriter:
     def rosbag2_metadata(self) -> str:
         """The ``serialized_metadata`` YAML of the ``rosbag2`` record (BagMetadata, v9)."""
         core = self._mcap
-        first = min(core.start_time, core.chunk_start)
+        _, open_first, open_last, _ = core.open_chunk_stats()
+        first = min(core.start_time, open_first)
         start = 0 if first == _U64_MAX else first
-        duration = max(0, max(core.end_time, core.chunk_end) - start)
-        counts = core.channel_counts
+        duration = max(0, max(core.end_time, open_last) - start)
+        counts = core.counts()
         count = self.message_count
         topics = []
         for topic, ch in self._channels.items():
