@@ -17,19 +17,21 @@ field                      bytes
 
 Padding bytes are zeros here; rclpy leaves them uninitialised (they differ from call to
 call), so "bit-identical to rclpy" means equal in every byte that is not padding, and
-rclpy's decoder reads ours (tested). rclpy also returns 4 extra bytes after the message for
-every empty ``float64[]`` at an offset that is not 8-aligned (its size estimate pads before
-an empty array, the writer does not); these encoders write the message only, as a DDS
-publisher puts it on the wire.
+rclpy's decoder reads ours (tested). rclpy's returned length also comes from its size
+estimate, which aligns to 8 after every ``float64[]`` count, empty or not, while its writer
+does not align before an empty array: after an empty array at an offset that is not
+8-aligned it returns 4-8 bytes more than it wrote. These encoders write the message only,
+as a DDS publisher puts it on the wire (and as rosbags accepts it).
 
 A run's names (and so the whole byte layout) are fixed, so an encoder is built once per
 topic from a `Layout`: the message with zero data as a template, and the byte offsets of the
 stamp and of each float64 block. Encoding one message is a join of the fixed pieces with
-the raw bytes of the arrays (``ndarray.tobytes``, bit-exact for NaN payloads, -0.0 and
+the raw bytes of the arrays (buffer protocol, bit-exact for NaN payloads, -0.0 and
 subnormals); `JointStateEncoder.encode_batch` writes many messages into one ``(k, size)``
 array. Decoding a known layout reads the float64 blocks in place (`np.frombuffer`); the
-batch decoder (`StreamDecoder`) gathers the blocks of many messages of a buffer at once,
-after checking every non-padding structure byte against the layout.
+batch decoder (`StreamDecoder`) gathers many messages of a buffer as rows at once, after
+checking every non-padding structure byte against the layout (docs/messages.md, "Fast CDR
+encoding and streaming reads").
 """
 
 from __future__ import annotations
