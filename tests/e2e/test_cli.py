@@ -77,6 +77,7 @@ def test_embedded_recording_equals_the_simulation_in_two_readers(tmp_path):
     assert topics == {
         '/clock',
         '/lattice/state',
+        '/lattice/markers',
         '/lattice/control',
         '/lattice/wrench',
         '/lattice/energy',

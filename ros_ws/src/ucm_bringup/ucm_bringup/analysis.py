@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ucm_bringup.mcap_io import read_channels, read_metadata, read_run
+from ucm_bringup.mcap_io import read_channels, read_columns, read_metadata
 from ucm_dynamics.recording import Recording, Series
-from ucm_msgs_py import codecs, topics
+from ucm_msgs_py import topics
 
 
 def _plant_of(channels) -> str:
@@ -28,60 +28,79 @@ def _plant_of(channels) -> str:
     raise ValueError('`RUN.mcap` holds no /<plant>/state topic')
 
 
-def load_recording(path: str | os.PathLike) -> Recording:
-    """Read the state, control and energy topics of a recording into arrays."""
+#: states kept by `load_recording` (decimated beyond: analysis memory stays bounded,
+#: ~3 x 8 n bytes per state; energies, controls and diagnostics are read whole)
+MAX_STATES = 200_000
+
+
+def load_recording(path: str | os.PathLike, max_states: int | None = MAX_STATES) -> Recording:
+    """Read a recording's state, control, energy and diagnostic topics into arrays.
+
+    One streaming pass without rclpy (`mcap_io.read_columns`): memory is the arrays. The
+    states are decimated by a whole stride when there are more than `max_states`
+    (``metadata['ucm_analysis']['state_stride']`` says by how much).
+    """
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f'`RUN.mcap` {path} does not exist')
+        what = 'is a directory, not a recording' if path.is_dir() else 'does not exist'
+        raise ValueError(f'`RUN.mcap` {path} {what}')
     try:
         channels = read_channels(path)
     except Exception as exc:
         raise ValueError(f'`RUN.mcap` {path} is not a finalised MCAP recording ({exc})') from None
     plant = _plant_of(channels)
-    base = f'/{plant}'
-    diagnostic_topics = [t for t in channels if _is_diagnostic(t, plant)]
-    run = read_run(
-        path, [f'{base}/state', f'{base}/control', f'{base}/energy', *diagnostic_topics]
+    state_t, control_t, energy_t = (
+        topics.state_topic(plant),
+        topics.control_topic(plant),
+        topics.energy_topic(plant),
     )
-    states = [codecs.state_from_msg(m) for _, m in run.topics.get(f'{base}/state', [])]
-    if not states:
+    diagnostic_topics = [t for t in channels if _is_diagnostic(t, plant)]
+    wanted = [t for t in (state_t, control_t, energy_t, *diagnostic_topics) if t in channels]
+    limits = {state_t: max_states} if max_states else None
+    run = read_columns(
+        path,
+        wanted,
+        max_samples=limits,
+        fields={
+            state_t: ['position', 'velocity', 'effort'],
+            control_t: ['effort'],
+            energy_t: ['position'],
+            **{t: ['position', 'velocity'] for t in diagnostic_topics},
+        },
+    )
+    state = run.get(state_t)
+    if state is None or state.t_ns.size == 0:
         raise ValueError(f'`RUN.mcap` {path} has no state messages')
-    first = run.topics[f'{base}/state'][0][1]
-    t = np.array([s[0] for s in states]) * 1e-9
-    q = np.array([s[1] for s in states])
-    v = np.array([s[2] for s in states])
-    effort = np.array([s[3] for s in states])
-    energies = [codecs.energy_from_msg(m) for _, m in run.topics.get(f'{base}/energy', [])]
-    energy_t = np.array([e[0] for e in energies]) * 1e-9
-    labels = list(energies[0][1]) if energies else []
-    energy = {k: np.array([e[1][k] for e in energies]) for k in labels}
-    controls = [codecs.control_from_msg(m) for _, m in run.topics.get(f'{base}/control', [])]
-    control_t = np.array([c[0] for c in controls]) * 1e-9
-    control = np.array([c[2] for c in controls]) if controls else np.zeros((0, 0))
-    control_names = list(controls[0][1]) if controls else []
-    diagnostics = {}
-    for topic in diagnostic_topics:
-        rows = [codecs.constraint_error_from_msg(m) for _, m in run.topics.get(topic, [])]
-        if rows:
-            diagnostics[topic.rsplit('/', 1)[-1]] = Series(
-                np.array([r[0] for r in rows]) * 1e-9,
-                list(rows[0][1]),
-                np.array([r[2] for r in rows]),
-                np.array([r[3] for r in rows]),
-            )
+    metadata = read_metadata(path)
+    stride = max(1, -(-channels[state_t].count // state.t_ns.size))
+    in_file = str(channels[state_t].count)
+    metadata['ucm_analysis'] = {'state_stride': str(stride), 'states_in_file': in_file}
+    energy = run.get(energy_t)
+    control = run.get(control_t)
+    diagnostics = {
+        topic.rsplit('/', 1)[-1]: Series(
+            run[topic].t_ns * 1e-9,
+            list(run[topic].names),
+            run[topic].position,
+            run[topic].velocity,
+        )
+        for topic in diagnostic_topics
+        if run[topic].t_ns.size
+    }
+    has_control = control is not None and control.t_ns.size > 0
     return Recording(
         plant,
-        read_metadata(path),
-        list(first.name),
-        t,
-        q,
-        v,
-        effort,
-        energy_t,
-        energy,
-        control_t,
-        control,
-        control_names,
+        metadata,
+        list(state.names),
+        state.t_ns * 1e-9,
+        state.position,
+        state.velocity,
+        state.effort,
+        np.zeros(0) if energy is None else energy.t_ns * 1e-9,
+        {} if energy is None else {k: energy.position[:, i] for i, k in enumerate(energy.names)},
+        control.t_ns * 1e-9 if has_control else np.zeros(0),
+        control.effort if has_control else np.zeros((0, 0)),
+        list(control.names) if has_control else [],
         diagnostics,
     )
 
