@@ -50,6 +50,7 @@ __all__ = [
     'energy_rows',
     'errors',
     'no_control_rows',
+    'selection_matrix',
     'stack',
 ]
 
@@ -218,6 +219,54 @@ class LinearConstraint:
         b = b - self.k * self.error(t, q)
         return _rows_checked(R, np.broadcast_to(b, R.shape[:1]), np.size(q), 'LinearConstraint')
 
+    def reduced(self, free: Sequence[int], offset: Array) -> LinearConstraint:
+        """The same constraint in reduced coordinates ``f`` with ``q = B f + C``.
+
+        ``R q - r = R B f - (r - R C)``, so ``A_f = R B = R[:, free]`` and ``r_f = r - R C``;
+        the derivatives and the gains are unchanged (beam spec §8, §12, [R-9]). ``B`` is the
+        Boolean selection of the coordinates `free`, ``C`` = `offset` holds the values of the
+        others (zero on `free`).
+
+        Parameters
+        ----------
+        free : sequence of int
+            0-based indices of the coordinates kept in ``f`` (sorted, unique).
+        offset : ndarray, shape (n,)
+            ``C``: the fixed values on the removed coordinates.
+
+        Raises
+        ------
+        ValueError
+            If a row has no entry on `free` (it constrains only removed coordinates).
+        """
+        n = self.A_rows.shape[1]
+        free = _check_indices(free, n, 'free')
+        offset = np.asarray(offset, dtype=float)
+        if offset.shape != (n,):
+            raise ValueError(f'`offset` must have shape ({n},), got {offset.shape}')
+        R_f = self.A_rows[:, free]
+        empty = np.flatnonzero(~np.any(R_f != 0.0, axis=1))
+        if empty.size:
+            raise ValueError(
+                f'`A_rows` rows {empty.tolist()} act only on removed coordinates (not in `free`)'
+            )
+        shift = self.A_rows @ offset
+        h = R_f.shape[0]
+        target = self.target
+
+        def target_f(t: float) -> Array:
+            return (0.0 if target is None else target(t)) - shift
+
+        zero = np.zeros(h)
+        return LinearConstraint(
+            R_f,
+            target_f,
+            zero if self.target_dot is None else self.target_dot,
+            zero if self.target_ddot is None else self.target_ddot,
+            self.c,
+            self.k,
+        )
+
 
 @dataclass(frozen=True)
 class NonholonomicConstraint:
@@ -273,6 +322,22 @@ def _check_indices(indices: Sequence[int], n: int, name: str) -> np.ndarray:
     if np.unique(values).size != values.size:
         raise ValueError(f'`{name}` must not repeat an index, got {values.tolist()}')
     return np.sort(values)
+
+
+def selection_matrix(indices: Sequence[int], n: int) -> np.ndarray:
+    """Rows ``indices`` of the identity ``I_n``, shape (m, n): ``S q = q[indices]``.
+
+    The matrix of "selection" constraints such as ``q_i = r_i(t)`` (`LinearConstraint`
+    with ``A_rows = selection_matrix(...)``). An index may repeat (a redundant row).
+    """
+    values = np.asarray(indices)
+    if values.ndim != 1 or (values.size and not np.issubdtype(values.dtype, np.integer)):
+        raise ValueError('`indices` must be a 1-D sequence of integer indices')
+    if values.size and (values.min() < 0 or values.max() >= n):
+        raise ValueError(f'`indices` must be 0-based indices in [0, {n - 1}]')
+    S = np.zeros((values.size, n))
+    S[np.arange(values.size), values] = 1.0
+    return S
 
 
 def complement(n: int, indices: Sequence[int]) -> np.ndarray:
