@@ -369,6 +369,10 @@ class InstabilityGuard:
         Allowed node distance from the clamp in beam lengths.
     limit_period : float or None, [s]
         Period of the stability-limit check (None: off).
+    record_period : float or None, [s]
+        The period the guard is called at, if the integrator shortens its steps to land on
+        it (`integrators.integrate` does): then the step number and the step actually taken
+        are exact, ``ceil(P / dt)`` steps per period.
     """
 
     model: BeamModel
@@ -377,6 +381,7 @@ class InstabilityGuard:
     jump: float = 1.0e3
     reach: float = 4.0
     limit_period: float | None = None
+    record_period: float | None = None
     _last: tuple | None = field(default=None, init=False, repr=False)
     _peak: float = field(default=0.0, init=False, repr=False)
     _next_limit: float = field(default=0.0, init=False, repr=False)
@@ -395,7 +400,12 @@ class InstabilityGuard:
 
     def _fail(self, t: float, reason: str) -> None:
         where = f't = {t:.6g} s'
-        if self.dt is not None:
+        if self.dt is not None and self.record_period is not None:
+            per = math.ceil(self.record_period / self.dt - 1e-9)
+            step = round(t / self.record_period) * per
+            h = self.record_period / per
+            where += f' (step {step} of {h:.4g} s, dt = {self.dt:.4g} s, {self.method})'
+        elif self.dt is not None:
             where += f' (step {round(t / self.dt)}, dt = {self.dt:.4g} s, {self.method})'
         estimate = ''
         if self._last is not None:
@@ -498,7 +508,7 @@ def run_continuous(
     """
     model = law.model
     if guard is True:
-        guard = InstabilityGuard(model, dt, method)
+        guard = InstabilityGuard(model, dt, method, record_period=record_period)
     rows, record = _recorder(law, guard or None)
 
     def generic(t, q, v):
@@ -539,7 +549,7 @@ def run_sampled(
 
     model = law.model
     if guard is True:
-        guard = InstabilityGuard(model, dt, method)
+        guard = InstabilityGuard(model, dt, method, record_period=control_period)
     rows, record = _recorder(law, guard or None)
     stats = simulate_sampled(
         model,
