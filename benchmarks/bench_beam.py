@@ -1,6 +1,7 @@
 """Benchmark of the hyperelastic ANCF beam: compiled vs plain numpy, in the same run.
 
-Usage: ``scripts/bench beam [--quick] [--json] [--elements 8 30 90] [--parallel]``.
+Usage: ``scripts/bench beam [--quick] [--json] [--elements 8 30 90] [--parallel]
+[--no-control]``.
 
 What it measures (issue 4, spec §15):
 
@@ -15,6 +16,12 @@ What it measures (issue 4, spec §15):
    measured single-thread numpy matmul in a subprocess).
 3. The thesis anchor: 0.5 s of the 8-element beam with Verlet at Δt = 3.3e-6 s
    (151 515 steps) with the compiled backend, next to the MATLAB 3 h 10 min (11 400 s).
+4. The tracking control of ch. 6 (`ucm_dynamics.beam.control`, 30 elements, compiled): the
+   cost of one law evaluation ``u = law(t, q, v)`` (one elastic force plus O(m n_f) with the
+   precomputed M_f^-1 A_f^T and Gram pseudo-inverse) as a ratio to the elastic force alone,
+   and a controlled Verlet step (fused ``law.closed_loop_accel``: one force per step; and
+   the generic ``model.accel(t, q, v, law(t, q, v))``: two) as a ratio to the free step,
+   for Ex. 1 (12 fixed rows) and Ex. 3 (the stabilised circle), measured alternately.
 
 The machine is shared: the table reports wall-clock rates (what a user sees) and CPU-time
 rates (less sensitive to other jobs), and the load average when the run started.
@@ -290,10 +297,103 @@ def thesis_run(quick: bool) -> dict:
     }
 
 
+def _best_call(function, calls: int, repeats: int) -> float:
+    """Best-of-`repeats` CPU seconds per call of ``function()``."""
+    best = np.inf
+    for _ in range(repeats):
+        cpu = time.process_time()
+        for _ in range(calls):
+            function()
+        best = min(best, (time.process_time() - cpu) / calls)
+    return best
+
+
+def _control_case(name: str, method: str, calls: int, repeats: int, steps: int) -> dict:
+    """One example: best CPU per call of the force, the law and the accelerations, and of a
+    Verlet step free and controlled, at a state 2000 steps into the controlled run."""
+    from ucm_dynamics.beam.control_scenario import load_example
+
+    example = load_example(name)
+    model, law = example.model, example.law
+    warm = integrate(
+        law.closed_loop_accel, (0.0, 2000 * 2.5e-6), example.q0, example.v0, method=method,
+        dt=2.5e-6,
+    )  # fmt: skip
+    q, v, t = warm.q[-1], warm.v[-1], float(warm.t[-1])
+    functions = {
+        'force': lambda: model.elastic_force(q),
+        'law': lambda: law(t, q, v),
+        'free': lambda: model.accel(t, q, v),
+        'fused': lambda: law.closed_loop_accel(t, q, v),
+        'generic': lambda: model.accel(t, q, v, law(t, q, v)),
+    }
+    best = dict.fromkeys(functions, np.inf)
+    for _ in range(repeats):  # alternate, so load changes hit all of them
+        for key, function in functions.items():
+            best[key] = min(best[key], _best_call(function, calls, 1))
+    accels = {'free': lambda t, q, v: model.accel(t, q, v), 'fused': law.closed_loop_accel}
+    step = dict.fromkeys(accels, np.inf)
+    for _ in range(max(2, repeats // 2)):
+        for key, accel in accels.items():
+            start = time.process_time()
+            integrate(accel, (0.0, steps * 2.5e-6), q, v, method='verlet', dt=2.5e-6)
+            step[key] = min(step[key], (time.process_time() - start) / steps)
+    return {
+        'rows': law.m,
+        'us': {key: 1e6 * value for key, value in best.items()},
+        'law_over_force': best['law'] / best['force'],
+        'fused_over_free': best['fused'] / best['free'],
+        'generic_over_free': best['generic'] / best['free'],
+        'verlet_step_us': {key: 1e6 * value for key, value in step.items()},
+        'controlled_step_over_free_step': step['fused'] / step['free'],
+    }
+
+
+def bench_control(quick: bool) -> dict:
+    """Law and controlled-step costs against the elastic force and the free step (CPU)."""
+    from ucm_dynamics.beam.control_scenario import EXAMPLES
+
+    calls, repeats, steps = (100, 3, 200) if quick else (600, 7, 1000)
+    out = {'n_elements': 30, 'calls': calls, 'repeats': repeats}
+    out['ex1'] = _control_case(EXAMPLES[0], 'verlet', calls, repeats, steps)
+    out['ex3'] = _control_case(EXAMPLES[2], 'rk4', calls, repeats, steps)
+    return out
+
+
+def _control_lines(control: dict) -> list[str]:
+    lines = [
+        '',
+        f'tracking control (ch. 6), {control["n_elements"]} elements, compiled, CPU time, best '
+        'of alternating repeats:',
+    ]
+    for label in ('ex1', 'ex3'):
+        r = control[label]
+        us = r['us']
+        lines.append(
+            f'  {label} ({r["rows"]} rows): law {us["law"]:.1f} us = {r["law_over_force"]:.2f} x '
+            f'the elastic force ({us["force"]:.1f} us); accel free {us["free"]:.1f} us, '
+            f'controlled fused {us["fused"]:.1f} us ({r["fused_over_free"]:.2f} x), generic '
+            f'{us["generic"]:.1f} us ({r["generic_over_free"]:.2f} x)'
+        )
+        step = r['verlet_step_us']
+        lines.append(
+            f'      Verlet step: free {step["free"]:.1f} us, controlled (fused) '
+            f'{step["fused"]:.1f} us = {r["controlled_step_over_free_step"]:.2f} x'
+        )
+    return lines
+
+
 # --- report -------------------------------------------------------------------------------
 
 
-def _table(results: list[dict], run: dict | None, peak: dict, matmul: float | None, load):
+def _table(
+    results: list[dict],
+    run: dict | None,
+    peak: dict,
+    matmul: float | None,
+    load,
+    control: dict | None = None,
+):
     lines = [
         'ucm beam benchmark: classical ANCF, SRI (5x3x3 + 5x1x1), fully clamped, Neo-Hookean,',
         'Störmer–Verlet via ucm_dynamics.integrators (1 force + 1 mass solve per step).',
@@ -381,6 +481,8 @@ def _table(results: list[dict], run: dict | None, peak: dict, matmul: float | No
                 f'{steps / eight["steps_per_s"]["numpy"]:.0f} s wall, '
                 f'{steps / eight["steps_per_s_cpu"]["numpy"]:.0f} s CPU'
             )
+    if control is not None:
+        lines += _control_lines(control)
     return '\n'.join(lines)
 
 
@@ -395,6 +497,9 @@ def main(argv: list[str] | None = None) -> int:
         '--parallel', action='store_true', help='also time the parallel=True kernel'
     )
     parser.add_argument('--no-thesis-run', action='store_true', help='skip the 0.5 s run')
+    parser.add_argument(
+        '--no-control', action='store_true', help='skip the tracking-control ratios'
+    )
     args = parser.parse_args(argv)
     sizes = args.elements or ([8, 30] if args.quick else [8, 30, 90])
     if any(n < 1 or n > 1000 for n in sizes):
@@ -407,6 +512,7 @@ def main(argv: list[str] | None = None) -> int:
     run = None if args.no_thesis_run else thesis_run(args.quick)
     peak = theoretical_peak()
     matmul = measured_matmul_gflops(args.quick)
+    control = None if args.no_control else bench_control(args.quick)
     if args.json:
         payload = {
             'load_average': load,
@@ -415,10 +521,11 @@ def main(argv: list[str] | None = None) -> int:
             'peak': peak,
             'matmul_gflops_single_thread': matmul,
             'numba_block': elastic_numba.BLOCK,
+            'control': control,
         }
         print(json.dumps(payload, indent=2))
     else:
-        print(_table(results, run, peak, matmul, load))
+        print(_table(results, run, peak, matmul, load, control))
     return 0
 
 

@@ -294,3 +294,31 @@ def test_fields_cover_the_builtin_yamls():
         raw = yaml.safe_load(path.read_text())
         assert raw['name'] == name and raw['plant'] == 'beam'
         assert set(flat(raw['control'], 'control.')) <= names
+
+
+def test_linear_constraint_in_reduced_coordinates():
+    """``R q - r = R B f - (r - R C)`` for q = B f + C (constraints.LinearConstraint.reduced)."""
+    rng = np.random.default_rng(3)
+    n, free = 6, np.array([1, 2, 4, 5])
+    C = np.zeros(n)
+    C[[0, 3]] = [0.7, -1.1]
+    rows = rng.standard_normal((2, n))
+    target = lambda t: np.array([np.sin(t), t * t])  # noqa: E731
+    velocity = lambda t: np.array([np.cos(t), 2 * t])  # noqa: E731
+    acceleration = lambda t: np.array([-np.sin(t), 2.0])  # noqa: E731
+    full = LinearConstraint(rows, target, velocity, acceleration, c=3.0, k=2.0)
+    reduced = full.reduced(free, C)
+    f, f_dot = rng.standard_normal(4), rng.standard_normal(4)
+    q, v = C.copy(), np.zeros(n)
+    q[free], v[free] = f, f_dot
+    assert np.array_equal(reduced.A_rows, rows[:, free])
+    assert np.allclose(reduced.error(0.3, f), full.error(0.3, q), rtol=0, atol=1e-15)
+    assert np.allclose(reduced.rows(0.3, f, f_dot)[1], full.rows(0.3, q, v)[1], atol=1e-14)
+    mixed = np.zeros(n)
+    mixed[[0, 2]] = 1.0  # q0 + q2 = 1.2, with q0 = C0 = 0.7 removed: f[1] = 0.5
+    constant = LinearConstraint(mixed, [1.2]).reduced(free, C)
+    assert np.allclose(constant.error(0.0, f), [f[1] - 0.5], rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match=r'`A_rows` rows \[0\] act only on removed coordinates'):
+        LinearConstraint(selection_matrix([0], n), [0.7]).reduced(free, C)
+    with pytest.raises(ValueError, match='`indices` must be 0-based'):
+        selection_matrix([6], n)

@@ -199,6 +199,7 @@ class CircleTrajectory:
         if len(axes) != 2 or axes[0] == axes[1] or any(a not in AXES for a in axes):
             raise ValueError(f'`axes` must be two distinct of x, y, z, got {self.axes!r}')
         object.__setattr__(self, 'axes', axes)
+        object.__setattr__(self, '_slots', (AXES.index(axes[0]), AXES.index(axes[1])))
 
     @property
     def farthest(self) -> float:
@@ -247,10 +248,10 @@ class CircleTrajectory:
         angle = self.omega * t + self.phase
         sine, cosine = math.sin(angle), math.cos(angle)
         R, w = self.radius, self.omega
-        a, b = AXES.index(self.axes[0]), AXES.index(self.axes[1])
+        a, b = self._slots
         radial, tangential = R * (ddg - g * w * w), R * 2.0 * dg * w
         out = np.zeros((3, 3))
-        out[0] = self.centre
+        out[0] = self.centre  # rows p, p', p''
         out[0, a] += R * g * sine
         out[0, b] += R * g * cosine
         out[1, a] = R * (dg * sine + g * w * cosine)
