@@ -322,3 +322,16 @@ def test_linear_constraint_in_reduced_coordinates():
         LinearConstraint(selection_matrix([0], n), [0.7]).reduced(free, C)
     with pytest.raises(ValueError, match='`indices` must be 0-based'):
         selection_matrix([6], n)
+
+
+def test_centres_may_be_given_flat(model30):
+    """ROS parameters carry no nested lists: [x1, y1, z1, x2, y2, z2] equals the rows."""
+    rows = {'nodes': [21, 31], 'center': [[0.2, 0, 0.01], [L, 0, 0]], 'radius': [0, R]}
+    flat = {**rows, 'center': [0.2, 0, 0.01, L, 0, 0], 'omega': OMEGA}
+    a = _law(model30, {'track': {**rows, 'omega': OMEGA}})
+    b = _law(model30, {'track': flat})
+    q, v = model30.initial_state()
+    assert np.array_equal(a.rhs(0.1, q, v), b.rhs(0.1, q, v))
+    assert np.array_equal(a.constraint_error(0.1, q, v)[1], b.constraint_error(0.1, q, v)[1])
+    with pytest.raises(ValueError, match='`control.track.center` given flat'):
+        _law(model30, {'track': {**flat, 'center': [0.2, 0, 0.01, L]}})

@@ -113,6 +113,9 @@ class BeamTrackingLaw:
             if not isinstance(group, NodalConstraint):
                 raise ValueError(f'`constraints` must be NodalConstraint groups, got {group!r}')
         object.__setattr__(self, 'constraints', groups)
+        rcond = self.rcond
+        if rcond is not None and not (isinstance(rcond, float) and 0.0 <= rcond < 1.0):
+            raise ValueError(f'`rcond` must be None or a float in [0, 1), got {rcond!r}')
         model = self.model
         clamp = model.clamp
         reduced = tuple(g.constraint.reduced(clamp.free, clamp.offset()) for g in groups)
@@ -148,7 +151,7 @@ class BeamTrackingLaw:
         for group, reduced, count in zip(groups, self.reduced, counts, strict=True):
             rows = slice(start, start + count)
             e_space = group.constraint
-            if group.trajectory is not None:
+            if group.trajectory is not None and count == 3:
                 base[rows] = reduced.target(0.0) - e_space.target(0.0)  # the shift -A C
                 moving.append((rows, group.trajectory))
             elif e_space.target_dot is None and e_space.target_ddot is None:

@@ -101,8 +101,8 @@ FIELDS: tuple[Field, ...] = (
         'control.track.center',
         'matrix',
         [],
-        'per tracked node [x, y, z]: the constant position (radius 0) or the circle centre; '
-        '[] = each node at its start position',
+        'per tracked node [x, y, z]: the constant position (radius 0) or the circle centre '
+        '(a flat list of 3 per node is accepted too); [] = each node at its start position',
         'm',
     ),
     Field(
@@ -219,8 +219,12 @@ def _centres(value: Any, count: int) -> list[np.ndarray | None]:
     rows = _as_list(value)
     if not rows:
         return [None] * count
-    if len(rows) == 3 and all(isinstance(r, int | float) for r in rows):
-        rows = [rows]  # a single [x, y, z]
+    if all(isinstance(r, int | float) and not isinstance(r, bool) for r in rows):
+        if len(rows) % 3:
+            raise ValueError(
+                f'`control.track.center` given flat must hold 3 numbers per node; got {len(rows)}'
+            )
+        rows = [rows[i : i + 3] for i in range(0, len(rows), 3)]  # flat [x1, y1, z1, x2, ...]
     if len(rows) == 1:
         rows = rows * count
     if len(rows) != count:
