@@ -333,5 +333,5 @@ def test_centres_may_be_given_flat(model30):
     q, v = model30.initial_state()
     assert np.array_equal(a.rhs(0.1, q, v), b.rhs(0.1, q, v))
     assert np.array_equal(a.constraint_error(0.1, q, v)[1], b.constraint_error(0.1, q, v)[1])
-    with pytest.raises(ValueError, match='`control.track.center` given flat'):
+    with pytest.raises(ValueError, match=r'`control.track.center` given flat'):
         _law(model30, {'track': {**flat, 'center': [0.2, 0, 0.01, L]}})
