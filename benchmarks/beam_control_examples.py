@@ -4,7 +4,7 @@ Usage::
 
     .venv/bin/python benchmarks/beam_control_examples.py [--examples 1 2 3 4]
         [--duration 0.5] [--method M --dt DT] [--scan-modified-verlet 2.5e-6 2.25e-6 2e-6]
-        [--sampled 1e-5 2e-5 ...] [--json]
+        [--sampled 1e-5 2e-5 ...] [--track-gains C K] [--json]
 
 Each example runs from its built-in YAML (30 elements, classical, SRI, full clamp, thesis
 steps) with the law inside every integrator stage (`run_continuous`, fused: one elastic
@@ -89,11 +89,22 @@ def _ex4(example, run):
     out = {'within_1pct_of_R_from_s': None if stays is None else float(run.t[stays])}
     k = int(np.argmin(np.abs(run.t - 0.15)))
     out['radius_at_0.15_s_over_R'] = float(radius[k] / R)
+    for when in (0.1, 0.2, 0.3, 0.4, 0.5):
+        if when <= run.t[-1] + 1e-12:
+            k = int(np.argmin(np.abs(run.t - when)))
+            out[f'phi_at_{when}_s_m'] = float(np.max(np.abs(run.phi[k])))
     return out
 
 
-def run_example(index: int, duration: float, method: str | None, dt: float | None) -> dict:
-    example = load_example(EXAMPLES[index - 1])
+def run_example(
+    index: int,
+    duration: float,
+    method: str | None,
+    dt: float | None,
+    gains: tuple[float, float] | None = None,
+) -> dict:
+    control = None if gains is None else {'track': {'c': gains[0], 'k': gains[1]}}
+    example = load_example(EXAMPLES[index - 1], control=control)
     method = method or example.method
     dt = dt or example.dt
     law = example.law
@@ -206,13 +217,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--scan-modified-verlet', type=float, nargs='*', default=None)
     parser.add_argument('--sampled', type=float, nargs='*', default=None)
     parser.add_argument('--sampled-duration', type=float, default=0.01)
+    parser.add_argument(
+        '--track-gains',
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=('C', 'K'),
+        help='override control.track.c, .k (e.g. Ex. 4 stabilised: 160 6400)',
+    )
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args(argv)
     if any(i not in (1, 2, 3, 4) for i in args.examples):
         parser.error('`--examples` takes 1..4')
     if not (math.isfinite(args.duration) and args.duration > 0):
         parser.error('`--duration` must be > 0')
-    results = [run_example(i, args.duration, args.method, args.dt) for i in args.examples]
+    if args.track_gains is not None and any(i in (1, 2) for i in args.examples):
+        parser.error('`--track-gains` applies to examples 3 and 4 (Ex. 2 pins node 21 exactly)')
+    results = [
+        run_example(i, args.duration, args.method, args.dt, args.track_gains)
+        for i in args.examples
+    ]
     if args.scan_modified_verlet:
         results.append(
             {
