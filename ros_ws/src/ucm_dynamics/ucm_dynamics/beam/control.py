@@ -169,6 +169,8 @@ class BeamTrackingLaw:
             m and np.all(np.count_nonzero(nonzero, axis=1) == 1) and np.all(self.A_f[nonzero] == 1)
         )
         self._set('_selection', np.argmax(nonzero, axis=1) if selection else None)
+        unique = selection and np.unique(self._selection).size == m
+        object.__setattr__(self, '_unique', bool(unique))
         object.__setattr__(self, '_stabilised', bool(np.any(self.gains_c) or np.any(self.gains_k)))
 
     def _set(self, name: str, value) -> None:
@@ -247,9 +249,13 @@ class BeamTrackingLaw:
 
     def _apply_transpose(self, lam: np.ndarray) -> np.ndarray:
         """``A_f^T lambda`` (a scatter-add for selection rows)."""
-        if self._selection is not None:
-            return np.bincount(self._selection, weights=lam, minlength=self.model.n_free)
-        return self.A_f.T @ lam
+        if self._selection is None:
+            return self.A_f.T @ lam
+        if self._unique:
+            u = np.zeros(self.model.n_free)
+            u[self._selection] = lam
+            return u
+        return np.bincount(self._selection, weights=lam, minlength=self.model.n_free)
 
     def rhs(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``b_f = r'' - c (A_f f' - r') - k (A_f f - r_f)``, shape (m,) (spec §12)."""
