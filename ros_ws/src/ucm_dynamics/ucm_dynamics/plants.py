@@ -117,6 +117,10 @@ class PlantSpec:
     outline : callable, optional
         ``outline(recording) -> (x label, y label, X (k, m), Y (k, m))``: the curve per
         sample that ``ucm analyze --animate`` draws (a displacement profile, a shape).
+    monitor : callable, optional
+        ``monitor(scenario) -> check``: a fresh ``check(t, q, v)`` per run, called at every
+        recorded sample (embedded) and every tick (plant node); it raises a one-line error
+        when the run has gone bad (unstable, non-finite) instead of recording nonsense.
     lyapunov_systems : callable, optional
         ``lyapunov_systems(scenario) -> [(label, model, q0, v0)]``: the (sub)systems whose
         Lyapunov spectra ``ucm lyapunov`` computes; each model has ``accel`` and
@@ -143,6 +147,7 @@ class PlantSpec:
     plots: Callable[[Any, Path], list[Path]] | None = None
     exports: Callable[[Any, Path], list[Path]] | None = None
     outline: Callable[[Any], tuple] | None = None
+    monitor: Callable[[Any], Callable] | None = None
     lyapunov_systems: Callable[[Any], list] | None = None
     markers: Callable[..., list] | None = None
 

@@ -83,7 +83,11 @@ def simulate_continuous(
                 progress(t)
         return RunStats(nfev, 0)
 
+    closed_loop = getattr(law, 'closed_loop_accel', None)  # a law may fuse model and force
+
     def accel(t, q, v):
+        if closed_loop is not None:
+            return closed_loop(t, q, v)
         return model.accel(t, q, v, law(t, q, v))
 
     def observe(t, q, v):
@@ -155,8 +159,18 @@ def simulate_scenario(
     progress: Callable[[float], None] | None = None,
 ) -> RunStats:
     """Run a `Scenario` in-process: continuous (its plant's fast simulator if it has one)
-    or, with a control period [s], sample-and-hold. Defaults come from the scenario."""
+    or, with a control period [s], sample-and-hold. Defaults come from the scenario. The
+    plant's ``monitor`` (if any) checks every recorded sample first."""
     duration = scenario.duration if duration is None else duration
+    monitor = scenario.spec.monitor
+    if monitor is not None:
+        check, record = monitor(scenario), recorder
+
+        def recorder(t, q, v, u):
+            check(t, q, v)
+            if record is not None:
+                record(t, q, v, u)
+
     if control_period is None:
         control_period = scenario.control_period
     args = (scenario.model, scenario.law, scenario.q0, scenario.v0, duration)

@@ -11,9 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ucm_dynamics.beam import analysis, diagnostics, elements, schema, stability
+from ucm_dynamics.beam import analysis, control_scenario, elements, schema, stability
+from ucm_dynamics.beam import diagnostics as beam_diagnostics
+from ucm_dynamics.beam.control import InstabilityGuard
+from ucm_dynamics.beam.control_scenario import build_control
 from ucm_dynamics.beam.model import BeamModel
-from ucm_dynamics.plants import PlantSpec, names
+from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
 from ucm_dynamics.scenarios import (
     Scenario,
     ScenarioError,
@@ -45,7 +48,7 @@ def coordinate_names(model: BeamModel) -> list[str]:
 
 
 def build(data: dict) -> Scenario:
-    """The uncontrolled ANCF beam of beam spec §1-§9, from rest."""
+    """The ANCF beam of beam spec §1-§9 from rest, with the tracking law of §12 if asked."""
     params = dict(data['beam'])
     for name in _UNUSED_CONSTANTS[params['material']]:
         params.pop(name)
@@ -57,15 +60,42 @@ def build(data: dict) -> Scenario:
             stability.check_time_step(model, config.dt, config.method)
         except ValueError as exc:
             raise ScenarioError(str(exc).replace('`dt`', '`integrator.dt`', 1)) from None
-    q0, v0 = model.initial_state()
-    empty = np.zeros(0, dtype=int)
-    law = ZeroLaw(model.n_free)
-    return Scenario(data, model, q0, v0, law, empty, config, None, tuple(coordinate_names(model)))
+    try:
+        law, q0, v0 = build_control(model, data)
+    except ValueError as exc:  # already names the field (`control.track.radius` ...)
+        raise ScenarioError(' '.join(str(exc).split())) from None
+    if law is None:
+        law, actuated = ZeroLaw(model.n_free), np.zeros(0, dtype=int)
+    else:
+        actuated = np.asarray(law.actuated, dtype=int)
+    names = tuple(coordinate_names(model))
+    return Scenario(data, model, q0, v0, law, actuated, config, None, names)
+
+
+def wrenches(scenario: Scenario, u: np.ndarray):
+    """The force [N] on each actuated node's position coordinates, frames ``node<k>``."""
+    nodes, forces = scenario.law.node_forces(u)
+    return [f'node{k}' for k in nodes], forces, np.zeros_like(forces)
+
+
+def diagnostics(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray):
+    """``constraint_error``: phi and phi' per constraint row (``node31.r.x`` ...)."""
+    names, phi, phi_dot = scenario.law.constraint_error(t, q, v)
+    return {'constraint_error': (list(names), phi, phi_dot)}
+
+
+def monitor(scenario: Scenario):
+    """A fresh instability guard for one run (spec §15): non-finite state, a node out of
+    reach, an energy jump; the error names the time, the step and the estimated limit."""
+    config = scenario.integrator
+    return InstabilityGuard(
+        scenario.model, config.dt, config.method, record_period=scenario.record_period
+    )
 
 
 def energies(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
     """Kinetic, elastic, gravitational and total energy [J]."""
-    return diagnostics.energies(scenario.model, q, v)
+    return beam_diagnostics.energies(scenario.model, q, v)
 
 
 #: nodes whose cross-section frame (r_x, r_y, r_z) is drawn: root, middle, tip
@@ -90,10 +120,19 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
     nodes = _frame_nodes(e.shape[0])
     frames = np.stack([e[nodes, ops.index(axis), :] for axis in 'xyz'], axis=1)
     shapes.append(Shape('axes', 'sections', e[nodes, 0, :], blue, 0.02, frames))
-    target = getattr(scenario.law, 'target', None)
-    if callable(target):
-        point = np.atleast_2d(target(t))
-        shapes.append(Shape('spheres', 'target', point, np.array([1.0, 0.3, 0.1, 0.8]), 0.01))
+    error = getattr(scenario.law, 'constraint_error', None)
+    if error is not None:  # the targets of tracked positions: value - phi per r-row
+        names, phi, _ = error(t, q, v)
+        index = {name: i for i, name in enumerate(scenario.names)}
+        targets: dict[str, np.ndarray] = {}
+        for row, name in enumerate(names):
+            node, vector, axis = name.split('.')
+            if vector == 'r' and name in index:
+                point = targets.setdefault(node, e[int(node[4:]) - 1, 0].copy())
+                point['xyz'.index(axis)] = q[index[name]] - phi[row]
+        if targets:
+            points = np.array(list(targets.values()))
+            shapes.append(Shape('spheres', 'target', points, np.array([1.0, 0.3, 0.1, 0.8]), 0.01))
     return shapes
 
 
@@ -101,7 +140,7 @@ def exports(rec, stem: Path) -> list[Path]:
     """``<stem>_tip.csv``: tip and mid-span centroid history."""
     path = stem.with_name(stem.name + '_tip.csv')
     tmp = path.with_name(path.name + '.part')
-    diagnostics.tip_history_csv(rec.scenario().model, rec.t, rec.q, tmp)
+    beam_diagnostics.tip_history_csv(rec.scenario().model, rec.t, rec.q, tmp)
     tmp.replace(path)
     return [path]
 
@@ -110,7 +149,7 @@ SPEC = PlantSpec(
     name='beam',
     fields=plant_schema(
         'beam',
-        schema.FIELDS,
+        (*schema.FIELDS, *control_scenario.FIELDS),
         plants=names(),
         integrator__method='verlet',
         integrator__dt=3.3e-6,
@@ -119,7 +158,15 @@ SPEC = PlantSpec(
     ),
     build=build,
     node_module='ucm_plants.beam',
+    controllers={
+        'tracking': ControllerSpec(
+            'beam_tracking', 'ucm_controllers.beam_tracking', diagnostics=('constraint_error',)
+        )
+    },
     energies=energies,
+    wrenches=wrenches,
+    diagnostics=diagnostics,
+    monitor=monitor,
     metrics=analysis.metrics,
     summary_labels=analysis.SUMMARY_LABELS,
     plots=analysis.plots,

@@ -43,7 +43,4 @@ FIELDS: tuple[Field, ...] = (
     Field('beam.density', 'float', 2150.0, 'density rho', 'kg/m^3', 0),
     Field('beam.gravity', 'float', 9.81, 'gravity along -z', 'm/s^2', 0, strict=False),
     Field('beam.backend', 'str', 'numba', 'elastic-force kernel', choices=('numba', 'numpy')),
-    Field(
-        'control.law', 'str', 'none', 'control law (beam tracking comes later)', choices=('none',)
-    ),
 )
