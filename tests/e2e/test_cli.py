@@ -312,3 +312,27 @@ def test_gyro_lockstep_equals_embedded_sampled_and_synchronises(tmp_path):
     channels = read_channels(ros_out)
     assert channels['/gyros/wrench'].count == 4 * 61
     assert {'/gyros/state', '/gyros/control', '/sync/constraint_error'} <= set(channels)
+
+
+def test_beam_tracking_lockstep_equals_embedded_sampled(tmp_path):
+    """Beam control over ROS: controller `beam_tracking`, lockstep == embedded
+    --control-period P bit for bit; the errors of the stabilised circle (Ex. 3) shrink."""
+    ros_out, emb_out = tmp_path / 'ros.mcap', tmp_path / 'emb.mcap'
+    common = ['--duration', '0.002', '--control-period', '1e-5', '--set',
+              'run.record_period=1e-4']  # fmt: skip
+    name = 'beam_ctrl_ex3_circle_stabilised'
+    ucm('run', name, '--mode', 'lockstep', '--out', str(ros_out), *common)
+    ucm('run', name, '--mode', 'embedded', '--out', str(emb_out), *common)
+    from ucm_bringup import analysis
+    from ucm_bringup.mcap_io import read_channels
+
+    ros, emb = analysis.load_recording(ros_out), analysis.load_recording(emb_out)
+    assert ros.t.size == 21 and np.array_equal(ros.q, emb.q) and np.array_equal(ros.v, emb.v)
+    assert np.array_equal(ros.control, emb.control)
+    error = ros.diagnostics['constraint_error']
+    assert error.names == ['node31.r.x', 'node31.r.y', 'node31.r.z']
+    assert np.array_equal(error.position, emb.diagnostics['constraint_error'].position)
+    # phi_z(0) = -R: the stabilisation (s + 80)^2 pulls it in (first-order hold adds lag)
+    assert error.position[0, 2] == pytest.approx(-0.05)
+    assert abs(error.position[-1, 2]) < 0.05
+    assert read_channels(ros_out)['/beam/wrench'].count == 21  # node31 every kept tick

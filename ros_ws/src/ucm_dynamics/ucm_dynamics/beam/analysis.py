@@ -20,6 +20,8 @@ SUMMARY_LABELS = (
     ('tip_max_abs_y', 'beam tip max |y| (symmetry) [m]'),
     ('energy_drift', 'max |E - E0| (total energy) [J]'),
     ('energy_drift_relative', 'relative to max |V_grav|'),
+    ('constraint_error_max_second_half', 'max |phi| over the second half (all rows)'),
+    ('constraint_error_end_max', 'max |phi| at the end (all rows)'),
 )
 
 
@@ -64,6 +66,14 @@ def metrics(rec: Recording) -> dict:
         'tip_lowest_time': float(rec.t[low]),
         'tip_max_abs_y': float(np.max(np.abs(tip_xyz[:, 1]))),
     }
+    error = rec.diagnostics.get('constraint_error')
+    if error is not None and error.t.size:
+        late = error.t >= error.t[0] + 0.5 * (error.t[-1] - error.t[0])
+        per_row = np.max(np.abs(error.position[late]), axis=0)
+        out['constraint_rows'] = list(error.names)
+        out['constraint_error_second_half'] = [float(x) for x in per_row]
+        out['constraint_error_max_second_half'] = float(per_row.max())
+        out['constraint_error_end_max'] = float(np.max(np.abs(error.position[-1])))
     if 'total' in rec.energy and rec.energy['total'].size:
         total = rec.energy['total']
         scale = max(np.max(np.abs(rec.energy.get('gravitational', total))), 1e-300)
@@ -112,4 +122,61 @@ def plots(rec: Recording, directory: Path) -> list[Path]:
     shapes_path = directory / 'shapes.png'
     fig.savefig(shapes_path, dpi=110)
     plt.close(fig)
-    return [tip_path, shapes_path]
+    written = [tip_path, shapes_path]
+    error = rec.diagnostics.get('constraint_error')
+    if error is not None and error.t.size:
+        written += _control_plots(rec, error, directory, plt)
+    return written
+
+
+def _control_plots(rec: Recording, error, directory: Path, plt) -> list[Path]:
+    """``constraint_error.png`` (|phi| per row, log), ``tip_yz.png`` (tip path against the
+    target in the yz-plane), ``control_forces.png`` (force per actuated coordinate)."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for j, name in enumerate(error.names):
+        phi = np.abs(error.position[:, j])
+        ax.semilogy(error.t, np.where(phi > 0, phi, np.nan), lw=0.8, label=name)
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('|phi| [m or -]')
+    ax.set_title(f'{rec.title}: constraint errors')
+    ax.legend(fontsize=6, ncol=4)
+    fig.tight_layout()
+    paths = [directory / 'constraint_error.png']
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    tip_xyz = tip(rec)
+    last = max(int(n.split('.')[0][4:]) for n in rec.names if n.startswith('node'))
+    rows = {n: j for j, n in enumerate(error.names)}
+    y_row, z_row = rows.get(f'node{last}.r.y'), rows.get(f'node{last}.r.z')
+    if y_row is not None and z_row is not None:
+        at = np.searchsorted(rec.t, error.t).clip(0, rec.t.size - 1)
+        target_y = tip_xyz[at, 1] - error.position[:, y_row]
+        target_z = tip_xyz[at, 2] - error.position[:, z_row]
+        fig, ax = plt.subplots(figsize=(5.5, 5))
+        ax.plot(target_y, target_z, 'k--', lw=0.8, label='target')
+        ax.plot(tip_xyz[:, 1], tip_xyz[:, 2], lw=1.0, label='tip')
+        ax.set_xlabel('tip y [m]')
+        ax.set_ylabel('tip z [m]')
+        ax.set_aspect('equal', adjustable='datalim')
+        ax.legend()
+        ax.set_title(f'{rec.title}: tip path (yz-plane)')
+        fig.tight_layout()
+        paths.append(directory / 'tip_yz.png')
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+
+    if rec.control.size:
+        positions = [j for j, n in enumerate(rec.control_names) if '.r.' in n]
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        for j in positions:
+            ax.plot(rec.control_t, rec.control[:, j], lw=0.8, label=rec.control_names[j])
+        ax.set_xlabel('t [s]')
+        ax.set_ylabel('control force [N]')
+        ax.set_title(f'{rec.title}: control force on the nodes (x, y, z)')
+        ax.legend(fontsize=6, ncol=4)
+        fig.tight_layout()
+        paths.append(directory / 'control_forces.png')
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+    return paths
