@@ -5,7 +5,7 @@
 recorder) at each control period, the recorded errors e_i = θ_m - θ_i compared with the
 continuous (embedded, law inside the right-hand side) run and with the in-process
 sample-and-hold simulation of the same period (which the lockstep run equals bit for bit).
-Prints a table and writes a PNG (max |e| over the run's second half vs P).
+Prints a table and writes a PNG (max |e| over the run's last quarter vs P).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def _sampled_errors(scenario, period: float) -> tuple[np.ndarray, np.ndarray]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='scripts/bench gyros-sampled')
-    parser.add_argument('--horizon', type=float, default=20.0, help='sim time [s]')
+    parser.add_argument('--horizon', type=float, default=40.0, help='sim time [s]')
     parser.add_argument('--periods', default='0.1,0.05,0.02,0.01,0.005')
     parser.add_argument('--plot', type=Path, default=Path('benchmarks/out/gyro_sampled.png'))
     args = parser.parse_args(argv)
@@ -59,19 +59,19 @@ def main(argv: list[str] | None = None) -> int:
                 print(f'P = {period}: run failed: {summary.reason}', file=sys.stderr)
                 return 1
             rec = analysis.load_recording(summary.out)
-            e_ros = rec.diagnostics['constraint_error'].position
+            e_ros = rec.q[:, :1] - rec.q[:, 1:]  # from the states (every kept tick)
             t_in, e_in = _sampled_errors(sc, period)
             keep = np.isin(np.round(t_in * 1e9), np.round(rec.t * 1e9))
             same = float(np.max(np.abs(e_in[keep] - e_ros)))
-            half = rec.t >= args.horizon / 2
+            half = rec.t >= 0.75 * args.horizon
             rows.append(
                 (period, summary.ticks, summary.ticks_per_s, np.max(np.abs(e_ros[half])), same)
             )
     t_c, e_c = _sampled_errors(continuous, None)
-    floor = float(np.max(np.abs(e_c[t_c >= args.horizon / 2])))
+    floor = float(np.max(np.abs(e_c[t_c >= 0.75 * args.horizon])))
     print(f'Ex. 1 (Table 4.1), horizon {args.horizon:g} s; continuous law: max |e| over the '
-          f'second half {floor:.2e} rad')  # fmt: skip
-    print('| P [s] | ticks | ticks/s | max abs(e_i) over the second half [rad] | '
+          f'last quarter {floor:.2e} rad')  # fmt: skip
+    print('| P [s] | ticks | ticks/s | max abs(e_i) over the last quarter [rad] | '
           'lockstep - in-process sampled |')  # fmt: skip
     print('|---|---|---|---|---|')
     for period, ticks, rate, err, same in rows:
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     ax.loglog([r[0] for r in rows], [r[3] for r in rows], 'o-', label='lockstep (sampled)')
     ax.axhline(floor, color='k', ls='--', lw=0.8, label='continuous law')
     ax.set_xlabel('control period P [s]')
-    ax.set_ylabel(f'max |e_i| over [{args.horizon / 2:g}, {args.horizon:g}] s [rad]')
+    ax.set_ylabel(f'max |e_i| over [{0.75 * args.horizon:g}, {args.horizon:g}] s [rad]')
     ax.set_title('gyro_ex1_sine_chain: synchronisation under sample-and-hold')
     ax.legend()
     fig.tight_layout()
