@@ -3,15 +3,26 @@
 `run_graph` is what ``scripts/ucm run SCENARIO --mode lockstep|realtime`` calls. It writes
 one params file (every node reads its own section), then either
 
-- starts each node as its own ``python -m`` process (the venv's python; loopback discovery;
-  the caller's ``ROS_DOMAIN_ID``), prefixes their output (``[plant] ...``), shows progress
-  (sim time, ticks/s) on stderr, and stops them cleanly, or
+- starts each node as its own ``python -m`` process (the venv's python; loopback discovery),
+  prefixes their output (``[plant] ...``), shows progress (sim time, ticks/s) on stderr, and
+  stops them cleanly, or
 - with ``single_process=True`` builds the same node classes on one executor in this process.
 
+Isolation (docs/reliability.md): a run takes a ROS domain of its own, `lease_domain` (the
+caller's ``ROS_DOMAIN_ID`` if set, refused while another ucm run uses it; else a free id in
+1..101, locked for the run as the test suite locks its own), and a fresh run id that every
+node writes into and requires of the JointStates it acts on (docs/messages.md, "Run id").
+
+Output: the recorder writes ``<stem>.<run id>.mcap`` next to ``out``; that file replaces
+``out`` only if it holds at least one state, so a run that fails before it records leaves an
+existing ``out`` as it was. A recorder that dies leaves ``<...>.mcap.part``, named in the
+summary (`RunSummary.partial`; ``ucm recover`` reads it).
+
 Failures propagate: a node that exits on its own, a watchdog verdict of the clock, a graph
-that never becomes ready, or Ctrl-C end the run with a non-zero `RunSummary.exit_code` and a
-one-line `RunSummary.reason` that names the node; the recorder is always stopped with
-SIGINT first, so the MCAP is finalised with everything received up to that point.
+that never becomes ready (naming the nodes that were not), or Ctrl-C end the run with a
+non-zero `RunSummary.exit_code` (1 node failed, 3 watchdog, 130 interrupted) and a one-line
+`RunSummary.reason` that names the node; the recorder is always stopped with SIGINT first, so
+the MCAP is finalised with everything received up to that point.
 """
 
 from __future__ import annotations
@@ -20,6 +31,7 @@ from collections import deque
 import contextlib
 import copy
 from dataclasses import dataclass, field, replace
+import fcntl
 import os
 from pathlib import Path
 import shlex
@@ -63,6 +75,11 @@ class RunSummary:
     failed: str | None = None
     reason: str = ''
     logs: dict[str, list[str]] = field(default_factory=dict)
+    #: the run's id (header.frame_id of its JointStates) and ROS domain
+    run_id: str = ''
+    domain_id: int | None = None
+    #: the unfinalised recording a dead recorder left (``ucm recover`` reads it)
+    partial: Path | None = None
 
     @property
     def ok(self) -> bool:
@@ -206,6 +223,10 @@ class RunConfig:
     show_progress, log, env, workdir, command
         Progress lines on `log` (default stderr); the children's environment; where the
         params file goes; the command line recorded in the ``ucm_run`` metadata.
+    run_id : str, optional
+        The run id (default: a fresh one, `ucm_bringup.run_metadata.new_run_id`).
+    startup_timeout : float
+        Wall time [s] the graph may take to become ready (tick 0 published).
     """
 
     mode: str = 'lockstep'
@@ -222,6 +243,8 @@ class RunConfig:
     env: dict[str, str] | None = None
     workdir: str | os.PathLike | None = None
     command: str = ''
+    run_id: str | None = None
+    startup_timeout: float = STARTUP_TIMEOUT
 
 
 def graph_parameters(
@@ -233,8 +256,13 @@ def graph_parameters(
     control_period: float,
     out: Path | None,
     recorder_window: int = 50,
+    run_id: str = '',
 ) -> dict[str, dict]:
-    """Node name -> parameters of one run (the content of the params file)."""
+    """Node name -> parameters of one run (the content of the params file).
+
+    Every node gets the run's `run_id` (docs/messages.md, "Run id"); plant, controller and
+    clock a ``history_depth`` bounded by what can be in flight (`history_depth`).
+    """
     if config.mode not in MODES:
         raise ValueError(f'`mode` must be one of {MODES}, got {config.mode!r}')
     flat = scenario.to_ros_params()
@@ -246,6 +274,8 @@ def graph_parameters(
     participants = [f'{n.name}={n.publishes[0]}' for n in nodes if n.label == 'plant']
     followers = [f'{n.name}={n.publishes[0]}' for n in nodes if n.label == 'controller']
     record = 'recorder' in by_label
+    window = int(recorder_window) if record and config.mode == 'lockstep' else 0
+    depth = history_depth(scenario, config.mode, window)
     params: dict[str, dict] = {}
     for node in nodes:
         if node.label == 'clock':
@@ -258,12 +288,12 @@ def graph_parameters(
                 'wait_subscribers': [f'{t}={c}' for t, c in wait.items() if c > 0],
                 'real_time_factor': float(config.real_time_factor),
                 'participant_timeout': float(config.participant_timeout),
-                'recorder_window': int(recorder_window)
-                if record and config.mode == 'lockstep'
-                else 0,
+                'recorder_window': window,
+                'run_id': run_id,
+                'history_depth': depth,
             }
             continue
-        own: dict[str, Any] = {'use_sim_time': False}
+        own: dict[str, Any] = {'use_sim_time': False, 'run_id': run_id}
         if node.label == 'recorder':
             state = topics.state_topic(scenario.plant)
             own.update(output=str(out), topics=[topics.CLOCK, *node.subscribes], clock_from=state)
@@ -273,6 +303,7 @@ def graph_parameters(
                 ]
         else:
             own['wait_matched'] = [f'{t}={wait[t]}' for t in node.publishes if wait[t] > 0]
+            own['history_depth'] = depth
             if node.label == 'plant':
                 own.update(mode=config.mode, controlled='controller' in by_label)
             own.update(copy.deepcopy(scenario_params))
@@ -282,6 +313,35 @@ def graph_parameters(
             raise ValueError(f'`node_overrides` names a node not in this run: {name!r}')
         params[name].update(_nest(values))
     return params
+
+
+#: memory a writer's history may hold [bytes] (docs/reliability.md, "Memory")
+HISTORY_BUDGET = 64 * 1024 * 1024
+
+
+def state_message_bytes(scenario) -> int:
+    """Serialized size of one ``/<plant>/state`` [bytes]: names, three float64 arrays."""
+    names = sum(len(name) + 5 for name in scenario.coordinate_names)
+    return 64 + names + 3 * (4 + 8 * scenario.q0.size)
+
+
+def history_depth(scenario, mode: str, recorder_window: int) -> int:
+    """Samples each reliable writer of a run keeps (``history_depth`` of the nodes).
+
+    Every reliable writer holds its last ``depth`` samples (transient-local ones whatever was
+    acknowledged), so memory is depth x message size: 10 000 states of 101 masses were 35 MB
+    of plant RSS, growing ~3.5 kB per tick until the depth was reached (docs/reliability.md).
+    Lockstep with a recorder needs only what the flow-control window lets be in flight (at
+    most ``recorder_window`` + 1 ticks unconfirmed by the recorder): 4 windows, >= 64.
+    Realtime has no flow control: as deep as `HISTORY_BUDGET` allows, in [64, 10000].
+    """
+    from ucm_msgs_py.qos import LOSSLESS_DEPTH
+
+    fits = max(1, HISTORY_BUDGET // state_message_bytes(scenario))
+    if mode == 'lockstep':
+        wanted = max(64, 4 * recorder_window)
+        return max(min(wanted, fits), 2 * recorder_window + 2)
+    return max(64, min(LOSSLESS_DEPTH, fits))
 
 
 def write_params_file(params: dict[str, dict], path: Path) -> Path:
@@ -318,6 +378,7 @@ class _Child:
 
     def __init__(self, label: str, module: str, params_file: Path, env, log: TextIO, sink):
         self.label = label
+        self.module = module
         self.lines: deque[str] = deque(maxlen=40)
         self.log = log
         self.sink = sink
@@ -339,8 +400,8 @@ class _Child:
     def _read(self) -> None:
         for raw in self.proc.stdout:
             line = raw.rstrip('\n')
-            self.lines.append(line)
             if not self.sink(self.label, line):
+                self.lines.append(line)
                 print(f'[{self.label}] {line}', file=self.log, flush=True)
 
     def exited(self) -> int | None:
@@ -369,8 +430,13 @@ class _Child:
             return self.proc.wait()
 
 
+#: what a node prints once it is built (`ucm_nodes.main.run_node`, the recorder's main)
+READY_LINE = 'ucm_node ready'
+
+
 class _Progress:
-    """Parses the clock's lines: start, progress, done, failure."""
+    """Parses the children's status lines: ready; the clock's start, progress, done, failure
+    and what it waits for before tick 0."""
 
     def __init__(self, log: TextIO, last_tick_time: float, show: bool):
         self.log = log
@@ -379,12 +445,20 @@ class _Progress:
         self.started = False
         self.done: dict[str, str] | None = None
         self.failure = ''
+        self.waiting = ''
+        self.ready: set[str] = set()
         self.tick = 0
         self.t_ns = 0
 
     def __call__(self, label: str, line: str) -> bool:
+        if line.startswith(READY_LINE):
+            self.ready.add(label)
+            return True
         if label != 'clock':
             return False
+        if line.startswith('ucm_clock waiting for'):
+            self.waiting = line.split('waiting for', 1)[1].strip()
+            return True
         if line.startswith('ucm_clock started'):
             self.started = True
             return not self.show
@@ -420,12 +494,150 @@ def _check_run_args(mode: str, duration: float, control_period: float) -> None:
         )
 
 
+# -- the run's ROS domain -------------------------------------------------------------------
+#: ROS_DOMAIN_IDs that work with the default RTPS ports on Linux
+DOMAIN_IDS = range(0, 102)
+#: shared with tests/conftest.py: ``<id>.lock`` reserves a domain (a test session or a run
+#: that chose it); ``<id>.run.lock`` is held by the ucm run using it, whoever chose it
+LOCK_DIR = Path(os.environ.get('TMPDIR', '/tmp')) / 'ucm_ros_domains'
+
+
+@dataclass
+class DomainLease:
+    """A ROS domain held for one run (`lease_domain`); `release` (or ``with``) frees it."""
+
+    domain_id: int
+    chosen: bool  # True: a free id picked by ucm; False: the caller's ROS_DOMAIN_ID
+    handles: list = field(default_factory=list)
+
+    def release(self) -> None:
+        for handle in self.handles:
+            handle.close()
+        self.handles.clear()
+
+    def __enter__(self) -> DomainLease:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _flock(name: str, note: str | None):
+    """``(handle, '')`` if the lock file `name` was free (now held), else ``(None, holder)``."""
+    LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    handle = open(LOCK_DIR / name, 'a+')  # noqa: SIM115 (held for the run)
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.seek(0)
+        holder = handle.read().strip()
+        handle.close()
+        return None, holder
+    if note is not None:
+        handle.seek(0)
+        handle.truncate()
+        handle.write(note)
+        handle.flush()
+    return handle, ''
+
+
+def lease_domain(env: dict[str, str] | None = None, note: str = '') -> DomainLease:
+    """Hold a ROS domain for one run.
+
+    With ``ROS_DOMAIN_ID`` in `env` (default ``os.environ``) that domain, unless another ucm
+    run holds it (two runs on one domain would see each other's messages); else the first
+    free id in 1..101 (0 is every ROS user's default), free meaning neither reserved (by a
+    test session, tests/conftest.py, or another run) nor in use by a ucm run.
+
+    Raises
+    ------
+    ValueError
+        One line: a malformed ``ROS_DOMAIN_ID``, a domain in use, no free domain.
+    """
+    env = os.environ if env is None else env
+    given = env.get('ROS_DOMAIN_ID', '').strip()
+    if given:
+        if not given.isdigit() or int(given) not in DOMAIN_IDS:
+            raise ValueError(f'`ROS_DOMAIN_ID` must be an integer in 0..101, got {given!r}')
+        domain = int(given)
+        handle, holder = _flock(f'{domain}.run.lock', note)
+        if handle is None:
+            raise ValueError(
+                f'`ROS_DOMAIN_ID`={domain} is in use by another ucm run ({holder or "?"}): '
+                'two runs on one domain would mix their messages; unset ROS_DOMAIN_ID to get '
+                'a free domain, or wait for that run to end'
+            )
+        return DomainLease(domain, False, [handle])
+    first = os.getpid() % 101
+    for offset in range(101):
+        domain = 1 + (first + offset) % 101
+        reserved, _ = _flock(f'{domain}.lock', None)
+        if reserved is None:
+            continue
+        running, _ = _flock(f'{domain}.run.lock', note)
+        if running is None:
+            reserved.close()
+            continue
+        return DomainLease(domain, True, [reserved, running])
+    raise ValueError('no free ROS_DOMAIN_ID in 1..101 (all held by ucm runs or test sessions)')
+
+
+def recording_path(out: Path, run_id: str) -> Path:
+    """Where the recorder writes before the run is known to have recorded something:
+    ``<stem>.<run id><suffix>`` next to `out` (same file system: the final rename is atomic)."""
+    return out.with_name(f'{out.stem}.{run_id}{out.suffix or ".mcap"}')
+
+
+def _recorded(path: Path, topic: str) -> tuple[int, int]:
+    """``(messages on topic, last log time [ns])`` of a finalised recording's summary."""
+    from mcap.reader import make_reader
+
+    with open(path, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    if summary is None or summary.statistics is None:
+        return 0, 0
+    counts = summary.statistics.channel_message_counts
+    count = sum(counts.get(cid, 0) for cid, ch in summary.channels.items() if ch.topic == topic)
+    return count, summary.statistics.message_end_time
+
+
+def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, state: str):
+    """Move the run's recording to `out` if it holds a state; say where a partial one is."""
+    if written is None:
+        return summary
+    part = written.with_name(written.name + '.part')
+    summary.out = None
+    if written.exists():
+        try:
+            states, end_ns = _recorded(written, state)
+        except Exception as exc:  # an unreadable summary: keep the file, name it
+            summary.partial = written
+            summary.reason = summary.reason or f'{written} is unreadable: {exc}'
+            states, end_ns = 0, 0
+        if states > 0:
+            os.replace(written, out)
+            summary.out = out
+            if summary.exit_code == EXIT_INTERRUPTED:
+                summary.reason += f', last recorded tick at sim time t = {end_ns * 1e-9:.9g} s'
+        elif summary.partial is None:
+            written.unlink()
+    elif part.exists():
+        summary.partial = part
+    if summary.out is None and summary.exit_code == EXIT_OK:
+        summary.exit_code, summary.failed = EXIT_NODE_FAILED, 'recorder'
+        summary.reason = f'{out} was not written (no state recorded)'
+    return summary
+
+
 def run_graph(scenario, config: RunConfig | None = None, **fields: Any) -> RunSummary:
     """Run `scenario` as a ROS graph and return its `RunSummary`.
 
     ``config`` (a `RunConfig`) says how; keyword arguments are `RunConfig` fields on top
-    of it (``run_graph(sc, mode='realtime', out=None)``).
+    of it (``run_graph(sc, mode='realtime', out=None)``). Raises ValueError (one line) for
+    bad arguments and for a ``ROS_DOMAIN_ID`` another run holds, before any node starts.
     """
+    from ucm_bringup.run_metadata import new_run_id, run_metadata
+
     config = replace(config or RunConfig(), **fields)
     log = sys.stderr if config.log is None else config.log
     duration = float(scenario.duration if config.duration is None else config.duration)
@@ -434,24 +646,64 @@ def run_graph(scenario, config: RunConfig | None = None, **fields: Any) -> RunSu
         control_period = scenario.control_period or scenario.record_period
     control_period = float(control_period)
     _check_run_args(config.mode, duration, control_period)
-    out_path = None if config.out is None else Path(config.out).resolve()
+    run_id = config.run_id or new_run_id()
+    out_final = None if config.out is None else Path(config.out).resolve()
+    out_path = None if out_final is None else recording_path(out_final, run_id)
     nodes = graph_nodes(scenario, record=out_path is not None)
     params = graph_parameters(
-        scenario, nodes, config, duration=duration, control_period=control_period, out=out_path
+        scenario,
+        nodes,
+        config,
+        duration=duration,
+        control_period=control_period,
+        out=out_path,
+        run_id=run_id,
     )
-    with tempfile.TemporaryDirectory(prefix='ucm_run_', dir=config.workdir) as tmp:
+    env = dict(os.environ if config.env is None else config.env)
+    note = f'pid {os.getpid()}, run {run_id}, out {out_final}'
+    with (
+        lease_domain(env, note) as lease,
+        tempfile.TemporaryDirectory(prefix='ucm_run_', dir=config.workdir) as tmp,
+    ):
+        env['ROS_DOMAIN_ID'] = str(lease.domain_id)
+        if config.show_progress:
+            how = 'free, chosen for this run' if lease.chosen else 'from ROS_DOMAIN_ID'
+            print(
+                f'[ucm] ROS_DOMAIN_ID={lease.domain_id} ({how}; attach with '
+                f'ROS_DOMAIN_ID={lease.domain_id}), run id {run_id}',
+                file=log,
+                flush=True,
+            )
         if out_path is not None:
             # the records every ucm recording carries (ucm_run, ucm_scenario)
-            from ucm_bringup.run_metadata import run_metadata
-
             command = config.command or shlex.join(sys.argv)
-            meta = run_metadata(scenario, config.mode, control_period, command)
+            meta = run_metadata(scenario, config.mode, control_period, command, run_id)
             meta_file = Path(tmp) / 'metadata.yaml'
             meta_file.write_text(yaml.safe_dump(meta, sort_keys=False))
             params[RECORDER_NODE]['metadata_file'] = str(meta_file)
         params_file = write_params_file(params, Path(tmp) / 'params.yaml')
         run = _run_single_process if config.single_process else _run_processes
-        return run(nodes, params_file, config, out_path, duration, log)
+        summary = run(nodes, params_file, replace(config, env=env), out_path, duration, log)
+    summary.run_id, summary.domain_id = run_id, lease.domain_id
+    return _settle_output(summary, out_path, out_final, topics.state_topic(scenario.plant))
+
+
+def _exit_text(code: int) -> str:
+    if code < 0:
+        with contextlib.suppress(ValueError):
+            return f'was killed by {signal.Signals(-code).name}'
+    return f'exited with code {code}'
+
+
+def _not_ready(children: dict[str, _Child], progress: _Progress, limit: float) -> tuple:
+    """``(label, reason)`` of a graph that did not become ready within `limit` [s]."""
+    late = [label for label in children if label not in progress.ready]
+    head = f'the graph did not become ready within {limit:g} s'
+    if late:
+        names = ', '.join(f'{label} ({children[label].module})' for label in late)
+        return late[0], f'{head}: {names} still starting (not built yet)'
+    waiting = progress.waiting or 'the graph (no report)'
+    return 'clock', f'{head}: every node is built; the clock still waits for {waiting}'
 
 
 def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary:
@@ -476,14 +728,13 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                 node.label, node.module, params_file, node_env, log, progress
             )
         clock = children['clock']
+        dead: dict[str, int] = {}
         dead_since = None
         while True:
             time.sleep(0.05)
             if interrupted:
                 code, failed = EXIT_INTERRUPTED, None
-                reason = (
-                    f'interrupted ({interrupted[0]}) at sim time t = {progress.t_ns * 1e-9:.9g} s'
-                )
+                reason = f'interrupted ({interrupted[0]})'
                 break
             clock_code = clock.exited()
             if clock_code is not None:
@@ -492,47 +743,50 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                     break
                 code = EXIT_WATCHDOG if clock_code == EXIT_WATCHDOG else EXIT_NODE_FAILED
                 failed = 'clock'
-                reason = progress.failure or f'clock exited with code {clock_code}: ' + (
+                reason = progress.failure or f'clock {_exit_text(clock_code)}: ' + (
                     clock.last_error()
                 )
                 if progress.failure:
                     failed = _silent_label(progress.failure, nodes) or 'clock'
                 break
+            now_fatal = False
             for label, child in children.items():
                 child_code = child.exited()
-                if label == 'clock' or child_code is None:
+                if label == 'clock' or child_code is None or label in dead:
                     continue
                 child.reader.join(1.0)
+                dead[label] = child_code
+                said = child.last_error()
                 failed = failed or label
                 reason = reason or (
-                    f'{label} ({child.proc.args[2]}) exited with code {child_code}: '
-                    f'{child.last_error()}'
+                    f'{label} ({child.module}) {_exit_text(child_code)}'
+                    + (f': {said}' if said else '')
                 )
+                # A node that said why (exit 1 or 2) or the recorder ends the run now; a
+                # participant killed by a signal is left to the clock's watchdog, which names
+                # the tick it owes (the better message).
+                now_fatal = now_fatal or child_code in (1, 2) or label == 'recorder'
                 dead_since = dead_since or time.monotonic()
-            # Before tick 0 nobody is waiting for the watchdog; after, let the clock name the
-            # silent participant and its sim time (the better message) before giving up.
             if dead_since is not None and (
-                not progress.started or time.monotonic() - dead_since > timeout + 3.0
+                now_fatal or not progress.started or time.monotonic() - dead_since > timeout + 3.0
             ):
                 code = EXIT_NODE_FAILED
                 break
-            if not progress.started and time.monotonic() - wall0 > STARTUP_TIMEOUT:
-                code, failed = EXIT_NODE_FAILED, 'clock'
-                reason = f'the graph did not become ready within {STARTUP_TIMEOUT:g} s'
+            limit = config.startup_timeout
+            if not progress.started and time.monotonic() - wall0 > limit:
+                code = EXIT_NODE_FAILED
+                failed, reason = _not_ready(children, progress, limit)
                 break
     finally:
-        _stop_all(children)
+        _stop_all(children, progress.ready)
         signal.signal(signal.SIGINT, previous)
         signal.signal(signal.SIGTERM, previous_term)
     wall = time.monotonic() - wall0
     done = progress.done or {}
-    finalised = out if out is not None and out.exists() else None
-    if out is not None and finalised is None and code == EXIT_OK:
-        code, failed, reason = EXIT_NODE_FAILED, 'recorder', f'{out} was not finalised'
     return RunSummary(
         exit_code=code,
         mode=config.mode,
-        out=finalised,
+        out=out,
         ticks=int(done.get('ticks', progress.tick)),
         sim_time=int(done.get('t_ns', progress.t_ns)) * 1e-9,
         wall_s=wall,
@@ -551,13 +805,22 @@ def _silent_label(failure: str, nodes: list[NodeSpec]) -> str | None:
     return 'recorder' if "'recorder'" in failure else None
 
 
-def _stop_all(children: dict[str, _Child]) -> None:
-    """Clock first (no more ticks), then everyone with SIGINT; recorder last to be killed."""
+def _stop_all(children: dict[str, _Child], ready: set[str] = frozenset()) -> None:
+    """Clock first (no more ticks), then everyone; recorder last to be killed.
+
+    A node that is built gets SIGINT (it finalises, the recorder its MCAP); one still
+    starting gets SIGTERM, which ends a Python process silently where SIGINT would print a
+    KeyboardInterrupt traceback from whatever it was importing.
+    """
+
+    def signal_for(label: str) -> int:
+        return signal.SIGINT if label in ready else signal.SIGTERM
+
     if 'clock' in children:
-        children['clock'].stop(signal.SIGINT)
+        children['clock'].stop(signal_for('clock'))
         children['clock'].wait_or_kill(STOP_GRACE)
-    for child in children.values():
-        child.stop(signal.SIGINT)
+    for label, child in children.items():
+        child.stop(signal_for(label))
     for label, child in children.items():
         child.wait_or_kill(RECORDER_GRACE if label == 'recorder' else STOP_GRACE)
         child.reader.join(2.0)
@@ -575,6 +838,7 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
     rclpy.init(
         args=['--ros-args', '--params-file', str(params_file)],
         signal_handler_options=SignalHandlerOptions.NO,
+        domain_id=int(config.env['ROS_DOMAIN_ID']),
     )
     interrupted = []
     previous = signal.signal(signal.SIGINT, lambda s, f: interrupted.append('SIGINT'))
@@ -600,12 +864,16 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
                     print(f'[clock] {line}', file=log, flush=True)
 
             clock.report = report
-        while code == EXIT_OK and clock.exit_code is None and not interrupted:
-            executor.spin_once(timeout_sec=0.1)
+        try:
+            while code == EXIT_OK and clock.exit_code is None and not interrupted:
+                executor.spin_once(timeout_sec=0.1)
+        except Exception as exc:  # a node refused a message (ControlError, ForeignMessageError)
+            code, reason = EXIT_NODE_FAILED, f'{type(exc).__name__}: {" ".join(str(exc).split())}'
         if interrupted:
             code, reason = EXIT_INTERRUPTED, 'interrupted (SIGINT)'
         elif clock is not None and clock.exit_code not in (None, 0):
-            code, reason = EXIT_WATCHDOG, clock.failure
+            code = EXIT_WATCHDOG if clock.exit_code == EXIT_WATCHDOG else EXIT_NODE_FAILED
+            reason = clock.failure
             failed = _silent_label(clock.failure, specs) or 'clock'
         recorder = nodes.get('recorder')
         if recorder is not None:
@@ -627,7 +895,7 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
     return RunSummary(
         exit_code=code,
         mode=config.mode,
-        out=out if out is not None and out.exists() else None,
+        out=out,
         ticks=max(ticks, 0),
         sim_time=max(ticks, 0) * period_ns * 1e-9,
         wall_s=wall,

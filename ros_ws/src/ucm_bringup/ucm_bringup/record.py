@@ -156,6 +156,10 @@ class Recorder(Node):
         )
         compression = self._declare('compression', 'zstd', 'chunk compression zstd|lz4|none')
         metadata_file = self._declare('metadata_file', '', 'YAML of extra metadata records')
+        self.run_id = self._declare(
+            'run_id', '', "this run's id: JointStates with another header.frame_id are dropped"
+        )
+        self.foreign: dict[str, int] = {}
         self.clock_from = self._declare(
             'clock_from', '', 'stamped topic whose stamps give /clock (not subscribed then)'
         )
@@ -268,10 +272,14 @@ class Recorder(Node):
         reports_progress = stamped and topic in self.progress_topics
         by_stamp = self.log_by_stamp
         gives_clock = stamped and topic == self.clock_from
+        run_id = self.run_id if type_name == 'sensor_msgs/msg/JointState' else ''
 
         def callback(data: bytes) -> None:
             self.last_receive = time.monotonic()
             received[topic] += 1
+            if run_id and codecs.frame_id_from_cdr(data) != run_id:
+                self._drop_foreign(topic, data)
+                return
             if gives_clock:
                 follow_sim_time(self, stamp_of(data))
             now_ns = clock.now().nanoseconds
@@ -291,6 +299,15 @@ class Recorder(Node):
                 write(topic, type_name, data, now_ns, stamp_ns)
 
         return callback
+
+    def _drop_foreign(self, topic: str, data: bytes) -> None:
+        """A message of another run (docs/messages.md, "Run id"): counted, never written."""
+        self.foreign[topic] = self.foreign.get(topic, 0) + 1
+        if self.foreign[topic] == 1:
+            self.get_logger().warning(
+                f'{topic}: dropping messages of another run (header.frame_id '
+                f'{codecs.frame_id_from_cdr(data)!r}, this run {self.run_id!r})'
+            )
 
     def _report_progress(self, topic: str, stamp_ns: int) -> None:
         latest = self.latest_stamp
@@ -365,6 +382,7 @@ class Recorder(Node):
             {
                 'received': json.dumps(self.received),
                 'written': json.dumps(written),
+                'foreign': json.dumps(self.foreign),
                 'stop_reason': self.stop_reason or 'shutdown',
             },
         )
@@ -401,6 +419,7 @@ def main(args: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    print('ucm_node ready', flush=True)  # ucm_nodes.main.READY_LINE: the launcher waits for it
     from ucm_nodes.executors import make_executor
 
     executor = make_executor()

@@ -11,9 +11,11 @@ like it:
 - ``/<plant>/wrench``: one WrenchStamped per actuated body (the physical view of u);
 - ``/<controller>/<diagnostic>`` (e.g. ``constraint_error``) when the plant defines it.
 
-A repeated state stamp (the clock resent tick 0) repeats the last control instead of
-answering twice. Live gains: a set of a non-read-only scenario field (``control.h_star``)
-is validated as a scenario and takes effect from the next state.
+A state whose ``header.frame_id`` is not this run's ``run_id`` (`ucm_nodes.isolation`) stops
+the node with one line naming the topic; it is never answered. A repeated state stamp (the
+clock resent tick 0) repeats the last control instead of answering twice. Live gains: a set
+of a non-read-only scenario field (``control.h_star``) is validated as a scenario and takes
+effect from the next state.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from sensor_msgs.msg import JointState
 from ucm_dynamics import plants
 from ucm_msgs_py import codecs, qos, topics
 from ucm_nodes.gate import MatchGate
+from ucm_nodes.isolation import check_run_id, declare_history_depth, declare_run_id, with_depth
 from ucm_nodes.main import run_node
 from ucm_nodes.params import declare_scenario_parameters, declare_wait_matched, rebuild_scenario
 from ucm_nodes.simtime import follow_sim_time
@@ -41,6 +44,8 @@ class ControllerNode(Node):
         super().__init__(self.controller.node, **node_kwargs)
         self.plant, self.law_name = plant, law
         wait_matched = declare_wait_matched(self)
+        self.run_id = declare_run_id(self)
+        depth = declare_history_depth(self)
         self.flat = declare_scenario_parameters(self, plant)
         self.scenario = self._checked(rebuild_scenario(self.flat))
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -49,23 +54,27 @@ class ControllerNode(Node):
         self.last_stamp_ns = -1
         self.last_messages: list = []
         self.control_pub = self.create_publisher(
-            JointState, topics.control_topic(plant), qos.LOCKSTEP_CONTROL_QOS
+            JointState, topics.control_topic(plant), with_depth(qos.LOCKSTEP_CONTROL_QOS, depth)
         )
         self.wrench_pub = self.create_publisher(
-            WrenchStamped, topics.wrench_topic(plant), qos.WRENCH_QOS
+            WrenchStamped, topics.wrench_topic(plant), with_depth(qos.WRENCH_QOS, depth)
         )
         self.diagnostic_pubs = {
             suffix: self.create_publisher(
                 JointState,
                 topics.diagnostic_topic(self.controller.node, suffix),
-                qos.DIAGNOSTIC_QOS,
+                with_depth(qos.DIAGNOSTIC_QOS, depth),
             )
             for suffix in self.controller.diagnostics
         }
         writers = [self.control_pub, self.wrench_pub, *self.diagnostic_pubs.values()]
         self.gate = MatchGate(self, writers, wait_matched)
+        self.state_topic = topics.state_topic(plant)
         self.create_subscription(
-            JointState, topics.state_topic(plant), self._state_callback, qos.LOCKSTEP_STATE_QOS
+            JointState,
+            self.state_topic,
+            self._state_callback,
+            with_depth(qos.LOCKSTEP_STATE_QOS, depth),
         )
 
     def _checked(self, scenario):
@@ -93,6 +102,7 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _state_callback(self, msg: JointState) -> None:
+        check_run_id(self.state_topic, msg.header.frame_id, self.run_id)  # never answered
         # Until every writer is matched with its readers, the answers are held back.
         self.gate.run(lambda: self._answer(msg))
 
@@ -112,7 +122,10 @@ class ControllerNode(Node):
         sc, t = self.scenario, stamp_ns * 1e-9
         u = np.asarray(sc.law(t, q, v), dtype=float)
         out = [
-            (self.control_pub, codecs.control_msg(self.actuated_names, u[self.actuated], stamp_ns))
+            (
+                self.control_pub,
+                codecs.control_msg(self.actuated_names, u[self.actuated], stamp_ns, self.run_id),
+            )
         ]
         frames, forces, torques = sc.spec.wrenches(sc, u)
         out += [
@@ -120,7 +133,10 @@ class ControllerNode(Node):
         ]
         for suffix, (names, pos, vel) in sc.spec.diagnostics(sc, t, q, v).items():
             out.append(
-                (self.diagnostic_pubs[suffix], codecs.named_values_msg(stamp_ns, names, pos, vel))
+                (
+                    self.diagnostic_pubs[suffix],
+                    codecs.named_values_msg(stamp_ns, names, pos, vel, self.run_id),
+                )
             )
         return out
 

@@ -10,7 +10,9 @@ Conventions (DESIGN.md, "Data flow of one run"; docs/messages.md):
 - ``/<plant>/energy``: JointState, ``name`` = ``ENERGY_NAMES`` (or any labels), ``position``
   = the energies [J];
 - ``/<controller>/constraint_error``: JointState, ``name`` = constraint labels, ``position``
-  = residual phi, ``velocity`` = its rate (empty if not available).
+  = residual phi, ``velocity`` = its rate (empty if not available);
+- every JointState carries the id of the run that produced it in ``header.frame_id``
+  (``run_id``; docs/messages.md, "Run id"): nodes drop or refuse messages of another run.
 
 Every JointState built here fills all three arrays (``position``, ``velocity``, ``effort``)
 with one entry per name; the ones a topic does not use carry zeros. The reason is
@@ -97,7 +99,7 @@ def _names(names: Sequence[str], what: str = 'names') -> list[str]:
     return out
 
 
-def state_msg(names: Sequence[str], q, v, effort, stamp_ns: int) -> JointState:
+def state_msg(names: Sequence[str], q, v, effort, stamp_ns: int, run_id: str = '') -> JointState:
     """Build a ``/<plant>/state`` message.
 
     Parameters
@@ -113,11 +115,14 @@ def state_msg(names: Sequence[str], q, v, effort, stamp_ns: int) -> JointState:
         None means no control: zeros.
     stamp_ns : int
         Sim time of the state [ns].
+    run_id : str
+        The run's id, written to ``header.frame_id`` (docs/messages.md, "Run id").
     """
     name_list = _names(names)
     n = len(name_list)
     msg = JointState()
     _set_stamp(msg.header, stamp_ns)
+    msg.header.frame_id = run_id
     msg.name = name_list
     msg.position = _to_array(q, n, 'q')
     msg.velocity = _to_array(v, n, 'v')
@@ -135,13 +140,15 @@ def state_from_msg(msg: JointState) -> tuple[int, np.ndarray, np.ndarray, np.nda
     )
 
 
-def control_msg(names: Sequence[str], effort, stamp_ns: int) -> JointState:
+def control_msg(names: Sequence[str], effort, stamp_ns: int, run_id: str = '') -> JointState:
     """Build a ``/<plant>/control`` message: ``effort`` [N or N m] on the `names` coordinates,
-    stamped like the state it answers [ns]; ``position`` and ``velocity`` are zeros."""
+    stamped like the state it answers [ns], ``header.frame_id`` = `run_id`; ``position`` and
+    ``velocity`` are zeros."""
     name_list = _names(names)
     n = len(name_list)
     msg = JointState()
     _set_stamp(msg.header, stamp_ns)
+    msg.header.frame_id = run_id
     msg.name = name_list
     msg.effort = _to_array(effort, n, 'effort')
     zeros = np.zeros(n)
@@ -201,13 +208,17 @@ def wrench_from_msg(msg: WrenchStamped) -> tuple[int, str, np.ndarray, np.ndarra
     )
 
 
-def named_values_msg(stamp_ns: int, names: Sequence[str], values, rates=None) -> JointState:
+def named_values_msg(
+    stamp_ns: int, names: Sequence[str], values, rates=None, run_id: str = ''
+) -> JointState:
     """Build a diagnostic JointState: ``name`` = labels, ``position`` = values,
-    ``velocity`` = their rates (zeros if None), ``effort`` = zeros (unused, see above)."""
+    ``velocity`` = their rates (zeros if None), ``effort`` = zeros (unused, see above),
+    ``header.frame_id`` = `run_id`."""
     name_list = _names(names)
     n = len(name_list)
     msg = JointState()
     _set_stamp(msg.header, stamp_ns)
+    msg.header.frame_id = run_id
     msg.name = name_list
     msg.position = _to_array(values, n, 'values')
     zeros = np.zeros(n)
@@ -216,7 +227,7 @@ def named_values_msg(stamp_ns: int, names: Sequence[str], values, rates=None) ->
     return msg
 
 
-def energy_msg(stamp_ns: int, values: Mapping[str, float]) -> JointState:
+def energy_msg(stamp_ns: int, values: Mapping[str, float], run_id: str = '') -> JointState:
     """Build a ``/<plant>/energy`` message from ``{label: energy [J]}``.
 
     The usual labels are `ENERGY_NAMES`: ``kinetic``, ``potential``, ``total`` (H) and
@@ -224,7 +235,7 @@ def energy_msg(stamp_ns: int, values: Mapping[str, float]) -> JointState:
     """
     if not isinstance(values, Mapping) or not values:
         raise ValueError('`values` must be a non-empty mapping label -> energy [J]')
-    return named_values_msg(stamp_ns, list(values.keys()), list(values.values()))
+    return named_values_msg(stamp_ns, list(values.keys()), list(values.values()), run_id=run_id)
 
 
 def energy_from_msg(msg: JointState) -> tuple[int, dict[str, float]]:
@@ -232,10 +243,12 @@ def energy_from_msg(msg: JointState) -> tuple[int, dict[str, float]]:
     return time_to_ns(msg.header.stamp), dict(zip(msg.name, msg.position, strict=True))
 
 
-def constraint_error_msg(stamp_ns: int, names: Sequence[str], phi, phi_dot=None) -> JointState:
+def constraint_error_msg(
+    stamp_ns: int, names: Sequence[str], phi, phi_dot=None, run_id: str = ''
+) -> JointState:
     """Build a ``/<controller>/constraint_error`` message: residuals phi and, optionally,
     their time derivatives (units of each constraint)."""
-    return named_values_msg(stamp_ns, names, phi, phi_dot)
+    return named_values_msg(stamp_ns, names, phi, phi_dot, run_id)
 
 
 def constraint_error_from_msg(msg: JointState) -> tuple[int, list[str], np.ndarray, np.ndarray]:
@@ -286,3 +299,18 @@ def stamp_from_cdr(data: bytes) -> int:
     fmt = _STAMP if data[1] == 1 else struct.Struct('>iI')
     sec, nanosec = fmt.unpack_from(data, 4)
     return sec * _NS + nanosec
+
+
+_LENGTH = struct.Struct('<I')
+
+
+def frame_id_from_cdr(data: bytes) -> str:
+    """Read ``header.frame_id`` of a serialized JointState/WrenchStamped (a Header first)
+    without deserializing it: after the 4-byte encapsulation and the 8-byte stamp comes a
+    CDR string, uint32 length (with the NUL) and the bytes. ``''`` if it cannot be read."""
+    if len(data) < 16 or data[0] != 0 or data[1] not in (0, 1):
+        return ''
+    (size,) = (_LENGTH if data[1] == 1 else struct.Struct('>I')).unpack_from(data, 12)
+    if size <= 1 or 16 + size > len(data):
+        return ''
+    return data[16 : 16 + size - 1].decode('utf-8', 'replace')

@@ -1,7 +1,10 @@
 """The Jazzy-form ``main`` every ucm node shares: init, build, spin, one-line errors.
 
 Exit codes: 0 after a normal stop (SIGINT/SIGTERM or shutdown), 2 for a bad parameter (one
-line ``<node>: <reason>`` on stderr, no traceback), 1 for a failure while running (one line).
+line ``<node>: <reason>`` on stderr, no traceback), 1 for a failure while running (one line,
+e.g. a refused message: ``lattice: ControlError: /lattice/control (stamp 0 ns): `effort` of
+m9 is nan``). Once built, a node prints `READY_LINE` on stdout: the launcher names the nodes
+that never got there, and stops those with SIGTERM rather than SIGINT (no traceback).
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ from ucm_nodes.executors import make_executor
 EXIT_OK = 0
 EXIT_RUNTIME = 1
 EXIT_BAD_PARAMETER = 2
+#: printed (stdout) once the node is built; `ucm_bringup.launch` waits for it
+READY_LINE = 'ucm_node ready'
 
 
 def spin_forever(executor) -> None:
@@ -51,6 +56,17 @@ def run_node(
         print(f'{label}: {exc}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return EXIT_BAD_PARAMETER
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rclpy.try_shutdown()
+        return interrupt_code
+    except Exception as exc:  # stopped while building (rclpy shut down), or a real failure
+        stopped = not rclpy.ok()
+        rclpy.try_shutdown()
+        if stopped:
+            return interrupt_code
+        print(f'{label}: {type(exc).__name__}: {" ".join(str(exc).split())}', file=sys.stderr)
+        return EXIT_RUNTIME
+    print(READY_LINE, flush=True)
     executor = make_executor()
     executor.add_node(node)
     code = EXIT_OK

@@ -23,12 +23,17 @@ Tick protocol (docs/ros_graph.md). With ``t_k`` the k-th ``/clock`` time [ns]:
 - a repeated ``/clock`` (the clock resends a stalled tick 0) is ignored once seen.
 
 A control message whose names, length or values are wrong stops the node with one line
-naming the topic, the field and the value (never applied, never a hang).
+naming the topic, the field and the value (never applied, never a hang). So does a message
+of another run (`ucm_nodes.isolation`): a control whose ``header.frame_id`` is not this run's
+``run_id``, a first ``/clock`` that is not tick 0, a lockstep ``/clock`` that is not the
+next tick t_k + P, a realtime ``/clock`` off the tick grid, going back, or with a second
+publisher.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -41,6 +46,13 @@ from ucm_dynamics import plants
 from ucm_dynamics.simulate import advance_held
 from ucm_msgs_py import codecs, markers, qos, topics
 from ucm_nodes.gate import MatchGate
+from ucm_nodes.isolation import (
+    ForeignMessageError,
+    check_run_id,
+    declare_history_depth,
+    declare_run_id,
+    with_depth,
+)
 from ucm_nodes.main import run_node
 from ucm_nodes.params import declare_scenario_parameters, declare_wait_matched, rebuild_scenario
 from ucm_nodes.simtime import follow_sim_time
@@ -69,6 +81,8 @@ class PlantNode(Node):
             ParameterDescriptor(description='lockstep: wait for a control each tick'),
         ).value
         wait_matched = declare_wait_matched(self)
+        self.run_id = declare_run_id(self)
+        depth = declare_history_depth(self)
         self.flat = declare_scenario_parameters(self, plant)
         self.scenario = rebuild_scenario(self.flat)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -88,12 +102,13 @@ class PlantNode(Node):
         period = self.scenario.control_period
         self.period_ns = round(period * 1e9) if period else 0
         self.control_topic = topics.control_topic(plant)
+        self.clock_checked = 0.0  # realtime: when the /clock publishers were last counted
 
         self.state_pub = self.create_publisher(
-            JointState, topics.state_topic(plant), qos.LOCKSTEP_STATE_QOS
+            JointState, topics.state_topic(plant), with_depth(qos.LOCKSTEP_STATE_QOS, depth)
         )
         self.energy_pub = self.create_publisher(
-            JointState, topics.energy_topic(plant), qos.DIAGNOSTIC_QOS
+            JointState, topics.energy_topic(plant), with_depth(qos.DIAGNOSTIC_QOS, depth)
         )
         writers = [self.state_pub, self.energy_pub]
         self.marker_rate = self.scenario.data['run']['marker_rate']
@@ -105,9 +120,14 @@ class PlantNode(Node):
             writers.append(self.markers_pub)
         self.last_frame = -1
         self.gate = MatchGate(self, writers, wait_matched)
-        self.create_subscription(Clock, topics.CLOCK, self._clock_callback, qos.LOCKSTEP_CLOCK_QOS)
         self.create_subscription(
-            JointState, self.control_topic, self._control_callback, qos.LOCKSTEP_CONTROL_QOS
+            Clock, topics.CLOCK, self._clock_callback, with_depth(qos.LOCKSTEP_CLOCK_QOS, depth)
+        )
+        self.create_subscription(
+            JointState,
+            self.control_topic,
+            self._control_callback,
+            with_depth(qos.LOCKSTEP_CONTROL_QOS, depth),
         )
 
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -128,6 +148,7 @@ class PlantNode(Node):
     # -- callbacks ----------------------------------------------------------------------
     def _clock_callback(self, msg: Clock) -> None:
         t_ns = codecs.clock_from_msg(msg)
+        self._check_tick(t_ns)
         follow_sim_time(self, t_ns)
         if self.t_ns is None:
             self.t_ns = t_ns
@@ -148,8 +169,36 @@ class PlantNode(Node):
         self.pending_ns = t_ns
         self._try_step()
 
+    def _check_tick(self, t_ns: int) -> None:
+        """Refuse a /clock that is not this run's clock's next tick (`ForeignMessageError`).
+
+        Realtime ticks are only known to be later and on the grid, so a second publisher of
+        /clock is looked for too (at most every 50 ms: the graph query takes ~0.1 ms).
+        """
+        if self.t_ns is not None and t_ns in (self.t_ns, self.pending_ns):
+            return  # a resent tick: ignored by the caller
+        if self.t_ns is None:
+            ok, wanted = t_ns == 0, 'tick 0 first'
+        elif self.mode == 'lockstep' and self.period_ns:
+            ok, wanted = t_ns == self.t_ns + self.period_ns, f'{self.t_ns + self.period_ns} ns'
+        else:
+            ok = t_ns > self.t_ns and (not self.period_ns or t_ns % self.period_ns == 0)
+            wanted = f'a multiple of {self.period_ns} ns after {self.t_ns} ns'
+            now = time.monotonic()
+            if ok and self.mode == 'realtime' and now - self.clock_checked > 0.05:
+                self.clock_checked = now
+                ok = self.count_publishers(topics.CLOCK) <= 1
+        if ok:
+            return
+        raise ForeignMessageError(
+            f"{topics.CLOCK}: tick {t_ns} ns is not this run's (expected {wanted}); "
+            f'{self.count_publishers(topics.CLOCK)} publishers of {topics.CLOCK}: another '
+            'clock on this ROS_DOMAIN_ID?; not applied'
+        )
+
     def _control_callback(self, msg: JointState) -> None:
         stamp_ns, names, effort = codecs.control_from_msg(msg)
+        check_run_id(self.control_topic, msg.header.frame_id, self.run_id, stamp_ns)
         self._check_control(stamp_ns, names, effort)
         u = np.zeros(self.q.size)
         u[self.actuated] = effort
@@ -209,9 +258,11 @@ class PlantNode(Node):
         t = self.t_ns
         # State first: it releases the controller (the critical path of a lockstep tick);
         # the energy goes out while the controller works.
-        self.state_pub.publish(codecs.state_msg(self.names, self.q, self.v, self.applied, t))
+        self.state_pub.publish(
+            codecs.state_msg(self.names, self.q, self.v, self.applied, t, self.run_id)
+        )
         energies = self.scenario.spec.energies(self.scenario, t * 1e-9, self.q, self.v)
-        self.energy_pub.publish(codecs.energy_msg(t, energies))
+        self.energy_pub.publish(codecs.energy_msg(t, energies, self.run_id))
         frame = plants.marker_frame(t * 1e-9, self.marker_rate)
         if self.markers_pub is not None and frame > self.last_frame:
             self.last_frame = frame

@@ -63,6 +63,7 @@ from std_srvs.srv import Trigger
 
 from ucm_dynamics.simulate import period_ns
 from ucm_msgs_py import codecs, qos, topics
+from ucm_nodes.isolation import ForeignMessageError, check_run_id, with_depth
 from ucm_nodes.main import run_node
 from ucm_nodes.params import parse_counts
 
@@ -70,6 +71,7 @@ MODES = ('lockstep', 'realtime')
 EXIT_DONE = 0
 EXIT_BAD_PARAMETER = 2
 EXIT_WATCHDOG = 3
+EXIT_FOREIGN = 1  # a report of another run (header.frame_id is not this run's run_id)
 EXIT_INTERRUPTED = 130
 
 
@@ -140,6 +142,7 @@ class SimClock(Node):
         self.started = False
         self.ready_since: float | None = None
         self.recorder_progress_ns = -1
+        self.waiting_reported = time.monotonic()
         self.recorder_heard = time.monotonic()
         self.step_requested = False
         self.exit_code: int | None = None
@@ -151,13 +154,21 @@ class SimClock(Node):
         self.progress_at = time.monotonic()
         self.progress_tick = 0
 
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.LOCKSTEP_CLOCK_QOS)
+        self.run_id = p['run_id']
+        depth = p['history_depth']
+        if not depth >= 1:
+            raise ValueError(f'`history_depth` must be a positive integer, got {depth}')
+        self.clock_pub = self.create_publisher(
+            Clock, topics.CLOCK, with_depth(qos.LOCKSTEP_CLOCK_QOS, depth)
+        )
         for part in self.participants:
             self.create_subscription(
                 JointState,
                 part.topic,
                 self._report_callback(part),
-                qos.lockstep_qos(qos.qos_for_topic(part.topic) or qos.BARRIER_QOS),
+                with_depth(
+                    qos.lockstep_qos(qos.qos_for_topic(part.topic) or qos.BARRIER_QOS), depth
+                ),
                 raw=True,  # only the stamp matters: read it from the CDR bytes
             )
         if self.recorder_window > 0:
@@ -196,6 +207,8 @@ class SimClock(Node):
             ('recorder_window', 0, 'max ticks ahead of the recorder progress; 0 = off'),
             ('pause_at', 0.0, 'run-until: pause at the first tick >= this [s]; 0 = never'),
             ('start_paused', False, 'wait for ~/resume or ~/step before tick 0'),
+            ('run_id', '', "this run's id: reports with another header.frame_id end the run"),
+            ('history_depth', qos.LOSSLESS_DEPTH, 'samples kept per reliable writer'),
         ]
         out = {}
         for name, default, description in specs:
@@ -208,6 +221,13 @@ class SimClock(Node):
     # -- reports -----------------------------------------------------------------------
     def _report_callback(self, part: Participant):
         def callback(data: bytes) -> None:
+            frame_id = codecs.frame_id_from_cdr(data)
+            if frame_id != self.run_id and self.exit_code is None:
+                try:
+                    check_run_id(part.topic, frame_id, self.run_id, codecs.stamp_from_cdr(data))
+                except ForeignMessageError as exc:
+                    self._finish(EXIT_FOREIGN, str(exc))
+                return
             part.last_stamp_ns = codecs.stamp_from_cdr(data)
             part.last_heard = time.monotonic()
             if self.mode == 'lockstep':
@@ -308,15 +328,21 @@ class SimClock(Node):
             self._publish_tick(self.tick + 1)
 
     def _graph_ready(self) -> bool:
+        return not self._missing()
+
+    def _missing(self) -> str:
+        """What tick 0 still waits for ('' = nothing), as the launcher reports it."""
         for part in self.participants:
             if self.count_publishers(part.topic) < 1:
-                return False
+                return f"a publisher of {part.topic} (participant '{part.name}')"
         for topic, count in self.wait_subscribers.items():
-            if self.count_subscribers(topic) < count:
-                return False
+            found = self.count_subscribers(topic)
+            if found < count:
+                return f'subscribers of {topic}: {found} of {count}'
         # /clock: DDS-matched readers of our own publisher, not only discovered ones.
         needed = self.wait_subscribers.get(topics.CLOCK, 1 if self.participants else 0)
-        return self.clock_pub.get_subscription_count() >= needed
+        matched = self.clock_pub.get_subscription_count()
+        return '' if matched >= needed else f'matched readers of /clock: {matched} of {needed}'
 
     def _timer_callback(self) -> None:
         if self.exit_code is not None:
@@ -333,8 +359,12 @@ class SimClock(Node):
         self._watchdog(now)
 
     def _start_when_ready(self, now: float) -> None:
-        if not self._graph_ready():
+        missing = self._missing()
+        if missing:
             self.ready_since = None
+            if now - self.waiting_reported > 5.0:  # the launcher names it if it never comes
+                self.waiting_reported = now
+                self.report(f'ucm_clock waiting for {missing}')
             return
         if self.ready_since is None:
             self.ready_since = now
