@@ -5,24 +5,40 @@ Subcommands::
     ucm list                                  built-in scenarios, one line each
     ucm show SCENARIO [--set k=v ...]         the fully resolved YAML, ready to edit
     ucm run SCENARIO [--mode embedded|lockstep|realtime] [--duration T] [--out RUN.mcap]
-                     [--control-period P] [--single-process] [--set k=v ...]
+                     [--force] [--control-period P] [--timeout S] [--single-process]
+                     [--real-time-factor R] [--set k=v ...]
     ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE]
+    ucm recover RUN.mcap.part [--out FILE] [--force]
     ucm replay RUN.mcap [--rate R]
 
-Bad input ends with one line ``ucm: error: ...`` and exit code 2; a failed run exits 1.
+Bad input ends with one line ``ucm: error: ...`` and exit code 2, before anything starts or
+is written; an existing ``--out`` is replaced only with ``--force`` and only by a run that
+recorded something. Exit codes of ``ucm run`` (docs/ros_graph.md): 0 done, 1 a node failed,
+2 bad input, 3 watchdog (a node went silent), 130 interrupted (SIGINT/SIGTERM; the recording
+is finalised).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import math
+import os
 from pathlib import Path
 import shlex
+import shutil
+import signal
 import sys
+import tempfile
 import time
 
 EXIT_BAD_INPUT = 2
 EXIT_RUN_FAILED = 1
+EXIT_WATCHDOG = 3
 EXIT_INTERRUPTED = 130
+
+#: a step below this fraction of the record period is reported (a stiff run)
+STEP_COLLAPSE = 1e-6
 
 
 class _Parser(argparse.ArgumentParser):
@@ -30,23 +46,65 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f'ucm: error: {message}\n')
 
 
-def _progress_printer(total: float, stream=sys.stderr):
-    """Report sim time, percent and wall time about once a second."""
-    start = time.monotonic()
-    last = [0.0]
+class _Progress:
+    """Progress of an embedded run on `stream`, about once a second: sim time, percent,
+    wall time and the integrator's last step size; one warning when the step collapses far
+    below the record period (a stiff run), with the time and what to do."""
 
-    def report(t: float) -> None:
+    def __init__(self, total: float, record_period: float, stream=None):
+        self.total = total
+        self.record_period = record_period
+        self.stream = sys.stderr if stream is None else stream
+        self.start = time.monotonic()
+        self.shown = -math.inf
+        self.t = 0.0  # last record instant handed on
+        self.t_now = 0.0  # where the integrator is
+        self.step_size: float | None = None
+        self.warned = False
+        self.open_line = False
+
+    def __call__(self, t: float) -> None:
+        self.t = t
+        self.t_now = max(self.t_now, t)
+        self._show(final=t >= self.total)
+
+    def step(self, t_now: float, h: float) -> None:
+        self.t_now, self.step_size = t_now, h
+        if not self.warned and 0 < h < STEP_COLLAPSE * self.record_period:
+            self.warned = True
+            self._newline()
+            self.stream.write(
+                f'[ucm] warning: the step size fell to {h:.3g} s at t = {t_now:.6g} s, '
+                f'{self.record_period / h:.2g} times below the record period '
+                f'({self.record_period:g} s): the system is stiff here (a huge force or an '
+                'extreme state, e.g. a typo in `initial.q`). An implicit method '
+                '(`--set integrator.method=Radau`) or a smaller state will be faster; '
+                'Ctrl-C stops the run and keeps what was recorded.\n'
+            )
+            self.stream.flush()
+        self._show()
+
+    def _show(self, final: bool = False) -> None:
         now = time.monotonic()
-        if now - last[0] < 1.0 and t < total:
+        if now - self.shown < 1.0 and not final:
             return
-        last[0] = now
-        pct = 100.0 * t / total if total else 100.0
-        stream.write(f'\r[ucm] t = {t:9.3f} / {total:g} s  {pct:5.1f}%  {now - start:7.1f} s wall')
-        if t >= total:
-            stream.write('\n')
-        stream.flush()
+        self.shown = now
+        t = self.t_now
+        pct = 100.0 * t / self.total if self.total else 100.0
+        step = '' if self.step_size is None else f'  step {self.step_size:.2e} s'
+        self.stream.write(
+            f'\r[ucm] t = {t:9.4g} / {self.total:g} s  {pct:5.1f}%  '
+            f'{now - self.start:7.1f} s wall{step}'
+        )
+        self.open_line = True
+        if final:
+            self._newline()
+        self.stream.flush()
 
-    return report
+    def _newline(self) -> None:
+        if self.open_line:
+            self.stream.write('\n')
+            self.open_line = False
 
 
 def _cmd_list(args) -> int:
@@ -77,17 +135,103 @@ def _default_out(name: str, mode: str) -> Path:
     return Path('runs') / f'{name}_{mode}.mcap'
 
 
-def _print_summary(path: Path) -> None:
+def _gb(n: float) -> str:
+    return f'{n / 1e9:.3g} GB'
+
+
+def _existing_ancestor(path: Path) -> Path:
+    path = path.absolute()
+    while not path.exists():
+        path = path.parent
+    return path
+
+
+def _check_out(out: Path, force: bool) -> None:
+    """The recording path: not a directory, writable, not replaced without ``--force``."""
+    if out.is_dir():
+        raise ValueError(f'`--out` {out} is a directory')
+    if out.exists() and not force:
+        raise ValueError(
+            f'`--out` {out} exists; pass --force to replace it (it is replaced only if the '
+            'new run records something)'
+        )
+    base = _existing_ancestor(out.parent)
+    if not base.is_dir():
+        raise ValueError(f'`--out` {out}: {base} is not a directory')
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise ValueError(f'`--out` {out}: cannot write in {base}')
+
+
+def _mem_available() -> int | None:
+    with contextlib.suppress(OSError, ValueError, IndexError):
+        for line in Path('/proc/meminfo').read_text().splitlines():
+            if line.startswith('MemAvailable:'):
+                return int(line.split()[1]) * 1024
+    return None
+
+
+def _check_fits(sc, duration: float, out: Path, log) -> None:
+    """Refuse a run whose recording cannot fit on the disk or whose process cannot fit in
+    memory; warn when the recording will be large."""
+    from ucm_bringup.embedded import estimate
+
+    est = estimate(sc, duration)
+    base = _existing_ancestor(out.parent)
+    free = shutil.disk_usage(base).free
+    if est.disk_bytes > free:
+        raise ValueError(
+            f'the recording will not fit: up to {_gb(est.disk_bytes)} ({est.samples} samples) '
+            f'with {_gb(free)} free in {base}; shorten `--duration` or raise '
+            '`run.record_period`'
+        )
+    avail = _mem_available()
+    if avail is not None and est.memory_bytes > avail:
+        raise ValueError(
+            f'the run will not fit in memory: ~{_gb(est.memory_bytes)} needed, '
+            f'{_gb(avail)} available; use a smaller state'
+        )
+    if est.disk_bytes > min(0.5 * free, 10e9):
+        print(
+            f'[ucm] warning: the recording may take up to {_gb(est.disk_bytes)} '
+            f'({est.samples} samples; {_gb(free)} free in {base})',
+            file=log,
+            flush=True,
+        )
+
+
+def _identity(path: Path):
+    with contextlib.suppress(OSError):
+        st = path.stat()
+        return st.st_ino, st.st_mtime_ns, st.st_size
+    return None
+
+
+def _print_summary(path: Path) -> int:
     from ucm_bringup import analysis
 
-    rec = analysis.load_recording(path)
+    if not path.is_file():
+        print(f'ucm: error: the recording {path} is gone (moved or deleted)', file=sys.stderr)
+        return EXIT_RUN_FAILED
+    try:
+        rec = analysis.load_recording(path)
+    except (ValueError, OSError, MemoryError) as exc:
+        print(f'ucm: error: cannot summarise {path}: {exc}', file=sys.stderr)
+        return EXIT_RUN_FAILED
     print(f'[ucm] recorded {path} ({rec.t.size} states)')
     print(analysis.format_summary(analysis.summarize(rec)))
+    return 0
+
+
+def _positive(value: float | None, name: str) -> None:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise ValueError(f'`{name}` must be a positive number, got {value}')
 
 
 def _cmd_run(args) -> int:
     from ucm_dynamics import scenarios
 
+    _positive(args.real_time_factor, '--real-time-factor')
+    _positive(args.timeout, '--timeout')
     overrides = scenarios.parse_overrides(args.set)
     if args.duration is not None:
         overrides['run.duration'] = args.duration
@@ -95,55 +239,120 @@ def _cmd_run(args) -> int:
         overrides['run.control_period'] = args.control_period
     sc = scenarios.load(args.scenario, overrides)
     out = Path(args.out) if args.out else _default_out(sc.name, args.mode)
+    _check_out(out, args.force)
     command = shlex.join(['ucm', *sys.argv[1:]])
     if args.mode == 'embedded':
-        from ucm_bringup.embedded import run_embedded
+        return _run_embedded(args, sc, out, command)
+    from ucm_bringup.launch import RunConfig, run_graph
 
-        if args.single_process:
-            raise ValueError('`--single-process` applies to lockstep/realtime runs only')
+    period = sc.control_period if sc.control_period is not None else sc.record_period
+    if period > sc.duration:
+        raise ValueError(
+            f'`run.control_period` ({period:g} s) must not exceed the duration ({sc.duration:g} s)'
+        )
+    _check_fits(sc, sc.duration, out, sys.stderr)
+    # Ticking faster than the record period (a stiff plant ticks every few µs):
+    # the recorder keeps one message per record period of each topic; the rest is
+    # counted and the decimation written into the file's metadata.
+    config = RunConfig(
+        mode=args.mode,
+        out=out,
+        control_period=period,
+        single_process=args.single_process,
+        real_time_factor=args.real_time_factor,
+        participant_timeout=args.timeout,
+        record_period=sc.record_period if period < sc.record_period else None,
+        command=command,
+    )
+    existed = out.exists()
+    result = run_graph(sc, config)
+    if not result.ok:
+        who = f' ({result.failed})' if result.failed else ''
+        print(f'ucm: run failed{who}: {result.reason}', file=sys.stderr)
+        if result.out is not None:
+            print(f'[ucm] partial recording kept: {result.out}', file=sys.stderr)
+        elif result.partial is not None:
+            print(
+                f'[ucm] the recording was not finalised; the partial data is in '
+                f'{result.partial}: `ucm recover {shlex.quote(str(result.partial))}` salvages '
+                'it (`ucm analyze` reads it as it is)',
+                file=sys.stderr,
+            )
+        elif existed:
+            print(f'[ucm] {out} left as it was (this run recorded nothing)', file=sys.stderr)
+        return result.exit_code
+    print(
+        f'[ucm] {result.ticks} ticks in {result.wall_s:.1f} s wall '
+        f'({result.ticks_per_s:.0f} ticks/s)',
+        file=sys.stderr,
+    )
+    return _print_summary(out)
+
+
+def _run_embedded(args, sc, out: Path, command: str) -> int:
+    from ucm_bringup.embedded import check_embedded, run_embedded
+    from ucm_bringup.mcap_io import RunInterrupted
+
+    if args.single_process:
+        raise ValueError('`--single-process` applies to lockstep/realtime runs only')
+    check_embedded(sc, sc.duration, sc.control_period)
+    _check_fits(sc, sc.duration, out, sys.stderr)
+    print(
+        f'[ucm] embedded run of {sc.name}: {sc.duration:g} s, {sc.integrator.method}, '
+        f'control {"continuous" if sc.control_period is None else sc.control_period}',
+        file=sys.stderr,
+    )
+    progress = _Progress(sc.duration, sc.record_period)
+    before = _identity(out)
+    try:
+        run_embedded(sc, out, command=command, progress=progress, on_step=progress.step)
+    except RunInterrupted as exc:
+        progress._newline()
+        name = signal.Signals(exc.signum).name
+        kept = _identity(out) not in (None, before)
+        where = (
+            f'the recording {out} holds t = 0 .. {progress.t:.6g} s'
+            if kept
+            else f'nothing was recorded{"; " + str(out) + " left as it was" if before else ""}'
+        )
+        print(f'ucm: interrupted ({name}) at sim time t = {progress.t_now:.6g} s; {where}',
+              file=sys.stderr)  # fmt: skip
+        return EXIT_INTERRUPTED
+    return _print_summary(out)
+
+
+@contextlib.contextmanager
+def _readable(path: Path):
+    """`path` if it is a finalised recording, else a salvaged copy of it (said on stderr)."""
+    from ucm_bringup import recover
+
+    if path.is_dir():
+        raise ValueError(f'`RUN.mcap` {path} is a directory, not a recording')
+    if not path.is_file():
+        raise ValueError(f'`RUN.mcap` {path} does not exist')
+    if recover.is_finalised(path):
+        yield path
+        return
+    with tempfile.TemporaryDirectory(prefix='ucm_recover_') as tmp:
+        copy = Path(tmp) / 'recovered.mcap'
+        report = recover.salvage(path, copy)
         print(
-            f'[ucm] embedded run of {sc.name}: {sc.duration:g} s, {sc.integrator.method}, '
-            f'control {"continuous" if sc.control_period is None else sc.control_period}',
+            f'[ucm] {path} is not finalised: {report.describe()}; `ucm recover` writes a '
+            'finalised copy',
             file=sys.stderr,
         )
-        run_embedded(sc, out, command=command, progress=_progress_printer(sc.duration))
-    else:
-        from ucm_bringup.launch import RunConfig, run_graph
-
-        period = sc.control_period if sc.control_period is not None else sc.record_period
-        # Ticking faster than the record period (a stiff plant ticks every few µs):
-        # the recorder keeps one message per record period of each topic; the rest is
-        # counted and the decimation written into the file's metadata.
-        config = RunConfig(
-            mode=args.mode,
-            out=out,
-            control_period=period,
-            single_process=args.single_process,
-            real_time_factor=args.real_time_factor,
-            record_period=sc.record_period if period < sc.record_period else None,
-            command=command,
-        )
-        result = run_graph(sc, config)
-        if not result.ok:
-            who = f' ({result.failed})' if result.failed else ''
-            print(f'ucm: run failed{who}: {result.reason}', file=sys.stderr)
-            if out.is_file():
-                print(f'[ucm] partial recording kept: {out}', file=sys.stderr)
-            return EXIT_RUN_FAILED
-        print(
-            f'[ucm] {result.ticks} ticks in {result.wall_s:.1f} s wall '
-            f'({result.ticks_per_s:.0f} ticks/s)',
-            file=sys.stderr,
-        )
-    _print_summary(out)
-    return 0
+        yield copy
 
 
 def _cmd_analyze(args) -> int:
     from ucm_bringup import analysis
 
-    rec = analysis.load_recording(args.run)
-    summary = analysis.summarize(rec)
+    csv_dir = Path(args.csv).absolute().parent if args.csv else None
+    if csv_dir is not None and not csv_dir.is_dir():
+        raise ValueError(f'`--csv` {args.csv}: the directory {csv_dir} does not exist')
+    with _readable(Path(args.run)) as path:
+        rec = analysis.load_recording(path)
+        summary = analysis.summarize(rec)
     if args.json:
         print(analysis.summary_json(summary))
     else:
@@ -157,11 +366,26 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def _cmd_recover(args) -> int:
+    from ucm_bringup import recover
+
+    src = Path(args.run)
+    if src.is_dir() or not src.is_file():
+        raise ValueError(f'`RUN` {src} is not a file')
+    out = Path(args.out) if args.out else recover.default_output(src)
+    _check_out(out, args.force)
+    report = recover.salvage(src, out)
+    print(f'ucm recover: {report.describe()}; wrote {out}')
+    return 0
+
+
 def _cmd_replay(args) -> int:
     from ucm_bringup import replay
 
     # replay.main reads argv as sys.argv does: the program name first
     argv = ['ucm replay', args.run] + (['--rate', str(args.rate)] if args.rate is not None else [])
+    if args.wait_for_subscribers:
+        argv.append('--wait-for-subscribers')
     return replay.main(argv)
 
 
@@ -179,13 +403,19 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--mode', choices=('embedded', 'lockstep', 'realtime'), default='lockstep')
     run.add_argument('--duration', type=float, help='sim time [s]')
     run.add_argument('--out', help='recording path (default runs/<scenario>_<mode>.mcap)')
+    run.add_argument(
+        '--force', action='store_true', help='replace an existing --out (if the run records)'
+    )
     run.add_argument('--control-period', type=float, help='sample-and-hold period [s]')
+    run.add_argument(
+        '--timeout', type=float, default=5.0, help='watchdog: longest silence of a node [s]'
+    )
     run.add_argument('--single-process', action='store_true', help='all nodes in one process')
     run.add_argument('--real-time-factor', type=float, default=1.0, help='realtime mode')
     run.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     run.set_defaults(func=_cmd_run)
     analyze = sub.add_parser('analyze', help='metrics and plots of a recording')
-    analyze.add_argument('run', help='RUN.mcap')
+    analyze.add_argument('run', help='RUN.mcap (an unfinalised one is salvaged first)')
     analyze.add_argument('--plots', metavar='DIR', help='write PNG plots here')
     analyze.add_argument('--json', action='store_true', help='print the metrics as JSON')
     analyze.add_argument(
@@ -195,9 +425,19 @@ def build_parser() -> argparse.ArgumentParser:
         'histories go next to it (FILE_energy.csv, ...)',
     )
     analyze.set_defaults(func=_cmd_analyze)
+    recover = sub.add_parser(
+        'recover', help='salvage what an unfinalised (crashed) recording holds'
+    )
+    recover.add_argument('run', help='RUN.mcap.part, or any truncated MCAP')
+    recover.add_argument('--out', help='finalised copy (default: RUN without .part)')
+    recover.add_argument('--force', action='store_true', help='replace an existing --out')
+    recover.set_defaults(func=_cmd_recover)
     replay = sub.add_parser('replay', help='republish a recording with /clock')
     replay.add_argument('run', help='RUN.mcap')
     replay.add_argument('--rate', type=float, help='sim seconds per wall second (0: max)')
+    replay.add_argument(
+        '--wait-for-subscribers', action='store_true', help='wait until every topic is matched'
+    )
     replay.set_defaults(func=_cmd_replay)
     return parser
 
@@ -207,10 +447,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except ValueError as exc:
-        print(f'ucm: error: {exc}', file=sys.stderr)
+        print(f'ucm: error: {" ".join(str(exc).split())}', file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as exc:
+        print(f'ucm: error: {exc}', file=sys.stderr)
+        return EXIT_RUN_FAILED
     except KeyboardInterrupt:
-        print('\nucm: interrupted; the recording was finalised', file=sys.stderr)
+        print('\nucm: interrupted', file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

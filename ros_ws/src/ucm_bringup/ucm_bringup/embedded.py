@@ -5,42 +5,63 @@ of a sample-and-hold period, via `ucm_dynamics.simulate.simulate_scenario`. The 
 holds the topics a ROS run records, written from the same view functions the nodes call
 (the plant's registry entry), at the record period, stamped in sim time:
 ``/clock``, ``/<plant>/state`` and ``/<plant>/energy`` (the plant's), and with a controller
-``/<plant>/control``, ``/<plant>/wrench`` and ``/<controller>/<diagnostic>`` (its).
+``/<plant>/control``, ``/<plant>/wrench`` and ``/<controller>/<diagnostic>`` (its). Every
+JointState carries the run id in ``header.frame_id``, as in a ROS run (docs/messages.md).
+
+Reliability (docs/reliability.md): `check_embedded` refuses, before anything is written, a
+run whose recording could not be faithful (record period longer than the run) and
+`estimate` says what it will cost; the samples stream to the file as the integration goes
+(memory independent of the duration); Ctrl-C or SIGTERM stop it within a fraction of a
+second (the compiled integrator hands control back every few 0.1 s) and the file is
+finalised; the recording is written next to ``out`` and replaces it only if it holds a
+state.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 import os
 from pathlib import Path
 
 import numpy as np
 
+from ucm_bringup.launch import recording_path, state_message_bytes
 from ucm_bringup.mcap_io import RunWriter
-from ucm_bringup.run_metadata import run_metadata
+from ucm_bringup.run_metadata import new_run_id, run_metadata
 from ucm_dynamics import plants
+from ucm_dynamics.integrators import record_times
 from ucm_dynamics.simulate import simulate_scenario
 from ucm_msgs_py import codecs, markers, topics
 
 
 def sample_messages(
-    scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, with_markers: bool = False
+    scenario,
+    t: float,
+    q: np.ndarray,
+    v: np.ndarray,
+    u: np.ndarray,
+    with_markers: bool = False,
+    run_id: str = '',
 ):
     """``[(topic, message)]`` of one sample, as the graph's nodes publish them.
 
     ``u`` is the force applied over the interval that ends at ``t`` (the state's effort);
     the controller's messages carry its answer to this state, ``u_k = law(t, q, v)``;
-    ``with_markers`` adds the plant's 3-D picture (the caller keeps the frame rate).
+    ``with_markers`` adds the plant's 3-D picture (the caller keeps the frame rate);
+    ``run_id`` goes to ``header.frame_id`` of every JointState.
     """
     spec, plant, ns = scenario.spec, scenario.plant, round(t * 1e9)
     out = [
         (topics.CLOCK, codecs.clock_msg(ns)),
-        (topics.state_topic(plant), codecs.state_msg(scenario.names, q, v, u, ns)),
+        (topics.state_topic(plant), codecs.state_msg(scenario.names, q, v, u, ns, run_id)),
     ]
     controller = scenario.controller
     if controller is not None:
         answer = np.asarray(scenario.law(t, q, v), dtype=float)
-        control = codecs.control_msg(scenario.actuated_names, answer[scenario.actuated], ns)
+        control = codecs.control_msg(
+            scenario.actuated_names, answer[scenario.actuated], ns, run_id
+        )
         out.append((topics.control_topic(plant), control))
         frames, forces, torques = spec.wrenches(scenario, answer)
         out += [
@@ -49,13 +70,59 @@ def sample_messages(
         ]
         for suffix, (names, pos, vel) in spec.diagnostics(scenario, t, q, v).items():
             topic = topics.diagnostic_topic(controller.node, suffix)
-            out.append((topic, codecs.named_values_msg(ns, names, pos, vel)))
-    energy = codecs.energy_msg(ns, spec.energies(scenario, t, q, v))
+            out.append((topic, codecs.named_values_msg(ns, names, pos, vel, run_id)))
+    energy = codecs.energy_msg(ns, spec.energies(scenario, t, q, v), run_id)
     out.append((topics.energy_topic(plant), energy))
     if with_markers and spec.markers is not None:
         shapes = spec.markers(scenario, t, q, v, u)
         out.append((topics.markers_topic(plant), markers.marker_array(shapes, ns)))
     return out
+
+
+def check_embedded(scenario, duration: float, control_period: float | None) -> None:
+    """Refuse (one-line ValueError) an embedded run whose recording could not be faithful.
+
+    A record period longer than the run records only its two ends, and every summary
+    number (onset, peak force) would come from those two samples (lockstep refuses the
+    same input: the tick period must fit in the duration).
+    """
+    period = scenario.record_period
+    if period > duration:
+        raise ValueError(
+            f'`run.record_period` ({period:g} s) must not exceed the duration ({duration:g} s): '
+            'the recording would hold only the two ends of the run'
+        )
+    if control_period is not None and control_period > duration:
+        raise ValueError(
+            f'`run.control_period` ({control_period:g} s) must not exceed the duration '
+            f'({duration:g} s)'
+        )
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What an embedded run will cost, before it starts (`estimate`)."""
+
+    samples: int  #: recorded instants
+    disk_bytes: int  #: upper bound of the recording (uncompressed messages)
+    memory_bytes: int  #: peak working set of this process, roughly
+
+
+def estimate(scenario, duration: float) -> Estimate:
+    """Recording size and memory of an embedded run of `scenario` over `duration` [s].
+
+    Disk: every record instant writes a state, an energy, a control and a clock message
+    (zstd shrinks them, typically 2-4x; the bound is uncompressed). Memory: the samples
+    stream to the file, so it does not grow with the duration: the interpreter and its
+    libraries (~300 MB), the compiled integrator's state and record buffer (<= 32 MiB + 20
+    state vectors), and a few messages in flight.
+    """
+    samples = record_times(0.0, float(duration), scenario.record_period).size
+    state = state_message_bytes(scenario)
+    per_sample = 2 * state + 512 + 64 * max(1, scenario.actuated.size)
+    n = scenario.q0.size
+    memory = 300 * 2**20 + min(32 * 2**20, 16 * n * 2000) + 20 * 16 * n + 8 * state
+    return Estimate(samples, samples * per_sample, memory)
 
 
 def run_embedded(
@@ -66,6 +133,8 @@ def run_embedded(
     control_period: float | None = None,
     command: str = '',
     progress: Callable[[float], None] | None = None,
+    on_step: Callable[[float, float], None] | None = None,
+    run_id: str | None = None,
 ) -> Path:
     """Simulate ``scenario`` in-process and write ``out`` (finalised even on Ctrl-C).
 
@@ -75,24 +144,54 @@ def run_embedded(
         Sim time [s]; default the scenario's ``run.duration``.
     control_period : float, optional
         Sample-and-hold period [s]; default the scenario's (None = continuous law).
+    progress, on_step : callable, optional
+        ``progress(t)`` at every record instant; ``on_step(t, h)``: the integrator's time
+        and last step size [s] (continuous runs), every step or every few 0.1 s.
+    run_id : str, optional
+        Written to ``header.frame_id`` and the ``ucm_run`` metadata (default: a new one).
+
+    Returns
+    -------
+    Path
+        `out`, if the run recorded at least one state (an existing `out` is replaced only
+        then). The recording goes to ``<stem>.<run id>.mcap`` first (`recording_path`).
+
+    Raises
+    ------
+    ValueError
+        `check_embedded`.
     """
+    duration = scenario.duration if duration is None else float(duration)
     if control_period is None:
         control_period = scenario.control_period
-    meta = run_metadata(scenario, 'embedded', control_period, command)
-    with RunWriter(out, meta) as writer:
-        writer.finalise_on_signals()
+    check_embedded(scenario, duration, control_period)
+    run_id = run_id or new_run_id()
+    out = Path(out)
+    written = recording_path(out, run_id)
+    meta = run_metadata(scenario, 'embedded', control_period, command, run_id)
+    state_topic = topics.state_topic(scenario.plant)
+    writer = RunWriter(written, meta)
+    try:
+        with writer:
+            writer.finalise_on_signals()
 
-        rate = scenario.data['run']['marker_rate']
-        last_frame = [-1]
+            rate = scenario.data['run']['marker_rate']
+            last_frame = [-1]
 
-        def record(t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> None:
-            ns = round(t * 1e9)
-            frame = plants.marker_frame(t, rate)
-            drawn = frame is not None and frame > last_frame[0]
-            if drawn:
-                last_frame[0] = frame
-            for topic, message in sample_messages(scenario, t, q, v, u, drawn):
-                writer.write(topic, message, ns)
+            def record(t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> None:
+                ns = round(t * 1e9)
+                frame = plants.marker_frame(t, rate)
+                drawn = frame is not None and frame > last_frame[0]
+                if drawn:
+                    last_frame[0] = frame
+                for topic, message in sample_messages(scenario, t, q, v, u, drawn, run_id):
+                    writer.write(topic, message, ns)
 
-        simulate_scenario(scenario, duration, control_period, record, progress)
-    return Path(out)
+            simulate_scenario(scenario, duration, control_period, record, progress, on_step)
+    finally:
+        if written.exists():
+            if writer.counts.get(state_topic, 0) > 0:
+                os.replace(written, out)
+            else:
+                written.unlink()
+    return out

@@ -221,6 +221,8 @@ def integrate(
     record_period: float | None = None,
     observer: Observer | None = None,
     progress: Progress | None = None,
+    on_step: Callable[[float, float], None] | None = None,
+    store: bool = True,
 ) -> Trajectory:
     """Integrate ``q'' = accel(t, q, v)`` over ``t_span``.
 
@@ -248,6 +250,12 @@ def integrate(
         Called at every record instant, in order.
     progress : callable ``progress(t)``, optional
         Called at every record instant with the current time (for progress bars).
+    on_step : callable ``on_step(t, h)``, optional
+        Adaptive methods: called after every accepted step with the time reached and the
+        step size [s] (a stiff run shows as h collapsing; ``ucm run`` reports it).
+    store : bool
+        Keep the samples in the returned `Trajectory` (False: ``q``, ``v`` are empty and
+        memory does not grow with the run; the observer gets every sample).
 
     Returns
     -------
@@ -262,11 +270,13 @@ def integrate(
     q0, v0 = _check_state(q0, v0)
     times = record_times(t0, t1, record_period)
     n = q0.size
-    qs = np.empty((times.size, n))
-    vs = np.empty((times.size, n))
+    kept = times.size if store else 0
+    qs = np.empty((kept, n))
+    vs = np.empty((kept, n))
 
     def emit(i, t, q, v):
-        qs[i], vs[i] = q, v
+        if store:
+            qs[i], vs[i] = q, v
         if observer is not None:
             observer(t, q, v)
         if progress is not None:
@@ -303,6 +313,8 @@ def integrate(
         if solver.status == 'failed':
             raise RuntimeError(f'integration failed at t = {solver.t:.6g} s: {message}')
         nsteps += 1
+        if on_step is not None:
+            on_step(solver.t, abs(solver.step_size or 0.0))
         if solver.t >= times[i] or solver.status == 'finished':
             dense = solver.dense_output()
             while i < times.size and (times[i] <= solver.t or solver.status == 'finished'):

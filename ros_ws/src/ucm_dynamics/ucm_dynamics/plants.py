@@ -94,9 +94,12 @@ class PlantSpec:
         ``explicit(scenario) -> data``: the scenario mapping with every drawn or sparse
         value written out (ROS parameters cannot hold maps or seeds to re-draw).
     fast_simulator : callable, optional
-        ``fast(scenario, duration, record_period) -> (t, q, v, nfev) or None``: a
-        compiled continuous run at the record instants (None when it does not cover the
-        scenario's law or integrator).
+        ``fast(scenario, duration, record_period) -> segments or None``: a compiled
+        continuous run at the record instants (None when it does not cover the scenario's
+        law or integrator); segments: an iterator of objects with ``t, q, v`` (the record
+        instants reached), ``t_now``, ``step`` [s] and ``nfev``, handed out as the run goes
+        (bounded memory, Ctrl-C and progress between them), or one ``(t, q, v, nfev)``
+        tuple of the whole run.
     metrics : callable, optional
         ``metrics(recording) -> dict`` of the plant's own numbers for ``ucm analyze``.
     summary_labels : tuple of (key, label)

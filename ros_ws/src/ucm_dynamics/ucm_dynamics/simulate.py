@@ -48,6 +48,18 @@ def advance_held(model, u, t0, t1, q, v, config: IntegratorConfig):
 
 
 @dataclass(frozen=True)
+class _Whole:
+    """A fast simulator's whole run as one segment."""
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    nfev: int
+    t_now: float = 0.0
+    step: float = 0.0
+
+
+@dataclass(frozen=True)
 class RunStats:
     nfev: int
     ticks: int
@@ -63,24 +75,32 @@ def simulate_continuous(
     record_period: float,
     recorder: Recorder | None = None,
     progress: Callable[[float], None] | None = None,
-    fast: Callable[[], tuple | None] | None = None,
+    fast: Callable[[], object | None] | None = None,
+    on_step: Callable[[float, float], None] | None = None,
 ) -> RunStats:
     """Integrate with the law inside the right-hand side; record every ``record_period``.
 
-    ``fast``, if given, is tried first: ``fast() -> (t, q, v, nfev)`` at the record
-    instants (a plant's compiled simulator, `PlantSpec.fast_simulator`), or None when it
-    does not cover this model, law or integrator; then the generic path runs.
+    ``fast``, if given, is tried first: ``fast()`` returns the samples at the record
+    instants of a plant's compiled simulator (`PlantSpec.fast_simulator`: segments as the
+    run goes, or one ``(t, q, v, nfev)``), or None when it does not cover this model, law
+    or integrator; then the generic path runs (scipy's solver stepped here, samples kept
+    only by the recorder). ``on_step(t, h)`` gets the time reached and the last step size
+    [s] after every step (generic path) or segment (compiled path).
     """
     samples = fast() if fast is not None else None
     if samples is not None:
-        times, qs, vs, nfev = samples
-        # the integration is done; handing the samples on (to an MCAP writer) is what takes
-        # time, so that is what progress reports
-        for t, q, v in zip(times, qs, vs, strict=True):
-            if recorder is not None:
-                recorder(t, q, v, law(t, q, v))
-            if progress is not None:
-                progress(t)
+        if isinstance(samples, tuple):  # the whole run at once
+            samples = [_Whole(*samples)]
+        nfev = 0
+        for seg in samples:
+            for t, q, v in zip(seg.t, seg.q, seg.v, strict=True):
+                if recorder is not None:
+                    recorder(t, q, v, law(t, q, v))
+                if progress is not None:
+                    progress(t)
+            if on_step is not None and seg.step:
+                on_step(seg.t_now, seg.step)
+            nfev = seg.nfev
         return RunStats(nfev, 0)
 
     def accel(t, q, v):
@@ -102,6 +122,8 @@ def simulate_continuous(
         record_period=record_period,
         observer=observe,
         progress=progress,
+        on_step=on_step,
+        store=False,
     )
     return RunStats(traj.nfev, 0)
 
@@ -153,9 +175,11 @@ def simulate_scenario(
     control_period: float | None = None,
     recorder: Recorder | None = None,
     progress: Callable[[float], None] | None = None,
+    on_step: Callable[[float, float], None] | None = None,
 ) -> RunStats:
     """Run a `Scenario` in-process: continuous (its plant's fast simulator if it has one)
-    or, with a control period [s], sample-and-hold. Defaults come from the scenario."""
+    or, with a control period [s], sample-and-hold. Defaults come from the scenario.
+    ``on_step(t, h)``: the integrator's progress and step size (continuous runs)."""
     duration = scenario.duration if duration is None else duration
     if control_period is None:
         control_period = scenario.control_period
@@ -170,5 +194,5 @@ def simulate_scenario(
         return None if fast is None else fast(scenario, duration, scenario.record_period)
 
     return simulate_continuous(
-        *args, scenario.integrator, scenario.record_period, recorder, progress, fast_run
+        *args, scenario.integrator, scenario.record_period, recorder, progress, fast_run, on_step
     )

@@ -25,7 +25,8 @@ Nonstiff Problems*, 2nd ed., Springer 1993, §II.4 (initial step), §II.10 (DOP8
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 import math
 
 from numba import njit
@@ -310,15 +311,33 @@ def _start(params, t0, y0, t_bound, rtol, atol, y, f, scalars):
 
 @njit(cache=True)
 def _advance(
-    params, tableau, t_bound, rtol, atol, times, first, last, y, f, y_old, K, F, scalars, out
+    params,
+    tableau,
+    t_bound,
+    rtol,
+    atol,
+    times,
+    first,
+    last,
+    y,
+    f,
+    y_old,
+    K,
+    F,
+    scalars,
+    out,
+    base,
+    max_steps,
 ):
-    """Step on until the record instants ``times[first:last]`` are written into ``out``.
+    """Step on until the record instants ``times[first:last]`` are written into
+    ``out[first - base:last - base]``, or ``max_steps`` steps were taken.
 
     The integrator state (``y``, ``f = f(t, y)``, the stages ``K`` and interpolant
     ``y_old, F`` of the last step, and ``scalars``) carries over between calls, so a run
     cut into chunks takes the same steps as one call. Returns the index of the first
-    instant not written: ``last`` on success, less if the step size fell below scipy's
-    minimum (status ``_TOO_SMALL_STEP``).
+    instant not written: ``last`` on success, less after ``max_steps`` steps (the caller
+    gets control back: progress, Ctrl-C) or if the step size fell below scipy's minimum
+    (status ``_TOO_SMALL_STEP``).
     """
     n_state = y.size
     work = np.empty(n_state)
@@ -326,18 +345,20 @@ def _advance(
     err5 = np.empty(n_state)
     err3 = np.empty(n_state)
     i = first
+    steps = 0
     while i < last:
         t = scalars[_T]
         finished = scalars[_STATUS] == _FINISHED
         if scalars[_HAS_DENSE] == 1.0 and (times[i] <= t or finished):
             if times[i] == t:
-                out[i, :] = y
+                out[i - base, :] = y
             else:
-                _dense_at(times[i], scalars[_T_OLD], t, y_old, F, out[i])
+                _dense_at(times[i], scalars[_T_OLD], t, y_old, F, out[i - base])
             i += 1
             continue
-        if finished:
+        if finished or steps >= max_steps:
             break
+        steps += 1
         # --- one accepted step (scipy's RungeKutta._step_impl) ---
         min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
         h_abs = scalars[_H_ABS]
@@ -392,6 +413,125 @@ def _advance(
 # public run
 
 
+#: bound of the record buffer of one kernel call [bytes]
+_CHUNK_BYTES = 32 * 1024 * 1024
+#: steps x state size per kernel call: the caller gets control back every few 0.1 s
+_MAX_WORK = 500_000
+
+
+@dataclass(frozen=True)
+class Segment:
+    """What one kernel call of `iter_energy_control_dop853` produced.
+
+    Attributes
+    ----------
+    t : ndarray, shape (k,)
+        The record instants reached in this call [s] (k may be 0).
+    q, v : ndarray, shape (k, n)
+        Displacements [m] and velocities [m/s] at ``t``.
+    t_now : float
+        Time the integrator has reached [s] (>= t[-1]).
+    step : float
+        Size of its last step [s] (0 before the first).
+    nfev : int
+        Right-hand-side evaluations so far (as scipy counts them).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    t_now: float
+    step: float
+    nfev: int
+
+
+def iter_energy_control_dop853(
+    lattice: Lattice,
+    law: EnergyLaw | None,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    duration: float,
+    rtol: float = 1e-10,
+    atol: float = 1e-13,
+    record_period: float = 0.01,
+    chunk: int = 2000,
+    max_work: int = _MAX_WORK,
+) -> Iterator[Segment]:
+    """The run of `simulate_energy_control_dop853`, handed out as it goes (`Segment` s).
+
+    Memory is bounded independently of the duration: one buffer of at most ``chunk`` record
+    instants and 32 MiB. Each kernel call returns after at most ``max_work / (2 n)`` steps,
+    so a consumer regains control every few tenths of a second whatever the step size (a
+    stiff run, e.g. a spring force of e^30: Ctrl-C, progress, the step size). The steps
+    are those of one uninterrupted call (the integrator state carries over).
+    """
+    params = kernel_params(lattice, law)
+    validate_method('DOP853', None, rtol, atol)
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f'`duration` must be positive [s]; got {duration}')
+    if not (math.isfinite(record_period) and record_period > 0):
+        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
+    if int(chunk) < 1:
+        raise ValueError(f'`chunk` must be a positive number of record instants; got {chunk}')
+    n = lattice.n
+    q0 = np.asarray(q0, dtype=float).ravel()
+    v0 = np.asarray(v0, dtype=float).ravel()
+    if q0.shape != (n,) or v0.shape != (n,):
+        raise ValueError(f'`q0` and `v0` must have {n} values; got {q0.size} and {v0.size}')
+    if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
+        raise ValueError('`q0` and `v0` must be finite')
+    times = record_times(0.0, float(duration), float(record_period))
+    t_bound = float(duration)
+    rows = max(1, min(int(chunk), _CHUNK_BYTES // (16 * n)))
+    max_steps = max(1, int(max_work) // (2 * n))
+    out = np.empty((rows, 2 * n))
+    y = np.empty(2 * n)
+    f = np.empty(2 * n)
+    y_old = np.empty(2 * n)
+    K = np.empty((_dop853.N_STAGES_EXTENDED, 2 * n))
+    F = np.empty((_dop853.INTERPOLATOR_POWER, 2 * n))
+    scalars = np.zeros(8)
+    _start(params, 0.0, np.concatenate((q0, v0)), t_bound, rtol, atol, y, f, scalars)
+    yield Segment(times[:1], q0[None, :].copy(), v0[None, :].copy(), 0.0, 0.0, 2)
+    done = 1
+    while done < times.size:
+        last = min(done + rows, times.size)
+        reached = _advance(
+            params,
+            _TABLEAU,
+            t_bound,
+            rtol,
+            atol,
+            times,
+            done,
+            last,
+            y,
+            f,
+            y_old,
+            K,
+            F,
+            scalars,
+            out,
+            done,
+            max_steps,
+        )
+        if scalars[_STATUS] == _TOO_SMALL_STEP:
+            raise RuntimeError(
+                f'integration failed at t = {scalars[_T]:.6g} s: required step size is less '
+                'than spacing between numbers'
+            )
+        k = reached - done
+        yield Segment(
+            times[done:reached],
+            out[:k, :n].copy(),
+            out[:k, n:].copy(),
+            float(scalars[_T]),
+            abs(float(scalars[_H_PREV])),
+            int(scalars[_NFEV]),
+        )
+        done = reached
+
+
 def simulate_energy_control_dop853(
     lattice: Lattice,
     law: EnergyLaw | None,
@@ -411,6 +551,8 @@ def simulate_energy_control_dop853(
     ``t = 0`` to ``duration``, taking the steps scipy's DOP853 takes (to round-off) and
     sampling its 7th-order dense output every ``record_period``, like
     ``simulate_continuous`` with ``IntegratorConfig('DOP853', rtol=rtol, atol=atol)``.
+    The samples come from `iter_energy_control_dop853` (memory: the whole trajectory;
+    iterate that for a bounded one).
 
     Parameters
     ----------
@@ -426,9 +568,10 @@ def simulate_energy_control_dop853(
     record_period : float
         Sampling period [s] of the returned trajectory, > 0.
     progress : callable ``progress(t)``, optional
-        Called with the sim time [s] after every ``chunk`` record instants.
+        Called with the sim time [s] of the last record instant reached after every
+        kernel call that reached one.
     chunk : int
-        Record instants per compiled call (only matters for ``progress``).
+        Record instants per compiled call at most.
 
     Returns
     -------
@@ -439,60 +582,19 @@ def simulate_energy_control_dop853(
     nfev : int
         Right-hand-side evaluations (as scipy counts them).
     """
-    params = kernel_params(lattice, law)
-    validate_method('DOP853', None, rtol, atol)
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f'`duration` must be positive [s]; got {duration}')
-    if not (math.isfinite(record_period) and record_period > 0):
-        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
-    if int(chunk) < 1:
-        raise ValueError(f'`chunk` must be a positive number of record instants; got {chunk}')
-    n = lattice.n
-    q0 = np.asarray(q0, dtype=float).ravel()
-    v0 = np.asarray(v0, dtype=float).ravel()
-    if q0.shape != (n,) or v0.shape != (n,):
-        raise ValueError(f'`q0` and `v0` must have {n} values; got {q0.size} and {v0.size}')
-    if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
-        raise ValueError('`q0` and `v0` must be finite')
-    times = record_times(0.0, float(duration), float(record_period))
-    t_bound = float(duration)
-    out = np.empty((times.size, 2 * n))
-    y = np.empty(2 * n)
-    f = np.empty(2 * n)
-    y_old = np.empty(2 * n)
-    K = np.empty((_dop853.N_STAGES_EXTENDED, 2 * n))
-    F = np.empty((_dop853.INTERPOLATOR_POWER, 2 * n))
-    scalars = np.zeros(8)
-    _start(params, 0.0, np.concatenate((q0, v0)), t_bound, rtol, atol, y, f, scalars)
-    out[0] = y
-    done = 1
-    while done < times.size:
-        last = min(done + int(chunk), times.size)
-        done = _advance(
-            params,
-            _TABLEAU,
-            t_bound,
-            rtol,
-            atol,
-            times,
-            done,
-            last,
-            y,
-            f,
-            y_old,
-            K,
-            F,
-            scalars,
-            out,
-        )
-        if scalars[_STATUS] == _TOO_SMALL_STEP:
-            raise RuntimeError(
-                f'integration failed at t = {scalars[_T]:.6g} s: required step size is less '
-                'than spacing between numbers'
-            )
-        if progress is not None:
-            progress(float(times[done - 1]))
-    return times, out[:, :n].copy(), out[:, n:].copy(), int(scalars[_NFEV])
+    segments = []
+    for seg in iter_energy_control_dop853(
+        lattice, law, q0, v0, duration, rtol, atol, record_period, chunk
+    ):
+        segments.append(seg)
+        if progress is not None and seg.t.size and len(segments) > 1:
+            progress(float(seg.t[-1]))
+    return (
+        np.concatenate([s.t for s in segments]),
+        np.concatenate([s.q for s in segments]),
+        np.concatenate([s.v for s in segments]),
+        segments[-1].nfev,
+    )
 
 
 @njit(cache=True)

@@ -152,14 +152,16 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
 
 
 def fast_simulator(scenario: Scenario, duration: float, record_period: float):
-    """The compiled DOP853 lattice run (13x scipy's, same steps), or None if not covered."""
+    """The compiled DOP853 lattice run (13x scipy's, same steps) as an iterator of
+    `compiled.Segment` s (bounded memory, control back every few 0.1 s), or None if not
+    covered."""
     from ucm_dynamics.lattice import compiled
 
     config, law = scenario.integrator, scenario.law
     kernel_law = None if getattr(law, 'is_zero', False) else law
     if config.method != 'DOP853' or not compiled.supports(kernel_law):
         return None
-    return compiled.simulate_energy_control_dop853(
+    return compiled.iter_energy_control_dop853(
         scenario.model,
         kernel_law,
         scenario.q0,
