@@ -3,11 +3,11 @@
 A recorder killed with SIGKILL (or a full disk, a power cut) leaves ``RUN.mcap.part``: the
 header, schemas, channels, metadata and every complete chunk, but no summary or footer, so
 seeking readers (`ucm_bringup.mcap_io.read_run`, mcap_ros2, rosbags) refuse it. `salvage`
-reads it front to back with `mcap`'s non-seeking `StreamReader` (records in file order, each
-chunk decompressed as a whole), stops at the first incomplete record, and writes everything
-before it into a finalised recording with `RunWriter` (channels keep their offered QoS and
-type hash, metadata records are copied, the ``rosbag2`` record is rebuilt). Memory: one
-chunk at a time.
+reads it front to back, record by record (parsed with `mcap`'s non-seeking `StreamReader`,
+chunks decompressed as a whole), and the last, cut chunk as far as its compressed bytes go
+(zstd and lz4 decompress a prefix), keeps every complete record, and writes them into a
+finalised recording with `RunWriter` (channels keep their offered QoS and type hash,
+metadata records are copied, the ``rosbag2`` record is rebuilt). Memory: one chunk.
 
 Hook: `iter_records` is the only reader here; a streaming, truncation-tolerant reader in
 `ucm_bringup.mcap_io` can replace it without changing `salvage`.
@@ -17,15 +17,20 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from io import BytesIO
 import os
 from pathlib import Path
+import struct
 
 from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Message, Metadata, Schema
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-#: what a record stream of a cut file ends with (struct/EOF errors of a partial record)
-_TRUNCATION = (McapError, EOFError, ValueError, OSError, IndexError, KeyError)
+#: what parsing a damaged record raises
+_TRUNCATION = (McapError, EOFError, ValueError, OSError, IndexError, KeyError, struct.error)
+_U64 = struct.Struct('<Q')
+_U32 = struct.Struct('<I')
 
 
 @dataclass
@@ -65,23 +70,95 @@ def is_finalised(path: str | os.PathLike) -> bool:
         return False
 
 
+def _one_record(raw: bytes):
+    """Parse one complete record (opcode, length, body) with mcap's own readers."""
+    reader = StreamReader(BytesIO(raw), skip_magic=True, emit_chunks=True, record_size_limit=None)
+    return next(iter(reader.records), None)
+
+
+def _records_of(data: bytes) -> tuple[list, bool]:
+    """The complete records in `data` (a chunk's records); True if `data` ended cleanly."""
+    out, pos = [], 0
+    while pos + 9 <= len(data):
+        (length,) = _U64.unpack_from(data, pos + 1)
+        if pos + 9 + length > len(data):
+            return out, False
+        record = _one_record(data[pos : pos + 9 + length])
+        if record is not None:
+            out.append(record)
+        pos += 9 + length
+    return out, pos == len(data)
+
+
+def _partial_chunk(body: bytes) -> list:
+    """The messages of a chunk cut short: decompress what is there, keep whole records."""
+    if len(body) < 32:
+        return []
+    (name_len,) = _U32.unpack_from(body, 28)
+    compression = body[32 : 32 + name_len].decode()
+    data = body[32 + name_len + 8 :]
+    if compression == 'zstd':
+        import zstandard
+
+        data = zstandard.ZstdDecompressor().decompressobj().decompress(data)
+    elif compression == 'lz4':
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(data)
+    elif compression:
+        return []
+    return _records_of(data)[0]
+
+
 def iter_records(path: str | os.PathLike, report: Salvage) -> Iterator[object]:
-    """The readable records of `path` in file order; `report.stopped` says why it ended."""
+    """The readable records of `path` in file order, chunks opened; a chunk cut short
+    gives the messages it holds up to the cut; `report.stopped` says why reading ended."""
     with open(path, 'rb') as stream:
-        try:
-            for record in StreamReader(stream, record_size_limit=1 << 31).records:
+        stream.seek(8)  # magic, checked by the caller
+        while True:
+            head = stream.read(9)
+            if len(head) < 9:
+                report.stopped = 'end of file' if not head else 'a record cut short'
+                return
+            opcode, length = head[0], _U64.unpack_from(head, 1)[0]
+            start = stream.tell() - 9
+            body = stream.read(min(length, report.size))
+            if len(body) < length:
+                kept = _partial_chunk(body) if opcode == Opcode.CHUNK else []
+                yield from kept
+                report.stopped = (
+                    f'the file ends inside a record at byte {report.size} (record of {length} '
+                    f'bytes from byte {start}; {len(kept)} records of it recovered)'
+                )
+                return
+            try:
+                record = _one_record(head + body)
+                if isinstance(record, Chunk):
+                    records, _ = _records_of(_chunk_data(record))
+                    yield from records
+                    continue
+            except _TRUNCATION as exc:
+                report.stopped = f'an unreadable record at byte {start} ({type(exc).__name__})'
+                return
+            if record is not None:
                 yield record
-                if isinstance(record, Footer):
-                    report.complete = True
-                    return
-        except _TRUNCATION as exc:
-            where = stream.tell()
-            report.stopped = (
-                f'the rest was unreadable ({type(exc).__name__} at byte {where} of {report.size}'
-                ', a record cut short)'
-            )
-            return
-    report.stopped = report.stopped or 'end of file'
+            if isinstance(record, Footer):
+                report.complete = True
+                return
+
+
+def _chunk_data(chunk: Chunk) -> bytes:
+    if chunk.compression == 'zstd':
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(
+            chunk.data, max_output_size=chunk.uncompressed_size
+        )
+    if chunk.compression == 'lz4':
+        import lz4.frame
+
+        return lz4.frame.decompress(chunk.data)
+    return chunk.data
 
 
 def salvage(path: str | os.PathLike, out: str | os.PathLike) -> Salvage:

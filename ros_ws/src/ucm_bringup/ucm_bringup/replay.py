@@ -13,6 +13,10 @@ before the first message of each new log time. Listeners run with ``use_sim_time
 ``--rate R`` plays R seconds of recorded time per wall second (``0``: as fast as
 possible). ``--wait-for-subscribers`` waits (up to 30 s) until every publisher has a
 subscriber before the first message, so that a recorder started alongside misses nothing.
+
+A file that is not a finalised ROS 2 MCAP (not MCAP, empty, truncated: ``ucm recover`` it
+first) ends with one line and exit code 2; channels of types this installation cannot
+publish (another encoding, an unknown message package) are skipped with a warning.
 """
 
 from __future__ import annotations
@@ -69,7 +73,9 @@ class Replayer(Node):
         for topic, info in channels.items():
             if wanted and topic not in wanted:
                 continue
-            cls = schemas.message_class(info.type_name)
+            cls = replayable(info)
+            if cls is None:
+                continue
             self.publishers_by_topic[topic] = self.create_publisher(
                 cls, topic, _qos(topic, info.metadata)
             )
@@ -93,6 +99,41 @@ class Replayer(Node):
                 return True
             time.sleep(0.02)
         return False
+
+
+def replayable(info):
+    """The message class of a recorded channel, or None (warned) if it cannot be published."""
+    try:
+        return schemas.message_class(info.type_name)
+    except (ValueError, ImportError, AttributeError) as exc:
+        print(f'ucm replay: skipping {info.topic} ({info.type_name}): {exc}', file=sys.stderr)
+        return None
+
+
+def check_recording(path: str) -> dict:
+    """The channels of a finalised ROS 2 MCAP; ValueError (one line) for anything else."""
+    from pathlib import Path
+
+    from ucm_bringup.recover import is_finalised
+
+    file = Path(path)
+    if file.is_dir() or not file.is_file():
+        raise ValueError('not a file')
+    with open(file, 'rb') as stream:
+        magic = stream.read(8)
+    if not magic:
+        raise ValueError('an empty file')
+    if magic != b'\x89MCAP0\r\n':
+        raise ValueError('not an MCAP file')
+    if not is_finalised(file):
+        raise ValueError(
+            'not finalised (truncated, or its recorder crashed): '
+            f'`ucm recover {path}` writes a finalised copy'
+        )
+    channels = read_channels(file)
+    if not channels:
+        raise ValueError('no topic in it')
+    return channels
 
 
 def replay(node: Replayer, path: str, rate: float, stop: list[bool]) -> int:
@@ -122,9 +163,16 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
     args = parse_args(remove_ros_args(argv)[1:])
     try:
-        channels = read_channels(args.recording)
+        channels = check_recording(args.recording)
     except (OSError, ValueError) as exc:
-        print(f'ucm replay: cannot read {args.recording}: {exc}', file=sys.stderr)
+        print(f'ucm replay: cannot replay {args.recording}: {exc}', file=sys.stderr)
+        return 2
+    if not any(replayable(info) for info in channels.values()):
+        print(
+            f'ucm replay: cannot replay {args.recording}: no topic of a ROS 2 type '
+            f'({", ".join(f"{i.topic} [{i.type_name}]" for i in channels.values())})',
+            file=sys.stderr,
+        )
         return 2
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = [False]
