@@ -171,7 +171,7 @@ def test_qos_choices_and_rosbag2_rendering():
     assert qos.qos_for_topic('/x/lattice/energy') is qos.DIAGNOSTIC_QOS
     assert qos.STATE_QOS.reliability == ReliabilityPolicy.RELIABLE
     assert qos.CONTROL_QOS.reliability == ReliabilityPolicy.RELIABLE
-    assert qos.DIAGNOSTIC_QOS.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert qos.DIAGNOSTIC_QOS.reliability == ReliabilityPolicy.RELIABLE  # every tick recorded
     assert qos.STATIC_QOS.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert qos.TIME_SOURCE_QOS.depth == 1
     text = qos.rosbag2_qos_yaml([qos.STATE_QOS, qos.STATIC_QOS])

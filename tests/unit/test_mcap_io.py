@@ -140,7 +140,7 @@ def test_read_run_and_metadata(tmp_path, rng):
         yaml.safe_load(data.channels['/lattice/energy'].metadata['offered_qos_profiles'])[0][
             'reliability'
         ]
-        == 'best_effort'
+        == 'reliable'  # energy: every tick recorded (docs/reliability.md)
     )
 
 

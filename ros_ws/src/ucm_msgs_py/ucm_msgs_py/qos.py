@@ -78,12 +78,14 @@ BARRIER_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-# Diagnostics (energy, constraint error): best effort - they must never apply back-pressure to
-# the loop, and a lost sample is recomputable from the recorded state.
+# Diagnostics (energy, constraint error): reliable keep-last - every recorded topic must hold
+# every tick (best effort lost the first ticks while the recorder's reader was still
+# matching, docs/reliability.md); a keep-last writer never blocks, it drops its oldest sample
+# once `depth` are unacknowledged, so the loop feels no back-pressure.
 DIAGNOSTIC_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=LOSSLESS_DEPTH,
-    reliability=ReliabilityPolicy.BEST_EFFORT,
+    reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
 

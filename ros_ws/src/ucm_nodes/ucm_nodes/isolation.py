@@ -8,7 +8,7 @@ on whose ``frame_id`` is another: the plant a control, the controller a state, t
 tick report. A node started by hand has ``run_id`` ``''`` and talks to nodes with ``''``.
 
 History depth. Every reliable writer keeps its last ``depth`` samples (transient-local ones for
-the whole run): 10 000 states of a 101-mass lattice are 35 MB, of a 10^5-mass one 24 GB. The
+the whole run): 10 000 states of 101 coordinates are 35 MB, of 10^5 coordinates 24 GB. The
 launcher sizes ``history_depth`` to what the protocol can have in flight (lockstep: a few
 recorder windows; docs/reliability.md) and the node builds its profiles with `with_depth`.
 """

@@ -2,7 +2,7 @@
 
 Exit codes: 0 after a normal stop (SIGINT/SIGTERM or shutdown), 2 for a bad parameter (one
 line ``<node>: <reason>`` on stderr, no traceback), 1 for a failure while running (one line,
-e.g. a refused message: ``lattice: ControlError: /lattice/control (stamp 0 ns): `effort` of
+e.g. a refused message: ``<plant>: ControlError: /<plant>/control (stamp 0 ns): `effort` of
 m9 is nan``). Once built, a node prints `READY_LINE` on stdout: the launcher names the nodes
 that never got there, and stops those with SIGTERM rather than SIGINT (no traceback).
 """
