@@ -43,6 +43,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from ucm_dynamics import plants
+from ucm_dynamics.integrators import ADAPTIVE_METHODS
 from ucm_dynamics.simulate import advance_held
 from ucm_msgs_py import codecs, markers, qos, topics
 from ucm_nodes.gate import MatchGate
@@ -85,6 +86,9 @@ class PlantNode(Node):
         depth = declare_history_depth(self)
         self.flat = declare_scenario_parameters(self, plant)
         self.scenario = rebuild_scenario(self.flat)
+        if self.scenario.integrator.method in ADAPTIVE_METHODS:
+            # Paid while building (0.6-2.5 s), not inside tick 1's watchdog (it fired there).
+            import scipy.integrate  # noqa: F401
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.names = list(self.scenario.coordinate_names)
         self.actuated = np.asarray(self.scenario.actuated, dtype=int)

@@ -1,0 +1,194 @@
+"""Shared pieces of the issue-11 probes: the CLI as a user runs it, a reference run, a rogue
+node on the test session's ROS domain, recordings compared bit for bit."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from ucm_dynamics import scenarios
+
+REPO = Path(__file__).resolve().parents[2]
+PERIOD = 0.01
+# 11 Toda masses, q6(0) = 3, actuators m8, m9, H* = 50 J: the energy rises within 3 s.
+SMALL = {
+    'lattice.n': 11,
+    'initial.q': {6: 3.0},
+    'control.actuators': [8, 9],
+    'control.h_star': 50.0,
+    'control.alpha0': 0.5,
+}
+SMALL_SET = [
+    '--set', 'lattice.n=11', '--set', 'initial.q={6: 3.0}', '--set', 'control.actuators=[8, 9]',
+    '--set', 'control.h_star=50.0', '--set', 'control.alpha0=0.5',
+]  # fmt: skip
+
+
+def cli_env(domain: bool = True) -> dict[str, str]:
+    """The environment of a user's shell: the session's ROS_DOMAIN_ID, or none at all."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS='1', PYTHONUNBUFFERED='1')
+    if not domain:
+        env.pop('ROS_DOMAIN_ID', None)
+    return env
+
+
+def ucm(*args, env=None, timeout=300) -> subprocess.CompletedProcess:
+    """``scripts/ucm ARGS`` (the CLI module under the venv's python), output captured."""
+    return subprocess.run(
+        [sys.executable, '-m', 'ucm_bringup.cli', *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=cli_env() if env is None else env,
+        cwd=REPO,
+    )
+
+
+def start_ucm(*args, env=None) -> subprocess.Popen:
+    """``scripts/ucm ARGS`` in the background, stderr piped (text, line by line)."""
+    return subprocess.Popen(
+        [sys.executable, '-m', 'ucm_bringup.cli', *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=cli_env() if env is None else env,
+        cwd=REPO,
+    )
+
+
+def small_run_args(out, duration: float, *extra) -> list[str]:
+    return ['run', 'ex1_homogeneous', '--out', str(out), '--duration', str(duration),
+            '--control-period', str(PERIOD), *SMALL_SET, *extra]  # fmt: skip
+
+
+def read_until(proc: subprocess.Popen, pattern: str, limit: float, seen: list[str]):
+    """Read stderr lines into `seen` until one matches the regex `pattern`; its match."""
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        for part in line.rstrip('\n').split('\r'):
+            seen.append(part)
+            found = re.search(pattern, part)
+            if found:
+                return found
+    raise AssertionError(f'no line matching {pattern!r} within {limit} s; last: {seen[-6:]}')
+
+
+def wait_for_tick(proc: subprocess.Popen, tick: int, limit: float, seen: list[str]) -> int:
+    """Read the launcher's progress until it shows a tick >= `tick`."""
+    deadline = time.monotonic() + limit
+    while True:
+        found = read_until(proc, r'\[ucm\] t = .*tick (\d+)', deadline - time.monotonic(), seen)
+        if int(found.group(1)) >= tick:
+            return int(found.group(1))
+
+
+def finish(proc: subprocess.Popen, timeout: float, seen: list[str]) -> str:
+    """Wait for `proc`; return everything it wrote on stderr (including `seen`)."""
+    try:
+        _, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    return '\n'.join(seen) + '\n' + err
+
+
+def reference(duration: float, tmp: Path, **extra):
+    """The embedded sample-and-hold run of the small scenario (what lockstep must equal)."""
+    from ucm_bringup import analysis
+    from ucm_bringup.embedded import run_embedded
+
+    sc = scenarios.load(
+        'ex1_homogeneous',
+        {**SMALL, **extra, 'run.duration': duration, 'run.control_period': PERIOD},
+    )
+    out = run_embedded(sc, tmp / f'reference_{duration:g}.mcap')
+    return analysis.load_recording(out)
+
+
+def assert_same_run(rec, ref, prefix: bool = False) -> None:
+    """t, q, v, control and every energy label equal bit for bit (a prefix of `ref`)."""
+    k = rec.t.size if prefix else ref.t.size
+    assert rec.t.size == k and k > 0, (rec.t.size, ref.t.size)
+    assert np.array_equal(rec.t, ref.t[:k])
+    assert np.array_equal(rec.q, ref.q[:k]) and np.array_equal(rec.v, ref.v[:k])
+    assert np.array_equal(rec.effort, ref.effort[:k])
+    kc = rec.control.shape[0]
+    assert np.array_equal(rec.control, ref.control[:kc])
+    for label, values in rec.energy.items():
+        assert np.array_equal(values, ref.energy[label][: values.size]), label
+
+
+def every_tick(rec) -> None:
+    """Every recorded topic holds every tick: states, energies and controls on one grid."""
+    grid = np.round(rec.t / PERIOD)
+    assert np.array_equal(grid, np.arange(rec.t.size)), 'states: a tick missing or repeated'
+    assert np.array_equal(rec.energy_t, rec.t), 'energy: a tick missing'
+    assert np.array_equal(rec.control_t, rec.t), 'control: a tick missing'
+
+
+def child_pids(pid: int, needle: str) -> list[int]:
+    """Pids of the descendants of `pid` whose command line contains `needle`."""
+    found, frontier = [], [pid]
+    while frontier:
+        parent = frontier.pop()
+        for entry in Path('/proc').iterdir():
+            if not entry.name.isdigit():
+                continue
+            try:
+                stat = (entry / 'stat').read_text()
+                if int(stat.rsplit(')', 1)[1].split()[1]) != parent:
+                    continue
+                cmd = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+            except (OSError, IndexError, ValueError):
+                continue
+            frontier.append(int(entry.name))
+            if needle in cmd:
+                found.append(int(entry.name))
+    return found
+
+
+def rss_kb(pid: int) -> int:
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1])
+    raise AssertionError(f'no VmRSS for {pid}')
+
+
+@contextlib.contextmanager
+def rogue_node(name: str = 'rogue'):
+    """An rclpy node of its own context on the session's domain: a stranger to any run."""
+    import rclpy
+    from rclpy.node import Node
+
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = Node(name, context=context)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def wait_matched(publisher, count: int = 1, limit: float = 20.0) -> None:
+    deadline = time.monotonic() + limit
+    while publisher.get_subscription_count() < count:
+        assert time.monotonic() < deadline, f'{publisher.topic_name}: no reader matched'
+        time.sleep(0.05)
+
+
+def stop(proc: subprocess.Popen, sig=signal.SIGINT) -> None:
+    if proc.poll() is None:
+        proc.send_signal(sig)
