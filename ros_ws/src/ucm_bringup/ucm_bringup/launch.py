@@ -729,6 +729,7 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
             )
         clock = children['clock']
         dead: dict[str, int] = {}
+        dead_reason = ''
         dead_since = None
         while True:
             time.sleep(0.05)
@@ -748,6 +749,9 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                 )
                 if progress.failure:
                     failed = _silent_label(progress.failure, nodes) or 'clock'
+                if dead:  # the node that died first is the cause; the clock saw its effect
+                    failed = next(iter(dead))
+                    reason = f'{dead_reason}; then the clock: {reason}'
                 break
             now_fatal = False
             for label, child in children.items():
@@ -758,10 +762,11 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                 dead[label] = child_code
                 said = child.last_error()
                 failed = failed or label
-                reason = reason or (
+                dead_reason = dead_reason or (
                     f'{label} ({child.module}) {_exit_text(child_code)}'
                     + (f': {said}' if said else '')
                 )
+                reason = reason or dead_reason
                 # A node that said why (exit 1 or 2) or the recorder ends the run now; a
                 # participant killed by a signal is left to the clock's watchdog, which names
                 # the tick it owes (the better message).
