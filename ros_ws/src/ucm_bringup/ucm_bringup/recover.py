@@ -172,7 +172,9 @@ def salvage(path: str | os.PathLike, out: str | os.PathLike) -> Salvage:
     from ucm_bringup.mcap_io import RunWriter
     from ucm_msgs_py import qos as ucm_qos
 
-    src = Path(path)
+    src, out = Path(path), Path(out)
+    if out.resolve() == src.resolve():
+        raise ValueError(f'`--out` {out} is the file being recovered')
     report = Salvage(src, size=src.stat().st_size)
     with open(src, 'rb') as stream:
         magic = stream.read(8)
@@ -181,7 +183,9 @@ def salvage(path: str | os.PathLike, out: str | os.PathLike) -> Salvage:
         raise ValueError(f'`RUN` {src} is {what}: nothing to recover')
     schemas: dict[int, Schema] = {}
     channels: dict[int, tuple[str, str] | None] = {}
-    writer = RunWriter(out)
+    # RunWriter streams into <name>.part: never the source (``X.mcap.part`` -> ``X.mcap``)
+    staging = out.with_name(out.name + '.recovering')
+    writer = RunWriter(staging)
     with writer:
         for record in iter_records(src, report):
             if isinstance(record, Schema):
@@ -217,8 +221,9 @@ def salvage(path: str | os.PathLike, out: str | os.PathLike) -> Salvage:
                 report.metadata.append(record.name)
         if not report.messages:
             writer.close()
-            Path(out).unlink(missing_ok=True)
+            staging.unlink(missing_ok=True)
             raise ValueError(f'`RUN` {src} holds no readable message ({report.stopped})')
+    os.replace(staging, out)
     return report
 
 
