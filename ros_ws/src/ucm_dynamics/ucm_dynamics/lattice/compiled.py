@@ -460,9 +460,11 @@ def iter_energy_control_dop853(
     """The run of `simulate_energy_control_dop853`, handed out as it goes (`Segment` s).
 
     Memory is bounded independently of the duration: one buffer of at most ``chunk`` record
-    instants and 32 MiB. Each kernel call returns after at most ``max_work / (2 n)`` steps,
-    so a consumer regains control every few tenths of a second whatever the step size (a
-    stiff run, e.g. a spring force of e^30: Ctrl-C, progress, the step size). The steps
+    instants and 32 MiB; a segment's ``q`` and ``v`` are views of it, valid until the next
+    segment is asked for (copy what you keep). Each kernel call returns after at most
+    ``max_work / (2 n)`` steps, so a consumer regains control every few tenths of a second
+    whatever the step size (a stiff run, e.g. a spring force of e^30: Ctrl-C, progress, the
+    step size). The steps
     are those of one uninterrupted call (the integrator state carries over).
     """
     params = kernel_params(lattice, law)
@@ -521,10 +523,10 @@ def iter_energy_control_dop853(
                 'than spacing between numbers'
             )
         k = reached - done
-        yield Segment(
+        yield Segment(  # views of the buffer: valid until the next segment is asked for
             times[done:reached],
-            out[:k, :n].copy(),
-            out[:k, n:].copy(),
+            out[:k, :n],
+            out[:k, n:],
             float(scalars[_T]),
             abs(float(scalars[_H_PREV])),
             int(scalars[_NFEV]),
@@ -586,7 +588,7 @@ def simulate_energy_control_dop853(
     for seg in iter_energy_control_dop853(
         lattice, law, q0, v0, duration, rtol, atol, record_period, chunk
     ):
-        segments.append(seg)
+        segments.append(Segment(seg.t, seg.q.copy(), seg.v.copy(), seg.t_now, seg.step, seg.nfev))
         if progress is not None and seg.t.size and len(segments) > 1:
             progress(float(seg.t[-1]))
     return (
