@@ -33,7 +33,8 @@ Nonstiff Problems*, 2nd ed., Springer 1993, §II.4 (initial step), §II.10 (DOP8
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
 import hashlib
 import math
 from pathlib import Path
@@ -231,9 +232,27 @@ def _start(params, t0, y0, t_bound, rtol, atol, y, f, scalars):
 
 
 def _advance(
-    params, tableau, t_bound, rtol, atol, times, first, last, y, f, y_old, K, F, scalars, out
+    params,
+    tableau,
+    t_bound,
+    rtol,
+    atol,
+    times,
+    first,
+    last,
+    y,
+    f,
+    y_old,
+    K,
+    F,
+    scalars,
+    out,
+    base,
+    max_steps,
 ):
-    """Step on until the record instants ``times[first:last]`` are written into ``out``.
+    """Step on until the record instants ``times[first:last]`` are written into
+    ``out[first - base:last - base]``, or ``max_steps`` steps were taken (the caller gets
+    control back: progress, Ctrl-C, the step size of a stiff run).
 
     The integrator state (``y``, ``f = f(t, y)``, the stages ``K`` and interpolant
     ``y_old, F`` of the last step, and ``scalars``) carries over between calls, so a run
@@ -248,18 +267,20 @@ def _advance(
     err5 = np.empty(n_state)
     err3 = np.empty(n_state)
     i = first
+    steps = 0
     while i < last:
         t = scalars[_T]
         finished = scalars[_STATUS] == FINISHED
         if scalars[_HAS_DENSE] == 1.0 and (times[i] <= t or finished):
             if times[i] == t:
-                out[i, :] = y
+                out[i - base, :] = y
             else:
-                _dense_at(times[i], scalars[_T_OLD], t, y_old, F, out[i])
+                _dense_at(times[i], scalars[_T_OLD], t, y_old, F, out[i - base])
             i += 1
             continue
-        if finished:
+        if finished or steps >= max_steps:
             break
+        steps += 1
         # --- one accepted step (scipy's RungeKutta._step_impl) ---
         min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
         h_abs = scalars[_H_ABS]
@@ -432,6 +453,64 @@ def integrate(
     RuntimeError
         The step size fell below the spacing of floating-point numbers.
     """
+    segments = iterate(kernels, params, y0, t_span, rtol, atol, record_period, chunk)
+    times, states, nfev = [], [], 0
+    for segment in segments:
+        times.append(segment.t)
+        states.append(segment.y.copy())
+        nfev = segment.nfev
+        if progress is not None and segment.t.size and len(times) > 1:
+            progress(float(segment.t[-1]))
+    return np.concatenate(times), np.concatenate(states), nfev
+
+
+@dataclass(frozen=True)
+class Segment:
+    """What one kernel call of `iterate` produced.
+
+    Attributes
+    ----------
+    t : ndarray, shape (k,)
+        The record instants reached in this call [s] (k may be 0: a stiff run's steps).
+    y : ndarray, shape (k, m)
+        The states at ``t``: a view of the bounded buffer, valid until the next segment.
+    t_now : float
+        Time the integrator has reached [s] (>= t[-1]).
+    step : float
+        Size of its last step [s] (0 before the first).
+    nfev : int
+        Right-hand-side evaluations so far (as scipy counts them).
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    t_now: float
+    step: float
+    nfev: int
+
+
+#: bound of the record buffer of one kernel call [bytes]
+CHUNK_BYTES = 32 * 1024 * 1024
+#: steps x state size per kernel call: the caller regains control every few 0.1 s
+MAX_WORK = 500_000
+
+
+def iterate(
+    kernels: Kernels,
+    params: tuple,
+    y0: np.ndarray,
+    t_span: tuple[float, float],
+    rtol: float,
+    atol: float,
+    record_period: float | None,
+    chunk: int = 2000,
+    max_work: int = MAX_WORK,
+) -> Iterator[Segment]:
+    """`integrate`, handed out as it goes: memory bounded whatever the duration (one buffer
+    of at most `chunk` instants and `CHUNK_BYTES`), and each kernel call returns after at
+    most ``max_work / m`` steps, so the consumer regains control every few tenths of a
+    second even when the step size collapses. The steps are those of one uninterrupted
+    call (the integrator state carries over)."""
     validate_method('DOP853', None, rtol, atol)
     t0, t1 = float(t_span[0]), float(t_span[1])
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
@@ -445,7 +524,9 @@ def integrate(
         raise ValueError('`y0` must be finite')
     m = y0.size
     times = record_times(t0, t1, None if record_period is None else float(record_period))
-    out = np.empty((times.size, m))
+    rows = max(1, min(int(chunk), CHUNK_BYTES // (8 * m)))
+    max_steps = max(1, int(max_work) // m)
+    out = np.empty((rows, m))
     y = np.empty(m)
     f = np.empty(m)
     y_old = np.empty(m)
@@ -453,13 +534,14 @@ def integrate(
     F = np.empty((INTERPOLATOR_POWER, m))
     scalars = np.zeros(N_SCALARS)
     kernels.start(params, t0, y0, t1, rtol, atol, y, f, scalars)
-    out[0] = y
+    yield Segment(times[:1], y0[None, :].copy(), t0, 0.0, int(scalars[_NFEV]))
     done = 1
     while done < times.size:
-        last = min(done + int(chunk), times.size)
-        done = kernels.advance(
-            params, TABLEAU, t1, rtol, atol, times, done, last, y, f, y_old, K, F, scalars, out
-        )
+        last = min(done + rows, times.size)
+        reached = kernels.advance(
+            params, TABLEAU, t1, rtol, atol, times, done, last, y, f, y_old, K, F, scalars,
+            out, done, max_steps,
+        )  # fmt: skip
         if scalars[_STATUS] == GUARD_TRIPPED:
             raise GuardTrippedError(int(scalars[_GUARD]), scalars[_T], y)
         if scalars[_STATUS] == TOO_SMALL_STEP:
@@ -467,6 +549,12 @@ def integrate(
                 f'integration failed at t = {scalars[_T]:.6g} s: required step size is less '
                 'than spacing between numbers'
             )
-        if progress is not None:
-            progress(float(times[done - 1]))
-    return times, out, int(scalars[_NFEV])
+        k = reached - done
+        yield Segment(
+            times[done:reached],
+            out[:k],
+            float(scalars[_T]),
+            abs(float(scalars[_H_PREV])),
+            int(scalars[_NFEV]),
+        )
+        done = reached

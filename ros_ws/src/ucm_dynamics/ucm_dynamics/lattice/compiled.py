@@ -19,7 +19,8 @@ physics. This module compiles both:
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 import math
 
 from numba import njit
@@ -237,6 +238,57 @@ def simulate_energy_control_dop853(
         chunk,
     )
     return times, out[:, :n].copy(), out[:, n:].copy(), nfev
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One piece of `iter_energy_control_dop853`: record instants ``t`` [s], ``q`` [m] and
+    ``v`` [m/s] there (views, valid until the next piece), the time ``t_now`` [s] and last
+    step ``step`` [s] the integrator reached, right-hand-side evaluations ``nfev``."""
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    t_now: float
+    step: float
+    nfev: int
+
+
+def iter_energy_control_dop853(
+    lattice: Lattice,
+    law: EnergyLaw | None,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    duration: float,
+    rtol: float = 1e-10,
+    atol: float = 1e-13,
+    record_period: float = 0.01,
+    chunk: int = 2000,
+) -> Iterator[Segment]:
+    """The run of `simulate_energy_control_dop853` handed out as it goes (bounded memory,
+    control back every few tenths of a second even in a stiff run; the same steps)."""
+    params = kernel_params(lattice, law)
+    n = lattice.n
+    q0 = np.asarray(q0, dtype=float).ravel()
+    v0 = np.asarray(v0, dtype=float).ravel()
+    if q0.shape != (n,) or v0.shape != (n,):
+        raise ValueError(f'`q0` and `v0` must have {n} values; got {q0.size} and {v0.size}')
+    if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
+        raise ValueError('`q0` and `v0` must be finite')
+    if not (math.isfinite(record_period) and record_period > 0):
+        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
+    for piece in compiled_dop853.iterate(
+        _KERNELS,
+        params,
+        np.concatenate((q0, v0)),
+        (0.0, float(duration)),
+        rtol,
+        atol,
+        float(record_period),
+        chunk,
+    ):
+        yield Segment(piece.t, piece.y[:, :n], piece.y[:, n:], piece.t_now, piece.step,
+                      piece.nfev)  # fmt: skip
 
 
 @njit(cache=True)
