@@ -80,6 +80,63 @@ def sample_messages(
     return out
 
 
+class SampleWriter:
+    """`sample_messages` written straight from arrays as CDR (`ucm_msgs_py.cdr`, the same
+    bytes rclpy's ``serialize_message`` gives; 10-50x faster than building messages): one
+    encoder per topic, its names and frame id fixed for the run, channels registered once.
+    The markers (a few per simulated second) still go through rclpy messages.
+    """
+
+    def __init__(self, scenario, writer: RunWriter, run_id: str) -> None:
+        from ucm_msgs_py import cdr
+
+        self.cdr, self.scenario, self.writer, self.run_id = cdr, scenario, writer, run_id
+        plant, spec = scenario.plant, scenario.spec
+        self.clock = writer.register(topics.CLOCK, cdr.CLOCK)
+        self.state = writer.register(topics.state_topic(plant), cdr.JOINT_STATE)
+        self.state_enc = cdr.JointStateEncoder(scenario.names, run_id)
+        self.energy = writer.register(topics.energy_topic(plant), cdr.JOINT_STATE)
+        self.energy_enc = None  # labels from the first sample
+        self.controller = scenario.controller
+        if self.controller is not None:
+            self.control = writer.register(topics.control_topic(plant), cdr.JOINT_STATE)
+            self.control_enc = cdr.JointStateEncoder(scenario.actuated_names, run_id)
+            self.wrench = writer.register(topics.wrench_topic(plant), cdr.WRENCH_STAMPED)
+            self.wrench_enc = None  # frames from the first answer
+            self.diagnostic = {}
+        self.spec = spec
+
+    def write(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, drawn: bool) -> None:
+        sc, spec, w, ns, cdr = self.scenario, self.spec, self.writer, round(t * 1e9), self.cdr
+        w.write_raw(self.clock, cdr.encode_clock(ns), ns)
+        effort = spec.state_effort(sc, u)
+        w.write_raw(self.state, self.state_enc.encode(ns, q, v, effort), ns)
+        if self.controller is not None:
+            answer = np.asarray(sc.law(t, q, v), dtype=float)
+            w.write_raw(self.control, self.control_enc.encode(ns, None, None,
+                        answer[sc.actuated]), ns)  # fmt: skip
+            frames, forces, torques = spec.wrenches(sc, answer)
+            if self.wrench_enc is None:
+                self.wrench_enc = cdr.WrenchEncoder(frames)
+            for data in self.wrench_enc.encode(ns, forces, torques):
+                w.write_raw(self.wrench, data, ns)
+            for suffix, (names, pos, vel) in spec.diagnostics(sc, t, q, v).items():
+                if suffix not in self.diagnostic:
+                    topic = topics.diagnostic_topic(self.controller.node, suffix)
+                    channel = w.register(topic, cdr.JOINT_STATE)
+                    encoder = cdr.JointStateEncoder(names, self.run_id)
+                    self.diagnostic[suffix] = (channel, encoder)
+                channel, encoder = self.diagnostic[suffix]
+                w.write_raw(channel, encoder.encode(ns, pos, vel), ns)
+        energies = spec.energies(sc, t, q, v)
+        if self.energy_enc is None:
+            self.energy_enc = cdr.JointStateEncoder(list(energies), self.run_id)
+        w.write_raw(self.energy, self.energy_enc.encode(ns, list(energies.values())), ns)
+        if drawn and spec.markers is not None:
+            shapes = spec.markers(sc, t, q, v, u)
+            w.write(topics.markers_topic(sc.plant), markers.marker_array(shapes, ns), ns)
+
+
 def check_embedded(scenario, duration: float, control_period: float | None) -> None:
     """Refuse (one-line ValueError) an embedded run whose recording could not be faithful.
 
@@ -179,14 +236,14 @@ def run_embedded(
             rate = scenario.data['run']['marker_rate']
             last_frame = [-1]
 
+            samples = SampleWriter(scenario, writer, run_id)
+
             def record(t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> None:
-                ns = round(t * 1e9)
                 frame = plants.marker_frame(t, rate)
                 drawn = frame is not None and frame > last_frame[0]
                 if drawn:
                     last_frame[0] = frame
-                for topic, message in sample_messages(scenario, t, q, v, u, drawn, run_id):
-                    writer.write(topic, message, ns)
+                samples.write(t, q, v, u, drawn)
 
             simulate_scenario(scenario, duration, control_period, record, progress, on_step)
     finally:
