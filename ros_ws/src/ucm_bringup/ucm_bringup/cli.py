@@ -136,7 +136,11 @@ def _default_out(name: str, mode: str) -> Path:
 
 
 def _gb(n: float) -> str:
-    return f'{n / 1e9:.3g} GB'
+    """Bytes as a short decimal size (MB, GB or TB)."""
+    for unit, scale in (('TB', 1e12), ('GB', 1e9)):
+        if n >= scale:
+            return f'{n / scale:.3g} {unit}'
+    return f'{n / 1e6:.3g} MB'
 
 
 def _existing_ancestor(path: Path) -> Path:
@@ -206,12 +210,33 @@ def _identity(path: Path):
     return None
 
 
-def _print_summary(path: Path) -> int:
+#: memory the summary takes per recorded coordinate and state: the arrays plus the
+#: deserialized messages it reads (measured ~10 MB per state of 10^5 coordinates) [bytes]
+SUMMARY_BYTES = 100
+
+
+def _print_summary(path: Path, sc=None) -> int:
     from ucm_bringup import analysis
 
     if not path.is_file():
         print(f'ucm: error: the recording {path} is gone (moved or deleted)', file=sys.stderr)
         return EXIT_RUN_FAILED
+    avail = _mem_available()
+    if sc is not None and avail is not None:
+        from ucm_bringup.mcap_io import read_channels
+        from ucm_msgs_py import topics
+
+        info = read_channels(path).get(topics.state_topic(sc.plant))
+        states = info.count if info is not None else 0
+        need = states * sc.q0.size * SUMMARY_BYTES
+        if need > avail / 2:
+            print(
+                f'[ucm] recorded {path} ({states} states); no summary: it would take '
+                f'~{_gb(need)} of memory ({_gb(avail)} available); `ucm analyze` it where '
+                'there is more',
+                file=sys.stderr,
+            )
+            return 0
     try:
         rec = analysis.load_recording(path)
     except (ValueError, OSError, MemoryError) as exc:
@@ -286,7 +311,7 @@ def _cmd_run(args) -> int:
         f'({result.ticks_per_s:.0f} ticks/s)',
         file=sys.stderr,
     )
-    return _print_summary(out)
+    return _print_summary(out, sc)
 
 
 def _run_embedded(args, sc, out: Path, command: str) -> int:
@@ -318,7 +343,7 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
         print(f'ucm: interrupted ({name}) at sim time t = {progress.t_now:.6g} s; {where}',
               file=sys.stderr)  # fmt: skip
         return EXIT_INTERRUPTED
-    return _print_summary(out)
+    return _print_summary(out, sc)
 
 
 @contextlib.contextmanager
