@@ -175,7 +175,9 @@ def fast_simulator(scenario: Scenario, duration: float, record_period: float):
 
 SPEC = PlantSpec(
     name='lattice',
-    fields=plant_schema('lattice', schema.FIELDS, plants=names()),
+    # 2 frames per simulated second: the lattice moves on a seconds scale and its runs are
+    # long (Ex. 1: 500 s); a frame of 101 spheres costs ~4-10 ms to build (rclpy messages)
+    fields=plant_schema('lattice', schema.FIELDS, plants=names(), run__marker_rate=2.0),
     build=build,
     node_module='ucm_plants.lattice',
     controllers={'energy': ControllerSpec('energy', 'ucm_controllers.energy')},
