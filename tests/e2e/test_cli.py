@@ -184,14 +184,17 @@ def test_ctrl_c_during_an_embedded_run_leaves_a_valid_recording(tmp_path):
         env=env,
         cwd=REPO,
     )
-    part = Path(str(out) + '.part')
+
+    def part_size() -> int:  # the run writes <stem>.<run id>.mcap.part, renamed at the end
+        return max((p.stat().st_size for p in tmp_path.glob('interrupted*.part')), default=0)
+
     deadline = time.monotonic() + 60
-    while not (part.exists() and part.stat().st_size > 200_000) and time.monotonic() < deadline:
-        time.sleep(0.2)
+    while part_size() < 200_000 and time.monotonic() < deadline:
+        time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode != 0
-    assert out.exists() and not part.exists()
+    assert out.exists() and not list(tmp_path.glob('*.part'))
     from ucm_bringup import analysis
 
     rec = analysis.load_recording(out)
