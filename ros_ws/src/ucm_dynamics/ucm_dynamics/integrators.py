@@ -8,16 +8,24 @@ adaptive methods of :func:`scipy.integrate.solve_ivp` (DOP853 by default, as the
 :func:`step_interval` advances one sample-and-hold interval. Plant nodes and the in-process
 sampled-data simulation both call it, so a lockstep ROS run reproduces the in-process run
 bit for bit.
+
+The implicit ``'generalized_alpha'`` method (`ucm_dynamics.generalized_alpha`) needs more than
+an acceleration callback: a model with a mass matrix, a force and a banded tangent stiffness
+(`ImplicitSystem`). It runs through :func:`integrate_implicit` and
+:func:`step_interval_implicit`, which take such a system in place of ``accel``; `integrate`
+and `step_interval` refuse it with a message saying so.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 
 import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau, solve_ivp
+
+from ucm_dynamics import generalized_alpha as galpha
 
 Accel = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 Observer = Callable[[float, np.ndarray, np.ndarray], None]
@@ -25,7 +33,8 @@ Progress = Callable[[float], None]
 
 FIXED_STEP_METHODS = ('verlet', 'modified_verlet', 'rk4')
 ADAPTIVE_METHODS = ('DOP853', 'RK45', 'RK23', 'Radau', 'BDF', 'LSODA')
-METHODS = FIXED_STEP_METHODS + ADAPTIVE_METHODS
+IMPLICIT_METHODS = ('generalized_alpha',)
+METHODS = FIXED_STEP_METHODS + ADAPTIVE_METHODS + IMPLICIT_METHODS
 _SCIPY_SOLVERS = {
     'DOP853': DOP853,
     'RK45': RK45,
@@ -38,15 +47,29 @@ _SCIPY_SOLVERS = {
 
 @dataclass(frozen=True)
 class IntegratorConfig:
-    """How to integrate: method name, fixed step ``dt`` [s] or tolerances."""
+    """How to integrate: method name, fixed step ``dt`` [s] or tolerances.
+
+    ``rho_inf`` (spectral radius at infinite frequency, in [0, 1]) and ``newton_tol``
+    (accepted size of the last Newton correction, units of q) are used by
+    ``'generalized_alpha'`` only.
+    """
 
     method: str = 'DOP853'
     dt: float | None = None
     rtol: float = 1e-10
     atol: float = 1e-13
+    rho_inf: float = galpha.DEFAULT_RHO_INF
+    newton_tol: float = galpha.DEFAULT_NEWTON_TOL
 
     def __post_init__(self) -> None:
-        validate_method(self.method, self.dt, self.rtol, self.atol)
+        validate_method(
+            self.method,
+            self.dt,
+            self.rtol,
+            self.atol,
+            rho_inf=self.rho_inf,
+            newton_tol=self.newton_tol,
+        )
 
 
 @dataclass(frozen=True)
@@ -72,11 +95,22 @@ class Trajectory:
     nsteps: int
 
 
-def validate_method(method: str, dt: float | None, rtol: float, atol: float) -> None:
+def validate_method(
+    method: str,
+    dt: float | None,
+    rtol: float,
+    atol: float,
+    *,
+    rho_inf: float = galpha.DEFAULT_RHO_INF,
+    newton_tol: float = galpha.DEFAULT_NEWTON_TOL,
+) -> None:
     """Raise ValueError naming the argument when the integrator settings are unusable."""
     if method not in METHODS:
         raise ValueError(f'`method` must be one of {", ".join(METHODS)}; got {method!r}')
-    if method in FIXED_STEP_METHODS:
+    if method in IMPLICIT_METHODS:
+        galpha.validate_rho_inf(rho_inf)
+        galpha.validate_newton_tol(newton_tol)
+    if method in FIXED_STEP_METHODS or method in IMPLICIT_METHODS:
         if dt is None or not (math.isfinite(dt) and dt > 0):
             raise ValueError(f'`dt` must be a positive step [s] for method {method!r}; got {dt}')
     else:
@@ -134,6 +168,14 @@ _FIXED_STEPPERS = {
 }
 
 
+def _refuse_implicit(method: str, instead: str) -> None:
+    if method in IMPLICIT_METHODS:
+        raise ValueError(
+            f'`method` {method!r} needs a model with a mass matrix and a tangent stiffness, '
+            f'not an acceleration callback: use ucm_dynamics.integrators.{instead}'
+        )
+
+
 def _check_state(q0, v0) -> tuple[np.ndarray, np.ndarray]:
     q0 = np.array(q0, dtype=float).ravel()
     v0 = np.array(v0, dtype=float).ravel()
@@ -164,6 +206,7 @@ def step_interval(
     adaptive methods restart at ``t0`` (as a sample-and-hold plant must: the held control
     jumps at ``t0``). Deterministic: the same inputs give bit-identical outputs.
     """
+    _refuse_implicit(config.method, 'step_interval_implicit')
     q0 = np.asarray(q0, dtype=float)
     v0 = np.asarray(v0, dtype=float)
     if config.method in _FIXED_STEPPERS:
@@ -257,6 +300,7 @@ def integrate(
     if record_period is not None and not (math.isfinite(record_period) and record_period > 0):
         raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
     validate_method(method, dt, rtol, atol)
+    _refuse_implicit(method, 'integrate_implicit')
     q0, v0 = _check_state(q0, v0)
     times = record_times(t0, t1, record_period)
     n = q0.size
@@ -308,3 +352,151 @@ def integrate(
                 emit(i, times[i], x[:n], x[n:])
                 i += 1
     return Trajectory(times, qs, vs, int(solver.nfev), nsteps)
+
+
+# ---------------------------------------------------------------------------------------
+# Implicit integration (generalized-alpha) of an ImplicitSystem.
+
+
+@dataclass(frozen=True)
+class ImplicitTrajectory(Trajectory):
+    """A `Trajectory` of `integrate_implicit`, with the Newton work in ``newton``.
+
+    ``nfev`` counts the integrator's force evaluations (one per Newton iteration, plus the
+    start), not those inside the tangent stiffness (see `NewtonStats`).
+    """
+
+    newton: galpha.NewtonStats = field(default_factory=galpha.NewtonStats)
+
+
+def integrate_implicit(
+    system: galpha.ImplicitSystem,
+    t_span: tuple[float, float],
+    q0: np.ndarray,
+    v0: np.ndarray,
+    *,
+    dt: float,
+    rho_inf: float = galpha.DEFAULT_RHO_INF,
+    newton_tol: float = galpha.DEFAULT_NEWTON_TOL,
+    u: np.ndarray | None = None,
+    law: galpha.Law | None = None,
+    law_linearisation: galpha.Linearisation | None = None,
+    record_period: float | None = None,
+    observer: Observer | None = None,
+    progress: Progress | None = None,
+    cache: galpha.NewtonCache | None = None,
+    max_iterations: int = galpha.MAX_ITERATIONS,
+) -> ImplicitTrajectory:
+    """Integrate M q̈ = Q(t, q, v) + u over ``t_span`` with generalized-alpha.
+
+    The method, its Newton iteration and the error it raises are described in
+    `ucm_dynamics.generalized_alpha`. Steps and record instants are handled as for the
+    fixed-step methods of `integrate` (equal steps <= ``dt`` ending on every record instant).
+
+    Parameters
+    ----------
+    system : ImplicitSystem
+        E.g. ``ucm_dynamics.beam.implicit.BeamSystem.of(model)``.
+    t_span, q0, v0, record_period, observer, progress
+        As for `integrate`.
+    dt : float
+        Step [s].
+    rho_inf : float in [0, 1]
+        High-frequency spectral radius (default 0.9; 1 is the trapezoidal rule).
+    newton_tol : float
+        A step is accepted when its last Newton correction has ‖Δq‖∞ <= newton_tol.
+    u : ndarray, optional
+        Held generalised force (added to Q over the whole span).
+    law : callable ``law(t, q, v) -> u``, optional
+        Control law, evaluated at the new state inside every residual.
+    law_linearisation : callable ``(t, q, v) -> (U, Vq, Vv)``, optional
+        Low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the iteration matrix (default: ignored).
+    cache : NewtonCache, optional
+        Reuse (and update) a factorisation across calls.
+    max_iterations : int
+        Newton corrections allowed per step.
+
+    Raises
+    ------
+    NewtonError
+        A step did not converge (one line with t, step, dt, correction, residual, advice).
+    """
+    t0, t1 = (float(t_span[0]), float(t_span[1]))
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise ValueError(f'`t_span` must be finite with t1 > t0; got {t_span}')
+    if record_period is not None and not (math.isfinite(record_period) and record_period > 0):
+        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
+    validate_method('generalized_alpha', dt, 1e-10, 1e-13, rho_inf=rho_inf, newton_tol=newton_tol)
+    q0, v0 = _check_state(q0, v0)
+    stepper = galpha.GeneralizedAlpha(
+        system,
+        rho_inf,
+        newton_tol,
+        u=u,
+        law=law,
+        law_linearisation=law_linearisation,
+        cache=cache,
+        max_iterations=max_iterations,
+    )
+    times = record_times(t0, t1, record_period)
+    qs = np.empty((times.size, q0.size))
+    vs = np.empty((times.size, q0.size))
+    state = stepper.start(t0, q0, v0)
+    nsteps = 0
+    for i in range(times.size):
+        if i > 0:
+            steps, h = _fixed_steps(times[i - 1], times[i], dt)
+            for _ in range(steps):
+                state = stepper.step(state, h, nsteps)
+                nsteps += 1
+            state.t = times[i]  # keep the clock on the grid (no drift from summing h)
+        qs[i], vs[i] = state.q, state.v
+        if observer is not None:
+            observer(state.t, state.q, state.v)
+        if progress is not None:
+            progress(state.t)
+    stats = stepper.stats
+    return ImplicitTrajectory(times, qs, vs, stats.force_evaluations, nsteps, stats)
+
+
+def step_interval_implicit(
+    system: galpha.ImplicitSystem,
+    t0: float,
+    t1: float,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    config: IntegratorConfig,
+    *,
+    u: np.ndarray | None = None,
+    law: galpha.Law | None = None,
+    law_linearisation: galpha.Linearisation | None = None,
+    cache: galpha.NewtonCache | None = None,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """`step_interval` for ``config.method == 'generalized_alpha'``: ``(q1, v1, nfev)``.
+
+    Takes ``ceil((t1 − t0)/dt)`` equal steps ending exactly on ``t1``, restarting the
+    method at ``t0`` (a_0 = q̈(t0), as a sample-and-hold interval must: the held force ``u``
+    jumps there). Without ``cache`` every call factorises afresh and is deterministic on its
+    own; with one, the factor is carried over calls (deterministic for the same sequence).
+    """
+    if config.method not in IMPLICIT_METHODS:
+        raise ValueError(
+            f'`method` must be one of {", ".join(IMPLICIT_METHODS)} for '
+            f'step_interval_implicit; got {config.method!r} (use step_interval)'
+        )
+    q0 = np.asarray(q0, dtype=float)
+    v0 = np.asarray(v0, dtype=float)
+    stepper = galpha.GeneralizedAlpha(
+        system,
+        config.rho_inf,
+        config.newton_tol,
+        u=u,
+        law=law,
+        law_linearisation=law_linearisation,
+        cache=cache,
+    )
+    steps, h = _fixed_steps(t0, t1, config.dt)
+    state = stepper.start(t0, q0, v0)
+    for k in range(steps):
+        state = stepper.step(state, h, k)
+    return state.q, state.v, stepper.stats.force_evaluations

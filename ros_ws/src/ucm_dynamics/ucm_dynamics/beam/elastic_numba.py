@@ -57,6 +57,7 @@ import numba
 import numpy as np
 
 NEO_HOOKEAN, MOONEY_RIVLIN, YEOH = 0, 1, 2
+DISTORTIONAL, VOLUMETRIC = 1, 2  # energy terms of the tangent (bit flags)
 N_MATERIAL_PARAMS = 5  # [mu10, mu01, mu20, mu30, kappa]
 
 BLOCK = 16  # elements per block: 16 beat 8 and 32 on 8/30/90 elements (bench_beam.py)
@@ -538,3 +539,360 @@ def classical_reference_nodes(n_elements: int, length: float) -> np.ndarray:
     E[:, 0, 0] = np.arange(n_nodes) * length / n_elements
     E[:, 1:, :] = np.eye(3)
     return E
+
+
+# --- reduced coordinates and the analytic tangent stiffness (issue 13) --------------------
+#
+# The tangent K = ∂²U/∂e∂e is written with U(F) = U(J, I1, I2) at every point, so one kernel
+# serves the three materials. With ∂J/∂F = cof F, ∂I1/∂F = 2F, ∂I2/∂F = 2(I1 F − F C):
+#
+#   P = U_J cof F + 2 U_1 F + 2 U_2 (I1 F − F C)
+#   ∂P/∂F = Σ_xy U_xy ∂x ⊗ ∂y + U_J ∂²J + U_1 ∂²I1 + U_2 ∂²I2       (x, y ∈ {J, I1, I2})
+#
+# Contracted with the shape-function gradients g_a, g_b of two nodal vectors at a point
+# (F depends linearly on e, ∂F/∂e_a,i = e_i ⊗ g_a), the 3×3 block of the element stiffness
+# is, with p = F g, d^J = cof g, d^1 = 2 F g, d^2 = 2 (I1 F g − F C g), w = F (g_a × g_b),
+# B = F Fᵀ,
+#
+#   K_ab = w_p [ Σ_xy U_xy d^x_a (d^y_b)ᵀ + U_J E(w) + 2 U_1 (g_a·g_b) I
+#                + 2 U_2 (2 p_a p_bᵀ − p_b p_aᵀ + (I1 g_a·g_b − g_bᵀ C g_a) I − (g_a·g_b) B) ]
+#
+# where E(w)_ik = ε_ikn w_n (from ∂cof_ij/∂F_kl = ε_ikn ε_jlq F_nq). The invariant
+# derivatives of the distortional energy W(Ī1, Ī2), Ī1 = J^{-2/3} I1, Ī2 = J^{-4/3} I2, and
+# of ½κ(J − 1)² are in `_invariant_derivatives`.
+
+
+@numba.njit(**_JIT)
+def _invariant_derivatives(J, I1, I2, code, mu10, mu01, mu20, mu30, kappa_here, dist, H):
+    """(U_J, U_1, U_2); H ← the symmetric Hessian of U over (J, I1, I2) at one point."""
+    H[:, :] = 0.0
+    UJ = kappa_here * (J - 1.0)
+    H[0, 0] = kappa_here
+    U1 = 0.0
+    U2 = 0.0
+    if dist:
+        j = 1.0 / (np.cbrt(J) * np.cbrt(J))
+        b1 = j * I1
+        b1_J = -2.0 / 3.0 * b1 / J
+        b1_JJ = 10.0 / 9.0 * b1 / (J * J)
+        b1_J1 = -2.0 / 3.0 * j / J
+        d = b1 - 3.0
+        if code == MOONEY_RIVLIN:
+            W1, W11, W2 = mu10, 0.0, mu01
+        elif code == YEOH:
+            W1 = mu10 + 2.0 * mu20 * d + 3.0 * mu30 * d * d
+            W11 = 2.0 * mu20 + 6.0 * mu30 * d
+            W2 = 0.0
+        else:
+            W1, W11, W2 = mu10, 0.0, 0.0
+        UJ += W1 * b1_J
+        U1 = W1 * j
+        H[0, 0] += W11 * b1_J * b1_J + W1 * b1_JJ
+        H[0, 1] = W11 * b1_J * j + W1 * b1_J1
+        H[1, 1] = W11 * j * j
+        if W2 != 0.0:
+            j2 = j * j
+            b2 = j2 * I2
+            UJ += W2 * (-4.0 / 3.0 * b2 / J)
+            U2 = W2 * j2
+            H[0, 0] += W2 * 28.0 / 9.0 * b2 / (J * J)
+            H[0, 2] = W2 * (-4.0 / 3.0 * j2 / J)
+        H[1, 0] = H[0, 1]
+        H[2, 0] = H[0, 2]
+    return UJ, U1, U2
+
+
+@numba.njit(**_JIT)
+def _point_stiffness(Ee, G, p, wp, code, params, kappa_here, dist, Ke, W):
+    """Ke += w_p ∂²U(F(X_p))/∂e∂e for one element (Ee: (2P, 3) nodal vectors).
+
+    ``W`` is the scratch of `_stiffness_scratch`.
+    """
+    n = G.shape[1]
+    mu10, mu01, mu20, mu30 = params[0], params[1], params[2], params[3]
+    if code == NEO_HOOKEAN:
+        mu20 = mu30 = 0.0
+    F, cof, C, B, FC, H, D, HD, Pg, Cg = W
+    F[:, :] = 0.0
+    for a in range(n):
+        for jj in range(3):
+            g = G[p, a, jj]
+            if g != 0.0:
+                for i in range(3):
+                    F[i, jj] += Ee[a, i] * g
+    cof[0, 0] = F[1, 1] * F[2, 2] - F[2, 1] * F[1, 2]
+    cof[1, 0] = F[2, 1] * F[0, 2] - F[0, 1] * F[2, 2]
+    cof[2, 0] = F[0, 1] * F[1, 2] - F[1, 1] * F[0, 2]
+    cof[0, 1] = F[1, 2] * F[2, 0] - F[2, 2] * F[1, 0]
+    cof[1, 1] = F[2, 2] * F[0, 0] - F[0, 2] * F[2, 0]
+    cof[2, 1] = F[0, 2] * F[1, 0] - F[1, 2] * F[0, 0]
+    cof[0, 2] = F[1, 0] * F[2, 1] - F[2, 0] * F[1, 1]
+    cof[1, 2] = F[2, 0] * F[0, 1] - F[0, 0] * F[2, 1]
+    cof[2, 2] = F[0, 0] * F[1, 1] - F[1, 0] * F[0, 1]
+    J = F[0, 0] * cof[0, 0] + F[1, 0] * cof[1, 0] + F[2, 0] * cof[2, 0]
+    for i in range(3):
+        for k in range(3):
+            C[i, k] = F[0, i] * F[0, k] + F[1, i] * F[1, k] + F[2, i] * F[2, k]
+            B[i, k] = F[i, 0] * F[k, 0] + F[i, 1] * F[k, 1] + F[i, 2] * F[k, 2]
+    for i in range(3):
+        for k in range(3):
+            FC[i, k] = F[i, 0] * C[0, k] + F[i, 1] * C[1, k] + F[i, 2] * C[2, k]
+    I1 = C[0, 0] + C[1, 1] + C[2, 2]
+    trC2 = 0.0
+    for i in range(3):
+        for k in range(3):
+            trC2 += C[i, k] * C[i, k]
+    I2 = 0.5 * (I1 * I1 - trC2)
+    UJ, U1, U2 = _invariant_derivatives(
+        J, I1, I2, code, mu10, mu01, mu20, mu30, kappa_here, dist, H
+    )
+    # per shape function: d^J, d^1, d^2 (rows of D[a]), p = F g, C g
+    for a in range(n):
+        for i in range(3):
+            sJ = 0.0
+            sF = 0.0
+            sFC = 0.0
+            sC = 0.0
+            for jj in range(3):
+                g = G[p, a, jj]
+                sJ += cof[i, jj] * g
+                sF += F[i, jj] * g
+                sFC += FC[i, jj] * g
+                sC += C[i, jj] * g
+            D[a, 0, i] = sJ
+            D[a, 1, i] = 2.0 * sF
+            D[a, 2, i] = 2.0 * (I1 * sF - sFC)
+            Pg[a, i] = sF
+            Cg[a, i] = sC
+    # invariants the energy depends on here: J only (volumetric point), J and I1
+    # (Neo-Hookean, Yeoh), J, I1 and I2 (Mooney–Rivlin)
+    nb = 3 if U2 != 0.0 else (2 if dist else 1)
+    for b in range(n):  # HD_b = w_p H D_b
+        for x in range(nb):
+            for i in range(3):
+                v = 0.0
+                for y in range(nb):
+                    v += H[x, y] * D[b, y, i]
+                HD[b, x, i] = wp * v
+    sJ = wp * UJ
+    s1 = 2.0 * wp * U1
+    s2 = 2.0 * wp * U2
+    for a in range(n):
+        ga0, ga1, ga2 = G[p, a, 0], G[p, a, 1], G[p, a, 2]
+        for b in range(a, n):
+            gb0, gb1, gb2 = G[p, b, 0], G[p, b, 1], G[p, b, 2]
+            r, c = 3 * a, 3 * b
+            for i in range(3):
+                for k in range(3):
+                    v = 0.0
+                    for x in range(nb):
+                        v += D[a, x, i] * HD[b, x, k]
+                    Ke[r + i, c + k] += v
+            gg = ga0 * gb0 + ga1 * gb1 + ga2 * gb2
+            diag = s1 * gg
+            if nb == 3:
+                gCg = Cg[a, 0] * gb0 + Cg[a, 1] * gb1 + Cg[a, 2] * gb2
+                diag += s2 * (I1 * gg - gCg)
+                for i in range(3):
+                    for k in range(3):
+                        Ke[r + i, c + k] += s2 * (
+                            2.0 * Pg[a, i] * Pg[b, k] - Pg[b, i] * Pg[a, k] - gg * B[i, k]
+                        )
+            Ke[r + 0, c + 0] += diag
+            Ke[r + 1, c + 1] += diag
+            Ke[r + 2, c + 2] += diag
+            # U_J E(w), E_ik = ε_ikn w_n, w = F (g_a × g_b)
+            x0 = ga1 * gb2 - ga2 * gb1
+            x1 = ga2 * gb0 - ga0 * gb2
+            x2 = ga0 * gb1 - ga1 * gb0
+            w0 = sJ * (F[0, 0] * x0 + F[0, 1] * x1 + F[0, 2] * x2)
+            w1 = sJ * (F[1, 0] * x0 + F[1, 1] * x1 + F[1, 2] * x2)
+            w2 = sJ * (F[2, 0] * x0 + F[2, 1] * x1 + F[2, 2] * x2)
+            Ke[r + 0, c + 1] += w2
+            Ke[r + 0, c + 2] -= w1
+            Ke[r + 1, c + 2] += w0
+            Ke[r + 1, c + 0] -= w2
+            Ke[r + 2, c + 0] += w1
+            Ke[r + 2, c + 1] -= w0
+
+
+@numba.njit(**_JIT)
+def _stiffness_scratch(n):
+    """Per-point work arrays of `_point_stiffness` for n = 2P shape functions."""
+    return (
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        np.empty((3, 3)),
+        np.empty((n, 3, 3)),
+        np.empty((n, 3, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+    )
+
+
+@numba.njit(**_JIT)
+def _element_stiffness(E, k, G_d, w_d, G_v, w_v, code, params, fused, parts, Ke, Ee, W):
+    """Ke (6P, 6P) = ∂²U^k/∂e^k∂e^k of element k (the upper block triangle, then mirrored).
+
+    ``parts``: `DISTORTIONAL` (the W(Ī1, Ī2) term), `VOLUMETRIC` (½κ(J − 1)²) or both.
+    """
+    P = E.shape[1]
+    for a in range(2 * P):
+        for i in range(3):
+            Ee[a, i] = E[k + a // P, a % P, i]
+    Ke[:, :] = 0.0
+    kappa = params[4]
+    dist = (parts & DISTORTIONAL) != 0
+    vol = (parts & VOLUMETRIC) != 0
+    if dist or (fused and vol):
+        kappa_here = kappa if (fused and vol) else 0.0
+        for p in range(G_d.shape[0]):
+            _point_stiffness(Ee, G_d, p, w_d[p], code, params, kappa_here, dist, Ke, W)
+    if vol and not fused:
+        for p in range(G_v.shape[0]):
+            _point_stiffness(Ee, G_v, p, w_v[p], code, params, kappa, False, Ke, W)
+    m = Ke.shape[0]
+    for a in range(2 * P):  # blocks b < a from the symmetry K_ba = K_abᵀ
+        for b in range(a):
+            for i in range(3):
+                for kk in range(3):
+                    Ke[3 * a + i, 3 * b + kk] = Ke[3 * b + kk, 3 * a + i]
+    return m
+
+
+@numba.njit(**_JIT)
+def _tangent_elements(E, G_d, w_d, G_v, w_v, code, params, fused, parts):
+    n_el = E.shape[0] - 1
+    m = 3 * G_d.shape[1]
+    K = np.empty((n_el, m, m))
+    Ee = np.empty((m // 3, 3))
+    W = _stiffness_scratch(m // 3)
+    for k in range(n_el):
+        _element_stiffness(E, k, G_d, w_d, G_v, w_v, code, params, fused, parts, K[k], Ee, W)
+    return K
+
+
+@numba.njit(**_JIT)
+def _expand(f, free, fixed, fixed_values, size):
+    e = np.empty(size)
+    for i in range(fixed.size):
+        e[fixed[i]] = fixed_values[i]
+    for i in range(free.size):
+        e[free[i]] = f[i]
+    return e
+
+
+@numba.njit(**_JIT)
+def _reduced_force(f, free, fixed, fixed_values, n_nodes, P, G_d, w_d, G_v, w_v, code,
+                   params, fused, width):  # fmt: skip
+    """Q_el,f = Bᵀ Q_el(B f + C) (spec §8) with the serial kernel, in one compiled call."""
+    e = _expand(f, free, fixed, fixed_values, n_nodes * P * 3)
+    Q = _force_serial(e.reshape((n_nodes, P, 3)), G_d, w_d, G_v, w_v, code, params, fused,
+                      width).reshape(-1)  # fmt: skip
+    out = np.empty(free.size)
+    for i in range(free.size):
+        out[i] = Q[free[i]]
+    return out
+
+
+@numba.njit(**_JIT)
+def _reduced_tangent_band(f, free, fixed, fixed_values, e_to_f, n_nodes, P, kd, parts, G_d,
+                          w_d, G_v, w_v, code, params, fused):  # fmt: skip
+    """K_f = Bᵀ (∂²U/∂e²) B in upper band storage ab[kd + r − c, c], r <= c."""
+    e = _expand(f, free, fixed, fixed_values, n_nodes * P * 3)
+    E = e.reshape((n_nodes, P, 3))
+    n_f = free.size
+    ab = np.zeros((kd + 1, n_f))
+    m = 6 * P
+    Ke = np.empty((m, m))
+    Ee = np.empty((2 * P, 3))
+    W = _stiffness_scratch(2 * P)
+    for k in range(n_nodes - 1):
+        _element_stiffness(E, k, G_d, w_d, G_v, w_v, code, params, fused, parts, Ke, Ee, W)
+        base = 3 * P * k
+        for lc in range(m):
+            c = e_to_f[base + lc]
+            if c < 0:
+                continue
+            for lr in range(m):
+                r = e_to_f[base + lr]
+                if r < 0 or r > c:
+                    continue
+                ab[kd + r - c, c] += Ke[lr, lc]
+    return ab
+
+
+def elastic_tangent_numba(
+    E: np.ndarray,
+    grads_dist: np.ndarray,
+    w_dist: np.ndarray,
+    grads_vol: np.ndarray,
+    w_vol: np.ndarray,
+    material_code: int,
+    material_params: np.ndarray,
+    parts: int = 3,
+) -> np.ndarray:
+    """Element stiffness matrices K^k = ∂²U^k/∂e^k∂e^k [N/m …] (analytic, spec §6–§7).
+
+    Same arguments as `elastic_force_numba`, plus ``parts``: `DISTORTIONAL` (1),
+    `VOLUMETRIC` (2) or both (3, default). Returns shape (n_el, 6P, 6P), local order
+    (nodal vector a, component i) → 3a + i, nodes k then k + 1; symmetric. Assembled,
+    Σ_k Λᵏᵀ K^k Λᵏ = ∂Q/∂E of `elastic_force_numba` (exactly, for its quadrature).
+    """
+    args = _validated(E, grads_dist, w_dist, grads_vol, w_vol, material_code, material_params)
+    return _tangent_elements(*args, parts)
+
+
+class ReducedKernels:
+    """Elastic force and analytic tangent in reduced coordinates f, validated once.
+
+    Parameters
+    ----------
+    free, fixed : ndarray of int
+        Free and fixed indices of e (``boundary.Clamp``), e = B f + C.
+    fixed_values : ndarray
+        C at ``fixed``.
+    reference : ndarray, shape (n_nodes, P, 3)
+        Any nodal vectors of the beam's shape (only the shape is used).
+    *kernel_args
+        ``grads_dist, w_dist, grads_vol, w_vol, material_code, material_params``.
+    """
+
+    def __init__(self, free, fixed, fixed_values, reference, *kernel_args) -> None:
+        E, *args = _validated(reference, *kernel_args)
+        self.n_nodes, self.P = E.shape[0], E.shape[1]
+        self.free = np.ascontiguousarray(free, dtype=np.int64)
+        self.fixed = np.ascontiguousarray(fixed, dtype=np.int64)
+        self.fixed_values = np.ascontiguousarray(fixed_values, dtype=np.float64)
+        e_to_f = -np.ones(self.n_nodes * self.P * 3, dtype=np.int64)
+        e_to_f[self.free] = np.arange(self.free.size)
+        self.e_to_f = e_to_f
+        node = self.free // (3 * self.P)
+        self.bandwidth = self._bandwidth(node)
+        self.args = tuple(args)
+
+    @staticmethod
+    def _bandwidth(node: np.ndarray) -> int:
+        rows, cols = np.nonzero(np.abs(node[:, None] - node[None, :]) <= 1)
+        return int(np.max(np.abs(rows - cols)))
+
+    def force(self, f: np.ndarray) -> np.ndarray:
+        """Q_el,f(f), shape (n_f,) (the bits of ``elastic_force_numba`` reduced)."""
+        return _reduced_force(np.asarray(f, dtype=np.float64), self.free, self.fixed,
+                              self.fixed_values, self.n_nodes, self.P, *self.args,
+                              BLOCK)  # fmt: skip
+
+    def tangent_band(self, f: np.ndarray, parts: int = 3) -> np.ndarray:
+        """K_f = ∂Q_el,f/∂f in upper band storage (kd + 1, n_f), kd = `bandwidth`.
+
+        ``parts``: `DISTORTIONAL` (1), `VOLUMETRIC` (2) or both (3): the stiffness of
+        that energy term alone (the two add up to the whole).
+        """
+        if parts not in (DISTORTIONAL, VOLUMETRIC, DISTORTIONAL | VOLUMETRIC):
+            raise ValueError(f'`parts` must be 1, 2 or 3; got {parts!r}')
+        return _reduced_tangent_band(np.asarray(f, dtype=np.float64), self.free, self.fixed,
+                                     self.fixed_values, self.e_to_f, self.n_nodes, self.P,
+                                     self.bandwidth, parts, *self.args)  # fmt: skip

@@ -1,0 +1,144 @@
+"""The beam as an implicit-capable system: M_f f̈ = Q_ext,f − Q_el,f(f) + u (spec §8).
+
+`BeamSystem` adapts a `BeamModel` to `ucm_dynamics.generalized_alpha.ImplicitSystem`: the
+constant reduced mass M_f in the band of the tangent stiffness K_f = ∂Q_el,f/∂f
+(`ucm_dynamics.beam.tangent`, half-bandwidth 2 · 3P − 1), the force Q = Q_ext,f − Q_el,f and
+the mass solve of the model. The model stays pure; the adapter only holds precomputed,
+read-only arrays. Use it with ``integrators.integrate_implicit`` or
+``integrators.step_interval_implicit``::
+
+    system = BeamSystem.of(model)
+    run = integrate_implicit(system, (0.0, 0.5), *model.initial_state(), dt=1e-4)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import weakref
+
+import numpy as np
+
+from ucm_dynamics.beam import elastic_numba
+from ucm_dynamics.beam import tangent as _tangent
+from ucm_dynamics.beam.model import BeamModel
+
+_SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+TANGENTS = ('split', 'analytic', 'fd')
+#: cost of one tangent refresh in Newton iterations (each one force evaluation plus a
+#: banded solve), measured on the 30-element SRI beam (``scripts/bench beam-accuracy``):
+#: the volumetric part alone ~3 forces plus a tenth of a distortional refresh ~3; the whole
+#: analytic tangent ~30 forces; coloured differences 72 forces
+REFRESH_COSTS = {'split': 5.0, 'analytic': 20.0, 'fd': 50.0}
+
+
+@dataclass(frozen=True, eq=False)
+class BeamSystem:
+    """Mass, force and banded tangent of one beam (for the implicit integrator).
+
+    Build with `BeamSystem.of`. Attributes:
+
+    Attributes
+    ----------
+    model : BeamModel
+    tangent : str
+        ``'split'`` (default; `SplitBeamSystem`): the analytic tangent refreshed as its
+        volumetric part every time and its distortional part every tenth time;
+        ``'analytic'``: the whole analytic tangent at each refresh; ``'fd'``: coloured
+        central differences of the force (`ucm_dynamics.beam.tangent`).
+    colouring : tangent.BandColouring
+        Where the coloured differences of the tangent land in the band.
+    mass_band : ndarray, shape (kd + 1, n_f), [kg, kg·m, kg·m²]
+        M_f in upper symmetric band storage with the tangent's kd.
+    kernels : elastic_numba.ReducedKernels
+        Compiled reduced force (used when the model's backend is ``'numba'``) and
+        analytic tangent.
+    gravity : ndarray, shape (n_f,), [N, N·m]
+        Q_ext,f.
+    refresh_cost : float
+        Cost of a refresh in Newton iterations (`REFRESH_COSTS`), for the integrator's
+        refresh rule.
+    """
+
+    model: BeamModel
+    tangent: str
+    colouring: _tangent.BandColouring
+    mass_band: np.ndarray
+    kernels: elastic_numba.ReducedKernels
+    gravity: np.ndarray
+    refresh_cost: float
+
+    @staticmethod
+    def of(model: BeamModel, tangent: str = 'split') -> BeamSystem:
+        """The (cached) system of ``model`` with the tangent ``'split'``, ``'analytic'`` or
+        ``'fd'``."""
+        if tangent not in TANGENTS:
+            raise ValueError(f'`tangent` must be one of {TANGENTS}; got {tangent!r}')
+        systems = _SYSTEMS.setdefault(model, {})
+        system = systems.get(tangent)
+        if system is None:
+            colouring = _tangent.BandColouring.build(model)
+            mass_band = _tangent.dense_to_banded(model.mass_solver.dense(), colouring.bandwidth)
+            mass_band.setflags(write=False)
+            kind = SplitBeamSystem if tangent == 'split' else BeamSystem
+            system = kind(
+                model,
+                tangent,
+                colouring,
+                mass_band,
+                _tangent.reduced_kernels(model),
+                model.gravity_force_f,
+                REFRESH_COSTS[tangent],
+            )
+            systems[tangent] = system
+        return system
+
+    @property
+    def bandwidth(self) -> int:
+        return self.colouring.bandwidth
+
+    def mass_banded(self) -> np.ndarray:
+        return self.mass_band
+
+    def mass_times(self, x: np.ndarray) -> np.ndarray:
+        solver = self.model.mass_solver
+        if solver.kronecker:
+            return (solver.matrix @ x.reshape(-1, 3)).reshape(-1)
+        return solver.matrix @ x
+
+    def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
+        return self.model.mass_solver.solve(rhs)
+
+    def force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Q = Q_ext,f − Q_el,f(f) [N, N·m] (the beam has no velocity-dependent force)."""
+        return self.gravity - self._elastic(q)
+
+    def _elastic(self, q: np.ndarray) -> np.ndarray:
+        if self.model.params.backend == 'numba':  # the same bits in one compiled call
+            return self.kernels.force(q)
+        return self.model.elastic_force(q)
+
+    def tangent_banded(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """K = −∂Q/∂f = ∂Q_el,f/∂f, symmetric upper band (kd + 1, n_f)."""
+        method = 'fd' if self.tangent == 'fd' else 'analytic'
+        return _tangent.tangent_banded(
+            self.model, q, method=method, colouring=self.colouring, force=self._elastic
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class SplitBeamSystem(BeamSystem):
+    """A `BeamSystem` with K = K_stiff + K_soft (a `generalized_alpha.SplitTangentSystem`).
+
+    K_stiff is the stiffness of the volumetric penalty ½κ(J − 1)² (κ = 1e9 Pa: the part
+    whose rotation with the cross-sections spoils an old factor first; at the 5 SRI
+    volumetric points it costs a tenth of the whole tangent), K_soft that of the
+    distortional energy.
+    """
+
+    def tangent_part_banded(
+        self, t: float, q: np.ndarray, v: np.ndarray, part: str
+    ) -> np.ndarray:
+        if part not in ('stiff', 'soft'):
+            raise ValueError(f"`part` must be 'stiff' or 'soft'; got {part!r}")
+        which = elastic_numba.VOLUMETRIC if part == 'stiff' else elastic_numba.DISTORTIONAL
+        return self.kernels.tangent_band(q, which)

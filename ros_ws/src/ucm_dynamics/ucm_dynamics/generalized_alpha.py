@@ -1,0 +1,552 @@
+"""Generalized-alpha time integration of M q̈ = Q(t, q, v) + u with Newton on a banded system.
+
+The method of Chung & Hulbert (1993) in the form of Arnold & Brüls (2007): equilibrium is
+imposed at the new time, and an acceleration-like variable ``a`` carries the α-weighting,
+
+    M q̈_{n+1} = Q(t_{n+1}, q_{n+1}, v_{n+1}) + u_{n+1}
+    q_{n+1} = q_n + h v_n + h² (½ − β) a_n + h² β a_{n+1}
+    v_{n+1} = v_n + h (1 − γ) a_n + h γ a_{n+1}
+    (1 − α_m) a_{n+1} + α_m a_n = (1 − α_f) q̈_{n+1} + α_f q̈_n,        a_0 = q̈_0
+
+with, for the spectral radius ρ∞ ∈ [0, 1] at infinite frequency,
+
+    α_m = (2ρ∞ − 1)/(ρ∞ + 1),  α_f = ρ∞/(ρ∞ + 1),  γ = ½ − α_m + α_f,  β = ¼ (1 − α_m + α_f)².
+
+It is second order in q and v for any ρ∞ (γ = ½ − α_m + α_f), unconditionally stable for
+linear systems, and damps frequencies with ω h ≫ 1 by the factor ρ∞ per step while keeping
+the resolved ones (numerical dissipation O((ωh)³) as ωh → 0). ρ∞ = 1 gives α_m = α_f = ½,
+γ = ½, β = ¼ and a ≡ q̈: the trapezoidal rule (Newmark's average acceleration), which
+conserves the energy of a linear system exactly; ρ∞ = 0 annihilates the highest
+frequencies in one step. Because the equation holds at t_{n+1}, a control law
+u = law(t, q, v) is evaluated at the new state inside the residual (continuous control),
+and a held force u (sample-and-hold) is just a constant.
+
+Newton. The unknown is q̈_{n+1}; with the increments Δq of q_{n+1} (so Δv = γ' Δq and
+Δq̈ = β' Δq, β' = (1 − α_m)/(h² β (1 − α_f)), γ' = γ/(h β)) the iteration matrix is
+
+    S = β' M + K − ∂u/∂q − γ' ∂u/∂v,      K = −∂Q/∂q (the tangent stiffness).
+
+M and K are symmetric and banded: S is factorised with the banded Cholesky of LAPACK
+(``dpbtrf``) and the factor is kept across steps (a "modified Newton" iteration) while steps
+converge in at most `SLOW_ITERATIONS` corrections. A step that needs more makes the next
+step refresh K and refactor; a step that diverges (a correction larger than the previous
+one) or exhausts `MAX_ITERATIONS` with an old factor is redone from its predictor with a
+fresh one, and fails with `NewtonError` if the fresh factor does not converge either. A
+change of h refactors S from the stored K. The law's own Jacobian is ignored in S unless
+the caller supplies a low-rank linearisation ∂u/∂q ≈ U V_qᵀ, ∂u/∂v ≈ U V_vᵀ (U, V of a few
+columns, e.g. u = Aᵀλ of a constraint-based control); it then enters through the Woodbury
+identity with the same banded factor. Either way the converged residual contains the law
+at the new state: the Jacobian only decides how fast Newton converges, never the answer.
+
+Convergence: a step is accepted when the last correction satisfies ‖Δq‖∞ <= newton_tol
+(units of q: m for positions, 1 for the beam's gradients). The predictor is q̈_{n+1} = q̈_n.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+import math
+from typing import Protocol
+
+import numba
+import numpy as np
+from scipy.linalg import lapack
+
+Law = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+#: ``(t, q, v) -> (U, Vq, Vv)`` with ∂u/∂q ≈ U Vqᵀ and ∂u/∂v ≈ U Vvᵀ, each (n, m)
+Linearisation = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, ...]]
+
+DEFAULT_RHO_INF = 0.9
+DEFAULT_NEWTON_TOL = 1e-10
+MAX_ITERATIONS = 10
+SLOW_ITERATIONS = 6
+WASTE_BUDGET = 20
+SOFT_REFRESH_EVERY = 10
+_NO_FORCE = np.zeros(0)
+_EMPTY_NM = np.zeros((0, 0))
+
+
+class ImplicitSystem(Protocol):
+    """What the implicit integrator needs from a model M q̈ = Q(t, q, v) + u.
+
+    M must be constant, symmetric positive definite and share the band of K.
+    """
+
+    @property
+    def bandwidth(self) -> int:
+        """Half-bandwidth kd of M and K (upper band storage has kd + 1 rows)."""
+        ...
+
+    def mass_banded(self) -> np.ndarray:
+        """M in upper symmetric band storage, shape (kd + 1, n): ab[kd + i − j, j] = M[i, j]."""
+        ...
+
+    def mass_times(self, x: np.ndarray) -> np.ndarray:
+        """M x."""
+        ...
+
+    def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
+        """M⁻¹ rhs."""
+        ...
+
+    def force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Q(t, q, v): every generalised force except the control u."""
+        ...
+
+    def tangent_banded(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """K = −∂Q/∂q (symmetric) in the band storage of `mass_banded`."""
+        ...
+
+
+class SplitTangentSystem(ImplicitSystem, Protocol):
+    """An `ImplicitSystem` whose tangent splits as K = K_stiff + K_soft, where K_stiff is the
+    part that an old factor gets wrong first (for the beam: the volumetric penalty, whose
+    rotation with the cross-sections is amplified by (ω_max h)² in the iteration) and is
+    cheaper to evaluate. The integrator refreshes K_stiff at every refresh and K_soft at
+    every `SOFT_REFRESH_EVERY`-th one. Optional attribute ``refresh_cost``: the cost of one
+    refresh in Newton iterations (default `WASTE_BUDGET`).
+    """
+
+    def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str):
+        """K_stiff (``part='stiff'``) or K_soft (``'soft'``) in the band of `mass_banded`."""
+        ...
+
+
+_JIT = {'cache': True, 'fastmath': False, 'nogil': True, 'error_model': 'numpy'}
+# The band products below are dot products along band columns; letting LLVM reassociate
+# them (and only them) vectorises them: 3-4x faster, and still the same bits on every run.
+_JIT_BAND = dict(_JIT, fastmath={'reassoc', 'contract'})
+
+
+@numba.njit(**_JIT_BAND)
+def _band_symv(ab, x, out):
+    """out = A x for the symmetric A in upper band storage ab[kd + i − j, j] (i <= j).
+
+    Column j gives out[j] its diagonal term plus the dot of the column with x[j − kd : j],
+    and adds x[j] times the column to out[j − kd : j]. ``ab`` is column-major, and the
+    loops run over contiguous slices, so that both vectorise.
+    """
+    kd, n = ab.shape[0] - 1, ab.shape[1]
+    for j in range(n):
+        xj = x[j]
+        i0 = max(0, j - kd)
+        column = ab[kd - (j - i0) : kd, j]
+        xs = x[i0:j]
+        outs = out[i0:j]
+        s = ab[kd, j] * xj
+        for t in range(j - i0):
+            outs[t] += column[t] * xj
+            s += column[t] * xs[t]
+        out[j] = s
+
+
+@numba.njit(**_JIT_BAND)
+def _band_cholesky_solve(u, b):
+    """b ← A⁻¹ b with A = UᵀU, U the upper band factor of LAPACK dpbtrf (in place).
+
+    Forward Uᵀ y = b as dots along the columns of U, backward U z = y as axpys along them.
+    """
+    kd, n = u.shape[0] - 1, u.shape[1]
+    for j in range(n):
+        i0 = max(0, j - kd)
+        column = u[kd - (j - i0) : kd, j]
+        bs = b[i0:j]
+        s = 0.0
+        for t in range(j - i0):
+            s += column[t] * bs[t]
+        b[j] = (b[j] - s) / u[kd, j]
+    for j in range(n - 1, -1, -1):
+        b[j] /= u[kd, j]
+        bj = b[j]
+        i0 = max(0, j - kd)
+        column = u[kd - (j - i0) : kd, j]
+        bs = b[i0:j]
+        for t in range(j - i0):
+            bs[t] -= column[t] * bj
+
+
+@numba.njit(**_JIT)
+def _newton_update(mass_band, factor, Z, CWt, Q, u, q, v, x, beta_prime, gamma_prime, work):
+    """One correction in place: r = M x − Q − u, Δq = −S⁻¹ r, q += Δq, v += γ'Δq, x += β'Δq.
+
+    S⁻¹ is the banded Cholesky ``factor``, corrected by Woodbury, S⁻¹ + Z (C Wᵀ) S⁻¹, when
+    ``Z`` (n, m) and ``CWt`` (m, n) have m > 0 columns. ``u`` of length 0 means no control;
+    ``work`` (n,) is scratch. Returns (‖Δq‖∞, ‖r‖∞), ‖Δq‖∞ = inf if Δq is not finite.
+    """
+    n = q.size
+    _band_symv(mass_band, x, work)
+    rmax = 0.0
+    for i in range(n):
+        r = work[i] - Q[i]
+        if u.size:
+            r -= u[i]
+        rmax = max(rmax, abs(r))
+        work[i] = -r
+    _band_cholesky_solve(factor, work)
+    for c in range(CWt.shape[0]):
+        s = 0.0
+        for i in range(n):
+            s += CWt[c, i] * work[i]
+        for i in range(n):
+            work[i] += Z[i, c] * s
+    dmax = 0.0
+    finite = True
+    for i in range(n):
+        d = work[i]
+        finite = finite and np.isfinite(d)
+        dmax = max(dmax, abs(d))
+        q[i] += d
+        v[i] += gamma_prime * d
+        x[i] += beta_prime * d
+    return (dmax if finite else np.inf), rmax
+
+
+class NewtonError(RuntimeError):
+    """Newton's iteration of an implicit step did not converge (one-line message)."""
+
+
+@dataclass(frozen=True)
+class AlphaCoefficients:
+    """Chung–Hulbert coefficients of one ρ∞ (module docstring)."""
+
+    rho_inf: float
+    alpha_m: float
+    alpha_f: float
+    gamma: float
+    beta: float
+
+    @classmethod
+    def from_rho_inf(cls, rho_inf: float) -> AlphaCoefficients:
+        validate_rho_inf(rho_inf)
+        rho = float(rho_inf)
+        alpha_m = (2.0 * rho - 1.0) / (rho + 1.0)
+        alpha_f = rho / (rho + 1.0)
+        gamma = 0.5 - alpha_m + alpha_f
+        beta = 0.25 * (1.0 - alpha_m + alpha_f) ** 2
+        return cls(rho, alpha_m, alpha_f, gamma, beta)
+
+
+def validate_rho_inf(rho_inf: float) -> None:
+    if isinstance(rho_inf, bool) or not isinstance(rho_inf, int | float):
+        raise ValueError(f'`rho_inf` must be a number in [0, 1]; got {rho_inf!r}')
+    if not (math.isfinite(rho_inf) and 0.0 <= rho_inf <= 1.0):
+        raise ValueError(f'`rho_inf` must lie in [0, 1]; got {rho_inf}')
+
+
+def validate_newton_tol(newton_tol: float) -> None:
+    if isinstance(newton_tol, bool) or not isinstance(newton_tol, int | float):
+        raise ValueError(f'`newton_tol` must be a positive number; got {newton_tol!r}')
+    if not (math.isfinite(newton_tol) and newton_tol > 0):
+        raise ValueError(f'`newton_tol` must be positive (units of q); got {newton_tol}')
+
+
+@dataclass(frozen=True)
+class NewtonStats:
+    """Work of an implicit integration.
+
+    Attributes
+    ----------
+    steps : int
+        Time steps taken.
+    iterations : int
+        Newton corrections over all steps (each one residual = one force evaluation).
+    max_iterations : int
+        Most corrections one step needed.
+    forced_refreshes : int
+        Refreshes within a step (an old factor converging too slowly or not at all).
+    refreshes : int
+        Tangent refreshes (of K, or of K_stiff for a `SplitTangentSystem`; with the law's
+        linearisation when given).
+    factorizations : int
+        Banded Cholesky factorisations of S.
+    force_evaluations : int
+        Calls of ``system.force`` by the integrator (not counting those inside tangents).
+    full_refreshes : int
+        Evaluations of the whole K (K_soft for a `SplitTangentSystem`).
+    """
+
+    steps: int = 0
+    iterations: int = 0
+    max_iterations: int = 0
+    forced_refreshes: int = 0
+    refreshes: int = 0
+    factorizations: int = 0
+    force_evaluations: int = 0
+    full_refreshes: int = 0
+
+    @property
+    def mean_iterations(self) -> float:
+        return self.iterations / self.steps if self.steps else 0.0
+
+    def __add__(self, other: NewtonStats) -> NewtonStats:
+        return NewtonStats(
+            self.steps + other.steps,
+            self.iterations + other.iterations,
+            max(self.max_iterations, other.max_iterations),
+            self.forced_refreshes + other.forced_refreshes,
+            self.refreshes + other.refreshes,
+            self.factorizations + other.factorizations,
+            self.force_evaluations + other.force_evaluations,
+            self.full_refreshes + other.full_refreshes,
+        )
+
+
+class NewtonCache:
+    """The factorised iteration matrix, owned by the caller.
+
+    One cache can be carried over many calls (e.g. the sample-and-hold intervals of a
+    plant) so that the factor is reused across them; without one, every call starts with a
+    fresh factor. Results are deterministic for the same sequence of calls.
+    """
+
+    def __init__(self) -> None:
+        self.stiffness: np.ndarray | None = None  # K at the last refresh (band)
+        self.factor: np.ndarray | None = None  # Cholesky band of S
+        self.beta_prime = math.nan
+        self.gamma_prime = math.nan
+        self.lowrank: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # U, Vq, Vv
+        self.woodbury: tuple[np.ndarray, np.ndarray] | None = None  # Z = S⁻¹U, C Wᵀ
+        self.stale = True  # refresh before the next step
+        self.waste = 0  # iterations beyond two per step since the last refresh
+        self.soft: np.ndarray | None = None  # K_soft of a SplitTangentSystem
+        self.soft_age = 0  # refreshes since K_soft was evaluated
+
+
+@dataclass
+class _State:
+    """(t, q, v, a, q̈) of the integration; a is the α-variable, q̈ the acceleration."""
+
+    t: float
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    qdd: np.ndarray
+
+
+class GeneralizedAlpha:
+    """One generalized-alpha integration of ``system`` with a held force or a law.
+
+    Parameters
+    ----------
+    system : ImplicitSystem
+    rho_inf : float in [0, 1]
+    newton_tol : float
+        Accept a step when ‖Δq‖∞ of its last Newton correction is at most this [units of q].
+    u : ndarray, optional
+        Held generalised force (sample-and-hold), added to Q.
+    law : callable ``law(t, q, v) -> u``, optional
+        Control law evaluated at the new state in every residual (continuous control).
+    law_linearisation : callable, optional
+        ``(t, q, v) -> (U, Vq, Vv)`` low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the
+        iteration matrix (only with ``law``); default: the law's Jacobian is ignored there.
+    cache : NewtonCache, optional
+        Factor and counters to reuse (and update); default a new one.
+    max_iterations : int
+        Newton corrections allowed per step.
+    """
+
+    def __init__(
+        self,
+        system: ImplicitSystem,
+        rho_inf: float = DEFAULT_RHO_INF,
+        newton_tol: float = DEFAULT_NEWTON_TOL,
+        *,
+        u: np.ndarray | None = None,
+        law: Law | None = None,
+        law_linearisation: Linearisation | None = None,
+        cache: NewtonCache | None = None,
+        max_iterations: int = MAX_ITERATIONS,
+    ) -> None:
+        self.coefficients = AlphaCoefficients.from_rho_inf(rho_inf)
+        validate_newton_tol(newton_tol)
+        if u is not None and law is not None:
+            raise ValueError('give either a held force `u` or a `law`, not both')
+        if law_linearisation is not None and law is None:
+            raise ValueError('`law_linearisation` needs a `law`')
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int):
+            raise ValueError(f'`max_iterations` must be an integer >= 1; got {max_iterations!r}')
+        if max_iterations < 1:
+            raise ValueError(f'`max_iterations` must be an integer >= 1; got {max_iterations}')
+        self.system = system
+        self.newton_tol = float(newton_tol)
+        self.held = None if u is None else np.asarray(u, dtype=float)
+        self.law = law
+        self.law_linearisation = law_linearisation
+        self.cache = NewtonCache() if cache is None else cache
+        self.max_iterations = max_iterations
+        self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
+        self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
+        # steps, iterations, max_iterations, forced_refreshes, jacobians, factorizations,
+        # force evaluations (the fields of NewtonStats)
+        self._counts = [0, 0, 0, 0, 0, 0, 0, 0]
+        self._last = (math.nan, math.nan, 0)
+
+    @property
+    def stats(self) -> NewtonStats:
+        """The work of this integrator object so far."""
+        return NewtonStats(*self._counts)
+
+    # --- forces -----------------------------------------------------------------------
+
+    def control(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+        if self.law is not None:
+            return np.asarray(self.law(t, q, v), dtype=float)
+        return self.held
+
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """q̈ = M⁻¹ (Q + u) (the consistent start a_0 = q̈_0)."""
+        self._counts[6] += 1
+        rhs = self.system.force(t, q, v)
+        u = self.control(t, q, v)
+        if u is not None:
+            rhs = rhs + u
+        return self.system.mass_solve(rhs)
+
+    def start(self, t: float, q: np.ndarray, v: np.ndarray) -> _State:
+        q = np.array(q, dtype=float)
+        v = np.array(v, dtype=float)
+        qdd = self.acceleration(t, q, v)
+        return _State(t, q, v, qdd.copy(), qdd)
+
+    # --- iteration matrix ---------------------------------------------------------------
+
+    def _band(self, name: str, band) -> np.ndarray:
+        band = np.asarray(band, dtype=float)
+        if band.shape != self.mass_band.shape:
+            raise ValueError(
+                f'`{name}` must return the band shape {self.mass_band.shape} of '
+                f'`mass_banded`; got {band.shape}'
+            )
+        return band
+
+    def _refresh(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        cache, system = self.cache, self.system
+        split = getattr(system, 'tangent_part_banded', None)
+        if split is None:
+            cache.stiffness = self._band('tangent_banded', system.tangent_banded(t, q, v))
+            self._counts[7] += 1
+        else:
+            if cache.soft is None or cache.soft_age >= SOFT_REFRESH_EVERY - 1:
+                cache.soft = self._band('tangent_part_banded', split(t, q, v, 'soft'))
+                cache.soft_age = 0
+                self._counts[7] += 1
+            else:
+                cache.soft_age += 1
+            stiff = self._band('tangent_part_banded', split(t, q, v, 'stiff'))
+            cache.stiffness = stiff + cache.soft
+        cache.lowrank = None
+        if self.law_linearisation is not None:
+            U, Vq, Vv = (np.asarray(x, dtype=float) for x in self.law_linearisation(t, q, v))
+            cache.lowrank = (U, Vq, Vv)
+        self._counts[4] += 1
+        cache.stale = False
+        cache.waste = 0
+        cache.beta_prime = math.nan  # force a factorisation
+
+    def _factorise(self, beta_prime: float, gamma_prime: float, t: float, h: float) -> None:
+        cache = self.cache
+        S = beta_prime * self.mass_band + cache.stiffness
+        factor, info = lapack.dpbtrf(S, lower=0)
+        if info != 0:
+            raise NewtonError(
+                f'generalized-alpha: the iteration matrix beta\' M + K is not positive '
+                f'definite at t = {t:.6g} s (dt = {h:.3g} s, LAPACK dpbtrf info {info}); '
+                f'use a smaller dt'
+            )
+        cache.factor = factor
+        cache.beta_prime = beta_prime
+        cache.gamma_prime = gamma_prime
+        self._counts[5] += 1
+        cache.woodbury = None
+        if cache.lowrank is not None:
+            U, Vq, Vv = cache.lowrank
+            W = Vq + gamma_prime * Vv
+            Z, _ = lapack.dpbtrs(factor, U, lower=0)
+            C = np.linalg.inv(np.eye(U.shape[1]) - W.T @ Z)
+            cache.woodbury = (np.ascontiguousarray(Z), np.ascontiguousarray(C @ W.T))
+
+    # --- one step -------------------------------------------------------------------------
+
+    def step(self, s: _State, h: float, index: int = 0) -> _State:
+        """Advance ``s`` by ``h`` [s]; ``index`` only labels the error message.
+
+        Newton from the predictor q̈_{n+1} = q̈_n with the cached factor. The factor is
+        refreshed (K at the current iterate, S refactorised) within the step when, with
+        an old factor, a correction does not shrink or the step needs more than
+        `SLOW_ITERATIONS`; and before the next step once the iterations spent beyond two
+        per step since the last refresh reach `WASTE_BUDGET` (about what a refresh costs:
+        the refresh frequency that minimises the work when the contraction of an old factor
+        worsens steadily). With a fresh factor, no convergence within `max_iterations`
+        raises `NewtonError`.
+        """
+        c = self.coefficients
+        cache = self.cache
+        counts = self._counts
+        c1 = (1.0 - c.alpha_f) / (1.0 - c.alpha_m)
+        beta_prime = (1.0 - c.alpha_m) / (h * h * c.beta * (1.0 - c.alpha_f))
+        gamma_prime = c.gamma / (h * c.beta)
+        a_known = (c.alpha_f * s.qdd - c.alpha_m * s.a) / (1.0 - c.alpha_m)
+        t_new = s.t + h
+        x = s.qdd.copy()  # predictor: constant acceleration
+        a_new = a_known + c1 * x
+        q = s.q + h * s.v + (h * h * (0.5 - c.beta)) * s.a + (h * h * c.beta) * a_new
+        v = s.v + (h * (1.0 - c.gamma)) * s.a + (h * c.gamma) * a_new
+        fresh = cache.stale or cache.stiffness is None
+        if fresh:
+            self._refresh(t_new, q, v)
+        if cache.beta_prime != beta_prime:
+            self._factorise(beta_prime, gamma_prime, t_new, h)
+        work = np.empty(q.size)
+        total = k = 0
+        previous = math.inf
+        while True:
+            size, residual = self._correct(t_new, q, v, x, beta_prime, gamma_prime, work)
+            total += 1
+            k += 1
+            self._last = (size, residual, k)
+            if size <= self.newton_tol:
+                break
+            limit = self.max_iterations if fresh else SLOW_ITERATIONS
+            if size < previous and k < limit:
+                previous = size
+                continue
+            if fresh:  # not finite, not contracting or too slow with a fresh Jacobian
+                self._fail(t_new, index, h)
+            if not math.isfinite(size):  # restart from the predictor
+                x = s.qdd.copy()
+                a_new = a_known + c1 * x
+                q = s.q + h * s.v + (h * h * (0.5 - c.beta)) * s.a + (h * h * c.beta) * a_new
+                v = s.v + (h * (1.0 - c.gamma)) * s.a + (h * c.gamma) * a_new
+            counts[3] += 1
+            self._refresh(t_new, q, v)
+            self._factorise(beta_prime, gamma_prime, t_new, h)
+            fresh, k, previous = True, 0, math.inf
+        counts[0] += 1
+        counts[2] = max(counts[2], total)
+        cache.waste += max(0, total - 2)
+        if cache.waste >= self.refresh_cost:
+            cache.stale = True
+        return _State(t_new, q, v, a_known + c1 * x, x)
+
+    def _correct(self, t, q, v, x, beta_prime, gamma_prime, work):
+        """One Newton correction of (q, v, x) in place; (‖Δq‖∞, ‖r‖∞)."""
+        cache = self.cache
+        Z, CWt = cache.woodbury if cache.woodbury is not None else (_EMPTY_NM, _EMPTY_NM)
+        Q = self.system.force(t, q, v)
+        u = self.control(t, q, v)
+        self._counts[1] += 1
+        self._counts[6] += 1
+        return _newton_update(
+            self.mass_band, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
+            q, v, x, beta_prime, gamma_prime, work,
+        )  # fmt: skip
+
+    def _fail(self, t: float, index: int, h: float) -> None:
+        size, residual, k = self._last
+        raise NewtonError(
+            f'generalized-alpha: Newton did not converge at t = {t:.6g} s (step {index}, '
+            f'dt = {h:.3g} s): correction {size:.3g} > newton_tol {self.newton_tol:.3g} '
+            f'after {k} iterations with a fresh Jacobian (residual {residual:.3g}); '
+            f'use a smaller dt'
+        )
