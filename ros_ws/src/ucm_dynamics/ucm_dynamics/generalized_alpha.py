@@ -14,7 +14,7 @@ with, for the spectral radius ρ∞ ∈ [0, 1] at infinite frequency,
 
 It is second order in q and v for any ρ∞ (γ = ½ − α_m + α_f), unconditionally stable for
 linear systems, and damps frequencies with ω h ≫ 1 by the factor ρ∞ per step while keeping
-the resolved ones (numerical dissipation O((ωh)³) as ωh → 0). ρ∞ = 1 gives α_m = α_f = ½,
+the resolved ones (its numerical damping vanishes as ωh → 0). ρ∞ = 1 gives α_m = α_f = ½,
 γ = ½, β = ¼ and a ≡ q̈: the trapezoidal rule (Newmark's average acceleration), which
 conserves the energy of a linear system exactly; ρ∞ = 0 annihilates the highest
 frequencies in one step. Because the equation holds at t_{n+1}, a control law
@@ -27,19 +27,34 @@ Newton. The unknown is q̈_{n+1}; with the increments Δq of q_{n+1} (so Δv = �
     S = β' M + K − ∂u/∂q − γ' ∂u/∂v,      K = −∂Q/∂q (the tangent stiffness).
 
 M and K are symmetric and banded: S is factorised with the banded Cholesky of LAPACK
-(``dpbtrf``) and the factor is kept across steps (a "modified Newton" iteration) while steps
-converge in at most `SLOW_ITERATIONS` corrections. A step that needs more makes the next
-step refresh K and refactor; a step that diverges (a correction larger than the previous
-one) or exhausts `MAX_ITERATIONS` with an old factor is redone from its predictor with a
-fresh one, and fails with `NewtonError` if the fresh factor does not converge either. A
-change of h refactors S from the stored K. The law's own Jacobian is ignored in S unless
-the caller supplies a low-rank linearisation ∂u/∂q ≈ U V_qᵀ, ∂u/∂v ≈ U V_vᵀ (U, V of a few
-columns, e.g. u = Aᵀλ of a constraint-based control); it then enters through the Woodbury
-identity with the same banded factor. Either way the converged residual contains the law
-at the new state: the Jacobian only decides how fast Newton converges, never the answer.
+(``dpbtrf``) and the factor is kept across steps (a modified Newton iteration). A step starts
+from the predictor q̈_{n+1} = q̈_n and is accepted when its last correction satisfies
+‖Δq‖∞ <= newton_tol (units of q: m for positions, 1 for the beam's gradients): at least two
+corrections per step, the second one showing that the first converged. The factor is
+renewed (K at the current iterate):
 
-Convergence: a step is accepted when the last correction satisfies ‖Δq‖∞ <= newton_tol
-(units of q: m for positions, 1 for the beam's gradients). The predictor is q̈_{n+1} = q̈_n.
+- within a step, when a correction does not shrink or an old factor needs more than
+  `SLOW_ITERATIONS` corrections (at most `MAX_STEP_REFRESHES` times, then `NewtonError`,
+  one line with t, the step, dt, the correction, the residual and the advice);
+- before a step, once the corrections beyond two per step since the last refresh reach the
+  system's ``refresh_cost`` (the cost of a refresh in corrections, default `WASTE_BUDGET`):
+  when the contraction of an old factor worsens steadily with its age, refreshing once the
+  accumulated extra work equals the cost of a refresh minimises the total;
+- when h changes (S refactorised from the stored K).
+
+Why an old factor degrades fast on the beam: its error is the stiff volumetric stiffness
+(κ = 1e9 Pa) turning with the cross-sections; in the soft directions, where β'M dominates S,
+it is amplified by about (ω_max h)²/4, so a rotation of 1e-3 rad since the refresh already
+gives a contraction factor of order one at h = 5e-5 s. A `SplitTangentSystem` therefore
+refreshes only its stiff part at every refresh (cheap) and the rest every
+`SOFT_REFRESH_EVERY`-th time.
+
+Control. The law's own Jacobian is ignored in S unless the caller supplies a low-rank
+linearisation ∂u/∂q ≈ U V_qᵀ, ∂u/∂v ≈ U V_vᵀ (U, V of a few columns, e.g. u = Aᵀλ of a
+constraint-based control), which enters through the Woodbury identity with the same banded
+factor. Either way the converged residual contains the law at the new state: the Jacobian
+only decides how fast Newton converges, never the answer. A held force (or none) runs the
+corrections in one compiled loop when the system offers a ``compiled_force``.
 """
 
 from __future__ import annotations
@@ -58,11 +73,12 @@ Law = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 Linearisation = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, ...]]
 
 DEFAULT_RHO_INF = 0.9
-DEFAULT_NEWTON_TOL = 1e-10
+DEFAULT_NEWTON_TOL = 1e-8
 MAX_ITERATIONS = 10
 SLOW_ITERATIONS = 6
 WASTE_BUDGET = 20
 SOFT_REFRESH_EVERY = 10
+MAX_STEP_REFRESHES = 3
 _NO_FORCE = np.zeros(0)
 _EMPTY_NM = np.zeros((0, 0))
 
@@ -200,6 +216,45 @@ def _newton_update(mass_band, factor, Z, CWt, Q, u, q, v, x, beta_prime, gamma_p
         v[i] += gamma_prime * d
         x[i] += beta_prime * d
     return (dmax if finite else np.inf), rmax
+
+
+@numba.njit(**_JIT)
+def _corrections(force, args, mass_band, factor, Z, CWt, u, q, v, x, beta_prime, gamma_prime,
+                 tol, limit, work):  # fmt: skip
+    """Newton corrections with one factor, Q = force(q, *args): (converged, k, ‖Δq‖, ‖r‖).
+
+    Stops when ‖Δq‖∞ <= tol (converged), when a correction does not shrink, or after
+    ``limit`` corrections; the same arithmetic as the Python loop of `GeneralizedAlpha`.
+    """
+    previous = np.inf
+    size = residual = np.nan
+    for k in range(1, limit + 1):
+        Q = force(q, *args)
+        size, residual = _newton_update(mass_band, factor, Z, CWt, Q, u, q, v, x, beta_prime,
+                                        gamma_prime, work)  # fmt: skip
+        if size <= tol:
+            return True, k, size, residual
+        if not size < previous:
+            return False, k, size, residual
+        previous = size
+    return False, limit, size, residual
+
+
+@numba.njit(**_JIT)
+def _predict(q, v, a, qdd, h, alpha_m, alpha_f, gamma, beta):
+    """Predictor q̈_{n+1} = q̈_n: (x, q_{n+1}, v_{n+1}, a_known) with a_{n+1} = a_known + c1 x."""
+    n = q.size
+    c1 = (1.0 - alpha_f) / (1.0 - alpha_m)
+    x = qdd.copy()
+    q1 = np.empty(n)
+    v1 = np.empty(n)
+    a_known = np.empty(n)
+    for i in range(n):
+        a_known[i] = (alpha_f * qdd[i] - alpha_m * a[i]) / (1.0 - alpha_m)
+        a_new = a_known[i] + c1 * x[i]
+        q1[i] = q[i] + h * v[i] + (h * h * (0.5 - beta)) * a[i] + (h * h * beta) * a_new
+        v1[i] = v[i] + (h * (1.0 - gamma)) * a[i] + (h * gamma) * a_new
+    return x, q1, v1, a_known
 
 
 class NewtonError(RuntimeError):
@@ -343,7 +398,10 @@ class GeneralizedAlpha:
     cache : NewtonCache, optional
         Factor and counters to reuse (and update); default a new one.
     max_iterations : int
-        Newton corrections allowed per step.
+        Newton corrections allowed per factor (a fresh one) within a step.
+    compiled : bool
+        Run the corrections of a held force (or none) in one compiled loop when the system
+        has a ``compiled_force`` (default); ``False`` uses the Python loop (same bits).
     """
 
     def __init__(
@@ -357,6 +415,7 @@ class GeneralizedAlpha:
         law_linearisation: Linearisation | None = None,
         cache: NewtonCache | None = None,
         max_iterations: int = MAX_ITERATIONS,
+        compiled: bool = True,
     ) -> None:
         self.coefficients = AlphaCoefficients.from_rho_inf(rho_inf)
         validate_newton_tol(newton_tol)
@@ -377,10 +436,11 @@ class GeneralizedAlpha:
         self.max_iterations = max_iterations
         self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
         self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
+        self.compiled = getattr(system, 'compiled_force', None) if compiled else None
         # steps, iterations, max_iterations, forced_refreshes, jacobians, factorizations,
         # force evaluations (the fields of NewtonStats)
         self._counts = [0, 0, 0, 0, 0, 0, 0, 0]
-        self._last = (math.nan, math.nan, 0)
+        self._last = (math.nan, math.nan, 0, 0)
 
     @property
     def stats(self) -> NewtonStats:
@@ -444,20 +504,29 @@ class GeneralizedAlpha:
         cache.waste = 0
         cache.beta_prime = math.nan  # force a factorisation
 
-    def _factorise(self, beta_prime: float, gamma_prime: float, t: float, h: float) -> None:
+    def _refresh_at(self, t, q, v, beta_prime, gamma_prime) -> bool:
+        """Refresh and factorise at (t, q, v); False if β'M + K is not positive definite."""
+        self._refresh(t, q, v)
+        return self._factorise(beta_prime, gamma_prime, t, math.nan, check=False)
+
+    def _factorise(
+        self, beta_prime: float, gamma_prime: float, t: float, h: float, check: bool = True
+    ) -> bool:
         cache = self.cache
         S = beta_prime * self.mass_band + cache.stiffness
         factor, info = lapack.dpbtrf(S, lower=0)
+        self._counts[5] += 1
         if info != 0:
+            if not check:
+                return False
             raise NewtonError(
-                f'generalized-alpha: the iteration matrix beta\' M + K is not positive '
+                f"generalized-alpha: the iteration matrix beta' M + K is not positive "
                 f'definite at t = {t:.6g} s (dt = {h:.3g} s, LAPACK dpbtrf info {info}); '
                 f'use a smaller dt'
             )
         cache.factor = factor
         cache.beta_prime = beta_prime
         cache.gamma_prime = gamma_prime
-        self._counts[5] += 1
         cache.woodbury = None
         if cache.lowrank is not None:
             U, Vq, Vv = cache.lowrank
@@ -465,20 +534,18 @@ class GeneralizedAlpha:
             Z, _ = lapack.dpbtrs(factor, U, lower=0)
             C = np.linalg.inv(np.eye(U.shape[1]) - W.T @ Z)
             cache.woodbury = (np.ascontiguousarray(Z), np.ascontiguousarray(C @ W.T))
+        return True
 
     # --- one step -------------------------------------------------------------------------
 
     def step(self, s: _State, h: float, index: int = 0) -> _State:
         """Advance ``s`` by ``h`` [s]; ``index`` only labels the error message.
 
-        Newton from the predictor q̈_{n+1} = q̈_n with the cached factor. The factor is
-        refreshed (K at the current iterate, S refactorised) within the step when, with
-        an old factor, a correction does not shrink or the step needs more than
-        `SLOW_ITERATIONS`; and before the next step once the iterations spent beyond two
-        per step since the last refresh reach `WASTE_BUDGET` (about what a refresh costs:
-        the refresh frequency that minimises the work when the contraction of an old factor
-        worsens steadily). With a fresh factor, no convergence within `max_iterations`
-        raises `NewtonError`.
+        Newton from the predictor q̈_{n+1} = q̈_n with the cached factor (module docstring,
+        "Newton"): a factor that stops contracting, or needs more than `SLOW_ITERATIONS`
+        corrections while old, is replaced by one at the current iterate (at most
+        `MAX_STEP_REFRESHES` times per step, then `NewtonError`); the iterations beyond two
+        per step accumulate, and at ``refresh_cost`` the next step starts with a refresh.
         """
         c = self.coefficients
         cache = self.cache
@@ -486,42 +553,42 @@ class GeneralizedAlpha:
         c1 = (1.0 - c.alpha_f) / (1.0 - c.alpha_m)
         beta_prime = (1.0 - c.alpha_m) / (h * h * c.beta * (1.0 - c.alpha_f))
         gamma_prime = c.gamma / (h * c.beta)
-        a_known = (c.alpha_f * s.qdd - c.alpha_m * s.a) / (1.0 - c.alpha_m)
         t_new = s.t + h
-        x = s.qdd.copy()  # predictor: constant acceleration
-        a_new = a_known + c1 * x
-        q = s.q + h * s.v + (h * h * (0.5 - c.beta)) * s.a + (h * h * c.beta) * a_new
-        v = s.v + (h * (1.0 - c.gamma)) * s.a + (h * c.gamma) * a_new
+        x, q, v, a_known = _predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f, c.gamma,
+                                    c.beta)  # fmt: skip
         fresh = cache.stale or cache.stiffness is None
-        if fresh:
-            self._refresh(t_new, q, v)
+        if fresh:  # at the last converged state: the predictor may be far off in stiff
+            self._refresh(s.t, s.q, s.v)  # directions (q̈ there is ω² times small)
         if cache.beta_prime != beta_prime:
             self._factorise(beta_prime, gamma_prime, t_new, h)
         work = np.empty(q.size)
-        total = k = 0
-        previous = math.inf
+        total = refreshed = 0
         while True:
-            size, residual = self._correct(t_new, q, v, x, beta_prime, gamma_prime, work)
-            total += 1
-            k += 1
-            self._last = (size, residual, k)
-            if size <= self.newton_tol:
-                break
             limit = self.max_iterations if fresh else SLOW_ITERATIONS
-            if size < previous and k < limit:
-                previous = size
-                continue
-            if fresh:  # not finite, not contracting or too slow with a fresh Jacobian
+            converged, k, size, residual = self._corrections(
+                t_new, q, v, x, beta_prime, gamma_prime, limit, work
+            )
+            total += k
+            counts[1] += k
+            counts[6] += k
+            self._last = (size, residual, total, refreshed)
+            if converged:
+                break
+            # not finite, not contracting or too slow: a factor at the current iterate
+            if refreshed >= MAX_STEP_REFRESHES:
                 self._fail(t_new, index, h)
-            if not math.isfinite(size):  # restart from the predictor
-                x = s.qdd.copy()
-                a_new = a_known + c1 * x
-                q = s.q + h * s.v + (h * h * (0.5 - c.beta)) * s.a + (h * h * c.beta) * a_new
-                v = s.v + (h * (1.0 - c.gamma)) * s.a + (h * c.gamma) * a_new
             counts[3] += 1
-            self._refresh(t_new, q, v)
-            self._factorise(beta_prime, gamma_prime, t_new, h)
-            fresh, k, previous = True, 0, math.inf
+            refreshed += 1
+            finite = math.isfinite(size)
+            if not finite:  # restart from the predictor
+                x, q, v, a_known = _predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f,
+                                            c.gamma, c.beta)  # fmt: skip
+            if not (finite and self._refresh_at(t_new, q, v, beta_prime, gamma_prime)):
+                # K of the last converged state (an iterate can be far off in stiff
+                # directions, where β'M + K need not be positive definite)
+                self._refresh(s.t, s.q, s.v)
+                self._factorise(beta_prime, gamma_prime, t_new, h)
+            fresh = True
         counts[0] += 1
         counts[2] = max(counts[2], total)
         cache.waste += max(0, total - 2)
@@ -529,24 +596,37 @@ class GeneralizedAlpha:
             cache.stale = True
         return _State(t_new, q, v, a_known + c1 * x, x)
 
-    def _correct(self, t, q, v, x, beta_prime, gamma_prime, work):
-        """One Newton correction of (q, v, x) in place; (‖Δq‖∞, ‖r‖∞)."""
+    def _corrections(self, t, q, v, x, beta_prime, gamma_prime, limit, work):
+        """Corrections of (q, v, x) in place with the current factor (compiled when the
+        system has a ``compiled_force`` and there is no law): (converged, k, ‖Δq‖∞, ‖r‖∞)."""
         cache = self.cache
         Z, CWt = cache.woodbury if cache.woodbury is not None else (_EMPTY_NM, _EMPTY_NM)
-        Q = self.system.force(t, q, v)
-        u = self.control(t, q, v)
-        self._counts[1] += 1
-        self._counts[6] += 1
-        return _newton_update(
-            self.mass_band, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
-            q, v, x, beta_prime, gamma_prime, work,
-        )  # fmt: skip
+        if self.law is None and self.compiled is not None:
+            fn, args = self.compiled
+            u = _NO_FORCE if self.held is None else self.held
+            return _corrections(fn, args, self.mass_band, cache.factor, Z, CWt, u, q, v, x,
+                                beta_prime, gamma_prime, self.newton_tol, limit, work)  # fmt: skip
+        previous = math.inf
+        size = residual = math.nan
+        for k in range(1, limit + 1):
+            Q = self.system.force(t, q, v)
+            u = self.control(t, q, v)
+            size, residual = _newton_update(
+                self.mass_band, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
+                q, v, x, beta_prime, gamma_prime, work,
+            )  # fmt: skip
+            if size <= self.newton_tol:
+                return True, k, size, residual
+            if not size < previous:
+                return False, k, size, residual
+            previous = size
+        return False, limit, size, residual
 
     def _fail(self, t: float, index: int, h: float) -> None:
-        size, residual, k = self._last
+        size, residual, total, refreshed = self._last
         raise NewtonError(
             f'generalized-alpha: Newton did not converge at t = {t:.6g} s (step {index}, '
             f'dt = {h:.3g} s): correction {size:.3g} > newton_tol {self.newton_tol:.3g} '
-            f'after {k} iterations with a fresh Jacobian (residual {residual:.3g}); '
-            f'use a smaller dt'
+            f'after {total} iterations and {refreshed} Jacobian refreshes in the step '
+            f'(residual {residual:.3g}); use a smaller dt'
         )

@@ -799,6 +799,17 @@ def _reduced_force(f, free, fixed, fixed_values, n_nodes, P, G_d, w_d, G_v, w_v,
 
 
 @numba.njit(**_JIT)
+def _generalised_force(f, q_ext, free, fixed, fixed_values, n_nodes, P, G_d, w_d, G_v, w_v,
+                       code, params, fused, width):  # fmt: skip
+    """Q = Q_ext,f − Q_el,f(f): the reduced force of M_f f̈ = Q (spec §8), new array."""
+    Q = _reduced_force(f, free, fixed, fixed_values, n_nodes, P, G_d, w_d, G_v, w_v, code,
+                       params, fused, width)  # fmt: skip
+    for i in range(Q.size):
+        Q[i] = q_ext[i] - Q[i]
+    return Q
+
+
+@numba.njit(**_JIT)
 def _reduced_tangent_band(f, free, fixed, fixed_values, e_to_f, n_nodes, P, kd, parts, G_d,
                           w_d, G_v, w_v, code, params, fused):  # fmt: skip
     """K_f = Bᵀ (∂²U/∂e²) B in upper band storage ab[kd + r − c, c], r <= c."""
@@ -884,6 +895,13 @@ class ReducedKernels:
         return _reduced_force(np.asarray(f, dtype=np.float64), self.free, self.fixed,
                               self.fixed_values, self.n_nodes, self.P, *self.args,
                               BLOCK)  # fmt: skip
+
+    def compiled_force(self, q_ext: np.ndarray) -> tuple:
+        """(fn, args) with ``fn(f, *args)`` = Q_ext,f − Q_el,f(f), for compiled callers
+        (``generalized_alpha``); the bits of ``q_ext - force(f)``."""
+        q_ext = np.ascontiguousarray(q_ext, dtype=np.float64)
+        return _generalised_force, (q_ext, self.free, self.fixed, self.fixed_values,
+                                    self.n_nodes, self.P, *self.args, BLOCK)  # fmt: skip
 
     def tangent_band(self, f: np.ndarray, parts: int = 3) -> np.ndarray:
         """K_f = ∂Q_el,f/∂f in upper band storage (kd + 1, n_f), kd = `bandwidth`.

@@ -96,6 +96,13 @@ class BeamSystem:
     def bandwidth(self) -> int:
         return self.colouring.bandwidth
 
+    @property
+    def compiled_force(self) -> tuple | None:
+        """(fn, args), ``fn(q, *args)`` = `force` compiled (numba backend only)."""
+        if self.model.params.backend != 'numba':
+            return None
+        return self.kernels.compiled_force(self.gravity)
+
     def mass_banded(self) -> np.ndarray:
         return self.mass_band
 
