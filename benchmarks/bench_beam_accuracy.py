@@ -1,61 +1,399 @@
-"""Work-precision of the beam integrators (issue 13): placeholder, reference only."""
+"""Work-precision of the beam integrators: Verlet, RK4 and generalized-alpha (issue 13).
+
+Usage: ``scripts/bench beam-accuracy [--quick] [--json] [--no-energy] [--no-plot]``.
+
+The 30-element SRI beam of the thesis (classical element, Neo-Hookean, fully clamped, numba
+kernel) falls from rest for 0.5 s. Every run records every 1 ms; its error is the largest
+Euclidean distance of its tip from the tip of a fine reference (Verlet at 1.25e-6 s,
+400 000 steps, cached in ``benchmarks/out/``, gitignored). Measured, each once, in this
+process and on the same machine:
+
+- Verlet at its stability limit (2.7e-6 s, 0.99 × 2/ω_max) and below (2.6e-6 s, the
+  thesis's step; 2e-6 s), RK4 at its limit (3.8e-6 s) and the thesis's 2.5e-6 s, through
+  ``beam.simulation.simulate`` (the shared ``integrators.integrate``);
+- generalized-alpha, dt from 1e-5 to 1e-3 s, for ρ∞ = 0.9 and 1, through
+  ``integrators.integrate_implicit(BeamSystem.of(model), ...)``, with Newton statistics;
+- the step at which generalized-alpha reaches a tip error of 1e-6 m (interpolated in the
+  sweep, then run), and its wall time against the Verlet runs (the goal: 10x less);
+- energy over 2 s with generalized-alpha (ρ∞ = 1 and 0.9): the total T + U_el + V_grav, and
+  U_el split into its distortional (bending, shear: the resolved motion) and volumetric
+  (the κ = 1e9 Pa penalty: the stiff modes) parts.
+
+The machine is shared: wall and CPU times are both reported; ratios come from runs of this
+process. The work-precision and energy figures go to ``docs/img/``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import math
+import os
 from pathlib import Path
 import sys
 import time
 
 import numpy as np
 
-from ucm_dynamics.beam import BeamModel
-from ucm_dynamics.integrators import integrate
+from ucm_dynamics.beam import BeamModel, elastic_numba, stability
+from ucm_dynamics.beam.implicit import BeamSystem
+from ucm_dynamics.beam.simulation import simulate
+from ucm_dynamics.generalized_alpha import NewtonError
+from ucm_dynamics.integrators import integrate_implicit
 
-OUT = Path(__file__).resolve().parent / 'out'
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / 'benchmarks' / 'out'
+IMG = ROOT / 'docs' / 'img'
 N_ELEMENTS = 30
 DURATION = 0.5
 RECORD = 1e-3
 REFERENCE_DT = 1.25e-6
+GOAL = 1e-6  # m, tip accuracy over the free fall
+VERLET_DTS = (2.7e-6, 2.6e-6, 2.0e-6)
+RK4_DTS = (3.8e-6, 2.5e-6)
+GA_DTS = (1e-5, 2e-5, 5e-5, 7e-5, 1e-4, 2e-4, 5e-4, 1e-3)
+GA_RHOS = (0.9, 1.0)
+ENERGY_DURATION = 2.0
+ENERGY_DT = 7e-5
+ENERGY_RHOS = (1.0, 0.9)
 
 
 def model() -> BeamModel:
-    return BeamModel.from_params(n_elements=N_ELEMENTS, integration='sri', backend='numba')
+    return BeamModel.from_params(
+        n_elements=N_ELEMENTS, element='classical', integration='sri', clamp='full',
+        backend='numba',
+    )  # fmt: skip
 
 
-def reference(duration: float = DURATION, dt: float = REFERENCE_DT) -> dict:
-    """Fine Verlet run, cached in benchmarks/out/ (gitignored)."""
-    path = OUT / f'beam_reference_{N_ELEMENTS}el_{duration:g}s_verlet_{dt:g}.npz'
+def tip_index(beam: BeamModel) -> int:
+    return beam.free_index(beam.params.n_elements, '1', 0)
+
+
+def reference(duration: float) -> dict:
+    """Fine Verlet run (tip and time of every record), cached in benchmarks/out/."""
+    path = OUT / f'beam_reference_{N_ELEMENTS}el_{duration:g}s_verlet_{REFERENCE_DT:g}.npz'
     if path.exists():
         data = np.load(path)
         return {k: data[k] for k in data.files}
     beam = model()
-    q0, v0 = beam.initial_state()
-    wall = time.perf_counter()
-    run = integrate(
-        lambda t, q, v: beam.accel(t, q, v),
-        (0.0, duration),
-        q0,
-        v0,
-        method='verlet',
-        dt=dt,
-        record_period=RECORD,
-    )
-    wall = time.perf_counter() - wall
+    wall, cpu = time.perf_counter(), time.process_time()
+    run = simulate(beam, duration, REFERENCE_DT, record_period=RECORD, check_step=None)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     OUT.mkdir(parents=True, exist_ok=True)
-    data = {'t': run.t, 'q': run.q, 'v': run.v, 'wall': np.array(wall)}
+    i = tip_index(beam)
+    data = {'t': run.t, 'q': run.q, 'tip': run.q[:, i : i + 3], 'wall': np.array(wall),
+            'cpu': np.array(cpu), 'steps': np.array(run.nsteps)}  # fmt: skip
     np.savez(path, **data)
     return data
 
 
+def _error(beam: BeamModel, q: np.ndarray, ref: dict) -> float:
+    i = tip_index(beam)
+    return float(np.max(np.linalg.norm(q[:, i : i + 3] - ref['tip'], axis=1)))
+
+
+def run_explicit(beam, method, dt, duration, ref) -> dict:
+    wall, cpu = time.perf_counter(), time.process_time()
+    run = simulate(beam, duration, dt, method=method, record_period=RECORD, check_step=None)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    return {'method': method, 'dt': dt, 'wall_s': wall, 'cpu_s': cpu, 'steps': run.nsteps,
+            'force_evaluations': run.nfev, 'error_m': _error(beam, run.q, ref)}  # fmt: skip
+
+
+def run_alpha(beam, dt, rho_inf, duration, ref, **kwargs) -> dict:
+    system = BeamSystem.of(beam)
+    q0, v0 = beam.initial_state()
+    result = {'method': 'generalized_alpha', 'dt': dt, 'rho_inf': rho_inf}
+    wall, cpu = time.perf_counter(), time.process_time()
+    try:
+        run = integrate_implicit(
+            system, (0.0, duration), q0, v0, dt=dt, rho_inf=rho_inf, record_period=RECORD,
+            **kwargs,
+        )  # fmt: skip
+    except NewtonError as error:
+        result.update(failed=str(error), wall_s=time.perf_counter() - wall)
+        return result
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    stats = run.newton
+    result.update(
+        wall_s=wall, cpu_s=cpu, steps=run.nsteps, error_m=_error(beam, run.q, ref),
+        force_evaluations=run.nfev, iterations_per_step=stats.mean_iterations,
+        max_iterations=stats.max_iterations, refreshes=stats.refreshes,
+        full_refreshes=stats.full_refreshes, forced_refreshes=stats.forced_refreshes,
+        factorizations=stats.factorizations,
+    )  # fmt: skip
+    return result
+
+
+def goal_step(sweep: list[dict], rho_inf: float) -> float | None:
+    """The dt where the tip error of the ρ∞ sweep crosses GOAL (log-log interpolation)."""
+    points = sorted(
+        (r['dt'], r['error_m']) for r in sweep if r.get('rho_inf') == rho_inf and 'error_m' in r
+    )
+    for (d0, e0), (d1, e1) in itertools.pairwise(points):
+        if e0 <= GOAL < e1:
+            s = (math.log(GOAL) - math.log(e0)) / (math.log(e1) - math.log(e0))
+            return float(math.exp(math.log(d0) + s * (math.log(d1) - math.log(d0))))
+    return None
+
+
+# --- timing of the pieces (the profile of a generalized-alpha step) -------------------------
+
+
+def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
+    """Best-of CPU times [us] of one force, one correction's linear algebra, the tangents."""
+    from scipy.linalg import lapack
+
+    from ucm_dynamics import generalized_alpha as ga
+
+    system = BeamSystem.of(beam)
+    kernels = system.kernels
+    f = beam.initial_state()[0] + 1e-4 * np.random.default_rng(0).standard_normal(beam.n_free)
+    S = 1e9 * system.mass_band + kernels.tangent_band(f)
+    factor, _ = lapack.dpbtrf(S, lower=0)
+    band = np.asfortranarray(system.mass_band)
+    fn, args = system.compiled_force
+    x, q, v, work = np.zeros(beam.n_free), f.copy(), f.copy(), np.empty(beam.n_free)
+
+    def best(call, n):
+        call()
+        times = []
+        for _ in range(repeats):
+            start = time.process_time()
+            for _ in range(n):
+                call()
+            times.append((time.process_time() - start) / n)
+        return 1e6 * min(times)
+
+    def update():
+        ga._newton_update(band, factor, ga._EMPTY_NM, ga._EMPTY_NM, args[0], ga._NO_FORCE,
+                          q, v, x, 1e9, 1.0, work)  # fmt: skip
+
+    return {
+        'force_us': best(lambda: fn(f, *args), 200),
+        'correction_linear_algebra_us': best(update, 200),
+        'tangent_volumetric_us': best(lambda: kernels.tangent_band(f, 2), 20),
+        'tangent_whole_us': best(lambda: kernels.tangent_band(f), 5),
+        'tangent_fd_us': best(lambda: system.tangent_banded(0.0, f, f), 1)
+        if system.tangent == 'fd'
+        else best(lambda: BeamSystem.of(beam, 'fd').tangent_banded(0.0, f, f), 1),
+        'factorization_us': best(lambda: lapack.dpbtrf(S, lower=0), 50),
+        'verlet_accel_us': best(lambda: beam.accel(0.0, f, f), 200),
+    }
+
+
+# --- energy -------------------------------------------------------------------------------
+
+
+def energy_runs(beam: BeamModel, duration: float, dt: float) -> list[dict]:
+    """Energies every 1 ms of generalized-alpha runs over ``duration`` [s]."""
+    grads_d, w_d, grads_v, w_v, code, params = beam.kernel_args
+    distortional = np.array(params, dtype=float)
+    distortional[4] = 0.0
+    system = BeamSystem.of(beam)
+    q0, v0 = beam.initial_state()
+    out = []
+    for rho in ENERGY_RHOS:
+        wall = time.perf_counter()
+        try:
+            run = integrate_implicit(
+                system, (0.0, duration), q0, v0, dt=dt, rho_inf=rho, record_period=RECORD
+            )
+        except NewtonError as error:
+            out.append({'rho_inf': rho, 'dt': dt, 'failed': str(error)})
+            continue
+        wall = time.perf_counter() - wall
+        T, U_dist, U_vol, V = [], [], [], []
+        for q, v in zip(run.q, run.v, strict=True):
+            E = beam.nodes(q)
+            U = elastic_numba.elastic_energy_numba(E, *beam.kernel_args)
+            Ud = elastic_numba.elastic_energy_numba(E, grads_d, w_d, grads_v, w_v, code,
+                                                    distortional)  # fmt: skip
+            T.append(beam.kinetic_energy(v))
+            U_dist.append(Ud)
+            U_vol.append(U - Ud)
+            V.append(beam.gravitational_energy(q))
+        T, U_dist, U_vol, V = map(np.array, (T, U_dist, U_vol, V))
+        total = T + U_dist + U_vol + V
+        out.append({
+            'rho_inf': rho, 'dt': dt, 'wall_s': wall, 't': run.t.tolist(),
+            'total': total.tolist(), 'kinetic': T.tolist(), 'distortional': U_dist.tolist(),
+            'volumetric': U_vol.tolist(), 'gravity': V.tolist(),
+            'max_abs_total_change_J': float(np.max(np.abs(total - total[0]))),
+            'total_change_at_end_J': float(total[-1] - total[0]),
+            'max_kinetic_J': float(T.max()), 'max_distortional_J': float(U_dist.max()),
+            'max_volumetric_J': float(U_vol.max()), 'gravity_range_J': float(np.ptp(V)),
+            'newton': {'iterations_per_step': run.newton.mean_iterations,
+                       'refreshes': run.newton.refreshes},
+        })  # fmt: skip
+    return out
+
+
+# --- figures and report ---------------------------------------------------------------------
+
+
+def plot_work_precision(results: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 5.0))
+    styles = {('verlet', None): ('s-', 'Störmer–Verlet'), ('rk4', None): ('^-', 'RK4')}
+    for rho in GA_RHOS:
+        styles[('generalized_alpha', rho)] = ('o-', f'generalized-α, ρ∞ = {rho:g}')
+    for (method, rho), (marker, label) in styles.items():
+        points = [r for r in results if r['method'] == method and r.get('rho_inf') == rho
+                  and 'error_m' in r]  # fmt: skip
+        if not points:
+            continue
+        points.sort(key=lambda r: r['dt'])
+        ax.loglog([r['wall_s'] for r in points], [r['error_m'] for r in points], marker,
+                  label=label)  # fmt: skip
+        for r in points:
+            ax.annotate(f'{r["dt"]:.2g}', (r['wall_s'], r['error_m']), fontsize=7,
+                        textcoords='offset points', xytext=(4, 3))  # fmt: skip
+    ax.axhline(GOAL, color='grey', lw=0.8, ls='--')
+    ax.set_xlabel('wall time of the 0.5 s run [s] (shared 2-core VM)')
+    ax.set_ylabel('max tip error vs Verlet at 1.25e-6 s [m]')
+    ax.set_title('30-element SRI beam, free fall 0.5 s (labels: dt [s])')
+    ax.grid(True, which='both', lw=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_energy(runs: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
+    for run in runs:
+        if 'failed' in run:
+            continue
+        t = np.array(run['t'])
+        total = np.array(run['total'])
+        axes[0].plot(t, total - total[0], label=f'ρ∞ = {run["rho_inf"]:g}')
+        axes[1].plot(t, run['distortional'], label=f'U_dist, ρ∞ = {run["rho_inf"]:g}')
+        axes[1].plot(t, run['kinetic'], ls=':', label=f'T, ρ∞ = {run["rho_inf"]:g}')
+    axes[0].set_ylabel('E(t) − E(0) [J]')
+    axes[0].set_title(f'generalized-α, dt = {runs[0]["dt"]:g} s: total energy (T + U + V)')
+    axes[0].legend(fontsize=8)
+    axes[1].set_ylabel('energy [J]')
+    axes[1].set_xlabel('t [s]')
+    axes[1].legend(fontsize=7, ncol=2)
+    for ax in axes:
+        ax.grid(True, lw=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def table(results: list[dict], verlet_ref: dict) -> str:
+    lines = [
+        f'{"method":<18} {"dt [s]":>8} {"rho":>4} {"steps":>7} {"forces":>8} {"it/step":>7} '
+        f'{"refr.":>6} {"wall [s]":>9} {"cpu [s]":>8} {"tip error [m]":>13} {"vs Verlet":>9}'
+    ]
+    for r in results:
+        rho = f'{r["rho_inf"]:g}' if 'rho_inf' in r else ''
+        if 'failed' in r:
+            lines.append(f'{r["method"]:<18} {r["dt"]:>8.2g} {rho:>4}  failed: {r["failed"]}')
+            continue
+        speed = verlet_ref['wall_s'] / r['wall_s']
+        its = f'{r["iterations_per_step"]:.2f}' if 'iterations_per_step' in r else ''
+        refr = str(r.get('refreshes', ''))
+        lines.append(
+            f'{r["method"]:<18} {r["dt"]:>8.2g} {rho:>4} {r["steps"]:>7} '
+            f'{r["force_evaluations"]:>8} {its:>7} {refr:>6} {r["wall_s"]:>9.2f} '
+            f'{r["cpu_s"]:>8.2f} {r["error_m"]:>13.3e} {speed:>8.1f}x'
+        )
+    return '\n'.join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--reference-only', action='store_true')
+    parser.add_argument('--quick', action='store_true', help='0.05 s horizon, few runs')
+    parser.add_argument('--json', action='store_true', help='print the results as JSON')
+    parser.add_argument('--no-energy', action='store_true', help='skip the 2 s energy runs')
+    parser.add_argument('--no-plot', action='store_true', help='do not write docs/img PNGs')
     args = parser.parse_args(argv)
-    ref = reference()
-    print(json.dumps({'reference_wall_s': float(ref['wall']), 'samples': int(ref['t'].size)}))
-    return 0 if args.reference_only else 0
+    duration = 0.05 if args.quick else DURATION
+    beam = model()
+    load = os.getloadavg()
+    limit_verlet = stability.stable_step(beam, 'verlet')
+    limit_rk4 = stability.stable_step(beam, 'rk4')
+    ref = reference(duration)
+    # compile / load the caches before timing anything
+    simulate(beam, 50 * 2.6e-6, 2.6e-6, check_step=None)
+    integrate_implicit(BeamSystem.of(beam), (0.0, 2e-3), *beam.initial_state(), dt=1e-4)
+    verlet_dts = VERLET_DTS[1:2] if args.quick else VERLET_DTS
+    results = [run_explicit(beam, 'verlet', dt, duration, ref) for dt in verlet_dts]
+    if not args.quick:
+        results += [run_explicit(beam, 'rk4', dt, duration, ref) for dt in RK4_DTS]
+    ga_dts = (5e-5, 1e-4) if args.quick else GA_DTS
+    sweep = [run_alpha(beam, dt, rho, duration, ref) for rho in GA_RHOS for dt in ga_dts]
+    results += sweep
+    goal = {}
+    for rho in GA_RHOS:
+        dt_goal = goal_step(sweep, rho)
+        if dt_goal is not None and not args.quick:
+            dt_run = float(f'{dt_goal * 0.98:.2g}')  # just inside the interpolated crossing
+            run = run_alpha(beam, dt_run, rho, duration, ref)
+            run['goal_run'] = True
+            results.append(run)
+            goal[rho] = {'interpolated_dt': dt_goal, 'run': run}
+    verlet_ref = next(r for r in results if r['method'] == 'verlet' and r['dt'] == 2.6e-6)
+    verlet_limit = next((r for r in results if r['method'] == 'verlet' and r['dt'] == 2.7e-6),
+                        verlet_ref)  # fmt: skip
+    pieces = piece_times(beam)
+    energy = [] if (args.no_energy or args.quick) else energy_runs(beam, ENERGY_DURATION,
+                                                                   ENERGY_DT)  # fmt: skip
+    if not args.no_plot and not args.quick:
+        IMG.mkdir(parents=True, exist_ok=True)
+        plot_work_precision(results, IMG / 'beam_work_precision.png')
+        if energy:
+            plot_energy(energy, IMG / 'beam_energy.png')
+    payload = {
+        'load_average': load, 'duration_s': duration, 'n_elements': N_ELEMENTS,
+        'stability_limits_s': {'verlet': limit_verlet, 'rk4': limit_rk4},
+        'reference': {'dt': REFERENCE_DT, 'wall_s': float(ref['wall']),
+                      'cpu_s': float(ref['cpu']), 'steps': int(ref['steps'])},
+        'runs': results, 'goal': goal, 'pieces_us': pieces,
+        'energy': [{k: v for k, v in e.items() if not isinstance(v, list)} for e in energy],
+    }  # fmt: skip
+    if args.json:
+        print(json.dumps(payload, indent=2))
+        return 0
+    print(f'ucm beam work-precision: {N_ELEMENTS} elements, SRI, free fall {duration:g} s; '
+          f'load average at start {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}')  # fmt: skip
+    print(f'stability limits: Verlet {limit_verlet:.4g} s, RK4 {limit_rk4:.4g} s; reference '
+          f'Verlet {REFERENCE_DT:g} s ({int(ref["steps"])} steps, {float(ref["wall"]):.0f} s '
+          f'wall when cached)')  # fmt: skip
+    print('"vs Verlet" = wall time of Verlet at 2.6e-6 s / wall time of the run\n')
+    print(table(results, verlet_ref))
+    for rho, g in goal.items():
+        r = g['run']
+        if 'error_m' in r:
+            print(f'\ngoal (tip error <= {GOAL:g} m), rho_inf = {rho:g}: interpolated dt = '
+                  f'{g["interpolated_dt"]:.3g} s; run at {r["dt"]:g} s: error {r["error_m"]:.3e} '
+                  f'm, wall {r["wall_s"]:.2f} s = {verlet_ref["wall_s"] / r["wall_s"]:.1f}x less '
+                  f'than Verlet at 2.6e-6 s ({verlet_limit["wall_s"] / r["wall_s"]:.1f}x vs '
+                  f'2.7e-6 s); CPU {verlet_ref["cpu_s"] / r["cpu_s"]:.1f}x')  # fmt: skip
+    print('\npieces (best-of CPU us): ' + ', '.join(f'{k} {v:.1f}' for k, v in pieces.items()))
+    for e in energy:
+        if 'failed' in e:
+            print(f'energy rho_inf = {e["rho_inf"]:g}: failed: {e["failed"]}')
+            continue
+        print(f'energy over {ENERGY_DURATION:g} s, rho_inf = {e["rho_inf"]:g}, dt = '
+              f'{e["dt"]:g} s: max |E - E0| = {e["max_abs_total_change_J"]:.3e} J, at the end '
+              f'{e["total_change_at_end_J"]:+.3e} J; max T {e["max_kinetic_J"]:.4f} J, max '
+              f'U_dist {e["max_distortional_J"]:.4f} J, max U_vol {e["max_volumetric_J"]:.3e} '
+              f'J, V range {e["gravity_range_J"]:.4f} J')  # fmt: skip
+    return 0
 
 
 if __name__ == '__main__':

@@ -559,7 +559,9 @@ class GeneralizedAlpha:
         fresh = cache.stale or cache.stiffness is None
         if fresh:  # at the last converged state: the predictor may be far off in stiff
             self._refresh(s.t, s.q, s.v)  # directions (q̈ there is ω² times small)
-        if cache.beta_prime != beta_prime:
+        # refactorise when h changed (not for the last-bit changes of h between record
+        # instants: the factor only steers Newton, the residual decides the answer)
+        if not abs(cache.beta_prime - beta_prime) <= 1e-12 * beta_prime:
             self._factorise(beta_prime, gamma_prime, t_new, h)
         work = np.empty(q.size)
         total = refreshed = 0

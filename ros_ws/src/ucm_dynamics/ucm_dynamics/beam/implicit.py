@@ -142,9 +142,7 @@ class SplitBeamSystem(BeamSystem):
     distortional energy.
     """
 
-    def tangent_part_banded(
-        self, t: float, q: np.ndarray, v: np.ndarray, part: str
-    ) -> np.ndarray:
+    def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str) -> np.ndarray:
         if part not in ('stiff', 'soft'):
             raise ValueError(f"`part` must be 'stiff' or 'soft'; got {part!r}")
         which = elastic_numba.VOLUMETRIC if part == 'stiff' else elastic_numba.DISTORTIONAL
