@@ -15,7 +15,7 @@ process and on the same machine:
   ``integrators.integrate_implicit(BeamSystem.of(model), ...)``, with Newton statistics;
 - the step at which generalized-alpha reaches a tip error of 1e-6 m (interpolated in the
   sweep, then run), and its wall time against the Verlet runs (the goal: 10x less);
-- energy over 2 s with generalized-alpha (ρ∞ = 1 and 0.9): the total T + U_el + V_grav, and
+- energy over 2 s with generalized-alpha (ρ∞ = 1 and 0.9 at 2e-5 s; 0.9 at 7e-5 s): the total, and
   U_el split into its distortional (bending, shear: the resolved motion) and volumetric
   (the κ = 1e9 Pa penalty: the stiff modes) parts.
 
@@ -55,8 +55,11 @@ RK4_DTS = (3.8e-6, 2.5e-6)
 GA_DTS = (1e-5, 2e-5, 5e-5, 7e-5, 1e-4, 2e-4, 5e-4, 1e-3)
 GA_RHOS = (0.9, 1.0)
 ENERGY_DURATION = 2.0
-ENERGY_DT = 7e-5
-ENERGY_RHOS = (1.0, 0.9)
+# (ρ∞, dt): dt = 2e-5 s passes the compressive buckling of the swinging beam after ~1.1 s
+# (fast, large-strain vibrations of the gradients follow); the goal step does not
+ENERGY_RUNS = ((1.0, 2e-5), (0.9, 2e-5), (0.9, 7e-5))
+FAIR_REPEATS = 3
+FAIR_WINDOW = 0.05  # s of Verlet per repeat (its cost per step is constant)
 
 
 def model() -> BeamModel:
@@ -186,7 +189,34 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
 # --- energy -------------------------------------------------------------------------------
 
 
-def energy_runs(beam: BeamModel, duration: float, dt: float) -> list[dict]:
+def fair_timing(beam: BeamModel, dt_goal: float, rho: float, duration: float) -> dict:
+    """Goal runs of generalized-alpha interleaved with short Verlet windows (2.6e-6 s), best
+    of `FAIR_REPEATS` each: both see the same load; Verlet scaled to the whole run."""
+    q0, v0 = beam.initial_state()
+    system = BeamSystem.of(beam)
+    ga_wall, ga_cpu, v_wall, v_cpu = [], [], [], []
+    for _ in range(FAIR_REPEATS):
+        wall, cpu = time.perf_counter(), time.process_time()
+        integrate_implicit(system, (0.0, duration), q0, v0, dt=dt_goal, rho_inf=rho,
+                           record_period=RECORD)  # fmt: skip
+        ga_wall.append(time.perf_counter() - wall)
+        ga_cpu.append(time.process_time() - cpu)
+        wall, cpu = time.perf_counter(), time.process_time()
+        window = simulate(beam, FAIR_WINDOW, 2.6e-6, record_period=RECORD, check_step=None)
+        steps = window.nsteps
+        v_wall.append((time.perf_counter() - wall) / steps)
+        v_cpu.append((time.process_time() - cpu) / steps)
+    full = math.ceil(duration / 2.6e-6 - 1e-9)
+    return {
+        'dt': dt_goal, 'rho_inf': rho, 'ga_wall_s': min(ga_wall), 'ga_cpu_s': min(ga_cpu),
+        'verlet_wall_s': full * min(v_wall), 'verlet_cpu_s': full * min(v_cpu),
+        'ratio_wall': full * min(v_wall) / min(ga_wall),
+        'ratio_cpu': full * min(v_cpu) / min(ga_cpu),
+        'verlet_us_per_step': 1e6 * min(v_cpu),
+    }  # fmt: skip
+
+
+def energy_runs(beam: BeamModel, duration: float) -> list[dict]:
     """Energies every 1 ms of generalized-alpha runs over ``duration`` [s]."""
     grads_d, w_d, grads_v, w_v, code, params = beam.kernel_args
     distortional = np.array(params, dtype=float)
@@ -194,7 +224,7 @@ def energy_runs(beam: BeamModel, duration: float, dt: float) -> list[dict]:
     system = BeamSystem.of(beam)
     q0, v0 = beam.initial_state()
     out = []
-    for rho in ENERGY_RHOS:
+    for rho, dt in ENERGY_RUNS:
         wall = time.perf_counter()
         try:
             run = integrate_implicit(
@@ -277,13 +307,15 @@ def plot_energy(runs: list[dict], path: Path) -> None:
             continue
         t = np.array(run['t'])
         total = np.array(run['total'])
-        axes[0].plot(t, total - total[0], label=f'ρ∞ = {run["rho_inf"]:g}')
-        axes[1].plot(t, run['distortional'], label=f'U_dist, ρ∞ = {run["rho_inf"]:g}')
-        axes[1].plot(t, run['kinetic'], ls=':', label=f'T, ρ∞ = {run["rho_inf"]:g}')
+        tag = f'ρ∞ = {run["rho_inf"]:g}, dt = {run["dt"]:g} s'
+        axes[0].plot(t, total - total[0], label=tag)
+        axes[1].plot(t, run['distortional'], label=f'U_dist, {tag}')
+        axes[1].plot(t, run['volumetric'], ls='--', label=f'U_vol, {tag}')
     axes[0].set_ylabel('E(t) − E(0) [J]')
-    axes[0].set_title(f'generalized-α, dt = {runs[0]["dt"]:g} s: total energy (T + U + V)')
+    axes[0].set_title('generalized-α, 30-element beam: total energy T + U_el + V_grav')
     axes[0].legend(fontsize=8)
-    axes[1].set_ylabel('energy [J]')
+    axes[1].set_ylabel('elastic energy [J]')
+    axes[1].set_yscale('log')
     axes[1].set_xlabel('t [s]')
     axes[1].legend(fontsize=7, ncol=2)
     for ax in axes:
@@ -320,6 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--json', action='store_true', help='print the results as JSON')
     parser.add_argument('--no-energy', action='store_true', help='skip the 2 s energy runs')
     parser.add_argument('--no-plot', action='store_true', help='do not write docs/img PNGs')
+    parser.add_argument('--json-out', type=Path, default=None, help='also write JSON here')
     args = parser.parse_args(argv)
     duration = 0.05 if args.quick else DURATION
     beam = model()
@@ -350,8 +383,11 @@ def main(argv: list[str] | None = None) -> int:
     verlet_limit = next((r for r in results if r['method'] == 'verlet' and r['dt'] == 2.7e-6),
                         verlet_ref)  # fmt: skip
     pieces = piece_times(beam)
-    energy = [] if (args.no_energy or args.quick) else energy_runs(beam, ENERGY_DURATION,
-                                                                   ENERGY_DT)  # fmt: skip
+    fair = {}
+    if not args.quick:
+        for rho, g in goal.items():
+            fair[rho] = fair_timing(beam, g['run']['dt'], rho, duration)
+    energy = [] if (args.no_energy or args.quick) else energy_runs(beam, ENERGY_DURATION)
     if not args.no_plot and not args.quick:
         IMG.mkdir(parents=True, exist_ok=True)
         plot_work_precision(results, IMG / 'beam_work_precision.png')
@@ -362,9 +398,11 @@ def main(argv: list[str] | None = None) -> int:
         'stability_limits_s': {'verlet': limit_verlet, 'rk4': limit_rk4},
         'reference': {'dt': REFERENCE_DT, 'wall_s': float(ref['wall']),
                       'cpu_s': float(ref['cpu']), 'steps': int(ref['steps'])},
-        'runs': results, 'goal': goal, 'pieces_us': pieces,
+        'runs': results, 'goal': goal, 'fair_timing': fair, 'pieces_us': pieces,
         'energy': [{k: v for k, v in e.items() if not isinstance(v, list)} for e in energy],
     }  # fmt: skip
+    if args.json_out is not None:
+        args.json_out.write_text(json.dumps(payload, indent=2))
     if args.json:
         print(json.dumps(payload, indent=2))
         return 0
@@ -383,6 +421,12 @@ def main(argv: list[str] | None = None) -> int:
                   f'm, wall {r["wall_s"]:.2f} s = {verlet_ref["wall_s"] / r["wall_s"]:.1f}x less '
                   f'than Verlet at 2.6e-6 s ({verlet_limit["wall_s"] / r["wall_s"]:.1f}x vs '
                   f'2.7e-6 s); CPU {verlet_ref["cpu_s"] / r["cpu_s"]:.1f}x')  # fmt: skip
+    for rho, f in fair.items():
+        print(f'interleaved (best of {FAIR_REPEATS}), rho_inf = {rho:g}, dt = {f["dt"]:g} s: '
+              f'generalized-alpha {f["ga_wall_s"]:.2f} s wall / {f["ga_cpu_s"]:.2f} s CPU; '
+              f'Verlet 2.6e-6 s scaled from {FAIR_WINDOW:g} s windows {f["verlet_wall_s"]:.1f} '
+              f's / {f["verlet_cpu_s"]:.1f} s -> {f["ratio_wall"]:.1f}x wall, '
+              f'{f["ratio_cpu"]:.1f}x CPU')  # fmt: skip
     print('\npieces (best-of CPU us): ' + ', '.join(f'{k} {v:.1f}' for k, v in pieces.items()))
     for e in energy:
         if 'failed' in e:
