@@ -251,6 +251,9 @@ def energy_runs(beam: BeamModel, duration: float) -> list[dict]:
             'total': total.tolist(), 'kinetic': T.tolist(), 'distortional': U_dist.tolist(),
             'volumetric': U_vol.tolist(), 'gravity': V.tolist(),
             'max_abs_total_change_J': float(np.max(np.abs(total - total[0]))),
+            'max_abs_total_change_first_1s_J': float(
+                np.max(np.abs(total[run.t <= 1.0] - total[0]))
+            ),
             'total_change_at_end_J': float(total[-1] - total[0]),
             'max_kinetic_J': float(T.max()), 'max_distortional_J': float(U_dist.max()),
             'max_volumetric_J': float(U_vol.max()), 'gravity_range_J': float(np.ptp(V)),
@@ -353,7 +356,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--no-energy', action='store_true', help='skip the 2 s energy runs')
     parser.add_argument('--no-plot', action='store_true', help='do not write docs/img PNGs')
     parser.add_argument('--json-out', type=Path, default=None, help='also write JSON here')
+    parser.add_argument('--energy-only', action='store_true', help='only the 2 s energy runs')
     args = parser.parse_args(argv)
+    if args.energy_only:
+        energy = energy_runs(model(), ENERGY_DURATION)
+        if not args.no_plot:
+            plot_energy(energy, IMG / 'beam_energy.png')
+        _print_energy(energy)
+        return 0
     duration = 0.05 if args.quick else DURATION
     beam = model()
     load = os.getloadavg()
@@ -428,16 +438,21 @@ def main(argv: list[str] | None = None) -> int:
               f's / {f["verlet_cpu_s"]:.1f} s -> {f["ratio_wall"]:.1f}x wall, '
               f'{f["ratio_cpu"]:.1f}x CPU')  # fmt: skip
     print('\npieces (best-of CPU us): ' + ', '.join(f'{k} {v:.1f}' for k, v in pieces.items()))
+    _print_energy(energy)
+    return 0
+
+
+def _print_energy(energy: list[dict]) -> None:
     for e in energy:
         if 'failed' in e:
-            print(f'energy rho_inf = {e["rho_inf"]:g}: failed: {e["failed"]}')
+            print(f'energy rho_inf = {e["rho_inf"]:g}, dt = {e["dt"]:g} s: failed: {e["failed"]}')
             continue
         print(f'energy over {ENERGY_DURATION:g} s, rho_inf = {e["rho_inf"]:g}, dt = '
               f'{e["dt"]:g} s: max |E - E0| = {e["max_abs_total_change_J"]:.3e} J, at the end '
               f'{e["total_change_at_end_J"]:+.3e} J; max T {e["max_kinetic_J"]:.4f} J, max '
               f'U_dist {e["max_distortional_J"]:.4f} J, max U_vol {e["max_volumetric_J"]:.3e} '
-              f'J, V range {e["gravity_range_J"]:.4f} J')  # fmt: skip
-    return 0
+              f'J, V range {e["gravity_range_J"]:.4f} J; max |E - E0| over t <= 1 s '
+              f'{e["max_abs_total_change_first_1s_J"]:.3e} J')  # fmt: skip
 
 
 if __name__ == '__main__':

@@ -132,7 +132,7 @@ def _tip_spring(model, q_target, stiffness, damping):
         u[i : i + 3] = -stiffness * (q[i : i + 3] - target) - damping * v[i : i + 3]
         return u
 
-    def linearisation(t, q, v):
+    def linearisation(t, q, v, K):
         U = np.zeros((q.size, 3))
         U[i : i + 3] = np.eye(3)
         return U, -stiffness * U, -damping * U
@@ -254,3 +254,13 @@ def test_configuration_and_validation():
         step_interval(accel, 0.0, 1.0, np.ones(1), np.zeros(1), config)
     with pytest.raises(ValueError, match='either a held force `u` or a `law`'):
         integrate_implicit(Chain([1.0], [1.0]), (0, 1), [1], [0], dt=0.1, u=[0], law=accel)
+
+
+def test_band_times_is_the_dense_product():
+    rng = np.random.default_rng(6)
+    A = rng.standard_normal((9, 9))
+    A = A + A.T
+    A[np.abs(np.subtract.outer(np.arange(9), np.arange(9))) > 2] = 0.0
+    X = rng.standard_normal((9, 3))
+    np.testing.assert_allclose(ga.band_times(dense_to_banded(A, 2), X), A @ X, atol=1e-12)
+    np.testing.assert_allclose(ga.band_times(dense_to_banded(A, 2), X[:, 0]), A @ X[:, 0])

@@ -69,8 +69,11 @@ import numpy as np
 from scipy.linalg import lapack
 
 Law = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
-#: ``(t, q, v) -> (U, Vq, Vv)`` with ∂u/∂q ≈ U Vqᵀ and ∂u/∂v ≈ U Vvᵀ, each (n, m)
-Linearisation = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, ...]]
+#: ``(t, q, v, K) -> (U, Vq, Vv)`` with ∂u/∂q ≈ U Vqᵀ and ∂u/∂v ≈ U Vvᵀ, each (n, m);
+#: ``K`` is the plant's tangent K = −∂Q/∂q (upper band) the integrator just refreshed
+Linearisation = Callable[
+    [float, np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]
+]
 
 DEFAULT_RHO_INF = 0.9
 DEFAULT_NEWTON_TOL = 1e-8
@@ -257,6 +260,23 @@ def _predict(q, v, a, qdd, h, alpha_m, alpha_f, gamma, beta):
     return x, q1, v1, a_known
 
 
+def band_times(ab: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """A X for the symmetric A in upper band storage ``ab`` and X of shape (n,) or (n, m).
+
+    E.g. the K W of a constraint-based law u = Aᵀ G⁺ (b − Wᵀ Q) whose Jacobian is
+    ∂u/∂q = Aᵀ G⁺ (∂b/∂q + Wᵀ K) (Vq = K W + (∂b/∂q)ᵀ, U = Aᵀ G⁺).
+    """
+    ab = np.asfortranarray(ab, dtype=float)
+    X = np.asarray(X, dtype=float)
+    columns = X.reshape(X.shape[0], -1)
+    out = np.empty_like(columns)
+    for j in range(columns.shape[1]):
+        result = np.zeros(columns.shape[0])
+        _band_symv(ab, np.ascontiguousarray(columns[:, j]), result)
+        out[:, j] = result
+    return out.reshape(X.shape)
+
+
 class NewtonError(RuntimeError):
     """Newton's iteration of an implicit step did not converge (one-line message)."""
 
@@ -393,8 +413,10 @@ class GeneralizedAlpha:
     law : callable ``law(t, q, v) -> u``, optional
         Control law evaluated at the new state in every residual (continuous control).
     law_linearisation : callable, optional
-        ``(t, q, v) -> (U, Vq, Vv)`` low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the
-        iteration matrix (only with ``law``); default: the law's Jacobian is ignored there.
+        ``(t, q, v, K) -> (U, Vq, Vv)`` low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the
+        iteration matrix (only with ``law``; ``K`` is the plant's tangent band just
+        refreshed, for laws that compensate the plant's forces, see `band_times`);
+        default: the law's Jacobian is ignored there.
     cache : NewtonCache, optional
         Factor and counters to reuse (and update); default a new one.
     max_iterations : int
@@ -497,7 +519,8 @@ class GeneralizedAlpha:
             cache.stiffness = stiff + cache.soft
         cache.lowrank = None
         if self.law_linearisation is not None:
-            U, Vq, Vv = (np.asarray(x, dtype=float) for x in self.law_linearisation(t, q, v))
+            parts = self.law_linearisation(t, q, v, cache.stiffness)
+            U, Vq, Vv = (np.asarray(x, dtype=float) for x in parts)
             cache.lowrank = (U, Vq, Vv)
         self._counts[4] += 1
         cache.stale = False

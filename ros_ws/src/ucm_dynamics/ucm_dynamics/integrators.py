@@ -409,8 +409,10 @@ def integrate_implicit(
         Held generalised force (added to Q over the whole span).
     law : callable ``law(t, q, v) -> u``, optional
         Control law, evaluated at the new state inside every residual.
-    law_linearisation : callable ``(t, q, v) -> (U, Vq, Vv)``, optional
-        Low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the iteration matrix (default: ignored).
+    law_linearisation : callable ``(t, q, v, K) -> (U, Vq, Vv)``, optional
+        Low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the iteration matrix, given the plant's
+        refreshed tangent band K (default: the law's Jacobian is ignored there). A stiff
+        law needs it: the Ex. 3 tip-circle UK law does not converge without it.
     cache : NewtonCache, optional
         Reuse (and update) a factorisation across calls.
     max_iterations : int
