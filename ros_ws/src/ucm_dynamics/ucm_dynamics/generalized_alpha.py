@@ -1,0 +1,657 @@
+"""Generalized-alpha time integration of M q̈ = Q(t, q, v) + u with Newton on a banded system.
+
+The method of Chung & Hulbert (1993) in the form of Arnold & Brüls (2007): equilibrium is
+imposed at the new time, and an acceleration-like variable ``a`` carries the α-weighting,
+
+    M q̈_{n+1} = Q(t_{n+1}, q_{n+1}, v_{n+1}) + u_{n+1}
+    q_{n+1} = q_n + h v_n + h² (½ − β) a_n + h² β a_{n+1}
+    v_{n+1} = v_n + h (1 − γ) a_n + h γ a_{n+1}
+    (1 − α_m) a_{n+1} + α_m a_n = (1 − α_f) q̈_{n+1} + α_f q̈_n,        a_0 = q̈_0
+
+with, for the spectral radius ρ∞ ∈ [0, 1] at infinite frequency,
+
+    α_m = (2ρ∞ − 1)/(ρ∞ + 1),  α_f = ρ∞/(ρ∞ + 1),  γ = ½ − α_m + α_f,  β = ¼ (1 − α_m + α_f)².
+
+It is second order in q and v for any ρ∞ (γ = ½ − α_m + α_f), unconditionally stable for
+linear systems, and damps frequencies with ω h ≫ 1 by the factor ρ∞ per step while keeping
+the resolved ones (its numerical damping vanishes as ωh → 0). ρ∞ = 1 gives α_m = α_f = ½,
+γ = ½, β = ¼ and a ≡ q̈: the trapezoidal rule (Newmark's average acceleration), which
+conserves the energy of a linear system exactly; ρ∞ = 0 annihilates the highest
+frequencies in one step. Because the equation holds at t_{n+1}, a control law
+u = law(t, q, v) is evaluated at the new state inside the residual (continuous control),
+and a held force u (sample-and-hold) is just a constant.
+
+Newton. The unknown is q̈_{n+1}; with the increments Δq of q_{n+1} (so Δv = γ' Δq and
+Δq̈ = β' Δq, β' = (1 − α_m)/(h² β (1 − α_f)), γ' = γ/(h β)) the iteration matrix is
+
+    S = β' M + K − ∂u/∂q − γ' ∂u/∂v,      K = −∂Q/∂q (the tangent stiffness).
+
+M and K are symmetric and banded: S is factorised with the banded Cholesky of LAPACK
+(``dpbtrf``) and the factor is kept across steps (a modified Newton iteration). A step starts
+from the predictor q̈_{n+1} = q̈_n and is accepted when its last correction satisfies
+‖Δq‖∞ <= newton_tol (units of q: m for positions, 1 for the beam's gradients): at least two
+corrections per step, the second one showing that the first converged. The factor is
+renewed (K at the current iterate):
+
+- within a step, when a correction does not shrink or an old factor needs more than
+  `SLOW_ITERATIONS` corrections (at most `MAX_STEP_REFRESHES` times, then `NewtonError`,
+  one line with t, the step, dt, the correction, the residual and the advice);
+- before a step, once the corrections beyond two per step since the last refresh reach the
+  system's ``refresh_cost`` (the cost of a refresh in corrections, default `WASTE_BUDGET`):
+  when the contraction of an old factor worsens steadily with its age, refreshing once the
+  accumulated extra work equals the cost of a refresh minimises the total;
+- when h changes (S refactorised from the stored K).
+
+Why an old factor degrades fast on the beam: its error is the stiff volumetric stiffness
+(κ = 1e9 Pa) turning with the cross-sections; in the soft directions, where β'M dominates S,
+it is amplified by about (ω_max h)²/4, so a rotation of 1e-3 rad since the refresh already
+gives a contraction factor of order one at h = 5e-5 s. A `SplitTangentSystem` therefore
+refreshes only its stiff part at every refresh (cheap) and the rest every
+`SOFT_REFRESH_EVERY`-th time.
+
+Control. The law's own Jacobian is ignored in S unless the caller supplies a low-rank
+linearisation ∂u/∂q ≈ U V_qᵀ, ∂u/∂v ≈ U V_vᵀ (U, V of a few columns, e.g. u = Aᵀλ of a
+constraint-based control), which enters through the Woodbury identity with the same banded
+factor. Either way the converged residual contains the law at the new state: the Jacobian
+only decides how fast Newton converges, never the answer. A held force (or none) runs the
+corrections in one compiled loop when the system offers a ``compiled_force``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+import math
+from typing import Protocol
+
+import numba
+import numpy as np
+from scipy.linalg import lapack
+
+Law = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+#: ``(t, q, v, K) -> (U, Vq, Vv)`` with ∂u/∂q ≈ U Vqᵀ and ∂u/∂v ≈ U Vvᵀ, each (n, m);
+#: ``K`` is the plant's tangent K = −∂Q/∂q (upper band) the integrator just refreshed
+Linearisation = Callable[
+    [float, np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]
+]
+
+DEFAULT_RHO_INF = 0.9
+DEFAULT_NEWTON_TOL = 1e-8
+MAX_ITERATIONS = 10
+SLOW_ITERATIONS = 6
+WASTE_BUDGET = 20
+SOFT_REFRESH_EVERY = 10
+MAX_STEP_REFRESHES = 3
+_NO_FORCE = np.zeros(0)
+_EMPTY_NM = np.zeros((0, 0))
+
+
+class ImplicitSystem(Protocol):
+    """What the implicit integrator needs from a model M q̈ = Q(t, q, v) + u.
+
+    M must be constant, symmetric positive definite and share the band of K.
+    """
+
+    @property
+    def bandwidth(self) -> int:
+        """Half-bandwidth kd of M and K (upper band storage has kd + 1 rows)."""
+        ...
+
+    def mass_banded(self) -> np.ndarray:
+        """M in upper symmetric band storage, shape (kd + 1, n): ab[kd + i − j, j] = M[i, j]."""
+        ...
+
+    def mass_times(self, x: np.ndarray) -> np.ndarray:
+        """M x."""
+        ...
+
+    def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
+        """M⁻¹ rhs."""
+        ...
+
+    def force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Q(t, q, v): every generalised force except the control u."""
+        ...
+
+    def tangent_banded(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """K = −∂Q/∂q (symmetric) in the band storage of `mass_banded`."""
+        ...
+
+
+class SplitTangentSystem(ImplicitSystem, Protocol):
+    """An `ImplicitSystem` whose tangent splits as K = K_stiff + K_soft, where K_stiff is the
+    part that an old factor gets wrong first (for the beam: the volumetric penalty, whose
+    rotation with the cross-sections is amplified by (ω_max h)² in the iteration) and is
+    cheaper to evaluate. The integrator refreshes K_stiff at every refresh and K_soft at
+    every `SOFT_REFRESH_EVERY`-th one. Optional attribute ``refresh_cost``: the cost of one
+    refresh in Newton iterations (default `WASTE_BUDGET`).
+    """
+
+    def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str):
+        """K_stiff (``part='stiff'``) or K_soft (``'soft'``) in the band of `mass_banded`."""
+        ...
+
+
+_JIT = {'cache': True, 'fastmath': False, 'nogil': True, 'error_model': 'numpy'}
+# The band products below are dot products along band columns; letting LLVM reassociate
+# them (and only them) vectorises them: 3-4x faster, and still the same bits on every run.
+_JIT_BAND = dict(_JIT, fastmath={'reassoc', 'contract'})
+
+
+@numba.njit(**_JIT_BAND)
+def _band_symv(ab, x, out):
+    """out = A x for the symmetric A in upper band storage ab[kd + i − j, j] (i <= j).
+
+    Column j gives out[j] its diagonal term plus the dot of the column with x[j − kd : j],
+    and adds x[j] times the column to out[j − kd : j]. ``ab`` is column-major, and the
+    loops run over contiguous slices, so that both vectorise.
+    """
+    kd, n = ab.shape[0] - 1, ab.shape[1]
+    for j in range(n):
+        xj = x[j]
+        i0 = max(0, j - kd)
+        column = ab[kd - (j - i0) : kd, j]
+        xs = x[i0:j]
+        outs = out[i0:j]
+        s = ab[kd, j] * xj
+        for t in range(j - i0):
+            outs[t] += column[t] * xj
+            s += column[t] * xs[t]
+        out[j] = s
+
+
+@numba.njit(**_JIT_BAND)
+def _band_cholesky_solve(u, b):
+    """b ← A⁻¹ b with A = UᵀU, U the upper band factor of LAPACK dpbtrf (in place).
+
+    Forward Uᵀ y = b as dots along the columns of U, backward U z = y as axpys along them.
+    """
+    kd, n = u.shape[0] - 1, u.shape[1]
+    for j in range(n):
+        i0 = max(0, j - kd)
+        column = u[kd - (j - i0) : kd, j]
+        bs = b[i0:j]
+        s = 0.0
+        for t in range(j - i0):
+            s += column[t] * bs[t]
+        b[j] = (b[j] - s) / u[kd, j]
+    for j in range(n - 1, -1, -1):
+        b[j] /= u[kd, j]
+        bj = b[j]
+        i0 = max(0, j - kd)
+        column = u[kd - (j - i0) : kd, j]
+        bs = b[i0:j]
+        for t in range(j - i0):
+            bs[t] -= column[t] * bj
+
+
+@numba.njit(**_JIT)
+def _newton_update(mass_band, factor, Z, CWt, Q, u, q, v, x, beta_prime, gamma_prime, work):
+    """One correction in place: r = M x − Q − u, Δq = −S⁻¹ r, q += Δq, v += γ'Δq, x += β'Δq.
+
+    S⁻¹ is the banded Cholesky ``factor``, corrected by Woodbury, S⁻¹ + Z (C Wᵀ) S⁻¹, when
+    ``Z`` (n, m) and ``CWt`` (m, n) have m > 0 columns. ``u`` of length 0 means no control;
+    ``work`` (n,) is scratch. Returns (‖Δq‖∞, ‖r‖∞), ‖Δq‖∞ = inf if Δq is not finite.
+    """
+    n = q.size
+    _band_symv(mass_band, x, work)
+    rmax = 0.0
+    for i in range(n):
+        r = work[i] - Q[i]
+        if u.size:
+            r -= u[i]
+        rmax = max(rmax, abs(r))
+        work[i] = -r
+    _band_cholesky_solve(factor, work)
+    for c in range(CWt.shape[0]):
+        s = 0.0
+        for i in range(n):
+            s += CWt[c, i] * work[i]
+        for i in range(n):
+            work[i] += Z[i, c] * s
+    dmax = 0.0
+    finite = True
+    for i in range(n):
+        d = work[i]
+        finite = finite and np.isfinite(d)
+        dmax = max(dmax, abs(d))
+        q[i] += d
+        v[i] += gamma_prime * d
+        x[i] += beta_prime * d
+    return (dmax if finite else np.inf), rmax
+
+
+@numba.njit(**_JIT)
+def _corrections(force, args, mass_band, factor, Z, CWt, u, q, v, x, beta_prime, gamma_prime,
+                 tol, limit, work):  # fmt: skip
+    """Newton corrections with one factor, Q = force(q, *args): (converged, k, ‖Δq‖, ‖r‖).
+
+    Stops when ‖Δq‖∞ <= tol (converged), when a correction does not shrink, or after
+    ``limit`` corrections; the same arithmetic as the Python loop of `GeneralizedAlpha`.
+    """
+    previous = np.inf
+    size = residual = np.nan
+    for k in range(1, limit + 1):
+        Q = force(q, *args)
+        size, residual = _newton_update(mass_band, factor, Z, CWt, Q, u, q, v, x, beta_prime,
+                                        gamma_prime, work)  # fmt: skip
+        if size <= tol:
+            return True, k, size, residual
+        if not size < previous:
+            return False, k, size, residual
+        previous = size
+    return False, limit, size, residual
+
+
+@numba.njit(**_JIT)
+def _predict(q, v, a, qdd, h, alpha_m, alpha_f, gamma, beta):
+    """Predictor q̈_{n+1} = q̈_n: (x, q_{n+1}, v_{n+1}, a_known) with a_{n+1} = a_known + c1 x."""
+    n = q.size
+    c1 = (1.0 - alpha_f) / (1.0 - alpha_m)
+    x = qdd.copy()
+    q1 = np.empty(n)
+    v1 = np.empty(n)
+    a_known = np.empty(n)
+    for i in range(n):
+        a_known[i] = (alpha_f * qdd[i] - alpha_m * a[i]) / (1.0 - alpha_m)
+        a_new = a_known[i] + c1 * x[i]
+        q1[i] = q[i] + h * v[i] + (h * h * (0.5 - beta)) * a[i] + (h * h * beta) * a_new
+        v1[i] = v[i] + (h * (1.0 - gamma)) * a[i] + (h * gamma) * a_new
+    return x, q1, v1, a_known
+
+
+def band_times(ab: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """A X for the symmetric A in upper band storage ``ab`` and X of shape (n,) or (n, m).
+
+    E.g. the K W of a constraint-based law u = Aᵀ G⁺ (b − Wᵀ Q) whose Jacobian is
+    ∂u/∂q = Aᵀ G⁺ (∂b/∂q + Wᵀ K) (Vq = K W + (∂b/∂q)ᵀ, U = Aᵀ G⁺).
+    """
+    ab = np.asfortranarray(ab, dtype=float)
+    X = np.asarray(X, dtype=float)
+    columns = X.reshape(X.shape[0], -1)
+    out = np.empty_like(columns)
+    for j in range(columns.shape[1]):
+        result = np.zeros(columns.shape[0])
+        _band_symv(ab, np.ascontiguousarray(columns[:, j]), result)
+        out[:, j] = result
+    return out.reshape(X.shape)
+
+
+class NewtonError(RuntimeError):
+    """Newton's iteration of an implicit step did not converge (one-line message)."""
+
+
+@dataclass(frozen=True)
+class AlphaCoefficients:
+    """Chung–Hulbert coefficients of one ρ∞ (module docstring)."""
+
+    rho_inf: float
+    alpha_m: float
+    alpha_f: float
+    gamma: float
+    beta: float
+
+    @classmethod
+    def from_rho_inf(cls, rho_inf: float) -> AlphaCoefficients:
+        validate_rho_inf(rho_inf)
+        rho = float(rho_inf)
+        alpha_m = (2.0 * rho - 1.0) / (rho + 1.0)
+        alpha_f = rho / (rho + 1.0)
+        gamma = 0.5 - alpha_m + alpha_f
+        beta = 0.25 * (1.0 - alpha_m + alpha_f) ** 2
+        return cls(rho, alpha_m, alpha_f, gamma, beta)
+
+
+def validate_rho_inf(rho_inf: float) -> None:
+    if isinstance(rho_inf, bool) or not isinstance(rho_inf, int | float):
+        raise ValueError(f'`rho_inf` must be a number in [0, 1]; got {rho_inf!r}')
+    if not (math.isfinite(rho_inf) and 0.0 <= rho_inf <= 1.0):
+        raise ValueError(f'`rho_inf` must lie in [0, 1]; got {rho_inf}')
+
+
+def validate_newton_tol(newton_tol: float) -> None:
+    if isinstance(newton_tol, bool) or not isinstance(newton_tol, int | float):
+        raise ValueError(f'`newton_tol` must be a positive number; got {newton_tol!r}')
+    if not (math.isfinite(newton_tol) and newton_tol > 0):
+        raise ValueError(f'`newton_tol` must be positive (units of q); got {newton_tol}')
+
+
+@dataclass(frozen=True)
+class NewtonStats:
+    """Work of an implicit integration.
+
+    Attributes
+    ----------
+    steps : int
+        Time steps taken.
+    iterations : int
+        Newton corrections over all steps (each one residual = one force evaluation).
+    max_iterations : int
+        Most corrections one step needed.
+    forced_refreshes : int
+        Refreshes within a step (an old factor converging too slowly or not at all).
+    refreshes : int
+        Tangent refreshes (of K, or of K_stiff for a `SplitTangentSystem`; with the law's
+        linearisation when given).
+    factorizations : int
+        Banded Cholesky factorisations of S.
+    force_evaluations : int
+        Calls of ``system.force`` by the integrator (not counting those inside tangents).
+    full_refreshes : int
+        Evaluations of the whole K (K_soft for a `SplitTangentSystem`).
+    """
+
+    steps: int = 0
+    iterations: int = 0
+    max_iterations: int = 0
+    forced_refreshes: int = 0
+    refreshes: int = 0
+    factorizations: int = 0
+    force_evaluations: int = 0
+    full_refreshes: int = 0
+
+    @property
+    def mean_iterations(self) -> float:
+        return self.iterations / self.steps if self.steps else 0.0
+
+    def __add__(self, other: NewtonStats) -> NewtonStats:
+        return NewtonStats(
+            self.steps + other.steps,
+            self.iterations + other.iterations,
+            max(self.max_iterations, other.max_iterations),
+            self.forced_refreshes + other.forced_refreshes,
+            self.refreshes + other.refreshes,
+            self.factorizations + other.factorizations,
+            self.force_evaluations + other.force_evaluations,
+            self.full_refreshes + other.full_refreshes,
+        )
+
+
+class NewtonCache:
+    """The factorised iteration matrix, owned by the caller.
+
+    One cache can be carried over many calls (e.g. the sample-and-hold intervals of a
+    plant) so that the factor is reused across them; without one, every call starts with a
+    fresh factor. Results are deterministic for the same sequence of calls.
+    """
+
+    def __init__(self) -> None:
+        self.stiffness: np.ndarray | None = None  # K at the last refresh (band)
+        self.factor: np.ndarray | None = None  # Cholesky band of S
+        self.beta_prime = math.nan
+        self.gamma_prime = math.nan
+        self.lowrank: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # U, Vq, Vv
+        self.woodbury: tuple[np.ndarray, np.ndarray] | None = None  # Z = S⁻¹U, C Wᵀ
+        self.stale = True  # refresh before the next step
+        self.waste = 0  # iterations beyond two per step since the last refresh
+        self.soft: np.ndarray | None = None  # K_soft of a SplitTangentSystem
+        self.soft_age = 0  # refreshes since K_soft was evaluated
+
+
+@dataclass
+class _State:
+    """(t, q, v, a, q̈) of the integration; a is the α-variable, q̈ the acceleration."""
+
+    t: float
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    qdd: np.ndarray
+
+
+class GeneralizedAlpha:
+    """One generalized-alpha integration of ``system`` with a held force or a law.
+
+    Parameters
+    ----------
+    system : ImplicitSystem
+    rho_inf : float in [0, 1]
+    newton_tol : float
+        Accept a step when ‖Δq‖∞ of its last Newton correction is at most this [units of q].
+    u : ndarray, optional
+        Held generalised force (sample-and-hold), added to Q.
+    law : callable ``law(t, q, v) -> u``, optional
+        Control law evaluated at the new state in every residual (continuous control).
+    law_linearisation : callable, optional
+        ``(t, q, v, K) -> (U, Vq, Vv)`` low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the
+        iteration matrix (only with ``law``; ``K`` is the plant's tangent band just
+        refreshed, for laws that compensate the plant's forces, see `band_times`);
+        default: the law's Jacobian is ignored there.
+    cache : NewtonCache, optional
+        Factor and counters to reuse (and update); default a new one.
+    max_iterations : int
+        Newton corrections allowed per factor (a fresh one) within a step.
+    compiled : bool
+        Run the corrections of a held force (or none) in one compiled loop when the system
+        has a ``compiled_force`` (default); ``False`` uses the Python loop (same bits).
+    """
+
+    def __init__(
+        self,
+        system: ImplicitSystem,
+        rho_inf: float = DEFAULT_RHO_INF,
+        newton_tol: float = DEFAULT_NEWTON_TOL,
+        *,
+        u: np.ndarray | None = None,
+        law: Law | None = None,
+        law_linearisation: Linearisation | None = None,
+        cache: NewtonCache | None = None,
+        max_iterations: int = MAX_ITERATIONS,
+        compiled: bool = True,
+    ) -> None:
+        self.coefficients = AlphaCoefficients.from_rho_inf(rho_inf)
+        validate_newton_tol(newton_tol)
+        if u is not None and law is not None:
+            raise ValueError('give either a held force `u` or a `law`, not both')
+        if law_linearisation is not None and law is None:
+            raise ValueError('`law_linearisation` needs a `law`')
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int):
+            raise ValueError(f'`max_iterations` must be an integer >= 1; got {max_iterations!r}')
+        if max_iterations < 1:
+            raise ValueError(f'`max_iterations` must be an integer >= 1; got {max_iterations}')
+        self.system = system
+        self.newton_tol = float(newton_tol)
+        self.held = None if u is None else np.asarray(u, dtype=float)
+        self.law = law
+        self.law_linearisation = law_linearisation
+        self.cache = NewtonCache() if cache is None else cache
+        self.max_iterations = max_iterations
+        self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
+        self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
+        self.compiled = getattr(system, 'compiled_force', None) if compiled else None
+        # steps, iterations, max_iterations, forced_refreshes, jacobians, factorizations,
+        # force evaluations (the fields of NewtonStats)
+        self._counts = [0, 0, 0, 0, 0, 0, 0, 0]
+        self._last = (math.nan, math.nan, 0, 0)
+
+    @property
+    def stats(self) -> NewtonStats:
+        """The work of this integrator object so far."""
+        return NewtonStats(*self._counts)
+
+    # --- forces -----------------------------------------------------------------------
+
+    def control(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+        if self.law is not None:
+            return np.asarray(self.law(t, q, v), dtype=float)
+        return self.held
+
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """q̈ = M⁻¹ (Q + u) (the consistent start a_0 = q̈_0)."""
+        self._counts[6] += 1
+        rhs = self.system.force(t, q, v)
+        u = self.control(t, q, v)
+        if u is not None:
+            rhs = rhs + u
+        return self.system.mass_solve(rhs)
+
+    def start(self, t: float, q: np.ndarray, v: np.ndarray) -> _State:
+        q = np.array(q, dtype=float)
+        v = np.array(v, dtype=float)
+        qdd = self.acceleration(t, q, v)
+        return _State(t, q, v, qdd.copy(), qdd)
+
+    # --- iteration matrix ---------------------------------------------------------------
+
+    def _band(self, name: str, band) -> np.ndarray:
+        band = np.asarray(band, dtype=float)
+        if band.shape != self.mass_band.shape:
+            raise ValueError(
+                f'`{name}` must return the band shape {self.mass_band.shape} of '
+                f'`mass_banded`; got {band.shape}'
+            )
+        return band
+
+    def _refresh(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        cache, system = self.cache, self.system
+        split = getattr(system, 'tangent_part_banded', None)
+        if split is None:
+            cache.stiffness = self._band('tangent_banded', system.tangent_banded(t, q, v))
+            self._counts[7] += 1
+        else:
+            if cache.soft is None or cache.soft_age >= SOFT_REFRESH_EVERY - 1:
+                cache.soft = self._band('tangent_part_banded', split(t, q, v, 'soft'))
+                cache.soft_age = 0
+                self._counts[7] += 1
+            else:
+                cache.soft_age += 1
+            stiff = self._band('tangent_part_banded', split(t, q, v, 'stiff'))
+            cache.stiffness = stiff + cache.soft
+        cache.lowrank = None
+        if self.law_linearisation is not None:
+            parts = self.law_linearisation(t, q, v, cache.stiffness)
+            U, Vq, Vv = (np.asarray(x, dtype=float) for x in parts)
+            cache.lowrank = (U, Vq, Vv)
+        self._counts[4] += 1
+        cache.stale = False
+        cache.waste = 0
+        cache.beta_prime = math.nan  # force a factorisation
+
+    def _refresh_at(self, t, q, v, beta_prime, gamma_prime) -> bool:
+        """Refresh and factorise at (t, q, v); False if β'M + K is not positive definite."""
+        self._refresh(t, q, v)
+        return self._factorise(beta_prime, gamma_prime, t, math.nan, check=False)
+
+    def _factorise(
+        self, beta_prime: float, gamma_prime: float, t: float, h: float, check: bool = True
+    ) -> bool:
+        cache = self.cache
+        S = beta_prime * self.mass_band + cache.stiffness
+        factor, info = lapack.dpbtrf(S, lower=0)
+        self._counts[5] += 1
+        if info != 0:
+            if not check:
+                return False
+            raise NewtonError(
+                f"generalized-alpha: the iteration matrix beta' M + K is not positive "
+                f'definite at t = {t:.6g} s (dt = {h:.3g} s, LAPACK dpbtrf info {info}); '
+                f'use a smaller dt'
+            )
+        cache.factor = factor
+        cache.beta_prime = beta_prime
+        cache.gamma_prime = gamma_prime
+        cache.woodbury = None
+        if cache.lowrank is not None:
+            U, Vq, Vv = cache.lowrank
+            W = Vq + gamma_prime * Vv
+            Z, _ = lapack.dpbtrs(factor, U, lower=0)
+            C = np.linalg.inv(np.eye(U.shape[1]) - W.T @ Z)
+            cache.woodbury = (np.ascontiguousarray(Z), np.ascontiguousarray(C @ W.T))
+        return True
+
+    # --- one step -------------------------------------------------------------------------
+
+    def step(self, s: _State, h: float, index: int = 0) -> _State:
+        """Advance ``s`` by ``h`` [s]; ``index`` only labels the error message.
+
+        Newton from the predictor q̈_{n+1} = q̈_n with the cached factor (module docstring,
+        "Newton"): a factor that stops contracting, or needs more than `SLOW_ITERATIONS`
+        corrections while old, is replaced by one at the current iterate (at most
+        `MAX_STEP_REFRESHES` times per step, then `NewtonError`); the iterations beyond two
+        per step accumulate, and at ``refresh_cost`` the next step starts with a refresh.
+        """
+        c = self.coefficients
+        cache = self.cache
+        counts = self._counts
+        c1 = (1.0 - c.alpha_f) / (1.0 - c.alpha_m)
+        beta_prime = (1.0 - c.alpha_m) / (h * h * c.beta * (1.0 - c.alpha_f))
+        gamma_prime = c.gamma / (h * c.beta)
+        t_new = s.t + h
+        x, q, v, a_known = _predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f, c.gamma,
+                                    c.beta)  # fmt: skip
+        fresh = cache.stale or cache.stiffness is None
+        if fresh:  # at the last converged state: the predictor may be far off in stiff
+            self._refresh(s.t, s.q, s.v)  # directions (q̈ there is ω² times small)
+        # refactorise when h changed (not for the last-bit changes of h between record
+        # instants: the factor only steers Newton, the residual decides the answer)
+        if not abs(cache.beta_prime - beta_prime) <= 1e-12 * beta_prime:
+            self._factorise(beta_prime, gamma_prime, t_new, h)
+        work = np.empty(q.size)
+        total = refreshed = 0
+        while True:
+            limit = self.max_iterations if fresh else SLOW_ITERATIONS
+            converged, k, size, residual = self._corrections(
+                t_new, q, v, x, beta_prime, gamma_prime, limit, work
+            )
+            total += k
+            counts[1] += k
+            counts[6] += k
+            self._last = (size, residual, total, refreshed)
+            if converged:
+                break
+            # not finite, not contracting or too slow: a factor at the current iterate
+            if refreshed >= MAX_STEP_REFRESHES:
+                self._fail(t_new, index, h)
+            counts[3] += 1
+            refreshed += 1
+            finite = math.isfinite(size)
+            if not finite:  # restart from the predictor
+                x, q, v, a_known = _predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f,
+                                            c.gamma, c.beta)  # fmt: skip
+            if not (finite and self._refresh_at(t_new, q, v, beta_prime, gamma_prime)):
+                # K of the last converged state (an iterate can be far off in stiff
+                # directions, where β'M + K need not be positive definite)
+                self._refresh(s.t, s.q, s.v)
+                self._factorise(beta_prime, gamma_prime, t_new, h)
+            fresh = True
+        counts[0] += 1
+        counts[2] = max(counts[2], total)
+        cache.waste += max(0, total - 2)
+        if cache.waste >= self.refresh_cost:
+            cache.stale = True
+        return _State(t_new, q, v, a_known + c1 * x, x)
+
+    def _corrections(self, t, q, v, x, beta_prime, gamma_prime, limit, work):
+        """Corrections of (q, v, x) in place with the current factor (compiled when the
+        system has a ``compiled_force`` and there is no law): (converged, k, ‖Δq‖∞, ‖r‖∞)."""
+        cache = self.cache
+        Z, CWt = cache.woodbury if cache.woodbury is not None else (_EMPTY_NM, _EMPTY_NM)
+        if self.law is None and self.compiled is not None:
+            fn, args = self.compiled
+            u = _NO_FORCE if self.held is None else self.held
+            return _corrections(fn, args, self.mass_band, cache.factor, Z, CWt, u, q, v, x,
+                                beta_prime, gamma_prime, self.newton_tol, limit, work)  # fmt: skip
+        previous = math.inf
+        size = residual = math.nan
+        for k in range(1, limit + 1):
+            Q = self.system.force(t, q, v)
+            u = self.control(t, q, v)
+            size, residual = _newton_update(
+                self.mass_band, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
+                q, v, x, beta_prime, gamma_prime, work,
+            )  # fmt: skip
+            if size <= self.newton_tol:
+                return True, k, size, residual
+            if not size < previous:
+                return False, k, size, residual
+            previous = size
+        return False, limit, size, residual
+
+    def _fail(self, t: float, index: int, h: float) -> None:
+        size, residual, total, refreshed = self._last
+        raise NewtonError(
+            f'generalized-alpha: Newton did not converge at t = {t:.6g} s (step {index}, '
+            f'dt = {h:.3g} s): correction {size:.3g} > newton_tol {self.newton_tol:.3g} '
+            f'after {total} iterations and {refreshed} Jacobian refreshes in the step '
+            f'(residual {residual:.3g}); use a smaller dt'
+        )
