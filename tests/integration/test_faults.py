@@ -66,7 +66,10 @@ def test_controller_killed_mid_run(tmp_path):
     assert elapsed < WATCHDOG + 15.0
     verdict = [line for line in text.splitlines() if line.startswith('ucm run: FAILED')]
     assert verdict, text[-2000:]
-    assert "participant 'energy'" in verdict[0]
+    # the dead node is named first by the launcher; the clock's verdict follows it
+    assert 'controller (ucm_controllers.energy) was killed' in verdict[0] or (
+        "participant 'energy'" in verdict[0]
+    )
     assert 'at sim time t = ' in verdict[0]
     assert not any(alive(pid) for pid in others)
     rec = _check_prefix_of_run(out)
