@@ -220,12 +220,7 @@ def simulate_energy_control_dop853(
     if not (math.isfinite(record_period) and record_period > 0):
         raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
     n = lattice.n
-    q0 = np.asarray(q0, dtype=float).ravel()
-    v0 = np.asarray(v0, dtype=float).ravel()
-    if q0.shape != (n,) or v0.shape != (n,):
-        raise ValueError(f'`q0` and `v0` must have {n} values; got {q0.size} and {v0.size}')
-    if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
-        raise ValueError('`q0` and `v0` must be finite')
+    q0, v0 = _initial_state(n, q0, v0)
     times, out, nfev = compiled_dop853.integrate(
         _KERNELS,
         params,
@@ -238,6 +233,17 @@ def simulate_energy_control_dop853(
         chunk,
     )
     return times, out[:, :n].copy(), out[:, n:].copy(), nfev
+
+
+def _initial_state(n: int, q0, v0) -> tuple[np.ndarray, np.ndarray]:
+    """``q0``, ``v0`` as float vectors of the lattice's size, finite (one-line ValueError)."""
+    q0 = np.asarray(q0, dtype=float).ravel()
+    v0 = np.asarray(v0, dtype=float).ravel()
+    if q0.shape != (n,) or v0.shape != (n,):
+        raise ValueError(f'`q0` and `v0` must have {n} values; got {q0.size} and {v0.size}')
+    if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
+        raise ValueError('`q0` and `v0` must be finite')
+    return q0, v0
 
 
 @dataclass(frozen=True)
@@ -269,12 +275,7 @@ def iter_energy_control_dop853(
     control back every few tenths of a second even in a stiff run; the same steps)."""
     params = kernel_params(lattice, law)
     n = lattice.n
-    q0 = np.asarray(q0, dtype=float).ravel()
-    v0 = np.asarray(v0, dtype=float).ravel()
-    if q0.shape != (n,) or v0.shape != (n,):
-        raise ValueError(f'`q0` and `v0` must have {n} values; got {q0.size} and {v0.size}')
-    if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
-        raise ValueError('`q0` and `v0` must be finite')
+    q0, v0 = _initial_state(n, q0, v0)
     if not (math.isfinite(record_period) and record_period > 0):
         raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
     for piece in compiled_dop853.iterate(
