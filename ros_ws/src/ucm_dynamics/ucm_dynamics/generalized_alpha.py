@@ -89,7 +89,11 @@ _EMPTY_NM = np.zeros((0, 0))
 class ImplicitSystem(Protocol):
     """What the implicit integrator needs from a model M q̈ = Q(t, q, v) + u.
 
-    M must be constant, symmetric positive definite and share the band of K.
+    M must be constant, symmetric positive definite and share the band of K. Optional
+    attributes: ``refresh_cost`` (cost of a tangent refresh in Newton corrections, default
+    `WASTE_BUDGET`) and ``compiled_force`` (``(fn, args)`` with a numba function
+    ``fn(q, *args)`` = Q(t, q, v) for a time- and velocity-independent Q, or None), used
+    by the compiled correction loop of a held force. `SplitTangentSystem` adds a split K.
     """
 
     @property
@@ -418,7 +422,7 @@ class GeneralizedAlpha:
         refreshed, for laws that compensate the plant's forces, see `band_times`);
         default: the law's Jacobian is ignored there.
     cache : NewtonCache, optional
-        Factor and counters to reuse (and update); default a new one.
+        Factorisation to reuse (and update) across calls; default a new one.
     max_iterations : int
         Newton corrections allowed per factor (a fresh one) within a step.
     compiled : bool
