@@ -154,7 +154,8 @@ def run_embedded(
     -------
     Path
         `out`, if the run recorded at least one state (an existing `out` is replaced only
-        then). The recording goes to ``<stem>.<run id>.mcap`` first (`recording_path`).
+        then: the recording goes to ``<stem>.<run id>.mcap`` first, `recording_path`; a new
+        `out` streams into ``out.part``).
 
     Raises
     ------
@@ -167,7 +168,9 @@ def run_embedded(
     check_embedded(scenario, duration, control_period)
     run_id = run_id or new_run_id()
     out = Path(out)
-    written = recording_path(out, run_id)
+    # A new file streams into out.part (RunWriter) and is renamed at the end; an existing
+    # one is replaced only at the end, by a recording made next to it.
+    written = recording_path(out, run_id) if out.exists() else out
     meta = run_metadata(scenario, 'embedded', control_period, command, run_id)
     state_topic = topics.state_topic(scenario.plant)
     writer = RunWriter(written, meta)
@@ -190,8 +193,8 @@ def run_embedded(
             simulate_scenario(scenario, duration, control_period, record, progress, on_step)
     finally:
         if written.exists():
-            if writer.counts.get(state_topic, 0) > 0:
-                os.replace(written, out)
-            else:
+            if writer.counts.get(state_topic, 0) == 0:
                 written.unlink()
+            elif written != out:
+                os.replace(written, out)
     return out
