@@ -77,6 +77,7 @@ def test_embedded_recording_equals_the_simulation_in_two_readers(tmp_path):
     assert topics == {
         '/clock',
         '/lattice/state',
+        '/lattice/markers',
         '/lattice/control',
         '/lattice/wrench',
         '/lattice/energy',
@@ -272,3 +273,66 @@ def test_beam_lockstep_run_is_its_own_plant_node_and_equals_embedded(tmp_path):
     channels = read_channels(ros_out)
     assert {'/beam/state', '/beam/energy', '/beam/markers', '/clock'} == set(channels)
     assert channels['/beam/markers'].type_name == 'visualization_msgs/msg/MarkerArray'
+
+
+def test_analyze_animates_and_draws_the_beam_shapes(tmp_path):
+    out = tmp_path / 'beam.mcap'
+    ucm('run', 'beam_5_locking', '--mode', 'embedded', '--duration', '0.05', '--out', str(out))
+    gif, plots = tmp_path / 'beam.gif', tmp_path / 'plots'
+    ucm('analyze', str(out), '--plots', str(plots), '--animate', str(gif))
+    from PIL import Image
+
+    with Image.open(gif) as image:
+        assert image.n_frames >= 20 and image.size[0] > 300
+    assert {p.name for p in plots.iterdir()} >= {'energy.png', 'tip.png', 'shapes.png'}
+    bad = ucm('analyze', str(out), '--animate', str(tmp_path / 'x.png'), check=False)
+    assert bad.returncode == 2 and bad.stderr.count('\n') == 1 and '.gif' in bad.stderr
+
+
+def test_gyro_lockstep_equals_embedded_sampled_and_synchronises(tmp_path):
+    """Gyros over ROS: plant `gyros`, controller `sync`; lockstep == embedded
+    --control-period P bit for bit, /sync/constraint_error recorded, errors decaying."""
+    ros_out, emb_out = tmp_path / 'ros.mcap', tmp_path / 'emb.mcap'
+    common = ['--duration', '3', '--control-period', '0.01', '--set', 'run.record_period=0.05']
+    ucm('run', 'gyro_ex1_sine_chain', '--mode', 'lockstep', '--out', str(ros_out), *common)
+    ucm('run', 'gyro_ex1_sine_chain', '--mode', 'embedded', '--out', str(emb_out), *common)
+    from ucm_bringup import analysis
+    from ucm_bringup.mcap_io import read_channels
+
+    ros, emb = analysis.load_recording(ros_out), analysis.load_recording(emb_out)
+    assert ros.names == ['master', 'slave1', 'slave2', 'slave3', 'slave4']
+    assert ros.t.size == 61 and np.array_equal(ros.t, emb.t)
+    assert np.array_equal(ros.q, emb.q) and np.array_equal(ros.v, emb.v)
+    assert np.array_equal(ros.effort, emb.effort) and np.array_equal(ros.control, emb.control)
+    error = ros.diagnostics['constraint_error']
+    assert error.names == ['slave1', 'slave2', 'slave3', 'slave4']
+    assert np.array_equal(error.position, ros.q[:, :1] - ros.q[:, 1:])
+    # sample-and-hold at 0.01 s keeps e'' + e' + 2e = 0 to first order: decaying as e^(-t/2)
+    assert np.max(np.abs(error.position[-1])) < 0.5 * np.max(np.abs(error.position[0]))
+    channels = read_channels(ros_out)
+    assert channels['/gyros/wrench'].count == 4 * 61
+    assert {'/gyros/state', '/gyros/control', '/sync/constraint_error'} <= set(channels)
+
+
+def test_beam_tracking_lockstep_equals_embedded_sampled(tmp_path):
+    """Beam control over ROS: controller `beam_tracking`, lockstep == embedded
+    --control-period P bit for bit; the errors of the stabilised circle (Ex. 3) shrink."""
+    ros_out, emb_out = tmp_path / 'ros.mcap', tmp_path / 'emb.mcap'
+    common = ['--duration', '0.002', '--control-period', '1e-5', '--set',
+              'run.record_period=1e-4']  # fmt: skip
+    name = 'beam_ctrl_ex3_circle_stabilised'
+    ucm('run', name, '--mode', 'lockstep', '--out', str(ros_out), *common)
+    ucm('run', name, '--mode', 'embedded', '--out', str(emb_out), *common)
+    from ucm_bringup import analysis
+    from ucm_bringup.mcap_io import read_channels
+
+    ros, emb = analysis.load_recording(ros_out), analysis.load_recording(emb_out)
+    assert ros.t.size == 21 and np.array_equal(ros.q, emb.q) and np.array_equal(ros.v, emb.v)
+    assert np.array_equal(ros.control, emb.control)
+    error = ros.diagnostics['constraint_error']
+    assert error.names == ['node31.r.x', 'node31.r.y', 'node31.r.z']
+    assert np.array_equal(error.position, emb.diagnostics['constraint_error'].position)
+    # phi_z(0) = -R: the stabilisation (s + 80)^2 pulls it in (first-order hold adds lag)
+    assert error.position[0, 2] == pytest.approx(-0.05)
+    assert abs(error.position[-1, 2]) < 0.05
+    assert read_channels(ros_out)['/beam/wrench'].count == 21  # node31 every kept tick

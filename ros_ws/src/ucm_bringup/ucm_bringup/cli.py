@@ -7,8 +7,9 @@ Subcommands::
     ucm run SCENARIO [--mode embedded|lockstep|realtime] [--duration T] [--out RUN.mcap]
                      [--force] [--control-period P] [--timeout S] [--single-process]
                      [--real-time-factor R] [--set k=v ...]
-    ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE]
+    ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE] [--animate FILE.gif]
     ucm recover RUN.mcap.part [--out FILE] [--force]
+    ucm lyapunov SCENARIO [--duration T] [--json]
     ucm replay RUN.mcap [--rate R]
 
 Bad input ends with one line ``ucm: error: ...`` and exit code 2, before anything starts or
@@ -388,6 +389,8 @@ def _cmd_analyze(args) -> int:
     if args.csv:
         for path in analysis.write_csv(rec, args.csv):
             print(f'[ucm] wrote {path}', file=sys.stderr)
+    if args.animate:
+        print(f'[ucm] wrote {analysis.animate(rec, args.animate)}', file=sys.stderr)
     return 0
 
 
@@ -401,6 +404,15 @@ def _cmd_recover(args) -> int:
     _check_out(out, args.force)
     report = recover.salvage(src, out)
     print(f'ucm recover: {report.describe()}; wrote {out}')
+    return 0
+
+
+def _cmd_lyapunov(args) -> int:
+    from ucm_bringup import spectra
+    from ucm_dynamics import scenarios
+
+    sc = scenarios.load(args.scenario, args.set)
+    print(spectra.format_spectra(sc.name, spectra.spectra(sc, args.duration), args.json))
     return 0
 
 
@@ -449,6 +461,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="export the states as CSV; energy, control, diagnostics and the plant's own "
         'histories go next to it (FILE_energy.csv, ...)',
     )
+    analyze.add_argument(
+        '--animate', metavar='FILE.gif', help='a GIF of the plant over time (a few seconds)'
+    )
     analyze.set_defaults(func=_cmd_analyze)
     recover = sub.add_parser(
         'recover', help='salvage what an unfinalised (crashed) recording holds'
@@ -457,6 +472,12 @@ def build_parser() -> argparse.ArgumentParser:
     recover.add_argument('--out', help='finalised copy (default: RUN without .part)')
     recover.add_argument('--force', action='store_true', help='replace an existing --out')
     recover.set_defaults(func=_cmd_recover)
+    lyap = sub.add_parser('lyapunov', help='Lyapunov spectra of a scenario (Benettin, QR)')
+    lyap.add_argument('scenario', help='built-in name or YAML file')
+    lyap.add_argument('--duration', type=float, default=1000.0, help='T [s] (thesis: 1000)')
+    lyap.add_argument('--json', action='store_true', help='print the spectra as JSON')
+    lyap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    lyap.set_defaults(func=_cmd_lyapunov)
     replay = sub.add_parser('replay', help='republish a recording with /clock')
     replay.add_argument('run', help='RUN.mcap')
     replay.add_argument('--rate', type=float, help='sim seconds per wall second (0: max)')

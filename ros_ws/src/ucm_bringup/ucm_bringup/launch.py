@@ -32,6 +32,7 @@ import contextlib
 import copy
 from dataclasses import dataclass, field, replace
 import fcntl
+from importlib import resources
 import os
 from pathlib import Path
 import shlex
@@ -52,6 +53,9 @@ EXIT_NODE_FAILED = 1
 EXIT_WATCHDOG = 3
 EXIT_INTERRUPTED = 130
 MODES = ('lockstep', 'realtime')
+
+#: the Fast DDS discovery profile of every node (ucm_nodes/dds_profile.xml says why)
+DDS_PROFILE = str(resources.files('ucm_nodes') / 'dds_profile.xml')
 
 # Time allowed for the graph to become ready (processes start, import, discover) [s].
 STARTUP_TIMEOUT = 60.0
@@ -298,8 +302,11 @@ def graph_parameters(
             state = topics.state_topic(scenario.plant)
             own.update(output=str(out), topics=[topics.CLOCK, *node.subscribes], clock_from=state)
             if config.record_period is not None:
+                # markers come at their own visual rate and carry no top-level stamp
                 own['record_periods'] = [
-                    f'{t}:{config.record_period!r}' for t in node.subscribes if t != topics.CLOCK
+                    f'{t}:{config.record_period!r}'
+                    for t in node.subscribes
+                    if topics.type_for_topic(t) != topics.MARKERS_TYPE
                 ]
         else:
             own['wait_matched'] = [f'{t}={wait[t]}' for t in node.publishes if wait[t] > 0]
@@ -358,6 +365,7 @@ def write_params_file(params: dict[str, dict], path: Path) -> Path:
 def _node_env(env: dict[str, str] | None) -> dict[str, str]:
     out = dict(os.environ if env is None else env)
     out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    out.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', DDS_PROFILE)
     out.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     out['PYTHONUNBUFFERED'] = '1'
     return out

@@ -29,6 +29,7 @@ from ucm_dynamics.scenarios.schema import Field
 #: plant name -> module whose ``SPEC`` is the plant's `PlantSpec` (one line per plant)
 _ENTRIES: dict[str, str] = {
     'lattice': 'ucm_dynamics.lattice.plant',
+    'gyros': 'ucm_dynamics.gyro.plant',
     'beam': 'ucm_dynamics.beam.plant',
 }
 
@@ -66,6 +67,11 @@ def no_diagnostics(scenario, t: float, q: np.ndarray, v: np.ndarray) -> Diagnost
     return {}
 
 
+def applied_force(scenario, u: np.ndarray) -> np.ndarray:
+    """The state's effort when it is the generalised force itself."""
+    return u
+
+
 @dataclass(frozen=True)
 class PlantSpec:
     """Everything the generic layers need of one plant.
@@ -86,6 +92,9 @@ class PlantSpec:
         ``control.law`` value -> `ControllerSpec` (a law not listed runs without one).
     energies : callable
         ``energies(scenario, t, q, v) -> {label: J}`` for ``/<plant>/energy``.
+    state_effort : callable
+        ``state_effort(scenario, u) -> effort``: what the state message's effort holds for
+        the applied generalised force ``u`` (default ``u``; e.g. torques I_i u_i).
     wrenches : callable
         ``wrenches(scenario, u) -> (frames, forces, torques)`` for ``/<plant>/wrench``.
     diagnostics : callable
@@ -108,6 +117,17 @@ class PlantSpec:
         ``plots(recording, directory) -> [Path]``: the plant's own PNG plots.
     exports : callable, optional
         ``exports(recording, stem) -> [Path]``: extra CSV files next to ``--csv``.
+    outline : callable, optional
+        ``outline(recording) -> (x label, y label, X (k, m), Y (k, m))``: the curve per
+        sample that ``ucm analyze --animate`` draws (a displacement profile, a shape).
+    monitor : callable, optional
+        ``monitor(scenario) -> check``: a fresh ``check(t, q, v)`` per run, called at every
+        recorded sample (embedded) and every tick (plant node); it raises a one-line error
+        when the run has gone bad (unstable, non-finite) instead of recording nonsense.
+    lyapunov_systems : callable, optional
+        ``lyapunov_systems(scenario) -> [(label, model, q0, v0)]``: the (sub)systems whose
+        Lyapunov spectra ``ucm lyapunov`` computes; each model has ``accel`` and
+        ``jacobian`` (`ucm_dynamics.lyapunov.spectrum`).
     markers : callable, optional
         ``markers(scenario, t, q, v, u) -> [ucm_dynamics.scene.Shape]``: the plant's 3-D
         picture for ``/<plant>/markers`` (``u``: the force applied over the interval
@@ -120,6 +140,7 @@ class PlantSpec:
     node_module: str
     energies: Callable[..., dict[str, float]]
     controllers: Mapping[str, ControllerSpec] = field(default_factory=dict)
+    state_effort: Callable[..., np.ndarray] = applied_force
     wrenches: Callable[..., Wrenches] = no_wrenches
     diagnostics: Callable[..., Diagnostics] = no_diagnostics
     explicit: Callable[[Any], dict] | None = None
@@ -128,6 +149,9 @@ class PlantSpec:
     summary_labels: tuple[tuple[str, str], ...] = ()
     plots: Callable[[Any, Path], list[Path]] | None = None
     exports: Callable[[Any, Path], list[Path]] | None = None
+    outline: Callable[[Any], tuple] | None = None
+    monitor: Callable[[Any], Callable] | None = None
+    lyapunov_systems: Callable[[Any], list] | None = None
     markers: Callable[..., list] | None = None
 
     def controller_for(self, data: Mapping) -> ControllerSpec | None:

@@ -103,7 +103,11 @@ def simulate_continuous(
             nfev = seg.nfev
         return RunStats(nfev, 0)
 
+    closed_loop = getattr(law, 'closed_loop_accel', None)  # a law may fuse model and force
+
     def accel(t, q, v):
+        if closed_loop is not None:
+            return closed_loop(t, q, v)
         return model.accel(t, q, v, law(t, q, v))
 
     def observe(t, q, v):
@@ -178,9 +182,19 @@ def simulate_scenario(
     on_step: Callable[[float, float], None] | None = None,
 ) -> RunStats:
     """Run a `Scenario` in-process: continuous (its plant's fast simulator if it has one)
-    or, with a control period [s], sample-and-hold. Defaults come from the scenario.
-    ``on_step(t, h)``: the integrator's progress and step size (continuous runs)."""
+    or, with a control period [s], sample-and-hold. Defaults come from the scenario. The
+    plant's ``monitor`` (if any) checks every recorded sample first. ``on_step(t, h)``: the
+    integrator's progress and step size (continuous runs)."""
     duration = scenario.duration if duration is None else duration
+    monitor = scenario.spec.monitor
+    if monitor is not None:
+        check, record = monitor(scenario), recorder
+
+        def recorder(t, q, v, u):
+            check(t, q, v)
+            if record is not None:
+                record(t, q, v, u)
+
     if control_period is None:
         control_period = scenario.control_period
     args = (scenario.model, scenario.law, scenario.q0, scenario.v0, duration)

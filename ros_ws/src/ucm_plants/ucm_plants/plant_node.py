@@ -262,8 +262,9 @@ class PlantNode(Node):
         t = self.t_ns
         # State first: it releases the controller (the critical path of a lockstep tick);
         # the energy goes out while the controller works.
+        effort = self.scenario.spec.state_effort(self.scenario, self.applied)
         self.state_pub.publish(
-            codecs.state_msg(self.names, self.q, self.v, self.applied, t, self.run_id)
+            codecs.state_msg(self.names, self.q, self.v, effort, t, self.run_id)
         )
         energies = self.scenario.spec.energies(self.scenario, t * 1e-9, self.q, self.v)
         self.energy_pub.publish(codecs.energy_msg(t, energies, self.run_id))
