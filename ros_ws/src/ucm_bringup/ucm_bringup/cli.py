@@ -63,14 +63,16 @@ class _Progress:
         self.step_size: float | None = None
         self.warned = False
         self.open_line = False
+        self.note = ''
 
     def __call__(self, t: float) -> None:
         self.t = t
         self.t_now = max(self.t_now, t)
         self._show(final=t >= self.total)
 
-    def step(self, t_now: float, h: float) -> None:
+    def step(self, t_now: float, h: float, note: str = '') -> None:
         self.t_now, self.step_size = t_now, h
+        self.note = note or self.note  # the integrator's work so far (implicit methods)
         if not self.warned and 0 < h < STEP_COLLAPSE * self.record_period:
             self.warned = True
             self._newline()
@@ -332,6 +334,13 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
     before = _identity(out)
     try:
         run_embedded(sc, out, command=command, progress=progress, on_step=progress.step)
+    except RuntimeError as exc:  # the plant's monitor or the integrator stopped the run
+        progress._newline()
+        print(f'ucm: run failed: {exc}', file=sys.stderr)
+        if _identity(out) not in (None, before):
+            print(f'[ucm] partial recording kept: {out} (t = 0 .. {progress.t:.6g} s)',
+                  file=sys.stderr)  # fmt: skip
+        return EXIT_RUN_FAILED
     except RunInterrupted as exc:
         progress._newline()
         name = signal.Signals(exc.signum).name
@@ -344,6 +353,8 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
         print(f'ucm: interrupted ({name}) at sim time t = {progress.t_now:.6g} s; {where}',
               file=sys.stderr)  # fmt: skip
         return EXIT_INTERRUPTED
+    if progress.note:
+        print(f'[ucm] {progress.note}', file=sys.stderr)
     return _print_summary(out, sc)
 
 

@@ -53,8 +53,8 @@ Control. The law's own Jacobian is ignored in S unless the caller supplies a low
 linearisation ∂u/∂q ≈ U V_qᵀ, ∂u/∂v ≈ U V_vᵀ (U, V of a few columns, e.g. u = Aᵀλ of a
 constraint-based control), which enters through the Woodbury identity with the same banded
 factor. Either way the converged residual contains the law at the new state: the Jacobian
-only decides how fast Newton converges, never the answer. A held force (or none) runs the
-corrections in one compiled loop when the system offers a ``compiled_force``.
+only decides how fast Newton converges, never the answer. A system's ``compiled_force`` is
+called directly in the corrections (one compiled call per residual).
 """
 
 from __future__ import annotations
@@ -82,6 +82,10 @@ SLOW_ITERATIONS = 6
 WASTE_BUDGET = 20
 SOFT_REFRESH_EVERY = 10
 MAX_STEP_REFRESHES = 3
+#: corrections a fresh factor needs (about: it converges quadratically from a close iterate)
+FRESH_ITERATIONS = 2
+#: outcomes of a run of corrections with one factor
+FAILED, CONVERGED, SLOW = 0, 1, 2
 _NO_FORCE = np.zeros(0)
 _EMPTY_NM = np.zeros((0, 0))
 
@@ -92,8 +96,8 @@ class ImplicitSystem(Protocol):
     M must be constant, symmetric positive definite and share the band of K. Optional
     attributes: ``refresh_cost`` (cost of a tangent refresh in Newton corrections, default
     `WASTE_BUDGET`) and ``compiled_force`` (``(fn, args)`` with a numba function
-    ``fn(q, *args)`` = Q(t, q, v) for a time- and velocity-independent Q, or None), used
-    by the compiled correction loop of a held force. `SplitTangentSystem` adds a split K.
+    ``fn(q, *args)`` = Q(t, q, v) for a time- and velocity-independent Q, or None), called
+    in place of ``force`` in the corrections. `SplitTangentSystem` adds a split K.
     """
 
     @property
@@ -226,25 +230,13 @@ def _newton_update(mass_band, factor, Z, CWt, Q, u, q, v, x, beta_prime, gamma_p
 
 
 @numba.njit(**_JIT)
-def _corrections(force, args, mass_band, factor, Z, CWt, u, q, v, x, beta_prime, gamma_prime,
-                 tol, limit, work):  # fmt: skip
-    """Newton corrections with one factor, Q = force(q, *args): (converged, k, ‖Δq‖, ‖r‖).
-
-    Stops when ‖Δq‖∞ <= tol (converged), when a correction does not shrink, or after
-    ``limit`` corrections; the same arithmetic as the Python loop of `GeneralizedAlpha`.
-    """
-    previous = np.inf
-    size = residual = np.nan
-    for k in range(1, limit + 1):
-        Q = force(q, *args)
-        size, residual = _newton_update(mass_band, factor, Z, CWt, Q, u, q, v, x, beta_prime,
-                                        gamma_prime, work)  # fmt: skip
-        if size <= tol:
-            return True, k, size, residual
-        if not size < previous:
-            return False, k, size, residual
-        previous = size
-    return False, limit, size, residual
+def _too_slow(size, previous, tol, budget):
+    """True when the contraction ρ = size/previous of the last two corrections predicts more
+    than ``budget`` further corrections to reach ``tol``: log(tol/size)/log(ρ) > budget."""
+    ratio = size / previous
+    if not (0.0 < ratio < 1.0) or budget == np.inf:
+        return False
+    return math.log(tol / size) / math.log(ratio) > budget
 
 
 @numba.njit(**_JIT)
@@ -320,6 +312,13 @@ def validate_newton_tol(newton_tol: float) -> None:
         raise ValueError(f'`newton_tol` must be positive (units of q); got {newton_tol}')
 
 
+def validate_max_iterations(max_iterations: int) -> None:
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, int | np.integer):
+        raise ValueError(f'`max_iterations` must be an integer >= 1; got {max_iterations!r}')
+    if max_iterations < 1:
+        raise ValueError(f'`max_iterations` must be an integer >= 1; got {max_iterations}')
+
+
 @dataclass(frozen=True)
 class NewtonStats:
     """Work of an implicit integration.
@@ -357,6 +356,14 @@ class NewtonStats:
     @property
     def mean_iterations(self) -> float:
         return self.iterations / self.steps if self.steps else 0.0
+
+    def summary(self) -> str:
+        """One line: steps, corrections per step (mean, max), refreshes."""
+        return (
+            f'generalized-alpha: {self.steps} steps, {self.mean_iterations:.2f} Newton '
+            f'corrections/step (max {self.max_iterations}), {self.refreshes} tangent '
+            f'refreshes ({self.forced_refreshes} within a step)'
+        )
 
     def __add__(self, other: NewtonStats) -> NewtonStats:
         return NewtonStats(
@@ -415,7 +422,9 @@ class GeneralizedAlpha:
     u : ndarray, optional
         Held generalised force (sample-and-hold), added to Q.
     law : callable ``law(t, q, v) -> u``, optional
-        Control law evaluated at the new state in every residual (continuous control).
+        Control law evaluated at the new state in every residual (continuous control). A
+        law with a method ``from_force(t, q, v, Q)`` (the same u given Q(t, q, v), e.g. a
+        UK law that compensates the plant's force) is called that way, saving a force.
     law_linearisation : callable, optional
         ``(t, q, v, K) -> (U, Vq, Vv)`` low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the
         iteration matrix (only with ``law``; ``K`` is the plant's tangent band just
@@ -426,8 +435,8 @@ class GeneralizedAlpha:
     max_iterations : int
         Newton corrections allowed per factor (a fresh one) within a step.
     compiled : bool
-        Run the corrections of a held force (or none) in one compiled loop when the system
-        has a ``compiled_force`` (default); ``False`` uses the Python loop (same bits).
+        Evaluate Q with the system's ``compiled_force`` when it has one (default);
+        ``False`` calls ``system.force`` (the same bits for the beam).
     """
 
     def __init__(
@@ -449,17 +458,14 @@ class GeneralizedAlpha:
             raise ValueError('give either a held force `u` or a `law`, not both')
         if law_linearisation is not None and law is None:
             raise ValueError('`law_linearisation` needs a `law`')
-        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int):
-            raise ValueError(f'`max_iterations` must be an integer >= 1; got {max_iterations!r}')
-        if max_iterations < 1:
-            raise ValueError(f'`max_iterations` must be an integer >= 1; got {max_iterations}')
+        validate_max_iterations(max_iterations)
         self.system = system
         self.newton_tol = float(newton_tol)
         self.held = None if u is None else np.asarray(u, dtype=float)
         self.law = law
         self.law_linearisation = law_linearisation
         self.cache = NewtonCache() if cache is None else cache
-        self.max_iterations = max_iterations
+        self.max_iterations = int(max_iterations)
         self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
         self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
         self.compiled = getattr(system, 'compiled_force', None) if compiled else None
@@ -475,8 +481,14 @@ class GeneralizedAlpha:
 
     # --- forces -----------------------------------------------------------------------
 
-    def control(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+    def control(
+        self, t: float, q: np.ndarray, v: np.ndarray, Q: np.ndarray | None = None
+    ) -> np.ndarray | None:
+        """u at (t, q, v); ``Q`` = Q(t, q, v) if known, for a law with ``from_force``."""
         if self.law is not None:
+            from_force = getattr(self.law, 'from_force', None)
+            if Q is not None and from_force is not None:
+                return np.asarray(from_force(t, q, v, Q), dtype=float)
             return np.asarray(self.law(t, q, v), dtype=float)
         return self.held
 
@@ -484,7 +496,7 @@ class GeneralizedAlpha:
         """q̈ = M⁻¹ (Q + u) (the consistent start a_0 = q̈_0)."""
         self._counts[6] += 1
         rhs = self.system.force(t, q, v)
-        u = self.control(t, q, v)
+        u = self.control(t, q, v, rhs)
         if u is not None:
             rhs = rhs + u
         return self.system.mass_solve(rhs)
@@ -592,16 +604,21 @@ class GeneralizedAlpha:
             self._factorise(beta_prime, gamma_prime, t_new, h)
         work = np.empty(q.size)
         total = refreshed = 0
+        at_iterate = False  # the factor is one of an iterate of this step
         while True:
             limit = self.max_iterations if fresh else SLOW_ITERATIONS
-            converged, k, size, residual = self._corrections(
-                t_new, q, v, x, beta_prime, gamma_prime, limit, work
+            # a factor of an earlier state (old, or fresh at the last converged state: a
+            # fast motion turns the stiff directions within the step) that contracts too
+            # slowly is replaced by one at the iterate as soon as that shows
+            budget = math.inf if at_iterate else self.refresh_cost + FRESH_ITERATIONS
+            status, k, size, residual = self._corrections(
+                t_new, q, v, x, beta_prime, gamma_prime, limit, budget, work
             )
             total += k
             counts[1] += k
             counts[6] += k
             self._last = (size, residual, total, refreshed)
-            if converged:
+            if status == CONVERGED:
                 break
             # not finite, not contracting or too slow: a factor at the current iterate
             if refreshed >= MAX_STEP_REFRESHES:
@@ -612,7 +629,8 @@ class GeneralizedAlpha:
             if not finite:  # restart from the predictor
                 x, q, v, a_known = _predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f,
                                             c.gamma, c.beta)  # fmt: skip
-            if not (finite and self._refresh_at(t_new, q, v, beta_prime, gamma_prime)):
+            at_iterate = finite and self._refresh_at(t_new, q, v, beta_prime, gamma_prime)
+            if not at_iterate:
                 # K of the last converged state (an iterate can be far off in stiff
                 # directions, where β'M + K need not be positive definite)
                 self._refresh(s.t, s.q, s.v)
@@ -625,37 +643,46 @@ class GeneralizedAlpha:
             cache.stale = True
         return _State(t_new, q, v, a_known + c1 * x, x)
 
-    def _corrections(self, t, q, v, x, beta_prime, gamma_prime, limit, work):
-        """Corrections of (q, v, x) in place with the current factor (compiled when the
-        system has a ``compiled_force`` and there is no law): (converged, k, ‖Δq‖∞, ‖r‖∞)."""
+    def _corrections(self, t, q, v, x, beta_prime, gamma_prime, limit, budget, work):
+        """Newton corrections of (q, v, x) in place with the current factor: (status, k,
+        ‖Δq‖∞, ‖r‖∞). Status `CONVERGED` when ‖Δq‖∞ <= newton_tol; `FAILED` when a
+        correction does not shrink or after ``limit`` corrections; `SLOW` when the observed
+        contraction predicts more than ``budget`` further corrections (`_too_slow`).
+
+        Q comes from the system's ``compiled_force`` when it has one (a direct call: a
+        compiled loop taking the force as a first-class function would be compiled anew in
+        every process, 9-17 s, as numba cannot cache it), else from ``system.force``.
+        """
         cache = self.cache
         Z, CWt = cache.woodbury if cache.woodbury is not None else (_EMPTY_NM, _EMPTY_NM)
-        if self.law is None and self.compiled is not None:
+        if self.compiled is not None:
             fn, args = self.compiled
-            u = _NO_FORCE if self.held is None else self.held
-            return _corrections(fn, args, self.mass_band, cache.factor, Z, CWt, u, q, v, x,
-                                beta_prime, gamma_prime, self.newton_tol, limit, work)  # fmt: skip
         previous = math.inf
         size = residual = math.nan
         for k in range(1, limit + 1):
-            Q = self.system.force(t, q, v)
-            u = self.control(t, q, v)
+            Q = fn(q, *args) if self.compiled is not None else self.system.force(t, q, v)
+            u = self.control(t, q, v, Q)
             size, residual = _newton_update(
                 self.mass_band, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
                 q, v, x, beta_prime, gamma_prime, work,
             )  # fmt: skip
             if size <= self.newton_tol:
-                return True, k, size, residual
+                return CONVERGED, k, size, residual
             if not size < previous:
-                return False, k, size, residual
+                return FAILED, k, size, residual
+            if _too_slow(size, previous, self.newton_tol, budget):
+                return SLOW, k, size, residual
             previous = size
-        return False, limit, size, residual
+        return FAILED, limit, size, residual
 
     def _fail(self, t: float, index: int, h: float) -> None:
         size, residual, total, refreshed = self._last
+        advice = ''
+        if self.max_iterations < MAX_ITERATIONS:
+            advice = f' or more than max_iterations = {self.max_iterations}'
         raise NewtonError(
             f'generalized-alpha: Newton did not converge at t = {t:.6g} s (step {index}, '
             f'dt = {h:.3g} s): correction {size:.3g} > newton_tol {self.newton_tol:.3g} '
             f'after {total} iterations and {refreshed} Jacobian refreshes in the step '
-            f'(residual {residual:.3g}); use a smaller dt'
+            f'(residual {residual:.3g}); use a smaller dt{advice}'
         )

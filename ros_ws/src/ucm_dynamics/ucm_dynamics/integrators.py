@@ -49,8 +49,9 @@ def _scipy_solver(method: str):
 class IntegratorConfig:
     """How to integrate: method name, fixed step ``dt`` [s] or tolerances.
 
-    ``rho_inf`` (spectral radius at infinite frequency, in [0, 1]) and ``newton_tol``
-    (accepted size of the last Newton correction, units of q) are used by
+    ``rho_inf`` (spectral radius at infinite frequency, in [0, 1]), ``newton_tol``
+    (accepted size of the last Newton correction, units of q) and ``max_iterations``
+    (Newton corrections per fresh factor within a step) are used by
     ``'generalized_alpha'`` only.
     """
 
@@ -60,6 +61,7 @@ class IntegratorConfig:
     atol: float = 1e-13
     rho_inf: float = galpha.DEFAULT_RHO_INF
     newton_tol: float = galpha.DEFAULT_NEWTON_TOL
+    max_iterations: int = galpha.MAX_ITERATIONS
 
     def __post_init__(self) -> None:
         validate_method(
@@ -69,6 +71,7 @@ class IntegratorConfig:
             self.atol,
             rho_inf=self.rho_inf,
             newton_tol=self.newton_tol,
+            max_iterations=self.max_iterations,
         )
 
 
@@ -103,6 +106,7 @@ def validate_method(
     *,
     rho_inf: float = galpha.DEFAULT_RHO_INF,
     newton_tol: float = galpha.DEFAULT_NEWTON_TOL,
+    max_iterations: int = galpha.MAX_ITERATIONS,
 ) -> None:
     """Raise ValueError naming the argument when the integrator settings are unusable."""
     if method not in METHODS:
@@ -110,6 +114,7 @@ def validate_method(
     if method in IMPLICIT_METHODS:
         galpha.validate_rho_inf(rho_inf)
         galpha.validate_newton_tol(newton_tol)
+        galpha.validate_max_iterations(max_iterations)
     if method in FIXED_STEP_METHODS or method in IMPLICIT_METHODS:
         if dt is None or not (math.isfinite(dt) and dt > 0):
             raise ValueError(f'`dt` must be a positive step [s] for method {method!r}; got {dt}')
@@ -383,6 +388,124 @@ class ImplicitTrajectory(Trajectory):
     newton: galpha.NewtonStats = field(default_factory=galpha.NewtonStats)
 
 
+def implicit_system(model) -> galpha.ImplicitSystem:
+    """The `ImplicitSystem` of ``model``: a registered adapter (`register_implicit_system`)
+    or the model itself when it is one; ValueError naming ``integrator.method`` otherwise."""
+    for kind in type(model).__mro__:
+        factory = _IMPLICIT_SYSTEMS.get(kind)
+        if factory is not None:
+            return factory(model)
+    if all(hasattr(model, name) for name in ('mass_banded', 'force', 'tangent_banded')):
+        return model
+    raise ValueError(
+        f"`integrator.method` 'generalized_alpha' needs a model with a banded mass and "
+        f'tangent stiffness; {type(model).__name__} has none (use verlet, rk4 or DOP853)'
+    )
+
+
+_IMPLICIT_SYSTEMS: dict[type, Callable] = {}
+
+
+def register_implicit_system(model_type: type, factory: Callable) -> None:
+    """Make ``factory(model) -> ImplicitSystem`` the adapter of ``model_type`` (a plant
+    package registers its own, e.g. ``ucm_dynamics.beam.implicit``)."""
+    _IMPLICIT_SYSTEMS[model_type] = factory
+
+
+@dataclass(frozen=True)
+class ImplicitSegment:
+    """A part of an implicit run, as `implicit_segments` hands it out.
+
+    ``t, q, v``: the record instants reached in this segment; ``t_now`` [s] the time
+    reached, ``step`` [s] the step size, ``nfev`` the force evaluations and ``newton`` the
+    Newton work of the run so far; ``note`` a one-line summary of that work.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    t_now: float
+    step: float
+    nfev: int
+    newton: galpha.NewtonStats
+
+    @property
+    def note(self) -> str:
+        return self.newton.summary()
+
+
+def implicit_segments(
+    system: galpha.ImplicitSystem,
+    t_span: tuple[float, float],
+    q0: np.ndarray,
+    v0: np.ndarray,
+    *,
+    dt: float,
+    rho_inf: float = galpha.DEFAULT_RHO_INF,
+    newton_tol: float = galpha.DEFAULT_NEWTON_TOL,
+    u: np.ndarray | None = None,
+    law: galpha.Law | None = None,
+    law_linearisation: galpha.Linearisation | None = None,
+    record_period: float | None = None,
+    cache: galpha.NewtonCache | None = None,
+    max_iterations: int = galpha.MAX_ITERATIONS,
+    samples_per_segment: int = 20,
+):
+    """`integrate_implicit` as a generator of `ImplicitSegment` (bounded memory; a caller
+    can show progress or stop between segments). Same arguments, same bits. A
+    `NewtonError` comes after the segment of the instants reached before it."""
+    t0, t1 = (float(t_span[0]), float(t_span[1]))
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise ValueError(f'`t_span` must be finite with t1 > t0; got {t_span}')
+    if record_period is not None and not (math.isfinite(record_period) and record_period > 0):
+        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
+    validate_method(
+        'generalized_alpha',
+        dt,
+        1e-10,
+        1e-13,
+        rho_inf=rho_inf,
+        newton_tol=newton_tol,
+        max_iterations=max_iterations,
+    )
+    q0, v0 = _check_state(q0, v0)
+    stepper = galpha.GeneralizedAlpha(
+        system,
+        rho_inf,
+        newton_tol,
+        u=u,
+        law=law,
+        law_linearisation=law_linearisation,
+        cache=cache,
+        max_iterations=int(max_iterations),
+    )
+    times = record_times(t0, t1, record_period)
+    state = stepper.start(t0, q0, v0)
+    nsteps, h, i = 0, 0.0, 0
+    while i < times.size:
+        chunk = times[i : i + samples_per_segment]
+        qs = np.empty((chunk.size, q0.size))
+        vs = np.empty((chunk.size, q0.size))
+        for j in range(chunk.size):
+            if i + j > 0:
+                steps, h = _fixed_steps(times[i + j - 1], times[i + j], dt)
+                try:
+                    for _ in range(steps):
+                        state = stepper.step(state, h, nsteps)
+                        nsteps += 1
+                except galpha.NewtonError:
+                    if j:  # hand out the instants reached, then stop
+                        stats = stepper.stats
+                        yield ImplicitSegment(chunk[:j], qs[:j], vs[:j], state.t, h,
+                                              stats.force_evaluations, stats)  # fmt: skip
+                    raise
+                state.t = times[i + j]  # keep the clock on the grid (no drift from summing h)
+            qs[j], vs[j] = state.q, state.v
+        i += chunk.size
+        stats = stepper.stats
+        yield ImplicitSegment(chunk, qs, vs, state.t, h, stats.force_evaluations, stats)
+
+
 def integrate_implicit(
     system: galpha.ImplicitSystem,
     t_span: tuple[float, float],
@@ -437,42 +560,34 @@ def integrate_implicit(
     NewtonError
         A step did not converge (one line with t, step, dt, correction, residual, advice).
     """
-    t0, t1 = (float(t_span[0]), float(t_span[1]))
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise ValueError(f'`t_span` must be finite with t1 > t0; got {t_span}')
-    if record_period is not None and not (math.isfinite(record_period) and record_period > 0):
-        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
-    validate_method('generalized_alpha', dt, 1e-10, 1e-13, rho_inf=rho_inf, newton_tol=newton_tol)
-    q0, v0 = _check_state(q0, v0)
-    stepper = galpha.GeneralizedAlpha(
+    segments = implicit_segments(
         system,
-        rho_inf,
-        newton_tol,
+        t_span,
+        q0,
+        v0,
+        dt=dt,
+        rho_inf=rho_inf,
+        newton_tol=newton_tol,
         u=u,
         law=law,
         law_linearisation=law_linearisation,
+        record_period=record_period,
         cache=cache,
         max_iterations=max_iterations,
     )
-    times = record_times(t0, t1, record_period)
-    qs = np.empty((times.size, q0.size))
-    vs = np.empty((times.size, q0.size))
-    state = stepper.start(t0, q0, v0)
-    nsteps = 0
-    for i in range(times.size):
-        if i > 0:
-            steps, h = _fixed_steps(times[i - 1], times[i], dt)
-            for _ in range(steps):
-                state = stepper.step(state, h, nsteps)
-                nsteps += 1
-            state.t = times[i]  # keep the clock on the grid (no drift from summing h)
-        qs[i], vs[i] = state.q, state.v
-        if observer is not None:
-            observer(state.t, state.q, state.v)
-        if progress is not None:
-            progress(state.t)
-    stats = stepper.stats
-    return ImplicitTrajectory(times, qs, vs, stats.force_evaluations, nsteps, stats)
+    parts = []
+    for segment in segments:
+        parts.append(segment)
+        for t, q, v in zip(segment.t, segment.q, segment.v, strict=True):
+            if observer is not None:
+                observer(t, q, v)
+            if progress is not None:
+                progress(t)
+    last = parts[-1]
+    times = np.concatenate([p.t for p in parts])
+    qs = np.concatenate([p.q for p in parts])
+    vs = np.concatenate([p.v for p in parts])
+    return ImplicitTrajectory(times, qs, vs, last.nfev, last.newton.steps, last.newton)
 
 
 def step_interval_implicit(
@@ -510,6 +625,7 @@ def step_interval_implicit(
         law=law,
         law_linearisation=law_linearisation,
         cache=cache,
+        max_iterations=int(config.max_iterations),
     )
     steps, h = _fixed_steps(t0, t1, config.dt)
     state = stepper.start(t0, q0, v0)

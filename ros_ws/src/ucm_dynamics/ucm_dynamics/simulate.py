@@ -17,7 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ucm_dynamics.integrators import IntegratorConfig, integrate, step_interval
+from ucm_dynamics.integrators import (
+    IMPLICIT_METHODS,
+    IntegratorConfig,
+    implicit_system,
+    integrate,
+    step_interval,
+    step_interval_implicit,
+)
 
 #: called at every record instant with (t, q, v, u): u is the control force applied at t
 Recorder = Callable[[float, np.ndarray, np.ndarray, np.ndarray], None]
@@ -43,7 +50,13 @@ def held_accel(model, u: np.ndarray):
 
 
 def advance_held(model, u, t0, t1, q, v, config: IntegratorConfig):
-    """One sample-and-hold interval ``[t0, t1]`` [s] with force ``u`` [N]; -> (q1, v1, nfev)."""
+    """One sample-and-hold interval ``[t0, t1]`` [s] with force ``u`` [N]; -> (q1, v1, nfev).
+
+    An implicit method integrates the model's `integrators.implicit_system` (a fresh
+    Newton factor per interval: each interval is deterministic on its own)."""
+    if config.method in IMPLICIT_METHODS:
+        system = implicit_system(model)
+        return step_interval_implicit(system, t0, t1, q, v, config, u=np.asarray(u, float))
     return step_interval(held_accel(model, u), t0, t1, q, v, config)
 
 
@@ -85,7 +98,8 @@ def simulate_continuous(
     run goes, or one ``(t, q, v, nfev)``), or None when it does not cover this model, law
     or integrator; then the generic path runs (scipy's solver stepped here, samples kept
     only by the recorder). ``on_step(t, h)`` gets the time reached and the last step size
-    [s] after every step (generic path) or segment (compiled path).
+    [s] after every step (generic path) or segment (compiled path); a segment with a
+    ``note`` (one line on the integrator's work so far) calls ``on_step(t, h, note)``.
     """
     samples = fast() if fast is not None else None
     if samples is not None:
@@ -99,7 +113,8 @@ def simulate_continuous(
                 if progress is not None:
                     progress(t)
             if on_step is not None and seg.step:
-                on_step(seg.t_now, seg.step)
+                note = getattr(seg, 'note', '')  # e.g. the Newton work of an implicit run
+                on_step(seg.t_now, seg.step, *((note,) if note else ()))
             nfev = seg.nfev
         return RunStats(nfev, 0)
 

@@ -9,6 +9,10 @@ read-only arrays. Use it with ``integrators.integrate_implicit`` or
 
     system = BeamSystem.of(model)
     run = integrate_implicit(system, (0.0, 0.5), *model.initial_state(), dt=1e-4)
+
+`BeamSystem.of` is registered as the beam's `integrators.implicit_system`, so the generic
+sample-and-hold path (``simulate.advance_held``) finds it. `ImplicitUKLaw` gives the UK
+tracking law (``beam.control.BeamTrackingLaw``) its exact Jacobian for Newton.
 """
 
 from __future__ import annotations
@@ -18,9 +22,12 @@ import weakref
 
 import numpy as np
 
+from ucm_dynamics import integrators
 from ucm_dynamics.beam import elastic_numba
 from ucm_dynamics.beam import tangent as _tangent
+from ucm_dynamics.beam.control import BeamTrackingLaw
 from ucm_dynamics.beam.model import BeamModel
+from ucm_dynamics.generalized_alpha import band_times
 
 _SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 TANGENTS = ('split', 'analytic', 'fd')
@@ -147,3 +154,47 @@ class SplitBeamSystem(BeamSystem):
             raise ValueError(f"`part` must be 'stiff' or 'soft'; got {part!r}")
         which = elastic_numba.VOLUMETRIC if part == 'stiff' else elastic_numba.DISTORTIONAL
         return self.kernels.tangent_band(q, which)
+
+
+integrators.register_implicit_system(BeamModel, BeamSystem.of)
+
+
+@dataclass(frozen=True, eq=False)
+class ImplicitUKLaw:
+    """The UK tracking law Q_c = A_fᵀ G⁺ (b_f − Wᵀ Q_f) (spec §12) for generalized-alpha.
+
+    With Q_f = Q_ext,f − Q_el,f(f) the force the integrator has just evaluated, the law is
+    affine in Q_f and in (f, ḟ) through b_f = r̈ − c (A_f ḟ − ṙ) − k (A_f f − r), so its
+    Jacobian is exact and of rank m (K = ∂Q_el,f/∂f):
+
+        ∂Q_c/∂f = U V_qᵀ,  ∂Q_c/∂ḟ = U V_vᵀ,
+        U = A_fᵀ G⁺,  V_q = K W − A_fᵀ diag(k),  V_v = −A_fᵀ diag(c),   W = M_f⁻¹ A_fᵀ.
+
+    ``from_force`` reuses Q_f (one elastic force per Newton correction instead of two);
+    `linearisation` is the ``law_linearisation`` of `integrators.integrate_implicit`.
+    The converged residual M_f f̈ = Q_f + Q_c is the controlled beam's, so A_f f̈ = b_f
+    holds to the Newton tolerance.
+    """
+
+    law: BeamTrackingLaw
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.law(t, q, v)
+
+    def from_force(self, t: float, q: np.ndarray, v: np.ndarray, Q: np.ndarray) -> np.ndarray:
+        """Q_c given Q_f = `BeamSystem.force` (t, q, v) [N]."""
+        law = self.law
+        if not law.m:
+            return np.zeros(q.size)
+        return law._apply_transpose(law.multipliers(t, q, v, Q @ law.W))
+
+    def linearisation(
+        self, t: float, q: np.ndarray, v: np.ndarray, K: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(U, V_q, V_v), each (n_f, m), given the plant tangent band ``K``."""
+        law = self.law
+        A = law.A_f
+        U = A.T @ law.gram_pinv
+        Vq = band_times(K, law.W) - A.T * law.gains_k
+        Vv = -A.T * law.gains_c
+        return U, Vq, Vv

@@ -1,6 +1,10 @@
 """The beam's registry entry (`ucm_dynamics.plants`): build, names, views, analysis.
 
 Views: energies kinetic, elastic, gravitational, total [J] (``beam.diagnostics.energies``).
+Continuous ``generalized_alpha`` runs go through `fast_simulator` (the implicit integrator,
+with the exact Jacobian of the UK tracking law); sample-and-hold runs find the beam's
+implicit system through ``integrators.implicit_system`` (registered by
+`ucm_dynamics.beam.implicit`).
 Coordinates are named ``node<k>.<vector>.<x|y|z>`` (nodes 1-based; vector r, rx, ry, rz,
 ryz).
 """
@@ -13,9 +17,11 @@ import numpy as np
 
 from ucm_dynamics.beam import analysis, control_scenario, elements, schema, stability
 from ucm_dynamics.beam import diagnostics as beam_diagnostics
-from ucm_dynamics.beam.control import InstabilityGuard
+from ucm_dynamics.beam.control import BeamTrackingLaw, InstabilityGuard
 from ucm_dynamics.beam.control_scenario import build_control
+from ucm_dynamics.beam.implicit import BeamSystem, ImplicitUKLaw
 from ucm_dynamics.beam.model import BeamModel
+from ucm_dynamics.integrators import IMPLICIT_METHODS, implicit_segments
 from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
 from ucm_dynamics.scenarios import (
     Scenario,
@@ -70,6 +76,36 @@ def build(data: dict) -> Scenario:
         actuated = np.asarray(law.actuated, dtype=int)
     names = tuple(coordinate_names(model))
     return Scenario(data, model, q0, v0, law, actuated, config, None, names)
+
+
+def fast_simulator(scenario: Scenario, duration: float, record_period: float):
+    """A continuous ``generalized_alpha`` run as segments (`integrators.implicit_segments`),
+    None for the other methods (the generic path). The tracking law enters the residual at
+    the new state with its exact Jacobian (`ImplicitUKLaw`); `NewtonError` stops the run
+    with the time, the step, the residual and the advice."""
+    config = scenario.integrator
+    if config.method not in IMPLICIT_METHODS:
+        return None
+    law = scenario.law
+    if isinstance(law, BeamTrackingLaw) and law.m:
+        implicit = ImplicitUKLaw(law)
+        control = {'law': implicit, 'law_linearisation': implicit.linearisation}
+    elif getattr(law, 'is_zero', False):
+        control = {}
+    else:
+        control = {'law': law}
+    return implicit_segments(
+        BeamSystem.of(scenario.model),
+        (0.0, duration),
+        scenario.q0,
+        scenario.v0,
+        dt=config.dt,
+        rho_inf=config.rho_inf,
+        newton_tol=config.newton_tol,
+        max_iterations=config.max_iterations,
+        record_period=record_period,
+        **control,
+    )
 
 
 def wrenches(scenario: Scenario, u: np.ndarray):
@@ -149,7 +185,7 @@ SPEC = PlantSpec(
     name='beam',
     fields=plant_schema(
         'beam',
-        (*schema.FIELDS, *control_scenario.FIELDS),
+        (*schema.FIELDS, *schema.INTEGRATOR_FIELDS, *control_scenario.FIELDS),
         plants=names(),
         integrator__method='verlet',
         integrator__dt=3.3e-6,
@@ -167,6 +203,7 @@ SPEC = PlantSpec(
     wrenches=wrenches,
     diagnostics=diagnostics,
     monitor=monitor,
+    fast_simulator=fast_simulator,
     metrics=analysis.metrics,
     summary_labels=analysis.SUMMARY_LABELS,
     plots=analysis.plots,

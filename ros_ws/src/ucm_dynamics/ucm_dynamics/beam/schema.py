@@ -1,9 +1,49 @@
 """The beam's scenario fields (beam spec §1-§9); the common ones (``run.*``, ``integrator.*``)
-come from `ucm_dynamics.scenarios.schema`."""
+come from `ucm_dynamics.scenarios.schema`, with the beam's own integrator fields
+(`INTEGRATOR_FIELDS`): the implicit ``generalized_alpha`` and its parameters."""
 
 from __future__ import annotations
 
-from ucm_dynamics.scenarios.schema import INF, Field
+from dataclasses import replace
+
+from ucm_dynamics import generalized_alpha as galpha
+from ucm_dynamics.scenarios.schema import COMMON_FIELDS, INF, Field
+
+_METHOD = next(f for f in COMMON_FIELDS if f.name == 'integrator.method')
+
+#: ``integrator.method`` with ``generalized_alpha`` (the beam is an implicit system,
+#: `ucm_dynamics.beam.implicit`), and the parameters of that method
+INTEGRATOR_FIELDS: tuple[Field, ...] = (
+    replace(_METHOD, default='verlet', choices=(*_METHOD.choices, 'generalized_alpha')),
+    Field(
+        'integrator.rho_inf',
+        'float',
+        galpha.DEFAULT_RHO_INF,
+        'generalized_alpha: spectral radius at infinite frequency (1 = trapezoidal rule)',
+        '',
+        0.0,
+        1.0,
+        strict=False,
+    ),
+    Field(
+        'integrator.newton_tol',
+        'float',
+        galpha.DEFAULT_NEWTON_TOL,
+        'generalized_alpha: a step is accepted when its last Newton correction is below this',
+        'm, 1',
+        0.0,
+    ),
+    Field(
+        'integrator.max_iterations',
+        'int',
+        galpha.MAX_ITERATIONS,
+        'generalized_alpha: Newton corrections per fresh Jacobian within a step',
+        '',
+        1,
+        1000,
+        strict=False,
+    ),
+)
 
 FIELDS: tuple[Field, ...] = (
     Field(

@@ -424,8 +424,13 @@ def build(data: dict) -> Scenario:
 def integrator_config(data: dict) -> IntegratorConfig:
     """The `IntegratorConfig` of a resolved scenario mapping (one-line ScenarioError)."""
     integ = data['integrator']
+    implicit = {  # fields of the plants that declare them (generalized_alpha)
+        name: integ[name] for name in ('rho_inf', 'newton_tol', 'max_iterations') if name in integ
+    }
     try:
-        return IntegratorConfig(integ['method'], integ['dt'], integ['rtol'], integ['atol'])
+        return IntegratorConfig(
+            integ['method'], integ['dt'], integ['rtol'], integ['atol'], **implicit
+        )
     except ValueError as exc:
         raise ScenarioError(str(exc).replace('`', '`integrator.', 1)) from None
 
