@@ -19,6 +19,12 @@ process and on the same machine:
   U_el split into its distortional (bending, shear: the resolved motion) and volumetric
   (the κ = 1e9 Pa penalty: the stiff modes) parts.
 
+- the goal through the CLI (``--cli``, or ``--cli-only``): ``scripts/ucm run beam_30_sri
+  --mode embedded`` (Verlet at its 2.6e-6 s) against the same call with ``--set
+  integrator.method=generalized_alpha --set integrator.dt=DT``, whole processes (start-up,
+  compilation-cache loading, recording and summary included), DT the largest of 1 ms / k
+  whose recorded tip is within 1e-6 m of the reference; best of `CLI_REPEATS`, alternated.
+
 The machine is shared: wall and CPU times are both reported; ratios come from runs of this
 process. The work-precision and energy figures go to ``docs/img/``.
 """
@@ -31,7 +37,10 @@ import json
 import math
 import os
 from pathlib import Path
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -60,6 +69,9 @@ ENERGY_DURATION = 2.0
 ENERGY_RUNS = ((1.0, 2e-5), (0.9, 2e-5), (0.9, 7e-5))
 FAIR_REPEATS = 3
 FAIR_WINDOW = 0.05  # s of Verlet per repeat (its cost per step is constant)
+CLI_REPEATS = 2
+#: generalized-alpha steps tried through the CLI, largest first (whole steps per record)
+CLI_DTS = tuple(RECORD / k for k in (14, 15, 16, 17, 18, 20))
 
 
 def model() -> BeamModel:
@@ -216,6 +228,90 @@ def fair_timing(beam: BeamModel, dt_goal: float, rho: float, duration: float) ->
     }  # fmt: skip
 
 
+def cli_run(sets: list[str], out: Path) -> dict:
+    """One ``scripts/ucm run beam_30_sri --mode embedded`` process: wall and CPU [s]."""
+    command = [str(ROOT / 'scripts' / 'ucm'), 'run', 'beam_30_sri', '--mode', 'embedded',
+               '--out', str(out), '--force']  # fmt: skip
+    for item in sets:
+        command += ['--set', item]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    wall = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - wall
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    result = {'command': 'scripts/ucm run beam_30_sri --mode embedded ' +
+              ' '.join(f'--set {x}' for x in sets), 'wall_s': wall, 'cpu_s': cpu,
+              'exit': done.returncode}  # fmt: skip
+    note = [line for line in done.stderr.splitlines() if line.startswith('[ucm] generalized')]
+    if note:
+        result['newton'] = note[-1][6:]
+    if done.returncode:
+        result['failed'] = done.stderr.strip().splitlines()[-1]
+    return result
+
+
+def cli_goal(beam: BeamModel, ref: dict) -> dict:
+    """The goal through the CLI (module docstring): Verlet default vs generalized-alpha."""
+    from ucm_bringup.analysis import load_recording
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / 'run.mcap'
+
+        def alpha(dt):
+            sets = ['integrator.method=generalized_alpha', f'integrator.dt={dt:.6g}']
+            run = cli_run(sets, out)
+            if not run['exit']:
+                run['error_m'] = _error(beam, load_recording(out).q, ref)
+            run['dt'] = float(f'{dt:.6g}')
+            return run
+
+        tried = []
+        for dt in CLI_DTS:  # the largest step that meets the goal
+            tried.append(alpha(dt))
+            if tried[-1].get('error_m', math.inf) <= GOAL:
+                break
+        chosen = tried[-1]
+        verlet, alphas = [], [chosen]
+        for k in range(CLI_REPEATS):  # alternated: both see the same load
+            verlet.append(cli_run([], out))
+            if k == 0:
+                verlet[-1]['error_m'] = _error(beam, load_recording(out).q, ref)
+            if k:
+                alphas.append(alpha(chosen['dt']))
+    best_v = min(verlet, key=lambda r: r['wall_s'])
+    best_a = min(alphas, key=lambda r: r['wall_s'])
+    return {
+        'tried': tried,
+        'verlet': verlet,
+        'alpha': alphas,
+        'dt': chosen['dt'],
+        'verlet_error_m': verlet[0]['error_m'],
+        'alpha_error_m': chosen.get('error_m'),
+        'verlet_wall_s': best_v['wall_s'],
+        'alpha_wall_s': best_a['wall_s'],
+        'verlet_cpu_s': min(r['cpu_s'] for r in verlet),
+        'alpha_cpu_s': min(r['cpu_s'] for r in alphas),
+        'ratio_wall': best_v['wall_s'] / best_a['wall_s'],
+        'ratio_cpu': min(r['cpu_s'] for r in verlet) / min(r['cpu_s'] for r in alphas),
+    }
+
+
+def _print_cli(c: dict) -> None:
+    print(f'\nCLI goal (whole `scripts/ucm run beam_30_sri --mode embedded` processes, best of '
+          f'{CLI_REPEATS}, alternated):')  # fmt: skip
+    for r in c['tried']:
+        error = f'{r["error_m"]:.3e} m' if 'error_m' in r else r.get('failed', '')
+        print(f'  generalized-alpha dt = {r["dt"]:.4g} s: tip error {error}, wall '
+              f'{r["wall_s"]:.1f} s')  # fmt: skip
+    print(f'  Verlet 2.6e-6 s: {c["verlet_wall_s"]:.1f} s wall, {c["verlet_cpu_s"]:.1f} s CPU, '
+          f'tip error {c["verlet_error_m"]:.2e} m')  # fmt: skip
+    print(f'  generalized-alpha {c["dt"]:.4g} s: {c["alpha_wall_s"]:.1f} s wall, '
+          f'{c["alpha_cpu_s"]:.1f} s CPU, tip error {c["alpha_error_m"]:.3e} m; '
+          f'{c["alpha"][0].get("newton", "")}')  # fmt: skip
+    print(f'  ratio: {c["ratio_wall"]:.1f}x wall, {c["ratio_cpu"]:.1f}x CPU')
+
+
 def energy_runs(beam: BeamModel, duration: float) -> list[dict]:
     """Energies every 1 ms of generalized-alpha runs over ``duration`` [s]."""
     grads_d, w_d, grads_v, w_v, code, params = beam.kernel_args
@@ -357,7 +453,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--no-plot', action='store_true', help='do not write docs/img PNGs')
     parser.add_argument('--json-out', type=Path, default=None, help='also write JSON here')
     parser.add_argument('--energy-only', action='store_true', help='only the 2 s energy runs')
+    parser.add_argument('--cli', action='store_true', help='also the goal through the CLI')
+    parser.add_argument('--cli-only', action='store_true', help='only the goal through the CLI')
     args = parser.parse_args(argv)
+    if args.cli_only:
+        cli = cli_goal(model(), reference(DURATION))
+        if args.json_out is not None:
+            args.json_out.write_text(json.dumps(cli, indent=2))
+        _print_cli(cli)
+        return 0
     if args.energy_only:
         energy = energy_runs(model(), ENERGY_DURATION)
         if not args.no_plot:
@@ -398,6 +502,7 @@ def main(argv: list[str] | None = None) -> int:
         for rho, g in goal.items():
             fair[rho] = fair_timing(beam, g['run']['dt'], rho, duration)
     energy = [] if (args.no_energy or args.quick) else energy_runs(beam, ENERGY_DURATION)
+    cli = cli_goal(beam, ref) if args.cli and not args.quick else None
     if not args.no_plot and not args.quick:
         IMG.mkdir(parents=True, exist_ok=True)
         plot_work_precision(results, IMG / 'beam_work_precision.png')
@@ -410,6 +515,7 @@ def main(argv: list[str] | None = None) -> int:
                       'cpu_s': float(ref['cpu']), 'steps': int(ref['steps'])},
         'runs': results, 'goal': goal, 'fair_timing': fair, 'pieces_us': pieces,
         'energy': [{k: v for k, v in e.items() if not isinstance(v, list)} for e in energy],
+        'cli': cli,
     }  # fmt: skip
     if args.json_out is not None:
         args.json_out.write_text(json.dumps(payload, indent=2))
@@ -438,6 +544,8 @@ def main(argv: list[str] | None = None) -> int:
               f's / {f["verlet_cpu_s"]:.1f} s -> {f["ratio_wall"]:.1f}x wall, '
               f'{f["ratio_cpu"]:.1f}x CPU')  # fmt: skip
     print('\npieces (best-of CPU us): ' + ', '.join(f'{k} {v:.1f}' for k, v in pieces.items()))
+    if cli is not None:
+        _print_cli(cli)
     _print_energy(energy)
     return 0
 
