@@ -175,5 +175,64 @@ def test_controlled_circle_meets_its_constraints_to_the_newton_tolerance():
     # the constraint error itself is nowhere near zero yet (it decays as (1 + 80 t) e^(-80 t))
     _, phi, _ = sc.law.constraint_error(beam.t[-1], beam.q[-1], beam.v[-1])
     assert 0.01 < np.abs(phi).max() < 0.05
-    # Newton with the exact low-rank Jacobian of the law
-    assert beam.newton.mean_iterations < 12
+    # Newton with the exact low-rank Jacobian of the law (11 per step before the rank-3
+    # Woodbury correction was fixed; ~6.7 now, the old factors of the whirling beam)
+    assert beam.newton.mean_iterations < 8
+
+
+def test_low_rank_jacobian_of_several_columns_makes_newton_exact_on_a_linear_system():
+    """A spring chain with a dense rank-3 feedback u = −U (Vqᵀ q + Vvᵀ v): with the
+    exact Woodbury-corrected S every step converges in one correction (the second one, the
+    check, is at round-off), whatever the factor's age."""
+    rng = np.random.default_rng(3)
+    n = 8
+    chain = Chain(np.diag(rng.uniform(1.0, 2.0, n)), _springs(rng.uniform(1e3, 1e4, n)))
+    U, Vq, Vv = (rng.standard_normal((n, 3)) for _ in range(3))
+    U *= 30.0
+
+    def law(t, q, v):
+        return -U @ (Vq.T @ q + Vv.T @ v)
+
+    def linearisation(t, q, v, K):
+        return -U, Vq, Vv
+
+    run = integrate_implicit(
+        chain, (0.0, 0.05), rng.standard_normal(n), np.zeros(n), dt=1e-3, newton_tol=1e-9,
+        law=law, law_linearisation=linearisation,
+    )  # fmt: skip
+    assert run.newton.max_iterations == 2 and run.newton.forced_refreshes == 0
+    assert np.all(np.isfinite(run.q))
+
+
+def _springs(stiffnesses):
+    n = len(stiffnesses)
+    K = np.zeros((n, n))
+    for i, k in enumerate(stiffnesses):
+        K[i, i] += k
+        if i > 0:
+            K[i - 1, i - 1] += k
+            K[i - 1, i] -= k
+            K[i, i - 1] -= k
+    return K
+
+
+class Chain:
+    """M q̈ = −K q with dense M, K (an `ImplicitSystem` with a full band)."""
+
+    def __init__(self, M, K):
+        self.M, self.K, self.bandwidth = M, K, M.shape[0] - 1
+
+    def mass_banded(self):
+        return dense_to_banded(self.M, self.bandwidth)
+
+    def mass_times(self, x):
+        return self.M @ x
+
+    def mass_solve(self, rhs):
+        return np.linalg.solve(self.M, rhs)
+
+    def force(self, t, q, v):
+        return -self.K @ q
+
+    def tangent_banded(self, t, q, v):
+        return dense_to_banded(self.K, self.bandwidth)

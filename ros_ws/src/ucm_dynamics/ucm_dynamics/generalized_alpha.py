@@ -211,12 +211,15 @@ def _newton_update(mass_band, factor, Z, CWt, Q, u, q, v, x, beta_prime, gamma_p
         rmax = max(rmax, abs(r))
         work[i] = -r
     _band_cholesky_solve(factor, work)
-    for c in range(CWt.shape[0]):
-        s = 0.0
-        for i in range(n):
-            s += CWt[c, i] * work[i]
-        for i in range(n):
-            work[i] += Z[i, c] * s
+    m = CWt.shape[0]
+    if m:  # all of s = C Wᵀ S⁻¹(−r) first, then S⁻¹(−r) + Z s
+        s = np.zeros(m)
+        for c in range(m):
+            for i in range(n):
+                s[c] += CWt[c, i] * work[i]
+        for c in range(m):
+            for i in range(n):
+                work[i] += Z[i, c] * s[c]
     dmax = 0.0
     finite = True
     for i in range(n):
@@ -397,6 +400,7 @@ class NewtonCache:
         self.waste = 0  # iterations beyond two per step since the last refresh
         self.soft: np.ndarray | None = None  # K_soft of a SplitTangentSystem
         self.soft_age = 0  # refreshes since K_soft was evaluated
+        self.eager = False  # the last step needed a factor at its iterate
 
 
 @dataclass
@@ -596,6 +600,8 @@ class GeneralizedAlpha:
         x, q, v, a_known = _predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f, c.gamma,
                                     c.beta)  # fmt: skip
         fresh = cache.stale or cache.stiffness is None
+        if fresh and cache.eager and cache.stiffness is not None:
+            fresh = False  # the last step needed a factor at its iterate: so will this one
         if fresh:  # at the last converged state: the predictor may be far off in stiff
             self._refresh(s.t, s.q, s.v)  # directions (q̈ there is ω² times small)
         # refactorise when h changed (not for the last-bit changes of h between record
@@ -636,6 +642,9 @@ class GeneralizedAlpha:
                 self._refresh(s.t, s.q, s.v)
                 self._factorise(beta_prime, gamma_prime, t_new, h)
             fresh = True
+        # a fast motion (the beam whirled by its tip) spoils a factor of the last state
+        # within one step: then skip refreshing there and refresh at the iterate only
+        cache.eager = at_iterate
         counts[0] += 1
         counts[2] = max(counts[2], total)
         cache.waste += max(0, total - 2)
