@@ -11,9 +11,11 @@ bit for bit.
 
 The implicit ``'generalized_alpha'`` method (`ucm_dynamics.generalized_alpha`) needs more than
 an acceleration callback: a model with a mass matrix, a force and a banded tangent stiffness
-(`ImplicitSystem`). It runs through :func:`integrate_implicit` and
-:func:`step_interval_implicit`, which take such a system in place of ``accel``; `integrate`
-and `step_interval` refuse it with a message saying so.
+(`ImplicitSystem`). It runs through :func:`integrate_implicit` (or its generator form
+:func:`implicit_segments`) and :func:`step_interval_implicit`, which take such a system in
+place of ``accel``; `integrate` and `step_interval` refuse it with a message saying so. A
+plant package registers the adapter of its model (`register_implicit_system`), so generic
+code finds it with :func:`implicit_system`.
 """
 
 from __future__ import annotations
