@@ -175,9 +175,10 @@ def test_controlled_circle_meets_its_constraints_to_the_newton_tolerance():
     # the constraint error itself is nowhere near zero yet (it decays as (1 + 80 t) e^(-80 t))
     _, phi, _ = sc.law.constraint_error(beam.t[-1], beam.q[-1], beam.v[-1])
     assert 0.01 < np.abs(phi).max() < 0.05
-    # Newton with the exact low-rank Jacobian of the law (11 per step before the rank-3
-    # Woodbury correction was fixed; ~6.7 now, the old factors of the whirling beam)
-    assert beam.newton.mean_iterations < 8
+    # Newton with the exact low-rank Jacobian of the law: 10.3 corrections per step before
+    # the rank-3 Woodbury correction was fixed, 4.7 now (one correction with the last
+    # factor, a refresh at that iterate, then quadratic convergence)
+    assert beam.newton.mean_iterations < 5.5
 
 
 def test_low_rank_jacobian_of_several_columns_makes_newton_exact_on_a_linear_system():

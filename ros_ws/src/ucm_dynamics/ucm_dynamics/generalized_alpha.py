@@ -84,6 +84,10 @@ SOFT_REFRESH_EVERY = 10
 MAX_STEP_REFRESHES = 3
 #: corrections a fresh factor needs (about: it converges quadratically from a close iterate)
 FRESH_ITERATIONS = 2
+#: a factor at most this many steps old that needs a refresh at the iterate means a motion
+#: too fast for factors of the last state; then that many steps refresh at their iterate:
+YOUNG_STEPS = 2
+EAGER_STEPS = 20
 #: outcomes of a run of corrections with one factor
 FAILED, CONVERGED, SLOW = 0, 1, 2
 _NO_FORCE = np.zeros(0)
@@ -400,7 +404,8 @@ class NewtonCache:
         self.waste = 0  # iterations beyond two per step since the last refresh
         self.soft: np.ndarray | None = None  # K_soft of a SplitTangentSystem
         self.soft_age = 0  # refreshes since K_soft was evaluated
-        self.eager = False  # the last step needed a factor at its iterate
+        self.eager = 0  # steps left that refresh at their iterate after one correction
+        self.age = 0  # steps since the last refresh
 
 
 @dataclass
@@ -545,6 +550,7 @@ class GeneralizedAlpha:
         self._counts[4] += 1
         cache.stale = False
         cache.waste = 0
+        cache.age = 0
         cache.beta_prime = math.nan  # force a factorisation
 
     def _refresh_at(self, t, q, v, beta_prime, gamma_prime) -> bool:
@@ -574,7 +580,11 @@ class GeneralizedAlpha:
         if cache.lowrank is not None:
             U, Vq, Vv = cache.lowrank
             W = Vq + gamma_prime * Vv
-            Z, _ = lapack.dpbtrs(factor, U, lower=0)
+            Z = np.empty(U.shape)  # S⁻¹U column by column (LAPACK dpbtrs: ~20x slower here)
+            for j in range(U.shape[1]):
+                column = np.array(U[:, j], dtype=float)
+                _band_cholesky_solve(factor, column)
+                Z[:, j] = column
             C = np.linalg.inv(np.eye(U.shape[1]) - W.T @ Z)
             cache.woodbury = (np.ascontiguousarray(Z), np.ascontiguousarray(C @ W.T))
         return True
@@ -600,8 +610,10 @@ class GeneralizedAlpha:
         x, q, v, a_known = _predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f, c.gamma,
                                     c.beta)  # fmt: skip
         fresh = cache.stale or cache.stiffness is None
-        if fresh and cache.eager and cache.stiffness is not None:
-            fresh = False  # the last step needed a factor at its iterate: so will this one
+        young = cache.age <= YOUNG_STEPS  # the factor at the start of this step
+        eager = cache.eager > 0 and cache.stiffness is not None
+        if eager:
+            fresh = False  # a factor of the last state would be spoilt within this step
         if fresh:  # at the last converged state: the predictor may be far off in stiff
             self._refresh(s.t, s.q, s.v)  # directions (q̈ there is ω² times small)
         # refactorise when h changed (not for the last-bit changes of h between record
@@ -613,6 +625,8 @@ class GeneralizedAlpha:
         at_iterate = False  # the factor is one of an iterate of this step
         while True:
             limit = self.max_iterations if fresh else SLOW_ITERATIONS
+            if eager and not refreshed:
+                limit = 1  # one correction towards the solution, then a factor there
             # a factor of an earlier state (old, or fresh at the last converged state: a
             # fast motion turns the stiff directions within the step) that contracts too
             # slowly is replaced by one at the iterate as soon as that shows
@@ -642,9 +656,14 @@ class GeneralizedAlpha:
                 self._refresh(s.t, s.q, s.v)
                 self._factorise(beta_prime, gamma_prime, t_new, h)
             fresh = True
-        # a fast motion (the beam whirled by its tip) spoils a factor of the last state
-        # within one step: then skip refreshing there and refresh at the iterate only
-        cache.eager = at_iterate
+        # A fast motion (the beam whirled by its tip) spoils even a young factor within one
+        # step. Then the next `EAGER_STEPS` steps skip refreshing at their start and refresh
+        # at the iterate after one correction; a normal step after them tests it again.
+        if cache.eager:
+            cache.eager -= 1
+        elif at_iterate and young:
+            cache.eager = EAGER_STEPS
+        cache.age += 1
         counts[0] += 1
         counts[2] = max(counts[2], total)
         cache.waste += max(0, total - 2)
