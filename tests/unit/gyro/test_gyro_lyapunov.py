@@ -7,12 +7,19 @@ import pytest
 
 from ucm_dynamics import lyapunov
 from ucm_dynamics.gyro import ClosedLoop, Coupling, GyroSystem, SyncLaw
+from ucm_dynamics.gyro.compiled import variational_kernels
 from ucm_dynamics.gyro.scenario import build_parts
 
 
 def example(name):
     system, q0, v0, law, _, _ = build_parts(read_example(name))
     return system, q0, v0, law
+
+
+def compiled_spectrum(group, q0, v0, duration, **options):
+    """The spectrum on the compiled variational system of `group`."""
+    variational = variational_kernels(group, q0)
+    return lyapunov.spectrum(group, q0, v0, duration, variational=variational, **options)
 
 
 @pytest.fixture(scope='module')
@@ -22,7 +29,7 @@ def master_spectra():
     out = {}
     for name in ('gyro_ex1_sine_chain', 'gyro_ex2_incidence', 'gyro_ex3_toda_nonsleeping'):
         system, q0, v0, _ = example(name)
-        out[name] = lyapunov.spectrum(system.master_group(), q0[:1], v0[:1], 1000.0)
+        out[name] = compiled_spectrum(system.master_group(), q0[:1], v0[:1], 1000.0)
     return out
 
 
@@ -63,7 +70,7 @@ def test_compiled_and_scipy_backends_agree():
     system, q0, v0, _ = example('gyro_ex3_toda_nonsleeping')
     group = system.slave_group()
     runs = [
-        lyapunov.spectrum(group, q0[1:], v0[1:], 3.0, backend=backend)
+        compiled_spectrum(group, q0[1:], v0[1:], 3.0, backend=backend)
         for backend in ('compiled', 'scipy')
     ]
     assert [r.backend for r in runs] == ['compiled', 'scipy']
@@ -81,7 +88,7 @@ def test_closed_loop_spectrum_is_the_master_plus_the_error_dynamics():
     basis = np.eye(5)[:, [1, 3, 0, 2, 4]]
     duration, tolerances = 20.0, {'rtol': 1e-11, 'atol': 1e-14}
     closed = lyapunov.spectrum(ClosedLoop(law), q, v, duration, initial_basis=basis, **tolerances)
-    master = lyapunov.spectrum(pair.master_group(), q[:1], v[:1], duration, **tolerances)
+    master = compiled_spectrum(pair.master_group(), q[:1], v[:1], duration, **tolerances)
     assert closed.backend == 'scipy'
     # the error block e'' + e' + 2e = 0: eigenvalues -1/2 ± i √7/2, sum exactly -c (up to
     # the integration error, steps x tolerance: ~1e-6 at rtol 1e-9, hence rtol 1e-11)
@@ -144,7 +151,7 @@ THESIS_SLAVES = {
 
 def slave_spectrum(name):
     system, q0, v0, _ = example(name)
-    return lyapunov.spectrum(system.slave_group(), q0[1:], v0[1:], 1000.0)
+    return compiled_spectrum(system.slave_group(), q0[1:], v0[1:], 1000.0)
 
 
 def check_slaves(result, name, tolerance):

@@ -25,9 +25,9 @@ def spectra(scenario, duration: float) -> list[dict]:
     if not duration > 0:
         raise ValueError(f'`--duration` must be positive [s]; got {duration}')
     out = []
-    for label, model, q0, v0 in systems(scenario):
+    for label, model, q0, v0, variational in systems(scenario):
         start = time.perf_counter()
-        result = lyapunov.spectrum(model, q0, v0, duration)
+        result = lyapunov.spectrum(model, q0, v0, duration, variational=variational)
         out.append(
             {
                 'system': label,

@@ -16,9 +16,11 @@ average of the divergence, integrated alongside as one more state (`LyapunovSpec
 vs `LyapunovSpectrum.divergence_mean`).
 
 The model only needs ``accel(t, q, v) -> (n,)`` and
-``jacobian(t, q, v) -> (∂a/∂q (n, n), ∂a/∂q' (n, n), ∂a/∂t (n,))``. If it also offers
-``compiled_variational(q0) -> (kernels, params)`` (the state layout above, run on
-:mod:`ucm_dynamics.compiled_dop853`), that path is used: same method, compiled.
+``jacobian(t, q, v) -> (∂a/∂q (n, n), ∂a/∂q' (n, n), ∂a/∂t (n,))``. A caller that has the
+compiled variational system of the same model (``variational = (kernels, params)``, the
+state layout above, run on :mod:`ucm_dynamics.compiled_dop853`; the gyros build it with
+``gyro.compiled.variational_kernels``) passes it and that path is used: same method,
+compiled.
 
 References
 ----------
@@ -140,14 +142,14 @@ def spectrum(
     atol: float = 1e-13,
     backend: str = 'auto',
     initial_basis: np.ndarray | None = None,
+    variational: tuple | None = None,
 ) -> LyapunovSpectrum:
     """Lyapunov spectrum of ``q'' = model.accel(t, q, v)`` from ``(q0, v0)`` (spec §3.7).
 
     Parameters
     ----------
     model : object
-        With ``accel(t, q, v)`` and ``jacobian(t, q, v) -> (dq, dv, dt)``; optionally
-        ``compiled_variational(q0)``.
+        With ``accel(t, q, v)`` and ``jacobian(t, q, v) -> (dq, dv, dt)``.
     q0, v0 : ndarray, shape (n,)
         Initial coordinates and velocities.
     duration : float
@@ -159,11 +161,13 @@ def spectrum(
     rtol, atol : float
         DOP853 tolerances for the whole variational state (thesis: 1e-9, 1e-13).
     backend : {'auto', 'compiled', 'scipy'}
-        'auto' uses the model's compiled variational system when it has one.
+        'auto' uses `variational` when it is given.
     initial_basis : ndarray, shape (m, m), optional
         Orthonormal ``Φ(t0)`` (default the identity, basis order ``(q, q', τ)``); the
         exponents come out in the order of its columns. Finite-time values depend on it
         through the transient only.
+    variational : tuple, optional
+        ``(kernels, params)`` of the compiled variational system of `model` from `q0`.
 
     Returns
     -------
@@ -187,10 +191,9 @@ def spectrum(
         )
     if backend not in ('auto', 'compiled', 'scipy'):
         raise ValueError(f"`backend` must be 'auto', 'compiled' or 'scipy'; got {backend!r}")
-    has_compiled = hasattr(model, 'compiled_variational')
-    if backend == 'compiled' and not has_compiled:
-        raise ValueError('`backend` compiled needs a model with `compiled_variational`')
-    use_compiled = backend == 'compiled' or (backend == 'auto' and has_compiled)
+    if backend == 'compiled' and variational is None:
+        raise ValueError('`backend` compiled needs `variational` (kernels, params)')
+    use_compiled = variational is not None and backend != 'scipy'
 
     n = q0.size
     m = 2 * n + 1
@@ -209,7 +212,7 @@ def spectrum(
     if use_compiled:
         from ucm_dynamics import compiled_dop853
 
-        kernels, params = model.compiled_variational(q0)
+        kernels, params = variational
     else:
         rhs = _scipy_rhs(model, n)
     t = t0

@@ -125,9 +125,10 @@ class PlantSpec:
         recorded sample (embedded) and every tick (plant node); it raises a one-line error
         when the run has gone bad (unstable, non-finite) instead of recording nonsense.
     lyapunov_systems : callable, optional
-        ``lyapunov_systems(scenario) -> [(label, model, q0, v0)]``: the (sub)systems whose
-        Lyapunov spectra ``ucm lyapunov`` computes; each model has ``accel`` and
-        ``jacobian`` (`ucm_dynamics.lyapunov.spectrum`).
+        ``lyapunov_systems(scenario) -> [(label, model, q0, v0, variational)]``: the
+        (sub)systems whose Lyapunov spectra ``ucm lyapunov`` computes; each model has
+        ``accel`` and ``jacobian``, `variational` is its compiled variational system or None
+        (`ucm_dynamics.lyapunov.spectrum`).
     markers : callable, optional
         ``markers(scenario, t, q, v, u) -> [ucm_dynamics.scene.Shape]``: the plant's 3-D
         picture for ``/<plant>/markers`` (``u``: the force applied over the interval

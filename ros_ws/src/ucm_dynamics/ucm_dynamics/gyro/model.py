@@ -459,12 +459,6 @@ class GyroGroup:
             hi = np.where(positive, math.pi, 0.0)
         return SingularityGuard(lo, hi, self.names, self.gyros.form)
 
-    def compiled_variational(self, q0: np.ndarray) -> tuple:
-        """Compiled variational system for :func:`ucm_dynamics.lyapunov.spectrum`."""
-        from ucm_dynamics.gyro.compiled import variational_kernels
-
-        return variational_kernels(self, q0)
-
     def divergence(self, t: float, q: np.ndarray, v: np.ndarray) -> float:
         """Divergence of the uncontrolled flow ``-Σ (c_i + 3 e_i θ_i'^2)`` [1/s] (spec §3.7)."""
         return float(-np.sum(self.gyros.c + 3.0 * self.gyros.e * v * v))
@@ -655,10 +649,6 @@ class GyroSystem:
     def guard(self, q0: np.ndarray) -> SingularityGuard:
         """The open θ interval each gyro started in, as a trajectory check (spec §3.1)."""
         return self.group.guard(q0)
-
-    def compiled_variational(self, q0: np.ndarray) -> tuple:
-        """Compiled variational system of the uncontrolled system (`ucm_dynamics.lyapunov`)."""
-        return self.group.compiled_variational(q0)
 
 
 @dataclass(frozen=True, eq=False)

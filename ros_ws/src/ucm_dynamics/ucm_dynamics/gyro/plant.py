@@ -92,11 +92,14 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
 
 def lyapunov_systems(scenario: Scenario) -> list:
     """The master and the uncontrolled slave system (spec §3.7, §5.4)."""
+    from ucm_dynamics.gyro.compiled import variational_kernels
+
     system, q0, v0 = scenario.model.system, scenario.q0, scenario.v0
-    return [
+    parts = [
         ('master', system.master_group(), q0[:1], v0[:1]),
         ('slaves (uncontrolled)', system.slave_group(), q0[1:], v0[1:]),
     ]
+    return [(label, g, q, v, variational_kernels(g, q)) for label, g, q, v in parts]
 
 
 def fast_simulator(scenario: Scenario, duration: float, record_period: float):

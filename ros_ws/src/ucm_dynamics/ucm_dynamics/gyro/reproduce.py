@@ -99,7 +99,9 @@ def case_lyapunov(duration: float) -> None:
             ('slaves', system.slave_group(), q0[1:], v0[1:]),
         ):
             start = time.perf_counter()
-            result = lyapunov.spectrum(model, q, v, duration)
+            result = lyapunov.spectrum(
+                model, q, v, duration, variational=compiled.variational_kernels(model, q)
+            )
             print(
                 f'  {name} {label}: {np.round(result.state_exponents, 6).tolist()}, τ '
                 f'{result.tau_exponent:.1e}, sum {result.sum:.6f}, <div> '
