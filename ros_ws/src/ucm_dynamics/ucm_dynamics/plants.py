@@ -20,11 +20,12 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 import importlib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ucm_dynamics.scenarios.schema import Field
+if TYPE_CHECKING:  # the scenarios package imports this registry: no import at run time
+    from ucm_dynamics.scenarios.schema import Field
 
 #: plant name -> module whose ``SPEC`` is the plant's `PlantSpec` (one line per plant)
 _ENTRIES: dict[str, str] = {
