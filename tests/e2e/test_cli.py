@@ -175,6 +175,8 @@ def test_ctrl_c_during_an_embedded_run_leaves_a_valid_recording(tmp_path):
             'ex1_homogeneous',
             '--mode',
             'embedded',
+            '--duration',
+            '500',  # long enough to be interrupted (the default is 25 s)
             '--out',
             str(out),
         ],

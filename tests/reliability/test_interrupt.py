@@ -42,7 +42,7 @@ def test_a_stiff_embedded_run_stops_on_a_signal_and_keeps_what_it_recorded(tmp_p
     try:
         warning = read_until(proc, r'step size fell to ([0-9.e+-]+) s at t = ', 120, seen)
         # the progress moves on while the integrator crawls: wall time and the step size
-        read_until(proc, r'\[ucm\] t = .* s wall  step [0-9.e+-]+ s', 30, seen)
+        read_until(proc, r'\[ucm\] t = .* elapsed, ETA .*, step [0-9.e+-]+ s', 30, seen)
         sent = time.monotonic()
         proc.send_signal(sig)
         err = finish(proc, 30, seen)

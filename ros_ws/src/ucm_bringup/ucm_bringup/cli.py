@@ -31,7 +31,6 @@ import shutil
 import signal
 import sys
 import tempfile
-import time
 
 EXIT_BAD_INPUT = 2
 EXIT_RUN_FAILED = 1
@@ -48,64 +47,46 @@ class _Parser(argparse.ArgumentParser):
 
 
 class _Progress:
-    """Progress of an embedded run on `stream`, about once a second: sim time, percent,
-    wall time and the integrator's last step size; one warning when the step collapses far
-    below the record period (a stiff run), with the time and what to do."""
+    """Progress of an embedded run (`ucm_bringup.progress.RunProgress`: sim time, percent,
+    sim-s per wall-s, ETA and the integrator's last step size); one warning when the step
+    collapses far below the record period (a stiff run), with the time and what to do."""
 
     def __init__(self, total: float, record_period: float, stream=None):
+        from ucm_bringup.progress import RunProgress
+
         self.total = total
         self.record_period = record_period
-        self.stream = sys.stderr if stream is None else stream
-        self.start = time.monotonic()
-        self.shown = -math.inf
+        self.display = RunProgress(total, stream=stream)
         self.t = 0.0  # last record instant handed on
         self.t_now = 0.0  # where the integrator is
         self.step_size: float | None = None
         self.warned = False
-        self.open_line = False
 
     def __call__(self, t: float) -> None:
         self.t = t
         self.t_now = max(self.t_now, t)
-        self._show(final=t >= self.total)
+        self._show()
 
     def step(self, t_now: float, h: float) -> None:
         self.t_now, self.step_size = t_now, h
         if not self.warned and 0 < h < STEP_COLLAPSE * self.record_period:
             self.warned = True
-            self._newline()
-            self.stream.write(
+            self.display.write(
                 f'[ucm] warning: the step size fell to {h:.3g} s at t = {t_now:.6g} s, '
                 f'{self.record_period / h:.2g} times below the record period '
                 f'({self.record_period:g} s): the system is stiff here (a huge force or an '
                 'extreme state, e.g. a typo in `initial.q`). An implicit method '
                 '(`--set integrator.method=Radau`) or a smaller state will be faster; '
-                'Ctrl-C stops the run and keeps what was recorded.\n'
+                'Ctrl-C stops the run and keeps what was recorded.'
             )
-            self.stream.flush()
         self._show()
 
-    def _show(self, final: bool = False) -> None:
-        now = time.monotonic()
-        if now - self.shown < 1.0 and not final:
-            return
-        self.shown = now
-        t = self.t_now
-        pct = 100.0 * t / self.total if self.total else 100.0
-        step = '' if self.step_size is None else f'  step {self.step_size:.2e} s'
-        self.stream.write(
-            f'\r[ucm] t = {t:9.4g} / {self.total:g} s  {pct:5.1f}%  '
-            f'{now - self.start:7.1f} s wall{step}'
-        )
-        self.open_line = True
-        if final:
-            self._newline()
-        self.stream.flush()
+    def _show(self) -> None:
+        step = '' if self.step_size is None else f'step {self.step_size:.2e} s'
+        self.display.update(self.t_now, note=step)
 
-    def _newline(self) -> None:
-        if self.open_line:
-            self.stream.write('\n')
-            self.open_line = False
+    def close(self) -> None:
+        self.display.close()
 
 
 def _cmd_list(args) -> int:
@@ -248,6 +229,39 @@ def _print_summary(path: Path, sc=None) -> int:
     return 0
 
 
+def _ucm_command() -> str:
+    """How the user calls the CLI from here: ``scripts/ucm`` of this checkout, relative to
+    the working directory when it is below it, else absolute; ``ucm`` outside a checkout."""
+    script = Path(__file__).resolve().parents[4] / 'scripts' / 'ucm'
+    if not script.is_file():
+        return 'ucm'
+    with contextlib.suppress(ValueError):
+        return str(script.relative_to(Path.cwd().resolve()))
+    return str(script)
+
+
+def next_steps(out: Path, plant: str) -> str:
+    """The two ways to look at a recording `out`: the analysis command with its plots
+    directory, and Foxglove's 3-D panel (README.md, "Watch a run in 3-D")."""
+    from ucm_msgs_py import topics
+
+    plots = out.with_name(out.stem + '_plots')
+    analyze = shlex.join([_ucm_command(), 'analyze', str(out), '--plots', str(plots)])
+    markers = topics.markers_topic(plant)
+    return (
+        f'[ucm] next: {analyze}\n'
+        f'[ucm]   or open {shlex.quote(str(out))} in Foxglove, 3D panel, frame `world`, topic '
+        f'{markers} (README.md, "Watch a run in 3-D")'
+    )
+
+
+def _summary_and_next(out: Path, sc) -> int:
+    code = _print_summary(out, sc)
+    if code == 0:
+        print(next_steps(out, sc.plant), flush=True)
+    return code
+
+
 def _positive(value: float | None, name: str) -> None:
     if value is not None and not (math.isfinite(value) and value > 0):
         raise ValueError(f'`{name}` must be a positive number, got {value}')
@@ -312,7 +326,7 @@ def _cmd_run(args) -> int:
         f'({result.ticks_per_s:.0f} ticks/s)',
         file=sys.stderr,
     )
-    return _print_summary(out, sc)
+    return _summary_and_next(out, sc)
 
 
 def _run_embedded(args, sc, out: Path, command: str) -> int:
@@ -333,7 +347,7 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
     try:
         run_embedded(sc, out, command=command, progress=progress, on_step=progress.step)
     except RunInterrupted as exc:
-        progress._newline()
+        progress.close()
         name = signal.Signals(exc.signum).name
         kept = _identity(out) not in (None, before)
         where = (
@@ -344,7 +358,9 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
         print(f'ucm: interrupted ({name}) at sim time t = {progress.t_now:.6g} s; {where}',
               file=sys.stderr)  # fmt: skip
         return EXIT_INTERRUPTED
-    return _print_summary(out, sc)
+    finally:
+        progress.close()  # the bar ends before any message (idempotent)
+    return _summary_and_next(out, sc)
 
 
 @contextlib.contextmanager

@@ -444,7 +444,9 @@ READY_LINE = 'ucm_node ready'
 
 class _Progress:
     """Parses the children's status lines: ready; the clock's start, progress, done, failure
-    and what it waits for before tick 0."""
+    and what it waits for before tick 0. Shows the clock's progress as the run's one
+    progress display (`ucm_bringup.progress.RunProgress`, opened at the clock's start);
+    `stream` is `log` for the children's lines, above the bar while it shows."""
 
     def __init__(self, log: TextIO, last_tick_time: float, show: bool):
         self.log = log
@@ -457,6 +459,8 @@ class _Progress:
         self.ready: set[str] = set()
         self.tick = 0
         self.t_ns = 0
+        self.display = None
+        self.stream = _LogStream(self)
 
     def __call__(self, label: str, line: str) -> bool:
         if line.startswith(READY_LINE):
@@ -469,25 +473,49 @@ class _Progress:
             return True
         if line.startswith('ucm_clock started'):
             self.started = True
+            if self.show:
+                from ucm_bringup.progress import RunProgress
+
+                fields = dict(item.split('=', 1) for item in line.split()[2:] if '=' in item)
+                period_ns = int(fields.get('period_ns', 0)) or None
+                ticks = round(self.total * 1e9 / period_ns) if period_ns else None
+                self.display = RunProgress(self.total, total_ticks=ticks, stream=self.log)
             return not self.show
         if line.startswith('ucm_clock progress') or line.startswith('ucm_clock done'):
             fields = dict(item.split('=', 1) for item in line.split()[2:] if '=' in item)
             self.tick = int(fields.get('tick', fields.get('ticks', self.tick)))
             self.t_ns = int(fields.get('t_ns', self.t_ns))
+            if self.display is not None:
+                self.display.update(self.t_ns * 1e-9, tick=self.tick)
             if line.startswith('ucm_clock done'):
                 self.done = fields
-            if self.show:
-                rate = float(fields.get('ticks_per_s', 0.0))
-                print(
-                    f'[ucm] t = {self.t_ns * 1e-9:.6g} / {self.total:g} s, tick {self.tick}, '
-                    f'{rate:.0f} ticks/s',
-                    file=self.log,
-                    flush=True,
-                )
+                self.close()
             return True
         if line.startswith('ucm_clock: FAILED'):
             self.failure = line.split('FAILED', 1)[1].strip()
         return False
+
+    def close(self) -> None:
+        """End the progress display (idempotent): what follows starts on a line of its own."""
+        if self.display is not None:
+            self.display.close()
+
+
+class _LogStream:
+    """`log` while the progress bar shows: lines go above it (`RunProgress.stream`)."""
+
+    def __init__(self, progress: _Progress):
+        self.progress = progress
+
+    def _target(self):
+        display = self.progress.display
+        return self.progress.log if display is None or display.closed else display.stream
+
+    def write(self, text: str) -> int:
+        return self._target().write(text)
+
+    def flush(self) -> None:
+        self._target().flush()
 
 
 def _check_run_args(mode: str, duration: float, control_period: float) -> None:
@@ -733,7 +761,7 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
     try:
         for node in nodes:
             children[node.label] = _Child(
-                node.label, node.module, params_file, node_env, log, progress
+                node.label, node.module, params_file, node_env, progress.stream, progress
             )
         clock = children['clock']
         dead: dict[str, int] = {}
@@ -791,6 +819,7 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                 failed, reason = _not_ready(children, progress, limit)
                 break
     finally:
+        progress.close()
         _stop_all(children, progress.ready)
         signal.signal(signal.SIGINT, previous)
         signal.signal(signal.SIGTERM, previous_term)
@@ -874,7 +903,7 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
 
             def report(line: str) -> None:
                 if not progress('clock', line):
-                    print(f'[clock] {line}', file=log, flush=True)
+                    print(f'[clock] {line}', file=progress.stream, flush=True)
 
             clock.report = report
         try:
@@ -882,6 +911,8 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
                 executor.spin_once(timeout_sec=0.1)
         except Exception as exc:  # a node refused a message (ControlError, ForeignMessageError)
             code, reason = EXIT_NODE_FAILED, f'{type(exc).__name__}: {" ".join(str(exc).split())}'
+        if clock is not None:
+            progress.close()
         if interrupted:
             code, reason = EXIT_INTERRUPTED, 'interrupted (SIGINT)'
         elif clock is not None and clock.exit_code not in (None, 0):

@@ -46,6 +46,7 @@ import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dop853
 
 from ucm_dynamics.integrators import record_times, validate_method
+from ucm_dynamics.jit_notice import CompileNotice
 
 # Hairer's DOP853 tableau, as scipy uses it: 12 stages plus the FSAL stage (row 12) and
 # three extra stages (rows 13-15) for the dense output; C holds all 16 stage times.
@@ -399,7 +400,13 @@ def build(
         jitted = njit(cache=True)(copy)
         namespace[template.__name__] = jitted
         compiled[template.__name__] = jitted
+    # a first run compiles the copies: 28 s of CPU measured for the lattice (empty cache)
+    _NOTICES[name] = CompileNotice(f'{name} kernels', 30, compiled['_start'], compiled['_advance'])
     return Kernels(name, rhs, namespace['_plant_guard'], compiled['_start'], compiled['_advance'])
+
+
+#: plant name -> the notice said before its kernels' first dispatch (`build`, `iterate`)
+_NOTICES: dict[str, CompileNotice] = {}
 
 
 def integrate(
@@ -533,6 +540,9 @@ def iterate(
     K = np.empty((N_STAGES_EXTENDED, m))
     F = np.empty((INTERPOLATOR_POWER, m))
     scalars = np.zeros(N_SCALARS)
+    notice = _NOTICES.get(kernels.name)
+    if notice is not None and notice.pending:
+        notice()
     kernels.start(params, t0, y0, t1, rtol, atol, y, f, scalars)
     yield Segment(times[:1], y0[None, :].copy(), t0, 0.0, int(scalars[_NFEV]))
     done = 1

@@ -56,6 +56,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ucm_dynamics.jit_notice import CompileNotice
+
 NEO_HOOKEAN, MOONEY_RIVLIN, YEOH = 0, 1, 2
 DISTORTIONAL, VOLUMETRIC = 1, 2  # energy terms of the tangent (bit flags)
 N_MATERIAL_PARAMS = 5  # [mu10, mu01, mu20, mu30, kappa]
@@ -412,6 +414,11 @@ def _validated(E, grads_dist, w_dist, grads_vol, w_vol, material_code, material_
     return E, gd, wd, gv, wv, int(material_code), params, fused
 
 
+#: a first run compiles the force kernels: 18 s of CPU measured with an empty numba cache
+#: on the shared 2-core machine (30 s of wall time under load)
+_COMPILE_NOTICE = CompileNotice('beam kernels', 20, _force_serial)
+
+
 def elastic_force_numba(
     E: np.ndarray,
     grads_dist: np.ndarray,
@@ -448,6 +455,8 @@ def elastic_force_numba(
         Q = Σ_k Λᵏᵀ ∫ P(F) G dV, with the quadrature of the arguments.
     """
     args = _validated(E, grads_dist, w_dist, grads_vol, w_vol, material_code, material_params)
+    if _COMPILE_NOTICE.pending:
+        _COMPILE_NOTICE()
     if parallel:
         Qe, _ = _evaluate_parallel(*args, True, BLOCK)
         return _scatter_add(Qe, args[0].shape[0])
