@@ -102,6 +102,15 @@ def test_embedded_recording_equals_the_simulation_in_two_readers(tmp_path):
     assert np.array_equal(np.array(controls), np.array([u[[74, 75]] for _, _, u in expected]))
 
 
+def _assert_units_in_keys(summary: dict) -> None:
+    """Every `ucm analyze --json` number names its unit (or is a name, count or ratio)."""
+    from ucm_bringup.analysis import UNITLESS_KEYS
+
+    units = ('_s', '_J', '_m', '_rad', '_Nm', '_N', '_rad_s2', '_si')
+    bare = [key for key in summary if key not in UNITLESS_KEYS and not key.endswith(units)]
+    assert not bare, bare
+
+
 def test_analyze_reports_the_thesis_numbers_and_writes_plots(tmp_path):
     out = tmp_path / 'ex1.mcap'
     run = ucm(
@@ -128,11 +137,12 @@ def test_analyze_reports_the_thesis_numbers_and_writes_plots(tmp_path):
         str(tmp_path / 'states.csv'),
     )
     summary = json.loads(proc.stdout)
-    assert summary['H0'] == pytest.approx(36.27065, abs=1e-4)
-    assert summary['control_onset'] == pytest.approx(8.56, abs=0.05)
-    assert summary['time_to_1pct'] == pytest.approx(9.22, abs=0.05)
-    assert summary['H_end'] == pytest.approx(150.0, abs=1e-4)
-    for name in ('energy.png', 'control.png', 'spacetime.png'):
+    assert summary['H0_J'] == pytest.approx(36.27065, abs=1e-4)
+    assert summary['control_onset_s'] == pytest.approx(8.56, abs=0.05)
+    assert summary['t_reach_1pct_s'] == pytest.approx(9.22, abs=0.05)
+    assert summary['H_end_J'] == pytest.approx(150.0, abs=1e-4)
+    _assert_units_in_keys(summary)
+    for name in ('energy.png', 'control.png', 'spacetime.png', 'markers.png'):
         assert (tmp_path / 'plots' / name).stat().st_size > 10_000
     header = (tmp_path / 'states.csv').read_text().splitlines()[0].split(',')
     assert header[:2] == ['t', 'q_m1'] and len(header) == 1 + 3 * 101
@@ -213,13 +223,14 @@ def test_beam_embedded_run_reproduces_locking_and_exports_the_tip(tmp_path):
     csv_path = tmp_path / 'tip.csv'
     summary = json.loads(ucm('analyze', str(out), '--json', '--csv', str(csv_path)).stdout)
     # beam spec §15: 5 elements, full integration lock at about -0.039 m, t = 0.113 s
-    assert summary['tip_lowest_z'] == pytest.approx(-0.0391, abs=5e-4)
-    assert summary['tip_lowest_time'] == pytest.approx(0.113, abs=0.002)
-    assert summary['tip_max_abs_y'] < 1e-12
+    assert summary['tip_lowest_z_m'] == pytest.approx(-0.0391, abs=5e-4)
+    assert summary['tip_lowest_time_s'] == pytest.approx(0.113, abs=0.002)
+    assert summary['tip_max_abs_y_m'] < 1e-12
     assert summary['energy_drift_relative'] < 1e-7
+    _assert_units_in_keys(summary)
     table = np.loadtxt(tmp_path / 'tip_tip.csv', delimiter=',', skiprows=1)
     assert table.shape == (131, 7)
-    assert table[0, 1] == pytest.approx(0.35) and np.min(table[:, 3]) == summary['tip_lowest_z']
+    assert table[0, 1] == pytest.approx(0.35) and np.min(table[:, 3]) == summary['tip_lowest_z_m']
 
 
 SMALL = [

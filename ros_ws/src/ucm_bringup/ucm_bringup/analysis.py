@@ -3,8 +3,11 @@
 The same summary serves every mode (embedded, lockstep, realtime): it is computed from
 the MCAP, never from the live run. Generic metrics: scenario, mode, seed, sim time;
 ``control_onset`` (first time max |F_C| exceeds 1, the thesis's "around 9 s" of ch. 3; and
-``control_onset_1e-3``), ``peak_control`` and when it occurs. Each plant adds its own
+``control_onset_1e_3``), ``peak_control`` and when it occurs. Each plant adds its own
 numbers, plots and CSV exports through its registry entry (`ucm_dynamics.plants`).
+``--json`` writes the same numbers with their units in the key names (`JSON_KEYS`:
+``t_reach_1pct_s``, ``H0_J``, ``tip_lowest_z_m``, ...); ``--plots`` adds ``markers.png``, one
+recorded ``/<plant>/markers`` frame drawn in 3-D (`plot_marker_frame`).
 """
 
 from __future__ import annotations
@@ -337,5 +340,166 @@ def animate(
     return path
 
 
+def load_marker_frame(
+    path: str | os.PathLike, rec: Recording, t: float | None = None
+) -> tuple[float, object] | None:
+    """The recorded ``/<plant>/markers`` frame (a ``visualization_msgs/MarkerArray``) nearest
+    sim time `t` [s]; by default the instant of the peak control (the actuators at work), or
+    the last frame of an uncontrolled run. ``(t_frame, array)``, or None without markers.
+
+    One streaming pass over the topic; only the chosen message is deserialized.
+    """
+    from rclpy.serialization import deserialize_message
+
+    from ucm_bringup.mcap_io import iter_raw
+    from ucm_msgs_py import schemas
+
+    topic = topics.markers_topic(rec.plant)
+    if topic not in read_channels(path):
+        return None
+    if t is None and rec.control.size:
+        t = float(rec.control_t[int(np.argmax(np.max(np.abs(rec.control), axis=1)))])
+    best = None
+    for _, type_name, _, publish_ns, raw in iter_raw(path, [topic]):
+        # the frame's stamp is its sim time (the publish time of a recorded message)
+        if best is None or t is None or abs(publish_ns * 1e-9 - t) <= abs(best[0] - t):
+            best = (publish_ns * 1e-9, type_name, raw)
+    if best is None:
+        return None
+    return best[0], deserialize_message(best[2], schemas.message_class(best[1]))
+
+
+def _quaternion_z(q) -> np.ndarray:
+    """The image of +z under the rotation of quaternion `q` (x, y, z, w)."""
+    x, y, z, w = q.x, q.y, q.z, q.w
+    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+
+
+def plot_marker_frame(frame: tuple[float, object], title: str, path: str | os.PathLike) -> Path:
+    """Draw a MarkerArray in 3-D as Foxglove's 3-D panel shows it (frame ``world``, equal
+    axes): sphere lists as points of their diameter and colours, line strips, arrows and
+    cylinders. Writes the PNG `path`."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    t, array = frame
+    pieces = []  # (kind, namespace, points (k, 3), colours (k, 4), scale, vectors)
+    for m in array.markers:
+        colour = np.array([m.color.r, m.color.g, m.color.b, m.color.a or 1.0])
+        if m.type in (m.SPHERE_LIST, m.LINE_STRIP):
+            pts = np.array([[p.x, p.y, p.z] for p in m.points]).reshape(-1, 3)
+            cols = np.array([[c.r, c.g, c.b, c.a] for c in m.colors]).reshape(-1, 4)
+            if cols.shape[0] != pts.shape[0]:
+                cols = np.broadcast_to(colour, (pts.shape[0], 4))
+            kind = 'spheres' if m.type == m.SPHERE_LIST else 'line'
+            pieces.append((kind, m.ns, pts, cols, m.scale.x, None))
+        elif m.type == m.ARROW and len(m.points) == 2:
+            tail = np.array([m.points[0].x, m.points[0].y, m.points[0].z])
+            head = np.array([m.points[1].x, m.points[1].y, m.points[1].z])
+            pieces.append(('arrow', m.ns, tail[None], colour[None], m.scale.x, head - tail))
+        elif m.type == m.CYLINDER:
+            c = np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
+            half = 0.5 * m.scale.z * _quaternion_z(m.pose.orientation)
+            pts = np.array([c - half, c + half])
+            pieces.append(('line', m.ns, pts, colour[None].repeat(2, 0), m.scale.x, None))
+    if not pieces:
+        raise ValueError('the markers frame has nothing to draw')
+    every = np.vstack([p[2] for p in pieces] + [p[2] + p[5] for p in pieces if p[0] == 'arrow'])
+    lo, hi = every.min(axis=0), every.max(axis=0)
+    span = float(np.max(hi - lo)) or 1.0
+    pad = 0.05 * span
+    # a flat picture (a chain along x) keeps some depth, as a 3-D view does
+    extent = np.maximum(hi - lo, 0.06 * span) + 2 * pad
+    centre = 0.5 * (lo + hi)
+    fig = plt.figure(figsize=(10, 5.2))
+    ax = fig.add_subplot(projection='3d', computed_zorder=False)
+    ax.set_xlim(centre[0] - extent[0] / 2, centre[0] + extent[0] / 2)
+    ax.set_ylim(centre[1] - extent[1] / 2, centre[1] + extent[1] / 2)
+    ax.set_zlim(centre[2] - extent[2] / 2, centre[2] + extent[2] / 2)
+    ax.set_box_aspect(tuple(extent))  # (matplotlib scales an array in place)
+    ax.view_init(elev=22, azim=-62)
+    points_per_m = 0.75 * fig.get_figwidth() * 72 / float(np.max(extent))
+    seen = set()
+    for kind, ns, pts, cols, scale, vec in pieces:
+        label = None if ns in seen else ns
+        seen.add(ns)
+        if kind == 'spheres':
+            size = max(scale * points_per_m, 5.0) ** 2  # at least 5 pt across
+            ax.scatter(*pts.T, s=size, c=np.clip(cols, 0, 1), edgecolors='0.3',
+                       linewidths=0.3, depthshade=False, label=label)  # fmt: skip
+        elif kind == 'line':
+            width = float(np.clip(scale * points_per_m, 1.0, 12.0))
+            ax.plot(*pts.T, color=np.clip(cols[0], 0, 1), lw=width, label=label)
+        else:
+            ax.quiver(*pts[0], *vec, color=np.clip(cols[0, :3], 0, 1), lw=1.5,
+                      arrow_length_ratio=0.25, label=label)  # fmt: skip
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_zlabel('z [m]')
+    ax.locator_params(axis='y', nbins=3)
+    ax.locator_params(axis='z', nbins=3)
+    ax.set_title(f'{title}: /markers at t = {t:.4g} s (frame world)')
+    ax.legend(loc='upper left', fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+#: `summarize` key -> ``--json`` key: every number carries its unit as a suffix (``_s``,
+#: ``_J``, ``_m``, ``_rad``, ``_Nm``; ``_si``: the SI unit of each generalised coordinate or
+#: constraint row, m for positions and 1 for gradients, N and N m for their forces). Keys
+#: not listed (names, counts, ratios) keep their name.
+JSON_KEYS: dict[str, str] = {
+    't_end': 't_end_s',
+    'control_onset': 'control_onset_s',
+    'control_onset_1e_3': 'control_onset_1e_3_s',
+    'peak_control_time': 'peak_control_time_s',
+    # lattice (ucm_dynamics.lattice.analysis)
+    'H0': 'H0_J',
+    'H_end': 'H_end_J',
+    'H_star': 'H_star_J',
+    'max_error_last_10pct': 'max_energy_error_last_10pct_J',
+    'time_to_1pct': 't_reach_1pct_s',
+    'time_to_0p1pct': 't_reach_0p1pct_s',
+    # gyroscopes (ucm_dynamics.gyro.analysis)
+    'sync_time': 'sync_time_s',
+    'sync_time_max': 'sync_time_max_s',
+    'sync_error_final': 'sync_error_final_rad',
+    'sync_error_final_max': 'sync_error_final_max_rad',
+    'max_sync_error_after_60s': 'max_sync_error_after_60s_rad',
+    'peak_torque': 'peak_torque_Nm',
+    'peak_torque_max': 'peak_torque_max_Nm',
+    # beam (ucm_dynamics.beam.analysis)
+    'tip_end': 'tip_end_m',
+    'tip_lowest_z': 'tip_lowest_z_m',
+    'tip_lowest_time': 'tip_lowest_time_s',
+    'tip_max_abs_y': 'tip_max_abs_y_m',
+    'energy_drift': 'energy_drift_J',
+    'constraint_error_second_half': 'constraint_error_per_row_second_half_si',
+    'constraint_error_max_second_half': 'max_constraint_error_second_half_si',
+    'constraint_error_end_max': 'max_constraint_error_end_si',
+}
+#: the unit of the control (``peak_control``) per plant: the lattice's is a force, a gyro's a
+#: generalised acceleration of its angle, the beam's a generalised force of mixed unit
+CONTROL_UNITS = {'lattice': 'N', 'gyros': 'rad_s2', 'beam': 'si'}
+#: keys that are names, counts or ratios (no unit)
+UNITLESS_KEYS = frozenset(
+    ('plant', 'scenario', 'mode', 'seed', 'samples', 'slaves', 'constraint_rows',
+     'energy_drift_relative')
+)  # fmt: skip
+
+
+def json_summary(summary: dict) -> dict:
+    """`summary` with the ``--json`` keys (`JSON_KEYS`, `CONTROL_UNITS`): units in the names."""
+    unit = CONTROL_UNITS.get(summary.get('plant', ''), 'si')
+    keys = {**JSON_KEYS, 'peak_control': f'peak_control_{unit}'}
+    return {keys.get(key, key): value for key, value in summary.items()}
+
+
 def summary_json(summary: dict) -> str:
-    return json.dumps(summary, indent=2, sort_keys=True)
+    """The ``ucm analyze --json`` text: `json_summary` of `summary`, sorted keys."""
+    return json.dumps(json_summary(summary), indent=2, sort_keys=True)

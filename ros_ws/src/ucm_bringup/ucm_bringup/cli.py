@@ -395,6 +395,7 @@ def _cmd_analyze(args) -> int:
     with _readable(Path(args.run)) as path:
         rec = analysis.load_recording(path)
         summary = analysis.summarize(rec)
+        frame = analysis.load_marker_frame(path, rec) if args.plots else None
     if args.json:
         print(analysis.summary_json(summary))
     else:
@@ -402,6 +403,9 @@ def _cmd_analyze(args) -> int:
     if args.plots:
         for path in analysis.make_plots(rec, args.plots):
             print(f'[ucm] wrote {path}', file=sys.stderr)
+        if frame is not None:  # the 3-D picture Foxglove shows (README, "Watch a run in 3-D")
+            still = analysis.plot_marker_frame(frame, rec.title, Path(args.plots) / 'markers.png')
+            print(f'[ucm] wrote {still}', file=sys.stderr)
     if args.csv:
         for path in analysis.write_csv(rec, args.csv):
             print(f'[ucm] wrote {path}', file=sys.stderr)
