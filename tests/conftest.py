@@ -37,6 +37,8 @@ def _acquire_domain_id() -> int:
 
 def pytest_configure(config: pytest.Config) -> None:
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    # tests follow runs by their progress lines: one a second, not the default one per 5 s
+    os.environ.setdefault('UCM_PROGRESS_INTERVAL', '1')
     os.environ['ROS_DOMAIN_ID'] = str(_acquire_domain_id())
     repo = Path(__file__).resolve().parents[1]
     os.environ.setdefault('AMENT_PREFIX_PATH', str(repo / '.venv'))

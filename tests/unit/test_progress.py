@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from ucm_bringup.progress import RunProgress
+from ucm_bringup.progress import PLAIN_INTERVAL, RunProgress
 
 LINE = re.compile(
     r'\[ucm\] t = (?P<t>[0-9.e+-]+) / 25 s \((?P<pct>[0-9.]+) %\), tick (?P<tick>\d+), '
@@ -75,3 +75,13 @@ def test_the_bar_redraws_in_place_and_lines_go_above_it():
 def test_a_total_that_is_not_positive_is_refused():
     with pytest.raises(ValueError, match='`total`'):
         RunProgress(0.0)
+
+
+def test_the_plain_interval_comes_from_the_environment(monkeypatch):
+    monkeypatch.setenv('UCM_PROGRESS_INTERVAL', '2.5')
+    assert RunProgress(1.0, bar=False).interval == 2.5
+    monkeypatch.delenv('UCM_PROGRESS_INTERVAL')
+    assert RunProgress(1.0, bar=False).interval == PLAIN_INTERVAL == 5.0
+    monkeypatch.setenv('UCM_PROGRESS_INTERVAL', 'soon')
+    with pytest.raises(ValueError, match='`UCM_PROGRESS_INTERVAL`'):
+        RunProgress(1.0, bar=False)

@@ -268,8 +268,10 @@ def _positive(value: float | None, name: str) -> None:
 
 
 def _cmd_run(args) -> int:
+    from ucm_bringup.progress import plain_interval
     from ucm_dynamics import scenarios
 
+    plain_interval()  # a bad UCM_PROGRESS_INTERVAL is bad input, before anything starts
     _positive(args.real_time_factor, '--real-time-factor')
     _positive(args.timeout, '--timeout')
     overrides = scenarios.parse_overrides(args.set)

@@ -7,7 +7,7 @@ On a terminal it is a tqdm bar on stderr::
 (percent, sim time, the rate and the ETA; an embedded run counts sim seconds instead of
 ticks, so its rate reads ``sim-s/s``, and it adds the integrator's step size). When stderr is
 not a terminal (a CI log, a test reading the pipe) the bar becomes a plain line at the first
-update, then at most one every `PLAIN_INTERVAL` seconds of wall time, and one at the end::
+update, then at most one every `PLAIN_INTERVAL` (5) seconds of wall time, and one at the end::
 
     [ucm] t = 9.22 / 25 s (36.9 %), tick 922, 131 ticks/s, 0:07 elapsed, ETA 0:12
 
@@ -25,7 +25,9 @@ import threading
 import time
 from typing import TextIO
 
-#: wall time between two plain progress lines (stderr not a terminal) [s]
+#: wall time between two plain progress lines (stderr not a terminal) [s]; the environment
+#: variable ``UCM_PROGRESS_INTERVAL`` overrides it (the tests, which follow a run tick by
+#: tick, set 1)
 PLAIN_INTERVAL = 5.0
 #: shortest wall time between two redraws of the bar [s]
 BAR_INTERVAL = 0.5
@@ -38,6 +40,20 @@ def _clock(seconds: float) -> str:
     s = round(seconds)
     h, rest = divmod(s, 3600)
     return f'{h}:{rest // 60:02d}:{rest % 60:02d}' if h else f'{rest // 60}:{rest % 60:02d}'
+
+
+def plain_interval() -> float:
+    """`PLAIN_INTERVAL`, or ``UCM_PROGRESS_INTERVAL`` [s] when set (a number >= 0)."""
+    text = os.environ.get('UCM_PROGRESS_INTERVAL', '').strip()
+    if not text:
+        return PLAIN_INTERVAL
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f'`UCM_PROGRESS_INTERVAL` must be a number of seconds >= 0, got {text!r}')
+    return value
 
 
 def is_terminal(stream: TextIO) -> bool:
@@ -63,8 +79,8 @@ class RunProgress:
         Where the display goes (default ``sys.stderr``).
     bar : bool, optional
         A live tqdm bar (default: when `stream` is a terminal, `is_terminal`) or plain lines.
-    interval : float
-        Wall time between plain lines [s].
+    interval : float, optional
+        Wall time between plain lines [s] (default `plain_interval`).
     """
 
     def __init__(
@@ -73,7 +89,7 @@ class RunProgress:
         total_ticks: int | None = None,
         stream: TextIO | None = None,
         bar: bool | None = None,
-        interval: float = PLAIN_INTERVAL,
+        interval: float | None = None,
     ):
         if not (math.isfinite(total) and total > 0):
             raise ValueError(f'`total` must be a positive number of seconds, got {total}')
@@ -81,7 +97,7 @@ class RunProgress:
         self.total_ticks = total_ticks
         self.out = sys.stderr if stream is None else stream
         self.use_bar = is_terminal(self.out) if bar is None else bar
-        self.interval = interval
+        self.interval = plain_interval() if interval is None else interval
         self.start = time.monotonic()
         self.first: tuple[float, float] | None = None  # (wall, count) of the first update
         self.t = 0.0
