@@ -299,12 +299,17 @@ def animate(
     rec: Recording, path: str | os.PathLike, *, seconds: float = 6.0, fps: int = 20
 ) -> Path:
     """A GIF of the plant's outline over time (matplotlib + pillow; the registry's
-    ``outline``: a displacement profile, a deformed shape), about `seconds` long."""
+    ``outline``: a displacement profile, a deformed shape), about `seconds` long.
+
+    The axes are drawn once; each frame restores them and draws only the outline and the
+    title (blitting), so a frame costs milliseconds rather than a full redraw (0.4 s of
+    CPU, most of it tick labels: 120 frames took 50 s with FuncAnimation).
+    """
     import matplotlib
 
     matplotlib.use('Agg')
-    from matplotlib.animation import FuncAnimation, PillowWriter
     import matplotlib.pyplot as plt
+    from PIL import Image
 
     path = Path(path)
     if path.suffix.lower() != '.gif':
@@ -325,17 +330,23 @@ def animate(
     ax.set_xlabel(x_label)
     ax.set_ylabel(y_label)
     ax.grid(alpha=0.3)
-    (line,) = ax.plot([], [], '.-', lw=1.5)
-    title = ax.set_title('')
-
-    def draw(i):
+    (line,) = ax.plot([], [], '.-', lw=1.5, animated=True)
+    title = ax.set_title(f'{rec.title}: t = {rec.t[-1]:.4g} s', animated=True)
+    fig.canvas.draw()  # the static part, once
+    background = fig.canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for i in frames:
+        fig.canvas.restore_region(background)
         line.set_data(xs[i], ys[i])
         title.set_text(f'{rec.title}: t = {rec.t[i]:.4g} s')
-        return line, title
-
-    tmp = path.with_name(path.stem + '.part.gif')
-    FuncAnimation(fig, draw, frames=frames, blit=False).save(tmp, writer=PillowWriter(fps=fps))
+        ax.draw_artist(line)
+        fig.draw_artist(title)
+        rgba = np.asarray(fig.canvas.buffer_rgba())
+        images.append(Image.fromarray(rgba[..., :3].copy()).quantize(colors=64))
     plt.close(fig)
+    tmp = path.with_name(path.stem + '.part.gif')
+    images[0].save(tmp, save_all=True, append_images=images[1:], duration=round(1000 / fps),
+                   loop=0)  # fmt: skip
     tmp.replace(path)
     return path
 
