@@ -47,6 +47,7 @@ __all__ = [
     'TrackingRun',
     'run_continuous',
     'run_sampled',
+    'stabilised_error',
 ]
 
 _EPS = np.finfo(float).eps
@@ -299,6 +300,15 @@ class BeamTrackingLaw:
         """``f''`` of the controlled beam (= ``model.accel(t, q, v, self(t, q, v))``)."""
         return self.force_and_accel(t, q, v)[1]
 
+    def ideal_error(self, t: np.ndarray, phi0: np.ndarray, phi0_dot: np.ndarray) -> np.ndarray:
+        """The error the continuous law imposes: `stabilised_error` with each row's gains.
+
+        ``t`` (k,) [s], ``phi0``, ``phi0_dot`` (m,) the errors at t = 0; returns (k, m). Zero
+        for rows that start on the manifold; a sample-and-hold run's ``phi - ideal_error`` is
+        what holding the force adds (spec §12: Ex. 3's (phi0 + (phi0' + 80 phi0) t) e^(-80 t)).
+        """
+        return stabilised_error(t, phi0, phi0_dot, self.gains_c, self.gains_k)
+
     def constraint_error(
         self, t: float, q: np.ndarray, v: np.ndarray
     ) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
@@ -323,6 +333,70 @@ class BeamTrackingLaw:
         u_e[self.model.clamp.free] = u
         per_node = u_e.reshape(self.model.reference.shape)
         return nodes, np.array([per_node[k - 1, 0] for k in nodes]).reshape(-1, 3)
+
+
+def stabilised_error(
+    t: np.ndarray,
+    phi0: np.ndarray,
+    phi0_dot: np.ndarray,
+    c: np.ndarray,
+    k: np.ndarray,
+) -> np.ndarray:
+    """Exact solution of ``phi'' + c phi' + k phi = 0`` per row (spec §12, eq. 6.24).
+
+    With the roots ``s = -c/2 +- sqrt(c^2/4 - k)`` of ``s^2 + c s + k``::
+
+        critically damped (c^2 = 4k):  phi = (phi0 + (phi0' + c/2 phi0) t) e^(-c t / 2)
+        under-damped (c^2 < 4k):       phi = e^(-c t / 2) (phi0 cos(w t)
+                                              + (phi0' + c/2 phi0) sin(w t) / w),
+                                              w = sqrt(k - c^2/4)
+        over-damped (c^2 > 4k):        phi = (s2 phi0 - phi0') e^(s1 t) / (s2 - s1)
+                                              + (phi0' - s1 phi0) e^(s2 t) / (s2 - s1)
+
+    and ``phi = phi0 + phi0' t`` for c = k = 0. Rows whose discriminant is within
+    ``1e-12 c^2`` of zero use the critical form.
+
+    Parameters
+    ----------
+    t : array_like (n,), [s]
+    phi0, phi0_dot : array_like (m,)
+        Errors at t = 0 [m or -] and their rates [m/s or 1/s].
+    c, k : array_like (m,), [1/s], [1/s^2]
+        Gains, ``c, k >= 0``.
+
+    Returns
+    -------
+    ndarray (n, m)
+    """
+    t = np.asarray(t, dtype=float)[:, None]
+    phi0, phi0_dot, c, k = (
+        np.broadcast_to(np.asarray(x, dtype=float), np.shape(phi0)) for x in (phi0, phi0_dot, c, k)
+    )
+    if np.any(c < 0) or np.any(k < 0):
+        raise ValueError('`c` and `k` must be >= 0')
+    half = 0.5 * c
+    disc = half**2 - k  # (c^2 - 4k) / 4
+    out = np.empty((t.shape[0], phi0.size))
+    critical = np.abs(disc) <= 1e-12 * half**2
+    under = ~critical & (disc < 0)
+    over = ~critical & (disc > 0)
+    slope = phi0_dot + half * phi0
+    decay = np.exp(-half * t)
+    out[:, critical] = ((phi0 + slope * t) * decay)[:, critical]
+    if np.any(under):
+        w = np.sqrt(-disc[under])
+        wt = w * t
+        out[:, under] = decay[:, under] * (
+            phi0[under] * np.cos(wt) + slope[under] * np.sin(wt) / w
+        )
+    if np.any(over):
+        root = np.sqrt(disc[over])
+        s1, s2 = -half[over] + root, -half[over] - root
+        p0, p1 = phi0[over], phi0_dot[over]
+        out[:, over] = ((s2 * p0 - p1) * np.exp(s1 * t) + (p1 - s1 * p0) * np.exp(s2 * t)) / (
+            s2 - s1
+        )
+    return out
 
 
 def _scaled_pinv(G: np.ndarray, rcond: float | None) -> tuple[np.ndarray, int, np.ndarray]:
@@ -382,6 +456,13 @@ class InstabilityGuard:
         The period the guard is called at, if the integrator shortens its steps to land on
         it (`integrators.integrate` does): then the step number and the step actually taken
         are exact, ``ceil(P / dt)`` steps per period.
+    control_period : float or None, [s]
+        Sample-and-hold (the force held over each period, ``ceil(P / dt)`` fine steps of
+        ``P / ceil(P / dt)``): the step number and the step taken come from it (instead of
+        `record_period`), and the message names P. When the fine step is below the
+        estimated stable step, the integrator is not what diverged: the message says the
+        held force over P is the cause (the period's limit is measured by
+        ``scripts/bench beam-control``, docs/beam.md).
     """
 
     model: BeamModel
@@ -391,6 +472,7 @@ class InstabilityGuard:
     reach: float = 4.0
     limit_period: float | None = None
     record_period: float | None = None
+    control_period: float | None = None
     _last: tuple | None = field(default=None, init=False, repr=False)
     _peak: float = field(default=0.0, init=False, repr=False)
     _next_limit: float = field(default=0.0, init=False, repr=False)
@@ -409,11 +491,16 @@ class InstabilityGuard:
 
     def _fail(self, t: float, reason: str) -> None:
         where = f't = {t:.6g} s'
-        if self.dt is not None and self.record_period is not None:
-            per = math.ceil(self.record_period / self.dt - 1e-9)
-            step = round(t / self.record_period) * per
-            h = self.record_period / per
-            where += f' (step {step} of {h:.4g} s, dt = {self.dt:.4g} s, {self.method})'
+        period = self.control_period or self.record_period
+        h = self.dt
+        if self.dt is not None and period is not None:
+            per = math.ceil(period / self.dt - 1e-9)
+            step = round(t / period) * per
+            h = period / per
+            where += f' (step {step} of {h:.4g} s, dt = {self.dt:.4g} s, {self.method}'
+            if self.control_period is not None:
+                where += f'; sample-and-hold, control period {self.control_period:.4g} s'
+            where += ')'
         elif self.dt is not None:
             where += f' (step {round(t / self.dt)}, dt = {self.dt:.4g} s, {self.method})'
         estimate = ''
@@ -424,6 +511,12 @@ class InstabilityGuard:
                     f'; estimated stable step at the last good state (t = {self._last[0]:.6g} '
                     f's) {limit:.4g} s'
                 )
+                if self.control_period is not None and h <= limit:
+                    estimate += (
+                        f', above the step taken, so the control period '
+                        f'{self.control_period:.4g} s is the cause (the force held over '
+                        f'{per} steps): shorten `run.control_period`'
+                    )
         raise BeamInstabilityError(f'beam run unstable at {where}: {reason}{estimate}')
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
@@ -558,7 +651,7 @@ def run_sampled(
 
     model = law.model
     if guard is True:
-        guard = InstabilityGuard(model, dt, method, record_period=control_period)
+        guard = InstabilityGuard(model, dt, method, control_period=control_period)
     rows, record = _recorder(law, guard or None)
     stats = simulate_sampled(
         model,

@@ -89,7 +89,11 @@ def monitor(scenario: Scenario):
     reach, an energy jump; the error names the time, the step and the estimated limit."""
     config = scenario.integrator
     return InstabilityGuard(
-        scenario.model, config.dt, config.method, record_period=scenario.record_period
+        scenario.model,
+        config.dt,
+        config.method,
+        record_period=scenario.record_period,
+        control_period=scenario.control_period,
     )
 
 
