@@ -16,21 +16,13 @@ import sys
 import tempfile
 
 import numpy as np
+from sampled_study import common_stamps, pyplot, record_sampled, run_lockstep
 
-from ucm_bringup import analysis
-from ucm_bringup.launch import run_graph
 from ucm_dynamics import scenarios
-from ucm_dynamics.simulate import simulate_scenario
 
 
-def _sampled_errors(scenario, period: float) -> tuple[np.ndarray, np.ndarray]:
-    rows = []
-
-    def record(t, q, v, u):
-        rows.append((t, q[0] - q[1:]))
-
-    simulate_scenario(scenario, control_period=period, recorder=record)
-    return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+def _sampled_errors(scenario, period: float | None) -> tuple[np.ndarray, np.ndarray]:
+    return record_sampled(scenario, period, lambda t, q, v, u: q[0] - q[1:])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,22 +38,15 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix='ucm_gyro_sampled_') as tmp:
         for period in periods:
             sc = scenarios.load('gyro_ex1_sine_chain', {**base, 'run.control_period': period})
-            summary = run_graph(
-                sc,
-                mode='lockstep',
-                out=Path(tmp) / f'p{period:g}.mcap',
-                control_period=period,
-                record_period=0.1 if period < 0.1 else None,
-                show_progress=False,
-                participant_timeout=30.0,
+            summary, rec = run_lockstep(
+                sc, period, Path(tmp) / f'p{period:g}.mcap', 0.1 if period < 0.1 else None
             )
             if not summary.ok:
                 print(f'P = {period}: run failed: {summary.reason}', file=sys.stderr)
                 return 1
-            rec = analysis.load_recording(summary.out)
             e_ros = rec.q[:, :1] - rec.q[:, 1:]  # from the states (every kept tick)
             t_in, e_in = _sampled_errors(sc, period)
-            keep = np.isin(np.round(t_in * 1e9), np.round(rec.t * 1e9))
+            keep = common_stamps(t_in, rec.t)
             same = float(np.max(np.abs(e_in[keep] - e_ros)))
             half = rec.t >= 0.75 * args.horizon
             rows.append(
@@ -76,11 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     print('|---|---|---|---|---|')
     for period, ticks, rate, err, same in rows:
         print(f'| {period:g} | {ticks} | {rate:.0f} | {err:.2e} | {same:.1f} |')
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     args.plot.parent.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.loglog([r[0] for r in rows], [r[3] for r in rows], 'o-', label='lockstep (sampled)')
