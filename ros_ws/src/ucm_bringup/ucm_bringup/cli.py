@@ -344,6 +344,12 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
         print(f'ucm: interrupted ({name}) at sim time t = {progress.t_now:.6g} s; {where}',
               file=sys.stderr)  # fmt: skip
         return EXIT_INTERRUPTED
+    except ArithmeticError as exc:  # the plant's monitor: an unstable or singular run
+        progress._newline()
+        kept = _identity(out) not in (None, before)
+        where = f'; the recording {out} holds t = 0 .. {progress.t:.6g} s' if kept else ''
+        print(f'ucm: error: {" ".join(str(exc).split())}{where}', file=sys.stderr)
+        return EXIT_RUN_FAILED
     return _print_summary(out, sc)
 
 

@@ -95,6 +95,8 @@ class PlantNode(Node):
         self.actuated_names = self.scenario.actuated_names
         self.q = np.array(self.scenario.q0, dtype=float)
         self.v = np.array(self.scenario.v0, dtype=float)
+        monitor = self.scenario.spec.monitor  # the plant's check of every tick (unstable ...)
+        self.check = None if monitor is None else monitor(self.scenario)
         n = self.q.size
         self.applied = np.zeros(n)  # force over the interval that ends at t_ns
         self.held = np.zeros(n)  # force for the next interval
@@ -260,6 +262,8 @@ class PlantNode(Node):
 
     def _publish(self) -> None:
         t = self.t_ns
+        if self.check is not None:  # raises a one-line error: the node stops, the run fails
+            self.check(t * 1e-9, self.q, self.v)
         # State first: it releases the controller (the critical path of a lockstep tick);
         # the energy goes out while the controller works.
         effort = self.scenario.spec.state_effort(self.scenario, self.applied)

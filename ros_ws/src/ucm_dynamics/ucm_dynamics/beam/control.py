@@ -418,8 +418,11 @@ def _scaled_pinv(G: np.ndarray, rcond: float | None) -> tuple[np.ndarray, int, n
 # --- instability ---------------------------------------------------------------------------
 
 
-class BeamInstabilityError(RuntimeError):
-    """A beam run went unstable; the message names the time, the step and the limit."""
+class BeamInstabilityError(FloatingPointError):
+    """A beam run went unstable; the message names the time, the step and the limit.
+
+    A `FloatingPointError` (as `gyro.GyroSingularity`): ``ucm run`` reports it in one line.
+    """
 
 
 @dataclass(eq=False)
