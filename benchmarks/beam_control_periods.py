@@ -7,20 +7,21 @@ For each example of thesis ch. 6 (the built-ins ``beam_ctrl_ex1..4``, spec beam.
 
 1. **Curve.** In-process sample-and-hold runs over H (the law every P, the plant's integrator
    at its fine step in between, `simulate_scenario(control_period=P)`: what the lockstep
-   graph does, bit for bit) at P = dt F^j from dt/4 to about 1e-3 s. The error is
+   graph does, bit for bit) at P = dt F^j from dt (``--lowest``) to about 1e-3 s. The error is
    ``e = max_t max_rows |phi(t) - phi_ideal(t)|`` over the position rows at the recorded
    ticks, ``phi_ideal = law.ideal_error``: the exact error of the continuous law (zero for
    the examples that start on their constraints, Ex. 3's decaying transient; so the
-   transient is subtracted rather than skipped). A run that trips the `InstabilityGuard` is
-   unstable.
+   transient is subtracted rather than skipped; ``--after T`` also skips t < T). A run that
+   trips the `InstabilityGuard` is unstable.
 2. **Limit.** P_max: the longest period whose D-second run (0.1 s) stays stable with
    ``e <= tolerance`` (1e-6 m). Grid points from the longest that passed over H downwards
    (a run stops as soon as e exceeds the tolerance), then N geometric bisections between
    the passing point and the next one up.
 3. **Over ROS.** The lockstep graph (clock, plant ``beam``, controller ``beam_tracking``,
-   recorder) for D at P_max, or, where no period passes, at the shortest grid period >= dt:
-   its wall time and ticks/s against the in-process run's, its error, and its largest
-   difference to the in-process run at the common stamps (0: bit for bit).
+   recorder) for D at P_max, or, where no period passes, at the longest stable grid period
+   (the fewest ticks): its wall time (with the start of the nodes) and ticks/s, the ticking
+   time against the in-process run's wall, its error, and its largest difference to the
+   in-process run at the common stamps (0: bit for bit).
 
 Writes ``beam_control_periods.png`` (e vs P, the tolerance, the limits), ``.md`` (the table)
 and ``.json`` into ``--out`` (benchmarks/out). ``--quick``: two periods, 2 ms, a 2 ms
@@ -90,8 +91,8 @@ def _overrides(duration: float, period: float, record: float, gains: float | Non
 class Study:
     """The scenario of one example, its position rows and their ideal error."""
 
-    def __init__(self, name: str, record: float, gains: float | None):
-        self.name, self.record, self.gains = name, record, gains
+    def __init__(self, name: str, record: float, gains: float | None, after: float = 0.0):
+        self.name, self.record, self.gains, self.after = name, record, gains, after
         base = scenarios.load(name)
         self.dt, self.method = base.integrator.dt, base.integrator.method
         law = base.law
@@ -119,7 +120,8 @@ class Study:
             phi = law.constraint_error(t, q, v)[1]
             times.append(t)
             rows.append(phi)
-            worst[0] = max(worst[0], float(self.deviation(t, phi)[0]))
+            if t >= self.after - 1e-12:
+                worst[0] = max(worst[0], float(self.deviation(t, phi)[0]))
             if tolerance is not None and worst[0] > tolerance:
                 raise _ExceededError
             return 0.0
@@ -196,15 +198,18 @@ def confirm(study: Study, period: float, inproc: list[Point], args, tmp: Path) -
     """The lockstep ROS run at `period` over D against the in-process samples."""
     sc = study.scenario(args.duration, period)
     record = sc.record_period
-    summary, rec = run_lockstep(sc, period, tmp / f'{study.name}_{period:g}.mcap', record)
+    with open(tmp / f'{study.name}.log', 'w') as log:
+        summary, rec = run_lockstep(sc, period, tmp / f'{study.name}_{period:g}.mcap', record, log)
     out = {'period': period, 'ok': summary.ok, 'ticks': summary.ticks, 'wall_s': summary.wall_s,
            'ticks_per_s': summary.ticks_per_s, 'reason': summary.reason}  # fmt: skip
+    if summary.ticks_per_s > 0:
+        out['ticking_s'] = summary.ticks / summary.ticks_per_s  # the wall without the start
     if rec is None:
         return out
     diag = rec.diagnostics['constraint_error']
     assert tuple(diag.names) == tuple(study.names), diag.names
     e_ros = study.deviation(diag.t, diag.position)
-    out['error'] = float(np.max(e_ros))
+    out['error'] = float(np.max(e_ros[diag.t >= study.after - 1e-12]))
     out['sim_time'] = float(diag.t[-1])
     best = max((p for p in inproc if p.period == period), key=lambda p: p.t_end, default=None)
     if best is not None and best.t.size:
@@ -238,7 +243,8 @@ def plot(results: list[dict], args, path: Path) -> None:
         ax.axvline(res['dt'], color=color, ls='-', lw=0.3, alpha=0.6)
     ax.axhline(args.tolerance, color='k', ls='--', lw=0.9, label=f'{args.tolerance:g} m')
     ax.set_xlabel('control period P [s]')
-    ax.set_ylabel(f'max |phi - phi_ideal|, position rows, over {args.horizon:g} s [m]')
+    span = f'[{args.after:g}, {args.horizon:g}] s' if args.after else f'{args.horizon:g} s'
+    ax.set_ylabel(f'max |phi - phi_ideal|, position rows, over {span} [m]', fontsize=8)
     gains = '' if args.gains is None else f', gains (s + {args.gains:g})^2'
     ax.set_title(f'beam tracking, sample-and-hold{gains} (x: unstable; *: P_max over '
                  f'{args.duration:g} s)', fontsize=9)  # fmt: skip
@@ -258,7 +264,7 @@ def table(results: list[dict], args) -> str:
     lines = [
         f'| example | integrator | P_max [s] (D = {args.duration:g} s) | e at P_max [m] | '
         'longest stable P on the grid [s] | lockstep P [s] | lockstep e [m] | '
-        'lockstep - in-process | ticks | wall [s] | ticks/s | wall / in-process |',
+        'lockstep - in-process | ticks | wall [s] | ticks/s | ticking / in-process |',
         '|---|---|---|---|---|---|---|---|---|---|---|---|',
     ]
     for res in results:
@@ -275,8 +281,8 @@ def table(results: list[dict], args) -> str:
         if unstable:
             stable_txt += f' (unstable at {min(unstable):.3g})'
         ratio = None
-        if ros.get('inprocess_wall_s'):
-            ratio = ros['wall_s'] / ros['inprocess_wall_s']
+        if ros.get('inprocess_wall_s') and ros.get('ticking_s'):
+            ratio = ros['ticking_s'] / ros['inprocess_wall_s']
         diff = ros.get('max_abs_diff')
         diff_txt = '-' if diff is None else (
             f'{diff:.1g} ({ros["compared_samples"]} samples to {ros["compared_up_to_s"]:.3g} s)'
@@ -303,13 +309,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--horizon', type=float, default=0.01, help='curve runs [s]')
     parser.add_argument('--duration', type=float, default=0.1, help='limit and ROS runs [s]')
     parser.add_argument('--factor', type=float, default=4.0, help='grid ratio')
-    parser.add_argument('--lowest', type=float, default=0.25, help='shortest P / dt')
+    parser.add_argument('--lowest', type=float, default=1.0, help='shortest P / dt')
     parser.add_argument('--highest', type=float, default=1.1e-3, help='longest P [s]')
     parser.add_argument('--tolerance', type=float, default=1e-6, help='[m]')
     parser.add_argument('--bisect', type=int, default=3)
     parser.add_argument('--record', type=float, default=5e-5, help='sample spacing [s]')
     parser.add_argument('--gains', type=float, default=None, metavar='A',
                         help='stabilise every row with (s + A)^2: c = 2A, k = A^2')  # fmt: skip
+    parser.add_argument('--after', type=float, default=0.0,
+                        help='count the error from this time on [s]')  # fmt: skip
     parser.add_argument('--no-ros', action='store_true', help='skip the lockstep runs')
     parser.add_argument('--quick', action='store_true', help='2 periods, 2 ms: smoke run')
     parser.add_argument('--out', type=Path, default=Path('benchmarks/out'))
@@ -320,6 +328,8 @@ def main(argv: list[str] | None = None) -> int:
         value = getattr(args, name)
         if not (math.isfinite(value) and value > 0):
             parser.error(f'`--{name}` must be > 0')
+    if not 0 <= args.after < min(args.horizon, args.duration):
+        parser.error('`--after` must be in [0, horizon)')
     if args.factor <= 1:
         parser.error('`--factor` must be > 1')
     if args.quick:
@@ -332,7 +342,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix='ucm_beam_control_') as tmp:
         for index in args.examples:
             name = EXAMPLES[index - 1]
-            study = Study(name, args.record, args.gains)
+            study = Study(name, args.record, args.gains, args.after)
             periods = grid(study.dt, args.factor, args.lowest, args.highest)
             if args.quick:
                 periods = [study.dt, _ns(study.dt * args.factor)]
@@ -356,9 +366,9 @@ def main(argv: list[str] | None = None) -> int:
                 'limit_runs': [_plain(p) for p in runs],
                 'p_max': None if limit is None else _plain(limit),
             }
-            if not args.no_ros:
-                at_or_above = [p for p in periods if p >= study.dt * (1 - 1e-9)]
-                period = limit.period if limit is not None else at_or_above[0]
+            if not args.no_ros:  # at P_max, else at the longest stable period (fewest ticks)
+                stable = [p.period for p in curve if p.status != 'unstable'] or periods[:1]
+                period = limit.period if limit is not None else stable[-1]
                 ros = confirm(study, period, [*curve, *runs], args, Path(tmp))
                 res['ros'] = ros
                 print(f'  lockstep P = {period:.4g} s over {args.duration:g} s: '

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -38,11 +39,15 @@ def record_sampled(
 
 
 def run_lockstep(
-    scenario, period: float, out: Path, record_period: float | None = None
+    scenario,
+    period: float,
+    out: Path,
+    record_period: float | None = None,
+    log: TextIO | None = None,
 ) -> tuple[RunSummary, Recording | None]:
     """The lockstep ROS graph of `scenario` at control period `period` [s], recorded to `out`
-    (one sample per `record_period` [s] of every topic). Returns the summary and, when the
-    run reached its duration, the loaded recording."""
+    (one sample per `record_period` [s] of every topic; the nodes' output to `log`, default
+    stderr). Returns the summary and, when the run reached its duration, the recording."""
     summary = run_graph(
         scenario,
         mode='lockstep',
@@ -51,6 +56,7 @@ def run_lockstep(
         record_period=record_period,
         show_progress=False,
         participant_timeout=30.0,
+        log=log,
     )
     return summary, analysis.load_recording(summary.out) if summary.ok else None
 
