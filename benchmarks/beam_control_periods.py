@@ -218,8 +218,9 @@ def confirm(study: Study, period: float, inproc: list[Point], args, tmp: Path) -
         out['compared_samples'] = int(np.count_nonzero(keep))
         out['compared_up_to_s'] = float(best.t[keep][-1]) if keep.any() else 0.0
         out['max_abs_diff'] = float(np.max(np.abs(best.phi[keep] - diag.position[mine])))
-        if best.status == 'ok' and best.duration == args.duration:
-            out['inprocess_wall_s'] = best.wall_s
+        if best.status == 'ok':  # the in-process wall for D (scaled from H if need be)
+            out['inprocess_wall_s'] = best.wall_s * args.duration / best.duration
+            out['inprocess_scaled'] = best.duration != args.duration
     return out
 
 
@@ -280,9 +281,10 @@ def table(results: list[dict], args) -> str:
         stable_txt = _fmt(max(stable, default=None))
         if unstable:
             stable_txt += f' (unstable at {min(unstable):.3g})'
-        ratio = None
+        ratio = '-'
         if ros.get('inprocess_wall_s') and ros.get('ticking_s'):
-            ratio = ros['ticking_s'] / ros['inprocess_wall_s']
+            ratio = f'{ros["ticking_s"] / ros["inprocess_wall_s"]:.2f}'
+            ratio += ' (H-run x D/H)' if ros['inprocess_scaled'] else ''
         diff = ros.get('max_abs_diff')
         diff_txt = '-' if diff is None else (
             f'{diff:.1g} ({ros["compared_samples"]} samples to {ros["compared_up_to_s"]:.3g} s)'
@@ -292,7 +294,7 @@ def table(results: list[dict], args) -> str:
             f'{_fmt(limit and limit["error"])} | {stable_txt} | {_fmt(ros.get("period"))} | '
             f'{_fmt(ros.get("error"))} | {diff_txt} | {ros.get("ticks", "-")} | '
             f'{_fmt(ros.get("wall_s"), ".1f")} | {_fmt(ros.get("ticks_per_s"), ".0f")} | '
-            f'{_fmt(ratio, ".2f")} |'
+            f'{ratio} |'
         )
     return '\n'.join(lines)
 
