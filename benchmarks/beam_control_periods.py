@@ -285,6 +285,8 @@ def table(results: list[dict], args) -> str:
         if ros.get('inprocess_wall_s') and ros.get('ticking_s'):
             ratio = f'{ros["ticking_s"] / ros["inprocess_wall_s"]:.2f}'
             ratio += ' (H-run x D/H)' if ros['inprocess_scaled'] else ''
+        if ros.get('failed_as_in_process'):
+            ros = {**ros, 'error': math.inf}
         diff = ros.get('max_abs_diff')
         diff_txt = '-' if diff is None else (
             f'{diff:.1g} ({ros["compared_samples"]} samples to {ros["compared_up_to_s"]:.3g} s)'
@@ -376,7 +378,12 @@ def main(argv: list[str] | None = None) -> int:
                 print(f'  lockstep P = {period:.4g} s over {args.duration:g} s: '
                       + ', '.join(f'{k} = {v:.4g}' if isinstance(v, float) else f'{k} = {v}'
                                   for k, v in ros.items()), flush=True)  # fmt: skip
-                if not ros['ok']:
+                # expected: a period that is unstable in-process stops the lockstep run too
+                expected = 'BeamInstabilityError' in ros['reason'] and not any(
+                    p.status != 'unstable' for p in curve if p.period == period
+                )
+                ros['failed_as_in_process'] = expected
+                if not (ros['ok'] or expected):
                     print(f'lockstep run failed: {ros["reason"]}', file=sys.stderr)
             results.append(res)
     total = time.perf_counter() - started
@@ -388,7 +395,8 @@ def main(argv: list[str] | None = None) -> int:
     plot(results, args, args.out / f'{stem}.png')
     print(text)
     print(f'wrote {args.out / stem}.{{png,md,json}} ({total:.0f} s)')
-    return 0 if all((r.get('ros') or {'ok': True})['ok'] for r in results) else 1
+    rosruns = [r['ros'] for r in results if 'ros' in r]
+    return 0 if all(r['ok'] or r['failed_as_in_process'] for r in rosruns) else 1
 
 
 if __name__ == '__main__':
