@@ -227,16 +227,17 @@ def confirm(study: Study, period: float, inproc: list[Point], args, tmp: Path) -
 def plot(results: list[dict], args, path: Path) -> None:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    finite = [p['error'] for r in results for p in r['curve'] if p['status'] != 'unstable']
+    top = 3 * max(finite, default=1e-2)  # where the unstable periods are marked
     for k, res in enumerate(results):
         color = f'C{k}'
         curve = res['curve']
         ok = [(p['period'], p['error']) for p in curve if p['status'] != 'unstable']
         bad = [p['period'] for p in curve if p['status'] == 'unstable']
-        if ok:
-            ax.loglog(*zip(*ok, strict=True), 'o-', color=color, ms=4, label=res['label'])
+        ax.loglog(*(zip(*ok, strict=True) if ok else ([], [])), 'o-', color=color, ms=4,
+                  label=res['label'] + (' (unstable at every P)' if not ok else ''))  # fmt: skip
         if bad:
-            top = max([e for _, e in ok], default=1e-2) * 3
-            ax.loglog(bad, [top] * len(bad), 'x', color=color, ms=8)
+            ax.loglog(bad, [top * 1.5**k] * len(bad), 'x', color=color, ms=8)
         limit = res['p_max']
         if limit is not None:
             ax.axvline(limit['period'], color=color, ls=':', lw=1.0)
@@ -247,8 +248,9 @@ def plot(results: list[dict], args, path: Path) -> None:
     span = f'[{args.after:g}, {args.horizon:g}] s' if args.after else f'{args.horizon:g} s'
     ax.set_ylabel(f'max |phi - phi_ideal|, position rows, over {span} [m]', fontsize=8)
     gains = '' if args.gains is None else f', gains (s + {args.gains:g})^2'
-    ax.set_title(f'beam tracking, sample-and-hold{gains} (x: unstable; *: P_max over '
-                 f'{args.duration:g} s)', fontsize=9)  # fmt: skip
+    ax.set_title(f'beam tracking, sample-and-hold{gains}\n(x: unstable; *: P_max and its '
+                 f'error over {args.duration:g} s; thin lines: the integrator step)',
+                 fontsize=9)  # fmt: skip
     ax.grid(alpha=0.3, which='both')
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -325,7 +327,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--no-ros', action='store_true', help='skip the lockstep runs')
     parser.add_argument('--quick', action='store_true', help='2 periods, 2 ms: smoke run')
     parser.add_argument('--out', type=Path, default=Path('benchmarks/out'))
+    parser.add_argument('--replot', type=Path, help="redraw the PNG from a run's JSON")
     args = parser.parse_args(argv)
+    if args.replot is not None:  # the options of that run must be given again
+        plot(json.loads(args.replot.read_text()), args, args.replot.with_suffix('.png'))
+        return 0
     if any(i not in (1, 2, 3, 4) for i in args.examples):
         parser.error('`--examples` takes 1..4')
     for name in ('horizon', 'duration', 'factor', 'lowest', 'highest', 'tolerance', 'record'):
