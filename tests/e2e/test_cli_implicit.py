@@ -58,8 +58,8 @@ def test_newton_failure_stops_the_run_in_one_line_and_keeps_the_recording(tmp_pa
     assert proc.returncode == 1
     errors = [line for line in proc.stderr.splitlines() if line.startswith('ucm:')]
     assert len(errors) == 1 and 'Traceback' not in proc.stderr
-    assert errors[0].startswith('ucm: run failed: generalized-alpha: Newton did not converge')
-    for part in ('(step ', 'residual', 'use a smaller dt'):
+    assert errors[0].startswith('ucm: error: generalized-alpha: Newton did not converge')
+    for part in ('(step ', 'residual', 'use a smaller dt', f'the recording {out} holds t = 0'):
         assert part in errors[0]
     from ucm_bringup import analysis
 

@@ -280,8 +280,11 @@ def band_times(ab: np.ndarray, X: np.ndarray) -> np.ndarray:
     return out.reshape(X.shape)
 
 
-class NewtonError(RuntimeError):
-    """Newton's iteration of an implicit step did not converge (one-line message)."""
+class NewtonError(RuntimeError, ArithmeticError):
+    """Newton's iteration of an implicit step did not converge (one-line message).
+
+    An `ArithmeticError` like the plants' instability errors, so that ``ucm run`` stops
+    with its one-line message and keeps the recording."""
 
 
 @dataclass(frozen=True)

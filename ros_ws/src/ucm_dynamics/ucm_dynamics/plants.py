@@ -20,11 +20,12 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 import importlib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ucm_dynamics.scenarios.schema import Field
+if TYPE_CHECKING:  # the scenarios package imports this registry: no import at run time
+    from ucm_dynamics.scenarios.schema import Field
 
 #: plant name -> module whose ``SPEC`` is the plant's `PlantSpec` (one line per plant)
 _ENTRIES: dict[str, str] = {
@@ -125,9 +126,10 @@ class PlantSpec:
         recorded sample (embedded) and every tick (plant node); it raises a one-line error
         when the run has gone bad (unstable, non-finite) instead of recording nonsense.
     lyapunov_systems : callable, optional
-        ``lyapunov_systems(scenario) -> [(label, model, q0, v0)]``: the (sub)systems whose
-        Lyapunov spectra ``ucm lyapunov`` computes; each model has ``accel`` and
-        ``jacobian`` (`ucm_dynamics.lyapunov.spectrum`).
+        ``lyapunov_systems(scenario) -> [(label, model, q0, v0, variational)]``: the
+        (sub)systems whose Lyapunov spectra ``ucm lyapunov`` computes; each model has
+        ``accel`` and ``jacobian``, `variational` is its compiled variational system or None
+        (`ucm_dynamics.lyapunov.spectrum`).
     markers : callable, optional
         ``markers(scenario, t, q, v, u) -> [ucm_dynamics.scene.Shape]``: the plant's 3-D
         picture for ``/<plant>/markers`` (``u``: the force applied over the interval
