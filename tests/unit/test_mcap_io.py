@@ -135,7 +135,9 @@ def test_read_run_and_metadata(tmp_path, rng):
     assert bag['duration']['nanoseconds'] == run[-1][0]
     channel = data.channels['/lattice/state']
     assert channel.metadata['topic_type_hash'] == schemas.type_hash('sensor_msgs/msg/JointState')
-    assert channel.metadata['offered_qos_profiles'] == qos.rosbag2_qos_yaml(qos.STATE_QOS)
+    assert channel.metadata['offered_qos_profiles'] == qos.rosbag2_qos_yaml(
+        qos.offered_qos('/lattice/state')
+    )  # what the plant offers: transient local
     assert (
         yaml.safe_load(data.channels['/lattice/energy'].metadata['offered_qos_profiles'])[0][
             'reliability'

@@ -21,10 +21,12 @@ from ucm_dynamics.recording import Recording, Series
 from ucm_msgs_py import topics
 
 
-def _plant_of(channels) -> str:
+def _plant_of(channels) -> tuple[str, str]:
+    """``(plant, namespace)`` of the recorded ``[/ns]/<plant>/state``."""
     for topic in channels:
         if topic.endswith('/state'):
-            return topic.rsplit('/', 2)[-2]
+            ns, name = topics.split_namespace(topic)
+            return name.rsplit('/', 2)[-2], ns
     raise ValueError('`RUN.mcap` holds no /<plant>/state topic')
 
 
@@ -48,13 +50,13 @@ def load_recording(path: str | os.PathLike, max_states: int | None = MAX_STATES)
         channels = read_channels(path)
     except Exception as exc:
         raise ValueError(f'`RUN.mcap` {path} is not a finalised MCAP recording ({exc})') from None
-    plant = _plant_of(channels)
+    plant, ns = _plant_of(channels)
     state_t, control_t, energy_t = (
-        topics.state_topic(plant),
-        topics.control_topic(plant),
-        topics.energy_topic(plant),
+        topics.state_topic(plant, ns),
+        topics.control_topic(plant, ns),
+        topics.energy_topic(plant, ns),
     )
-    diagnostic_topics = [t for t in channels if _is_diagnostic(t, plant)]
+    diagnostic_topics = [t for t in channels if _is_diagnostic(t, plant, ns)]
     wanted = [t for t in (state_t, control_t, energy_t, *diagnostic_topics) if t in channels]
     limits = {state_t: max_states} if max_states else None
     run = read_columns(
@@ -105,9 +107,11 @@ def load_recording(path: str | os.PathLike, max_states: int | None = MAX_STATES)
     )
 
 
-def _is_diagnostic(topic: str, plant: str) -> bool:
-    """A JointState diagnostic of a controller (``/<controller>/constraint_error``)."""
-    parts = topic.strip('/').split('/')
+def _is_diagnostic(topic: str, plant: str, ns: str = '') -> bool:
+    """A JointState diagnostic of a controller (``[/ns]/<controller>/constraint_error``)."""
+    if ns and not topic.startswith(ns + '/'):
+        return False
+    parts = topic[len(ns) :].strip('/').split('/')
     return len(parts) == 2 and parts[0] != plant and topics.type_for_topic(topic) is not None
 
 

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 from collections import deque
 import contextlib
-import copy
 from dataclasses import dataclass, field, replace
 import fcntl
 from importlib import resources
@@ -109,7 +108,11 @@ class NodeSpec:
     The launcher derives from these, for any number of plants and controllers, the
     subscriber counts every publisher waits for before tick 0 and the recorder's topics.
     ``factory`` is ``(module, callable, args)`` building the node in this process
-    (``--single-process``).
+    (``--single-process``). Topic names are absolute (namespace included); the params file
+    gives each node its names relative to its `namespace` (`ucm_msgs_py.topics.relative`).
+    ``role`` is ``plant``, ``controller``, ``clock`` or ``recorder`` (default: the label;
+    labels are unique, e.g. ``robot1/plant`` in a shared graph); ``scenario`` the one a
+    plant or controller runs.
     """
 
     label: str
@@ -118,43 +121,93 @@ class NodeSpec:
     factory: tuple[str, str, tuple]
     publishes: tuple[str, ...] = ()
     subscribes: tuple[str, ...] = ()
+    namespace: str = ''
+    role: str = ''
+    scenario: Any = field(default=None, compare=False, repr=False)
+
+    @property
+    def kind(self) -> str:
+        return self.role or self.label
+
+    @property
+    def key(self) -> str:
+        """The node's section in the params file: its fully qualified name when namespaced."""
+        return f'{self.namespace}/{self.name}' if self.namespace else self.name
+
+    @property
+    def member(self) -> str:
+        """The node's name in the clock's barrier lists and its verdicts."""
+        return self.key.lstrip('/')
 
 
 CLOCK_NODE = 'sim_clock'
 RECORDER_NODE = 'ucm_recorder'
 
 
-def graph_nodes(scenario, record: bool) -> list[NodeSpec]:
-    """The nodes of a run of `scenario`, in start order: recorder, plant, controller, clock."""
+def graph_nodes(scenario, record: bool, namespace: str = '') -> list[NodeSpec]:
+    """The nodes of a run of `scenario`, in start order: recorder, plant, controller, clock;
+    every node in `namespace` (``''``: the root namespace)."""
+    ns = topics.normalise_namespace(namespace)
+    return _assemble(_member_nodes(scenario, ns, ''), record, ns)
+
+
+def shared_graph_nodes(members, record: bool, namespace: str = '') -> list[NodeSpec]:
+    """One graph of several plants: ``members`` is ``[(namespace, scenario), ...]`` (distinct
+    namespaces); each plant and its controller run in their namespace, one sim clock (``/clock``
+    is global: one sim time per graph) and one recorder in `namespace` serve them all."""
+    nodes, seen = [], set()
+    for member_ns, scenario in members:
+        ns = topics.normalise_namespace(member_ns)
+        if ns in seen:
+            raise ValueError(f'`members` namespaces must be distinct, got {ns!r} twice')
+        seen.add(ns)
+        nodes += _member_nodes(scenario, ns, ns.strip('/') + '/' if ns else '')
+    return _assemble(nodes, record, topics.normalise_namespace(namespace))
+
+
+def _member_nodes(scenario, ns: str, prefix: str) -> list[NodeSpec]:
+    """Plant and (if any) controller of `scenario` in namespace `ns`."""
     plant = scenario.plant
-    state, control = topics.state_topic(plant), topics.control_topic(plant)
+    state, control = topics.state_topic(plant, ns), topics.control_topic(plant, ns)
     controller = scenario.controller
     plant_node = NodeSpec(
-        'plant',
+        f'{prefix}plant',
         plant,
         scenario.spec.node_module,
         ('ucm_plants.plant_node', 'PlantNode', (plant,)),
-        publishes=(state, topics.energy_topic(plant), *_markers(scenario)),
+        publishes=(state, topics.energy_topic(plant, ns), *_markers(scenario, ns)),
         subscribes=(topics.CLOCK, *([control] if controller else [])),
+        namespace=ns,
+        role='plant',
+        scenario=scenario,
     )
     nodes = [plant_node]
     if controller is not None:
         law = scenario.data['control']['law']
         diagnostics = tuple(
-            topics.diagnostic_topic(controller.node, d) for d in controller.diagnostics
+            topics.diagnostic_topic(controller.node, d, ns) for d in controller.diagnostics
         )
         nodes.append(
             NodeSpec(
-                'controller',
+                f'{prefix}controller',
                 controller.node,
                 controller.module,
                 ('ucm_controllers.controller_node', 'ControllerNode', (plant, law)),
-                publishes=(control, topics.wrench_topic(plant), *diagnostics),
+                publishes=(control, topics.wrench_topic(plant, ns), *diagnostics),
                 subscribes=(state,),
+                namespace=ns,
+                role='controller',
+                scenario=scenario,
             )
         )
+    return nodes
+
+
+def _assemble(nodes: list[NodeSpec], record: bool, ns: str) -> list[NodeSpec]:
+    """`nodes` (plants, controllers) with the clock and, if `record`, the recorder."""
     barrier = tuple(n.publishes[0] for n in nodes)  # each participant's tick report
-    nodes.append(
+    nodes = [
+        *nodes,
         NodeSpec(
             'clock',
             CLOCK_NODE,
@@ -162,8 +215,9 @@ def graph_nodes(scenario, record: bool) -> list[NodeSpec]:
             ('ucm_plants.sim_clock', 'SimClock', ()),
             publishes=(topics.CLOCK,),
             subscribes=barrier,
-        )
-    )
+            namespace=ns,
+        ),
+    ]
     if record:
         # the recorder writes /clock from the state's stamps instead of reading it
         recorded = tuple(t for n in nodes for t in n.publishes if t != topics.CLOCK)
@@ -175,15 +229,16 @@ def graph_nodes(scenario, record: bool) -> list[NodeSpec]:
                 'ucm_bringup.record',
                 ('ucm_bringup.record', 'Recorder', ()),
                 subscribes=recorded,
+                namespace=ns,
             ),
         )
     return nodes
 
 
-def _markers(scenario) -> tuple[str, ...]:
+def _markers(scenario, ns: str = '') -> tuple[str, ...]:
     """The plant's markers topic, if it draws itself and the rate is not 0."""
     shown = scenario.spec.markers is not None and scenario.data['run']['marker_rate'] > 0
-    return (topics.markers_topic(scenario.plant),) if shown else ()
+    return (topics.markers_topic(scenario.plant, ns),) if shown else ()
 
 
 def subscriber_counts(nodes: list[NodeSpec]) -> dict[str, int]:
@@ -231,6 +286,14 @@ class RunConfig:
         The run id (default: a fresh one, `ucm_bringup.run_metadata.new_run_id`).
     startup_timeout : float
         Wall time [s] the graph may take to become ready (tick 0 published).
+    namespace : str
+        ROS namespace of every node (``robot1`` or ``/robot1``; ``''``: the root): each
+        node is started with ``-r __ns:=/robot1`` and its topics and services move with it,
+        but ``/clock`` (docs/ros_graph.md, "Namespaces").
+    discovery : {'localhost', 'subnet'}
+        ``ROS_AUTOMATIC_DISCOVERY_RANGE`` of every node: ``localhost`` (default) finds only
+        this host's participants, ``subnet`` those on the attached networks as well
+        (docs/ros_graph.md, "Across machines").
     """
 
     mode: str = 'lockstep'
@@ -249,6 +312,12 @@ class RunConfig:
     command: str = ''
     run_id: str | None = None
     startup_timeout: float = STARTUP_TIMEOUT
+    namespace: str = ''
+    discovery: str = 'localhost'
+
+
+#: ``--discovery`` choice -> ROS_AUTOMATIC_DISCOVERY_RANGE
+DISCOVERY_RANGES = {'localhost': 'LOCALHOST', 'subnet': 'SUBNET'}
 
 
 def graph_parameters(
@@ -262,34 +331,40 @@ def graph_parameters(
     recorder_window: int = 50,
     run_id: str = '',
 ) -> dict[str, dict]:
-    """Node name -> parameters of one run (the content of the params file).
+    """Params-file section (`NodeSpec.key`) -> parameters of one run.
 
     Every node gets the run's `run_id` (docs/messages.md, "Run id"); plant, controller and
-    clock a ``history_depth`` bounded by what can be in flight (`history_depth`).
+    clock a ``history_depth`` bounded by what can be in flight (`history_depth`), the
+    recorder the same depth (it records it as the offered depth). Topic names are written
+    relative to each node's namespace (``/clock`` stays absolute), so the file also serves
+    the nodes moved with ``-r __ns:=...``. A plant or controller runs its `NodeSpec.scenario`
+    (default `scenario`).
     """
     if config.mode not in MODES:
         raise ValueError(f'`mode` must be one of {MODES}, got {config.mode!r}')
-    flat = scenario.to_ros_params()
-    flat['run.duration'] = float(duration)
-    flat['run.control_period'] = float(control_period)
-    scenario_params = _nest(flat)
     wait = subscriber_counts(nodes)
-    by_label = {n.label: n for n in nodes}
-    participants = [f'{n.name}={n.publishes[0]}' for n in nodes if n.label == 'plant']
-    followers = [f'{n.name}={n.publishes[0]}' for n in nodes if n.label == 'controller']
-    record = 'recorder' in by_label
-    window = int(recorder_window) if record and config.mode == 'lockstep' else 0
-    depth = history_depth(scenario, config.mode, window)
+    kinds = {n.kind for n in nodes}
+    plants = [n for n in nodes if n.kind == 'plant']
+    window = int(recorder_window) if 'recorder' in kinds and config.mode == 'lockstep' else 0
+    members = [n.scenario or scenario for n in plants] or [scenario]
+    depth = min(history_depth(sc, config.mode, window) for sc in members)
     params: dict[str, dict] = {}
     for node in nodes:
-        if node.label == 'clock':
-            params[node.name] = {
+
+        def rel(topic: str, node: NodeSpec = node) -> str:
+            return topics.relative(topic, node.namespace)
+
+        if node.kind == 'clock':
+            params[node.key] = {
                 'mode': config.mode,
                 'period': float(control_period),
                 'duration': float(duration),
-                'participants': participants,
-                'followers': followers or [''],
-                'wait_subscribers': [f'{t}={c}' for t, c in wait.items() if c > 0],
+                'participants': [f'{n.member}={rel(n.publishes[0])}' for n in plants],
+                'followers': [
+                    f'{n.member}={rel(n.publishes[0])}' for n in nodes if n.kind == 'controller'
+                ]
+                or [''],
+                'wait_subscribers': [f'{rel(t)}={c}' for t, c in wait.items() if c > 0],
                 'real_time_factor': float(config.real_time_factor),
                 'participant_timeout': float(config.participant_timeout),
                 'recorder_window': window,
@@ -298,27 +373,40 @@ def graph_parameters(
             }
             continue
         own: dict[str, Any] = {'use_sim_time': False, 'run_id': run_id}
-        if node.label == 'recorder':
-            state = topics.state_topic(scenario.plant)
-            own.update(output=str(out), topics=[topics.CLOCK, *node.subscribes], clock_from=state)
+        if node.kind == 'recorder':
+            own.update(
+                output=str(out),
+                topics=[topics.CLOCK, *map(rel, node.subscribes)],
+                clock_from=rel(plants[0].publishes[0]),
+                history_depth=depth,
+            )
             if config.record_period is not None:
                 # markers come at their own visual rate and carry no top-level stamp
                 own['record_periods'] = [
-                    f'{t}:{config.record_period!r}'
+                    f'{rel(t)}:{config.record_period!r}'
                     for t in node.subscribes
                     if topics.type_for_topic(t) != topics.MARKERS_TYPE
                 ]
         else:
-            own['wait_matched'] = [f'{t}={wait[t]}' for t in node.publishes if wait[t] > 0]
+            sc = node.scenario or scenario
+            flat = sc.to_ros_params()
+            flat['run.duration'] = float(duration)
+            flat['run.control_period'] = float(control_period)
+            own['wait_matched'] = [f'{rel(t)}={wait[t]}' for t in node.publishes if wait[t] > 0]
             own['history_depth'] = depth
-            if node.label == 'plant':
-                own.update(mode=config.mode, controlled='controller' in by_label)
-            own.update(copy.deepcopy(scenario_params))
-        params[node.name] = own
+            if node.kind == 'plant':
+                controlled = any(
+                    n.kind == 'controller' and n.namespace == node.namespace for n in nodes
+                )
+                own.update(mode=config.mode, controlled=controlled)
+            own.update(_nest(flat))
+        params[node.key] = own
     for name, values in (config.node_overrides or {}).items():
-        if name not in params:
+        keys = [n.key for n in nodes if name in (n.key, n.name)]
+        if not keys:
             raise ValueError(f'`node_overrides` names a node not in this run: {name!r}')
-        params[name].update(_nest(values))
+        for key in keys:
+            params[key].update(_nest(values))
     return params
 
 
@@ -362,9 +450,16 @@ def write_params_file(params: dict[str, dict], path: Path) -> Path:
     return path
 
 
-def _node_env(env: dict[str, str] | None) -> dict[str, str]:
+def node_env(env: dict[str, str] | None, discovery: str = 'localhost') -> dict[str, str]:
+    """The environment of a node process: `env` (default ``os.environ``) with the discovery
+    range of `discovery` (`DISCOVERY_RANGES`), the ucm Fast DDS profile unless one is set,
+    unbuffered output."""
+    if discovery not in DISCOVERY_RANGES:
+        raise ValueError(
+            f'`discovery` must be one of {tuple(DISCOVERY_RANGES)}, got {discovery!r}'
+        )
     out = dict(os.environ if env is None else env)
-    out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = DISCOVERY_RANGES[discovery]
     out.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', DDS_PROFILE)
     out.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     out['PYTHONUNBUFFERED'] = '1'
@@ -381,16 +476,25 @@ def _die_with_parent() -> None:
         pass
 
 
+def node_command(module: str, params_file: str | os.PathLike, namespace: str = '') -> list[str]:
+    """``python -m MODULE --ros-args [-r __ns:=NS] --params-file F``: one node by hand."""
+    ns = topics.normalise_namespace(namespace)
+    remap = ['-r', f'__ns:={ns}'] if ns else []
+    return [sys.executable, '-m', module, '--ros-args', *remap, '--params-file', str(params_file)]
+
+
 class _Child:
     """One node process: its output is prefixed and kept (last lines) for the summary."""
 
-    def __init__(self, label: str, module: str, params_file: Path, env, log: TextIO, sink):
+    def __init__(
+        self, label: str, module: str, params_file: Path, env, log: TextIO, sink, ns: str = ''
+    ):
         self.label = label
         self.module = module
         self.lines: deque[str] = deque(maxlen=40)
         self.log = log
         self.sink = sink
-        cmd = [sys.executable, '-m', module, '--ros-args', '--params-file', str(params_file)]
+        cmd = node_command(module, params_file, ns)
         self.proc = subprocess.Popen(
             cmd,
             stdout=subprocess.PIPE,
@@ -644,20 +748,59 @@ def run_graph(scenario, config: RunConfig | None = None, **fields: Any) -> RunSu
     of it (``run_graph(sc, mode='realtime', out=None)``). Raises ValueError (one line) for
     bad arguments and for a ``ROS_DOMAIN_ID`` another run holds, before any node starts.
     """
+    config = replace(config or RunConfig(), **fields)
+    return _run(scenario, [(config.namespace, scenario)], config, shared=False)
+
+
+def run_shared_graph(members, config: RunConfig | None = None, **fields: Any) -> RunSummary:
+    """Several plants in one graph: ``members`` = ``[(namespace, scenario), ...]``.
+
+    Each plant and its controller run in their namespace (``/robot1/lattice/state``, ...);
+    one sim clock steps them all in lockstep (``/clock`` is global: one sim time per graph,
+    so the members share the tick period and the duration) and one recorder in
+    ``config.namespace`` records every member into one file (`shared_graph_nodes`). The
+    ``ucm_run``/``ucm_scenario`` metadata are those of the first member.
+    """
+    config = replace(config or RunConfig(), **fields)
+    members = list(members)
+    if not members:
+        raise ValueError('`members` must name at least one (namespace, scenario)')
+    periods = {_period(sc, config) for _, sc in members}
+    durations = {_duration(sc, config) for _, sc in members}
+    if len(periods) > 1 or len(durations) > 1:
+        raise ValueError(
+            '`members` must share the control period and the duration (one sim clock), got '
+            f'periods {sorted(periods)} s and durations {sorted(durations)} s'
+        )
+    return _run(members[0][1], members, config, shared=True)
+
+
+def _duration(scenario, config: RunConfig) -> float:
+    return float(scenario.duration if config.duration is None else config.duration)
+
+
+def _period(scenario, config: RunConfig) -> float:
+    period = config.control_period
+    if period is None:
+        period = scenario.control_period or scenario.record_period
+    return float(period)
+
+
+def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
     from ucm_bringup.run_metadata import new_run_id, run_metadata
 
-    config = replace(config or RunConfig(), **fields)
     log = sys.stderr if config.log is None else config.log
-    duration = float(scenario.duration if config.duration is None else config.duration)
-    control_period = config.control_period
-    if control_period is None:
-        control_period = scenario.control_period or scenario.record_period
-    control_period = float(control_period)
+    duration, control_period = _duration(scenario, config), _period(scenario, config)
     _check_run_args(config.mode, duration, control_period)
+    node_env(None, config.discovery)  # a bad `discovery` before anything starts
     run_id = config.run_id or new_run_id()
     out_final = None if config.out is None else Path(config.out).resolve()
     out_path = None if out_final is None else recording_path(out_final, run_id)
-    nodes = graph_nodes(scenario, record=out_path is not None)
+    record = out_path is not None
+    if shared:
+        nodes = shared_graph_nodes(members, record, config.namespace)
+    else:
+        nodes = graph_nodes(scenario, record, config.namespace)
     params = graph_parameters(
         scenario,
         nodes,
@@ -688,12 +831,14 @@ def run_graph(scenario, config: RunConfig | None = None, **fields: Any) -> RunSu
             meta = run_metadata(scenario, config.mode, control_period, command, run_id)
             meta_file = Path(tmp) / 'metadata.yaml'
             meta_file.write_text(yaml.safe_dump(meta, sort_keys=False))
-            params[RECORDER_NODE]['metadata_file'] = str(meta_file)
+            recorder = next(n for n in nodes if n.kind == 'recorder')
+            params[recorder.key]['metadata_file'] = str(meta_file)
         params_file = write_params_file(params, Path(tmp) / 'params.yaml')
         run = _run_single_process if config.single_process else _run_processes
         summary = run(nodes, params_file, replace(config, env=env), out_path, duration, log)
     summary.run_id, summary.domain_id = run_id, lease.domain_id
-    return _settle_output(summary, out_path, out_final, topics.state_topic(scenario.plant))
+    state = next(n for n in nodes if n.kind == 'plant').publishes[0]
+    return _settle_output(summary, out_path, out_final, state)
 
 
 def _exit_text(code: int) -> str:
@@ -716,7 +861,7 @@ def _not_ready(children: dict[str, _Child], progress: _Progress, limit: float) -
 
 def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary:
     progress = _Progress(log, duration, config.show_progress)
-    node_env = _node_env(config.env)
+    env_of_nodes = node_env(config.env, config.discovery)
     timeout = config.participant_timeout
     children: dict[str, _Child] = {}
     interrupted = []
@@ -733,7 +878,7 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
     try:
         for node in nodes:
             children[node.label] = _Child(
-                node.label, node.module, params_file, node_env, log, progress
+                node.label, node.module, params_file, env_of_nodes, log, progress, node.namespace
             )
         clock = children['clock']
         dead: dict[str, int] = {}
@@ -813,7 +958,7 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
 def _silent_label(failure: str, nodes: list[NodeSpec]) -> str | None:
     """Map the clock's "participant 'energy' ..." to the launcher label ('controller')."""
     for node in nodes:
-        if f"'{node.name}'" in failure:
+        if f"'{node.member}'" in failure:
             return node.label
     return 'recorder' if "'recorder'" in failure else None
 
@@ -863,7 +1008,8 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
         for spec in specs:
             module, factory, args = spec.factory
             try:
-                nodes[spec.label] = getattr(importlib.import_module(module), factory)(*args)
+                build = getattr(importlib.import_module(module), factory)
+                nodes[spec.label] = build(*args, namespace=spec.namespace or '')
             except ValueError as exc:
                 code, failed, reason = EXIT_NODE_FAILED, spec.label, f'{spec.label}: {exc}'
                 break
@@ -934,6 +1080,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--single-process', action='store_true')
     parser.add_argument('--timeout', type=float, default=5.0, help='watchdog [s]')
     parser.add_argument('--real-time-factor', type=float, default=1.0)
+    parser.add_argument('--namespace', default='', help='ROS namespace of every node')
+    parser.add_argument('--discovery', default='localhost', choices=tuple(DISCOVERY_RANGES))
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     args = parser.parse_args(argv)
     try:
@@ -947,6 +1095,8 @@ def main(argv: list[str] | None = None) -> int:
             single_process=args.single_process,
             participant_timeout=args.timeout,
             real_time_factor=args.real_time_factor,
+            namespace=args.namespace,
+            discovery=args.discovery,
         )
     except ValueError as exc:
         print(f'ucm run: {exc}', file=sys.stderr)

@@ -436,7 +436,7 @@ class RunWriter:
         """Create the channel of `topic` (idempotent) and return its id.
 
         `qos` is what the publishers offered (recorded as ``offered_qos_profiles``); default:
-        the ucm convention for the topic (`ucm_msgs_py.qos.qos_for_topic`), else rclpy's
+        what the ucm publishers offer (`ucm_msgs_py.qos.offered_qos`), else rclpy's
         default profile.
         """
         with self._lock:
@@ -454,7 +454,7 @@ class RunWriter:
                 text = schemas.schema_text(full).encode()
                 self._schemas[full] = self._mcap.register_schema(full, 'ros2msg', text)
             if qos is None:
-                qos = ucm_qos.qos_for_topic(topic) or DEFAULT_QOS
+                qos = ucm_qos.offered_qos(topic) or DEFAULT_QOS
             qos_yaml = ucm_qos.rosbag2_qos_yaml(qos)
             type_hash = schemas.type_hash(full)
             channel_id = self._mcap.register_channel(

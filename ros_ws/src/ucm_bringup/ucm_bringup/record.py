@@ -10,7 +10,9 @@ Parameters (ROS; also ``--params-file``):
 
 - ``output`` (string, required): the MCAP file; written as ``output.part`` until finalised.
 - ``topics`` (string[]): topics to record; empty = every topic that appears in the graph
-  (except ``/rosout`` and ``/parameter_events``).
+  (except ``/rosout`` and ``/parameter_events``). Relative names (``lattice/state``) are
+  resolved in the recorder's namespace (``-r __ns:=/robot1`` records
+  ``/robot1/lattice/state``); the file holds the resolved names.
 - ``record_periods`` (string[]): ``'topic:period_s'`` entries. A listed topic keeps the first
   message of each period bucket ``floor(stamp / period)`` of its header stamp (sim time,
   integer ns), so with a control period that divides the record period the kept states are
@@ -25,8 +27,17 @@ Parameters (ROS; also ``--params-file``):
 
 How it records: subscriptions are ``raw=True`` (the CDR bytes go to the file without being
 deserialized); types come from the ucm topic conventions (`ucm_msgs_py.topics`) or from the
-graph; the subscription QoS is the ucm profile of the topic (reliable, deep history) or, for
-other topics, adapted to the publishers' offers as rosbag2 does.
+graph; the subscription QoS is the ucm profile of the topic (reliable, volatile, deep
+history) or, for other topics, adapted to the publishers' offers as rosbag2 does.
+
+Offered QoS (the channel's ``offered_qos_profiles``, as rosbag2 writes it): the channel is
+created when its first message arrives, when the publishers are known, with one profile per
+publisher in the graph: reliability and durability as the graph reports them (DDS discovery
+carries them), history and depth from the ucm definition of the topic
+(`ucm_msgs_py.qos.offered_qos` with the run's ``history_depth``: discovery does not carry
+history, rmw reports ``unknown``/0); a topic without ucm convention keeps what the graph
+reports. ``/clock`` written from the state's stamps gets the clock's offer. A subscribed
+topic that never had a message gets the definition at `Recorder.finish`.
 
 Times (parameter ``log_time``): with ``stamp`` (default) ``log_time`` is the header stamp of
 stamped types (sim time of the sample, as the embedded run writes it) and ``publish_time``
@@ -105,16 +116,9 @@ class Decimator:
         return True
 
 
-def normalise_topic(topic: str) -> str:
-    """``'lattice/state'`` -> ``'/lattice/state'`` (recorded names are absolute)."""
-    topic = topic.strip()
-    if not topic or topic == '/':
-        raise ValueError('`topics` entries must be non-empty topic names')
-    return '/' + topic.lstrip('/')
-
-
 def parse_record_periods(entries: list[str]) -> dict[str, int]:
-    """Parse ``['topic:period_s', ...]`` into ``{'/topic': period_ns}``."""
+    """Parse ``['topic:period_s', ...]`` into ``{'topic': period_ns}`` (names as given; the
+    recorder resolves them in its namespace)."""
     periods = {}
     for entry in entries:
         topic, sep, value = entry.rpartition(':')
@@ -122,12 +126,12 @@ def parse_record_periods(entries: list[str]) -> dict[str, int]:
             period = float(value)
         except ValueError:
             period = float('nan')
-        if not sep or not topic or not period > 0 or period == float('inf'):
+        if not sep or not topic.strip().strip('/') or not period > 0 or period == float('inf'):
             raise ValueError(
                 f'`record_periods` entries must be "topic:period_s" with period_s > 0, '
                 f'got {entry!r}'
             )
-        periods[normalise_topic(topic)] = max(1, round(period * _NS))
+        periods[topic.strip()] = max(1, round(period * _NS))
     return periods
 
 
@@ -147,8 +151,8 @@ def adapted_qos(offers: list[QoSProfile]) -> QoSProfile:
 class Recorder(Node):
     """Subscribes raw to the run's topics and streams them into a `RunWriter`."""
 
-    def __init__(self):
-        super().__init__('ucm_recorder')
+    def __init__(self, **node_kwargs):
+        super().__init__('ucm_recorder', **node_kwargs)
         output = self._declare('output', '', 'MCAP file to write (required)')
         wanted = self._declare('topics', [''], 'topics to record; empty = all in the graph')
         periods = self._declare(
@@ -165,6 +169,11 @@ class Recorder(Node):
         )
         self.drain_timeout = self._declare(
             'drain_timeout', 0.5, 'after a stop, wait this long for the last messages [s]'
+        )
+        self.history_depth = self._declare(
+            'history_depth',
+            ucm_qos.LOSSLESS_DEPTH,
+            "the run's writer history depth, recorded as the offered depth",
         )
         discovery_period = self._declare(
             'discovery_period', 0.2, 'how often to look for new topics in the graph [s]'
@@ -186,8 +195,13 @@ class Recorder(Node):
         )
         if not output:
             raise ValueError('`output` must be set (the MCAP file to write)')
-        self.topics = [normalise_topic(t) for t in wanted if t.strip()]
-        self.periods = parse_record_periods([p for p in periods if p.strip()])
+        self.topics = [self._resolve(t) for t in wanted if t.strip()]
+        self.periods = {
+            self._resolve(t): p
+            for t, p in parse_record_periods([p for p in periods if p.strip()]).items()
+        }
+        if self.clock_from:
+            self.clock_from = self._resolve(self.clock_from)
         extra = {}
         if metadata_file:
             with open(metadata_file) as f:
@@ -211,7 +225,7 @@ class Recorder(Node):
         self.stop_reason: str | None = None
         self.last_receive = time.monotonic()
         # Explicit list, else every recorded state and control topic (added on subscription).
-        self.progress_topics = [normalise_topic(t) for t in progress]
+        self.progress_topics = [self._resolve(t) for t in progress]
         self.progress_auto = not self.progress_topics
         self.latest_stamp: dict[str, int] = {}
         self.progress_ns = -1
@@ -228,14 +242,44 @@ class Recorder(Node):
         )
         self.create_service(Trigger, topics.RECORD_STOP_SERVICE, self._stop_callback)
         self.clock_written_ns = -1
+        # topic -> full type of subscribed topics whose channel is not created yet
+        self.unregistered: dict[str, str] = {}
         if self.clock_from:
-            self.writer.register(topics.CLOCK, topics.CLOCK_TYPE, ucm_qos.LOCKSTEP_CLOCK_QOS)
+            self.unregistered[topics.CLOCK] = topics.CLOCK_TYPE
             self.received[topics.CLOCK] = 0
         for topic in self.topics:
             type_name = topics.type_for_topic(topic)
             if type_name is not None and not (self.clock_from and topic == topics.CLOCK):
                 self._subscribe(topic, type_name, ucm_qos.qos_for_topic(topic))
         self.discovery_timer = self.create_timer(discovery_period, self._discover, clock=steady)
+
+    def _resolve(self, topic: str) -> str:
+        """A ``topics`` entry as recorded: resolved in this node's namespace."""
+        topic = topic.strip()
+        if not topic.strip('/'):
+            raise ValueError('`topics` entries must be non-empty topic names')
+        return self.resolve_topic_name(topic)
+
+    def offered_profiles(self, topic: str) -> list[QoSProfile]:
+        """What the publishers of `topic` offer (see the module docstring, "Offered QoS")."""
+        defined = ucm_qos.offered_qos(topic, self.history_depth)
+        profiles = []
+        for info in self.get_publishers_info_by_topic(topic):
+            seen = info.qos_profile
+            if defined is None:
+                profiles.append(seen)
+                continue
+            profile = ucm_qos.with_depth(defined, defined.depth)
+            profile.reliability, profile.durability = seen.reliability, seen.durability
+            profiles.append(profile)
+        if profiles:
+            return profiles
+        return [defined] if defined is not None else []
+
+    def _register(self, topic: str) -> None:
+        type_name = self.unregistered.pop(topic, None)
+        if type_name is not None:
+            self.writer.register(topic, type_name, self.offered_profiles(topic) or None)
 
     def _declare(self, name, default, description):
         value = self.declare_parameter(
@@ -247,8 +291,7 @@ class Recorder(Node):
     def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
         cls = schemas.message_class(type_name)
         full = schemas.full_type_name(type_name)
-        offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
-        self.writer.register(topic, full, offers or qos)
+        self.unregistered[topic] = full  # the channel is created at the first message
         self.received[topic] = 0
         if self.progress_auto and topic.rsplit('/', 1)[-1] in ('state', 'control'):
             self.progress_topics.append(topic)
@@ -273,10 +316,15 @@ class Recorder(Node):
         by_stamp = self.log_by_stamp
         gives_clock = stamped and topic == self.clock_from
         run_id = self.run_id if type_name == 'sensor_msgs/msg/JointState' else ''
+        unregistered = self.unregistered
 
         def callback(data: bytes) -> None:
             self.last_receive = time.monotonic()
             received[topic] += 1
+            if unregistered:
+                self._register(topic)
+                if gives_clock:
+                    self._register(topics.CLOCK)
             if run_id and codecs.frame_id_from_cdr(data) != run_id:
                 self._drop_foreign(topic, data)
                 return
@@ -360,6 +408,8 @@ class Recorder(Node):
             if sub is not None:
                 self.destroy_subscription(sub)
         self.subscriptions_by_topic.clear()
+        for topic in list(self.unregistered):  # no message came: the channel still exists
+            self._register(topic)
         written = self.writer.counts
         if self.decimators:
             self.writer.add_metadata(

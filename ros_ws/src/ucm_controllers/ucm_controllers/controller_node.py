@@ -53,23 +53,23 @@ class ControllerNode(Node):
         self.actuated_names = self.scenario.actuated_names
         self.last_stamp_ns = -1
         self.last_messages: list = []
+        # Relative names (topics.relative): the node's namespace moves them.
+        control, wrench = topics.control_topic(plant), topics.wrench_topic(plant)
         self.control_pub = self.create_publisher(
-            JointState, topics.control_topic(plant), with_depth(qos.LOCKSTEP_CONTROL_QOS, depth)
+            JointState, topics.relative(control), qos.offered_qos(control, depth)
         )
         self.wrench_pub = self.create_publisher(
-            WrenchStamped, topics.wrench_topic(plant), with_depth(qos.WRENCH_QOS, depth)
+            WrenchStamped, topics.relative(wrench), qos.offered_qos(wrench, depth)
         )
-        self.diagnostic_pubs = {
-            suffix: self.create_publisher(
-                JointState,
-                topics.diagnostic_topic(self.controller.node, suffix),
-                with_depth(qos.DIAGNOSTIC_QOS, depth),
+        self.diagnostic_pubs = {}
+        for suffix in self.controller.diagnostics:
+            topic = topics.diagnostic_topic(self.controller.node, suffix)
+            self.diagnostic_pubs[suffix] = self.create_publisher(
+                JointState, topics.relative(topic), qos.offered_qos(topic, depth)
             )
-            for suffix in self.controller.diagnostics
-        }
         writers = [self.control_pub, self.wrench_pub, *self.diagnostic_pubs.values()]
         self.gate = MatchGate(self, writers, wait_matched)
-        self.state_topic = topics.state_topic(plant)
+        self.state_topic = self.resolve_topic_name(topics.relative(topics.state_topic(plant)))
         self.create_subscription(
             JointState,
             self.state_topic,

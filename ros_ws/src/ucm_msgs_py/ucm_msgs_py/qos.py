@@ -143,12 +143,70 @@ _SUFFIX_QOS = {
 
 
 def qos_for_topic(topic: str) -> QoSProfile | None:
-    """Return the conventional QoS of `topic` (see `ucm_msgs_py.topics`), or None."""
+    """Return the conventional QoS of `topic` (see `ucm_msgs_py.topics`), or None.
+
+    This is what a reader of the topic requests (volatile: it matches any writer); what the
+    ucm nodes offer is `offered_qos`.
+    """
     if topic == topics.CLOCK:
         return CLOCK_QOS
     if topics.type_for_topic(topic) is None:
         return None
     return _SUFFIX_QOS[topic.strip('/').split('/')[-1]]
+
+
+# What the ucm publishers offer (the lockstep topics transient local, see `lockstep_qos`).
+_SUFFIX_OFFERED = {
+    **_SUFFIX_QOS,
+    'state': LOCKSTEP_STATE_QOS,
+    'control': LOCKSTEP_CONTROL_QOS,
+}
+# Topics whose writers keep a fixed history (not the run's ``history_depth``).
+_FIXED_DEPTH = frozenset({'markers'})
+
+
+def with_depth(profile: QoSProfile, depth: int) -> QoSProfile:
+    """`profile` with its history depth set to `depth` (the other policies kept)."""
+    return QoSProfile(
+        history=profile.history,
+        depth=int(depth),
+        reliability=profile.reliability,
+        durability=profile.durability,
+        deadline=profile.deadline,
+        lifespan=profile.lifespan,
+        liveliness=profile.liveliness,
+        liveliness_lease_duration=profile.liveliness_lease_duration,
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
+    )
+
+
+def offered_qos(topic: str, depth: int | None = None) -> QoSProfile | None:
+    """The profile a ucm node's publisher of `topic` offers (None: no ucm convention).
+
+    The one definition: the nodes create their publishers with it (plant: state, energy,
+    markers; controller: control, wrench, diagnostics; sim clock: ``/clock``), and the
+    recorder and the embedded run write it as the channel's ``offered_qos_profiles``.
+    `topic` may carry a namespace (``/robot1/lattice/state``).
+
+    Parameters
+    ----------
+    topic : str
+        Absolute or relative topic name.
+    depth : int, optional
+        The run's writer history depth (``history_depth``); None: the lossless depth.
+        Markers keep their own fixed depth.
+    """
+    if topic.strip('/') == topics.CLOCK.strip('/'):
+        profile = LOCKSTEP_CLOCK_QOS
+        suffix = 'clock'
+    else:
+        if topics.type_for_topic('/' + topic.lstrip('/')) is None:
+            return None
+        suffix = topic.strip('/').split('/')[-1]
+        profile = _SUFFIX_OFFERED[suffix]
+    if depth is None or suffix in _FIXED_DEPTH:
+        return profile
+    return with_depth(profile, depth)
 
 
 def _duration_yaml(name: str, value: Duration) -> list[str]:

@@ -1,7 +1,12 @@
 """Topic names and the message type each topic carries (DESIGN.md, "Data flow of one run").
 
-Every name is absolute. A namespace prefix (``/robot1``) may precede the plant or controller
-name; ``/clock`` is never namespaced because rclpy's time source always reads ``/clock``.
+The functions return absolute names. A namespace prefix (``/robot1``) may precede the plant
+or controller name; ``/clock`` is never namespaced because rclpy's time source always reads
+``/clock``. The nodes create their endpoints with the *relative* form (`relative`:
+``lattice/state``, ``~/pause``, ``ucm/record/progress``), so a node started with
+``--ros-args -r __ns:=/robot1`` (or ``ucm run --namespace robot1``) publishes
+``/robot1/lattice/state`` and a whole run moves with its namespace (docs/ros_graph.md,
+"Namespaces").
 
 =============================================  ===================================
 topic                                          type
@@ -37,12 +42,15 @@ SUFFIX_TYPES: dict[str, str] = {
     'markers': MARKERS_TYPE,
 }
 
-# Service that asks the recorder to finalise its file and exit (std_srvs/srv/Trigger).
-RECORD_STOP_SERVICE = '/ucm/record/stop'
+# Service that asks the recorder to finalise its file and exit (std_srvs/srv/Trigger);
+# relative: ``/ucm/record/stop`` in the root namespace, ``/robot1/ucm/record/stop`` in
+# ``/robot1``.
+RECORD_STOP_SERVICE = 'ucm/record/stop'
 # The recorder's flow-control report (rosgraph_msgs/Clock): every state and control message
 # stamped up to this sim time has been received. A lockstep clock that must never outrun the
-# recorder keeps tick k within a window of this stamp (BARRIER_QOS).
-RECORD_PROGRESS = '/ucm/record/progress'
+# recorder keeps tick k within a window of this stamp (BARRIER_QOS). Relative, like the stop
+# service: clock and recorder of one run share a namespace.
+RECORD_PROGRESS = 'ucm/record/progress'
 
 _TOKEN = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 
@@ -63,6 +71,45 @@ def _prefix(namespace: str) -> str:
     for part in parts:
         _validate_token(part, 'namespace')
     return '/' + '/'.join(parts)
+
+
+def normalise_namespace(namespace: str) -> str:
+    """``'robot1'``, ``'/robot1/'`` -> ``'/robot1'``; ``''`` and ``'/'`` -> ``''``.
+
+    Raises ValueError naming `namespace` unless every component is a ROS name token.
+    """
+    return _prefix(namespace)
+
+
+def relative(topic: str, namespace: str = '') -> str:
+    """`topic` as a node in `namespace` names it: relative to the namespace, no leading /.
+
+    ``/clock`` (global) and names outside `namespace` stay absolute.
+
+    Examples
+    --------
+    >>> relative('/lattice/state')
+    'lattice/state'
+    >>> relative('/robot1/lattice/state', '/robot1')
+    'lattice/state'
+    >>> relative('/clock', '/robot1')
+    '/clock'
+    """
+    if topic == CLOCK:
+        return topic
+    prefix = _prefix(namespace)
+    if prefix and not topic.startswith(prefix + '/'):
+        return topic
+    return topic[len(prefix) :].lstrip('/')
+
+
+def split_namespace(topic: str) -> tuple[str, str]:
+    """``'/robot1/lattice/state'`` -> ``('/robot1', '/lattice/state')``: the namespace of a
+    ``[/ns]/<owner>/<suffix>`` topic and its name without it (``('', topic)`` for none)."""
+    parts = topic.strip('/').split('/')
+    if len(parts) <= 2:
+        return '', topic
+    return '/' + '/'.join(parts[:-2]), '/' + '/'.join(parts[-2:])
 
 
 def _topic(owner: str, suffix: str, namespace: str, what: str) -> str:

@@ -33,8 +33,10 @@ class MatchGate:
 
     def __init__(self, node: Node, publishers: list, required: dict[str, int]) -> None:
         self.node = node
+        # topic_name is the resolved name; the required names may be relative to the node
         self.publishers = {p.topic_name: p for p in publishers}
-        self.required = {t: c for t, c in required.items() if t in self.publishers}
+        resolved = {node.resolve_topic_name(t): c for t, c in required.items()}
+        self.required = {t: c for t, c in resolved.items() if t in self.publishers}
         self.held: list[Callable[[], None]] = []
         self.timer = None
         self.polls = 0

@@ -63,10 +63,5 @@ def declare_history_depth(node: Node) -> int:
 
 
 def with_depth(profile: QoSProfile, depth: int) -> QoSProfile:
-    """`profile` with its history depth set to `depth` (reliability, durability kept)."""
-    return QoSProfile(
-        history=profile.history,
-        depth=int(depth),
-        reliability=profile.reliability,
-        durability=profile.durability,
-    )
+    """`profile` with its history depth set to `depth` (`ucm_msgs_py.qos.with_depth`)."""
+    return qos.with_depth(profile, depth)

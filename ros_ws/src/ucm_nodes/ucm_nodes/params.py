@@ -110,12 +110,16 @@ def one_line(exc: Exception) -> str:
 
 
 def parse_counts(entries: list[str], what: str) -> dict[str, int]:
-    """Parse ``['/topic=count', ...]`` (one-line ValueError naming parameter `what`)."""
+    """Parse ``['topic=count', ...]`` (one-line ValueError naming parameter `what`).
+
+    A topic may be relative (``lattice/state``, resolved in the node's namespace by the
+    node) or absolute (``/clock``).
+    """
     out = {}
     for entry in (e for e in entries if e):
         topic, sep, count = entry.rpartition('=')
-        if not sep or not topic.startswith('/') or not count.isdigit():
-            raise ValueError(f'`{what}` entries must be "/topic=count", got {entry!r}')
+        if not sep or not topic.strip('/') or not count.isdigit():
+            raise ValueError(f'`{what}` entries must be "topic=count", got {entry!r}')
         out[topic] = int(count)
     return out
 
@@ -131,7 +135,7 @@ def declare_wait_matched(node: Node) -> dict[str, int]:
         'wait_matched',
         [''],
         ParameterDescriptor(
-            description="'/topic=count': matched subscribers required before the first message"
+            description="'topic=count': matched subscribers required before the first message"
         ),
     ).value
     return parse_counts(entries, 'wait_matched')

@@ -105,21 +105,24 @@ class PlantNode(Node):
         self.next_state: tuple | None = None
         period = self.scenario.control_period
         self.period_ns = round(period * 1e9) if period else 0
-        self.control_topic = topics.control_topic(plant)
+        # Relative names: the node's namespace moves every topic but /clock.
+        self.control_topic = self.resolve_topic_name(topics.relative(topics.control_topic(plant)))
         self.clock_checked = 0.0  # realtime: when the /clock publishers were last counted
 
+        state_topic, energy_topic = topics.state_topic(plant), topics.energy_topic(plant)
         self.state_pub = self.create_publisher(
-            JointState, topics.state_topic(plant), with_depth(qos.LOCKSTEP_STATE_QOS, depth)
+            JointState, topics.relative(state_topic), qos.offered_qos(state_topic, depth)
         )
         self.energy_pub = self.create_publisher(
-            JointState, topics.energy_topic(plant), with_depth(qos.DIAGNOSTIC_QOS, depth)
+            JointState, topics.relative(energy_topic), qos.offered_qos(energy_topic, depth)
         )
         writers = [self.state_pub, self.energy_pub]
         self.marker_rate = self.scenario.data['run']['marker_rate']
         self.markers_pub = None
         if self.scenario.spec.markers is not None and self.marker_rate > 0:
+            markers_topic = topics.markers_topic(plant)
             self.markers_pub = self.create_publisher(
-                MarkerArray, topics.markers_topic(plant), qos.MARKERS_QOS
+                MarkerArray, topics.relative(markers_topic), qos.offered_qos(markers_topic)
             )
             writers.append(self.markers_pub)
         self.last_frame = -1

@@ -101,8 +101,8 @@ def parse_participants(
     out = []
     for entry in entries:
         name, sep, topic = entry.partition('=')
-        if not sep or not name.strip() or not topic.strip().startswith('/'):
-            raise ValueError(f'`{what}` entries must be "name=/topic", got {entry!r}')
+        if not sep or not name.strip() or not topic.strip().strip('/'):
+            raise ValueError(f'`{what}` entries must be "name=topic", got {entry!r}')
         out.append(Participant(name.strip(), topic.strip(), lag))
     names = [p.name for p in out]
     if len(set(names)) != len(names):
@@ -129,9 +129,15 @@ class SimClock(Node):
         self.participants = parse_participants(p['participants']) + parse_participants(
             p['followers'], 'followers', lag=1
         )
+        # Relative topics ('lattice/state') are the participant's in this node's namespace.
+        for part in self.participants:
+            part.topic = self.resolve_topic_name(part.topic)
         if self.mode == 'lockstep' and not self.participants:
             raise ValueError('`participants` must not be empty in lockstep mode')
-        self.wait_subscribers = parse_counts(p['wait_subscribers'], 'wait_subscribers')
+        self.wait_subscribers = {
+            self.resolve_topic_name(t): c
+            for t, c in parse_counts(p['wait_subscribers'], 'wait_subscribers').items()
+        }
         self.rtf = p['real_time_factor']
         if not self.rtf > 0:
             raise ValueError(f'`real_time_factor` must be positive, got {self.rtf}')
@@ -166,7 +172,7 @@ class SimClock(Node):
         if not depth >= 1:
             raise ValueError(f'`history_depth` must be a positive integer, got {depth}')
         self.clock_pub = self.create_publisher(
-            Clock, topics.CLOCK, with_depth(qos.LOCKSTEP_CLOCK_QOS, depth)
+            Clock, topics.CLOCK, qos.offered_qos(topics.CLOCK, depth)
         )
         for part in self.participants:
             self.create_subscription(
@@ -205,9 +211,9 @@ class SimClock(Node):
             ('mode', 'lockstep', 'lockstep | realtime'),
             ('period', 0.01, 'tick period = control period [s], > 0'),
             ('duration', 1.0, 'run length [s]; the run ends after tick round(duration/period)'),
-            ('participants', [''], "barrier members, 'name=/topic' (lockstep)"),
-            ('followers', [''], "barrier members one tick behind, 'name=/topic' (lockstep)"),
-            ('wait_subscribers', [''], "'/topic=count': subscribers required before tick 0"),
+            ('participants', [''], "barrier members, 'name=topic' (lockstep)"),
+            ('followers', [''], "barrier members one tick behind, 'name=topic' (lockstep)"),
+            ('wait_subscribers', [''], "'topic=count': subscribers required before tick 0"),
             ('real_time_factor', 1.0, 'sim seconds per wall second (realtime) [-], > 0'),
             ('participant_timeout', 5.0, 'watchdog: longest silence of a participant [s]'),
             ('settle', 0.3, 'wait after discovery before tick 0 [s]'),
