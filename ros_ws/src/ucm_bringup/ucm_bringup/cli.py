@@ -4,9 +4,11 @@ Subcommands::
 
     ucm list                                  built-in scenarios, one line each
     ucm show SCENARIO [--set k=v ...]         the fully resolved YAML, ready to edit
+    ucm show SCENARIO --ros-params [DIR]      one ROS params file per node (start by hand)
     ucm run SCENARIO [--mode embedded|lockstep|realtime] [--duration T] [--out RUN.mcap]
                      [--force] [--control-period P] [--timeout S] [--single-process]
-                     [--real-time-factor R] [--set k=v ...]
+                     [--real-time-factor R] [--namespace NS] [--discovery localhost|subnet]
+                     [--set k=v ...]
     ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE] [--animate FILE.gif]
     ucm recover RUN.mcap.part [--out FILE] [--force]
     ucm lyapunov SCENARIO [--duration T] [--json]
@@ -122,6 +124,8 @@ def _cmd_show(args) -> int:
     from ucm_dynamics import scenarios
 
     sc = scenarios.load(args.scenario, args.set)
+    if args.ros_params is not None:
+        return _show_ros_params(sc, Path(args.ros_params or Path('ros_params') / sc.name))
     print(f'# scenario {sc.name}: every field, defaults filled in (schema: docs/scenarios.md)')
     if args.expand:
         import yaml
@@ -129,6 +133,22 @@ def _cmd_show(args) -> int:
         print(yaml.safe_dump(sc.explicit_data(), sort_keys=False, default_flow_style=None))
     else:
         print(sc.to_yaml(), end='')
+    return 0
+
+
+def _show_ros_params(sc, directory: Path) -> int:
+    """``ucm show NAME --ros-params DIR``: the params file of each node, and how to start it."""
+    from ucm_bringup.launch import node_command, write_node_params
+
+    command = shlex.join(['ucm', *sys.argv[1:]])
+    written = write_node_params(sc, directory, command=command)
+    print(f'# {sc.name}: one params file per node in {directory} (docs/ros_graph.md, "By hand")')
+    print('# start each in its own terminal, same ROS_DOMAIN_ID (any order; the clock waits):')
+    for node, path in written:
+        cmd = node_command(node.module, path)
+        cmd[0] = 'python'
+        print(shlex.join(cmd))
+    print('# add `-r __ns:=/robot1` after --ros-args (every node) to run it in a namespace')
     return 0
 
 
@@ -289,6 +309,8 @@ def _cmd_run(args) -> int:
         participant_timeout=args.timeout,
         record_period=sc.record_period if period < sc.record_period else None,
         command=command,
+        namespace=args.namespace,
+        discovery=args.discovery,
     )
     existed = out.exists()
     result = run_graph(sc, config)
@@ -434,6 +456,13 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument('scenario', help='built-in name or YAML file')
     show.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     show.add_argument('--expand', action='store_true', help='explicit per-mass arrays')
+    show.add_argument(
+        '--ros-params',
+        nargs='?',
+        const='',
+        metavar='DIR',
+        help='write one ROS params file per node into DIR (default ros_params/<scenario>)',
+    )
     show.set_defaults(func=_cmd_show)
     run = sub.add_parser('run', help='run a scenario and record it to MCAP')
     run.add_argument('scenario', help='built-in name (ucm list) or YAML file')
@@ -449,6 +478,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument('--single-process', action='store_true', help='all nodes in one process')
     run.add_argument('--real-time-factor', type=float, default=1.0, help='realtime mode')
+    run.add_argument(
+        '--namespace', default='', metavar='NS', help='ROS namespace of every node (not /clock)'
+    )
+    run.add_argument(
+        '--discovery',
+        choices=('localhost', 'subnet'),
+        default='localhost',
+        help='DDS discovery range: this host only, or the attached networks too',
+    )
     run.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     run.set_defaults(func=_cmd_run)
     analyze = sub.add_parser('analyze', help='metrics and plots of a recording')

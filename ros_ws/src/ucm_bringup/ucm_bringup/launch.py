@@ -450,6 +450,45 @@ def write_params_file(params: dict[str, dict], path: Path) -> Path:
     return path
 
 
+def write_node_params(
+    scenario, directory: str | os.PathLike, mode: str = 'lockstep', command: str = ''
+) -> list[tuple[NodeSpec, Path]]:
+    """One ROS params file per node of a run of `scenario`, to start the nodes by hand.
+
+    Writes ``<directory>/<node name>.yaml`` (``/**/<name>: ros__parameters: {...}``: the
+    section applies in any namespace, so ``-r __ns:=/robot1`` moves the node with its
+    parameters) for recorder, plant, controller (if any) and clock, the same parameters
+    `run_graph` gives them (run id ``''``: nodes started by hand talk to each other; the
+    recorder writes ``run.mcap`` in the working directory, with the run's metadata from
+    ``<directory>/metadata.yaml``). Returns ``[(node, file)]`` in start order; each node
+    runs as `node_command` ``(node.module, file)``.
+    """
+    from ucm_bringup.run_metadata import run_metadata
+
+    directory = Path(directory)
+    duration = float(scenario.duration)
+    period = float(scenario.control_period or scenario.record_period)
+    _check_run_args(mode, duration, period)
+    nodes = graph_nodes(scenario, record=True)
+    config = RunConfig(mode=mode)
+    params = graph_parameters(
+        scenario, nodes, config, duration=duration, control_period=period, out=Path('run.mcap')
+    )
+    directory.mkdir(parents=True, exist_ok=True)
+    meta = directory / 'metadata.yaml'
+    meta.write_text(
+        yaml.safe_dump(run_metadata(scenario, mode, period, command, ''), sort_keys=False)
+    )
+    out = []
+    for node in nodes:
+        values = params[node.key]
+        if node.kind == 'recorder':
+            values['metadata_file'] = str(meta.resolve())
+        path = write_params_file({f'/**/{node.name}': values}, directory / f'{node.name}.yaml')
+        out.append((node, path))
+    return out
+
+
 def node_env(env: dict[str, str] | None, discovery: str = 'localhost') -> dict[str, str]:
     """The environment of a node process: `env` (default ``os.environ``) with the discovery
     range of `discovery` (`DISCOVERY_RANGES`), the ucm Fast DDS profile unless one is set,

@@ -1,0 +1,262 @@
+"""A good ROS 2 citizen: offered QoS in the recording, namespaces, nodes started by hand.
+
+Physics asserted: a namespaced run, a graph of two plants stepped by one sim clock and a
+run of nodes started by hand from `ucm show --ros-params` files each equal the embedded
+sample-and-hold run of their scenario bit for bit (docs/ros_graph.md, "Namespaces", "By
+hand"); the recorded ``offered_qos_profiles`` are what the live publishers offer.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import threading
+import time
+
+from graph_helpers import PERIOD, PYTHON, REPO, SMALL_SET, small_scenario
+import numpy as np
+import pytest
+import yaml
+
+from ucm_bringup import analysis
+from ucm_bringup.embedded import run_embedded
+from ucm_bringup.launch import history_depth, run_graph, run_shared_graph
+from ucm_bringup.mcap_io import read_channels, read_run
+from ucm_msgs_py import codecs, topics
+
+pytestmark = pytest.mark.ros
+
+DURATION = 1.0
+
+
+def embedded_states(scenario, tmp: Path, name: str):
+    """The embedded sample-and-hold run of `scenario` (period PERIOD) as arrays."""
+    out = run_embedded(scenario, tmp / f'{name}.mcap', duration=DURATION, control_period=PERIOD)
+    return states_of(out, topics.state_topic(scenario.plant))
+
+
+def states_of(path: Path, topic: str, control: str | None = None):
+    """(stamps [ns], q, v, effort) of `topic` in a recording, and the controls' efforts."""
+    run = read_run(path)
+    rows = [codecs.state_from_msg(m) for _, m in run.topics[topic]]
+    control = control or topic.rsplit('/', 1)[0] + '/control'
+    efforts = [codecs.control_from_msg(m)[2] for _, m in run.topics.get(control, [])]
+    return (
+        np.array([r[0] for r in rows], dtype=np.int64),
+        np.array([r[1] for r in rows]),
+        np.array([r[2] for r in rows]),
+        np.array(efforts),
+    )
+
+
+def assert_same_run(got, expected) -> None:
+    for a, b, what in zip(got, expected, ('stamp', 'q', 'v', 'control'), strict=True):
+        assert a.shape == b.shape, what
+        assert np.array_equal(a, b), what  # bit for bit
+
+
+class GraphWatcher:
+    """A node on the test's domain that samples, while a run is going, who publishes each
+    topic with which reliability and durability (what DDS discovery reports)."""
+
+    def __init__(self, wanted: list[str]):
+        import rclpy
+        from rclpy.context import Context
+
+        self.rclpy, self.wanted = rclpy, wanted
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+        self.node = rclpy.create_node('ucm_test_graph_watcher', context=self.context)
+        self.seen: dict[str, set] = {}
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._poll, daemon=True)
+        self.thread.start()
+
+    def _poll(self) -> None:
+        while not self.stop.is_set():
+            for topic in self.wanted:
+                for info in self.node.get_publishers_info_by_topic(topic):
+                    q = info.qos_profile
+                    entry = (info.node_name, q.reliability.name.lower(), q.durability.name.lower())
+                    self.seen.setdefault(topic, set()).add(entry)
+            time.sleep(0.05)
+
+    def close(self) -> dict[str, set]:
+        self.stop.set()
+        self.thread.join(5)
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+        return self.seen
+
+
+def test_recorded_offered_qos_is_what_the_publishers_offer(tmp_path):
+    """For a lockstep recording, each channel's ``offered_qos_profiles`` names the QoS of the
+    node that publishes it: reliability and durability as the live graph reports them (state,
+    control and /clock transient local, the lockstep protocol's), history keep_last with the
+    run's ``history_depth`` (markers: their fixed 100)."""
+    scenario = small_scenario()
+    plant = scenario.plant
+    wanted = [topics.CLOCK, *topics.plant_topics(plant), topics.markers_topic(plant)]
+    watcher = GraphWatcher(wanted)
+    try:
+        summary = run_graph(
+            scenario,
+            mode='lockstep',
+            out=tmp_path / 'run.mcap',
+            duration=DURATION,
+            control_period=PERIOD,
+            participant_timeout=10.0,
+            show_progress=False,
+        )
+    finally:
+        seen = watcher.close()
+    assert summary.ok, (summary.failed, summary.reason, summary.logs)
+    depth = history_depth(scenario, 'lockstep', 50)
+    publisher = {topics.CLOCK: 'sim_clock', topics.state_topic(plant): plant,
+                 topics.energy_topic(plant): plant, topics.markers_topic(plant): plant,
+                 topics.control_topic(plant): 'energy',
+                 topics.wrench_topic(plant): 'energy'}  # fmt: skip
+    channels = read_channels(summary.out)
+    assert set(channels) == set(publisher)
+    for topic, node in publisher.items():
+        recorded = yaml.safe_load(channels[topic].metadata['offered_qos_profiles'])
+        live = {(r, d) for name, r, d in seen[topic] if name == node}
+        assert live, (topic, seen.get(topic))
+        assert {(p['reliability'], p['durability']) for p in recorded} == live, topic
+        assert all(p['history'] == 'keep_last' for p in recorded), topic
+        want_depth = 100 if topic.endswith('/markers') else depth
+        assert [p['depth'] for p in recorded] == [want_depth], topic
+    state_qos = yaml.safe_load(
+        channels[topics.state_topic(plant)].metadata['offered_qos_profiles']
+    )
+    assert state_qos[0]['durability'] == 'transient_local'  # was recorded volatile (issue 12)
+    # The embedded run writes the same policies (no publishers there: the definitions).
+    emb = run_embedded(scenario, tmp_path / 'emb.mcap', duration=DURATION, control_period=PERIOD)
+    for topic, channel in read_channels(emb).items():
+        policies = yaml.safe_load(channel.metadata['offered_qos_profiles'])
+        ros = yaml.safe_load(channels[topic].metadata['offered_qos_profiles'])
+        assert [(p['reliability'], p['durability']) for p in policies] == [
+            (p['reliability'], p['durability']) for p in ros
+        ], topic
+
+
+def test_two_plants_in_namespaces_share_one_clock_and_each_equals_its_embedded_run(tmp_path):
+    """Two lattices with different targets (H* = 50 J and 40 J) in /robot1 and /robot2, one
+    sim clock stepping both in lockstep, one recorder: every topic but /clock is namespaced,
+    and each plant's recording equals its own embedded sample-and-hold run bit for bit."""
+    a = small_scenario(**{'control.h_star': 50.0})
+    b = small_scenario(**{'control.h_star': 40.0, 'initial.q': {5: 2.5}})
+    summary = run_shared_graph(
+        [('robot1', a), ('/robot2', b)],
+        mode='lockstep',
+        out=tmp_path / 'shared.mcap',
+        duration=DURATION,
+        control_period=PERIOD,
+        participant_timeout=10.0,
+        show_progress=False,
+    )
+    assert summary.ok, (summary.failed, summary.reason, summary.logs)
+    channels = set(read_channels(summary.out))
+    for ns in ('/robot1', '/robot2'):
+        assert {f'{ns}/lattice/{s}' for s in ('state', 'control', 'wrench', 'energy')} <= channels
+    assert all(t == topics.CLOCK or t.startswith(('/robot1/', '/robot2/')) for t in channels)
+    got_a = states_of(summary.out, '/robot1/lattice/state')
+    got_b = states_of(summary.out, '/robot2/lattice/state')
+    assert got_a[0].size == round(DURATION / PERIOD) + 1
+    assert_same_run(got_a, embedded_states(a, tmp_path, 'a'))
+    assert_same_run(got_b, embedded_states(b, tmp_path, 'b'))
+    assert not np.array_equal(got_a[1], got_b[1])  # two different runs, not one twice
+
+
+def _ucm(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [str(REPO / 'scripts' / 'ucm'), *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=cwd,
+        env=dict(os.environ),
+    )
+
+
+def _describe(node_name: str, names: list[str]):
+    """describe_parameters and get_parameters of a live node, from this process."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter_client import AsyncParameterClient
+
+    context = Context()
+    rclpy.init(context=context, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+    node = rclpy.create_node('ucm_test_param_client', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        client = AsyncParameterClient(node, node_name)
+        assert client.wait_for_services(timeout_sec=20), f'no parameter services of {node_name}'
+        out = []
+        for future in (client.describe_parameters(names), client.get_parameters(names)):
+            executor.spin_until_future_complete(future, timeout_sec=20)
+            out.append(future.result())
+        return out
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def test_nodes_started_by_hand_from_ros_params_files_in_a_namespace(tmp_path):
+    """`ucm show NAME --ros-params DIR` writes one params file per node; the four nodes
+    started by hand (`python -m ... --ros-args -r __ns:=/robot1 --params-file F`) run the
+    scenario in /robot1: the plant's parameters read back through a parameter client (float
+    ranges round-trip exactly), the recording is namespaced, `ucm analyze`'s loader reads
+    it, and it equals the embedded sample-and-hold run bit for bit."""
+    sets = [*SMALL_SET, f'run.duration={DURATION}', f'run.control_period={PERIOD}']
+    show = _ucm('show', 'ex1_homogeneous', '--ros-params', str(tmp_path / 'p'),
+                *[x for s in sets for x in ('--set', s)], cwd=tmp_path)  # fmt: skip
+    assert show.returncode == 0, show.stderr
+    commands = [line.split() for line in show.stdout.splitlines() if line.startswith('python')]
+    modules = ['ucm_bringup.record', 'ucm_plants.lattice', 'ucm_controllers.energy',
+               'ucm_plants.sim_clock']  # fmt: skip
+    assert [c[2] for c in commands] == modules
+    for name in ('ucm_recorder', 'lattice', 'energy', 'sim_clock'):
+        doc = yaml.safe_load((tmp_path / 'p' / f'{name}.yaml').read_text())
+        assert list(doc) == [f'/**/{name}'] and 'ros__parameters' in doc[f'/**/{name}']
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    env.setdefault(
+        'FASTRTPS_DEFAULT_PROFILES_FILE',
+        str(REPO / 'ros_ws/src/ucm_nodes/ucm_nodes/dds_profile.xml'),
+    )
+    procs = []
+    try:
+        for cmd in commands:
+            cmd = [PYTHON, *cmd[1:4], '-r', '__ns:=/robot1', *cmd[4:]]
+            procs.append(subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                                          stderr=subprocess.STDOUT, text=True))  # fmt: skip
+        clock = procs[-1]
+        out, _ = clock.communicate(timeout=120)
+        assert clock.returncode == 0, out
+        assert 'ucm_clock done ticks=100' in out
+        described, values = _describe('/robot1/lattice', ['integrator.rtol', 'lattice.n'])
+        rtol = described.descriptors[0].floating_point_range[0]
+        assert (rtol.from_value, rtol.to_value) == (0.0, 1.0)  # the schema's bounds, exactly
+        assert values.values[1].integer_value == 11
+    finally:
+        for proc in procs[:-1]:
+            proc.send_signal(signal.SIGINT)
+        for proc in procs:
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    recording = tmp_path / 'run.mcap'
+    channels = read_channels(recording)
+    assert {'/clock', '/robot1/lattice/state', '/robot1/lattice/control'} <= set(channels)
+    scenario = small_scenario()
+    expected = embedded_states(scenario, tmp_path, 'emb')
+    assert_same_run(states_of(recording, '/robot1/lattice/state'), expected)
+    rec = analysis.load_recording(recording)  # analysis reads a namespaced recording
+    assert np.array_equal(rec.q, expected[1]) and rec.control.shape == expected[3].shape
+    assert rec.metadata['ucm_run']['scenario'] == 'ex1_homogeneous'
