@@ -8,6 +8,7 @@ hand"); the recorded ``offered_qos_profiles`` are what the live publishers offer
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 import signal
@@ -260,3 +261,68 @@ def test_nodes_started_by_hand_from_ros_params_files_in_a_namespace(tmp_path):
     rec = analysis.load_recording(recording)  # analysis reads a namespaced recording
     assert np.array_equal(rec.q, expected[1]) and rec.control.shape == expected[3].shape
     assert rec.metadata['ucm_run']['scenario'] == 'ex1_homogeneous'
+
+
+def _clock_ctl(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([PYTHON, '-m', 'ucm_plants.clock_ctl', *args], capture_output=True,
+                          text=True, timeout=60, env=dict(os.environ))  # fmt: skip
+
+
+def test_reset_while_paused_restarts_from_the_initial_state(tmp_path):
+    """Run until t = 0.5 s (the clock pauses), `clock_ctl reset` (refused while playing),
+    resume: the plant restarts from its initial state at t = 0 and runs to the end. The
+    recording holds both episodes, each equal to the embedded sample-and-hold run (the first
+    its prefix) bit for bit, with the reset marker between them and log times increasing."""
+    scenario = small_scenario()
+    answers: list[tuple[str, int, str]] = []
+
+    def operate() -> None:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            state = _clock_ctl('state')
+            if state.returncode == 0 and '"state": 2' in state.stdout:  # paused at 0.5 s
+                r = _clock_ctl('reset')
+                answers.append(('reset', r.returncode, r.stdout + r.stderr))
+                if r.returncode == 0:
+                    r = _clock_ctl('resume')
+                    answers.append(('resume', r.returncode, r.stdout + r.stderr))
+                    r = _clock_ctl('reset')  # playing again (or ended): refused
+                    answers.append(('reset while playing', r.returncode, r.stdout + r.stderr))
+                    return
+            time.sleep(0.2)
+        _clock_ctl('resume')  # never paused: let the run end (the asserts name it)
+
+    worker = threading.Thread(target=operate, daemon=True)
+    worker.start()
+    summary = run_graph(
+        scenario,
+        mode='lockstep',
+        out=tmp_path / 'reset.mcap',
+        duration=DURATION,
+        control_period=PERIOD,
+        participant_timeout=10.0,
+        show_progress=False,
+        node_overrides={'sim_clock': {'pause_at': 0.5}},
+    )
+    worker.join(30)
+    assert summary.ok, (summary.failed, summary.reason, answers, summary.logs)
+    assert [a[:2] for a in answers if a[0] == 'resume'] == [('resume', 0)], answers
+    playing = [a for a in answers if a[0] == 'reset while playing']
+    assert len(playing) == 1 and playing[0][1] != 0, answers
+    assert any(w in playing[0][2] for w in ('pause first', 'ended', 'not available')), answers
+    stamps, q, v, u = states_of(summary.out, topics.state_topic('lattice'))
+    restart = int(np.flatnonzero(np.diff(stamps) < 0)[0]) + 1
+    assert stamps[restart] == 0 and np.all(np.diff(stamps[restart:]) > 0)
+    expected = embedded_states(scenario, tmp_path, 'emb')
+    first = (stamps[:restart], q[:restart], v[:restart], u[:restart])
+    second = (stamps[restart:], q[restart:], v[restart:], u[restart:])
+    assert first[0].size == 51  # paused at the first tick >= 0.5 s, reset there
+    assert_same_run(first, tuple(x[:restart] for x in expected))
+    assert_same_run(second, expected)  # back to the initial state, then the whole run
+    run = read_run(summary.out)
+    marker = run.topics['/ucm/sim/reset']
+    assert len(marker) == 1 and codecs.clock_from_msg(marker[0][1]) == 51 * round(PERIOD * 1e9)
+    logs = [log for log, _ in run.topics[topics.state_topic('lattice')]]
+    assert np.all(np.diff(logs) > 0)  # the log time continues across the reset
+    counts = read_run(summary.out).metadata['ucm_recorder_counts']
+    assert json.loads(counts['resets']) == [51 * round(PERIOD * 1e9)]

@@ -48,6 +48,13 @@ recorder that lags the loop reads a sim clock that has already moved on (rclpy's
 keeps only the latest /clock); replaying 300 ticks of 1 ms as fast as possible gave receive
 times up to 63 ms ahead of the stamps. Unstamped types always log the receive time.
 
+Reset (the sim clock's ``~/reset``, docs/ros_graph.md "Sim control"): the recorder records
+the clock's reset marker (`ucm_msgs_py.topics.SIM_RESET`, stamped with the time the next
+tick would have had) and from then on writes ``log_time = stamp + offset``, the offset being
+the sum of those marker stamps: the file's log time keeps increasing across resets (readers
+order by it) while the header stamps are sim time, back at 0; ``/clock`` is written again
+from 0. ``ucm_resets`` metadata: the count and the offsets.
+
 Stopping: SIGINT, SIGTERM or a call of the ``/ucm/record/stop`` service (std_srvs/Trigger)
 set a flag; the node keeps receiving until no message arrived for ``drain_timeout``, then
 `RunWriter.close` finalises the file and renames it, and one line with the counts is
@@ -241,6 +248,13 @@ class Recorder(Node):
             progress_period, self._publish_progress, clock=steady
         )
         self.create_service(Trigger, topics.RECORD_STOP_SERVICE, self._stop_callback)
+        # Reset marker of the sim clock: log time continues across a reset.
+        self.log_offset_ns = 0
+        self.reset_offsets: list[int] = []
+        self.reset_topic = self.resolve_topic_name(topics.SIM_RESET)
+        self.create_subscription(
+            Clock, topics.SIM_RESET, self._reset_callback, ucm_qos.BARRIER_QOS
+        )
         self.clock_written_ns = -1
         # topic -> full type of subscribed topics whose channel is not created yet
         self.unregistered: dict[str, str] = {}
@@ -336,17 +350,31 @@ class Recorder(Node):
                 self._report_progress(topic, stamp_ns)
             if decimator is not None and not decimator.keep(stamp_ns):
                 return
+            log_ns = stamp_ns + self.log_offset_ns if stamped else now_ns
             if gives_clock and stamp_ns > self.clock_written_ns:
                 self.clock_written_ns = stamp_ns
                 received[topics.CLOCK] += 1
                 clock_data = serialize_message(codecs.clock_msg(stamp_ns))
-                write(topics.CLOCK, topics.CLOCK_TYPE, clock_data, stamp_ns, stamp_ns)
+                write(topics.CLOCK, topics.CLOCK_TYPE, clock_data, log_ns, log_ns)
             if by_stamp:
-                write(topic, type_name, data, stamp_ns, now_ns)
+                write(topic, type_name, data, log_ns, now_ns)
             else:
                 write(topic, type_name, data, now_ns, stamp_ns)
 
         return callback
+
+    def _reset_callback(self, msg: Clock) -> None:
+        """The sim clock was reset: later stamps restart at 0, the log time continues."""
+        self.log_offset_ns += codecs.clock_from_msg(msg)
+        self.reset_offsets.append(self.log_offset_ns)
+        self.clock_written_ns = -1
+        self.latest_stamp.clear()
+        self.progress_ns = self.published_progress_ns = -1
+        self.writer.register(self.reset_topic, topics.CLOCK_TYPE, ucm_qos.BARRIER_QOS)
+        self.writer.write(self.reset_topic, msg, self.log_offset_ns)
+        self.get_logger().info(
+            f'sim reset: stamps restart at 0, log time continues at {self.log_offset_ns} ns'
+        )
 
     def _drop_foreign(self, topic: str, data: bytes) -> None:
         """A message of another run (docs/messages.md, "Run id"): counted, never written."""
@@ -433,6 +461,7 @@ class Recorder(Node):
                 'received': json.dumps(self.received),
                 'written': json.dumps(written),
                 'foreign': json.dumps(self.foreign),
+                'resets': json.dumps(self.reset_offsets),
                 'stop_reason': self.stop_reason or 'shutdown',
             },
         )

@@ -108,6 +108,9 @@ class ControllerNode(Node):
 
     def _answer(self, msg: JointState) -> None:
         stamp_ns, q, v, _ = codecs.state_from_msg(msg)
+        if stamp_ns < self.last_stamp_ns:  # the sim was reset: nothing held is valid
+            self.get_logger().info(f'reset: state at t = {stamp_ns * 1e-9:.9g} s')
+            self.last_stamp_ns, self.last_messages = -1, []
         follow_sim_time(self, stamp_ns)
         if stamp_ns != self.last_stamp_ns or not self.last_messages:
             self.last_messages = self.messages(stamp_ns, q, v)

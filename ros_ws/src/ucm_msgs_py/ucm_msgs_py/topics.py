@@ -52,6 +52,12 @@ RECORD_STOP_SERVICE = 'ucm/record/stop'
 # service: clock and recorder of one run share a namespace.
 RECORD_PROGRESS = 'ucm/record/progress'
 
+# The sim clock's reset marker (rosgraph_msgs/Clock, BARRIER_QOS): published when the clock
+# is reset to t = 0 (``~/reset``), stamped with the time the next tick would have had; the
+# recorder records it and continues its log time from there (docs/ros_graph.md, "Sim
+# control"). Relative: clock and recorder of one run share a namespace.
+SIM_RESET = 'ucm/sim/reset'
+
 _TOKEN = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
 
 

@@ -2,12 +2,13 @@
 
 Usage::
 
-    python -m ucm_plants.clock_ctl pause | resume | step | state
+    python -m ucm_plants.clock_ctl pause | resume | step | state | reset
     python -m ucm_plants.clock_ctl step N       # N ticks, then pause
     python -m ucm_plants.clock_ctl until T      # run until sim time T [s], then pause
 
-``pause``/``resume``/``step``/``state`` call the clock's std_srvs/Trigger services
-``/sim_clock/{pause,resume,step,get_state}``; ``step N`` sets the live parameter
+``pause``/``resume``/``step``/``state``/``reset`` call the clock's std_srvs/Trigger services
+``/sim_clock/{pause,resume,step,get_state,reset}`` (``--namespace NS`` first:
+``/NS/sim_clock/...``); ``step N`` sets the live parameter
 ``step_ticks``; ``until`` sets the clock's live parameter ``pause_at``
 through the standard ``/sim_clock/set_parameters`` service and then resumes. Use the run's
 ``ROS_DOMAIN_ID``.
@@ -38,9 +39,14 @@ def _call(node, srv_type, name: str, request, timeout: float = 5.0):
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0] not in ('pause', 'resume', 'step', 'state', 'until'):
+    clock_node = CLOCK_NODE
+    if len(argv) >= 2 and argv[0] == '--namespace':
+        ns = '/' + argv[1].strip('/') if argv[1].strip('/') else ''
+        clock_node, argv = f'{ns}{CLOCK_NODE}', argv[2:]
+    if not argv or argv[0] not in ('pause', 'resume', 'step', 'state', 'until', 'reset'):
         print(
-            'usage: python -m ucm_plants.clock_ctl pause|resume|step [N]|state|until T',
+            'usage: python -m ucm_plants.clock_ctl [--namespace NS] '
+            'pause|resume|step [N]|state|until T|reset',
             file=sys.stderr,
         )
         return 2
@@ -55,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
                 type=ParameterType.PARAMETER_DOUBLE, double_value=float(argv[1])
             )
             request = SetParameters.Request(parameters=[Parameter(name='pause_at', value=value)])
-            result = _call(node, SetParameters, f'{CLOCK_NODE}/set_parameters', request)
+            result = _call(node, SetParameters, f'{clock_node}/set_parameters', request)
             if not result.results[0].successful:
                 print(f'clock_ctl: {result.results[0].reason}', file=sys.stderr)
                 return 1
@@ -71,13 +77,13 @@ def main(argv: list[str] | None = None) -> int:
                 type=ParameterType.PARAMETER_INTEGER, integer_value=int(argv[1])
             )
             request = SetParameters.Request(parameters=[Parameter(name='step_ticks', value=value)])
-            result = _call(node, SetParameters, f'{CLOCK_NODE}/set_parameters', request)
+            result = _call(node, SetParameters, f'{clock_node}/set_parameters', request)
             ok = result.results[0].successful
             print(f'stepping {argv[1]} ticks' if ok else f'clock_ctl: {result.results[0].reason}')
             return 0 if ok else 1
         service = 'get_state' if argv[0] == 'state' else argv[0]
-        answer = _call(node, Trigger, f'{CLOCK_NODE}/{service}', Trigger.Request())
-        print(answer.message)
+        answer = _call(node, Trigger, f'{clock_node}/{service}', Trigger.Request())
+        print(answer.message, file=sys.stdout if answer.success else sys.stderr)
         return 0 if answer.success else 1
     except (RuntimeError, ValueError) as exc:
         print(f'clock_ctl: {exc}', file=sys.stderr)

@@ -20,7 +20,9 @@ Tick protocol (docs/ros_graph.md). With ``t_k`` the k-th ``/clock`` time [ns]:
   `ucm_dynamics.simulate.simulate_sampled` step for step;
 - ``realtime``: at every new ``/clock`` integrate from the last state to it with the latest
   control received (whatever its stamp);
-- a repeated ``/clock`` (the clock resends a stalled tick 0) is ignored once seen.
+- a repeated ``/clock`` (the clock resends a stalled tick 0) is ignored once seen;
+- lockstep ``/clock`` back to 0 from the run's only clock (the sim clock's ``~/reset``):
+  back to the initial state (q0, v0, no held force), then tick 0 as at the start.
 
 A control message whose names, length or values are wrong stops the node with one line
 naming the topic, the field and the value (never applied, never a hang). So does a message
@@ -155,6 +157,8 @@ class PlantNode(Node):
     # -- callbacks ----------------------------------------------------------------------
     def _clock_callback(self, msg: Clock) -> None:
         t_ns = codecs.clock_from_msg(msg)
+        if t_ns == 0 and self.t_ns and self.mode == 'lockstep':
+            self._reset()
         self._check_tick(t_ns)
         follow_sim_time(self, t_ns)
         if self.t_ns is None:
@@ -175,6 +179,23 @@ class PlantNode(Node):
             return
         self.pending_ns = t_ns
         self._try_step()
+
+    def _reset(self) -> None:
+        """The sim clock was reset (``/clock`` back to 0): the initial state, nothing held."""
+        clocks = self.count_publishers(topics.CLOCK)
+        if clocks > 1:
+            raise ForeignMessageError(
+                f'{topics.CLOCK}: went back to 0 with {clocks} publishers of {topics.CLOCK}: '
+                'another clock on this ROS_DOMAIN_ID?; not applied'
+            )
+        self.get_logger().info(f'reset to the initial state at t = {self.t_ns * 1e-9:.9g} s')
+        self.q = np.array(self.scenario.q0, dtype=float)
+        self.v = np.array(self.scenario.v0, dtype=float)
+        self.applied = np.zeros(self.q.size)
+        self.held = np.zeros(self.q.size)
+        self.held_stamp_ns = -1
+        self.t_ns = self.pending_ns = self.next_state = None
+        self.last_frame = -1
 
     def _check_tick(self, t_ns: int) -> None:
         """Refuse a /clock that is not this run's clock's next tick (`ForeignMessageError`).

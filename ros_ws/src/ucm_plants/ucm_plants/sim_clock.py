@@ -37,8 +37,12 @@ clock advances N ticks, then pauses); ``~/get_state`` answers with the ``GetSimu
 fields as JSON (``state``: 0 stopped, 1 playing, 2 paused, 3 quitting; ``tick``, ``t``);
 run-until: set parameter ``pause_at`` [s] (live; 0 = never), the clock pauses once it has
 published the first tick at or after it (``python -m ucm_plants.clock_ctl until 5.0``).
-Reset to the initial state is not offered: a lockstep run's recording and the plant's
-integration are one pass forward in time (start a new run instead).
+Reset (``~/reset``, lockstep, while paused; ``ResetSimulation`` with the default scope):
+the clock goes back to "stopped at t = 0" (the next resume or step publishes tick 0 again
+after the start checks), publishes the reset marker (`ucm_msgs_py.topics.SIM_RESET`) and
+the plants, seeing ``/clock`` jump back to 0, return to their initial state; refused while
+playing, before tick 0, or while the current tick is not complete (a plant, controller or
+the recorder still owes it): answered ``success: false`` with the reason.
 
 Watchdog: a participant (or the recorder) that has not reported for the current tick for
 longer than ``participant_timeout`` [s] of wall time (tick 0: ``startup_timeout``, since
@@ -192,6 +196,9 @@ class SimClock(Node):
         self.create_service(Trigger, '~/resume', self._resume_callback)
         self.create_service(Trigger, '~/step', self._step_callback)
         self.create_service(Trigger, '~/get_state', self._state_callback)
+        self.create_service(Trigger, '~/reset', self._reset_callback)
+        self.reset_pub = self.create_publisher(Clock, topics.SIM_RESET, qos.BARRIER_QOS)
+        self.resets = 0
         self.steps_left = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         timer_period = 0.05
@@ -273,6 +280,47 @@ class SimClock(Node):
         self.step_requested = True
         self._try_advance()
         response.success, response.message = True, f'stepped to tick {self.tick}'
+        return response
+
+    def _reset_refusal(self) -> str:
+        """Why a reset is not possible now ('' = it is)."""
+        if self.mode != 'lockstep':
+            return 'reset: lockstep runs only'
+        if self.exit_code is not None:
+            return 'reset: the run has ended'
+        if not self.started:
+            return 'reset: nothing to reset (tick 0 not published yet)'
+        if not self.paused:
+            return 'reset: pause first (reset only while paused)'
+        stamp = self.tick * self.period_ns
+        late = [p.name for p in self.participants if p.last_stamp_ns < stamp]
+        if late:
+            return f'reset: tick {self.tick} not complete yet ({", ".join(late)}); try again'
+        if self.recorder_window > 0 and self.recorder_progress_ns < stamp:
+            return f'reset: the recorder has not confirmed tick {self.tick} yet; try again'
+        return ''
+
+    def _reset_callback(self, request, response):
+        refusal = self._reset_refusal()
+        if refusal:
+            response.success, response.message = False, refusal
+            return response
+        was = self.tick
+        self.reset_pub.publish(codecs.clock_msg((was + 1) * self.period_ns))
+        self.tick = -1
+        self.started = False
+        self.ready_since = None
+        self.loop_start = None
+        self.steps_left = 0
+        self.step_requested = False
+        self.recorder_progress_ns = -1
+        self.progress_tick = 0
+        for part in self.participants:
+            part.last_stamp_ns = -1
+        self.resets += 1
+        self.report(f'ucm_clock reset at tick {was} (t = {was * self.period_ns * 1e-9:.9g} s)')
+        response.success = True
+        response.message = f'reset to t = 0 from tick {was}; resume or step to start again'
         return response
 
     #: simulation_interfaces/SimulationState values
