@@ -32,9 +32,9 @@ pytestmark = pytest.mark.ros
 DURATION = 1.0
 
 
-def embedded_states(scenario, tmp: Path, name: str):
+def embedded_states(scenario, tmp: Path, name: str, duration: float = DURATION):
     """The embedded sample-and-hold run of `scenario` (period PERIOD) as arrays."""
-    out = run_embedded(scenario, tmp / f'{name}.mcap', duration=DURATION, control_period=PERIOD)
+    out = run_embedded(scenario, tmp / f'{name}.mcap', duration=duration, control_period=PERIOD)
     return states_of(out, topics.state_topic(scenario.plant))
 
 
