@@ -326,3 +326,26 @@ def test_reset_while_paused_restarts_from_the_initial_state(tmp_path):
     assert np.all(np.diff(logs) > 0)  # the log time continues across the reset
     counts = read_run(summary.out).metadata['ucm_recorder_counts']
     assert json.loads(counts['resets']) == [51 * round(PERIOD * 1e9)]
+
+
+def test_ucm_run_namespace_moves_the_run_and_analyze_reads_it(tmp_path):
+    """`ucm run --namespace robot1` (processes): every topic but /clock under /robot1, the
+    recording equals the embedded run bit for bit, `ucm analyze` reads it; a bad namespace is
+    refused with one line before anything starts."""
+    sets = [x for s in SMALL_SET for x in ('--set', s)]
+    out = tmp_path / 'ns.mcap'
+    run = _ucm('run', 'ex1_homogeneous', '--mode', 'lockstep', '--namespace', 'robot1',
+               '--duration', str(DURATION), '--control-period', str(PERIOD), '--out', str(out),
+               *sets, cwd=tmp_path)  # fmt: skip
+    assert run.returncode == 0, run.stderr[-3000:]
+    channels = set(read_channels(out))
+    assert topics.CLOCK in channels and '/robot1/lattice/state' in channels
+    assert all(t == topics.CLOCK or t.startswith('/robot1/') for t in channels), channels
+    expected = embedded_states(small_scenario(), tmp_path, 'emb')
+    assert_same_run(states_of(out, '/robot1/lattice/state'), expected)
+    analyze = _ucm('analyze', str(out), '--json', cwd=tmp_path)
+    assert analyze.returncode == 0, analyze.stderr
+    bad = _ucm('run', 'ex1_homogeneous', '--namespace', '9lives', '--out',
+               str(tmp_path / 'bad.mcap'), *sets, cwd=tmp_path)  # fmt: skip
+    assert bad.returncode == 2 and '`namespace`' in bad.stderr, bad.stderr
+    assert not (tmp_path / 'bad.mcap').exists()

@@ -1,0 +1,87 @@
+"""Relative topic names, namespaces and the one definition of the offered QoS."""
+
+from __future__ import annotations
+
+import pytest
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
+from ucm_bringup.launch import RunConfig, graph_nodes, graph_parameters, shared_graph_nodes
+from ucm_dynamics import scenarios
+from ucm_msgs_py import qos, topics
+from ucm_nodes.params import parse_counts
+
+
+def test_relative_names_move_with_the_namespace_but_clock():
+    assert topics.relative('/lattice/state') == 'lattice/state'
+    assert topics.relative('/robot1/lattice/state', '/robot1') == 'lattice/state'
+    assert topics.relative('/robot1/lattice/state', 'robot1/') == 'lattice/state'
+    assert topics.relative('/robot2/lattice/state', '/robot1') == '/robot2/lattice/state'
+    assert topics.relative('/clock', '/robot1') == '/clock'
+    assert topics.split_namespace('/a/b/lattice/state') == ('/a/b', '/lattice/state')
+    assert topics.split_namespace('/lattice/state') == ('', '/lattice/state')
+    assert topics.normalise_namespace('/') == '' and topics.normalise_namespace('r1/') == '/r1'
+    with pytest.raises(ValueError, match='`namespace`'):
+        topics.normalise_namespace('/1robot')
+    assert parse_counts(['lattice/state=3', '/clock=1'], 'w') == {'lattice/state': 3,
+                                                                  '/clock': 1}  # fmt: skip
+    with pytest.raises(ValueError, match='`w`'):
+        parse_counts(['=3'], 'w')
+
+
+@pytest.mark.parametrize('ns', ['', '/robot1'])
+def test_offered_qos_is_the_lockstep_protocols(ns):
+    state = qos.offered_qos(topics.state_topic('lattice', ns), 200)
+    assert state.durability == DurabilityPolicy.TRANSIENT_LOCAL and state.depth == 200
+    assert state.reliability == ReliabilityPolicy.RELIABLE
+    assert state.history == HistoryPolicy.KEEP_LAST
+    control = qos.offered_qos(topics.control_topic('lattice', ns))
+    assert control.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert control.depth == qos.LOSSLESS_DEPTH
+    energy = qos.offered_qos(topics.energy_topic('lattice', ns), 64)
+    assert energy.durability == DurabilityPolicy.VOLATILE and energy.depth == 64
+    assert qos.offered_qos(topics.markers_topic('lattice', ns), 64).depth == 100  # fixed
+    assert qos.offered_qos('/clock', 7).durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert qos.offered_qos('/lattice/other') is None
+    # the reader's request stays volatile: it matches volatile and transient-local writers
+    assert qos.qos_for_topic('/lattice/state').durability == DurabilityPolicy.VOLATILE
+
+
+def _small():
+    return scenarios.load('ex1_homogeneous', {'lattice.n': 11, 'initial.q': {6: 3.0},
+                                              'control.actuators': [8, 9]})  # fmt: skip
+
+
+def test_params_name_topics_relative_to_each_nodes_namespace():
+    sc = _small()
+    nodes = graph_nodes(sc, record=True, namespace='robot1')
+    assert {n.namespace for n in nodes} == {'/robot1'}
+    assert nodes[1].publishes[0] == '/robot1/lattice/state'
+    params = graph_parameters(sc, nodes, RunConfig(), duration=1.0, control_period=0.01,
+                              out=None)  # fmt: skip
+    assert set(params) == {'/robot1/ucm_recorder', '/robot1/lattice', '/robot1/energy',
+                           '/robot1/sim_clock'}  # fmt: skip
+    clock = params['/robot1/sim_clock']
+    assert clock['participants'] == ['robot1/lattice=lattice/state']
+    assert clock['followers'] == ['robot1/energy=lattice/control']
+    assert (
+        'lattice/state=3' in clock['wait_subscribers'] and '/clock=1' in clock['wait_subscribers']
+    )
+    assert params['/robot1/ucm_recorder']['topics'][0] == '/clock'
+    assert params['/robot1/ucm_recorder']['clock_from'] == 'lattice/state'
+
+
+def test_shared_graph_one_clock_in_the_root_for_plants_in_namespaces():
+    a, b = _small(), _small()
+    nodes = shared_graph_nodes([('robot1', a), ('robot2', b)], record=True)
+    labels = [n.label for n in nodes]
+    assert labels == ['recorder', 'robot1/plant', 'robot1/controller', 'robot2/plant',
+                      'robot2/controller', 'clock']  # fmt: skip
+    params = graph_parameters(a, nodes, RunConfig(), duration=1.0, control_period=0.01,
+                              out=None)  # fmt: skip
+    clock = params['sim_clock']
+    assert clock['participants'] == ['robot1/lattice=robot1/lattice/state',
+                                     'robot2/lattice=robot2/lattice/state']  # fmt: skip
+    assert params['/robot2/lattice']['controlled'] is True
+    assert 'robot2/lattice/control' in params['ucm_recorder']['topics']
+    with pytest.raises(ValueError, match='distinct'):
+        shared_graph_nodes([('r', a), ('/r', b)], record=False)
