@@ -53,7 +53,7 @@ the clock's reset marker (`ucm_msgs_py.topics.SIM_RESET`, stamped with the time 
 tick would have had) and from then on writes ``log_time = stamp + offset``, the offset being
 the sum of those marker stamps: the file's log time keeps increasing across resets (readers
 order by it) while the header stamps are sim time, back at 0; ``/clock`` is written again
-from 0. ``ucm_resets`` metadata: the count and the offsets.
+from 0. The offsets go to ``ucm_recorder_counts.resets`` (one per reset).
 
 Stopping: SIGINT, SIGTERM or a call of the ``/ucm/record/stop`` service (std_srvs/Trigger)
 set a flag; the node keeps receiving until no message arrived for ``drain_timeout``, then
@@ -252,9 +252,9 @@ class Recorder(Node):
         self.log_offset_ns = 0
         self.reset_offsets: list[int] = []
         self.reset_topic = self.resolve_topic_name(topics.SIM_RESET)
-        self.create_subscription(
+        self.subscriptions_by_topic[self.reset_topic] = self.create_subscription(
             Clock, topics.SIM_RESET, self._reset_callback, ucm_qos.BARRIER_QOS
-        )
+        )  # listed: `_discover` must not subscribe to it a second time
         self.clock_written_ns = -1
         # topic -> full type of subscribed topics whose channel is not created yet
         self.unregistered: dict[str, str] = {}
@@ -272,7 +272,10 @@ class Recorder(Node):
         topic = topic.strip()
         if not topic.strip('/'):
             raise ValueError('`topics` entries must be non-empty topic names')
-        return self.resolve_topic_name(topic)
+        try:
+            return self.resolve_topic_name(topic)
+        except Exception as exc:  # rclpy's name validation errors are no ValueError
+            raise ValueError(f'`topics`: {topic!r} is not a valid topic name ({exc})') from None
 
     def offered_profiles(self, topic: str) -> list[QoSProfile]:
         """What the publishers of `topic` offer (see the module docstring, "Offered QoS")."""
