@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
@@ -85,3 +87,36 @@ def test_shared_graph_one_clock_in_the_root_for_plants_in_namespaces():
     assert 'robot2/lattice/control' in params['ucm_recorder']['topics']
     with pytest.raises(ValueError, match='distinct'):
         shared_graph_nodes([('r', a), ('/r', b)], record=False)
+
+
+def test_match_gate_resolves_relative_wait_matched_in_the_nodes_namespace():
+    """`wait_matched: [lattice/state=3]` of a node in /robot1 is its /robot1/lattice/state
+    writer: the gate waits for it (a name that did not resolve would open the gate at once)."""
+    import rclpy
+    from rclpy.context import Context
+    from sensor_msgs.msg import JointState
+
+    from ucm_nodes.gate import MatchGate
+
+    context = Context()
+    rclpy.init(context=context, domain_id=int(os.environ['ROS_DOMAIN_ID']))  # this session's
+    try:
+        node = rclpy.create_node('lattice', namespace='/robot1', context=context)
+        pub = node.create_publisher(JointState, 'lattice/state', 10)
+        gate = MatchGate(node, [pub], {'lattice/state': 3, '/clock': 1})
+        assert pub.topic_name == '/robot1/lattice/state'
+        assert gate.required == {'/robot1/lattice/state': 3} and not gate.opened
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_node_env_sets_the_discovery_range():
+    from ucm_bringup.launch import node_env
+
+    assert node_env({}, 'localhost')['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    env = node_env({'FASTRTPS_DEFAULT_PROFILES_FILE': 'mine.xml'}, 'subnet')
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'
+    assert env['FASTRTPS_DEFAULT_PROFILES_FILE'] == 'mine.xml'  # the user's profile stays
+    with pytest.raises(ValueError, match='`discovery`'):
+        node_env({}, 'internet')
