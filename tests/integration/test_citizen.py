@@ -60,9 +60,10 @@ def assert_same_run(got, expected) -> None:
 
 class GraphWatcher:
     """A node on the test's domain that samples, while a run is going, who publishes each
-    topic with which reliability and durability (what DDS discovery reports)."""
+    topic with which reliability and durability (what DDS discovery reports). With
+    `release`, it resumes a clock that started paused once every topic has a publisher."""
 
-    def __init__(self, wanted: list[str]):
+    def __init__(self, wanted: list[str], release: bool = False):
         import rclpy
         from rclpy.context import Context
 
@@ -71,17 +72,24 @@ class GraphWatcher:
         rclpy.init(context=self.context, domain_id=int(os.environ['ROS_DOMAIN_ID']))
         self.node = rclpy.create_node('ucm_test_graph_watcher', context=self.context)
         self.seen: dict[str, set] = {}
+        self.release = release
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._poll, daemon=True)
         self.thread.start()
 
     def _poll(self) -> None:
+        deadline = time.monotonic() + 90
         while not self.stop.is_set():
             for topic in self.wanted:
                 for info in self.node.get_publishers_info_by_topic(topic):
                     q = info.qos_profile
                     entry = (info.node_name, q.reliability.name.lower(), q.durability.name.lower())
                     self.seen.setdefault(topic, set()).add(entry)
+            if self.release and (
+                len(self.seen) == len(self.wanted) or time.monotonic() > deadline
+            ):
+                self.release = False
+                _clock_ctl('resume')  # every publisher was seen (or time is up: asserts tell)
             time.sleep(0.05)
 
     def close(self) -> dict[str, set]:
@@ -100,7 +108,7 @@ def test_recorded_offered_qos_is_what_the_publishers_offer(tmp_path):
     scenario = small_scenario()
     plant = scenario.plant
     wanted = [topics.CLOCK, *topics.plant_topics(plant), topics.markers_topic(plant)]
-    watcher = GraphWatcher(wanted)
+    watcher = GraphWatcher(wanted, release=True)
     try:
         summary = run_graph(
             scenario,
@@ -110,6 +118,7 @@ def test_recorded_offered_qos_is_what_the_publishers_offer(tmp_path):
             control_period=PERIOD,
             participant_timeout=10.0,
             show_progress=False,
+            node_overrides={'sim_clock': {'start_paused': True}},  # until the watcher saw all
         )
     finally:
         seen = watcher.close()
