@@ -3,7 +3,8 @@
 `run_graph` is what ``scripts/ucm run SCENARIO --mode lockstep|realtime`` calls. It writes
 one params file (every node reads its own section), then either
 
-- starts each node as its own ``python -m`` process (the venv's python; loopback discovery),
+- starts each node as its own ``python -m`` process (the venv's python; localhost discovery
+  unless ``discovery='subnet'``; ``-r __ns:=NS`` with a ``namespace``),
   prefixes their output (``[plant] ...``), shows progress (sim time, ticks/s) on stderr, and
   stops them cleanly, or
 - with ``single_process=True`` builds the same node classes on one executor in this process.
