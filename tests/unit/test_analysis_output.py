@@ -7,7 +7,7 @@ import pytest
 from visualization_msgs.msg import MarkerArray
 
 from ucm_bringup import analysis
-from ucm_dynamics import scenarios
+from ucm_dynamics import plants, scenarios
 from ucm_msgs_py import markers
 
 UNITS = ('_s', '_J', '_m', '_rad', '_Nm', '_N', '_rad_s2', '_si')
@@ -16,7 +16,11 @@ UNITS = ('_s', '_J', '_m', '_rad', '_Nm', '_N', '_rad_s2', '_si')
 def test_every_renamed_key_names_its_unit():
     for key, renamed in analysis.JSON_KEYS.items():
         assert renamed.endswith(UNITS), (key, renamed)
-    assert set(analysis.CONTROL_UNITS) == {'lattice', 'gyros', 'beam'}
+    for name in plants.names():
+        keys = plants.get(name).json_keys
+        assert 'peak_control' in keys, name  # the control's unit is the plant's
+        for key, renamed in keys.items():
+            assert renamed.endswith(UNITS), (name, key, renamed)
 
 
 def test_json_keys_carry_units_and_the_values_are_unchanged():

@@ -5,7 +5,7 @@ the MCAP, never from the live run. Generic metrics: scenario, mode, seed, sim ti
 ``control_onset`` (first time max |F_C| exceeds 1, the thesis's "around 9 s" of ch. 3; and
 ``control_onset_1e_3``), ``peak_control`` and when it occurs. Each plant adds its own
 numbers, plots and CSV exports through its registry entry (`ucm_dynamics.plants`).
-``--json`` writes the same numbers with their units in the key names (`JSON_KEYS`:
+``--json`` writes the same numbers with their units in the key names (`json_summary`:
 ``t_reach_1pct_s``, ``H0_J``, ``tip_lowest_z_m``, ...); ``--plots`` adds ``markers.png``, one
 recorded ``/<plant>/markers`` frame drawn in 3-D (`plot_marker_frame`).
 """
@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ucm_bringup.mcap_io import read_channels, read_columns, read_metadata
+from ucm_dynamics import plants
 from ucm_dynamics.recording import Recording, Series
 from ucm_msgs_py import topics
 
@@ -464,43 +465,15 @@ def plot_marker_frame(frame: tuple[float, object], title: str, path: str | os.Pa
     return path
 
 
-#: `summarize` key -> ``--json`` key: every number carries its unit as a suffix (``_s``,
-#: ``_J``, ``_m``, ``_rad``, ``_Nm``; ``_si``: the SI unit of each generalised coordinate or
-#: constraint row, m for positions and 1 for gradients, N and N m for their forces). Keys
-#: not listed (names, counts, ratios) keep their name.
+#: generic `summarize` key -> ``--json`` key: every number carries its unit as a suffix; each
+#: plant adds its own (`PlantSpec.json_keys`). Keys not listed (names, counts, ratios) keep
+#: their name.
 JSON_KEYS: dict[str, str] = {
     't_end': 't_end_s',
     'control_onset': 'control_onset_s',
     'control_onset_1e_3': 'control_onset_1e_3_s',
     'peak_control_time': 'peak_control_time_s',
-    # lattice (ucm_dynamics.lattice.analysis)
-    'H0': 'H0_J',
-    'H_end': 'H_end_J',
-    'H_star': 'H_star_J',
-    'max_error_last_10pct': 'max_energy_error_last_10pct_J',
-    'time_to_1pct': 't_reach_1pct_s',
-    'time_to_0p1pct': 't_reach_0p1pct_s',
-    # gyroscopes (ucm_dynamics.gyro.analysis)
-    'sync_time': 'sync_time_s',
-    'sync_time_max': 'sync_time_max_s',
-    'sync_error_final': 'sync_error_final_rad',
-    'sync_error_final_max': 'sync_error_final_max_rad',
-    'max_sync_error_after_60s': 'max_sync_error_after_60s_rad',
-    'peak_torque': 'peak_torque_Nm',
-    'peak_torque_max': 'peak_torque_max_Nm',
-    # beam (ucm_dynamics.beam.analysis)
-    'tip_end': 'tip_end_m',
-    'tip_lowest_z': 'tip_lowest_z_m',
-    'tip_lowest_time': 'tip_lowest_time_s',
-    'tip_max_abs_y': 'tip_max_abs_y_m',
-    'energy_drift': 'energy_drift_J',
-    'constraint_error_second_half': 'constraint_error_per_row_second_half_si',
-    'constraint_error_max_second_half': 'max_constraint_error_second_half_si',
-    'constraint_error_end_max': 'max_constraint_error_end_si',
 }
-#: the unit of the control (``peak_control``) per plant: the lattice's is a force, a gyro's a
-#: generalised acceleration of its angle, the beam's a generalised force of mixed unit
-CONTROL_UNITS = {'lattice': 'N', 'gyros': 'rad_s2', 'beam': 'si'}
 #: keys that are names, counts or ratios (no unit)
 UNITLESS_KEYS = frozenset(
     ('plant', 'scenario', 'mode', 'seed', 'samples', 'slaves', 'constraint_rows',
@@ -509,9 +482,10 @@ UNITLESS_KEYS = frozenset(
 
 
 def json_summary(summary: dict) -> dict:
-    """`summary` with the ``--json`` keys (`JSON_KEYS`, `CONTROL_UNITS`): units in the names."""
-    unit = CONTROL_UNITS.get(summary.get('plant', ''), 'si')
-    keys = {**JSON_KEYS, 'peak_control': f'peak_control_{unit}'}
+    """`summary` with the ``--json`` keys (`JSON_KEYS` and the plant's): units in the names."""
+    plant = summary.get('plant')
+    own = plants.get(plant).json_keys if plant in plants.names() else {}
+    keys = {**JSON_KEYS, **own}
     return {keys.get(key, key): value for key, value in summary.items()}
 
 

@@ -823,7 +823,7 @@ def run_graph(scenario, config: RunConfig | None = None, **fields: Any) -> RunSu
 def run_shared_graph(members, config: RunConfig | None = None, **fields: Any) -> RunSummary:
     """Several plants in one graph: ``members`` = ``[(namespace, scenario), ...]``.
 
-    Each plant and its controller run in their namespace (``/robot1/lattice/state``, ...);
+    Each plant and its controller run in their namespace (``/robot1/<plant>/state``, ...);
     one sim clock steps them all in lockstep (``/clock`` is global: one sim time per graph,
     so the members share the tick period and the duration) and one recorder in
     ``config.namespace`` records every member into one file (`shared_graph_nodes`). The

@@ -114,6 +114,10 @@ class PlantSpec:
         ``metrics(recording) -> dict`` of the plant's own numbers for ``ucm analyze``.
     summary_labels : tuple of (key, label)
         How `metrics` keys read in the summary, in order.
+    json_keys : mapping
+        ``metrics`` key (and ``peak_control``) -> its ``ucm analyze --json`` key, the unit
+        as a suffix (``_s``, ``_J``, ``_m``, ``_rad``, ``_Nm``, ``_N``; ``_si``: the SI
+        unit of each generalised coordinate or row). Names, counts and ratios keep theirs.
     plots : callable, optional
         ``plots(recording, directory) -> [Path]``: the plant's own PNG plots.
     exports : callable, optional
@@ -149,6 +153,7 @@ class PlantSpec:
     fast_simulator: Callable | None = None
     metrics: Callable[[Any], dict] | None = None
     summary_labels: tuple[tuple[str, str], ...] = ()
+    json_keys: Mapping[str, str] = field(default_factory=dict)
     plots: Callable[[Any, Path], list[Path]] | None = None
     exports: Callable[[Any, Path], list[Path]] | None = None
     outline: Callable[[Any], tuple] | None = None

@@ -112,7 +112,7 @@ def one_line(exc: Exception) -> str:
 def parse_counts(entries: list[str], what: str) -> dict[str, int]:
     """Parse ``['topic=count', ...]`` (one-line ValueError naming parameter `what`).
 
-    A topic may be relative (``lattice/state``, resolved in the node's namespace by the
+    A topic may be relative (``<plant>/state``, resolved in the node's namespace by the
     node) or absolute (``/clock``).
     """
     out = {}

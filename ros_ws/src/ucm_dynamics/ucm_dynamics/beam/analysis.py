@@ -13,6 +13,20 @@ import numpy as np
 
 from ucm_dynamics.recording import Recording
 
+#: `metrics` key -> ``ucm analyze --json`` key (unit suffix, `PlantSpec.json_keys`; ``_si``:
+#: m for position rows, 1 for gradient rows, N and N m for their forces)
+JSON_KEYS = {
+    'tip_end': 'tip_end_m',
+    'tip_lowest_z': 'tip_lowest_z_m',
+    'tip_lowest_time': 'tip_lowest_time_s',
+    'tip_max_abs_y': 'tip_max_abs_y_m',
+    'energy_drift': 'energy_drift_J',
+    'constraint_error_second_half': 'constraint_error_per_row_second_half_si',
+    'constraint_error_max_second_half': 'max_constraint_error_second_half_si',
+    'constraint_error_end_max': 'max_constraint_error_end_si',
+    'peak_control': 'peak_control_si',  # generalised forces of mixed unit
+}
+
 SUMMARY_LABELS = (
     ('tip_lowest_z', 'beam tip lowest z [m]'),
     ('tip_lowest_time', 'beam tip lowest at [s]'),

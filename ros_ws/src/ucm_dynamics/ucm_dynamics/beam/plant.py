@@ -210,6 +210,7 @@ SPEC = PlantSpec(
     fast_simulator=fast_simulator,
     metrics=analysis.metrics,
     summary_labels=analysis.SUMMARY_LABELS,
+    json_keys=analysis.JSON_KEYS,
     plots=analysis.plots,
     exports=exports,
     outline=analysis.outline,

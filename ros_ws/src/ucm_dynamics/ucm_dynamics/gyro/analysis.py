@@ -14,6 +14,18 @@ import numpy as np
 from ucm_dynamics.recording import Recording
 
 SYNC_TOLERANCE = 1e-6  # [rad]
+#: `metrics` key -> ``ucm analyze --json`` key (unit suffix, `PlantSpec.json_keys`)
+JSON_KEYS = {
+    'sync_time': 'sync_time_s',
+    'sync_time_max': 'sync_time_max_s',
+    'sync_error_final': 'sync_error_final_rad',
+    'sync_error_final_max': 'sync_error_final_max_rad',
+    'max_sync_error_after_60s': 'max_sync_error_after_60s_rad',
+    'peak_torque': 'peak_torque_Nm',
+    'peak_torque_max': 'peak_torque_max_Nm',
+    'peak_control': 'peak_control_rad_s2',  # a generalised acceleration of the angle
+}
+
 SUMMARY_LABELS = (
     ('sync_time_max', 'slowest slave synchronised (|e| < 1e-6 for good) at [s]'),
     ('sync_error_final_max', 'largest final |e_i| [rad]'),

@@ -143,6 +143,7 @@ SPEC = PlantSpec(
     fast_simulator=fast_simulator,
     metrics=analysis.metrics,
     summary_labels=analysis.SUMMARY_LABELS,
+    json_keys=analysis.JSON_KEYS,
     plots=analysis.plots,
     outline=analysis.outline,
     lyapunov_systems=lyapunov_systems,

@@ -15,6 +15,17 @@ import numpy as np
 
 from ucm_dynamics.recording import Recording
 
+#: `metrics` key -> ``ucm analyze --json`` key (unit suffix, `PlantSpec.json_keys`)
+JSON_KEYS = {
+    'H0': 'H0_J',
+    'H_end': 'H_end_J',
+    'H_star': 'H_star_J',
+    'max_error_last_10pct': 'max_energy_error_last_10pct_J',
+    'time_to_1pct': 't_reach_1pct_s',
+    'time_to_0p1pct': 't_reach_0p1pct_s',
+    'peak_control': 'peak_control_N',  # a force on a mass
+}
+
 SUMMARY_LABELS = (
     ('H0', 'H0 [J]'),
     ('H_end', 'H at the end [J]'),
