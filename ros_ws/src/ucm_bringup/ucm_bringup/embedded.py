@@ -82,9 +82,16 @@ def sample_messages(
 
 class SampleWriter:
     """`sample_messages` written straight from arrays as CDR (`ucm_msgs_py.cdr`, the same
-    bytes rclpy's ``serialize_message`` gives; 10-50x faster than building messages): one
-    encoder per topic, its names and frame id fixed for the run, channels registered once.
-    The markers (a few per simulated second) still go through rclpy messages.
+    bytes rclpy's ``serialize_message`` gives): one encoder per topic, its names, frame id
+    and CDR prefix fixed for the run, channels registered once.
+
+    `write` records one sample through the per-sample views (the sample-and-hold runs);
+    `write_block` records k samples at once through the batched views
+    (`ucm_dynamics.plants.batch_law` and the others: numpy over the samples, the law
+    evaluated once per sample for control, wrench and state effort), encoded as ``(k,
+    size)`` rows and written as one block (`RunWriter.write_ticks`); the markers of the
+    drawn samples go through `ucm_msgs_py.markers.encode_marker_array` (CDR, no rclpy).
+    Both write the very messages of `sample_messages` (tests/unit/test_embedded_encoding.py).
     """
 
     def __init__(self, scenario, writer: RunWriter, run_id: str) -> None:
@@ -104,9 +111,31 @@ class SampleWriter:
             self.wrench = writer.register(topics.wrench_topic(plant), cdr.WRENCH_STAMPED)
             self.wrench_enc = None  # frames from the first answer
             self.diagnostic = {}
+        self.marker_channel = None  # registered with the first frame
         self.spec = spec
 
+    def _write_markers(self, t: float, q, v, u, ns: int) -> None:
+        if self.marker_channel is None:
+            topic = topics.markers_topic(self.scenario.plant)
+            self.marker_channel = self.writer.register(topic, topics.MARKERS_TYPE)
+        shapes = self.spec.markers(self.scenario, t, q, v, u)
+        self.writer.write_raw(self.marker_channel, markers.encode_marker_array(shapes, ns), ns)
+
+    def _diagnostic(self, suffix: str, names) -> tuple:
+        if suffix not in self.diagnostic:
+            topic = topics.diagnostic_topic(self.controller.node, suffix)
+            channel = self.writer.register(topic, self.cdr.JOINT_STATE)
+            self.diagnostic[suffix] = (channel, self.cdr.JointStateEncoder(names, self.run_id))
+        return self.diagnostic[suffix]
+
+    def _energy_encoder(self, labels):
+        if self.energy_enc is None:
+            self.energy_enc = self.cdr.JointStateEncoder(list(labels), self.run_id)
+        return self.energy_enc
+
     def write(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, drawn: bool) -> None:
+        """One sample: ``u`` the force applied over the interval ending at ``t``; `drawn`:
+        write the markers too."""
         sc, spec, w, ns, cdr = self.scenario, self.spec, self.writer, round(t * 1e9), self.cdr
         w.write_raw(self.clock, cdr.encode_clock(ns), ns)
         effort = spec.state_effort(sc, u)
@@ -121,20 +150,80 @@ class SampleWriter:
             for data in self.wrench_enc.encode(ns, forces, torques):
                 w.write_raw(self.wrench, data, ns)
             for suffix, (names, pos, vel) in spec.diagnostics(sc, t, q, v).items():
-                if suffix not in self.diagnostic:
-                    topic = topics.diagnostic_topic(self.controller.node, suffix)
-                    channel = w.register(topic, cdr.JOINT_STATE)
-                    encoder = cdr.JointStateEncoder(names, self.run_id)
-                    self.diagnostic[suffix] = (channel, encoder)
-                channel, encoder = self.diagnostic[suffix]
+                channel, encoder = self._diagnostic(suffix, names)
                 w.write_raw(channel, encoder.encode(ns, pos, vel), ns)
         energies = spec.energies(sc, t, q, v)
-        if self.energy_enc is None:
-            self.energy_enc = cdr.JointStateEncoder(list(energies), self.run_id)
-        w.write_raw(self.energy, self.energy_enc.encode(ns, list(energies.values())), ns)
+        encoder = self._energy_encoder(energies)
+        w.write_raw(self.energy, encoder.encode(ns, list(energies.values())), ns)
         if drawn and spec.markers is not None:
-            shapes = spec.markers(sc, t, q, v, u)
-            w.write(topics.markers_topic(sc.plant), markers.marker_array(shapes, ns), ns)
+            self._write_markers(t, q, v, u, ns)
+
+    def write_block(
+        self,
+        t: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+        u: np.ndarray | None = None,
+        drawn: np.ndarray | None = None,
+    ) -> None:
+        """k samples at once, the same messages as k calls of `write`.
+
+        Parameters
+        ----------
+        t : ndarray, shape (k,)
+            Sample times [s].
+        q, v : ndarray, shape (k, n)
+        u : ndarray, shape (k, n), optional
+            Force applied over the interval ending at each sample; None: the law's answer
+            at the sample (a continuous run), evaluated once for effort and control.
+        drawn : ndarray of bool, shape (k,), optional
+            Samples that also publish markers (`ucm_dynamics.plants.drawn_samples`).
+        """
+        sc, spec, cdr = self.scenario, self.spec, self.cdr
+        t = np.asarray(t, dtype=float)
+        k = t.size
+        if k == 0:
+            return
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        ns = np.round(t * 1e9).astype(np.int64)  # round half to even, as round()
+        answers = None
+        if self.controller is not None or u is None:
+            answers = plants.batch_law(sc, t, q, v)
+        if u is None:
+            u = answers
+        if drawn is None or spec.markers is None:
+            cuts = [k]
+        else:
+            cuts = [int(i) + 1 for i in np.flatnonzero(drawn)]
+            if not cuts or cuts[-1] != k:
+                cuts.append(k)
+        parts = [
+            (self.clock, cdr.encode_clock_batch(ns)),
+            (self.state, self.state_enc.encode_batch(ns, q, v,
+                                                     plants.batch_state_effort(sc, u))),
+        ]  # fmt: skip
+        if self.controller is not None:
+            parts.append(
+                (self.control, self.control_enc.encode_batch(ns, None, None,
+                                                             answers[:, sc.actuated]))
+            )  # fmt: skip
+            frames, forces, torques = plants.batch_wrenches(sc, answers)
+            if self.wrench_enc is None:
+                self.wrench_enc = cdr.WrenchEncoder(frames)
+            parts += [(self.wrench, rows)
+                      for rows in self.wrench_enc.encode_batch(ns, forces, torques)]  # fmt: skip
+            for suffix, (names, pos, vel) in plants.batch_diagnostics(sc, t, q, v).items():
+                channel, encoder = self._diagnostic(suffix, names)
+                parts.append((channel, encoder.encode_batch(ns, pos, vel)))
+        labels, values = plants.batch_energies(sc, t, q, v)
+        parts.append((self.energy, self._energy_encoder(labels).encode_batch(ns, values)))
+        start = 0
+        for stop in cuts:  # a drawn sample's markers follow its messages, as in `write`
+            self.writer.write_ticks(ns[start:stop], [(c, rows[start:stop]) for c, rows in parts])
+            last = stop - 1
+            if drawn is not None and spec.markers is not None and drawn[last]:
+                self._write_markers(float(t[last]), q[last], v[last], u[last], int(ns[last]))
+            start = stop
 
 
 def check_embedded(scenario, duration: float, control_period: float | None) -> None:
@@ -248,6 +337,11 @@ def run_embedded(
                     last_frame[0] = frame
                 samples.write(t, q, v, u, drawn)
 
+            def record_block(t: np.ndarray, q: np.ndarray, v: np.ndarray) -> None:
+                drawn, last_frame[0] = plants.drawn_samples(t, rate, last_frame[0])
+                samples.write_block(t, q, v, None, drawn)
+
+            record.block = record_block  # a compiled run's segments, a block at a time
             simulate_scenario(scenario, duration, control_period, record, progress, on_step)
     finally:
         if written.exists():

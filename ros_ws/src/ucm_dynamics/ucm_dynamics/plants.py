@@ -12,6 +12,13 @@ the ROS nodes, so that the two write the very same messages:
 - controller views (the controller node publishes them with its control):
   ``wrenches(scenario, u)`` from the full generalised control vector ``u`` and
   ``diagnostics(scenario, t, q, v)`` (e.g. the constraint error).
+
+The embedded run records many samples at once through the batched forms (`batch_law`,
+`batch_energies`, `batch_state_effort`, `batch_wrenches`, `batch_diagnostics`): arrays of
+k samples in, arrays with a leading axis of k out, row i bit for bit the per-sample view of
+sample i. A plant gives a vectorised form in its `PlantSpec` (``energies_batch``, ...)
+where the physics vectorises; otherwise the per-sample view is called sample by sample.
+The law's batch form is its ``batch(t, q, v)`` method if it has one.
 """
 
 from __future__ import annotations
@@ -132,6 +139,12 @@ class PlantSpec:
         ``markers(scenario, t, q, v, u) -> [ucm_dynamics.scene.Shape]``: the plant's 3-D
         picture for ``/<plant>/markers`` (``u``: the force applied over the interval
         ending at t).
+    energies_batch, state_effort_batch, wrenches_batch, diagnostics_batch : callable, optional
+        Vectorised views over k samples (``t`` (k,), ``q, v, u`` (k, n)): energies
+        ``-> {label: (k,)}``, effort ``-> (k, n)``, wrenches ``-> (frames, forces (k, f, 3),
+        torques (k, f, 3))``, diagnostics ``-> {suffix: (names, (k, a), (k, b))}``; row i
+        equal bit for bit to the per-sample view (None: the per-sample view, sample by
+        sample; see `batch_energies`).
     """
 
     name: str
@@ -153,10 +166,95 @@ class PlantSpec:
     monitor: Callable[[Any], Callable] | None = None
     lyapunov_systems: Callable[[Any], list] | None = None
     markers: Callable[..., list] | None = None
+    energies_batch: Callable[..., dict[str, np.ndarray]] | None = None
+    state_effort_batch: Callable[..., np.ndarray] | None = None
+    wrenches_batch: Callable[..., Wrenches] | None = None
+    diagnostics_batch: Callable[..., Diagnostics] | None = None
 
     def controller_for(self, data: Mapping) -> ControllerSpec | None:
         """The controller node of a resolved scenario mapping (None: uncontrolled)."""
         return self.controllers.get(data['control']['law'])
+
+
+def batch_law(scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``scenario.law`` at k samples: ``t`` (k,), ``q, v`` (k, n) -> (k, n) [generalised
+    force]; the law's ``batch`` method if it has one, else sample by sample."""
+    law = scenario.law
+    batch = getattr(law, 'batch', None)
+    if batch is not None:
+        return np.asarray(batch(t, q, v), dtype=float).reshape(q.shape)
+    out = np.empty(q.shape)
+    for i in range(len(t)):
+        out[i] = law(float(t[i]), q[i], v[i])
+    return out
+
+
+def batch_energies(scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
+    """The energy view at k samples: ``(labels, values (k, len(labels)))`` [J]."""
+    spec = scenario.spec
+    if spec.energies_batch is not None:
+        named = spec.energies_batch(scenario, t, q, v)
+        values = np.empty((len(t), len(named)))
+        for j, column in enumerate(named.values()):
+            values[:, j] = column
+        return list(named), values
+    rows = [spec.energies(scenario, float(t[i]), q[i], v[i]) for i in range(len(t))]
+    labels = list(rows[0]) if rows else []
+    return labels, np.array([list(r.values()) for r in rows], dtype=float).reshape(
+        len(t), len(labels)
+    )
+
+
+def batch_state_effort(scenario, u: np.ndarray) -> np.ndarray:
+    """The state messages' effort for k applied forces ``u`` (k, n)."""
+    spec = scenario.spec
+    if spec.state_effort is applied_force:
+        return u
+    if spec.state_effort_batch is not None:
+        return spec.state_effort_batch(scenario, u)
+    return np.array([spec.state_effort(scenario, row) for row in u], dtype=float).reshape(
+        u.shape[0], -1
+    )
+
+
+def batch_wrenches(scenario, u: np.ndarray) -> Wrenches:
+    """The wrench view for k controls ``u`` (k, n): frames, forces and torques (k, f, 3)."""
+    spec = scenario.spec
+    if spec.wrenches_batch is not None:
+        return spec.wrenches_batch(scenario, u)
+    if spec.wrenches is no_wrenches:
+        return [], np.zeros((u.shape[0], 0, 3)), np.zeros((u.shape[0], 0, 3))
+    frames, forces, torques = [], [], []
+    for row in u:
+        frames, f, tq = spec.wrenches(scenario, row)
+        forces.append(f)
+        torques.append(tq)
+    f = len(frames)
+    return (
+        frames,
+        np.array(forces, dtype=float).reshape(u.shape[0], f, 3),
+        np.array(torques, dtype=float).reshape(u.shape[0], f, 3),
+    )
+
+
+def batch_diagnostics(scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> Diagnostics:
+    """The diagnostic view at k samples: ``{suffix: (names, (k, a), (k, b))}``."""
+    spec = scenario.spec
+    if spec.diagnostics_batch is not None:
+        return spec.diagnostics_batch(scenario, t, q, v)
+    if spec.diagnostics is no_diagnostics:
+        return {}
+    rows = [spec.diagnostics(scenario, float(t[i]), q[i], v[i]) for i in range(len(t))]
+    if not rows:
+        return {}
+    return {
+        suffix: (
+            names,
+            np.array([r[suffix][1] for r in rows], dtype=float).reshape(len(rows), -1),
+            np.array([r[suffix][2] for r in rows], dtype=float).reshape(len(rows), -1),
+        )
+        for suffix, (names, _, _) in rows[0].items()
+    }
 
 
 def marker_frame(t: float, rate: float) -> int | None:
@@ -168,6 +266,18 @@ def marker_frame(t: float, rate: float) -> int | None:
     if rate <= 0:
         return None
     return int(np.floor(t * rate + 1e-9))
+
+
+def drawn_samples(t: np.ndarray, rate: float, last_frame: int) -> tuple[np.ndarray, int]:
+    """Which of the sample times `t` (k,) [s] publish markers, after frame `last_frame`
+    was the last one drawn: ``(mask (k,), new last frame)`` (`marker_frame` per sample)."""
+    t = np.asarray(t, dtype=float)
+    if rate <= 0 or t.size == 0:
+        return np.zeros(t.size, dtype=bool), last_frame
+    frames = np.floor(t * rate + 1e-9).astype(np.int64)
+    before = np.maximum.accumulate(np.concatenate(([last_frame], frames[:-1])))
+    before = np.maximum(before, last_frame)
+    return frames > before, max(last_frame, int(frames.max()))
 
 
 def names() -> tuple[str, ...]:

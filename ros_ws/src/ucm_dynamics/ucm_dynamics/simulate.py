@@ -19,7 +19,9 @@ import numpy as np
 
 from ucm_dynamics.integrators import IntegratorConfig, integrate, step_interval
 
-#: called at every record instant with (t, q, v, u): u is the control force applied at t
+#: called at every record instant with (t, q, v, u): u is the control force applied at t.
+#: A recorder with a ``block(t, q, v)`` attribute gets a compiled run's samples a segment at
+#: a time instead (``t`` (k,), ``q, v`` (k, n); the law's force is its to evaluate).
 Recorder = Callable[[float, np.ndarray, np.ndarray, np.ndarray], None]
 
 
@@ -85,19 +87,27 @@ def simulate_continuous(
     run goes, or one ``(t, q, v, nfev)``), or None when it does not cover this model, law
     or integrator; then the generic path runs (scipy's solver stepped here, samples kept
     only by the recorder). ``on_step(t, h)`` gets the time reached and the last step size
-    [s] after every step (generic path) or segment (compiled path).
+    [s] after every step (generic path) or segment (compiled path). A recorder with a
+    ``block`` attribute (`Recorder`) gets the compiled path's samples a segment at a time
+    (``progress`` then hears of the segment's last instant).
     """
     samples = fast() if fast is not None else None
     if samples is not None:
         if isinstance(samples, tuple):  # the whole run at once
             samples = [_Whole(*samples)]
         nfev = 0
+        block = getattr(recorder, 'block', None)
         for seg in samples:
-            for t, q, v in zip(seg.t, seg.q, seg.v, strict=True):
-                if recorder is not None:
-                    recorder(t, q, v, law(t, q, v))
-                if progress is not None:
-                    progress(t)
+            if block is not None:
+                block(seg.t, seg.q, seg.v)
+                if progress is not None and len(seg.t):
+                    progress(seg.t[-1])
+            else:
+                for t, q, v in zip(seg.t, seg.q, seg.v, strict=True):
+                    if recorder is not None:
+                        recorder(t, q, v, law(t, q, v))
+                    if progress is not None:
+                        progress(t)
             if on_step is not None and seg.step:
                 on_step(seg.t_now, seg.step)
             nfev = seg.nfev
@@ -194,6 +204,20 @@ def simulate_scenario(
             check(t, q, v)
             if record is not None:
                 record(t, q, v, u)
+
+        record_block = getattr(record, 'block', None)
+        if record_block is not None:
+
+            def checked_block(t, q, v):
+                for i in range(len(t)):
+                    try:
+                        check(t[i], q[i], v[i])
+                    except Exception:
+                        record_block(t[:i], q[:i], v[:i])  # what was good, then the error
+                        raise
+                record_block(t, q, v)
+
+            recorder.block = checked_block
 
     if control_period is None:
         control_period = scenario.control_period

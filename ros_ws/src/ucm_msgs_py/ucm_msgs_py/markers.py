@@ -3,58 +3,61 @@
 One Marker per shape (SPHERE_LIST, LINE_STRIP, CYLINDER per item) or per item (ARROW,
 three per axes frame), with ids stable by (namespace, index) so that a viewer replaces a
 frame's markers instead of accumulating them.
+
+Two outputs of the same markers (`marker_items`): `marker_array`, rclpy message objects
+(the nodes publish them), and `encode_marker_array`, the CDR bytes straight from the arrays
+(the embedded run records them): the bytes rclpy's ``serialize_message`` gives for
+`marker_array`, in every byte that is not padding (`ucm_msgs_py.cdr` conventions: CDR_LE,
+alignment from the end of the 4-byte encapsulation header, zero padding), about 50x faster
+than building and serializing the messages.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+import struct
+from typing import NamedTuple
 
-from geometry_msgs.msg import Point, Quaternion, Vector3
 import numpy as np
-from std_msgs.msg import ColorRGBA
-from visualization_msgs.msg import Marker, MarkerArray
-
-from ucm_msgs_py.codecs import stamp_to_time
 
 FRAME = 'world'
 _AXIS_COLORS = ((1.0, 0.2, 0.2, 1.0), (0.2, 0.8, 0.2, 1.0), (0.2, 0.4, 1.0, 1.0))
+# visualization_msgs/Marker constants (the message's own, without importing rclpy here)
+ARROW, CYLINDER, LINE_STRIP, SPHERE_LIST, ADD = 0, 3, 4, 7, 0
+_IDENTITY = (0.0, 0.0, 0.0, 1.0)
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
-def _point(p) -> Point:
-    return Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+class MarkerItem(NamedTuple):
+    """One Marker of a frame: what differs between markers (the rest is default)."""
+
+    ns: str
+    id: int
+    type: int
+    position: tuple  #: pose.position (x, y, z) [m]
+    orientation: tuple  #: pose.orientation (x, y, z, w)
+    scale: tuple  #: (x, y, z)
+    color: tuple  #: RGBA
+    points: np.ndarray  #: (k, 3) float64
+    colors: np.ndarray  #: (k, 4) float64 (float32 in the message)
 
 
-def _color(c) -> ColorRGBA:
-    return ColorRGBA(r=float(c[0]), g=float(c[1]), b=float(c[2]), a=float(c[3]))
-
-
-def _quaternion_from_z(direction: np.ndarray) -> Quaternion:
-    """The rotation taking +z to `direction` (for cylinders)."""
+def _quaternion_from_z(direction: np.ndarray) -> tuple:
+    """The rotation (x, y, z, w) taking +z to `direction` (for cylinders)."""
     d = direction / (np.linalg.norm(direction) or 1.0)
     axis = np.cross([0.0, 0.0, 1.0], d)
     s, c = np.linalg.norm(axis), d[2]
     if s < 1e-12:
-        return Quaternion(w=1.0) if c > 0 else Quaternion(x=1.0, w=0.0)
+        return (0.0, 0.0, 0.0, 1.0) if c > 0 else (1.0, 0.0, 0.0, 0.0)
     axis = axis / s
     half = 0.5 * np.arctan2(s, c)
-    return Quaternion(
-        x=float(axis[0] * np.sin(half)),
-        y=float(axis[1] * np.sin(half)),
-        z=float(axis[2] * np.sin(half)),
-        w=float(np.cos(half)),
+    sin = np.sin(half)
+    return (
+        float(axis[0] * sin),
+        float(axis[1] * sin),
+        float(axis[2] * sin),
+        float(np.cos(half)),
     )
-
-
-def _base(shape, stamp_ns: int, marker_type: int, index: int) -> Marker:
-    m = Marker()
-    m.header.frame_id = FRAME
-    m.header.stamp = stamp_to_time(stamp_ns)
-    m.ns = shape.name
-    m.id = index
-    m.type = marker_type
-    m.action = Marker.ADD
-    m.pose.orientation.w = 1.0
-    return m
 
 
 def _colors(shape) -> np.ndarray:
@@ -62,44 +65,158 @@ def _colors(shape) -> np.ndarray:
     return np.broadcast_to(colors, (len(shape.points), 4)) if colors.ndim == 1 else colors
 
 
-def marker_array(shapes: Sequence, stamp_ns: int) -> MarkerArray:
-    """A ``MarkerArray`` of `shapes` (`ucm_dynamics.scene.Shape`) stamped `stamp_ns`."""
-    out = MarkerArray()
+_NO_POINTS = np.zeros((0, 3))
+_NO_COLORS = np.zeros((0, 4))
+
+
+def marker_items(shapes: Sequence) -> list[MarkerItem]:
+    """The markers of `shapes` (`ucm_dynamics.scene.Shape`), in publishing order."""
+    out = []
     for shape in shapes:
         points = np.asarray(shape.points, dtype=float).reshape(-1, 3)
         colors = _colors(shape)
+        s = float(shape.scale)
         if shape.kind in ('spheres', 'line_strip'):
-            kind = Marker.SPHERE_LIST if shape.kind == 'spheres' else Marker.LINE_STRIP
-            m = _base(shape, stamp_ns, kind, 0)
-            m.scale = Vector3(x=shape.scale, y=shape.scale, z=shape.scale)
-            m.points = [_point(p) for p in points]
-            m.colors = [_color(c) for c in colors]
-            m.color = _color(colors[0]) if len(colors) else ColorRGBA(a=1.0)
-            out.markers.append(m)
+            kind = SPHERE_LIST if shape.kind == 'spheres' else LINE_STRIP
+            color = tuple(float(c) for c in colors[0]) if len(colors) else (0.0, 0.0, 0.0, 1.0)
+            out.append(
+                MarkerItem(shape.name, 0, kind, _ZERO3, _IDENTITY, (s, s, s), color, points,
+                           np.asarray(colors, dtype=float))
+            )  # fmt: skip
         elif shape.kind == 'arrows':
             for i, (tail, vec) in enumerate(zip(points, shape.vectors, strict=True)):
-                m = _base(shape, stamp_ns, Marker.ARROW, i)
-                m.scale = Vector3(x=shape.scale, y=2 * shape.scale, z=3 * shape.scale)
-                m.points = [_point(tail), _point(tail + vec)]
-                m.color = _color(colors[i])
-                out.markers.append(m)
+                ends = np.array([tail, tail + vec])
+                color = tuple(float(c) for c in colors[i])
+                out.append(
+                    MarkerItem(shape.name, i, ARROW, _ZERO3, _IDENTITY, (s, 2 * s, 3 * s),
+                               color, ends, _NO_COLORS)
+                )  # fmt: skip
         elif shape.kind == 'axes':
             for i, (origin, frame) in enumerate(zip(points, shape.vectors, strict=True)):
                 for j in range(3):
-                    m = _base(shape, stamp_ns, Marker.ARROW, 3 * i + j)
-                    m.scale = Vector3(
-                        x=0.1 * shape.scale, y=0.2 * shape.scale, z=0.2 * shape.scale
-                    )
-                    m.points = [_point(origin), _point(origin + shape.scale * frame[j])]
-                    m.color = _color(_AXIS_COLORS[j])
-                    out.markers.append(m)
+                    ends = np.array([origin, origin + shape.scale * frame[j]])
+                    out.append(
+                        MarkerItem(shape.name, 3 * i + j, ARROW, _ZERO3, _IDENTITY,
+                                   (0.1 * s, 0.2 * s, 0.2 * s), _AXIS_COLORS[j], ends,
+                                   _NO_COLORS)
+                    )  # fmt: skip
         else:  # cylinders
             for i, (centre, axis) in enumerate(zip(points, shape.vectors, strict=True)):
-                m = _base(shape, stamp_ns, Marker.CYLINDER, i)
-                m.pose.position = _point(centre)
-                m.pose.orientation = _quaternion_from_z(np.asarray(axis, dtype=float))
-                height = float(np.linalg.norm(axis))
-                m.scale = Vector3(x=shape.scale, y=shape.scale, z=height)
-                m.color = _color(colors[i])
-                out.markers.append(m)
+                axis = np.asarray(axis, dtype=float)
+                out.append(
+                    MarkerItem(shape.name, i, CYLINDER, tuple(float(c) for c in centre),
+                               _quaternion_from_z(axis), (s, s, float(np.linalg.norm(axis))),
+                               tuple(float(c) for c in colors[i]), _NO_POINTS, _NO_COLORS)
+                )  # fmt: skip
     return out
+
+
+def marker_array(shapes: Sequence, stamp_ns: int):
+    """A ``MarkerArray`` of `shapes` (`ucm_dynamics.scene.Shape`) stamped `stamp_ns`."""
+    from geometry_msgs.msg import Point, Quaternion, Vector3
+    from std_msgs.msg import ColorRGBA
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from ucm_msgs_py.codecs import stamp_to_time
+
+    def point(p) -> Point:
+        return Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+
+    def color(c) -> ColorRGBA:
+        return ColorRGBA(r=float(c[0]), g=float(c[1]), b=float(c[2]), a=float(c[3]))
+
+    out = MarkerArray()
+    for item in marker_items(shapes):
+        m = Marker()
+        m.header.frame_id = FRAME
+        m.header.stamp = stamp_to_time(stamp_ns)
+        m.ns = item.ns
+        m.id = item.id
+        m.type = item.type
+        m.action = Marker.ADD
+        m.pose.position = point(item.position)
+        x, y, z, w = item.orientation
+        m.pose.orientation = Quaternion(x=x, y=y, z=z, w=w)
+        m.scale = Vector3(x=item.scale[0], y=item.scale[1], z=item.scale[2])
+        m.color = color(item.color)
+        m.points = [point(p) for p in item.points]
+        m.colors = [color(c) for c in item.colors]
+        out.markers.append(m)
+    return out
+
+
+# -- CDR ------------------------------------------------------------------------------------
+_ENCAPSULATION = b'\x00\x01\x00\x00'
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+# after ``action`` (4-aligned): pose (7 float64) and scale (3 float64), 8-aligned
+_POSE_SCALE = struct.Struct('<10d')
+_COLOR = struct.Struct('<4f')
+# lifetime (zero Duration) and frame_locked (false), right after the 4-aligned colour
+_LIFETIME_LOCKED = bytes(8) + b'\x00'
+
+
+def _cdr_string(raw: bytes, pos: int) -> bytes:
+    """A string at `pos` (bytes after the encapsulation header): padding to 4, length with
+    the NUL, the bytes, the NUL."""
+    return bytes(-pos % 4) + _U32.pack(len(raw) + 1) + raw + b'\x00'
+
+
+def _tail(pos: int) -> bytes:
+    """Everything after ``colors`` at a 4-aligned `pos`: texture_resource '', texture
+    (zero stamp, frame_id '', format '', data []), uv_coordinates [], text '',
+    mesh_resource '', mesh_file ('', []), mesh_use_embedded_materials false."""
+    empty = _U32.pack(1) + b'\x00'  # a string '' (5 bytes)
+    out = bytearray()
+    for piece in ('s', 'stamp', 's', 's', 'u', 'u', 's', 's', 's', 'u'):
+        here = pos + len(out)
+        out += bytes(-here % 4)
+        out += {'s': empty, 'stamp': bytes(8), 'u': bytes(4)}[piece]
+    out += b'\x00'  # mesh_use_embedded_materials
+    return bytes(out)
+
+
+_TAIL = _tail(0)  # the tail is the same at any 4-aligned offset
+
+
+def encode_marker_array(shapes: Sequence, stamp_ns: int) -> bytes:
+    """The CDR bytes of ``marker_array(shapes, stamp_ns)`` without building messages."""
+    return encode_items(marker_items(shapes), stamp_ns)
+
+
+def encode_items(items: Sequence[MarkerItem], stamp_ns: int) -> bytes:
+    """The CDR bytes of a MarkerArray of `items` (`marker_items`) stamped `stamp_ns`."""
+    stamp = _STAMP.pack(*divmod(int(stamp_ns), 1_000_000_000))
+    frame = FRAME.encode()
+    out = [_ENCAPSULATION, _U32.pack(len(items))]
+    pos = 4  # bytes after the encapsulation header
+    for item in items:
+        parts = [bytes(-pos % 4), stamp]
+        pos += len(parts[0]) + 8
+        for raw in (frame, item.ns.encode()):
+            piece = _cdr_string(raw, pos)
+            parts.append(piece)
+            pos += len(piece)
+        pad = bytes(-pos % 4)
+        parts += [pad, struct.pack('<3i', item.id, item.type, ADD)]
+        pos += len(pad) + 12
+        pad = bytes(-pos % 8)
+        parts += [pad, _POSE_SCALE.pack(*item.position, *item.orientation, *item.scale)]
+        pos += len(pad) + 80
+        parts += [_COLOR.pack(*item.color), _LIFETIME_LOCKED]
+        pos += 16 + 9
+        pad = bytes(-pos % 4)
+        count = len(item.points)
+        parts += [pad, _U32.pack(count)]
+        pos += len(pad) + 4
+        if count:
+            pad = bytes(-pos % 8)
+            data = np.ascontiguousarray(item.points, dtype='<f8').tobytes()
+            parts += [pad, data]
+            pos += len(pad) + len(data)
+        count = len(item.colors)
+        colors = np.ascontiguousarray(item.colors, dtype='<f4').tobytes()
+        parts += [_U32.pack(count), colors, _TAIL]  # pos is 4-aligned after float64s
+        pos += 4 + len(colors) + len(_TAIL)
+        out += parts
+    return b''.join(out)

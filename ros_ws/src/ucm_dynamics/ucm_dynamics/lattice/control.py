@@ -94,6 +94,16 @@ class EnergyLaw:
             )
         return energy_control_force(self.lattice, q, v, self.h_star, self.alpha0, self.actuators)
 
+    def batch(self, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The law at k states at once: ``t`` (k,), ``q, v`` (k, n) -> (k, n) [N].
+
+        Row i is bit for bit ``self(t[i], q[i], v[i])`` (the closed form is evaluated over
+        the batch, the UK solve state by state).
+        """
+        if self.solver == 'uk':
+            return np.array([self(ti, qi, vi) for ti, qi, vi in zip(t, q, v, strict=True)])
+        return energy_control_force(self.lattice, q, v, self.h_star, self.alpha0, self.actuators)
+
 
 def energy_control_force(
     lattice: Lattice,
@@ -103,10 +113,15 @@ def energy_control_force(
     alpha0: float,
     actuators: np.ndarray,
 ) -> np.ndarray:
-    """Closed-form energy control ``F_C = -α0 (H - H*) C^T C M q'`` [N] (eq. 3.18)."""
+    """Closed-form energy control ``F_C = -α0 (H - H*) C^T C M q'`` [N] (eq. 3.18).
+
+    ``q, v`` of shape (n,), or (k, n) for k states at once (-> (k, n)).
+    """
     force = np.zeros_like(v)
     gain = -alpha0 * (lattice.energy(q, v) - h_star)
-    force[actuators] = gain * lattice.masses[actuators] * v[actuators]
+    if v.ndim > 1:
+        gain = gain[:, None]
+    force[..., actuators] = gain * lattice.masses[actuators] * v[..., actuators]
     return force
 
 

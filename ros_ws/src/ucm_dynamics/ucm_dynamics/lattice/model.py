@@ -105,16 +105,22 @@ class Lattice:
         return self.kinds.size
 
     def stretches(self, q: np.ndarray) -> np.ndarray:
-        """Spring stretches ``x_i = q_{i+1} - q_i`` [m], shape (s,), walls at 0."""
+        """Spring stretches ``x_i = q_{i+1} - q_i`` [m], shape (s,), walls at 0.
+
+        ``q`` may also be a batch of states, shape (k, n) -> (k, s) (row by row the same
+        numbers).
+        """
+        lead = q.shape[:-1]
+        n = q.shape[-1]
         if self.boundary == 'fixed-fixed':
-            padded = np.empty(q.size + 2)
-            padded[0] = padded[-1] = 0.0
-            padded[1:-1] = q
+            padded = np.empty((*lead, n + 2))
+            padded[..., 0] = padded[..., -1] = 0.0
+            padded[..., 1:-1] = q
         else:
-            padded = np.empty(q.size + 1)
-            padded[0] = 0.0
-            padded[1:] = q
-        return np.diff(padded)
+            padded = np.empty((*lead, n + 1))
+            padded[..., 0] = 0.0
+            padded[..., 1:] = q
+        return np.diff(padded, axis=-1)
 
     def tensions(self, q: np.ndarray) -> np.ndarray:
         """Spring tensions ``f_i(x_i)`` [N], shape (s,)."""
@@ -137,25 +143,34 @@ class Lattice:
         return force
 
     def potential_energy(self, q: np.ndarray) -> float:
-        """Total spring energy ``Σ u_i(x_i)`` [J]."""
+        """Total spring energy ``Σ u_i(x_i)`` [J]; a batch of states (k, n) -> (k,)."""
         x = self.stretches(q)
-        return float(
-            sum(
-                np.sum(potentials.potential(kind, x[index], a, b))
-                for kind, index, a, b in self._groups
-            )
+        # row-contiguous terms: numpy sums a contiguous row pairwise, as it sums one state
+        total = sum(
+            np.sum(np.ascontiguousarray(potentials.potential(kind, x[..., index], a, b)), axis=-1)
+            for kind, index, a, b in self._groups
         )
+        return float(total) if x.ndim == 1 else total
 
     def kinetic_energy(self, v: np.ndarray) -> float:
-        """``Σ ½ m_i q_i'^2`` [J]."""
-        return 0.5 * float(np.dot(self.masses, v * v))
+        """``Σ ½ m_i q_i'^2`` [J]; a batch of velocities (k, n) -> (k,)."""
+        if v.ndim == 1:
+            return 0.5 * float(np.dot(self.masses, v * v))
+        # one dot per row: the very sums of the single-state call (a matrix product
+        # would round differently)
+        squares = v * v
+        return 0.5 * np.array([np.dot(self.masses, row) for row in squares], dtype=float)
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
-        """Total energy H(q, q') [J] (eq. 3.3)."""
+        """Total energy H(q, q') [J] (eq. 3.3); batches as `energies`."""
         return self.kinetic_energy(v) + self.potential_energy(q)
 
     def energies(self, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
-        """Kinetic, potential and total energy [J]: the plant's energy diagnostic."""
+        """Kinetic, potential and total energy [J]: the plant's energy diagnostic.
+
+        For a batch of states ``q, v`` of shape (k, n) the values are (k,) arrays, row i
+        bit for bit the single-state values of state i (the embedded run's block writer).
+        """
         kinetic = self.kinetic_energy(v)
         potential = self.potential_energy(q)
         return {'kinetic': kinetic, 'potential': potential, 'total': kinetic + potential}

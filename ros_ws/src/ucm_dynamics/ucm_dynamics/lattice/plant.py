@@ -120,10 +120,19 @@ def energies(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray) -> dict
     return {**scenario.model.energies(q, v), 'target': float(getattr(scenario.law, 'h_star', 0.0))}
 
 
+def energies_batch(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
+    """`energies` at k states at once (``q, v`` (k, n) -> {label: (k,)}), row by row the
+    same numbers (`Lattice.energies` of a batch)."""
+    out = scenario.model.energies(q, v)
+    out['target'] = np.full(len(t), float(getattr(scenario.law, 'h_star', 0.0)))
+    return out
+
+
 def wrenches(scenario: Scenario, u: np.ndarray):
-    """force.x [N] on each actuated mass, frames ``m<i>``."""
-    forces = np.zeros((scenario.actuated.size, 3))
-    forces[:, 0] = u[scenario.actuated]
+    """force.x [N] on each actuated mass, frames ``m<i>``; ``u`` of shape (n,) -> forces
+    and torques (k, 3), or k controls (k, n) -> (k, actuated, 3) (`plants.batch_wrenches`)."""
+    forces = np.zeros((*u.shape[:-1], scenario.actuated.size, 3))
+    forces[..., 0] = u[..., scenario.actuated]
     return scenario.actuated_names, forces, np.zeros_like(forces)
 
 
@@ -190,4 +199,6 @@ SPEC = PlantSpec(
     plots=analysis.plots,
     outline=analysis.outline,
     markers=markers,
+    energies_batch=energies_batch,
+    wrenches_batch=wrenches,
 )

@@ -1,0 +1,100 @@
+"""The embedded run's block writer (`SampleWriter.write_block`, the batched views of
+`ucm_dynamics.plants`) writes byte for byte what the per-sample writer (`SampleWriter.write`,
+the nodes' views) writes; the MarkerArray CDR encoder agrees with rclpy."""
+
+from collections import defaultdict
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from visualization_msgs.msg import MarkerArray
+
+from ucm_bringup.embedded import SampleWriter
+from ucm_bringup.mcap_io import RunWriter, iter_raw
+from ucm_dynamics import plants, scenarios
+from ucm_msgs_py import markers
+
+SCENARIOS = ['ex1_homogeneous', 'gyro_ex2_incidence', 'beam_ctrl_ex2_pin_two_nodes']
+
+
+def _samples(sc, k, seed):
+    rng = np.random.default_rng(seed)
+    n = sc.q0.size
+    t = np.sort(rng.uniform(0.0, 3.0, k))
+    q = sc.q0 + 1e-2 * rng.normal(size=(k, n))
+    v = sc.v0 + 1e-1 * rng.normal(size=(k, n))
+    return t, q, v
+
+
+def _by_topic(path):
+    out = defaultdict(list)
+    for topic, _type, log, _publish, raw in iter_raw(path):
+        out[topic].append((log, bytes(raw)))
+    return dict(out)
+
+
+@pytest.mark.parametrize('name', SCENARIOS)
+@pytest.mark.parametrize('k', [1, 7, 64])
+def test_block_equals_sample_by_sample(name, k, tmp_path):
+    sc = scenarios.load(name)
+    t, q, v = _samples(sc, k, seed=k)
+    drawn = np.zeros(k, dtype=bool)
+    drawn[:: max(1, k // 3)] = True
+    one, many = tmp_path / 'one.mcap', tmp_path / 'many.mcap'
+    with RunWriter(one) as writer:
+        w = SampleWriter(sc, writer, 'run7')
+        for i in range(k):
+            w.write(t[i], q[i], v[i], np.asarray(sc.law(t[i], q[i], v[i]), float), drawn[i])
+    with RunWriter(many) as writer:
+        SampleWriter(sc, writer, 'run7').write_block(t, q, v, None, drawn)
+    expected, got = _by_topic(one), _by_topic(many)
+    assert sorted(got) == sorted(expected)
+    for topic in expected:
+        assert got[topic] == expected[topic], topic
+
+
+@pytest.mark.parametrize('name', ['ex1_homogeneous', 'ex6_mixed', 'ex3_inhomogeneous'])
+@pytest.mark.parametrize('k', [1, 2, 3, 100, 257])
+def test_lattice_batch_energies_and_law_are_the_single_state_values(name, k):
+    sc = scenarios.load(name)
+    t, q, v = _samples(sc, k, seed=100 + k)
+    labels, values = plants.batch_energies(sc, t, q, v)
+    law = plants.batch_law(sc, t, q, v)
+    for i in range(k):
+        single = sc.spec.energies(sc, t[i], q[i], v[i])
+        assert labels == list(single)
+        assert values[i].tobytes() == np.array(list(single.values())).tobytes()
+        assert law[i].tobytes() == np.asarray(sc.law(t[i], q[i], v[i]), float).tobytes()
+
+
+def test_drawn_samples_follow_marker_frame():
+    rng = np.random.default_rng(3)
+    t = np.sort(rng.uniform(0.0, 5.0, 200))
+    for rate in (0.0, 2.0, 30.0):
+        last, expected = -1, []
+        for ti in t:
+            frame = plants.marker_frame(ti, rate)
+            expected.append(frame is not None and frame > last)
+            if expected[-1]:
+                last = frame
+        mask, new_last = plants.drawn_samples(t[:120], rate, -1)
+        mask2, _ = plants.drawn_samples(t[120:], rate, new_last)
+        assert np.concatenate([mask, mask2]).tolist() == expected
+
+
+@pytest.mark.parametrize('name', [*SCENARIOS, 'beam_8_verlet'])
+def test_marker_cdr_is_what_rclpy_serializes(name):
+    sc = scenarios.load(name)
+    rng = np.random.default_rng(5)
+    q = sc.q0 + 1e-2 * rng.normal(size=sc.q0.size)
+    v = sc.v0 + rng.normal(size=sc.q0.size)
+    u = rng.normal(size=sc.q0.size)
+    shapes = sc.spec.markers(sc, 0.3, q, v, u)
+    msg = markers.marker_array(shapes, 1_234_567_891)
+    theirs = serialize_message(msg)
+    ours = markers.encode_marker_array(shapes, 1_234_567_891)
+    assert len(ours) == len(theirs)
+    assert deserialize_message(ours, MarkerArray) == deserialize_message(theirs, MarkerArray)
+    # rclpy leaves padding uninitialised: every byte that differs is one of our zero pads
+    differ = [i for i, (a, b) in enumerate(zip(ours, theirs, strict=True)) if a != b]
+    assert all(ours[i] == 0 for i in differ)
