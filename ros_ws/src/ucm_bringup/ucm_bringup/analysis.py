@@ -33,12 +33,16 @@ def _plant_of(channels) -> str:
 MAX_STATES = 200_000
 
 
-def load_recording(path: str | os.PathLike, max_states: int | None = MAX_STATES) -> Recording:
+def load_recording(
+    path: str | os.PathLike, max_states: int | None = MAX_STATES, summary_only: bool = False
+) -> Recording:
     """Read a recording's state, control, energy and diagnostic topics into arrays.
 
     One streaming pass without rclpy (`mcap_io.read_columns`): memory is the arrays. The
     states are decimated by a whole stride when there are more than `max_states`
-    (``metadata['ucm_analysis']['state_stride']`` says by how much).
+    (``metadata['ucm_analysis']['state_stride']`` says by how much). `summary_only` reads
+    of the states only the arrays the plant's metrics use (`PlantSpec.summary_fields`; the
+    others are ``(k, 0)``): what `summarize` needs, at a fraction of the memory.
     """
     path = Path(path)
     if not path.is_file():
@@ -57,12 +61,17 @@ def load_recording(path: str | os.PathLike, max_states: int | None = MAX_STATES)
     diagnostic_topics = [t for t in channels if _is_diagnostic(t, plant)]
     wanted = [t for t in (state_t, control_t, energy_t, *diagnostic_topics) if t in channels]
     limits = {state_t: max_states} if max_states else None
+    state_fields = ['position', 'velocity', 'effort']
+    if summary_only:
+        from ucm_dynamics import plants
+
+        state_fields = [f for f in state_fields if f in plants.get(plant).summary_fields]
     run = read_columns(
         path,
         wanted,
         max_samples=limits,
         fields={
-            state_t: ['position', 'velocity', 'effort'],
+            state_t: state_fields,
             control_t: ['effort'],
             energy_t: ['position'],
             **{t: ['position', 'velocity'] for t in diagnostic_topics},
@@ -88,14 +97,15 @@ def load_recording(path: str | os.PathLike, max_states: int | None = MAX_STATES)
         if run[topic].t_ns.size
     }
     has_control = control is not None and control.t_ns.size > 0
+    none = np.zeros((state.t_ns.size, 0))
     return Recording(
         plant,
         metadata,
         list(state.names),
         state.t_ns * 1e-9,
-        state.position,
-        state.velocity,
-        state.effort,
+        none if state.position is None else state.position,
+        none if state.velocity is None else state.velocity,
+        none if state.effort is None else state.effort,
         np.zeros(0) if energy is None else energy.t_ns * 1e-9,
         {} if energy is None else {k: energy.position[:, i] for i, k in enumerate(energy.names)},
         control.t_ns * 1e-9 if has_control else np.zeros(0),

@@ -239,7 +239,7 @@ def _print_summary(path: Path, sc=None) -> int:
             )
             return 0
     try:
-        rec = analysis.load_recording(path)
+        rec = analysis.load_recording(path, summary_only=True)
     except (ValueError, OSError, MemoryError) as exc:
         print(f'ucm: error: cannot summarise {path}: {exc}', file=sys.stderr)
         return EXIT_RUN_FAILED

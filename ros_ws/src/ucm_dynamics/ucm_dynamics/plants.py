@@ -139,6 +139,9 @@ class PlantSpec:
         ``markers(scenario, t, q, v, u) -> [ucm_dynamics.scene.Shape]``: the plant's 3-D
         picture for ``/<plant>/markers`` (``u``: the force applied over the interval
         ending at t).
+    summary_fields : tuple of str
+        The state arrays (``'position'``, ``'velocity'``, ``'effort'``) that `metrics`
+        reads: the summary after a run loads only these (memory).
     energies_batch, state_effort_batch, wrenches_batch, diagnostics_batch : callable, optional
         Vectorised views over k samples (``t`` (k,), ``q, v, u`` (k, n)): energies
         ``-> {label: (k,)}``, effort ``-> (k, n)``, wrenches ``-> (frames, forces (k, f, 3),
@@ -166,6 +169,7 @@ class PlantSpec:
     monitor: Callable[[Any], Callable] | None = None
     lyapunov_systems: Callable[[Any], list] | None = None
     markers: Callable[..., list] | None = None
+    summary_fields: tuple[str, ...] = ('position', 'velocity', 'effort')
     energies_batch: Callable[..., dict[str, np.ndarray]] | None = None
     state_effort_batch: Callable[..., np.ndarray] | None = None
     wrenches_batch: Callable[..., Wrenches] | None = None

@@ -140,6 +140,7 @@ SPEC = PlantSpec(
     fast_simulator=fast_simulator,
     metrics=analysis.metrics,
     summary_labels=analysis.SUMMARY_LABELS,
+    summary_fields=('position', 'effort'),  # errors without the diagnostic, peak torque
     plots=analysis.plots,
     outline=analysis.outline,
     lyapunov_systems=lyapunov_systems,

@@ -153,13 +153,13 @@ class Lattice:
         return float(total) if x.ndim == 1 else total
 
     def kinetic_energy(self, v: np.ndarray) -> float:
-        """``Σ ½ m_i q_i'^2`` [J]; a batch of velocities (k, n) -> (k,)."""
-        if v.ndim == 1:
-            return 0.5 * float(np.dot(self.masses, v * v))
-        # one dot per row: the very sums of the single-state call (a matrix product
-        # would round differently)
-        squares = v * v
-        return 0.5 * np.array([np.dot(self.masses, row) for row in squares], dtype=float)
+        """``Σ ½ m_i q_i'^2`` [J]; a batch of velocities (k, n) -> (k,).
+
+        Summed by numpy's pairwise sum over each contiguous row (not a BLAS dot): a batch
+        rounds exactly as the single states.
+        """
+        total = 0.5 * np.sum(self.masses * (v * v), axis=-1)
+        return float(total) if v.ndim == 1 else total
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """Total energy H(q, q') [J] (eq. 3.3); batches as `energies`."""

@@ -196,6 +196,7 @@ SPEC = PlantSpec(
     fast_simulator=fast_simulator,
     metrics=analysis.metrics,
     summary_labels=analysis.SUMMARY_LABELS,
+    summary_fields=(),  # the metrics read the energies
     plots=analysis.plots,
     outline=analysis.outline,
     markers=markers,
