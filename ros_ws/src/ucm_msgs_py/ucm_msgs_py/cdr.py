@@ -61,6 +61,7 @@ _U32 = struct.Struct('<I')
 _F8 = np.dtype('<f8')
 _U8 = np.dtype(np.uint8)
 _HEADER_U32 = int.from_bytes(ENCAPSULATION, 'little')
+_SEEN_MAX = 8  # checked structure regions remembered per layout (`Layout._seen`)
 
 
 # -- layouts --------------------------------------------------------------------------------
@@ -170,19 +171,38 @@ class Layout:
         """True if `data` is a message of this layout (every structure byte equal)."""
         if len(data) != self.size:
             return False
-        small, small_expected, large = self._fast_checks
+        # every structure region in one struct call: zero padding (ours) compares equal
+        unpack, expected = self._whole_check
+        if unpack is None:
+            return True
+        got = unpack(data)
+        if got == expected:
+            return True
+        seen = self._seen
+        for known in seen:  # these very structure bytes passed the masked check before
+            if got == known:
+                return True
+        small, small_expected, _ = self._fast_checks
         if small is not None and small.unpack_from(data) != small_expected:
             return False
-        try:
-            startswith = data.startswith
-        except AttributeError:  # a memoryview or an ndarray
-            data = bytes(data)
-            startswith = data.startswith
-        for start, expected in large:
-            # zero padding (ours) compares equal in place; rclpy's is uninitialised
-            if not startswith(expected, start):
-                return self._matches_masked(data)
-        return True
+        # rclpy's padding is uninitialised: compare the structure bytes only
+        ok = self._matches_masked(data if type(data) is bytes else bytes(data))
+        if ok:
+            seen.insert(0, got)
+            del seen[_SEEN_MAX:]
+        return ok
+
+    @cached_property
+    def _whole_check(self) -> tuple:
+        """(``unpack_from`` of every check region as bytes, the template's regions)."""
+        fmt, pos, expected = '<', 0, []
+        for start, end, piece, _, _ in self._checks:
+            fmt += f'{start - pos}x{end - start}s'
+            pos = end
+            expected.append(piece)
+        if not expected:
+            return None, ()
+        return struct.Struct(fmt).unpack_from, tuple(expected)
 
     def _matches_masked(self, data: bytes) -> bool:
         for start, end, expected, mask, masked in self._checks:
@@ -191,6 +211,13 @@ class Layout:
             ):
                 return False
         return True
+
+    @cached_property
+    def _seen(self) -> list:
+        """Structure regions (`_whole_check`) with non-zero padding (rclpy's) that matched,
+        newest first: a publisher's messages of one layout mostly repeat the same padding
+        bytes, and comparing bytes is a few times cheaper than the masked comparison."""
+        return []
 
     @cached_property
     def _fast_checks(self) -> tuple:
@@ -264,6 +291,29 @@ class Layout:
         if len(slices) == 3:
             return sec * _NS + nanosec, [words[slices[0]], words[slices[1]], words[slices[2]]]
         return sec * _NS + nanosec, [words[s] for s in slices]
+
+    def sample(self, data):
+        """`JointStateSample`, `WrenchSample` or the Clock time [ns] of a message known to
+        match (no check; the arrays are views into `data`)."""
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        kind, words, s0, s1, s2 = self._sampler
+        if kind == 0:
+            w = np.frombuffer(data, _F8, words, 4)
+            return JointStateSample(
+                sec * _NS + nanosec, self.frame_id, self.names, w[s0], w[s1], w[s2]
+            )
+        if kind == 1:
+            w = np.frombuffer(data, _F8, 6, s0)
+            return WrenchSample(sec * _NS + nanosec, self.frame_id, w[:3], w[3:])
+        return sec * _NS + nanosec
+
+    @cached_property
+    def _sampler(self) -> tuple:
+        if self.type_name == JOINT_STATE:
+            return (0, self._words, *self._slices)
+        if self.type_name == WRENCH_STAMPED:
+            return (1, 0, self.blocks[0][0], None, None)
+        return (2, 0, None, None, None)
 
     @cached_property
     def _slices(self) -> tuple[slice, ...]:
@@ -530,25 +580,35 @@ class Decoder:
             )
         self.type_name = type_name
         self._by_size: dict[int, list[Layout]] = {}
+        # a stream mostly repeats its layout: (size, unpack, structure bytes, layout) of the
+        # last one, checked first in one struct call
+        self._last: tuple | None = None
 
     def layout_of(self, data) -> Layout:
         """The layout of `data` (parsed the first time a layout is seen)."""
         for layout in self._by_size.get(len(data), ()):
             if layout.matches(data):
-                return layout
-        layout = parse_layout(data, self.type_name)
-        self._by_size.setdefault(layout.size, []).append(layout)
+                break
+        else:
+            layout = parse_layout(data, self.type_name)
+            self._by_size.setdefault(layout.size, []).append(layout)
+        unpack, expected = layout._whole_check
+        self._last = None if unpack is None else (layout.size, unpack, expected, layout)
         return layout
 
     def decode(self, data):
         """`JointStateSample`, `WrenchSample` or the Clock time [ns] of one message."""
-        layout = self.layout_of(data)
-        stamp, blocks = layout.decode(data)
-        if self.type_name == JOINT_STATE:
-            return JointStateSample(stamp, layout.frame_id, layout.names, *blocks)
-        if self.type_name == WRENCH_STAMPED:
-            return WrenchSample(stamp, layout.frame_id, blocks[0][:3], blocks[0][3:])
-        return stamp
+        last = self._last
+        if last is not None:
+            size, unpack, expected, layout = last
+            if len(data) == size:
+                got = unpack(data)
+                if got == expected:
+                    return layout.sample(data)
+                for known in layout._seen:  # rclpy's padding, seen before (`Layout.matches`)
+                    if got == known:
+                        return layout.sample(data)
+        return self.layout_of(data).sample(data)
 
 
 # -- many messages ----------------------------------------------------------------------------
