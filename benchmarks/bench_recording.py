@@ -21,13 +21,22 @@ streaming reads against the rclpy paths, every ratio measured in the same run.
    next to the RSS after imports. ``read_run`` (rclpy) and ``read_columns`` read the same
    small recording for the per-message ratio.
 
+4. End to end: ``ucm run ex1_homogeneous --mode embedded`` (``--e2e-duration``, default the
+   scenario's 500 s: run, recording and the summary, each a fresh process; wall time and
+   peak RSS from ``wait4``) three ways: as shipped (a compiled run's segments recorded as
+   blocks: batched views, ``encode_batch``, ``write_ticks``, markers through CDR), the same
+   run recorded once (``--set run.record_period=<duration>``: start-up, physics and summary
+   without the recording), and the path before (``LegacyWriter``: every sample through
+   rclpy message objects and ``serialize_message``, the law evaluated twice, rclpy markers).
+
 Usage: ``scripts/bench recording [--quick] [--json] [--ticks 120000] [--max-samples 20000]
-[--out-dir benchmarks/out]``
+[--out-dir benchmarks/out] [--skip-read] [--skip-e2e] [--e2e-duration 500]``
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 from pathlib import Path
@@ -71,13 +80,19 @@ def per_message(quick: bool) -> dict:
     layout = dec.layout_of(ours)
     k = 1000
     stamps = t + np.arange(k) * PERIOD_NS
+    varied = [
+        serialize_message(codecs.state_msg(NAMES, *rng.standard_normal((3, N)), t + i))
+        for i in range(64)
+    ]  # separately serialized: rclpy's padding bytes are whatever its buffer held
+    cycle = itertools.cycle(varied)
     qs, vs, us = (np.tile(x, (k, 1)) for x in (q, v, u))
     rows = enc.encode_batch(stamps, qs, vs, us)
     buf = rows.reshape(-1)
     starts, sizes = np.arange(k) * enc.size, np.full(k, enc.size)
     stream = cdr.StreamDecoder(cdr.JOINT_STATE)
     stream.decode(buf, starts, sizes)
-    number, repeat = (300, 3) if quick else (2000, 7)
+    # many short rounds, interleaved, best of each: robust to a loaded shared machine
+    number, repeat = (300, 3) if quick else (300, 30)
     cases = {
         'rclpy_serialize': lambda: serialize_message(msg),
         'rclpy_build_and_serialize': lambda: serialize_message(
@@ -89,6 +104,8 @@ def per_message(quick: bool) -> dict:
             deserialize_message(theirs, JointState)
         ),
         'cdr_decode_rclpy_bytes': lambda: dec.decode(theirs),
+        'cdr_decode_rclpy_bytes_varied': lambda: dec.decode(next(cycle)),
+        'rclpy_deserialize_varied': lambda: deserialize_message(next(cycle), JointState),
         'cdr_decode_own_bytes': lambda: dec.decode(ours),
         'cdr_layout_decode_unchecked': lambda: layout.decode(ours),
     }
@@ -111,6 +128,8 @@ def per_message(quick: bool) -> dict:
         / times['cdr_decode_rclpy_bytes'],
         'decode_vs_deserialize (own bytes)': times['rclpy_deserialize']
         / times['cdr_decode_own_bytes'],
+        'decode_vs_deserialize (64 rclpy messages in turn)': times['rclpy_deserialize_varied']
+        / times['cdr_decode_rclpy_bytes_varied'],
         'decode_vs_deserialize_to_numpy': times['rclpy_deserialize_to_numpy']
         / times['cdr_decode_rclpy_bytes'],
         'unchecked_layout_decode_vs_deserialize': times['rclpy_deserialize']
@@ -385,6 +404,86 @@ def reading(ticks: int, max_samples: int, out_dir: Path, workdir: Path) -> dict:
     return out
 
 
+# -- 4. end to end --------------------------------------------------------------------------
+LEGACY_CHILD = r"""
+import sys
+import ucm_bringup.embedded as embedded
+from ucm_bringup.cli import main
+
+
+class LegacyWriter:
+    # The path before: embedded.sample_messages (rclpy message objects, the law evaluated
+    # again) and RunWriter.write (serialize_message), sample by sample.
+
+    def __init__(self, scenario, writer, run_id):
+        self.scenario, self.writer, self.run_id = scenario, writer, run_id
+
+    def write(self, t, q, v, u, drawn):
+        ns = round(t * 1e9)
+        for topic, msg in embedded.sample_messages(self.scenario, t, q, v, u, drawn,
+                                                   self.run_id):
+            self.writer.write(topic, msg, ns)
+
+
+embedded.SampleWriter = LegacyWriter  # run_embedded looks it up at call time
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def _timed_child(argv: list[str]) -> dict:
+    """Run `argv` (output discarded); its wall time [s], cpu [s], peak RSS [MB] (``wait4``)."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    err = proc.stderr.read().decode(errors='replace')  # until the child closes it
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    proc.stderr.close()
+    if proc.returncode != 0:
+        raise RuntimeError(f'{" ".join(argv[:4])} ... failed ({proc.returncode}): {err[-2000:]}')
+    return {
+        'wall_s': wall,
+        'cpu_s': usage.ru_utime + usage.ru_stime,
+        'peak_rss_MB': usage.ru_maxrss / 1024,
+    }
+
+
+def end_to_end(duration: float, workdir: Path, repeat: int = 1) -> dict:
+    """Embedded Ex. 1 end to end: as shipped, recorded once, and the path before."""
+    out = workdir / 'e2e.mcap'
+    run = ['run', 'ex1_homogeneous', '--mode', 'embedded', '--out', str(out), '--force',
+           '--duration', f'{duration:g}']  # fmt: skip
+    py = [sys.executable]
+    cases = {
+        'shipped': [*py, '-m', 'ucm_bringup.cli', *run],
+        'recorded_once': [
+            *py,
+            '-m',
+            'ucm_bringup.cli',
+            *run,
+            '--set',
+            f'run.record_period={duration:g}',
+        ],
+        'before (rclpy messages)': [*py, '-c', LEGACY_CHILD, *run],
+    }
+    results: dict = {}
+    for _ in range(repeat):  # interleaved: load changes hit every case alike
+        for name, argv in cases.items():
+            r = _timed_child(argv)
+            r['file_MB'] = out.stat().st_size / 1e6
+            best = results.get(name)
+            if best is None or r['wall_s'] < best['wall_s']:
+                results[name] = r
+    shipped, before = results['shipped'], results['before (rclpy messages)']
+    ratios = {
+        'shipped / recorded once (wall)': shipped['wall_s'] / results['recorded_once']['wall_s'],
+        'shipped / recorded once (cpu)': shipped['cpu_s'] / results['recorded_once']['cpu_s'],
+        'before / shipped (wall)': before['wall_s'] / shipped['wall_s'],
+        'before / shipped (cpu)': before['cpu_s'] / shipped['cpu_s'],
+    }
+    return {'duration_s': duration, 'cases': results, 'ratios': ratios}
+
+
 def report(results: dict) -> str:
     lines = []
     pm = results['per_message']
@@ -420,6 +519,16 @@ def report(results: dict) -> str:
             f'   read_run {s["read_run_us_per_msg"]:.1f} us/msg vs read_columns '
             f'{s["read_columns_us_per_msg"]:.2f} us/msg: {s["ratio"]:.0f}x'
         )
+    e2e = results.get('end_to_end')
+    if e2e:
+        lines.append(f'4. embedded ex1_homogeneous, {e2e["duration_s"]:g} s, end to end:')
+        for name, r in e2e['cases'].items():
+            lines.append(
+                f'   {name:<28} {r["wall_s"]:7.2f} s wall  {r["cpu_s"]:7.2f} s cpu  '
+                f'peak RSS {r["peak_rss_MB"]:5.0f} MB  file {r["file_MB"]:6.1f} MB'
+            )
+        for name, value in e2e['ratios'].items():
+            lines.append(f'   ratio {name:<38} {value:6.2f}x')
     return '\n'.join(lines)
 
 
@@ -432,6 +541,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--max-samples', type=int, default=20_000, help='states kept when reading')
     parser.add_argument('--out-dir', type=Path, default=Path(__file__).parent / 'out')
     parser.add_argument('--skip-read', action='store_true', help='skip the large-file read')
+    parser.add_argument('--skip-e2e', action='store_true', help='skip the end-to-end runs')
+    parser.add_argument('--e2e-duration', type=float, default=500.0, help='sim time [s]')
+    parser.add_argument('--e2e-repeat', type=int, default=1, help='rounds of the 3 runs')
     args = parser.parse_args(argv)
     if args.quick:
         args.ticks, args.write_ticks = 10_000, 1_000
@@ -445,6 +557,9 @@ def main(argv: list[str] | None = None) -> int:
         results['writing'] = writing(args.write_ticks, workdir)
         if not args.skip_read:
             results['reading'] = reading(args.ticks, args.max_samples, args.out_dir, workdir)
+        if not args.skip_e2e:
+            duration = 20.0 if args.quick else args.e2e_duration
+            results['end_to_end'] = end_to_end(duration, workdir, args.e2e_repeat)
     if args.json:
         print(json.dumps(results, indent=2))
     else:

@@ -341,7 +341,8 @@ def run_embedded(
                 drawn, last_frame[0] = plants.drawn_samples(t, rate, last_frame[0])
                 samples.write_block(t, q, v, None, drawn)
 
-            record.block = record_block  # a compiled run's segments, a block at a time
+            if hasattr(samples, 'write_block'):  # a compiled run's segments, as blocks
+                record.block = record_block
             simulate_scenario(scenario, duration, control_period, record, progress, on_step)
     finally:
         if written.exists():
