@@ -580,9 +580,9 @@ class Decoder:
             )
         self.type_name = type_name
         self._by_size: dict[int, list[Layout]] = {}
-        # a stream mostly repeats its layout: (size, unpack, structure bytes, layout) of the
-        # last one, checked first in one struct call
-        self._last: tuple | None = None
+        # a stream mostly repeats its layout: the last one is tried first (`_fast_decoder`)
+        self._last: Layout | None = None
+        self._fast = _no_layout
 
     def layout_of(self, data) -> Layout:
         """The layout of `data` (parsed the first time a layout is seen)."""
@@ -592,23 +592,45 @@ class Decoder:
         else:
             layout = parse_layout(data, self.type_name)
             self._by_size.setdefault(layout.size, []).append(layout)
-        unpack, expected = layout._whole_check
-        self._last = None if unpack is None else (layout.size, unpack, expected, layout)
+        if self._last is not layout:
+            self._last, self._fast = layout, _fast_decoder(layout)
         return layout
 
     def decode(self, data):
         """`JointStateSample`, `WrenchSample` or the Clock time [ns] of one message."""
-        last = self._last
-        if last is not None:
-            size, unpack, expected, layout = last
-            if len(data) == size:
-                got = unpack(data)
-                if got == expected:
-                    return layout.sample(data)
-                for known in layout._seen:  # rclpy's padding, seen before (`Layout.matches`)
-                    if got == known:
-                        return layout.sample(data)
-        return self.layout_of(data).sample(data)
+        out = self._fast(data)
+        if out is None:
+            out = self.layout_of(data).sample(data)
+        return out
+
+
+def _no_layout(data) -> None:
+    return None
+
+
+def _fast_decoder(layout: Layout):
+    """``decode(data)``: the sample of a message of `layout`, None if it is not one (its
+    structure checked in one struct call against ours and the rclpy paddings seen)."""
+    unpack, expected = layout._whole_check
+    if unpack is None:
+        return _no_layout
+    size, seen, stamp, frombuffer = layout.size, layout._seen, _STAMP.unpack_from, np.frombuffer
+    kind, words, s0, s1, s2 = layout._sampler
+    frame, names = layout.frame_id, layout.names
+
+    def decode(data):
+        if len(data) != size:
+            return None
+        got = unpack(data)
+        if got != expected and got not in seen:  # rclpy's padding, checked before
+            return None
+        sec, nanosec = stamp(data, 4)
+        if kind == 0:
+            w = frombuffer(data, _F8, words, 4)
+            return JointStateSample(sec * _NS + nanosec, frame, names, w[s0], w[s1], w[s2])
+        return layout.sample(data)
+
+    return decode
 
 
 # -- many messages ----------------------------------------------------------------------------
