@@ -616,7 +616,7 @@ def _fast_decoder(layout: Layout):
         return _no_layout
     size, seen, stamp, frombuffer = layout.size, layout._seen, _STAMP.unpack_from, np.frombuffer
     kind, words, s0, s1, s2 = layout._sampler
-    frame, names = layout.frame_id, layout.names
+    frame, names, new = layout.frame_id, layout.names, tuple.__new__
 
     def decode(data):
         if len(data) != size:
@@ -627,7 +627,8 @@ def _fast_decoder(layout: Layout):
         sec, nanosec = stamp(data, 4)
         if kind == 0:
             w = frombuffer(data, _F8, words, 4)
-            return JointStateSample(sec * _NS + nanosec, frame, names, w[s0], w[s1], w[s2])
+            # tuple.__new__: the namedtuple without its Python-level constructor
+            return new(JointStateSample, (sec * _NS + nanosec, frame, names, w[s0], w[s1], w[s2]))
         return layout.sample(data)
 
     return decode
