@@ -34,6 +34,11 @@ from ucm_dynamics.integrators import record_times
 from ucm_dynamics.simulate import simulate_scenario
 from ucm_msgs_py import codecs, markers, topics
 
+#: zstd level of an embedded recording: -1 compresses float64 states as well as level 1
+#: (2.24 against 2.28 on Ex. 1) at twice the speed; at level 1 the compression was the
+#: largest single cost of recording a 500 s Ex. 1 (docs/messages.md)
+ZSTD_LEVEL = -1
+
 
 def sample_messages(
     scenario,
@@ -320,7 +325,7 @@ def run_embedded(
     written = recording_path(out, run_id) if out.exists() else out
     meta = run_metadata(scenario, 'embedded', control_period, command, run_id)
     state_topic = topics.state_topic(scenario.plant)
-    writer = RunWriter(written, meta)
+    writer = RunWriter(written, meta, compression_level=ZSTD_LEVEL)
     try:
         with writer:
             writer.finalise_on_signals()

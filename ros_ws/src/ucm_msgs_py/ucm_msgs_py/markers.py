@@ -65,6 +65,14 @@ def _colors(shape) -> np.ndarray:
     return np.broadcast_to(colors, (len(shape.points), 4)) if colors.ndim == 1 else colors
 
 
+def _item_colors(shape, k: int) -> list:
+    """One RGBA tuple per item (a single colour repeated)."""
+    colors = np.asarray(shape.colors, dtype=float)
+    if colors.ndim == 1:
+        return [tuple(colors.tolist())] * k
+    return [tuple(c) for c in colors.tolist()]
+
+
 _NO_POINTS = np.zeros((0, 3))
 _NO_COLORS = np.zeros((0, 4))
 
@@ -74,22 +82,23 @@ def marker_items(shapes: Sequence) -> list[MarkerItem]:
     out = []
     for shape in shapes:
         points = np.asarray(shape.points, dtype=float).reshape(-1, 3)
-        colors = _colors(shape)
         s = float(shape.scale)
         if shape.kind in ('spheres', 'line_strip'):
             kind = SPHERE_LIST if shape.kind == 'spheres' else LINE_STRIP
-            color = tuple(float(c) for c in colors[0]) if len(colors) else (0.0, 0.0, 0.0, 1.0)
+            colors = _colors(shape)
+            color = tuple(colors[0].tolist()) if len(colors) else (0.0, 0.0, 0.0, 1.0)
             out.append(
                 MarkerItem(shape.name, 0, kind, _ZERO3, _IDENTITY, (s, s, s), color, points,
-                           np.asarray(colors, dtype=float))
+                           colors)
             )  # fmt: skip
         elif shape.kind == 'arrows':
-            for i, (tail, vec) in enumerate(zip(points, shape.vectors, strict=True)):
-                ends = np.array([tail, tail + vec])
-                color = tuple(float(c) for c in colors[i])
+            vectors = np.asarray(shape.vectors, dtype=float).reshape(-1, 3)
+            ends = np.stack([points, points + vectors], axis=1)  # (k, 2, 3): tail, head
+            scale = (s, 2 * s, 3 * s)
+            for i, color in enumerate(_item_colors(shape, len(points))):
                 out.append(
-                    MarkerItem(shape.name, i, ARROW, _ZERO3, _IDENTITY, (s, 2 * s, 3 * s),
-                               color, ends, _NO_COLORS)
+                    MarkerItem(shape.name, i, ARROW, _ZERO3, _IDENTITY, scale, color, ends[i],
+                               _NO_COLORS)
                 )  # fmt: skip
         elif shape.kind == 'axes':
             for i, (origin, frame) in enumerate(zip(points, shape.vectors, strict=True)):
@@ -101,12 +110,13 @@ def marker_items(shapes: Sequence) -> list[MarkerItem]:
                                    _NO_COLORS)
                     )  # fmt: skip
         else:  # cylinders
+            colors = _item_colors(shape, len(points))
             for i, (centre, axis) in enumerate(zip(points, shape.vectors, strict=True)):
                 axis = np.asarray(axis, dtype=float)
                 out.append(
-                    MarkerItem(shape.name, i, CYLINDER, tuple(float(c) for c in centre),
+                    MarkerItem(shape.name, i, CYLINDER, tuple(centre.tolist()),
                                _quaternion_from_z(axis), (s, s, float(np.linalg.norm(axis))),
-                               tuple(float(c) for c in colors[i]), _NO_POINTS, _NO_COLORS)
+                               colors[i], _NO_POINTS, _NO_COLORS)
                 )  # fmt: skip
     return out
 
@@ -146,19 +156,21 @@ def marker_array(shapes: Sequence, stamp_ns: int):
 
 
 # -- CDR ------------------------------------------------------------------------------------
+# Byte by byte after the encapsulation header (``pos`` counts from its end): a Marker starts
+# 4-aligned (header.stamp); frame_id, ns, id, type, action and the padding to the 8-aligned
+# pose depend only on (ns, id, type, pos mod 8), so they are kept (`_middle`); then pose,
+# scale (float64), color (float32), lifetime, frame_locked, 3 padding bytes and the points'
+# count make 112 bytes ending 8-aligned, so the points (float64) follow without padding;
+# then the colours' count, the colours (float32) and the constant tail.
 _ENCAPSULATION = b'\x00\x01\x00\x00'
 _U32 = struct.Struct('<I')
 _STAMP = struct.Struct('<iI')
-# after ``action`` (4-aligned): pose (7 float64) and scale (3 float64), 8-aligned
-_POSE_SCALE = struct.Struct('<10d')
-_COLOR = struct.Struct('<4f')
-# lifetime (zero Duration) and frame_locked (false), right after the 4-aligned colour
-_LIFETIME_LOCKED = bytes(8) + b'\x00'
+_BODY = struct.Struct('<10d4f8xB3xI')  # pose, scale, color, lifetime 0, frame_locked, count
+_IDS = struct.Struct('<3i')
 
 
 def _cdr_string(raw: bytes, pos: int) -> bytes:
-    """A string at `pos` (bytes after the encapsulation header): padding to 4, length with
-    the NUL, the bytes, the NUL."""
+    """A string at `pos`: padding to 4, length with the NUL, the bytes, the NUL."""
     return bytes(-pos % 4) + _U32.pack(len(raw) + 1) + raw + b'\x00'
 
 
@@ -176,7 +188,29 @@ def _tail(pos: int) -> bytes:
     return bytes(out)
 
 
-_TAIL = _tail(0)  # the tail is the same at any 4-aligned offset
+_TAIL = _tail(0)  # the same at any 4-aligned offset
+_MIDDLES: dict[tuple, bytes] = {}
+
+
+def _middle(ns: str, marker_id: int, marker_type: int, phase: int) -> bytes:
+    """frame_id .. action and the padding to the pose, for a stamp at ``pos % 8 == phase``."""
+    key = (ns, marker_id, marker_type, phase)
+    out = _MIDDLES.get(key)
+    if out is None:
+        pos = phase + 8
+        out = b''
+        for raw in (FRAME.encode(), ns.encode()):
+            piece = _cdr_string(raw, pos)
+            out += piece
+            pos += len(piece)
+        pad = bytes(-pos % 4)
+        out += pad + _IDS.pack(marker_id, marker_type, ADD)
+        pos += len(pad) + 12
+        out += bytes(-pos % 8)
+        if len(_MIDDLES) > 4096:  # bounded: ids are stable, this is a safeguard
+            _MIDDLES.clear()
+        _MIDDLES[key] = out
+    return out
 
 
 def encode_marker_array(shapes: Sequence, stamp_ns: int) -> bytes:
@@ -187,36 +221,18 @@ def encode_marker_array(shapes: Sequence, stamp_ns: int) -> bytes:
 def encode_items(items: Sequence[MarkerItem], stamp_ns: int) -> bytes:
     """The CDR bytes of a MarkerArray of `items` (`marker_items`) stamped `stamp_ns`."""
     stamp = _STAMP.pack(*divmod(int(stamp_ns), 1_000_000_000))
-    frame = FRAME.encode()
     out = [_ENCAPSULATION, _U32.pack(len(items))]
     pos = 4  # bytes after the encapsulation header
+    tail, body, u32 = _TAIL, _BODY.pack, _U32.pack
     for item in items:
-        parts = [bytes(-pos % 4), stamp]
-        pos += len(parts[0]) + 8
-        for raw in (frame, item.ns.encode()):
-            piece = _cdr_string(raw, pos)
-            parts.append(piece)
-            pos += len(piece)
-        pad = bytes(-pos % 4)
-        parts += [pad, struct.pack('<3i', item.id, item.type, ADD)]
-        pos += len(pad) + 12
-        pad = bytes(-pos % 8)
-        parts += [pad, _POSE_SCALE.pack(*item.position, *item.orientation, *item.scale)]
-        pos += len(pad) + 80
-        parts += [_COLOR.pack(*item.color), _LIFETIME_LOCKED]
-        pos += 16 + 9
-        pad = bytes(-pos % 4)
-        count = len(item.points)
-        parts += [pad, _U32.pack(count)]
-        pos += len(pad) + 4
-        if count:
-            pad = bytes(-pos % 8)
-            data = np.ascontiguousarray(item.points, dtype='<f8').tobytes()
-            parts += [pad, data]
-            pos += len(pad) + len(data)
-        count = len(item.colors)
-        colors = np.ascontiguousarray(item.colors, dtype='<f4').tobytes()
-        parts += [_U32.pack(count), colors, _TAIL]  # pos is 4-aligned after float64s
-        pos += 4 + len(colors) + len(_TAIL)
-        out += parts
+        pad = -pos % 4
+        pos += pad
+        middle = _middle(item.ns, item.id, item.type, pos % 8)
+        points = item.points
+        count = len(points)
+        head = body(*item.position, *item.orientation, *item.scale, *item.color, 0, count)
+        data = points.astype('<f8').tobytes() if count else b''
+        colors = item.colors.astype('<f4').tobytes() if len(item.colors) else b''
+        out += [bytes(pad), stamp, middle, head, data, u32(len(item.colors)), colors, tail]
+        pos += 8 + len(middle) + 112 + len(data) + 4 + len(colors) + len(tail)
     return b''.join(out)
