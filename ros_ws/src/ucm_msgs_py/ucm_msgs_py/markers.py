@@ -62,7 +62,11 @@ def _quaternion_from_z(direction: np.ndarray) -> tuple:
 
 def _colors(shape) -> np.ndarray:
     colors = np.asarray(shape.colors, dtype=float)
-    return np.broadcast_to(colors, (len(shape.points), 4)) if colors.ndim == 1 else colors
+    if colors.ndim == 1:  # one colour for every point
+        out = np.empty((len(shape.points), 4))
+        out[:] = colors
+        return out
+    return colors
 
 
 def _item_colors(shape, k: int) -> list:
@@ -231,7 +235,7 @@ def encode_items(items: Sequence[MarkerItem], stamp_ns: int) -> bytes:
         points = item.points
         count = len(points)
         head = body(*item.position, *item.orientation, *item.scale, *item.color, 0, count)
-        data = points.astype('<f8').tobytes() if count else b''
+        data = points.tobytes() if count else b''  # float64, C order (little-endian host)
         colors = item.colors.astype('<f4').tobytes() if len(item.colors) else b''
         out += [bytes(pad), stamp, middle, head, data, u32(len(item.colors)), colors, tail]
         pos += 8 + len(middle) + 112 + len(data) + 4 + len(colors) + len(tail)

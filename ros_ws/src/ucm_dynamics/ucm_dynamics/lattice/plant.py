@@ -151,13 +151,18 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
     shapes = [Shape('spheres', 'masses', centres, diverging_colors(v), 0.6)]
     act = scenario.actuated
     if act.size:
-        yellow = np.array([1.0, 0.85, 0.1, 0.5])
-        shapes.append(Shape('spheres', 'actuated', centres[act], yellow, 0.9))
+        ringed = centres[act]
+        shapes.append(Shape('spheres', 'actuated', ringed, _YELLOW, 0.9))
         arrows = np.zeros((act.size, 3))
         arrows[:, 0] = MARKER_FORCE_SCALE * u[act]
-        tails = centres[act] + [0.0, 0.0, 0.6]
-        shapes.append(Shape('arrows', 'control_force', tails, yellow, 0.12, arrows))
+        tails = ringed + _ARROW_LIFT
+        shapes.append(Shape('arrows', 'control_force', tails, _YELLOW, 0.12, arrows))
     return shapes
+
+
+_YELLOW = np.array([1.0, 0.85, 0.1, 0.5])
+_YELLOW.setflags(write=False)
+_ARROW_LIFT = np.array([0.0, 0.0, 0.6])  # arrows drawn 0.6 m above the masses
 
 
 def fast_simulator(scenario: Scenario, duration: float, record_period: float):
