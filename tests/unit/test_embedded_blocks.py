@@ -9,6 +9,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import MarkerArray
 
+from ucm_bringup import embedded
 from ucm_bringup.embedded import SampleWriter
 from ucm_bringup.mcap_io import RunWriter, iter_raw
 from ucm_dynamics import plants, scenarios
@@ -35,7 +36,8 @@ def _by_topic(path):
 
 @pytest.mark.parametrize('name', SCENARIOS)
 @pytest.mark.parametrize('k', [1, 7, 64])
-def test_block_equals_sample_by_sample(name, k, tmp_path):
+def test_block_equals_sample_by_sample(name, k, tmp_path, monkeypatch):
+    monkeypatch.setattr(embedded, 'BLOCK', 5)  # blocks longer than BLOCK are split
     sc = scenarios.load(name)
     t, q, v = _samples(sc, k, seed=k)
     drawn = np.zeros(k, dtype=bool)

@@ -34,10 +34,16 @@ from ucm_dynamics.integrators import record_times
 from ucm_dynamics.simulate import simulate_scenario
 from ucm_msgs_py import codecs, markers, topics
 
-#: zstd level of an embedded recording: -1 compresses float64 states as well as level 1
-#: (2.24 against 2.28 on Ex. 1) at twice the speed; at level 1 the compression was the
-#: largest single cost of recording a 500 s Ex. 1 (docs/messages.md)
-ZSTD_LEVEL = -1
+#: zstd level of an embedded recording: float64 states hardly compress (Ex. 1: ratio 2.30 at
+#: level 1, 2.24 at -1, 2.21 at -5) and the fast levels are 2-4x quicker (149, 269, 596 MB/s
+#: on a slice of Ex. 1's recording); at level 1 compression was the largest single cost of
+#: recording a 500 s Ex. 1 (docs/messages.md)
+ZSTD_LEVEL = -5
+
+
+#: samples encoded per `SampleWriter.write_block` call (larger segments are split): a few
+#: MB of rows per topic for a 101-coordinate state
+BLOCK = 2048
 
 
 def sample_messages(
@@ -188,6 +194,12 @@ class SampleWriter:
         t = np.asarray(t, dtype=float)
         k = t.size
         if k == 0:
+            return
+        if k > BLOCK:  # bounded memory whatever the segment (a whole run at once, too)
+            for a in range(0, k, BLOCK):
+                b = min(k, a + BLOCK)
+                self.write_block(t[a:b], q[a:b], v[a:b], None if u is None else u[a:b],
+                                 None if drawn is None else drawn[a:b])  # fmt: skip
             return
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         ns = np.round(t * 1e9).astype(np.int64)  # round half to even, as round()
