@@ -62,6 +62,9 @@ def test_lattice_batch_energies_and_law_are_the_single_state_values(name, k):
     t, q, v = _samples(sc, k, seed=100 + k)
     labels, values = plants.batch_energies(sc, t, q, v)
     law = plants.batch_law(sc, t, q, v)
+    # with the energies already computed (the block writer's path) the law is the same
+    reused = plants.batch_law(sc, t, q, v, sc.spec.energies_batch(sc, t, q, v))
+    assert reused.tobytes() == law.tobytes()
     for i in range(k):
         single = sc.spec.energies(sc, t[i], q[i], v[i])
         assert labels == list(single)

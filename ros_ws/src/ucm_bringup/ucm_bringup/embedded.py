@@ -204,8 +204,12 @@ class SampleWriter:
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         ns = np.round(t * 1e9).astype(np.int64)  # round half to even, as round()
         answers = None
+        # the plant's vectorised energy view, computed once: its own message and, for a law
+        # that takes it (the lattice's energy law: H), the control
+        named = None if spec.energies_batch is None else spec.energies_batch(sc, t, q, v)
+        takes = named is not None and _takes_energies(sc.law)
         if self.controller is not None or u is None:
-            answers = plants.batch_law(sc, t, q, v)
+            answers = plants.batch_law(sc, t, q, v, named if takes else None)
         if u is None:
             u = answers
         if drawn is None or spec.markers is None:
@@ -232,7 +236,7 @@ class SampleWriter:
             for suffix, (names, pos, vel) in plants.batch_diagnostics(sc, t, q, v).items():
                 channel, encoder = self._diagnostic(suffix, names)
                 parts.append((channel, encoder.encode_batch(ns, pos, vel)))
-        labels, values = plants.batch_energies(sc, t, q, v)
+        labels, values = plants.batch_energies(sc, t, q, v, named)
         parts.append((self.energy, self._energy_encoder(labels).encode_batch(ns, values)))
         start = 0
         for stop in cuts:  # a drawn sample's markers follow its messages, as in `write`
@@ -241,6 +245,14 @@ class SampleWriter:
             if drawn is not None and spec.markers is not None and drawn[last]:
                 self._write_markers(float(t[last]), q[last], v[last], u[last], int(ns[last]))
             start = stop
+
+
+def _takes_energies(law) -> bool:
+    """Whether the law's ``batch`` accepts the plant's energy view (``energies=``)."""
+    import inspect
+
+    batch = getattr(law, 'batch', None)
+    return batch is not None and 'energies' in inspect.signature(batch).parameters
 
 
 def check_embedded(scenario, duration: float, control_period: float | None) -> None:

@@ -180,24 +180,32 @@ class PlantSpec:
         return self.controllers.get(data['control']['law'])
 
 
-def batch_law(scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+def batch_law(
+    scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray, energies: dict | None = None
+) -> np.ndarray:
     """``scenario.law`` at k samples: ``t`` (k,), ``q, v`` (k, n) -> (k, n) [generalised
-    force]; the law's ``batch`` method if it has one, else sample by sample."""
+    force]; the law's ``batch`` method if it has one, else sample by sample. `energies`: the
+    plant's batched energy view of these samples if already computed (``{label: (k,)}``,
+    `batch_energies`), handed to a ``batch`` that takes it (the lattice's energy law reads
+    H there instead of computing it again)."""
     law = scenario.law
     batch = getattr(law, 'batch', None)
     if batch is not None:
-        return np.asarray(batch(t, q, v), dtype=float).reshape(q.shape)
+        answer = batch(t, q, v) if energies is None else batch(t, q, v, energies=energies)
+        return np.asarray(answer, dtype=float).reshape(q.shape)
     out = np.empty(q.shape)
     for i in range(len(t)):
         out[i] = law(float(t[i]), q[i], v[i])
     return out
 
 
-def batch_energies(scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
-    """The energy view at k samples: ``(labels, values (k, len(labels)))`` [J]."""
+def batch_energies(scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray, named=None):
+    """The energy view at k samples: ``(labels, values (k, len(labels)))`` [J] (`named`:
+    ``spec.energies_batch``'s answer if already computed)."""
     spec = scenario.spec
-    if spec.energies_batch is not None:
+    if named is None and spec.energies_batch is not None:
         named = spec.energies_batch(scenario, t, q, v)
+    if named is not None:
         values = np.empty((len(t), len(named)))
         for j, column in enumerate(named.values()):
             values[:, j] = column

@@ -94,15 +94,22 @@ class EnergyLaw:
             )
         return energy_control_force(self.lattice, q, v, self.h_star, self.alpha0, self.actuators)
 
-    def batch(self, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def batch(
+        self, t: np.ndarray, q: np.ndarray, v: np.ndarray, energies: dict | None = None
+    ) -> np.ndarray:
         """The law at k states at once: ``t`` (k,), ``q, v`` (k, n) -> (k, n) [N].
 
         Row i is bit for bit ``self(t[i], q[i], v[i])`` (the closed form is evaluated over
-        the batch, the UK solve state by state).
+        the batch, the UK solve state by state). `energies`: the lattice's energy view of
+        these states (`Lattice.energies` of the batch), if already computed: its
+        ``'total'`` is the H of eq. 3.18.
         """
         if self.solver == 'uk':
             return np.array([self(ti, qi, vi) for ti, qi, vi in zip(t, q, v, strict=True)])
-        return energy_control_force(self.lattice, q, v, self.h_star, self.alpha0, self.actuators)
+        h = None if energies is None else energies['total']
+        return energy_control_force(
+            self.lattice, q, v, self.h_star, self.alpha0, self.actuators, energy=h
+        )
 
 
 def energy_control_force(
@@ -112,13 +119,16 @@ def energy_control_force(
     h_star: float,
     alpha0: float,
     actuators: np.ndarray,
+    energy=None,
 ) -> np.ndarray:
     """Closed-form energy control ``F_C = -α0 (H - H*) C^T C M q'`` [N] (eq. 3.18).
 
-    ``q, v`` of shape (n,), or (k, n) for k states at once (-> (k, n)).
+    ``q, v`` of shape (n,), or (k, n) for k states at once (-> (k, n)); ``energy``: H(q, q')
+    [J] if known (default ``lattice.energy(q, v)``).
     """
     force = np.zeros_like(v)
-    gain = -alpha0 * (lattice.energy(q, v) - h_star)
+    h = lattice.energy(q, v) if energy is None else energy
+    gain = -alpha0 * (h - h_star)
     if v.ndim > 1:
         gain = gain[:, None]
     force[..., actuators] = gain * lattice.masses[actuators] * v[..., actuators]
