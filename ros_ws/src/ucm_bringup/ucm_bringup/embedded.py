@@ -205,7 +205,7 @@ class SampleWriter:
         ns = np.round(t * 1e9).astype(np.int64)  # round half to even, as round()
         answers = None
         # the plant's vectorised energy view, computed once: its own message and, for a law
-        # that takes it (the lattice's energy law: H), the control
+        # that takes it (e.g. a law that needs the total energy), the control
         named = None if spec.energies_batch is None else spec.energies_batch(sc, t, q, v)
         takes = named is not None and _takes_energies(sc.law)
         if self.controller is not None or u is None:

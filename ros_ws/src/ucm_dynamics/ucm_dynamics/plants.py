@@ -186,7 +186,7 @@ def batch_law(
     """``scenario.law`` at k samples: ``t`` (k,), ``q, v`` (k, n) -> (k, n) [generalised
     force]; the law's ``batch`` method if it has one, else sample by sample. `energies`: the
     plant's batched energy view of these samples if already computed (``{label: (k,)}``,
-    `batch_energies`), handed to a ``batch`` that takes it (the lattice's energy law reads
+    `batch_energies`), handed to a ``batch`` that takes it (an energy-shaping law reads
     H there instead of computing it again)."""
     law = scenario.law
     batch = getattr(law, 'batch', None)
