@@ -144,6 +144,7 @@ SPEC = PlantSpec(
     metrics=analysis.metrics,
     summary_labels=analysis.SUMMARY_LABELS,
     json_keys=analysis.JSON_KEYS,
+    summary_fields=('position', 'effort'),  # errors without the diagnostic, peak torque
     plots=analysis.plots,
     outline=analysis.outline,
     lyapunov_systems=lyapunov_systems,

@@ -120,10 +120,19 @@ def energies(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray) -> dict
     return {**scenario.model.energies(q, v), 'target': float(getattr(scenario.law, 'h_star', 0.0))}
 
 
+def energies_batch(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
+    """`energies` at k states at once (``q, v`` (k, n) -> {label: (k,)}), row by row the
+    same numbers (`Lattice.energies` of a batch)."""
+    out = scenario.model.energies(q, v)
+    out['target'] = np.full(len(t), float(getattr(scenario.law, 'h_star', 0.0)))
+    return out
+
+
 def wrenches(scenario: Scenario, u: np.ndarray):
-    """force.x [N] on each actuated mass, frames ``m<i>``."""
-    forces = np.zeros((scenario.actuated.size, 3))
-    forces[:, 0] = u[scenario.actuated]
+    """force.x [N] on each actuated mass, frames ``m<i>``; ``u`` of shape (n,) -> forces
+    and torques (k, 3), or k controls (k, n) -> (k, actuated, 3) (`plants.batch_wrenches`)."""
+    forces = np.zeros((*u.shape[:-1], scenario.actuated.size, 3))
+    forces[..., 0] = u[..., scenario.actuated]
     return scenario.actuated_names, forces, np.zeros_like(forces)
 
 
@@ -142,13 +151,18 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
     shapes = [Shape('spheres', 'masses', centres, diverging_colors(v), 0.6)]
     act = scenario.actuated
     if act.size:
-        yellow = np.array([1.0, 0.85, 0.1, 0.5])
-        shapes.append(Shape('spheres', 'actuated', centres[act], yellow, 0.9))
+        ringed = centres[act]
+        shapes.append(Shape('spheres', 'actuated', ringed, _YELLOW, 0.9))
         arrows = np.zeros((act.size, 3))
         arrows[:, 0] = MARKER_FORCE_SCALE * u[act]
-        tails = centres[act] + [0.0, 0.0, 0.6]
-        shapes.append(Shape('arrows', 'control_force', tails, yellow, 0.12, arrows))
+        tails = ringed + _ARROW_LIFT
+        shapes.append(Shape('arrows', 'control_force', tails, _YELLOW, 0.12, arrows))
     return shapes
+
+
+_YELLOW = np.array([1.0, 0.85, 0.1, 0.5])
+_YELLOW.setflags(write=False)
+_ARROW_LIFT = np.array([0.0, 0.0, 0.6])  # arrows drawn 0.6 m above the masses
 
 
 def fast_simulator(scenario: Scenario, duration: float, record_period: float):
@@ -188,7 +202,10 @@ SPEC = PlantSpec(
     metrics=analysis.metrics,
     summary_labels=analysis.SUMMARY_LABELS,
     json_keys=analysis.JSON_KEYS,
+    summary_fields=(),  # the metrics read the energies
     plots=analysis.plots,
     outline=analysis.outline,
     markers=markers,
+    energies_batch=energies_batch,
+    wrenches_batch=wrenches,
 )
