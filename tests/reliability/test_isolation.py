@@ -70,7 +70,7 @@ def test_two_default_runs_at_once_equal_the_embedded_run_bit_for_bit(tmp_path, r
 def test_a_run_on_a_domain_in_use_is_refused_before_it_starts(tmp_path, ros_domain_id):
     """ROS_DOMAIN_ID forced to one that a run is using: the second run says so in one line
     and exits 2 without starting a node or writing a file; the first equals the reference."""
-    duration = 3.0
+    duration = 10.0  # the first run must outlive the second's start-up (~2-4 s under load)
     first = start_ucm(*small_run_args(tmp_path / 'first.mcap', duration))
     seen: list[str] = []
     found = read_until(first, DOMAIN, 60, seen)

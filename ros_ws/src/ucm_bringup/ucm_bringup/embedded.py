@@ -41,9 +41,34 @@ from ucm_msgs_py import codecs, markers, topics
 ZSTD_LEVEL = -5
 
 
-#: samples encoded per `SampleWriter.write_block` call (larger segments are split): a few
-#: MB of rows per topic for a 101-coordinate state
+#: samples encoded per `SampleWriter.write_block` call at most (larger segments are split):
+#: a few MB of rows per topic for a 101-coordinate state
 BLOCK = 2048
+#: and at most this many bytes of one state array per call, so a block's encodings stay
+#: bounded for any state size (5 000 masses: 209 samples)
+BLOCK_BYTES = 8 << 20
+#: glibc's mmap threshold for the run (M_MMAP_THRESHOLD = -3 in mallopt)
+_M_MMAP_THRESHOLD, MMAP_THRESHOLD = -3, 1 << 20
+
+
+def _fixed_mmap_threshold() -> None:
+    """Serve allocations >= 1 MiB (a block's encodings) from mmap for the whole run.
+
+    glibc raises its mmap threshold after the first large free and then serves such blocks
+    from the heap, whose fragmentation grows the peak RSS with the number of blocks (5 000
+    masses, 600 vs 1 800 samples: 340 vs 365 MB; with a fixed threshold 330 and 330 MB).
+    Without glibc this is a no-op.
+    """
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library('c')
+    try:
+        libc = ctypes.CDLL(name) if name else None
+        if libc is not None and hasattr(libc, 'mallopt'):
+            libc.mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)
+    except OSError:
+        pass
 
 
 def sample_messages(
@@ -195,9 +220,10 @@ class SampleWriter:
         k = t.size
         if k == 0:
             return
-        if k > BLOCK:  # bounded memory whatever the segment (a whole run at once, too)
-            for a in range(0, k, BLOCK):
-                b = min(k, a + BLOCK)
+        rows = max(1, min(BLOCK, BLOCK_BYTES // (8 * max(1, np.shape(q)[-1]))))
+        if k > rows:  # bounded memory whatever the segment (a whole run at once, too)
+            for a in range(0, k, rows):
+                b = min(k, a + rows)
                 self.write_block(t[a:b], q[a:b], v[a:b], None if u is None else u[a:b],
                                  None if drawn is None else drawn[a:b])  # fmt: skip
             return
@@ -342,6 +368,7 @@ def run_embedded(
     if control_period is None:
         control_period = scenario.control_period
     check_embedded(scenario, duration, control_period)
+    _fixed_mmap_threshold()
     run_id = run_id or new_run_id()
     out = Path(out)
     # A new file streams into out.part (RunWriter) and is renamed at the end; an existing
