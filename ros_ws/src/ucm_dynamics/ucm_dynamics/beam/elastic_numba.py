@@ -374,6 +374,14 @@ def _sum_in_order(values):
     return total
 
 
+@numba.njit(**_JIT)
+def _energy_serial(E, G_d, w_d, G_v, w_v, code, params, fused, width):
+    """Serial energy Σ_k U^k with the sum in the same compiled call (one dispatch, one cache
+    entry to load per process); the bits of ``_sum_in_order`` of the per-element energies."""
+    _, Ue = _evaluate_serial(E, G_d, w_d, G_v, w_v, code, params, fused, False, width)
+    return _sum_in_order(Ue)
+
+
 # --- public API ----------------------------------------------------------------------------
 
 
@@ -479,9 +487,10 @@ def elastic_energy_numba(
     Same arguments as `elastic_force_numba`; its force is the exact gradient of this energy.
     """
     args = _validated(E, grads_dist, w_dist, grads_vol, w_vol, material_code, material_params)
-    driver = _evaluate_parallel if parallel else _evaluate_serial
-    _, Ue = driver(*args, False, BLOCK)
-    return float(_sum_in_order(Ue))
+    if parallel:
+        _, Ue = _evaluate_parallel(*args, False, BLOCK)
+        return float(_sum_in_order(Ue))
+    return float(_energy_serial(*args, BLOCK))
 
 
 # --- a small independent element for tests and the benchmark ---------------------------

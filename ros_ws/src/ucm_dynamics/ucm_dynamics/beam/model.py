@@ -235,7 +235,13 @@ class BeamModel:
         return self.kernel(self.nodes(f), *self.kernel_args).reshape(-1)[self.clamp.free]
 
     def elastic_energy(self, f: np.ndarray) -> float:
-        """U_el [J] with the force's quadrature (spec §10; numpy reference)."""
+        """U_el [J] with the force's quadrature (spec §10), by the force's backend: the numpy
+        reference, or ``elastic_numba.elastic_energy_numba`` (equal to 1e-12 relative, and
+        the energy whose exact gradient the compiled force is)."""
+        if self.params.backend == 'numba':
+            from ucm_dynamics.beam.elastic_numba import elastic_energy_numba
+
+            return elastic_energy_numba(self.nodes(f), *self.kernel_args)
         return elastic.elastic_energy(self.nodes(f), *self.kernel_args)
 
     def kinetic_energy(self, fdot: np.ndarray) -> float:
