@@ -32,7 +32,7 @@ from ucm_bringup.run_metadata import new_run_id, run_metadata
 from ucm_dynamics import plants
 from ucm_dynamics.integrators import record_times
 from ucm_dynamics.simulate import simulate_scenario
-from ucm_msgs_py import codecs, markers, topics
+from ucm_msgs_py import markers, topics
 
 #: zstd level of an embedded recording: float64 states hardly compress (Ex. 1: ratio 2.30 at
 #: level 1, 2.24 at -1, 2.21 at -5) and the fast levels are 2-4x quicker (149, 269, 596 MB/s
@@ -62,6 +62,8 @@ def sample_messages(
     ``with_markers`` adds the plant's 3-D picture (the caller keeps the frame rate);
     ``run_id`` goes to ``header.frame_id`` of every JointState.
     """
+    from ucm_msgs_py import codecs  # the ROS message types: only this reference path
+
     spec, plant, ns = scenario.spec, scenario.plant, round(t * 1e9)
     effort = spec.state_effort(scenario, u)
     out = [
