@@ -44,9 +44,11 @@ def test_realtime_run_follows_wall_time_and_raises_energy(tmp_path):
         applied = rec['effort'][k, actuated]
         if np.any(applied):
             assert any(s < stamps[k] and np.array_equal(c, applied) for s, c in sent.items())
-    # the energy controller pumps energy in (H0 = 36.27 J < H* = 50 J)
+    # the energy controller pumps energy in (H0 = 36.27 J < H* = 50 J); it approaches H*
+    # from below, but in realtime a late answer is held for more than one period, and a held
+    # force can carry H past H* by the work of one period (measured: 4e-6 J): 1e-5 relative
     h = [scenario.model.energy(q, v) for q, v in zip(rec['q'], rec['v'], strict=True)]
-    assert h[-1] > h[0] + 1.0 and h[-1] < 50.0 + 1e-6
+    assert h[-1] > h[0] + 1.0 and h[-1] < 50.0 * (1 + 1e-5)
 
 
 def _ctl(*args) -> str:
