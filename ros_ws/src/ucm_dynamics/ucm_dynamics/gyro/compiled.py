@@ -311,10 +311,6 @@ def simulate_fast(
     q0 = np.asarray(q0, dtype=float).ravel()
     v0 = np.asarray(v0, dtype=float).ravel()
     system.check_initial(q0, v0)
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f'`duration` must be positive [s]; got {duration}')
-    if not (math.isfinite(record_period) and record_period > 0):
-        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
     params = kernel_params(system, law, q0)
     n = system.n
     try:

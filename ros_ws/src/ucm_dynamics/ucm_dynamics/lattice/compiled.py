@@ -215,10 +215,6 @@ def simulate_energy_control_dop853(
         Right-hand-side evaluations (as scipy counts them).
     """
     params = kernel_params(lattice, law)
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f'`duration` must be positive [s]; got {duration}')
-    if not (math.isfinite(record_period) and record_period > 0):
-        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
     n = lattice.n
     q0, v0 = _initial_state(n, q0, v0)
     times, out, nfev = compiled_dop853.integrate(
@@ -276,8 +272,6 @@ def iter_energy_control_dop853(
     params = kernel_params(lattice, law)
     n = lattice.n
     q0, v0 = _initial_state(n, q0, v0)
-    if not (math.isfinite(record_period) and record_period > 0):
-        raise ValueError(f'`record_period` must be positive [s]; got {record_period}')
     for piece in compiled_dop853.iterate(
         _KERNELS,
         params,
