@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
 import time
@@ -123,3 +124,15 @@ def run_python(args: list[str], timeout: float = 60.0) -> subprocess.CompletedPr
 
 
 __all__ = ['DURATION', 'PERIOD', 'SMALL', 'sys']
+
+
+def stop_nodes(procs: list[subprocess.Popen]) -> None:
+    """SIGINT every node started by hand but the last (the clock, which ends the run), then
+    wait for all of them; kill what does not stop within 30 s."""
+    for proc in procs[:-1]:
+        proc.send_signal(signal.SIGINT)
+    for proc in procs:
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            proc.kill()

@@ -15,10 +15,9 @@ import os
 from pathlib import Path
 import re
 import shutil
-import signal
 import subprocess
 
-from graph_helpers import PERIOD, PYTHON, small_scenario
+from graph_helpers import PERIOD, PYTHON, small_scenario, stop_nodes
 import pytest
 from test_citizen import assert_same_run, embedded_states, states_of
 
@@ -87,13 +86,7 @@ def run_by_hand(tmp: Path, hosts: dict[str, str] | None, discovery: str) -> tupl
         out, _ = procs[-1].communicate(timeout=180)  # the clock ends the run
         assert procs[-1].returncode == 0, out
     finally:
-        for proc in procs[:-1]:
-            proc.send_signal(signal.SIGINT)
-        for proc in procs:
-            try:
-                proc.wait(30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+        stop_nodes(procs)
     return out, tmp / 'run.mcap'
 
 

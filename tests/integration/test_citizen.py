@@ -11,12 +11,11 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-import signal
 import subprocess
 import threading
 import time
 
-from graph_helpers import PERIOD, PYTHON, REPO, SMALL_SET, small_scenario
+from graph_helpers import PERIOD, PYTHON, REPO, SMALL_SET, small_scenario, stop_nodes
 import numpy as np
 import pytest
 import yaml
@@ -254,13 +253,7 @@ def test_nodes_started_by_hand_from_ros_params_files_in_a_namespace(tmp_path):
         assert (rtol.from_value, rtol.to_value) == (0.0, 1.0)  # the schema's bounds, exactly
         assert values.values[1].integer_value == 11
     finally:
-        for proc in procs[:-1]:
-            proc.send_signal(signal.SIGINT)
-        for proc in procs:
-            try:
-                proc.wait(30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+        stop_nodes(procs)
     recording = tmp_path / 'run.mcap'
     channels = read_channels(recording)
     assert {'/clock', '/robot1/lattice/state', '/robot1/lattice/control'} <= set(channels)
