@@ -27,12 +27,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 import importlib
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
-
-if TYPE_CHECKING:  # the scenarios package imports this registry: no import at run time
-    from ucm_dynamics.scenarios.schema import Field
 
 #: plant name -> module whose ``SPEC`` is the plant's `PlantSpec` (one line per plant)
 _ENTRIES: dict[str, str] = {
@@ -157,7 +154,7 @@ class PlantSpec:
     """
 
     name: str
-    fields: tuple[Field, ...]
+    fields: tuple  # of scenarios.schema.Field (that package imports this registry)
     build: Callable[[dict], Any]
     node_module: str
     energies: Callable[..., dict[str, float]]
