@@ -8,6 +8,11 @@ initial-step selection), with the 7th-order dense output at the record instants,
 as :func:`ucm_dynamics.integrators.integrate` drives scipy. The two paths take the same
 steps up to round-off.
 
+The same kernels serve sample-and-hold runs: `IntervalStepper` integrates one interval
+``t0 -> t1``, restarting the method at ``t0`` as ``solve_ivp`` does (what
+:func:`ucm_dynamics.integrators.step_interval` calls), with its work buffers allocated once
+and a few microseconds of Python per call (`ucm_dynamics.simulate.advance_held`).
+
 A plant supplies two numba functions and gets its own compiled kernels from `build`:
 
 - ``rhs(params, t, y, dydt)``: write ``y' = f(t, y)`` into ``dydt``; ``params`` is any
@@ -41,6 +46,7 @@ from pathlib import Path
 import types
 from typing import NamedTuple
 
+import numba
 from numba import njit
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dop853
@@ -69,7 +75,7 @@ _MAX_FACTOR = 10.0
 _ERROR_EXPONENT = -1.0 / 8.0  # -1 / (error estimator order 7 + 1)
 
 # kernel status codes
-RUNNING, FINISHED, TOO_SMALL_STEP, GUARD_TRIPPED = 0, 1, -1, -2
+RUNNING, FINISHED, TOO_SMALL_STEP, GUARD_TRIPPED, BAD_STATE = 0, 1, -1, -2, -3
 # slots of the scalar state vector carried between kernel calls
 _T, _H_ABS, _T_OLD, _H_PREV, _NFEV, _NSTEPS, _STATUS, _HAS_DENSE, _GUARD = range(9)
 N_SCALARS = 9
@@ -232,6 +238,67 @@ def _start(params, t0, y0, t_bound, rtol, atol, y, f, scalars):
     scalars[_GUARD] = -1.0
 
 
+def _step(params, tableau, t_bound, rtol, atol, y, f, y_old, K, scalars, work, y_new, err5,
+          err3):  # fmt: skip
+    """One accepted step from ``(scalars[_T], y)`` with ``f = f(t, y)`` (scipy's
+    ``RungeKutta._step_impl`` and ``OdeSolver.step``), the last one clamped to ``t_bound``.
+
+    On success ``y``, ``f`` hold the new state and its derivative, ``y_old`` and
+    ``K`` the old state and the stages (for the interpolant), the step ``h`` is in
+    ``scalars[_H_PREV]`` and the next step's size in ``scalars[_H_ABS]``; the status is
+    ``FINISHED`` once ``t_bound`` is reached. Status ``TOO_SMALL_STEP``: the step size fell
+    below scipy's minimum ``10 ulp(t)``; ``GUARD_TRIPPED``: the guard refused the accepted
+    state (its code in ``scalars[_GUARD]``, ``y`` the refused state).
+    """
+    t = scalars[_T]
+    min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+    h_abs = scalars[_H_ABS]
+    if h_abs < min_step:
+        h_abs = min_step
+    rejected = False
+    while True:
+        if h_abs < min_step:
+            scalars[_STATUS] = TOO_SMALL_STEP
+            return
+        t_new = t + h_abs
+        if t_new - t_bound > 0:
+            t_new = t_bound
+        h = t_new - t
+        h_abs = abs(h)
+        K[0, :] = f
+        error_norm = _try_step(params, tableau, t, y, h, K, y_new, work, err5, err3, rtol, atol)
+        scalars[_NFEV] += _N_STAGES
+        if error_norm < 1.0:
+            if error_norm == 0.0:
+                factor = _MAX_FACTOR
+            else:
+                factor = min(_MAX_FACTOR, _SAFETY * error_norm**_ERROR_EXPONENT)
+            if rejected:
+                factor = min(1.0, factor)
+            h_abs *= factor
+            break
+        factor = _SAFETY * error_norm**_ERROR_EXPONENT
+        # max(MIN_FACTOR, factor) as Python evaluates it (a NaN factor gives MIN_FACTOR)
+        h_abs *= factor if factor > _MIN_FACTOR else _MIN_FACTOR
+        rejected = True
+    y_old[:] = y
+    y[:] = y_new
+    f[:] = K[_N_STAGES]
+    scalars[_T_OLD] = t
+    scalars[_T] = t_new
+    scalars[_H_PREV] = h
+    scalars[_H_ABS] = h_abs
+    scalars[_NSTEPS] += 1.0
+    scalars[_HAS_DENSE] = 0.0
+    code = _plant_guard(params, t_new, y)
+    if code >= 0:
+        scalars[_GUARD] = code
+        scalars[_STATUS] = GUARD_TRIPPED
+        return
+    if t_new - t_bound >= 0:
+        scalars[_STATUS] = FINISHED
+
+
 def _advance(
     params,
     tableau,
@@ -282,74 +349,57 @@ def _advance(
         if finished or steps >= max_steps:
             break
         steps += 1
-        # --- one accepted step (scipy's RungeKutta._step_impl) ---
-        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
-        h_abs = scalars[_H_ABS]
-        if h_abs < min_step:
-            h_abs = min_step
-        rejected = False
-        while True:
-            if h_abs < min_step:
-                scalars[_STATUS] = TOO_SMALL_STEP
-                return i
-            t_new = t + h_abs
-            if t_new - t_bound > 0:
-                t_new = t_bound
-            h = t_new - t
-            h_abs = abs(h)
-            K[0, :] = f
-            error_norm = _try_step(
-                params, tableau, t, y, h, K, y_new, work, err5, err3, rtol, atol
-            )
-            scalars[_NFEV] += _N_STAGES
-            if error_norm < 1.0:
-                if error_norm == 0.0:
-                    factor = _MAX_FACTOR
-                else:
-                    factor = min(_MAX_FACTOR, _SAFETY * error_norm**_ERROR_EXPONENT)
-                if rejected:
-                    factor = min(1.0, factor)
-                h_abs *= factor
-                break
-            factor = _SAFETY * error_norm**_ERROR_EXPONENT
-            # max(MIN_FACTOR, factor) as Python evaluates it (a NaN factor gives MIN_FACTOR)
-            h_abs *= factor if factor > _MIN_FACTOR else _MIN_FACTOR
-            rejected = True
-        y_old[:] = y
-        y[:] = y_new
-        f[:] = K[_N_STAGES]
-        scalars[_T_OLD] = t
-        scalars[_T] = t_new
-        scalars[_H_PREV] = h
-        scalars[_H_ABS] = h_abs
-        scalars[_NSTEPS] += 1.0
-        scalars[_HAS_DENSE] = 0.0
-        code = _plant_guard(params, t_new, y)
-        if code >= 0:
-            scalars[_GUARD] = code
-            scalars[_STATUS] = GUARD_TRIPPED
+        _step(params, tableau, t_bound, rtol, atol, y, f, y_old, K, scalars, work, y_new,
+              err5, err3)  # fmt: skip
+        status = scalars[_STATUS]
+        if status < RUNNING:  # TOO_SMALL_STEP or GUARD_TRIPPED
             return i
-        if t_new - t_bound >= 0:
-            scalars[_STATUS] = FINISHED
-        if t_new >= times[i] or scalars[_STATUS] == FINISHED:
+        if scalars[_T] >= times[i] or status == FINISHED:
             # the interpolant only where a record instant falls in the step (3 rhs calls)
-            _prepare_dense(params, tableau, scalars[_T_OLD], y_old, y, h, K, F, work)
+            _prepare_dense(
+                params, tableau, scalars[_T_OLD], y_old, y, scalars[_H_PREV], K, F, work
+            )
             scalars[_NFEV] += 3.0
             scalars[_HAS_DENSE] = 1.0
     return i
 
 
-_TEMPLATES = (_initial_step, _try_step, _prepare_dense, _start, _advance)
+def _interval(params, tableau, t0, t1, rtol, atol, y0, K, V, scalars):
+    """One restarted run ``t0 -> t1`` (what ``solve_ivp(method='DOP853')`` does without
+    ``t_eval`` or dense output): the initial step selection at ``t0``, then accepted steps
+    until the last one, clamped, lands on ``t1``. No interpolant, no allocation.
+
+    ``K`` (16, m) holds the stages; ``V`` (7, m) the vectors: row 0 the state (``y0`` on
+    entry, the state at ``t1`` on success), then ``f``, ``y_old``, ``work``, ``y_new``,
+    ``err5``, ``err3``. Returns the status: ``FINISHED``, ``TOO_SMALL_STEP``,
+    ``GUARD_TRIPPED`` or ``BAD_STATE`` (``y0`` not finite); the rhs evaluations (as scipy
+    counts them) are in ``scalars[_NFEV]``.
+    """
+    for k in range(y0.size):
+        if not math.isfinite(y0[k]):
+            scalars[_STATUS] = BAD_STATE
+            return BAD_STATE
+    y, f, y_old, work, y_new, err5, err3 = V[0], V[1], V[2], V[3], V[4], V[5], V[6]
+    _start(params, t0, y0, t1, rtol, atol, y, f, scalars)
+    while scalars[_STATUS] == RUNNING:
+        _step(params, tableau, t1, rtol, atol, y, f, y_old, K, scalars, work, y_new, err5,
+              err3)  # fmt: skip
+    return scalars[_STATUS]
+
+
+_TEMPLATES = (_initial_step, _try_step, _prepare_dense, _start, _step, _advance, _interval)
 
 
 class Kernels(NamedTuple):
-    """A plant's compiled DOP853: ``start`` and ``advance`` (see the templates)."""
+    """A plant's compiled DOP853: ``start`` and ``advance`` (a run with record instants)
+    and ``interval`` (one restarted interval, `IntervalStepper`); see the templates."""
 
     name: str
     rhs: Callable
     guard: Callable
     start: Callable
     advance: Callable
+    interval: Callable
 
 
 def _digest(sources: Sequence[str | Path]) -> str:
@@ -402,11 +452,21 @@ def build(
         compiled[template.__name__] = jitted
     # a first run compiles the copies: 28 s of CPU measured for the lattice (empty cache)
     _NOTICES[name] = CompileNotice(f'{name} kernels', 30, compiled['_start'], compiled['_advance'])
-    return Kernels(name, rhs, namespace['_plant_guard'], compiled['_start'], compiled['_advance'])
+    _INTERVAL_NOTICES[name] = CompileNotice(f'{name} interval kernel', 20, compiled['_interval'])
+    return Kernels(
+        name,
+        rhs,
+        namespace['_plant_guard'],
+        compiled['_start'],
+        compiled['_advance'],
+        compiled['_interval'],
+    )
 
 
 #: plant name -> the notice said before its kernels' first dispatch (`build`, `iterate`)
 _NOTICES: dict[str, CompileNotice] = {}
+#: plant name -> the notice said before its interval kernel's first dispatch
+_INTERVAL_NOTICES: dict[str, CompileNotice] = {}
 
 
 def integrate(
@@ -568,3 +628,106 @@ def iterate(
             int(scalars[_NFEV]),
         )
         done = reached
+
+
+#: rows of an `IntervalStepper`'s vector buffer: y, f, y_old, work, y_new, err5, err3
+_INTERVAL_VECTORS = 7
+
+
+class IntervalStepper:
+    """One restarted interval ``t0 -> t1`` of ``y' = rhs(params, t, y)`` in compiled code.
+
+    What `integrators.step_interval` does with ``solve_ivp(method='DOP853')`` (a
+    sample-and-hold interval: the method restarts at ``t0``, where the held input jumps):
+    the initial step selection of Hairer §II.4 at ``t0``, scipy's step-size control, the
+    last step clamped to ``t1``, no dense output. The two take the same steps up to
+    round-off and count the same right-hand-side evaluations.
+
+    Everything but the interval is validated once, here; the work buffers are allocated
+    once and reused by every call (no allocation in the kernel), so a call costs the
+    kernel plus a few microseconds of dispatch. One stepper serves one thread at a time.
+    Deterministic: the same ``(t0, t1, y0)`` (and ``params`` content) give the same bits.
+
+    Parameters
+    ----------
+    kernels : Kernels
+        From `build`.
+    params : tuple
+        The plant's parameters as its rhs reads them. Arrays in it may be changed in place
+        between calls (e.g. a held input), not replaced.
+    size : int
+        State dimension m.
+    rtol, atol : float
+        DOP853 tolerances.
+    """
+
+    def __init__(self, kernels: Kernels, params: tuple, size: int, rtol: float, atol: float):
+        if not isinstance(kernels, Kernels):
+            raise ValueError(f'`kernels` must come from build(); got {type(kernels).__name__}')
+        if not isinstance(params, tuple):
+            raise ValueError(f'`params` must be a tuple; got {type(params).__name__}')
+        validate_method('DOP853', None, rtol, atol)
+        if int(size) != size or size < 1:
+            raise ValueError(f'`size` must be a positive number of states; got {size}')
+        size = int(size)
+        self.kernels = kernels
+        self.params = params
+        self.size = size
+        self.rtol, self.atol = float(rtol), float(atol)
+        self._shape = (size,)
+        self._K = np.empty((N_STAGES_EXTENDED, size))
+        self._V = np.empty((_INTERVAL_VECTORS, size))
+        self._scalars = np.zeros(N_SCALARS)
+        self._run = kernels.interval
+
+    def prepare(self) -> None:
+        """Load the kernel from numba's cache, or compile it (saying so) now rather than in
+        the first call: a node pays this before its first tick."""
+        notice = _INTERVAL_NOTICES.get(self.kernels.name)
+        if notice is not None and notice.pending:
+            notice()
+        args = (self.params, TABLEAU, 0.0, 1.0, self.rtol, self.atol, np.zeros(self.size),
+                self._K, self._V, self._scalars)  # fmt: skip
+        self._run.compile(tuple(numba.typeof(a) for a in args))
+
+    @property
+    def steps(self) -> int:
+        """Accepted steps of the last call."""
+        return int(self._scalars[_NSTEPS])
+
+    def __call__(self, t0: float, t1: float, y0: np.ndarray) -> tuple[np.ndarray, int]:
+        """Integrate from ``y(t0) = y0`` to ``t1`` [s]; -> ``(y(t1), nfev)``.
+
+        ``y0``: shape (m,), finite; ``t1 > t0``, both finite. ``y(t1)`` is a new array.
+
+        Raises
+        ------
+        GuardTrippedError
+            The plant's guard refused an accepted state.
+        RuntimeError
+            The step size fell below the spacing of floating-point numbers.
+        """
+        t0, t1 = float(t0), float(t1)
+        if not (t1 > t0 and math.isfinite(t0) and math.isfinite(t1)):
+            raise ValueError(f'`t1` must be finite and after `t0`; got t0 = {t0}, t1 = {t1} [s]')
+        y0 = np.ascontiguousarray(y0, dtype=np.float64)
+        if y0.shape != self._shape:
+            raise ValueError(f'`y0` must have shape {self._shape}; got {y0.shape}')
+        scalars = self._scalars
+        status = self._run(
+            self.params, TABLEAU, t0, t1, self.rtol, self.atol, y0, self._K, self._V, scalars
+        )
+        if status != FINISHED:
+            self._fail(status, t0, t1)
+        return self._V[0].copy(), int(scalars[_NFEV])
+
+    def _fail(self, status: int, t0: float, t1: float):
+        scalars = self._scalars
+        if status == BAD_STATE:
+            raise ValueError('`y0` must be finite')
+        if status == GUARD_TRIPPED:
+            raise GuardTrippedError(int(scalars[_GUARD]), scalars[_T], self._V[0])
+        raise RuntimeError(
+            f'integration failed on [{t0}, {t1}]: Required step size is less than spacing '
+            'between numbers.'
+        )

@@ -51,14 +51,78 @@ def held_accel(model, u: np.ndarray):
     return accel
 
 
+#: ``held(u, t0, t1, q, v) -> (q1, v1, nfev)``: a plant's compiled sample-and-hold interval
+#: (with ``prepare()``: load or compile its kernel), e.g. `lattice.compiled.HeldStepper`
+HeldStepper = Callable[..., tuple[np.ndarray, np.ndarray, int]]
+
+_HELD_STEPPERS: dict[type, Callable] = {}
+#: (id(model), config) -> (model, stepper or None): one stepper per plant and integrator
+_HELD_CACHE: dict[tuple[int, IntegratorConfig], tuple[object, HeldStepper | None]] = {}
+_HELD_CACHE_SIZE = 8
+_last_held: list = [None, None, None]  # model, config, stepper of the last call
+
+
+def register_held_stepper(model_type: type, factory: Callable) -> None:
+    """Make ``factory(model, config) -> HeldStepper | None`` the compiled sample-and-hold
+    interval of ``model_type`` (its plant package registers it, e.g.
+    ``ucm_dynamics.lattice.plant``). Asked only for ``config.method == 'DOP853'``; the
+    factory returns None for a model it does not cover (then scipy integrates)."""
+    _HELD_STEPPERS[model_type] = factory
+    _HELD_CACHE.clear()
+    _last_held[:] = [None, None, None]
+
+
+def held_stepper(model, config: IntegratorConfig) -> HeldStepper | None:
+    """The registered compiled interval of ``model`` under ``config`` (None: the generic
+    path), built once per model and configuration and reused (its buffers too)."""
+    last = _last_held
+    if model is last[0] and config is last[1]:
+        return last[2]
+    stepper = None
+    if config.method == 'DOP853':
+        key = (id(model), config)
+        cached = _HELD_CACHE.get(key)
+        if cached is not None and cached[0] is model:
+            stepper = cached[1]
+        else:
+            for kind in type(model).__mro__:
+                factory = _HELD_STEPPERS.get(kind)
+                if factory is not None:
+                    stepper = factory(model, config)
+                    break
+            if len(_HELD_CACHE) >= _HELD_CACHE_SIZE:
+                _HELD_CACHE.pop(next(iter(_HELD_CACHE)))
+            _HELD_CACHE[key] = (model, stepper)
+    last[:] = [model, config, stepper]
+    return stepper
+
+
+def prepare_held(model, config: IntegratorConfig) -> bool:
+    """Pay now what the first `advance_held` would: build the compiled interval of
+    ``model`` and load its kernel from numba's cache, or compile it (one line on stderr
+    says so). A plant node calls this before its first tick, so that no watchdog sees the
+    compile. True if `advance_held` will use a compiled interval."""
+    stepper = held_stepper(model, config)
+    if stepper is None:
+        return False
+    stepper.prepare()
+    return True
+
+
 def advance_held(model, u, t0, t1, q, v, config: IntegratorConfig):
     """One sample-and-hold interval ``[t0, t1]`` [s] with force ``u`` [N]; -> (q1, v1, nfev).
 
-    An implicit method integrates the model's `integrators.implicit_system` (a fresh
-    Newton factor per interval: each interval is deterministic on its own)."""
+    The method restarts at ``t0`` (the held force jumps there), so every interval is
+    deterministic on its own. DOP853 runs the plant's compiled interval when it registered
+    one (`register_held_stepper`: scipy's steps to round-off, the same nfev), scipy's
+    otherwise (`integrators.step_interval`). An implicit method integrates the model's
+    `integrators.implicit_system` (a fresh Newton factor per interval)."""
     if config.method in IMPLICIT_METHODS:
         system = implicit_system(model)
         return step_interval_implicit(system, t0, t1, q, v, config, u=np.asarray(u, float))
+    stepper = held_stepper(model, config)
+    if stepper is not None:
+        return stepper(u, t0, t1, q, v)
     return step_interval(held_accel(model, u), t0, t1, q, v, config)
 
 
@@ -183,6 +247,7 @@ def simulate_sampled(
     q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
     applied = np.zeros_like(q)
     nfev = 0
+    prepare_held(model, config)
     for k in range(ticks + 1):
         t = tick_time(k, p_ns)
         if recorder is not None and (k % every == 0 or k == ticks):

@@ -172,11 +172,54 @@ def _variational(params, t, y, dydt):
     dydt[base + m * m] = divergence
 
 
+@njit(cache=True)
+def _held(params, t, y, dydt):
+    """``y = (θ, θ')`` -> ``(θ', a + u)`` with the held control ``u = params[1]`` [rad/s²]
+    (M = I: the torque ``I_i u_i`` over I_i; spec §3.1, §3.5).
+
+    Checks every evaluation as the scipy path's model does (`GuardedGyros.accel`): the
+    first θ_g outside its interval ``(lo_g, hi_g)``, else the first non-finite
+    acceleration, is written to ``params[2] = (g, t, θ_g)`` (kept until reset to
+    ``g = -1``); `_held_guard` then stops the run at the next accepted step.
+    """
+    group, u, event = params
+    lo, hi = group[18:20]
+    N = u.size
+    for g in range(N):
+        dydt[g] = y[N + g]
+    accel = dydt[N:]
+    _unconstrained(group, t, y, accel)
+    for g in range(N):
+        accel[g] = accel[g] + u[g]
+    if event[0] < 0.0:
+        bad = -1
+        for g in range(N):
+            if not (y[g] > lo[g] and y[g] < hi[g]):
+                bad = g
+                break
+        if bad < 0:
+            for g in range(N):
+                if not math.isfinite(accel[g]):
+                    bad = g
+                    break
+        if bad >= 0:
+            event[0] = bad
+            event[1] = t
+            event[2] = y[bad]
+
+
+@njit(cache=True)
+def _held_guard(params, t, y):
+    """The gyro `_held` flagged (>= 0), or -1."""
+    return int(params[2][0])
+
+
 _SOURCES = [__file__]
 _CLOSED_LOOP = compiled_dop853.build(_closed_loop, _guard, name='gyro', sources=_SOURCES)
 _VARIATIONAL = compiled_dop853.build(
     _variational, _guard, name='gyro_variational', sources=_SOURCES
 )
+_HELD = compiled_dop853.build(_held, _held_guard, name='gyro_held', sources=_SOURCES)
 
 
 # ---------------------------------------------------------------------------------------
@@ -341,3 +384,64 @@ def variational_kernels(model: GyroGroup | GyroSystem, q0: np.ndarray) -> tuple:
     guard = model.guard(np.asarray(q0, dtype=float))
     group = model.group if isinstance(model, GyroSystem) else model
     return _VARIATIONAL, _group_params(group, guard.lo, guard.hi)
+
+
+class HeldStepper:
+    """One sample-and-hold interval of the gyros with a held control, compiled.
+
+    ``stepper(u, t0, t1, q, v) -> (q1, v1, nfev)`` integrates ``q'' = a(t, q, q') + u``
+    (spec §3.1, §3.5; ``u`` [rad/s²] constant, the torque ``I_i u_i``) from ``t0`` to
+    ``t1`` [s] with `compiled_dop853.IntervalStepper`: what
+    ``integrators.step_interval(simulate.held_accel(model, u), ...)`` computes with scipy's
+    DOP853 for the guarded model of a scenario (`gyro.plant.GuardedGyros`), the same steps
+    to round-off. Like that model it raises `GyroSingularity` at the first evaluation with a
+    θ outside the guard's interval or a non-finite acceleration (gyro, time and value).
+    `ucm_dynamics.simulate.advance_held` dispatches here (registered by
+    `ucm_dynamics.gyro.plant`).
+
+    Parameters
+    ----------
+    system : GyroSystem
+    guard : SingularityGuard or None
+        The open intervals θ must stay in (`GyroSystem.guard` of the initial state); None:
+        only a non-finite state or acceleration is refused (as `GyroSystem.accel` does).
+    rtol, atol : float
+        DOP853 tolerances.
+    """
+
+    def __init__(self, system: GyroSystem, guard, rtol: float, atol: float):
+        if not isinstance(system, GyroSystem):
+            raise ValueError(f'`system` must be a GyroSystem; got {type(system).__name__}')
+        self.system = system
+        self.n = system.n
+        self._u = np.zeros(self.n)
+        self._event = np.full(3, -1.0)
+        if guard is None:
+            lo, hi = np.full(self.n, -np.inf), np.full(self.n, np.inf)
+        else:
+            lo, hi = guard.lo, guard.hi
+        group = _group_params(system.group, lo, hi)
+        self._stepper = compiled_dop853.IntervalStepper(
+            _HELD, (group, self._u, self._event), 2 * self.n, rtol, atol
+        )
+
+    def prepare(self) -> None:
+        """Load (or compile) the kernel now, not in the first interval."""
+        self._stepper.prepare()
+
+    def __call__(self, u, t0: float, t1: float, q, v) -> tuple[np.ndarray, np.ndarray, int]:
+        """``(q(t1), v(t1), nfev)`` from ``q(t0) = q``, ``v(t0) = v`` under the control ``u``."""
+        self._u[:] = u
+        event = self._event
+        event[0] = -1.0
+        n = self.n
+        try:
+            y, nfev = self._stepper(t0, t1, np.concatenate((q, v)))
+        except (compiled_dop853.GuardTrippedError, RuntimeError):
+            if event[0] >= 0.0:
+                g = int(event[0])
+                raise GyroSingularity(
+                    self.system.names[g], event[1], event[2], self.system.form
+                ) from None
+            raise
+        return y[:n], y[n:], nfev

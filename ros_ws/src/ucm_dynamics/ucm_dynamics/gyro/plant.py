@@ -22,6 +22,7 @@ from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
 from ucm_dynamics.scenarios import Scenario, integrator_config, reraise_as
 from ucm_dynamics.scenarios.schema import plant_schema
 from ucm_dynamics.scene import Shape
+from ucm_dynamics.simulate import register_held_stepper
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,6 +40,20 @@ class GuardedGyros:
 
     def __getattr__(self, name: str):
         return getattr(self.system, name)
+
+
+def held_stepper(model, config):
+    """The compiled sample-and-hold interval (`gyro.compiled.HeldStepper`) of the guarded
+    system or a bare `GyroSystem`, for `simulate.advance_held` (DOP853)."""
+    from ucm_dynamics.gyro.compiled import HeldStepper
+
+    if isinstance(model, GuardedGyros):
+        return HeldStepper(model.system, model.guard, config.rtol, config.atol)
+    return HeldStepper(model, None, config.rtol, config.atol)
+
+
+register_held_stepper(GuardedGyros, held_stepper)
+register_held_stepper(GyroSystem, held_stepper)
 
 
 def build(data: dict) -> Scenario:

@@ -55,9 +55,10 @@ def _spring(kind, a, b, x):
 
 
 @njit(cache=True)
-def _rhs(params, y, dydt):
-    """Write ``x' = (q', M^-1 (F(q) + F_C))`` of the state ``y = (q, q')`` into ``dydt``."""
-    masses, kinds, a, b, fixed_free, actuators, h_star, alpha0, controlled = params
+def _forces(params, y, dydt):
+    """Write ``(q', F(q))`` of the state ``y = (q, q')`` into ``dydt``; return the spring
+    potential energy [J]. ``F_i = f_{i+1}(q_{i+1} - q_i) - f_i(q_i - q_{i-1})`` (§2.3)."""
+    masses, kinds, a, b, fixed_free = params[:5]
     n = masses.size
     springs = kinds.size
     potential = 0.0
@@ -75,6 +76,15 @@ def _rhs(params, y, dydt):
         dydt[2 * n - 1] = -previous
     for i in range(n):
         dydt[i] = y[n + i]
+    return potential
+
+
+@njit(cache=True)
+def _rhs(params, y, dydt):
+    """Write ``x' = (q', M^-1 (F(q) + F_C))`` of the state ``y = (q, q')`` into ``dydt``."""
+    masses, _, _, _, _, actuators, h_star, alpha0, controlled = params
+    n = masses.size
+    potential = _forces(params, y, dydt)
     if controlled:
         kinetic = 0.0
         for i in range(n):
@@ -161,6 +171,21 @@ def _rhs_t(params, t, y, dydt):
 
 
 _KERNELS = compiled_dop853.build(_rhs_t, name='lattice', sources=[__file__])
+
+
+@njit(cache=True)
+def _held_rhs(params, t, y, dydt):
+    """``x' = (q', M^-1 (F(q) + u))`` with the held force ``u = params[1]`` [N] (spec §2.3:
+    the uncontrolled lattice plus a force constant over a sample-and-hold interval)."""
+    lattice, u = params
+    masses = lattice[0]
+    n = masses.size
+    _forces(lattice, y, dydt)
+    for i in range(n):
+        dydt[n + i] = (dydt[n + i] + u[i]) / masses[i]
+
+
+_HELD_KERNELS = compiled_dop853.build(_held_rhs, name='lattice_held', sources=[__file__])
 
 
 # ---------------------------------------------------------------------------------------
@@ -316,3 +341,40 @@ def control_forces(lattice: Lattice, law: EnergyLaw, q: np.ndarray, v: np.ndarra
     act = law.actuators
     force[:, act] = gain[:, None] * lattice.masses[act] * v[:, act]
     return force
+
+
+class HeldStepper:
+    """One sample-and-hold interval of the lattice with a held force, compiled.
+
+    ``stepper(u, t0, t1, q, v) -> (q1, v1, nfev)`` integrates
+    ``m_i q_i'' = F_i(q) + u_i`` (lattice spec §2.3, ``u`` [N] constant) from ``t0`` to
+    ``t1`` [s] with `compiled_dop853.IntervalStepper`: what
+    ``integrators.step_interval(simulate.held_accel(lattice, u), ...)`` computes with
+    scipy's DOP853, the same steps to round-off. `ucm_dynamics.simulate.advance_held`
+    dispatches here (registered by `ucm_dynamics.lattice.plant`).
+
+    Parameters
+    ----------
+    lattice : Lattice
+    rtol, atol : float
+        DOP853 tolerances.
+    """
+
+    def __init__(self, lattice: Lattice, rtol: float, atol: float):
+        self.n = lattice.n
+        self._u = np.zeros(self.n)
+        params = (kernel_params(lattice, None), self._u)
+        self._stepper = compiled_dop853.IntervalStepper(
+            _HELD_KERNELS, params, 2 * self.n, rtol, atol
+        )
+
+    def prepare(self) -> None:
+        """Load (or compile) the kernel now, not in the first interval."""
+        self._stepper.prepare()
+
+    def __call__(self, u, t0: float, t1: float, q, v) -> tuple[np.ndarray, np.ndarray, int]:
+        """``(q(t1), v(t1), nfev)`` from ``q(t0) = q``, ``v(t0) = v`` under the force ``u``."""
+        self._u[:] = u
+        n = self.n
+        y, nfev = self._stepper(t0, t1, np.concatenate((q, v)))
+        return y[:n], y[n:], nfev

@@ -26,6 +26,7 @@ from ucm_dynamics.scenarios import (
 )
 from ucm_dynamics.scenarios.schema import plant_schema
 from ucm_dynamics.scene import Shape, diverging_colors
+from ucm_dynamics.simulate import register_held_stepper
 
 
 def _expand(name: str, value: Any, n: int) -> np.ndarray:
@@ -185,6 +186,17 @@ def fast_simulator(scenario: Scenario, duration: float, record_period: float):
         config.atol,
         record_period,
     )
+
+
+def held_stepper(model: Lattice, config):
+    """The compiled sample-and-hold interval (`lattice.compiled.HeldStepper`), for
+    `simulate.advance_held` (DOP853)."""
+    from ucm_dynamics.lattice.compiled import HeldStepper
+
+    return HeldStepper(model, config.rtol, config.atol)
+
+
+register_held_stepper(Lattice, held_stepper)
 
 
 SPEC = PlantSpec(
