@@ -46,7 +46,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ucm_dynamics import plants
 from ucm_dynamics.integrators import ADAPTIVE_METHODS
-from ucm_dynamics.simulate import advance_held
+from ucm_dynamics.simulate import advance_held, prepare_held
 from ucm_msgs_py import codecs, markers, qos, topics
 from ucm_nodes.gate import MatchGate
 from ucm_nodes.isolation import (
@@ -91,6 +91,7 @@ class PlantNode(Node):
         if self.scenario.integrator.method in ADAPTIVE_METHODS:
             # Paid while building (0.6-2.5 s), not inside tick 1's watchdog (it fired there).
             import scipy.integrate  # noqa: F401
+        prepare_held(self.scenario.model, self.scenario.integrator)  # numba load/compile now
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.names = list(self.scenario.coordinate_names)
         self.actuated = np.asarray(self.scenario.actuated, dtype=int)
