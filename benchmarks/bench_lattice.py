@@ -1,6 +1,7 @@
 """Benchmark of the lattice right-hand side and the Ex. 1 run against a plain baseline.
 
-Usage: ``scripts/bench lattice [--quick] [--json] [--duration T]``.
+Usage: ``scripts/bench lattice [--quick] [--json] [--duration T] [--sampled-only]
+[--ticks K]``.
 
 What it measures (issue 2, lattice spec §2.3–2.6, §5.1), all in the same run:
 
@@ -19,6 +20,16 @@ What it measures (issue 2, lattice spec §2.3–2.6, §5.1), all in the same run
    The three must agree: max |H - 150| over the last fifth of the run ([400, 500] s in
    the full run; spec: 4.5e-7 for the scipy path).
 
+3. Sample-and-hold (issue 10): one control interval ``[t_k, t_k + P]``, P = 0.01 s, with
+   the held force, as a lockstep plant node and ``ucm run --mode embedded
+   --control-period P`` integrate it (`simulate.advance_held`). K intervals of the
+   scenario's closed loop (Ex. 1 and the gyro Ex. 1, default K = 200 from t = 0), each
+   integrated from the same state by scipy (``integrators.step_interval``: solve_ivp
+   DOP853 from Python, the path before issue 10) and by the compiled interval
+   (`compiled_dop853.IntervalStepper`, what ``advance_held`` dispatches to now); the law's
+   own cost per tick alongside. The two must agree: same nfev per interval, states equal
+   to 1e-12 relative.
+
 The machine is shared: both wall-clock and CPU times are reported, with the load
 average at the start; ratios use CPU time.
 """
@@ -26,6 +37,8 @@ average at the start; ratios use CPU time.
 from __future__ import annotations
 
 import argparse
+import os
+import platform
 import sys
 
 import harness
@@ -33,11 +46,23 @@ from numba import njit
 import numpy as np
 
 from ucm_dynamics import scenarios
+from ucm_dynamics.integrators import step_interval
 from ucm_dynamics.lattice import compiled
+from ucm_dynamics.simulate import (
+    advance_held,
+    held_accel,
+    held_stepper,
+    period_ns,
+    prepare_held,
+    tick_time,
+)
 
 SCENARIO = 'ex1_homogeneous'
 RTOL, ATOL, RECORD_PERIOD = 1e-10, 1e-13, 0.01
 SPEC_TAIL_ERROR = 4.5e-7  # max |H - H*| over [400, 500] s of the scipy path (spec §5.1)
+SAMPLED_SCENARIOS = ('ex1_homogeneous', 'gyro_ex1_sine_chain')
+CONTROL_PERIOD = 0.01
+SAMPLED_AGREEMENT = 1e-12  # relative, per interval: the same steps, round-off apart
 
 
 def baseline_rhs(masses, a, b, h_star, alpha0, actuators):
@@ -96,6 +121,66 @@ def run_compiled(sc, duration: float, rounds: int) -> dict:
     return {'wall': wall, 'cpu': cpu, 'nfev': nfev, 't': t, 'q': q, 'v': v}
 
 
+def sampled_intervals(sc, ticks: int, period: float) -> list[tuple]:
+    """``(t0, t1, u, q, v)`` of the first `ticks` sample-and-hold intervals of the
+    scenario's closed loop (states from the scipy path, force from the law at t0)."""
+    p_ns = period_ns(period)
+    q, v = np.array(sc.q0, dtype=float), np.array(sc.v0, dtype=float)
+    rows = []
+    for k in range(ticks):
+        t0, t1 = tick_time(k, p_ns), tick_time(k + 1, p_ns)
+        u = np.asarray(sc.law(t0, q, v), dtype=float)
+        rows.append((t0, t1, u, q, v))
+        q, v, _ = step_interval(held_accel(sc.model, u), t0, t1, q, v, sc.integrator)
+    return rows
+
+
+def sample_and_hold(name: str, ticks: int, rounds: int) -> dict:
+    """Per-interval cost of the scipy and the compiled held interval, the same intervals."""
+    sc = scenarios.load(name)
+    model, config = sc.model, sc.integrator
+    _, first_wall, _ = harness.timed(lambda: prepare_held(model, config))
+    if held_stepper(model, config) is None:
+        raise RuntimeError(f'{name}: no compiled held interval registered')
+    rows = sampled_intervals(sc, ticks, CONTROL_PERIOD)
+
+    def scipy_path():
+        return [step_interval(held_accel(model, u), t0, t1, q, v, config)
+                for t0, t1, u, q, v in rows]  # fmt: skip
+
+    def compiled_path():
+        return [advance_held(model, u, t0, t1, q, v, config) for t0, t1, u, q, v in rows]
+
+    def law():
+        return [sc.law(t0, q, v) for t0, _, _, q, v in rows]
+
+    timings = {}
+    outputs = {}
+    for label, fn, r in (('scipy', scipy_path, rounds), ('compiled', compiled_path, 3 * rounds),
+                         ('law', law, 3 * rounds)):  # fmt: skip
+        outputs[label], wall, cpu = harness.best_of(fn, r)
+        timings[label] = {'wall_us': 1e6 * wall / ticks, 'cpu_us': 1e6 * cpu / ticks}
+    gap = 0.0
+    for (qa, va, _), (qb, vb, _) in zip(outputs['compiled'], outputs['scipy'], strict=True):
+        a, b = np.concatenate((qa, va)), np.concatenate((qb, vb))
+        gap = max(gap, float(np.max(np.abs(a - b)) / np.max(np.abs(b))))
+    nfev = [(a[2], b[2]) for a, b in zip(outputs['compiled'], outputs['scipy'], strict=True)]
+    return {
+        'scenario': name,
+        'states': 2 * len(sc.q0),
+        'control_period_s': CONTROL_PERIOD,
+        'intervals': ticks,
+        'prepare_wall_s': first_wall,
+        'per_interval': timings,
+        'speedup_cpu': timings['scipy']['cpu_us'] / timings['compiled']['cpu_us'],
+        'speedup_wall': timings['scipy']['wall_us'] / timings['compiled']['wall_us'],
+        'nfev_per_interval': float(np.mean([a for a, _ in nfev])),
+        'nfev_equal': all(a == b for a, b in nfev),
+        'max_rel_gap': gap,
+        'agree': bool(all(a == b for a, b in nfev) and gap <= SAMPLED_AGREEMENT),
+    }
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog='scripts/bench lattice', description=__doc__.split('\n')[0]
@@ -103,10 +188,26 @@ def main(argv=None) -> int:
     parser.add_argument('--quick', action='store_true', help='50 s horizon, fewer repeats')
     parser.add_argument('--duration', type=float, default=None, help='Ex. 1 horizon [s]')
     parser.add_argument('--json', action='store_true', help='print the results as JSON')
+    parser.add_argument(
+        '--sampled-only', action='store_true', help='only the sample-and-hold intervals'
+    )
+    parser.add_argument(
+        '--ticks', type=int, default=200, help='sample-and-hold intervals timed (default 200)'
+    )
     args = parser.parse_args(argv)
     duration = args.duration or (50.0 if args.quick else 500.0)
     if not duration > 0:
         parser.error('`--duration` must be positive [s]')
+    if args.ticks < 1:
+        parser.error('`--ticks` must be a positive number of intervals')
+    rounds = 2 if args.quick else 3
+    if args.sampled_only:
+        result = {'load_average': os.getloadavg(), 'machine': platform.machine()}
+        result['sampled'] = [
+            sample_and_hold(name, args.ticks, rounds) for name in SAMPLED_SCENARIOS
+        ]
+        result['agree'] = all(r['agree'] for r in result['sampled'])
+        return harness.emit(result, args.json, _sampled_table)
     sc = scenarios.load(SCENARIO)
     m, law = sc.model, sc.law
     result = harness.result_header(SCENARIO, duration, [0.8 * duration, duration], 0.0)
@@ -150,8 +251,11 @@ def main(argv=None) -> int:
     )
     tails = [r['max_abs_h_minus_hstar_tail'] for r in result['runs'].values()]
     # agreement: every run's tail error at the tolerance level (well below 1e-6 relative)
-    result['agree'] = bool(max(tails) < 1e-6 * h_star)
-    return harness.emit(result, args.json, _table)
+    result['sampled'] = [sample_and_hold(name, args.ticks, rounds) for name in SAMPLED_SCENARIOS]
+    result['agree'] = bool(max(tails) < 1e-6 * h_star) and all(
+        r['agree'] for r in result['sampled']
+    )
+    return harness.emit(result, args.json, lambda r: _table(r) + '\n\n' + _sampled_table(r))
 
 
 def _table(r: dict) -> str:
@@ -169,6 +273,31 @@ def _table(r: dict) -> str:
         f'tail error < 1e-6 relative; spec for the scipy path over [400, 500]: '
         f'{SPEC_TAIL_ERROR:g}',
     )
+
+
+def _sampled_table(r: dict) -> str:
+    """The sample-and-hold section: per-interval cost, scipy vs compiled, same intervals."""
+    lines = [
+        f'sample-and-hold, one interval P = {CONTROL_PERIOD:g} s with the held force '
+        f'(simulate.advance_held); load average {r["load_average"][0]:.2f}:',
+        f'  {"scenario":<22}{"states":>7}{"K":>5}{"nfev":>6}{"scipy us":>10}{"compiled us":>13}'
+        f'{"speedup":>9}{"law us":>8}{"max rel gap":>13}{"prepare s":>11}',
+    ]
+    for s in r['sampled']:
+        t = s['per_interval']
+        lines.append(
+            f'  {s["scenario"]:<22}{s["states"]:>7d}{s["intervals"]:>5d}'
+            f'{s["nfev_per_interval"]:>6.1f}{t["scipy"]["cpu_us"]:>10.0f}'
+            f'{t["compiled"]["cpu_us"]:>13.1f}{s["speedup_cpu"]:>8.1f}x{t["law"]["cpu_us"]:>8.0f}'
+            f'{s["max_rel_gap"]:>13.1e}{s["prepare_wall_s"]:>11.2f}'
+        )
+    verdict = 'agree' if all(s['agree'] for s in r['sampled']) else 'DISAGREE'
+    lines += [
+        f'  (CPU time per interval, best of rounds; scipy = integrators.step_interval, '
+        f'compiled = IntervalStepper; intervals {verdict}: same nfev, gap <= '
+        f'{SAMPLED_AGREEMENT:g})'
+    ]
+    return '\n'.join(lines)
 
 
 if __name__ == '__main__':
