@@ -192,12 +192,14 @@ def main(argv=None) -> int:
         '--sampled-only', action='store_true', help='only the sample-and-hold intervals'
     )
     parser.add_argument(
-        '--ticks', type=int, default=200, help='sample-and-hold intervals timed (default 200)'
+        '--ticks', type=int, default=None, help='sample-and-hold intervals timed (200; quick 100)'
     )
     args = parser.parse_args(argv)
     duration = args.duration or (50.0 if args.quick else 500.0)
     if not duration > 0:
         parser.error('`--duration` must be positive [s]')
+    if args.ticks is None:
+        args.ticks = 100 if args.quick else 200
     if args.ticks < 1:
         parser.error('`--ticks` must be a positive number of intervals')
     rounds = 2 if args.quick else 3
