@@ -20,6 +20,7 @@ from ucm_dynamics.integrators import IntegratorConfig, step_interval
 from ucm_dynamics.lattice import Lattice, draw_mixed_lattice
 from ucm_dynamics.lattice.compiled import HeldStepper, energies
 from ucm_dynamics.simulate import (
+    HELD_PATH_VARIABLE,
     advance_held,
     held_accel,
     held_stepper,
@@ -228,3 +229,16 @@ def test_bad_stepper_settings_one_line(kwargs, match):
     with pytest.raises(ValueError, match=match) as error:
         compiled_dop853.IntervalStepper(**args)
     assert '\n' not in str(error.value)
+
+
+def test_scipy_switch_takes_the_generic_path(monkeypatch):
+    """``UCM_HELD_PATH=scipy`` (the benchmarks' A/B switch): advance_held is scipy's
+    step_interval bit for bit, for a model first seen with the switch set."""
+    monkeypatch.setenv(HELD_PATH_VARIABLE, 'scipy')
+    sc = scenarios.load('ex1_homogeneous')  # a fresh model object
+    assert held_stepper(sc.model, sc.integrator) is None
+    assert not prepare_held(sc.model, sc.integrator)
+    u = np.asarray(sc.law(0.0, sc.q0, sc.v0), float) + 1.0
+    got = advance_held(sc.model, u, 0.0, PERIOD, sc.q0, sc.v0, sc.integrator)
+    expected = scipy_held(sc.model, u, 0.0, PERIOD, sc.q0, sc.v0, sc.integrator)
+    assert all(np.array_equal(a, b) for a, b in zip(got, expected, strict=True))

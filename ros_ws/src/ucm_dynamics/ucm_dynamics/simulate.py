@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+import os
 
 import numpy as np
 
@@ -72,6 +73,11 @@ def register_held_stepper(model_type: type, factory: Callable) -> None:
     _last_held[:] = [None, None, None]
 
 
+#: environment variable: ``scipy`` makes `advance_held` take the generic path for every
+#: model (an A/B switch for benchmarks; every process of a run must see the same value)
+HELD_PATH_VARIABLE = 'UCM_HELD_PATH'
+
+
 def held_stepper(model, config: IntegratorConfig) -> HeldStepper | None:
     """The registered compiled interval of ``model`` under ``config`` (None: the generic
     path), built once per model and configuration and reused (its buffers too)."""
@@ -79,7 +85,7 @@ def held_stepper(model, config: IntegratorConfig) -> HeldStepper | None:
     if model is last[0] and config is last[1]:
         return last[2]
     stepper = None
-    if config.method == 'DOP853':
+    if config.method == 'DOP853' and os.environ.get(HELD_PATH_VARIABLE) != 'scipy':
         key = (id(model), config)
         cached = _HELD_CACHE.get(key)
         if cached is not None and cached[0] is model:
