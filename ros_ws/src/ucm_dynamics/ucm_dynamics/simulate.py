@@ -8,6 +8,11 @@ Two timings of the same law ``u = law(t, q, v)``:
   force held over ``[t_k, t_{k+1})``. A lockstep ROS run does exactly this, with the plant
   node calling :func:`advance_held` and the clock using :func:`tick_time`, so the two
   agree bit for bit.
+
+A held interval with DOP853 runs in compiled code when the model's plant registered a
+stepper (`register_held_stepper`; the lattice and the gyros do): scipy's steps to
+round-off, without solve_ivp's per-call Python (Ex. 1: ~4 ms -> ~0.1 ms per interval).
+Otherwise, and for the other methods, scipy or the fixed-step integrators run it.
 """
 
 from __future__ import annotations
@@ -60,7 +65,7 @@ _HELD_STEPPERS: dict[type, Callable] = {}
 #: (id(model), config) -> (model, stepper or None): one stepper per plant and integrator
 _HELD_CACHE: dict[tuple[int, IntegratorConfig], tuple[object, HeldStepper | None]] = {}
 _HELD_CACHE_SIZE = 8
-_last_held: list = [None, None, None]  # model, config, stepper of the last call
+_last_held: tuple = (None, None, None)  # (model, config, stepper) of the last call
 
 
 def register_held_stepper(model_type: type, factory: Callable) -> None:
@@ -68,9 +73,10 @@ def register_held_stepper(model_type: type, factory: Callable) -> None:
     interval of ``model_type`` (its plant package registers it, e.g.
     ``ucm_dynamics.lattice.plant``). Asked only for ``config.method == 'DOP853'``; the
     factory returns None for a model it does not cover (then scipy integrates)."""
+    global _last_held
     _HELD_STEPPERS[model_type] = factory
     _HELD_CACHE.clear()
-    _last_held[:] = [None, None, None]
+    _last_held = (None, None, None)
 
 
 #: environment variable: ``scipy`` makes `advance_held` take the generic path for every
@@ -81,7 +87,8 @@ HELD_PATH_VARIABLE = 'UCM_HELD_PATH'
 def held_stepper(model, config: IntegratorConfig) -> HeldStepper | None:
     """The registered compiled interval of ``model`` under ``config`` (None: the generic
     path), built once per model and configuration and reused (its buffers too)."""
-    last = _last_held
+    global _last_held
+    last = _last_held  # one tuple, replaced whole: consistent whichever thread wrote it
     if model is last[0] and config is last[1]:
         return last[2]
     stepper = None
@@ -99,7 +106,7 @@ def held_stepper(model, config: IntegratorConfig) -> HeldStepper | None:
             if len(_HELD_CACHE) >= _HELD_CACHE_SIZE:
                 _HELD_CACHE.pop(next(iter(_HELD_CACHE)))
             _HELD_CACHE[key] = (model, stepper)
-    last[:] = [model, config, stepper]
+    _last_held = (model, config, stepper)
     return stepper
 
 

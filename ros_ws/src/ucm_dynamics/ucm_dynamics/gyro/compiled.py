@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 import math
+import threading
 
 from numba import njit
 import numpy as np
@@ -415,6 +416,7 @@ class HeldStepper:
         self.system = system
         self.n = system.n
         self._u = np.zeros(self.n)
+        self._lock = threading.Lock()
         self._event = np.full(3, -1.0)
         if guard is None:
             lo, hi = np.full(self.n, -np.inf), np.full(self.n, np.inf)
@@ -431,17 +433,18 @@ class HeldStepper:
 
     def __call__(self, u, t0: float, t1: float, q, v) -> tuple[np.ndarray, np.ndarray, int]:
         """``(q(t1), v(t1), nfev)`` from ``q(t0) = q``, ``v(t0) = v`` under the control ``u``."""
-        self._u[:] = u
         event = self._event
-        event[0] = -1.0
         n = self.n
-        try:
-            y, nfev = self._stepper(t0, t1, np.concatenate((q, v)))
-        except (compiled_dop853.GuardTrippedError, RuntimeError):
-            if event[0] >= 0.0:
-                g = int(event[0])
-                raise GyroSingularity(
-                    self.system.names[g], event[1], event[2], self.system.form
-                ) from None
-            raise
+        with self._lock:  # the held control, the event and the buffers are the stepper's
+            self._u[:] = u
+            event[0] = -1.0
+            try:
+                y, nfev = self._stepper(t0, t1, np.concatenate((q, v)))
+            except RuntimeError:  # GuardTrippedError, or the step size collapsed
+                if event[0] >= 0.0:
+                    g = int(event[0])
+                    raise GyroSingularity(
+                        self.system.names[g], event[1], event[2], self.system.form
+                    ) from None
+                raise
         return y[:n], y[n:], nfev

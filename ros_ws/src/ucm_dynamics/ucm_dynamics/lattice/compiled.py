@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 import math
+import threading
 
 from numba import njit
 import numpy as np
@@ -363,6 +364,7 @@ class HeldStepper:
     def __init__(self, lattice: Lattice, rtol: float, atol: float):
         self.n = lattice.n
         self._u = np.zeros(self.n)
+        self._lock = threading.Lock()
         params = (kernel_params(lattice, None), self._u)
         self._stepper = compiled_dop853.IntervalStepper(
             _HELD_KERNELS, params, 2 * self.n, rtol, atol
@@ -374,7 +376,8 @@ class HeldStepper:
 
     def __call__(self, u, t0: float, t1: float, q, v) -> tuple[np.ndarray, np.ndarray, int]:
         """``(q(t1), v(t1), nfev)`` from ``q(t0) = q``, ``v(t0) = v`` under the force ``u``."""
-        self._u[:] = u
         n = self.n
-        y, nfev = self._stepper(t0, t1, np.concatenate((q, v)))
+        with self._lock:  # the held force and the buffers are the stepper's
+            self._u[:] = u
+            y, nfev = self._stepper(t0, t1, np.concatenate((q, v)))
         return y[:n], y[n:], nfev
