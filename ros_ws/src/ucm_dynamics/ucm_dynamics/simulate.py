@@ -10,9 +10,9 @@ Two timings of the same law ``u = law(t, q, v)``:
   agree bit for bit.
 
 A held interval with DOP853 runs in compiled code when the model's plant registered a
-stepper (`register_held_stepper`; the lattice and the gyros do): scipy's steps to
-round-off, without solve_ivp's per-call Python (Ex. 1: ~4 ms -> ~0.1 ms per interval).
-Otherwise, and for the other methods, scipy or the fixed-step integrators run it.
+stepper (`register_held_stepper`): scipy's steps to round-off, without solve_ivp's
+per-call Python (a 202-state plant: ~1-4 ms -> ~0.1 ms per interval). Otherwise, and for
+the other methods, scipy or the fixed-step integrators run it.
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ def held_accel(model, u: np.ndarray):
 
 
 #: ``held(u, t0, t1, q, v) -> (q1, v1, nfev)``: a plant's compiled sample-and-hold interval
-#: (with ``prepare()``: load or compile its kernel), e.g. `lattice.compiled.HeldStepper`
+#: (with ``prepare()``: load or compile its kernel), built by the plant package
 HeldStepper = Callable[..., tuple[np.ndarray, np.ndarray, int]]
 
 _HELD_STEPPERS: dict[type, Callable] = {}
@@ -70,9 +70,9 @@ _last_held: tuple = (None, None, None)  # (model, config, stepper) of the last c
 
 def register_held_stepper(model_type: type, factory: Callable) -> None:
     """Make ``factory(model, config) -> HeldStepper | None`` the compiled sample-and-hold
-    interval of ``model_type`` (its plant package registers it, e.g.
-    ``ucm_dynamics.lattice.plant``). Asked only for ``config.method == 'DOP853'``; the
-    factory returns None for a model it does not cover (then scipy integrates)."""
+    interval of ``model_type`` (its plant package registers it, in its ``plant.py``).
+    Asked only for ``config.method == 'DOP853'``; the factory returns None for a model it
+    does not cover (then scipy integrates)."""
     global _last_held
     _HELD_STEPPERS[model_type] = factory
     _HELD_CACHE.clear()
