@@ -242,3 +242,13 @@ def test_scipy_switch_takes_the_generic_path(monkeypatch):
     got = advance_held(sc.model, u, 0.0, PERIOD, sc.q0, sc.v0, sc.integrator)
     expected = scipy_held(sc.model, u, 0.0, PERIOD, sc.q0, sc.v0, sc.integrator)
     assert all(np.array_equal(a, b) for a, b in zip(got, expected, strict=True))
+
+
+def test_an_empty_interval_is_scipys():
+    """t1 == t0 (a realtime tick at the time reached): the generic path's answer, the state
+    unchanged."""
+    sc = scenarios.load('ex1_homogeneous')
+    u = np.ones(sc.model.n)
+    q1, v1, nfev = advance_held(sc.model, u, 0.5, 0.5, sc.q0, sc.v0, sc.integrator)
+    assert np.array_equal(q1, sc.q0) and np.array_equal(v1, sc.v0)
+    assert nfev == scipy_held(sc.model, u, 0.5, 0.5, sc.q0, sc.v0, sc.integrator)[2]

@@ -134,7 +134,7 @@ def advance_held(model, u, t0, t1, q, v, config: IntegratorConfig):
         system = implicit_system(model)
         return step_interval_implicit(system, t0, t1, q, v, config, u=np.asarray(u, float))
     stepper = held_stepper(model, config)
-    if stepper is not None:
+    if stepper is not None and t1 > t0:  # an empty or backward span: as scipy treats it
         return stepper(u, t0, t1, q, v)
     return step_interval(held_accel(model, u), t0, t1, q, v, config)
 
