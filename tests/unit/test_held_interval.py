@@ -10,6 +10,9 @@ inputs give the same bits; bad input is refused in one line.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -252,3 +255,29 @@ def test_an_empty_interval_is_scipys():
     q1, v1, nfev = advance_held(sc.model, u, 0.5, 0.5, sc.q0, sc.v0, sc.integrator)
     assert np.array_equal(q1, sc.q0) and np.array_equal(v1, sc.v0)
     assert nfev == scipy_held(sc.model, u, 0.5, 0.5, sc.q0, sc.v0, sc.integrator)[2]
+
+
+PREPARED_THEN_CALLED = """
+import numpy as np
+from ucm_dynamics import scenarios
+from ucm_dynamics.simulate import advance_held, held_stepper, prepare_held
+for name in ('ex1_homogeneous', 'gyro_ex1_sine_chain'):
+    sc = scenarios.load(name)
+    assert prepare_held(sc.model, sc.integrator)
+    kernel = held_stepper(sc.model, sc.integrator)._stepper._run
+    prepared = list(kernel.signatures)
+    u = np.asarray(sc.law(0.0, sc.q0, sc.v0), float)
+    advance_held(sc.model, u, 0.0, 0.01, sc.q0, sc.v0, sc.integrator)
+    assert len(prepared) == 1 and kernel.signatures == prepared, (prepared, kernel.signatures)
+print('ok')
+"""
+
+
+def test_prepare_compiles_what_the_first_interval_calls():
+    """In a fresh process (as a plant node starts): `prepare_held` loads or compiles the one
+    specialisation the ticks then call, so no tick compiles (the watchdog of tick 1)."""
+    done = subprocess.run(
+        [sys.executable, '-c', PREPARED_THEN_CALLED], capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == 'ok'
