@@ -13,6 +13,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
+from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 import yaml
 
@@ -272,3 +273,65 @@ def test_memory_stays_flat_over_a_long_recording(tmp_path):
     assert peak - early < 16.0
     assert read_channels(path)['/lattice/state'].count == total
     os.remove(path)
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'lz4'])
+def test_chunks_compressed_in_the_background_give_the_same_file(
+    tmp_path, rng, compression, monkeypatch
+):
+    """A worker thread compresses closed chunks while the next fills; the file holds the
+    chunks of packing each in line: same messages in the same order, same chunk bounds
+    and sizes (the run's wall-clock metadata differs between any two files)."""
+    from ucm_bringup import mcap_io
+
+    # serialised once: rclpy leaves CDR padding bytes uninitialised, so two serialisations
+    # of one message may differ in them
+    sent = []
+    for t, q, v, _u, _energy in simulated_run(rng, ticks=400):
+        state = codecs.state_msg(NAMES, q, v, np.zeros(7), t)
+        sent += [('/clock', 'rosgraph_msgs/msg/Clock', codecs.clock_msg(t), t),
+                     ('/lattice/state', 'sensor_msgs/msg/JointState', state, t)]  # fmt: skip
+    sent = [(topic, kind, serialize_message(m), t) for topic, kind, m, t in sent]
+    layouts = {}
+    for in_flight in (0, 1, 3):
+        monkeypatch.setattr(mcap_io, 'CHUNKS_IN_FLIGHT', in_flight)
+        path = tmp_path / f'run{in_flight}.mcap'
+        with RunWriter(path, compression=compression, chunk_size=4096) as w:
+            for i, (topic, kind, data, t) in enumerate(sent):
+                w.write_serialized(topic, kind, data, t)
+                if i == 300:
+                    w.add_metadata('ucm_run', {'note': 'metadata between chunks'})
+        with open(path, 'rb') as f:
+            reader = make_reader(f)
+            chunks = [
+                (c.message_start_time, c.message_end_time, c.uncompressed_size,
+                 c.compressed_size)
+                for c in reader.get_summary().chunk_indexes
+            ]  # fmt: skip
+            messages = [
+                (ch.topic, m.log_time, m.data)
+                for _, ch, m in reader.iter_messages(log_time_order=False)
+            ]
+        layouts[in_flight] = (chunks, messages)
+    assert len(layouts[0][0]) > 20  # many chunks, several in flight at once
+    assert layouts[1] == layouts[0] and layouts[3] == layouts[0]
+    assert len(read_run(tmp_path / 'run1.mcap').topics['/lattice/state']) == 400
+
+
+def test_a_writer_left_open_is_finalised_at_exit(tmp_path):
+    """Closed by atexit, after the interpreter stopped taking new threads: the last chunks
+    are packed in line and the file holds every message."""
+    path = tmp_path / 'run.mcap'
+    child = textwrap.dedent(
+        """
+        import sys
+        from ucm_bringup.mcap_io import RunWriter
+        from ucm_msgs_py import codecs
+        w = RunWriter(sys.argv[1], chunk_size=2048)
+        for k in range(3000):
+            w.write('/clock', codecs.clock_msg(k), k)
+        """
+    )
+    subprocess.run([PY, '-c', child, str(path)], check=True, timeout=60)
+    stamps = [t for t, _ in read_run(path).topics['/clock']]
+    assert stamps == list(range(3000))

@@ -152,12 +152,18 @@ class SampleWriter:
         self.marker_channel = None  # registered with the first frame
         self.spec = spec
 
-    def _write_markers(self, t: float, q, v, u, ns: int) -> None:
+    def _markers_channel(self) -> int:
         if self.marker_channel is None:
             topic = topics.markers_topic(self.scenario.plant)
             self.marker_channel = self.writer.register(topic, topics.MARKERS_TYPE)
-        shapes = self.spec.markers(self.scenario, t, q, v, u)
-        self.writer.write_raw(self.marker_channel, markers.encode_marker_array(shapes, ns), ns)
+        return self.marker_channel
+
+    def _marker_bytes(self, t: float, q, v, u, ns: int) -> bytes:
+        return markers.encode_marker_array(self.spec.markers(self.scenario, t, q, v, u), ns)
+
+    def _write_markers(self, t: float, q, v, u, ns: int) -> None:
+        channel = self._markers_channel()
+        self.writer.write_raw(channel, self._marker_bytes(t, q, v, u, ns), ns)
 
     def _diagnostic(self, suffix: str, names) -> tuple:
         if suffix not in self.diagnostic:
@@ -240,12 +246,6 @@ class SampleWriter:
             answers = plants.batch_law(sc, t, q, v, named if takes else None)
         if u is None:
             u = answers
-        if drawn is None or spec.markers is None:
-            cuts = [k]
-        else:
-            cuts = [int(i) + 1 for i in np.flatnonzero(drawn)]
-            if not cuts or cuts[-1] != k:
-                cuts.append(k)
         parts = [
             (self.clock, cdr.encode_clock_batch(ns)),
             (self.state, self.state_enc.encode_batch(ns, q, v,
@@ -266,13 +266,13 @@ class SampleWriter:
                 parts.append((channel, encoder.encode_batch(ns, pos, vel)))
         labels, values = plants.batch_energies(sc, t, q, v, named)
         parts.append((self.energy, self._energy_encoder(labels).encode_batch(ns, values)))
-        start = 0
-        for stop in cuts:  # a drawn sample's markers follow its messages, as in `write`
-            self.writer.write_ticks(ns[start:stop], [(c, rows[start:stop]) for c, rows in parts])
-            last = stop - 1
-            if drawn is not None and spec.markers is not None and drawn[last]:
-                self._write_markers(float(t[last]), q[last], v[last], u[last], int(ns[last]))
-            start = stop
+        after = []  # a drawn sample's markers follow its messages, as in `write`
+        if drawn is not None and spec.markers is not None:
+            channel = self._markers_channel()
+            for i in np.flatnonzero(drawn):
+                data = self._marker_bytes(float(t[i]), q[i], v[i], u[i], int(ns[i]))
+                after.append((int(i), channel, data))
+        self.writer.write_ticks(ns, parts, after=after)
 
 
 def _takes_energies(law) -> bool:

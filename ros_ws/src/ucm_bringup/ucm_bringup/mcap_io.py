@@ -21,7 +21,9 @@ from __future__ import annotations
 
 from array import array
 import atexit
+from collections import deque
 from collections.abc import Iterator, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
@@ -91,6 +93,8 @@ _MSG_HEADER_DTYPE = np.dtype(
      ('log', '<u8'), ('publish', '<u8')]
 )  # fmt: skip
 _U64_MAX = 2**64 - 1
+#: closed chunks that may still be compressing while the next one fills (memory: one chunk)
+CHUNKS_IN_FLIGHT = 1
 
 
 class _ChunkedMcap:
@@ -136,6 +140,8 @@ class _ChunkedMcap:
         self.message_count = 0
         self.start_time = _U64_MAX
         self.end_time = 0
+        self._packer: ThreadPoolExecutor | None = None  # compresses closed chunks
+        self._pending: deque = deque()  # closed chunks not yet written, oldest first
 
     def _write(self, data) -> None:
         self.stream.write(data)
@@ -192,9 +198,21 @@ class _ChunkedMcap:
         if self.chunk_len > self.chunk_size:
             self.finish_chunk()
 
-    def add_records(self, records: np.ndarray, parts, log: np.ndarray) -> None:
+    def add_records(
+        self, records: np.ndarray, parts, log: np.ndarray, publish: np.ndarray, after=()
+    ) -> None:
         """Append ticks of message records: `records` (K, T) uint8, row i = the records of
-        tick i; `parts` = [(channel_id, column of the record in a row)]; `log` (K,) uint64."""
+        tick i; `parts` = [(channel_id, column of the record in a row)]; `log`, `publish`
+        (K,) uint64; `after` = [(row, channel_id, data)] by row: one more message right
+        after the records of that row, stamped with its times."""
+        start = 0
+        for row, channel_id, data in after:
+            self._add_rows(records[start : row + 1], parts, log[start : row + 1])
+            self.add_message(channel_id, int(log[row]), data, int(publish[row]), 0)
+            start = row + 1
+        self._add_rows(records[start:], parts, log[start:])
+
+    def _add_rows(self, records: np.ndarray, parts, log: np.ndarray) -> None:
         k_total, width = records.shape
         i = 0
         while i < k_total:
@@ -215,6 +233,7 @@ class _ChunkedMcap:
                 self.finish_chunk()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        self.flush()  # metadata follows the chunks closed before it
         offset = self.pos
         record = self._record_bytes(mcap_records.Metadata(name=name, metadata=data))
         self._write(record)
@@ -239,24 +258,70 @@ class _ChunkedMcap:
         return out
 
     def finish_chunk(self) -> None:
+        """Close the open chunk: its counts now, its bytes once compressed (`flush`)."""
         messages, chunk_start, chunk_end, counts = self.open_chunk_stats()
         if messages == 0:
             return
         data = b''.join(self.chunk)
-        compressed = self._compress(data)
+        index = self.index
+        self.chunk = []
+        self.chunk_len = 0
+        self.index = {}
+        self.message_count += messages
+        for cid, n in counts.items():
+            self.channel_counts[cid] += n
+        self.start_time = min(self.start_time, chunk_start)
+        self.end_time = max(self.end_time, chunk_end)
+        # Compression (and the CRC) release the GIL: a worker thread packs this chunk while
+        # the caller fills the next one. Chunks are written in order, at most
+        # CHUNKS_IN_FLIGHT behind, so the file's bytes do not depend on the timing.
+        job = self._submit(data)
+        if job is None:
+            self.flush()
+            self._write_chunk(self._pack(data), len(data), chunk_start, chunk_end, index)
+            return
+        self._pending.append((job, len(data), chunk_start, chunk_end, index))
+        while len(self._pending) > CHUNKS_IN_FLIGHT:
+            self._write_pending()
+
+    def _submit(self, data: bytes):
+        """The worker's future packing `data`; None: pack here (nothing to compress, or the
+        interpreter is exiting and takes no new threads: a close from atexit)."""
+        if self._compress is bytes:
+            return None
+        try:
+            if self._packer is None:
+                self._packer = ThreadPoolExecutor(1, thread_name_prefix='mcap-compress')
+            return self._packer.submit(self._pack, data)
+        except RuntimeError:
+            return None
+
+    def _pack(self, data: bytes) -> tuple[bytes, int]:
+        return self._compress(data), zlib.crc32(data)
+
+    def _write_pending(self) -> None:
+        job, size, chunk_start, chunk_end, index = self._pending.popleft()
+        self._write_chunk(job.result(), size, chunk_start, chunk_end, index)
+
+    def flush(self) -> None:
+        """Write every chunk still being compressed (in order)."""
+        while self._pending:
+            self._write_pending()
+
+    def _write_chunk(self, packed, size: int, chunk_start: int, chunk_end: int, index) -> None:
+        compressed, crc = packed
         name = self.compression.encode()
         body = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(compressed)
         start = self.pos
         self._write(
-            struct.pack('<BQQQQI', _OP_CHUNK, body, chunk_start, chunk_end, len(data),
-                        zlib.crc32(data))
+            struct.pack('<BQQQQI', _OP_CHUNK, body, chunk_start, chunk_end, size, crc)
             + struct.pack('<I', len(name)) + name + struct.pack('<Q', len(compressed))
         )  # fmt: skip
         self._write(compressed)
         chunk_length = self.pos - start
         index_start = self.pos
         offsets = {}
-        for channel_id, (logs, positions) in self.index.items():
+        for channel_id, (logs, positions) in index.items():
             pairs = np.empty((len(logs), 2), '<u8')
             pairs[:, 0] = np.frombuffer(logs, np.uint64)
             pairs[:, 1] = np.frombuffer(positions, np.uint64)
@@ -277,21 +342,16 @@ class _ChunkedMcap:
                 message_index_length=self.pos - index_start,
                 compression=self.compression,
                 compressed_size=len(compressed),
-                uncompressed_size=len(data),
+                uncompressed_size=size,
             )
         )
-        self.message_count += messages
-        for cid, n in counts.items():
-            self.channel_counts[cid] += n
-        self.start_time = min(self.start_time, chunk_start)
-        self.end_time = max(self.end_time, chunk_end)
-        self.chunk = []
-        self.chunk_len = 0
-        self.index = {}
 
     def finish(self) -> None:
         """Close the open chunk, write DataEnd, the summary, the footer and the magic."""
         self.finish_chunk()
+        self.flush()
+        if self._packer is not None:
+            self._packer.shutdown()
         self._write(self._record_bytes(mcap_records.DataEnd(0)))
         summary_start = self.pos
         builder = RecordBuilder()
@@ -544,11 +604,13 @@ class RunWriter:
         log_times_ns,
         parts: Sequence[tuple[int, np.ndarray]],
         publish_times_ns=None,
+        after: Sequence[tuple[int, int, bytes]] = (),
     ) -> None:
         """Append K ticks of messages at once, interleaved tick by tick.
 
         The file holds, for tick i = 0 .. K-1, message i of each part in the order of
-        `parts`: the same records as K rounds of `write_raw` over the parts.
+        `parts` (then the messages `after` gives for tick i): the same records as K rounds
+        of `write_raw` over the parts.
 
         Parameters
         ----------
@@ -560,6 +622,10 @@ class RunWriter:
             than once (one part per wrench frame).
         publish_times_ns : array_like of int, shape (K,), optional
             Default: the log times.
+        after : sequence of (row, channel_id, data), optional
+            Sparse messages (e.g. the markers of the drawn ticks), increasing rows in
+            ``[0, K)``: each is written right after the records of its row, with that
+            row's times (one `write_raw` after that round).
         """
         log = _check_times(log_times_ns, 'log_times_ns')
         k = log.size
@@ -577,7 +643,14 @@ class RunWriter:
                     f'{rows.dtype} {rows.shape}'
                 )
             checked.append((channel_id, rows))
+        extra = []
+        for row, channel_id, data in after:
+            if not (0 <= row < k) or (extra and row < extra[-1][0]):
+                raise ValueError(f'`after` rows must increase within [0, {k}), got {row}')
+            extra.append((int(row), channel_id, data if type(data) is bytes else bytes(data)))
         if k == 0 or not checked:
+            for row, channel_id, data in extra:  # pragma: no cover - no parts: plain writes
+                self.write_raw(channel_id, data, int(log[row]), int(publish[row]))
             return
         width = sum(_MSG_HEADER_SIZE + rows.shape[1] for _, rows in checked)
         records = np.empty((k, width), np.uint8)
@@ -596,11 +669,13 @@ class RunWriter:
             columns.append((channel_id, col))
             col += _MSG_HEADER_SIZE + rows.shape[1]
         with self._lock:
-            for channel_id, _ in checked:
+            for channel_id in {c for c, _ in checked} | {c for _, c, _ in extra}:
                 self._check_channel(channel_id)
             self._busy = True
             try:
-                self._mcap.add_records(records, columns, log.astype(np.uint64))
+                self._mcap.add_records(
+                    records, columns, log.astype(np.uint64), publish.astype(np.uint64), extra
+                )
             finally:
                 self._busy = False
         if self._pending_signal is not None:
