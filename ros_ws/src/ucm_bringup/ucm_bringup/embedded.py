@@ -134,20 +134,19 @@ class SampleWriter:
 
     def __init__(self, scenario, writer: RunWriter, run_id: str) -> None:
         from ucm_msgs_py import cdr
+        from ucm_msgs_py.run_encoders import ControllerEncoders, PlantEncoders
 
         self.cdr, self.scenario, self.writer, self.run_id = cdr, scenario, writer, run_id
         plant, spec = scenario.plant, scenario.spec
         self.clock = writer.register(topics.CLOCK, cdr.CLOCK)
         self.state = writer.register(topics.state_topic(plant), cdr.JOINT_STATE)
-        self.state_enc = cdr.JointStateEncoder(scenario.names, run_id)
         self.energy = writer.register(topics.energy_topic(plant), cdr.JOINT_STATE)
-        self.energy_enc = None  # labels from the first sample
+        self.plant_enc = PlantEncoders(scenario.names, run_id)  # what the plant node sends
         self.controller = scenario.controller
         if self.controller is not None:
             self.control = writer.register(topics.control_topic(plant), cdr.JOINT_STATE)
-            self.control_enc = cdr.JointStateEncoder(scenario.actuated_names, run_id)
             self.wrench = writer.register(topics.wrench_topic(plant), cdr.WRENCH_STAMPED)
-            self.wrench_enc = None  # frames from the first answer
+            self.controller_enc = ControllerEncoders(scenario.actuated_names, run_id)
             self.diagnostic = {}
         self.marker_channel = None  # registered with the first frame
         self.spec = spec
@@ -165,40 +164,28 @@ class SampleWriter:
         channel = self._markers_channel()
         self.writer.write_raw(channel, self._marker_bytes(t, q, v, u, ns), ns)
 
-    def _diagnostic(self, suffix: str, names) -> tuple:
+    def _diagnostic(self, suffix: str) -> int:
         if suffix not in self.diagnostic:
             topic = topics.diagnostic_topic(self.controller.node, suffix)
-            channel = self.writer.register(topic, self.cdr.JOINT_STATE)
-            self.diagnostic[suffix] = (channel, self.cdr.JointStateEncoder(names, self.run_id))
+            self.diagnostic[suffix] = self.writer.register(topic, self.cdr.JOINT_STATE)
         return self.diagnostic[suffix]
-
-    def _energy_encoder(self, labels):
-        if self.energy_enc is None:
-            self.energy_enc = self.cdr.JointStateEncoder(list(labels), self.run_id)
-        return self.energy_enc
 
     def write(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, drawn: bool) -> None:
         """One sample: ``u`` the force applied over the interval ending at ``t``; `drawn`:
         write the markers too."""
         sc, spec, w, ns, cdr = self.scenario, self.spec, self.writer, round(t * 1e9), self.cdr
         w.write_raw(self.clock, cdr.encode_clock(ns), ns)
-        effort = spec.state_effort(sc, u)
-        w.write_raw(self.state, self.state_enc.encode(ns, q, v, effort), ns)
+        pe = self.plant_enc
+        w.write_raw(self.state, pe.state(ns, q, v, spec.state_effort(sc, u)), ns)
         if self.controller is not None:
+            ce = self.controller_enc
             answer = np.asarray(sc.law(t, q, v), dtype=float)
-            w.write_raw(self.control, self.control_enc.encode(ns, None, None,
-                        answer[sc.actuated]), ns)  # fmt: skip
-            frames, forces, torques = spec.wrenches(sc, answer)
-            if self.wrench_enc is None:
-                self.wrench_enc = cdr.WrenchEncoder(frames)
-            for data in self.wrench_enc.encode(ns, forces, torques):
+            w.write_raw(self.control, ce.control(ns, answer[sc.actuated]), ns)
+            for data in ce.wrenches(ns, *spec.wrenches(sc, answer)):
                 w.write_raw(self.wrench, data, ns)
             for suffix, (names, pos, vel) in spec.diagnostics(sc, t, q, v).items():
-                channel, encoder = self._diagnostic(suffix, names)
-                w.write_raw(channel, encoder.encode(ns, pos, vel), ns)
-        energies = spec.energies(sc, t, q, v)
-        encoder = self._energy_encoder(energies)
-        w.write_raw(self.energy, encoder.encode(ns, list(energies.values())), ns)
+                w.write_raw(self._diagnostic(suffix), ce.diagnostic(ns, names, pos, vel), ns)
+        w.write_raw(self.energy, pe.energy(ns, spec.energies(sc, t, q, v)), ns)
         if drawn and spec.markers is not None:
             self._write_markers(t, q, v, u, ns)
 
@@ -248,24 +235,22 @@ class SampleWriter:
             u = answers
         parts = [
             (self.clock, cdr.encode_clock_batch(ns)),
-            (self.state, self.state_enc.encode_batch(ns, q, v,
-                                                     plants.batch_state_effort(sc, u))),
+            (self.state, self.plant_enc.state_encoder.encode_batch(
+                ns, q, v, plants.batch_state_effort(sc, u))),
         ]  # fmt: skip
         if self.controller is not None:
-            parts.append(
-                (self.control, self.control_enc.encode_batch(ns, None, None,
-                                                             answers[:, sc.actuated]))
-            )  # fmt: skip
+            ce = self.controller_enc
+            effort = answers[:, sc.actuated]
+            parts.append((self.control, ce.control_encoder.encode_batch(ns, None, None, effort)))
             frames, forces, torques = plants.batch_wrenches(sc, answers)
-            if self.wrench_enc is None:
-                self.wrench_enc = cdr.WrenchEncoder(frames)
-            parts += [(self.wrench, rows)
-                      for rows in self.wrench_enc.encode_batch(ns, forces, torques)]  # fmt: skip
+            wrench_rows = ce.wrench_encoder(frames).encode_batch(ns, forces, torques)
+            parts += [(self.wrench, rows) for rows in wrench_rows]
             for suffix, (names, pos, vel) in plants.batch_diagnostics(sc, t, q, v).items():
-                channel, encoder = self._diagnostic(suffix, names)
-                parts.append((channel, encoder.encode_batch(ns, pos, vel)))
+                parts.append(
+                    (self._diagnostic(suffix), ce.named(names).encode_batch(ns, pos, vel))
+                )
         labels, values = plants.batch_energies(sc, t, q, v, named)
-        parts.append((self.energy, self._energy_encoder(labels).encode_batch(ns, values)))
+        parts.append((self.energy, self.plant_enc.named(labels).encode_batch(ns, values)))
         after = []  # a drawn sample's markers follow its messages, as in `write`
         if drawn is not None and spec.markers is not None:
             channel = self._markers_channel()

@@ -27,7 +27,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ucm_dynamics import plants
-from ucm_msgs_py import codecs, qos, topics
+from ucm_msgs_py import cdr, qos, topics
+from ucm_msgs_py.run_encoders import ControllerEncoders
 from ucm_nodes.gate import MatchGate
 from ucm_nodes.isolation import check_run_id, declare_history_depth, declare_run_id, with_depth
 from ucm_nodes.main import run_node
@@ -53,6 +54,10 @@ class ControllerNode(Node):
         self.actuated_names = self.scenario.actuated_names
         self.last_stamp_ns = -1
         self.last_messages: list = []
+        # In: the state's raw bytes decoded in place; out: CDR bytes from arrays (rclpy
+        # messages cost ~0.7 ms per tick here: `ucm_msgs_py.run_encoders`).
+        self.state_decoder = cdr.Decoder(cdr.JOINT_STATE)
+        self.encoders = ControllerEncoders(self.actuated_names, self.run_id)
         # Relative names (topics.relative): the node's namespace moves them.
         control, wrench = topics.control_topic(plant), topics.wrench_topic(plant)
         self.control_pub = self.create_publisher(
@@ -75,6 +80,7 @@ class ControllerNode(Node):
             self.state_topic,
             self._state_callback,
             with_depth(qos.LOCKSTEP_STATE_QOS, depth),
+            raw=True,
         )
 
     def _checked(self, scenario):
@@ -101,13 +107,14 @@ class ControllerNode(Node):
         )
         return SetParametersResult(successful=True)
 
-    def _state_callback(self, msg: JointState) -> None:
-        check_run_id(self.state_topic, msg.header.frame_id, self.run_id)  # never answered
+    def _state_callback(self, data: bytes) -> None:
+        state = self.state_decoder.decode(data)
+        check_run_id(self.state_topic, state.frame_id, self.run_id)  # never answered
         # Until every writer is matched with its readers, the answers are held back.
-        self.gate.run(lambda: self._answer(msg))
+        self.gate.run(lambda: self._answer(state))
 
-    def _answer(self, msg: JointState) -> None:
-        stamp_ns, q, v, _ = codecs.state_from_msg(msg)
+    def _answer(self, state: cdr.JointStateSample) -> None:
+        stamp_ns, q, v = state.stamp_ns, np.array(state.position), np.array(state.velocity)
         if stamp_ns < self.last_stamp_ns:  # the sim was reset: nothing held is valid
             self.get_logger().info(f'reset: state at t = {stamp_ns * 1e-9:.9g} s')
             self.last_stamp_ns, self.last_messages = -1, []
@@ -124,23 +131,12 @@ class ControllerNode(Node):
         the same)."""
         sc, t = self.scenario, stamp_ns * 1e-9
         u = np.asarray(sc.law(t, q, v), dtype=float)
-        out = [
-            (
-                self.control_pub,
-                codecs.control_msg(self.actuated_names, u[self.actuated], stamp_ns, self.run_id),
-            )
-        ]
+        enc = self.encoders
+        out = [(self.control_pub, enc.control(stamp_ns, u[self.actuated]))]
         frames, forces, torques = sc.spec.wrenches(sc, u)
-        out += [
-            (self.wrench_pub, m) for m in codecs.wrench_msgs(frames, forces, torques, stamp_ns)
-        ]
+        out += [(self.wrench_pub, m) for m in enc.wrenches(stamp_ns, frames, forces, torques)]
         for suffix, (names, pos, vel) in sc.spec.diagnostics(sc, t, q, v).items():
-            out.append(
-                (
-                    self.diagnostic_pubs[suffix],
-                    codecs.named_values_msg(stamp_ns, names, pos, vel, self.run_id),
-                )
-            )
+            out.append((self.diagnostic_pubs[suffix], enc.diagnostic(stamp_ns, names, pos, vel)))
         return out
 
 

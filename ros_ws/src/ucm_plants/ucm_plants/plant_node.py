@@ -47,7 +47,8 @@ from visualization_msgs.msg import MarkerArray
 from ucm_dynamics import plants
 from ucm_dynamics.integrators import ADAPTIVE_METHODS
 from ucm_dynamics.simulate import advance_held
-from ucm_msgs_py import codecs, markers, qos, topics
+from ucm_msgs_py import cdr, markers, qos, topics
+from ucm_msgs_py.run_encoders import PlantEncoders
 from ucm_nodes.gate import MatchGate
 from ucm_nodes.isolation import (
     ForeignMessageError,
@@ -113,6 +114,10 @@ class PlantNode(Node):
         self.control_topic = self.resolve_topic_name(topics.relative(topics.control_topic(plant)))
         self.clock_checked = 0.0  # realtime: when the /clock publishers were last counted
 
+        # Out: CDR bytes from arrays (rclpy messages cost ~0.5 ms per 101-joint state); in:
+        # the raw bytes, decoded in place (`ucm_msgs_py.cdr`).
+        self.encoders = PlantEncoders(self.names, self.run_id)
+        self.control_decoder = cdr.Decoder(cdr.JOINT_STATE)
         state_topic, energy_topic = topics.state_topic(plant), topics.energy_topic(plant)
         self.state_pub = self.create_publisher(
             JointState, topics.relative(state_topic), qos.offered_qos(state_topic, depth)
@@ -132,13 +137,18 @@ class PlantNode(Node):
         self.last_frame = -1
         self.gate = MatchGate(self, writers, wait_matched)
         self.create_subscription(
-            Clock, topics.CLOCK, self._clock_callback, with_depth(qos.LOCKSTEP_CLOCK_QOS, depth)
+            Clock,
+            topics.CLOCK,
+            self._clock_callback,
+            with_depth(qos.LOCKSTEP_CLOCK_QOS, depth),
+            raw=True,
         )
         self.create_subscription(
             JointState,
             self.control_topic,
             self._control_callback,
             with_depth(qos.LOCKSTEP_CONTROL_QOS, depth),
+            raw=True,
         )
 
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -157,8 +167,8 @@ class PlantNode(Node):
         return SetParametersResult(successful=True)
 
     # -- callbacks ----------------------------------------------------------------------
-    def _clock_callback(self, msg: Clock) -> None:
-        t_ns = codecs.clock_from_msg(msg)
+    def _clock_callback(self, data: bytes) -> None:
+        t_ns = cdr.decode_clock(data)
         if t_ns == 0 and self.t_ns and self.mode == 'lockstep':
             self._reset()
         self._check_tick(t_ns)
@@ -226,10 +236,14 @@ class PlantNode(Node):
             'clock on this ROS_DOMAIN_ID?; not applied'
         )
 
-    def _control_callback(self, msg: JointState) -> None:
-        stamp_ns, names, effort = codecs.control_from_msg(msg)
-        check_run_id(self.control_topic, msg.header.frame_id, self.run_id, stamp_ns)
-        self._check_control(stamp_ns, names, effort)
+    def _control_callback(self, data: bytes) -> None:
+        try:
+            control = self.control_decoder.decode(data)
+        except ValueError as exc:
+            raise ControlError(f'{self.control_topic}: not a JointState ({exc})') from None
+        stamp_ns, effort = control.stamp_ns, control.effort
+        check_run_id(self.control_topic, control.frame_id, self.run_id, stamp_ns)
+        self._check_control(stamp_ns, list(control.names), effort)
         u = np.zeros(self.q.size)
         u[self.actuated] = effort
         self.held = u
@@ -291,18 +305,16 @@ class PlantNode(Node):
         # State first: it releases the controller (the critical path of a lockstep tick);
         # the energy goes out while the controller works.
         effort = self.scenario.spec.state_effort(self.scenario, self.applied)
-        self.state_pub.publish(
-            codecs.state_msg(self.names, self.q, self.v, effort, t, self.run_id)
-        )
+        self.state_pub.publish(self.encoders.state(t, self.q, self.v, effort))
         energies = self.scenario.spec.energies(self.scenario, t * 1e-9, self.q, self.v)
-        self.energy_pub.publish(codecs.energy_msg(t, energies, self.run_id))
+        self.energy_pub.publish(self.encoders.energy(t, energies))
         frame = plants.marker_frame(t * 1e-9, self.marker_rate)
         if self.markers_pub is not None and frame > self.last_frame:
             self.last_frame = frame
             shapes = self.scenario.spec.markers(
                 self.scenario, t * 1e-9, self.q, self.v, self.applied
             )
-            self.markers_pub.publish(markers.marker_array(shapes, t))
+            self.markers_pub.publish(markers.encode_marker_array(shapes, t))
         if self.mode == 'lockstep' and not self.controlled:
             self._integrate_ahead()  # the force is zero: the next interval can start now
 
