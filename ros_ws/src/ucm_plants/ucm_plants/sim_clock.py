@@ -73,7 +73,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ucm_dynamics.simulate import period_ns
-from ucm_msgs_py import codecs, qos, topics
+from ucm_msgs_py import cdr, codecs, qos, topics
 from ucm_nodes.isolation import ForeignMessageError, check_run_id, with_depth
 from ucm_nodes.main import run_node
 from ucm_nodes.params import parse_counts
@@ -369,7 +369,7 @@ class SimClock(Node):
             self.published_at = now  # the watchdog measures silence from a tick's first send
         self.resent_at = now
         self.tick = k
-        self.clock_pub.publish(codecs.clock_msg(k * self.period_ns))
+        self.clock_pub.publish(cdr.encode_clock(k * self.period_ns))  # bytes: no rclpy message
         if self.pause_at_ns > 0 and k * self.period_ns >= self.pause_at_ns:
             self.pause_at_ns = 0
             self.paused = True
