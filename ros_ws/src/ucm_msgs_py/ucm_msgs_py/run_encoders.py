@@ -61,15 +61,9 @@ class PlantEncoders:
 
 
 class ControllerEncoders:
-    """``/<plant>/control``, ``/<plant>/wrench`` and the diagnostics of one run.
-
-    Parameters
-    ----------
-    actuated_names : sequence of str
-        The actuated coordinates (`Scenario.actuated_names`).
-    run_id : str
-        ``header.frame_id`` of every JointState.
-    """
+    """``/<plant>/control``, ``/<plant>/wrench`` and the diagnostics of one run: the control
+    names the actuated coordinates `actuated_names` (`Scenario.actuated_names`); every
+    JointState carries `run_id` as ``header.frame_id``."""
 
     def __init__(self, actuated_names: Sequence[str], run_id: str) -> None:
         self.control_encoder = cdr.JointStateEncoder(actuated_names, run_id)
