@@ -25,21 +25,14 @@ from ucm_dynamics.integrators import (
     step_interval,
     step_interval_implicit,
 )
+from ucm_dynamics.ticks import period_ns, tick_time
+
+__all__ = ['advance_held', 'period_ns', 'simulate_continuous', 'simulate_sampled', 'tick_time']
 
 #: called at every record instant with (t, q, v, u): u is the control force applied at t.
 #: A recorder with a ``block(t, q, v)`` attribute gets a compiled run's samples a segment at
 #: a time instead (``t`` (k,), ``q, v`` (k, n); the law's force is its to evaluate).
 Recorder = Callable[[float, np.ndarray, np.ndarray, np.ndarray], None]
-
-
-def period_ns(period: float) -> int:
-    """A period [s] as integer nanoseconds (the sim clock's unit)."""
-    return round(period * 1e9)
-
-
-def tick_time(k: int, period_in_ns: int) -> float:
-    """Sim time [s] of tick k; the one definition both the clock and embedded runs use."""
-    return (k * period_in_ns) * 1e-9
 
 
 def held_accel(model, u: np.ndarray):

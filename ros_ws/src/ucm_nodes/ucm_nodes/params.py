@@ -11,17 +11,27 @@ parameter is required: a node started without it (an empty configuration) is ref
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 
-from ucm_dynamics import scenarios
-from ucm_dynamics.scenarios.schema import Field
+if TYPE_CHECKING:
+    from ucm_dynamics import scenarios
+    from ucm_dynamics.scenarios.schema import Field
 
 _INT_MAX = 2**63 - 1
 # Kinds whose ROS type depends on the value (a scalar or a list).
 _DYNAMIC_KINDS = ('floats', 'ints')
+
+
+def _scenarios():
+    """The scenarios package, imported on first use: it loads the dynamics (numba, scipy:
+    seconds per process), which the sim clock, needing only `parse_counts`, never does."""
+    from ucm_dynamics import scenarios
+
+    return scenarios
 
 
 def descriptor_for(field: Field) -> ParameterDescriptor:
@@ -54,7 +64,7 @@ def _ros_default(field: Field):
         return ''
     if field.kind in _DYNAMIC_KINDS:
         return None
-    value = scenarios.ros_value(field, field.default)
+    value = _scenarios().ros_value(field, field.default)
     return [''] if value == [] else value  # rclpy cannot type an empty list
 
 
@@ -68,7 +78,7 @@ def declare_scenario_parameters(node: Node, plant: str) -> dict:
         range, if ``plant`` is not given (an empty configuration), or names another plant.
     """
     flat = {}
-    for field in scenarios.ros_parameter_specs(plant):
+    for field in _scenarios().ros_parameter_specs(plant):
         try:
             value = node.declare_parameter(
                 field.name, _ros_default(field), descriptor_for(field)
@@ -100,7 +110,7 @@ def rebuild_scenario(flat: dict, params=()) -> scenarios.Scenario:
             value = param.value
             changed[param.name] = list(value) if isinstance(value, list | tuple) else value
     try:
-        return scenarios.from_ros_params(changed)
+        return _scenarios().from_ros_params(changed)
     except ValueError as exc:
         raise ValueError(one_line(exc)) from None
 

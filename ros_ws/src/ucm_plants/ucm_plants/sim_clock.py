@@ -72,7 +72,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ucm_dynamics.simulate import period_ns
+from ucm_dynamics.ticks import period_ns
 from ucm_msgs_py import cdr, codecs, qos, topics
 from ucm_nodes.isolation import ForeignMessageError, check_run_id, with_depth
 from ucm_nodes.main import run_node
