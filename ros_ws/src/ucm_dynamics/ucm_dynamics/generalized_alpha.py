@@ -64,7 +64,10 @@ from dataclasses import dataclass
 import math
 from typing import Protocol
 
+import llvmlite.binding as _llvm
 import numba
+from numba import types as _types
+from numba.extending import get_cython_function_address
 import numpy as np
 from scipy.linalg import lapack
 
@@ -90,6 +93,8 @@ YOUNG_STEPS = 2
 EAGER_STEPS = 20
 #: outcomes of a run of corrections with one factor
 FAILED, CONVERGED, SLOW = 0, 1, 2
+#: status of a system's ``compiled_steps`` (0: done)
+COMPILED_NEWTON_FAILED, COMPILED_NOT_POSITIVE_DEFINITE = 1, 2
 _NO_FORCE = np.zeros(0)
 _EMPTY_NM = np.zeros((0, 0))
 
@@ -148,6 +153,33 @@ _JIT = {'cache': True, 'fastmath': False, 'nogil': True, 'error_model': 'numpy'}
 # The band products below are dot products along band columns; letting LLVM reassociate
 # them (and only them) vectorises them: 3-4x faster, and still the same bits on every run.
 _JIT_BAND = dict(_JIT, fastmath={'reassoc', 'contract'})
+
+
+# LAPACK's dpbtrf (the one scipy.linalg.lapack.dpbtrf calls) for compiled callers: bound
+# by symbol name, so that cached kernels find it again in the next process.
+_llvm.add_symbol(
+    'ucm_lapack_dpbtrf', get_cython_function_address('scipy.linalg.cython_lapack', 'dpbtrf')
+)
+_DPBTRF = _types.ExternalFunction('ucm_lapack_dpbtrf', _types.void(*(_types.voidptr,) * 6))
+
+
+@numba.njit(**_JIT)
+def factorise_band(mass_band, stiffness, beta_prime, factor):
+    """factor ← the upper band Cholesky factor of S = β' M + K (LAPACK dpbtrf, in place).
+
+    All three bands are (kd + 1, n) in upper storage; ``factor`` must be Fortran-ordered.
+    Returns LAPACK's info (0: S positive definite). The bits of ``lapack.dpbtrf(S)`` with
+    S formed by numpy (one product and one sum per entry, no fused multiply-add).
+    """
+    kd1, n = factor.shape
+    for j in range(n):
+        for i in range(kd1):
+            factor[i, j] = beta_prime * mass_band[i, j] + stiffness[i, j]
+    uplo = np.array([ord('U')], dtype=np.uint8)
+    ints = np.array([n, kd1 - 1, kd1, 0], dtype=np.int32)
+    _DPBTRF(uplo.ctypes, ints[0:].ctypes, ints[1:].ctypes, factor.ctypes, ints[2:].ctypes,
+            ints[3:].ctypes)  # fmt: skip
+    return ints[3]
 
 
 @numba.njit(**_JIT_BAND)
@@ -285,6 +317,14 @@ class NewtonError(RuntimeError, ArithmeticError):
 
     An `ArithmeticError` like the plants' instability errors, so that ``ucm run`` stops
     with its one-line message and keeps the recording."""
+
+
+def _not_positive_definite(t: float, h: float, info: int) -> None:
+    raise NewtonError(
+        f"generalized-alpha: the iteration matrix beta' M + K is not positive "
+        f'definite at t = {t:.6g} s (dt = {h:.3g} s, LAPACK dpbtrf info {info}); '
+        f'use a smaller dt'
+    )
 
 
 @dataclass(frozen=True)
@@ -481,6 +521,7 @@ class GeneralizedAlpha:
         self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
         self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
         self.compiled = getattr(system, 'compiled_force', None) if compiled else None
+        self.compiled_loop = bool(compiled)
         # steps, iterations, max_iterations, forced_refreshes, jacobians, factorizations,
         # force evaluations (the fields of NewtonStats)
         self._counts = [0, 0, 0, 0, 0, 0, 0, 0]
@@ -571,11 +612,7 @@ class GeneralizedAlpha:
         if info != 0:
             if not check:
                 return False
-            raise NewtonError(
-                f"generalized-alpha: the iteration matrix beta' M + K is not positive "
-                f'definite at t = {t:.6g} s (dt = {h:.3g} s, LAPACK dpbtrf info {info}); '
-                f'use a smaller dt'
-            )
+            _not_positive_definite(t, h, info)
         cache.factor = factor
         cache.beta_prime = beta_prime
         cache.gamma_prime = gamma_prime
@@ -591,6 +628,70 @@ class GeneralizedAlpha:
             C = np.linalg.inv(np.eye(U.shape[1]) - W.T @ Z)
             cache.woodbury = (np.ascontiguousarray(Z), np.ascontiguousarray(C @ W.T))
         return True
+
+    # --- steps ---------------------------------------------------------------------------
+
+    @property
+    def compiled_steps(self) -> tuple | None:
+        """The system's compiled step loop ``(fn, args)`` when `advance` uses it (a held
+        force or none, a cache without a law's low-rank part), else None."""
+        if not self.compiled_loop or self.law is not None or self.cache.woodbury is not None:
+            return None
+        return getattr(self.system, 'compiled_steps', None)
+
+    def advance(self, s: _State, h: float, steps: int, index: int = 0) -> _State:
+        """``steps`` steps of ``h`` [s] from ``s``: `step` repeated (``index`` labels the
+        first step in the error message).
+
+        A system with ``compiled_steps`` (`ImplicitSystem`) runs them in one compiled call
+        with the same arithmetic, hence the same bits, statistics and errors as `step`;
+        otherwise (a law, ``compiled=False``, another system) `step` runs them.
+        """
+        kernel = self.compiled_steps
+        if kernel is None:
+            for k in range(steps):
+                s = self.step(s, h, index + k)
+            return s
+        fn, args = kernel
+        c, cache = self.coefficients, self.cache
+        shape = self.mass_band.shape
+
+        def band(array):
+            return np.zeros(shape, order='F') if array is None else np.asfortranarray(array)
+
+        stiffness, soft, factor = band(cache.stiffness), band(cache.soft), band(cache.factor)
+        q, v, a, qdd = (np.array(x, dtype=float) for x in (s.q, s.v, s.a, s.qdd))
+        u = _NO_FORCE if self.held is None else np.ascontiguousarray(self.held, dtype=float)
+        state = np.array(
+            [cache.stale, cache.waste, cache.soft_age, cache.eager, cache.age,
+             cache.stiffness is not None, cache.soft is not None], dtype=np.int64,
+        )  # fmt: skip
+        cache_h = np.array([cache.beta_prime, cache.gamma_prime])
+        counts = np.array(self._counts, dtype=np.int64)
+        last = np.full(6, math.nan)
+        coefficients = np.array(
+            [c.alpha_m, c.alpha_f, c.gamma, c.beta, self.newton_tol, self.refresh_cost]
+        )
+        status, t = fn(int(steps), float(h), int(index), float(s.t), q, v, a, qdd, u,
+                       coefficients, self.max_iterations, self.mass_band, factor, stiffness,
+                       soft, state, cache_h, counts, last, *args)  # fmt: skip
+        self._counts = [int(x) for x in counts]
+        cache.stale, cache.waste, cache.soft_age, cache.eager, cache.age = (
+            bool(state[0]), int(state[1]), int(state[2]), int(state[3]), int(state[4])
+        )  # fmt: skip
+        cache.stiffness = stiffness if state[5] else None
+        cache.soft = soft if state[6] else None
+        cache.factor = factor if state[5] else cache.factor
+        cache.beta_prime, cache.gamma_prime = float(cache_h[0]), float(cache_h[1])
+        cache.lowrank = cache.woodbury = None
+        if status:
+            self._last = (float(last[0]), float(last[1]), int(last[2]), int(last[3]))
+            if status == COMPILED_NEWTON_FAILED:
+                self._fail(float(last[4]), int(last[5]), h)
+            _not_positive_definite(float(last[4]), h, int(last[5]))
+        elif steps:
+            self._last = (float(last[0]), float(last[1]), int(last[2]), int(last[3]))
+        return _State(t, q, v, a, qdd)
 
     # --- one step -------------------------------------------------------------------------
 

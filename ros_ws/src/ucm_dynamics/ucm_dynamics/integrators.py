@@ -492,9 +492,8 @@ def implicit_segments(
             if i + j > 0:
                 steps, h = _fixed_steps(times[i + j - 1], times[i + j], dt)
                 try:
-                    for _ in range(steps):
-                        state = stepper.step(state, h, nsteps)
-                        nsteps += 1
+                    state = stepper.advance(state, h, steps, nsteps)
+                    nsteps += steps
                 except galpha.NewtonError:
                     if j:  # hand out the instants reached, then stop
                         stats = stepper.stats
@@ -631,6 +630,5 @@ def step_interval_implicit(
     )
     steps, h = _fixed_steps(t0, t1, config.dt)
     state = stepper.start(t0, q0, v0)
-    for k in range(steps):
-        state = stepper.step(state, h, k)
+    state = stepper.advance(state, h, steps)
     return state.q, state.v, stepper.stats.force_evaluations

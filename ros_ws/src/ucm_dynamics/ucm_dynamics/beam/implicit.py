@@ -110,6 +110,21 @@ class BeamSystem:
             return None
         return self.kernels.compiled_force(self.gravity)
 
+    @property
+    def compiled_steps(self) -> tuple | None:
+        """(fn, args) of the compiled step loop (`ucm_dynamics.beam.implicit_numba`) for
+        `generalized_alpha.GeneralizedAlpha.advance`: numba backend and an analytic tangent
+        only (None otherwise: the Python step)."""
+        if self.model.params.backend != 'numba' or self.tangent == 'fd':
+            return None
+        from ucm_dynamics.beam import implicit_numba
+
+        k = self.kernels
+        q_ext = np.ascontiguousarray(self.gravity, dtype=np.float64)
+        args = (self.tangent == 'split', q_ext, k.free, k.fixed, k.fixed_values, k.e_to_f,
+                k.n_nodes, k.P, k.bandwidth, *k.args, elastic_numba.BLOCK)  # fmt: skip
+        return implicit_numba.advance_steps, args
+
     def mass_banded(self) -> np.ndarray:
         return self.mass_band
 
