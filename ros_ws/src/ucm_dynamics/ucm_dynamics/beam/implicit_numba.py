@@ -5,7 +5,7 @@ beam M_f f̈ = Q_ext,f − Q_el,f(f) + u with a held u (or none), written as one
 predictor, Newton corrections with the frozen banded factor (`_newton_update`), the
 compiled elastic force (`elastic_numba._generalised_force`), the convergence tests, the
 tangent refreshes (`elastic_numba._reduced_tangent_band`, the split or the whole analytic
-tangent), the factorisation (LAPACK dpbtrf, `generalized_alpha.factorise_band`) and the
+tangent), the factorisation (`generalized_alpha.factorise_band`) and the
 corrector. It does the same arithmetic in the same order as the Python step, so both give
 the same bits, the same Newton statistics and the same failures
 (``tests/unit/beam/test_generalized_alpha_compiled.py``); the Python step stays the
