@@ -166,8 +166,11 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
     kernels = system.kernels
     f = beam.initial_state()[0] + 1e-4 * np.random.default_rng(0).standard_normal(beam.n_free)
     S = 1e9 * system.mass_band + kernels.tangent_band(f)
-    factor, _ = lapack.dpbtrf(S, lower=0)
+    K = np.asfortranarray(kernels.tangent_band(f))
     band = np.asfortranarray(system.mass_band)
+    factor = np.empty(band.shape, order='F')
+    ga.factorise_band(band, K, 1e9, factor)
+    sparse = ga.mass_sparse(np.asfortranarray(system.mass_band))
     fn, args = system.compiled_force
     x, q, v, work = np.zeros(beam.n_free), f.copy(), f.copy(), np.empty(beam.n_free)
 
@@ -182,7 +185,7 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
         return 1e6 * min(times)
 
     def update():
-        ga._newton_update(band, factor, ga._EMPTY_NM, ga._EMPTY_NM, args[0], ga._NO_FORCE,
+        ga._newton_update(*sparse, factor, ga._EMPTY_NM, ga._EMPTY_NM, args[0], ga._NO_FORCE,
                           q, v, x, 1e9, 1.0, work)  # fmt: skip
 
     return {
@@ -193,7 +196,8 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
         'tangent_fd_us': best(lambda: system.tangent_banded(0.0, f, f), 1)
         if system.tangent == 'fd'
         else best(lambda: BeamSystem.of(beam, 'fd').tangent_banded(0.0, f, f), 1),
-        'factorization_us': best(lambda: lapack.dpbtrf(S, lower=0), 50),
+        'factorization_us': best(lambda: ga.factorise_band(band, K, 1e9, factor), 50),
+        'lapack_dpbtrf_us': best(lambda: lapack.dpbtrf(S, lower=0), 50),
         'verlet_accel_us': best(lambda: beam.accel(0.0, f, f), 200),
     }
 
@@ -259,7 +263,8 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
         out = Path(tmp) / 'run.mcap'
 
         def alpha(dt):
-            sets = ['integrator.method=generalized_alpha', f'integrator.dt={dt:.6g}']
+            # all digits: 1 ms / k must give k steps per record period, not k + 1
+            sets = ['integrator.method=generalized_alpha', f'integrator.dt={dt!r}']
             run = cli_run(sets, out)
             if not run['exit']:
                 run['error_m'] = _error(beam, load_recording(out).q, ref)

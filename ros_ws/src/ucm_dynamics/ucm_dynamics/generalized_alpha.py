@@ -237,16 +237,46 @@ def _band_cholesky_solve(u, b):
             bs[t] -= column[t] * bj
 
 
+@numba.njit(**_JIT_BAND)
+def _sparse_times(ptr, idx, val, x, out):
+    """out = A x for A in compressed rows (``mass_sparse``): row i holds A[i, idx[k]] = val[k]
+    for ptr[i] <= k < ptr[i + 1], columns ascending."""
+    for i in range(ptr.size - 1):
+        s = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            s += val[k] * x[idx[k]]
+        out[i] = s
+
+
+def mass_sparse(mass_band: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The non-zeros of the symmetric M of the upper band ``mass_band`` in compressed rows
+    (ptr, idx, val) for `_sparse_times`. The beam's M_f = M_s ⊗ I₃ fills 11 % of its band
+    (coordinates of different directions do not couple), so M x costs a third of the band
+    product (7 against 21 µs for 30 elements)."""
+    kd, n = mass_band.shape[0] - 1, mass_band.shape[1]
+    dense = np.zeros((n, n))
+    for d in range(kd + 1):
+        diagonal = mass_band[kd - d, d:]
+        dense[np.arange(n - d), np.arange(d, n)] = diagonal
+        dense[np.arange(d, n), np.arange(n - d)] = diagonal
+    rows, cols = np.nonzero(dense)  # row-major order: columns ascending within a row
+    ptr = np.searchsorted(rows, np.arange(n + 1)).astype(np.int64)
+    return ptr, cols.astype(np.int64), np.ascontiguousarray(dense[rows, cols])
+
+
 @numba.njit(**_JIT)
-def _newton_update(mass_band, factor, Z, CWt, Q, u, q, v, x, beta_prime, gamma_prime, work):
+def _newton_update(m_ptr, m_idx, m_val, factor, Z, CWt, Q, u, q, v, x, beta_prime,
+                   gamma_prime, work):  # fmt: skip
     """One correction in place: r = M x − Q − u, Δq = −S⁻¹ r, q += Δq, v += γ'Δq, x += β'Δq.
+
+    M in the compressed rows of `mass_sparse`.
 
     S⁻¹ is the banded Cholesky ``factor``, corrected by Woodbury, S⁻¹ + Z (C Wᵀ) S⁻¹, when
     ``Z`` (n, m) and ``CWt`` (m, n) have m > 0 columns. ``u`` of length 0 means no control;
     ``work`` (n,) is scratch. Returns (‖Δq‖∞, ‖r‖∞), ‖Δq‖∞ = inf if Δq is not finite.
     """
     n = q.size
-    _band_symv(mass_band, x, work)
+    _sparse_times(m_ptr, m_idx, m_val, x, work)
     rmax = 0.0
     for i in range(n):
         r = work[i] - Q[i]
@@ -527,6 +557,7 @@ class GeneralizedAlpha:
         self.cache = NewtonCache() if cache is None else cache
         self.max_iterations = int(max_iterations)
         self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
+        self.mass_sparse = mass_sparse(self.mass_band)
         self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
         self.compiled = getattr(system, 'compiled_force', None) if compiled else None
         self.compiled_loop = bool(compiled)
@@ -681,8 +712,9 @@ class GeneralizedAlpha:
             [c.alpha_m, c.alpha_f, c.gamma, c.beta, self.newton_tol, self.refresh_cost]
         )
         status, t = fn(int(steps), float(h), int(index), float(s.t), q, v, a, qdd, u,
-                       coefficients, self.max_iterations, self.mass_band, factor, stiffness,
-                       soft, state, cache_h, counts, last, *args)  # fmt: skip
+                       coefficients, self.max_iterations, self.mass_band, *self.mass_sparse,
+                       factor, stiffness, soft, state, cache_h, counts, last,
+                       *args)  # fmt: skip
         self._counts = [int(x) for x in counts]
         cache.stale, cache.waste, cache.soft_age, cache.eager, cache.age = (
             bool(state[0]), int(state[1]), int(state[2]), int(state[3]), int(state[4])
@@ -803,7 +835,7 @@ class GeneralizedAlpha:
             Q = fn(q, *args) if self.compiled is not None else self.system.force(t, q, v)
             u = self.control(t, q, v, Q)
             size, residual = _newton_update(
-                self.mass_band, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
+                *self.mass_sparse, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
                 q, v, x, beta_prime, gamma_prime, work,
             )  # fmt: skip
             if size <= self.newton_tol:

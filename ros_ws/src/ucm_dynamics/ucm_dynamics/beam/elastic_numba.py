@@ -735,6 +735,64 @@ def _point_stiffness(Ee, G, p, wp, code, params, kappa_here, dist, Ke, W):
 
 
 @numba.njit(**_JIT)
+def _volumetric_point_stiffness(Ee, G, p, wp, kappa, Ke, W):
+    """Ke += w_p ∂²(½κ(J − 1)²)/∂e∂e at one point: `_point_stiffness` for U = U(J) alone.
+
+    With d_a = cof F g_a (= ∂J/∂e_a) and w = F (g_a × g_b) the 3×3 blocks are
+    K_ab = w_p [κ d_a d_bᵀ + κ(J − 1) E(w)], E(w)_ik = ε_ikn w_n (the module's formula with
+    U_J = κ(J − 1), U_JJ = κ). The same terms as the general kernel, without its invariant
+    loops: ~8x faster, which is what makes the refresh of K_stiff cheap.
+    """
+    n = G.shape[1]
+    F, cof = W[0], W[1]
+    D = W[8]
+    F[:, :] = 0.0
+    for a in range(n):
+        for jj in range(3):
+            g = G[p, a, jj]
+            if g != 0.0:
+                for i in range(3):
+                    F[i, jj] += Ee[a, i] * g
+    cof[0, 0] = F[1, 1] * F[2, 2] - F[2, 1] * F[1, 2]
+    cof[1, 0] = F[2, 1] * F[0, 2] - F[0, 1] * F[2, 2]
+    cof[2, 0] = F[0, 1] * F[1, 2] - F[1, 1] * F[0, 2]
+    cof[0, 1] = F[1, 2] * F[2, 0] - F[2, 2] * F[1, 0]
+    cof[1, 1] = F[2, 2] * F[0, 0] - F[0, 2] * F[2, 0]
+    cof[2, 1] = F[0, 2] * F[1, 0] - F[1, 2] * F[0, 0]
+    cof[0, 2] = F[1, 0] * F[2, 1] - F[2, 0] * F[1, 1]
+    cof[1, 2] = F[2, 0] * F[0, 1] - F[0, 0] * F[2, 1]
+    cof[2, 2] = F[0, 0] * F[1, 1] - F[1, 0] * F[0, 1]
+    J = F[0, 0] * cof[0, 0] + F[1, 0] * cof[1, 0] + F[2, 0] * cof[2, 0]
+    s = wp * kappa
+    sJ = wp * kappa * (J - 1.0)
+    for a in range(n):
+        for i in range(3):
+            D[a, i] = cof[i, 0] * G[p, a, 0] + cof[i, 1] * G[p, a, 1] + cof[i, 2] * G[p, a, 2]
+    for a in range(n):
+        ga0, ga1, ga2 = G[p, a, 0], G[p, a, 1], G[p, a, 2]
+        r = 3 * a
+        for b in range(a, n):
+            gb0, gb1, gb2 = G[p, b, 0], G[p, b, 1], G[p, b, 2]
+            c = 3 * b
+            for i in range(3):
+                sd = s * D[a, i]
+                for k in range(3):
+                    Ke[r + i, c + k] += sd * D[b, k]
+            x0 = ga1 * gb2 - ga2 * gb1
+            x1 = ga2 * gb0 - ga0 * gb2
+            x2 = ga0 * gb1 - ga1 * gb0
+            w0 = sJ * (F[0, 0] * x0 + F[0, 1] * x1 + F[0, 2] * x2)
+            w1 = sJ * (F[1, 0] * x0 + F[1, 1] * x1 + F[1, 2] * x2)
+            w2 = sJ * (F[2, 0] * x0 + F[2, 1] * x1 + F[2, 2] * x2)
+            Ke[r + 0, c + 1] += w2
+            Ke[r + 0, c + 2] -= w1
+            Ke[r + 1, c + 2] += w0
+            Ke[r + 1, c + 0] -= w2
+            Ke[r + 2, c + 0] += w1
+            Ke[r + 2, c + 1] -= w0
+
+
+@numba.njit(**_JIT)
 def _stiffness_scratch(n):
     """Per-point work arrays of `_point_stiffness` for n = 2P shape functions."""
     return (
@@ -771,7 +829,7 @@ def _element_stiffness(E, k, G_d, w_d, G_v, w_v, code, params, fused, parts, Ke,
             _point_stiffness(Ee, G_d, p, w_d[p], code, params, kappa_here, dist, Ke, W)
     if vol and not fused:
         for p in range(G_v.shape[0]):
-            _point_stiffness(Ee, G_v, p, w_v[p], code, params, kappa, False, Ke, W)
+            _volumetric_point_stiffness(Ee, G_v, p, w_v[p], kappa, Ke, W)
     m = Ke.shape[0]
     for a in range(2 * P):  # blocks b < a from the symmetry K_ba = K_abᵀ
         for b in range(a):

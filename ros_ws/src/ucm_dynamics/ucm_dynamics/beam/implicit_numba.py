@@ -93,16 +93,17 @@ def _factorise(mass_band, stiffness, factor, beta_prime, gamma_prime, cache_h, c
 
 
 @numba.njit(**_JIT)
-def _corrections(q, v, x, u, mass_band, factor, beta_prime, gamma_prime, newton_tol, limit,
-                 budget, work, q_ext, free, fixed, fixed_values, n_nodes, P, G_d, w_d, G_v,
-                 w_v, code, params, fused, width):  # fmt: skip
+def _corrections(q, v, x, u, m_ptr, m_idx, m_val, factor, beta_prime, gamma_prime,
+                 newton_tol, limit, budget, work, q_ext, free, fixed, fixed_values, n_nodes,
+                 P, G_d, w_d, G_v, w_v, code, params, fused, width):  # fmt: skip
     """`GeneralizedAlpha._corrections`: (status, k, ‖Δq‖∞, ‖r‖∞)."""
     previous = np.inf
     size = residual = np.nan
     for k in range(1, limit + 1):
         Q = en._generalised_force(q, q_ext, free, fixed, fixed_values, n_nodes, P, G_d, w_d,
                                   G_v, w_v, code, params, fused, width)  # fmt: skip
-        size, residual = ga._newton_update(mass_band, factor, ga._EMPTY_NM, ga._EMPTY_NM, Q,
+        size, residual = ga._newton_update(m_ptr, m_idx, m_val, factor, ga._EMPTY_NM,
+                                           ga._EMPTY_NM, Q,
                                            u, q, v, x, beta_prime, gamma_prime,
                                            work)  # fmt: skip
         if size <= newton_tol:
@@ -117,9 +118,10 @@ def _corrections(q, v, x, u, mass_band, factor, beta_prime, gamma_prime, newton_
 
 @numba.njit(**_JIT)
 def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iterations,
-                  mass_band, factor, stiffness, soft, cache_state, cache_h, counts, last, split,
-                  q_ext, free, fixed, fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v,
-                  w_v, code, params, fused, width):  # fmt: skip
+                  mass_band, m_ptr, m_idx, m_val, factor, stiffness, soft, cache_state,
+                  cache_h, counts, last, split, q_ext, free, fixed, fixed_values, e_to_f,
+                  n_nodes, P, kd, G_d, w_d, G_v, w_v, code, params, fused,
+                  width):  # fmt: skip
     """``n_steps`` steps of size h from (t, q, v, a, qdd), in place (module docstring).
 
     ``coefficients`` = (α_m, α_f, γ, β, newton_tol, refresh_cost); ``u`` the held force
@@ -161,9 +163,9 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
                 limit = 1
             budget = np.inf if at_iterate else refresh_cost + ga.FRESH_ITERATIONS
             status, k, size, residual = _corrections(
-                q1, v1, x, u, mass_band, factor, beta_prime, gamma_prime, newton_tol, limit,
-                budget, work, q_ext, free, fixed, fixed_values, n_nodes, P, G_d, w_d, G_v,
-                w_v, code, params, fused, width,
+                q1, v1, x, u, m_ptr, m_idx, m_val, factor, beta_prime, gamma_prime,
+                newton_tol, limit, budget, work, q_ext, free, fixed, fixed_values, n_nodes,
+                P, G_d, w_d, G_v, w_v, code, params, fused, width,
             )  # fmt: skip
             total += k
             counts[1] += k
