@@ -56,6 +56,13 @@ constraint-based control), which enters through the Woodbury identity with the s
 factor. Either way the converged residual contains the law at the new state: the Jacobian
 only decides how fast Newton converges, never the answer. A system's ``compiled_force`` is
 called directly in the corrections (one compiled call per residual).
+
+Compiled steps. A system may also offer ``compiled_steps``: its own numba loop doing
+`GeneralizedAlpha.step` for a held force (or none) with the same arithmetic in the same
+order, so that `GeneralizedAlpha.advance` runs many steps in one call (for the beam,
+``ucm_dynamics.beam.implicit_numba``: the Python loop cost ~1 s of a 6 s run). It must
+give the bits, the statistics and the errors of the Python step, which stays the
+reference and runs every case the loop does not cover (a law, ``compiled=False``).
 """
 
 from __future__ import annotations
@@ -103,7 +110,9 @@ class ImplicitSystem(Protocol):
     attributes: ``refresh_cost`` (cost of a tangent refresh in Newton corrections, default
     `WASTE_BUDGET`) and ``compiled_force`` (``(fn, args)`` with a numba function
     ``fn(q, *args)`` = Q(t, q, v) for a time- and velocity-independent Q, or None), called
-    in place of ``force`` in the corrections. `SplitTangentSystem` adds a split K.
+    in place of ``force`` in the corrections, and ``compiled_steps`` (``(fn, args)``, a
+    numba loop of whole steps, see `GeneralizedAlpha.advance`, or None).
+    `SplitTangentSystem` adds a split K.
     """
 
     @property
@@ -137,8 +146,9 @@ class SplitTangentSystem(ImplicitSystem, Protocol):
     part that an old factor gets wrong first (for the beam: the volumetric penalty, whose
     rotation with the cross-sections is amplified by (ω_max h)² in the iteration) and is
     cheaper to evaluate. The integrator refreshes K_stiff at every refresh and K_soft at
-    every `SOFT_REFRESH_EVERY`-th one. Optional attribute ``refresh_cost``: the cost of one
-    refresh in Newton iterations (default `WASTE_BUDGET`).
+    every `SOFT_REFRESH_EVERY`-th one (or every ``soft_refresh_every``-th, an optional
+    attribute). Optional attribute ``refresh_cost``: the cost of one refresh in Newton
+    iterations (default `WASTE_BUDGET`).
     """
 
     def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str):
@@ -525,8 +535,9 @@ class GeneralizedAlpha:
     max_iterations : int
         Newton corrections allowed per factor (a fresh one) within a step.
     compiled : bool
-        Evaluate Q with the system's ``compiled_force`` when it has one (default);
-        ``False`` calls ``system.force`` (the same bits for the beam).
+        Evaluate Q with the system's ``compiled_force`` and run `advance` with its
+        ``compiled_steps`` when it has them (default); ``False`` runs the Python step with
+        ``system.force`` (the same bits for the beam).
     """
 
     def __init__(
@@ -559,8 +570,9 @@ class GeneralizedAlpha:
         self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
         self.mass_sparse = mass_sparse(self.mass_band)
         self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
+        self.soft_refresh_every = int(getattr(system, 'soft_refresh_every', SOFT_REFRESH_EVERY))
         self.compiled = getattr(system, 'compiled_force', None) if compiled else None
-        self.compiled_loop = bool(compiled)
+        self._system_steps = getattr(system, 'compiled_steps', None) if compiled else None
         # steps, iterations, max_iterations, forced_refreshes, jacobians, factorizations,
         # force evaluations (the fields of NewtonStats)
         self._counts = [0, 0, 0, 0, 0, 0, 0, 0]
@@ -617,7 +629,7 @@ class GeneralizedAlpha:
             cache.stiffness = self._band('tangent_banded', system.tangent_banded(t, q, v))
             self._counts[7] += 1
         else:
-            if cache.soft is None or cache.soft_age >= SOFT_REFRESH_EVERY - 1:
+            if cache.soft is None or cache.soft_age >= self.soft_refresh_every - 1:
                 cache.soft = self._band('tangent_part_banded', split(t, q, v, 'soft'))
                 cache.soft_age = 0
                 self._counts[7] += 1
@@ -674,9 +686,9 @@ class GeneralizedAlpha:
     def compiled_steps(self) -> tuple | None:
         """The system's compiled step loop ``(fn, args)`` when `advance` uses it (a held
         force or none, a cache without a law's low-rank part), else None."""
-        if not self.compiled_loop or self.law is not None or self.cache.woodbury is not None:
+        if self.law is not None or self.cache.woodbury is not None:
             return None
-        return getattr(self.system, 'compiled_steps', None)
+        return self._system_steps
 
     def advance(self, s: _State, h: float, steps: int, index: int = 0) -> _State:
         """``steps`` steps of ``h`` [s] from ``s``: `step` repeated (``index`` labels the
@@ -684,7 +696,11 @@ class GeneralizedAlpha:
 
         A system with ``compiled_steps`` (`ImplicitSystem`) runs them in one compiled call
         with the same arithmetic, hence the same bits, statistics and errors as `step`;
-        otherwise (a law, ``compiled=False``, another system) `step` runs them.
+        otherwise (a law, ``compiled=False``, another system) `step` runs them. The call's
+        signature: ``fn(steps, h, index, t, q, v, a, qdd, u, coefficients, max_iterations,
+        mass_band, ptr, idx, val, factor, stiffness, soft, cache_state, cache_h, counts,
+        last, *args) -> (status, t)``, the arrays updated in place (layouts in
+        ``ucm_dynamics.beam.implicit_numba``).
         """
         kernel = self.compiled_steps
         if kernel is None:
@@ -708,9 +724,8 @@ class GeneralizedAlpha:
         cache_h = np.array([cache.beta_prime, cache.gamma_prime])
         counts = np.array(self._counts, dtype=np.int64)
         last = np.full(6, math.nan)
-        coefficients = np.array(
-            [c.alpha_m, c.alpha_f, c.gamma, c.beta, self.newton_tol, self.refresh_cost]
-        )
+        coefficients = np.array([c.alpha_m, c.alpha_f, c.gamma, c.beta, self.newton_tol,
+                                 self.refresh_cost, self.soft_refresh_every])  # fmt: skip
         status, t = fn(int(steps), float(h), int(index), float(s.t), q, v, a, qdd, u,
                        coefficients, self.max_iterations, self.mass_band, *self.mass_sparse,
                        factor, stiffness, soft, state, cache_h, counts, last,

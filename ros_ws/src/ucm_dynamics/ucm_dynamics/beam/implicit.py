@@ -18,6 +18,7 @@ tracking law (``beam.control.BeamTrackingLaw``) its exact Jacobian for Newton.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 import weakref
 
 import numpy as np
@@ -33,9 +34,16 @@ _SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 TANGENTS = ('split', 'analytic', 'fd')
 #: cost of one tangent refresh in Newton iterations (each one force evaluation plus a
 #: banded solve), measured on the 30-element SRI beam (``scripts/bench beam-accuracy``):
-#: the volumetric part alone ~3 forces plus a tenth of a distortional refresh ~3; the whole
-#: analytic tangent ~30 forces; coloured differences 72 forces
-REFRESH_COSTS = {'split': 5.0, 'analytic': 20.0, 'fd': 50.0}
+#: the volumetric part alone with its factorisation ~1.5 corrections (the specialised
+#: volumetric kernel and the compiled Cholesky) plus a thirtieth of a distortional refresh
+#: (~30 corrections) ~1; the whole analytic tangent ~30 forces; coloured differences 72
+#: forces. For 'split' the free fall at 1 ms/17 took 4.69 s CPU with (3, every 30th),
+#: 4.74 s with (5, 30th), 5.05 s with (3, 10th), 5.2-6.0 s with (5, 10th), the same load
+REFRESH_COSTS = {'split': 3.0, 'analytic': 20.0, 'fd': 50.0}
+#: K_soft of the split tangent is refreshed at every this-many-th refresh (the
+#: distortional stiffness hardly steers Newton: 30 against 10 changed the corrections per
+#: step by -2 %, the refreshes of the whole K_soft from 90 to 38 in the free fall)
+SOFT_REFRESH_EVERY = 30
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,7 +57,7 @@ class BeamSystem:
     model : BeamModel
     tangent : str
         ``'split'`` (default; `SplitBeamSystem`): the analytic tangent refreshed as its
-        volumetric part every time and its distortional part every tenth time;
+        volumetric part every time and its distortional part every 30th time;
         ``'analytic'``: the whole analytic tangent at each refresh; ``'fd'``: coloured
         central differences of the force (`ucm_dynamics.beam.tangent`).
     colouring : tangent.BandColouring
@@ -119,6 +127,8 @@ class BeamSystem:
             return None
         from ucm_dynamics.beam import implicit_numba
 
+        if implicit_numba.COMPILE_NOTICE.pending:
+            implicit_numba.COMPILE_NOTICE()
         k = self.kernels
         q_ext = np.ascontiguousarray(self.gravity, dtype=np.float64)
         args = (self.tangent == 'split', q_ext, k.free, k.fixed, k.fixed_values, k.e_to_f,
@@ -161,8 +171,10 @@ class SplitBeamSystem(BeamSystem):
     K_stiff is the stiffness of the volumetric penalty ½κ(J − 1)² (κ = 1e9 Pa: the part
     whose rotation with the cross-sections spoils an old factor first; at the 5 SRI
     volumetric points it costs a tenth of the whole tangent), K_soft that of the
-    distortional energy.
+    distortional energy. K_soft is refreshed every `SOFT_REFRESH_EVERY`-th time.
     """
+
+    soft_refresh_every: ClassVar[int] = SOFT_REFRESH_EVERY
 
     def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str) -> np.ndarray:
         if part not in ('stiff', 'soft'):

@@ -34,6 +34,7 @@ import numpy as np
 
 from ucm_dynamics import generalized_alpha as ga
 from ucm_dynamics.beam import elastic_numba as en
+from ucm_dynamics.jit_notice import CompileNotice
 
 DONE, NEWTON_FAILED, NOT_POSITIVE_DEFINITE = (
     0,
@@ -45,13 +46,13 @@ _STALE, _WASTE, _SOFT_AGE, _EAGER, _AGE, _HAS_STIFFNESS, _HAS_SOFT = range(7)
 
 
 @numba.njit(**_JIT)
-def _refresh(f, split, stiffness, soft, cache_state, cache_h, counts, free, fixed,
+def _refresh(f, split, soft_every, stiffness, soft, cache_state, cache_h, counts, free, fixed,
              fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v, w_v, code, params,
              fused):  # fmt: skip
     """`GeneralizedAlpha._refresh` at f: K (split: K_stiff + K_soft, K_soft every
-    `SOFT_REFRESH_EVERY`-th time) into ``stiffness``; forces a factorisation."""
+    ``soft_every``-th time) into ``stiffness``; forces a factorisation."""
     if split:
-        if not cache_state[_HAS_SOFT] or cache_state[_SOFT_AGE] >= ga.SOFT_REFRESH_EVERY - 1:
+        if not cache_state[_HAS_SOFT] or cache_state[_SOFT_AGE] >= soft_every - 1:
             band = en._reduced_tangent_band(f, free, fixed, fixed_values, e_to_f, n_nodes, P,
                                             kd, en.DISTORTIONAL, G_d, w_d, G_v, w_v, code,
                                             params, fused)  # fmt: skip
@@ -124,12 +125,13 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
                   width):  # fmt: skip
     """``n_steps`` steps of size h from (t, q, v, a, qdd), in place (module docstring).
 
-    ``coefficients`` = (α_m, α_f, γ, β, newton_tol, refresh_cost); ``u`` the held force
-    (length 0: none). Step by step the arithmetic of `GeneralizedAlpha.step`.
+    ``coefficients`` = (α_m, α_f, γ, β, newton_tol, refresh_cost, soft_refresh_every);
+    ``u`` the held force (length 0: none). Step by step the arithmetic of `GeneralizedAlpha.step`.
     """
     alpha_m, alpha_f, gamma, beta = coefficients[0], coefficients[1], coefficients[2], \
         coefficients[3]  # fmt: skip
     newton_tol, refresh_cost = coefficients[4], coefficients[5]
+    soft_every = int(coefficients[6])
     c1 = (1.0 - alpha_f) / (1.0 - alpha_m)
     beta_prime = (1.0 - alpha_m) / (h * h * beta * (1.0 - alpha_f))
     gamma_prime = gamma / (h * beta)
@@ -146,9 +148,9 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
         if eager:
             fresh = False
         if fresh:
-            _refresh(q, split, stiffness, soft, cache_state, cache_h, counts, free, fixed,
-                     fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v, w_v, code, params,
-                     fused)  # fmt: skip
+            _refresh(q, split, soft_every, stiffness, soft, cache_state, cache_h, counts, free,
+                     fixed, fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v, w_v, code,
+                     params, fused)  # fmt: skip
         if not abs(cache_h[0] - beta_prime) <= 1e-12 * beta_prime:
             info = _factorise(mass_band, stiffness, factor, beta_prime, gamma_prime, cache_h,
                               counts)  # fmt: skip
@@ -184,15 +186,15 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
                                                  beta)  # fmt: skip
             at_iterate = False
             if finite:
-                _refresh(q1, split, stiffness, soft, cache_state, cache_h, counts, free,
-                         fixed, fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v, w_v,
-                         code, params, fused)  # fmt: skip
+                _refresh(q1, split, soft_every, stiffness, soft, cache_state, cache_h, counts,
+                         free, fixed, fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v,
+                         w_v, code, params, fused)  # fmt: skip
                 at_iterate = _factorise(mass_band, stiffness, factor, beta_prime,
                                         gamma_prime, cache_h, counts) == 0  # fmt: skip
             if not at_iterate:
-                _refresh(q, split, stiffness, soft, cache_state, cache_h, counts, free, fixed,
-                         fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v, w_v, code,
-                         params, fused)  # fmt: skip
+                _refresh(q, split, soft_every, stiffness, soft, cache_state, cache_h, counts,
+                         free, fixed, fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v,
+                         w_v, code, params, fused)  # fmt: skip
                 info = _factorise(mass_band, stiffness, factor, beta_prime, gamma_prime,
                                   cache_h, counts)  # fmt: skip
                 if info != 0:
@@ -216,3 +218,8 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
             qdd[i] = x[i]
         t = t_new
     return DONE, t
+
+
+#: a first run compiles the step loop with the force and tangent kernels it calls in:
+#: ~40 s of CPU measured with an empty numba cache on the shared 2-core machine
+COMPILE_NOTICE = CompileNotice('beam generalized-alpha kernels', 40, advance_steps)
