@@ -271,6 +271,11 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
             run['dt'] = float(f'{dt:.6g}')
             return run
 
+        # warm numba's cache first (a first run compiles the kernels: ~20 s for the force,
+        # ~40 s for the generalized-alpha step loop): one short run of each method
+        warm = [cli_run(['run.duration=0.002'], out),
+                cli_run(['run.duration=0.002', 'integrator.method=generalized_alpha',
+                         f'integrator.dt={CLI_DTS[0]!r}'], out)]  # fmt: skip
         tried = []
         for dt in CLI_DTS:  # the largest step that meets the goal
             tried.append(alpha(dt))
@@ -287,6 +292,7 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
     best_v = min(verlet, key=lambda r: r['wall_s'])
     best_a = min(alphas, key=lambda r: r['wall_s'])
     return {
+        'warm_up': warm,
         'tried': tried,
         'verlet': verlet,
         'alpha': alphas,
@@ -304,7 +310,8 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
 
 def _print_cli(c: dict) -> None:
     print(f'\nCLI goal (whole `scripts/ucm run beam_30_sri --mode embedded` processes, best of '
-          f'{CLI_REPEATS}, alternated):')  # fmt: skip
+          f'{CLI_REPEATS}, alternated; numba cache warmed by a 2 ms run of each first, '
+          f'{c["warm_up"][0]["wall_s"]:.1f} / {c["warm_up"][1]["wall_s"]:.1f} s):')  # fmt: skip
     for r in c['tried']:
         error = f'{r["error_m"]:.3e} m' if 'error_m' in r else r.get('failed', '')
         print(f'  generalized-alpha dt = {r["dt"]:.4g} s: tip error {error}, wall '

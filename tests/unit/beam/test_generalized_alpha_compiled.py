@@ -64,7 +64,7 @@ def test_compiled_steps_are_the_python_steps_bit_for_bit(tangent, held, dt):
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name))
     assert fast.t == slow.t
     assert fast_stats == slow_stats
-    assert fast_stats.refreshes > 20 and fast_stats.forced_refreshes >= 3
+    assert fast_stats.refreshes > 20 and fast_stats.forced_refreshes >= 1
     _assert_same_cache(fast_cache, slow_cache)
 
 

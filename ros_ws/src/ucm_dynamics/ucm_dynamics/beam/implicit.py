@@ -37,13 +37,13 @@ TANGENTS = ('split', 'analytic', 'fd')
 #: the volumetric part alone with its factorisation ~1.5 corrections (the specialised
 #: volumetric kernel and the compiled Cholesky) plus a thirtieth of a distortional refresh
 #: (~30 corrections) ~1; the whole analytic tangent ~30 forces; coloured differences 72
-#: forces. For 'split' the free fall at 1 ms/17 took 4.69 s CPU with (3, every 30th),
-#: 4.74 s with (5, 30th), 5.05 s with (3, 10th), 5.2-6.0 s with (5, 10th), the same load
+#: forces. For 'split' the free fall at 1 ms/17 took 5.05 s CPU with (3, K_soft every 10th
+#: refresh) against 5.2-6.0 s with (5, 10th), the same load
 REFRESH_COSTS = {'split': 3.0, 'analytic': 20.0, 'fd': 50.0}
-#: K_soft of the split tangent is refreshed at every this-many-th refresh (the
-#: distortional stiffness hardly steers Newton: 30 against 10 changed the corrections per
-#: step by -2 %, the refreshes of the whole K_soft from 90 to 38 in the free fall)
-SOFT_REFRESH_EVERY = 30
+#: K_soft of the split tangent is refreshed at every this-many-th refresh. 30 was 7 %
+#: faster at the goal step (4.69 s), but at 5e-4 s, where K_soft/(β'M) is 70x larger,
+#: Newton then failed at t = 0.149 s on 6 elements: 10 keeps the large steps running
+SOFT_REFRESH_EVERY = 10
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,7 +57,7 @@ class BeamSystem:
     model : BeamModel
     tangent : str
         ``'split'`` (default; `SplitBeamSystem`): the analytic tangent refreshed as its
-        volumetric part every time and its distortional part every 30th time;
+        volumetric part every time and its distortional part every tenth time;
         ``'analytic'``: the whole analytic tangent at each refresh; ``'fd'``: coloured
         central differences of the force (`ucm_dynamics.beam.tangent`).
     colouring : tangent.BandColouring
