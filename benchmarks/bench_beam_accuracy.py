@@ -164,7 +164,8 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
 
     system = BeamSystem.of(beam)
     kernels = system.kernels
-    f = beam.initial_state()[0] + 1e-4 * np.random.default_rng(0).standard_normal(beam.n_free)
+    # a small deformation: S = 1e9 M + K stays positive definite (no early exit of Cholesky)
+    f = beam.initial_state()[0] + 1e-6 * np.random.default_rng(0).standard_normal(beam.n_free)
     S = 1e9 * system.mass_band + kernels.tangent_band(f)
     K = np.asfortranarray(kernels.tangent_band(f))
     band = np.asfortranarray(system.mass_band)
