@@ -171,9 +171,9 @@ def factorise_band(mass_band, stiffness, beta_prime, factor):
     pivot of column j is not positive (S not positive definite; LAPACK's ``info``).
     Column by column as LAPACK's unblocked dpbtf2: the pivot's square root, row j of U
     scaled by it, and the rank-one update of the trailing kd × kd block, as axpys along
-    its columns (contiguous in the band storage, so that they vectorise). LAPACK's dpbtrf
-    through scipy took 250-320 µs for the 30-element beam (n = 360, kd = 23; a call of
-    its BLAS per column), this 20-30 µs.
+    its columns (contiguous in the band storage). For the 30-element beam (n = 360,
+    kd = 23) it took 185-195 µs against 290-300 µs for LAPACK's dpbtrf through scipy (two
+    BLAS calls per column), measured in one process.
     """
     kd1, n = factor.shape
     kd = kd1 - 1
@@ -261,8 +261,8 @@ def _sparse_times(ptr, idx, val, x, out):
 def mass_sparse(mass_band: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The non-zeros of the symmetric M of the upper band ``mass_band`` in compressed rows
     (ptr, idx, val) for `_sparse_times`. The beam's M_f = M_s ⊗ I₃ fills 11 % of its band
-    (coordinates of different directions do not couple), so M x costs a third of the band
-    product (7 against 21 µs for 30 elements)."""
+    (coordinates of different directions do not couple): a third of the multiply-adds of
+    the band product (14 against 18 µs for 30 elements: the gathers cost the rest)."""
     kd, n = mass_band.shape[0] - 1, mass_band.shape[1]
     dense = np.zeros((n, n))
     for d in range(kd + 1):

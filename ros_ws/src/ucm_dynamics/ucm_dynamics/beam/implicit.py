@@ -34,11 +34,11 @@ _SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 TANGENTS = ('split', 'analytic', 'fd')
 #: cost of one tangent refresh in Newton iterations (each one force evaluation plus a
 #: banded solve), measured on the 30-element SRI beam (``scripts/bench beam-accuracy``):
-#: the volumetric part alone with its factorisation ~1.5 corrections (the specialised
-#: volumetric kernel and the compiled Cholesky) plus a thirtieth of a distortional refresh
-#: (~30 corrections) ~1; the whole analytic tangent ~30 forces; coloured differences 72
-#: forces. For 'split' the free fall at 1 ms/17 took 5.05 s CPU with (3, K_soft every 10th
-#: refresh) against 5.2-6.0 s with (5, 10th), the same load
+#: the volumetric part alone with its factorisation ~3 corrections (the specialised
+#: volumetric kernel, 410-450 µs, and the compiled Cholesky, ~190 µs, against ~200 µs per
+#: correction) plus a tenth of a distortional refresh (~30 corrections) ~3; the whole
+#: analytic tangent ~30 forces; coloured differences 72 forces. For 'split' the free fall
+#: at 1 ms/17 took 5.05 s CPU with 3 against 5.2-6.0 s with 5, the same load
 REFRESH_COSTS = {'split': 3.0, 'analytic': 20.0, 'fd': 50.0}
 #: K_soft of the split tangent is refreshed at every this-many-th refresh. 30 was 7 %
 #: faster at the goal step (4.69 s), but at 5e-4 s, where K_soft/(β'M) is 70x larger,
