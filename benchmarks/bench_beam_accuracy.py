@@ -270,6 +270,7 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
             if not run['exit']:
                 run['error_m'] = _error(beam, load_recording(out).q, ref)
             run['dt'] = float(f'{dt:.6g}')
+            run['dt_exact'] = dt  # the repeats run this one (the rounded dt is 1 ms/(k + 1))
             return run
 
         # warm numba's cache first (a first run compiles the kernels: ~20 s for the force,
@@ -289,7 +290,7 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
             if k == 0:
                 verlet[-1]['error_m'] = _error(beam, load_recording(out).q, ref)
             if k:
-                alphas.append(alpha(chosen['dt']))
+                alphas.append(alpha(chosen['dt_exact']))
     best_v = min(verlet, key=lambda r: r['wall_s'])
     best_a = min(alphas, key=lambda r: r['wall_s'])
     return {

@@ -740,8 +740,9 @@ def _volumetric_point_stiffness(Ee, G, p, wp, kappa, Ke, W):
 
     With d_a = cof F g_a (= ∂J/∂e_a) and w = F (g_a × g_b) the 3×3 blocks are
     K_ab = w_p [κ d_a d_bᵀ + κ(J − 1) E(w)], E(w)_ik = ε_ikn w_n (the module's formula with
-    U_J = κ(J − 1), U_JJ = κ). The same terms as the general kernel, without its invariant
-    loops: ~8x faster, which is what makes the refresh of K_stiff cheap.
+    U_J = κ(J − 1), U_JJ = κ). The same terms as the general kernel without its loops over
+    the invariants: the volumetric tangent of the 30-element beam 410-450 µs against
+    480-570 µs (the element loop, the mirror and the band assembly are the rest).
     """
     n = G.shape[1]
     F, cof = W[0], W[1]
