@@ -5,9 +5,9 @@ beam M_f f̈ = Q_ext,f − Q_el,f(f) + u with a held u (or none), written as one
 predictor, Newton corrections with the frozen banded factor (`_newton_update`), the
 compiled elastic force (`elastic_numba._generalised_force`), the convergence tests, the
 tangent refreshes (`elastic_numba._reduced_tangent_band`, the split or the whole analytic
-tangent), the factorisation (`generalized_alpha.factorise_band`) and the
-corrector. It does the same arithmetic in the same order as the Python step, so both give
-the same bits, the same Newton statistics and the same failures
+tangent), the factorisation (`generalized_alpha.factorise_band`) and the corrector. It
+does the same arithmetic in the same order as the Python step, so both give the same
+bits, the same Newton statistics and the same failures
 (``tests/unit/beam/test_generalized_alpha_compiled.py``); the Python step stays the
 reference and serves every other case (a control law, the coloured-difference tangent,
 another system).
@@ -17,12 +17,13 @@ as an argument, so a generic loop would be compiled anew in every process (9-17 
 force and the tangent are therefore called by name here.
 
 The caller (`generalized_alpha.GeneralizedAlpha.advance`) passes the integrator's state
-in small arrays: ``cache_state`` (int64, the `generalized_alpha.CACHE_FIELDS`),
-``cache_h`` (float, β' and γ' of the factor), ``counts`` (int64, the fields of
-`NewtonStats`) and ``last`` (float, ‖Δq‖∞, ‖r‖∞, corrections and refreshes of the last
-step, for the error message). Returned: ``(status, t)`` with status `DONE`,
+in small arrays: ``cache_state`` (int64: the `NewtonCache` fields stale, waste, soft_age,
+eager, age, then whether it holds a stiffness and a K_soft), ``cache_h`` (float, β' and γ'
+of the factor), ``counts`` (int64, the fields of `NewtonStats`) and ``last`` (float,
+‖Δq‖∞, ‖r‖∞, corrections and refreshes of the last step, for the error message), the
+bands (Fortran-ordered) in place. Returned: ``(status, t)`` with status `DONE`,
 `NEWTON_FAILED` or `NOT_POSITIVE_DEFINITE` (``last[4]`` = t of the failing step,
-``last[5]`` its index or LAPACK's info) and t the time reached.
+``last[5]`` its index or the failing pivot of `factorise_band`) and t the time reached.
 """
 
 from __future__ import annotations
