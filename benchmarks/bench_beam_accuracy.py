@@ -164,10 +164,14 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
 
     system = BeamSystem.of(beam)
     kernels = system.kernels
-    f = beam.initial_state()[0] + 1e-4 * np.random.default_rng(0).standard_normal(beam.n_free)
+    # a small deformation: S = 1e9 M + K stays positive definite (no early exit of Cholesky)
+    f = beam.initial_state()[0] + 1e-6 * np.random.default_rng(0).standard_normal(beam.n_free)
     S = 1e9 * system.mass_band + kernels.tangent_band(f)
-    factor, _ = lapack.dpbtrf(S, lower=0)
+    K = np.asfortranarray(kernels.tangent_band(f))
     band = np.asfortranarray(system.mass_band)
+    factor = np.empty(band.shape, order='F')
+    ga.factorise_band(band, K, 1e9, factor)
+    sparse = ga.mass_sparse(np.asfortranarray(system.mass_band))
     fn, args = system.compiled_force
     x, q, v, work = np.zeros(beam.n_free), f.copy(), f.copy(), np.empty(beam.n_free)
 
@@ -182,7 +186,7 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
         return 1e6 * min(times)
 
     def update():
-        ga._newton_update(band, factor, ga._EMPTY_NM, ga._EMPTY_NM, args[0], ga._NO_FORCE,
+        ga._newton_update(*sparse, factor, ga._EMPTY_NM, ga._EMPTY_NM, args[0], ga._NO_FORCE,
                           q, v, x, 1e9, 1.0, work)  # fmt: skip
 
     return {
@@ -193,7 +197,8 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
         'tangent_fd_us': best(lambda: system.tangent_banded(0.0, f, f), 1)
         if system.tangent == 'fd'
         else best(lambda: BeamSystem.of(beam, 'fd').tangent_banded(0.0, f, f), 1),
-        'factorization_us': best(lambda: lapack.dpbtrf(S, lower=0), 50),
+        'factorization_us': best(lambda: ga.factorise_band(band, K, 1e9, factor), 50),
+        'lapack_dpbtrf_us': best(lambda: lapack.dpbtrf(S, lower=0), 50),
         'verlet_accel_us': best(lambda: beam.accel(0.0, f, f), 200),
     }
 
@@ -259,13 +264,20 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
         out = Path(tmp) / 'run.mcap'
 
         def alpha(dt):
-            sets = ['integrator.method=generalized_alpha', f'integrator.dt={dt:.6g}']
+            # all digits: 1 ms / k must give k steps per record period, not k + 1
+            sets = ['integrator.method=generalized_alpha', f'integrator.dt={dt!r}']
             run = cli_run(sets, out)
             if not run['exit']:
                 run['error_m'] = _error(beam, load_recording(out).q, ref)
             run['dt'] = float(f'{dt:.6g}')
+            run['dt_exact'] = dt  # the repeats run this one (the rounded dt is 1 ms/(k + 1))
             return run
 
+        # warm numba's cache first (a first run compiles the kernels: ~20 s for the force,
+        # ~40 s for the generalized-alpha step loop): one short run of each method
+        warm = [cli_run(['run.duration=0.002'], out),
+                cli_run(['run.duration=0.002', 'integrator.method=generalized_alpha',
+                         f'integrator.dt={CLI_DTS[0]!r}'], out)]  # fmt: skip
         tried = []
         for dt in CLI_DTS:  # the largest step that meets the goal
             tried.append(alpha(dt))
@@ -278,10 +290,11 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
             if k == 0:
                 verlet[-1]['error_m'] = _error(beam, load_recording(out).q, ref)
             if k:
-                alphas.append(alpha(chosen['dt']))
+                alphas.append(alpha(chosen['dt_exact']))
     best_v = min(verlet, key=lambda r: r['wall_s'])
     best_a = min(alphas, key=lambda r: r['wall_s'])
     return {
+        'warm_up': warm,
         'tried': tried,
         'verlet': verlet,
         'alpha': alphas,
@@ -299,7 +312,8 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
 
 def _print_cli(c: dict) -> None:
     print(f'\nCLI goal (whole `scripts/ucm run beam_30_sri --mode embedded` processes, best of '
-          f'{CLI_REPEATS}, alternated):')  # fmt: skip
+          f'{CLI_REPEATS}, alternated; numba cache warmed by a 2 ms run of each first, '
+          f'{c["warm_up"][0]["wall_s"]:.1f} / {c["warm_up"][1]["wall_s"]:.1f} s):')  # fmt: skip
     for r in c['tried']:
         error = f'{r["error_m"]:.3e} m' if 'error_m' in r else r.get('failed', '')
         print(f'  generalized-alpha dt = {r["dt"]:.4g} s: tip error {error}, wall '

@@ -26,11 +26,12 @@ Newton. The unknown is q̈_{n+1}; with the increments Δq of q_{n+1} (so Δv = �
 
     S = β' M + K − ∂u/∂q − γ' ∂u/∂v,      K = −∂Q/∂q (the tangent stiffness).
 
-M and K are symmetric and banded: S is factorised with the banded Cholesky of LAPACK
-(``dpbtrf``) and the factor is kept across steps (a modified Newton iteration). A step starts
-from the predictor q̈_{n+1} = q̈_n and is accepted when its last correction satisfies
-‖Δq‖∞ <= newton_tol (units of q: m for positions, 1 for the beam's gradients): at least two
-corrections per step, the second one showing that the first converged. The factor is
+M and K are symmetric and banded: S is factorised by a compiled banded Cholesky
+(`factorise_band`, LAPACK's ``dpbtf2`` column by column) and the factor is kept across
+steps (a modified Newton iteration). A step starts from the predictor q̈_{n+1} = q̈_n and
+is accepted when its last correction satisfies ‖Δq‖∞ <= newton_tol (units of q: m for
+positions, 1 for the beam's gradients): at least two corrections per step, the second one
+showing that the first converged. The factor is
 renewed (K at the current iterate):
 
 - within a step, when a correction does not shrink or an old factor needs more than
@@ -55,6 +56,13 @@ constraint-based control), which enters through the Woodbury identity with the s
 factor. Either way the converged residual contains the law at the new state: the Jacobian
 only decides how fast Newton converges, never the answer. A system's ``compiled_force`` is
 called directly in the corrections (one compiled call per residual).
+
+Compiled steps. A system may also offer ``compiled_steps``: its own numba loop doing
+`GeneralizedAlpha.step` for a held force (or none) with the same arithmetic in the same
+order, so that `GeneralizedAlpha.advance` runs many steps in one call (for the beam,
+``ucm_dynamics.beam.implicit_numba``: the Python loop cost ~1 s of a 6 s run). It must
+give the bits, the statistics and the errors of the Python step, which stays the
+reference and runs every case the loop does not cover (a law, ``compiled=False``).
 """
 
 from __future__ import annotations
@@ -66,7 +74,6 @@ from typing import Protocol
 
 import numba
 import numpy as np
-from scipy.linalg import lapack
 
 Law = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 #: ``(t, q, v, K) -> (U, Vq, Vv)`` with ∂u/∂q ≈ U Vqᵀ and ∂u/∂v ≈ U Vvᵀ, each (n, m);
@@ -90,6 +97,8 @@ YOUNG_STEPS = 2
 EAGER_STEPS = 20
 #: outcomes of a run of corrections with one factor
 FAILED, CONVERGED, SLOW = 0, 1, 2
+#: status of a system's ``compiled_steps`` (0: done)
+COMPILED_NEWTON_FAILED, COMPILED_NOT_POSITIVE_DEFINITE = 1, 2
 _NO_FORCE = np.zeros(0)
 _EMPTY_NM = np.zeros((0, 0))
 
@@ -101,7 +110,9 @@ class ImplicitSystem(Protocol):
     attributes: ``refresh_cost`` (cost of a tangent refresh in Newton corrections, default
     `WASTE_BUDGET`) and ``compiled_force`` (``(fn, args)`` with a numba function
     ``fn(q, *args)`` = Q(t, q, v) for a time- and velocity-independent Q, or None), called
-    in place of ``force`` in the corrections. `SplitTangentSystem` adds a split K.
+    in place of ``force`` in the corrections, and ``compiled_steps`` (``(fn, args)``, a
+    numba loop of whole steps, see `GeneralizedAlpha.advance`, or None).
+    `SplitTangentSystem` adds a split K.
     """
 
     @property
@@ -135,8 +146,9 @@ class SplitTangentSystem(ImplicitSystem, Protocol):
     part that an old factor gets wrong first (for the beam: the volumetric penalty, whose
     rotation with the cross-sections is amplified by (ω_max h)² in the iteration) and is
     cheaper to evaluate. The integrator refreshes K_stiff at every refresh and K_soft at
-    every `SOFT_REFRESH_EVERY`-th one. Optional attribute ``refresh_cost``: the cost of one
-    refresh in Newton iterations (default `WASTE_BUDGET`).
+    every `SOFT_REFRESH_EVERY`-th one (or every ``soft_refresh_every``-th, an optional
+    attribute). Optional attribute ``refresh_cost``: the cost of one refresh in Newton
+    iterations (default `WASTE_BUDGET`).
     """
 
     def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str):
@@ -148,6 +160,44 @@ _JIT = {'cache': True, 'fastmath': False, 'nogil': True, 'error_model': 'numpy'}
 # The band products below are dot products along band columns; letting LLVM reassociate
 # them (and only them) vectorises them: 3-4x faster, and still the same bits on every run.
 _JIT_BAND = dict(_JIT, fastmath={'reassoc', 'contract'})
+
+
+@numba.njit(**_JIT_BAND)
+def factorise_band(mass_band, stiffness, beta_prime, factor):
+    """factor ← the upper band Cholesky factor U of S = β' M + K = UᵀU, in place.
+
+    All three bands are (kd + 1, n) in upper storage ab[kd + i − j, j] = A[i, j] (i <= j);
+    ``factor`` Fortran-ordered, as LAPACK's dpbtrf leaves it. Returns 0, or j + 1 when the
+    pivot of column j is not positive (S not positive definite; LAPACK's ``info``).
+    Column by column as LAPACK's unblocked dpbtf2: the pivot's square root, row j of U
+    scaled by it, and the rank-one update of the trailing kd × kd block, as axpys along
+    its columns (contiguous in the band storage). For the 30-element beam (n = 360,
+    kd = 23) it took 185-195 µs against 290-300 µs for LAPACK's dpbtrf through scipy (two
+    BLAS calls per column), measured in one process.
+    """
+    kd1, n = factor.shape
+    kd = kd1 - 1
+    for j in range(n):
+        for i in range(kd1):
+            factor[i, j] = beta_prime * mass_band[i, j] + stiffness[i, j]
+    row = np.empty(kd1)
+    for j in range(n):
+        pivot = factor[kd, j]
+        if not pivot > 0.0:
+            return j + 1
+        pivot = math.sqrt(pivot)
+        factor[kd, j] = pivot
+        kn = min(kd, n - 1 - j)
+        for b in range(1, kn + 1):  # U[j, j + b] = S[j, j + b] / U[j, j]
+            value = factor[kd - b, j + b] / pivot
+            factor[kd - b, j + b] = value
+            row[b] = value
+        for b in range(1, kn + 1):  # S[j + a, j + b] −= U[j, j + a] U[j, j + b], a <= b
+            ub = row[b]
+            column = factor[kd + 1 - b : kd1, j + b]
+            for a in range(b):
+                column[a] -= row[a + 1] * ub
+    return 0
 
 
 @numba.njit(**_JIT_BAND)
@@ -174,7 +224,7 @@ def _band_symv(ab, x, out):
 
 @numba.njit(**_JIT_BAND)
 def _band_cholesky_solve(u, b):
-    """b ← A⁻¹ b with A = UᵀU, U the upper band factor of LAPACK dpbtrf (in place).
+    """b ← A⁻¹ b with A = UᵀU, U the upper band factor of `factorise_band` (in place).
 
     Forward Uᵀ y = b as dots along the columns of U, backward U z = y as axpys along them.
     """
@@ -197,16 +247,46 @@ def _band_cholesky_solve(u, b):
             bs[t] -= column[t] * bj
 
 
+@numba.njit(**_JIT_BAND)
+def _sparse_times(ptr, idx, val, x, out):
+    """out = A x for A in compressed rows (``mass_sparse``): row i holds A[i, idx[k]] = val[k]
+    for ptr[i] <= k < ptr[i + 1], columns ascending."""
+    for i in range(ptr.size - 1):
+        s = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            s += val[k] * x[idx[k]]
+        out[i] = s
+
+
+def mass_sparse(mass_band: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The non-zeros of the symmetric M of the upper band ``mass_band`` in compressed rows
+    (ptr, idx, val) for `_sparse_times`. The beam's M_f = M_s ⊗ I₃ fills 11 % of its band
+    (coordinates of different directions do not couple): a third of the multiply-adds of
+    the band product (14 against 18 µs for 30 elements: the gathers cost the rest)."""
+    kd, n = mass_band.shape[0] - 1, mass_band.shape[1]
+    dense = np.zeros((n, n))
+    for d in range(kd + 1):
+        diagonal = mass_band[kd - d, d:]
+        dense[np.arange(n - d), np.arange(d, n)] = diagonal
+        dense[np.arange(d, n), np.arange(n - d)] = diagonal
+    rows, cols = np.nonzero(dense)  # row-major order: columns ascending within a row
+    ptr = np.searchsorted(rows, np.arange(n + 1)).astype(np.int64)
+    return ptr, cols.astype(np.int64), np.ascontiguousarray(dense[rows, cols])
+
+
 @numba.njit(**_JIT)
-def _newton_update(mass_band, factor, Z, CWt, Q, u, q, v, x, beta_prime, gamma_prime, work):
+def _newton_update(m_ptr, m_idx, m_val, factor, Z, CWt, Q, u, q, v, x, beta_prime,
+                   gamma_prime, work):  # fmt: skip
     """One correction in place: r = M x − Q − u, Δq = −S⁻¹ r, q += Δq, v += γ'Δq, x += β'Δq.
+
+    M in the compressed rows of `mass_sparse`.
 
     S⁻¹ is the banded Cholesky ``factor``, corrected by Woodbury, S⁻¹ + Z (C Wᵀ) S⁻¹, when
     ``Z`` (n, m) and ``CWt`` (m, n) have m > 0 columns. ``u`` of length 0 means no control;
     ``work`` (n,) is scratch. Returns (‖Δq‖∞, ‖r‖∞), ‖Δq‖∞ = inf if Δq is not finite.
     """
     n = q.size
-    _band_symv(mass_band, x, work)
+    _sparse_times(m_ptr, m_idx, m_val, x, work)
     rmax = 0.0
     for i in range(n):
         r = work[i] - Q[i]
@@ -285,6 +365,14 @@ class NewtonError(RuntimeError, ArithmeticError):
 
     An `ArithmeticError` like the plants' instability errors, so that ``ucm run`` stops
     with its one-line message and keeps the recording."""
+
+
+def _not_positive_definite(t: float, h: float, info: int) -> None:
+    raise NewtonError(
+        f"generalized-alpha: the iteration matrix beta' M + K is not positive "
+        f'definite at t = {t:.6g} s (dt = {h:.3g} s, Cholesky pivot {info} not positive); '
+        f'use a smaller dt'
+    )
 
 
 @dataclass(frozen=True)
@@ -447,8 +535,9 @@ class GeneralizedAlpha:
     max_iterations : int
         Newton corrections allowed per factor (a fresh one) within a step.
     compiled : bool
-        Evaluate Q with the system's ``compiled_force`` when it has one (default);
-        ``False`` calls ``system.force`` (the same bits for the beam).
+        Evaluate Q with the system's ``compiled_force`` and run `advance` with its
+        ``compiled_steps`` when it has them (default); ``False`` runs the Python step with
+        ``system.force`` (the same bits for the beam).
     """
 
     def __init__(
@@ -479,8 +568,11 @@ class GeneralizedAlpha:
         self.cache = NewtonCache() if cache is None else cache
         self.max_iterations = int(max_iterations)
         self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
+        self.mass_sparse = mass_sparse(self.mass_band)
         self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
+        self.soft_refresh_every = int(getattr(system, 'soft_refresh_every', SOFT_REFRESH_EVERY))
         self.compiled = getattr(system, 'compiled_force', None) if compiled else None
+        self._system_steps = getattr(system, 'compiled_steps', None) if compiled else None
         # steps, iterations, max_iterations, forced_refreshes, jacobians, factorizations,
         # force evaluations (the fields of NewtonStats)
         self._counts = [0, 0, 0, 0, 0, 0, 0, 0]
@@ -537,7 +629,7 @@ class GeneralizedAlpha:
             cache.stiffness = self._band('tangent_banded', system.tangent_banded(t, q, v))
             self._counts[7] += 1
         else:
-            if cache.soft is None or cache.soft_age >= SOFT_REFRESH_EVERY - 1:
+            if cache.soft is None or cache.soft_age >= self.soft_refresh_every - 1:
                 cache.soft = self._band('tangent_part_banded', split(t, q, v, 'soft'))
                 cache.soft_age = 0
                 self._counts[7] += 1
@@ -565,17 +657,13 @@ class GeneralizedAlpha:
         self, beta_prime: float, gamma_prime: float, t: float, h: float, check: bool = True
     ) -> bool:
         cache = self.cache
-        S = beta_prime * self.mass_band + cache.stiffness
-        factor, info = lapack.dpbtrf(S, lower=0)
+        factor = np.empty(self.mass_band.shape, order='F')
+        info = factorise_band(self.mass_band, cache.stiffness, beta_prime, factor)
         self._counts[5] += 1
         if info != 0:
             if not check:
                 return False
-            raise NewtonError(
-                f"generalized-alpha: the iteration matrix beta' M + K is not positive "
-                f'definite at t = {t:.6g} s (dt = {h:.3g} s, LAPACK dpbtrf info {info}); '
-                f'use a smaller dt'
-            )
+            _not_positive_definite(t, h, info)
         cache.factor = factor
         cache.beta_prime = beta_prime
         cache.gamma_prime = gamma_prime
@@ -591,6 +679,74 @@ class GeneralizedAlpha:
             C = np.linalg.inv(np.eye(U.shape[1]) - W.T @ Z)
             cache.woodbury = (np.ascontiguousarray(Z), np.ascontiguousarray(C @ W.T))
         return True
+
+    # --- steps ---------------------------------------------------------------------------
+
+    @property
+    def compiled_steps(self) -> tuple | None:
+        """The system's compiled step loop ``(fn, args)`` when `advance` uses it (a held
+        force or none, a cache without a law's low-rank part), else None."""
+        if self.law is not None or self.cache.woodbury is not None:
+            return None
+        return self._system_steps
+
+    def advance(self, s: _State, h: float, steps: int, index: int = 0) -> _State:
+        """``steps`` steps of ``h`` [s] from ``s``: `step` repeated (``index`` labels the
+        first step in the error message).
+
+        A system with ``compiled_steps`` (`ImplicitSystem`) runs them in one compiled call
+        with the same arithmetic, hence the same bits, statistics and errors as `step`;
+        otherwise (a law, ``compiled=False``, another system) `step` runs them. The call's
+        signature: ``fn(steps, h, index, t, q, v, a, qdd, u, coefficients, max_iterations,
+        mass_band, ptr, idx, val, factor, stiffness, soft, cache_state, cache_h, counts,
+        last, *args) -> (status, t)``, the arrays updated in place (layouts in
+        ``ucm_dynamics.beam.implicit_numba``).
+        """
+        kernel = self.compiled_steps
+        if kernel is None:
+            for k in range(steps):
+                s = self.step(s, h, index + k)
+            return s
+        fn, args = kernel
+        c, cache = self.coefficients, self.cache
+        shape = self.mass_band.shape
+
+        def band(array):
+            return np.zeros(shape, order='F') if array is None else np.asfortranarray(array)
+
+        stiffness, soft, factor = band(cache.stiffness), band(cache.soft), band(cache.factor)
+        q, v, a, qdd = (np.array(x, dtype=float) for x in (s.q, s.v, s.a, s.qdd))
+        u = _NO_FORCE if self.held is None else np.ascontiguousarray(self.held, dtype=float)
+        state = np.array(
+            [cache.stale, cache.waste, cache.soft_age, cache.eager, cache.age,
+             cache.stiffness is not None, cache.soft is not None], dtype=np.int64,
+        )  # fmt: skip
+        cache_h = np.array([cache.beta_prime, cache.gamma_prime])
+        counts = np.array(self._counts, dtype=np.int64)
+        last = np.full(6, math.nan)
+        coefficients = np.array([c.alpha_m, c.alpha_f, c.gamma, c.beta, self.newton_tol,
+                                 self.refresh_cost, self.soft_refresh_every])  # fmt: skip
+        status, t = fn(int(steps), float(h), int(index), float(s.t), q, v, a, qdd, u,
+                       coefficients, self.max_iterations, self.mass_band, *self.mass_sparse,
+                       factor, stiffness, soft, state, cache_h, counts, last,
+                       *args)  # fmt: skip
+        self._counts = [int(x) for x in counts]
+        cache.stale, cache.waste, cache.soft_age, cache.eager, cache.age = (
+            bool(state[0]), int(state[1]), int(state[2]), int(state[3]), int(state[4])
+        )  # fmt: skip
+        cache.stiffness = stiffness if state[5] else None
+        cache.soft = soft if state[6] else None
+        cache.factor = factor if state[5] else cache.factor
+        cache.beta_prime, cache.gamma_prime = float(cache_h[0]), float(cache_h[1])
+        cache.lowrank = cache.woodbury = None
+        if status:
+            self._last = (float(last[0]), float(last[1]), int(last[2]), int(last[3]))
+            if status == COMPILED_NEWTON_FAILED:
+                self._fail(float(last[4]), int(last[5]), h)
+            _not_positive_definite(float(last[4]), h, int(last[5]))
+        elif steps:
+            self._last = (float(last[0]), float(last[1]), int(last[2]), int(last[3]))
+        return _State(t, q, v, a, qdd)
 
     # --- one step -------------------------------------------------------------------------
 
@@ -694,7 +850,7 @@ class GeneralizedAlpha:
             Q = fn(q, *args) if self.compiled is not None else self.system.force(t, q, v)
             u = self.control(t, q, v, Q)
             size, residual = _newton_update(
-                self.mass_band, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
+                *self.mass_sparse, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
                 q, v, x, beta_prime, gamma_prime, work,
             )  # fmt: skip
             if size <= self.newton_tol:

@@ -18,6 +18,7 @@ tracking law (``beam.control.BeamTrackingLaw``) its exact Jacobian for Newton.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 import weakref
 
 import numpy as np
@@ -33,9 +34,16 @@ _SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 TANGENTS = ('split', 'analytic', 'fd')
 #: cost of one tangent refresh in Newton iterations (each one force evaluation plus a
 #: banded solve), measured on the 30-element SRI beam (``scripts/bench beam-accuracy``):
-#: the volumetric part alone ~3 forces plus a tenth of a distortional refresh ~3; the whole
-#: analytic tangent ~30 forces; coloured differences 72 forces
-REFRESH_COSTS = {'split': 5.0, 'analytic': 20.0, 'fd': 50.0}
+#: the volumetric part alone with its factorisation ~3 corrections (the specialised
+#: volumetric kernel, 410-450 µs, and the compiled Cholesky, ~190 µs, against ~200 µs per
+#: correction) plus a tenth of a distortional refresh (~30 corrections) ~3; the whole
+#: analytic tangent ~30 forces; coloured differences 72 forces. For 'split' the free fall
+#: at 1 ms/17 took 5.05 s CPU with 3 against 5.2-6.0 s with 5, the same load
+REFRESH_COSTS = {'split': 3.0, 'analytic': 20.0, 'fd': 50.0}
+#: K_soft of the split tangent is refreshed at every this-many-th refresh. 30 was 7 %
+#: faster at the goal step (4.69 s), but at 5e-4 s, where K_soft/(β'M) is 70x larger,
+#: Newton then failed at t = 0.149 s on 6 elements: 10 keeps the large steps running
+SOFT_REFRESH_EVERY = 10
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,6 +118,23 @@ class BeamSystem:
             return None
         return self.kernels.compiled_force(self.gravity)
 
+    @property
+    def compiled_steps(self) -> tuple | None:
+        """(fn, args) of the compiled step loop (`ucm_dynamics.beam.implicit_numba`) for
+        `generalized_alpha.GeneralizedAlpha.advance`: numba backend and an analytic tangent
+        only (None otherwise: the Python step)."""
+        if self.model.params.backend != 'numba' or self.tangent == 'fd':
+            return None
+        from ucm_dynamics.beam import implicit_numba
+
+        if implicit_numba.COMPILE_NOTICE.pending:
+            implicit_numba.COMPILE_NOTICE()
+        k = self.kernels
+        q_ext = np.ascontiguousarray(self.gravity, dtype=np.float64)
+        args = (self.tangent == 'split', q_ext, k.free, k.fixed, k.fixed_values, k.e_to_f,
+                k.n_nodes, k.P, k.bandwidth, *k.args, elastic_numba.BLOCK)  # fmt: skip
+        return implicit_numba.advance_steps, args
+
     def mass_banded(self) -> np.ndarray:
         return self.mass_band
 
@@ -146,8 +171,10 @@ class SplitBeamSystem(BeamSystem):
     K_stiff is the stiffness of the volumetric penalty ½κ(J − 1)² (κ = 1e9 Pa: the part
     whose rotation with the cross-sections spoils an old factor first; at the 5 SRI
     volumetric points it costs a tenth of the whole tangent), K_soft that of the
-    distortional energy.
+    distortional energy. K_soft is refreshed every `SOFT_REFRESH_EVERY`-th time.
     """
+
+    soft_refresh_every: ClassVar[int] = SOFT_REFRESH_EVERY
 
     def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str) -> np.ndarray:
         if part not in ('stiff', 'soft'):
