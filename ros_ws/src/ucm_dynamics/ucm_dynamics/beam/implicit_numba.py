@@ -34,6 +34,7 @@ import numba
 import numpy as np
 
 from ucm_dynamics import generalized_alpha as ga
+from ucm_dynamics import jit_cache
 from ucm_dynamics.beam import elastic_numba as en
 from ucm_dynamics.jit_notice import CompileNotice
 
@@ -224,3 +225,11 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
 #: a first run compiles the step loop with the force and tangent kernels it calls in:
 #: ~40 s of CPU measured with an empty numba cache on the shared 2-core machine
 COMPILE_NOTICE = CompileNotice('beam generalized-alpha kernels', 40, advance_steps)
+
+# The loop compiles in functions of generalized_alpha.py and elastic_numba.py, whose edits
+# numba's cache does not see: its entries are keyed on all three files (`jit_cache`).
+jit_cache.drop_stale(
+    [f for f in dict(globals()).values() if isinstance(f, numba.core.dispatcher.Dispatcher)
+     and f.py_func.__module__ == __name__],
+    [__file__, ga.__file__, en.__file__],
+)  # fmt: skip
