@@ -76,6 +76,13 @@ class RunSummary:
     sim_time: float = 0.0
     wall_s: float = 0.0
     ticks_per_s: float = 0.0
+    #: wall seconds from the launch to every node built (``ucm_node ready``), to tick 0's
+    #: publication (then also discovery and matching: the clock's start checks), and from
+    #: there to tick 0 complete (``start_s`` of the clock's ``ucm_clock done`` line); None
+    #: where the run did not get there
+    ready_s: float | None = None
+    first_tick_s: float | None = None
+    start_s: float | None = None
     failed: str | None = None
     reason: str = ''
     logs: dict[str, list[str]] = field(default_factory=dict)
@@ -597,6 +604,8 @@ class _Progress:
         self.show = show
         self.total = last_tick_time
         self.started = False
+        self.started_at: float | None = None  # monotonic time of the clock's tick 0
+        self.ready_at: float | None = None
         self.done: dict[str, str] | None = None
         self.failure = ''
         self.waiting = ''
@@ -609,6 +618,7 @@ class _Progress:
     def __call__(self, label: str, line: str) -> bool:
         if line.startswith(READY_LINE):
             self.ready.add(label)
+            self.ready_at = time.monotonic()  # the last node built
             return True
         if label != 'clock':
             return False
@@ -617,6 +627,7 @@ class _Progress:
             return True
         if line.startswith('ucm_clock started'):
             self.started = True
+            self.started_at = time.monotonic()
             if self.show:
                 from ucm_bringup.progress import RunProgress
 
@@ -1024,6 +1035,9 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
         sim_time=int(done.get('t_ns', progress.t_ns)) * 1e-9,
         wall_s=wall,
         ticks_per_s=float(done.get('ticks_per_s', 0.0)),
+        ready_s=None if progress.ready_at is None else progress.ready_at - wall0,
+        first_tick_s=None if progress.started_at is None else progress.started_at - wall0,
+        start_s=float(done['start_s']) if 'start_s' in done else None,
         failed=failed,
         reason=reason,
         logs={label: list(child.lines) for label, child in children.items()},
