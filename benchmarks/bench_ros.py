@@ -155,6 +155,41 @@ def lockstep_rate(scenario, period, duration, single, kind, workdir, record=True
     return {'ticks': summary.ticks, 'ticks_per_s': summary.ticks_per_s}
 
 
+# -- 3. start-up ---------------------------------------------------------------------------
+def startup_times(scenario, runs: int, workdir, record: bool = True) -> list[dict]:
+    """`runs` short lockstep runs (0.2 s of sim time): the launcher's phases per run."""
+    from ucm_bringup.launch import run_graph
+
+    out = []
+    for i in range(runs):
+        summary = run_graph(
+            scenario,
+            mode='lockstep',
+            out=Path(workdir) / f'start_{i}.mcap' if record else None,
+            duration=0.2,
+            control_period=0.01,
+            show_progress=False,
+            participant_timeout=30.0,
+        )
+        if not summary.ok:
+            raise RuntimeError(f'start-up run failed: {summary.failed}: {summary.reason}')
+        out.append(
+            {
+                'ready_s': summary.ready_s,
+                'match_s': summary.first_tick_s - summary.ready_s,
+                'start_s': summary.start_s,
+                'wall_s': summary.wall_s,
+            }
+        )
+    return out
+
+
+def _spread(values) -> str:
+    return (
+        f'min {min(values):6.3f}  median {statistics.median(values):6.3f}  max {max(values):6.3f}'
+    )
+
+
 def sampled_study(periods, horizon, workdir, plot_path):
     """Energy error of lockstep runs vs the continuous embedded run, on a 0.1 s grid."""
     from ucm_bringup.launch import run_graph
@@ -255,11 +290,359 @@ def _plot(rows, horizon, path):
     plt.close(fig)
 
 
+# -- 4. recorder throughput ------------------------------------------------------------------
+# The topics of a lattice run the recorder receives, per tick (Ex. 1: state, control, energy,
+# one wrench per actuated body = 2); `/clock` is written by the recorder from the state's
+# stamps in lockstep (``clock_from``), or received as published (``--clock subscribed``).
+TP_PLANT = 'lattice'
+TP_WRENCHES = 2
+TP_STEP_NS = 1000 * 1_000_000_000  # step s carries stamps in [s, s + 1) x 1000 s
+TP_TICK_NS = 1_000_000  # 1 ms between the stamps of one step
+
+
+def _tp_messages(run_id: str, clock: bool) -> list[tuple[str, str, bytes]]:
+    """(topic, type, CDR template) of one tick, in publication order; the stamp is patched."""
+    from rclpy.serialization import serialize_message
+
+    from ucm_msgs_py import codecs, topics
+
+    n = 101
+    names = [f'm{i + 1}' for i in range(n)]
+    ones = np.ones(n)
+    out = []
+    if clock:
+        out.append((topics.CLOCK, topics.CLOCK_TYPE, serialize_message(codecs.clock_msg(1))))
+    out.append(
+        (
+            topics.state_topic(TP_PLANT),
+            topics.JOINT_STATE_TYPE,
+            serialize_message(codecs.state_msg(names, ones, ones, ones, 1, run_id)),
+        )
+    )
+    out.append(
+        (
+            topics.control_topic(TP_PLANT),
+            topics.JOINT_STATE_TYPE,
+            serialize_message(codecs.control_msg(names, ones, 1, run_id)),
+        )
+    )
+    energy = dict(zip(codecs.ENERGY_NAMES, (1.0, 2.0, 3.0, 4.0), strict=True))
+    out.append(
+        (
+            topics.energy_topic(TP_PLANT),
+            topics.JOINT_STATE_TYPE,
+            serialize_message(codecs.energy_msg(1, energy, run_id)),
+        )
+    )
+    frames = [f'm{i + 1}' for i in range(TP_WRENCHES)]
+    wrenches = codecs.wrench_msgs(frames, np.ones((TP_WRENCHES, 3)), np.ones((TP_WRENCHES, 3)), 1)
+    for w in wrenches:
+        out.append((topics.wrench_topic(TP_PLANT), topics.WRENCH_TYPE, serialize_message(w)))
+    return out
+
+
+def _tp_publisher(spec: str) -> None:
+    """Child: publish the run's topics at the stepped rates of `spec` (JSON), one JSON line
+    per step (sent per topic, wall time), then ``done``."""
+    import json
+    import struct
+
+    import rclpy
+
+    from ucm_msgs_py import qos, schemas
+
+    cfg = json.loads(spec)
+    rclpy.init()
+    node = rclpy.create_node('ucm_bench_publisher')
+    plan = []
+    pubs = {}
+    for topic, type_name, template in _tp_messages(cfg['run_id'], cfg['clock']):
+        if topic not in pubs:
+            profile = qos.offered_qos(topic, cfg['depth'])
+            pubs[topic] = node.create_publisher(schemas.message_class(type_name), topic, profile)
+        plan.append((topic, pubs[topic].publish, template))
+    deadline = time.monotonic() + 60
+    while any(p.get_subscription_count() < 1 for p in pubs.values()):
+        if time.monotonic() > deadline:
+            print('unmatched', flush=True)
+            return
+        time.sleep(0.02)
+    time.sleep(0.5)
+    per_tick = len(plan)
+    stamp = struct.Struct('<iI')
+    for s, rate in enumerate(cfg['rates'], start=1):
+        tick_rate = rate / per_tick
+        n_ticks = max(1, int(tick_rate * cfg['step_s']))
+        base = s * TP_STEP_NS
+        sent = dict.fromkeys(pubs, 0)
+        bufs = [(topic, publish, bytearray(template)) for topic, publish, template in plan]
+        k = 0
+        t0 = time.perf_counter()
+        while k < n_ticks:
+            due = min(n_ticks, int((time.perf_counter() - t0) * tick_rate) + 1)
+            if due <= k:
+                time.sleep(0.0005)
+                continue
+            for tick in range(k, due):
+                sec, nsec = divmod(base + tick * TP_TICK_NS, 1_000_000_000)
+                for _, publish, buf in bufs:
+                    stamp.pack_into(buf, 4, sec, nsec)
+                    publish(bytes(buf))
+            k = due
+        wall = time.perf_counter() - t0
+        for topic, _, _ in plan:
+            sent[topic] += n_ticks
+        print(
+            json.dumps({'step': s, 'rate': rate, 'ticks': n_ticks, 'sent': sent, 'wall': wall}),
+            flush=True,
+        )
+        time.sleep(cfg['pause_s'])
+    print('done', flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def _tp_bare(spec: str) -> None:
+    """Child (the floor): bare raw subscriptions of the same topics, with the executor and
+    spin loop of the recorder; each callback keeps only the stamp's seconds (to tell the
+    steps apart); on SIGINT one JSON line: received per step and topic."""
+    import json
+    import signal
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from ucm_bringup.record import spin_until_stopped
+    from ucm_msgs_py import qos, schemas
+
+    cfg = json.loads(spec)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('ucm_bench_bare')
+    got: dict[str, list] = {}
+    subs = []
+    for topic, type_name, _ in _tp_messages(cfg['run_id'], cfg['clock']):
+        if topic in got:
+            continue
+        keep = got[topic] = []
+        subs.append(
+            node.create_subscription(
+                schemas.message_class(type_name),
+                topic,
+                lambda data, append=keep.append: append(data[4:8]),
+                qos.qos_for_topic(topic),
+                raw=True,
+            )
+        )
+
+    class Stop:
+        stop_reason = None
+        last_receive = time.monotonic()
+        drain_timeout = 0.2
+
+    stop = Stop()
+    signal.signal(signal.SIGINT, lambda *a: setattr(stop, 'stop_reason', 'SIGINT'))
+    from ucm_nodes.executors import make_executor
+
+    executor = make_executor()
+    executor.add_node(node)
+    print('ucm_node ready', flush=True)
+    spin_until_stopped(stop, executor)
+    per_step: dict[int, dict[str, int]] = {}
+    for topic, secs in got.items():
+        for sec in np.frombuffer(b''.join(secs), '<i4') // (TP_STEP_NS // 1_000_000_000):
+            row = per_step.setdefault(int(sec), {})
+            row[topic] = row.get(topic, 0) + 1
+    print(json.dumps({str(k): v for k, v in per_step.items()}), flush=True)
+
+
+class _Proc:
+    """A child process whose output lines are collected by a thread."""
+
+    def __init__(self, argv: list[str], env: dict[str, str]) -> None:
+        import threading
+
+        self.proc = subprocess.Popen(
+            argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1
+        )
+        self.lines: list[str] = []
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip('\n'))
+
+    def wait_line(self, prefix: str, timeout: float) -> str:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for line in self.lines:
+                if line.startswith(prefix):
+                    return line
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.05)
+        tail = '\n'.join(self.lines[-15:])
+        raise RuntimeError(
+            f'no {prefix!r} from {self.proc.args[:4]} (exit {self.proc.poll()}):\n{tail}'
+        )
+
+    def cpu_s(self) -> float:
+        """User + system CPU seconds of the process so far (/proc)."""
+        fields = Path(f'/proc/{self.proc.pid}/stat').read_text().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+    def stop(self, timeout: float = 60.0) -> None:
+        import signal
+
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(5)
+        self.reader.join(5)
+
+
+def _count_recording(path: Path) -> dict[int, dict[str, int]]:
+    """Messages per step (stamp // TP_STEP_NS) and topic of a recording (log time = stamp)."""
+    from mcap.reader import make_reader
+
+    per_step: dict[int, dict[str, int]] = {}
+    with open(path, 'rb') as f:
+        reader = make_reader(f)
+        channels = {}
+        for _, channel, message in reader.iter_messages():
+            topic = channels.setdefault(channel.id, channel.topic)
+            row = per_step.setdefault(message.log_time // TP_STEP_NS, {})
+            row[topic] = row.get(topic, 0) + 1
+    return per_step
+
+
+def _tp_sweep(target: str, rates, step_s, pause_s, clock, env, workdir, depth) -> dict:
+    """One receiver (`target`: 'recorder' or 'bare') against the stepped publisher."""
+    import json
+
+    from ucm_bringup.launch import write_params_file
+    from ucm_msgs_py import topics
+
+    run_id = f'ucm-bench-{os.getpid()}'
+    spec = json.dumps(
+        {
+            'run_id': run_id,
+            'clock': clock,
+            'rates': rates,
+            'step_s': step_s,
+            'pause_s': pause_s,
+            'depth': depth,
+        }
+    )
+    out = Path(workdir) / f'throughput_{int(clock)}.mcap'
+    if target == 'recorder':
+        recorded = sorted({t for t, _, _ in _tp_messages(run_id, clock)} | {topics.CLOCK})
+        params = {
+            'use_sim_time': False,
+            'output': str(out),
+            'topics': recorded,
+            'clock_from': '' if clock else topics.state_topic(TP_PLANT),
+            'run_id': run_id,
+            'history_depth': depth,
+        }
+        params_file = write_params_file(
+            {'/**/ucm_recorder': params}, Path(workdir) / 'recorder.yaml'
+        )
+        argv = [sys.executable, '-m', 'ucm_bringup.record', '--ros-args']
+        receiver = _Proc([*argv, '--params-file', str(params_file)], env)
+    else:
+        receiver = _Proc([sys.executable, __file__, '--tp-bare', spec], env)
+    publisher = None
+    try:
+        receiver.wait_line('ucm_node ready', 60)
+        cpu0 = receiver.cpu_s()
+        publisher = _Proc([sys.executable, __file__, '--tp-publish', spec], env)
+        publisher.wait_line('done', 60 + len(rates) * (step_s + pause_s) * 3)
+        time.sleep(1.0)
+        cpu = receiver.cpu_s() - cpu0
+    finally:
+        receiver.stop()
+        if publisher is not None:
+            publisher.stop(10)
+    steps = [json.loads(line) for line in publisher.lines if line.startswith('{')]
+    if target == 'recorder':
+        got = _count_recording(out)
+        out.unlink()
+    else:
+        last = next(line for line in reversed(receiver.lines) if line.startswith('{'))
+        got = {int(k): v for k, v in json.loads(last).items()}
+    rows = []
+    for step in steps:
+        have = got.get(step['step'], {})
+        expected = dict(step['sent'])
+        if target == 'recorder' and not clock:
+            expected[topics.CLOCK] = step['ticks']  # written from the state's stamps
+        lost = {t: n - have.get(t, 0) for t, n in expected.items() if have.get(t, 0) != n}
+        received = sum(step['sent'].values())
+        rows.append(
+            {
+                'rate': step['rate'],
+                'sent_per_s': received / step['wall'],
+                'lost': lost,
+                'messages': received,
+            }
+        )
+    total = sum(r['messages'] for r in rows)
+    return {'rows': rows, 'cpu_us_per_msg': 1e6 * cpu / max(total, 1)}
+
+
+def recorder_throughput(rates, step_s, pause_s, clock, depth) -> dict:
+    """Stepped rates against the recorder and against the bare-subscription floor."""
+    from ucm_bringup.launch import lease_domain, node_env
+
+    env0 = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+    with lease_domain(env0, 'bench_ros recorder throughput') as lease:
+        env = node_env(dict(env0, ROS_DOMAIN_ID=str(lease.domain_id)), 'localhost')
+        with tempfile.TemporaryDirectory(prefix='ucm_bench_tp_') as tmp:
+            return {
+                target: _tp_sweep(target, rates, step_s, pause_s, clock, env, tmp, depth)
+                for target in ('bare', 'recorder')
+            }
+
+
+def _best(rows) -> float:
+    """Highest achieved msg/s of a step without loss, 0 if none (every lower step too)."""
+    best = 0.0
+    for row in rows:
+        if row['lost']:
+            break
+        best = max(best, row['sent_per_s'])
+    return best
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='scripts/bench ros')
     parser.add_argument('--echo', help=argparse.SUPPRESS)
+    parser.add_argument('--tp-publish', help=argparse.SUPPRESS)
+    parser.add_argument('--tp-bare', help=argparse.SUPPRESS)
+    parser.add_argument(
+        '--only',
+        default=','.join(SECTIONS),
+        help=f'comma-separated sections to run, of {",".join(SECTIONS)} (default: all)',
+    )
     parser.add_argument('--round-trips', type=int, default=3000)
     parser.add_argument('--rate-duration', type=float, default=10.0, help='sim s per rate run')
+    parser.add_argument('--startup-runs', type=int, default=6)
+    parser.add_argument(
+        '--tp-rates',
+        default='5000,10000,20000,30000,40000,50000,60000,80000',
+        help='recorder throughput: offered msg/s per step',
+    )
+    parser.add_argument('--tp-step', type=float, default=3.0, help='seconds per rate step')
+    parser.add_argument(
+        '--tp-clock',
+        choices=('from-state', 'subscribed'),
+        default='from-state',
+        help="recorder's /clock: written from the state's stamps (lockstep) or received",
+    )
     parser.add_argument('--horizon', type=float, default=20.0, help='study horizon [s]')
     parser.add_argument('--periods', default='0.1,0.05,0.02,0.01,0.005,0.002,0.001')
     parser.add_argument('--skip-study', action='store_true')
@@ -268,56 +651,64 @@ def main(argv=None) -> int:
     if args.echo:
         _echo(args.echo)
         return 0
+    if args.tp_publish:
+        _tp_publisher(args.tp_publish)
+        return 0
+    if args.tp_bare:
+        _tp_bare(args.tp_bare)
+        return 0
+    sections = [x.strip() for x in args.only.split(',') if x.strip()]
+    unknown = sorted(set(sections) - set(SECTIONS))
+    if unknown:
+        parser.error(f'--only: unknown sections {unknown} (allowed: {",".join(SECTIONS)})')
+    if args.skip_study and 'study' in sections:
+        sections.remove('study')
     os.environ.setdefault('ROS_DOMAIN_ID', str(90 + os.getpid() % 10))
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     from ucm_dynamics import scenarios
     from ucm_nodes.executors import DEFAULT_EXECUTOR
 
     print(f'ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, default executor: {DEFAULT_EXECUTOR}')
-    floors = {}
-    print('1. rclpy floor: JointState(101) ping-pong between two processes, state QoS')
-    for kind in ('events', 'single'):
-        floors[kind] = ping_pong(kind, args.round_trips)
-        f = floors[kind]
-        print(
-            f'  {kind:<7} median round trip {f["median_us"]:7.0f} us, '
-            f'{f["round_trips_per_s"]:6.0f} round trips/s -> floor '
-            f'{f["round_trips_per_s"] / 1.5:6.0f} ticks/s (3 hops per tick)',
-            flush=True,
-        )
+    print(f'load average {" ".join(f"{x:.2f}" for x in os.getloadavg())}')
     scenario = scenarios.load('ex1_homogeneous')
     period = 0.01
-    phys = physics_cost(scenario, period)
-    print(
-        f'2. lockstep, Ex. 1 lattice (101 masses, DOP853), P = {period} s, '
-        f'{args.rate_duration:g} s of sim time, recorder on'
-    )
-    print(
-        f'  physics alone (law + advance_held): {1e3 * phys:.2f} ms/tick = {1 / phys:.0f} ticks/s'
-    )
-    with tempfile.TemporaryDirectory(prefix='ucm_bench_ros_') as tmp:
+    floors = {}
+    if 'floor' in sections or 'lockstep' in sections:
+        print('1. rclpy floor: JointState(101) ping-pong between two processes, state QoS')
         for kind in ('events', 'single'):
-            for single in (False, True):
-                r = lockstep_rate(scenario, period, args.rate_duration, single, kind, tmp)
-                floor_tick = 1 / (1 / (floors[kind]['round_trips_per_s'] / 1.5) + phys)
-                where = 'one process ' if single else 'processes   '
-                print(
-                    f'  {kind:<7} {where} {r["ticks_per_s"]:6.0f} ticks/s   '
-                    f'floor+physics {floor_tick:6.0f} ticks/s   '
-                    f'ratio {r["ticks_per_s"] / floor_tick:.2f}',
-                    flush=True,
-                )
-        r = lockstep_rate(scenario, period, args.rate_duration, False, 'events', tmp, False)
-        floor_tick = 1 / (1 / (floors['events']['round_trips_per_s'] / 1.5) + phys)
-        print(
-            f'  events  processes, no recorder {r["ticks_per_s"]:6.0f} ticks/s   '
-            f'ratio {r["ticks_per_s"] / floor_tick:.2f}',
-            flush=True,
-        )
-        if not args.skip_study:
+            floors[kind] = ping_pong(kind, args.round_trips)
+            f = floors[kind]
+            print(
+                f'  {kind:<7} median round trip {f["median_us"]:7.0f} us, '
+                f'{f["round_trips_per_s"]:6.0f} round trips/s -> floor '
+                f'{f["round_trips_per_s"] / 1.5:6.0f} ticks/s (3 hops per tick)',
+                flush=True,
+            )
+    with tempfile.TemporaryDirectory(prefix='ucm_bench_ros_') as tmp:
+        if 'lockstep' in sections:
+            _lockstep_section(scenario, period, args.rate_duration, floors, tmp)
+        if 'startup' in sections:
+            print(
+                f'3. start-up, {args.startup_runs} lockstep runs of Ex. 1 with a recorder '
+                '(0.2 s of sim time each) [s]'
+            )
+            runs = startup_times(scenario, args.startup_runs, tmp)
+            labels = {
+                'ready_s': 'launch -> every node built',
+                'match_s': 'built -> tick 0 sent (discovery, matching, settle)',
+                'start_s': "tick 0 sent -> complete (clock's start_s)",
+                'wall_s': 'whole run (launch .. recording finalised)',
+            }
+            for key, label in labels.items():
+                print(f'  {label:<52} {_spread([r[key] for r in runs])}', flush=True)
+            each = ', '.join(f'{r["start_s"]:.3f}' for r in runs)
+            print(f'  start_s per run: {each}')
+        if 'throughput' in sections:
+            _throughput_section(scenario, args)
+        if 'study' in sections:
             periods = [float(p) for p in args.periods.split(',')]
             print(
-                f'3. sampled-data study, Ex. 1, lockstep (processes), horizon {args.horizon:g} s '
+                f'5. sampled-data study, Ex. 1, lockstep (processes), horizon {args.horizon:g} s '
                 '(500 s at P = 1e-3 would be 500 000 ticks), error on a 0.1 s grid'
             )
             rows = sampled_study(periods, args.horizon, tmp, args.plot)
@@ -329,7 +720,78 @@ def main(argv=None) -> int:
                 f'with error at t = {args.horizon:g} s <= 1e-6: {best_end}'
             )
             print(f'  plot: {args.plot}')
+    print(f'load average {" ".join(f"{x:.2f}" for x in os.getloadavg())}')
     return 0
+
+
+SECTIONS = ('floor', 'lockstep', 'startup', 'throughput', 'study')
+
+
+def _lockstep_section(scenario, period, duration, floors, tmp) -> None:
+    phys = physics_cost(scenario, period)
+    print(
+        f'2. lockstep, Ex. 1 lattice (101 masses, DOP853), P = {period} s, '
+        f'{duration:g} s of sim time, recorder on'
+    )
+    print(
+        f'  physics alone (law + advance_held): {1e3 * phys:.2f} ms/tick = {1 / phys:.0f} ticks/s'
+    )
+    for kind in ('events', 'single'):
+        for single in (False, True):
+            r = lockstep_rate(scenario, period, duration, single, kind, tmp)
+            floor_tick = 1 / (1 / (floors[kind]['round_trips_per_s'] / 1.5) + phys)
+            where = 'one process ' if single else 'processes   '
+            print(
+                f'  {kind:<7} {where} {r["ticks_per_s"]:6.0f} ticks/s   '
+                f'floor+physics {floor_tick:6.0f} ticks/s   '
+                f'ratio {r["ticks_per_s"] / floor_tick:.2f}',
+                flush=True,
+            )
+    r = lockstep_rate(scenario, period, duration, False, 'events', tmp, False)
+    floor_tick = 1 / (1 / (floors['events']['round_trips_per_s'] / 1.5) + phys)
+    print(
+        f'  events  processes, no recorder {r["ticks_per_s"]:6.0f} ticks/s   '
+        f'ratio {r["ticks_per_s"] / floor_tick:.2f}',
+        flush=True,
+    )
+
+
+def _throughput_section(scenario, args) -> None:
+    from ucm_bringup.launch import history_depth
+
+    rates = [int(float(r)) for r in args.tp_rates.split(',')]
+    clock = args.tp_clock == 'subscribed'
+    depth = history_depth(scenario, 'realtime', 0)  # open loop: no flow control
+    per_tick = len(_tp_messages('', clock))
+    print(
+        f'4. recorder throughput: one publisher process, {per_tick} messages per tick '
+        f'(JointState(101) state and control, energy, {TP_WRENCHES} WrenchStamped'
+        f'{", /clock" if clock else "; /clock written from the state stamps"}), '
+        f'{args.tp_step:g} s per step, writer depth {depth}; zero loss = every message '
+        'sent is in the file (per topic)'
+    )
+    result = recorder_throughput(rates, args.tp_step, 1.0, clock, depth)
+    bare, rec = result['bare']['rows'], result['recorder']['rows']
+    print('  offered msg/s | floor: sent msg/s, lost | recorder: sent msg/s, lost')
+    for b, r in zip(bare, rec, strict=True):
+        print(
+            f'  {b["rate"]:>13} | {b["sent_per_s"]:8.0f} {_lost(b["lost"]):>14} | '
+            f'{r["sent_per_s"]:8.0f} {_lost(r["lost"])}',
+            flush=True,
+        )
+    best_bare, best_rec = _best(bare), _best(rec)
+    print(
+        f'  highest sustained zero-loss msg/s: floor (bare raw subscriptions) {best_bare:.0f}, '
+        f'recorder {best_rec:.0f}, ratio {best_rec / max(best_bare, 1):.2f}; goal 50000'
+    )
+    print(
+        f'  CPU per message: floor {result["bare"]["cpu_us_per_msg"]:.1f} us, '
+        f'recorder {result["recorder"]["cpu_us_per_msg"]:.1f} us'
+    )
+
+
+def _lost(lost: dict) -> str:
+    return 'none' if not lost else f'{sum(lost.values())} lost'
 
 
 if __name__ == '__main__':

@@ -67,6 +67,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import json
 import signal
+import struct
 import sys
 import time
 
@@ -77,19 +78,20 @@ from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 import yaml
 
 from ucm_bringup.mcap_io import RunWriter
-from ucm_msgs_py import codecs, schemas, topics
+from ucm_msgs_py import cdr, codecs, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
 from ucm_nodes.simtime import follow_sim_time
 
 _IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events'})
 _NS = 1_000_000_000
+_STAMP_LE = struct.Struct('<iI')
+_LENGTH_LE = struct.Struct('<I')
 # Longest time spent draining after a stop request, whatever the traffic [s].
 _MAX_DRAIN_S = 10.0
 
@@ -121,6 +123,22 @@ class Decimator:
         self._stamp = stamp_ns
         self.kept += 1
         return True
+
+
+def clock_cdr(stamp_ns: int) -> bytes:
+    """The CDR bytes of ``rosgraph_msgs/Clock`` at `stamp_ns` [ns] (little-endian, as rclpy
+    serializes it: the 4-byte encapsulation header, then int32 sec and uint32 nanosec), i.e.
+    ``serialize_message(codecs.clock_msg(stamp_ns))`` without building the message."""
+    sec, nanosec = divmod(stamp_ns, _NS)
+    return cdr.ENCAPSULATION + _STAMP_LE.pack(sec, nanosec)
+
+
+def own_frame_id_cdr(run_id: str) -> bytes:
+    """``header.frame_id == run_id`` as it follows the stamp in little-endian CDR (uint32
+    length with the NUL, the bytes, the NUL): a JointState of this run has these bytes at
+    offset 12."""
+    raw = run_id.encode()
+    return _LENGTH_LE.pack(len(raw) + 1) + raw + b'\0'
 
 
 def parse_record_periods(entries: list[str]) -> dict[str, int]:
@@ -256,8 +274,13 @@ class Recorder(Node):
             Clock, topics.SIM_RESET, self._reset_callback, ucm_qos.BARRIER_QOS
         )  # listed: `_discover` must not subscribe to it a second time
         self.clock_written_ns = -1
+        # sim time of the last `clock_from` stamp: this node's clock (-1: none yet)
+        self.sim_now_ns = -1
+        self.followed_ns = -1
+        self.use_sim_time = bool(self.get_parameter('use_sim_time').value)
         # topic -> full type of subscribed topics whose channel is not created yet
         self.unregistered: dict[str, str] = {}
+        self.channel_ids: dict[str, int] = {}  # topic -> channel id, once created
         if self.clock_from:
             self.unregistered[topics.CLOCK] = topics.CLOCK_TYPE
             self.received[topics.CLOCK] = 0
@@ -293,10 +316,14 @@ class Recorder(Node):
             return profiles
         return [defined] if defined is not None else []
 
-    def _register(self, topic: str) -> None:
+    def _register(self, topic: str) -> int:
+        """Create the channel of `topic` (at its first message) and return its id."""
         type_name = self.unregistered.pop(topic, None)
         if type_name is not None:
-            self.writer.register(topic, type_name, self.offered_profiles(topic) or None)
+            self.channel_ids[topic] = self.writer.register(
+                topic, type_name, self.offered_profiles(topic) or None
+            )
+        return self.channel_ids[topic]
 
     def _declare(self, name, default, description):
         value = self.declare_parameter(
@@ -324,47 +351,78 @@ class Recorder(Node):
         self.get_logger().info(f'recording {topic} [{full}]')
 
     def _make_callback(self, topic: str, type_name: str, decimator: Decimator | None):
-        write = self.writer.write_serialized
-        clock = self.get_clock()
+        """The raw callback of `topic`: every branch decided here, per message only what
+        that message needs (see "Cost per message" in the module docstring)."""
+        write = self.writer.write_raw
+        channel_ids = self.channel_ids
         received = self.received
         stamped = type_name in codecs.STAMP_FIRST_TYPES
-        stamp_of = codecs.stamp_from_cdr
         reports_progress = stamped and topic in self.progress_topics
+        latest = self.latest_stamp
         by_stamp = self.log_by_stamp
         gives_clock = stamped and topic == self.clock_from
-        run_id = self.run_id if type_name == 'sensor_msgs/msg/JointState' else ''
-        unregistered = self.unregistered
+        follows = gives_clock and self.use_sim_time
+        run_id = self.run_id if type_name == topics.JOINT_STATE_TYPE else ''
+        own_frame = own_frame_id_cdr(run_id) if run_id else b''
+        frame_end = 12 + len(own_frame)
+        now_ns = self._now_ns
+        monotonic = time.monotonic
+        unpack_stamp = _STAMP_LE.unpack_from
+        stamp_of = codecs.stamp_from_cdr
 
         def callback(data: bytes) -> None:
-            self.last_receive = time.monotonic()
+            self.last_receive = monotonic()
             received[topic] += 1
-            if unregistered:
-                self._register(topic)
+            channel = channel_ids.get(topic)
+            if channel is None:
+                channel = self._register(topic)
                 if gives_clock:
                     self._register(topics.CLOCK)
-            if run_id and codecs.frame_id_from_cdr(data) != run_id:
+            if (
+                run_id
+                and data[12:frame_end] != own_frame
+                and codecs.frame_id_from_cdr(data) != run_id
+            ):
                 self._drop_foreign(topic, data)
                 return
-            if gives_clock:
-                follow_sim_time(self, stamp_of(data))
-            now_ns = clock.now().nanoseconds
-            stamp_ns = stamp_of(data) if stamped else now_ns
-            if reports_progress:
-                self._report_progress(topic, stamp_ns)
+            if stamped:
+                if data[1] == 1 and data[0] == 0 and len(data) >= 12:  # little-endian CDR
+                    sec, nanosec = unpack_stamp(data, 4)
+                    stamp_ns = sec * _NS + nanosec
+                else:
+                    stamp_ns = stamp_of(data)
+                if gives_clock:
+                    self.sim_now_ns = stamp_ns
+                    if follows:
+                        follow_sim_time(self, stamp_ns)
+                recv_ns = now_ns()
+                if reports_progress:
+                    latest[topic] = stamp_ns
+            else:
+                recv_ns = stamp_ns = now_ns()
             if decimator is not None and not decimator.keep(stamp_ns):
                 return
-            log_ns = stamp_ns + self.log_offset_ns if stamped else now_ns
+            log_ns = stamp_ns + self.log_offset_ns if stamped else recv_ns
             if gives_clock and stamp_ns > self.clock_written_ns:
                 self.clock_written_ns = stamp_ns
                 received[topics.CLOCK] += 1
-                clock_data = serialize_message(codecs.clock_msg(stamp_ns))
-                write(topics.CLOCK, topics.CLOCK_TYPE, clock_data, log_ns, log_ns)
+                clock_ns = log_ns
+                write(channel_ids[topics.CLOCK], clock_cdr(stamp_ns), clock_ns, clock_ns)
             if by_stamp:
-                write(topic, type_name, data, log_ns, now_ns)
+                write(channel, data, log_ns, recv_ns)
             else:
-                write(topic, type_name, data, now_ns, stamp_ns)
+                write(channel, data, recv_ns, stamp_ns)
 
         return callback
+
+    def _now_ns(self) -> int:
+        """This node's clock [ns], as ``get_clock().now()`` gives it (module docstring,
+        "Times"), without building a `rclpy.time.Time` per message."""
+        if self.use_sim_time:
+            return self.get_clock().now().nanoseconds
+        if self.sim_now_ns >= 0:
+            return self.sim_now_ns
+        return time.time_ns()  # ROS time without an override is the system time
 
     def _reset_callback(self, msg: Clock) -> None:
         """The sim clock was reset: later stamps restart at 0, the log time continues."""
@@ -388,14 +446,15 @@ class Recorder(Node):
                 f'{codecs.frame_id_from_cdr(data)!r}, this run {self.run_id!r})'
             )
 
-    def _report_progress(self, topic: str, stamp_ns: int) -> None:
-        latest = self.latest_stamp
-        latest[topic] = stamp_ns
-        if len(latest) < len(self.progress_topics):
-            return
-        self.progress_ns = min(latest.values())
-
     def _publish_progress(self) -> None:
+        """Wall timer: publish the lowest latest stamp of the progress topics, and let this
+        node's clock follow the sim time of the stamps (here, not per message)."""
+        if not self.use_sim_time and self.sim_now_ns != self.followed_ns:
+            self.followed_ns = self.sim_now_ns
+            follow_sim_time(self, self.sim_now_ns)
+        latest = self.latest_stamp
+        if latest and len(latest) >= len(self.progress_topics):
+            self.progress_ns = min(latest.values())
         if self.progress_ns > self.published_progress_ns:
             self.published_progress_ns = self.progress_ns
             self.progress_pub.publish(codecs.clock_msg(self.progress_ns))
