@@ -32,7 +32,6 @@ from collections import deque
 import contextlib
 from dataclasses import dataclass, field, replace
 import fcntl
-from importlib import resources
 import os
 from pathlib import Path
 import shlex
@@ -47,6 +46,7 @@ from typing import Any, TextIO
 import yaml
 
 from ucm_msgs_py import topics
+from ucm_nodes import dds
 
 EXIT_OK = 0
 EXIT_NODE_FAILED = 1
@@ -54,8 +54,8 @@ EXIT_WATCHDOG = 3
 EXIT_INTERRUPTED = 130
 MODES = ('lockstep', 'realtime')
 
-#: the Fast DDS discovery profile of every node (ucm_nodes/dds_profile.xml says why)
-DDS_PROFILE = str(resources.files('ucm_nodes') / 'dds_profile.xml')
+#: the Fast DDS discovery profile of every node (`ucm_nodes.dds` says why)
+DDS_PROFILE = dds.DDS_PROFILE
 
 # Time allowed for the graph to become ready (processes start, import, discover) [s].
 STARTUP_TIMEOUT = 60.0
@@ -352,6 +352,11 @@ def graph_parameters(
         raise ValueError(f'`mode` must be one of {MODES}, got {config.mode!r}')
     wait = subscriber_counts(nodes)
     kinds = {n.kind for n in nodes}
+    # Lockstep: the recorder writes /clock from the state's stamps (the ticks the states
+    # carry); realtime: ticks and states differ, so it reads /clock, one reader more.
+    clock_read = 'recorder' in kinds and config.mode != 'lockstep'
+    if clock_read:
+        wait[topics.CLOCK] = wait.get(topics.CLOCK, 0) + 1
     plants = [n for n in nodes if n.kind == 'plant']
     window = int(recorder_window) if 'recorder' in kinds and config.mode == 'lockstep' else 0
     members = [n.scenario or scenario for n in plants] or [scenario]
@@ -385,7 +390,7 @@ def graph_parameters(
             own.update(
                 output=str(out),
                 topics=[topics.CLOCK, *map(rel, node.subscribes)],
-                clock_from=rel(plants[0].publishes[0]),
+                clock_from='' if clock_read else rel(plants[0].publishes[0]),
                 history_depth=depth,
             )
             if config.record_period is not None:
@@ -507,7 +512,7 @@ def node_env(env: dict[str, str] | None, discovery: str = 'localhost') -> dict[s
         )
     out = dict(os.environ if env is None else env)
     out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = DISCOVERY_RANGES[discovery]
-    out.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', DDS_PROFILE)
+    dds.use_ucm_dds_profile(out)
     out.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     out['PYTHONUNBUFFERED'] = '1'
     return out

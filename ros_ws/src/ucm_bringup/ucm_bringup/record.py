@@ -86,6 +86,7 @@ import yaml
 from ucm_bringup.mcap_io import RunWriter
 from ucm_msgs_py import cdr, codecs, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
+from ucm_nodes.dds import use_ucm_dds_profile
 from ucm_nodes.simtime import follow_sim_time
 
 _IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events'})
@@ -545,6 +546,7 @@ def spin_until_stopped(node: Recorder, executor) -> None:
 
 
 def main(args: list[str] | None = None) -> int:
+    use_ucm_dds_profile()  # before the participant exists (ucm_nodes.dds: why)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0

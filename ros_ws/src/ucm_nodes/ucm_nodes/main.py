@@ -16,6 +16,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from ucm_nodes.dds import use_ucm_dds_profile
 from ucm_nodes.executors import make_executor
 
 EXIT_OK = 0
@@ -49,6 +50,7 @@ def run_node(
     ``spin(node, executor) -> int`` replaces the default spin-until-shutdown loop and gives
     the exit code (the sim clock's ends the run); ``interrupt_code`` is returned on Ctrl-C.
     """
+    use_ucm_dds_profile()  # before the participant exists (ucm_nodes.dds: why)
     rclpy.init(args=args)
     try:
         node = factory()
