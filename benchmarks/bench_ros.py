@@ -20,6 +20,7 @@ Usage: ``scripts/bench ros [--horizon 20] [--periods 0.1,0.01,0.001] [--skip-stu
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 from pathlib import Path
 import statistics
@@ -298,6 +299,10 @@ TP_PLANT = 'lattice'
 TP_WRENCHES = 2
 TP_STEP_NS = 1000 * 1_000_000_000  # step s carries stamps in [s, s + 1) x 1000 s
 TP_TICK_NS = 1_000_000  # 1 ms between the stamps of one step
+# A step is sustained when nothing is lost and the receiver's progress reaches the step's
+# last tick within TP_KEPT_UP x the step's duration after the last publication.
+TP_KEPT_UP = 0.1
+TP_CATCH_UP_LIMIT_S = 30.0
 
 
 def _tp_messages(run_id: str, clock: bool) -> list[tuple[str, str, bytes]]:
@@ -342,14 +347,18 @@ def _tp_messages(run_id: str, clock: bool) -> list[tuple[str, str, bytes]]:
 
 
 def _tp_publisher(spec: str) -> None:
-    """Child: publish the run's topics at the stepped rates of `spec` (JSON), one JSON line
-    per step (sent per topic, wall time), then ``done``."""
+    """Child: publish the run's topics at the stepped rates of `spec` (JSON). After each
+    step it waits until the receiver's progress (``/ucm/record/progress``: the lowest latest
+    stamp of state and control) reaches the step's last tick, and prints one JSON line
+    (sent per topic, wall time of the step, catch-up time after it); then ``done``."""
     import json
     import struct
 
     import rclpy
+    from rosgraph_msgs.msg import Clock
 
-    from ucm_msgs_py import qos, schemas
+    from ucm_msgs_py import codecs, qos, schemas, topics
+    from ucm_nodes.executors import make_executor
 
     cfg = json.loads(spec)
     rclpy.init()
@@ -361,12 +370,21 @@ def _tp_publisher(spec: str) -> None:
             profile = qos.offered_qos(topic, cfg['depth'])
             pubs[topic] = node.create_publisher(schemas.message_class(type_name), topic, profile)
         plan.append((topic, pubs[topic].publish, template))
+    progress = [-1]
+    node.create_subscription(
+        Clock,
+        topics.RECORD_PROGRESS,
+        lambda m: progress.__setitem__(0, codecs.clock_from_msg(m)),
+        qos.BARRIER_QOS,
+    )
+    executor = make_executor()
+    executor.add_node(node)
     deadline = time.monotonic() + 60
     while any(p.get_subscription_count() < 1 for p in pubs.values()):
         if time.monotonic() > deadline:
             print('unmatched', flush=True)
             return
-        time.sleep(0.02)
+        executor.spin_once(timeout_sec=0.02)
     time.sleep(0.5)
     per_tick = len(plan)
     stamp = struct.Struct('<iI')
@@ -374,8 +392,7 @@ def _tp_publisher(spec: str) -> None:
         tick_rate = rate / per_tick
         n_ticks = max(1, int(tick_rate * cfg['step_s']))
         base = s * TP_STEP_NS
-        sent = dict.fromkeys(pubs, 0)
-        bufs = [(topic, publish, bytearray(template)) for topic, publish, template in plan]
+        bufs = [(publish, bytearray(template)) for _, publish, template in plan]
         k = 0
         t0 = time.perf_counter()
         while k < n_ticks:
@@ -385,54 +402,74 @@ def _tp_publisher(spec: str) -> None:
                 continue
             for tick in range(k, due):
                 sec, nsec = divmod(base + tick * TP_TICK_NS, 1_000_000_000)
-                for _, publish, buf in bufs:
+                for publish, buf in bufs:
                     stamp.pack_into(buf, 4, sec, nsec)
                     publish(bytes(buf))
             k = due
-        wall = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        last = base + (n_ticks - 1) * TP_TICK_NS
+        while progress[0] < last and time.perf_counter() - t1 < cfg['catch_up_limit_s']:
+            executor.spin_once(timeout_sec=0.01)
+        catch_up = time.perf_counter() - t1 if progress[0] >= last else None
+        sent = {topic: 0 for topic, _, _ in plan}
         for topic, _, _ in plan:
             sent[topic] += n_ticks
-        print(
-            json.dumps({'step': s, 'rate': rate, 'ticks': n_ticks, 'sent': sent, 'wall': wall}),
-            flush=True,
-        )
+        row = {'step': s, 'rate': rate, 'ticks': n_ticks, 'sent': sent, 'wall': t1 - t0}
+        print(json.dumps({**row, 'catch_up': catch_up}), flush=True)
+        if catch_up is None or catch_up > TP_KEPT_UP * (t1 - t0):
+            break  # the receiver did not keep up: higher rates would not either
         time.sleep(cfg['pause_s'])
     print('done', flush=True)
+    sys.stdin.read()  # stay (the writers keep their history) until the parent is done
     node.destroy_node()
     rclpy.try_shutdown()
 
 
 def _tp_bare(spec: str) -> None:
     """Child (the floor): bare raw subscriptions of the same topics, with the executor and
-    spin loop of the recorder; each callback keeps only the stamp's seconds (to tell the
-    steps apart); on SIGINT one JSON line: received per step and topic."""
+    spin loop of the recorder; each callback keeps only the stamp's 8 bytes. Progress as the
+    recorder reports it (a 10 ms wall timer: the lowest latest stamp of state and control).
+    On SIGINT one JSON line: received per step and topic."""
     import json
     import signal
 
     import rclpy
+    from rclpy.clock import Clock as RclpyClock
+    from rclpy.clock import ClockType
     from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock
 
     from ucm_bringup.record import spin_until_stopped
-    from ucm_msgs_py import qos, schemas
+    from ucm_msgs_py import codecs, qos, schemas, topics
 
     cfg = json.loads(spec)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('ucm_bench_bare')
     got: dict[str, list] = {}
-    subs = []
     for topic, type_name, _ in _tp_messages(cfg['run_id'], cfg['clock']):
         if topic in got:
             continue
         keep = got[topic] = []
-        subs.append(
-            node.create_subscription(
-                schemas.message_class(type_name),
-                topic,
-                lambda data, append=keep.append: append(data[4:8]),
-                qos.qos_for_topic(topic),
-                raw=True,
-            )
+        node.create_subscription(
+            schemas.message_class(type_name),
+            topic,
+            lambda data, append=keep.append: append(data[4:12]),
+            qos.qos_for_topic(topic),
+            raw=True,
         )
+    watched = [got[topics.state_topic(TP_PLANT)], got[topics.control_topic(TP_PLANT)]]
+    progress_pub = node.create_publisher(Clock, topics.RECORD_PROGRESS, qos.BARRIER_QOS)
+    published = [-1]
+
+    def report():
+        if not all(watched):
+            return
+        stamps = [codecs.stamp_from_cdr(b'\0\1\0\0' + w[-1]) for w in watched]
+        if min(stamps) > published[0]:
+            published[0] = min(stamps)
+            progress_pub.publish(codecs.clock_msg(published[0]))
+
+    node.create_timer(0.01, report, clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
 
     class Stop:
         stop_reason = None
@@ -448,8 +485,9 @@ def _tp_bare(spec: str) -> None:
     print('ucm_node ready', flush=True)
     spin_until_stopped(stop, executor)
     per_step: dict[int, dict[str, int]] = {}
-    for topic, secs in got.items():
-        for sec in np.frombuffer(b''.join(secs), '<i4') // (TP_STEP_NS // 1_000_000_000):
+    for topic, stamps in got.items():
+        secs = np.frombuffer(b''.join(stamps), '<i4')[::2]
+        for sec in secs // (TP_STEP_NS // 1_000_000_000):
             row = per_step.setdefault(int(sec), {})
             row[topic] = row.get(topic, 0) + 1
     print(json.dumps({str(k): v for k, v in per_step.items()}), flush=True)
@@ -462,7 +500,13 @@ class _Proc:
         import threading
 
         self.proc = subprocess.Popen(
-            argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1
+            argv,
+            env=env,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
         )
         self.lines: list[str] = []
         self.reader = threading.Thread(target=self._read, daemon=True)
@@ -495,6 +539,7 @@ class _Proc:
         import signal
 
         if self.proc.poll() is None:
+            self.proc.stdin.close()  # the publisher waits for that
             self.proc.send_signal(signal.SIGINT)
         try:
             self.proc.wait(timeout)
@@ -535,6 +580,7 @@ def _tp_sweep(target: str, rates, step_s, pause_s, clock, env, workdir, depth) -
             'step_s': step_s,
             'pause_s': pause_s,
             'depth': depth,
+            'catch_up_limit_s': TP_CATCH_UP_LIMIT_S,
         }
     )
     out = Path(workdir) / f'throughput_{int(clock)}.mcap'
@@ -551,7 +597,9 @@ def _tp_sweep(target: str, rates, step_s, pause_s, clock, env, workdir, depth) -
         params_file = write_params_file(
             {'/**/ucm_recorder': params}, Path(workdir) / 'recorder.yaml'
         )
-        argv = [sys.executable, '-m', 'ucm_bringup.record', '--ros-args']
+        profile = os.environ.get('UCM_BENCH_PROFILE')  # cProfile output of the recorder
+        prof = ['-m', 'cProfile', '-o', profile] if profile else []
+        argv = [sys.executable, *prof, '-m', 'ucm_bringup.record', '--ros-args']
         receiver = _Proc([*argv, '--params-file', str(params_file)], env)
     else:
         receiver = _Proc([sys.executable, __file__, '--tp-bare', spec], env)
@@ -560,8 +608,8 @@ def _tp_sweep(target: str, rates, step_s, pause_s, clock, env, workdir, depth) -
         receiver.wait_line('ucm_node ready', 60)
         cpu0 = receiver.cpu_s()
         publisher = _Proc([sys.executable, __file__, '--tp-publish', spec], env)
-        publisher.wait_line('done', 60 + len(rates) * (step_s + pause_s) * 3)
-        time.sleep(1.0)
+        limit = len(rates) * (2 * step_s + pause_s + TP_CATCH_UP_LIMIT_S)
+        publisher.wait_line('done', 60 + limit)
         cpu = receiver.cpu_s() - cpu0
     finally:
         receiver.stop()
@@ -582,12 +630,18 @@ def _tp_sweep(target: str, rates, step_s, pause_s, clock, env, workdir, depth) -
             expected[topics.CLOCK] = step['ticks']  # written from the state's stamps
         lost = {t: n - have.get(t, 0) for t, n in expected.items() if have.get(t, 0) != n}
         received = sum(step['sent'].values())
+        catch_up = step['catch_up']
         rows.append(
             {
                 'rate': step['rate'],
                 'sent_per_s': received / step['wall'],
                 'lost': lost,
                 'messages': received,
+                'catch_up_s': catch_up,
+                # kept up: nothing lost, and done within 10 % of the step after it ended
+                'sustained': not lost
+                and catch_up is not None
+                and catch_up <= TP_KEPT_UP * step['wall'],
             }
         )
     total = sum(r['messages'] for r in rows)
@@ -604,15 +658,16 @@ def recorder_throughput(rates, step_s, pause_s, clock, depth) -> dict:
         with tempfile.TemporaryDirectory(prefix='ucm_bench_tp_') as tmp:
             return {
                 target: _tp_sweep(target, rates, step_s, pause_s, clock, env, tmp, depth)
-                for target in ('bare', 'recorder')
+                for target in os.environ.get('UCM_BENCH_TARGETS', 'bare,recorder').split(',')
             }
 
 
 def _best(rows) -> float:
-    """Highest achieved msg/s of a step without loss, 0 if none (every lower step too)."""
+    """Highest sent msg/s of a sustained step (`_tp_sweep`) below the first step that was
+    not sustained; 0 if none."""
     best = 0.0
     for row in rows:
-        if row['lost']:
+        if not row['sustained']:
             break
         best = max(best, row['sent_per_s'])
     return best
@@ -770,19 +825,22 @@ def _throughput_section(scenario, args) -> None:
         f'{args.tp_step:g} s per step, writer depth {depth}; zero loss = every message '
         'sent is in the file (per topic)'
     )
-    result = recorder_throughput(rates, args.tp_step, 1.0, clock, depth)
+    result = recorder_throughput(rates, args.tp_step, 0.5, clock, depth)
+    empty = {'rows': [], 'cpu_us_per_msg': float('nan')}
+    result = {'bare': empty, 'recorder': empty, **result}
     bare, rec = result['bare']['rows'], result['recorder']['rows']
-    print('  offered msg/s | floor: sent msg/s, lost | recorder: sent msg/s, lost')
-    for b, r in zip(bare, rec, strict=True):
-        print(
-            f'  {b["rate"]:>13} | {b["sent_per_s"]:8.0f} {_lost(b["lost"]):>14} | '
-            f'{r["sent_per_s"]:8.0f} {_lost(r["lost"])}',
-            flush=True,
-        )
+    print(
+        '  offered msg/s | floor: sent msg/s, lost, catch-up s | '
+        'recorder: sent msg/s, lost, catch-up s'
+    )
+    for b, r in itertools.zip_longest(bare, rec):
+        rate = (b or r)['rate']
+        print(f'  {rate:>13} | {_row(b)} | {_row(r)}', flush=True)
     best_bare, best_rec = _best(bare), _best(rec)
     print(
-        f'  highest sustained zero-loss msg/s: floor (bare raw subscriptions) {best_bare:.0f}, '
-        f'recorder {best_rec:.0f}, ratio {best_rec / max(best_bare, 1):.2f}; goal 50000'
+        f'  highest sustained msg/s (no loss, caught up within {TP_KEPT_UP:.0%} of the step): '
+        f'floor (bare raw subscriptions) {best_bare:.0f}, recorder {best_rec:.0f}, '
+        f'ratio {best_rec / max(best_bare, 1):.2f}; goal 50000'
     )
     print(
         f'  CPU per message: floor {result["bare"]["cpu_us_per_msg"]:.1f} us, '
@@ -790,8 +848,13 @@ def _throughput_section(scenario, args) -> None:
     )
 
 
-def _lost(lost: dict) -> str:
-    return 'none' if not lost else f'{sum(lost.values())} lost'
+def _row(row: dict | None) -> str:
+    if row is None:
+        return f'{"(not run)":>35}'
+    lost = 'none' if not row['lost'] else f'{sum(row["lost"].values())} lost'
+    catch = '-' if row['catch_up_s'] is None else f'{row["catch_up_s"]:.2f}'
+    mark = '' if row['sustained'] else ' (not sustained)'
+    return f'{row["sent_per_s"]:8.0f} {lost:>11} {catch:>6}{mark:<16}'
 
 
 if __name__ == '__main__':

@@ -79,6 +79,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 import yaml
@@ -533,16 +534,24 @@ class Recorder(Node):
 
 
 def spin_until_stopped(node: Recorder, executor) -> None:
-    """Spin until a stop is requested, then drain until `drain_timeout` of silence."""
+    """Spin until a stop is requested, then drain until `drain_timeout` of silence.
+
+    The executor runs in slices of 0.1 s (``spin_until_future_complete`` on a future that
+    never completes) instead of one ``spin_once`` per message: the EventsExecutor then runs
+    every callback of a slice without returning to this loop (docs/ros_graph.md, "Recorder
+    throughput"); a stop request is seen within one slice. Unlike its ``spin()``, this does
+    deliver messages from other processes in this rclpy (7.1.6).
+    """
+    never = Future()
     while node.stop_reason is None and rclpy.ok():
-        executor.spin_once(timeout_sec=0.1)
+        executor.spin_until_future_complete(never, timeout_sec=0.1)
     started = time.monotonic()
     node.last_receive = max(node.last_receive, started)
     while rclpy.ok():
         now = time.monotonic()
         if now - node.last_receive > node.drain_timeout or now - started > _MAX_DRAIN_S:
             break
-        executor.spin_once(timeout_sec=0.02)
+        executor.spin_until_future_complete(never, timeout_sec=0.02)
 
 
 def main(args: list[str] | None = None) -> int:
