@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
-from ucm_bringup.record import clock_cdr, own_frame_id_cdr
+from ucm_bringup.record import own_frame_id_cdr
 from ucm_msgs_py import cdr, codecs
 from ucm_nodes import dds
 
@@ -20,17 +20,18 @@ STAMPS = [0, 1, _NS - 1, _NS, 10 * _NS + 1, 123_456_789_012_345, (2**31 - 1) * _
 
 
 @pytest.mark.parametrize('stamp', STAMPS)
-def test_clock_cdr_is_what_rclpy_serializes(stamp):
-    data = clock_cdr(stamp)
+def test_the_recorded_clock_is_what_rclpy_serializes(stamp):
+    # the recorder writes /clock from the state's stamp with cdr.encode_clock
+    data = cdr.encode_clock(stamp)
     assert data == serialize_message(codecs.clock_msg(stamp))
     assert cdr.decode_clock(data) == stamp
     assert len(data) == len(cdr.clock_layout().template)
 
 
-def test_clock_cdr_on_random_stamps():
+def test_the_recorded_clock_on_random_stamps():
     rng = np.random.default_rng(7)
     for stamp in rng.integers(0, (2**31 - 1) * _NS, size=200).tolist():
-        assert clock_cdr(stamp) == serialize_message(codecs.clock_msg(stamp))
+        assert cdr.encode_clock(stamp) == serialize_message(codecs.clock_msg(stamp))
 
 
 @pytest.mark.parametrize('run_id', ['ucm-1251f307893d', 'x', 'ü-run'])

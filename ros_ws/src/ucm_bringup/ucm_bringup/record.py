@@ -19,9 +19,12 @@ Parameters (ROS; also ``--params-file``):
   exactly those at t = k period. What was decimated goes to the ``ucm_decimation`` metadata.
 - ``clock_from`` (string): a stamped topic (the plant's state) whose stamps give ``/clock``:
   the recorder does not read ``/clock`` (one delivery per tick saved, docs/ros_graph.md) but
-  writes a ``/clock`` message before each kept message of that topic with a new stamp, and
-  its own clock follows those stamps (`ucm_nodes.simtime`); empty = record ``/clock`` as
-  published.
+  writes a ``/clock`` record before each kept message of that topic with a new stamp (the
+  CDR bytes the clock publishes for that tick, `ucm_msgs_py.cdr.encode_clock`), and its own
+  clock follows those stamps (`ucm_nodes.simtime`, set on the progress timer); empty =
+  record ``/clock`` as published. The launcher sets it in lockstep, where the recorded
+  ticks are exactly the states' stamps; in realtime (ticks and states differ) the recorder
+  reads ``/clock``.
 - ``compression`` (``zstd`` | ``lz4`` | ``none``), ``metadata_file`` (YAML mapping
   record name -> {key: value}, written into the file), ``drain_timeout`` [s].
 
@@ -47,6 +50,14 @@ swapped, as rosbag2 does (log = receive, publish = send). Why not receive time b
 recorder that lags the loop reads a sim clock that has already moved on (rclpy's time source
 keeps only the latest /clock); replaying 300 ticks of 1 ms as fast as possible gave receive
 times up to 63 ms ahead of the stamps. Unstamped types always log the receive time.
+
+Cost per message (docs/ros_graph.md, "Recorder throughput"): one raw callback per message,
+built per topic with every branch decided at subscription; per message it reads the stamp
+(one ``unpack_from``) and, for JointStates, compares the run id's bytes in place
+(`own_frame_id_cdr`), takes the receive time without building a `rclpy.time.Time`
+(`Recorder._now_ns`), and appends the bytes to the open chunk with the channel id
+(`RunWriter.write_raw`); progress (the lowest latest stamp) is computed on its wall timer,
+not per message. The executor runs in 0.1 s slices (`spin_until_stopped`).
 
 Reset (the sim clock's ``~/reset``, docs/ros_graph.md "Sim control"): the recorder records
 the clock's reset marker (`ucm_msgs_py.topics.SIM_RESET`, stamped with the time the next
@@ -125,14 +136,6 @@ class Decimator:
         self._stamp = stamp_ns
         self.kept += 1
         return True
-
-
-def clock_cdr(stamp_ns: int) -> bytes:
-    """The CDR bytes of ``rosgraph_msgs/Clock`` at `stamp_ns` [ns] (little-endian, as rclpy
-    serializes it: the 4-byte encapsulation header, then int32 sec and uint32 nanosec), i.e.
-    ``serialize_message(codecs.clock_msg(stamp_ns))`` without building the message."""
-    sec, nanosec = divmod(stamp_ns, _NS)
-    return cdr.ENCAPSULATION + _STAMP_LE.pack(sec, nanosec)
 
 
 def own_frame_id_cdr(run_id: str) -> bytes:
@@ -371,6 +374,7 @@ class Recorder(Node):
         monotonic = time.monotonic
         unpack_stamp = _STAMP_LE.unpack_from
         stamp_of = codecs.stamp_from_cdr
+        encode_clock = cdr.encode_clock
 
         def callback(data: bytes) -> None:
             self.last_receive = monotonic()
@@ -409,7 +413,7 @@ class Recorder(Node):
                 self.clock_written_ns = stamp_ns
                 received[topics.CLOCK] += 1
                 clock_ns = log_ns
-                write(channel_ids[topics.CLOCK], clock_cdr(stamp_ns), clock_ns, clock_ns)
+                write(channel_ids[topics.CLOCK], encode_clock(stamp_ns), clock_ns, clock_ns)
             if by_stamp:
                 write(channel, data, log_ns, recv_ns)
             else:
