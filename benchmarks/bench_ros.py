@@ -388,9 +388,13 @@ def _tp_publisher(spec: str) -> None:
     time.sleep(0.5)
     per_tick = len(plan)
     stamp = struct.Struct('<iI')
-    for s, rate in enumerate(cfg['rates'], start=1):
+    failed = 0
+    # step 0 (not reported): 1 s at the lowest rate, so that the receiver's first messages
+    # (channel creation, first chunk) do not count against the first step
+    for s, rate in enumerate([min(cfg['rates']), *cfg['rates']]):
+        step_s = cfg['step_s'] if s else 1.0
         tick_rate = rate / per_tick
-        n_ticks = max(1, int(tick_rate * cfg['step_s']))
+        n_ticks = max(1, int(tick_rate * step_s))
         base = s * TP_STEP_NS
         bufs = [(publish, bytearray(template)) for _, publish, template in plan]
         k = 0
@@ -415,9 +419,15 @@ def _tp_publisher(spec: str) -> None:
         for topic, _, _ in plan:
             sent[topic] += n_ticks
         row = {'step': s, 'rate': rate, 'ticks': n_ticks, 'sent': sent, 'wall': t1 - t0}
+        if s == 0:
+            print(json.dumps({**row, 'warmup': True}), flush=True)
+            time.sleep(cfg['pause_s'])
+            continue
         print(json.dumps({**row, 'catch_up': catch_up}), flush=True)
-        if catch_up is None or catch_up > TP_KEPT_UP * (t1 - t0):
-            break  # the receiver did not keep up: higher rates would not either
+        behind = catch_up is None or catch_up > TP_KEPT_UP * (t1 - t0)
+        failed = failed + 1 if behind else 0
+        if failed == 2:
+            break  # two steps in a row not kept up: higher rates will not be either
         time.sleep(cfg['pause_s'])
     print('done', flush=True)
     sys.stdin.read()  # stay (the writers keep their history) until the parent is done
@@ -616,6 +626,8 @@ def _tp_sweep(target: str, rates, step_s, pause_s, clock, env, workdir, depth) -
         if publisher is not None:
             publisher.stop(10)
     steps = [json.loads(line) for line in publisher.lines if line.startswith('{')]
+    warmup = sum(sum(step['sent'].values()) for step in steps if step.get('warmup'))
+    steps = [step for step in steps if not step.get('warmup')]
     if target == 'recorder':
         got = _count_recording(out)
         out.unlink()
@@ -644,7 +656,7 @@ def _tp_sweep(target: str, rates, step_s, pause_s, clock, env, workdir, depth) -
                 and catch_up <= TP_KEPT_UP * step['wall'],
             }
         )
-    total = sum(r['messages'] for r in rows)
+    total = warmup + sum(r['messages'] for r in rows)
     return {'rows': rows, 'cpu_us_per_msg': 1e6 * cpu / max(total, 1)}
 
 
@@ -663,14 +675,9 @@ def recorder_throughput(rates, step_s, pause_s, clock, depth) -> dict:
 
 
 def _best(rows) -> float:
-    """Highest sent msg/s of a sustained step (`_tp_sweep`) below the first step that was
-    not sustained; 0 if none."""
-    best = 0.0
-    for row in rows:
-        if not row['sustained']:
-            break
-        best = max(best, row['sent_per_s'])
-    return best
+    """Highest sent msg/s of a sustained step (`_tp_sweep`); 0 if none. (The sweep ends
+    after two steps in a row that were not: one alone can be another session's burst.)"""
+    return max((row['sent_per_s'] for row in rows if row['sustained']), default=0.0)
 
 
 def main(argv=None) -> int:
