@@ -859,6 +859,9 @@ def _row(row: dict | None) -> str:
     if row is None:
         return f'{"(not run)":>35}'
     lost = 'none' if not row['lost'] else f'{sum(row["lost"].values())} lost'
+    if row['lost']:
+        worst = max(row['lost'], key=row['lost'].get)
+        print(f'    lost per topic: {row["lost"]} (most: {worst})')
     catch = '-' if row['catch_up_s'] is None else f'{row["catch_up_s"]:.2f}'
     mark = '' if row['sustained'] else ' (not sustained)'
     return f'{row["sent_per_s"]:8.0f} {lost:>11} {catch:>6}{mark:<16}'

@@ -1,10 +1,15 @@
 <?xml version="1.0" encoding="UTF-8" ?>
-<!-- Fast DDS participant profile of every ucm node (the launcher sets
-     FASTRTPS_DEFAULT_PROFILES_FILE to this file unless the user set one).
-     Why: a participant that starts after another has finished its initial announcements
-     (5 x 100 ms by default) is only discovered at the next periodic announcement, 3 s by
-     default; that was the ~2.6 s stall before tick 0 in about half the runs. Announcing
-     for 1 s at start and every 0.5 s after bounds that wait (docs/ros_graph.md, "Start"). -->
+<!-- Fast DDS profiles of every ucm process (ucm_nodes.dds sets FASTRTPS_DEFAULT_PROFILES_FILE
+     to this file unless the user set one; docs/ros_graph.md, "Start", "Recorder throughput").
+     Participant: a participant that starts after another has finished its initial
+     announcements (5 x 100 ms by default) is only discovered at the next periodic
+     announcement, 3 s by default; that was the 1.3-2.8 s stall before tick 0 in about half
+     the runs. Announcing 20 x 50 ms at start and every 0.5 s after bounds that wait.
+     Writers: a reliable writer repairs a sample its reader missed (e.g. a full shared-memory
+     queue) after its next heartbeat, 3 s by default; a keep-last writer that publishes more
+     than its depth in that time has dropped the sample, so the reader lost it (seen at
+     ~10k msg/s on the wrench topic, 2 samples per tick). Heartbeat every 100 ms.
+     No transport and no interface list: the file serves localhost and subnet discovery. -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="ucm_participant" is_default_profile="true">
     <rtps>
@@ -20,4 +25,9 @@
       </builtin>
     </rtps>
   </participant>
+  <data_writer profile_name="ucm_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
