@@ -1,20 +1,34 @@
-"""ROS graph benchmark (``scripts/bench ros``): lockstep ticks/s against the rclpy floor, and
-the sampled-data study of Ex. 1.
+"""ROS graph benchmark (``scripts/bench ros``): lockstep ticks/s against the rclpy floor,
+start-up, recorder throughput against the bare-subscription floor, and the sampled-data
+study of Ex. 1 (docs/ros_graph.md).
 
-1. Floor: a JointState ping-pong between two processes (101 positions, velocities and
+1. ``floor``: a JointState ping-pong between two processes (101 positions, velocities and
    efforts, like a lattice state), with the executor of `ucm_nodes.executors` and the
    state QoS, for both executor kinds. A lockstep tick needs three hops (clock -> plant ->
    controller -> clock/plant), i.e. 1.5 round trips, so the floor is
    ``round_trips_per_s / 1.5`` ticks/s.
-2. Lockstep ticks/s of the 101-mass lattice (Ex. 1, P = 0.01 s), multi-process and
+2. ``lockstep``: ticks/s of the 101-mass lattice (Ex. 1, P = 0.01 s), multi-process and
    single-process, next to the physics-only cost of one tick (`advance_held` + law) measured
    in the same run.
-3. Sampled-data study: the energy of Ex. 1 run in lockstep with control periods
-   0.1 ... 0.001 s against the continuous embedded run, over ``--horizon`` seconds (the
-   thesis's 500 s is too slow at P = 1e-3 s: 500 000 ticks), as a table and a PNG.
+3. ``startup``: ``--startup-runs`` (6) short lockstep runs with a recorder; min / median /
+   max of launch -> every node built, built -> tick 0 sent (discovery, matching, the clock's
+   settle), tick 0 sent -> complete (the clock's ``start_s``), the whole run
+   (`RunSummary.ready_s`, ``first_tick_s``, ``start_s``, ``wall_s``).
+4. ``throughput``: a publisher process sends a lattice run's recorded topics at stepped
+   rates (``--tp-rates``, ``--tp-step`` s each) to a real ``ucm_bringup.record`` process and,
+   as the floor, to bare raw subscriptions with the same executor; per step the messages in
+   the MCAP (or received) per topic against those sent, and the catch-up time of the
+   receiver's progress. Reports the highest sustained msg/s of both and their ratio, and
+   the receiver's CPU per message (``UCM_BENCH_TARGETS=recorder`` runs only one sweep,
+   ``UCM_BENCH_PROFILE=FILE`` runs the recorder under cProfile).
+5. ``study``: the energy of Ex. 1 run in lockstep with control periods 0.1 ... 0.001 s
+   against the continuous embedded run, over ``--horizon`` seconds (the thesis's 500 s is
+   too slow at P = 1e-3 s: 500 000 ticks), as a table and a PNG.
 
-Usage: ``scripts/bench ros [--horizon 20] [--periods 0.1,0.01,0.001] [--skip-study]
-[--plot benchmarks/out/ros_sampled.png] [--round-trips 3000]``
+Usage: ``scripts/bench ros [--only floor,lockstep,startup,throughput,study] [--horizon 20]
+[--periods 0.1,0.01,0.001] [--skip-study] [--plot benchmarks/out/ros_sampled.png]
+[--round-trips 3000] [--startup-runs 6] [--tp-rates 5000,10000,...] [--tp-step 3]
+[--tp-clock from-state|subscribed]``
 """
 
 from __future__ import annotations
