@@ -32,7 +32,6 @@ from collections import deque
 import contextlib
 from dataclasses import dataclass, field, replace
 import fcntl
-from importlib import resources
 import os
 from pathlib import Path
 import shlex
@@ -47,6 +46,7 @@ from typing import Any, TextIO
 import yaml
 
 from ucm_msgs_py import topics
+from ucm_nodes import dds
 
 EXIT_OK = 0
 EXIT_NODE_FAILED = 1
@@ -54,8 +54,8 @@ EXIT_WATCHDOG = 3
 EXIT_INTERRUPTED = 130
 MODES = ('lockstep', 'realtime')
 
-#: the Fast DDS discovery profile of every node (ucm_nodes/dds_profile.xml says why)
-DDS_PROFILE = str(resources.files('ucm_nodes') / 'dds_profile.xml')
+#: the Fast DDS discovery profile of every node (`ucm_nodes.dds` says why)
+DDS_PROFILE = dds.DDS_PROFILE
 
 # Time allowed for the graph to become ready (processes start, import, discover) [s].
 STARTUP_TIMEOUT = 60.0
@@ -76,6 +76,13 @@ class RunSummary:
     sim_time: float = 0.0
     wall_s: float = 0.0
     ticks_per_s: float = 0.0
+    #: wall seconds from the launch to every node built (``ucm_node ready``), to tick 0's
+    #: publication (then also discovery and matching: the clock's start checks), and from
+    #: there to tick 0 complete (``start_s`` of the clock's ``ucm_clock done`` line); None
+    #: where the run did not get there
+    ready_s: float | None = None
+    first_tick_s: float | None = None
+    start_s: float | None = None
     failed: str | None = None
     reason: str = ''
     logs: dict[str, list[str]] = field(default_factory=dict)
@@ -345,6 +352,11 @@ def graph_parameters(
         raise ValueError(f'`mode` must be one of {MODES}, got {config.mode!r}')
     wait = subscriber_counts(nodes)
     kinds = {n.kind for n in nodes}
+    # Lockstep: the recorder writes /clock from the state's stamps (the ticks the states
+    # carry); realtime: ticks and states differ, so it reads /clock, one reader more.
+    clock_read = 'recorder' in kinds and config.mode != 'lockstep'
+    if clock_read:
+        wait[topics.CLOCK] = wait.get(topics.CLOCK, 0) + 1
     plants = [n for n in nodes if n.kind == 'plant']
     window = int(recorder_window) if 'recorder' in kinds and config.mode == 'lockstep' else 0
     members = [n.scenario or scenario for n in plants] or [scenario]
@@ -378,7 +390,7 @@ def graph_parameters(
             own.update(
                 output=str(out),
                 topics=[topics.CLOCK, *map(rel, node.subscribes)],
-                clock_from=rel(plants[0].publishes[0]),
+                clock_from='' if clock_read else rel(plants[0].publishes[0]),
                 history_depth=depth,
             )
             if config.record_period is not None:
@@ -500,7 +512,7 @@ def node_env(env: dict[str, str] | None, discovery: str = 'localhost') -> dict[s
         )
     out = dict(os.environ if env is None else env)
     out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = DISCOVERY_RANGES[discovery]
-    out.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', DDS_PROFILE)
+    dds.use_ucm_dds_profile(out)
     out.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     out['PYTHONUNBUFFERED'] = '1'
     return out
@@ -597,6 +609,8 @@ class _Progress:
         self.show = show
         self.total = last_tick_time
         self.started = False
+        self.started_at: float | None = None  # monotonic time of the clock's tick 0
+        self.ready_at: float | None = None
         self.done: dict[str, str] | None = None
         self.failure = ''
         self.waiting = ''
@@ -609,6 +623,7 @@ class _Progress:
     def __call__(self, label: str, line: str) -> bool:
         if line.startswith(READY_LINE):
             self.ready.add(label)
+            self.ready_at = time.monotonic()  # the last node built
             return True
         if label != 'clock':
             return False
@@ -617,6 +632,7 @@ class _Progress:
             return True
         if line.startswith('ucm_clock started'):
             self.started = True
+            self.started_at = time.monotonic()
             if self.show:
                 from ucm_bringup.progress import RunProgress
 
@@ -1024,6 +1040,9 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
         sim_time=int(done.get('t_ns', progress.t_ns)) * 1e-9,
         wall_s=wall,
         ticks_per_s=float(done.get('ticks_per_s', 0.0)),
+        ready_s=None if progress.ready_at is None else progress.ready_at - wall0,
+        first_tick_s=None if progress.started_at is None else progress.started_at - wall0,
+        start_s=float(done['start_s']) if 'start_s' in done else None,
         failed=failed,
         reason=reason,
         logs={label: list(child.lines) for label, child in children.items()},
