@@ -4,12 +4,12 @@ study of Ex. 1 (docs/ros_graph.md).
 
 1. ``floor``: a JointState ping-pong between two processes (101 positions, velocities and
    efforts, like a lattice state), with the executor of `ucm_nodes.executors` and the
-   state QoS, for both executor kinds. A lockstep tick needs three hops (clock -> plant ->
-   controller -> clock/plant), i.e. 1.5 round trips, so the floor is
-   ``round_trips_per_s / 1.5`` ticks/s.
+   state QoS, for both executor kinds (median round trip and round trips per second).
 2. ``lockstep``: ticks/s of the 101-mass lattice (Ex. 1, P = 0.01 s), multi-process and
-   single-process, next to the physics-only cost of one tick (`advance_held` + law) measured
-   in the same run.
+   single-process, against the ceiling ``1 / (median round trip + in-process work of a
+   tick)``, both measured in this run: a tick's critical path is two hops (state ->
+   controller, control -> plant; the clock's hop runs beside the controller's), and the
+   work is the nodes' encodes, decodes, law and held interval (`physics_cost`).
 3. ``startup``: ``--startup-runs`` (6) short lockstep runs with a recorder; min / median /
    max of launch -> every node built, built -> tick 0 sent (discovery, matching, the clock's
    settle), tick 0 sent -> complete (the clock's ``start_s``), the whole run
@@ -54,29 +54,32 @@ def _echo(kind: str) -> None:
     from sensor_msgs.msg import JointState
 
     from ucm_msgs_py import qos
-    from ucm_nodes.executors import make_executor
+    from ucm_nodes.executors import make_executor, spin_slice
 
     rclpy.init()
     node = rclpy.create_node('ucm_bench_echo')
     pub = node.create_publisher(JointState, ECHO_OUT, qos.STATE_QOS)
-    node.create_subscription(JointState, ECHO_IN, pub.publish, qos.STATE_QOS)
+    # raw bytes both ways, as the nodes send and read them: no rclpy (de)serialisation
+    node.create_subscription(JointState, ECHO_IN, pub.publish, qos.STATE_QOS, raw=True)
     executor = make_executor(kind)
     executor.add_node(node)
     try:
         while rclpy.ok():
-            executor.spin_once(timeout_sec=0.5)
+            spin_slice(executor, 0.5)
     except Exception:
         pass
 
 
 def ping_pong(kind: str, round_trips: int) -> dict[str, float]:
-    """Median round trip [us] and round trips/s between two processes."""
+    """Median round trip [us] and round trips/s between two processes: raw CDR bytes of a
+    101-joint state both ways, each spun as the nodes spin (`spin_slice`)."""
     import rclpy
     from rclpy.task import Future
     from sensor_msgs.msg import JointState
 
-    from ucm_msgs_py import codecs, qos
-    from ucm_nodes.executors import make_executor
+    from ucm_msgs_py import qos
+    from ucm_msgs_py.run_encoders import PlantEncoders
+    from ucm_nodes.executors import make_executor, spin_slice
 
     child = subprocess.Popen([sys.executable, __file__, '--echo', kind])
     context = rclpy.Context()
@@ -85,7 +88,7 @@ def ping_pong(kind: str, round_trips: int) -> dict[str, float]:
         node = rclpy.create_node('ucm_bench_ping', context=context)
         pub = node.create_publisher(JointState, ECHO_IN, qos.STATE_QOS)
         names = [f'm{i + 1}' for i in range(101)]
-        msg = codecs.state_msg(names, np.ones(101), np.ones(101), np.zeros(101), 0)
+        msg = PlantEncoders(names, 'bench').state(0, np.ones(101), np.ones(101), np.zeros(101))
         times: list[float] = []
         done = Future()
         sent = [0.0]
@@ -98,7 +101,7 @@ def ping_pong(kind: str, round_trips: int) -> dict[str, float]:
             sent[0] = time.perf_counter()
             pub.publish(msg)
 
-        sub = node.create_subscription(JointState, ECHO_OUT, on_pong, qos.STATE_QOS)
+        sub = node.create_subscription(JointState, ECHO_OUT, on_pong, qos.STATE_QOS, raw=True)
         executor = make_executor(kind, context=context)
         executor.add_node(node)
         deadline = time.monotonic() + 30
@@ -111,7 +114,7 @@ def ping_pong(kind: str, round_trips: int) -> dict[str, float]:
         sent[0] = t0
         pub.publish(msg)
         while not done.done() and time.perf_counter() - t0 < 120:
-            executor.spin_once(timeout_sec=0.1)
+            spin_slice(executor, 0.1, done)
         wall = time.perf_counter() - t0
         executor.shutdown()
         node.destroy_node()
@@ -129,16 +132,38 @@ def ping_pong(kind: str, round_trips: int) -> dict[str, float]:
 
 
 def physics_cost(scenario, period: float, ticks: int = 200) -> float:
-    """Seconds per tick of the physics alone: law + one held interval (advance_held)."""
-    from ucm_dynamics.simulate import advance_held
+    """Seconds per tick of the in-process work of a lockstep tick, as the nodes do it: the
+    plant's state and energy encoded (`run_encoders`), the controller's decode, law and
+    control and wrench encodes, the plant's decode of the control and its held interval
+    (`advance_held`). Warmed up first (numba cache load, first dispatch)."""
+    from ucm_dynamics.simulate import advance_held, prepare_held
+    from ucm_msgs_py import cdr
+    from ucm_msgs_py.run_encoders import ControllerEncoders, PlantEncoders
 
-    q, v = scenario.q0.copy(), scenario.v0.copy()
+    sc, spec = scenario, scenario.spec
+    plant = PlantEncoders(sc.names, 'bench')
+    controller = ControllerEncoders(sc.actuated_names, 'bench')
+    state_in, control_in = cdr.Decoder(cdr.JOINT_STATE), cdr.Decoder(cdr.JOINT_STATE)
+    prepare_held(sc.model, sc.integrator)
+
+    def tick(k, q, v, applied):
+        t_ns = round(k * period * 1e9)
+        data = plant.state(t_ns, q, v, spec.state_effort(sc, applied))
+        plant.energy(t_ns, spec.energies(sc, k * period, q, v))
+        state = state_in.decode(data)
+        u = np.asarray(sc.law(k * period, np.array(state.position), np.array(state.velocity)))
+        answer = controller.control(t_ns, u[sc.actuated])
+        controller.wrenches(t_ns, *spec.wrenches(sc, u))
+        held = np.zeros(q.size)
+        held[sc.actuated] = control_in.decode(answer).effort
+        q, v, _ = advance_held(sc.model, held, k * period, (k + 1) * period, q, v, sc.integrator)
+        return q, v, held
+
+    q, v, applied = tick(0, sc.q0.copy(), sc.v0.copy(), np.zeros(sc.q0.size))  # warm-up
+    q, v, applied = sc.q0.copy(), sc.v0.copy(), np.zeros(sc.q0.size)
     t0 = time.perf_counter()
     for k in range(ticks):
-        u = scenario.law(k * period, q, v)
-        q, v, _ = advance_held(
-            scenario.model, u, k * period, (k + 1) * period, q, v, scenario.integrator
-        )
+        q, v, applied = tick(k, q, v, applied)
     return (time.perf_counter() - t0) / ticks
 
 
@@ -756,8 +781,7 @@ def main(argv=None) -> int:
             f = floors[kind]
             print(
                 f'  {kind:<7} median round trip {f["median_us"]:7.0f} us, '
-                f'{f["round_trips_per_s"]:6.0f} round trips/s -> floor '
-                f'{f["round_trips_per_s"] / 1.5:6.0f} ticks/s (3 hops per tick)',
+                f'{f["round_trips_per_s"]:6.0f} round trips/s',
                 flush=True,
             )
     with tempfile.TemporaryDirectory(prefix='ucm_bench_ros_') as tmp:
@@ -810,24 +834,29 @@ def _lockstep_section(scenario, period, duration, floors, tmp) -> None:
         f'{duration:g} s of sim time, recorder on'
     )
     print(
-        f'  physics alone (law + advance_held): {1e3 * phys:.2f} ms/tick = {1 / phys:.0f} ticks/s'
+        '  in-process work of a tick (encodes, decodes, law, advance_held): '
+        f'{1e3 * phys:.3f} ms/tick = {1 / phys:.0f} ticks/s'
+    )
+    print(
+        '  ceiling = 1 / (median 2-process round trip + that work): the critical path of a '
+        'tick is state -> controller -> control -> plant'
     )
     for kind in ('events', 'single'):
+        ceiling = 1 / (floors[kind]['median_us'] * 1e-6 + phys)
         for single in (False, True):
             r = lockstep_rate(scenario, period, duration, single, kind, tmp)
-            floor_tick = 1 / (1 / (floors[kind]['round_trips_per_s'] / 1.5) + phys)
             where = 'one process ' if single else 'processes   '
             print(
                 f'  {kind:<7} {where} {r["ticks_per_s"]:6.0f} ticks/s   '
-                f'floor+physics {floor_tick:6.0f} ticks/s   '
-                f'ratio {r["ticks_per_s"] / floor_tick:.2f}',
+                f'ceiling {ceiling:6.0f} ticks/s   '
+                f'ratio {r["ticks_per_s"] / ceiling:.2f}',
                 flush=True,
             )
     r = lockstep_rate(scenario, period, duration, False, 'events', tmp, False)
-    floor_tick = 1 / (1 / (floors['events']['round_trips_per_s'] / 1.5) + phys)
+    ceiling = 1 / (floors['events']['median_us'] * 1e-6 + phys)
     print(
         f'  events  processes, no recorder {r["ticks_per_s"]:6.0f} ticks/s   '
-        f'ratio {r["ticks_per_s"] / floor_tick:.2f}',
+        f'ratio {r["ticks_per_s"] / ceiling:.2f}',
         flush=True,
     )
 

@@ -1085,7 +1085,7 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from ucm_nodes.executors import make_executor
+    from ucm_nodes.executors import make_executor, spin_slice
 
     rclpy.init(
         args=['--ros-args', '--params-file', str(params_file)],
@@ -1119,7 +1119,7 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
             clock.report = report
         try:
             while code == EXIT_OK and clock.exit_code is None and not interrupted:
-                executor.spin_once(timeout_sec=0.1)
+                spin_slice(executor, 0.1, clock.finished)
         except Exception as exc:  # a node refused a message (ControlError, ForeignMessageError)
             code, reason = EXIT_NODE_FAILED, f'{type(exc).__name__}: {" ".join(str(exc).split())}'
         if clock is not None:

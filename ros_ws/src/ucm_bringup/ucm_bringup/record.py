@@ -90,7 +90,6 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 import yaml
@@ -99,6 +98,7 @@ from ucm_bringup.mcap_io import RunWriter
 from ucm_msgs_py import cdr, codecs, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
 from ucm_nodes.dds import use_ucm_dds_profile
+from ucm_nodes.executors import spin_slice
 from ucm_nodes.simtime import follow_sim_time
 
 _IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events'})
@@ -546,16 +546,15 @@ def spin_until_stopped(node: Recorder, executor) -> None:
     throughput"); a stop request is seen within one slice. Unlike its ``spin()``, this does
     deliver messages from other processes in this rclpy (7.1.6).
     """
-    never = Future()
     while node.stop_reason is None and rclpy.ok():
-        executor.spin_until_future_complete(never, timeout_sec=0.1)
+        spin_slice(executor, 0.1)
     started = time.monotonic()
     node.last_receive = max(node.last_receive, started)
     while rclpy.ok():
         now = time.monotonic()
         if now - node.last_receive > node.drain_timeout or now - started > _MAX_DRAIN_S:
             break
-        executor.spin_until_future_complete(never, timeout_sec=0.02)
+        spin_slice(executor, 0.02)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -3,8 +3,10 @@
 Measured on this machine (``scripts/bench ros``, see ``docs/ros_graph.md``): a cross-process
 JointState ping-pong takes roughly 3x less time per round trip through
 ``rclpy.experimental.EventsExecutor`` than through ``SingleThreadedExecutor``. Its ``spin()``
-delivers nothing from another process in this rclpy (7.1.6), so every node spins it with
-``spin_once`` in a loop (`ucm_nodes.main.spin_forever`). The EventsExecutor is the default;
+delivers nothing from another process in this rclpy (7.1.6); every node spins it in slices
+(`spin_slice`: ``spin_until_future_complete`` on a future that only a stop completes), in
+which it runs every ready callback without returning to Python; one ``spin_once`` per
+message costs an extra ~0.1 ms of executor time per delivery. The EventsExecutor is the default;
 ``UCM_EXECUTOR=single`` selects the SingleThreadedExecutor (for comparison, or if a
 future rclpy breaks the experimental one).
 """
@@ -15,6 +17,7 @@ import os
 
 import rclpy
 from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.task import Future
 
 EXECUTOR_KINDS = ('events', 'single')
 DEFAULT_EXECUTOR = 'events'
@@ -42,3 +45,9 @@ def make_executor(kind: str | None = None, context: rclpy.Context | None = None)
     if kind == 'single':
         return SingleThreadedExecutor(context=context)
     raise ValueError(f'`kind` must be one of {EXECUTOR_KINDS}, got {kind!r}')
+
+
+def spin_slice(executor: Executor, seconds: float, until: Future | None = None) -> None:
+    """Run `executor`'s callbacks for up to `seconds` [s] in one call, or until `until`
+    (a future a callback completes, e.g. when a run has finished) is done."""
+    executor.spin_until_future_complete(Future() if until is None else until, seconds)

@@ -17,7 +17,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from ucm_nodes.dds import use_ucm_dds_profile
-from ucm_nodes.executors import make_executor
+from ucm_nodes.executors import make_executor, spin_slice
 
 EXIT_OK = 0
 EXIT_RUNTIME = 1
@@ -27,14 +27,11 @@ READY_LINE = 'ucm_node ready'
 
 
 def spin_forever(executor) -> None:
-    """Spin until shutdown with ``spin_once`` calls.
-
-    Measured here: ``EventsExecutor.spin()`` of this rclpy never ran a subscription callback
-    for messages from another process, while ``spin_once`` in a loop delivers them all
-    (docs/ros_graph.md, "Executor").
-    """
+    """Spin until shutdown, in slices (`ucm_nodes.executors.spin_slice`: never ``spin()``,
+    which delivers nothing from another process in this rclpy; docs/ros_graph.md,
+    "Executor")."""
     while rclpy.ok():
-        executor.spin_once(timeout_sec=0.5)
+        spin_slice(executor, 0.5)
 
 
 def run_node(

@@ -68,12 +68,14 @@ import time
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.node import Node
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ucm_dynamics.ticks import period_ns
 from ucm_msgs_py import cdr, codecs, qos, topics
+from ucm_nodes.executors import spin_slice
 from ucm_nodes.isolation import ForeignMessageError, check_run_id, with_depth
 from ucm_nodes.main import run_node
 from ucm_nodes.params import parse_counts
@@ -163,6 +165,7 @@ class SimClock(Node):
         self.recorder_heard = time.monotonic()
         self.step_requested = False
         self.exit_code: int | None = None
+        self.finished = Future()  # done with the exit code (`spin_until_finished`)
         self.failure = ''
         self.wall_start = 0.0
         # When tick 0 was complete: ticks/s counts the loop from here, not the DDS matching
@@ -561,6 +564,7 @@ class SimClock(Node):
 
     def _finish(self, code: int, failure: str) -> None:
         self.exit_code = code
+        self.finished.set_result(code)  # ends the spin slice at once
         self.failure = failure
         now = time.monotonic()
         wall = now - self.wall_start
@@ -582,7 +586,7 @@ class SimClock(Node):
 def spin_until_finished(node: SimClock, executor) -> int:
     """Spin until the clock has finished; returns its exit code."""
     while node.exit_code is None and rclpy.ok():
-        executor.spin_once(timeout_sec=0.1)
+        spin_slice(executor, 0.1, node.finished)
     return EXIT_DONE if node.exit_code is None else node.exit_code
 
 
