@@ -258,17 +258,24 @@ def _sparse_times(ptr, idx, val, x, out):
         out[i] = s
 
 
+def banded_to_dense(ab: np.ndarray) -> np.ndarray:
+    """The symmetric dense matrix of an upper band ``ab`` (kd + 1, n)."""
+    kd, n = ab.shape[0] - 1, ab.shape[1]
+    A = np.zeros((n, n))
+    for d in range(kd + 1):
+        diagonal = ab[kd - d, d:]
+        A[np.arange(n - d), np.arange(d, n)] = diagonal
+        A[np.arange(d, n), np.arange(n - d)] = diagonal
+    return A
+
+
 def mass_sparse(mass_band: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The non-zeros of the symmetric M of the upper band ``mass_band`` in compressed rows
     (ptr, idx, val) for `_sparse_times`. The beam's M_f = M_s ⊗ I₃ fills 11 % of its band
     (coordinates of different directions do not couple): a third of the multiply-adds of
     the band product (14 against 18 µs for 30 elements: the gathers cost the rest)."""
-    kd, n = mass_band.shape[0] - 1, mass_band.shape[1]
-    dense = np.zeros((n, n))
-    for d in range(kd + 1):
-        diagonal = mass_band[kd - d, d:]
-        dense[np.arange(n - d), np.arange(d, n)] = diagonal
-        dense[np.arange(d, n), np.arange(n - d)] = diagonal
+    n = mass_band.shape[1]
+    dense = banded_to_dense(mass_band)
     rows, cols = np.nonzero(dense)  # row-major order: columns ascending within a row
     ptr = np.searchsorted(rows, np.arange(n + 1)).astype(np.int64)
     return ptr, cols.astype(np.int64), np.ascontiguousarray(dense[rows, cols])

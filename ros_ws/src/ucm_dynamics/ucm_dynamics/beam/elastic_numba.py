@@ -621,16 +621,27 @@ def _invariant_derivatives(J, I1, I2, code, mu10, mu01, mu20, mu30, kappa_here, 
 
 
 @numba.njit(**_JIT)
-def _point_stiffness(Ee, G, p, wp, code, params, kappa_here, dist, Ke, W):
-    """Ke += w_p ∂²U(F(X_p))/∂e∂e for one element (Ee: (2P, 3) nodal vectors).
+def _add_pressure_block(Ke, r, c, sJ, F, ga0, ga1, ga2, gb0, gb1, gb2):
+    """Ke[r:r+3, c:c+3] += sJ E(w), E_ik = ε_ikn w_n, w = F (g_a × g_b): the block of
+    ∂cof(F)/∂e that a volumetric stress U_J = sJ / w_p contributes."""
+    x0 = ga1 * gb2 - ga2 * gb1
+    x1 = ga2 * gb0 - ga0 * gb2
+    x2 = ga0 * gb1 - ga1 * gb0
+    w0 = sJ * (F[0, 0] * x0 + F[0, 1] * x1 + F[0, 2] * x2)
+    w1 = sJ * (F[1, 0] * x0 + F[1, 1] * x1 + F[1, 2] * x2)
+    w2 = sJ * (F[2, 0] * x0 + F[2, 1] * x1 + F[2, 2] * x2)
+    Ke[r + 0, c + 1] += w2
+    Ke[r + 0, c + 2] -= w1
+    Ke[r + 1, c + 2] += w0
+    Ke[r + 1, c + 0] -= w2
+    Ke[r + 2, c + 0] += w1
+    Ke[r + 2, c + 1] -= w0
 
-    ``W`` is the scratch of `_stiffness_scratch`.
-    """
-    n = G.shape[1]
-    mu10, mu01, mu20, mu30 = params[0], params[1], params[2], params[3]
-    if code == NEO_HOOKEAN:
-        mu20 = mu30 = 0.0
-    F, cof, C, B, FC, H, D, HD, Pg, Cg = W
+
+@numba.njit(**_JIT)
+def _gradient_and_cofactor(Ee, G, p, n, F, cof):
+    """F = Σ_a e_a ⊗ g_a at point p (Ee: (n, 3) nodal vectors) into ``F``, its cofactor
+    cof(F) = J F⁻ᵀ into ``cof``; returns J = det F."""
     F[:, :] = 0.0
     for a in range(n):
         for jj in range(3):
@@ -647,7 +658,21 @@ def _point_stiffness(Ee, G, p, wp, code, params, kappa_here, dist, Ke, W):
     cof[0, 2] = F[1, 0] * F[2, 1] - F[2, 0] * F[1, 1]
     cof[1, 2] = F[2, 0] * F[0, 1] - F[0, 0] * F[2, 1]
     cof[2, 2] = F[0, 0] * F[1, 1] - F[1, 0] * F[0, 1]
-    J = F[0, 0] * cof[0, 0] + F[1, 0] * cof[1, 0] + F[2, 0] * cof[2, 0]
+    return F[0, 0] * cof[0, 0] + F[1, 0] * cof[1, 0] + F[2, 0] * cof[2, 0]
+
+
+@numba.njit(**_JIT)
+def _point_stiffness(Ee, G, p, wp, code, params, kappa_here, dist, Ke, W):
+    """Ke += w_p ∂²U(F(X_p))/∂e∂e for one element (Ee: (2P, 3) nodal vectors).
+
+    ``W`` is the scratch of `_stiffness_scratch`.
+    """
+    n = G.shape[1]
+    mu10, mu01, mu20, mu30 = params[0], params[1], params[2], params[3]
+    if code == NEO_HOOKEAN:
+        mu20 = mu30 = 0.0
+    F, cof, C, B, FC, H, D, HD, Pg, Cg = W
+    J = _gradient_and_cofactor(Ee, G, p, n, F, cof)
     for i in range(3):
         for k in range(3):
             C[i, k] = F[0, i] * F[0, k] + F[1, i] * F[1, k] + F[2, i] * F[2, k]
@@ -720,18 +745,7 @@ def _point_stiffness(Ee, G, p, wp, code, params, kappa_here, dist, Ke, W):
             Ke[r + 1, c + 1] += diag
             Ke[r + 2, c + 2] += diag
             # U_J E(w), E_ik = ε_ikn w_n, w = F (g_a × g_b)
-            x0 = ga1 * gb2 - ga2 * gb1
-            x1 = ga2 * gb0 - ga0 * gb2
-            x2 = ga0 * gb1 - ga1 * gb0
-            w0 = sJ * (F[0, 0] * x0 + F[0, 1] * x1 + F[0, 2] * x2)
-            w1 = sJ * (F[1, 0] * x0 + F[1, 1] * x1 + F[1, 2] * x2)
-            w2 = sJ * (F[2, 0] * x0 + F[2, 1] * x1 + F[2, 2] * x2)
-            Ke[r + 0, c + 1] += w2
-            Ke[r + 0, c + 2] -= w1
-            Ke[r + 1, c + 2] += w0
-            Ke[r + 1, c + 0] -= w2
-            Ke[r + 2, c + 0] += w1
-            Ke[r + 2, c + 1] -= w0
+            _add_pressure_block(Ke, r, c, sJ, F, ga0, ga1, ga2, gb0, gb1, gb2)
 
 
 @numba.njit(**_JIT)
@@ -747,23 +761,7 @@ def _volumetric_point_stiffness(Ee, G, p, wp, kappa, Ke, W):
     n = G.shape[1]
     F, cof = W[0], W[1]
     D = W[8]
-    F[:, :] = 0.0
-    for a in range(n):
-        for jj in range(3):
-            g = G[p, a, jj]
-            if g != 0.0:
-                for i in range(3):
-                    F[i, jj] += Ee[a, i] * g
-    cof[0, 0] = F[1, 1] * F[2, 2] - F[2, 1] * F[1, 2]
-    cof[1, 0] = F[2, 1] * F[0, 2] - F[0, 1] * F[2, 2]
-    cof[2, 0] = F[0, 1] * F[1, 2] - F[1, 1] * F[0, 2]
-    cof[0, 1] = F[1, 2] * F[2, 0] - F[2, 2] * F[1, 0]
-    cof[1, 1] = F[2, 2] * F[0, 0] - F[0, 2] * F[2, 0]
-    cof[2, 1] = F[0, 2] * F[1, 0] - F[1, 2] * F[0, 0]
-    cof[0, 2] = F[1, 0] * F[2, 1] - F[2, 0] * F[1, 1]
-    cof[1, 2] = F[2, 0] * F[0, 1] - F[0, 0] * F[2, 1]
-    cof[2, 2] = F[0, 0] * F[1, 1] - F[1, 0] * F[0, 1]
-    J = F[0, 0] * cof[0, 0] + F[1, 0] * cof[1, 0] + F[2, 0] * cof[2, 0]
+    J = _gradient_and_cofactor(Ee, G, p, n, F, cof)
     s = wp * kappa
     sJ = wp * kappa * (J - 1.0)
     for a in range(n):
@@ -779,18 +777,7 @@ def _volumetric_point_stiffness(Ee, G, p, wp, kappa, Ke, W):
                 sd = s * D[a, i]
                 for k in range(3):
                     Ke[r + i, c + k] += sd * D[b, k]
-            x0 = ga1 * gb2 - ga2 * gb1
-            x1 = ga2 * gb0 - ga0 * gb2
-            x2 = ga0 * gb1 - ga1 * gb0
-            w0 = sJ * (F[0, 0] * x0 + F[0, 1] * x1 + F[0, 2] * x2)
-            w1 = sJ * (F[1, 0] * x0 + F[1, 1] * x1 + F[1, 2] * x2)
-            w2 = sJ * (F[2, 0] * x0 + F[2, 1] * x1 + F[2, 2] * x2)
-            Ke[r + 0, c + 1] += w2
-            Ke[r + 0, c + 2] -= w1
-            Ke[r + 1, c + 2] += w0
-            Ke[r + 1, c + 0] -= w2
-            Ke[r + 2, c + 0] += w1
-            Ke[r + 2, c + 1] -= w0
+            _add_pressure_block(Ke, r, c, sJ, F, ga0, ga1, ga2, gb0, gb1, gb2)
 
 
 @numba.njit(**_JIT)

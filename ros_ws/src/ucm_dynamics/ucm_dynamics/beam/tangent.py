@@ -32,6 +32,7 @@ import numpy as np
 
 from ucm_dynamics.beam import elastic_numba
 from ucm_dynamics.beam.model import BeamModel
+from ucm_dynamics.generalized_alpha import banded_to_dense  # noqa: F401 (re-exported)
 
 DEFAULT_STEP = 1e-6
 TANGENT_METHODS = ('analytic', 'fd')
@@ -170,17 +171,6 @@ def tangent_banded(
     colouring = BandColouring.build(model) if colouring is None else colouring
     force = model.elastic_force if force is None else force
     return band_from_columns(coloured_columns(force, f, colouring, step), colouring)
-
-
-def banded_to_dense(ab: np.ndarray) -> np.ndarray:
-    """The symmetric dense matrix of an upper band ``ab`` (kd + 1, n)."""
-    kd, n = ab.shape[0] - 1, ab.shape[1]
-    A = np.zeros((n, n))
-    for d in range(kd + 1):
-        diagonal = ab[kd - d, d:]
-        A[np.arange(n - d), np.arange(d, n)] = diagonal
-        A[np.arange(d, n), np.arange(n - d)] = diagonal
-    return A
 
 
 def dense_to_banded(A: np.ndarray, kd: int) -> np.ndarray:
