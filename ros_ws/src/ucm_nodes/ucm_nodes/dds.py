@@ -14,7 +14,7 @@ serves ``--discovery localhost`` and ``subnet`` alike.
 Every ucm process gets it: the launcher puts it into each node's environment
 (`ucm_bringup.launch.node_env`), and `use_ucm_dds_profile` sets it in the process itself
 before ``rclpy.init`` (the nodes' shared ``main``, the recorder, the launcher in
-single-process mode), so nodes started by hand (``python -m ucm_plants.lattice ...``) get
+single-process mode), so nodes started by hand (``python -m ucm_plants.<plant> ...``) get
 it too. A profile file the user chose (``FASTRTPS_DEFAULT_PROFILES_FILE`` already set) is
 kept.
 """
