@@ -1,26 +1,14 @@
 """End-to-end: `ucm run` with `integrator.method=generalized_alpha` (issue 13)."""
 
-import os
-from pathlib import Path
-import subprocess
-import sys
-
 import numpy as np
+from test_cli import ucm as cli_ucm
 
-REPO = Path(__file__).resolve().parents[2]
 ALPHA = ['--set', 'integrator.method=generalized_alpha']
 
 
 def ucm(*args, timeout=300):
-    env = dict(os.environ, OPENBLAS_NUM_THREADS='1')
-    return subprocess.run(
-        [sys.executable, '-m', 'ucm_bringup.cli', *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env=env,
-        cwd=REPO,
-    )
+    """`test_cli.ucm` without its check: these tests assert on the exit code themselves."""
+    return cli_ucm(*args, check=False, timeout=timeout)
 
 
 def test_embedded_run_reports_the_newton_work_and_lockstep_equals_sampled(tmp_path):

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from test_generalized_alpha import Chain  # the linear spring chain (M q̈ = f − K q)
 
 from ucm_dynamics import generalized_alpha as ga
 from ucm_dynamics import scenarios
@@ -187,7 +188,7 @@ def test_low_rank_jacobian_of_several_columns_makes_newton_exact_on_a_linear_sys
     check, is at round-off), whatever the factor's age."""
     rng = np.random.default_rng(3)
     n = 8
-    chain = Chain(np.diag(rng.uniform(1.0, 2.0, n)), _springs(rng.uniform(1e3, 1e4, n)))
+    chain = Chain.springs(rng.uniform(1.0, 2.0, n), rng.uniform(1e3, 1e4, n))
     U, Vq, Vv = (rng.standard_normal((n, 3)) for _ in range(3))
     U *= 30.0
 
@@ -203,37 +204,3 @@ def test_low_rank_jacobian_of_several_columns_makes_newton_exact_on_a_linear_sys
     )  # fmt: skip
     assert run.newton.max_iterations == 2 and run.newton.forced_refreshes == 0
     assert np.all(np.isfinite(run.q))
-
-
-def _springs(stiffnesses):
-    n = len(stiffnesses)
-    K = np.zeros((n, n))
-    for i, k in enumerate(stiffnesses):
-        K[i, i] += k
-        if i > 0:
-            K[i - 1, i - 1] += k
-            K[i - 1, i] -= k
-            K[i, i - 1] -= k
-    return K
-
-
-class Chain:
-    """M q̈ = −K q with dense M, K (an `ImplicitSystem` with a full band)."""
-
-    def __init__(self, M, K):
-        self.M, self.K, self.bandwidth = M, K, M.shape[0] - 1
-
-    def mass_banded(self):
-        return dense_to_banded(self.M, self.bandwidth)
-
-    def mass_times(self, x):
-        return self.M @ x
-
-    def mass_solve(self, rhs):
-        return np.linalg.solve(self.M, rhs)
-
-    def force(self, t, q, v):
-        return -self.K @ q
-
-    def tangent_banded(self, t, q, v):
-        return dense_to_banded(self.K, self.bandwidth)
