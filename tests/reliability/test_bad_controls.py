@@ -74,3 +74,30 @@ def test_a_bad_control_ends_the_run_naming_topic_field_and_value(tmp_path, names
         assert needle in verdict[0], verdict[0]
     assert 'silent for' not in verdict[0]
     assert ended_after < 5.0  # before the 5 s watchdog could have spoken
+
+
+def test_control_bytes_that_are_no_joint_state_end_the_run_in_one_line(tmp_path):
+    """The plant reads its control raw (`cdr.Decoder`): bytes a JointState publisher sent
+    that are not a JointState end the run naming the topic, never a traceback or a hang."""
+    proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 300.0))
+    seen: list[str] = []
+    try:
+        read_until(proc, r'run id (ucm-[0-9a-f]+)', 60, seen)
+        wait_for_tick(proc, 20, 120, seen)
+        with rogue_node() as node:
+            pub = node.create_publisher(
+                JointState, topics.control_topic('lattice'), qos.LOCKSTEP_CONTROL_QOS
+            )
+            wait_matched(pub, 2)
+            pub.publish(b'\x00\x01\x00\x00 not a JointState')
+            err = finish(proc, 60, seen)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, err[-2000:]
+    verdict = [line for line in err.splitlines() if line.startswith('ucm: run failed')]
+    # the plant (not a JointState) or the clock, which reads the controls' stamps and run
+    # ids raw too (not this run's), names the topic first: either way one line, exit 1
+    assert verdict and '/lattice/control' in verdict[0], err[-2000:]
+    assert 'not a JointState' in verdict[0] or 'a message of another run' in verdict[0]
+    assert 'Traceback' not in err

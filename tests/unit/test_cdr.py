@@ -683,8 +683,17 @@ def test_fast_writer_arguments(tmp_path):
             w.write_batch(ch, cdr.encode_clock_batch([0]), [0.5])
         w.write_batch(ch, cdr.encode_clock_batch([0, 1]), [0, 1], [5, 6])
         w.write_raw(ch, bytearray(cdr.encode_clock(2)), 2)
+        ticks = [(ch, cdr.encode_clock_batch([3, 4]))]
+        for bad in ([(2, ch, b'')], [(1, ch, b''), (0, ch, b'')]):
+            with pytest.raises(ValueError, match='`after` rows must increase within'):
+                w.write_ticks([3, 4], ticks, after=bad)
+        # a sparse message after row 0, stamped with that row's times
+        w.write_ticks([3, 4], ticks, [7, 8], after=[(0, ch, cdr.encode_clock(9))])
     with pytest.raises(ValueError, match='closed'):
         w.write_raw(ch, cdr.encode_clock(0), 0)
     with open(path, 'rb') as stream:
-        got = [(m.log_time, m.publish_time) for _, _, m in make_reader(stream).iter_messages()]
-    assert got == [(0, 5), (1, 6), (2, 2)]
+        got = [
+            (m.log_time, m.publish_time, cdr.decode_clock(m.data))
+            for _, _, m in make_reader(stream).iter_messages(log_time_order=False)
+        ]
+    assert got == [(0, 5, 0), (1, 6, 1), (2, 2, 2), (3, 7, 3), (3, 7, 9), (4, 8, 4)]

@@ -54,8 +54,8 @@ class ControllerNode(Node):
         self.actuated_names = self.scenario.actuated_names
         self.last_stamp_ns = -1
         self.last_messages: list = []
-        # In: the state's raw bytes decoded in place; out: CDR bytes from arrays (rclpy
-        # messages cost ~0.7 ms per tick here: `ucm_msgs_py.run_encoders`).
+        # In: the state's raw bytes decoded in place; out: CDR bytes from arrays
+        # (`ucm_msgs_py.run_encoders`: rclpy messages cost ~0.2 ms each here).
         self.state_decoder = cdr.Decoder(cdr.JOINT_STATE)
         self.encoders = ControllerEncoders(self.actuated_names, self.run_id)
         # Relative names (topics.relative): the node's namespace moves them.

@@ -2,8 +2,8 @@
 
 A plant node sends a state and an energy per tick, a controller node a control, one
 wrench per actuated body and its diagnostics. Building those as rclpy messages and
-serialising them costs ~0.5 ms for a 101-joint state here (`scripts/bench ros`); the
-encoders of `ucm_msgs_py.cdr` write the same bytes in ~2 us, because the names, the
+serialising them costs ~0.17 ms for a 101-joint state here (`scripts/bench recording`); the
+encoders of `ucm_msgs_py.cdr` write the same bytes in ~1.5 us, because the names, the
 frame id (the run id) and the CDR prefix are fixed for a run and encoded once. The nodes
 publish these bytes (``Publisher.publish(bytes)``) and the embedded run records them
 (`ucm_bringup.embedded.SampleWriter`), so both put the very same bytes on the wire and

@@ -115,8 +115,8 @@ class PlantNode(Node):
         self.control_topic = self.resolve_topic_name(topics.relative(topics.control_topic(plant)))
         self.clock_checked = 0.0  # realtime: when the /clock publishers were last counted
 
-        # Out: CDR bytes from arrays (rclpy messages cost ~0.5 ms per 101-joint state); in:
-        # the raw bytes, decoded in place (`ucm_msgs_py.cdr`).
+        # Out: CDR bytes from arrays (an rclpy message costs ~0.17 ms per 101-joint state,
+        # `scripts/bench recording`); in: the raw bytes, decoded in place (`ucm_msgs_py.cdr`).
         self.encoders = PlantEncoders(self.names, self.run_id)
         self.control_decoder = cdr.Decoder(cdr.JOINT_STATE)
         state_topic, energy_topic = topics.state_topic(plant), topics.energy_topic(plant)
