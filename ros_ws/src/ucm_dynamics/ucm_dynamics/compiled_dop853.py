@@ -41,6 +41,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 import hashlib
+import importlib.util
 import math
 from pathlib import Path
 import types
@@ -49,11 +50,32 @@ from typing import NamedTuple
 import numba
 from numba import njit
 import numpy as np
-from scipy.integrate._ivp import dop853_coefficients as _dop853
 
 from ucm_dynamics.integrators import record_times, validate_method
 from ucm_dynamics.jit_notice import CompileNotice
 
+
+def _scipy_dop853_tableau() -> types.ModuleType:
+    """scipy's own DOP853 coefficients module, loaded from its file.
+
+    ``import scipy.integrate._ivp.dop853_coefficients`` would first import the whole
+    ``scipy.integrate`` package (scipy.special, optimize, sparse, linalg: about 1.5 s of CPU
+    here, a third of an embedded run's start-up) for a file that needs only numpy. Loading
+    that file by path gives the very same arrays (`tests/unit/test_start_up.py` compares
+    them with the imported module).
+    """
+    scipy_spec = importlib.util.find_spec('scipy')  # finds the package, imports nothing
+    if scipy_spec is None or not scipy_spec.submodule_search_locations:
+        raise ImportError('scipy is required for the DOP853 tableau')
+    path = Path(scipy_spec.submodule_search_locations[0], 'integrate', '_ivp',
+                'dop853_coefficients.py')  # fmt: skip
+    spec = importlib.util.spec_from_file_location('ucm_dynamics._scipy_dop853', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_dop853 = _scipy_dop853_tableau()
 # Hairer's DOP853 tableau, as scipy uses it: 12 stages plus the FSAL stage (row 12) and
 # three extra stages (rows 13-15) for the dense output; C holds all 16 stage times.
 N_STAGES = _dop853.N_STAGES

@@ -1,0 +1,45 @@
+"""Start-up of a run: what an embedded run imports (each import is CPU that every run pays).
+
+The compiled DOP853 takes scipy's tableau from its file, not through ``scipy.integrate``
+(whose import pulls scipy.special, optimize and sparse: about 1.5 s of CPU on the 2-core
+machine, a third of the start-up of an embedded lattice run).
+"""
+
+import subprocess
+import sys
+
+import numpy as np
+
+
+def test_dop853_tableau_is_scipys():
+    from scipy.integrate._ivp import dop853_coefficients as scipy_tableau
+
+    from ucm_dynamics import compiled_dop853
+
+    theirs = [getattr(scipy_tableau, name) for name in ('A', 'B', 'C', 'E3', 'E5', 'D')]
+    for ours, scipys in zip(compiled_dop853.TABLEAU, theirs, strict=True):
+        assert np.array_equal(ours, scipys)
+    assert compiled_dop853.N_STAGES == scipy_tableau.N_STAGES
+    assert compiled_dop853.N_STAGES_EXTENDED == scipy_tableau.N_STAGES_EXTENDED
+    assert compiled_dop853.INTERPOLATOR_POWER == scipy_tableau.INTERPOLATOR_POWER
+
+
+def test_an_embedded_lattice_run_does_not_import_scipy_integrate(tmp_path):
+    """A whole (short) embedded run in a fresh interpreter: the CLI, the compiled lattice,
+    the recording and the summary, and no scipy.integrate in sys.modules at the end."""
+    code = (
+        'import sys\n'
+        'from ucm_bringup import cli\n'
+        f"sys.argv = ['ucm', 'run', 'ex1_homogeneous', '--mode', 'embedded', '--duration', '2',"
+        f" '--out', {str(tmp_path / 'run.mcap')!r}]\n"
+        'try:\n'
+        '    cli.main()\n'
+        'except SystemExit as exc:\n'
+        '    assert not exc.code, exc.code\n'
+        "print('loaded:', sorted(m for m in sys.modules if m.startswith('scipy.integrate')))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, '-c', code], capture_output=True, text=True, timeout=300, check=True
+    )
+    assert (tmp_path / 'run.mcap').is_file()
+    assert 'loaded: []' in out.stdout, out.stdout[-2000:]
