@@ -103,3 +103,48 @@ def test_marker_cdr_is_what_rclpy_serializes(name):
     # rclpy leaves padding uninitialised: every byte that differs is one of our zero pads
     differ = [i for i, (a, b) in enumerate(zip(ours, theirs, strict=True)) if a != b]
     assert all(ours[i] == 0 for i in differ)
+
+
+def test_block_thread_writes_what_the_direct_calls_write(tmp_path):
+    """Blocks through `BlockThread` (the compiled runs' worker) give the same file content
+    as the same blocks written in line, whatever the worker's timing."""
+    sc = scenarios.load('ex1_homogeneous')
+    segments = [_samples(sc, k, seed=k) for k in (3, 40, 1, 17)]
+    start = 0.0
+    for t, _q, _v in segments:  # consecutive segments, as an integration hands them out
+        t += start - t[0] + 0.01
+        start = t[-1]
+    direct, threaded = tmp_path / 'direct.mcap', tmp_path / 'threaded.mcap'
+    with RunWriter(direct) as writer:
+        w = SampleWriter(sc, writer, 'run7')
+        for t, q, v in segments:
+            w.write_block(t, q, v, None, t > 1.0)
+    with RunWriter(threaded) as writer:
+        blocks = embedded.BlockThread(SampleWriter(sc, writer, 'run7').write_block, writer)
+        for t, q, v in segments:
+            buffer_q, buffer_v = q.copy(), v.copy()
+            blocks.submit(t, buffer_q, buffer_v, t > 1.0)
+            buffer_q[:], buffer_v[:] = np.nan, np.nan  # the integrator reuses its buffer
+        blocks.close()
+    assert _by_topic(threaded) == _by_topic(direct)
+
+
+def test_block_thread_raises_a_block_error_at_the_next_block(tmp_path):
+    calls = []
+
+    def write_block(t, q, v, u, drawn):
+        calls.append(t.size)
+        if t.size == 2:
+            raise ValueError('`q` must be finite')
+
+    with RunWriter(tmp_path / 'run.mcap') as writer:
+        blocks = embedded.BlockThread(write_block, writer)
+        blocks.submit(np.zeros(2), np.zeros((2, 1)), np.zeros((2, 1)), None)
+        with pytest.raises(ValueError, match='`q` must be finite'):
+            blocks.submit(np.zeros(3), np.zeros((3, 1)), np.zeros((3, 1)), None)
+        blocks.close()
+        assert calls == [2]  # the block after the failed one was never written
+        blocks = embedded.BlockThread(write_block, writer)
+        blocks.submit(np.zeros(2), np.zeros((2, 1)), np.zeros((2, 1)), None)
+        blocks.close(draining=True)  # the run's own error wins: the block's is not raised
+        assert calls == [2, 2]

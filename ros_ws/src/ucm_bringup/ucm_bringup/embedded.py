@@ -20,6 +20,7 @@ state.
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 import os
 from pathlib import Path
@@ -69,6 +70,52 @@ def _fixed_mmap_threshold() -> None:
             libc.mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD)
     except OSError:
         pass
+
+
+class BlockThread:
+    """Writes a compiled run's segments in a worker thread while the kernel integrates the
+    next one (the kernels release the GIL; so do numpy's array loops and the compressor).
+
+    One block in flight at most: `submit` first waits for the previous one, so memory is
+    bounded, the blocks reach the file in order (its bytes do not depend on the timing),
+    and a write error surfaces at the next block. A signal that `RunWriter` deferred
+    while the worker was writing is raised here, in the main thread, so the ``with`` of
+    the writer finalises the file as it does without the thread.
+    """
+
+    def __init__(self, write_block: Callable, writer: RunWriter) -> None:
+        self._write_block = write_block
+        self._writer = writer
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix='ucm-record')
+        self._job: Future | None = None
+
+    def submit(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, drawn: np.ndarray) -> None:
+        """Write ``write_block(t, q, v, None, drawn)`` in the worker. The arrays are copied:
+        a segment's states are a view of the integrator's buffer, reused by the next."""
+        self.wait()
+        self._job = self._pool.submit(
+            self._write_block, t.copy(), np.array(q), np.array(v), None, drawn
+        )
+
+    def wait(self) -> None:
+        """Until the block in flight is in the file; re-raises its error, or the signal."""
+        job, self._job = self._job, None
+        if job is not None:
+            job.result()
+        self._writer.raise_deferred_signal()
+
+    def close(self, draining: bool = False) -> None:
+        """Wait for the block in flight and stop the worker. `draining`: the run is ending
+        on an error of its own, which the block's error (if any) must not replace."""
+        try:
+            if draining:
+                job, self._job = self._job, None
+                if job is not None:
+                    job.exception()  # the block is written (or failed); the run's error wins
+            else:
+                self.wait()
+        finally:
+            self._pool.shutdown()
 
 
 def sample_messages(
@@ -380,13 +427,19 @@ def run_embedded(
                     last_frame[0] = frame
                 samples.write(t, q, v, u, drawn)
 
+            blocks = BlockThread(samples.write_block, writer)
+
             def record_block(t: np.ndarray, q: np.ndarray, v: np.ndarray) -> None:
                 drawn, last_frame[0] = plants.drawn_samples(t, rate, last_frame[0])
-                samples.write_block(t, q, v, None, drawn)
+                blocks.submit(t, q, v, drawn)
 
-            if hasattr(samples, 'write_block'):  # a compiled run's segments, as blocks
-                record.block = record_block
-            simulate_scenario(scenario, duration, control_period, record, progress, on_step)
+            record.block = record_block  # a compiled run's segments, as blocks
+            try:
+                simulate_scenario(scenario, duration, control_period, record, progress, on_step)
+            except BaseException:
+                blocks.close(draining=True)
+                raise
+            blocks.close()
     finally:
         if written.exists():
             if writer.counts.get(state_topic, 0) == 0:

@@ -596,8 +596,7 @@ class RunWriter:
                 self._mcap.add_message(channel_id, log_time_ns, data, publish, sequence)
             finally:
                 self._busy = False
-        if self._pending_signal is not None:
-            self._raise_pending()
+        self.raise_deferred_signal()
 
     def write_ticks(
         self,
@@ -678,8 +677,7 @@ class RunWriter:
                 )
             finally:
                 self._busy = False
-        if self._pending_signal is not None:
-            self._raise_pending()
+        self.raise_deferred_signal()
 
     def write_batch(
         self, channel_id: int, rows: np.ndarray, log_times_ns, publish_times_ns=None
@@ -814,6 +812,16 @@ class RunWriter:
 
         for signum in signums:
             self._old_handlers[signum] = signal.signal(signum, handler)
+
+    def raise_deferred_signal(self) -> None:
+        """Raise `RunInterrupted` for a signal that arrived during a write, in the main thread
+        only: a write from a worker thread (`ucm_bringup.embedded.BlockThread`) leaves it to
+        the main thread's next call."""
+        if (
+            self._pending_signal is not None
+            and threading.current_thread() is threading.main_thread()
+        ):
+            self._raise_pending()
 
     def _raise_pending(self) -> None:
         signum, self._pending_signal = self._pending_signal, None

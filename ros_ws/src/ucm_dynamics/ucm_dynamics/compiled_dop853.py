@@ -469,7 +469,9 @@ def build(
         copy.__qualname__ = f'{key}.{template.__name__}'
         copy.__module__ = __name__
         copy.__doc__ = template.__doc__
-        jitted = njit(cache=True)(copy)
+        # nogil: an embedded run encodes and writes one segment in a thread while the
+        # kernel integrates the next (`ucm_bringup.embedded`)
+        jitted = njit(cache=True, nogil=True)(copy)
         namespace[template.__name__] = jitted
         compiled[template.__name__] = jitted
     # a first run compiles the copies: 28 s of CPU measured for the lattice (empty cache)
