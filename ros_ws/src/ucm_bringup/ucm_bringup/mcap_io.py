@@ -204,7 +204,8 @@ class _ChunkedMcap:
         """Append ticks of message records: `records` (K, T) uint8, row i = the records of
         tick i; `parts` = [(channel_id, column of the record in a row)]; `log`, `publish`
         (K,) uint64; `after` = [(row, channel_id, data)] by row: one more message right
-        after the records of that row, stamped with its times."""
+        after the records of that row, stamped with its times. The open chunk keeps views
+        of `records`: the caller must not change it afterwards."""
         start = 0
         for row, channel_id, data in after:
             self._add_rows(records[start : row + 1], parts, log[start : row + 1])
@@ -219,7 +220,9 @@ class _ChunkedMcap:
             room = self.chunk_size - self.chunk_len
             n = min(k_total - i, max(1, room // width + 1))
             base = self.chunk_len
-            self._append(records[i : i + n].tobytes())
+            # a view, not a copy: `records` is this call's own array, and a chunk that one
+            # view fills is compressed straight from it (`finish_chunk`)
+            self._append(memoryview(records[i : i + n]).cast('B'))
             ticks = log[i : i + n]
             rows = base + width * np.arange(n, dtype=np.uint64)
             for channel_id, column in parts:
@@ -262,7 +265,7 @@ class _ChunkedMcap:
         messages, chunk_start, chunk_end, counts = self.open_chunk_stats()
         if messages == 0:
             return
-        data = b''.join(self.chunk)
+        data = self.chunk[0] if len(self.chunk) == 1 else b''.join(self.chunk)
         index = self.index
         self.chunk = []
         self.chunk_len = 0
