@@ -108,10 +108,38 @@ def test_volumetric_and_distortional_parts_add_up_to_the_tangent():
         )
         assert np.abs(whole - parts).max() <= 1e-14 * np.abs(whole).max()
         system = BeamSystem.of(model)
-        split = system.tangent_part_banded(0.0, f, f, 'stiff') + system.tangent_part_banded(
-            0.0, f, f, 'soft'
+        np.testing.assert_array_equal(
+            system.tangent_part_banded(0.0, f, f, 'stiff'),
+            kernels.tangent_band(f, elastic_numba.VOLUMETRIC),
         )
-        np.testing.assert_array_equal(split, parts)
+
+
+def test_the_coarse_soft_tangent_is_the_distortional_hessian_of_a_coarser_rule():
+    """K_soft of the split system (`tangent.soft_kernels`, 3×2×2 points for SRI and 'full')
+    is the exact Hessian of its own quadrature (central differences of that rule's force)
+    and close to the model's distortional tangent (it only steers Newton)."""
+    for integration in ('sri', 'full'):
+        model = BeamModel.from_params(n_elements=4, integration=integration)
+        coarse = tangent.soft_kernels(model)
+        assert coarse.args[0].shape[0] == 12
+        f = _deformed(model, seed=8)
+        soft = BeamSystem.of(model).tangent_part_banded(0.0, f, f, 'soft')
+        np.testing.assert_array_equal(soft, coarse.tangent_band(f, elastic_numba.DISTORTIONAL))
+        exact = tangent.reduced_kernels(model).tangent_band(f, elastic_numba.DISTORTIONAL)
+        assert 1e-3 * np.abs(exact).max() < np.abs(soft - exact).max()  # not the same rule
+        assert np.abs(soft - exact).max() <= 0.1 * np.abs(exact).max()
+        # the Hessian of the coarse rule's distortional energy, by differences of its force
+        distortional = np.array(model.material_params, dtype=float)
+        distortional[4] = 0.0
+        args = (*coarse.args[:4], model.material_code, distortional)
+        probe = elastic_numba.ReducedKernels(
+            model.clamp.free, model.clamp.fixed, model.clamp.fixed_values, model.reference, *args
+        )
+        d = np.random.default_rng(5).standard_normal(model.n_free)
+        eps = 1e-7
+        dQ = (probe.force(f + eps * d) - probe.force(f - eps * d)) / (2 * eps)
+        K = tangent.banded_to_dense(soft)
+        assert np.abs(K @ d - dQ).max() <= 1e-6 * np.abs(dQ).max()
 
 
 def test_compiled_reduced_force_has_the_bits_of_the_model():

@@ -247,10 +247,29 @@ def _band_cholesky_solve(u, b):
             bs[t] -= column[t] * bj
 
 
-@numba.njit(**_JIT_BAND)
+@numba.njit(**_JIT)
 def _sparse_times(ptr, idx, val, x, out):
-    """out = A x for A in compressed rows (``mass_sparse``): row i holds A[i, idx[k]] = val[k]
-    for ptr[i] <= k < ptr[i + 1], columns ascending."""
+    """out = A x for A in the compressed rows of `mass_sparse`: row i holds A[i, idx[k]] =
+    val[k] for ptr[i] <= k < ptr[i + 1], columns ascending; with ptr of n/3 + 1 entries
+    (A = A_s ⊗ I₃) the rows are those of A_s, each applied to the three components.
+
+    Without `_JIT_BAND`'s reassociation (it makes LLVM try vectorised gathers: 12 against
+    7 µs for the 30-element beam's M_f); the Kronecker form reads each value once for
+    three rows (4.3 µs), the same products summed in the same order.
+    """
+    if 3 * (ptr.size - 1) == out.size:
+        for g in range(ptr.size - 1):
+            s0 = s1 = s2 = 0.0
+            for k in range(ptr[g], ptr[g + 1]):
+                m = val[k]
+                c = 3 * idx[k]
+                s0 += m * x[c]
+                s1 += m * x[c + 1]
+                s2 += m * x[c + 2]
+            out[3 * g] = s0
+            out[3 * g + 1] = s1
+            out[3 * g + 2] = s2
+        return
     for i in range(ptr.size - 1):
         s = 0.0
         for k in range(ptr[i], ptr[i + 1]):
@@ -272,10 +291,16 @@ def banded_to_dense(ab: np.ndarray) -> np.ndarray:
 def mass_sparse(mass_band: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The non-zeros of the symmetric M of the upper band ``mass_band`` in compressed rows
     (ptr, idx, val) for `_sparse_times`. The beam's M_f = M_s ⊗ I₃ fills 11 % of its band
-    (coordinates of different directions do not couple): a third of the multiply-adds of
-    the band product (14 against 18 µs for 30 elements: the gathers cost the rest)."""
+    (coordinates of different directions do not couple): when M is exactly such a
+    Kronecker product (n = 3 n_s, M[3i + d, 3j + e] = M_s[i, j] δ_de), the rows of M_s
+    (ptr of n_s + 1 entries, idx the columns of M_s); else those of M."""
     n = mass_band.shape[1]
     dense = banded_to_dense(mass_band)
+    if n % 3 == 0 and n:
+        scalar = dense[::3, ::3]
+        if np.array_equal(dense, np.kron(scalar, np.eye(3))):
+            dense = scalar
+            n //= 3
     rows, cols = np.nonzero(dense)  # row-major order: columns ascending within a row
     ptr = np.searchsorted(rows, np.arange(n + 1)).astype(np.int64)
     return ptr, cols.astype(np.int64), np.ascontiguousarray(dense[rows, cols])

@@ -67,6 +67,9 @@ class BeamSystem:
     kernels : elastic_numba.ReducedKernels
         Compiled reduced force (used when the model's backend is ``'numba'``) and
         analytic tangent.
+    soft_kernels : elastic_numba.ReducedKernels
+        The kernels with the coarse distortional rule (``tangent.soft_kernels``): K_soft
+        of the split tangent.
     gravity : ndarray, shape (n_f,), [N, N·m]
         Q_ext,f.
     refresh_cost : float
@@ -79,6 +82,7 @@ class BeamSystem:
     colouring: _tangent.BandColouring
     mass_band: np.ndarray
     kernels: elastic_numba.ReducedKernels
+    soft_kernels: elastic_numba.ReducedKernels
     gravity: np.ndarray
     refresh_cost: float
 
@@ -101,6 +105,7 @@ class BeamSystem:
                 colouring,
                 mass_band,
                 _tangent.reduced_kernels(model),
+                _tangent.soft_kernels(model),
                 model.gravity_force_f,
                 REFRESH_COSTS[tangent],
             )
@@ -131,8 +136,10 @@ class BeamSystem:
             implicit_numba.COMPILE_NOTICE()
         k = self.kernels
         q_ext = np.ascontiguousarray(self.gravity, dtype=np.float64)
+        G_s, w_s = self.soft_kernels.args[:2]
         args = (self.tangent == 'split', q_ext, k.free, k.fixed, k.fixed_values, k.e_to_f,
-                k.n_nodes, k.P, k.bandwidth, *k.args, elastic_numba.BLOCK)  # fmt: skip
+                k.n_nodes, k.P, k.bandwidth, *k.args, elastic_numba.BLOCK, G_s,
+                w_s)  # fmt: skip
         return implicit_numba.advance_steps, args
 
     def mass_banded(self) -> np.ndarray:
@@ -171,7 +178,9 @@ class SplitBeamSystem(BeamSystem):
     K_stiff is the stiffness of the volumetric penalty ½κ(J − 1)² (κ = 1e9 Pa: the part
     whose rotation with the cross-sections spoils an old factor first; at the 5 SRI
     volumetric points it costs a tenth of the whole tangent), K_soft that of the
-    distortional energy. K_soft is refreshed every `SOFT_REFRESH_EVERY`-th time.
+    distortional energy with the coarse rule of ``tangent.soft_kernels`` (12 points
+    instead of 45 for SRI: an approximation that only steers Newton, the residual keeps
+    the model's rule). K_soft is refreshed every `SOFT_REFRESH_EVERY`-th time.
     """
 
     soft_refresh_every: ClassVar[int] = SOFT_REFRESH_EVERY
@@ -179,8 +188,9 @@ class SplitBeamSystem(BeamSystem):
     def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str) -> np.ndarray:
         if part not in ('stiff', 'soft'):
             raise ValueError(f"`part` must be 'stiff' or 'soft'; got {part!r}")
-        which = elastic_numba.VOLUMETRIC if part == 'stiff' else elastic_numba.DISTORTIONAL
-        return self.kernels.tangent_band(q, which)
+        if part == 'stiff':
+            return self.kernels.tangent_band(q, elastic_numba.VOLUMETRIC)
+        return self.soft_kernels.tangent_band(q, elastic_numba.DISTORTIONAL)
 
 
 integrators.register_implicit_system(BeamModel, BeamSystem.of)

@@ -50,13 +50,14 @@ _STALE, _WASTE, _SOFT_AGE, _EAGER, _AGE, _HAS_STIFFNESS, _HAS_SOFT = range(7)
 @numba.njit(**_JIT)
 def _refresh(f, split, soft_every, stiffness, soft, cache_state, cache_h, counts, free, fixed,
              fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v, w_v, code, params,
-             fused):  # fmt: skip
+             fused, G_s, w_s):  # fmt: skip
     """`GeneralizedAlpha._refresh` at f: K (split: K_stiff + K_soft, K_soft every
-    ``soft_every``-th time) into ``stiffness``; forces a factorisation."""
+    ``soft_every``-th time, with the coarse distortional rule G_s, w_s of
+    ``tangent.soft_kernels``) into ``stiffness``; forces a factorisation."""
     if split:
         if not cache_state[_HAS_SOFT] or cache_state[_SOFT_AGE] >= soft_every - 1:
             band = en._reduced_tangent_band(f, free, fixed, fixed_values, e_to_f, n_nodes, P,
-                                            kd, en.DISTORTIONAL, G_d, w_d, G_v, w_v, code,
+                                            kd, en.DISTORTIONAL, G_s, w_s, G_v, w_v, code,
                                             params, fused)  # fmt: skip
             soft[:, :] = band
             cache_state[_HAS_SOFT] = 1
@@ -123,8 +124,8 @@ def _corrections(q, v, x, u, m_ptr, m_idx, m_val, factor, beta_prime, gamma_prim
 def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iterations,
                   mass_band, m_ptr, m_idx, m_val, factor, stiffness, soft, cache_state,
                   cache_h, counts, last, split, q_ext, free, fixed, fixed_values, e_to_f,
-                  n_nodes, P, kd, G_d, w_d, G_v, w_v, code, params, fused,
-                  width):  # fmt: skip
+                  n_nodes, P, kd, G_d, w_d, G_v, w_v, code, params, fused, width, G_s,
+                  w_s):  # fmt: skip
     """``n_steps`` steps of size h from (t, q, v, a, qdd), in place (module docstring).
 
     ``coefficients`` = (α_m, α_f, γ, β, newton_tol, refresh_cost, soft_refresh_every);
@@ -152,7 +153,7 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
         if fresh:
             _refresh(q, split, soft_every, stiffness, soft, cache_state, cache_h, counts, free,
                      fixed, fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v, w_v, code,
-                     params, fused)  # fmt: skip
+                     params, fused, G_s, w_s)  # fmt: skip
         if not abs(cache_h[0] - beta_prime) <= 1e-12 * beta_prime:
             info = _factorise(mass_band, stiffness, factor, beta_prime, gamma_prime, cache_h,
                               counts)  # fmt: skip
@@ -190,13 +191,13 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
             if finite:
                 _refresh(q1, split, soft_every, stiffness, soft, cache_state, cache_h, counts,
                          free, fixed, fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v,
-                         w_v, code, params, fused)  # fmt: skip
+                         w_v, code, params, fused, G_s, w_s)  # fmt: skip
                 at_iterate = _factorise(mass_band, stiffness, factor, beta_prime,
                                         gamma_prime, cache_h, counts) == 0  # fmt: skip
             if not at_iterate:
                 _refresh(q, split, soft_every, stiffness, soft, cache_state, cache_h, counts,
                          free, fixed, fixed_values, e_to_f, n_nodes, P, kd, G_d, w_d, G_v,
-                         w_v, code, params, fused)  # fmt: skip
+                         w_v, code, params, fused, G_s, w_s)  # fmt: skip
                 info = _factorise(mass_band, stiffness, factor, beta_prime, gamma_prime,
                                   cache_h, counts)  # fmt: skip
                 if info != 0:

@@ -30,13 +30,14 @@ import weakref
 
 import numpy as np
 
-from ucm_dynamics.beam import elastic_numba
+from ucm_dynamics.beam import elastic_numba, elements, quadrature
 from ucm_dynamics.beam.model import BeamModel
 from ucm_dynamics.generalized_alpha import banded_to_dense  # noqa: F401 (re-exported)
 
 DEFAULT_STEP = 1e-6
 TANGENT_METHODS = ('analytic', 'fd')
 _KERNELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_SOFT_KERNELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,6 +124,42 @@ def reduced_kernels(model: BeamModel) -> elastic_numba.ReducedKernels:
             clamp.free, clamp.fixed, clamp.fixed_values, model.reference, *model.kernel_args
         )
         _KERNELS[model] = kernels
+    return kernels
+
+
+def soft_rule_counts(counts: tuple[int, int, int]) -> tuple[int, int, int]:
+    """Gauss points per direction of the coarse rule of `soft_kernels`: ⌈n/2⌉ of each
+    (5×3×3 → 3×2×2, 1×3×3 → 1×2×2)."""
+    return tuple((int(n) + 1) // 2 for n in counts)
+
+
+def soft_kernels(model: BeamModel) -> elastic_numba.ReducedKernels:
+    """Reduced kernels of ``model`` whose distortional rule is `soft_rule_counts` of the
+    model's (built once per model): the K_soft of the split tangent of Newton's iteration
+    matrix (``beam.implicit.SplitBeamSystem``), never a force.
+
+    The distortional stiffness of the coarse rule is the Hessian of a coarser quadrature
+    of the same energy: 12 instead of 45 points for the SRI beam, 3.5-4x cheaper, and
+    within ~5 % of the exact K_soft (``tests/unit/beam/test_tangent.py``). That is what
+    the iteration matrix needs: at the steps the beam is run with, β'M dominates K_soft
+    (the exact one refreshed only every tenth time is already off by more), and the
+    residual keeps the model's quadrature, so the converged answer does not change.
+    Measured on the 30-element free fall (``scripts/bench beam-accuracy``): the same
+    Newton statistics at 1 ms/17, 2e-4 s and 5e-4 s as with the exact K_soft.
+    """
+    kernels = _SOFT_KERNELS.get(model)
+    if kernels is None:
+        p = model.params
+        counts = soft_rule_counts(quadrature.SCHEMES[p.integration][0])
+        points, weights = quadrature.box_rule(counts, p.element_length, p.width, p.height)
+        grads = elements.shape_gradients(p.element, points, p.element_length)
+        clamp = model.clamp
+        kernels = elastic_numba.ReducedKernels(
+            clamp.free, clamp.fixed, clamp.fixed_values, model.reference,
+            np.ascontiguousarray(grads), weights, model.grads_vol, model.w_vol,
+            model.material_code, model.material_params,
+        )  # fmt: skip
+        _SOFT_KERNELS[model] = kernels
     return kernels
 
 
