@@ -11,7 +11,7 @@ process and on the same machine:
 - Verlet at its stability limit (2.7e-6 s, 0.99 × 2/ω_max) and below (2.6e-6 s, the
   thesis's step; 2e-6 s), RK4 at its limit (3.8e-6 s) and the thesis's 2.5e-6 s, through
   ``beam.simulation.simulate`` (the shared ``integrators.integrate``);
-- generalized-alpha, dt from 1e-5 to 1e-3 s, for ρ∞ = 0.9 and 1, through
+- generalized-alpha, dt from 1e-5 to 1e-3 s, for ρ∞ = 0.7, 0.9 and 1, through
   ``integrators.integrate_implicit(BeamSystem.of(model), ...)``, with Newton statistics;
 - the step at which generalized-alpha reaches a tip error of 1e-6 m (interpolated in the
   sweep, then run), and its wall time against the Verlet runs (the goal: 10x less);
@@ -21,9 +21,11 @@ process and on the same machine:
 
 - the goal through the CLI (``--cli``, or ``--cli-only``): ``scripts/ucm run beam_30_sri
   --mode embedded`` (Verlet at its 2.6e-6 s) against the same call with ``--set
-  integrator.method=generalized_alpha --set integrator.dt=DT``, whole processes (start-up,
-  compilation-cache loading, recording and summary included), DT the largest of 1 ms / k
-  whose recorded tip is within 1e-6 m of the reference; best of `CLI_REPEATS`, alternated.
+  integrator.method=generalized_alpha --set integrator.dt=DT`` (and ``--set
+  integrator.rho_inf=0.7`` for the second ρ∞ of `CLI_RHOS`), whole processes (start-up,
+  compilation-cache loading, recording and summary included), DT per ρ∞ the largest of
+  1 ms / k whose recorded tip is within 1e-6 m of the reference; best of `CLI_REPEATS`,
+  alternated; the goal's ratio is the better ρ∞'s.
 
 The machine is shared: wall and CPU times are both reported; ratios come from runs of this
 process. The work-precision and energy figures go to ``docs/img/``.
@@ -48,7 +50,7 @@ import numpy as np
 from ucm_dynamics.beam import BeamModel, elastic_numba, stability
 from ucm_dynamics.beam.implicit import BeamSystem
 from ucm_dynamics.beam.simulation import simulate
-from ucm_dynamics.generalized_alpha import NewtonError
+from ucm_dynamics.generalized_alpha import DEFAULT_RHO_INF, NewtonError
 from ucm_dynamics.integrators import integrate_implicit
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -62,7 +64,7 @@ GOAL = 1e-6  # m, tip accuracy over the free fall
 VERLET_DTS = (2.7e-6, 2.6e-6, 2.0e-6)
 RK4_DTS = (3.8e-6, 2.5e-6)
 GA_DTS = (1e-5, 2e-5, 5e-5, 7e-5, 1e-4, 2e-4, 5e-4, 1e-3)
-GA_RHOS = (0.9, 1.0)
+GA_RHOS = (0.7, 0.9, 1.0)
 ENERGY_DURATION = 2.0
 # (ρ∞, dt): dt = 2e-5 s passes the compressive buckling of the swinging beam after ~1.1 s
 # (fast, large-strain vibrations of the gradients follow); the goal step does not
@@ -70,8 +72,10 @@ ENERGY_RUNS = ((1.0, 2e-5), (0.9, 2e-5), (0.9, 7e-5))
 FAIR_REPEATS = 3
 FAIR_WINDOW = 0.05  # s of Verlet per repeat (its cost per step is constant)
 CLI_REPEATS = 2
-#: generalized-alpha steps tried through the CLI, largest first (whole steps per record)
-CLI_DTS = tuple(RECORD / k for k in (14, 15, 16, 17, 18, 20))
+#: ρ∞ tried through the CLI (the default, and the cheaper one of the sweep at the goal), and
+#: per ρ∞ the k of the steps 1 ms / k tried, largest step first (whole steps per record)
+CLI_RHOS = (DEFAULT_RHO_INF, 0.7)
+CLI_STEPS = {DEFAULT_RHO_INF: (15, 16, 17, 18, 20), 0.7: (16, 17, 18, 19, 20)}
 
 
 def model() -> BeamModel:
@@ -257,73 +261,90 @@ def cli_run(sets: list[str], out: Path) -> dict:
 
 
 def cli_goal(beam: BeamModel, ref: dict) -> dict:
-    """The goal through the CLI (module docstring): Verlet default vs generalized-alpha."""
+    """The goal through the CLI (module docstring): Verlet default vs generalized-alpha, for
+    each ρ∞ of `CLI_RHOS` at the largest step of `CLI_STEPS` that meets the goal."""
     from ucm_bringup.analysis import load_recording
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run.mcap'
 
-        def alpha(dt):
+        def alpha(dt, rho):
             # all digits: 1 ms / k must give k steps per record period, not k + 1
             sets = ['integrator.method=generalized_alpha', f'integrator.dt={dt!r}']
+            if rho != DEFAULT_RHO_INF:
+                sets.append(f'integrator.rho_inf={rho!r}')
             run = cli_run(sets, out)
             if not run['exit']:
                 run['error_m'] = _error(beam, load_recording(out).q, ref)
             run['dt'] = float(f'{dt:.6g}')
             run['dt_exact'] = dt  # the repeats run this one (the rounded dt is 1 ms/(k + 1))
+            run['rho_inf'] = rho
             return run
 
         # warm numba's cache first (a first run compiles the kernels: ~20 s for the force,
         # ~40 s for the generalized-alpha step loop): one short run of each method
         warm = [cli_run(['run.duration=0.002'], out),
                 cli_run(['run.duration=0.002', 'integrator.method=generalized_alpha',
-                         f'integrator.dt={CLI_DTS[0]!r}'], out)]  # fmt: skip
-        tried = []
-        for dt in CLI_DTS:  # the largest step that meets the goal
-            tried.append(alpha(dt))
-            if tried[-1].get('error_m', math.inf) <= GOAL:
-                break
-        chosen = tried[-1]
-        verlet, alphas = [], [chosen]
-        for k in range(CLI_REPEATS):  # alternated: both see the same load
+                         f'integrator.dt={RECORD / 17!r}'], out)]  # fmt: skip
+        tried, alphas = {}, {}
+        for rho in CLI_RHOS:  # the largest step that meets the goal, per ρ∞
+            tried[rho] = []
+            for k in CLI_STEPS[rho]:
+                tried[rho].append(alpha(RECORD / k, rho))
+                if tried[rho][-1].get('error_m', math.inf) <= GOAL:
+                    alphas[rho] = [tried[rho][-1]]
+                    break
+        verlet = []
+        for k in range(CLI_REPEATS):  # alternated: all see the same load
             verlet.append(cli_run([], out))
             if k == 0:
                 verlet[-1]['error_m'] = _error(beam, load_recording(out).q, ref)
             if k:
-                alphas.append(alpha(chosen['dt_exact']))
+                for rho, runs in alphas.items():
+                    runs.append(alpha(runs[0]['dt_exact'], rho))
     best_v = min(verlet, key=lambda r: r['wall_s'])
-    best_a = min(alphas, key=lambda r: r['wall_s'])
-    return {
-        'warm_up': warm,
-        'tried': tried,
-        'verlet': verlet,
-        'alpha': alphas,
-        'dt': chosen['dt'],
-        'verlet_error_m': verlet[0]['error_m'],
-        'alpha_error_m': chosen.get('error_m'),
-        'verlet_wall_s': best_v['wall_s'],
-        'alpha_wall_s': best_a['wall_s'],
-        'verlet_cpu_s': min(r['cpu_s'] for r in verlet),
-        'alpha_cpu_s': min(r['cpu_s'] for r in alphas),
-        'ratio_wall': best_v['wall_s'] / best_a['wall_s'],
-        'ratio_cpu': min(r['cpu_s'] for r in verlet) / min(r['cpu_s'] for r in alphas),
-    }
+    verlet_cpu = min(r['cpu_s'] for r in verlet)
+    by_rho = {}
+    for rho, runs in alphas.items():
+        best_a = min(runs, key=lambda r: r['wall_s'])
+        cpu = min(r['cpu_s'] for r in runs)
+        by_rho[rho] = {
+            'dt': runs[0]['dt'], 'alpha_error_m': runs[0].get('error_m'), 'runs': runs,
+            'alpha_wall_s': best_a['wall_s'], 'alpha_cpu_s': cpu,
+            'ratio_wall': best_v['wall_s'] / best_a['wall_s'], 'ratio_cpu': verlet_cpu / cpu,
+        }  # fmt: skip
+    best = max(by_rho, key=lambda rho: by_rho[rho]['ratio_wall'], default=None)
+    result = {
+        'load_average': os.getloadavg(), 'warm_up': warm, 'tried': tried, 'verlet': verlet,
+        'by_rho': by_rho, 'verlet_error_m': verlet[0]['error_m'],
+        'verlet_wall_s': best_v['wall_s'], 'verlet_cpu_s': verlet_cpu, 'best_rho_inf': best,
+    }  # fmt: skip
+    if best is not None:
+        result.update({k: v for k, v in by_rho[best].items() if k != 'runs'})
+        result['alpha'] = by_rho[best]['runs']
+    return result
 
 
 def _print_cli(c: dict) -> None:
     print(f'\nCLI goal (whole `scripts/ucm run beam_30_sri --mode embedded` processes, best of '
           f'{CLI_REPEATS}, alternated; numba cache warmed by a 2 ms run of each first, '
-          f'{c["warm_up"][0]["wall_s"]:.1f} / {c["warm_up"][1]["wall_s"]:.1f} s):')  # fmt: skip
-    for r in c['tried']:
-        error = f'{r["error_m"]:.3e} m' if 'error_m' in r else r.get('failed', '')
-        print(f'  generalized-alpha dt = {r["dt"]:.4g} s: tip error {error}, wall '
-              f'{r["wall_s"]:.1f} s')  # fmt: skip
+          f'{c["warm_up"][0]["wall_s"]:.1f} / {c["warm_up"][1]["wall_s"]:.1f} s; load '
+          f'average at the end {" ".join(f"{x:.2f}" for x in c["load_average"])}):')  # fmt: skip
+    for rho, runs in c['tried'].items():
+        for r in runs:
+            error = f'{r["error_m"]:.3e} m' if 'error_m' in r else r.get('failed', '')
+            print(f'  generalized-alpha rho_inf = {rho:g}, dt = {r["dt"]:.4g} s: tip error '
+                  f'{error}, wall {r["wall_s"]:.1f} s, CPU {r["cpu_s"]:.1f} s')  # fmt: skip
     print(f'  Verlet 2.6e-6 s: {c["verlet_wall_s"]:.1f} s wall, {c["verlet_cpu_s"]:.1f} s CPU, '
           f'tip error {c["verlet_error_m"]:.2e} m')  # fmt: skip
-    print(f'  generalized-alpha {c["dt"]:.4g} s: {c["alpha_wall_s"]:.1f} s wall, '
-          f'{c["alpha_cpu_s"]:.1f} s CPU, tip error {c["alpha_error_m"]:.3e} m; '
-          f'{c["alpha"][0].get("newton", "")}')  # fmt: skip
-    print(f'  ratio: {c["ratio_wall"]:.1f}x wall, {c["ratio_cpu"]:.1f}x CPU')
+    for rho, b in c['by_rho'].items():
+        print(f'  generalized-alpha rho_inf = {rho:g}, {b["dt"]:.4g} s: {b["alpha_wall_s"]:.1f} '
+              f's wall, {b["alpha_cpu_s"]:.1f} s CPU, tip error {b["alpha_error_m"]:.3e} m; '
+              f'{b["runs"][0].get("newton", "")}; ratio {b["ratio_wall"]:.1f}x wall, '
+              f'{b["ratio_cpu"]:.1f}x CPU')  # fmt: skip
+    if c['best_rho_inf'] is not None:
+        print(f'  best: rho_inf = {c["best_rho_inf"]:g}: {c["ratio_wall"]:.1f}x wall, '
+              f'{c["ratio_cpu"]:.1f}x CPU')  # fmt: skip
 
 
 def energy_runs(beam: BeamModel, duration: float) -> list[dict]:
