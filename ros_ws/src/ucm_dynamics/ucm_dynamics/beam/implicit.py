@@ -34,11 +34,12 @@ _SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 TANGENTS = ('split', 'analytic', 'fd')
 #: cost of one tangent refresh in Newton iterations (each one force evaluation plus a
 #: banded solve), measured on the 30-element SRI beam (``scripts/bench beam-accuracy``):
-#: the volumetric part alone with its factorisation ~3 corrections (the specialised
-#: volumetric kernel, 410-450 µs, and the compiled Cholesky, ~190 µs, against ~200 µs per
-#: correction) plus a tenth of a distortional refresh (~30 corrections) ~3; the whole
+#: the volumetric part alone with its factorisation ~3.5 corrections (the specialised
+#: volumetric kernel, ~270 µs, and the compiled Cholesky, ~140 µs, against ~115 µs per
+#: correction) plus a tenth of a K_soft refresh of the coarse rule (~1.2 ms) ~1; the whole
 #: analytic tangent ~30 forces; coloured differences 72 forces. For 'split' the free fall
-#: at 1 ms/17 took 5.05 s CPU with 3 against 5.2-6.0 s with 5, the same load
+#: at 1 ms/17 took 5.05 s CPU with 3 against 5.2-6.0 s with 5, the same load; with the
+#: coarse K_soft, costs 2, 3, 4 and 6 give the same work within 2 % (counts x pieces)
 REFRESH_COSTS = {'split': 3.0, 'analytic': 20.0, 'fd': 50.0}
 #: K_soft of the split tangent is refreshed at every this-many-th refresh. 30 was 7 %
 #: faster at the goal step (4.69 s), but at 5e-4 s, where K_soft/(β'M) is 70x larger,
