@@ -198,6 +198,7 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
         'correction_linear_algebra_us': best(update, 200),
         'tangent_volumetric_us': best(lambda: kernels.tangent_band(f, 2), 20),
         'tangent_whole_us': best(lambda: kernels.tangent_band(f), 5),
+        'tangent_soft_coarse_us': best(lambda: system.soft_kernels.tangent_band(f, 1), 10),
         'tangent_fd_us': best(lambda: system.tangent_banded(0.0, f, f), 1)
         if system.tangent == 'fd'
         else best(lambda: BeamSystem.of(beam, 'fd').tangent_banded(0.0, f, f), 1),
