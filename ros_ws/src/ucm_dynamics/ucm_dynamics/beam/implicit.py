@@ -34,11 +34,12 @@ _SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 TANGENTS = ('split', 'analytic', 'fd')
 #: cost of one tangent refresh in Newton iterations (each one force evaluation plus a
 #: banded solve), measured on the 30-element SRI beam (``scripts/bench beam-accuracy``):
-#: the volumetric part alone with its factorisation ~3 corrections (the specialised
-#: volumetric kernel, 410-450 µs, and the compiled Cholesky, ~190 µs, against ~200 µs per
-#: correction) plus a tenth of a distortional refresh (~30 corrections) ~3; the whole
+#: the volumetric part alone with its factorisation ~3.5 corrections (the specialised
+#: volumetric kernel, ~270 µs, and the compiled Cholesky, ~140 µs, against ~115 µs per
+#: correction) plus a tenth of a K_soft refresh of the coarse rule (~1.2 ms) ~1; the whole
 #: analytic tangent ~30 forces; coloured differences 72 forces. For 'split' the free fall
-#: at 1 ms/17 took 5.05 s CPU with 3 against 5.2-6.0 s with 5, the same load
+#: at 1 ms/17 took 5.05 s CPU with 3 against 5.2-6.0 s with 5, the same load; with the
+#: coarse K_soft, costs 2, 3, 4 and 6 give the same work within 2 % (counts x pieces)
 REFRESH_COSTS = {'split': 3.0, 'analytic': 20.0, 'fd': 50.0}
 #: K_soft of the split tangent is refreshed at every this-many-th refresh. 30 was 7 %
 #: faster at the goal step (4.69 s), but at 5e-4 s, where K_soft/(β'M) is 70x larger,
@@ -67,6 +68,9 @@ class BeamSystem:
     kernels : elastic_numba.ReducedKernels
         Compiled reduced force (used when the model's backend is ``'numba'``) and
         analytic tangent.
+    soft_kernels : elastic_numba.ReducedKernels
+        The kernels with the coarse distortional rule (``tangent.soft_kernels``): K_soft
+        of the split tangent.
     gravity : ndarray, shape (n_f,), [N, N·m]
         Q_ext,f.
     refresh_cost : float
@@ -79,6 +83,7 @@ class BeamSystem:
     colouring: _tangent.BandColouring
     mass_band: np.ndarray
     kernels: elastic_numba.ReducedKernels
+    soft_kernels: elastic_numba.ReducedKernels
     gravity: np.ndarray
     refresh_cost: float
 
@@ -101,6 +106,7 @@ class BeamSystem:
                 colouring,
                 mass_band,
                 _tangent.reduced_kernels(model),
+                _tangent.soft_kernels(model),
                 model.gravity_force_f,
                 REFRESH_COSTS[tangent],
             )
@@ -131,8 +137,10 @@ class BeamSystem:
             implicit_numba.COMPILE_NOTICE()
         k = self.kernels
         q_ext = np.ascontiguousarray(self.gravity, dtype=np.float64)
+        G_s, w_s = self.soft_kernels.args[:2]
         args = (self.tangent == 'split', q_ext, k.free, k.fixed, k.fixed_values, k.e_to_f,
-                k.n_nodes, k.P, k.bandwidth, *k.args, elastic_numba.BLOCK)  # fmt: skip
+                k.n_nodes, k.P, k.bandwidth, *k.args, elastic_numba.BLOCK, G_s,
+                w_s)  # fmt: skip
         return implicit_numba.advance_steps, args
 
     def mass_banded(self) -> np.ndarray:
@@ -171,7 +179,9 @@ class SplitBeamSystem(BeamSystem):
     K_stiff is the stiffness of the volumetric penalty ½κ(J − 1)² (κ = 1e9 Pa: the part
     whose rotation with the cross-sections spoils an old factor first; at the 5 SRI
     volumetric points it costs a tenth of the whole tangent), K_soft that of the
-    distortional energy. K_soft is refreshed every `SOFT_REFRESH_EVERY`-th time.
+    distortional energy with the coarse rule of ``tangent.soft_kernels`` (12 points
+    instead of 45 for SRI: an approximation that only steers Newton, the residual keeps
+    the model's rule). K_soft is refreshed every `SOFT_REFRESH_EVERY`-th time.
     """
 
     soft_refresh_every: ClassVar[int] = SOFT_REFRESH_EVERY
@@ -179,8 +189,9 @@ class SplitBeamSystem(BeamSystem):
     def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str) -> np.ndarray:
         if part not in ('stiff', 'soft'):
             raise ValueError(f"`part` must be 'stiff' or 'soft'; got {part!r}")
-        which = elastic_numba.VOLUMETRIC if part == 'stiff' else elastic_numba.DISTORTIONAL
-        return self.kernels.tangent_band(q, which)
+        if part == 'stiff':
+            return self.kernels.tangent_band(q, elastic_numba.VOLUMETRIC)
+        return self.soft_kernels.tangent_band(q, elastic_numba.DISTORTIONAL)
 
 
 integrators.register_implicit_system(BeamModel, BeamSystem.of)
