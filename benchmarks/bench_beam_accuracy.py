@@ -164,7 +164,7 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
     """Best-of CPU times [us] of one force, one correction's linear algebra, the tangents."""
     from scipy.linalg import lapack
 
-    from ucm_dynamics import generalized_alpha as ga
+    from ucm_dynamics import band_kernels
 
     system = BeamSystem.of(beam)
     kernels = system.kernels
@@ -174,10 +174,11 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
     K = np.asfortranarray(kernels.tangent_band(f))
     band = np.asfortranarray(system.mass_band)
     factor = np.empty(band.shape, order='F')
-    ga.factorise_band(band, K, 1e9, factor)
-    sparse = ga.mass_sparse(np.asfortranarray(system.mass_band))
+    band_kernels.factorise_band(band, K, 1e9, factor)
+    sparse = band_kernels.mass_sparse(np.asfortranarray(system.mass_band))
     fn, args = system.compiled_force
     x, q, v, work = np.zeros(beam.n_free), f.copy(), f.copy(), np.empty(beam.n_free)
+    no_columns, no_force = np.zeros((0, 0)), np.zeros(0)  # no Woodbury term, no control
 
     def best(call, n):
         call()
@@ -190,8 +191,8 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
         return 1e6 * min(times)
 
     def update():
-        ga._newton_update(*sparse, factor, ga._EMPTY_NM, ga._EMPTY_NM, args[0], ga._NO_FORCE,
-                          q, v, x, 1e9, 1.0, work)  # fmt: skip
+        band_kernels.newton_update(*sparse, factor, no_columns, no_columns, args[0],
+                                   no_force, q, v, x, 1e9, 1.0, work)  # fmt: skip
 
     return {
         'force_us': best(lambda: fn(f, *args), 200),
@@ -202,7 +203,7 @@ def piece_times(beam: BeamModel, repeats: int = 7) -> dict:
         'tangent_fd_us': best(lambda: system.tangent_banded(0.0, f, f), 1)
         if system.tangent == 'fd'
         else best(lambda: BeamSystem.of(beam, 'fd').tangent_banded(0.0, f, f), 1),
-        'factorization_us': best(lambda: ga.factorise_band(band, K, 1e9, factor), 50),
+        'factorization_us': best(lambda: band_kernels.factorise_band(band, K, 1e9, factor), 50),
         'lapack_dpbtrf_us': best(lambda: lapack.dpbtrf(S, lower=0), 50),
         'verlet_accel_us': best(lambda: beam.accel(0.0, f, f), 200),
     }

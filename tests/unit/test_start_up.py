@@ -43,3 +43,19 @@ def test_an_embedded_lattice_run_does_not_import_scipy_integrate(tmp_path):
     )
     assert (tmp_path / 'run.mcap').is_file()
     assert 'loaded: []' in out.stdout, out.stdout[-2000:]
+
+
+def test_integrators_and_a_lattice_scenario_do_not_import_numba():
+    """The compiled band kernels of the implicit integrator load with it
+    (`ucm_dynamics.band_kernels`): a process that only loads a scenario (a controller node,
+    ``ucm show``) does not pay numba's import."""
+    code = (
+        'import sys\n'
+        'from ucm_dynamics import integrators, scenarios\n'
+        "scenarios.load('ex1_homogeneous')\n"
+        "print('numba loaded:', 'numba' in sys.modules)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, '-c', code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert 'numba loaded: False' in out.stdout, out.stdout + out.stderr

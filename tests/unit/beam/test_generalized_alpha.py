@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from ucm_dynamics import band_kernels
 from ucm_dynamics import generalized_alpha as ga
 from ucm_dynamics.beam import BeamModel
 from ucm_dynamics.beam.implicit import BeamSystem
@@ -262,5 +263,9 @@ def test_band_times_is_the_dense_product():
     A = A + A.T
     A[np.abs(np.subtract.outer(np.arange(9), np.arange(9))) > 2] = 0.0
     X = rng.standard_normal((9, 3))
-    np.testing.assert_allclose(ga.band_times(dense_to_banded(A, 2), X), A @ X, atol=1e-12)
-    np.testing.assert_allclose(ga.band_times(dense_to_banded(A, 2), X[:, 0]), A @ X[:, 0])
+    np.testing.assert_allclose(
+        band_kernels.band_times(dense_to_banded(A, 2), X), A @ X, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        band_kernels.band_times(dense_to_banded(A, 2), X[:, 0]), A @ X[:, 0]
+    )

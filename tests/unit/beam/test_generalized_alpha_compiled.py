@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.linalg import lapack
 
+from ucm_dynamics import band_kernels
 from ucm_dynamics import generalized_alpha as ga
 from ucm_dynamics.beam import BeamModel
 from ucm_dynamics.beam.implicit import BeamSystem
@@ -131,7 +132,7 @@ def test_the_band_cholesky_is_lapacks_to_round_off_and_reports_the_pivot():
     M = np.asfortranarray(system.mass_band)
     for beta_prime in (1e9, 1e7):
         factor = np.empty(M.shape, order='F')
-        assert ga.factorise_band(M, K, beta_prime, factor) == 0
+        assert band_kernels.factorise_band(M, K, beta_prime, factor) == 0
         reference, info = lapack.dpbtrf(beta_prime * M + K, lower=0)
         assert info == 0
         np.testing.assert_allclose(factor, reference, rtol=0, atol=1e-13 * np.abs(reference).max())
@@ -143,15 +144,19 @@ def test_the_band_cholesky_is_lapacks_to_round_off_and_reports_the_pivot():
     )
     zero = np.zeros_like(A)
     factor = np.empty(A.shape, order='F')
-    assert ga.factorise_band(zero, np.asfortranarray(A), 1.0, factor) == lapack.dpbtrf(A)[1] == 3
+    assert (
+        band_kernels.factorise_band(zero, np.asfortranarray(A), 1.0, factor)
+        == lapack.dpbtrf(A)[1]
+        == 3
+    )
 
 
 def test_the_compressed_mass_product_is_the_band_product():
     model = _beam(8)
     band = np.asfortranarray(BeamSystem.of(model).mass_band)
-    ptr, idx, val = ga.mass_sparse(band)
+    ptr, idx, val = band_kernels.mass_sparse(band)
     x = np.random.default_rng(3).standard_normal(band.shape[1])
     out = np.empty_like(x)
-    ga._sparse_times(ptr, idx, val, x, out)
+    band_kernels.sparse_times(ptr, idx, val, x, out)
     np.testing.assert_allclose(out, banded_to_dense(band) @ x, rtol=1e-14, atol=0)
     assert val.size < 0.5 * band.size  # M_s ⊗ I₃: a third of the band, about

@@ -27,11 +27,11 @@ Newton. The unknown is q̈_{n+1}; with the increments Δq of q_{n+1} (so Δv = �
     S = β' M + K − ∂u/∂q − γ' ∂u/∂v,      K = −∂Q/∂q (the tangent stiffness).
 
 M and K are symmetric and banded: S is factorised by a compiled banded Cholesky
-(`factorise_band`, LAPACK's ``dpbtf2`` column by column) and the factor is kept across
-steps (a modified Newton iteration). A step starts from the predictor q̈_{n+1} = q̈_n and
-is accepted when its last correction satisfies ‖Δq‖∞ <= newton_tol (units of q: m for
-positions, 1 for the beam's gradients): at least two corrections per step, the second one
-showing that the first converged. The factor is
+(`ucm_dynamics.band_kernels.factorise_band`, LAPACK's ``dpbtf2`` column by column) and the
+factor is kept across steps (a modified Newton iteration). A step starts from the
+predictor q̈_{n+1} = q̈_n and is accepted when its last correction satisfies
+‖Δq‖∞ <= newton_tol (units of q: m for positions, 1 for the beam's gradients): at least
+two corrections per step, the second one showing that the first converged. The factor is
 renewed (K at the current iterate):
 
 - within a step, when a correction does not shrink or an old factor needs more than
@@ -72,7 +72,6 @@ from dataclasses import dataclass
 import math
 from typing import Protocol
 
-import numba
 import numpy as np
 
 Law = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
@@ -154,242 +153,6 @@ class SplitTangentSystem(ImplicitSystem, Protocol):
     def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str):
         """K_stiff (``part='stiff'``) or K_soft (``'soft'``) in the band of `mass_banded`."""
         ...
-
-
-_JIT = {'cache': True, 'fastmath': False, 'nogil': True, 'error_model': 'numpy'}
-# The band products below are dot products along band columns; letting LLVM reassociate
-# them (and only them) vectorises them: 3-4x faster, and still the same bits on every run.
-_JIT_BAND = dict(_JIT, fastmath={'reassoc', 'contract'})
-
-
-@numba.njit(**_JIT_BAND)
-def factorise_band(mass_band, stiffness, beta_prime, factor):
-    """factor ← the upper band Cholesky factor U of S = β' M + K = UᵀU, in place.
-
-    All three bands are (kd + 1, n) in upper storage ab[kd + i − j, j] = A[i, j] (i <= j);
-    ``factor`` Fortran-ordered, as LAPACK's dpbtrf leaves it. Returns 0, or j + 1 when the
-    pivot of column j is not positive (S not positive definite; LAPACK's ``info``).
-    Column by column as LAPACK's unblocked dpbtf2: the pivot's square root, row j of U
-    scaled by it, and the rank-one update of the trailing kd × kd block, as axpys along
-    its columns (contiguous in the band storage). For the 30-element beam (n = 360,
-    kd = 23) it took 185-195 µs against 290-300 µs for LAPACK's dpbtrf through scipy (two
-    BLAS calls per column), measured in one process.
-    """
-    kd1, n = factor.shape
-    kd = kd1 - 1
-    for j in range(n):
-        for i in range(kd1):
-            factor[i, j] = beta_prime * mass_band[i, j] + stiffness[i, j]
-    row = np.empty(kd1)
-    for j in range(n):
-        pivot = factor[kd, j]
-        if not pivot > 0.0:
-            return j + 1
-        pivot = math.sqrt(pivot)
-        factor[kd, j] = pivot
-        kn = min(kd, n - 1 - j)
-        for b in range(1, kn + 1):  # U[j, j + b] = S[j, j + b] / U[j, j]
-            value = factor[kd - b, j + b] / pivot
-            factor[kd - b, j + b] = value
-            row[b] = value
-        for b in range(1, kn + 1):  # S[j + a, j + b] −= U[j, j + a] U[j, j + b], a <= b
-            ub = row[b]
-            column = factor[kd + 1 - b : kd1, j + b]
-            for a in range(b):
-                column[a] -= row[a + 1] * ub
-    return 0
-
-
-@numba.njit(**_JIT_BAND)
-def _band_symv(ab, x, out):
-    """out = A x for the symmetric A in upper band storage ab[kd + i − j, j] (i <= j).
-
-    Column j gives out[j] its diagonal term plus the dot of the column with x[j − kd : j],
-    and adds x[j] times the column to out[j − kd : j]. ``ab`` is column-major, and the
-    loops run over contiguous slices, so that both vectorise.
-    """
-    kd, n = ab.shape[0] - 1, ab.shape[1]
-    for j in range(n):
-        xj = x[j]
-        i0 = max(0, j - kd)
-        column = ab[kd - (j - i0) : kd, j]
-        xs = x[i0:j]
-        outs = out[i0:j]
-        s = ab[kd, j] * xj
-        for t in range(j - i0):
-            outs[t] += column[t] * xj
-            s += column[t] * xs[t]
-        out[j] = s
-
-
-@numba.njit(**_JIT_BAND)
-def _band_cholesky_solve(u, b):
-    """b ← A⁻¹ b with A = UᵀU, U the upper band factor of `factorise_band` (in place).
-
-    Forward Uᵀ y = b as dots along the columns of U, backward U z = y as axpys along them.
-    """
-    kd, n = u.shape[0] - 1, u.shape[1]
-    for j in range(n):
-        i0 = max(0, j - kd)
-        column = u[kd - (j - i0) : kd, j]
-        bs = b[i0:j]
-        s = 0.0
-        for t in range(j - i0):
-            s += column[t] * bs[t]
-        b[j] = (b[j] - s) / u[kd, j]
-    for j in range(n - 1, -1, -1):
-        b[j] /= u[kd, j]
-        bj = b[j]
-        i0 = max(0, j - kd)
-        column = u[kd - (j - i0) : kd, j]
-        bs = b[i0:j]
-        for t in range(j - i0):
-            bs[t] -= column[t] * bj
-
-
-@numba.njit(**_JIT)
-def _sparse_times(ptr, idx, val, x, out):
-    """out = A x for A in the compressed rows of `mass_sparse`: row i holds A[i, idx[k]] =
-    val[k] for ptr[i] <= k < ptr[i + 1], columns ascending; with ptr of n/3 + 1 entries
-    (A = A_s ⊗ I₃) the rows are those of A_s, each applied to the three components.
-
-    Without `_JIT_BAND`'s reassociation (it makes LLVM try vectorised gathers: 12 against
-    7 µs for the 30-element beam's M_f); the Kronecker form reads each value once for
-    three rows (4.3 µs), the same products summed in the same order.
-    """
-    if 3 * (ptr.size - 1) == out.size:
-        for g in range(ptr.size - 1):
-            s0 = s1 = s2 = 0.0
-            for k in range(ptr[g], ptr[g + 1]):
-                m = val[k]
-                c = 3 * idx[k]
-                s0 += m * x[c]
-                s1 += m * x[c + 1]
-                s2 += m * x[c + 2]
-            out[3 * g] = s0
-            out[3 * g + 1] = s1
-            out[3 * g + 2] = s2
-        return
-    for i in range(ptr.size - 1):
-        s = 0.0
-        for k in range(ptr[i], ptr[i + 1]):
-            s += val[k] * x[idx[k]]
-        out[i] = s
-
-
-def banded_to_dense(ab: np.ndarray) -> np.ndarray:
-    """The symmetric dense matrix of an upper band ``ab`` (kd + 1, n)."""
-    kd, n = ab.shape[0] - 1, ab.shape[1]
-    A = np.zeros((n, n))
-    for d in range(kd + 1):
-        diagonal = ab[kd - d, d:]
-        A[np.arange(n - d), np.arange(d, n)] = diagonal
-        A[np.arange(d, n), np.arange(n - d)] = diagonal
-    return A
-
-
-def mass_sparse(mass_band: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The non-zeros of the symmetric M of the upper band ``mass_band`` in compressed rows
-    (ptr, idx, val) for `_sparse_times`. The beam's M_f = M_s ⊗ I₃ fills 11 % of its band
-    (coordinates of different directions do not couple): when M is exactly such a
-    Kronecker product (n = 3 n_s, M[3i + d, 3j + e] = M_s[i, j] δ_de), the rows of M_s
-    (ptr of n_s + 1 entries, idx the columns of M_s); else those of M."""
-    n = mass_band.shape[1]
-    dense = banded_to_dense(mass_band)
-    if n % 3 == 0 and n:
-        scalar = dense[::3, ::3]
-        if np.array_equal(dense, np.kron(scalar, np.eye(3))):
-            dense = scalar
-            n //= 3
-    rows, cols = np.nonzero(dense)  # row-major order: columns ascending within a row
-    ptr = np.searchsorted(rows, np.arange(n + 1)).astype(np.int64)
-    return ptr, cols.astype(np.int64), np.ascontiguousarray(dense[rows, cols])
-
-
-@numba.njit(**_JIT)
-def _newton_update(m_ptr, m_idx, m_val, factor, Z, CWt, Q, u, q, v, x, beta_prime,
-                   gamma_prime, work):  # fmt: skip
-    """One correction in place: r = M x − Q − u, Δq = −S⁻¹ r, q += Δq, v += γ'Δq, x += β'Δq.
-
-    M in the compressed rows of `mass_sparse`.
-
-    S⁻¹ is the banded Cholesky ``factor``, corrected by Woodbury, S⁻¹ + Z (C Wᵀ) S⁻¹, when
-    ``Z`` (n, m) and ``CWt`` (m, n) have m > 0 columns. ``u`` of length 0 means no control;
-    ``work`` (n,) is scratch. Returns (‖Δq‖∞, ‖r‖∞), ‖Δq‖∞ = inf if Δq is not finite.
-    """
-    n = q.size
-    _sparse_times(m_ptr, m_idx, m_val, x, work)
-    rmax = 0.0
-    for i in range(n):
-        r = work[i] - Q[i]
-        if u.size:
-            r -= u[i]
-        rmax = max(rmax, abs(r))
-        work[i] = -r
-    _band_cholesky_solve(factor, work)
-    m = CWt.shape[0]
-    if m:  # all of s = C Wᵀ S⁻¹(−r) first, then S⁻¹(−r) + Z s
-        s = np.zeros(m)
-        for c in range(m):
-            for i in range(n):
-                s[c] += CWt[c, i] * work[i]
-        for c in range(m):
-            for i in range(n):
-                work[i] += Z[i, c] * s[c]
-    dmax = 0.0
-    finite = True
-    for i in range(n):
-        d = work[i]
-        finite = finite and np.isfinite(d)
-        dmax = max(dmax, abs(d))
-        q[i] += d
-        v[i] += gamma_prime * d
-        x[i] += beta_prime * d
-    return (dmax if finite else np.inf), rmax
-
-
-@numba.njit(**_JIT)
-def _too_slow(size, previous, tol, budget):
-    """True when the contraction ρ = size/previous of the last two corrections predicts more
-    than ``budget`` further corrections to reach ``tol``: log(tol/size)/log(ρ) > budget."""
-    ratio = size / previous
-    if not (0.0 < ratio < 1.0) or budget == np.inf:
-        return False
-    return math.log(tol / size) / math.log(ratio) > budget
-
-
-@numba.njit(**_JIT)
-def _predict(q, v, a, qdd, h, alpha_m, alpha_f, gamma, beta):
-    """Predictor q̈_{n+1} = q̈_n: (x, q_{n+1}, v_{n+1}, a_known) with a_{n+1} = a_known + c1 x."""
-    n = q.size
-    c1 = (1.0 - alpha_f) / (1.0 - alpha_m)
-    x = qdd.copy()
-    q1 = np.empty(n)
-    v1 = np.empty(n)
-    a_known = np.empty(n)
-    for i in range(n):
-        a_known[i] = (alpha_f * qdd[i] - alpha_m * a[i]) / (1.0 - alpha_m)
-        a_new = a_known[i] + c1 * x[i]
-        q1[i] = q[i] + h * v[i] + (h * h * (0.5 - beta)) * a[i] + (h * h * beta) * a_new
-        v1[i] = v[i] + (h * (1.0 - gamma)) * a[i] + (h * gamma) * a_new
-    return x, q1, v1, a_known
-
-
-def band_times(ab: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """A X for the symmetric A in upper band storage ``ab`` and X of shape (n,) or (n, m).
-
-    E.g. the K W of a constraint-based law u = Aᵀ G⁺ (b − Wᵀ Q) whose Jacobian is
-    ∂u/∂q = Aᵀ G⁺ (∂b/∂q + Wᵀ K) (Vq = K W + (∂b/∂q)ᵀ, U = Aᵀ G⁺).
-    """
-    ab = np.asfortranarray(ab, dtype=float)
-    X = np.asarray(X, dtype=float)
-    columns = X.reshape(X.shape[0], -1)
-    out = np.empty_like(columns)
-    for j in range(columns.shape[1]):
-        result = np.zeros(columns.shape[0])
-        _band_symv(ab, np.ascontiguousarray(columns[:, j]), result)
-        out[:, j] = result
-    return out.reshape(X.shape)
 
 
 class NewtonError(RuntimeError, ArithmeticError):
@@ -560,7 +323,8 @@ class GeneralizedAlpha:
     law_linearisation : callable, optional
         ``(t, q, v, K) -> (U, Vq, Vv)`` low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the
         iteration matrix (only with ``law``; ``K`` is the plant's tangent band just
-        refreshed, for laws that compensate the plant's forces, see `band_times`);
+        refreshed, for laws that compensate the plant's forces, see
+        `ucm_dynamics.band_kernels.band_times`);
         default: the law's Jacobian is ignored there.
     cache : NewtonCache, optional
         Factorisation to reuse (and update) across calls; default a new one.
@@ -599,8 +363,13 @@ class GeneralizedAlpha:
         self.law_linearisation = law_linearisation
         self.cache = NewtonCache() if cache is None else cache
         self.max_iterations = int(max_iterations)
+        # the compiled band kernels, imported here: numba's import is then paid by the
+        # processes that integrate implicitly only (`ucm_dynamics.band_kernels`)
+        from ucm_dynamics import band_kernels
+
+        self._bk = band_kernels
         self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
-        self.mass_sparse = mass_sparse(self.mass_band)
+        self.mass_sparse = self._bk.mass_sparse(self.mass_band)
         self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
         self.soft_refresh_every = int(getattr(system, 'soft_refresh_every', SOFT_REFRESH_EVERY))
         self.compiled = getattr(system, 'compiled_force', None) if compiled else None
@@ -690,7 +459,7 @@ class GeneralizedAlpha:
     ) -> bool:
         cache = self.cache
         factor = np.empty(self.mass_band.shape, order='F')
-        info = factorise_band(self.mass_band, cache.stiffness, beta_prime, factor)
+        info = self._bk.factorise_band(self.mass_band, cache.stiffness, beta_prime, factor)
         self._counts[5] += 1
         if info != 0:
             if not check:
@@ -706,7 +475,7 @@ class GeneralizedAlpha:
             Z = np.empty(U.shape)  # S⁻¹U column by column (LAPACK dpbtrs: ~20x slower here)
             for j in range(U.shape[1]):
                 column = np.array(U[:, j], dtype=float)
-                _band_cholesky_solve(factor, column)
+                self._bk.band_cholesky_solve(factor, column)
                 Z[:, j] = column
             C = np.linalg.inv(np.eye(U.shape[1]) - W.T @ Z)
             cache.woodbury = (np.ascontiguousarray(Z), np.ascontiguousarray(C @ W.T))
@@ -798,7 +567,7 @@ class GeneralizedAlpha:
         beta_prime = (1.0 - c.alpha_m) / (h * h * c.beta * (1.0 - c.alpha_f))
         gamma_prime = c.gamma / (h * c.beta)
         t_new = s.t + h
-        x, q, v, a_known = _predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f, c.gamma,
+        x, q, v, a_known = self._bk.predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f, c.gamma,
                                     c.beta)  # fmt: skip
         fresh = cache.stale or cache.stiffness is None
         young = cache.age <= YOUNG_STEPS  # the factor at the start of this step
@@ -838,7 +607,7 @@ class GeneralizedAlpha:
             refreshed += 1
             finite = math.isfinite(size)
             if not finite:  # restart from the predictor
-                x, q, v, a_known = _predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f,
+                x, q, v, a_known = self._bk.predict(s.q, s.v, s.a, s.qdd, h, c.alpha_m, c.alpha_f,
                                             c.gamma, c.beta)  # fmt: skip
             at_iterate = finite and self._refresh_at(t_new, q, v, beta_prime, gamma_prime)
             if not at_iterate:
@@ -881,7 +650,7 @@ class GeneralizedAlpha:
         for k in range(1, limit + 1):
             Q = fn(q, *args) if self.compiled is not None else self.system.force(t, q, v)
             u = self.control(t, q, v, Q)
-            size, residual = _newton_update(
+            size, residual = self._bk.newton_update(
                 *self.mass_sparse, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
                 q, v, x, beta_prime, gamma_prime, work,
             )  # fmt: skip
@@ -889,7 +658,7 @@ class GeneralizedAlpha:
                 return CONVERGED, k, size, residual
             if not size < previous:
                 return FAILED, k, size, residual
-            if _too_slow(size, previous, self.newton_tol, budget):
+            if self._bk.too_slow(size, previous, self.newton_tol, budget):
                 return SLOW, k, size, residual
             previous = size
         return FAILED, limit, size, residual

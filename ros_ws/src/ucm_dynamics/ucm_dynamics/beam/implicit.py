@@ -24,11 +24,11 @@ import weakref
 import numpy as np
 
 from ucm_dynamics import integrators
+from ucm_dynamics.band_kernels import band_times
 from ucm_dynamics.beam import elastic_numba
 from ucm_dynamics.beam import tangent as _tangent
 from ucm_dynamics.beam.control import BeamTrackingLaw
 from ucm_dynamics.beam.model import BeamModel
-from ucm_dynamics.generalized_alpha import band_times
 
 _SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 TANGENTS = ('split', 'analytic', 'fd')

@@ -5,7 +5,7 @@ beam M_f f̈ = Q_ext,f − Q_el,f(f) + u with a held u (or none), written as one
 predictor, Newton corrections with the frozen banded factor (`_newton_update`), the
 compiled elastic force (`elastic_numba._generalised_force`), the convergence tests, the
 tangent refreshes (`elastic_numba._reduced_tangent_band`, the split or the whole analytic
-tangent), the factorisation (`generalized_alpha.factorise_band`) and the corrector. It
+tangent), the factorisation (`band_kernels.factorise_band`) and the corrector. It
 does the same arithmetic in the same order as the Python step, so both give the same
 bits, the same Newton statistics and the same failures
 (``tests/unit/beam/test_generalized_alpha_compiled.py``); the Python step stays the
@@ -33,6 +33,7 @@ import math
 import numba
 import numpy as np
 
+from ucm_dynamics import band_kernels as bk
 from ucm_dynamics import generalized_alpha as ga
 from ucm_dynamics import jit_cache
 from ucm_dynamics.beam import elastic_numba as en
@@ -43,7 +44,7 @@ DONE, NEWTON_FAILED, NOT_POSITIVE_DEFINITE = (
     ga.COMPILED_NEWTON_FAILED,
     ga.COMPILED_NOT_POSITIVE_DEFINITE,
 )
-_JIT = {'cache': True, 'fastmath': False, 'nogil': True, 'error_model': 'numpy'}
+_JIT = bk.JIT
 _STALE, _WASTE, _SOFT_AGE, _EAGER, _AGE, _HAS_STIFFNESS, _HAS_SOFT = range(7)
 
 
@@ -88,7 +89,7 @@ def _refresh(f, split, soft_every, stiffness, soft, cache_state, cache_h, counts
 @numba.njit(**_JIT)
 def _factorise(mass_band, stiffness, factor, beta_prime, gamma_prime, cache_h, counts):
     """`GeneralizedAlpha._factorise` (no low-rank part): LAPACK's info."""
-    info = ga.factorise_band(mass_band, stiffness, beta_prime, factor)
+    info = bk.factorise_band(mass_band, stiffness, beta_prime, factor)
     counts[5] += 1
     if info == 0:
         cache_h[0] = beta_prime
@@ -106,7 +107,7 @@ def _corrections(q, v, x, u, m_ptr, m_idx, m_val, factor, beta_prime, gamma_prim
     for k in range(1, limit + 1):
         Q = en._generalised_force(q, q_ext, free, fixed, fixed_values, n_nodes, P, G_d, w_d,
                                   G_v, w_v, code, params, fused, width)  # fmt: skip
-        size, residual = ga._newton_update(m_ptr, m_idx, m_val, factor, ga._EMPTY_NM,
+        size, residual = bk.newton_update(m_ptr, m_idx, m_val, factor, ga._EMPTY_NM,
                                            ga._EMPTY_NM, Q,
                                            u, q, v, x, beta_prime, gamma_prime,
                                            work)  # fmt: skip
@@ -114,7 +115,7 @@ def _corrections(q, v, x, u, m_ptr, m_idx, m_val, factor, beta_prime, gamma_prim
             return ga.CONVERGED, k, size, residual
         if not size < previous:
             return ga.FAILED, k, size, residual
-        if ga._too_slow(size, previous, newton_tol, budget):
+        if bk.too_slow(size, previous, newton_tol, budget):
             return ga.SLOW, k, size, residual
         previous = size
     return ga.FAILED, limit, size, residual
@@ -143,7 +144,7 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
     for step in range(n_steps):
         index = index0 + step
         t_new = t + h
-        x, q1, v1, a_known = ga._predict(q, v, a, qdd, h, alpha_m, alpha_f, gamma, beta)
+        x, q1, v1, a_known = bk.predict(q, v, a, qdd, h, alpha_m, alpha_f, gamma, beta)
         has = cache_state[_HAS_STIFFNESS] != 0
         fresh = cache_state[_STALE] != 0 or not has
         young = cache_state[_AGE] <= ga.YOUNG_STEPS
@@ -185,7 +186,7 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
             refreshed += 1
             finite = math.isfinite(size)
             if not finite:
-                x, q1, v1, a_known = ga._predict(q, v, a, qdd, h, alpha_m, alpha_f, gamma,
+                x, q1, v1, a_known = bk.predict(q, v, a, qdd, h, alpha_m, alpha_f, gamma,
                                                  beta)  # fmt: skip
             at_iterate = False
             if finite:
@@ -227,10 +228,11 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
 #: ~40 s of CPU measured with an empty numba cache on the shared 2-core machine
 COMPILE_NOTICE = CompileNotice('beam generalized-alpha kernels', 40, advance_steps)
 
-# The loop compiles in functions of generalized_alpha.py and elastic_numba.py, whose edits
-# numba's cache does not see: its entries are keyed on all three files (`jit_cache`).
+# The loop compiles in functions of band_kernels.py and elastic_numba.py and in the constants
+# of generalized_alpha.py, whose edits numba's cache does not see: its entries are keyed on
+# all four files (`jit_cache`).
 jit_cache.drop_stale(
     [f for f in dict(globals()).values() if isinstance(f, numba.core.dispatcher.Dispatcher)
      and f.py_func.__module__ == __name__],
-    [__file__, ga.__file__, en.__file__],
+    [__file__, bk.__file__, ga.__file__, en.__file__],
 )  # fmt: skip

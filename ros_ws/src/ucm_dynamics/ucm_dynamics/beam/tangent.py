@@ -30,9 +30,9 @@ import weakref
 
 import numpy as np
 
+from ucm_dynamics.band_kernels import banded_to_dense  # noqa: F401 (re-exported)
 from ucm_dynamics.beam import elastic_numba, elements, quadrature
 from ucm_dynamics.beam.model import BeamModel
-from ucm_dynamics.generalized_alpha import banded_to_dense  # noqa: F401 (re-exported)
 
 DEFAULT_STEP = 1e-6
 TANGENT_METHODS = ('analytic', 'fd')
