@@ -37,6 +37,7 @@ import argparse
 import itertools
 import os
 from pathlib import Path
+import re
 import statistics
 import subprocess
 import sys
@@ -193,6 +194,79 @@ def lockstep_rate(scenario, period, duration, single, kind, workdir, record=True
     if not summary.ok:
         raise RuntimeError(f'lockstep run failed: {summary.failed}: {summary.reason}')
     return {'ticks': summary.ticks, 'ticks_per_s': summary.ticks_per_s}
+
+
+class _TickLog:
+    """The launcher's log stream: each progress line (``..., tick N, ...``) samples the CPU
+    time of the run's node processes (`_child_cpu`) at that tick."""
+
+    def __init__(self) -> None:
+        self.samples: list[tuple[int, dict[str, float]]] = []
+
+    def write(self, text: str) -> None:
+        for line in text.splitlines():
+            found = re.search(r'\[ucm\] t = .*, tick (\d+),', line)
+            if found:
+                self.samples.append((int(found.group(1)), _child_cpu()))
+
+    def flush(self) -> None:
+        pass
+
+
+def _child_cpu() -> dict[str, float]:
+    """utime + stime [s] of every child process of this one started as ``python -m MODULE``,
+    by module (``/proc/PID/stat`` fields 14, 15)."""
+    ticks = os.sysconf('SC_CLK_TCK')
+    me = os.getpid()
+    out = {}
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = Path(f'/proc/{entry}/stat').read_text()
+            argv = Path(f'/proc/{entry}/cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        fields = stat[stat.rindex(')') + 2 :].split()
+        if int(fields[1]) != me or b'-m' not in argv:
+            continue
+        module = argv[argv.index(b'-m') + 1].decode()
+        out[module] = (int(fields[11]) + int(fields[12])) / ticks
+    return out
+
+
+def cpu_per_tick(scenario, period: float, duration: float, workdir, skip: int = 200) -> dict:
+    """CPU time per tick [s] of each node process of a lockstep run with a recorder, between
+    the first progress line past tick `skip` (start-up excluded) and the last one."""
+    from ucm_bringup.launch import run_graph
+
+    log = _TickLog()
+    old = os.environ.get('UCM_PROGRESS_INTERVAL')
+    os.environ['UCM_PROGRESS_INTERVAL'] = '0.5'
+    try:
+        summary = run_graph(
+            scenario,
+            mode='lockstep',
+            out=Path(workdir) / 'cpu.mcap',
+            duration=duration,
+            control_period=period,
+            show_progress=True,
+            log=log,
+            participant_timeout=30.0,
+        )
+    finally:
+        if old is None:
+            os.environ.pop('UCM_PROGRESS_INTERVAL', None)
+        else:
+            os.environ['UCM_PROGRESS_INTERVAL'] = old
+    if not summary.ok:
+        raise RuntimeError(f'lockstep run failed: {summary.failed}: {summary.reason}')
+    samples = [(k, cpu) for k, cpu in log.samples if k > skip and cpu]
+    if len(samples) < 2:
+        raise RuntimeError(f'too few progress samples past tick {skip}: {log.samples}')
+    (k0, c0), (k1, c1) = samples[0], samples[-1]
+    per_tick = {m: (c1[m] - c0.get(m, 0.0)) / (k1 - k0) for m in c1 if m in c0}
+    return {'ticks': k1 - k0, 'per_tick': per_tick, 'ticks_per_s': summary.ticks_per_s}
 
 
 # -- 3. start-up ---------------------------------------------------------------------------
@@ -730,6 +804,12 @@ def main(argv=None) -> int:
         help=f'comma-separated sections to run, of {",".join(SECTIONS)} (default: all)',
     )
     parser.add_argument('--round-trips', type=int, default=3000)
+    parser.add_argument(
+        '--executors',
+        default='events,single',
+        help='executor kinds of the floor and lockstep sections (events,single)',
+    )
+    parser.add_argument('--cpu-duration', type=float, default=20.0, help='sim s of the cpu run')
     parser.add_argument('--rate-duration', type=float, default=10.0, help='sim s per rate run')
     parser.add_argument('--startup-runs', type=int, default=6)
     parser.add_argument(
@@ -759,6 +839,9 @@ def main(argv=None) -> int:
         _tp_bare(args.tp_bare)
         return 0
     sections = [x.strip() for x in args.only.split(',') if x.strip()]
+    kinds = [x.strip() for x in args.executors.split(',') if x.strip()]
+    if 'events' not in kinds or set(kinds) - {'events', 'single'}:
+        parser.error(f'--executors: events and optionally single, got {args.executors!r}')
     unknown = sorted(set(sections) - set(SECTIONS))
     if unknown:
         parser.error(f'--only: unknown sections {unknown} (allowed: {",".join(SECTIONS)})')
@@ -776,7 +859,7 @@ def main(argv=None) -> int:
     floors = {}
     if 'floor' in sections or 'lockstep' in sections:
         print('1. rclpy floor: JointState(101) ping-pong between two processes, state QoS')
-        for kind in ('events', 'single'):
+        for kind in kinds:
             floors[kind] = ping_pong(kind, args.round_trips)
             f = floors[kind]
             print(
@@ -787,6 +870,21 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix='ucm_bench_ros_') as tmp:
         if 'lockstep' in sections:
             _lockstep_section(scenario, period, args.rate_duration, floors, tmp)
+        if 'cpu' in sections:
+            print(
+                f'2b. CPU time per tick of each process, lockstep Ex. 1 with a recorder, '
+                f'{args.cpu_duration:g} s of sim time (/proc/PID/stat utime + stime between '
+                'progress lines, start-up excluded)'
+            )
+            r = cpu_per_tick(scenario, period, args.cpu_duration, tmp)
+            total = sum(r['per_tick'].values())
+            for module, cost in sorted(r['per_tick'].items(), key=lambda x: -x[1]):
+                print(f'  {module:<24} {1e3 * cost:6.3f} ms/tick')
+            print(
+                f'  together {1e3 * total:6.3f} ms/tick over {r["ticks"]} ticks '
+                f'({r["ticks_per_s"]:.0f} ticks/s)',
+                flush=True,
+            )
         if 'startup' in sections:
             print(
                 f'3. start-up, {args.startup_runs} lockstep runs of Ex. 1 with a recorder '
@@ -824,7 +922,7 @@ def main(argv=None) -> int:
     return 0
 
 
-SECTIONS = ('floor', 'lockstep', 'startup', 'throughput', 'study')
+SECTIONS = ('floor', 'lockstep', 'cpu', 'startup', 'throughput', 'study')
 
 
 def _lockstep_section(scenario, period, duration, floors, tmp) -> None:
@@ -841,7 +939,7 @@ def _lockstep_section(scenario, period, duration, floors, tmp) -> None:
         '  ceiling = 1 / (median 2-process round trip + that work): the critical path of a '
         'tick is state -> controller -> control -> plant'
     )
-    for kind in ('events', 'single'):
+    for kind in floors:
         ceiling = 1 / (floors[kind]['median_us'] * 1e-6 + phys)
         for single in (False, True):
             r = lockstep_rate(scenario, period, duration, single, kind, tmp)

@@ -26,8 +26,12 @@
     </rtps>
   </participant>
   <data_writer profile_name="ucm_writer" is_default_profile="true">
+    <qos>
+      <disable_heartbeat_piggyback>true</disable_heartbeat_piggyback>
+    </qos>
     <times>
       <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      <nackSupressionDuration><sec>0</sec><nanosec>10000000</nanosec></nackSupressionDuration>
     </times>
   </data_writer>
 </profiles>

@@ -10,7 +10,9 @@ that never got there, and stops those with SIGTERM rather than SIGINT (no traceb
 from __future__ import annotations
 
 from collections.abc import Callable
+import os
 import sys
+import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -32,6 +34,18 @@ def spin_forever(executor) -> None:
     "Executor")."""
     while rclpy.ok():
         spin_slice(executor, 0.5)
+
+
+def _profiler():
+    """A running cProfile profiler if ``UCM_PROFILE_DIR`` is set (its spin loop, written to
+    ``<dir>/<label>.prof`` at the end; for docs/ros_graph.md "Cost per tick"), else None."""
+    if not os.environ.get('UCM_PROFILE_DIR'):
+        return None
+    import cProfile
+
+    profile = cProfile.Profile(time.thread_time)  # CPU time of this thread, not wall
+    profile.enable()
+    return profile
 
 
 def run_node(
@@ -69,6 +83,7 @@ def run_node(
     executor = make_executor()
     executor.add_node(node)
     code = EXIT_OK
+    profile = _profiler()
     try:
         if spin is None:
             spin_forever(executor)
@@ -80,6 +95,9 @@ def run_node(
         print(f'{label}: {type(exc).__name__}: {" ".join(str(exc).split())}', file=sys.stderr)
         code = EXIT_RUNTIME
     finally:
+        if profile is not None:
+            profile.disable()
+            profile.dump_stats(os.path.join(os.environ['UCM_PROFILE_DIR'], f'{label}.prof'))
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()

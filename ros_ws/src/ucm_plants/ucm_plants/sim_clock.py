@@ -62,6 +62,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import json
 import math
+import struct
 import sys
 import time
 
@@ -81,6 +82,8 @@ from ucm_nodes.main import run_node
 from ucm_nodes.params import parse_counts
 
 MODES = ('lockstep', 'realtime')
+_LENGTH = struct.Struct('<I')
+_STAMP_LE = struct.Struct('<iI')
 EXIT_DONE = 0
 EXIT_BAD_PARAMETER = 2
 EXIT_WATCHDOG = 3
@@ -98,6 +101,16 @@ class Participant:
     lag: int = 0
     last_stamp_ns: int = -1
     last_heard: float = field(default_factory=time.monotonic)
+    #: a follower the clock does not read: its reports are inferred (`SimClock.infer`)
+    inferred: bool = False
+    #: the participants whose states prove this follower's controls (same plant topic)
+    proven_by: list[str] = field(default_factory=list)
+
+    def advance(self, stamp_ns: int, now: float) -> None:
+        """A report of `stamp_ns` (or one inferred): later stamps only."""
+        if stamp_ns > self.last_stamp_ns:
+            self.last_stamp_ns = stamp_ns
+            self.last_heard = now
 
 
 def parse_participants(
@@ -138,6 +151,24 @@ class SimClock(Node):
         # Relative topics ('lattice/state') are the participant's in this node's namespace.
         for part in self.participants:
             part.topic = self.resolve_topic_name(part.topic)
+        self.recorder_window = p['recorder_window']
+        # Lockstep with a recorder: the clock does not read the followers' controls (one
+        # delivery per controller and tick less, docs/ros_graph.md "Cost per tick"): a
+        # plant's state k+1 proves the control k of its controller (the plant integrates
+        # [t_k, t_k+1] with it), and the recorder's confirmed progress, the lowest latest
+        # stamp of every state and control topic, proves every control up to it (the last
+        # tick's, a reset's current one, and whom the watchdog names).
+        self.infer = self.mode == 'lockstep' and self.recorder_window > 0
+        plants = [p for p in self.participants if not p.lag]
+        for part in self.participants:
+            if part.lag and self.infer:
+                part.inferred = True
+                base = part.topic.rsplit('/', 1)[0]  # /ns/lattice of /ns/lattice/control
+                part.proven_by = [q.name for q in plants if q.topic.rsplit('/', 1)[0] == base]
+        self.proves = {
+            q.name: [f for f in self.participants if q.name in f.proven_by] for q in plants
+        }
+        self.inferred = [f for f in self.participants if f.inferred]
         if self.mode == 'lockstep' and not self.participants:
             raise ValueError('`participants` must not be empty in lockstep mode')
         self.wait_subscribers = {
@@ -151,7 +182,6 @@ class SimClock(Node):
         self.settle = p['settle']
         self.startup_timeout = max(p['startup_timeout'], self.timeout)
         self.resend_period = p['resend_period']
-        self.recorder_window = p['recorder_window']
         self.pause_at_ns = round(p['pause_at'] * 1e9)
         self.paused = p['start_paused']
 
@@ -182,6 +212,8 @@ class SimClock(Node):
             Clock, topics.CLOCK, qos.offered_qos(topics.CLOCK, depth)
         )
         for part in self.participants:
+            if part.inferred:
+                continue
             self.create_subscription(
                 JointState,
                 part.topic,
@@ -193,7 +225,7 @@ class SimClock(Node):
             )
         if self.recorder_window > 0:
             self.create_subscription(
-                Clock, topics.RECORD_PROGRESS, self._recorder_callback, qos.BARRIER_QOS
+                Clock, topics.RECORD_PROGRESS, self._recorder_callback, qos.BARRIER_QOS, raw=True
             )
         self.create_service(Trigger, '~/pause', self._pause_callback)
         self.create_service(Trigger, '~/resume', self._resume_callback)
@@ -246,24 +278,46 @@ class SimClock(Node):
 
     # -- reports -----------------------------------------------------------------------
     def _report_callback(self, part: Participant):
+        # header.frame_id == run_id as it follows the stamp in little-endian CDR (uint32
+        # length with the NUL, the bytes, the NUL): compared in place, per message
+        raw_id = self.run_id.encode()
+        own = _LENGTH.pack(len(raw_id) + 1) + raw_id + b'\0'
+        end = 12 + len(own)
+        lockstep = self.mode == 'lockstep'
+        proves = self.proves.get(part.name, []) if lockstep else []
+        period_ns = self.period_ns
+        monotonic = time.monotonic
+
         def callback(data: bytes) -> None:
-            frame_id = codecs.frame_id_from_cdr(data)
-            if frame_id != self.run_id and self.exit_code is None:
-                try:
-                    check_run_id(part.topic, frame_id, self.run_id, codecs.stamp_from_cdr(data))
-                except ForeignMessageError as exc:
-                    self._finish(EXIT_FOREIGN, str(exc))
-                return
-            part.last_stamp_ns = codecs.stamp_from_cdr(data)
-            part.last_heard = time.monotonic()
-            if self.mode == 'lockstep':
+            if data[12:end] != own or data[1] != 1:  # not this run's, or big-endian CDR
+                frame_id = codecs.frame_id_from_cdr(data)
+                if frame_id != self.run_id:
+                    if self.exit_code is None:
+                        stamp = codecs.stamp_from_cdr(data)  # ValueError: not CDR, exit 1
+                        try:
+                            check_run_id(part.topic, frame_id, self.run_id, stamp)
+                        except ForeignMessageError as exc:
+                            self._finish(EXIT_FOREIGN, str(exc))
+                    return
+                stamp_ns = codecs.stamp_from_cdr(data)
+            else:
+                sec, nanosec = _STAMP_LE.unpack_from(data, 4)
+                stamp_ns = sec * 1_000_000_000 + nanosec
+            now = monotonic()
+            part.last_stamp_ns = stamp_ns
+            part.last_heard = now
+            for follower in proves:  # state k+1 proves control k
+                follower.advance(stamp_ns - period_ns, now)
+            if lockstep:
                 self._try_advance()
 
         return callback
 
-    def _recorder_callback(self, msg: Clock) -> None:
-        self.recorder_progress_ns = codecs.clock_from_msg(msg)
-        self.recorder_heard = time.monotonic()
+    def _recorder_callback(self, data: bytes) -> None:
+        self.recorder_progress_ns = cdr.decode_clock(data)
+        self.recorder_heard = now = time.monotonic()
+        for follower in self.inferred:  # the recorder has every control up to its progress
+            follower.advance(self.recorder_progress_ns, now)
         if self.mode == 'lockstep':
             self._try_advance()
 
