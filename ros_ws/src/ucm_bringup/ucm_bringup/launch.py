@@ -63,6 +63,12 @@ STARTUP_TIMEOUT = 60.0
 # because it drains and finalises the MCAP.
 STOP_GRACE = 5.0
 RECORDER_GRACE = 20.0
+# The recorder's niceness (docs/ros_graph.md "Cost per tick"): it is off the lockstep
+# loop's critical path (state -> controller -> control -> plant) but took a quarter of the
+# CPU of a tick on 2 cores; at a lower priority it runs in the loop's idle gaps and takes
+# several messages per wake-up (0.5-0.6 instead of 0.9 ms of CPU per tick), while the
+# recorder window still bounds how far it trails.
+RECORDER_NICE = 10
 
 
 @dataclass
@@ -524,6 +530,13 @@ def node_env(env: dict[str, str] | None, discovery: str = 'localhost') -> dict[s
     return out
 
 
+def _recorder_child() -> None:
+    """In the recorder child: `_die_with_parent` and `RECORDER_NICE`."""
+    _die_with_parent()
+    with contextlib.suppress(OSError):
+        os.nice(RECORDER_NICE)
+
+
 def _die_with_parent() -> None:
     """In the child: get SIGTERM if the launcher dies (no orphaned nodes)."""
     try:
@@ -562,7 +575,7 @@ class _Child:
             text=True,
             bufsize=1,
             process_group=0,  # Ctrl-C reaches the launcher only; it stops children in order
-            preexec_fn=_die_with_parent,
+            preexec_fn=_recorder_child if label == 'recorder' else _die_with_parent,
         )
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()

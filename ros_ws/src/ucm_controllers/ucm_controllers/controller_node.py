@@ -20,6 +20,8 @@ effect from the next state.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -118,26 +120,29 @@ class ControllerNode(Node):
         if stamp_ns < self.last_stamp_ns:  # the sim was reset: nothing held is valid
             self.get_logger().info(f'reset: state at t = {stamp_ns * 1e-9:.9g} s')
             self.last_stamp_ns, self.last_messages = -1, []
-        follow_sim_time(self, stamp_ns)
-        if stamp_ns != self.last_stamp_ns or not self.last_messages:
-            self.last_messages = self.messages(stamp_ns, q, v)
-            self.last_stamp_ns = stamp_ns
-        for pub, message in self.last_messages:
-            pub.publish(message)
+        if stamp_ns == self.last_stamp_ns and self.last_messages:
+            for pub, message in self.last_messages:  # a repeated state: the same answer
+                pub.publish(message)
+            return
+        self.last_stamp_ns, self.last_messages = stamp_ns, []
+        for pub, message in self.messages(stamp_ns, q, v):
+            pub.publish(message)  # each as soon as it is encoded: the control first
+            self.last_messages.append((pub, message))
+        follow_sim_time(self, stamp_ns)  # after the answer: off the loop's critical path
 
-    def messages(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> list:
-        """``[(publisher, message)]`` answering the state (t, q, v): control first (it
-        releases the plant), then the views (`ucm_bringup.embedded.sample_messages` writes
-        the same)."""
+    def messages(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> Iterator[tuple]:
+        """``(publisher, message)`` pairs answering the state (t, q, v): the control first
+        (it releases the plant, so it is yielded before the views are computed), then the
+        views (`ucm_bringup.embedded.sample_messages` writes the same)."""
         sc, t = self.scenario, stamp_ns * 1e-9
         u = np.asarray(sc.law(t, q, v), dtype=float)
         enc = self.encoders
-        out = [(self.control_pub, enc.control(stamp_ns, u[self.actuated]))]
+        yield self.control_pub, enc.control(stamp_ns, u[self.actuated])
         frames, forces, torques = sc.spec.wrenches(sc, u)
-        out += [(self.wrench_pub, m) for m in enc.wrenches(stamp_ns, frames, forces, torques)]
+        for message in enc.wrenches(stamp_ns, frames, forces, torques):
+            yield self.wrench_pub, message
         for suffix, (names, pos, vel) in sc.spec.diagnostics(sc, t, q, v).items():
-            out.append((self.diagnostic_pubs[suffix], enc.diagnostic(stamp_ns, names, pos, vel)))
-        return out
+            yield self.diagnostic_pubs[suffix], enc.diagnostic(stamp_ns, names, pos, vel)
 
 
 def controller_main(plant: str, law: str, args: list[str] | None = None) -> int:

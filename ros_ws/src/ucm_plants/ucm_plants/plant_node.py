@@ -170,10 +170,13 @@ class PlantNode(Node):
     # -- callbacks ----------------------------------------------------------------------
     def _clock_callback(self, data: bytes) -> None:
         t_ns = cdr.decode_clock(data)
+        self._on_tick(t_ns)
+        follow_sim_time(self, t_ns)  # after the state went out: off the critical path
+
+    def _on_tick(self, t_ns: int) -> None:
         if t_ns == 0 and self.t_ns and self.mode == 'lockstep':
             self._reset()
         self._check_tick(t_ns)
-        follow_sim_time(self, t_ns)
         if self.t_ns is None:
             self.t_ns = t_ns
             self.gate.run(self._publish)
