@@ -213,9 +213,12 @@ class _TickLog:
         pass
 
 
-def _child_cpu() -> dict[str, float]:
-    """utime + stime [s] of every child process of this one started as ``python -m MODULE``,
-    by module (``/proc/PID/stat`` fields 14, 15)."""
+def _child_cpu() -> dict[str, dict[str, float]]:
+    """Per child process of this one started as ``python -m MODULE``, by module: ``cpu``,
+    utime + stime [s] (``/proc/PID/stat`` fields 14, 15), and the voluntary context switches
+    (wake-ups) of its threads by kind: ``main`` (the Python thread that runs the executor),
+    ``dds.shm`` / ``dds.udp`` (Fast DDS receive threads), ``dds.ev`` (its timed events).
+    """
     ticks = os.sysconf('SC_CLK_TCK')
     me = os.getpid()
     out = {}
@@ -225,14 +228,28 @@ def _child_cpu() -> dict[str, float]:
         try:
             stat = Path(f'/proc/{entry}/stat').read_text()
             argv = Path(f'/proc/{entry}/cmdline').read_bytes().split(b'\0')
-        except OSError:
-            continue
-        fields = stat[stat.rindex(')') + 2 :].split()
-        if int(fields[1]) != me or b'-m' not in argv:
-            continue
-        module = argv[argv.index(b'-m') + 1].decode()
-        out[module] = (int(fields[11]) + int(fields[12])) / ticks
+            fields = stat[stat.rindex(')') + 2 :].split()
+            if int(fields[1]) != me or b'-m' not in argv:
+                continue
+            row = {'cpu': (int(fields[11]) + int(fields[12])) / ticks}
+            tasks = os.listdir(f'/proc/{entry}/task')
+        except (OSError, IndexError, ValueError):
+            continue  # a process that just ended
+        for task in tasks:
+            try:
+                comm = Path(f'/proc/{entry}/task/{task}/comm').read_text().strip()
+                status = Path(f'/proc/{entry}/task/{task}/status').read_text()
+            except OSError:
+                continue  # a thread that just ended
+            kind = 'main' if task == entry else comm.rsplit('.', 1)[0]
+            if kind in WAKE_KINDS:
+                row[(kind, task)] = int(status.split('voluntary_ctxt_switches:')[1].split()[0])
+        out[argv[argv.index(b'-m') + 1].decode()] = row
     return out
+
+
+#: thread kinds whose wake-ups `cpu_per_tick` counts
+WAKE_KINDS = ('main', 'dds.shm', 'dds.udp', 'dds.ev')
 
 
 def cpu_per_tick(scenario, period: float, duration: float, workdir, skip: int = 200) -> dict:
@@ -264,8 +281,13 @@ def cpu_per_tick(scenario, period: float, duration: float, workdir, skip: int = 
     samples = [(k, cpu) for k, cpu in log.samples if k > skip and cpu]
     if len(samples) < 2:
         raise RuntimeError(f'too few progress samples past tick {skip}: {log.samples}')
-    (k0, c0), (k1, c1) = samples[0], samples[-1]
-    per_tick = {m: (c1[m] - c0.get(m, 0.0)) / (k1 - k0) for m in c1 if m in c0}
+    # not the last line: the run's end, when the nodes' threads are already going away
+    (k0, c0), (k1, c1) = samples[0], samples[-2 if len(samples) > 2 else -1]
+    per_tick = {}
+    for m in c1.keys() & c0.keys():  # a thread's wake-ups count if it lived through both
+        row = per_tick[m] = {'cpu': (c1[m]['cpu'] - c0[m]['cpu']) / (k1 - k0)}
+        for key in c1[m].keys() & c0[m].keys() - {'cpu'}:
+            row[key[0]] = row.get(key[0], 0.0) + (c1[m][key] - c0[m][key]) / (k1 - k0)
     return {'ticks': k1 - k0, 'per_tick': per_tick, 'ticks_per_s': summary.ticks_per_s}
 
 
@@ -877,12 +899,16 @@ def main(argv=None) -> int:
                 'progress lines, start-up excluded)'
             )
             r = cpu_per_tick(scenario, period, args.cpu_duration, tmp)
-            total = sum(r['per_tick'].values())
-            for module, cost in sorted(r['per_tick'].items(), key=lambda x: -x[1]):
-                print(f'  {module:<24} {1e3 * cost:6.3f} ms/tick')
+            rows = r['per_tick']
+            print(f'  {"process":<24} {"CPU":>12}   wake-ups per tick: ' + ' '.join(WAKE_KINDS))
+            for module, row in sorted(rows.items(), key=lambda x: -x[1]['cpu']):
+                wakes = ' '.join(f'{row.get(k, 0):{len(k)}.2f}' for k in WAKE_KINDS)
+                print(f'  {module:<24} {1e3 * row["cpu"]:6.3f} ms/tick   {wakes}')
+            total = sum(row['cpu'] for row in rows.values())
+            wakes = sum(row.get(k, 0) for row in rows.values() for k in WAKE_KINDS)
             print(
-                f'  together {1e3 * total:6.3f} ms/tick over {r["ticks"]} ticks '
-                f'({r["ticks_per_s"]:.0f} ticks/s)',
+                f'  together {1e3 * total:6.3f} ms/tick, {wakes:.1f} wake-ups per tick, over '
+                f'{r["ticks"]} ticks ({r["ticks_per_s"]:.0f} ticks/s)',
                 flush=True,
             )
         if 'startup' in sections:

@@ -120,3 +120,24 @@ def test_node_env_sets_the_discovery_range():
     assert env['FASTRTPS_DEFAULT_PROFILES_FILE'] == 'mine.xml'  # the user's profile stays
     with pytest.raises(ValueError, match='`discovery`'):
         node_env({}, 'internet')
+
+
+@pytest.mark.parametrize(
+    ('mode', 'record', 'control_readers'),
+    [('lockstep', True, 2), ('lockstep', False, 2), ('realtime', True, 3)],
+)
+def test_the_clock_reads_the_controls_only_without_a_lockstep_recorder(
+    mode, record, control_readers
+):
+    """Lockstep with a recorder: the clock infers the controls (a state k+1 proves control
+    k, the recorder's progress the rest), so the controller waits for 2 matched readers of
+    its control (plant, recorder); without a recorder (plant, clock) or in realtime (plant,
+    clock, recorder) the clock reads them."""
+    sc = _small()
+    nodes = graph_nodes(sc, record=record)
+    params = graph_parameters(
+        sc, nodes, RunConfig(mode=mode), duration=1.0, control_period=0.01, out=None
+    )
+    assert f'lattice/control={control_readers}' in params['energy']['wait_matched']
+    assert params['sim_clock']['followers'] == ['energy=lattice/control']
+    assert (params['sim_clock']['recorder_window'] > 0) == (record and mode == 'lockstep')

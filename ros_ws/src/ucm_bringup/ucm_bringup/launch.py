@@ -67,8 +67,9 @@ RECORDER_GRACE = 20.0
 # loop's critical path (state -> controller -> control -> plant) but took a quarter of the
 # CPU of a tick on 2 cores; at a lower priority it runs in the loop's idle gaps and takes
 # several messages per wake-up (0.5-0.6 instead of 0.9 ms of CPU per tick), while the
-# recorder window still bounds how far it trails.
-RECORDER_NICE = 10
+# recorder window still bounds how far it trails. ``UCM_RECORDER_NICE=0`` turns it off (for
+# comparison; under heavy load from other jobs a starved recorder blocks the window).
+RECORDER_NICE = int(os.environ.get('UCM_RECORDER_NICE', '10'))
 
 
 @dataclass
