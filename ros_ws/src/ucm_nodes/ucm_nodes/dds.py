@@ -8,8 +8,12 @@ tick 0 sent 0.30-2.83 s over 6 runs with Fast DDS's defaults, 0.31-0.39 s with t
 `scripts/bench ros --only startup`). The profile announces 20 times at 50 ms and then every
 0.5 s, and makes every writer send its heartbeat every 0.1 s instead of 3 s (a sample a
 reader missed is repaired that much sooner: before, a keep-last writer could drop it first,
-docs/ros_graph.md "Recorder throughput"); it sets no transport and no interface list, so it
-serves ``--discovery localhost`` and ``subnet`` alike.
+docs/ros_graph.md "Recorder throughput"), with no heartbeat piggybacked on the data and
+NACKs suppressed 10 ms after a send: a full writer history (transient local) made every
+sample carry a heartbeat that every reader answered, and each reader of each sample woke
+the writer's event thread (docs/ros_graph.md, "Cost per tick": a third of the wake-ups of
+a lockstep tick); it sets no transport and no interface list, so it serves
+``--discovery localhost`` and ``subnet`` alike.
 
 Every ucm process gets it: the launcher puts it into each node's environment
 (`ucm_bringup.launch.node_env`), and `use_ucm_dds_profile` sets it in the process itself

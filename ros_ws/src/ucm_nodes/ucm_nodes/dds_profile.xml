@@ -9,6 +9,13 @@
      queue) after its next heartbeat, 3 s by default; a keep-last writer that publishes more
      than its depth in that time has dropped the sample, so the reader lost it (seen at
      ~10k msg/s on the wrench topic, 2 samples per tick). Heartbeat every 100 ms.
+     No heartbeat piggybacked on the data: a writer whose history is full (every transient
+     local writer of a lockstep run once it has sent `history_depth` samples: it keeps what
+     was acknowledged) sent one with every sample, so every reader answered every sample
+     with an ACKNACK through its event thread; the periodic heartbeat above is what repairs a
+     lost sample in lockstep anyway (no next sample comes before the repair). NACKs are
+     suppressed 10 ms after a send (default 0): the suppression timer of each reader of a
+     sample woke the writer's event thread once per sample. docs/ros_graph.md "Cost per tick".
      No transport and no interface list: the file serves localhost and subnet discovery. -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="ucm_participant" is_default_profile="true">
