@@ -18,7 +18,12 @@ sampled-data run uses).
   k+1 may go out as soon as state k is in, and the clock's hop runs in parallel with the
   controller's instead of after it (docs/ros_graph.md, "Cost per tick"). Both lists are
   ``'name=topic'`` entries fixed by the launcher: it knows the graph it starts, and a fixed
-  list makes a missing node an error, not a smaller run.
+  list makes a missing node an error, not a smaller run. With a recorder
+  (``recorder_window`` > 0) the clock does not subscribe to the followers: their reports
+  are inferred, control t_k from the state t_{k+1} of the plant with the same topic prefix
+  (``/ns/lattice/control`` and ``/ns/lattice/state``), and every control up to the
+  recorder's confirmed progress (the lowest latest stamp over every recorded state and
+  control topic), which covers the last tick, a reset and the watchdog's verdict.
 - ``realtime``: tick ``k = floor(rtf * wall / period)`` is published from a wall-clock timer;
   nobody waits (ticks that the timer overran are skipped, not queued). Wall time starts
   once every participant has answered tick 0.
