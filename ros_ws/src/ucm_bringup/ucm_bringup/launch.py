@@ -63,6 +63,13 @@ STARTUP_TIMEOUT = 60.0
 # because it drains and finalises the MCAP.
 STOP_GRACE = 5.0
 RECORDER_GRACE = 20.0
+# The recorder's niceness (docs/ros_graph.md "Cost per tick"): it is off the lockstep
+# loop's critical path (state -> controller -> control -> plant) but took a quarter of the
+# CPU of a tick on 2 cores; at a lower priority it runs in the loop's idle gaps and takes
+# several messages per wake-up (0.5-0.6 instead of 0.9 ms of CPU per tick), while the
+# recorder window still bounds how far it trails. ``UCM_RECORDER_NICE=0`` turns it off (for
+# comparison; under heavy load from other jobs a starved recorder blocks the window).
+RECORDER_NICE = int(os.environ.get('UCM_RECORDER_NICE', '10'))
 
 
 @dataclass
@@ -359,6 +366,12 @@ def graph_parameters(
         wait[topics.CLOCK] = wait.get(topics.CLOCK, 0) + 1
     plants = [n for n in nodes if n.kind == 'plant']
     window = int(recorder_window) if 'recorder' in kinds and config.mode == 'lockstep' else 0
+    if window > 0:
+        # the clock infers the controls from the states and the recorder's progress instead
+        # of reading them (`ucm_plants.sim_clock`, docs/ros_graph.md "Cost per tick")
+        for n in nodes:
+            if n.kind == 'controller':
+                wait[n.publishes[0]] -= 1
     members = [n.scenario or scenario for n in plants] or [scenario]
     depth = min(history_depth(sc, config.mode, window) for sc in members)
     params: dict[str, dict] = {}
@@ -518,6 +531,13 @@ def node_env(env: dict[str, str] | None, discovery: str = 'localhost') -> dict[s
     return out
 
 
+def _recorder_child() -> None:
+    """In the recorder child: `_die_with_parent` and `RECORDER_NICE`."""
+    _die_with_parent()
+    with contextlib.suppress(OSError):
+        os.nice(RECORDER_NICE)
+
+
 def _die_with_parent() -> None:
     """In the child: get SIGTERM if the launcher dies (no orphaned nodes)."""
     try:
@@ -556,7 +576,7 @@ class _Child:
             text=True,
             bufsize=1,
             process_group=0,  # Ctrl-C reaches the launcher only; it stops children in order
-            preexec_fn=_die_with_parent,
+            preexec_fn=_recorder_child if label == 'recorder' else _die_with_parent,
         )
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
