@@ -34,6 +34,7 @@ Usage: ``scripts/bench ros [--only floor,lockstep,startup,throughput,study] [--h
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import os
 from pathlib import Path
@@ -168,31 +169,42 @@ def physics_cost(scenario, period: float, ticks: int = 200) -> float:
     return (time.perf_counter() - t0) / ticks
 
 
-def lockstep_rate(scenario, period, duration, single, kind, workdir, record=True) -> dict:
+@contextlib.contextmanager
+def _environment(name: str, value: str):
+    """``os.environ[name] = value`` for the block, then as it was."""
+    old = os.environ.get(name)
+    os.environ[name] = value
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = old
+
+
+def _lockstep(scenario, **config):
+    """`run_graph` in lockstep (watchdog 30 s); raises if the run failed."""
     from ucm_bringup.launch import run_graph
 
-    env = dict(os.environ, UCM_EXECUTOR=kind)
-    old = os.environ.get('UCM_EXECUTOR')
-    os.environ['UCM_EXECUTOR'] = kind  # single-process mode reads it in this process
-    try:
-        summary = run_graph(
+    summary = run_graph(scenario, mode='lockstep', participant_timeout=30.0, **config)
+    if not summary.ok:
+        raise RuntimeError(f'lockstep run failed: {summary.failed}: {summary.reason}')
+    return summary
+
+
+def lockstep_rate(scenario, period, duration, single, kind, workdir, record=True) -> dict:
+    # single-process mode reads UCM_EXECUTOR in this process, the nodes from `env`
+    with _environment('UCM_EXECUTOR', kind):
+        summary = _lockstep(
             scenario,
-            mode='lockstep',
             out=Path(workdir) / f'rate_{kind}_{int(single)}.mcap' if record else None,
             duration=duration,
             control_period=period,
             single_process=single,
             show_progress=False,
-            env=env,
-            participant_timeout=30.0,
+            env=dict(os.environ, UCM_EXECUTOR=kind),
         )
-    finally:
-        if old is None:
-            os.environ.pop('UCM_EXECUTOR', None)
-        else:
-            os.environ['UCM_EXECUTOR'] = old
-    if not summary.ok:
-        raise RuntimeError(f'lockstep run failed: {summary.failed}: {summary.reason}')
     return {'ticks': summary.ticks, 'ticks_per_s': summary.ticks_per_s}
 
 
@@ -255,29 +267,16 @@ WAKE_KINDS = ('main', 'dds.shm', 'dds.udp', 'dds.ev')
 def cpu_per_tick(scenario, period: float, duration: float, workdir, skip: int = 200) -> dict:
     """CPU time per tick [s] of each node process of a lockstep run with a recorder, between
     the first progress line past tick `skip` (start-up excluded) and the last one."""
-    from ucm_bringup.launch import run_graph
-
     log = _TickLog()
-    old = os.environ.get('UCM_PROGRESS_INTERVAL')
-    os.environ['UCM_PROGRESS_INTERVAL'] = '0.5'
-    try:
-        summary = run_graph(
+    with _environment('UCM_PROGRESS_INTERVAL', '0.5'):
+        summary = _lockstep(
             scenario,
-            mode='lockstep',
             out=Path(workdir) / 'cpu.mcap',
             duration=duration,
             control_period=period,
             show_progress=True,
             log=log,
-            participant_timeout=30.0,
         )
-    finally:
-        if old is None:
-            os.environ.pop('UCM_PROGRESS_INTERVAL', None)
-        else:
-            os.environ['UCM_PROGRESS_INTERVAL'] = old
-    if not summary.ok:
-        raise RuntimeError(f'lockstep run failed: {summary.failed}: {summary.reason}')
     samples = [(k, cpu) for k, cpu in log.samples if k > skip and cpu]
     if len(samples) < 2:
         raise RuntimeError(f'too few progress samples past tick {skip}: {log.samples}')
@@ -294,21 +293,15 @@ def cpu_per_tick(scenario, period: float, duration: float, workdir, skip: int = 
 # -- 3. start-up ---------------------------------------------------------------------------
 def startup_times(scenario, runs: int, workdir, record: bool = True) -> list[dict]:
     """`runs` short lockstep runs (0.2 s of sim time): the launcher's phases per run."""
-    from ucm_bringup.launch import run_graph
-
     out = []
     for i in range(runs):
-        summary = run_graph(
+        summary = _lockstep(
             scenario,
-            mode='lockstep',
             out=Path(workdir) / f'start_{i}.mcap' if record else None,
             duration=0.2,
             control_period=0.01,
             show_progress=False,
-            participant_timeout=30.0,
         )
-        if not summary.ok:
-            raise RuntimeError(f'start-up run failed: {summary.failed}: {summary.reason}')
         out.append(
             {
                 'ready_s': summary.ready_s,

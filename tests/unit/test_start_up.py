@@ -11,6 +11,14 @@ import sys
 import numpy as np
 
 
+def _python(code: str) -> str:
+    """stdout of `code` run by a fresh interpreter (this one's imports do not count)."""
+    out = subprocess.run(
+        [sys.executable, '-c', code], capture_output=True, text=True, timeout=300, check=True
+    )
+    return out.stdout + out.stderr
+
+
 def test_dop853_tableau_is_scipys():
     from scipy.integrate._ivp import dop853_coefficients as scipy_tableau
 
@@ -38,11 +46,9 @@ def test_an_embedded_lattice_run_does_not_import_scipy_integrate(tmp_path):
         '    assert not exc.code, exc.code\n'
         "print('loaded:', sorted(m for m in sys.modules if m.startswith('scipy.integrate')))\n"
     )
-    out = subprocess.run(
-        [sys.executable, '-c', code], capture_output=True, text=True, timeout=300, check=True
-    )
+    out = _python(code)
     assert (tmp_path / 'run.mcap').is_file()
-    assert 'loaded: []' in out.stdout, out.stdout[-2000:]
+    assert 'loaded: []' in out, out[-2000:]
 
 
 def test_integrators_and_a_lattice_scenario_do_not_import_numba():
@@ -55,7 +61,5 @@ def test_integrators_and_a_lattice_scenario_do_not_import_numba():
         "scenarios.load('ex1_homogeneous')\n"
         "print('numba loaded:', 'numba' in sys.modules)\n"
     )
-    out = subprocess.run(
-        [sys.executable, '-c', code], capture_output=True, text=True, timeout=120, check=True
-    )
-    assert 'numba loaded: False' in out.stdout, out.stdout + out.stderr
+    out = _python(code)
+    assert 'numba loaded: False' in out, out
