@@ -73,9 +73,13 @@ def test_controller_killed_mid_run(tmp_path):
     assert 'at sim time t = ' in verdict[0]
     assert not any(alive(pid) for pid in others)
     rec = _check_prefix_of_run(out)
-    # the last recorded state is the tick the clock was waiting on
+    # The last recorded state is the tick the clock waited on, or the one before it: the
+    # clock sends tick k+1 once state k is in (the controls trail by a tick), and when the
+    # recorder holds control k but the plant does not (the controller died between the
+    # deliveries of one control), the clock names the plant, owing tick k+1.
     t_fail = float(verdict[0].split('at sim time t = ')[1].split()[0])
-    assert rec['stamp'][-1] * 1e-9 == pytest.approx(t_fail, abs=1e-12)
+    last = rec['stamp'][-1] * 1e-9
+    assert t_fail - PERIOD - 1e-12 <= last <= t_fail + 1e-12, (last, verdict[0])
 
 
 def test_sigint_stops_every_child_and_finalises(tmp_path):

@@ -64,6 +64,7 @@ def test_every_process_gets_the_ucm_dds_profile_unless_one_is_set():
 
 
 def test_the_profile_shortens_announcements_and_heartbeats_and_sets_nothing_else():
+
     ns = {'d': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
     root = ET.parse(dds.DDS_PROFILE).getroot()
     (participant,) = root.findall('d:participant', ns)
@@ -78,11 +79,24 @@ def test_the_profile_shortens_announcements_and_heartbeats_and_sets_nothing_else
     # announced for >= 1 s at start, then at least every 0.5 s (Fast DDS: 5 x 0.1 s, 3 s)
     assert count * period >= 1.0 and lease <= 0.5
     assert int(config.find('d:leaseDuration/d:sec', ns).text) > 4 * lease
-    # every writer: heartbeat (repair of a missed sample) every 0.1 s instead of 3 s
+    # every writer: heartbeat (repair of a missed sample) every 0.1 s instead of 3 s, none
+    # piggybacked on the data, NACKs suppressed 10 ms (docs/ros_graph.md, "Cost per tick")
     (writer,) = root.findall('d:data_writer', ns)
     assert writer.get('is_default_profile') == 'true'
-    assert [child.tag.split('}')[1] for child in writer] == ['times']
-    beat = writer.find('d:times/d:heartbeatPeriod', ns)
-    period = int(beat.find('d:sec', ns).text) + int(beat.find('d:nanosec', ns).text) * 1e-9
-    assert period == pytest.approx(0.1)
+    assert [child.tag.split('}')[1] for child in writer] == ['qos', 'times']
+    assert [child.tag.split('}')[1] for child in writer.find('d:qos', ns)] == [
+        'disable_heartbeat_piggyback'
+    ]
+    assert writer.find('d:qos/d:disable_heartbeat_piggyback', ns).text == 'true'
+    times = writer.find('d:times', ns)
+    assert [child.tag.split('}')[1] for child in times] == [
+        'heartbeatPeriod',
+        'nackSupressionDuration',
+    ]
+
+    def seconds(element):
+        return int(element.find('d:sec', ns).text) + int(element.find('d:nanosec', ns).text) * 1e-9
+
+    assert seconds(times.find('d:heartbeatPeriod', ns)) == pytest.approx(0.1)
+    assert seconds(times.find('d:nackSupressionDuration', ns)) == pytest.approx(0.01)
     assert len(root) == 2  # a participant and a writer profile, nothing else

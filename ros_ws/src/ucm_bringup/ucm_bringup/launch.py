@@ -817,6 +817,16 @@ def _recorded(path: Path, topic: str) -> tuple[int, int]:
     return count, summary.statistics.message_end_time
 
 
+def _salvageable_states(part: Path, topic: str) -> int:
+    """States on `topic` that the unfinalised recording `part` holds (1 if unreadable)."""
+    from ucm_bringup.mcap_io import recover_summary
+
+    try:
+        return recover_summary(part).messages.get(topic, 0)
+    except Exception:  # keep what cannot be read: `ucm recover` may know more
+        return 1
+
+
 def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, state: str):
     """Move the run's recording to `out` if it holds a state; say where a partial one is."""
     if written is None:
@@ -838,7 +848,10 @@ def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, 
         elif summary.partial is None:
             written.unlink()
     elif part.exists():
-        summary.partial = part
+        if _salvageable_states(part, state):
+            summary.partial = part
+        else:  # a recorder stopped (or killed) before its first state: nothing to keep
+            part.unlink()
     if summary.out is None and summary.exit_code == EXIT_OK:
         summary.exit_code, summary.failed = EXIT_NODE_FAILED, 'recorder'
         summary.reason = f'{out} was not written (no state recorded)'
