@@ -94,7 +94,7 @@ class BlockThread:
         a segment's states are a view of the integrator's buffer, reused by the next."""
         self.wait()
         self._job = self._pool.submit(
-            self._write_block, t.copy(), np.array(q), np.array(v), None, drawn
+            self._write_block, np.array(t), np.array(q), np.array(v), None, drawn
         )
 
     def wait(self) -> None:

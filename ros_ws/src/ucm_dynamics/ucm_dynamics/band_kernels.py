@@ -3,9 +3,9 @@
 M and the tangent K are symmetric and banded, in LAPACK's upper band storage
 ``ab[kd + i − j, j] = A[i, j]`` (i <= j, column-major): `factorise_band` (S = β' M + K =
 UᵀU), `band_cholesky_solve`, `band_symv` and `band_times` (A x), M x in compressed rows
-(`mass_sparse`, `sparse_times`), and the pieces of one Newton correction that the beam's
-compiled loop (`ucm_dynamics.beam.implicit_numba`) shares with the Python step
-(`newton_update`, `too_slow`, `predict`).
+(`mass_sparse`, `sparse_times`), and the pieces of one Newton correction that a system's
+compiled loop of whole steps (``ImplicitSystem.compiled_steps``) shares with the Python
+step (`newton_update`, `too_slow`, `predict`).
 
 A module of its own so that importing the integrators does not import numba (0.6-1 s of
 every process's start-up): `generalized_alpha` loads it when an implicit integrator is built.
@@ -33,9 +33,9 @@ def factorise_band(mass_band, stiffness, beta_prime, factor):
     pivot of column j is not positive (S not positive definite; LAPACK's ``info``).
     Column by column as LAPACK's unblocked dpbtf2: the pivot's square root, row j of U
     scaled by it, and the rank-one update of the trailing kd × kd block, as axpys along
-    its columns (contiguous in the band storage). For the 30-element beam (n = 360,
-    kd = 23) it took 185-195 µs against 290-300 µs for LAPACK's dpbtrf through scipy (two
-    BLAS calls per column), measured in one process.
+    its columns (contiguous in the band storage). For n = 360, kd = 23 it took 185-195 µs
+    against 290-300 µs for LAPACK's dpbtrf through scipy (two BLAS calls per column),
+    measured in one process.
     """
     kd1, n = factor.shape
     kd = kd1 - 1
@@ -116,7 +116,7 @@ def sparse_times(ptr, idx, val, x, out):
     (A = A_s ⊗ I₃) the rows are those of A_s, each applied to the three components.
 
     Without `JIT_BAND`'s reassociation (it makes LLVM try vectorised gathers: 12 against
-    7 µs for the 30-element beam's M_f); the Kronecker form reads each value once for
+    7 µs for a Kronecker M_f of n = 360); the Kronecker form reads each value once for
     three rows (4.3 µs), the same products summed in the same order.
     """
     if 3 * (ptr.size - 1) == out.size:
@@ -152,10 +152,10 @@ def banded_to_dense(ab: np.ndarray) -> np.ndarray:
 
 def mass_sparse(mass_band: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The non-zeros of the symmetric M of the upper band ``mass_band`` in compressed rows
-    (ptr, idx, val) for `sparse_times`. The beam's M_f = M_s ⊗ I₃ fills 11 % of its band
-    (coordinates of different directions do not couple): when M is exactly such a
-    Kronecker product (n = 3 n_s, M[3i + d, 3j + e] = M_s[i, j] δ_de), the rows of M_s
-    (ptr of n_s + 1 entries, idx the columns of M_s); else those of M."""
+    (ptr, idx, val) for `sparse_times`. A mass M_f = M_s ⊗ I₃ of nodes in three
+    directions that do not couple fills 11 % of its band (n = 360, kd = 23): when M is
+    exactly such a Kronecker product (n = 3 n_s, M[3i + d, 3j + e] = M_s[i, j] δ_de), the
+    rows of M_s (ptr of n_s + 1 entries, idx the columns of M_s); else those of M."""
     n = mass_band.shape[1]
     dense = banded_to_dense(mass_band)
     if n % 3 == 0 and n:
