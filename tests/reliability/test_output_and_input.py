@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from reliability_helpers import SMALL, SMALL_SET, ucm
+from reliability_helpers import SMALL, SMALL_SET, cli_env, ucm
 
 from ucm_bringup import analysis, cli
 from ucm_bringup.embedded import run_embedded
@@ -183,3 +183,12 @@ def test_no_traceback_for_bad_paths(tmp_path, good, capsys):
     assert cli._print_summary(tmp_path / 'gone' / 'run.mcap') == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'is gone' in err[0]
+
+
+@pytest.mark.parametrize('value', ['high', '-3', '20'])
+def test_a_bad_recorder_niceness_is_refused_before_the_graph_starts(tmp_path, value):
+    env = {**cli_env(), 'UCM_RECORDER_NICE': value}
+    proc = ucm('run', 'ex1_homogeneous', '--duration', '0.1', '--out', tmp_path / 'r.mcap',
+               env=env)  # fmt: skip
+    _one_line_error(proc, '`UCM_RECORDER_NICE` must be an integer in 0..19')
+    assert not any(tmp_path.iterdir())

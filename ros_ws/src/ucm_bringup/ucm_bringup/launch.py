@@ -32,6 +32,7 @@ from collections import deque
 import contextlib
 from dataclasses import dataclass, field, replace
 import fcntl
+import functools
 import os
 from pathlib import Path
 import shlex
@@ -69,7 +70,17 @@ RECORDER_GRACE = 20.0
 # several messages per wake-up (0.5-0.6 instead of 0.9 ms of CPU per tick), while the
 # recorder window still bounds how far it trails. ``UCM_RECORDER_NICE=0`` turns it off (for
 # comparison; under heavy load from other jobs a starved recorder blocks the window).
-RECORDER_NICE = int(os.environ.get('UCM_RECORDER_NICE', '10'))
+RECORDER_NICE = 10
+
+
+def recorder_nice() -> int:
+    """`RECORDER_NICE`, or ``UCM_RECORDER_NICE`` when set (an integer in 0..19)."""
+    text = os.environ.get('UCM_RECORDER_NICE', '').strip()
+    if not text:
+        return RECORDER_NICE
+    if not (text.isdigit() and int(text) <= 19):
+        raise ValueError(f'`UCM_RECORDER_NICE` must be an integer in 0..19, got {text!r}')
+    return int(text)
 
 
 @dataclass
@@ -531,11 +542,11 @@ def node_env(env: dict[str, str] | None, discovery: str = 'localhost') -> dict[s
     return out
 
 
-def _recorder_child() -> None:
-    """In the recorder child: `_die_with_parent` and `RECORDER_NICE`."""
+def _recorder_child(nice: int) -> None:
+    """In the recorder child: `_die_with_parent` and `nice` (`recorder_nice`)."""
     _die_with_parent()
     with contextlib.suppress(OSError):
-        os.nice(RECORDER_NICE)
+        os.nice(nice)
 
 
 def _die_with_parent() -> None:
@@ -576,7 +587,11 @@ class _Child:
             text=True,
             bufsize=1,
             process_group=0,  # Ctrl-C reaches the launcher only; it stops children in order
-            preexec_fn=_recorder_child if label == 'recorder' else _die_with_parent,
+            preexec_fn=(
+                functools.partial(_recorder_child, recorder_nice())
+                if label == 'recorder'
+                else _die_with_parent
+            ),
         )
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
@@ -910,6 +925,7 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
     duration, control_period = _duration(scenario, config), _period(scenario, config)
     _check_run_args(config.mode, duration, control_period)
     node_env(None, config.discovery)  # a bad `discovery` before anything starts
+    recorder_nice()  # and a bad UCM_RECORDER_NICE
     run_id = config.run_id or new_run_id()
     out_final = None if config.out is None else Path(config.out).resolve()
     out_path = None if out_final is None else recording_path(out_final, run_id)
