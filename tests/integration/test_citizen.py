@@ -57,10 +57,14 @@ def assert_same_run(got, expected) -> None:
         assert np.array_equal(a, b), what  # bit for bit
 
 
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+
+
 class GraphWatcher:
     """A node on the test's domain that samples, while a run is going, who publishes each
     topic with which reliability and durability (what DDS discovery reports). With
-    `release`, it resumes a clock that started paused once every topic has a publisher."""
+    `release`, it resumes a clock that started paused once every topic has a publisher
+    whose node is known."""
 
     def __init__(self, wanted: list[str], release: bool = False):
         import rclpy
@@ -84,12 +88,19 @@ class GraphWatcher:
                     q = info.qos_profile
                     entry = (info.node_name, q.reliability.name.lower(), q.durability.name.lower())
                     self.seen.setdefault(topic, set()).add(entry)
-            if self.release and (
-                len(self.seen) == len(self.wanted) or time.monotonic() > deadline
-            ):
+            if self.release and (self._all_named() or time.monotonic() > deadline):
                 self.release = False
                 _clock_ctl('resume')  # every publisher was seen (or time is up: asserts tell)
             time.sleep(0.05)
+
+    def _all_named(self) -> bool:
+        """Every wanted topic has a publisher whose node is known: rmw learns a remote
+        node's name (ros_discovery_info) after its endpoints, and reports
+        ``_NODE_NAME_UNKNOWN_`` until then."""
+        return all(
+            any(name != UNKNOWN_NODE for name, _, _ in self.seen.get(topic, ()))
+            for topic in self.wanted
+        )
 
     def close(self) -> dict[str, set]:
         self.stop.set()

@@ -192,3 +192,18 @@ def test_a_bad_recorder_niceness_is_refused_before_the_graph_starts(tmp_path, va
                env=env)  # fmt: skip
     _one_line_error(proc, '`UCM_RECORDER_NICE` must be an integer in 0..19')
     assert not any(tmp_path.iterdir())
+
+
+def test_an_unfinalised_recording_is_kept_only_if_it_holds_a_state(good, tmp_path):
+    """What the launcher keeps of a recorder that was stopped before it finalised: nothing
+    for a file its writes never reached (empty, the magic alone), the file once it holds a
+    state (`ucm recover` salvages it)."""
+    from ucm_bringup.launch import _salvageable_states
+
+    data = good[1]
+    part = tmp_path / 'r.mcap.part'
+    for head in (b'', data[:8], data[:16]):
+        part.write_bytes(head)
+        assert _salvageable_states(part, '/lattice/state') == 0
+    part.write_bytes(data[: len(data) // 2])  # cut inside the data: the states before the cut
+    assert _salvageable_states(part, '/lattice/state') > 0

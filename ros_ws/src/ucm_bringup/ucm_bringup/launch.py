@@ -832,10 +832,16 @@ def _recorded(path: Path, topic: str) -> tuple[int, int]:
     return count, summary.statistics.message_end_time
 
 
+#: bytes of the MCAP magic and one record's opcode and length: a shorter file holds nothing
+_SMALLEST_RECORD = 8 + 9
+
+
 def _salvageable_states(part: Path, topic: str) -> int:
     """States on `topic` that the unfinalised recording `part` holds (1 if unreadable)."""
     from ucm_bringup.mcap_io import recover_summary
 
+    if part.stat().st_size < _SMALLEST_RECORD:  # killed before its writes reached the file
+        return 0
     try:
         return recover_summary(part).messages.get(topic, 0)
     except Exception:  # keep what cannot be read: `ucm recover` may know more
