@@ -12,3 +12,16 @@ export OPENBLAS_NUM_THREADS=1
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$UCM_ROOT/.venv/numba_cache}"
 "$UCM_ROOT/scripts/setup"
 UCM_PY="$UCM_ROOT/.venv/bin/python"
+# The ROS wheels' bootstrapper (a .pth file) re-executes every new interpreter once, to put the
+# ROS libraries on LD_LIBRARY_PATH. Set that path here, as it would, and mark it done: every
+# ucm process (the CLI, each node, each test's child) then starts once, not twice
+# (`python -c pass`: 0.15 -> 0.05 s of CPU). A process started elsewhere still bootstraps.
+for _ucm_libs in "$UCM_ROOT"/.venv/lib/python3*/site-packages/ros_*.libs "$UCM_ROOT/.venv/lib"; do
+  case ":${LD_LIBRARY_PATH:-}:" in
+    *":$_ucm_libs:"*) ;;
+    *) [ -d "$_ucm_libs" ] && LD_LIBRARY_PATH="$_ucm_libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" ;;
+  esac
+done
+unset _ucm_libs
+export LD_LIBRARY_PATH
+export _ROS_WHEELS_BOOTSTRAP_COMPLETE=1

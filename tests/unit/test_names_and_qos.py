@@ -48,6 +48,36 @@ def test_offered_qos_is_the_lockstep_protocols(ns):
     assert qos.qos_for_topic('/lattice/state').durability == DurabilityPolicy.VOLATILE
 
 
+@pytest.mark.parametrize(
+    'topic',
+    ['/clock', '/lattice/state', '/r1/gyros/control', '/beam/wrench', '/lattice/energy',
+     '/gyros/constraint_error', '/beam/markers', '/lattice/other'],
+)  # fmt: skip
+@pytest.mark.parametrize('depth', [None, 1, 64])
+def test_a_policy_is_recorded_as_the_profile_the_publisher_offers(topic, depth):
+    """The embedded run writes `offered_policy` without rclpy; a node offers `offered_qos`:
+    their rosbag2 YAML must be one text (rosbag2 replays with it)."""
+    policy, profile = qos.offered_policy(topic, depth), qos.offered_qos(topic, depth)
+    if policy is None:
+        assert profile is None
+        return
+    assert qos.rosbag2_qos_yaml(policy) == qos.rosbag2_qos_yaml(profile)
+    assert qos.rosbag2_qos_yaml([policy, policy]) == qos.rosbag2_qos_yaml([profile, profile])
+    (parsed,) = qos.qos_from_rosbag2_yaml(qos.rosbag2_qos_yaml(policy))
+    assert parsed == profile
+
+
+def test_named_profiles_are_their_policies():
+    assert qos.STATE.profile() == qos.STATE_QOS
+    assert qos.STATE_QOS is qos.STATE_QOS  # built once
+    assert qos.STATIC_QOS.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert qos.STATIC_QOS.depth == 1
+    assert qos.TIME_SOURCE_QOS.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert qos.lockstep_qos(qos.STATE_QOS) == qos.LOCKSTEP_STATE_QOS
+    with pytest.raises(AttributeError, match='NO_SUCH_QOS'):
+        qos.NO_SUCH_QOS  # noqa: B018
+
+
 def _small():
     return scenarios.load('ex1_homogeneous', {'lattice.n': 11, 'initial.q': {6: 3.0},
                                               'control.actuators': [8, 9]})  # fmt: skip

@@ -32,9 +32,10 @@ def test_dop853_tableau_is_scipys():
     assert compiled_dop853.INTERPOLATOR_POWER == scipy_tableau.INTERPOLATOR_POWER
 
 
-def test_an_embedded_lattice_run_does_not_import_scipy_integrate(tmp_path):
+def test_an_embedded_lattice_run_imports_neither_scipy_integrate_nor_rclpy(tmp_path):
     """A whole (short) embedded run in a fresh interpreter: the CLI, the compiled lattice,
-    the recording and the summary, and no scipy.integrate in sys.modules at the end."""
+    the recording (its QoS from `ucm_msgs_py.qos.offered_policy`) and the summary; at the
+    end neither scipy.integrate nor rclpy (~0.1 s) is in sys.modules."""
     code = (
         'import sys\n'
         'from ucm_bringup import cli\n'
@@ -44,7 +45,8 @@ def test_an_embedded_lattice_run_does_not_import_scipy_integrate(tmp_path):
         '    cli.main()\n'
         'except SystemExit as exc:\n'
         '    assert not exc.code, exc.code\n'
-        "print('loaded:', sorted(m for m in sys.modules if m.startswith('scipy.integrate')))\n"
+        "print('loaded:', sorted(m for m in sys.modules\n"
+        "                        if m.startswith(('scipy.integrate', 'rclpy'))))\n"
     )
     out = _python(code)
     assert (tmp_path / 'run.mcap').is_file()

@@ -30,7 +30,7 @@ from pathlib import Path
 import signal
 import struct
 import threading
-from typing import Any
+from typing import TYPE_CHECKING, Any
 import zlib
 
 from mcap import records as mcap_records
@@ -38,19 +38,20 @@ from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 import numpy as np
-from rclpy.qos import QoSProfile
-from rclpy.serialization import deserialize_message, serialize_message
 import yaml
 
 from ucm_msgs_py import cdr, schemas
 from ucm_msgs_py import qos as ucm_qos
+
+if TYPE_CHECKING:
+    from rclpy.qos import QoSProfile
 
 _COMPRESSION = ('zstd', 'lz4', 'none')
 _LIBRARY = 'ucm_bringup.mcap_io'
 
 # QoS recorded for a topic that follows no ucm convention and whose offer is unknown:
 # rclpy's default (reliable, keep_last 10, volatile).
-DEFAULT_QOS = QoSProfile(depth=10)
+DEFAULT_QOS = ucm_qos.DEFAULT
 
 
 class RunInterrupted(SystemExit):
@@ -494,7 +495,7 @@ class RunWriter:
         self,
         topic: str,
         type_name: str,
-        qos: QoSProfile | list[QoSProfile] | None = None,
+        qos: QoSProfile | list[QoSProfile] | ucm_qos.QosPolicy | None = None,
     ) -> int:
         """Create the channel of `topic` (idempotent) and return its id.
 
@@ -517,7 +518,7 @@ class RunWriter:
                 text = schemas.schema_text(full).encode()
                 self._schemas[full] = self._mcap.register_schema(full, 'ros2msg', text)
             if qos is None:
-                qos = ucm_qos.offered_qos(topic) or DEFAULT_QOS
+                qos = ucm_qos.offered_policy(topic) or DEFAULT_QOS
             qos_yaml = ucm_qos.rosbag2_qos_yaml(qos)
             type_hash = schemas.type_hash(full)
             channel_id = self._mcap.register_channel(
@@ -539,6 +540,8 @@ class RunWriter:
         publish_time_ns: int | None = None,
     ) -> None:
         """Serialize `msg` (CDR) and append it to `topic` at `log_time_ns` [ns]."""
+        from rclpy.serialization import serialize_message  # rclpy only for its messages
+
         channel = self._channels.get(topic)
         if channel is None:  # the type is checked when the channel is created, as before
             self.write_serialized(
@@ -900,6 +903,8 @@ def read_run(path: str | os.PathLike, topics: list[str] | None = None) -> RunDat
     Message classes come from the schema names by import (``sensor_msgs/msg/JointState`` ->
     ``sensor_msgs.msg.JointState``).
     """
+    from rclpy.serialization import deserialize_message
+
     data: dict[str, list[tuple[int, Any]]] = {}
     for topic, type_name, log_ns, _pub_ns, raw in iter_raw(path, topics):
         cls = schemas.message_class(type_name)
