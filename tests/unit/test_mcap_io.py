@@ -126,7 +126,10 @@ def test_read_run_and_metadata(tmp_path, rng):
         assert log_ns == stamp == t and bits(q2) == bits(q) and bits(v2) == bits(v)
     assert data.metadata['ucm_scenario'] == {'name': 'test', 'seed': '7'}
     assert data.metadata['ucm_run']['command'] == 'pytest'
-    bag = yaml.safe_load(data.metadata['rosbag2']['serialized_metadata'])
+    text = data.metadata['rosbag2']['serialized_metadata']
+    bag = yaml.safe_load(text)
+    # written by libyaml's dumper: the very text of PyYAML's pure-Python one
+    assert text == yaml.safe_dump(bag, sort_keys=False, default_flow_style=False)
     assert bag['version'] == 9 and bag['storage_identifier'] == 'mcap'
     assert bag['message_count'] == 120
     counts = {

@@ -47,6 +47,10 @@ if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
 
 _COMPRESSION = ('zstd', 'lz4', 'none')
+# libyaml's loader and dumper when PyYAML has them: the same text ~10x faster (the rosbag2
+# record at the end of a run: ~25 ms of pure-Python YAML for four channels)
+_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+_YAML_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 _LIBRARY = 'ucm_bringup.mcap_io'
 
 # QoS recorded for a topic that follows no ucm convention and whose offer is unknown:
@@ -744,7 +748,7 @@ class RunWriter:
                         'name': topic,
                         'type': ch.type_name,
                         'serialization_format': 'cdr',
-                        'offered_qos_profiles': yaml.safe_load(ch.qos_yaml) or [],
+                        'offered_qos_profiles': yaml.load(ch.qos_yaml, _YAML_LOADER) or [],
                         'type_description_hash': ch.type_hash,
                     },
                     'message_count': counts[ch.id],
@@ -771,7 +775,7 @@ class RunWriter:
             'custom_data': {},
             'ros_distro': 'jazzy',
         }
-        return yaml.safe_dump(bag, sort_keys=False, default_flow_style=False)
+        return yaml.dump(bag, Dumper=_YAML_DUMPER, sort_keys=False, default_flow_style=False)
 
     def close(self) -> None:
         """Finalise the file (rosbag2 record, indexes, footer), fsync, rename to `path`.
