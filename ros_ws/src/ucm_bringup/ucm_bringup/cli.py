@@ -34,6 +34,8 @@ import signal
 import sys
 import tempfile
 
+from ucm_nodes.fast_exit import run_main
+
 EXIT_BAD_INPUT = 2
 EXIT_RUN_FAILED = 1
 EXIT_WATCHDOG = 3
@@ -574,4 +576,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)

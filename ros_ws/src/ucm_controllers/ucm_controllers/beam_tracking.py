@@ -8,9 +8,8 @@ included), ``/beam/wrench`` (the force on each actuated node's position coordina
 ``node<k>``) and ``/beam_tracking/constraint_error`` (phi, phi' per row).
 """
 
-import sys
-
 from ucm_controllers.controller_node import controller_main
+from ucm_nodes.fast_exit import run_main
 
 
 def main(args: list[str] | None = None) -> int:
@@ -18,4 +17,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)

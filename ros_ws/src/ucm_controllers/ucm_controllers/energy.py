@@ -7,9 +7,8 @@ with A, b of eq. 3.15, `ucm_dynamics.fundamental`). Parameters: the lattice scen
 and ``use_sim_time: true`` (`ucm_controllers.controller_node`).
 """
 
-import sys
-
 from ucm_controllers.controller_node import controller_main
+from ucm_nodes.fast_exit import run_main
 
 
 def main(args: list[str] | None = None) -> int:
@@ -17,4 +16,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)

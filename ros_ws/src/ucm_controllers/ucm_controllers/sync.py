@@ -7,9 +7,8 @@ obeys e'' + c e' + k e = 0. Publishes ``/gyros/control``, ``/gyros/wrench`` (tor
 slave's nodal axis) and ``/sync/constraint_error`` (`ucm_controllers.controller_node`).
 """
 
-import sys
-
 from ucm_controllers.controller_node import controller_main
+from ucm_nodes.fast_exit import run_main
 
 
 def main(args: list[str] | None = None) -> int:
@@ -17,4 +16,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)

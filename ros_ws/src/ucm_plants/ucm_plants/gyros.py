@@ -4,8 +4,7 @@ Parameters: the gyros scenario schema (`ucm_dynamics.plants`), plus ``mode`` (lo
 realtime), ``controlled``, ``wait_matched`` and ``use_sim_time: true`` (`ucm_plants.plant_node`).
 """
 
-import sys
-
+from ucm_nodes.fast_exit import run_main
 from ucm_plants.plant_node import plant_main
 
 
@@ -14,4 +13,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)
