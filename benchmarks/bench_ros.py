@@ -475,10 +475,14 @@ def _tp_messages(run_id: str, clock: bool) -> list[tuple[str, str, bytes]]:
 
 
 def _tp_publisher(spec: str) -> None:
-    """Child: publish the run's topics at the stepped rates of `spec` (JSON). After each
-    step it waits until the receiver's progress (``/ucm/record/progress``: the lowest latest
-    stamp of state and control) reaches the step's last tick, and prints one JSON line
-    (sent per topic, wall time of the step, catch-up time after it); then ``done``."""
+    """Child: publish this process's share of the run's topics (``cfg['topics']``; the
+    publishers of one sweep split the topics between them) one step at a time, as the parent
+    says on stdin (a JSON line per step: ``step``, ``rate`` = the total offered msg/s,
+    ``step_s``). After each step it waits until the receiver's progress
+    (``/ucm/record/progress``: the lowest latest stamp of state and control) reaches the
+    step's last tick, and prints one JSON line (sent per topic, monotonic start and end of
+    the step, catch-up time after it). Prints ``matched`` once every publisher has a
+    subscriber; stays until stdin closes (the writers keep their history)."""
     import json
     import struct
 
@@ -490,10 +494,14 @@ def _tp_publisher(spec: str) -> None:
 
     cfg = json.loads(spec)
     rclpy.init()
-    node = rclpy.create_node('ucm_bench_publisher')
+    node = rclpy.create_node(f'ucm_bench_publisher_{cfg["index"]}')
+    messages = _tp_messages(cfg['run_id'], cfg['clock'])
+    per_tick = len(messages)  # of every publisher together: the offered rate's unit
     plan = []
     pubs = {}
-    for topic, type_name, template in _tp_messages(cfg['run_id'], cfg['clock']):
+    for topic, type_name, template in messages:
+        if topic not in cfg['topics']:
+            continue
         if topic not in pubs:
             profile = qos.offered_qos(topic, cfg['depth'])
             pubs[topic] = node.create_publisher(schemas.message_class(type_name), topic, profile)
@@ -514,18 +522,17 @@ def _tp_publisher(spec: str) -> None:
             return
         executor.spin_once(timeout_sec=0.02)
     time.sleep(0.5)
-    per_tick = len(plan)
+    print('matched', flush=True)
     stamp = struct.Struct('<iI')
-    failed = 0
-    # step 0 (not reported): 1 s at the lowest rate, so that the receiver's first messages
-    # (channel creation, first chunk) do not count against the first step
-    for s, rate in enumerate([min(cfg['rates']), *cfg['rates']]):
-        step_s = cfg['step_s'] if s else 1.0
+    for line in iter(sys.stdin.readline, ''):
+        order = json.loads(line)
+        s, rate, step_s = order['step'], order['rate'], order['step_s']
         tick_rate = rate / per_tick
         n_ticks = max(1, int(tick_rate * step_s))
         base = s * TP_STEP_NS
         bufs = [(publish, bytearray(template)) for _, publish, template in plan]
         k = 0
+        start = time.monotonic()
         t0 = time.perf_counter()
         while k < n_ticks:
             due = min(n_ticks, int((time.perf_counter() - t0) * tick_rate) + 1)
@@ -539,6 +546,7 @@ def _tp_publisher(spec: str) -> None:
                     publish(bytes(buf))
             k = due
         t1 = time.perf_counter()
+        end = time.monotonic()
         last = base + (n_ticks - 1) * TP_TICK_NS
         while progress[0] < last and time.perf_counter() - t1 < cfg['catch_up_limit_s']:
             executor.spin_once(timeout_sec=0.01)
@@ -546,28 +554,20 @@ def _tp_publisher(spec: str) -> None:
         sent = {topic: 0 for topic, _, _ in plan}
         for topic, _, _ in plan:
             sent[topic] += n_ticks
-        row = {'step': s, 'rate': rate, 'ticks': n_ticks, 'sent': sent, 'wall': t1 - t0}
-        if s == 0:
-            print(json.dumps({**row, 'warmup': True}), flush=True)
-            time.sleep(cfg['pause_s'])
-            continue
+        row = {'step': s, 'ticks': n_ticks, 'sent': sent, 'start': start, 'end': end}
         print(json.dumps({**row, 'catch_up': catch_up}), flush=True)
-        behind = catch_up is None or catch_up > TP_KEPT_UP * (t1 - t0)
-        failed = failed + 1 if behind else 0
-        if failed == 2:
-            break  # two steps in a row not kept up: higher rates will not be either
-        time.sleep(cfg['pause_s'])
-    print('done', flush=True)
-    sys.stdin.read()  # stay (the writers keep their history) until the parent is done
     node.destroy_node()
     rclpy.try_shutdown()
 
 
 def _tp_bare(spec: str) -> None:
     """Child (the floor): bare raw subscriptions of the same topics, with the executor and
-    spin loop of the recorder; each callback keeps only the stamp's 8 bytes. Progress as the
-    recorder reports it (a 10 ms wall timer: the lowest latest stamp of state and control).
-    On SIGINT one JSON line: received per step and topic."""
+    spin loop of the recorder, writing nothing. ``cfg['take']``: ``callback`` (a Python
+    callback per message keeps the stamp's 8 bytes: the floor of the recorder before its
+    batches) or ``append`` (the recorder's receiving now: the callback is a list's own
+    append, and the 10 ms timer takes the lists' messages, keeping their stamps' 8 bytes).
+    Progress as the recorder reports it (a 10 ms wall timer: the lowest latest stamp of state
+    and control). On SIGINT one JSON line: received per step and topic."""
     import json
     import signal
 
@@ -581,17 +581,26 @@ def _tp_bare(spec: str) -> None:
     from ucm_msgs_py import codecs, qos, schemas, topics
 
     cfg = json.loads(spec)
+    append = cfg['take'] == 'append'
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('ucm_bench_bare')
     got: dict[str, list] = {}
+    pending: dict[str, list] = {}
     for topic, type_name, _ in _tp_messages(cfg['run_id'], cfg['clock']):
         if topic in got:
             continue
         keep = got[topic] = []
+        if append:
+            callback = (pending.setdefault(topic, [])).append
+        else:
+
+            def callback(data, append=keep.append):
+                append(data[4:12])
+
         node.create_subscription(
             schemas.message_class(type_name),
             topic,
-            lambda data, append=keep.append: append(data[4:12]),
+            callback,
             qos.qos_for_topic(topic),
             raw=True,
         )
@@ -599,7 +608,19 @@ def _tp_bare(spec: str) -> None:
     progress_pub = node.create_publisher(Clock, topics.RECORD_PROGRESS, qos.BARRIER_QOS)
     published = [-1]
 
+    class Stop:
+        stop_reason = None
+        last_receive = time.monotonic()
+        drain_timeout = 0.2
+
+    stop = Stop()
+
     def report():
+        for topic, batch in pending.items():
+            if batch:
+                got[topic].extend([data[4:12] for data in batch])
+                del batch[:]
+                stop.last_receive = time.monotonic()
         if not all(watched):
             return
         stamps = [codecs.stamp_from_cdr(b'\0\1\0\0' + w[-1]) for w in watched]
@@ -608,13 +629,6 @@ def _tp_bare(spec: str) -> None:
             progress_pub.publish(codecs.clock_msg(published[0]))
 
     node.create_timer(0.01, report, clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
-
-    class Stop:
-        stop_reason = None
-        last_receive = time.monotonic()
-        drain_timeout = 0.2
-
-    stop = Stop()
     signal.signal(signal.SIGINT, lambda *a: setattr(stop, 'stop_reason', 'SIGINT'))
     from ucm_nodes.executors import make_executor
 
@@ -622,6 +636,7 @@ def _tp_bare(spec: str) -> None:
     executor.add_node(node)
     print('ucm_node ready', flush=True)
     spin_until_stopped(stop, executor)
+    report()
     per_step: dict[int, dict[str, int]] = {}
     for topic, stamps in got.items():
         secs = np.frombuffer(b''.join(stamps), '<i4')[::2]
@@ -647,6 +662,7 @@ class _Proc:
             bufsize=1,
         )
         self.lines: list[str] = []
+        self.seen = 0  # lines before this one were returned by `next_line`
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
 
@@ -667,6 +683,24 @@ class _Proc:
         raise RuntimeError(
             f'no {prefix!r} from {self.proc.args[:4]} (exit {self.proc.poll()}):\n{tail}'
         )
+
+    def next_line(self, prefix: str, timeout: float) -> str | None:
+        """The next line after the last one returned that starts with `prefix`; None if
+        none came within `timeout` [s] (or the process ended)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            while self.seen < len(self.lines):
+                line = self.lines[self.seen]
+                self.seen += 1
+                if line.startswith(prefix):
+                    return line
+            if time.monotonic() > deadline or self.proc.poll() is not None:
+                return None
+            time.sleep(0.01)
+
+    def send(self, line: str) -> None:
+        self.proc.stdin.write(line + '\n')
+        self.proc.stdin.flush()
 
     def cpu_s(self) -> float:
         """User + system CPU seconds of the process so far (/proc)."""
@@ -702,25 +736,26 @@ def _count_recording(path: Path) -> dict[int, dict[str, int]]:
     return per_step
 
 
-def _tp_sweep(target: str, rates, step_s, pause_s, clock, env, workdir, depth) -> dict:
-    """One receiver (`target`: 'recorder' or 'bare') against the stepped publisher."""
+def _tp_split(topics_: list[str], publishers: int) -> list[list[str]]:
+    """The topics of each publisher process: round robin in publication order."""
+    return [topics_[i::publishers] for i in range(publishers) if topics_[i::publishers]]
+
+
+def _tp_sweep(target, rates, step_s, pause_s, clock, env, workdir, depth, publishers) -> dict:
+    """One receiver (`target`: 'recorder', or the floor 'bare' / 'bare-append', see
+    `_tp_bare`) against the stepped publishers; every publisher runs each step at once."""
     import json
 
     from ucm_bringup.launch import write_params_file
     from ucm_msgs_py import topics
 
     run_id = f'ucm-bench-{os.getpid()}'
-    spec = json.dumps(
-        {
-            'run_id': run_id,
-            'clock': clock,
-            'rates': rates,
-            'step_s': step_s,
-            'pause_s': pause_s,
-            'depth': depth,
-            'catch_up_limit_s': TP_CATCH_UP_LIMIT_S,
-        }
-    )
+    cfg = {
+        'run_id': run_id,
+        'clock': clock,
+        'depth': depth,
+        'catch_up_limit_s': TP_CATCH_UP_LIMIT_S,
+    }
     out = Path(workdir) / f'throughput_{int(clock)}.mcap'
     if target == 'recorder':
         recorded = sorted({t for t, _, _ in _tp_messages(run_id, clock)} | {topics.CLOCK})
@@ -740,22 +775,60 @@ def _tp_sweep(target: str, rates, step_s, pause_s, clock, env, workdir, depth) -
         argv = [sys.executable, *prof, '-m', 'ucm_bringup.record', '--ros-args']
         receiver = _Proc([*argv, '--params-file', str(params_file)], env)
     else:
-        receiver = _Proc([sys.executable, __file__, '--tp-bare', spec], env)
-    publisher = None
+        take = 'append' if target == 'bare-append' else 'callback'
+        receiver = _Proc(
+            [sys.executable, __file__, '--tp-bare', json.dumps({**cfg, 'take': take})], env
+        )
+    ordered = list(dict.fromkeys(t for t, _, _ in _tp_messages(run_id, clock)))
+    pubs: list[_Proc] = []
+    steps = []
     try:
         receiver.wait_line('ucm_node ready', 60)
         cpu0 = receiver.cpu_s()
-        publisher = _Proc([sys.executable, __file__, '--tp-publish', spec], env)
-        limit = len(rates) * (2 * step_s + pause_s + TP_CATCH_UP_LIMIT_S)
-        publisher.wait_line('done', 60 + limit)
+        for i, share in enumerate(_tp_split(ordered, publishers)):
+            spec = json.dumps({**cfg, 'index': i, 'topics': share})
+            pubs.append(_Proc([sys.executable, __file__, '--tp-publish', spec], env))
+        for pub in pubs:
+            pub.wait_line('matched', 60)
+        pub_cpu0 = sum(pub.cpu_s() for pub in pubs)
+        failed = 0
+        # step 0 (not reported): 1 s at the lowest rate, so that the receiver's first
+        # messages (channel creation, first chunk) do not count against the first step
+        for s, rate in enumerate([min(rates), *rates]):
+            order = json.dumps({'step': s, 'rate': rate, 'step_s': step_s if s else 1.0})
+            for pub in pubs:
+                pub.send(order)
+            limit = 60 + 2 * step_s + TP_CATCH_UP_LIMIT_S
+            rows = [pub.next_line('{', limit) for pub in pubs]
+            if None in rows:
+                raise RuntimeError(f'a publisher did not finish step {s}: {pubs[0].lines[-5:]}')
+            rows = [json.loads(row) for row in rows]
+            catch = [row['catch_up'] for row in rows]
+            step = {
+                'step': s,
+                'rate': rate,
+                'ticks': rows[0]['ticks'],
+                'sent': {t: n for row in rows for t, n in row['sent'].items()},
+                # from the first start to the last end of a publication (one clock: monotonic)
+                'wall': max(row['end'] for row in rows) - min(row['start'] for row in rows),
+                'catch_up': None if None in catch else max(catch),
+            }
+            if s == 0:
+                warmup = sum(step['sent'].values())
+                time.sleep(pause_s)
+                continue
+            steps.append(step)
+            behind = step['catch_up'] is None or step['catch_up'] > TP_KEPT_UP * step['wall']
+            failed = failed + 1 if behind else 0
+            if failed == 2:
+                break  # two steps in a row not kept up: higher rates will not be either
+            time.sleep(pause_s)
         cpu = receiver.cpu_s() - cpu0
+        pub_cpu = sum(pub.cpu_s() for pub in pubs) - pub_cpu0
     finally:
         receiver.stop()
-        if publisher is not None:
-            publisher.stop(10)
-    steps = [json.loads(line) for line in publisher.lines if line.startswith('{')]
-    warmup = sum(sum(step['sent'].values()) for step in steps if step.get('warmup'))
-    steps = [step for step in steps if not step.get('warmup')]
+        for pub in pubs:
+            pub.stop(10)
     if target == 'recorder':
         got = _count_recording(out)
         out.unlink()
@@ -785,11 +858,18 @@ def _tp_sweep(target: str, rates, step_s, pause_s, clock, env, workdir, depth) -
             }
         )
     total = warmup + sum(r['messages'] for r in rows)
-    return {'rows': rows, 'cpu_us_per_msg': 1e6 * cpu / max(total, 1)}
+    return {
+        'rows': rows,
+        'cpu_us_per_msg': 1e6 * cpu / max(total, 1),
+        'publisher_cpu_us_per_msg': 1e6 * pub_cpu / max(total, 1),
+    }
 
 
-def recorder_throughput(rates, step_s, pause_s, clock, depth) -> dict:
-    """Stepped rates against the recorder and against the bare-subscription floor."""
+TP_TARGETS = ('bare', 'bare-append', 'recorder')
+
+
+def recorder_throughput(rates, step_s, pause_s, clock, depth, publishers) -> dict:
+    """Stepped rates against the recorder and against the bare-subscription floors."""
     from ucm_bringup.launch import lease_domain, node_env
 
     env0 = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
@@ -797,8 +877,10 @@ def recorder_throughput(rates, step_s, pause_s, clock, depth) -> dict:
         env = node_env(dict(env0, ROS_DOMAIN_ID=str(lease.domain_id)), 'localhost')
         with tempfile.TemporaryDirectory(prefix='ucm_bench_tp_') as tmp:
             return {
-                target: _tp_sweep(target, rates, step_s, pause_s, clock, env, tmp, depth)
-                for target in os.environ.get('UCM_BENCH_TARGETS', 'bare,recorder').split(',')
+                target: _tp_sweep(
+                    target, rates, step_s, pause_s, clock, env, tmp, depth, publishers
+                )
+                for target in os.environ.get('UCM_BENCH_TARGETS', ','.join(TP_TARGETS)).split(',')
             }
 
 
@@ -833,6 +915,12 @@ def main(argv=None) -> int:
         help='recorder throughput: offered msg/s per step',
     )
     parser.add_argument('--tp-step', type=float, default=3.0, help='seconds per rate step')
+    parser.add_argument(
+        '--tp-publishers',
+        type=int,
+        default=2,
+        help='recorder throughput: publisher processes (the topics split between them)',
+    )
     parser.add_argument(
         '--tp-clock',
         choices=('from-state', 'subscribed'),
@@ -984,40 +1072,58 @@ def _throughput_section(scenario, args) -> None:
     rates = [int(float(r)) for r in args.tp_rates.split(',')]
     clock = args.tp_clock == 'subscribed'
     depth = history_depth(scenario, 'realtime', 0)  # open loop: no flow control
-    per_tick = len(_tp_messages('', clock))
+    messages = _tp_messages('', clock)
+    split = _tp_split(list(dict.fromkeys(t for t, _, _ in messages)), args.tp_publishers)
     print(
-        f'4. recorder throughput: one publisher process, {per_tick} messages per tick '
-        f'(JointState(101) state and control, energy, {TP_WRENCHES} WrenchStamped'
+        f'4. recorder throughput: {len(split)} rclpy publisher processes '
+        f'({"; ".join(", ".join(share) for share in split)}), {len(messages)} messages per '
+        f'tick (JointState(101) state and control, energy, {TP_WRENCHES} WrenchStamped'
         f'{", /clock" if clock else "; /clock written from the state stamps"}), '
         f'{args.tp_step:g} s per step, writer depth {depth}; zero loss = every message '
         'sent is in the file (per topic)'
     )
-    result = recorder_throughput(rates, args.tp_step, 0.5, clock, depth)
-    empty = {'rows': [], 'cpu_us_per_msg': float('nan')}
-    result = {'bare': empty, 'recorder': empty, **result}
-    bare, rec = result['bare']['rows'], result['recorder']['rows']
     print(
-        '  offered msg/s | floor: sent msg/s, lost, catch-up s | '
-        'recorder: sent msg/s, lost, catch-up s'
+        '  receivers: floor = bare raw subscriptions, same executor, writing nothing: '
+        '"callback" a Python callback per message (the old recorder\'s receiving), '
+        '"append" the callback is a list\'s append, emptied on a 10 ms timer (the '
+        "recorder's receiving now); recorder = ucm_bringup.record"
     )
-    for b, r in itertools.zip_longest(bare, rec):
-        rate = (b or r)['rate']
-        print(f'  {rate:>13} | {_row(b)} | {_row(r)}', flush=True)
-    best_bare, best_rec = _best(bare), _best(rec)
+    result = recorder_throughput(rates, args.tp_step, 0.5, clock, depth, args.tp_publishers)
+    empty = {'rows': [], 'cpu_us_per_msg': float('nan'), 'publisher_cpu_us_per_msg': 0.0}
+    result = {target: result.get(target, empty) for target in TP_TARGETS}
+    columns = [result[t]['rows'] for t in TP_TARGETS]
+    print(
+        '  offered msg/s | floor (callback): sent msg/s, lost, catch-up s | '
+        'floor (append) | recorder'
+    )
+    for rows in itertools.zip_longest(*columns):
+        rate = next(r for r in rows if r is not None)['rate']
+        print(f'  {rate:>13} | ' + ' | '.join(_row(r) for r in rows), flush=True)
+    best = {t: _best(result[t]['rows']) for t in TP_TARGETS}
     print(
         f'  highest sustained msg/s (no loss, caught up within {TP_KEPT_UP:.0%} of the step): '
-        f'floor (bare raw subscriptions) {best_bare:.0f}, recorder {best_rec:.0f}, '
-        f'ratio {best_rec / max(best_bare, 1):.2f}; goal 50000'
+        f'floor (callback) {best["bare"]:.0f}, floor (append) {best["bare-append"]:.0f}, '
+        f'recorder {best["recorder"]:.0f}; ratio recorder / floor (append) '
+        f'{best["recorder"] / max(best["bare-append"], 1):.2f}, recorder / floor (callback) '
+        f'{best["recorder"] / max(best["bare"], 1):.2f}; goal 50000'
     )
+    cpu = {t: result[t]['cpu_us_per_msg'] for t in TP_TARGETS}
+    pub = max(result[t]['publisher_cpu_us_per_msg'] for t in TP_TARGETS)
     print(
-        f'  CPU per message: floor {result["bare"]["cpu_us_per_msg"]:.1f} us, '
-        f'recorder {result["recorder"]["cpu_us_per_msg"]:.1f} us'
+        f'  CPU per message: floor (callback) {cpu["bare"]:.1f} us, floor (append) '
+        f'{cpu["bare-append"]:.1f} us, recorder {cpu["recorder"]:.1f} us; publishers '
+        f'{pub:.1f} us (the most of the sweeps)'
+    )
+    need = 50000 * (pub + cpu['recorder']) * 1e-6
+    print(
+        f'  CPU to publish and record 50000 msg/s at these costs: {need:.2f} cores '
+        f'(this machine: {os.cpu_count()}, shared)'
     )
 
 
 def _row(row: dict | None) -> str:
     if row is None:
-        return f'{"(not run)":>35}'
+        return f'{"(not run)":>43}'
     lost = 'none' if not row['lost'] else f'{sum(row["lost"].values())} lost'
     if row['lost']:
         worst = max(row['lost'], key=row['lost'].get)

@@ -76,12 +76,14 @@ main thread after the executor returns, never from inside a callback.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import itertools
 import json
 import signal
 import struct
 import sys
 import time
 
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock as RclpyClock
@@ -137,6 +139,30 @@ class Decimator:
         self.kept += 1
         return True
 
+    def keep_many(self, stamps_ns: np.ndarray) -> np.ndarray:
+        """`keep` of each stamp of `stamps_ns` (int64, in order) at once: the mask of kept.
+
+        After any message the last kept bucket is that message's bucket (kept or dropped), so
+        message i starts a bucket where its bucket differs from message i - 1's; it is kept
+        then, or when its stamp is the first stamp of the bucket run it belongs to.
+        """
+        n = len(stamps_ns)
+        if not n:
+            return np.zeros(0, bool)
+        buckets = stamps_ns // self.period_ns
+        prev = np.empty(n, np.int64)
+        prev[1:] = buckets[:-1]
+        starts = buckets != prev
+        starts[0] = self._bucket is None or buckets[0] != self._bucket
+        first = np.maximum.accumulate(np.where(starts, np.arange(n), -1))
+        run_stamp = np.where(first >= 0, stamps_ns[np.maximum(first, 0)], self._stamp or 0)
+        kept = starts | (stamps_ns == run_stamp)
+        self.kept += int(kept.sum())
+        self.dropped += n - int(kept.sum())
+        self._bucket = int(buckets[-1])
+        self._stamp = int(run_stamp[-1])
+        return kept
+
 
 def own_frame_id_cdr(run_id: str) -> bytes:
     """``header.frame_id == run_id`` as it follows the stamp in little-endian CDR (uint32
@@ -144,6 +170,16 @@ def own_frame_id_cdr(run_id: str) -> bytes:
     offset 12."""
     raw = run_id.encode()
     return _LENGTH_LE.pack(len(raw) + 1) + raw + b'\0'
+
+
+def stamps_from_rows(rows: np.ndarray) -> np.ndarray:
+    """The leading stamps [ns] (int64) of messages of one size, `rows` (K, size) uint8, as
+    `ucm_msgs_py.codecs.stamp_from_cdr` reads them (little-endian CDR at once, others one
+    by one)."""
+    if rows.shape[1] >= 12 and (rows[:, 0] == 0).all() and (rows[:, 1] == 1).all():
+        times = np.ascontiguousarray(rows[:, 4:12]).view('<u4')
+        return times[:, 0].view('<i4').astype(np.int64) * _NS + times[:, 1]
+    return np.array([codecs.stamp_from_cdr(row.tobytes()) for row in rows], np.int64)
 
 
 def parse_record_periods(entries: list[str]) -> dict[str, int]:
@@ -252,6 +288,9 @@ class Recorder(Node):
         self.decimators = {t: Decimator(p) for t, p in self.periods.items()}
         self.received: dict[str, int] = {}
         self.subscriptions_by_topic: dict[str, object] = {}
+        # topic -> the messages received since the last `flush` (in order), its batch writer
+        self.pending: dict[str, list[bytes]] = {}
+        self.batch_writers: dict[str, object] = {}
         self.stop_reason: str | None = None
         self.last_receive = time.monotonic()
         # Explicit list, else every recorded state and control topic (added on subscription).
@@ -349,16 +388,20 @@ class Recorder(Node):
             self.get_logger().warning(
                 f'{topic} ({full}) has no leading stamp: decimating by receive time'
             )
-        callback = self._make_callback(topic, full, decimator)
+        pending = self.pending[topic] = []
+        self.batch_writers[topic] = self._make_batch_writer(topic, full, decimator)
+        # the callback is the list's own append: no Python frame per message
         self.subscriptions_by_topic[topic] = self.create_subscription(
-            cls, topic, callback, qos, raw=True
+            cls, topic, pending.append, qos, raw=True
         )
         self.get_logger().info(f'recording {topic} [{full}]')
 
-    def _make_callback(self, topic: str, type_name: str, decimator: Decimator | None):
-        """The raw callback of `topic`: every branch decided here, per message only what
-        that message needs (see "Cost per message" in the module docstring)."""
-        write = self.writer.write_raw
+    def _make_batch_writer(self, topic: str, type_name: str, decimator: Decimator | None):
+        """The batch writer of `topic`: every branch decided here; per batch (the messages
+        that arrived since the last flush, in order) numpy does the per-message work (see
+        "Cost per message" in the module docstring)."""
+        write_raw = self.writer.write_raw
+        write_ticks = self.writer.write_ticks
         channel_ids = self.channel_ids
         received = self.received
         stamped = type_name in codecs.STAMP_FIRST_TYPES
@@ -368,58 +411,93 @@ class Recorder(Node):
         gives_clock = stamped and topic == self.clock_from
         follows = gives_clock and self.use_sim_time
         run_id = self.run_id if type_name == topics.JOINT_STATE_TYPE else ''
-        own_frame = own_frame_id_cdr(run_id) if run_id else b''
-        frame_end = 12 + len(own_frame)
+        own_frame = np.frombuffer(own_frame_id_cdr(run_id), np.uint8) if run_id else None
+        frame_end = 12 + (0 if own_frame is None else own_frame.size)
         now_ns = self._now_ns
-        monotonic = time.monotonic
-        unpack_stamp = _STAMP_LE.unpack_from
-        stamp_of = codecs.stamp_from_cdr
-        encode_clock = cdr.encode_clock
+        encode_clock_batch = cdr.encode_clock_batch
 
-        def callback(data: bytes) -> None:
-            self.last_receive = monotonic()
-            received[topic] += 1
-            channel = channel_ids.get(topic)
-            if channel is None:
-                channel = self._register(topic)
-                if gives_clock:
-                    self._register(topics.CLOCK)
-            if (
-                run_id
-                and data[12:frame_end] != own_frame
-                and codecs.frame_id_from_cdr(data) != run_id
-            ):
-                self._drop_foreign(topic, data)
-                return
+        def write_rows(rows: np.ndarray, batch: list[bytes]) -> None:
+            """Messages of one size, `rows` (K, size) uint8 = `batch` as an array."""
+            if own_frame is not None:  # JointStates of another run are counted, not written
+                own = (
+                    (rows[:, 12:frame_end] == own_frame).all(axis=1)
+                    if rows.shape[1] >= frame_end
+                    else np.zeros(len(rows), bool)
+                )
+                if not own.all():
+                    for i in np.flatnonzero(~own):
+                        if codecs.frame_id_from_cdr(batch[i]) == run_id:
+                            own[i] = True  # the same id, encoded otherwise
+                        else:
+                            self._drop_foreign(topic, batch[i])
+                    rows = rows[own]
+                    if not len(rows):
+                        return
             if stamped:
-                if data[1] == 1 and data[0] == 0 and len(data) >= 12:  # little-endian CDR
-                    sec, nanosec = unpack_stamp(data, 4)
-                    stamp_ns = sec * _NS + nanosec
-                else:
-                    stamp_ns = stamp_of(data)
+                stamps = stamps_from_rows(rows)
+                last = int(stamps[-1])
                 if gives_clock:
-                    self.sim_now_ns = stamp_ns
+                    self.sim_now_ns = last
                     if follows:
-                        follow_sim_time(self, stamp_ns)
-                recv_ns = now_ns()
+                        follow_sim_time(self, last)
                 if reports_progress:
-                    latest[topic] = stamp_ns
+                    latest[topic] = last
             else:
-                recv_ns = stamp_ns = now_ns()
-            if decimator is not None and not decimator.keep(stamp_ns):
+                stamps = np.full(len(rows), now_ns(), np.int64)  # decimated by receive time
+            if decimator is not None:
+                kept = decimator.keep_many(stamps)
+                if not kept.all():
+                    rows, stamps = rows[kept], stamps[kept]
+                    if not len(rows):
+                        return
+            if not stamped:
+                write_ticks(stamps, [(channel, rows)])
                 return
-            log_ns = stamp_ns + self.log_offset_ns if stamped else recv_ns
-            if gives_clock and stamp_ns > self.clock_written_ns:
-                self.clock_written_ns = stamp_ns
-                received[topics.CLOCK] += 1
-                clock_ns = log_ns
-                write(channel_ids[topics.CLOCK], encode_clock(stamp_ns), clock_ns, clock_ns)
-            if by_stamp:
-                write(channel, data, log_ns, recv_ns)
-            else:
-                write(channel, data, recv_ns, stamp_ns)
+            log = stamps + self.log_offset_ns
+            # the receive time: a message of `clock_from` is received at its own stamp (the
+            # node's clock follows it), any other at the time of this flush
+            recv = stamps if gives_clock else np.full(len(stamps), now_ns(), np.int64)
+            if not by_stamp:
+                log, recv = recv, stamps
+            if not gives_clock:
+                write_ticks(log, [(channel, rows)], recv)
+                return
+            # /clock before each state with a new stamp (the sim clock's CDR bytes)
+            before = np.maximum.accumulate(np.concatenate(([self.clock_written_ns], stamps)))
+            new = stamps > before[:-1]
+            self.clock_written_ns = int(before[-1])
+            received[topics.CLOCK] += int(new.sum())
+            clock_rows = encode_clock_batch(stamps)
+            clock_log = stamps + self.log_offset_ns
+            if new.all() and by_stamp and not self.log_offset_ns:  # clock and state: same times
+                write_ticks(log, [(clock_channel, clock_rows), (channel, rows)], recv)
+                return
+            for i in range(len(rows)):  # some stamps repeat: one record at a time
+                if new[i]:
+                    t = int(clock_log[i])
+                    write_raw(clock_channel, clock_rows[i].tobytes(), t, t)
+                write_raw(channel, rows[i].tobytes(), int(log[i]), int(recv[i]))
 
-        return callback
+        def write(batch: list[bytes]) -> None:
+            nonlocal channel, clock_channel
+            received[topic] += len(batch)
+            if channel is None:
+                channel = channel_ids.get(topic)
+                if channel is None:
+                    channel = self._register(topic)
+                if gives_clock:
+                    clock_channel = channel_ids.get(topics.CLOCK) or self._register(topics.CLOCK)
+            size = len(batch[0])
+            if all(len(data) == size for data in batch):
+                runs = [batch]
+            else:  # messages of one size at a time, in order
+                runs = [list(run) for _, run in itertools.groupby(batch, len)]
+            for run in runs:
+                rows = np.frombuffer(b''.join(run), np.uint8).reshape(len(run), len(run[0]))
+                write_rows(rows, run)
+
+        channel = clock_channel = None
+        return write
 
     def _now_ns(self) -> int:
         """This node's clock [ns], as ``get_clock().now()`` gives it (module docstring,
@@ -430,8 +508,24 @@ class Recorder(Node):
             return self.sim_now_ns
         return time.time_ns()  # ROS time without an override is the system time
 
+    def flush(self) -> int:
+        """Write the messages received since the last flush, topic by topic (`clock_from`
+        first: the others' receive time is its latest stamp); return how many."""
+        count = 0
+        for topic in sorted(self.pending, key=lambda t: t != self.clock_from):
+            pending = self.pending[topic]
+            if pending:
+                batch = pending.copy()
+                del pending[:]  # the subscription keeps appending to this list
+                self.batch_writers[topic](batch)
+                count += len(batch)
+        if count:
+            self.last_receive = time.monotonic()
+        return count
+
     def _reset_callback(self, msg: Clock) -> None:
         """The sim clock was reset: later stamps restart at 0, the log time continues."""
+        self.flush()  # what came before the marker belongs to the episode before it
         self.log_offset_ns += codecs.clock_from_msg(msg)
         self.reset_offsets.append(self.log_offset_ns)
         self.clock_written_ns = -1
@@ -454,7 +548,10 @@ class Recorder(Node):
 
     def _publish_progress(self) -> None:
         """Wall timer: publish the lowest latest stamp of the progress topics, and let this
-        node's clock follow the sim time of the stamps (here, not per message)."""
+        node's clock follow the sim time of the stamps (here, not per message). The
+        messages received since the last report are written first (`flush`): the progress
+        covers only what is in the file."""
+        self.flush()
         if not self.use_sim_time and self.sim_now_ns != self.followed_ns:
             self.followed_ns = self.sim_now_ns
             follow_sim_time(self, self.sim_now_ns)
@@ -499,7 +596,9 @@ class Recorder(Node):
         return response
 
     def finish(self) -> dict[str, int]:
-        """Destroy the subscriptions, write the decimation and count metadata, close."""
+        """Write what is pending, destroy the subscriptions, write the decimation and count
+        metadata, close."""
+        self.flush()
         for sub in self.subscriptions_by_topic.values():
             if sub is not None:
                 self.destroy_subscription(sub)
