@@ -291,6 +291,7 @@ class Recorder(Node):
         # topic -> the messages received since the last `flush` (in order), its batch writer
         self.pending: dict[str, list[bytes]] = {}
         self.batch_writers: dict[str, object] = {}
+        self.largest_batch = 0  # most messages of one topic written by one flush
         self.stop_reason: str | None = None
         self.last_receive = time.monotonic()
         # Explicit list, else every recorded state and control topic (added on subscription).
@@ -519,6 +520,7 @@ class Recorder(Node):
                 del pending[:]  # the subscription keeps appending to this list
                 self.batch_writers[topic](batch)
                 count += len(batch)
+                self.largest_batch = max(self.largest_batch, len(batch))
         if count:
             self.last_receive = time.monotonic()
         return count
@@ -629,6 +631,7 @@ class Recorder(Node):
                 'written': json.dumps(written),
                 'foreign': json.dumps(self.foreign),
                 'resets': json.dumps(self.reset_offsets),
+                'largest_batch': str(self.largest_batch),
                 'stop_reason': self.stop_reason or 'shutdown',
             },
         )
