@@ -49,28 +49,39 @@ lockstep run is deterministic and receive lag stays visible. With ``receive`` th
 swapped, as rosbag2 does (log = receive, publish = send). Why not receive time by default: a
 recorder that lags the loop reads a sim clock that has already moved on (rclpy's time source
 keeps only the latest /clock); replaying 300 ticks of 1 ms as fast as possible gave receive
-times up to 63 ms ahead of the stamps. Unstamped types always log the receive time.
+times up to 63 ms ahead of the stamps. Unstamped types always log the receive time (the
+time of the flush that writes them, below: a decimated unstamped topic keeps all of a batch
+or none).
 
-Cost per message (docs/ros_graph.md, "Recorder throughput"): one raw callback per message,
-built per topic with every branch decided at subscription; per message it reads the stamp
-(one ``unpack_from``) and, for JointStates, compares the run id's bytes in place
-(`own_frame_id_cdr`), takes the receive time without building a `rclpy.time.Time`
-(`Recorder._now_ns`), and appends the bytes to the open chunk with the channel id
-(`RunWriter.write_raw`); progress (the lowest latest stamp) is computed on its wall timer,
-not per message. The executor runs in 0.1 s slices (`spin_until_stopped`).
+Cost per message (docs/ros_graph.md, "Recorder throughput"): no recorder code per message.
+Each subscription's callback is the ``append`` of the topic's pending list (a builtin the
+executor calls without a Python frame); the progress timer (``progress_period``, 10 ms)
+first writes each topic's pending messages as one batch (`Recorder.flush`): the batch
+writer, built per topic with every branch decided at subscription, stacks messages of one
+size into a numpy array and reads the stamps (`stamps_from_rows`), compares the run id's
+bytes in place (`own_frame_id_cdr`; only a mismatch is decoded), decimates
+(`Decimator.keep_many`), builds the ``/clock`` records (`ucm_msgs_py.cdr.encode_clock_batch`)
+and appends the records to the open chunk in one call (`RunWriter.write_ticks`); per topic
+the file keeps the order of arrival, a ``/clock`` record right before the first state of its
+stamp. A message reaches the file within one progress period, and the progress published
+covers only what is written. ``publish_time`` of a message (``log_time`` with ``receive``)
+is this node's clock at the flush that wrote it (for ``clock_from``'s topic, its own stamp:
+the clock follows it), not per message. The executor runs in 0.1 s slices
+(`spin_until_stopped`).
 
-Reset (the sim clock's ``~/reset``, docs/ros_graph.md "Sim control"): the recorder records
-the clock's reset marker (`ucm_msgs_py.topics.SIM_RESET`, stamped with the time the next
-tick would have had) and from then on writes ``log_time = stamp + offset``, the offset being
-the sum of those marker stamps: the file's log time keeps increasing across resets (readers
-order by it) while the header stamps are sim time, back at 0; ``/clock`` is written again
-from 0. The offsets go to ``ucm_recorder_counts.resets`` (one per reset).
+Reset (the sim clock's ``~/reset``, docs/ros_graph.md "Sim control"): the recorder writes
+what arrived before the marker (a flush), records the marker
+(`ucm_msgs_py.topics.SIM_RESET`, stamped with the time the next tick would have had) and
+from then on writes ``log_time = stamp + offset``, the offset being the sum of those marker
+stamps: the file's log time keeps increasing across resets (readers order by it) while the
+header stamps are sim time, back at 0; ``/clock`` is written again from 0. The offsets go to
+``ucm_recorder_counts.resets`` (one per reset).
 
 Stopping: SIGINT, SIGTERM or a call of the ``/ucm/record/stop`` service (std_srvs/Trigger)
-set a flag; the node keeps receiving until no message arrived for ``drain_timeout``, then
-`RunWriter.close` finalises the file and renames it, and one line with the counts is
-printed. rclpy's own signal handlers are not installed, so the file is finalised in the
-main thread after the executor returns, never from inside a callback.
+set a flag; the node keeps receiving until no message arrived for ``drain_timeout``, writes
+what is pending, then `RunWriter.close` finalises the file and renames it, and one line with
+the counts is printed. rclpy's own signal handlers are not installed, so the file is
+finalised in the main thread after the executor returns, never from inside a callback.
 """
 
 from __future__ import annotations
