@@ -14,13 +14,17 @@ study of Ex. 1 (docs/ros_graph.md).
    max of launch -> every node built, built -> tick 0 sent (discovery, matching, the clock's
    settle), tick 0 sent -> complete (the clock's ``start_s``), the whole run
    (`RunSummary.ready_s`, ``first_tick_s``, ``start_s``, ``wall_s``).
-4. ``throughput``: a publisher process sends a lattice run's recorded topics at stepped
-   rates (``--tp-rates``, ``--tp-step`` s each) to a real ``ucm_bringup.record`` process and,
-   as the floor, to bare raw subscriptions with the same executor; per step the messages in
-   the MCAP (or received) per topic against those sent, and the catch-up time of the
-   receiver's progress. Reports the highest sustained msg/s of both and their ratio, and
-   the receiver's CPU per message (``UCM_BENCH_TARGETS=recorder`` runs only one sweep,
-   ``UCM_BENCH_PROFILE=FILE`` runs the recorder under cProfile).
+4. ``throughput``: ``--tp-publishers`` (2) publisher processes, the topics split between
+   them, send a lattice run's recorded topics at stepped rates (``--tp-rates``,
+   ``--tp-step`` s each, every step started in all of them at once) to a real
+   ``ucm_bringup.record`` process and, as the floors, to bare raw subscriptions with the same
+   executor writing nothing (a Python callback per message, the old recorder's receiving;
+   a list's ``append`` emptied on a 10 ms timer, the recorder's now); per step the messages
+   in the MCAP (or received) per topic against those sent, and the catch-up time of the
+   receiver's progress. Reports the highest sustained msg/s of each and the ratios, the
+   receivers' and the publishers' CPU per message and the cores 50k msg/s would take
+   (``UCM_BENCH_TARGETS=recorder`` runs only some sweeps, ``UCM_BENCH_PROFILE=FILE`` runs
+   the recorder under cProfile).
 5. ``study``: the energy of Ex. 1 run in lockstep with control periods 0.1 ... 0.001 s
    against the continuous embedded run, over ``--horizon`` seconds (the thesis's 500 s is
    too slow at P = 1e-3 s: 500 000 ticks), as a table and a PNG.
@@ -28,7 +32,7 @@ study of Ex. 1 (docs/ros_graph.md).
 Usage: ``scripts/bench ros [--only floor,lockstep,startup,throughput,study] [--horizon 20]
 [--periods 0.1,0.01,0.001] [--skip-study] [--plot benchmarks/out/ros_sampled.png]
 [--round-trips 3000] [--startup-runs 6] [--tp-rates 5000,10000,...] [--tp-step 3]
-[--tp-clock from-state|subscribed]``
+[--tp-publishers 2] [--tp-clock from-state|subscribed]``
 """
 
 from __future__ import annotations
@@ -948,6 +952,8 @@ def main(argv=None) -> int:
     unknown = sorted(set(sections) - set(SECTIONS))
     if unknown:
         parser.error(f'--only: unknown sections {unknown} (allowed: {",".join(SECTIONS)})')
+    if args.tp_publishers < 1:
+        parser.error(f'--tp-publishers: at least 1, got {args.tp_publishers}')
     if args.skip_study and 'study' in sections:
         sections.remove('study')
     os.environ.setdefault('ROS_DOMAIN_ID', str(90 + os.getpid() % 10))
