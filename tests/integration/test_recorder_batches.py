@@ -14,6 +14,7 @@ import sys
 import textwrap
 
 from mcap.reader import make_reader
+import numpy as np
 import pytest
 
 from ucm_bringup.mcap_io import read_metadata
@@ -122,6 +123,9 @@ def test_a_burst_is_recorded_whole_in_order_in_batches(tmp_path):
          '-p', f'output:={out}', '-p', 'use_sim_time:=false', '-p', f'run_id:={RUN}',
          '-p', "topics:=['/clock', '/lattice/state', '/lattice/control', '/lattice/wrench']",
          '-p', 'clock_from:=/lattice/state',
+         # progress over the wrenches too: the publisher stops the recorder (and exits) only
+         # once every topic is recorded up to the last tick
+         '-p', "progress_topics:=['/lattice/state', '/lattice/control', '/lattice/wrench']",
          '-p', f"record_periods:=['lattice/wrench:{WRENCH_PERIOD_NS * 1e-9}']"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
@@ -184,3 +188,89 @@ def test_a_burst_is_recorded_whole_in_order_in_batches(tmp_path):
     assert int(counts['largest_batch']) >= 20, counts
     decimation = json.loads(read_metadata(out)['ucm_decimation']['/lattice/wrench'])
     assert (decimation['kept'], decimation['dropped']) == (2 * len(kept), 2 * (TICKS - len(kept)))
+
+
+def _recorded(path) -> list[tuple]:
+    with open(path, 'rb') as f:
+        return [
+            (channel.topic, message.log_time, message.publish_time, message.data)
+            for _, channel, message in make_reader(f).iter_messages(log_time_order=False)
+        ]
+
+
+def test_small_and_large_batches_write_the_same_records(tmp_path):
+    """The same messages through flushes of one tick (each message on its own, below
+    `SMALL_BATCH`) and through one flush of all (numpy): per topic the same records in the
+    same order, log times and bytes, the same counts."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+
+    from ucm_bringup.record import SMALL_BATCH, Recorder
+    from ucm_msgs_py import codecs
+
+    names = [f'm{i}' for i in range(7)]
+    ones = np.ones(7)
+    templates = {
+        '/lattice/state': serialize_message(codecs.state_msg(names, ones, ones, ones, 0, RUN)),
+        '/lattice/control': serialize_message(codecs.control_msg(names, ones, 0, RUN)),
+        '/lattice/wrench': serialize_message(
+            codecs.wrench_msgs(['m1'], np.ones((1, 3)), np.ones((1, 3)), 0)[0]
+        ),
+    }
+    foreign = serialize_message(codecs.state_msg(names, ones, ones, ones, 0, 'run-b'))
+    ticks = []
+    for k in range(3 * SMALL_BATCH):
+        t = k * TICK_NS
+        tick = [('/lattice/state', _at(templates['/lattice/state'], t))]
+        if k % 5 == 0:  # a repeated state, then one of another run
+            tick += [tick[0], ('/lattice/state', _at(foreign, t))]
+        tick += [(topic, _at(templates[topic], t)) for topic in templates if 'state' not in topic]
+        ticks.append(tick)
+    files = {}
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        for name, per_flush in (('small', 1), ('large', len(ticks))):
+            out = tmp_path / f'{name}.mcap'
+            params = {
+                'output': str(out),
+                'run_id': RUN,
+                'clock_from': '/lattice/state',
+                'topics': ['/clock', *templates],
+                'record_periods': [f'lattice/wrench:{WRENCH_PERIOD_NS * 1e-9}'],
+            }
+            node = Recorder(
+                context=context,
+                parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
+            )
+            for i in range(0, len(ticks), per_flush):
+                for tick in ticks[i : i + per_flush]:
+                    for topic, data in tick:
+                        node.pending[topic].append(data)
+                node.flush()
+            states = sum(topic == '/lattice/state' for tick in ticks for topic, _ in tick)
+            assert node.largest_batch == (3 if name == 'small' else states)
+            node.finish()
+            node.destroy_node()
+            files[name] = out
+    finally:
+        rclpy.shutdown(context=context)
+    # per topic (the file interleaves the topics by flush: one tick or all of them)
+    small, large = (sorted(_recorded(files[n]), key=lambda r: r[0]) for n in ('small', 'large'))
+    fifth = len(range(0, len(ticks), 5))  # ticks with a repeated state and a kept wrench
+    assert [r[0] for r in small].count('/lattice/state') == len(ticks) + fifth
+    assert len(small) == 3 * len(ticks) + 2 * fifth  # + /clock, control; wrenches decimated
+    # the same records; publish_time (the receive time) is the clock at the flush: a state's
+    # own stamp (the clock follows it), for the others the latest state stamp of the flush
+    assert [(r[0], r[1], r[3]) for r in small] == [(r[0], r[1], r[3]) for r in large]
+    last = (len(ticks) - 1) * TICK_NS
+    for r, q in zip(small, large, strict=True):
+        if r[0] in ('/clock', '/lattice/state'):
+            assert r[2] == q[2] == r[1]
+        else:
+            assert (r[2], q[2]) == (r[1], last)
+    counts = [read_metadata(files[n])['ucm_recorder_counts'] for n in ('small', 'large')]
+    assert [{k: v for k, v in c.items() if k != 'largest_batch'} for c in counts[1:]] == [
+        {k: v for k, v in counts[0].items() if k != 'largest_batch'}
+    ]

@@ -118,6 +118,9 @@ _IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events'})
 _NS = 1_000_000_000
 _STAMP_LE = struct.Struct('<iI')
 _LENGTH_LE = struct.Struct('<I')
+# Batches of a topic with fewer messages are written one message at a time: numpy's fixed cost
+# per batch is about that of 30 messages (docs/ros_graph.md, "Recorder throughput").
+SMALL_BATCH = 32
 # Longest time spent draining after a stop request, whatever the traffic [s].
 _MAX_DRAIN_S = 10.0
 
@@ -427,6 +430,9 @@ class Recorder(Node):
         frame_end = 12 + (0 if own_frame is None else own_frame.size)
         now_ns = self._now_ns
         encode_clock_batch = cdr.encode_clock_batch
+        encode_clock = cdr.encode_clock
+        own_frame_bytes = own_frame_id_cdr(run_id) if run_id else b''
+        unpack_stamp = _STAMP_LE.unpack_from
 
         def write_rows(rows: np.ndarray, batch: list[bytes]) -> None:
             """Messages of one size, `rows` (K, size) uint8 = `batch` as an array."""
@@ -490,6 +496,42 @@ class Recorder(Node):
                     write_raw(clock_channel, clock_rows[i].tobytes(), t, t)
                 write_raw(channel, rows[i].tobytes(), int(log[i]), int(recv[i]))
 
+        def write_one(data: bytes) -> None:
+            """One message: `write_rows`'s rules without numpy (a small batch)."""
+            if (
+                run_id
+                and data[12:frame_end] != own_frame_bytes
+                and codecs.frame_id_from_cdr(data) != run_id
+            ):
+                self._drop_foreign(topic, data)
+                return
+            if stamped:
+                if data[1] == 1 and data[0] == 0 and len(data) >= 12:  # little-endian CDR
+                    sec, nanosec = unpack_stamp(data, 4)
+                    stamp_ns = sec * _NS + nanosec
+                else:
+                    stamp_ns = codecs.stamp_from_cdr(data)
+                if gives_clock:
+                    self.sim_now_ns = stamp_ns
+                    if follows:
+                        follow_sim_time(self, stamp_ns)
+                if reports_progress:
+                    latest[topic] = stamp_ns
+                recv_ns = stamp_ns if gives_clock else now_ns()
+            else:
+                recv_ns = stamp_ns = now_ns()
+            if decimator is not None and not decimator.keep(stamp_ns):
+                return
+            log_ns = stamp_ns + self.log_offset_ns if stamped else recv_ns
+            if gives_clock and stamp_ns > self.clock_written_ns:
+                self.clock_written_ns = stamp_ns
+                received[topics.CLOCK] += 1
+                write_raw(clock_channel, encode_clock(stamp_ns), log_ns, log_ns)
+            if by_stamp or not stamped:
+                write_raw(channel, data, log_ns, recv_ns)
+            else:
+                write_raw(channel, data, recv_ns, stamp_ns)
+
         def write(batch: list[bytes]) -> None:
             nonlocal channel, clock_channel
             received[topic] += len(batch)
@@ -499,6 +541,10 @@ class Recorder(Node):
                     channel = self._register(topic)
                 if gives_clock:
                     clock_channel = channel_ids.get(topics.CLOCK) or self._register(topics.CLOCK)
+            if len(batch) < SMALL_BATCH:  # numpy's fixed cost per batch would be more
+                for data in batch:
+                    write_one(data)
+                return
             size = len(batch[0])
             if all(len(data) == size for data in batch):
                 runs = [batch]
