@@ -1106,12 +1106,15 @@ def _throughput_section(scenario, args) -> None:
         rate = next(r for r in rows if r is not None)['rate']
         print(f'  {rate:>13} | ' + ' | '.join(_row(r) for r in rows), flush=True)
     best = {t: _best(result[t]['rows']) for t in TP_TARGETS}
+
+    def ratio(floor: str) -> str:
+        return f'{best["recorder"] / best[floor]:.2f}' if best[floor] else 'n/a (floor 0)'
+
     print(
         f'  highest sustained msg/s (no loss, caught up within {TP_KEPT_UP:.0%} of the step): '
         f'floor (callback) {best["bare"]:.0f}, floor (append) {best["bare-append"]:.0f}, '
         f'recorder {best["recorder"]:.0f}; ratio recorder / floor (append) '
-        f'{best["recorder"] / max(best["bare-append"], 1):.2f}, recorder / floor (callback) '
-        f'{best["recorder"] / max(best["bare"], 1):.2f}; goal 50000'
+        f'{ratio("bare-append")}, recorder / floor (callback) {ratio("bare")}; goal 50000'
     )
     cpu = {t: result[t]['cpu_us_per_msg'] for t in TP_TARGETS}
     pub = max(result[t]['publisher_cpu_us_per_msg'] for t in TP_TARGETS)
