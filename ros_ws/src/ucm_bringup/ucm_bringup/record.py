@@ -112,6 +112,7 @@ from ucm_msgs_py import cdr, codecs, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
 from ucm_nodes.dds import use_ucm_dds_profile
 from ucm_nodes.executors import spin_slice
+from ucm_nodes.fast_exit import run_main
 from ucm_nodes.simtime import follow_sim_time
 
 _IGNORED_TOPICS = frozenset({'/rosout', '/parameter_events'})
@@ -762,4 +763,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)
