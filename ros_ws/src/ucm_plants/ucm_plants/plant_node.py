@@ -12,24 +12,25 @@ Tick protocol (docs/ros_graph.md). With ``t_k`` the k-th ``/clock`` time [ns]:
 
 - first ``/clock``: publish the initial state stamped with it (effort = zeros), once every
   reader of the state is matched (`ucm_nodes.gate.MatchGate`);
-- ``lockstep``: once the force of [t_k, t_{k+1}] is known (the control stamped t_k, the
-  answer to the state of t_k; or zero when uncontrolled) integrate the interval at once
-  (t_{k+1} = t_k + P is known), and publish the state stamped t_{k+1}, whose effort is that
-  control, when ``/clock`` reaches t_{k+1} (the clock may pause or stop there). Control and
-  clock can arrive in either order; the integration overlaps the clock's hop. This is
-  `ucm_dynamics.simulate.simulate_sampled` step for step;
+- ``lockstep``: ``/clock = t_K`` is a *grant*: states up to t_K may go out (the clock
+  grants windows of ticks, docs/ros_graph.md "Time and the tick protocol"). Once the force
+  of [t_k, t_{k+1}] is known (the control stamped t_k, the answer to the state of t_k; or
+  zero when uncontrolled) integrate the interval at once (t_{k+1} = t_k + P is known), and
+  publish the state stamped t_{k+1}, whose effort is that control, as soon as the grant
+  reaches t_{k+1} (the clock may pause or stop there). Control and grant can arrive in
+  either order. This is `ucm_dynamics.simulate.simulate_sampled` step for step;
 - ``realtime``: at every new ``/clock`` integrate from the last state to it with the latest
   control received (whatever its stamp);
-- a repeated ``/clock`` (the clock resends a stalled tick 0) is ignored once seen;
+- a repeated ``/clock`` (the clock resends a stalled tick 0) is ignored once seen, and so
+  is a lockstep grant below the last one;
 - lockstep ``/clock`` back to 0 from the run's only clock (the sim clock's ``~/reset``):
   back to the initial state (q0, v0, no held force), then tick 0 as at the start.
 
 A control message whose names, length or values are wrong stops the node with one line
 naming the topic, the field and the value (never applied, never a hang). So does a message
 of another run (`ucm_nodes.isolation`): a control whose ``header.frame_id`` is not this run's
-``run_id``, a first ``/clock`` that is not tick 0, a lockstep ``/clock`` that is not the
-next tick t_k + P, a realtime ``/clock`` off the tick grid, going back, or with a second
-publisher.
+``run_id``, a first ``/clock`` that is not tick 0, a ``/clock`` off the tick grid, a
+realtime ``/clock`` going back, or one with a second publisher.
 """
 
 from __future__ import annotations
@@ -106,7 +107,8 @@ class PlantNode(Node):
         self.held = np.zeros(n)  # force for the next interval
         self.held_stamp_ns = -1
         self.t_ns: int | None = None
-        self.pending_ns: int | None = None  # a /clock tick not yet answered
+        # lockstep: the grant, states up to it may go out; realtime: a tick not yet answered
+        self.pending_ns: int | None = None
         # lockstep: the interval [t_k, t_k + P] integrated as soon as its force was known
         self.next_state: tuple | None = None
         period = self.scenario.control_period
@@ -171,7 +173,13 @@ class PlantNode(Node):
     def _clock_callback(self, data: bytes) -> None:
         t_ns = cdr.decode_clock(data)
         self._on_tick(t_ns)
-        follow_sim_time(self, t_ns)  # after the state went out: off the critical path
+        self._follow()
+
+    def _follow(self) -> None:
+        """The node's clock at the sim time of its last state (lockstep: the grant is ahead
+        of it), set after the state went out: off the critical path."""
+        if self.t_ns is not None:
+            follow_sim_time(self, self.t_ns)
 
     def _on_tick(self, t_ns: int) -> None:
         if t_ns == 0 and self.t_ns and self.mode == 'lockstep':
@@ -179,21 +187,24 @@ class PlantNode(Node):
         self._check_tick(t_ns)
         if self.t_ns is None:
             self.t_ns = t_ns
-            self.gate.run(self._publish)
+            self.gate.run(self._publish_first)
             return
         if self.gate.waiting:
             # Still waiting for the first state's readers (realtime keeps ticking): the first
-            # state goes out once they are matched, then integration follows the clock.
+            # state goes out once they are matched, then integration follows the clock (in
+            # lockstep up to the grant kept here).
+            if self.mode == 'lockstep' and t_ns > (self.pending_ns or 0):
+                self.pending_ns = t_ns
             return
-        if t_ns == self.t_ns:
-            return  # a resent tick 0: already answered
+        if t_ns == self.t_ns or (self.pending_ns is not None and t_ns <= self.pending_ns):
+            return  # a resent tick 0 or an older grant: already answered
         if t_ns < self.t_ns:
             self.get_logger().warning(f'/clock went back to {t_ns} ns; ignored')
             return
         if self.mode == 'realtime':
             self._step_to(t_ns)
             return
-        self.pending_ns = t_ns
+        self.pending_ns = t_ns  # the grant: every state up to it may go out
         self._try_step()
 
     def _reset(self) -> None:
@@ -216,20 +227,26 @@ class PlantNode(Node):
     def _check_tick(self, t_ns: int) -> None:
         """Refuse a /clock that is not this run's clock's next tick (`ForeignMessageError`).
 
-        Realtime ticks are only known to be later and on the grid, so a second publisher of
-        /clock is looked for too (at most every 50 ms: the graph query takes ~0.1 ms).
+        Lockstep grants and realtime ticks are only known to be on the grid (and later), so
+        a second publisher of /clock is looked for too.
         """
         if self.t_ns is not None and t_ns in (self.t_ns, self.pending_ns):
             return  # a resent tick: ignored by the caller
         if self.t_ns is None:
             ok, wanted = t_ns == 0, 'tick 0 first'
-        elif self.mode == 'lockstep' and self.period_ns:
-            ok, wanted = t_ns == self.t_ns + self.period_ns, f'{self.t_ns + self.period_ns} ns'
         else:
-            ok = t_ns > self.t_ns and (not self.period_ns or t_ns % self.period_ns == 0)
-            wanted = f'a multiple of {self.period_ns} ns after {self.t_ns} ns'
+            # Lockstep grants and realtime ticks are only known to be on the grid (realtime:
+            # and later), so a second publisher of /clock is looked for too: at every grant
+            # (a few per window of ticks), realtime at most every 50 ms (the graph query
+            # takes ~0.1 ms). A grant below the last one is ignored by the caller.
+            last = self.t_ns if self.pending_ns is None else self.pending_ns
+            lockstep = self.mode == 'lockstep'
+            ok = (t_ns > self.t_ns or lockstep) and (
+                not self.period_ns or t_ns % self.period_ns == 0
+            )
+            wanted = f'a multiple of {self.period_ns} ns after {last} ns'
             now = time.monotonic()
-            if ok and self.mode == 'realtime' and now - self.clock_checked > 0.05:
+            if ok and (lockstep or now - self.clock_checked > 0.05):
                 self.clock_checked = now
                 ok = self.count_publishers(topics.CLOCK) <= 1
         if ok:
@@ -255,6 +272,7 @@ class PlantNode(Node):
         if self.mode == 'lockstep':
             self._integrate_ahead()
             self._try_step()
+            self._follow()
 
     def _check_control(self, stamp_ns: int, names: list[str], effort: np.ndarray) -> None:
         where = f'{self.control_topic} (stamp {stamp_ns} ns)'
@@ -288,8 +306,24 @@ class PlantNode(Node):
         return q, v
 
     def _try_step(self) -> None:
-        if self.pending_ns is not None and self._answered():
-            self._step_to(self.pending_ns)
+        """Lockstep: publish every state the grant allows and the controls make known."""
+        if not self.period_ns or self.t_ns is None or self.gate.waiting:
+            return
+        while (
+            self.pending_ns is not None
+            and self.pending_ns >= self.t_ns + self.period_ns
+            and self._answered()
+        ):
+            self._integrate_ahead()
+            self._step_to(self.t_ns + self.period_ns)
+        if not self.controlled:
+            self._integrate_ahead()  # the force is zero: the next interval can start now
+
+    def _publish_first(self) -> None:
+        """The initial state (held until its readers matched), then what the grant allows."""
+        self._publish()
+        if self.mode == 'lockstep':
+            self._try_step()
 
     def _step_to(self, t1_ns: int) -> None:
         ahead, self.next_state = self.next_state, None
@@ -299,7 +333,8 @@ class PlantNode(Node):
             self.q, self.v = self._advance(self.held, t1_ns)
             self.applied = self.held
         self.t_ns = t1_ns
-        self.pending_ns = None
+        if self.mode == 'realtime':
+            self.pending_ns = None
         self._publish()
 
     def _publish(self) -> None:
@@ -319,8 +354,6 @@ class PlantNode(Node):
                 self.scenario, t * 1e-9, self.q, self.v, self.applied
             )
             self.markers_pub.publish(markers.encode_marker_array(shapes, t))
-        if self.mode == 'lockstep' and not self.controlled:
-            self._integrate_ahead()  # the force is zero: the next interval can start now
 
 
 def plant_main(plant: str, args: list[str] | None = None) -> int:

@@ -157,6 +157,13 @@ class SimClock(Node):
         for part in self.participants:
             part.topic = self.resolve_topic_name(part.topic)
         self.recorder_window = p['recorder_window']
+        # Lockstep: /clock = t_K grants the plants every state up to t_K; the clock extends
+        # the grant to (the plants' progress + grant_window) once they passed its middle
+        # (`_try_advance`), so /clock costs ~2 / grant_window deliveries per tick.
+        self.grant_window = p['grant_window']
+        if not (isinstance(self.grant_window, int) and self.grant_window >= 1):
+            raise ValueError(f'`grant_window` must be an integer >= 1, got {self.grant_window}')
+        self.regrant = self.grant_window // 2  # the smallest extension worth a /clock
         # Lockstep with a recorder: the clock does not read the followers' controls (one
         # delivery per controller and tick less, docs/ros_graph.md "Cost per tick"): a
         # plant's state k+1 proves the control k of its controller (the plant integrates
@@ -267,6 +274,7 @@ class SimClock(Node):
             ('startup_timeout', 15.0, 'watchdog for tick 0 (writers still matching) [s]'),
             ('resend_period', 0.0, 'republish a stalled tick 0 after this long [s]; 0 = never'),
             ('recorder_window', 0, 'max ticks ahead of the recorder progress; 0 = off'),
+            ('grant_window', 50, 'lockstep: ticks granted ahead of the plants; 1 = per tick'),
             ('pause_at', 0.0, 'run-until: pause at the first tick >= this [s]; 0 = never'),
             ('start_paused', False, 'wait for ~/resume or ~/step before tick 0'),
             ('step_ticks', 0, 'live: advance this many ticks, then pause (StepSimulation)'),
@@ -400,8 +408,9 @@ class SimClock(Node):
         response.message = json.dumps(
             {
                 'state': state,
-                'tick': tick,
+                'tick': tick,  # the last tick published (lockstep: granted): paused, the end
                 't': tick * self.period_ns * 1e-9,
+                'done': self._done_tick() if self.started else 0,  # every plant has published
                 'last_tick': self.last_tick,
             }
         )
@@ -427,15 +436,15 @@ class SimClock(Node):
     # -- ticking -----------------------------------------------------------------------
     def _publish_tick(self, k: int) -> None:
         now = time.monotonic()
-        if k != self.tick:
-            self.published_at = now  # the watchdog measures silence from a tick's first send
+        if k != self.tick and (self.tick < 0 or self.mode == 'realtime' or self._next_allowed()):
+            # the watchdog measures silence from when a report became owed: the first send
+            # of a tick (grant) that found every report in
+            self.published_at = now
         self.resent_at = now
         self.tick = k
         self.clock_pub.publish(cdr.encode_clock(k * self.period_ns))  # bytes: no rclpy message
         if self.pause_at_ns > 0 and k * self.period_ns >= self.pause_at_ns:
-            self.pause_at_ns = 0
-            self.paused = True
-            self.get_logger().info(f'paused at t = {k * self.period_ns * 1e-9:.9g} s (run-until)')
+            self._pause_at_reached(k)
 
     def _tick_complete(self) -> bool:
         """Every participant and follower has reported the last published tick."""
@@ -448,6 +457,11 @@ class SimClock(Node):
             p.last_stamp_ns >= (self.tick - p.lag) * self.period_ns for p in self.participants
         )
 
+    def _plants_done(self) -> int:
+        """The last tick every participant (plant) has published a state of (-1: none)."""
+        stamps = [p.last_stamp_ns for p in self.participants if not p.lag]
+        return min(stamps, default=self.tick * self.period_ns) // self.period_ns
+
     def _laggard(self) -> Participant:
         """Who the loop waits for: the earliest report, a participant before a follower of
         the same stamp (the chain is state k, control k, state k+1, ...)."""
@@ -458,16 +472,31 @@ class SimClock(Node):
             return True
         return (k - self.recorder_window) * self.period_ns <= self.recorder_progress_ns
 
-    def _may_advance(self) -> bool:
-        if not self.paused:
-            return True
+    def _target(self) -> int:
+        """The tick the run may go to: the end, run-until's tick and, while paused, the
+        steps asked for (the recorder's window aside)."""
+        target = self.last_tick
+        if self.pause_at_ns > 0:
+            until = -(-self.pause_at_ns // self.period_ns)  # the first tick at or after it
+            if until <= self.tick:  # set below the grant: pause where the grant ends
+                self._pause_at_reached(self.tick)
+            else:
+                target = min(target, until)
+        if self.paused:
+            target = min(target, self.tick + self.step_requested + self.steps_left)
+        return target
+
+    def _pause_at_reached(self, k: int) -> None:
+        self.pause_at_ns = 0
+        self.paused = True
+        self.get_logger().info(f'paused at t = {k * self.period_ns * 1e-9:.9g} s (run-until)')
+
+    def _take_steps(self, n: int) -> None:
+        """`n` ticks granted while paused: the step asked for first, then ``step_ticks``."""
         if self.step_requested:
             self.step_requested = False
-            return True
-        if self.steps_left > 0:
-            self.steps_left -= 1
-            return True
-        return False
+            n -= 1
+        self.steps_left = max(0, self.steps_left - n)
 
     def _try_advance(self) -> None:
         if not self.started or self.exit_code is not None:
@@ -476,12 +505,23 @@ class SimClock(Node):
             if self._tick_complete() and self._recorder_allows(self.tick + self.recorder_window):
                 self._finish(EXIT_DONE, '')
             return
-        if not self._next_allowed():
-            return
+        done = self._plants_done()
+        if done < 0:
+            return  # tick 0 first: the start's checks and waits are about it
         if self.loop_start is None:
             self.loop_start = time.monotonic()
-        if self._recorder_allows(self.tick + 1) and self._may_advance():
-            self._publish_tick(self.tick + 1)
+        # Grant up to the plants' progress + the window once they passed its middle, within
+        # the recorder's window; a target (the end, run-until, steps) at once. grant_window
+        # 1 is the per-tick protocol: t_{k+1} once every plant has published t_k.
+        target = self._target()
+        grant = min(done + self.grant_window, target)
+        if self.recorder_window > 0:
+            grant = min(grant, self.recorder_progress_ns // self.period_ns + self.recorder_window)
+        if grant <= self.tick or (done < self.tick - self.regrant and grant < target):
+            return
+        if self.paused:
+            self._take_steps(grant - self.tick)
+        self._publish_tick(grant)
 
     def _graph_ready(self) -> bool:
         return not self._missing()
@@ -570,7 +610,9 @@ class SimClock(Node):
             self._finish(EXIT_DONE, '')
 
     def _watchdog(self, now: float) -> None:
-        if self.paused:
+        # Paused time does not count, once the plants have published what was granted
+        # before the pause (lockstep: up to a window of ticks after the request).
+        if self.paused and (self.mode == 'realtime' or self._next_allowed()):
             for part in self.participants:
                 part.last_heard = now
             self.recorder_heard = now
@@ -611,13 +653,18 @@ class SimClock(Node):
             f'(timeout {limit:g} s) at sim time t = {t:.9g} s (tick {tick})'
         )
 
+    def _done_tick(self) -> int:
+        """The tick the run has reached: lockstep the plants' (the grant runs ahead)."""
+        return max(0, self._plants_done()) if self.mode == 'lockstep' else self.tick
+
     def _report_progress(self, now: float) -> None:
         if now - self.progress_at < 1.0:
             return
-        rate = (self.tick - self.progress_tick) / (now - self.progress_at)
-        self.progress_at, self.progress_tick = now, self.tick
+        tick = self._done_tick()
+        rate = (tick - self.progress_tick) / (now - self.progress_at)
+        self.progress_at, self.progress_tick = now, tick
         self.report(
-            f'ucm_clock progress t_ns={self.tick * self.period_ns} tick={self.tick} '
+            f'ucm_clock progress t_ns={tick * self.period_ns} tick={tick} '
             f'last={self.last_tick} ticks_per_s={rate:.1f}'
         )
 
