@@ -9,21 +9,29 @@ Protocol (docs/ros_graph.md, DESIGN.md "Time and modes"). Tick k is sim time
 ``t_k = k * period_ns`` (`ucm_dynamics.simulate.tick_time`, the definition the embedded
 sampled-data run uses).
 
-- ``lockstep``: the clock publishes tick k on ``/clock`` and advances to k+1 only when every
-  participant (``participants``: the plants, by their state) has published a message
-  stamped ``t_k`` and every follower (``followers``: the controllers, by their control) one
-  stamped ``t_{k-1}``, and, if ``recorder_window`` > 0, the recorder has confirmed
-  (``/ucm/record/progress``) every state and control up to ``t_{k+1-window}``. Why followers
-  lag one tick: a plant cannot publish t_{k+1} before it has the control of t_k, so tick
-  k+1 may go out as soon as state k is in, and the clock's hop runs in parallel with the
-  controller's instead of after it (docs/ros_graph.md, "Cost per tick"). Both lists are
-  ``'name=topic'`` entries fixed by the launcher: it knows the graph it starts, and a fixed
-  list makes a missing node an error, not a smaller run. With a recorder
-  (``recorder_window`` > 0) the clock does not subscribe to the followers: their reports
-  are inferred, control t_k from the state t_{k+1} of the plant with the same topic prefix
-  (``/ns/lattice/control`` and ``/ns/lattice/state``), and every control up to the
-  recorder's confirmed progress (the lowest latest stamp over every recorded state and
-  control topic), which covers the last tick, a reset and the watchdog's verdict.
+- ``lockstep``: ``/clock = t_K`` is a grant: the plants may publish every state up to t_K
+  (`ucm_plants.plant_node`). The clock publishes tick 0, then, once every participant
+  (``participants``: the plants, by their state) has published tick 0, grants
+  ``K = min(done + grant_window, target, recorder progress + recorder_window)``: ``done``
+  the last tick every participant has published, ``target`` the end of the run, the
+  run-until tick or, while paused, the steps asked for, the recorder's term if
+  ``recorder_window`` > 0 (``/ucm/record/progress``: it has every state and control up to
+  it). A new grant goes out once the participants passed the middle of the last one
+  (``done >= K - grant_window // 2``) or when it reaches the target: about 2 /
+  ``grant_window`` ``/clock`` messages per tick; ``grant_window`` 1 is one tick per
+  ``/clock``, published once every plant has the previous one. The followers
+  (``followers``: the controllers, by their control) do not gate a grant (a plant cannot
+  publish t_{k+1} before it has the control of t_k); the end of the run, a reset and the
+  watchdog wait for them. Both lists are ``'name=topic'`` entries fixed by the launcher:
+  it knows the graph it starts, and a fixed list makes a missing node an error, not a
+  smaller run. With a recorder (``recorder_window`` > 0) the clock does not subscribe to
+  the followers: their reports are inferred, control t_k from the state t_{k+1} of the
+  plant with the same topic prefix (``/ns/lattice/control`` and ``/ns/lattice/state``), and
+  every control up to the recorder's confirmed progress (the lowest latest stamp over
+  every recorded state and control topic), which covers the last tick, a reset and the
+  watchdog's verdict. A pause stops the run at the tick already granted (at most
+  ``grant_window`` ticks after the request); ``tick`` in the services' answers is the last
+  tick granted.
 - ``realtime``: tick ``k = floor(rtf * wall / period)`` is published from a wall-clock timer;
   nobody waits (ticks that the timer overran are skipped, not queued). Wall time starts
   once every participant has answered tick 0.
@@ -49,9 +57,10 @@ the plants, seeing ``/clock`` jump back to 0, return to their initial state; ref
 playing, before tick 0, or while the current tick is not complete (a plant, controller or
 the recorder still owes it): answered ``success: false`` with the reason.
 
-Watchdog: a participant (or the recorder) that has not reported for the current tick for
-longer than ``participant_timeout`` [s] of wall time (tick 0: ``startup_timeout``, since
-writers may still be matching; realtime: has sent nothing for that long) ends the run:
+Watchdog: a participant (or the recorder) that owes a report (lockstep: a state or control
+up to the grant) and has sent none for longer than ``participant_timeout`` [s] of wall
+time (tick 0: ``startup_timeout``, since writers may still be matching; realtime: has sent
+nothing for that long) ends the run:
 one line ``ucm_clock: FAILED participant 'energy' (/lattice/control) silent for 2.0 s
 (timeout 2 s) at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3.
 Progress lines ``ucm_clock progress t_ns=... tick=... ticks_per_s=...`` go to stdout once a
