@@ -150,7 +150,9 @@ def test_a_second_clock_is_detected_by_the_plant(tmp_path):
     code, err = _stranger_run(tmp_path, publish)
     verdict = _verdict(err)
     assert code == 1, err[-2000:]
-    assert '(plant)' in verdict and '/clock: tick 1234567' in verdict, verdict
+    # the stranger's tick (off the grid) refused, or, lockstep, the run's next grant once
+    # the plant sees the second publisher (it counts them at every grant)
+    assert '(plant)' in verdict and '/clock: ' in verdict, verdict
     assert re.search(r'[2-9] publishers of /clock', verdict), verdict
     rec = analysis.load_recording(tmp_path / 'run.mcap')
     assert_same_run(rec, reference(rec.t[-1] + PERIOD, tmp_path), prefix=True)

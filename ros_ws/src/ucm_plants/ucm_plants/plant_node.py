@@ -248,7 +248,12 @@ class PlantNode(Node):
             now = time.monotonic()
             if ok and (lockstep or now - self.clock_checked > 0.05):
                 self.clock_checked = now
-                ok = self.count_publishers(topics.CLOCK) <= 1
+                clocks = self.count_publishers(topics.CLOCK)
+                if clocks > 1:
+                    raise ForeignMessageError(
+                        f'{topics.CLOCK}: {clocks} publishers of {topics.CLOCK} at tick {t_ns} '
+                        'ns: another clock on this ROS_DOMAIN_ID?; not applied'
+                    )
         if ok:
             return
         raise ForeignMessageError(
