@@ -207,6 +207,7 @@ class SimClock(Node):
         self.paused = p['start_paused']
 
         self.tick = -1  # last published tick
+        self.clock_msgs = 0  # /clock messages sent (lockstep: grants)
         self.published_at = time.monotonic()
         self.resent_at = self.published_at
         self.started = False
@@ -452,6 +453,7 @@ class SimClock(Node):
         self.resent_at = now
         self.tick = k
         self.clock_pub.publish(cdr.encode_clock(k * self.period_ns))  # bytes: no rclpy message
+        self.clock_msgs += 1
         if self.pause_at_ns > 0 and k * self.period_ns >= self.pause_at_ns:
             self._pause_at_reached(k)
 
@@ -692,7 +694,7 @@ class SimClock(Node):
             self.report(
                 f'ucm_clock done ticks={self.tick} t_ns={self.tick * self.period_ns} '
                 f'wall_s={wall:.3f} start_s={loop_start - self.wall_start:.3f} '
-                f'ticks_per_s={self.ticks_per_s:.1f}'
+                f'ticks_per_s={self.ticks_per_s:.1f} clock_msgs={self.clock_msgs}'
             )
         else:
             self.report(f'ucm_clock: FAILED {failure}')
