@@ -50,6 +50,7 @@ from ucm_dynamics.integrators import ADAPTIVE_METHODS
 from ucm_dynamics.simulate import advance_held, prepare_held
 from ucm_msgs_py import cdr, markers, qos, topics
 from ucm_msgs_py.run_encoders import PlantEncoders
+from ucm_nodes.fast_exit import run_main
 from ucm_nodes.gate import MatchGate
 from ucm_nodes.isolation import (
     ForeignMessageError,
@@ -378,4 +379,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)

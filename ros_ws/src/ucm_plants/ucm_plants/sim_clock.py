@@ -91,6 +91,7 @@ from std_srvs.srv import Trigger
 from ucm_dynamics.ticks import period_ns
 from ucm_msgs_py import cdr, codecs, qos, topics
 from ucm_nodes.executors import spin_slice
+from ucm_nodes.fast_exit import run_main
 from ucm_nodes.isolation import ForeignMessageError, check_run_id, with_depth
 from ucm_nodes.main import run_node
 from ucm_nodes.params import parse_counts
@@ -714,4 +715,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    run_main(main)
