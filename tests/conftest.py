@@ -3,6 +3,11 @@
 Every test run takes its own ``ROS_DOMAIN_ID`` (an flock on a per-id file, so concurrent
 runs on one machine never share a domain) and loopback-only discovery. Child processes
 inherit both through ``os.environ``.
+
+Under pytest-xdist (``.ci/run``: ``-n 2 --dist loadgroup``) each worker is such a run (its
+own domain), the ROS-graph suites (tests/integration, tests/reliability) stay in one group
+run in order by one worker, and every other module is one group, so its module-scoped
+fixtures are built once.
 """
 
 from __future__ import annotations
@@ -42,6 +47,23 @@ def pytest_configure(config: pytest.Config) -> None:
     os.environ['ROS_DOMAIN_ID'] = str(_acquire_domain_id())
     repo = Path(__file__).resolve().parents[1]
     os.environ.setdefault('AMENT_PREFIX_PATH', str(repo / '.venv'))
+
+
+#: suites whose tests start ROS graphs with watchdogs and timeouts: one worker, in order
+_SERIAL_DIRS = ('integration', 'reliability')
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if not config.pluginmanager.hasplugin('xdist'):
+        return
+    tests = Path(__file__).resolve().parent
+    for item in items:
+        try:
+            parts = Path(item.path).resolve().relative_to(tests).parts
+        except ValueError:
+            continue
+        group = 'ros_graph' if parts[0] in _SERIAL_DIRS else '/'.join(parts)
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture(scope='session')

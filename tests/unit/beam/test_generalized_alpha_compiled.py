@@ -142,7 +142,7 @@ def test_the_band_cholesky_is_lapacks_to_round_off_and_reports_the_pivot():
     A = dense_to_banded(
         np.diag([4.0, 1.0, -1.0, 2.0]) + 0.1 * np.eye(4, k=1) + 0.1 * np.eye(4, k=-1), 1
     )
-    zero = np.zeros_like(A)
+    zero = np.zeros(A.shape, order='F')  # the layouts of the compiled step (one compiled copy)
     factor = np.empty(A.shape, order='F')
     assert (
         band_kernels.factorise_band(zero, np.asfortranarray(A), 1.0, factor)

@@ -112,6 +112,15 @@ def _energy(params, y):
     return total
 
 
+def _read_only(values, dtype) -> np.ndarray:
+    """A contiguous read-only view of `values`: numba types a read-only array apart from a
+    writable one, so every caller (a law's frozen actuators or none) gets one signature and
+    one compiled copy of each kernel."""
+    view = np.ascontiguousarray(values, dtype=dtype).view()
+    view.flags.writeable = False
+    return view
+
+
 def kernel_params(lattice: Lattice, law: EnergyLaw | None) -> tuple:
     """The lattice and law as the flat tuple of arrays and scalars the kernels read.
 
@@ -135,12 +144,12 @@ def kernel_params(lattice: Lattice, law: EnergyLaw | None) -> tuple:
             f'got {law!r:.80}'
         )
     return (
-        np.ascontiguousarray(lattice.masses, dtype=float),
-        np.ascontiguousarray(lattice.kinds, dtype=np.int64),
-        np.ascontiguousarray(lattice.a, dtype=float),
-        np.ascontiguousarray(lattice.b, dtype=float),
+        _read_only(lattice.masses, float),
+        _read_only(lattice.kinds, np.int64),
+        _read_only(lattice.a, float),
+        _read_only(lattice.b, float),
         lattice.boundary == 'fixed-free',
-        np.ascontiguousarray(actuators),
+        _read_only(actuators, np.int64),
         h_star,
         alpha0,
         controlled,
