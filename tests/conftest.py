@@ -4,10 +4,12 @@ Every test run takes its own ``ROS_DOMAIN_ID`` (an flock on a per-id file, so co
 runs on one machine never share a domain) and loopback-only discovery. Child processes
 inherit both through ``os.environ``.
 
-Under pytest-xdist (``.ci/run``: ``-n 2 --dist loadgroup``) each worker is such a run (its
-own domain), the ROS-graph suites (tests/integration, tests/reliability) stay in one group
-run in order by one worker, and every other module is one group, so its module-scoped
-fixtures are built once.
+The timing-sensitive suites (tests/integration, tests/reliability: ROS graphs, watchdogs,
+signal deadlines) must not run beside other tests: ``.ci/run`` runs everything else in two
+pytest-xdist workers, then those two alone, in order. Under xdist each worker is such a
+run (its own domain), every module is one xdist group (its module-scoped fixtures are built
+once) but for the long CLI runs of tests/e2e, which are shared out one by one, and the
+timing-sensitive suites, if selected, are one group (one worker, in order).
 """
 
 from __future__ import annotations
@@ -49,8 +51,10 @@ def pytest_configure(config: pytest.Config) -> None:
     os.environ.setdefault('AMENT_PREFIX_PATH', str(repo / '.venv'))
 
 
-#: suites whose tests start ROS graphs with watchdogs and timeouts: one worker, in order
+#: suites with deadlines (ROS graphs, watchdogs, signals), the second part of ``.ci/run``
 _SERIAL_DIRS = ('integration', 'reliability')
+#: suites of independent long runs (no module-scoped fixtures): no group, test by test
+_SPLIT_DIRS = ('e2e',)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -62,7 +66,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             parts = Path(item.path).resolve().relative_to(tests).parts
         except ValueError:
             continue
-        group = 'ros_graph' if parts[0] in _SERIAL_DIRS else '/'.join(parts)
+        if parts[0] in _SPLIT_DIRS:
+            continue
+        group = 'serial' if parts[0] in _SERIAL_DIRS else '/'.join(parts)
         item.add_marker(pytest.mark.xdist_group(group))
 
 
