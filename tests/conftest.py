@@ -3,6 +3,13 @@
 Every test run takes its own ``ROS_DOMAIN_ID`` (an flock on a per-id file, so concurrent
 runs on one machine never share a domain) and loopback-only discovery. Child processes
 inherit both through ``os.environ``.
+
+The timing-sensitive suites (tests/integration, tests/reliability: ROS graphs, watchdogs,
+signal deadlines) must not run beside other tests: ``.ci/run`` runs everything else in two
+pytest-xdist workers, then those two alone, in order. Under xdist each worker is such a
+run (its own domain), every module is one xdist group (its module-scoped fixtures are built
+once) but for the long CLI runs of tests/e2e, which are shared out one by one, and the
+timing-sensitive suites, if selected, are one group (one worker, in order).
 """
 
 from __future__ import annotations
@@ -42,6 +49,27 @@ def pytest_configure(config: pytest.Config) -> None:
     os.environ['ROS_DOMAIN_ID'] = str(_acquire_domain_id())
     repo = Path(__file__).resolve().parents[1]
     os.environ.setdefault('AMENT_PREFIX_PATH', str(repo / '.venv'))
+
+
+#: suites with deadlines (ROS graphs, watchdogs, signals), the second part of ``.ci/run``
+_SERIAL_DIRS = ('integration', 'reliability')
+#: suites of independent long runs (no module-scoped fixtures): no group, test by test
+_SPLIT_DIRS = ('e2e',)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if not config.pluginmanager.hasplugin('xdist'):
+        return
+    tests = Path(__file__).resolve().parent
+    for item in items:
+        try:
+            parts = Path(item.path).resolve().relative_to(tests).parts
+        except ValueError:
+            continue
+        if parts[0] in _SPLIT_DIRS:
+            continue
+        group = 'serial' if parts[0] in _SERIAL_DIRS else '/'.join(parts)
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture(scope='session')
