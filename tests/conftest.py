@@ -51,6 +51,14 @@ def pytest_configure(config: pytest.Config) -> None:
     os.environ.setdefault('AMENT_PREFIX_PATH', str(repo / '.venv'))
 
 
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """Release this run's domain (closing the lock file unlocks it) before exit."""
+    global _held_lock
+    if _held_lock is not None:
+        _held_lock.close()
+        _held_lock = None
+
+
 #: suites with deadlines (ROS graphs, watchdogs, signals), the second part of ``.ci/run``
 _SERIAL_DIRS = ('integration', 'reliability')
 #: suites of independent long runs (no module-scoped fixtures): no group, test by test
