@@ -2,8 +2,8 @@
 
 At exit CPython tears down every module and object. With numba and llvmlite loaded (every
 compiled plant, the CLI of a compiled run) that took 0.3-1.3 s of wall time on the 2-core
-machine after the run was complete: 0.03 s with ``os._exit`` (a 2 ms beam run through the
-CLI, measured from its last line to the shell). Nothing is lost by skipping it once the
+machine after the run was complete: 0.03 s with ``os._exit`` (a 2 ms compiled run through
+the CLI, measured from its last line to the shell). Nothing is lost by skipping it once the
 work is done: files are closed by their context managers, and the atexit handlers (an
 unclosed ``RunWriter`` finalises its file there, logging flushes) still run, here, before
 the process ends. A node calls it after ``rclpy.try_shutdown()``, so its DDS participant is
