@@ -71,7 +71,7 @@ ENERGY_DURATION = 2.0
 ENERGY_RUNS = ((1.0, 2e-5), (0.9, 2e-5), (0.9, 7e-5))
 FAIR_REPEATS = 3
 FAIR_WINDOW = 0.05  # s of Verlet per repeat (its cost per step is constant)
-CLI_REPEATS = 2
+CLI_REPEATS = 3  # best of 3, alternated: a ~4 s process varies by ±15 % on this machine
 #: ρ∞ tried through the CLI (the default, and the cheaper one of the sweep at the goal), and
 #: per ρ∞ the k of the steps 1 ms / k tried, largest step first (whole steps per record)
 CLI_RHOS = (DEFAULT_RHO_INF, 0.7)
