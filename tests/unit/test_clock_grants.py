@@ -7,13 +7,10 @@ runs. ``clock.tick`` is the last tick the clock published on ``/clock``."""
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from ucm_msgs_py import cdr
@@ -26,38 +23,26 @@ ENCODERS = PlantEncoders(['m1', 'm2', 'm3'], RUN_ID)
 
 
 @pytest.fixture
-def make_clock():
-    context = Context()
-    rclpy.init(context=context, domain_id=int(os.environ['ROS_DOMAIN_ID']))  # this session's
-    nodes = []
-
+def make_clock(sim_clocks):
     def make(window: int = 50, grant_window: int = 50, duration: float = 10.0, **extra):
-        params = {
-            'mode': 'lockstep',
-            'period': P_NS * 1e-9,
-            'duration': duration,
-            'participants': ['lattice=lattice/state'],
-            'followers': ['energy=lattice/control'],
-            'recorder_window': window,
-            'grant_window': grant_window,
-            'participant_timeout': 2.0,
-            'run_id': RUN_ID,
+        node = sim_clocks(
+            mode='lockstep',
+            period=P_NS * 1e-9,
+            duration=duration,
+            participants=['lattice=lattice/state'],
+            followers=['energy=lattice/control'],
+            recorder_window=window,
+            grant_window=grant_window,
+            participant_timeout=2.0,
+            run_id=RUN_ID,
             **extra,
-        }
-        node = SimClock(
-            context=context,
-            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
         )
         node.report = lambda line: None  # status lines are the launcher's
         node.started = True  # past the start checks: tick 0 is out
         node._publish_tick(0)
-        nodes.append(node)
         return node
 
-    yield make
-    for node in nodes:
-        node.destroy_node()
-    rclpy.shutdown(context=context)
+    return make
 
 
 def _feed(clock: SimClock, topic: str, data: bytes) -> None:

@@ -5,13 +5,8 @@ are fed the CDR bytes a plant and a recorder send; no other node runs."""
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
-import rclpy
-from rclpy.context import Context
-from rclpy.parameter import Parameter
 
 from ucm_msgs_py import cdr
 from ucm_msgs_py.run_encoders import PlantEncoders
@@ -22,32 +17,19 @@ RUN_ID = 'ucm-test'
 
 
 @pytest.fixture
-def make_clock():
-    context = Context()
-    rclpy.init(context=context, domain_id=int(os.environ['ROS_DOMAIN_ID']))  # this session's
-    nodes = []
-
-    def make(window: int, mode: str = 'lockstep') -> SimClock:
-        params = {
-            'mode': mode,
-            'period': P_NS * 1e-9,
-            'duration': 1.0,
-            'participants': ['lattice=lattice/state'],
-            'followers': ['energy=lattice/control'],
-            'recorder_window': window,
-            'run_id': RUN_ID,
-        }
-        node = SimClock(
-            context=context,
-            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
+def make_clock(sim_clocks):
+    def make(window: int, mode: str = 'lockstep'):
+        return sim_clocks(
+            mode=mode,
+            period=P_NS * 1e-9,
+            duration=1.0,
+            participants=['lattice=lattice/state'],
+            followers=['energy=lattice/control'],
+            recorder_window=window,
+            run_id=RUN_ID,
         )
-        nodes.append(node)
-        return node
 
-    yield make
-    for node in nodes:
-        node.destroy_node()
-    rclpy.shutdown(context=context)
+    return make
 
 
 def _state(k: int) -> bytes:
