@@ -210,3 +210,9 @@ class _Response:
 
     success = False
     message = ''
+
+
+@pytest.mark.parametrize('bad', [0, -3])
+def test_a_grant_window_below_one_is_refused_naming_it(sim_clocks, bad):
+    with pytest.raises(ValueError, match=r'^`grant_window` must be an integer >= 1, got'):
+        sim_clocks(mode='lockstep', period=P_NS * 1e-9, grant_window=bad)

@@ -276,7 +276,7 @@ def rosbag2_qos_yaml(profile: Any) -> str:
 
     Parameters
     ----------
-    profile : QosPolicy or QoSProfile, or a sequence of them
+    profile : QosPolicy or QoSProfile, or a list or tuple of them
         One profile or the profiles of several publishers.
 
     Returns
@@ -284,8 +284,7 @@ def rosbag2_qos_yaml(profile: Any) -> str:
     str
         The YAML text (empty string for an empty sequence, as rosbag2 writes).
     """
-    single = isinstance(profile, QosPolicy) or type(profile).__name__ == 'QoSProfile'
-    profiles = [profile] if single else list(profile)
+    profiles = list(profile) if isinstance(profile, (list, tuple)) else [profile]
     lines: list[str] = []
     for p in profiles:
         history, depth, reliability, durability, deadline, lifespan, liveliness, lease, avoid = (

@@ -228,18 +228,17 @@ class PlantNode(Node):
     def _check_tick(self, t_ns: int) -> None:
         """Refuse a /clock that is not this run's clock's next tick (`ForeignMessageError`).
 
-        Lockstep grants and realtime ticks are only known to be on the grid (and later), so
-        a second publisher of /clock is looked for too.
+        Lockstep grants and realtime ticks are only known to be on the grid (realtime: and
+        later), so a second publisher of /clock is looked for too. A grant below the last
+        one is ignored by the caller.
         """
         if self.t_ns is not None and t_ns in (self.t_ns, self.pending_ns):
             return  # a resent tick: ignored by the caller
         if self.t_ns is None:
             ok, wanted = t_ns == 0, 'tick 0 first'
         else:
-            # Lockstep grants and realtime ticks are only known to be on the grid (realtime:
-            # and later), so a second publisher of /clock is looked for too: at every grant
-            # (a few per window of ticks), realtime at most every 50 ms (the graph query
-            # takes ~0.1 ms). A grant below the last one is ignored by the caller.
+            # the publishers of /clock are counted at every grant (a few per window of
+            # ticks), realtime at most every 50 ms (the graph query takes ~0.1 ms)
             last = self.t_ns if self.pending_ns is None else self.pending_ns
             lockstep = self.mode == 'lockstep'
             ok = (t_ns > self.t_ns or lockstep) and (
