@@ -108,19 +108,16 @@ class Lattice:
         """Spring stretches ``x_i = q_{i+1} - q_i`` [m], shape (s,), walls at 0.
 
         ``q`` may also be a batch of states, shape (k, n) -> (k, s) (row by row the same
-        numbers).
+        numbers). The differences are written in place, the walls' as ``q_1 - 0`` and
+        ``0 - q_n`` exactly (the numbers of ``np.diff`` of the padded positions, -0.0 too).
         """
-        lead = q.shape[:-1]
         n = q.shape[-1]
+        x = np.empty((*q.shape[:-1], self.spring_count))
+        x[..., 0] = q[..., 0]  # q_1 - 0 is q_1 itself, -0.0 included
+        np.subtract(q[..., 1:], q[..., :-1], out=x[..., 1:n])
         if self.boundary == 'fixed-fixed':
-            padded = np.empty((*lead, n + 2))
-            padded[..., 0] = padded[..., -1] = 0.0
-            padded[..., 1:-1] = q
-        else:
-            padded = np.empty((*lead, n + 1))
-            padded[..., 0] = 0.0
-            padded[..., 1:] = q
-        return np.diff(padded, axis=-1)
+            np.subtract(0.0, q[..., -1], out=x[..., n])
+        return x
 
     def tensions(self, q: np.ndarray) -> np.ndarray:
         """Spring tensions ``f_i(x_i)`` [N], shape (s,)."""
@@ -145,11 +142,14 @@ class Lattice:
     def potential_energy(self, q: np.ndarray) -> float:
         """Total spring energy ``Σ u_i(x_i)`` [J]; a batch of states (k, n) -> (k,)."""
         x = self.stretches(q)
-        # row-contiguous terms: numpy sums a contiguous row pairwise, as it sums one state
-        total = sum(
-            np.sum(np.ascontiguousarray(potentials.potential(kind, x[..., index], a, b)), axis=-1)
-            for kind, index, a, b in self._groups
-        )
+        total = 0  # the family sums added in order, as ``sum`` of them would
+        for kind, index, a, b in self._groups:
+            # one family is every spring: no gather; a batch's rows made contiguous so
+            # that numpy sums each pairwise, as it sums one state
+            terms = potentials.potential(
+                kind, x if len(self._groups) == 1 else x[..., index], a, b
+            )
+            total = total + np.add.reduce(np.ascontiguousarray(terms), axis=-1)
         return float(total) if x.ndim == 1 else total
 
     def kinetic_energy(self, v: np.ndarray) -> float:
@@ -158,7 +158,7 @@ class Lattice:
         Summed by numpy's pairwise sum over each contiguous row (not a BLAS dot): a batch
         rounds exactly as the single states.
         """
-        total = 0.5 * np.sum(self.masses * (v * v), axis=-1)
+        total = 0.5 * np.add.reduce(self.masses * (v * v), axis=-1)
         return float(total) if v.ndim == 1 else total
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
