@@ -203,3 +203,30 @@ def test_energy_law_is_pure_and_validates():
         EnergyLaw(lat, -1.0, 0.1, np.array([74, 75]))
     with pytest.raises(ValueError, match='`actuators`'):
         EnergyLaw(lat, 150.0, 0.1, np.array([101]))
+
+
+@pytest.mark.parametrize('boundary', ['fixed-fixed', 'fixed-free'])
+def test_stretches_and_energies_are_the_textbook_sums_bit_for_bit(boundary):
+    """x = diff of the positions padded with the walls' zeros (-0.0, NaN and inf as numpy
+    gives them), V = Σ u_i(x_i) family by family and T = Σ ½ m v² as numpy sums them: the
+    in-place stretches and reductions round exactly as those plain formulas, one state or a
+    batch (the embedded run's block writer relies on the rows' bits)."""
+    lat, rng = random_mixed_lattice(7, boundary=boundary)
+    q = rng.normal(0.0, 0.5, (4, lat.n))
+    q[0, 0], q[0, -1], q[1, 2], q[2, -1] = -0.0, 0.0, np.nan, np.inf
+    v = rng.normal(0.0, 1.0, (4, lat.n))
+    walls = [(1, 1) if boundary == 'fixed-fixed' else (1, 0)]
+    padded = np.pad(q, [(0, 0), *walls])
+    for qi, vi, xi in zip(q, v, np.diff(padded, axis=-1), strict=True):
+        assert lat.stretches(qi).tobytes() == xi.tobytes()
+        with np.errstate(invalid='ignore'):
+            potential = 0
+            for kind in np.unique(lat.kinds):
+                family = lat.kinds == kind
+                terms = potentials.potential(kind, xi[family], lat.a[family], lat.b[family])
+                potential = potential + np.sum(terms)
+            kinetic = 0.5 * np.sum(lat.masses * (vi * vi))
+            assert np.array_equal(lat.potential_energy(qi), potential, equal_nan=True)
+        assert lat.kinetic_energy(vi) == kinetic
+    with np.errstate(invalid='ignore'):
+        assert lat.stretches(q).tobytes() == np.diff(padded, axis=-1).tobytes()
