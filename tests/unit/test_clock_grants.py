@@ -3,7 +3,9 @@ protocol"): ``/clock = t_K`` lets the plants publish every state up to t_K, the 
 the grant once they passed its middle, within the recorder's window, and stops it exactly at
 a step, run-until or the end. The clock's callbacks are fed the CDR bytes a plant and a
 recorder send (the plant and recorder below follow the protocol's rules); no other node
-runs. ``clock.tick`` is the last tick the clock published on ``/clock``."""
+runs. With a recorder the clock learns the plants' and controllers' progress from its
+per-topic report (`ucm_msgs_py.codecs.latest_msg`) only. ``clock.tick`` is the last tick the
+clock published on ``/clock``."""
 
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from ucm_msgs_py import cdr
+from ucm_msgs_py import codecs
 from ucm_msgs_py.run_encoders import PlantEncoders
 from ucm_plants.sim_clock import EXIT_DONE, EXIT_WATCHDOG, SimClock
 
@@ -45,9 +47,15 @@ def make_clock(sim_clocks):
     return make
 
 
-def _feed(clock: SimClock, topic: str, data: bytes) -> None:
+def _feed(clock: SimClock, topic: str, data) -> None:
     sub = next(s for s in clock.subscriptions if s.topic_name == topic)
     sub.callback(data)
+
+
+def report(clock: SimClock, state: int, control: int) -> None:
+    """The recorder's per-topic report: it has state `state` and control `control`."""
+    latest = {'/lattice/state': state * P_NS, '/lattice/control': control * P_NS}
+    _feed(clock, '/ucm/record/latest', codecs.latest_msg(clock.resets, latest))
 
 
 class Loop:
@@ -66,8 +74,9 @@ class Loop:
             self.grants.append(self.clock.tick)
 
     def confirm(self, tick: int) -> None:
+        """The recorder reports state and control `tick` (the controller answers at once)."""
         self.progress = tick
-        _feed(self.clock, '/ucm/record/progress', cdr.encode_clock(tick * P_NS))
+        report(self.clock, tick, tick)
         self._note()
 
     def step(self) -> bool:
@@ -75,8 +84,10 @@ class Loop:
         if self.state + 1 > self.clock.tick:
             return False
         self.state += 1
-        _feed(self.clock, '/lattice/state', ENCODERS.state(self.state * P_NS, *[np.zeros(3)] * 3))
         window = self.clock.recorder_window
+        if not window:  # without a recorder the clock reads the states
+            state = ENCODERS.state(self.state * P_NS, *[np.zeros(3)] * 3)
+            _feed(self.clock, '/lattice/state', state)
         if window and self.clock.tick > self.progress + window:
             self.violations.append(f'grant {self.clock.tick} > progress {self.progress} + window')
         if self.clock.tick > self.state + self.clock.grant_window:
@@ -189,7 +200,9 @@ def test_the_watchdog_watches_a_paused_runs_tail(make_clock):
     loop.confirm(loop.state)  # the recorder has control 9: the plant owes state 10
     clock._pause_callback(None, _Response())
     assert clock.tick > loop.state  # owed: states up to the grant
-    clock._watchdog(time.monotonic() + 3.0)  # the plant silent for 3 s > 2 s
+    later = time.monotonic() + 3.0
+    clock.recorder_heard = later  # the recorder's reports kept coming, unchanged
+    clock._watchdog(later)  # the plant silent for 3 s > 2 s
     assert clock.exit_code == EXIT_WATCHDOG
     assert "participant 'lattice'" in clock.failure and 'tick 10)' in clock.failure
 

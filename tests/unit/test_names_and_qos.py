@@ -95,9 +95,10 @@ def test_params_name_topics_relative_to_each_nodes_namespace():
     clock = params['/robot1/sim_clock']
     assert clock['participants'] == ['robot1/lattice=lattice/state']
     assert clock['followers'] == ['robot1/energy=lattice/control']
-    assert (
-        'lattice/state=3' in clock['wait_subscribers'] and '/clock=1' in clock['wait_subscribers']
-    )
+    # lockstep with a recorder: the state's readers are the controller and the recorder (the
+    # clock reads the recorder's per-topic report), the control's the plant and the recorder
+    waits = clock['wait_subscribers']
+    assert {'lattice/state=2', 'lattice/control=2', '/clock=1'} <= set(waits), waits
     assert params['/robot1/ucm_recorder']['topics'][0] == '/clock'
     assert params['/robot1/ucm_recorder']['clock_from'] == 'lattice/state'
 

@@ -378,10 +378,10 @@ def graph_parameters(
     plants = [n for n in nodes if n.kind == 'plant']
     window = int(recorder_window) if 'recorder' in kinds and config.mode == 'lockstep' else 0
     if window > 0:
-        # the clock infers the controls from the states and the recorder's progress instead
-        # of reading them (`ucm_plants.sim_clock`, docs/ros_graph.md "Cost per tick")
+        # the clock reads the states and controls' stamps from the recorder's per-topic
+        # report, not the messages (`ucm_plants.sim_clock`, docs/ros_graph.md "Cost per tick")
         for n in nodes:
-            if n.kind == 'controller':
+            if n.kind in ('plant', 'controller'):
                 wait[n.publishes[0]] -= 1
     members = [n.scenario or scenario for n in plants] or [scenario]
     depth = min(history_depth(sc, config.mode, window) for sc in members)

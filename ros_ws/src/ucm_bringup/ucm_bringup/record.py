@@ -94,6 +94,7 @@ import struct
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
@@ -318,6 +319,12 @@ class Recorder(Node):
         self.progress_pub = self.create_publisher(
             Clock, topics.RECORD_PROGRESS, ucm_qos.BARRIER_QOS
         )
+        # the same, per topic (the lockstep clock reads its plants' progress here)
+        self.latest_pub = self.create_publisher(
+            DiagnosticStatus, topics.RECORD_LATEST, ucm_qos.BARRIER_QOS
+        )
+        self.latest_sent: tuple = ()
+        self.latest_sent_at = -float('inf')
         # Progress goes out on a wall timer, not per message: one report per tick would cost
         # the recorder a publish and every listener a callback per tick.
         # Both timers run on the steady clock: sim time may be paused or not started yet.
@@ -607,7 +614,8 @@ class Recorder(Node):
             )
 
     def _publish_progress(self) -> None:
-        """Wall timer: publish the lowest latest stamp of the progress topics, and let this
+        """Wall timer: publish the lowest latest stamp of the progress topics (and, when one
+        moved or `topics.LATEST_HEARTBEAT` after the last, each one's), and let this
         node's clock follow the sim time of the stamps (here, not per message). The
         messages received since the last report are written first (`flush`): the progress
         covers only what is in the file."""
@@ -621,6 +629,11 @@ class Recorder(Node):
         if self.progress_ns > self.published_progress_ns:
             self.published_progress_ns = self.progress_ns
             self.progress_pub.publish(codecs.clock_msg(self.progress_ns))
+        report = {t: latest.get(t, -1) for t in self.progress_topics}
+        stamps, now = tuple(report.values()), time.monotonic()
+        if stamps != self.latest_sent or now - self.latest_sent_at >= topics.LATEST_HEARTBEAT:
+            self.latest_sent, self.latest_sent_at = stamps, now
+            self.latest_pub.publish(codecs.latest_msg(len(self.reset_offsets), report))
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():

@@ -32,6 +32,7 @@ from collections.abc import Mapping, Sequence
 import struct
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rosgraph_msgs.msg import Clock
@@ -273,6 +274,32 @@ def clock_msg(stamp_ns: int) -> Clock:
 def clock_from_msg(msg: Clock) -> int:
     """Return the sim time of a ``/clock`` message [ns]."""
     return time_to_ns(msg.clock)
+
+
+#: `DiagnosticStatus.name` of the recorder's per-topic report (``topics.RECORD_LATEST``)
+LATEST_NAME = 'ucm_recorder latest'
+#: its first value: the sim resets the recorder has seen (a report from before a reset is
+#: stale for a clock that has made more)
+LATEST_RESETS_KEY = 'resets'
+
+
+def latest_msg(resets: int, latest: Mapping[str, int]) -> DiagnosticStatus:
+    """The recorder's per-topic report: ``resets``, then ``topic: latest stamp [ns]`` (-1:
+    none yet) as decimal strings (exact integers, unlike a float field)."""
+    values = [KeyValue(key=LATEST_RESETS_KEY, value=str(int(resets)))]
+    values += [KeyValue(key=topic, value=str(int(stamp))) for topic, stamp in latest.items()]
+    return DiagnosticStatus(level=DiagnosticStatus.OK, name=LATEST_NAME, values=values)
+
+
+def latest_from_msg(msg: DiagnosticStatus) -> tuple[int, dict[str, int]]:
+    """``(resets, {topic: latest stamp [ns]})`` of a `latest_msg`; ValueError if it is not one."""
+    if msg.name != LATEST_NAME or not msg.values or msg.values[0].key != LATEST_RESETS_KEY:
+        raise ValueError(f'not a recorder report ({LATEST_NAME!r}): name {msg.name!r}')
+    try:
+        resets = int(msg.values[0].value)
+        return resets, {kv.key: int(kv.value) for kv in msg.values[1:]}
+    except ValueError:
+        raise ValueError(f'{LATEST_NAME!r}: values must be integers') from None
 
 
 _STAMP = struct.Struct('<iI')

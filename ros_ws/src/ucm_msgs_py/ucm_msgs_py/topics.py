@@ -51,6 +51,13 @@ RECORD_STOP_SERVICE = 'ucm/record/stop'
 # recorder keeps tick k within a window of this stamp (BARRIER_QOS). Relative, like the stop
 # service: clock and recorder of one run share a namespace.
 RECORD_PROGRESS = 'ucm/record/progress'
+# The recorder's per-topic report (diagnostic_msgs/DiagnosticStatus, `codecs.latest_msg`,
+# BARRIER_QOS): the latest stamp received of each state and control topic, and the resets
+# seen. A lockstep clock with a recorder reads its plants' and controllers' progress here
+# instead of their messages (one delivery per plant and tick less); sent when it changed
+# and at least every `LATEST_HEARTBEAT` s (a silent recorder is told from a silent plant).
+RECORD_LATEST = 'ucm/record/latest'
+LATEST_HEARTBEAT = 0.1
 
 # The sim clock's reset marker (rosgraph_msgs/Clock, BARRIER_QOS): published when the clock
 # is reset to t = 0 (``~/reset``), stamped with the time the next tick would have had; the

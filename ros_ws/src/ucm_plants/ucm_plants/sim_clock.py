@@ -24,12 +24,12 @@ sampled-data run uses).
   publish t_{k+1} before it has the control of t_k); the end of the run, a reset and the
   watchdog wait for them. Both lists are ``'name=topic'`` entries fixed by the launcher:
   it knows the graph it starts, and a fixed list makes a missing node an error, not a
-  smaller run. With a recorder (``recorder_window`` > 0) the clock does not subscribe to
-  the followers: their reports are inferred, control t_k from the state t_{k+1} of the
-  plant with the same topic prefix (``/ns/lattice/control`` and ``/ns/lattice/state``), and
-  every control up to the recorder's confirmed progress (the lowest latest stamp over
-  every recorded state and control topic), which covers the last tick, a reset and the
-  watchdog's verdict. A pause stops the run at the tick already granted (at most
+  smaller run. With a recorder (``recorder_window`` > 0) the clock subscribes to no
+  participant: it reads every plant's and controller's latest stamp from the recorder's
+  per-topic report (``/ucm/record/latest``, `ucm_msgs_py.codecs.latest_msg`, sent within
+  10 ms of a change and every 0.1 s), whose lowest stamp is the recorder's confirmed
+  progress; a report from before the clock's last reset is ignored. A pause stops the run
+  at the tick already granted (at most
   ``grant_window`` ticks after the request); ``tick`` in the services' answers is the last
   tick granted.
 - ``realtime``: tick ``k = floor(rtf * wall / period)`` is published from a wall-clock timer;
@@ -80,6 +80,7 @@ import struct
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.node import Node
@@ -116,10 +117,8 @@ class Participant:
     lag: int = 0
     last_stamp_ns: int = -1
     last_heard: float = field(default_factory=time.monotonic)
-    #: a follower the clock does not read: its reports are inferred (`SimClock.infer`)
+    #: a member the clock does not read: its stamps come from the recorder (`SimClock.infer`)
     inferred: bool = False
-    #: the participants whose states prove this follower's controls (same plant topic)
-    proven_by: list[str] = field(default_factory=list)
 
     def advance(self, stamp_ns: int, now: float) -> None:
         """A report of `stamp_ns` (or one inferred): later stamps only."""
@@ -174,23 +173,12 @@ class SimClock(Node):
         if not (isinstance(self.grant_window, int) and self.grant_window >= 1):
             raise ValueError(f'`grant_window` must be an integer >= 1, got {self.grant_window}')
         self.regrant = self.grant_window // 2  # the smallest extension worth a /clock
-        # Lockstep with a recorder: the clock does not read the followers' controls (one
-        # delivery per controller and tick less, docs/ros_graph.md "Cost per tick"): a
-        # plant's state k+1 proves the control k of its controller (the plant integrates
-        # [t_k, t_k+1] with it), and the recorder's confirmed progress, the lowest latest
-        # stamp of every state and control topic, proves every control up to it (the last
-        # tick's, a reset's current one, and whom the watchdog names).
+        # Lockstep with a recorder: the clock reads no state and no control (one delivery
+        # per plant and controller and tick less, docs/ros_graph.md "Cost per tick"): the
+        # recorder, which receives them all, reports each topic's latest stamp.
         self.infer = self.mode == 'lockstep' and self.recorder_window > 0
-        plants = [p for p in self.participants if not p.lag]
         for part in self.participants:
-            if part.lag and self.infer:
-                part.inferred = True
-                base = part.topic.rsplit('/', 1)[0]  # /ns/lattice of /ns/lattice/control
-                part.proven_by = [q.name for q in plants if q.topic.rsplit('/', 1)[0] == base]
-        self.proves = {
-            q.name: [f for f in self.participants if q.name in f.proven_by] for q in plants
-        }
-        self.inferred = [f for f in self.participants if f.inferred]
+            part.inferred = self.infer
         if self.mode == 'lockstep' and not self.participants:
             raise ValueError('`participants` must not be empty in lockstep mode')
         self.wait_subscribers = {
@@ -246,7 +234,11 @@ class SimClock(Node):
                 ),
                 raw=True,  # only the stamp matters: read it from the CDR bytes
             )
-        if self.recorder_window > 0:
+        if self.infer:
+            self.create_subscription(
+                DiagnosticStatus, topics.RECORD_LATEST, self._latest_callback, qos.BARRIER_QOS
+            )
+        elif self.recorder_window > 0:  # realtime: the confirmed progress only
             self.create_subscription(
                 Clock, topics.RECORD_PROGRESS, self._recorder_callback, qos.BARRIER_QOS, raw=True
             )
@@ -308,8 +300,6 @@ class SimClock(Node):
         own = _LENGTH.pack(len(raw_id) + 1) + raw_id + b'\0'
         end = 12 + len(own)
         lockstep = self.mode == 'lockstep'
-        proves = self.proves.get(part.name, []) if lockstep else []
-        period_ns = self.period_ns
         monotonic = time.monotonic
 
         def callback(data: bytes) -> None:
@@ -330,8 +320,6 @@ class SimClock(Node):
             now = monotonic()
             part.last_stamp_ns = stamp_ns
             part.last_heard = now
-            for follower in proves:  # state k+1 proves control k
-                follower.advance(stamp_ns - period_ns, now)
             if lockstep:
                 self._try_advance()
 
@@ -339,11 +327,27 @@ class SimClock(Node):
 
     def _recorder_callback(self, data: bytes) -> None:
         self.recorder_progress_ns = cdr.decode_clock(data)
-        self.recorder_heard = now = time.monotonic()
-        for follower in self.inferred:  # the recorder has every control up to its progress
-            follower.advance(self.recorder_progress_ns, now)
+        self.recorder_heard = time.monotonic()
         if self.mode == 'lockstep':
             self._try_advance()
+
+    def _latest_callback(self, msg: DiagnosticStatus) -> None:
+        """The recorder's per-topic report: every member's latest stamp (later ones only)
+        and, as their lowest, the recorder's confirmed progress."""
+        try:
+            resets, latest = codecs.latest_from_msg(msg)
+        except ValueError as exc:
+            self.get_logger().warning(f'{topics.RECORD_LATEST}: ignored ({exc})')
+            return
+        if resets != self.resets:
+            return  # sent before the clock's last reset reached the recorder: stale
+        self.recorder_heard = now = time.monotonic()
+        self.recorder_progress_ns = min(latest.values(), default=-1)
+        for part in self.participants:
+            stamp = latest.get(part.topic)
+            if stamp is not None:
+                part.advance(stamp, now)
+        self._try_advance()
 
     # -- services and live parameters --------------------------------------------------
     def _pause_callback(self, request, response):
@@ -630,6 +634,13 @@ class SimClock(Node):
             self.recorder_heard = now
             return
         limit = self.startup_timeout if self.tick == 0 else self.timeout
+        if self.infer and now - self.recorder_heard > limit:
+            # the members' stamps come from the recorder's reports, sent at least every
+            # 0.1 s: without them nobody else can be judged
+            since = now - self.recorder_heard
+            topic = self.resolve_topic_name(topics.RECORD_LATEST)
+            self._finish(EXIT_WATCHDOG, self._silence('recorder', topic, since, limit))
+            return
         if self.mode == 'realtime':
             late = [(p, now - p.last_heard) for p in self.participants]
         elif not (self._tick_complete() if self.tick >= self.last_tick else self._next_allowed()):
@@ -648,7 +659,12 @@ class SimClock(Node):
             if since > self.timeout:
                 self._finish(
                     EXIT_WATCHDOG,
-                    self._silence('recorder', topics.RECORD_PROGRESS, since, self.timeout),
+                    self._silence(
+                        'recorder',
+                        self.resolve_topic_name(topics.RECORD_PROGRESS),
+                        since,
+                        self.timeout,
+                    ),
                 )
 
     def _owed_tick(self, part: Participant) -> int:
