@@ -337,7 +337,9 @@ class SimClock(Node):
         try:
             resets, latest = codecs.latest_from_msg(msg)
         except ValueError as exc:
-            self.get_logger().warning(f'{topics.RECORD_LATEST}: ignored ({exc})')
+            self.get_logger().warning(
+                f'{topics.RECORD_LATEST}: ignored ({exc})', throttle_duration_sec=5.0
+            )
             return
         if resets != self.resets:
             return  # sent before the clock's last reset reached the recorder: stale
