@@ -29,33 +29,18 @@ Newton. The unknown is q̈_{n+1}; with the increments Δq of q_{n+1} (so Δv = �
 M and K are symmetric and banded: S is factorised by a compiled banded Cholesky
 (`ucm_dynamics.band_kernels.factorise_band`, LAPACK's ``dpbtf2`` column by column) and the
 factor is kept across steps (a modified Newton iteration). A step starts from the
-predictor q̈_{n+1} = q̈_n. Its stopping rule is the one of the simplified Newton iteration
-of Hairer & Wanner (Solving ODEs II, 2nd ed., §IV.8, as in their RADAU5): a
-correction Δ_k contracts linearly with the rate θ_k = ‖Δ_k‖∞/‖Δ_{k−1}‖∞ < 1, so the error
-of the iterate it gives is bounded by the geometric tail
-
-    ‖q_{n+1} − q_{n+1}^{(k)}‖∞ <= η_k ‖Δ_k‖∞,      η_k = θ_k/(1 − θ_k),
-
-and the step is accepted when η_k ‖Δ_k‖∞ <= newton_tol (units of q: m for positions, 1 for
-the beam's gradients; κ = 1 in the book's κ·Tol: the tolerance is the bound on the error of
-q). The first correction of a step has no rate yet: it uses η of the last step,
-η = max(η_old, ε)^0.8 (ε the machine epsilon; the power lets an η that is no longer
-measured drift towards 1, so that a later step measures it again), and the first step of a
-cache ``ETA_START`` (1e30: two corrections, the second measuring θ). A factor of an iterate
-within the step (below) starts again from ``ETA_START``. A contracting factor thus
-accepts most steps after one correction (one force). A correction that does not shrink
-(θ >= 1) fails the factor. The factor is renewed (K at the current iterate):
+predictor q̈_{n+1} = q̈_n and is accepted when its last correction satisfies
+‖Δq‖∞ <= newton_tol (units of q: m for positions, 1 for the beam's gradients): at least
+two corrections per step, the second one showing that the first converged. The factor is
+renewed (K at the current iterate):
 
 - within a step, when a correction does not shrink or an old factor needs more than
-  `SLOW_ITERATIONS` corrections, or the rate predicts more than the budget of further
-  corrections to reach the bound (`band_kernels.too_slow`) (at most `MAX_STEP_REFRESHES`
-  times, then `NewtonError`, one line with t, the step, dt, the correction, the residual
-  and the advice);
-- before a step, once the corrections beyond `BASE_ITERATIONS` per step since the last
-  refresh reach the system's ``refresh_cost`` (the cost of a refresh in corrections,
-  default `WASTE_BUDGET`): when the contraction of an old factor worsens steadily with its
-  age, refreshing once the accumulated extra work equals the cost of a refresh minimises
-  the total;
+  `SLOW_ITERATIONS` corrections (at most `MAX_STEP_REFRESHES` times, then `NewtonError`,
+  one line with t, the step, dt, the correction, the residual and the advice);
+- before a step, once the corrections beyond two per step since the last refresh reach the
+  system's ``refresh_cost`` (the cost of a refresh in corrections, default `WASTE_BUDGET`):
+  when the contraction of an old factor worsens steadily with its age, refreshing once the
+  accumulated extra work equals the cost of a refresh minimises the total;
 - when h changes (S refactorised from the stored K).
 
 Why an old factor degrades fast on the beam: its error is the stiff volumetric stiffness
@@ -105,13 +90,6 @@ SOFT_REFRESH_EVERY = 10
 MAX_STEP_REFRESHES = 3
 #: corrections a fresh factor needs (about: it converges quadratically from a close iterate)
 FRESH_ITERATIONS = 2
-#: corrections per step that are not waste (the refresh rule before a step)
-BASE_ITERATIONS = 2
-#: η of a cache's first step and of a factor refreshed within a step: no rate known yet
-ETA_START = 1e30
-#: η = max(η_old, ETA_FLOOR)^ETA_DECAY for the first correction of a step (Hairer & Wanner)
-ETA_FLOOR = float(np.finfo(float).eps)
-ETA_DECAY = 0.8
 #: a factor at most this many steps old that needs a refresh at the iterate means a motion
 #: too fast for factors of the last state; then that many steps refresh at their iterate:
 YOUNG_STEPS = 2
@@ -309,12 +287,11 @@ class NewtonCache:
         self.lowrank: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # U, Vq, Vv
         self.woodbury: tuple[np.ndarray, np.ndarray] | None = None  # Z = S⁻¹U, C Wᵀ
         self.stale = True  # refresh before the next step
-        self.waste = 0  # iterations beyond BASE_ITERATIONS per step since the last refresh
+        self.waste = 0  # iterations beyond two per step since the last refresh
         self.soft: np.ndarray | None = None  # K_soft of a SplitTangentSystem
         self.soft_age = 0  # refreshes since K_soft was evaluated
         self.eager = 0  # steps left that refresh at their iterate after one correction
         self.age = 0  # steps since the last refresh
-        self.eta = ETA_START  # θ/(1 − θ) of the last measured rate (stopping rule)
 
 
 @dataclass
@@ -336,8 +313,7 @@ class GeneralizedAlpha:
     system : ImplicitSystem
     rho_inf : float in [0, 1]
     newton_tol : float
-        Accept a step when the error bound η ‖Δq‖∞ of its last Newton correction (module
-        docstring, "Newton") is at most this [units of q].
+        Accept a step when ‖Δq‖∞ of its last Newton correction is at most this [units of q].
     u : ndarray, optional
         Held generalised force (sample-and-hold), added to Q.
     law : callable ``law(t, q, v) -> u``, optional
@@ -401,7 +377,7 @@ class GeneralizedAlpha:
         # steps, iterations, max_iterations, forced_refreshes, jacobians, factorizations,
         # force evaluations (the fields of NewtonStats)
         self._counts = [0, 0, 0, 0, 0, 0, 0, 0]
-        self._last = (math.nan, math.nan, 0, 0, math.nan)
+        self._last = (math.nan, math.nan, 0, 0)
 
     @property
     def stats(self) -> NewtonStats:
@@ -546,9 +522,9 @@ class GeneralizedAlpha:
             [cache.stale, cache.waste, cache.soft_age, cache.eager, cache.age,
              cache.stiffness is not None, cache.soft is not None], dtype=np.int64,
         )  # fmt: skip
-        cache_h = np.array([cache.beta_prime, cache.gamma_prime, cache.eta])
+        cache_h = np.array([cache.beta_prime, cache.gamma_prime])
         counts = np.array(self._counts, dtype=np.int64)
-        last = np.full(7, math.nan)
+        last = np.full(6, math.nan)
         coefficients = np.array([c.alpha_m, c.alpha_f, c.gamma, c.beta, self.newton_tol,
                                  self.refresh_cost, self.soft_refresh_every])  # fmt: skip
         status, t = fn(int(steps), float(h), int(index), float(s.t), q, v, a, qdd, u,
@@ -563,17 +539,14 @@ class GeneralizedAlpha:
         cache.soft = soft if state[6] else None
         cache.factor = factor if state[5] else cache.factor
         cache.beta_prime, cache.gamma_prime = float(cache_h[0]), float(cache_h[1])
-        cache.eta = float(cache_h[2])
         cache.lowrank = cache.woodbury = None
         if status:
-            self._last = (float(last[0]), float(last[1]), int(last[2]), int(last[3]),
-                          float(last[6]))  # fmt: skip
+            self._last = (float(last[0]), float(last[1]), int(last[2]), int(last[3]))
             if status == COMPILED_NEWTON_FAILED:
                 self._fail(float(last[4]), int(last[5]), h)
             _not_positive_definite(float(last[4]), h, int(last[5]))
         elif steps:
-            self._last = (float(last[0]), float(last[1]), int(last[2]), int(last[3]),
-                          float(last[6]))  # fmt: skip
+            self._last = (float(last[0]), float(last[1]), int(last[2]), int(last[3]))
         return _State(t, q, v, a, qdd)
 
     # --- one step -------------------------------------------------------------------------
@@ -584,9 +557,8 @@ class GeneralizedAlpha:
         Newton from the predictor q̈_{n+1} = q̈_n with the cached factor (module docstring,
         "Newton"): a factor that stops contracting, or needs more than `SLOW_ITERATIONS`
         corrections while old, is replaced by one at the current iterate (at most
-        `MAX_STEP_REFRESHES` times per step, then `NewtonError`); the iterations beyond
-        `BASE_ITERATIONS` per step accumulate, and at ``refresh_cost`` the next step starts
-        with a refresh. Accepted when η ‖Δq‖∞ <= newton_tol (Hairer & Wanner's rule).
+        `MAX_STEP_REFRESHES` times per step, then `NewtonError`); the iterations beyond two
+        per step accumulate, and at ``refresh_cost`` the next step starts with a refresh.
         """
         c = self.coefficients
         cache = self.cache
@@ -609,7 +581,6 @@ class GeneralizedAlpha:
         if not abs(cache.beta_prime - beta_prime) <= 1e-12 * beta_prime:
             self._factorise(beta_prime, gamma_prime, t_new, h)
         work = np.empty(q.size)
-        eta = max(cache.eta, ETA_FLOOR) ** ETA_DECAY  # the first correction's η
         total = refreshed = 0
         at_iterate = False  # the factor is one of an iterate of this step
         while True:
@@ -620,13 +591,13 @@ class GeneralizedAlpha:
             # fast motion turns the stiff directions within the step) that contracts too
             # slowly is replaced by one at the iterate as soon as that shows
             budget = math.inf if at_iterate else self.refresh_cost + FRESH_ITERATIONS
-            status, k, size, residual, eta = self._corrections(
-                t_new, q, v, x, beta_prime, gamma_prime, limit, budget, work, eta
+            status, k, size, residual = self._corrections(
+                t_new, q, v, x, beta_prime, gamma_prime, limit, budget, work
             )
             total += k
             counts[1] += k
             counts[6] += k
-            self._last = (size, residual, total, refreshed, eta * size)
+            self._last = (size, residual, total, refreshed)
             if status == CONVERGED:
                 break
             # not finite, not contracting or too slow: a factor at the current iterate
@@ -645,7 +616,6 @@ class GeneralizedAlpha:
                 self._refresh(s.t, s.q, s.v)
                 self._factorise(beta_prime, gamma_prime, t_new, h)
             fresh = True
-            eta = ETA_START  # the new factor's rate is not known yet
         # A fast motion (the beam whirled by its tip) spoils even a young factor within one
         # step. Then the next `EAGER_STEPS` steps skip refreshing at their start and refresh
         # at the iterate after one correction; a normal step after them tests it again.
@@ -653,22 +623,19 @@ class GeneralizedAlpha:
             cache.eager -= 1
         elif at_iterate and young:
             cache.eager = EAGER_STEPS
-        cache.eta = eta
         cache.age += 1
         counts[0] += 1
         counts[2] = max(counts[2], total)
-        cache.waste += max(0, total - BASE_ITERATIONS)
+        cache.waste += max(0, total - 2)
         if cache.waste >= self.refresh_cost:
             cache.stale = True
         return _State(t_new, q, v, a_known + c1 * x, x)
 
-    def _corrections(self, t, q, v, x, beta_prime, gamma_prime, limit, budget, work, eta):
+    def _corrections(self, t, q, v, x, beta_prime, gamma_prime, limit, budget, work):
         """Newton corrections of (q, v, x) in place with the current factor: (status, k,
-        ‖Δq‖∞, ‖r‖∞, η). ``eta`` is the η of the first correction; from the second on
-        η = θ/(1 − θ) of the observed rate θ = ‖Δ_k‖∞/‖Δ_{k−1}‖∞ (module docstring,
-        "Newton"). Status `CONVERGED` when η ‖Δq‖∞ <= newton_tol; `FAILED` when a
-        correction is not finite or does not shrink, or after ``limit`` corrections; `SLOW`
-        when the rate predicts more than ``budget`` further corrections (`_too_slow`).
+        ‖Δq‖∞, ‖r‖∞). Status `CONVERGED` when ‖Δq‖∞ <= newton_tol; `FAILED` when a
+        correction does not shrink or after ``limit`` corrections; `SLOW` when the observed
+        contraction predicts more than ``budget`` further corrections (`_too_slow`).
 
         Q comes from the system's ``compiled_force`` when it has one (a direct call: a
         compiled loop taking the force as a first-class function would be compiled anew in
@@ -678,7 +645,6 @@ class GeneralizedAlpha:
         Z, CWt = cache.woodbury if cache.woodbury is not None else (_EMPTY_NM, _EMPTY_NM)
         if self.compiled is not None:
             fn, args = self.compiled
-        tol = self.newton_tol
         previous = math.inf
         size = residual = math.nan
         for k in range(1, limit + 1):
@@ -688,27 +654,23 @@ class GeneralizedAlpha:
                 *self.mass_sparse, cache.factor, Z, CWt, Q, _NO_FORCE if u is None else u,
                 q, v, x, beta_prime, gamma_prime, work,
             )  # fmt: skip
-            if not size < previous:  # not finite, or θ >= 1: no bound
-                return FAILED, k, size, residual, math.inf
-            if k > 1:
-                theta = size / previous
-                eta = theta / (1.0 - theta)
-            if eta * size <= tol:
-                return CONVERGED, k, size, residual, eta
-            if k > 1 and self._bk.too_slow(size, previous, tol / eta, budget):
-                return SLOW, k, size, residual, eta
+            if size <= self.newton_tol:
+                return CONVERGED, k, size, residual
+            if not size < previous:
+                return FAILED, k, size, residual
+            if self._bk.too_slow(size, previous, self.newton_tol, budget):
+                return SLOW, k, size, residual
             previous = size
-        return FAILED, limit, size, residual, eta
+        return FAILED, limit, size, residual
 
     def _fail(self, t: float, index: int, h: float) -> None:
-        size, residual, total, refreshed, bound = self._last
+        size, residual, total, refreshed = self._last
         advice = ''
         if self.max_iterations < MAX_ITERATIONS:
             advice = f' or more than max_iterations = {self.max_iterations}'
         raise NewtonError(
             f'generalized-alpha: Newton did not converge at t = {t:.6g} s (step {index}, '
-            f'dt = {h:.3g} s): correction {size:.3g}, error bound {bound:.3g} > newton_tol '
-            f'{self.newton_tol:.3g} '
+            f'dt = {h:.3g} s): correction {size:.3g} > newton_tol {self.newton_tol:.3g} '
             f'after {total} iterations and {refreshed} Jacobian refreshes in the step '
             f'(residual {residual:.3g}); use a smaller dt{advice}'
         )

@@ -19,12 +19,11 @@ force and the tangent are therefore called by name here.
 The caller (`generalized_alpha.GeneralizedAlpha.advance`) passes the integrator's state
 in small arrays: ``cache_state`` (int64: the `NewtonCache` fields stale, waste, soft_age,
 eager, age, then whether it holds a stiffness and a K_soft), ``cache_h`` (float, β' and γ'
-of the factor, η of the stopping rule), ``counts`` (int64, the fields of `NewtonStats`) and
-``last`` (float, ‖Δq‖∞, ‖r‖∞, corrections and refreshes of the last step, for the error
-message; ``last[6]`` its error bound η ‖Δq‖∞), the bands (Fortran-ordered) in place.
-Returned: ``(status, t)`` with status `DONE`, `NEWTON_FAILED` or `NOT_POSITIVE_DEFINITE`
-(``last[4]`` = t of the failing step, ``last[5]`` its index or the failing pivot of
-`factorise_band`) and t the time reached.
+of the factor), ``counts`` (int64, the fields of `NewtonStats`) and ``last`` (float,
+‖Δq‖∞, ‖r‖∞, corrections and refreshes of the last step, for the error message), the
+bands (Fortran-ordered) in place. Returned: ``(status, t)`` with status `DONE`,
+`NEWTON_FAILED` or `NOT_POSITIVE_DEFINITE` (``last[4]`` = t of the failing step,
+``last[5]`` its index or the failing pivot of `factorise_band`) and t the time reached.
 """
 
 from __future__ import annotations
@@ -100,9 +99,9 @@ def _factorise(mass_band, stiffness, factor, beta_prime, gamma_prime, cache_h, c
 
 @numba.njit(**_JIT)
 def _corrections(q, v, x, u, m_ptr, m_idx, m_val, factor, beta_prime, gamma_prime,
-                 newton_tol, limit, budget, work, eta, q_ext, free, fixed, fixed_values,
-                 n_nodes, P, G_d, w_d, G_v, w_v, code, params, fused, width):  # fmt: skip
-    """`GeneralizedAlpha._corrections`: (status, k, ‖Δq‖∞, ‖r‖∞, η)."""
+                 newton_tol, limit, budget, work, q_ext, free, fixed, fixed_values, n_nodes,
+                 P, G_d, w_d, G_v, w_v, code, params, fused, width):  # fmt: skip
+    """`GeneralizedAlpha._corrections`: (status, k, ‖Δq‖∞, ‖r‖∞)."""
     previous = np.inf
     size = residual = np.nan
     for k in range(1, limit + 1):
@@ -112,17 +111,14 @@ def _corrections(q, v, x, u, m_ptr, m_idx, m_val, factor, beta_prime, gamma_prim
                                            ga._EMPTY_NM, Q,
                                            u, q, v, x, beta_prime, gamma_prime,
                                            work)  # fmt: skip
+        if size <= newton_tol:
+            return ga.CONVERGED, k, size, residual
         if not size < previous:
-            return ga.FAILED, k, size, residual, np.inf
-        if k > 1:
-            theta = size / previous
-            eta = theta / (1.0 - theta)
-        if eta * size <= newton_tol:
-            return ga.CONVERGED, k, size, residual, eta
-        if k > 1 and bk.too_slow(size, previous, newton_tol / eta, budget):
-            return ga.SLOW, k, size, residual, eta
+            return ga.FAILED, k, size, residual
+        if bk.too_slow(size, previous, newton_tol, budget):
+            return ga.SLOW, k, size, residual
         previous = size
-    return ga.FAILED, limit, size, residual, eta
+    return ga.FAILED, limit, size, residual
 
 
 @numba.njit(**_JIT)
@@ -165,7 +161,6 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
             if info != 0:
                 last[4], last[5] = t_new, info
                 return NOT_POSITIVE_DEFINITE, t
-        eta = max(cache_h[2], ga.ETA_FLOOR) ** ga.ETA_DECAY
         total = refreshed = 0
         at_iterate = False
         while True:
@@ -173,16 +168,15 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
             if eager and not refreshed:
                 limit = 1
             budget = np.inf if at_iterate else refresh_cost + ga.FRESH_ITERATIONS
-            status, k, size, residual, eta = _corrections(
+            status, k, size, residual = _corrections(
                 q1, v1, x, u, m_ptr, m_idx, m_val, factor, beta_prime, gamma_prime,
-                newton_tol, limit, budget, work, eta, q_ext, free, fixed, fixed_values,
-                n_nodes, P, G_d, w_d, G_v, w_v, code, params, fused, width,
+                newton_tol, limit, budget, work, q_ext, free, fixed, fixed_values, n_nodes,
+                P, G_d, w_d, G_v, w_v, code, params, fused, width,
             )  # fmt: skip
             total += k
             counts[1] += k
             counts[6] += k
             last[0], last[1], last[2], last[3] = size, residual, total, refreshed
-            last[6] = eta * size
             if status == ga.CONVERGED:
                 break
             if refreshed >= ga.MAX_STEP_REFRESHES:
@@ -211,8 +205,6 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
                     last[4], last[5] = t_new, info
                     return NOT_POSITIVE_DEFINITE, t
             fresh = True
-            eta = ga.ETA_START
-        cache_h[2] = eta
         if cache_state[_EAGER]:
             cache_state[_EAGER] -= 1
         elif at_iterate and young:
@@ -220,7 +212,7 @@ def advance_steps(n_steps, h, index0, t, q, v, a, qdd, u, coefficients, max_iter
         cache_state[_AGE] += 1
         counts[0] += 1
         counts[2] = max(counts[2], total)
-        cache_state[_WASTE] += max(0, total - ga.BASE_ITERATIONS)
+        cache_state[_WASTE] += max(0, total - 2)
         if cache_state[_WASTE] >= refresh_cost:
             cache_state[_STALE] = 1
         for i in range(n):
