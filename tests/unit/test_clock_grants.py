@@ -229,3 +229,22 @@ class _Response:
 def test_a_grant_window_below_one_is_refused_naming_it(sim_clocks, bad):
     with pytest.raises(ValueError, match=r'^`grant_window` must be an integer >= 1, got'):
         sim_clocks(mode='lockstep', period=P_NS * 1e-9, grant_window=bad)
+
+
+def test_a_reset_at_tick_0_is_a_no_op_that_succeeds(make_clock):
+    """Paused at tick 0 (a step from ``start_paused``), every report of tick 0 in: the run is
+    in its initial state already. The clock answers success and stays at tick 0; it does not
+    go back to "stopped", since a plant at tick 0 ignores a second /clock = 0 (a resent
+    tick) and the run would wait for a state 0 that never comes."""
+    clock = make_clock()
+    loop = Loop(clock, lag=0)
+    clock._pause_callback(None, _Response())
+    assert loop.step() and loop.state == 0
+    loop.confirm(0)
+    assert clock.tick == 0
+    answer = clock._reset_callback(None, _Response())
+    assert answer.success and 'already at t = 0' in answer.message
+    assert clock.tick == 0 and clock.started and clock.resets == 0
+    clock._resume_callback(None, _Response())
+    loop.run()
+    assert loop.state == clock.last_tick and clock.exit_code == EXIT_DONE

@@ -55,7 +55,8 @@ the clock goes back to "stopped at t = 0" (the next resume or step publishes tic
 after the start checks), publishes the reset marker (`ucm_msgs_py.topics.SIM_RESET`) and
 the plants, seeing ``/clock`` jump back to 0, return to their initial state; refused while
 playing, before tick 0, or while the current tick is not complete (a plant, controller or
-the recorder still owes it): answered ``success: false`` with the reason.
+the recorder still owes it): answered ``success: false`` with the reason. At tick 0 the run
+is in its initial state already: answered ``success: true``, nothing changes.
 
 Watchdog: a participant (or the recorder) that owes a report (lockstep: a state or control
 up to the grant) and has sent none for longer than ``participant_timeout`` [s] of wall
@@ -391,6 +392,13 @@ class SimClock(Node):
         refusal = self._reset_refusal()
         if refusal:
             response.success, response.message = False, refusal
+            return response
+        if self.tick == 0:
+            # Already the initial state (a step from start_paused stops here). A plant at
+            # tick 0 takes a second /clock = 0 for a resent tick, not a reset: resetting
+            # would wait for a state 0 that never comes again.
+            response.success = True
+            response.message = 'reset: already at t = 0 (tick 0); nothing to reset'
             return response
         was = self.tick
         self.reset_pub.publish(codecs.clock_msg((was + 1) * self.period_ns))
