@@ -341,6 +341,59 @@ def test_reset_while_paused_restarts_from_the_initial_state(tmp_path):
     assert json.loads(counts['resets']) == [51 * round(PERIOD * 1e9)]
 
 
+def test_a_reset_at_tick_0_succeeds_and_the_run_goes_on(tmp_path):
+    """Started paused, one step (tick 0 only), `clock_ctl reset`: success with "already at
+    t = 0" (it stalled the run before: the plant ignored the second /clock = 0), then resume
+    runs to the end, equal to the embedded run bit for bit, with no reset marker."""
+    scenario = small_scenario()
+    answers: list[tuple[str, int, str]] = []
+
+    def operate() -> None:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            state = _clock_ctl('state')
+            if state.returncode == 0 and '"state": 0' in state.stdout:  # stopped, paused
+                break
+            time.sleep(0.2)
+        answers.append(('step', *_result(_clock_ctl('step'))))
+        while time.monotonic() < deadline:  # tick 0 complete: every report of it in
+            state = _clock_ctl('state')
+            if state.returncode == 0 and '"state": 2' in state.stdout:
+                break
+            time.sleep(0.2)
+        for _ in range(50):
+            answer = _result(_clock_ctl('reset'))
+            if 'try again' not in answer[1]:
+                break
+            time.sleep(0.2)
+        answers.append(('reset', *answer))
+        answers.append(('resume', *_result(_clock_ctl('resume'))))
+
+    worker = threading.Thread(target=operate, daemon=True)
+    worker.start()
+    summary = run_graph(
+        scenario,
+        mode='lockstep',
+        out=tmp_path / 'reset0.mcap',
+        duration=DURATION,
+        control_period=PERIOD,
+        participant_timeout=10.0,
+        show_progress=False,
+        node_overrides={'sim_clock': {'start_paused': True}},
+    )
+    worker.join(30)
+    assert summary.ok, (summary.failed, summary.reason, answers, summary.logs)
+    reset = [a for a in answers if a[0] == 'reset']
+    assert reset and reset[0][1] == 0 and 'already at t = 0' in reset[0][2], answers
+    expected = embedded_states(scenario, tmp_path, 'emb')
+    assert_same_run(states_of(summary.out, topics.state_topic('lattice')), expected)
+    assert '/ucm/sim/reset' not in read_channels(summary.out)
+
+
+def _result(done: subprocess.CompletedProcess) -> tuple[int, str]:
+    return done.returncode, done.stdout + done.stderr
+
+
 def test_ucm_run_namespace_moves_the_run_and_analyze_reads_it(tmp_path):
     """`ucm run --namespace robot1` (processes): every topic but /clock under /robot1, the
     recording equals the embedded run bit for bit, `ucm analyze` reads it; a bad namespace is
