@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 
 def _python(code: str) -> str:
@@ -65,3 +66,27 @@ def test_integrators_and_a_lattice_scenario_do_not_import_numba():
     )
     out = _python(code)
     assert 'numba loaded: False' in out, out
+
+
+@pytest.mark.parametrize(('method', 'loads'), [('DOP853', False), ('RK45', True)])
+def test_a_plant_node_imports_scipy_integrate_only_for_the_generic_interval(method, loads):
+    """The lattice plant with DOP853 integrates its compiled interval: building it (the
+    critical path of a run's start-up) does not import scipy.integrate, ~0.5 s of CPU after
+    numba. RK45 has no compiled interval: it is imported while building, before the first
+    tick's watchdog."""
+    code = (
+        'import os, sys\n'
+        'import rclpy\n'
+        'from rclpy.parameter import Parameter\n'
+        'from ucm_dynamics import scenarios\n'
+        'from ucm_plants.plant_node import PlantNode\n'
+        f"sc = scenarios.load('ex1_homogeneous', ['integrator.method={method}'])\n"
+        'params = [Parameter(k, value=v) for k, v in sc.to_ros_params().items()]\n'
+        "rclpy.init(domain_id=int(os.environ['ROS_DOMAIN_ID']))\n"
+        "node = PlantNode('lattice', parameter_overrides=params)\n"
+        "print('scipy.integrate loaded:', 'scipy.integrate' in sys.modules)\n"
+        'node.destroy_node()\n'
+        'rclpy.shutdown()\n'
+    )
+    out = _python(code)
+    assert f'scipy.integrate loaded: {loads}' in out, out[-2000:]

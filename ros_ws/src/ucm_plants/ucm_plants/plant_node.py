@@ -91,10 +91,13 @@ class PlantNode(Node):
         depth = declare_history_depth(self)
         self.flat = declare_scenario_parameters(self, plant)
         self.scenario = rebuild_scenario(self.flat)
-        if self.scenario.integrator.method in ADAPTIVE_METHODS:
-            # Paid while building (0.6-2.5 s), not inside tick 1's watchdog (it fired there).
+        # numba load/compile now; a compiled interval needs no scipy.integrate
+        compiled = prepare_held(self.scenario.model, self.scenario.integrator)
+        if not compiled and self.scenario.integrator.method in ADAPTIVE_METHODS:
+            # The generic path's solve_ivp: paid while building (0.6-2.5 s, ~1 s of the
+            # lattice plant's start-up when it was imported for every method), not inside
+            # tick 1's watchdog (it fired there).
             import scipy.integrate  # noqa: F401
-        prepare_held(self.scenario.model, self.scenario.integrator)  # numba load/compile now
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.names = list(self.scenario.coordinate_names)
         self.actuated = np.asarray(self.scenario.actuated, dtype=int)
