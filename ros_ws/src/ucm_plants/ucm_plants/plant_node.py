@@ -94,8 +94,8 @@ class PlantNode(Node):
         # numba load/compile now; a compiled interval needs no scipy.integrate
         compiled = prepare_held(self.scenario.model, self.scenario.integrator)
         if not compiled and self.scenario.integrator.method in ADAPTIVE_METHODS:
-            # The generic path's solve_ivp: paid while building (0.6-2.5 s; 0.5-0.8 s of the
-            # lattice plant's start-up when it was imported for every method), not inside
+            # The generic path's solve_ivp: paid while building (0.6-2.5 s; 0.5-0.8 s of a
+            # compiled plant's start-up when it was imported for every method), not inside
             # tick 1's watchdog (it fired there).
             import scipy.integrate  # noqa: F401
         self.add_on_set_parameters_callback(self._on_set_parameters)
