@@ -15,8 +15,9 @@ sampled-data run uses).
   ``K = min(done + grant_window, target, recorder progress + recorder_window)``: ``done``
   the last tick every participant has published, ``target`` the end of the run, the
   run-until tick or, while paused, the steps asked for, the recorder's term if
-  ``recorder_window`` > 0 (``/ucm/record/progress``: it has every state and control up to
-  it). A new grant goes out once the participants passed the middle of the last one
+  ``recorder_window`` > 0 (the lowest stamp of the recorder's per-topic report
+  ``/ucm/record/latest``: it has every state and control up to it). A new grant goes out
+  once the participants passed the middle of the last one
   (``done >= K - grant_window // 2``) or when it reaches the target: about 2 /
   ``grant_window`` ``/clock`` messages per tick; ``grant_window`` 1 is one tick per
   ``/clock``, published once every plant has the previous one. The followers
@@ -235,13 +236,9 @@ class SimClock(Node):
                 ),
                 raw=True,  # only the stamp matters: read it from the CDR bytes
             )
-        if self.infer:
+        if self.recorder_window > 0:
             self.create_subscription(
                 DiagnosticStatus, topics.RECORD_LATEST, self._latest_callback, qos.BARRIER_QOS
-            )
-        elif self.recorder_window > 0:  # realtime: the confirmed progress only
-            self.create_subscription(
-                Clock, topics.RECORD_PROGRESS, self._recorder_callback, qos.BARRIER_QOS, raw=True
             )
         self.create_service(Trigger, '~/pause', self._pause_callback)
         self.create_service(Trigger, '~/resume', self._resume_callback)
@@ -326,15 +323,10 @@ class SimClock(Node):
 
         return callback
 
-    def _recorder_callback(self, data: bytes) -> None:
-        self.recorder_progress_ns = cdr.decode_clock(data)
-        self.recorder_heard = time.monotonic()
-        if self.mode == 'lockstep':
-            self._try_advance()
-
     def _latest_callback(self, msg: DiagnosticStatus) -> None:
-        """The recorder's per-topic report: every member's latest stamp (later ones only)
-        and, as their lowest, the recorder's confirmed progress."""
+        """The recorder's per-topic report: its lowest stamp is the confirmed progress;
+        where the clock does not read its members (`infer`), every member's latest stamp
+        (later ones only)."""
         try:
             resets, latest = codecs.latest_from_msg(msg)
         except ValueError as exc:
@@ -346,6 +338,8 @@ class SimClock(Node):
             return  # sent before the clock's last reset reached the recorder: stale
         self.recorder_heard = now = time.monotonic()
         self.recorder_progress_ns = min(latest.values(), default=-1)
+        if not self.infer:
+            return
         for part in self.participants:
             stamp = latest.get(part.topic)
             if stamp is not None:
@@ -671,7 +665,7 @@ class SimClock(Node):
                     EXIT_WATCHDOG,
                     self._silence(
                         'recorder',
-                        self.resolve_topic_name(topics.RECORD_PROGRESS),
+                        self.resolve_topic_name(topics.RECORD_LATEST),
                         since,
                         self.timeout,
                     ),
