@@ -281,6 +281,35 @@ def _clock_ctl(*args: str) -> subprocess.CompletedProcess:
                           text=True, timeout=60, env=dict(os.environ))  # fmt: skip
 
 
+def _wait_for_clock_state(code: int, deadline: float) -> bool:
+    """Poll `clock_ctl state` until the clock reports SimulationState `code`."""
+    while time.monotonic() < deadline:
+        state = _clock_ctl('state')
+        if state.returncode == 0 and f'"state": {code}' in state.stdout:
+            return True
+        time.sleep(0.2)
+    return False
+
+
+def _operated_run(scenario, out: Path, operate, clock_parameters: dict):
+    """`run_graph` of `scenario` in lockstep while `operate()` drives the clock from a
+    thread (`clock_ctl`); the run's summary."""
+    worker = threading.Thread(target=operate, daemon=True)
+    worker.start()
+    summary = run_graph(
+        scenario,
+        mode='lockstep',
+        out=out,
+        duration=DURATION,
+        control_period=PERIOD,
+        participant_timeout=10.0,
+        show_progress=False,
+        node_overrides={'sim_clock': clock_parameters},
+    )
+    worker.join(30)
+    return summary
+
+
 def test_reset_while_paused_restarts_from_the_initial_state(tmp_path):
     """Run until t = 0.5 s (the clock pauses), `clock_ctl reset` (refused while playing),
     resume: the plant restarts from its initial state at t = 0 and runs to the end. The
@@ -291,33 +320,18 @@ def test_reset_while_paused_restarts_from_the_initial_state(tmp_path):
 
     def operate() -> None:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            state = _clock_ctl('state')
-            if state.returncode == 0 and '"state": 2' in state.stdout:  # paused at 0.5 s
-                r = _clock_ctl('reset')
-                answers.append(('reset', r.returncode, r.stdout + r.stderr))
-                if r.returncode == 0:
-                    r = _clock_ctl('resume')
-                    answers.append(('resume', r.returncode, r.stdout + r.stderr))
-                    r = _clock_ctl('reset')  # playing again (or ended): refused
-                    answers.append(('reset while playing', r.returncode, r.stdout + r.stderr))
-                    return
+        while _wait_for_clock_state(2, deadline):  # paused at 0.5 s
+            answer = _result(_clock_ctl('reset'))
+            answers.append(('reset', *answer))
+            if answer[0] == 0:
+                answers.append(('resume', *_result(_clock_ctl('resume'))))
+                # playing again (or ended): refused
+                answers.append(('reset while playing', *_result(_clock_ctl('reset'))))
+                return
             time.sleep(0.2)
         _clock_ctl('resume')  # never paused: let the run end (the asserts name it)
 
-    worker = threading.Thread(target=operate, daemon=True)
-    worker.start()
-    summary = run_graph(
-        scenario,
-        mode='lockstep',
-        out=tmp_path / 'reset.mcap',
-        duration=DURATION,
-        control_period=PERIOD,
-        participant_timeout=10.0,
-        show_progress=False,
-        node_overrides={'sim_clock': {'pause_at': 0.5}},
-    )
-    worker.join(30)
+    summary = _operated_run(scenario, tmp_path / 'reset.mcap', operate, {'pause_at': 0.5})
     assert summary.ok, (summary.failed, summary.reason, answers, summary.logs)
     assert [a[:2] for a in answers if a[0] == 'resume'] == [('resume', 0)], answers
     playing = [a for a in answers if a[0] == 'reset while playing']
@@ -350,18 +364,10 @@ def test_a_reset_at_tick_0_succeeds_and_the_run_goes_on(tmp_path):
 
     def operate() -> None:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            state = _clock_ctl('state')
-            if state.returncode == 0 and '"state": 0' in state.stdout:  # stopped, paused
-                break
-            time.sleep(0.2)
+        _wait_for_clock_state(0, deadline)  # stopped, paused before tick 0
         answers.append(('step', *_result(_clock_ctl('step'))))
-        while time.monotonic() < deadline:  # tick 0 complete: every report of it in
-            state = _clock_ctl('state')
-            if state.returncode == 0 and '"state": 2' in state.stdout:
-                break
-            time.sleep(0.2)
-        for _ in range(50):
+        _wait_for_clock_state(2, deadline)  # paused at tick 0
+        for _ in range(50):  # until every report of tick 0 is in
             answer = _result(_clock_ctl('reset'))
             if 'try again' not in answer[1]:
                 break
@@ -369,19 +375,7 @@ def test_a_reset_at_tick_0_succeeds_and_the_run_goes_on(tmp_path):
         answers.append(('reset', *answer))
         answers.append(('resume', *_result(_clock_ctl('resume'))))
 
-    worker = threading.Thread(target=operate, daemon=True)
-    worker.start()
-    summary = run_graph(
-        scenario,
-        mode='lockstep',
-        out=tmp_path / 'reset0.mcap',
-        duration=DURATION,
-        control_period=PERIOD,
-        participant_timeout=10.0,
-        show_progress=False,
-        node_overrides={'sim_clock': {'start_paused': True}},
-    )
-    worker.join(30)
+    summary = _operated_run(scenario, tmp_path / 'reset0.mcap', operate, {'start_paused': True})
     assert summary.ok, (summary.failed, summary.reason, answers, summary.logs)
     reset = [a for a in answers if a[0] == 'reset']
     assert reset and reset[0][1] == 0 and 'already at t = 0' in reset[0][2], answers
