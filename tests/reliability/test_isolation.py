@@ -100,7 +100,11 @@ def _stranger_run(tmp_path, publish) -> tuple[int, str]:
     try:
         wait_for_tick(proc, 20, 120, seen)
         with rogue_node() as node:
-            publish(node)
+            try:
+                publish(node)
+            except AssertionError as exc:  # say whether the run was still there to match
+                state = 'running' if proc.poll() is None else f'exited {proc.returncode}'
+                raise AssertionError(f'{exc}; the run: {state}; {seen[-5:]}') from None
             err = finish(proc, 60, seen)
     finally:
         if proc.poll() is None:
