@@ -223,7 +223,10 @@ class _TickLog:
         for line in text.splitlines():
             found = re.search(r'\[ucm\] t = .*, tick (\d+),', line)
             if found:
-                self.samples.append((int(found.group(1)), _child_cpu()))
+                cpu = _child_cpu()
+                if cpu:  # the launcher is this process: its CPU (all threads) counts too
+                    cpu[LAUNCHER] = {'cpu': time.process_time()}
+                self.samples.append((int(found.group(1)), cpu))
 
     def flush(self) -> None:
         pass
@@ -266,6 +269,8 @@ def _child_cpu() -> dict[str, dict[str, float]]:
 
 #: thread kinds whose wake-ups `cpu_per_tick` counts
 WAKE_KINDS = ('main', 'dds.shm', 'dds.udp', 'dds.ev')
+#: `cpu_per_tick`'s row of the launcher (`run_graph` runs in this process)
+LAUNCHER = 'launcher (this process)'
 
 
 def cpu_per_tick(scenario, period: float, duration: float, workdir, skip: int = 200) -> dict:
@@ -980,24 +985,7 @@ def main(argv=None) -> int:
         if 'lockstep' in sections:
             _lockstep_section(scenario, period, args.rate_duration, floors, tmp)
         if 'cpu' in sections:
-            print(
-                f'2b. CPU time per tick of each process, lockstep Ex. 1 with a recorder, '
-                f'{args.cpu_duration:g} s of sim time (/proc/PID/stat utime + stime between '
-                'progress lines, start-up excluded)'
-            )
-            r = cpu_per_tick(scenario, period, args.cpu_duration, tmp)
-            rows = r['per_tick']
-            print(f'  {"process":<24} {"CPU":>12}   wake-ups per tick: ' + ' '.join(WAKE_KINDS))
-            for module, row in sorted(rows.items(), key=lambda x: -x[1]['cpu']):
-                wakes = ' '.join(f'{row.get(k, 0):{len(k)}.2f}' for k in WAKE_KINDS)
-                print(f'  {module:<24} {1e3 * row["cpu"]:6.3f} ms/tick   {wakes}')
-            total = sum(row['cpu'] for row in rows.values())
-            wakes = sum(row.get(k, 0) for row in rows.values() for k in WAKE_KINDS)
-            print(
-                f'  together {1e3 * total:6.3f} ms/tick, {wakes:.1f} wake-ups per tick, over '
-                f'{r["ticks"]} ticks ({r["ticks_per_s"]:.0f} ticks/s)',
-                flush=True,
-            )
+            _cpu_section(scenario, period, args.cpu_duration, floors, tmp)
         if 'startup' in sections:
             print(
                 f'3. start-up, {args.startup_runs} lockstep runs of Ex. 1 with a recorder '
@@ -1053,7 +1041,7 @@ def _lockstep_section(scenario, period, duration, floors, tmp) -> None:
         'tick is state -> controller -> control -> plant'
     )
     for kind in floors:
-        ceiling = 1 / (floors[kind]['median_us'] * 1e-6 + phys)
+        ceiling = _ceiling(floors[kind], phys)
         for single in (False, True):
             r = lockstep_rate(scenario, period, duration, single, kind, tmp)
             where = 'one process ' if single else 'processes   '
@@ -1064,12 +1052,49 @@ def _lockstep_section(scenario, period, duration, floors, tmp) -> None:
                 flush=True,
             )
     r = lockstep_rate(scenario, period, duration, False, 'events', tmp, False)
-    ceiling = 1 / (floors['events']['median_us'] * 1e-6 + phys)
+    ceiling = _ceiling(floors['events'], phys)
     print(
         f'  events  processes, no recorder {r["ticks_per_s"]:6.0f} ticks/s   '
         f'ratio {r["ticks_per_s"] / ceiling:.2f}',
         flush=True,
     )
+
+
+def _ceiling(floor: dict, phys: float) -> float:
+    """The lockstep ceiling [ticks/s]: 1 / (median 2-process round trip + in-process work)."""
+    return 1 / (floor['median_us'] * 1e-6 + phys)
+
+
+def _cpu_section(scenario, period: float, duration: float, floors: dict, tmp) -> None:
+    print(
+        f'2b. CPU time per tick of each process, lockstep Ex. 1 with a recorder, '
+        f'{duration:g} s of sim time (/proc/PID/stat utime + stime between '
+        'progress lines, start-up excluded)'
+    )
+    r = cpu_per_tick(scenario, period, duration, tmp)
+    rows = r['per_tick']
+    print(f'  {"process":<24} {"CPU":>12}   wake-ups per tick: ' + ' '.join(WAKE_KINDS))
+    for module, row in sorted(rows.items(), key=lambda x: -x[1]['cpu']):
+        wakes = ' '.join(f'{row.get(k, 0):{len(k)}.2f}' for k in WAKE_KINDS)
+        print(f'  {module:<24} {1e3 * row["cpu"]:6.3f} ms/tick   {wakes}')
+    total = sum(row['cpu'] for row in rows.values())
+    wakes = sum(row.get(k, 0) for row in rows.values() for k in WAKE_KINDS)
+    print(
+        f'  together {1e3 * total:6.3f} ms/tick, {wakes:.1f} wake-ups per tick, over '
+        f'{r["ticks"]} ticks ({r["ticks_per_s"]:.0f} ticks/s)',
+        flush=True,
+    )
+    # however well the processes overlap, the cores cannot run more ticks than this
+    cores = len(os.sched_getaffinity(0))
+    bound = cores / total
+    line = (
+        f'  CPU bound: {cores} cores / {1e3 * total:.3f} ms per tick = {bound:.0f} ticks/s; '
+        f'this run reached {r["ticks_per_s"] / bound:.2f} of it'
+    )
+    if 'events' in floors:
+        ceiling = _ceiling(floors['events'], physics_cost(scenario, period))
+        line += f'; the bound is {bound / ceiling:.2f} of the ceiling ({ceiling:.0f} ticks/s)'
+    print(line, flush=True)
 
 
 def _throughput_section(scenario, args) -> None:
