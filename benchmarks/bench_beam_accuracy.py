@@ -25,7 +25,9 @@ process and on the same machine:
   integrator.rho_inf=0.7`` for the second ρ∞ of `CLI_RHOS`), whole processes (start-up,
   compilation-cache loading, recording and summary included), DT per ρ∞ the largest of
   1 ms / k whose recorded tip is within 1e-6 m of the reference; best of `CLI_REPEATS`,
-  alternated; the goal's ratio is the better ρ∞'s.
+  alternated; the goal's ratio is the better ρ∞'s. With it, what limits that ratio (`floor`):
+  the 2 ms run of the same call (start-up) plus one force (`force_cost`, in this process)
+  per Newton correction of the run, and the Verlet run over that floor.
 
 The machine is shared: wall and CPU times are both reported; ratios come from runs of this
 process. The work-precision and energy figures go to ``docs/img/``.
@@ -39,11 +41,13 @@ import json
 import math
 import os
 from pathlib import Path
+import re
 import resource
 import subprocess
 import sys
 import tempfile
 import time
+import timeit
 
 import numpy as np
 
@@ -296,8 +300,9 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
                 if tried[rho][-1].get('error_m', math.inf) <= GOAL:
                     alphas[rho] = [tried[rho][-1]]
                     break
-        verlet = []
+        verlet, force_s = [], math.inf
         for k in range(CLI_REPEATS):  # alternated: all see the same load
+            force_s = min(force_s, force_cost(beam))  # for `floor`, in the same windows
             verlet.append(cli_run([], out))
             if k == 0:
                 verlet[-1]['error_m'] = _error(beam, load_recording(out).q, ref)
@@ -315,8 +320,10 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
             'alpha_wall_s': best_a['wall_s'], 'alpha_cpu_s': cpu,
             'ratio_wall': best_v['wall_s'] / best_a['wall_s'], 'ratio_cpu': verlet_cpu / cpu,
         }  # fmt: skip
+    for b in by_rho.values():
+        b.update(floor(b['runs'][0], warm[1]['wall_s'], force_s, best_v['wall_s']))
     best = max(by_rho, key=lambda rho: by_rho[rho]['ratio_wall'], default=None)
-    result = {
+    result = {'force_us': 1e6 * force_s,
         'load_average': os.getloadavg(), 'warm_up': warm, 'tried': tried, 'verlet': verlet,
         'by_rho': by_rho, 'verlet_error_m': verlet[0]['error_m'],
         'verlet_wall_s': best_v['wall_s'], 'verlet_cpu_s': verlet_cpu, 'best_rho_inf': best,
@@ -325,6 +332,28 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
         result.update({k: v for k, v in by_rho[best].items() if k != 'runs'})
         result['alpha'] = by_rho[best]['runs']
     return result
+
+
+def force_cost(beam: BeamModel) -> float:
+    """One elastic force of the compiled kernel [s]: best of 20 rounds of 50 calls from
+    Python (the compiled step loop calls it without the dispatch, a few µs less)."""
+    fn, args = BeamSystem.of(beam).compiled_force
+    q0 = beam.initial_state()[0]
+    fn(q0, *args)
+    return min(timeit.repeat(lambda: fn(q0, *args), number=50, repeat=20)) / 50
+
+
+def floor(run: dict, start_s: float, force_s: float, verlet_s: float) -> dict:
+    """What limits a generalized-alpha CLI run (the goal's 10x): its start-up, the 2 ms run
+    of the same call (`start_s`), plus its Newton corrections, one force each (`force_s`);
+    nothing else (linear algebra, refreshes, recording) counted. ``ratio_bound`` = the
+    Verlet run over that floor: no faster step of this accuracy gets past it."""
+    found = re.search(r'(\d+) steps, ([\d.]+) Newton corrections/step', run.get('newton', ''))
+    if not found:
+        return {}
+    forces = int(found.group(1)) * float(found.group(2))
+    floor_s = start_s + forces * force_s
+    return {'forces': forces, 'floor_s': floor_s, 'ratio_bound': verlet_s / floor_s}
 
 
 def _print_cli(c: dict) -> None:
@@ -344,6 +373,12 @@ def _print_cli(c: dict) -> None:
               f's wall, {b["alpha_cpu_s"]:.1f} s CPU, tip error {b["alpha_error_m"]:.3e} m; '
               f'{b["runs"][0].get("newton", "")}; ratio {b["ratio_wall"]:.1f}x wall, '
               f'{b["ratio_cpu"]:.1f}x CPU')  # fmt: skip
+        if 'floor_s' in b:
+            start = c['warm_up'][1]['wall_s']
+            print(f'    = start-up (its 2 ms run) {start:.2f} s + {b["forces"]:.0f} forces x '
+                  f'{c["force_us"]:.1f} us = {b["floor_s"] - start:.2f} s + the rest (linear '
+                  f'algebra, tangent refreshes, recording) {b["alpha_wall_s"] - b["floor_s"]:.2f}'
+                  f' s; start-up and forces alone would be {b["ratio_bound"]:.1f}x')  # fmt: skip
     if c['best_rho_inf'] is not None:
         print(f'  best: rho_inf = {c["best_rho_inf"]:g}: {c["ratio_wall"]:.1f}x wall, '
               f'{c["ratio_cpu"]:.1f}x CPU')  # fmt: skip
