@@ -137,11 +137,14 @@ def ping_pong(kind: str, round_trips: int) -> dict[str, float]:
     }
 
 
-def physics_cost(scenario, period: float, ticks: int = 200) -> float:
+def physics_cost(scenario, period: float, ticks: int = 200, rounds: int = 7) -> float:
     """Seconds per tick of the in-process work of a lockstep tick, as the nodes do it: the
     plant's state and energy encoded (`run_encoders`), the controller's decode, law and
     control and wrench encodes, the plant's decode of the control and its held interval
-    (`advance_held`). Warmed up first (numba cache load, first dispatch)."""
+    (`advance_held`). Warmed up first (numba cache load, first dispatch); the best of
+    `rounds` rounds of the same `ticks` ticks from the initial state: on this shared
+    machine one round varies 0.29-0.57 ms per tick within a second, and the ceiling should
+    not drop, nor the ratio rise, because a round was slow."""
     from ucm_dynamics.simulate import advance_held, prepare_held
     from ucm_msgs_py import cdr
     from ucm_msgs_py.run_encoders import ControllerEncoders, PlantEncoders
@@ -165,12 +168,15 @@ def physics_cost(scenario, period: float, ticks: int = 200) -> float:
         q, v, _ = advance_held(sc.model, held, k * period, (k + 1) * period, q, v, sc.integrator)
         return q, v, held
 
-    q, v, applied = tick(0, sc.q0.copy(), sc.v0.copy(), np.zeros(sc.q0.size))  # warm-up
-    q, v, applied = sc.q0.copy(), sc.v0.copy(), np.zeros(sc.q0.size)
-    t0 = time.perf_counter()
-    for k in range(ticks):
-        q, v, applied = tick(k, q, v, applied)
-    return (time.perf_counter() - t0) / ticks
+    tick(0, sc.q0.copy(), sc.v0.copy(), np.zeros(sc.q0.size))  # warm-up
+    per_tick = []
+    for _ in range(rounds):
+        q, v, applied = sc.q0.copy(), sc.v0.copy(), np.zeros(sc.q0.size)
+        t0 = time.perf_counter()
+        for k in range(ticks):
+            q, v, applied = tick(k, q, v, applied)
+        per_tick.append((time.perf_counter() - t0) / ticks)
+    return min(per_tick)
 
 
 @contextlib.contextmanager
@@ -981,11 +987,13 @@ def main(argv=None) -> int:
                 f'{f["round_trips_per_s"]:6.0f} round trips/s',
                 flush=True,
             )
+    # the ceiling's in-process work: one measure for the lockstep and cpu sections
+    phys = physics_cost(scenario, period) if floors else None
     with tempfile.TemporaryDirectory(prefix='ucm_bench_ros_') as tmp:
         if 'lockstep' in sections:
-            _lockstep_section(scenario, period, args.rate_duration, floors, tmp)
+            _lockstep_section(scenario, period, args.rate_duration, floors, phys, tmp)
         if 'cpu' in sections:
-            _cpu_section(scenario, period, args.cpu_duration, floors, tmp)
+            _cpu_section(scenario, period, args.cpu_duration, floors, phys, tmp)
         if 'startup' in sections:
             print(
                 f'3. start-up, {args.startup_runs} lockstep runs of Ex. 1 with a recorder '
@@ -1026,14 +1034,13 @@ def main(argv=None) -> int:
 SECTIONS = ('floor', 'lockstep', 'cpu', 'startup', 'throughput', 'study')
 
 
-def _lockstep_section(scenario, period, duration, floors, tmp) -> None:
-    phys = physics_cost(scenario, period)
+def _lockstep_section(scenario, period, duration, floors, phys, tmp) -> None:
     print(
         f'2. lockstep, Ex. 1 lattice (101 masses, DOP853), P = {period} s, '
         f'{duration:g} s of sim time, recorder on'
     )
     print(
-        '  in-process work of a tick (encodes, decodes, law, advance_held): '
+        '  in-process work of a tick (encodes, decodes, law, advance_held; best of 7 rounds): '
         f'{1e3 * phys:.3f} ms/tick = {1 / phys:.0f} ticks/s'
     )
     print(
@@ -1065,7 +1072,7 @@ def _ceiling(floor: dict, phys: float) -> float:
     return 1 / (floor['median_us'] * 1e-6 + phys)
 
 
-def _cpu_section(scenario, period: float, duration: float, floors: dict, tmp) -> None:
+def _cpu_section(scenario, period: float, duration: float, floors: dict, phys, tmp) -> None:
     print(
         f'2b. CPU time per tick of each process, lockstep Ex. 1 with a recorder, '
         f'{duration:g} s of sim time (/proc/PID/stat utime + stime between '
@@ -1092,7 +1099,7 @@ def _cpu_section(scenario, period: float, duration: float, floors: dict, tmp) ->
         f'this run reached {r["ticks_per_s"] / bound:.2f} of it'
     )
     if 'events' in floors:
-        ceiling = _ceiling(floors['events'], physics_cost(scenario, period))
+        ceiling = _ceiling(floors['events'], phys)
         line += f'; the bound is {bound / ceiling:.2f} of the ceiling ({ceiling:.0f} ticks/s)'
     print(line, flush=True)
 
