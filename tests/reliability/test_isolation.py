@@ -125,7 +125,7 @@ def test_a_stranger_on_the_control_topic_stops_the_run_and_is_never_applied(tmp_
         pub = node.create_publisher(
             JointState, topics.control_topic('lattice'), qos.LOCKSTEP_CONTROL_QOS
         )
-        wait_matched(pub, 2)  # the plant and the clock
+        wait_matched(pub, 2)  # the plant and the recorder
         for k in range(20):
             pub.publish(codecs.control_msg(['m8', 'm9'], [400.0, -400.0], k * 10_000_000))
             time.sleep(0.05)
