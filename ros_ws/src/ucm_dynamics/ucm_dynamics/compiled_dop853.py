@@ -555,6 +555,35 @@ def integrate(
     return np.concatenate(times), np.concatenate(states), nfev
 
 
+def integrate_second_order(
+    kernels: Kernels,
+    params: tuple,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    duration: float,
+    rtol: float,
+    atol: float,
+    record_period: float | None,
+    progress: Callable[[float], None] | None = None,
+    chunk: int = 2000,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """`integrate` of a mechanical plant whose state is ``y = (q, v)``, from t = 0 to
+    `duration` [s]: returns ``(t, q, v, nfev)``, ``q`` and ``v`` of shape (k, n) (copies)."""
+    n = q0.size
+    times, out, nfev = integrate(
+        kernels,
+        params,
+        np.concatenate((q0, v0)),
+        (0.0, float(duration)),
+        rtol,
+        atol,
+        record_period,
+        progress,
+        chunk,
+    )
+    return times, out[:, :n].copy(), out[:, n:].copy(), nfev
+
+
 @dataclass(frozen=True)
 class Segment:
     """What one kernel call of `iterate` produced.

@@ -356,24 +356,15 @@ def simulate_fast(
     v0 = np.asarray(v0, dtype=float).ravel()
     system.check_initial(q0, v0)
     params = kernel_params(system, law, q0)
-    n = system.n
     try:
-        times, out, nfev = compiled_dop853.integrate(
-            _CLOSED_LOOP,
-            params,
-            np.concatenate((q0, v0)),
-            (0.0, float(duration)),
-            rtol,
-            atol,
-            float(record_period),
-            progress,
+        return compiled_dop853.integrate_second_order(
+            _CLOSED_LOOP, params, q0, v0, duration, rtol, atol, float(record_period), progress,
             chunk,
-        )
+        )  # fmt: skip
     except compiled_dop853.GuardTrippedError as exc:
         raise GyroSingularity(
             system.names[exc.code], exc.t, exc.y[exc.code], system.form
         ) from None
-    return times, out[:, :n].copy(), out[:, n:].copy(), nfev
 
 
 def variational_kernels(model: GyroGroup | GyroSystem, q0: np.ndarray) -> tuple:

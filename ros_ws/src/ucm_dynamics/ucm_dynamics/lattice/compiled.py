@@ -250,20 +250,10 @@ def simulate_energy_control_dop853(
         Right-hand-side evaluations (as scipy counts them).
     """
     params = kernel_params(lattice, law)
-    n = lattice.n
-    q0, v0 = _initial_state(n, q0, v0)
-    times, out, nfev = compiled_dop853.integrate(
-        _KERNELS,
-        params,
-        np.concatenate((q0, v0)),
-        (0.0, float(duration)),
-        rtol,
-        atol,
-        float(record_period),
-        progress,
-        chunk,
+    q0, v0 = _initial_state(lattice.n, q0, v0)
+    return compiled_dop853.integrate_second_order(
+        _KERNELS, params, q0, v0, duration, rtol, atol, float(record_period), progress, chunk
     )
-    return times, out[:, :n].copy(), out[:, n:].copy(), nfev
 
 
 def _initial_state(n: int, q0, v0) -> tuple[np.ndarray, np.ndarray]:
