@@ -95,7 +95,9 @@ def test_a_run_on_a_domain_in_use_is_refused_before_it_starts(tmp_path, ros_doma
 def _stranger_run(tmp_path, publish) -> tuple[int, str]:
     """A long lockstep run on the session's domain; `publish(node)` acts as a stranger once
     the run is cycling; returns the run's exit code and stderr."""
-    proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 300.0, '--timeout', '3'))
+    # the stranger, not the watchdog, must end the run: 10 s, since a loaded host (the CI's
+    # two workers beside the run's five processes) can hold a node for seconds
+    proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 300.0, '--timeout', '10'))
     seen: list[str] = []
     try:
         wait_for_tick(proc, 20, 120, seen)
