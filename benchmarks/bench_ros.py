@@ -279,6 +279,10 @@ WAKE_KINDS = ('main', 'dds.shm', 'dds.udp', 'dds.ev')
 LAUNCHER = 'launcher (this process)'
 
 
+class TooShortError(RuntimeError):
+    """`cpu_per_tick`'s run ended before two progress lines past the start-up."""
+
+
 def cpu_per_tick(scenario, period: float, duration: float, workdir, skip: int = 200) -> dict:
     """CPU time per tick [s] of each node process of a lockstep run with a recorder, between
     the first progress line past tick `skip` (start-up excluded) and the last one."""
@@ -294,7 +298,10 @@ def cpu_per_tick(scenario, period: float, duration: float, workdir, skip: int = 
         )
     samples = [(k, cpu) for k, cpu in log.samples if k > skip and cpu]
     if len(samples) < 2:
-        raise RuntimeError(f'too few progress samples past tick {skip}: {log.samples}')
+        raise TooShortError(
+            f'{len(samples)} progress line(s) past tick {skip} (2 needed; ticks seen: '
+            f'{[k for k, _ in log.samples]})'
+        )
     # not the last line: the run's end, when the nodes' threads are already going away
     (k0, c0), (k1, c1) = samples[0], samples[-2 if len(samples) > 2 else -1]
     per_tick = {}
@@ -1078,7 +1085,11 @@ def _cpu_section(scenario, period: float, duration: float, floors: dict, phys, t
         f'{duration:g} s of sim time (/proc/PID/stat utime + stime between '
         'progress lines, start-up excluded)'
     )
-    r = cpu_per_tick(scenario, period, duration, tmp)
+    try:
+        r = cpu_per_tick(scenario, period, duration, tmp)
+    except TooShortError as exc:  # say so, and go on with the other sections
+        print(f'  not measured: {exc}; give a longer --cpu-duration (now {duration:g} s)')
+        return
     rows = r['per_tick']
     print(f'  {"process":<24} {"CPU":>12}   wake-ups per tick: ' + ' '.join(WAKE_KINDS))
     for module, row in sorted(rows.items(), key=lambda x: -x[1]['cpu']):
