@@ -182,9 +182,13 @@ def rogue_node(name: str = 'rogue'):
         rclpy.try_shutdown(context=context)
 
 
-def wait_matched(publisher, count: int = 1, limit: float = 20.0) -> None:
+def wait_matched(publisher, count: int = 1, limit: float = 20.0, over=None) -> None:
+    """Wait until `publisher` has `count` matched readers; ``over()`` true ends the wait
+    early (the run those readers belong to has ended)."""
     deadline = time.monotonic() + limit
     while publisher.get_subscription_count() < count:
+        if over is not None and over():
+            return
         assert time.monotonic() < deadline, f'{publisher.topic_name}: no reader matched'
         time.sleep(0.05)
 

@@ -93,8 +93,8 @@ def test_a_run_on_a_domain_in_use_is_refused_before_it_starts(tmp_path, ros_doma
 
 
 def _stranger_run(tmp_path, publish) -> tuple[int, str]:
-    """A long lockstep run on the session's domain; `publish(node)` acts as a stranger once
-    the run is cycling; returns the run's exit code and stderr."""
+    """A long lockstep run on the session's domain; `publish(node, run)` acts as a stranger
+    once the run (its process) is cycling; returns the run's exit code and stderr."""
     # the stranger, not the watchdog, must end the run: 10 s, since a loaded host (the CI's
     # two workers beside the run's five processes) can hold a node for seconds
     proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 300.0, '--timeout', '10'))
@@ -103,7 +103,7 @@ def _stranger_run(tmp_path, publish) -> tuple[int, str]:
         wait_for_tick(proc, 20, 120, seen)
         with rogue_node() as node:
             try:
-                publish(node)
+                publish(node, proc)
             except AssertionError as exc:  # say whether the run was still there to match
                 state = 'running' if proc.poll() is None else f'exited {proc.returncode}'
                 raise AssertionError(f'{exc}; the run: {state}; {seen[-5:]}') from None
@@ -123,7 +123,7 @@ def _verdict(err: str) -> str:
 def test_a_stranger_on_the_control_topic_stops_the_run_and_is_never_applied(tmp_path):
     """Well-formed efforts from a node of no run: refused by name, never integrated."""
 
-    def publish(node):
+    def publish(node, run):
         pub = node.create_publisher(
             JointState, topics.control_topic('lattice'), qos.LOCKSTEP_CONTROL_QOS
         )
@@ -146,9 +146,11 @@ def test_a_stranger_on_the_control_topic_stops_the_run_and_is_never_applied(tmp_
 def test_a_second_clock_is_detected_by_the_plant(tmp_path):
     """A second /clock publisher (another run's clock, a replay): the plant names it."""
 
-    def publish(node):
+    def publish(node, run):
         pub = node.create_publisher(Clock, topics.CLOCK, qos.LOCKSTEP_CLOCK_QOS)
-        wait_matched(pub, 1)
+        # the plant counts /clock publishers in the graph at every grant: it may end the run
+        # on seeing this one before the match completes here (the CI failure of two rounds)
+        wait_matched(pub, 1, over=lambda: run.poll() is not None)
         for k in range(20):
             pub.publish(codecs.clock_msg(123_456_789 + k))
             time.sleep(0.05)
