@@ -25,7 +25,7 @@ process and on the same machine:
   integrator.rho_inf=0.7`` for the second ρ∞ of `CLI_RHOS`), whole processes (start-up,
   compilation-cache loading, recording and summary included), DT per ρ∞ the largest of
   1 ms / k whose recorded tip is within 1e-6 m of the reference; best of `CLI_REPEATS`,
-  alternated; the goal's ratio is the better ρ∞'s. With it, what limits that ratio (`floor`):
+  alternated; the goal's ratio is the better ρ∞'s. With it, what a run is made of (`floor`):
   the 2 ms run of the same call (start-up) plus one force (`force_cost`, in this process)
   per Newton correction of the run, and the Verlet run over that floor.
 
@@ -323,8 +323,9 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
     for b in by_rho.values():
         b.update(floor(b['runs'][0], warm[1]['wall_s'], force_s, best_v['wall_s']))
     best = max(by_rho, key=lambda rho: by_rho[rho]['ratio_wall'], default=None)
-    result = {'force_us': 1e6 * force_s,
+    result = {
         'load_average': os.getloadavg(), 'warm_up': warm, 'tried': tried, 'verlet': verlet,
+        'force_us': 1e6 * force_s,
         'by_rho': by_rho, 'verlet_error_m': verlet[0]['error_m'],
         'verlet_wall_s': best_v['wall_s'], 'verlet_cpu_s': verlet_cpu, 'best_rho_inf': best,
     }  # fmt: skip
@@ -344,10 +345,11 @@ def force_cost(beam: BeamModel) -> float:
 
 
 def floor(run: dict, start_s: float, force_s: float, verlet_s: float) -> dict:
-    """What limits a generalized-alpha CLI run (the goal's 10x): its start-up, the 2 ms run
-    of the same call (`start_s`), plus its Newton corrections, one force each (`force_s`);
-    nothing else (linear algebra, refreshes, recording) counted. ``ratio_bound`` = the
-    Verlet run over that floor: no faster step of this accuracy gets past it."""
+    """What a generalized-alpha CLI run is made of (the goal's 10x): its start-up, the 2 ms
+    run of the same call (`start_s`), plus its Newton corrections, one force each
+    (`force_s`); the linear algebra, refreshes and recording are not counted. ``ratio_bound``
+    = the Verlet run over that sum. An estimate from pieces timed at other moments of a
+    shared machine, not a strict bound."""
     found = re.search(r'(\d+) steps, ([\d.]+) Newton corrections/step', run.get('newton', ''))
     if not found:
         return {}

@@ -275,6 +275,8 @@ def _child_cpu() -> dict[str, dict[str, float]]:
 
 #: thread kinds whose wake-ups `cpu_per_tick` counts
 WAKE_KINDS = ('main', 'dds.shm', 'dds.udp', 'dds.ev')
+#: shortest ``--cpu-duration`` [s of sim time]: `cpu_per_tick` skips the first 200 ticks (2 s)
+CPU_MIN_DURATION = 5.0
 #: `cpu_per_tick`'s row of the launcher (`run_graph` runs in this process)
 LAUNCHER = 'launcher (this process)'
 
@@ -972,6 +974,11 @@ def main(argv=None) -> int:
         parser.error(f'--only: unknown sections {unknown} (allowed: {",".join(SECTIONS)})')
     if args.tp_publishers < 1:
         parser.error(f'--tp-publishers: at least 1, got {args.tp_publishers}')
+    if 'cpu' in sections and not args.cpu_duration >= CPU_MIN_DURATION:
+        parser.error(
+            f'--cpu-duration: at least {CPU_MIN_DURATION:g} s of sim time (its first 2 s are '
+            f'start-up, not counted), got {args.cpu_duration:g}'
+        )
     if args.skip_study and 'study' in sections:
         sections.remove('study')
     os.environ.setdefault('ROS_DOMAIN_ID', str(90 + os.getpid() % 10))
@@ -995,12 +1002,14 @@ def main(argv=None) -> int:
                 flush=True,
             )
     # the ceiling's in-process work: one measure for the lockstep and cpu sections
-    phys = physics_cost(scenario, period) if floors else None
+    uses_ceiling = floors and ('lockstep' in sections or 'cpu' in sections)
+    phys = physics_cost(scenario, period) if uses_ceiling else None
+    measured = True
     with tempfile.TemporaryDirectory(prefix='ucm_bench_ros_') as tmp:
         if 'lockstep' in sections:
             _lockstep_section(scenario, period, args.rate_duration, floors, phys, tmp)
         if 'cpu' in sections:
-            _cpu_section(scenario, period, args.cpu_duration, floors, phys, tmp)
+            measured = _cpu_section(scenario, period, args.cpu_duration, floors, phys, tmp)
         if 'startup' in sections:
             print(
                 f'3. start-up, {args.startup_runs} lockstep runs of Ex. 1 with a recorder '
@@ -1035,7 +1044,7 @@ def main(argv=None) -> int:
             )
             print(f'  plot: {args.plot}')
     print(f'load average {" ".join(f"{x:.2f}" for x in os.getloadavg())}')
-    return 0
+    return 0 if measured else 1
 
 
 SECTIONS = ('floor', 'lockstep', 'cpu', 'startup', 'throughput', 'study')
@@ -1079,7 +1088,8 @@ def _ceiling(floor: dict, phys: float) -> float:
     return 1 / (floor['median_us'] * 1e-6 + phys)
 
 
-def _cpu_section(scenario, period: float, duration: float, floors: dict, phys, tmp) -> None:
+def _cpu_section(scenario, period: float, duration: float, floors: dict, phys, tmp) -> bool:
+    """Section 2b; False if the run was too short to sample (said in one line)."""
     print(
         f'2b. CPU time per tick of each process, lockstep Ex. 1 with a recorder, '
         f'{duration:g} s of sim time (/proc/PID/stat utime + stime between '
@@ -1089,7 +1099,7 @@ def _cpu_section(scenario, period: float, duration: float, floors: dict, phys, t
         r = cpu_per_tick(scenario, period, duration, tmp)
     except TooShortError as exc:  # say so, and go on with the other sections
         print(f'  not measured: {exc}; give a longer --cpu-duration (now {duration:g} s)')
-        return
+        return False
     rows = r['per_tick']
     print(f'  {"process":<24} {"CPU":>12}   wake-ups per tick: ' + ' '.join(WAKE_KINDS))
     for module, row in sorted(rows.items(), key=lambda x: -x[1]['cpu']):
@@ -1113,6 +1123,7 @@ def _cpu_section(scenario, period: float, duration: float, floors: dict, phys, t
         ceiling = _ceiling(floors['events'], phys)
         line += f'; the bound is {bound / ceiling:.2f} of the ceiling ({ceiling:.0f} ticks/s)'
     print(line, flush=True)
+    return True
 
 
 def _throughput_section(scenario, args) -> None:

@@ -22,3 +22,15 @@ def test_lattice_bench_runs_agree_and_reports_ratios(capsys):
     for run in result['runs'].values():
         assert run['max_abs_h_diff_vs_baseline'] < 1e-6
     assert all(rate > 0 for rate in result['rhs_evals_per_s'].values())
+
+
+def test_ros_bench_refuses_a_cpu_run_too_short_to_sample(capsys):
+    """`scripts/bench ros --only cpu --cpu-duration 1`: one line naming the flag and its
+    minimum, exit 2, before any ROS process starts."""
+    import bench_ros
+
+    with pytest.raises(SystemExit) as exc:
+        bench_ros.main(['--only', 'cpu', '--cpu-duration', '1'])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert '--cpu-duration' in err and 'at least 5 s' in err and 'got 1' in err, err
