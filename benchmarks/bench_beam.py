@@ -40,7 +40,7 @@ import time
 
 import numpy as np
 
-from ucm_dynamics.beam import BeamModel, elastic_numba
+from ucm_dynamics.beam import BeamModel, elastic_compiled
 from ucm_dynamics.beam.simulation import simulate
 from ucm_dynamics.integrators import integrate
 
@@ -215,10 +215,10 @@ def _force_time(model: BeamModel, E: np.ndarray, calls: int, repeats: int) -> tu
 
 def _parallel_force_time(model: BeamModel, E: np.ndarray, calls: int) -> tuple[float, float]:
     args = model.kernel_args
-    elastic_numba.elastic_force_numba(E, *args, parallel=True)
+    elastic_compiled.elastic_force_numba(E, *args, parallel=True)
     wall, cpu = time.perf_counter(), time.process_time()
     for _ in range(calls):
-        elastic_numba.elastic_force_numba(E, *args, parallel=True)
+        elastic_compiled.elastic_force_numba(E, *args, parallel=True)
     return (time.perf_counter() - wall) / calls, (time.process_time() - cpu) / calls
 
 
@@ -520,7 +520,7 @@ def main(argv: list[str] | None = None) -> int:
             'thesis_run': run,
             'peak': peak,
             'matmul_gflops_single_thread': matmul,
-            'numba_block': elastic_numba.BLOCK,
+            'numba_block': elastic_compiled.BLOCK,
             'control': control,
         }
         print(json.dumps(payload, indent=2))

@@ -51,7 +51,7 @@ import timeit
 
 import numpy as np
 
-from ucm_dynamics.beam import BeamModel, elastic_numba, stability
+from ucm_dynamics.beam import BeamModel, elastic_compiled, stability
 from ucm_dynamics.beam.implicit import BeamSystem
 from ucm_dynamics.beam.simulation import simulate
 from ucm_dynamics.generalized_alpha import DEFAULT_RHO_INF, NewtonError
@@ -407,8 +407,8 @@ def energy_runs(beam: BeamModel, duration: float) -> list[dict]:
         T, U_dist, U_vol, V = [], [], [], []
         for q, v in zip(run.q, run.v, strict=True):
             E = beam.nodes(q)
-            U = elastic_numba.elastic_energy_numba(E, *beam.kernel_args)
-            Ud = elastic_numba.elastic_energy_numba(E, grads_d, w_d, grads_v, w_v, code,
+            U = elastic_compiled.elastic_energy_numba(E, *beam.kernel_args)
+            Ud = elastic_compiled.elastic_energy_numba(E, grads_d, w_d, grads_v, w_v, code,
                                                     distortional)  # fmt: skip
             T.append(beam.kinetic_energy(v))
             U_dist.append(Ud)

@@ -12,13 +12,9 @@ import numba
 import numpy as np
 import pytest
 
-from ucm_dynamics.beam import BeamModel, elastic, elastic_numba, materials
-from ucm_dynamics.beam.elastic_numba import (
-    classical_gradients,
-    classical_reference_nodes,
-    elastic_energy_numba,
-    elastic_force_numba,
-)
+from ucm_dynamics.beam import BeamModel, elastic, elastic_compiled, materials
+from ucm_dynamics.beam.elastic_compiled import elastic_energy_numba, elastic_force_numba
+from ucm_dynamics.beam.elastic_numba import classical_gradients, classical_reference_nodes
 
 L, B, H = 0.35, 7e-3, 5e-3
 LAWS = {
@@ -289,11 +285,11 @@ def test_block_padding_does_not_leak_between_elements():
     """Element k's force depends only on nodes k, k + 1, whatever block it falls in."""
     law = LAWS['neo_hookean']
     rng = np.random.default_rng(42)
-    n = elastic_numba.BLOCK + 3
+    n = elastic_compiled.BLOCK + 3
     rules = _rules('sri', n)
     E = _deformed(n, rng, 2e-2)
     Q = elastic_force_numba(E, *rules, law.code, law.params)
-    for first in (0, elastic_numba.BLOCK - 1, n - 2):
+    for first in (0, elastic_compiled.BLOCK - 1, n - 2):
         pair = E[first : first + 3].copy()  # two elements: first and first + 1
         Q_pair = elastic_force_numba(pair, *rules, law.code, law.params)
         # The middle node of the pair sees exactly the same two elements.

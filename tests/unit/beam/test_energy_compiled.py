@@ -1,7 +1,7 @@
 """The compiled elastic energy in the beam's energy view and instability monitor.
 
 A model with ``backend='numba'`` (every scenario's default) evaluates U_el with
-``elastic_numba.elastic_energy_numba``; the ``'numpy'`` model keeps the reference. Checked:
+``elastic_compiled.elastic_energy_numba``; the ``'numpy'`` model keeps the reference. Checked:
 
 - the two backends agree to 1e-12 relative on strained states for the three materials and
   the quadratures (full, SRI, reduced), and the classical element the scenarios use;
@@ -22,7 +22,7 @@ import pytest
 
 from ucm_dynamics import scenarios
 from ucm_dynamics.beam import BeamModel, elastic, materials
-from ucm_dynamics.beam.elastic_numba import elastic_energy_numba
+from ucm_dynamics.beam.elastic_compiled import elastic_energy_numba
 from ucm_dynamics.simulate import simulate_scenario
 
 EPS = np.finfo(float).eps

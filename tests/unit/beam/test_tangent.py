@@ -10,7 +10,7 @@ one energy.
 import numpy as np
 import pytest
 
-from ucm_dynamics.beam import BeamModel, elastic_numba, tangent
+from ucm_dynamics.beam import BeamModel, elastic_compiled, tangent
 from ucm_dynamics.beam.implicit import BeamSystem
 
 MATERIALS = {
@@ -64,7 +64,7 @@ def test_raw_differences_are_symmetric_and_equal_the_analytic_tangent():
     K = tangent.banded_to_dense(tangent.tangent_banded(model, f))
     assert np.abs(K - K_raw).max() <= 1e-6 * scale
     # the analytic element matrices are symmetric within each 3x3 diagonal block too
-    Ke = elastic_numba.elastic_tangent_numba(model.nodes(f), *model.kernel_args)
+    Ke = elastic_compiled.elastic_tangent_numba(model.nodes(f), *model.kernel_args)
     assert np.abs(Ke - Ke.transpose(0, 2, 1)).max() <= 1e-12 * np.abs(Ke).max()
 
 
@@ -103,14 +103,14 @@ def test_volumetric_and_distortional_parts_add_up_to_the_tangent():
         kernels = tangent.reduced_kernels(model)
         f = _deformed(model, seed=8)
         whole = kernels.tangent_band(f)
-        parts = kernels.tangent_band(f, elastic_numba.DISTORTIONAL) + kernels.tangent_band(
-            f, elastic_numba.VOLUMETRIC
+        parts = kernels.tangent_band(f, elastic_compiled.DISTORTIONAL) + kernels.tangent_band(
+            f, elastic_compiled.VOLUMETRIC
         )
         assert np.abs(whole - parts).max() <= 1e-14 * np.abs(whole).max()
         system = BeamSystem.of(model)
         np.testing.assert_array_equal(
             system.tangent_part_banded(0.0, f, f, 'stiff'),
-            kernels.tangent_band(f, elastic_numba.VOLUMETRIC),
+            kernels.tangent_band(f, elastic_compiled.VOLUMETRIC),
         )
 
 
@@ -124,15 +124,15 @@ def test_the_coarse_soft_tangent_is_the_distortional_hessian_of_a_coarser_rule()
         assert coarse.args[0].shape[0] == 12
         f = _deformed(model, seed=8)
         soft = BeamSystem.of(model).tangent_part_banded(0.0, f, f, 'soft')
-        np.testing.assert_array_equal(soft, coarse.tangent_band(f, elastic_numba.DISTORTIONAL))
-        exact = tangent.reduced_kernels(model).tangent_band(f, elastic_numba.DISTORTIONAL)
+        np.testing.assert_array_equal(soft, coarse.tangent_band(f, elastic_compiled.DISTORTIONAL))
+        exact = tangent.reduced_kernels(model).tangent_band(f, elastic_compiled.DISTORTIONAL)
         assert 1e-3 * np.abs(exact).max() < np.abs(soft - exact).max()  # not the same rule
         assert np.abs(soft - exact).max() <= 0.1 * np.abs(exact).max()
         # the Hessian of the coarse rule's distortional energy, by differences of its force
         distortional = np.array(model.material_params, dtype=float)
         distortional[4] = 0.0
         args = (*coarse.args[:4], model.material_code, distortional)
-        probe = elastic_numba.ReducedKernels(
+        probe = elastic_compiled.ReducedKernels(
             model.clamp.free, model.clamp.fixed, model.clamp.fixed_values, model.reference, *args
         )
         d = np.random.default_rng(5).standard_normal(model.n_free)

@@ -85,10 +85,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+import functools
 import math
 from typing import Protocol
 
 import numpy as np
+
+from ucm_dynamics import band_storage
 
 Law = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 #: ``(t, q, v, K) -> (U, Vq, Vv)`` with ∂u/∂q ≈ U Vqᵀ and ∂u/∂v ≈ U Vvᵀ, each (n, m);
@@ -379,21 +382,31 @@ class GeneralizedAlpha:
         self.law_linearisation = law_linearisation
         self.cache = NewtonCache() if cache is None else cache
         self.max_iterations = int(max_iterations)
-        # the compiled band kernels, imported here: numba's import is then paid by the
-        # processes that integrate implicitly only (`ucm_dynamics.band_kernels`)
-        from ucm_dynamics import band_kernels
-
-        self._bk = band_kernels
         self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
-        self.mass_sparse = self._bk.mass_sparse(self.mass_band)
+        self.mass_sparse = band_storage.mass_sparse(self.mass_band)
         self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
         self.soft_refresh_every = int(getattr(system, 'soft_refresh_every', SOFT_REFRESH_EVERY))
-        self.compiled = getattr(system, 'compiled_force', None) if compiled else None
+        self._use_compiled = bool(compiled)
         self._system_steps = getattr(system, 'compiled_steps', None) if compiled else None
         # steps, iterations, max_iterations, forced_refreshes, jacobians, factorizations,
         # force evaluations (the fields of NewtonStats)
         self._counts = [0, 0, 0, 0, 0, 0, 0, 0]
         self._last = (math.nan, math.nan, 0, 0)
+
+    @functools.cached_property
+    def _bk(self):
+        """The compiled band kernels (`ucm_dynamics.band_kernels`), imported by the first
+        Python step or factorisation: numba's import is paid only by the processes that
+        need them (a run of the system's compiled steps ahead of time does not)."""
+        from ucm_dynamics import band_kernels
+
+        return band_kernels
+
+    @functools.cached_property
+    def compiled(self) -> tuple | None:
+        """The system's ``compiled_force`` ``(fn, args)`` for the Python step's corrections,
+        or None (``compiled=False``, or the system has none); looked up on first use."""
+        return getattr(self.system, 'compiled_force', None) if self._use_compiled else None
 
     @property
     def stats(self) -> NewtonStats:

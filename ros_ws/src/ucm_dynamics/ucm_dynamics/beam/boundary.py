@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from ucm_dynamics.beam import elements
 
@@ -133,13 +132,13 @@ class MassSolver:
             full = np.kron(scalar_mass, np.eye(3))
             matrix = full[np.ix_(free, free)]
         self.matrix = matrix
-        self.factor = scipy.linalg.cholesky_banded(_upper_banded(matrix), lower=False)
+        # numpy's Cholesky and inverse, not scipy's banded ones: importing scipy.linalg
+        # costs a run's start-up 0.3 s (`ucm_dynamics.ahead_of_time`); U = Lᵀ keeps the band
+        self.factor = _upper_banded(np.linalg.cholesky(matrix).T)
         self.size = free.size
         self.inverse = None
         if matrix.shape[0] <= self.DENSE_LIMIT:
-            self.inverse = scipy.linalg.cho_solve_banded(
-                (self.factor, False), np.eye(matrix.shape[0])
-            )
+            self.inverse = np.linalg.inv(matrix)
 
     DENSE_LIMIT = 160
 
@@ -156,6 +155,8 @@ class MassSolver:
         if self.inverse is not None:
             x = self.inverse @ rhs
         else:
+            import scipy.linalg  # the large systems only (module docstring of ahead_of_time)
+
             x = scipy.linalg.cho_solve_banded((self.factor, False), rhs, check_finite=False)
         return x.reshape(self.size, *columns)
 

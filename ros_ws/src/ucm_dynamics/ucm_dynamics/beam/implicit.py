@@ -24,8 +24,7 @@ import weakref
 import numpy as np
 
 from ucm_dynamics import integrators
-from ucm_dynamics.band_kernels import band_times
-from ucm_dynamics.beam import elastic_numba
+from ucm_dynamics.beam import compiled, elastic_compiled
 from ucm_dynamics.beam import tangent as _tangent
 from ucm_dynamics.beam.control import BeamTrackingLaw
 from ucm_dynamics.beam.model import BeamModel
@@ -65,10 +64,10 @@ class BeamSystem:
         Where the coloured differences of the tangent land in the band.
     mass_band : ndarray, shape (kd + 1, n_f), [kg, kg·m, kg·m²]
         M_f in upper symmetric band storage with the tangent's kd.
-    kernels : elastic_numba.ReducedKernels
+    kernels : elastic_compiled.ReducedKernels
         Compiled reduced force (used when the model's backend is ``'numba'``) and
         analytic tangent.
-    soft_kernels : elastic_numba.ReducedKernels
+    soft_kernels : elastic_compiled.ReducedKernels
         The kernels with the coarse distortional rule (``tangent.soft_kernels``): K_soft
         of the split tangent.
     gravity : ndarray, shape (n_f,), [N, N·m]
@@ -82,8 +81,8 @@ class BeamSystem:
     tangent: str
     colouring: _tangent.BandColouring
     mass_band: np.ndarray
-    kernels: elastic_numba.ReducedKernels
-    soft_kernels: elastic_numba.ReducedKernels
+    kernels: elastic_compiled.ReducedKernels
+    soft_kernels: elastic_compiled.ReducedKernels
     gravity: np.ndarray
     refresh_cost: float
 
@@ -131,17 +130,13 @@ class BeamSystem:
         only (None otherwise: the Python step)."""
         if self.model.params.backend != 'numba' or self.tangent == 'fd':
             return None
-        from ucm_dynamics.beam import implicit_numba
-
-        if implicit_numba.COMPILE_NOTICE.pending:
-            implicit_numba.COMPILE_NOTICE()
         k = self.kernels
         q_ext = np.ascontiguousarray(self.gravity, dtype=np.float64)
         G_s, w_s = self.soft_kernels.args[:2]
         args = (self.tangent == 'split', q_ext, k.free, k.fixed, k.fixed_values, k.e_to_f,
-                k.n_nodes, k.P, k.bandwidth, *k.args, elastic_numba.BLOCK, G_s,
+                k.n_nodes, k.P, k.bandwidth, *k.args, elastic_compiled.BLOCK, G_s,
                 w_s)  # fmt: skip
-        return implicit_numba.advance_steps, args
+        return compiled.function('advance_steps'), args
 
     def mass_banded(self) -> np.ndarray:
         return self.mass_band
@@ -190,8 +185,8 @@ class SplitBeamSystem(BeamSystem):
         if part not in ('stiff', 'soft'):
             raise ValueError(f"`part` must be 'stiff' or 'soft'; got {part!r}")
         if part == 'stiff':
-            return self.kernels.tangent_band(q, elastic_numba.VOLUMETRIC)
-        return self.soft_kernels.tangent_band(q, elastic_numba.DISTORTIONAL)
+            return self.kernels.tangent_band(q, elastic_compiled.VOLUMETRIC)
+        return self.soft_kernels.tangent_band(q, elastic_compiled.DISTORTIONAL)
 
 
 integrators.register_implicit_system(BeamModel, BeamSystem.of)
@@ -233,6 +228,8 @@ class ImplicitUKLaw:
         law = self.law
         A = law.A_f
         U = A.T @ law.gram_pinv
+        from ucm_dynamics.band_kernels import band_times
+
         Vq = band_times(K, law.W) - A.T * law.gains_k
         Vv = -A.T * law.gains_c
         return U, Vq, Vv

@@ -98,16 +98,11 @@ class BeamParams:
 
 
 def _load_kernel(backend: str) -> Callable:
-    """The elastic-force kernel of a backend (numba imported lazily, only when asked)."""
+    """The elastic-force kernel of a backend (the compiled one loaded on its first call)."""
     if backend == 'numpy':
         return elastic.elastic_force
-    try:
-        from ucm_dynamics.beam.elastic_numba import elastic_force_numba
-    except ImportError as error:
-        raise ImportError(
-            "backend 'numba' needs ucm_dynamics.beam.elastic_numba.elastic_force_numba "
-            f"({error}); use backend='numpy'"
-        ) from error
+    from ucm_dynamics.beam.elastic_compiled import elastic_force_numba
+
     return elastic_force_numba
 
 
@@ -236,10 +231,10 @@ class BeamModel:
 
     def elastic_energy(self, f: np.ndarray) -> float:
         """U_el [J] with the force's quadrature (spec §10), by the force's backend: the numpy
-        reference, or ``elastic_numba.elastic_energy_numba`` (equal to 1e-12 relative, and
+        reference, or ``elastic_compiled.elastic_energy_numba`` (equal to 1e-12 relative, and
         the energy whose exact gradient the compiled force is)."""
         if self.params.backend == 'numba':
-            from ucm_dynamics.beam.elastic_numba import elastic_energy_numba
+            from ucm_dynamics.beam.elastic_compiled import elastic_energy_numba
 
             return elastic_energy_numba(self.nodes(f), *self.kernel_args)
         return elastic.elastic_energy(self.nodes(f), *self.kernel_args)

@@ -19,7 +19,6 @@ import warnings
 import weakref
 
 import numpy as np
-import scipy.linalg
 
 from ucm_dynamics.beam.model import BeamModel
 
@@ -62,13 +61,24 @@ def tangent_stiffness(model: BeamModel, f: np.ndarray | None = None, step: float
     return 0.5 * (K + K.T)
 
 
+def _eigenvalues(K: np.ndarray, M: np.ndarray, subset: list[int] | None) -> np.ndarray:
+    """λ of K x = λ M x, ascending (indices `subset`, or all), as the eigenvalues of the
+    symmetric L⁻¹ K L⁻ᵀ (M = L Lᵀ) with numpy: scipy's ``eigh`` would cost a run's start-up
+    0.3 s for importing scipy.linalg (`ucm_dynamics.ahead_of_time`)."""
+    lower = np.linalg.cholesky(M)
+    half = np.linalg.solve(lower, K)  # L⁻¹ K
+    reduced = np.linalg.solve(lower, half.T)  # L⁻¹ (L⁻¹ K)ᵀ = L⁻¹ K L⁻ᵀ (K symmetric)
+    eigenvalues = np.linalg.eigvalsh(0.5 * (reduced + reduced.T))
+    return eigenvalues if subset is None else eigenvalues[subset[0] : subset[1] + 1]
+
+
 def frequencies(model: BeamModel, f: np.ndarray | None = None, count: int | None = None):
     """Angular frequencies ω [rad/s] of K_f x = ω² M_f x, ascending (all, or the lowest
     ``count``). Negative eigenvalues (a buckling state) come out as negative ω = −√|λ|."""
     K = tangent_stiffness(model, f)
     M = model.mass_solver.dense()
     subset = None if count is None else [0, min(count, K.shape[0]) - 1]
-    eigenvalues = scipy.linalg.eigh(K, M, eigvals_only=True, subset_by_index=subset)
+    eigenvalues = _eigenvalues(K, M, subset)
     return np.sign(eigenvalues) * np.sqrt(np.abs(eigenvalues))
 
 
@@ -79,7 +89,7 @@ def max_frequency(model: BeamModel, f: np.ndarray | None = None) -> float:
     K = tangent_stiffness(model, f)
     M = model.mass_solver.dense()
     n = K.shape[0]
-    top = scipy.linalg.eigh(K, M, eigvals_only=True, subset_by_index=[n - 1, n - 1])[0]
+    top = _eigenvalues(K, M, [n - 1, n - 1])[0]
     omega = math.sqrt(top)
     if f is None:
         _UNDEFORMED_CACHE[model] = omega

@@ -30,8 +30,8 @@ import weakref
 
 import numpy as np
 
-from ucm_dynamics.band_kernels import banded_to_dense  # noqa: F401 (re-exported)
-from ucm_dynamics.beam import elastic_numba, elements, quadrature
+from ucm_dynamics.band_storage import banded_to_dense  # noqa: F401 (re-exported)
+from ucm_dynamics.beam import elastic_compiled, elements, quadrature
 from ucm_dynamics.beam.model import BeamModel
 
 DEFAULT_STEP = 1e-6
@@ -115,12 +115,12 @@ def band_from_columns(D: np.ndarray, colouring: BandColouring) -> np.ndarray:
     return ab
 
 
-def reduced_kernels(model: BeamModel) -> elastic_numba.ReducedKernels:
+def reduced_kernels(model: BeamModel) -> elastic_compiled.ReducedKernels:
     """The compiled reduced force and analytic tangent of ``model`` (built once per model)."""
     kernels = _KERNELS.get(model)
     if kernels is None:
         clamp = model.clamp
-        kernels = elastic_numba.ReducedKernels(
+        kernels = elastic_compiled.ReducedKernels(
             clamp.free, clamp.fixed, clamp.fixed_values, model.reference, *model.kernel_args
         )
         _KERNELS[model] = kernels
@@ -133,7 +133,7 @@ def soft_rule_counts(counts: tuple[int, int, int]) -> tuple[int, int, int]:
     return tuple((int(n) + 1) // 2 for n in counts)
 
 
-def soft_kernels(model: BeamModel) -> elastic_numba.ReducedKernels:
+def soft_kernels(model: BeamModel) -> elastic_compiled.ReducedKernels:
     """Reduced kernels of ``model`` whose distortional rule is `soft_rule_counts` of the
     model's (built once per model): the K_soft of the split tangent of Newton's iteration
     matrix (``beam.implicit.SplitBeamSystem``), never a force.
@@ -154,7 +154,7 @@ def soft_kernels(model: BeamModel) -> elastic_numba.ReducedKernels:
         points, weights = quadrature.box_rule(counts, p.element_length, p.width, p.height)
         grads = elements.shape_gradients(p.element, points, p.element_length)
         clamp = model.clamp
-        kernels = elastic_numba.ReducedKernels(
+        kernels = elastic_compiled.ReducedKernels(
             clamp.free, clamp.fixed, clamp.fixed_values, model.reference,
             np.ascontiguousarray(grads), weights, model.grads_vol, model.w_vol,
             model.material_code, model.material_params,
@@ -182,7 +182,7 @@ def tangent_banded(
         State [m, –] to linearise about (default: the undeformed rest state, spec §9).
     method : str
         ``'analytic'`` (default): the compiled second derivative of the quadrature energy
-        (``elastic_numba.ReducedKernels.tangent_band``, exact up to round-off, whatever the
+        (``elastic_compiled.ReducedKernels.tangent_band``, exact up to round-off, whatever the
         model's backend); ``'fd'``: coloured central differences of the model's elastic
         force (2 · 3 · 3P evaluations).
     step : float
