@@ -13,6 +13,7 @@ kernel (`jit`), it returns numba's dispatcher, saying first when numba will comp
 from __future__ import annotations
 
 import argparse
+import hashlib
 import importlib
 import importlib.util
 from pathlib import Path
@@ -123,9 +124,27 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f'{ahead_of_time.DIRECTORY_VARIABLE} is not set (scripts/env.sh sets it)')
     if args.check:
         return 0 if ahead_of_time.load(NAME, sources()) is not None else 1
-    path = build(folder)
-    print(f'[ucm] compiled the beam kernels ahead of time: {path}', file=sys.stderr)
-    return 0
+    try:
+        path = build(folder)
+    except Exception as error:  # any failure leaves the JIT in charge, as without a module
+        print(f'[ucm] the ahead-of-time build failed: {type(error).__name__}: {error}',
+              file=sys.stderr)  # fmt: skip
+        status = 1
+    else:
+        print(f'[ucm] compiled the beam kernels ahead of time: {path}', file=sys.stderr)
+        status = 0
+    _stamp(folder)
+    return status
+
+
+def _stamp(folder: Path) -> None:
+    """What ``scripts/setup`` compares to decide on a rebuild: the sources' paths
+    (``sources.txt``) and the sha256 of their contents in that order (``stamp``)."""
+    paths = sources()
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / 'sources.txt').write_text(''.join(f'{path}\n' for path in paths))
+    digest = hashlib.sha256(b''.join(path.read_bytes() for path in paths)).hexdigest()
+    (folder / 'stamp').write_text(digest + '\n')
 
 
 if __name__ == '__main__':
