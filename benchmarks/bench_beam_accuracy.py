@@ -325,6 +325,7 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
     best = max(by_rho, key=lambda rho: by_rho[rho]['ratio_wall'], default=None)
     result = {
         'load_average': os.getloadavg(), 'warm_up': warm, 'tried': tried, 'verlet': verlet,
+        'ahead_of_time': kernels_ahead_of_time(),
         'force_us': 1e6 * force_s,
         'by_rho': by_rho, 'verlet_error_m': verlet[0]['error_m'],
         'verlet_wall_s': best_v['wall_s'], 'verlet_cpu_s': verlet_cpu, 'best_rho_inf': best,
@@ -333,6 +334,16 @@ def cli_goal(beam: BeamModel, ref: dict) -> dict:
         result.update({k: v for k, v in by_rho[best].items() if k != 'runs'})
         result['alpha'] = by_rho[best]['runs']
     return result
+
+
+def kernels_ahead_of_time() -> bool:
+    """Whether the CLI runs load the beam kernels compiled ahead of time (no numba in the
+    process, ``ucm_dynamics.ahead_of_time``) rather than numba's JIT: they find the same
+    module as this process (the same ``UCM_AOT_DIR``; empty: the JIT)."""
+    from ucm_dynamics import ahead_of_time
+    from ucm_dynamics.beam import compiled
+
+    return ahead_of_time.load(compiled.NAME, compiled.sources()) is not None
 
 
 def force_cost(beam: BeamModel) -> float:
@@ -360,9 +371,10 @@ def floor(run: dict, start_s: float, force_s: float, verlet_s: float) -> dict:
 
 def _print_cli(c: dict) -> None:
     print(f'\nCLI goal (whole `scripts/ucm run beam_30_sri --mode embedded` processes, best of '
-          f'{CLI_REPEATS}, alternated; numba cache warmed by a 2 ms run of each first, '
+          f'{CLI_REPEATS}, alternated; caches warmed by a 2 ms run of each first, '
           f'{c["warm_up"][0]["wall_s"]:.1f} / {c["warm_up"][1]["wall_s"]:.1f} s; load '
-          f'average at the end {" ".join(f"{x:.2f}" for x in c["load_average"])}):')  # fmt: skip
+          f'average at the end {" ".join(f"{x:.2f}" for x in c["load_average"])}; beam kernels '
+          f'{"compiled ahead of time" if c["ahead_of_time"] else "from numba JIT"}):')  # fmt: skip
     for rho, runs in c['tried'].items():
         for r in runs:
             error = f'{r["error_m"]:.3e} m' if 'error_m' in r else r.get('failed', '')

@@ -10,8 +10,9 @@ unset PYTHONDONTWRITEBYTECODE
 # Small dense linear algebra (UK solves, 100x101) is 10x slower with threaded BLAS on 2 cores.
 export OPENBLAS_NUM_THREADS=1
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$UCM_ROOT/.venv/numba_cache}"
-# kernels compiled ahead of time (scripts/setup; ucm_dynamics.ahead_of_time): no numba at run time
-export UCM_AOT_DIR="${UCM_AOT_DIR:-$UCM_ROOT/.venv/aot}"
+# kernels compiled ahead of time (scripts/setup; ucm_dynamics.ahead_of_time): no numba at run time.
+# Set it empty (UCM_AOT_DIR= scripts/ucm ...) to run with numba's JIT instead.
+export UCM_AOT_DIR="${UCM_AOT_DIR-$UCM_ROOT/.venv/aot}"
 "$UCM_ROOT/scripts/setup"
 UCM_PY="$UCM_ROOT/.venv/bin/python"
 # The ROS wheels' bootstrapper (a .pth file) re-executes every new interpreter once, to put the
