@@ -17,6 +17,8 @@ from pathlib import Path
 import shutil
 import subprocess
 import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -84,6 +86,35 @@ def test_the_step_loop_gives_the_jit_state_statistics_and_cache(aot):
     assert stats_a.refreshes > 1 and stats_a.forced_refreshes > 0 and stats_a.steps == 300
     np.testing.assert_array_equal(cache_a.factor, cache_b.factor)
     np.testing.assert_array_equal(cache_a.stiffness, cache_b.stiffness)
+
+
+def test_the_step_loop_releases_the_gil(aot):
+    """As the JIT's ``nogil=True`` kernels: a thread keeps running while the module's loop
+    integrates (an embedded run writes its last block meanwhile). The thread stamps the
+    time every millisecond; with the GIL held it could not run at all during the call."""
+    system = BeamSystem.of(BeamModel.from_params(n_elements=30, backend='numba'))
+    stepper = ga.GeneralizedAlpha(system, rho_inf=0.7)
+    assert stepper._system_steps[0] is aot.advance_steps
+    state = stepper.start(0.0, *system.model.initial_state())
+    stamps, done = [], threading.Event()
+
+    def stamp():
+        while not done.is_set():
+            stamps.append(time.perf_counter())
+            time.sleep(1e-3)
+
+    worker = threading.Thread(target=stamp)
+    worker.start()
+    try:
+        begin = time.perf_counter()
+        stepper.advance(state, 1e-3 / 18, 900)
+        end = time.perf_counter()
+    finally:
+        done.set()
+        worker.join()
+    assert end - begin > 0.05  # long enough to tell
+    inside = [s for s in stamps if begin + 0.01 < s < end - 0.01]
+    assert len(inside) >= 5, (end - begin, len(inside))
 
 
 def _run(tmp_path: Path, name: str, extra: list[str], aot_dir: str) -> tuple[np.ndarray, str]:

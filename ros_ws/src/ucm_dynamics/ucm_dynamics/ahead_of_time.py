@@ -20,6 +20,7 @@ loads old machine code; ``scripts/setup`` rebuilds it (`ucm_dynamics.beam.compil
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+import contextlib
 import hashlib
 import importlib.util
 import inspect
@@ -115,6 +116,10 @@ def build(
     Each entry point is exported through a wrapper of the same parameters that calls the
     dispatcher: pycc compiles the exported function itself with numba's default options,
     the dispatcher keeps its own (``error_model``, ``fastmath``), hence the JIT's bits.
+    The wrappers release the GIL while they compute, as the JIT's ``nogil=True`` kernels
+    do: an embedded run writes its last block in a worker thread meanwhile
+    (``ucm_bringup.embedded.BlockThread``). pycc has no option for it, so its compiler's
+    flags are given ``release_gil`` for the build (`_releasing_the_gil`).
     """
     from numba.core import typing
     from numba.pycc import CC
@@ -139,10 +144,32 @@ def build(
             exec(f'def {export}({arguments}):\n    return kernel({arguments})\n', namespace)
             signature = typing.signature(result, *argument_types)
             compiler.export(export, signature)(namespace[export])
-        compiler.compile()
+        with _releasing_the_gil():
+            compiler.compile()
         (made,) = Path(scratch).glob(f'{full}.*.so')
         for old in folder.glob(f'{name}_*.so'):
             old.unlink()
         target = folder / made.name
         made.replace(target)
     return target
+
+
+@contextlib.contextmanager
+def _releasing_the_gil():
+    """pycc's exports compiled with numba's ``release_gil`` flag (``nogil=True``): pycc
+    builds its compile flags as ``Flags()`` in ``numba.pycc.compiler`` (numba 0.68), so that
+    name is replaced by a subclass whose instances release the GIL, for the ``with``."""
+    from numba.pycc import compiler
+
+    plain = compiler.Flags
+
+    class ReleasingFlags(plain):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            self.release_gil = True
+
+    compiler.Flags = ReleasingFlags
+    try:
+        yield
+    finally:
+        compiler.Flags = plain

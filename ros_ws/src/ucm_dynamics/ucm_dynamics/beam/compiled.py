@@ -32,8 +32,10 @@ ENTRY_POINTS = {
     '_reduced_force': 'ucm_dynamics.beam.elastic_numba',
     'advance_steps': 'ucm_dynamics.beam.implicit_numba',
 }
-#: the files the kernels compile in (the key of the ahead-of-time module)
+#: the files the kernels compile in, and the build's own (the key of the module)
 _SOURCE_MODULES = (
+    'ucm_dynamics.ahead_of_time',
+    'ucm_dynamics.beam.compiled',
     'ucm_dynamics.beam.elastic_numba',
     'ucm_dynamics.beam.elastic_compiled',
     'ucm_dynamics.beam.implicit_numba',
