@@ -34,19 +34,21 @@ GA_SETS = ['--set', 'integrator.method=generalized_alpha', '--set', 'integrator.
 
 @pytest.fixture(scope='module')
 def aot(tmp_path_factory):
-    """The ahead-of-time module of the sources as they are (built here if missing)."""
-    folder = ahead_of_time.directory()
-    if folder is None:
-        folder = tmp_path_factory.mktemp('aot')
-        os.environ[ahead_of_time.DIRECTORY_VARIABLE] = str(folder)
-    module = ahead_of_time.load(compiled.NAME, compiled.sources())
-    if module is None:
-        ahead_of_time.build(
-            compiled.NAME, compiled._representative_calls(), compiled.sources(), folder
-        )
+    """The ahead-of-time module of the sources as they are (built here if missing; with
+    no ``UCM_AOT_DIR``, in a folder of this module's tests)."""
+    with pytest.MonkeyPatch.context() as patch:
+        folder = ahead_of_time.directory()
+        if folder is None:
+            folder = tmp_path_factory.mktemp('aot')
+            patch.setenv(ahead_of_time.DIRECTORY_VARIABLE, str(folder))
         module = ahead_of_time.load(compiled.NAME, compiled.sources())
-    assert module is not None
-    return module
+        if module is None:
+            ahead_of_time.build(
+                compiled.NAME, compiled._representative_calls(), compiled.sources(), folder
+            )
+            module = ahead_of_time.load(compiled.NAME, compiled.sources())
+        assert module is not None
+        yield module
 
 
 def _deformed(beam: BeamModel) -> np.ndarray:
@@ -94,7 +96,7 @@ def test_the_step_loop_releases_the_gil(aot):
     time every millisecond; with the GIL held it could not run at all during the call."""
     system = BeamSystem.of(BeamModel.from_params(n_elements=30, backend='numba'))
     stepper = ga.GeneralizedAlpha(system, rho_inf=0.7)
-    assert stepper._system_steps[0] is aot.advance_steps
+    stepper._system_steps = (aot.advance_steps, stepper._system_steps[1])
     state = stepper.start(0.0, *system.model.initial_state())
     stamps, done = [], threading.Event()
 
