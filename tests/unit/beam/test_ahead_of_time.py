@@ -25,7 +25,7 @@ import pytest
 
 from ucm_dynamics import ahead_of_time
 from ucm_dynamics import generalized_alpha as ga
-from ucm_dynamics.beam import BeamModel, compiled, elastic_numba, implicit_numba
+from ucm_dynamics.beam import BeamModel, build_kernels, compiled, elastic_numba, implicit_numba
 from ucm_dynamics.beam.elastic_compiled import BLOCK
 from ucm_dynamics.beam.implicit import BeamSystem
 
@@ -44,7 +44,7 @@ def aot(tmp_path_factory):
         module = ahead_of_time.load(compiled.NAME, compiled.sources())
         if module is None:
             ahead_of_time.build(
-                compiled.NAME, compiled._representative_calls(), compiled.sources(), folder
+                compiled.NAME, build_kernels.representative_calls(), compiled.sources(), folder
             )
             module = ahead_of_time.load(compiled.NAME, compiled.sources())
         assert module is not None

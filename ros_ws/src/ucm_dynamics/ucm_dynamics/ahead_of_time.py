@@ -14,7 +14,7 @@ own ``njit`` options, so the module computes the same bits
 ``UCM_AOT_DIR`` (``scripts/env.sh``: ``.venv/aot``) when it was built from the sources as
 they are now, else returns None and the caller uses the JIT. The module's name carries
 a digest of its sources, the numba release and the CPU (`key`): an edited kernel never
-loads old machine code; ``scripts/setup`` rebuilds it (`ucm_dynamics.beam.compiled`).
+loads old machine code; ``scripts/setup`` rebuilds it (`ucm_dynamics.beam.build_kernels`).
 """
 
 from __future__ import annotations
