@@ -163,3 +163,22 @@ def test_a_module_of_other_sources_is_not_loaded(aot, tmp_path):
     edited[0].write_text(edited[0].read_text() + '\n# an edit\n')
     assert ahead_of_time.key(edited) != ahead_of_time.key(compiled.sources())
     assert ahead_of_time.load(compiled.NAME, edited) is None
+
+
+def _build_kernels(*args: str, aot_dir: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, **{ahead_of_time.DIRECTORY_VARIABLE: aot_dir})
+    return subprocess.run([sys.executable, '-m', 'ucm_dynamics.beam.build_kernels', *args],
+                          capture_output=True, text=True, timeout=300, env=env)  # fmt: skip
+
+
+def test_the_build_without_a_directory_is_refused_in_one_line():
+    done = _build_kernels(aot_dir='')
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert 'UCM_AOT_DIR is not set' in lines[-1], done.stderr
+    assert 'Traceback' not in done.stderr
+
+
+def test_check_says_whether_the_module_is_up_to_date(aot, tmp_path):
+    assert _build_kernels('--check', aot_dir=str(ahead_of_time.directory())).returncode == 0
+    assert _build_kernels('--check', aot_dir=str(tmp_path)).returncode == 1  # none there
