@@ -16,6 +16,8 @@ SRC = Path(__file__).resolve().parents[2] / 'ros_ws' / 'src'
 GENERIC = [
     'ucm_dynamics/ucm_dynamics/simulate.py',
     'ucm_dynamics/ucm_dynamics/band_kernels.py',
+    'ucm_dynamics/ucm_dynamics/band_storage.py',
+    'ucm_dynamics/ucm_dynamics/ahead_of_time.py',
     'ucm_dynamics/ucm_dynamics/plants.py',
     'ucm_dynamics/ucm_dynamics/recording.py',
     'ucm_dynamics/ucm_dynamics/scenarios/__init__.py',

@@ -2,19 +2,19 @@
 
 Why. A process that calls a numba kernel first imports numba (0.3 s on the 2-core machine),
 initialises its compiler's registries (0.35 s; they import scipy.linalg for numba's BLAS
-check, another 0.3 s) and loads the cached machine code (0.1 s for the beam's
-generalized-alpha loop): about 1 s before the first step, paid by every run through the
-CLI. The beam's 0.5 s generalized-alpha run integrates in ~2 s, so that second is a third
-of the whole process (docs/beam.md, "Kernels compiled ahead of time").
+check, another 0.3 s) and loads the cached machine code (0.1 s for a large step loop):
+about 1 s before the first step, paid by every run through the CLI. For a plant whose run
+integrates in ~2 s, that second is a third of the whole process (docs/architecture.md says
+which kernels are compiled so, and where the measurements are).
 
 How. `build` compiles chosen entry points with ``numba.pycc`` into one extension module:
 the same numba pipeline, LLVM and host CPU as the JIT, each entry point compiled with its
-own ``njit`` options, so the module computes the same bits
-(``tests/unit/beam/test_ahead_of_time.py``). `load` imports that module from
-``UCM_AOT_DIR`` (``scripts/env.sh``: ``.venv/aot``) when it was built from the sources as
-they are now, else returns None and the caller uses the JIT. The module's name carries
-a digest of its sources, the numba release and the CPU (`key`): an edited kernel never
-loads old machine code; ``scripts/setup`` rebuilds it (`ucm_dynamics.beam.build_kernels`).
+own ``njit`` options, so the module computes the same bits (each user tests it). `load`
+imports that module from ``UCM_AOT_DIR`` (``scripts/env.sh``: ``.venv/aot``) when it was
+built from the sources as they are now, else returns None and the caller uses the JIT. The
+module's name carries a digest of its sources, the numba release and the CPU (`key`): an
+edited kernel never loads old machine code. The user's build module (run by
+``scripts/setup``) types the entry points and rebuilds the module when its sources change.
 """
 
 from __future__ import annotations
