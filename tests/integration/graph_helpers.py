@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
+from run_watch import ClockWatch, finish, lines_of
 
 from ucm_bringup.mcap_io import read_run
 from ucm_dynamics import scenarios
@@ -56,40 +57,34 @@ def recorded_states(path) -> dict[str, np.ndarray]:
 
 
 def start_launcher(out: Path, duration: float, timeout: float = 2.0, extra=()) -> subprocess.Popen:
-    """``python -m ucm_bringup.launch`` on the small scenario, stderr piped (text)."""
+    """``python -m ucm_bringup.launch`` on the small scenario, stderr drained from the start
+    (`run_watch.lines_of`; `finish` waits and returns it)."""
     cmd = [PYTHON, '-m', 'ucm_bringup.launch', 'ex1_homogeneous', '--out', str(out),
            '--duration', str(duration), '--control-period', str(PERIOD),
            '--timeout', str(timeout), *extra]  # fmt: skip
     for item in SMALL_SET:
         cmd += ['--set', item]
     env = dict(os.environ, PYTHONUNBUFFERED='1')
-    return subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
                             env=env)  # fmt: skip
+    lines_of(proc)
+    return proc
 
 
 def wait_for_line(proc: subprocess.Popen, needle: str, limit: float, seen: list[str]) -> None:
-    """Read the launcher's stderr into `seen` until a line contains `needle`."""
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        seen.append(line.rstrip('\n'))
-        if needle in line:
-            return
-    raise AssertionError(f'no line with {needle!r} within {limit} s; last: {seen[-5:]}')
+    """Wait for a stderr line of the launcher containing `needle` (an event line, never a
+    progress line); the lines read are appended to `seen`."""
+    lines = lines_of(proc)
+    start = getattr(proc, 'ucm_cursor', 0)
+    _, proc.ucm_cursor = lines.wait_for(re.escape(needle), limit, start)
+    seen.extend(lines.lines[start : proc.ucm_cursor])
 
 
-def wait_for_progress(proc: subprocess.Popen, min_tick: int, limit: float, seen: list[str]):
-    """Read the launcher's stderr until its progress display shows tick >= `min_tick`
-    (past tick 0: the graph is up and the barrier is cycling)."""
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        wait_for_line(proc, '[ucm] t = ', deadline - time.monotonic(), seen)
-        tick = int(seen[-1].rsplit('tick ', 1)[1].split(',')[0])
-        if tick >= min_tick:
-            return
-    raise AssertionError(f'no progress past tick {min_tick} within {limit} s: {seen[-5:]}')
+def wait_for_tick(proc: subprocess.Popen, tick: int, limit: float = 300.0) -> int:
+    """Wait until the run's ``/clock`` (a real subscription on the session's domain)
+    reached `tick` (past tick 0: the graph is up and the barrier is cycling)."""
+    with ClockWatch(PERIOD) as watch:
+        return watch.wait_for_tick(tick, proc, limit)
 
 
 def children_of(pid: int) -> dict[int, str]:
@@ -123,7 +118,7 @@ def run_python(args: list[str], timeout: float = 60.0) -> subprocess.CompletedPr
                           env=dict(os.environ))  # fmt: skip
 
 
-__all__ = ['DURATION', 'PERIOD', 'SMALL', 'sys']
+__all__ = ['DURATION', 'PERIOD', 'SMALL', 'finish', 'sys']
 
 
 def stop_nodes(procs: list[subprocess.Popen]) -> None:

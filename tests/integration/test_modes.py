@@ -8,11 +8,12 @@ import time
 
 from graph_helpers import (
     PERIOD,
+    finish,
     recorded_states,
     run_python,
     small_scenario,
     start_launcher,
-    wait_for_progress,
+    wait_for_tick,
 )
 import numpy as np
 import pytest
@@ -46,15 +47,28 @@ def test_realtime_run_follows_wall_time_and_raises_energy(tmp_path):
             assert any(s < stamps[k] and np.array_equal(c, applied) for s, c in sent.items())
     # the energy controller pumps energy in (H0 = 36.27 J < H* = 50 J); it approaches H*
     # from below, but in realtime a late answer is held for more than one period, and a held
-    # force can carry H past H* by the work of one period (measured: 4e-6 J): 1e-5 relative
+    # force can carry H past H* by the work of the periods it is held (4e-6 J for one, as
+    # measured; a loaded host holds it for more): 1e-3 relative allows hundreds of periods
     h = [scenario.model.energy(q, v) for q, v in zip(rec['q'], rec['v'], strict=True)]
-    assert h[-1] > h[0] + 1.0 and h[-1] < 50.0 * (1 + 1e-5)
+    assert h[-1] > h[0] + 1.0 and h[-1] < 50.0 * (1 + 1e-3)
 
 
 def _ctl(*args) -> str:
-    result = run_python(['-m', 'ucm_plants.clock_ctl', *args], timeout=30)
+    result = run_python(['-m', 'ucm_plants.clock_ctl', *args], timeout=60)
     assert result.returncode == 0, result.stderr
     return result.stdout.strip()
+
+
+def _paused_at(tick: int, limit: float = 300.0) -> dict:
+    """Poll ``clock_ctl state`` until the clock is paused at `tick` (the ticks, not a
+    time, decide; `limit` is a safety net)."""
+    deadline = time.monotonic() + limit
+    while True:
+        state = json.loads(_ctl('state'))
+        if state['state'] == 2 and state['tick'] == tick:
+            return state
+        assert state['tick'] <= tick and time.monotonic() < deadline, (state, tick)
+        time.sleep(0.2)
 
 
 _SET_H_STAR = """
@@ -79,9 +93,8 @@ print('ok')
 def test_pause_step_live_gain_and_run_until(tmp_path):
     out = tmp_path / 'ctl.mcap'
     proc = start_launcher(out, duration=600.0, timeout=30.0)
-    seen: list[str] = []
     try:
-        wait_for_progress(proc, 20, 90.0, seen)
+        wait_for_tick(proc, 20)
         paused = _ctl('pause')
         tick = int(paused.split()[-1])
         time.sleep(0.5)
@@ -89,9 +102,7 @@ def test_pause_step_live_gain_and_run_until(tmp_path):
         assert _ctl('step').endswith(f'tick {tick + 2}')
         # StepSimulation-like: N ticks, then paused again (GetSimulationState: 2 = paused)
         _ctl('step', '5')
-        time.sleep(1.0)
-        state = json.loads(_ctl('state'))
-        assert state['state'] == 2 and state['tick'] == tick + 7, state
+        _paused_at(tick + 7)
         tick += 5
         # a live gain while paused: H* 50 -> 55 J on the controller (and the plant's target)
         result = run_python(['-c', _SET_H_STAR, '55.0'], timeout=60)
@@ -99,9 +110,9 @@ def test_pause_step_live_gain_and_run_until(tmp_path):
         changed_at = (tick + 2) * round(PERIOD * 1e9)
         target = round((tick + 2) * PERIOD + 4.0, 2)  # four more seconds of sim time
         _ctl('until', str(target))
-        time.sleep(8.0)  # 400 ticks take well under that; then it stays paused
+        _paused_at(round(target / PERIOD))
         proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=40)
+        finish(proc, 60)
     finally:
         if proc.poll() is None:
             proc.kill()

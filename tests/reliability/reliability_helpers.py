@@ -6,13 +6,14 @@ from __future__ import annotations
 import contextlib
 import os
 from pathlib import Path
-import re
 import signal
 import subprocess
 import sys
 import time
 
 import numpy as np
+import run_watch
+from run_watch import ClockWatch, lines_of
 
 from ucm_dynamics import scenarios
 
@@ -53,8 +54,9 @@ def ucm(*args, env=None, timeout=300) -> subprocess.CompletedProcess:
 
 
 def start_ucm(*args, env=None) -> subprocess.Popen:
-    """``scripts/ucm ARGS`` in the background, stderr piped (text, line by line)."""
-    return subprocess.Popen(
+    """``scripts/ucm ARGS`` in the background; stdout and stderr drained from the start
+    (`run_watch.lines_of`), so a long run never blocks on a full pipe."""
+    proc = subprocess.Popen(
         [sys.executable, '-m', 'ucm_bringup.cli', *map(str, args)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -62,6 +64,9 @@ def start_ucm(*args, env=None) -> subprocess.Popen:
         env=cli_env() if env is None else env,
         cwd=REPO,
     )
+    lines_of(proc, 'stdout')
+    lines_of(proc)
+    return proc
 
 
 def small_run_args(out, duration: float, *extra) -> list[str]:
@@ -70,38 +75,26 @@ def small_run_args(out, duration: float, *extra) -> list[str]:
 
 
 def read_until(proc: subprocess.Popen, pattern: str, limit: float, seen: list[str]):
-    """Read stderr lines into `seen` until one matches the regex `pattern`; its match."""
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        for part in line.rstrip('\n').split('\r'):
-            seen.append(part)
-            found = re.search(pattern, part)
-            if found:
-                return found
-    raise AssertionError(f'no line matching {pattern!r} within {limit} s; last: {seen[-6:]}')
+    """Wait for a stderr line of `proc` matching the regex `pattern` (an event line: the
+    domain, the run id, a warning; never a progress line); its match. The lines read are
+    appended to `seen`."""
+    lines = lines_of(proc)
+    start = getattr(proc, 'ucm_cursor', 0)
+    found, proc.ucm_cursor = lines.wait_for(pattern, limit, start)
+    seen.extend(lines.lines[start : proc.ucm_cursor])
+    return found
 
 
 def wait_for_tick(proc: subprocess.Popen, tick: int, limit: float, seen: list[str]) -> int:
-    """Read the launcher's progress until it shows a tick >= `tick`."""
-    deadline = time.monotonic() + limit
-    while True:
-        found = read_until(proc, r'\[ucm\] t = .*tick (\d+)', deadline - time.monotonic(), seen)
-        if int(found.group(1)) >= tick:
-            return int(found.group(1))
+    """Wait until the run's ``/clock`` (a real subscription on the session's domain)
+    reached `tick` of the small scenario's period; the tick seen. Never reads progress."""
+    with ClockWatch(PERIOD) as watch:
+        return watch.wait_for_tick(tick, proc, limit)
 
 
 def finish(proc: subprocess.Popen, timeout: float, seen: list[str]) -> str:
-    """Wait for `proc`; return everything it wrote on stderr (including `seen`)."""
-    try:
-        _, err = proc.communicate(timeout=timeout)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    return '\n'.join(seen) + '\n' + err
+    """Wait for `proc` (killed after `timeout` [s]); everything it wrote on stderr."""
+    return run_watch.finish(proc, timeout)
 
 
 def reference(duration: float, tmp: Path, **extra):

@@ -9,7 +9,6 @@ id (so it passes the run check) but bad content reaches the plant during a live 
 from __future__ import annotations
 
 from array import array
-import time
 
 import pytest
 from reliability_helpers import (
@@ -48,7 +47,7 @@ def _control(run_id: str, names, effort) -> JointState:
     ],
 )
 def test_a_bad_control_ends_the_run_naming_topic_field_and_value(tmp_path, names, effort, needles):
-    proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 300.0))  # --timeout stays 5 s
+    proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 3000.0))  # --timeout stays 5 s
     seen: list[str] = []
     try:
         run_id = read_until(proc, r'run id (ucm-[0-9a-f]+)', 60, seen).group(1)
@@ -58,10 +57,8 @@ def test_a_bad_control_ends_the_run_naming_topic_field_and_value(tmp_path, names
                 JointState, topics.control_topic('lattice'), qos.LOCKSTEP_CONTROL_QOS
             )
             wait_matched(pub, 2)
-            sent = time.monotonic()
             pub.publish(_control(run_id, names, effort))
             err = finish(proc, 60, seen)
-            ended_after = time.monotonic() - sent
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -72,14 +69,13 @@ def test_a_bad_control_ends_the_run_naming_topic_field_and_value(tmp_path, names
     assert 'ControlError: /lattice/control (stamp 0 ns)' in verdict[0]
     for needle in needles:
         assert needle in verdict[0], verdict[0]
-    assert 'silent for' not in verdict[0]
-    assert ended_after < 5.0  # before the 5 s watchdog could have spoken
+    assert 'silent for' not in verdict[0]  # the plant's own verdict, not the watchdog's
 
 
 def test_control_bytes_that_are_no_joint_state_end_the_run_in_one_line(tmp_path):
     """The plant reads its control raw (`cdr.Decoder`): bytes a JointState publisher sent
     that are not a JointState end the run naming the topic, never a traceback or a hang."""
-    proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 300.0))
+    proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 3000.0))
     seen: list[str] = []
     try:
         read_until(proc, r'run id (ucm-[0-9a-f]+)', 60, seen)

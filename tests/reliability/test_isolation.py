@@ -8,6 +8,7 @@ use is refused before it starts, and every node refuses messages of another run.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 import time
@@ -29,6 +30,7 @@ from reliability_helpers import (
     wait_matched,
 )
 from rosgraph_msgs.msg import Clock
+from run_watch import ClockWatch
 from sensor_msgs.msg import JointState
 
 from ucm_bringup import analysis
@@ -40,19 +42,25 @@ DOMAIN = r'ROS_DOMAIN_ID=(\d+) \(([^;]*);'
 
 
 def test_two_default_runs_at_once_equal_the_embedded_run_bit_for_bit(tmp_path, ros_domain_id):
-    """No ROS_DOMAIN_ID set: each run takes its own free domain, so two at once (2 s apart,
-    as the issue's probe) both equal the solo reference, every topic every tick."""
+    """No ROS_DOMAIN_ID set: each run takes its own free domain, so two at once (the first
+    held at tick 5 until the second is at tick 5 too, then both go on together) both equal
+    the solo reference, every topic every tick."""
     duration = 3.0
     env = cli_env(domain=False)
     outs = [tmp_path / 'a.mcap', tmp_path / 'b.mcap']
     procs, seen, domains = [], [[], []], []
-    for k, out in enumerate(outs):
-        procs.append(start_ucm(*small_run_args(out, duration), env=env))
-        found = read_until(procs[k], DOMAIN, 60, seen[k])
-        domains.append(int(found.group(1)))
-        assert 'free, chosen' in found.group(2)
-        if k == 0:
-            time.sleep(2.0)
+    with contextlib.ExitStack() as stack:
+        for k, out in enumerate(outs):
+            procs.append(start_ucm(*small_run_args(out, duration), env=env))
+            found = read_until(procs[k], DOMAIN, 60, seen[k])
+            domains.append(int(found.group(1)))
+            assert 'free, chosen' in found.group(2)
+            watch = stack.enter_context(ClockWatch(PERIOD, domain=domains[k]))
+            watch.wait_for_tick(5, procs[k])
+            if k == 0:
+                first = watch
+                first.hold_at(5)
+        first.resume()
     errs = [finish(p, 240, s) for p, s in zip(procs, seen, strict=True)]
     for proc, err in zip(procs, errs, strict=True):
         assert proc.returncode == 0, err[-2000:]
@@ -70,21 +78,22 @@ def test_two_default_runs_at_once_equal_the_embedded_run_bit_for_bit(tmp_path, r
 def test_a_run_on_a_domain_in_use_is_refused_before_it_starts(tmp_path, ros_domain_id):
     """ROS_DOMAIN_ID forced to one that a run is using: the second run says so in one line
     and exits 2 without starting a node or writing a file; the first equals the reference."""
-    duration = 10.0  # the first run must outlive the second's start-up (~2-4 s under load)
+    duration = 10.0  # the first run is held at tick 5 while the second starts
     first = start_ucm(*small_run_args(tmp_path / 'first.mcap', duration))
     seen: list[str] = []
     found = read_until(first, DOMAIN, 60, seen)
     assert int(found.group(1)) == ros_domain_id and 'from ROS_DOMAIN_ID' in found.group(2)
-    wait_for_tick(first, 5, 120, seen)
-    second_out = tmp_path / 'second.mcap'
-    started = time.monotonic()
-    second = start_ucm(*small_run_args(second_out, duration))
-    err2 = finish(second, 60, [])
+    with ClockWatch(PERIOD) as watch:
+        watch.wait_for_tick(5, first)
+        watch.hold_at(5)  # the first run waits (paused) while the second one tries
+        second_out = tmp_path / 'second.mcap'
+        second = start_ucm(*small_run_args(second_out, duration))
+        err2 = finish(second, 60, [])
+        watch.resume()
     assert second.returncode == 2, err2
     lines = err2.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('ucm: error:'), err2
     assert f'`ROS_DOMAIN_ID`={ros_domain_id} is in use by another ucm run' in lines[0]
-    assert time.monotonic() - started < 30
     assert not any(tmp_path.glob('second*'))
     err1 = finish(first, 240, seen)
     assert first.returncode == 0, err1[-2000:]
@@ -97,7 +106,7 @@ def _stranger_run(tmp_path, publish) -> tuple[int, str]:
     once the run (its process) is cycling; returns the run's exit code and stderr."""
     # the stranger, not the watchdog, must end the run: 10 s, since a loaded host (the CI's
     # two workers beside the run's five processes) can hold a node for seconds
-    proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 300.0, '--timeout', '10'))
+    proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 3000.0, '--timeout', '10'))
     seen: list[str] = []
     try:
         wait_for_tick(proc, 20, 120, seen)

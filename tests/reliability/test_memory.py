@@ -10,6 +10,7 @@ states); a lockstep start that never became ready said "the graph did not become
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 
@@ -22,8 +23,8 @@ from reliability_helpers import (
     finish,
     rss_kb,
     start_ucm,
-    wait_for_tick,
 )
+from run_watch import ClockWatch
 
 from ucm_bringup.launch import EXIT_NODE_FAILED, run_graph
 from ucm_dynamics import scenarios
@@ -61,23 +62,27 @@ def test_embedded_peak_memory_does_not_grow_with_the_duration(tmp_path):
 
 @pytest.mark.ros
 def test_lockstep_plant_memory_stops_growing(tmp_path):
-    """101 masses, 2 500 ticks: RSS after tick 500 stays within 1.5 MB (it grew ~3.5 kB
-    per tick, 6.6 MB over the same ticks, until 10 000 states were held)."""
+    """101 masses: RSS held at tick 500 and at tick 2 400 (the clock paused there) differs by
+    less than 1.5 MB (it grew ~3.5 kB per tick, 6.6 MB over the same ticks, until 10 000
+    states were held). The run's length is in ticks, far past the second hold."""
     out = tmp_path / 'long.mcap'
-    proc = start_ucm('run', 'ex1_homogeneous', '--duration', '25', '--control-period', '0.01',
+    proc = start_ucm('run', 'ex1_homogeneous', '--duration', '300', '--control-period', '0.01',
                      '--out', out)  # fmt: skip
-    seen: list[str] = []
     try:
-        wait_for_tick(proc, 500, 240, seen)
-        (plant,) = child_pids(proc.pid, 'ucm_plants.lattice')
-        start = rss_kb(plant)
-        wait_for_tick(proc, 2400, 600, seen)
-        end = rss_kb(plant)
-        err = finish(proc, 120, seen)
+        with ClockWatch(0.01) as watch:
+            watch.wait_for_tick(1, proc)
+            assert watch.hold_at(500) >= 500
+            (plant,) = child_pids(proc.pid, 'ucm_plants.lattice')
+            start = rss_kb(plant)
+            watch.resume()
+            assert watch.hold_at(2400) == 2400
+            end = rss_kb(plant)
+        proc.send_signal(signal.SIGINT)
+        err = finish(proc, 120, [])
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 0, err[-2000:]
+    assert proc.returncode == 130, err[-2000:]
     assert end - start < 1_500, (start, end)
 
 

@@ -42,7 +42,11 @@ def test_rest_state_is_horizontal_stress_free_and_has_zero_energy():
     model = BeamModel.from_params(n_elements=6)
     f0, v0 = model.initial_state()
     np.testing.assert_allclose(diagnostics.tip_position(model, f0), [0.35, 0, 0], atol=1e-16)
-    assert model.energy(f0, v0) == pytest.approx(0.0, abs=1e-15)
+    # U_el cancels I1 - 3 at every quadrature point: its round-off is a few ulps of the
+    # energy scale mu10 * 3 * volume (7.8e-15 J here), and it differs by CPU (libm, FMA)
+    p = model.params
+    roundoff = p.material.mu10 * 3 * p.width * p.height * p.length * np.finfo(float).eps
+    assert model.energy(f0, v0) == pytest.approx(0.0, abs=8 * roundoff)
     a = model.accel(0.0, f0, v0)
     # at rest M_f a = Q_ext,f exactly (no elastic force); the beam starts to fall along −z
     np.testing.assert_allclose(model.mass_solver.dense() @ a, model.gravity_force_f, atol=1e-9)
