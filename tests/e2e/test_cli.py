@@ -200,9 +200,13 @@ def test_ctrl_c_during_an_embedded_run_leaves_a_valid_recording(tmp_path):
     def part_size() -> int:  # the run writes <stem>.<run id>.mcap.part, renamed at the end
         return max((p.stat().st_size for p in tmp_path.glob('interrupted*.part')), default=0)
 
-    deadline = time.monotonic() + 60
-    while part_size() < 200_000 and time.monotonic() < deadline:
+    # the event is the file's size (past the first chunks), whatever the host's speed or a
+    # first run's compiling takes; the limit is only a safety net
+    deadline = time.monotonic() + 600
+    while part_size() < 200_000 and proc.poll() is None:
+        assert time.monotonic() < deadline, 'no 200 kB recorded within 600 s'
         time.sleep(0.05)
+    assert proc.poll() is None, proc.communicate()[1][-2000:]
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode != 0

@@ -74,7 +74,7 @@ PUBLISHER = textwrap.dedent(
     elapsed = time.perf_counter() - t0
     print(f'published {ticks} ticks in {elapsed:.3f} s', flush=True)
     last = (ticks - 1) * dt_ns
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 300  # a safety net: the recorder's confirmation decides
     while progress[0] < last and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.01)
     print(f'recorder confirmed {progress[0]}', flush=True)
@@ -131,10 +131,10 @@ def run_pair(tmp_path: Path, ticks: int, window: int, stop: str):
                 if 'ready for signal' in line:
                     break
             recorder.send_signal(signal.SIGTERM)
-        rec_out, _ = recorder.communicate(timeout=120)
+        rec_out, _ = recorder.communicate(timeout=460)
         if stop == 'signal':
             publisher.terminate()  # it only waits to be told to go
-        pub_out, _ = publisher.communicate(timeout=60)
+        pub_out, _ = publisher.communicate(timeout=400)
     finally:
         for proc in (recorder, publisher):
             if proc.poll() is None:

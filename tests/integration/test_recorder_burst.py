@@ -93,7 +93,7 @@ PUBLISHER = textwrap.dedent(
         pub['wrench'].publish(stamped(w2, t))
     print(f'published in {time.perf_counter() - t0:.3f} s', flush=True)
     last = (ticks - 1) * tick_ns
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 300  # a safety net: the recorder's confirmation decides
     while progress[0] < last and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.01)
     client = node.create_client(Trigger, topics.RECORD_STOP_SERVICE)
@@ -136,7 +136,7 @@ def test_a_burst_is_recorded_whole_in_order_in_batches(tmp_path):
         text=True,
     )
     try:
-        pub_out, _ = publisher.communicate(timeout=180)
+        pub_out, _ = publisher.communicate(timeout=400)
         rec_out, _ = recorder.communicate(timeout=60)
     finally:
         for proc in (recorder, publisher):

@@ -53,7 +53,7 @@ def test_ucm_replay_publishes_the_recording_into_a_subscriber(tmp_path):
         spinner.start()
         try:
             proc = ucm('replay', path, '--rate', '0', '--wait-for-subscribers', timeout=120)
-            deadline = time.monotonic() + 30
+            deadline = time.monotonic() + 120  # a safety net: the count decides
             total = sum(len(v) for v in expected.values())
             while sum(len(v) for v in got.values()) < total and time.monotonic() < deadline:
                 time.sleep(0.1)
