@@ -69,8 +69,9 @@ def test_ex1_agrees_with_the_scipy_path():
         record_period=0.01,
     )
     assert np.array_equal(t, reference.t)
-    # the same accept/reject sequence: the evaluation counts match (a step is 12 + dense 3)
-    assert abs(nfev - reference.nfev) <= 15
+    # the same method and tolerances: the step-size control differs only by round-off (libm,
+    # SIMD width and FMA contraction differ by CPU), so the counts agree to a few percent
+    assert abs(nfev - reference.nfev) <= 0.02 * reference.nfev
     # the closed loop is not chaotic (master periodic, errors decaying): the two stay close
     assert np.abs(q - reference.q).max() < 1e-8
     assert np.abs(v - reference.v).max() < 1e-7

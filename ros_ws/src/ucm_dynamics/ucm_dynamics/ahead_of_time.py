@@ -50,8 +50,25 @@ def _numba_release() -> list[Path]:
     return [Path(spec.origin).with_name('_version.py')]
 
 
+#: numba's target overrides (numba.config): the JIT compiles for these instead of the host
+_TARGET_VARIABLES = ('NUMBA_CPU_NAME', 'NUMBA_CPU_FEATURES')
+
+
+def _target_cpu() -> str:
+    """The CPU the JIT compiles for: ``NUMBA_CPU_NAME`` (e.g. ``generic``), else the host."""
+    return os.environ.get('NUMBA_CPU_NAME') or 'host'
+
+
 def _cpu() -> str:
-    """The CPU's model and flags (the JIT compiles for this CPU, and so does `build`)."""
+    """The CPU's model and flags, and numba's target overrides if set (the JIT compiles for
+    that target, and so does `build`): a module built for another target is not loaded."""
+    overrides = ''.join(f'{name}={os.environ[name]}\n' for name in _TARGET_VARIABLES
+                        if os.environ.get(name))  # fmt: skip
+    return _host_cpu() + overrides
+
+
+def _host_cpu() -> str:
+    """The host CPU's model and flags."""
     try:
         with open('/proc/cpuinfo', encoding='utf-8', errors='replace') as cpuinfo:
             found = {}
@@ -129,7 +146,7 @@ def build(
     with tempfile.TemporaryDirectory(dir=folder) as scratch:
         compiler = CC(full, source_module=__name__)
         compiler.output_dir = scratch
-        compiler.target_cpu = 'host'  # the JIT's CPU: the same instructions, the same bits
+        compiler.target_cpu = _target_cpu()  # the JIT's: the same instructions, the same bits
         for export, dispatcher in entry_points.items():
             signatures = dispatcher.signatures
             if len(signatures) != 1:
