@@ -11,8 +11,9 @@ unset PYTHONDONTWRITEBYTECODE
 export OPENBLAS_NUM_THREADS=1
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$UCM_ROOT/.venv/numba_cache}"
 # kernels compiled ahead of time (scripts/setup; ucm_dynamics.ahead_of_time): no numba at run time.
-# Set it empty (UCM_AOT_DIR= scripts/ucm ...) to run with numba's JIT instead.
-export UCM_AOT_DIR="${UCM_AOT_DIR-$UCM_ROOT/.venv/aot}"
+# Set it empty (UCM_AOT_DIR= scripts/ucm ...) to run with numba's JIT instead. A numba target
+# override (NUMBA_CPU_NAME=generic) has its own folder: the JIT compiles for it, and so does the build.
+export UCM_AOT_DIR="${UCM_AOT_DIR-$UCM_ROOT/.venv/aot${NUMBA_CPU_NAME:+-$NUMBA_CPU_NAME}}"
 "$UCM_ROOT/scripts/setup"
 UCM_PY="$UCM_ROOT/.venv/bin/python"
 # The ROS wheels' bootstrapper (a .pth file) re-executes every new interpreter once, to put the

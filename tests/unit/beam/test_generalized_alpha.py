@@ -195,9 +195,12 @@ def test_iteration_matrix_that_is_not_positive_definite_is_reported():
         integrate_implicit(system, (0.0, 1.0), [1.0], [0.0], dt=0.01)
 
 
-def test_held_force_law_and_sample_and_hold_agree_bit_for_bit():
+def test_held_force_law_and_sample_and_hold_agree():
     """The compiled corrections (held u) and the Python ones (a law returning u) do the
-    same arithmetic; one interval of step_interval_implicit is integrate_implicit."""
+    same arithmetic in two compilations, which may round differently by CPU target (seen
+    under NUMBA_CPU_NAME=generic: 2.6e-14 apart): within 2 n newton_tol over n steps
+    (`test_generalized_alpha_compiled`). One interval of step_interval_implicit is
+    integrate_implicit (one path) bit for bit."""
     model = BeamModel.from_params(n_elements=6, backend='numba')
     q0, v0 = model.initial_state()
     system = BeamSystem.of(model)
@@ -205,8 +208,9 @@ def test_held_force_law_and_sample_and_hold_agree_bit_for_bit():
     u[model.free_index(6, '1', 2)] = 0.05  # 50 mN up at the tip
     held = integrate_implicit(system, (0.0, 2e-3), q0, v0, dt=1e-4, u=u)
     by_law = integrate_implicit(system, (0.0, 2e-3), q0, v0, dt=1e-4, law=lambda t, q, v: u)
-    np.testing.assert_array_equal(held.q, by_law.q)
-    np.testing.assert_array_equal(held.v, by_law.v)
+    bound = 2 * held.q.shape[0] * ga.DEFAULT_NEWTON_TOL
+    np.testing.assert_allclose(held.q, by_law.q, rtol=0, atol=bound)
+    np.testing.assert_allclose(held.v, by_law.v, rtol=0, atol=bound)
     config = IntegratorConfig('generalized_alpha', dt=1e-4)
     q1, v1, nfev = step_interval_implicit(system, 0.0, 2e-3, q0, v0, config, u=u)
     np.testing.assert_array_equal(q1, held.q[-1])
