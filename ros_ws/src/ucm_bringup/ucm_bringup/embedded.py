@@ -152,7 +152,7 @@ def sample_messages(
         frames, forces, torques = spec.wrenches(scenario, answer)
         out += [
             (topics.wrench_topic(plant), m)
-            for m in codecs.wrench_msgs(frames, forces, torques, ns)
+            for m in codecs.wrench_msgs(frames, forces, torques, ns, run_id)
         ]
         for suffix, (names, pos, vel) in spec.diagnostics(scenario, t, q, v).items():
             topic = topics.diagnostic_topic(controller.node, suffix)
@@ -161,7 +161,7 @@ def sample_messages(
     out.append((topics.energy_topic(plant), energy))
     if with_markers and spec.markers is not None:
         shapes = spec.markers(scenario, t, q, v, u)
-        out.append((topics.markers_topic(plant), markers.marker_array(shapes, ns)))
+        out.append((topics.markers_topic(plant), markers.marker_array(shapes, ns, run_id)))
     return out
 
 
@@ -205,7 +205,8 @@ class SampleWriter:
         return self.marker_channel
 
     def _marker_bytes(self, t: float, q, v, u, ns: int) -> bytes:
-        return markers.encode_marker_array(self.spec.markers(self.scenario, t, q, v, u), ns)
+        shapes = self.spec.markers(self.scenario, t, q, v, u)
+        return markers.encode_marker_array(shapes, ns, self.run_id)
 
     def _write_markers(self, t: float, q, v, u, ns: int) -> None:
         channel = self._markers_channel()

@@ -109,7 +109,7 @@ from std_srvs.srv import Trigger
 import yaml
 
 from ucm_bringup.mcap_io import RunWriter
-from ucm_msgs_py import cdr, codecs, schemas, topics
+from ucm_msgs_py import cdr, codecs, markers, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
 from ucm_nodes.dds import use_ucm_dds_profile
 from ucm_nodes.executors import spin_slice
@@ -188,6 +188,44 @@ def own_frame_id_cdr(run_id: str) -> bytes:
     return _LENGTH_LE.pack(len(raw) + 1) + raw + b'\0'
 
 
+def run_id_check(type_name: str, run_id: str):
+    """How the recorder tells a message of type `type_name` of run `run_id` from another
+    run's (docs/messages.md, "Run id"): ``(offset, own_bytes, foreign_id)``, or None for a
+    type that carries no run id (``/clock``, a foreign type) or a recorder of no run.
+
+    A message is this run's if its CDR bytes at ``offset`` are ``own_bytes`` (compared in
+    place, for a whole batch at once); otherwise ``foreign_id(data)`` decodes it: None if
+    it is this run's after all (encoded otherwise), else the run id it carries, described
+    for the log line. MarkerArray has no id at a fixed place (``own_bytes`` empty): every
+    marker's ``ns`` is decoded.
+    """
+    if not run_id:
+        return None
+    if type_name == topics.JOINT_STATE_TYPE:
+
+        def foreign_frame(data: bytes) -> str | None:
+            got = codecs.frame_id_from_cdr(data)
+            return None if got == run_id else f'header.frame_id {got!r}'
+
+        return 12, own_frame_id_cdr(run_id), foreign_frame
+    if type_name == topics.WRENCH_TYPE:
+
+        def foreign_body(data: bytes) -> str | None:
+            got = codecs.frame_id_from_cdr(data)
+            return None if topics.run_id_of_scoped(got) == run_id else f'header.frame_id {got!r}'
+
+        # after the stamp: the frame id's length, then '<run_id>/<body>'
+        return 16, f'{run_id}/'.encode(), foreign_body
+    if type_name == topics.MARKERS_TYPE:
+
+        def foreign_markers(data: bytes) -> str | None:
+            got = markers.run_ids_from_cdr(data)
+            return None if got <= {run_id} else f'marker ns run ids {sorted(got)}'
+
+        return 0, b'', foreign_markers
+    return None
+
+
 def stamps_from_rows(rows: np.ndarray) -> np.ndarray:
     """The leading stamps [ns] (int64) of messages of one size, `rows` (K, size) uint8, as
     `ucm_msgs_py.codecs.stamp_from_cdr` reads them (little-endian CDR at once, others one
@@ -243,7 +281,7 @@ class Recorder(Node):
         compression = self._declare('compression', 'zstd', 'chunk compression zstd|lz4|none')
         metadata_file = self._declare('metadata_file', '', 'YAML of extra metadata records')
         self.run_id = self._declare(
-            'run_id', '', "this run's id: JointStates with another header.frame_id are dropped"
+            'run_id', '', "this run's id: messages of another run are dropped and counted"
         )
         self.foreign: dict[str, int] = {}
         self.clock_from = self._declare(
@@ -284,6 +322,8 @@ class Recorder(Node):
         }
         if self.clock_from:
             self.clock_from = self._resolve(self.clock_from)
+        # the topic whose stamps are this node's sim time: the state's (lockstep), else /clock
+        self.time_topic = self.clock_from or topics.CLOCK
         extra = {}
         if metadata_file:
             with open(metadata_file) as f:
@@ -427,42 +467,46 @@ class Recorder(Node):
         write_ticks = self.writer.write_ticks
         channel_ids = self.channel_ids
         received = self.received
+        is_markers = type_name == topics.MARKERS_TYPE
         stamped = type_name in codecs.STAMP_FIRST_TYPES
         reports_progress = stamped and topic in self.progress_topics
         latest = self.latest_stamp
         by_stamp = self.log_by_stamp
         gives_clock = stamped and topic == self.clock_from
-        follows = gives_clock and self.use_sim_time
-        run_id = self.run_id if type_name == topics.JOINT_STATE_TYPE else ''
-        own_frame = np.frombuffer(own_frame_id_cdr(run_id), np.uint8) if run_id else None
-        frame_end = 12 + (0 if own_frame is None else own_frame.size)
+        sets_time = stamped and topic == self.time_topic
+        follows = sets_time and self.use_sim_time
+        run_check = run_id_check(type_name, self.run_id)
+        run_id = self.run_id if run_check is not None else ''
+        own_at, own_bytes, foreign_id = run_check or (12, b'', None)
+        own_frame = np.frombuffer(own_bytes, np.uint8) if own_bytes else None
+        frame_end = own_at + len(own_bytes)
         now_ns = self._now_ns
         encode_clock_batch = cdr.encode_clock_batch
         encode_clock = cdr.encode_clock
-        own_frame_bytes = own_frame_id_cdr(run_id) if run_id else b''
         unpack_stamp = _STAMP_LE.unpack_from
 
         def write_rows(rows: np.ndarray, batch: list[bytes]) -> None:
             """Messages of one size, `rows` (K, size) uint8 = `batch` as an array."""
-            if own_frame is not None:  # JointStates of another run are counted, not written
+            if own_frame is not None:  # messages of another run are counted, not written
                 own = (
-                    (rows[:, 12:frame_end] == own_frame).all(axis=1)
+                    (rows[:, own_at:frame_end] == own_frame).all(axis=1)
                     if rows.shape[1] >= frame_end
                     else np.zeros(len(rows), bool)
                 )
                 if not own.all():
                     for i in np.flatnonzero(~own):
-                        if codecs.frame_id_from_cdr(batch[i]) == run_id:
+                        got = foreign_id(batch[i])
+                        if got is None:
                             own[i] = True  # the same id, encoded otherwise
                         else:
-                            self._drop_foreign(topic, batch[i])
+                            self._drop_foreign(topic, got)
                     rows = rows[own]
                     if not len(rows):
                         return
             if stamped:
                 stamps = stamps_from_rows(rows)
                 last = int(stamps[-1])
-                if gives_clock:
+                if sets_time:
                     self.sim_now_ns = last
                     if follows:
                         follow_sim_time(self, last)
@@ -480,9 +524,9 @@ class Recorder(Node):
                 write_ticks(stamps, [(channel, rows)])
                 return
             log = stamps + self.log_offset_ns
-            # the receive time: a message of `clock_from` is received at its own stamp (the
+            # the receive time: a message of `time_topic` is received at its own stamp (the
             # node's clock follows it), any other at the time of this flush
-            recv = stamps if gives_clock else np.full(len(stamps), now_ns(), np.int64)
+            recv = stamps if sets_time else np.full(len(stamps), now_ns(), np.int64)
             if not by_stamp:
                 log, recv = recv, stamps
             if not gives_clock:
@@ -505,37 +549,40 @@ class Recorder(Node):
                 write_raw(channel, rows[i].tobytes(), int(log[i]), int(recv[i]))
 
         def write_one(data: bytes) -> None:
-            """One message: `write_rows`'s rules without numpy (a small batch)."""
-            if (
-                run_id
-                and data[12:frame_end] != own_frame_bytes
-                and codecs.frame_id_from_cdr(data) != run_id
-            ):
-                self._drop_foreign(topic, data)
-                return
+            """One message: `write_rows`'s rules without numpy (a small batch, markers)."""
+            if run_id and (not own_bytes or data[own_at:frame_end] != own_bytes):
+                got = foreign_id(data)
+                if got is not None:
+                    self._drop_foreign(topic, got)
+                    return
+            # markers: the sim time of their frame (their markers' stamp), none if empty
+            stamp_ns = markers.stamp_from_cdr(data) if is_markers else None
+            has_stamp = stamped or stamp_ns is not None
             if stamped:
                 if data[1] == 1 and data[0] == 0 and len(data) >= 12:  # little-endian CDR
                     sec, nanosec = unpack_stamp(data, 4)
                     stamp_ns = sec * _NS + nanosec
                 else:
                     stamp_ns = codecs.stamp_from_cdr(data)
-                if gives_clock:
+                if sets_time:
                     self.sim_now_ns = stamp_ns
                     if follows:
                         follow_sim_time(self, stamp_ns)
                 if reports_progress:
                     latest[topic] = stamp_ns
-                recv_ns = stamp_ns if gives_clock else now_ns()
+                recv_ns = stamp_ns if sets_time else now_ns()
+            elif has_stamp:
+                recv_ns = now_ns()
             else:
                 recv_ns = stamp_ns = now_ns()
             if decimator is not None and not decimator.keep(stamp_ns):
                 return
-            log_ns = stamp_ns + self.log_offset_ns if stamped else recv_ns
+            log_ns = stamp_ns + self.log_offset_ns if has_stamp else recv_ns
             if gives_clock and stamp_ns > self.clock_written_ns:
                 self.clock_written_ns = stamp_ns
                 received[topics.CLOCK] += 1
                 write_raw(clock_channel, encode_clock(stamp_ns), log_ns, log_ns)
-            if by_stamp or not stamped:
+            if by_stamp or not has_stamp:
                 write_raw(channel, data, log_ns, recv_ns)
             else:
                 write_raw(channel, data, recv_ns, stamp_ns)
@@ -549,7 +596,8 @@ class Recorder(Node):
                     channel = self._register(topic)
                 if gives_clock:
                     clock_channel = channel_ids.get(topics.CLOCK) or self._register(topics.CLOCK)
-            if len(batch) < SMALL_BATCH:  # numpy's fixed cost per batch would be more
+            # numpy's fixed cost per batch would be more; markers have no stamp at a fixed place
+            if len(batch) < SMALL_BATCH or is_markers:
                 for data in batch:
                     write_one(data)
                 return
@@ -572,13 +620,15 @@ class Recorder(Node):
             return self.get_clock().now().nanoseconds
         if self.sim_now_ns >= 0:
             return self.sim_now_ns
+        if self.clock_from or topics.CLOCK in self.topics:
+            return 0  # a recorder of sim time before the first stamp: never a wall time
         return time.time_ns()  # ROS time without an override is the system time
 
     def flush(self) -> int:
-        """Write the messages received since the last flush, topic by topic (`clock_from`
+        """Write the messages received since the last flush, topic by topic (`time_topic`
         first: the others' receive time is its latest stamp); return how many."""
         count = 0
-        for topic in sorted(self.pending, key=lambda t: t != self.clock_from):
+        for topic in sorted(self.pending, key=lambda t: t != self.time_topic):
             pending = self.pending[topic]
             if pending:
                 batch = pending.copy()
@@ -604,13 +654,13 @@ class Recorder(Node):
             f'sim reset: stamps restart at 0, log time continues at {self.log_offset_ns} ns'
         )
 
-    def _drop_foreign(self, topic: str, data: bytes) -> None:
-        """A message of another run (docs/messages.md, "Run id"): counted, never written."""
+    def _drop_foreign(self, topic: str, got: str) -> None:
+        """A message of another run (docs/messages.md, "Run id"; `got`: the run id it carries,
+        as `run_id_check` describes it): counted, never written."""
         self.foreign[topic] = self.foreign.get(topic, 0) + 1
         if self.foreign[topic] == 1:
             self.get_logger().warning(
-                f'{topic}: dropping messages of another run (header.frame_id '
-                f'{codecs.frame_id_from_cdr(data)!r}, this run {self.run_id!r})'
+                f'{topic}: dropping messages of another run ({got}, this run {self.run_id!r})'
             )
 
     def _publish_progress(self) -> None:

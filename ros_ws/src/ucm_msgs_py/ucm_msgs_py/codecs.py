@@ -6,7 +6,8 @@ Conventions (DESIGN.md, "Data flow of one run"; docs/messages.md):
 - ``/<plant>/state``: JointState, ``name`` = generalised coordinates, ``position`` = q,
   ``velocity`` = q', ``effort`` = control force applied over the interval ending at the stamp;
 - ``/<plant>/control``: JointState, ``name`` = actuated coordinates, ``effort`` = control;
-- ``/<plant>/wrench``: one WrenchStamped per actuated body, ``header.frame_id`` = the body;
+- ``/<plant>/wrench``: one WrenchStamped per actuated body, ``header.frame_id`` = the body
+  scoped by the run id (``<run_id>/<body>``, `ucm_msgs_py.topics.run_scoped`);
 - ``/<plant>/energy``: JointState, ``name`` = ``ENERGY_NAMES`` (or any labels), ``position``
   = the energies [J];
 - ``/<controller>/constraint_error``: JointState, ``name`` = constraint labels, ``position``
@@ -37,6 +38,8 @@ from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+
+from ucm_msgs_py.topics import run_scoped
 
 _NS = 1_000_000_000
 _MAX_STAMP_NS = (2**31 - 1) * _NS + _NS - 1
@@ -163,19 +166,24 @@ def control_from_msg(msg: JointState) -> tuple[int, list[str], np.ndarray]:
     return time_to_ns(msg.header.stamp), list(msg.name), _from_array(msg.effort)
 
 
-def wrench_msgs(frames: Sequence[str], forces, torques, stamp_ns: int) -> list[WrenchStamped]:
+def wrench_msgs(
+    frames: Sequence[str], forces, torques, stamp_ns: int, run_id: str = ''
+) -> list[WrenchStamped]:
     """Build the ``/<plant>/wrench`` messages of one tick, one per actuated body.
 
     Parameters
     ----------
     frames : sequence of str, length k
-        Body names, written to ``header.frame_id`` (``'m75'``, ``'slave3'``, ``'node31'``).
+        Body names (``'m75'``, ``'slave3'``, ``'node31'``), written to ``header.frame_id``
+        scoped by `run_id` (``'ucm-0123456789ab/m75'``, `topics.run_scoped`).
     forces, torques : array_like, shape (k, 3)
         Force [N] and torque [N m] on each body; None means zeros.
     stamp_ns : int
         Sim time [ns].
+    run_id : str
+        The run's id (``''``: the bare body names).
     """
-    frame_list = _names(frames, 'frames')
+    frame_list = [run_scoped(run_id, frame) for frame in _names(frames, 'frames')]
     k = len(frame_list)
     f = np.zeros((k, 3)) if forces is None else np.asarray(forces, dtype=np.float64)
     t = np.zeros((k, 3)) if torques is None else np.asarray(torques, dtype=np.float64)

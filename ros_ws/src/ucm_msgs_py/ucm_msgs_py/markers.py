@@ -2,7 +2,10 @@
 
 One Marker per shape (SPHERE_LIST, LINE_STRIP, CYLINDER per item) or per item (ARROW,
 three per axes frame), with ids stable by (namespace, index) so that a viewer replaces a
-frame's markers instead of accumulating them.
+frame's markers instead of accumulating them. ``header.frame_id`` is ``world`` (Foxglove's
+display frame); the run id is in the namespace, ``ns = '<run_id>/<shape>'``
+(`ucm_msgs_py.topics.run_scoped`, docs/messages.md "Run id"), so markers of two runs never
+replace each other and the recorder tells a stranger's from the run's.
 
 Two outputs of the same markers (`marker_items`): `marker_array`, rclpy message objects
 (the nodes publish them), and `encode_marker_array`, the CDR bytes straight from the arrays
@@ -19,6 +22,8 @@ import struct
 from typing import NamedTuple
 
 import numpy as np
+
+from ucm_msgs_py.topics import run_id_of_scoped, run_scoped
 
 FRAME = 'world'
 _AXIS_COLORS = ((1.0, 0.2, 0.2, 1.0), (0.2, 0.8, 0.2, 1.0), (0.2, 0.4, 1.0, 1.0))
@@ -81,10 +86,12 @@ _NO_POINTS = np.zeros((0, 3))
 _NO_COLORS = np.zeros((0, 4))
 
 
-def marker_items(shapes: Sequence) -> list[MarkerItem]:
-    """The markers of `shapes` (`ucm_dynamics.scene.Shape`), in publishing order."""
+def marker_items(shapes: Sequence, run_id: str = '') -> list[MarkerItem]:
+    """The markers of `shapes` (`ucm_dynamics.scene.Shape`), in publishing order; their
+    ``ns`` is the shape's name scoped by `run_id`."""
     out = []
     for shape in shapes:
+        name = run_scoped(run_id, shape.name)
         points = np.asarray(shape.points, dtype=float).reshape(-1, 3)
         s = float(shape.scale)
         if shape.kind in ('spheres', 'line_strip'):
@@ -92,7 +99,7 @@ def marker_items(shapes: Sequence) -> list[MarkerItem]:
             colors = _colors(shape)
             color = tuple(colors[0].tolist()) if len(colors) else (0.0, 0.0, 0.0, 1.0)
             out.append(
-                MarkerItem(shape.name, 0, kind, _ZERO3, _IDENTITY, (s, s, s), color, points,
+                MarkerItem(name, 0, kind, _ZERO3, _IDENTITY, (s, s, s), color, points,
                            colors)
             )  # fmt: skip
         elif shape.kind == 'arrows':
@@ -101,7 +108,7 @@ def marker_items(shapes: Sequence) -> list[MarkerItem]:
             scale = (s, 2 * s, 3 * s)
             for i, color in enumerate(_item_colors(shape, len(points))):
                 out.append(
-                    MarkerItem(shape.name, i, ARROW, _ZERO3, _IDENTITY, scale, color, ends[i],
+                    MarkerItem(name, i, ARROW, _ZERO3, _IDENTITY, scale, color, ends[i],
                                _NO_COLORS)
                 )  # fmt: skip
         elif shape.kind == 'axes':
@@ -109,7 +116,7 @@ def marker_items(shapes: Sequence) -> list[MarkerItem]:
                 for j in range(3):
                     ends = np.array([origin, origin + shape.scale * frame[j]])
                     out.append(
-                        MarkerItem(shape.name, 3 * i + j, ARROW, _ZERO3, _IDENTITY,
+                        MarkerItem(name, 3 * i + j, ARROW, _ZERO3, _IDENTITY,
                                    (0.1 * s, 0.2 * s, 0.2 * s), _AXIS_COLORS[j], ends,
                                    _NO_COLORS)
                     )  # fmt: skip
@@ -118,15 +125,16 @@ def marker_items(shapes: Sequence) -> list[MarkerItem]:
             for i, (centre, axis) in enumerate(zip(points, shape.vectors, strict=True)):
                 axis = np.asarray(axis, dtype=float)
                 out.append(
-                    MarkerItem(shape.name, i, CYLINDER, tuple(centre.tolist()),
+                    MarkerItem(name, i, CYLINDER, tuple(centre.tolist()),
                                _quaternion_from_z(axis), (s, s, float(np.linalg.norm(axis))),
                                colors[i], _NO_POINTS, _NO_COLORS)
                 )  # fmt: skip
     return out
 
 
-def marker_array(shapes: Sequence, stamp_ns: int):
-    """A ``MarkerArray`` of `shapes` (`ucm_dynamics.scene.Shape`) stamped `stamp_ns`."""
+def marker_array(shapes: Sequence, stamp_ns: int, run_id: str = ''):
+    """A ``MarkerArray`` of `shapes` (`ucm_dynamics.scene.Shape`) stamped `stamp_ns` [ns] of
+    sim time, of the run `run_id`."""
     from geometry_msgs.msg import Point, Quaternion, Vector3
     from std_msgs.msg import ColorRGBA
     from visualization_msgs.msg import Marker, MarkerArray
@@ -140,7 +148,7 @@ def marker_array(shapes: Sequence, stamp_ns: int):
         return ColorRGBA(r=float(c[0]), g=float(c[1]), b=float(c[2]), a=float(c[3]))
 
     out = MarkerArray()
-    for item in marker_items(shapes):
+    for item in marker_items(shapes, run_id):
         m = Marker()
         m.header.frame_id = FRAME
         m.header.stamp = stamp_to_time(stamp_ns)
@@ -217,9 +225,10 @@ def _middle(ns: str, marker_id: int, marker_type: int, phase: int) -> bytes:
     return out
 
 
-def encode_marker_array(shapes: Sequence, stamp_ns: int) -> bytes:
-    """The CDR bytes of ``marker_array(shapes, stamp_ns)`` without building messages."""
-    return encode_items(marker_items(shapes), stamp_ns)
+def encode_marker_array(shapes: Sequence, stamp_ns: int, run_id: str = '') -> bytes:
+    """The CDR bytes of ``marker_array(shapes, stamp_ns, run_id)`` without building
+    messages."""
+    return encode_items(marker_items(shapes, run_id), stamp_ns)
 
 
 def encode_items(items: Sequence[MarkerItem], stamp_ns: int) -> bytes:
@@ -240,3 +249,25 @@ def encode_items(items: Sequence[MarkerItem], stamp_ns: int) -> bytes:
         out += [bytes(pad), stamp, middle, head, data, u32(len(item.colors)), colors, tail]
         pos += 8 + len(middle) + 112 + len(data) + 4 + len(colors) + len(tail)
     return b''.join(out)
+
+
+def stamp_from_cdr(data: bytes) -> int | None:
+    """``header.stamp`` [ns] of the first marker of a serialized MarkerArray (its sim time:
+    every marker of a ucm frame has the same), None for an array without markers."""
+    if len(data) < 16 or data[0] != 0 or data[1] not in (0, 1):
+        raise ValueError('`data` is not a CDR MarkerArray')
+    order = '<' if data[1] == 1 else '>'
+    (count,) = struct.unpack_from(order + 'I', data, 4)
+    if not count:
+        return None
+    sec, nanosec = struct.unpack_from(order + 'iI', data, 8)
+    return sec * 1_000_000_000 + nanosec
+
+
+def run_ids_from_cdr(data: bytes) -> set[str]:
+    """The run ids of the markers of a serialized MarkerArray (`run_id_of_scoped` of each
+    ``ns``): ``{run_id}`` for a frame of one run, more for a mixed one, none when empty."""
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import MarkerArray
+
+    return {run_id_of_scoped(m.ns) for m in deserialize_message(data, MarkerArray).markers}

@@ -17,6 +17,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ucm_msgs_py import cdr
+from ucm_msgs_py.topics import run_scoped
 
 
 class NamedEncoders:
@@ -63,21 +64,25 @@ class PlantEncoders:
 class ControllerEncoders:
     """``/<plant>/control``, ``/<plant>/wrench`` and the diagnostics of one run: the control
     names the actuated coordinates `actuated_names` (`Scenario.actuated_names`); every
-    JointState carries `run_id` as ``header.frame_id``."""
+    JointState carries `run_id` as ``header.frame_id``, every wrench ``<run_id>/<body>``."""
 
     def __init__(self, actuated_names: Sequence[str], run_id: str) -> None:
         self.control_encoder = cdr.JointStateEncoder(actuated_names, run_id)
         self.named = NamedEncoders(run_id)
+        self.run_id = run_id
         self._wrench: cdr.WrenchEncoder | None = None
+        self._wrench_bodies: tuple[str, ...] = ()
 
     def control(self, stamp_ns: int, effort: np.ndarray) -> bytes:
         """The generalised control force [N or N m] answering the state of `stamp_ns`."""
         return self.control_encoder.encode(stamp_ns, None, None, effort)
 
     def wrench_encoder(self, frames: Sequence[str]) -> cdr.WrenchEncoder:
-        """The wrench encoder of the actuated bodies `frames` (fixed for a run)."""
-        if self._wrench is None or self._wrench.frames != tuple(frames):
-            self._wrench = cdr.WrenchEncoder(frames)
+        """The wrench encoder of the actuated bodies `frames` (fixed for a run); its frame
+        ids are the bodies scoped by the run id (`ucm_msgs_py.topics.run_scoped`)."""
+        if self._wrench is None or self._wrench_bodies != tuple(frames):
+            self._wrench_bodies = tuple(frames)
+            self._wrench = cdr.WrenchEncoder([run_scoped(self.run_id, f) for f in frames])
         return self._wrench
 
     def wrenches(self, stamp_ns: int, frames: Sequence[str], forces, torques) -> list[bytes]:

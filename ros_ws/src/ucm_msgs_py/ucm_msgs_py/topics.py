@@ -59,6 +59,22 @@ RECORD_PROGRESS = 'ucm/record/progress'
 RECORD_LATEST = 'ucm/record/latest'
 LATEST_HEARTBEAT = 0.1
 
+
+def run_scoped(run_id: str, name: str) -> str:
+    """`name` qualified by the run id: ``'<run_id>/<name>'`` (`name` itself for run id ``''``).
+
+    The ``header.frame_id`` of a wrench (``ucm-0123456789ab/m75``) and the ``ns`` of a marker
+    (``ucm-0123456789ab/masses``) (docs/messages.md, "Run id"): their ``frame_id`` carries no
+    run id of its own (the body, or Foxglove's display frame ``world``).
+    """
+    return f'{run_id}/{name}' if run_id else name
+
+
+def run_id_of_scoped(scoped: str) -> str:
+    """The run id of a `run_scoped` name (``''`` for a name without one)."""
+    return scoped.rpartition('/')[0]
+
+
 # The sim clock's reset marker (rosgraph_msgs/Clock, BARRIER_QOS): published when the clock
 # is reset to t = 0 (``~/reset``), stamped with the time the next tick would have had; the
 # recorder records it and continues its log time from there (docs/ros_graph.md, "Sim

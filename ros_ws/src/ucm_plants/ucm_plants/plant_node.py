@@ -361,7 +361,7 @@ class PlantNode(Node):
             shapes = self.scenario.spec.markers(
                 self.scenario, t * 1e-9, self.q, self.v, self.applied
             )
-            self.markers_pub.publish(markers.encode_marker_array(shapes, t))
+            self.markers_pub.publish(markers.encode_marker_array(shapes, t, self.run_id))
 
 
 def plant_main(plant: str, args: list[str] | None = None) -> int:
