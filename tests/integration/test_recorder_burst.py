@@ -62,7 +62,7 @@ PUBLISHER = textwrap.dedent(
     own, run_b, other = state(run), state('run-b'), state('another-run')
     control = serialize_message(codecs.control_msg(names, ones, 0, run))
     w1, w2 = (serialize_message(w) for w in codecs.wrench_msgs(
-        ['m1', 'm2'], np.ones((2, 3)), np.ones((2, 3)), 0))
+        ['m1', 'm2'], np.ones((2, 3)), np.ones((2, 3)), 0, run))
     progress = [-1]
     node.create_subscription(
         Clock, topics.RECORD_PROGRESS,
@@ -215,10 +215,13 @@ def test_small_and_large_batches_write_the_same_records(tmp_path):
         '/lattice/state': serialize_message(codecs.state_msg(names, ones, ones, ones, 0, RUN)),
         '/lattice/control': serialize_message(codecs.control_msg(names, ones, 0, RUN)),
         '/lattice/wrench': serialize_message(
-            codecs.wrench_msgs(['m1'], np.ones((1, 3)), np.ones((1, 3)), 0)[0]
+            codecs.wrench_msgs(['m1'], np.ones((1, 3)), np.ones((1, 3)), 0, RUN)[0]
         ),
     }
     foreign = serialize_message(codecs.state_msg(names, ones, ones, ones, 0, 'run-b'))
+    foreign_wrench = serialize_message(
+        codecs.wrench_msgs(['m1'], np.ones((1, 3)), np.ones((1, 3)), 0, 'run-b')[0]
+    )
     ticks = []
     for k in range(3 * SMALL_BATCH):
         t = k * TICK_NS
@@ -226,6 +229,8 @@ def test_small_and_large_batches_write_the_same_records(tmp_path):
         if k % 5 == 0:  # a repeated state, then one of another run
             tick += [tick[0], ('/lattice/state', _at(foreign, t))]
         tick += [(topic, _at(templates[topic], t)) for topic in templates if 'state' not in topic]
+        if k % 5 == 1:  # a wrench of another run (same size: in the numpy batch)
+            tick.append(('/lattice/wrench', _at(foreign_wrench, t)))
         ticks.append(tick)
     files = {}
     context = rclpy.Context()
@@ -271,6 +276,9 @@ def test_small_and_large_batches_write_the_same_records(tmp_path):
         else:
             assert (r[2], q[2]) == (r[1], last)
     counts = [read_metadata(files[n])['ucm_recorder_counts'] for n in ('small', 'large')]
+    foreign_counts = json.loads(counts[0]['foreign'])
+    wrenches = len(range(1, len(ticks), 5))
+    assert foreign_counts == {'/lattice/state': fifth, '/lattice/wrench': wrenches}
     assert [{k: v for k, v in c.items() if k != 'largest_batch'} for c in counts[1:]] == [
         {k: v for k, v in counts[0].items() if k != 'largest_batch'}
     ]
