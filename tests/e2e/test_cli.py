@@ -287,7 +287,8 @@ def test_beam_lockstep_run_is_its_own_plant_node_and_equals_embedded(tmp_path):
         assert np.array_equal(ros.energy[label], emb.energy[label])
     assert ros.q[-1, ros.names.index('node9.r.z')] < -1e-3  # it fell
     channels = read_channels(ros_out)
-    assert {'/beam/state', '/beam/energy', '/beam/markers', '/clock'} == set(channels)
+    assert {'/beam/state', '/beam/energy', '/beam/markers', '/beam/parameter_changes',
+            '/clock'} == set(channels)  # fmt: skip
     assert channels['/beam/markers'].type_name == 'visualization_msgs/msg/MarkerArray'
 
 

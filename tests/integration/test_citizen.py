@@ -114,10 +114,11 @@ def test_recorded_offered_qos_is_what_the_publishers_offer(tmp_path):
     """For a lockstep recording, each channel's ``offered_qos_profiles`` names the QoS of the
     node that publishes it: reliability and durability as the live graph reports them (state,
     control and /clock transient local, the lockstep protocol's), history keep_last with the
-    run's ``history_depth`` (markers: their fixed 100)."""
+    run's ``history_depth`` (markers and parameter changes: their fixed 100)."""
     scenario = small_scenario()
     plant = scenario.plant
-    wanted = [topics.CLOCK, *topics.plant_topics(plant), topics.markers_topic(plant)]
+    changes = [topics.parameter_changes_topic(node) for node in (plant, 'energy')]
+    wanted = [topics.CLOCK, *topics.plant_topics(plant), topics.markers_topic(plant), *changes]
     watcher = GraphWatcher(wanted, release=True)
     try:
         summary = run_graph(
@@ -137,7 +138,8 @@ def test_recorded_offered_qos_is_what_the_publishers_offer(tmp_path):
     publisher = {topics.CLOCK: 'sim_clock', topics.state_topic(plant): plant,
                  topics.energy_topic(plant): plant, topics.markers_topic(plant): plant,
                  topics.control_topic(plant): 'energy',
-                 topics.wrench_topic(plant): 'energy'}  # fmt: skip
+                 topics.wrench_topic(plant): 'energy', changes[0]: plant,
+                 changes[1]: 'energy'}  # fmt: skip
     channels = read_channels(summary.out)
     assert set(channels) == set(publisher)
     for topic, node in publisher.items():
@@ -146,7 +148,7 @@ def test_recorded_offered_qos_is_what_the_publishers_offer(tmp_path):
         assert live, (topic, seen.get(topic))
         assert {(p['reliability'], p['durability']) for p in recorded} == live, topic
         assert all(p['history'] == 'keep_last' for p in recorded), topic
-        want_depth = 100 if topic.endswith('/markers') else depth
+        want_depth = 100 if topic.endswith(('/markers', '/parameter_changes')) else depth
         assert [p['depth'] for p in recorded] == [want_depth], topic
     state_qos = yaml.safe_load(
         channels[topics.state_topic(plant)].metadata['offered_qos_profiles']

@@ -1,9 +1,11 @@
-"""Issue 23, part 2: what a recording holds is this run's, and in sim time.
+"""Issue 23, part 2: what a recording holds is this run's, true, and in sim time.
 
 Probes of the issue: a stranger on the run's domain publishing ``/lattice/wrench`` (torque
 1e6) and ``/lattice/markers`` had them recorded with ``foreign`` counts ``{}``; a realtime
 recording logged ``/lattice/markers`` at wall-clock time (~1.8e9 s), and the file's end and
-the Ctrl-C line followed it.
+the Ctrl-C line followed it; a gain changed live (pause, ``/energy control.h_star``, resume)
+was nowhere in the recording, the energy's target kept the old value and the summary judged
+the run against it.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import time
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
 import pytest
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -29,8 +33,10 @@ from reliability_helpers import (
     wait_matched,
 )
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from ucm_bringup import analysis
 from ucm_bringup.mcap_io import iter_raw, read_metadata
 from ucm_dynamics.scene import Shape
 from ucm_msgs_py import cdr, codecs, markers, qos, topics
@@ -151,3 +157,96 @@ def test_a_realtime_recording_logs_markers_in_sim_time(tmp_path):
     assert max(end.values()) == last_state < 300 * NS
     found = re.search(r'last recorded tick at sim time t = (\S+) s', err)
     assert found and round(float(found.group(1)) * NS) == last_state, err[-2000:]
+
+
+def call(node, srv_type, name: str, request, limit: float = 60.0):
+    """Call service `name` from `node` (its own context) and return the answer."""
+    client = node.create_client(srv_type, name)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        assert client.wait_for_service(timeout_sec=limit), f'{name}: no service'
+        future = client.call_async(request)
+        executor.spin_until_future_complete(future, timeout_sec=limit)
+        assert future.done(), f'{name}: no answer within {limit} s'
+        return future.result()
+    finally:
+        executor.remove_node(node)
+        node.destroy_client(client)
+
+
+def set_parameter(node, target: str, name: str, value: float) -> None:
+    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    request = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
+    result = call(node, SetParameters, f'{target}/set_parameters', request)
+    assert result.results[0].successful, result.results[0].reason
+
+
+def wait_for_control(node, stamp_ns: int, limit: float = 60.0) -> None:
+    """Spin `node` until the run's controller has answered the state stamped `stamp_ns`."""
+    seen = []
+    sub = node.create_subscription(
+        JointState,
+        topics.control_topic('lattice'),
+        lambda data: seen.append(codecs.stamp_from_cdr(data)),
+        qos.LOCKSTEP_CONTROL_QOS,  # transient local: the controls sent before it matched
+        raw=True,
+    )
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    deadline = time.monotonic() + limit
+    try:
+        while stamp_ns not in seen:
+            assert time.monotonic() < deadline, f'no control stamped {stamp_ns} ns'
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+        node.destroy_subscription(sub)
+
+
+def test_a_live_gain_change_is_recorded_and_the_summary_uses_the_target_in_force(tmp_path):
+    """Pause, ``/energy control.h_star = 40`` (from 50), resume: the recording holds the
+    change of the controller and the plant's view following it, stamped with the first
+    tick it governs, the energy's target follows from that tick, and the summary reports
+    H* 40 and the settling time against the target in force."""
+    out = tmp_path / 'gain.mcap'
+    proc = start_ucm(*small_run_args(out, 8.0))
+    try:
+        with rogue_node() as node:
+            set_parameter(node, '/sim_clock', 'pause_at', 1.0)
+            while True:  # the clock pauses at the first tick >= 1 s
+                answer = call(node, Trigger, '/sim_clock/get_state', Trigger.Request())
+                state = json.loads(answer.message)
+                assert proc.poll() is None and state['state'] != 3, state
+                if state['state'] == 2:
+                    break
+                time.sleep(0.05)
+            paused_ns = round(state['t'] * NS)
+            wait_for_control(node, paused_ns)  # the tick is answered: the change is after it
+            set_parameter(node, '/energy', 'control.h_star', 40.0)
+            assert call(node, Trigger, '/sim_clock/resume', Trigger.Request()).success
+        shown, err = proc.communicate(timeout=240)  # the summary is on stdout
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err[-2000:]
+    since = paused_ns + TICK
+    run_id = read_metadata(out)['ucm_run']['run_id']
+    changes = {}
+    for topic, _, log_ns, _, data in iter_raw(out):
+        if topic.endswith('/parameter_changes'):
+            sample = cdr.decode_joint_state(data)
+            changes[topic] = (log_ns, sample.frame_id, sample.names, list(sample.position))
+    expected = (since, run_id, ('control.h_star',), [40.0])
+    assert changes == {'/energy/parameter_changes': expected,
+                       '/lattice/parameter_changes': expected}  # fmt: skip
+    rec = analysis.load_recording(out)
+    target = rec.energy['target']
+    governs = np.round(rec.energy_t * NS) >= since
+    assert np.all(target[~governs] == 50.0) and np.all(target[governs] == 40.0)
+    summary = analysis.summarize(rec)
+    assert summary['H_star'] == 40.0 and summary['H_star_changed'] == [since / NS]
+    assert summary['time_to_1pct'] is not None and summary['time_to_1pct'] > since / NS
+    assert abs(summary['H_end'] - 40.0) < 0.4
+    assert re.search(r'H\* \[J\]\s+40\n', shown), shown
+    assert re.search(rf'H\* changed at \[s\]\s+{since / NS:.6g}\n', shown), shown

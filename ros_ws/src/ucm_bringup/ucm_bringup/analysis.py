@@ -126,7 +126,12 @@ def _is_diagnostic(topic: str, plant: str, ns: str = '') -> bool:
     if ns and not topic.startswith(ns + '/'):
         return False
     parts = topic[len(ns) :].strip('/').split('/')
-    return len(parts) == 2 and parts[0] != plant and topics.type_for_topic(topic) is not None
+    return (
+        len(parts) == 2
+        and parts[0] != plant
+        and parts[1] != 'parameter_changes'
+        and topics.type_for_topic(topic) is not None
+    )
 
 
 def _first_time(t: np.ndarray, mask: np.ndarray) -> float | None:

@@ -196,13 +196,20 @@ def _member_nodes(scenario, ns: str, prefix: str) -> list[NodeSpec]:
     plant = scenario.plant
     state, control = topics.state_topic(plant, ns), topics.control_topic(plant, ns)
     controller = scenario.controller
+    # live parameter changes: each node's own; the plant's views follow the controller's
+    law_changes = (topics.parameter_changes_topic(controller.node, ns),) if controller else ()
     plant_node = NodeSpec(
         f'{prefix}plant',
         plant,
         scenario.spec.node_module,
         ('ucm_plants.plant_node', 'PlantNode', (plant,)),
-        publishes=(state, topics.energy_topic(plant, ns), *_markers(scenario, ns)),
-        subscribes=(topics.CLOCK, *([control] if controller else [])),
+        publishes=(
+            state,
+            topics.energy_topic(plant, ns),
+            *_markers(scenario, ns),
+            topics.parameter_changes_topic(plant, ns),
+        ),
+        subscribes=(topics.CLOCK, *([control] if controller else []), *law_changes),
         namespace=ns,
         role='plant',
         scenario=scenario,
@@ -219,7 +226,7 @@ def _member_nodes(scenario, ns: str, prefix: str) -> list[NodeSpec]:
                 controller.node,
                 controller.module,
                 ('ucm_controllers.controller_node', 'ControllerNode', (plant, law)),
-                publishes=(control, topics.wrench_topic(plant, ns), *diagnostics),
+                publishes=(control, topics.wrench_topic(plant, ns), *diagnostics, *law_changes),
                 subscribes=(state,),
                 namespace=ns,
                 role='controller',
@@ -418,11 +425,13 @@ def graph_parameters(
                 history_depth=depth,
             )
             if config.record_period is not None:
-                # markers come at their own visual rate and carry no top-level stamp
+                # markers come at their own visual rate and carry no top-level stamp; every
+                # parameter change is kept
                 own['record_periods'] = [
                     f'{rel(t)}:{config.record_period!r}'
                     for t in node.subscribes
                     if topics.type_for_topic(t) != topics.MARKERS_TYPE
+                    and not t.endswith('/parameter_changes')
                 ]
         else:
             sc = node.scenario or scenario

@@ -15,7 +15,9 @@ A state whose ``header.frame_id`` is not this run's ``run_id`` (`ucm_nodes.isola
 the node with one line naming the topic; it is never answered. A repeated state stamp (the
 clock resent tick 0) repeats the last control instead of answering twice. Live gains: a set
 of a non-read-only scenario field (``control.h_star``) is validated as a scenario and takes
-effect from the next state.
+effect from the next state; the accepted change goes out on ``/<controller>/parameter_changes``
+stamped with that state's time (`ucm_nodes.params.LiveChanges`: the plant's views follow it
+and the recording keeps it).
 """
 
 from __future__ import annotations
@@ -34,7 +36,12 @@ from ucm_msgs_py.run_encoders import ControllerEncoders
 from ucm_nodes.gate import MatchGate
 from ucm_nodes.isolation import check_run_id, declare_history_depth, declare_run_id, with_depth
 from ucm_nodes.main import run_node
-from ucm_nodes.params import declare_scenario_parameters, declare_wait_matched, rebuild_scenario
+from ucm_nodes.params import (
+    LiveChanges,
+    declare_scenario_parameters,
+    declare_wait_matched,
+    rebuild_scenario,
+)
 from ucm_nodes.simtime import follow_sim_time
 
 
@@ -56,6 +63,9 @@ class ControllerNode(Node):
         self.actuated_names = self.scenario.actuated_names
         self.last_stamp_ns = -1
         self.last_messages: list = []
+        period = self.scenario.control_period
+        self.period_ns = round(period * 1e9) if period else 0
+        self.changes = LiveChanges(self, self.flat, self.run_id, self._next_stamp_ns)
         # In: the state's raw bytes decoded in place; out: CDR bytes from arrays
         # (`ucm_msgs_py.run_encoders`: rclpy messages cost ~0.2 ms each here).
         self.state_decoder = cdr.Decoder(cdr.JOINT_STATE)
@@ -74,7 +84,12 @@ class ControllerNode(Node):
             self.diagnostic_pubs[suffix] = self.create_publisher(
                 JointState, topics.relative(topic), qos.offered_qos(topic, depth)
             )
-        writers = [self.control_pub, self.wrench_pub, *self.diagnostic_pubs.values()]
+        writers = [
+            self.control_pub,
+            self.wrench_pub,
+            *self.diagnostic_pubs.values(),
+            self.changes.publisher,
+        ]
         self.gate = MatchGate(self, writers, wait_matched)
         self.state_topic = self.resolve_topic_name(topics.relative(topics.state_topic(plant)))
         self.create_subscription(
@@ -108,6 +123,10 @@ class ControllerNode(Node):
             'law updated: ' + ', '.join(f'{p.name} = {p.value}' for p in changes)
         )
         return SetParametersResult(successful=True)
+
+    def _next_stamp_ns(self) -> int:
+        """The stamp of the next state this node answers (a live change governs from it)."""
+        return 0 if self.last_stamp_ns < 0 else self.last_stamp_ns + self.period_ns
 
     def _state_callback(self, data: bytes) -> None:
         state = self.state_decoder.decode(data)

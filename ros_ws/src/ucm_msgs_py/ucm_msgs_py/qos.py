@@ -116,6 +116,10 @@ LOCKSTEP_CLOCK = replace(CLOCK, durability='transient_local')
 # should hold every frame, but a viewer that falls behind only needs the latest.
 MARKERS = QosPolicy(depth=100)
 
+# Live parameter changes (a few per run at most): reliable, so that the recording holds every
+# one, with a fixed shallow history.
+PARAMETER_CHANGES = QosPolicy(depth=100)
+
 # rclpy's default profile (reliable, keep_last 10, volatile): what a recording states for a
 # topic that follows no ucm convention and whose offer is unknown.
 DEFAULT = QosPolicy(depth=10)
@@ -134,6 +138,7 @@ _PROFILE_NAMES = {
     'LOCKSTEP_CONTROL_QOS': LOCKSTEP_CONTROL,
     'LOCKSTEP_CLOCK_QOS': LOCKSTEP_CLOCK,
     'MARKERS_QOS': MARKERS,
+    'PARAMETER_CHANGES_QOS': PARAMETER_CHANGES,
 }
 
 
@@ -164,6 +169,7 @@ _SUFFIX = {
     'energy': DIAGNOSTIC,
     'constraint_error': DIAGNOSTIC,
     'markers': MARKERS,
+    'parameter_changes': PARAMETER_CHANGES,
 }
 
 
@@ -190,7 +196,7 @@ def qos_for_topic(topic: str) -> QoSProfile | None:
 # What the ucm publishers offer (the lockstep topics transient local, see `LOCKSTEP_STATE`).
 _SUFFIX_OFFERED = {**_SUFFIX, 'state': LOCKSTEP_STATE, 'control': LOCKSTEP_CONTROL}
 # Topics whose writers keep a fixed history (not the run's ``history_depth``).
-_FIXED_DEPTH = frozenset({'markers'})
+_FIXED_DEPTH = frozenset({'markers', 'parameter_changes'})
 
 
 def with_depth(profile: QoSProfile, depth: int) -> QoSProfile:

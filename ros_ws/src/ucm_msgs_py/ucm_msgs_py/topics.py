@@ -18,6 +18,7 @@ topic                                          type
 ``[/ns]/<plant>/energy``                       ``sensor_msgs/msg/JointState``
 ``[/ns]/<plant>/markers``                      ``visualization_msgs/msg/MarkerArray``
 ``[/ns]/<controller>/constraint_error``        ``sensor_msgs/msg/JointState``
+``[/ns]/<node>/parameter_changes``              ``sensor_msgs/msg/JointState``
 =============================================  ===================================
 """
 
@@ -40,6 +41,7 @@ SUFFIX_TYPES: dict[str, str] = {
     'energy': JOINT_STATE_TYPE,
     'constraint_error': JOINT_STATE_TYPE,
     'markers': MARKERS_TYPE,
+    'parameter_changes': JOINT_STATE_TYPE,
 }
 
 # Service that asks the recorder to finalise its file and exit (std_srvs/srv/Trigger);
@@ -169,6 +171,13 @@ def energy_topic(plant: str, namespace: str = '') -> str:
 def markers_topic(plant: str, namespace: str = '') -> str:
     """Return ``[/ns]/<plant>/markers``: the 3-D picture (MarkerArray, frame ``world``)."""
     return _topic(plant, 'markers', namespace, 'plant')
+
+
+def parameter_changes_topic(node: str, namespace: str = '') -> str:
+    """Return ``[/ns]/<node>/parameter_changes``: the live parameter changes node `node`
+    accepted (JointState: ``name`` = parameters, ``position`` = values, stamp = the sim
+    time from which they govern; `ucm_nodes.params.LiveChanges`)."""
+    return diagnostic_topic(node, 'parameter_changes', namespace)
 
 
 def constraint_error_topic(controller: str, namespace: str = '') -> str:

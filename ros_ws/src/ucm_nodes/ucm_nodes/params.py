@@ -149,3 +149,61 @@ def declare_wait_matched(node: Node) -> dict[str, int]:
         ),
     ).value
     return parse_counts(entries, 'wait_matched')
+
+
+def flatten_changes(changes: dict) -> tuple[list[str], list[float]]:
+    """``{name: value}`` of live changes as JointState ``name`` / ``position`` entries: a
+    float, or one entry ``name[i]`` per item of a list (the live fields are float-valued)."""
+    names, values = [], []
+    for name, value in changes.items():
+        if isinstance(value, list | tuple):
+            names += [f'{name}[{i}]' for i in range(len(value))]
+            values += [float(v) for v in value]
+        else:
+            names.append(name)
+            values.append(float(value))
+    return names, values
+
+
+def group_changes(names: list[str], values) -> dict:
+    """The inverse of `flatten_changes`: ``{name: float or [floats]}``."""
+    out: dict = {}
+    for name, value in zip(names, values, strict=True):
+        base, bracket, _ = name.partition('[')
+        if bracket:
+            out.setdefault(base, []).append(float(value))
+        else:
+            out[name] = float(value)
+    return out
+
+
+class LiveChanges:
+    """Publishes every live scenario parameter change `node` accepted on
+    ``<node>/parameter_changes`` (docs/messages.md, "Live parameter changes"), so that a
+    recording knows which gains and targets were in force when.
+
+    One JointState per accepted set: ``name`` = the dotted parameters (`flatten_changes`),
+    ``position`` = their new values, ``header.stamp`` = ``since_ns()``, the sim time from
+    which they govern (the next state the node handles), ``header.frame_id`` = the run id.
+    It is sent from rclpy's post-set callback: only changes every on-set callback accepted.
+    """
+
+    def __init__(self, node: Node, flat: dict, run_id: str, since_ns) -> None:
+        from sensor_msgs.msg import JointState
+
+        from ucm_msgs_py import qos, topics
+        from ucm_msgs_py.run_encoders import NamedEncoders
+
+        topic = topics.parameter_changes_topic(node.get_name())
+        self.flat, self.since_ns = flat, since_ns
+        self.encoders = NamedEncoders(run_id)
+        self.publisher = node.create_publisher(
+            JointState, topics.relative(topic), qos.offered_qos(topic)
+        )
+        node.add_post_set_parameters_callback(self._post_set)
+
+    def _post_set(self, params) -> None:
+        changes = {p.name: p.value for p in params if p.name in self.flat}
+        if changes:
+            names, values = flatten_changes(changes)
+            self.publisher.publish(self.encoders(names).encode(self.since_ns(), values))

@@ -41,6 +41,7 @@ import time
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
@@ -60,7 +61,13 @@ from ucm_nodes.isolation import (
     with_depth,
 )
 from ucm_nodes.main import run_node
-from ucm_nodes.params import declare_scenario_parameters, declare_wait_matched, rebuild_scenario
+from ucm_nodes.params import (
+    LiveChanges,
+    declare_scenario_parameters,
+    declare_wait_matched,
+    group_changes,
+    rebuild_scenario,
+)
 from ucm_nodes.simtime import follow_sim_time
 
 MODES = ('lockstep', 'realtime')
@@ -142,6 +149,8 @@ class PlantNode(Node):
             )
             writers.append(self.markers_pub)
         self.last_frame = -1
+        self.changes = LiveChanges(self, self.flat, self.run_id, self._next_stamp_ns)
+        writers.append(self.changes.publisher)
         self.gate = MatchGate(self, writers, wait_matched)
         self.create_subscription(
             Clock,
@@ -157,6 +166,18 @@ class PlantNode(Node):
             with_depth(qos.LOCKSTEP_CONTROL_QOS, depth),
             raw=True,
         )
+        controller = self.scenario.controller
+        if controller is not None:  # the views follow the law's live changes
+            self.law_changes_topic = self.resolve_topic_name(
+                topics.relative(topics.parameter_changes_topic(controller.node))
+            )
+            self.create_subscription(
+                JointState,
+                self.law_changes_topic,
+                self._law_changes_callback,
+                qos.PARAMETER_CHANGES_QOS,
+                raw=True,
+            )
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         """A live (non-read-only) field, validated like a YAML scenario; the model stays."""
@@ -172,6 +193,23 @@ class PlantNode(Node):
         # the views (e.g. the energy target) follow the new law; the model cannot change
         self.scenario = scenario
         return SetParametersResult(successful=True)
+
+    def _next_stamp_ns(self) -> int:
+        """The stamp of the next state this node publishes (a live change governs from it)."""
+        return 0 if self.t_ns is None else self.t_ns + self.period_ns
+
+    def _law_changes_callback(self, data: bytes) -> None:
+        """The controller accepted a live change: set it here too, so that the views (the
+        energy's target) follow the law; refused like a set of this node's own."""
+        change = self.control_decoder.decode(data)
+        check_run_id(self.law_changes_topic, change.frame_id, self.run_id, change.stamp_ns)
+        values = group_changes(list(change.names), change.position)
+        results = self.set_parameters([Parameter(name, value=v) for name, v in values.items()])
+        for name, result in zip(values, results, strict=True):
+            if not result.successful:
+                self.get_logger().warning(
+                    f'{self.law_changes_topic}: {name} not followed: {result.reason}'
+                )
 
     # -- callbacks ----------------------------------------------------------------------
     def _clock_callback(self, data: bytes) -> None:

@@ -1,9 +1,14 @@
 """The lattice's numbers and pictures of a recording (``ucm analyze``; lattice spec §5.2).
 
-- ``H0``, ``H_end`` [J] and ``H_star`` [J];
+- ``H0``, ``H_end`` [J] and ``H_star`` [J] (the target in force at the end);
+- ``H_star_changed``: the times [s] at which the target changed (a live ``control.h_star``),
+  when it did;
 - ``max_error_last_10pct``: max |H - H*| over the last 10 % of the run [J];
 - ``time_to_1pct`` / ``time_to_0p1pct``: first time after which |H - H*| stays within 1 % /
   0.1 % of H*;
+
+H* is the energy's ``target`` at each sample (the plant's view, which follows a live change
+of the law), so every error is against the target in force at that instant.
 - a space-time picture of the displacements.
 """
 
@@ -20,6 +25,7 @@ JSON_KEYS = {
     'H0': 'H0_J',
     'H_end': 'H_end_J',
     'H_star': 'H_star_J',
+    'H_star_changed': 'H_star_changed_s',
     'max_error_last_10pct': 'max_energy_error_last_10pct_J',
     'time_to_1pct': 't_reach_1pct_s',
     'time_to_0p1pct': 't_reach_0p1pct_s',
@@ -30,6 +36,7 @@ SUMMARY_LABELS = (
     ('H0', 'H0 [J]'),
     ('H_end', 'H at the end [J]'),
     ('H_star', 'H* [J]'),
+    ('H_star_changed', 'H* changed at [s]'),
     ('max_error_last_10pct', 'max |H - H*| over the last 10% [J]'),
     ('time_to_1pct', 'time to reach 1% of H* (and stay) [s]'),
     ('time_to_0p1pct', 'time to reach 0.1% of H* (and stay) [s]'),
@@ -49,16 +56,20 @@ def metrics(rec: Recording) -> dict:
     if 'total' not in rec.energy or not rec.energy['total'].size:
         return {}
     h, t = rec.energy['total'], rec.energy_t
-    h_star = float(rec.energy['target'][0]) if 'target' in rec.energy else float('nan')
+    h_star = rec.energy.get('target', np.full(h.size, np.nan))  # in force at each sample
     tail = t >= t[0] + 0.9 * (t[-1] - t[0])
-    return {
+    out = {
         'H0': float(h[0]),
         'H_end': float(h[-1]),
-        'H_star': h_star,
-        'max_error_last_10pct': float(np.max(np.abs(h[tail] - h_star))),
+        'H_star': float(h_star[-1]),
+        'max_error_last_10pct': float(np.max(np.abs(h[tail] - h_star[tail]))),
         'time_to_1pct': settling_time(t, np.abs(h - h_star) > 0.01 * h_star),
         'time_to_0p1pct': settling_time(t, np.abs(h - h_star) > 0.001 * h_star),
     }
+    changed = np.flatnonzero(h_star[1:] != h_star[:-1]) + 1
+    if changed.size:
+        out['H_star_changed'] = [float(x) for x in t[changed]]
+    return out
 
 
 def outline(rec: Recording):
