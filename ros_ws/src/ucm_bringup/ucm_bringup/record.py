@@ -25,6 +25,8 @@ Parameters (ROS; also ``--params-file``):
   record ``/clock`` as published. The launcher sets it in lockstep, where the recorded
   ticks are exactly the states' stamps; in realtime (ticks and states differ) the recorder
   reads ``/clock``.
+- ``run_id``: the run's id (docs/messages.md, "Run id"); a JointState, WrenchStamped or
+  MarkerArray of another run is dropped and counted (``ucm_recorder_counts.foreign``).
 - ``compression`` (``zstd`` | ``lz4`` | ``none``), ``metadata_file`` (YAML mapping
   record name -> {key: value}, written into the file), ``drain_timeout`` [s].
 
@@ -59,7 +61,8 @@ executor calls without a Python frame); the progress timer (``progress_period``,
 first writes each topic's pending messages as one batch (`Recorder.flush`): the batch
 writer, built per topic with every branch decided at subscription, stacks messages of one
 size into a numpy array and reads the stamps (`stamps_from_rows`), compares the run id's
-bytes in place (`own_frame_id_cdr`; only a mismatch is decoded), decimates
+bytes in place (`run_id_check`; only a mismatch is decoded; a MarkerArray, a few per
+simulated second, is decoded whole and logged at its markers' stamp), decimates
 (`Decimator.keep_many`), builds the ``/clock`` records (`ucm_msgs_py.cdr.encode_clock_batch`)
 and appends the records to the open chunk in one call (`RunWriter.write_ticks`); per topic
 the file keeps the order of arrival, a ``/clock`` record right before the first state of its
