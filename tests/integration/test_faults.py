@@ -29,7 +29,7 @@ from ucm_bringup.mcap_io import read_channels
 
 pytestmark = pytest.mark.ros
 
-WATCHDOG = 2.0
+WATCHDOG = 10.0  # a starved node on a slow host is not silent this long; a dead one is
 
 
 def _check_prefix_of_run(path):

@@ -34,7 +34,7 @@ pytestmark = [pytest.mark.reliability, pytest.mark.ros]
 
 def test_the_partial_recording_of_a_killed_recorder_is_named_and_recovered(tmp_path):
     out = tmp_path / 'run.mcap'
-    proc = start_ucm(*small_run_args(out, 300.0, '--timeout', '3'))
+    proc = start_ucm(*small_run_args(out, 300.0, '--timeout', '10'))
     seen: list[str] = []
     try:
         # ~1.5 kB per tick: a few 1 MiB chunks are on disk by tick 2500

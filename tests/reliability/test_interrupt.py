@@ -64,7 +64,7 @@ def test_a_stiff_embedded_run_stops_on_a_signal_and_keeps_what_it_recorded(tmp_p
 def test_lockstep_exit_codes_are_those_the_docs_give(tmp_path):
     """Watchdog: 3, naming the node that died; SIGINT: 130, with the sim time of the last
     recorded tick (not the last progress line)."""
-    proc = start_ucm(*small_run_args(tmp_path / 'dog.mcap', 300.0, '--timeout', '2'))
+    proc = start_ucm(*small_run_args(tmp_path / 'dog.mcap', 300.0, '--timeout', '10'))
     seen: list[str] = []
     wait_for_tick(proc, 20, 120, seen)
     (controller,) = child_pids(proc.pid, 'ucm_controllers.energy')

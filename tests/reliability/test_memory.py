@@ -88,18 +88,19 @@ def test_lockstep_plant_memory_stops_growing(tmp_path):
 
 @pytest.mark.ros
 def test_a_start_that_never_becomes_ready_names_the_nodes(tmp_path):
-    """No node can import rclpy and build itself in 0.5 s: the verdict names them, and the
-    nodes stopped while starting print no KeyboardInterrupt traceback."""
+    """No node can start Python, import rclpy and build itself in 0.05 s (the interpreter's
+    start alone takes about that): the verdict names them, and the nodes stopped while
+    starting print no KeyboardInterrupt traceback."""
     summary = run_graph(
         scenarios.load('ex1_homogeneous', SMALL),
         out=tmp_path / 'never.mcap',
         duration=1.0,
         control_period=0.01,
-        startup_timeout=0.5,
+        startup_timeout=0.05,
         show_progress=False,
     )
     assert summary.exit_code == EXIT_NODE_FAILED
-    assert summary.reason.startswith('the graph did not become ready within 0.5 s: ')
+    assert summary.reason.startswith('the graph did not become ready within 0.05 s: ')
     assert 'plant (ucm_plants.lattice)' in summary.reason and 'still starting' in summary.reason
     assert summary.failed in {'recorder', 'plant', 'controller', 'clock'}
     for label, lines in summary.logs.items():
