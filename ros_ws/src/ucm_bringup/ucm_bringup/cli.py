@@ -399,9 +399,19 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
     return _summary_and_next(out, sc)
 
 
+def _damaged(path: Path, what: str) -> ValueError:
+    """The one-line refusal of a damaged recording, pointing to ``ucm recover``."""
+    fix = shlex.join([_ucm_command(), 'recover', str(path)])
+    return ValueError(
+        f'`RUN.mcap` {path} is damaged: {what}; no numbers from it: `{fix}` writes a copy of '
+        'what is intact and names what was lost'
+    )
+
+
 @contextlib.contextmanager
 def _readable(path: Path):
-    """`path` if it is a finalised recording, else a salvaged copy of it (said on stderr)."""
+    """`path` if it is an intact finalised recording, else a salvaged copy of an unfinalised
+    one (said on stderr); a damaged one is refused (`_damaged`)."""
     from ucm_bringup import recover
 
     if path.is_dir():
@@ -414,6 +424,8 @@ def _readable(path: Path):
     with tempfile.TemporaryDirectory(prefix='ucm_recover_') as tmp:
         copy = Path(tmp) / 'recovered.mcap'
         report = recover.salvage(path, copy)
+        if report.damage:
+            raise _damaged(path, '; '.join(report.damage))
         print(
             f'[ucm] {path} is not finalised: {report.describe()}; `ucm recover` writes a '
             'finalised copy',
@@ -428,10 +440,15 @@ def _cmd_analyze(args) -> int:
     csv_dir = Path(args.csv).absolute().parent if args.csv else None
     if csv_dir is not None and not csv_dir.is_dir():
         raise ValueError(f'`--csv` {args.csv}: the directory {csv_dir} does not exist')
-    with _readable(Path(args.run)) as path:
-        rec = analysis.load_recording(path)
-        summary = analysis.summarize(rec)
-        frame = analysis.load_marker_frame(path, rec) if args.plots else None
+    from ucm_bringup.mcap_io import DamagedRecordingError
+
+    try:
+        with _readable(Path(args.run)) as path:
+            rec = analysis.load_recording(path)
+            summary = analysis.summarize(rec)
+            frame = analysis.load_marker_frame(path, rec) if args.plots else None
+    except DamagedRecordingError as exc:
+        raise _damaged(Path(args.run), exc.what) from None
     if args.json:
         print(analysis.summary_json(summary))
     else:

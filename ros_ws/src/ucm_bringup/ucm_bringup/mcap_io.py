@@ -35,6 +35,7 @@ import zlib
 
 from mcap import records as mcap_records
 from mcap.data_stream import RecordBuilder
+from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 import numpy as np
@@ -107,8 +108,10 @@ class _ChunkedMcap:
     messages are built with `mcap.records` (the same bytes `mcap.writer.Writer` writes).
 
     Layout as `mcap.writer.Writer` (ALL indexes, repeated schemas and channels, statistics,
-    summary offsets, chunk CRCs): schema and channel records go into the open chunk,
-    metadata records between chunks, a chunk is closed when its records exceed
+    summary offsets, chunk and summary CRCs) plus the data section CRC of the DataEnd
+    record (``enable_data_crcs``): every byte but the closing records is covered, so a reader
+    can tell a damaged file from an intact one. Schema and channel records go into the open
+    chunk, metadata records between chunks, a chunk is closed when its records exceed
     `chunk_size`, and each chunk is followed by one message index per channel. Messages are
     appended to the open chunk as raw record bytes (one ``struct.pack`` per message, or one
     numpy array per batch) and their index entries to ``array('Q')`` columns.
@@ -132,6 +135,8 @@ class _ChunkedMcap:
         else:
             self._compress = bytes
         self.pos = 0
+        #: CRC-32 of every byte written before the DataEnd record (its ``data_section_crc``)
+        self.data_crc = 0
         self.chunk: list = []  # the open chunk's records, joined when it is closed
         self.chunk_len = 0
         # per channel of the open chunk: (log times, offsets); the chunk's message count and
@@ -151,6 +156,8 @@ class _ChunkedMcap:
     def _write(self, data) -> None:
         self.stream.write(data)
         self.pos += len(data)
+        if self.data_crc is not None:
+            self.data_crc = zlib.crc32(data, self.data_crc)
 
     def _record_bytes(self, record) -> bytes:
         builder = RecordBuilder()
@@ -360,7 +367,8 @@ class _ChunkedMcap:
         self.flush()
         if self._packer is not None:
             self._packer.shutdown()
-        self._write(self._record_bytes(mcap_records.DataEnd(0)))
+        data_crc, self.data_crc = self.data_crc, None  # the summary is not in the data section
+        self._write(self._record_bytes(mcap_records.DataEnd(data_crc)))
         summary_start = self.pos
         builder = RecordBuilder()
         offsets = []
@@ -846,6 +854,49 @@ class RunWriter:
 
 
 # -- reading ------------------------------------------------------------------------------
+class DamagedRecordingError(ValueError):
+    """A recording whose bytes are not those that were written: a CRC (chunk, data section,
+    summary) does not match, or its records do not parse. `what` says where, in one line."""
+
+    def __init__(self, path: str | os.PathLike, what: str):
+        super().__init__(f'{path} is damaged: {what}')
+        self.path = Path(path)
+        self.what = what
+
+
+#: the Footer record: opcode, length, summary start, summary offset start, summary CRC
+_FOOTER = struct.Struct('<BQQQI')
+
+
+def ends_with_magic(stream) -> bool:
+    """True if the file open in `stream` ends with the MCAP magic (as a finalised one does)."""
+    size = stream.seek(0, os.SEEK_END)
+    stream.seek(max(0, size - len(_MAGIC)))
+    return size >= 2 * len(_MAGIC) and stream.read() == _MAGIC
+
+
+def check_summary(stream, path: str | os.PathLike) -> None:
+    """Raise `DamagedRecordingError` unless the summary section and the footer of the finalised
+    recording open in `stream` match the footer's summary CRC (0: none written)."""
+    size = stream.seek(0, os.SEEK_END)
+    if size < len(_MAGIC) + _FOOTER.size + len(_MAGIC):
+        raise DamagedRecordingError(path, f'{size} bytes: too short for a finalised MCAP file')
+    stream.seek(size - len(_MAGIC) - _FOOTER.size)
+    footer = stream.read(_FOOTER.size)
+    op, length, summary_start, _offsets, crc = _FOOTER.unpack(footer)
+    footer_at = size - len(_MAGIC) - _FOOTER.size
+    if op != Opcode.FOOTER or length != _FOOTER.size - 9 or summary_start > footer_at:
+        raise DamagedRecordingError(path, f'the footer at byte {footer_at} does not parse')
+    if crc == 0:
+        return
+    stream.seek(summary_start)
+    got = zlib.crc32(footer[:-4], zlib.crc32(stream.read(footer_at - summary_start)))
+    if got != crc:
+        raise DamagedRecordingError(
+            path, f'the summary section (bytes {summary_start} .. {footer_at}) fails its CRC'
+        )
+
+
 @dataclass
 class ChannelInfo:
     """What a recording says about one topic."""
@@ -889,6 +940,9 @@ def read_metadata(path: str | os.PathLike) -> dict[str, dict[str, str]]:
 def read_channels(path: str | os.PathLike) -> dict[str, ChannelInfo]:
     """Return topic -> ChannelInfo from the summary of a recording."""
     with open(path, 'rb') as stream:
+        if ends_with_magic(stream):  # a finalised file: its summary must be intact
+            check_summary(stream, path)
+        stream.seek(0)
         summary = make_reader(stream).get_summary()
     if summary is None:
         raise ValueError(f'`path` {path}: MCAP file has no summary (not finalised)')
@@ -920,6 +974,8 @@ def read_run(path: str | os.PathLike, topics: list[str] | None = None) -> RunDat
 _OP_SCHEMA, _OP_CHANNEL, _OP_METADATA, _OP_DATA_END, _OP_FOOTER = 0x03, 0x04, 0x0C, 0x0F, 0x02
 _OP_LEN = struct.Struct('<BQ')
 _CHUNK_HEAD = struct.Struct('<QQQII')
+#: a chunk header giving more uncompressed bytes than this is damaged (ours: ~`chunk_size`)
+_LARGEST_CHUNK = 1 << 32
 
 
 @dataclass
@@ -1051,8 +1107,12 @@ class _Scan:
         used, pieces = 0, []
         for kind, body, extra in self._records_of_file():
             need = _chunk_size(body) if kind == 'chunk' else len(body)
-            if need is None:
-                continue
+            if need is None or need > _LARGEST_CHUNK:
+                if extra['partial']:
+                    continue
+                raise DamagedRecordingError(
+                    self.path, f'the chunk at byte {extra["at"]} has no readable header'
+                )
             if pieces and used + need > block.size:
                 yield _joined(block[:used], pieces)
                 used, pieces = 0, []
@@ -1079,32 +1139,42 @@ class _Scan:
             yield _joined(block[:used], pieces)
 
     def _records_of_file(self):
-        """('chunk', body, {'indexed': [offsets], 'partial': bool}) or ('message', record)."""
+        """('chunk', body, {'indexed': [offsets], 'partial': bool, 'at': byte}) or
+        ('message', record, {'partial': False}); checks the data section CRC at DataEnd."""
         with open(self.path, 'rb') as stream:
             if stream.read(len(_MAGIC)) != _MAGIC:
                 raise ValueError(f'`path` {self.path} is not an MCAP file')
             pos = len(_MAGIC)
             self.bytes_read = pos
             read = stream.read
+            crc = zlib.crc32(_MAGIC)
             pending = None  # a chunk waits for the message indexes that follow it
             while True:
                 head = read(9)
                 if len(head) < 9:
                     self.stop_reason = f'end of file at byte {pos + len(head)}, no DataEnd record'
+                    self._check_ended(pos)
                     break
                 op, length = _OP_LEN.unpack(head)
-                body = read(length)
+                body = read(min(length, self.file_size))
                 if len(body) < length:
                     self.stop_reason = (
                         f'end of file inside a record (opcode 0x{op:02x}) at byte {pos}'
                     )
+                    self._check_ended(pos)
                     if pending is not None:
                         yield pending
                         pending = None
                     if op == _OP_CHUNK and self.allow_truncated:
-                        yield ('chunk', body, {'indexed': [], 'partial': True})
+                        yield ('chunk', body, {'indexed': [], 'partial': True, 'at': pos})
                     break
-                pos += 9 + length
+                if op == _OP_FOOTER or (op == _OP_DATA_END and length != 4):
+                    self._check_ended(pos)  # a finalised file's data end with DataEnd
+                if op == _OP_DATA_END:
+                    self._check_data_crc(body, crc, pos)
+                else:
+                    crc = zlib.crc32(body, zlib.crc32(head, crc))
+                at, pos = pos, pos + 9 + length
                 if op == _OP_MESSAGE_INDEX:
                     if pending is not None and length >= 6:
                         pairs = np.frombuffer(body, '<u8', (length - 6) // 8, 6)
@@ -1115,14 +1185,11 @@ class _Scan:
                     yield pending
                     pending = None
                 if op == _OP_CHUNK:
-                    pending = ('chunk', body, {'indexed': [], 'partial': False})
+                    pending = ('chunk', body, {'indexed': [], 'partial': False, 'at': at})
                 elif op == _OP_MESSAGE:
                     yield ('message', head + body, {'partial': False})
-                elif op in (_OP_SCHEMA, _OP_CHANNEL):
-                    self._definition(op, body)
-                elif op == _OP_METADATA:
-                    record = mcap_records.Metadata.read(_stream_of(body))
-                    self.metadata[record.name] = dict(record.metadata)
+                elif op in (_OP_SCHEMA, _OP_CHANNEL, _OP_METADATA):
+                    self._parse_outside_chunks(op, body, at)
                 self.bytes_read = pos
                 if op in (_OP_DATA_END, _OP_FOOTER):
                     self.complete = True
@@ -1130,6 +1197,33 @@ class _Scan:
                     break
             if pending is not None:
                 yield pending
+
+    def _check_ended(self, pos: int) -> None:
+        """A finalised file (closing magic found) must reach its DataEnd record."""
+        if not self.allow_truncated:
+            raise DamagedRecordingError(
+                self.path, f'its records end at byte {pos}, before DataEnd'
+            )
+
+    def _check_data_crc(self, body: bytes, crc: int, pos: int) -> None:
+        (expected,) = struct.unpack_from('<I', body) if len(body) >= 4 else (0,)
+        if expected and expected != crc:
+            raise DamagedRecordingError(
+                self.path, f'the data section (bytes 0 .. {pos}) fails its CRC (DataEnd)'
+            )
+
+    def _parse_outside_chunks(self, op: int, body, at: int) -> None:
+        """Take in a schema, channel or metadata record met between chunks."""
+        try:
+            if op == _OP_METADATA:
+                record = mcap_records.Metadata.read(_stream_of(body))
+                self.metadata[record.name] = dict(record.metadata)
+            else:
+                self._definition(op, body)
+        except (McapError, ValueError, EOFError, struct.error) as exc:
+            raise DamagedRecordingError(
+                self.path, f'the record at byte {at} does not parse ({type(exc).__name__})'
+            ) from None
 
     def _definition(self, op: int, body) -> None:
         if op == _OP_SCHEMA:
@@ -1141,20 +1235,29 @@ class _Scan:
 
     def _chunk_into(self, body: bytes, target: np.ndarray, extra: dict) -> np.ndarray:
         """Decompress a chunk record's records into `target`; return the filled part."""
-        _start, _end, size, _crc, name_len = _CHUNK_HEAD.unpack_from(body, 0)
-        name = bytes(body[_CHUNK_HEAD.size : _CHUNK_HEAD.size + name_len]).decode()
+        _start, _end, size, crc, name_len = _CHUNK_HEAD.unpack_from(body, 0)
+        name = bytes(body[_CHUNK_HEAD.size : _CHUNK_HEAD.size + name_len])
         begin = _CHUNK_HEAD.size + name_len + 8
         (records_len,) = struct.unpack_from('<Q', body, begin - 8)
         data = memoryview(body)[begin : begin + records_len]
         partial = extra['partial']
+        chunk = f'the chunk at byte {extra["at"]}'
         try:
-            n = _decompress_into(name, data, target, partial)
+            n = _decompress_into(name.decode(), data, target, partial)
         except Exception as exc:  # a cut frame may not decode at all
             if partial:
                 return target[:0]
-            raise ValueError(f'`path` {self.path}: chunk does not decompress ({exc})') from None
-        if not partial and n != size:
-            raise ValueError(f'`path` {self.path}: chunk holds {n} bytes, its header says {size}')
+            raise DamagedRecordingError(
+                self.path, f'{chunk} does not decompress ({exc})'
+            ) from None
+        if partial:
+            return target[:n]
+        if n != size or begin + records_len != len(body):
+            raise DamagedRecordingError(
+                self.path, f'{chunk} holds {n} bytes, its header says {size}'
+            )
+        if crc and zlib.crc32(target[:n]) != crc:
+            raise DamagedRecordingError(self.path, f'{chunk} fails its CRC')
         return target[:n]
 
     def _indexed(self, buf: np.ndarray, indexed: list) -> np.ndarray | None:
@@ -1162,10 +1265,11 @@ class _Scan:
         (opcode, lengths that tile the chunk); the gaps between messages (schema and
         channel records, anything not indexed) are walked. None if the indexes do not fit.
         """
-        offsets = np.sort(np.concatenate(indexed)).astype(np.int64)
-        if offsets.size == 0:
+        offsets = np.sort(np.concatenate(indexed))  # uint64: a damaged entry sorts last
+        if offsets.size == 0 or int(offsets[-1]) + _MSG_HEADER_SIZE > buf.size:
             return None
-        if offsets[-1] + _MSG_HEADER_SIZE > buf.size or (buf[offsets] != _OP_MESSAGE).any():
+        offsets = offsets.astype(np.int64)
+        if (buf[offsets] != _OP_MESSAGE).any():
             return None
         lengths = cdr.gather_rows(buf, offsets + 1, 8).view('<u8')[:, 0].astype(np.int64)
         ends = offsets + 9 + lengths
@@ -1190,7 +1294,7 @@ class _Scan:
             nxt = pos + 9 + length
             if nxt > end:
                 if not partial:
-                    raise ValueError(f'`path` {self.path}: a record overruns its chunk')
+                    raise DamagedRecordingError(self.path, 'a record overruns its chunk')
                 break
             if op == _OP_MESSAGE:
                 starts.append(pos)

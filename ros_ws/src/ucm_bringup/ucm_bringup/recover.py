@@ -1,16 +1,23 @@
-"""Salvage what an unfinalised or truncated MCAP recording holds (``ucm recover``).
+"""Salvage what an unfinalised, truncated or damaged MCAP recording holds (``ucm recover``).
 
 A recorder killed with SIGKILL (or a full disk, a power cut) leaves ``RUN.mcap.part``: the
 header, schemas, channels, metadata and every complete chunk, but no summary or footer, so
-seeking readers (`ucm_bringup.mcap_io.read_run`, mcap_ros2, rosbags) refuse it. `salvage`
-reads it front to back, record by record (parsed with `mcap`'s non-seeking `StreamReader`,
-chunks decompressed as a whole), and the last, cut chunk as far as its compressed bytes go
-(zstd and lz4 decompress a prefix), keeps every complete record, and writes them into a
-finalised recording with `RunWriter` (channels keep their offered QoS and type hash,
-metadata records are copied, the ``rosbag2`` record is rebuilt). Memory: one chunk.
+seeking readers (`ucm_bringup.mcap_io.read_run`, mcap_ros2, rosbags) refuse it; a disk or a
+copy can also change bytes of a finalised one. `salvage` reads the file front to back,
+record by record (records parsed with `mcap`'s `StreamReader`), checks every chunk against
+its CRC, and writes what is intact into a finalised recording with `RunWriter` (channels
+keep their offered QoS and type hash, metadata records are copied, the ``rosbag2`` record
+is rebuilt). Memory: one chunk (the file is mapped, not read whole).
 
-Hook: `iter_records` is the only reader here; a streaming, truncation-tolerant reader in
-`ucm_bringup.mcap_io` can replace it without changing `salvage`.
+- A chunk that does not decompress or fails its CRC is left out; the message indexes that
+  follow it say what it held (`Salvage.damage`), and reading goes on after them.
+- A record whose length is damaged loses the way through the file: reading resumes at the
+  next chunk that verifies (its header fits its length and its CRC matches).
+- The last chunk of a cut file is kept as far as its compressed bytes go (zstd and lz4
+  decompress a prefix; it has no CRC to check).
+- A finalised file's channels come from its summary too (when the summary's CRC matches), so
+  a damaged first chunk (where the writer puts schemas and channels) loses only its own
+  messages.
 """
 
 from __future__ import annotations
@@ -18,19 +25,30 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from io import BytesIO
+import mmap
 import os
 from pathlib import Path
 import struct
+import zlib
 
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
+from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 #: what parsing a damaged record raises
 _TRUNCATION = (McapError, EOFError, ValueError, OSError, IndexError, KeyError, struct.error)
+_MAGIC = b'\x89MCAP0\r\n'
+_HEAD = struct.Struct('<BQ')  # opcode, record length
 _U64 = struct.Struct('<Q')
 _U32 = struct.Struct('<I')
+#: chunk body: start, end, uncompressed size, CRC, compression name length
+_CHUNK_HEAD = struct.Struct('<QQQII')
+_COMPRESSIONS = (b'zstd', b'lz4', b'')
+#: a chunk header claiming more uncompressed bytes than this is damaged
+_LARGEST_CHUNK = 1 << 32
+#: the record lengths of DataEnd and Footer
+_CLOSING = {Opcode.DATA_END: 4, Opcode.FOOTER: 20}
 
 
 @dataclass
@@ -43,29 +61,37 @@ class Salvage:
     metadata: list[str] = field(default_factory=list)
     first_ns: int | None = None
     last_ns: int | None = None
-    complete: bool = False  #: the footer was reached (the file was finalised)
+    complete: bool = False  #: the end of the data section was reached
     stopped: str = ''  #: why reading stopped early
     size: int = 0  #: bytes in the source
     skipped: list[str] = field(default_factory=list)  #: channels that could not be copied
+    #: each damaged part of the file and what was lost with it, one phrase each
+    damage: list[str] = field(default_factory=list)
 
     def describe(self) -> str:
         """One line: how much was recovered, up to which sim time, what was lost."""
+        damaged = f'; damaged: {"; ".join(self.damage)}' if self.damage else ''
         if not self.messages:
-            return f'{self.source} holds no messages ({self.stopped or "empty"})'
+            return f'{self.source} holds no messages ({self.stopped or "empty"}){damaged}'
         topics = ', '.join(f'{t}: {n}' for t, n in self.per_topic.items())
         span = f'sim time t = {self.first_ns * 1e-9:.6g} .. {self.last_ns * 1e-9:.6g} s'
-        end = 'the file was complete' if self.complete else f'then {self.stopped}'
+        if self.complete:
+            end = 'the file was complete' if not self.damage else 'read to the end of the file'
+        else:
+            end = f'then {self.stopped}'
         skipped = f'; not copied: {", ".join(self.skipped)}' if self.skipped else ''
-        return f'recovered {self.messages} messages ({topics}), {span}; {end}{skipped}'
+        return f'recovered {self.messages} messages ({topics}), {span}{damaged}; {end}{skipped}'
 
 
 def is_finalised(path: str | os.PathLike) -> bool:
     """True if `path` is an MCAP file with a readable summary (seeking readers accept it)."""
     from mcap.reader import make_reader
 
+    from ucm_bringup.mcap_io import ends_with_magic
+
     try:
         with open(path, 'rb') as stream:
-            return make_reader(stream).get_summary() is not None
+            return ends_with_magic(stream) and make_reader(stream).get_summary() is not None
     except Exception:
         return False
 
@@ -90,87 +116,363 @@ def _records_of(data: bytes) -> tuple[list, bool]:
     return out, pos == len(data)
 
 
-def _partial_chunk(body: bytes) -> list:
-    """The messages of a chunk cut short: decompress what is there, keep whole records."""
-    if len(body) < 32:
-        return []
-    (name_len,) = _U32.unpack_from(body, 28)
-    compression = body[32 : 32 + name_len].decode()
-    data = body[32 + name_len + 8 :]
-    if compression == 'zstd':
+def _decompress(compression: bytes, data: bytes, size: int | None) -> bytes:
+    """A chunk's records; `size` None: a chunk cut short, decompressed as far as it goes."""
+    if compression == b'zstd':
         import zstandard
 
-        data = zstandard.ZstdDecompressor().decompressobj().decompress(data)
-    elif compression == 'lz4':
+        if size is None:
+            return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == b'lz4':
         import lz4.frame
 
-        data = lz4.frame.LZ4FrameDecompressor().decompress(data)
-    elif compression:
+        if size is None:
+            return lz4.frame.LZ4FrameDecompressor().decompress(data)
+        return lz4.frame.decompress(data)
+    return data
+
+
+@dataclass
+class _ChunkHead:
+    """The fields of a chunk record that locate and check its records."""
+
+    start_ns: int
+    end_ns: int
+    size: int
+    crc: int
+    compression: bytes
+    records_at: int  #: file offset of the compressed records
+    end: int  #: file offset just after the records (where the chunk ends by its own fields)
+
+
+def _chunk_head(mm, pos: int) -> _ChunkHead | None:
+    """The header of the chunk record at `pos`, None if it is cut or makes no sense."""
+    at = pos + 9
+    if at + _CHUNK_HEAD.size > len(mm):
+        return None
+    start, end, size, crc, name_len = _CHUNK_HEAD.unpack_from(mm, at)
+    name_at = at + _CHUNK_HEAD.size
+    if name_len > 4 or name_at + name_len + 8 > len(mm) or size > _LARGEST_CHUNK:
+        return None
+    name = bytes(mm[name_at : name_at + name_len])
+    if name not in _COMPRESSIONS:
+        return None
+    (records_len,) = _U64.unpack_from(mm, name_at + name_len)
+    records_at = name_at + name_len + 8
+    return _ChunkHead(start, end, size, crc, name, records_at, records_at + records_len)
+
+
+class _Walk:
+    """One pass over a mapped MCAP file: its intact records in file order (chunks opened),
+    the damage met on the way in ``report.damage``.
+
+    Only chunks carry a CRC. The records between two chunks (message indexes, metadata) are
+    trusted when the record lengths lead from a chunk that verifies to the next one (or to
+    DataEnd, or to the end of a cut file): they wait in `pending` until then. A walk that
+    loses its way drops them and resumes at the first chunk after the last one that verified.
+    """
+
+    def __init__(self, mm, report: Salvage, finalised: bool) -> None:
+        self.mm = mm
+        self.size = len(mm)
+        self.report = report
+        self.finalised = finalised  #: the file ends with a footer: no record may be cut
+        self.topics: dict[int, str] = {}
+        self.crc: int | None = zlib.crc32(_MAGIC)  # data section CRC; None after damage
+        self.chunked = False  #: a chunk was met
+        self.last_good = len(_MAGIC)  #: where the last chunk that verified ends
+        self.pending: list = []  #: records after that chunk, not yet trusted
+
+    def records(self) -> Iterator[object]:
+        pos: int | None = len(_MAGIC)
+        while pos is not None:
+            pos = yield from self._step(pos)
+        yield from self._trusted()
+
+    def _trusted(self) -> list:
+        out, self.pending = self.pending, []
+        return out
+
+    def _step(self, pos: int):
+        """Yield the record(s) at `pos`; return where the next record starts (None: stop)."""
+        if pos + 9 > self.size:
+            self.report.stopped = 'end of file' if pos == self.size else 'a record cut short'
+            return None
+        opcode, length = _HEAD.unpack_from(self.mm, pos)
+        if opcode == Opcode.CHUNK:
+            return (yield from self._chunk(pos, length))
+        end = pos + 9 + length
+        if end > self.size:
+            if self.finalised:
+                return self._lost_way(pos, 'its length runs past the end of the file')
+            self._cut(pos, length, [])
+            return None
+        head = _chunk_head(self.mm, pos)
+        if head is not None and head.end == end and head.crc and self._verified(head)[0]:
+            self.report.damage.append(f'the opcode of the chunk record at byte {pos} (its '
+                                      'messages are intact)')  # fmt: skip
+            self.crc = None
+            return (yield from self._chunk(pos, length))
+        raw = self.mm[pos:end]
+        if opcode in (Opcode.DATA_END, Opcode.FOOTER) and length != _CLOSING[opcode]:
+            return self._lost_way(pos, 'a DataEnd or Footer opcode with a wrong length')
+        if opcode == Opcode.DATA_END:
+            self._check_data_section(raw, pos)
+            self.report.complete = True
+            return None
+        if opcode == Opcode.MESSAGE and self.chunked:
+            # only chunks carry a CRC: in a chunked file this is most likely another record
+            # with a damaged opcode (a message index), never a message to copy
+            return self._lost_way(pos, 'a message record outside the chunks of a chunked file')
+        try:
+            record = _one_record(raw)
+        except _TRUNCATION as exc:
+            return self._lost_way(pos, f'it does not parse ({type(exc).__name__})')
+        if opcode == Opcode.FOOTER:  # a file without DataEnd ends here, else it is damage
+            if end + len(_MAGIC) != self.size:
+                return self._lost_way(pos, 'a Footer opcode before the end of the file')
+            self.report.complete = True
+            return None
+        self._covered(raw)
+        if isinstance(record, Channel):
+            self.topics[record.id] = record.topic
+        if record is not None:
+            self.pending.append(record)
+            if not self.chunked:  # no chunk to anchor trust to (yet): take it as it is
+                yield from self._trusted()
+        return end
+
+    def _covered(self, raw) -> None:
+        if self.crc is not None:
+            self.crc = zlib.crc32(raw, self.crc)
+
+    def _chunk(self, pos: int, length: int):
+        self.chunked = True
+        head = _chunk_head(self.mm, pos)
+        end = pos + 9 + length
+        if head is None or head.end > self.size:
+            if not self.finalised and end > self.size:  # the chunk the file ends in
+                kept = self._cut_chunk(head)
+                yield from self._trusted()
+                yield from kept
+                self._cut(pos, length, kept)
+                return None
+            if end > self.size:
+                return self._lost_way(pos, 'a chunk whose length runs past the end of the file')
+            self._count_lost(pos, None, 'has a header that does not parse', end)
+            return self._after_indexes(end)
+        records, why = self._verified(head)
+        if records is None:
+            self._count_lost(pos, head, why, end if end == head.end else None)
+            return self._after_indexes(end) if end == head.end else self._resync(pos)
+        self._covered(self.mm[pos : head.end])
+        for record in records:
+            if isinstance(record, Channel):
+                self.topics[record.id] = record.topic
+        yield from self._trusted()
+        yield from records
+        self.last_good = head.end
+        if end != head.end:  # which of the two lengths is right is not known: resync
+            self.report.damage.append(
+                f'the lengths of the chunk record at byte {pos} disagree (its messages are intact)'
+            )
+            self.crc = None
+            return self._resync(pos)
+        return head.end
+
+    def _verified(self, head: _ChunkHead) -> tuple[list | None, str]:
+        """The records of a complete chunk if they decompress and match its CRC."""
+        try:
+            data = _decompress(
+                head.compression, bytes(self.mm[head.records_at : head.end]), head.size
+            )
+        except Exception as exc:  # zstd/lz4 errors of a damaged frame
+            return None, f'does not decompress: {type(exc).__name__}'
+        if len(data) != head.size:
+            return None, f'holds {len(data)} bytes, its header says {head.size}'
+        if head.crc and zlib.crc32(data) != head.crc:
+            return None, 'fails its CRC'
+        try:
+            records, clean = _records_of(data)
+        except _TRUNCATION as exc:
+            return None, f'its records do not parse ({type(exc).__name__})'
+        return (records, '') if clean else (None, 'its records do not fill it')
+
+    def _cut(self, pos: int, length: int, kept: list) -> None:
+        self.report.stopped = (
+            f'the file ends inside a record at byte {self.size} (record of {length} bytes '
+            f'from byte {pos}; {len(kept)} records of it recovered)'
+        )
+
+    def _cut_chunk(self, head: _ChunkHead | None) -> list:
+        """The records of the chunk a cut file ends in, as far as its bytes decompress."""
+        if head is None:
+            return []
+        try:
+            data = _decompress(head.compression, bytes(self.mm[head.records_at :]), None)
+            return _records_of(data)[0]
+        except Exception:  # a cut frame may not decode at all
+            return []
+
+    def _count_lost(self, pos: int, head: _ChunkHead | None, why: str, indexes_at: int | None):
+        """Record the damaged chunk at `pos` with what its message indexes say it held."""
+        counts: dict[str, int] = {}
+        at = indexes_at
+        while at is not None and at + 9 + 6 <= self.size:
+            opcode, length = _HEAD.unpack_from(self.mm, at)
+            if opcode != Opcode.MESSAGE_INDEX or at + 9 + length > self.size or length < 6:
+                break
+            (channel,) = struct.unpack_from('<H', self.mm, at + 9)
+            topic = self.topics.get(channel, f'channel {channel}')
+            counts[topic] = counts.get(topic, 0) + (length - 6) // 16
+            at += 9 + length
+        held = ', '.join(f'{t}: {n}' for t, n in counts.items()) or 'messages not known'
+        span = ''
+        if head is not None:
+            span = f', sim time t = {head.start_ns * 1e-9:.6g} .. {head.end_ns * 1e-9:.6g} s'
+        self.report.damage.append(f'the chunk at byte {pos} {why}: lost {held}{span}')
+        self.crc = None
+
+    def _after_indexes(self, at: int) -> int:
+        """The position after the message index records that follow a chunk."""
+        while at + 9 <= self.size:
+            opcode, length = _HEAD.unpack_from(self.mm, at)
+            if opcode != Opcode.MESSAGE_INDEX or at + 9 + length > self.size:
+                break
+            at += 9 + length
+        return at
+
+    def _lost_way(self, pos: int, why: str) -> int | None:
+        self.report.damage.append(f'the record at byte {pos} ({why})')
+        self.crc = None
+        self.pending = []  # the lengths that led here are not to be trusted
+        return self._resync(self.last_good)
+
+    def _resync(self, pos: int) -> int | None:
+        """The next chunk from `pos` on whose header fits its length and whose CRC matches;
+        None (and `report.stopped`) if there is none."""
+        at = self.mm.find(b'\x06', pos)
+        while at != -1:
+            head = _chunk_head(self.mm, at)
+            if head is not None and head.crc and head.end <= self.size:
+                (length,) = _U64.unpack_from(self.mm, at + 1)
+                if at + 9 + length == head.end and self._verified(head)[0] is not None:
+                    if at > pos:
+                        self.report.damage.append(f'bytes {pos} .. {at} skipped, unreadable')
+                    return at
+            at = self.mm.find(b'\x06', at + 1)
+        self.report.stopped = f'no readable chunk after byte {pos}: the rest is lost'
+        return None
+
+    def _check_data_section(self, raw: bytes, pos: int) -> None:
+        """A record outside the chunks (metadata, message index) is covered only by the
+        data section CRC of DataEnd."""
+        expected = _U32.unpack_from(raw, 9)[0] if len(raw) >= 13 else 0
+        if self.crc is not None and expected and expected != self.crc:
+            self.report.damage.append(
+                f'the data section fails its CRC (bytes 0 .. {pos}): a record outside the '
+                'chunks (header, metadata or message index); the messages are intact (chunk '
+                'CRCs), the metadata copied may not be'
+            )
+
+
+def _summary_definitions(stream, src: Path, report: Salvage) -> list:
+    """The schemas and channels of the summary of a finalised `src`, if its CRC matches
+    (else the damage is reported and the copy's summary is rebuilt from the data)."""
+    from mcap.reader import make_reader
+
+    from ucm_bringup.mcap_io import DamagedRecordingError, check_summary
+
+    try:
+        check_summary(stream, src)
+        stream.seek(0)
+        summary = make_reader(stream).get_summary()
+    except DamagedRecordingError as exc:
+        report.damage.append(f'{exc.what} (rebuilt in the copy)')
         return []
-    return _records_of(data)[0]
+    except _TRUNCATION:
+        report.damage.append('the summary does not parse (rebuilt in the copy)')
+        return []
+    if summary is None:
+        return []
+    return [*summary.schemas.values(), *summary.channels.values()]
 
 
 def iter_records(path: str | os.PathLike, report: Salvage) -> Iterator[object]:
-    """The readable records of `path` in file order, chunks opened; a chunk cut short
-    gives the messages it holds up to the cut; `report.stopped` says why reading ended."""
+    """The intact records of `path`: for a finalised file the schemas and channels of its
+    summary first, then the records in file order, chunks opened; `report` says what was
+    damaged and why reading ended."""
+    from ucm_bringup.mcap_io import ends_with_magic
+
     with open(path, 'rb') as stream:
-        stream.seek(8)  # magic, checked by the caller
-        while True:
-            head = stream.read(9)
-            if len(head) < 9:
-                report.stopped = 'end of file' if not head else 'a record cut short'
-                return
-            opcode, length = head[0], _U64.unpack_from(head, 1)[0]
-            start = stream.tell() - 9
-            body = stream.read(min(length, report.size))
-            if len(body) < length:
-                kept = _partial_chunk(body) if opcode == Opcode.CHUNK else []
-                yield from kept
-                report.stopped = (
-                    f'the file ends inside a record at byte {report.size} (record of {length} '
-                    f'bytes from byte {start}; {len(kept)} records of it recovered)'
-                )
-                return
+        finalised = ends_with_magic(stream)
+        if finalised:
+            yield from _summary_definitions(stream, Path(path), report)
+        with mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+            yield from _Walk(mm, report, finalised).records()
+    if report.complete and not finalised:  # a finalised file whose end is damaged or cut
+        report.damage.append('its footer or closing magic (rebuilt in the copy)')
+
+
+def _copy(records, writer, report: Salvage) -> None:
+    """Write the messages and metadata of `records` with `writer`, counting into `report`
+    (a channel met twice, in the summary and in the data, is the first one)."""
+    from ucm_msgs_py import qos as ucm_qos
+
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, tuple[str, str] | None] = {}
+    orphans: dict[int, int] = {}  # messages whose channel record was lost
+    for record in records:
+        if isinstance(record, Schema):
+            schemas.setdefault(record.id, record)
+        elif isinstance(record, Channel) and record.id not in channels:
+            schema = schemas.get(record.schema_id)
+            type_name = schema.name if schema is not None else ''
             try:
-                record = _one_record(head + body)
-                if isinstance(record, Chunk):
-                    records, _ = _records_of(_chunk_data(record))
-                    yield from records
-                    continue
-            except _TRUNCATION as exc:
-                report.stopped = f'an unreadable record at byte {start} ({type(exc).__name__})'
-                return
-            if record is not None:
-                yield record
-            if isinstance(record, Footer):
-                report.complete = True
-                return
+                offered = ucm_qos.qos_from_rosbag2_yaml(
+                    record.metadata.get('offered_qos_profiles', '')
+                )
+                writer.register(record.topic, type_name, offered or None)
+                channels[record.id] = (record.topic, type_name)
+            except Exception as exc:  # a type this installation does not know
+                channels[record.id] = None
+                report.skipped.append(f'{record.topic} ({type_name}: {exc})')
+        elif isinstance(record, Message):
+            if record.channel_id in channels:
+                _write_message(writer, channels[record.channel_id], record, report)
+            else:
+                orphans[record.channel_id] = orphans.get(record.channel_id, 0) + 1
+        elif isinstance(record, Metadata) and record.name != 'rosbag2':
+            writer.add_metadata(record.name, dict(record.metadata))
+            report.metadata.append(record.name)
+    for channel_id, n in orphans.items():
+        report.skipped.append(f'{n} messages of channel {channel_id} (its record was lost)')
 
 
-def _chunk_data(chunk: Chunk) -> bytes:
-    if chunk.compression == 'zstd':
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(
-            chunk.data, max_output_size=chunk.uncompressed_size
-        )
-    if chunk.compression == 'lz4':
-        import lz4.frame
-
-        return lz4.frame.decompress(chunk.data)
-    return chunk.data
+def _write_message(writer, target: tuple[str, str] | None, record: Message, report) -> None:
+    if target is None:
+        return
+    topic, type_name = target
+    writer.write_serialized(
+        topic, type_name, record.data, record.log_time, record.publish_time, record.sequence
+    )
+    report.messages += 1
+    report.per_topic[topic] = report.per_topic.get(topic, 0) + 1
+    if report.first_ns is None or record.log_time < report.first_ns:
+        report.first_ns = record.log_time
+    report.last_ns = max(report.last_ns or 0, record.log_time)
 
 
 def salvage(path: str | os.PathLike, out: str | os.PathLike) -> Salvage:
-    """Copy every readable message and metadata record of `path` into the finalised `out`.
+    """Copy every intact message and metadata record of `path` into the finalised `out`.
 
     Raises
     ------
     ValueError
-        One line if `path` is not an MCAP file at all or holds no message.
+        One line if `path` is not an MCAP file at all or holds no intact message.
     """
     from ucm_bringup.mcap_io import RunWriter
-    from ucm_msgs_py import qos as ucm_qos
 
     src, out = Path(path), Path(out)
     if out.resolve() == src.resolve():
@@ -178,51 +480,18 @@ def salvage(path: str | os.PathLike, out: str | os.PathLike) -> Salvage:
     report = Salvage(src, size=src.stat().st_size)
     with open(src, 'rb') as stream:
         magic = stream.read(8)
-    if magic != b'\x89MCAP0\r\n':
+    if magic != _MAGIC:
         what = 'an empty file' if not magic else 'not an MCAP file'
         raise ValueError(f'`RUN` {src} is {what}: nothing to recover')
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, tuple[str, str] | None] = {}
     # RunWriter streams into <name>.part: never the source (``X.mcap.part`` -> ``X.mcap``)
     staging = out.with_name(out.name + '.recovering')
     writer = RunWriter(staging)
     with writer:
-        for record in iter_records(src, report):
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                schema = schemas.get(record.schema_id)
-                type_name = schema.name if schema is not None else ''
-                try:
-                    offered = ucm_qos.qos_from_rosbag2_yaml(
-                        record.metadata.get('offered_qos_profiles', '')
-                    )
-                    writer.register(record.topic, type_name, offered or None)
-                    channels[record.id] = (record.topic, type_name)
-                except Exception as exc:  # a type this installation does not know
-                    channels[record.id] = None
-                    report.skipped.append(f'{record.topic} ({type_name}: {exc})')
-            elif isinstance(record, Message):
-                target = channels.get(record.channel_id)
-                if target is None:
-                    continue
-                topic, type_name = target
-                writer.write_serialized(
-                    topic, type_name, record.data, record.log_time, record.publish_time,
-                    record.sequence,
-                )  # fmt: skip
-                report.messages += 1
-                report.per_topic[topic] = report.per_topic.get(topic, 0) + 1
-                if report.first_ns is None or record.log_time < report.first_ns:
-                    report.first_ns = record.log_time
-                report.last_ns = max(report.last_ns or 0, record.log_time)
-            elif isinstance(record, Metadata) and record.name != 'rosbag2':
-                writer.add_metadata(record.name, dict(record.metadata))
-                report.metadata.append(record.name)
+        _copy(iter_records(src, report), writer, report)
         if not report.messages:
             writer.close()
             staging.unlink(missing_ok=True)
-            raise ValueError(f'`RUN` {src} holds no readable message ({report.stopped})')
+            raise ValueError(f'`RUN` {src}: {report.describe()}')
     os.replace(staging, out)
     return report
 
