@@ -101,3 +101,29 @@ def test_a_cut_recording_gives_back_a_prefix_of_what_was_written(tmp_path, fract
     assert report.per_topic['/lattice/state'] == rec.t.size
     # the cut chunk's decompressible prefix (whole zstd blocks) is said, and counted
     assert re.search(r'; \d+ records of it recovered', report.stopped), report.stopped
+
+
+def test_a_recorder_killed_before_its_first_chunk_says_nothing_was_recorded(tmp_path):
+    """The issue's probe (a beam recorder killed at tick 68): the open chunk lives in the
+    recorder's memory until it is full, so the file held no state and was removed without a
+    word. The run now says so: nothing was recorded, and no file is left."""
+    out = tmp_path / 'run.mcap'
+    proc = start_ucm(*small_run_args(out, 300.0, '--timeout', '3'))
+    seen: list[str] = []
+    try:
+        wait_for_tick(proc, 50, 300, seen)  # ~1.5 kB per tick: the first 1 MiB chunk is open
+        (recorder,) = child_pids(proc.pid, 'ucm_bringup.record')
+        os.kill(recorder, signal.SIGKILL)
+        err = finish(proc, 60, seen)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, err[-2000:]
+    (line,) = [x for x in err.splitlines() if x.startswith('ucm: run failed')]
+    assert line.startswith(
+        'ucm: run failed (recorder): recorder (ucm_bringup.record) was killed by SIGKILL'
+    ), line
+    assert line.endswith(
+        '; it died before writing its first chunk (held in its memory): nothing was recorded'
+    ), line
+    assert list(tmp_path.iterdir()) == []

@@ -873,6 +873,11 @@ def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, 
             summary.partial = part
         else:  # a recorder stopped (or killed) before its first state: nothing to keep
             part.unlink()
+            if summary.failed == 'recorder':  # say it: no .part will be named
+                summary.reason += (
+                    '; it died before writing its first chunk (held in its memory): nothing '
+                    'was recorded'
+                )
     if summary.out is None and summary.exit_code == EXIT_OK:
         summary.exit_code, summary.failed = EXIT_NODE_FAILED, 'recorder'
         summary.reason = f'{out} was not written (no state recorded)'
