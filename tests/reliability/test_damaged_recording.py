@@ -161,12 +161,14 @@ def test_every_bit_flip_is_refused_or_salvaged_without_a_changed_message(recordi
     assert salvaged > len(offsets) // 2
 
 
-def test_a_flipped_chunk_in_the_middle_loses_only_that_chunk(recording, tmp_path):
-    """The issue's flip, inside a chunk's compressed bytes: the chunks before and after it are
-    kept, and the line says which chunk was lost, what it held and its sim-time span."""
+def test_a_flipped_chunk_loses_only_that_chunk_and_is_named(recording, tmp_path):
+    """The issue's flip, inside the compressed bytes of the first chunk (the one that holds
+    the schema and channel records): every later chunk is kept (the channels come from the
+    summary), and the line says which chunk was lost, what it held per topic and its
+    sim-time span."""
     path, messages, _ = recording
     data = path.read_bytes()
-    first, end, held = _chunks(path)[1]
+    first, end, held = _chunks(path)[0]  # the chunk with the schemas and channels
     offset = (first + end) // 2
     while _decodes(data, first, end, offset):  # a flip zstd does not see changes nothing
         offset += 1

@@ -407,10 +407,12 @@ def iter_records(path: str | os.PathLike, report: Salvage) -> Iterator[object]:
 
     with open(path, 'rb') as stream:
         finalised = ends_with_magic(stream)
-        if finalised:
-            yield from _summary_definitions(stream, Path(path), report)
+        definitions = _summary_definitions(stream, Path(path), report) if finalised else []
+        yield from definitions
         with mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-            yield from _Walk(mm, report, finalised).records()
+            walk = _Walk(mm, report, finalised)
+            walk.topics.update({c.id: c.topic for c in definitions if isinstance(c, Channel)})
+            yield from walk.records()
     if report.complete and not finalised:  # a finalised file whose end is damaged or cut
         report.damage.append('its footer or closing magic (rebuilt in the copy)')
 
