@@ -142,6 +142,11 @@ class PlantSpec:
         ``markers(scenario, t, q, v, u) -> [ucm_dynamics.scene.Shape]``: the plant's 3-D
         picture for ``/<plant>/markers`` (``u``: the force applied over the interval
         ending at t).
+    build_memory : callable, optional
+        ``build_memory(data) -> (bytes, field, what)``: the memory that building the model
+        of a resolved scenario mapping and starting its run will take, estimated from the
+        model's sizes before anything is allocated; the field that sets it and what takes
+        it (`ucm_dynamics.scenarios.build` refuses a scenario that would not fit).
     summary_fields : tuple of str
         The state arrays (``'position'``, ``'velocity'``, ``'effort'``) that `metrics`
         reads: the summary after a run loads only these (memory).
@@ -173,6 +178,7 @@ class PlantSpec:
     monitor: Callable[[Any], Callable] | None = None
     lyapunov_systems: Callable[[Any], list] | None = None
     markers: Callable[..., list] | None = None
+    build_memory: Callable[[dict], tuple[int, str, str]] | None = None
     summary_fields: tuple[str, ...] = ('position', 'velocity', 'effort')
     energies_batch: Callable[..., dict[str, np.ndarray]] | None = None
     state_effort_batch: Callable[..., np.ndarray] | None = None

@@ -13,6 +13,7 @@ YAML is read with YAML 1.2 core-schema scalars (`parse_yaml`): ``1e-12`` is a nu
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+import contextlib
 import copy
 from dataclasses import dataclass
 from importlib import resources
@@ -24,9 +25,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ucm_dynamics import plants
+from ucm_dynamics import memory, plants
 from ucm_dynamics.integrators import IntegratorConfig
-from ucm_dynamics.scenarios.schema import Field
+from ucm_dynamics.scenarios.schema import Field, bound_text
 
 
 class ScenarioError(ValueError):
@@ -37,8 +38,52 @@ class ScenarioError(ValueError):
 # YAML 1.2 scalars
 
 
+#: deepest nesting of YAML collections a scenario may have (the schema's is 4 levels; the
+#: composer recurses once per level, and Python's stack ends near 1000)
+MAX_YAML_DEPTH = 64
+
+
+class _YamlRefused(yaml.YAMLError):
+    """YAML that parses but is not accepted (a key twice, nesting too deep): the reason and
+    the line (1-based)."""
+
+    def __init__(self, reason: str, line: int) -> None:
+        super().__init__(reason)
+        self.reason, self.line = reason, line
+
+
 class _Yaml12Loader(yaml.SafeLoader):
-    """PyYAML's safe loader with the YAML 1.2 core schema for bool, int and float."""
+    """PyYAML's safe loader with the YAML 1.2 core schema for bool, int and float; a key
+    given twice in one mapping and nesting deeper than `MAX_YAML_DEPTH` are refused."""
+
+    _depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                line = self.peek_event().start_mark.line + 1
+                raise _YamlRefused(f'nested deeper than {MAX_YAML_DEPTH} levels', line)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node, deep=False):
+        first_line: dict = {}
+        for key_node, _ in node.value:
+            if key_node.tag == 'tag:yaml.org,2002:merge':
+                continue
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            with contextlib.suppress(TypeError):  # an unhashable key: PyYAML says so below
+                if key in first_line:
+                    raise _YamlRefused(
+                        f'the key {key!r} appears twice in one mapping (lines '
+                        f'{first_line[key]} and {line})',
+                        line,
+                    )
+                first_line[key] = line
+        return super().construct_mapping(node, deep)
 
 
 _Yaml12Loader.yaml_implicit_resolvers = {
@@ -84,6 +129,8 @@ def parse_yaml(text: str, what: str = '`SCENARIO`') -> Any:
     """Parse YAML text with YAML 1.2 scalars; one-line ScenarioError naming `what`."""
     try:
         return yaml.load(text, Loader=_Yaml12Loader)
+    except _YamlRefused as exc:
+        raise ScenarioError(f'{what} is not accepted (line {exc.line}): {exc.reason}') from None
     except yaml.YAMLError as exc:
         line = getattr(getattr(exc, 'problem_mark', None), 'line', None)
         where = f' (line {line + 1})' if line is not None else ''
@@ -147,6 +194,26 @@ def _read_builtin(name: str) -> dict:
     return parse_yaml((_builtin_dir() / f'{name}.yaml').read_text(), f'built-in {name}')
 
 
+#: largest scenario file read [bytes]: the biggest schema written out (a lattice of 10^5
+#: masses with every array explicit, `ucm show --expand`) takes 11 MB
+MAX_SCENARIO_BYTES = 32 * 2**20
+#: memory the YAML loader takes per byte of text (its nodes and marks; measured ~45) [1]
+YAML_BYTES_PER_BYTE = 45
+
+
+def _check_file_size(path: Path) -> None:
+    """Refuse a scenario file too large to parse, from its size (before reading it)."""
+    size = path.stat().st_size
+    if size > MAX_SCENARIO_BYTES:
+        raise ScenarioError(
+            f'`SCENARIO` {path} is {size / 1e6:.3g} MB: parsing it would take '
+            f'~{size * YAML_BYTES_PER_BYTE / 1e9:.2g} GB of memory; a scenario file may '
+            f'hold at most {MAX_SCENARIO_BYTES / 1e6:.3g} MB (a lattice of 10^5 masses '
+            'written out takes 11 MB): draw large arrays from a seed (`lattice.random.*`, '
+            '`initial.random_range`) or give a sparse map'
+        )
+
+
 def read_raw(name_or_path: str) -> dict:
     """The raw mapping of a built-in scenario or a YAML file (no defaults, no checks)."""
     if name_or_path in builtin_names():
@@ -157,6 +224,7 @@ def read_raw(name_or_path: str) -> dict:
             f'`SCENARIO` must be a built-in name (see `ucm list`) or a YAML file; '
             f'{name_or_path!r} is neither'
         )
+    _check_file_size(path)
     raw = parse_yaml(path.read_text(), f'`SCENARIO` {path}')
     if not isinstance(raw, dict):
         raise ScenarioError(f'`SCENARIO` {path} must hold a mapping of fields')
@@ -174,11 +242,13 @@ def parse_overrides(pairs: Iterable[str]) -> dict[str, Any]:
         if '=' not in pair:
             raise ScenarioError(f'`--set` takes key=value; got {pair!r}')
         key, text = pair.split('=', 1)
-        try:
-            out[key.strip()] = parse_yaml(text)
-        except ScenarioError:
-            raise ScenarioError(f'`--set {key}`: {text!r} is not a YAML value') from None
+        out[key.strip()] = parse_yaml(text, f'`--set {key}`: {_short(text)}')
     return out
+
+
+def _short(text: str, limit: int = 40) -> str:
+    """`text` quoted, cut to `limit` characters (a one-line message stays one line)."""
+    return repr(text if len(text) <= limit else text[:limit] + '...')
 
 
 def _number(field: Field, value: Any, integer: bool) -> float | int:
@@ -194,9 +264,8 @@ def _number(field: Field, value: Any, integer: bool) -> float | int:
     if not (low_ok and value <= field.hi):
         unit = f' [{field.unit}]' if field.unit else ''
         low = '(' if field.strict else '['
-        raise ScenarioError(
-            f'`{field.name}` must lie in {low}{field.lo}, {field.hi}]{unit}; got {value}'
-        )
+        span = f'{low}{bound_text(field.lo)}, {bound_text(field.hi)}]'
+        raise ScenarioError(f'`{field.name}` must lie in {span}{unit}; got {value}')
     return value
 
 
@@ -413,12 +482,33 @@ def load(name_or_path: str, overrides: Mapping[str, Any] | Iterable[str] | None 
 
 
 def build(data: dict) -> Scenario:
-    """Build the model, initial state and law of a resolved scenario mapping."""
+    """Build the model, initial state and law of a resolved scenario mapping (refused first
+    when the plant's estimate says it would not fit in memory, `check_build_memory`)."""
+    check_build_memory(data)
     scenario = plants.get(data['plant']).build(data)
     run = data['run']
     if run['control_period'] is not None and run['control_period'] > run['duration']:
         raise ScenarioError('`run.control_period` must not exceed `run.duration`')
     return scenario
+
+
+def check_build_memory(data: dict) -> None:
+    """Refuse (one-line ScenarioError with the estimate) a resolved scenario whose model
+    would take more memory than a run may (`ucm_dynamics.memory.available_bytes`)."""
+    estimate = plants.get(data['plant']).build_memory
+    if estimate is None:
+        return
+    need, name, what = estimate(data)
+    try:
+        avail = memory.available_bytes()
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    if avail is not None and need > avail:
+        value = _flatten(data).get(name)
+        raise ScenarioError(
+            f'`{name}` = {value}: this {data["plant"]} would take ~{memory.size_text(need)} '
+            f'of memory ({what}), {memory.budget_text()}; make `{name}` smaller'
+        )
 
 
 def integrator_config(data: dict) -> IntegratorConfig:
@@ -450,8 +540,17 @@ class _Reraise:
 
     def __exit__(self, kind, exc, tb) -> bool:
         if kind is not None and issubclass(kind, ValueError) and kind is not ScenarioError:
-            raise ScenarioError(str(exc).replace('`', f'`{self.prefix}.', 1)) from None
+            raise ScenarioError(_prefixed(str(exc), self.prefix)) from None
         return False
+
+
+def _prefixed(message: str, prefix: str) -> str:
+    """`message` with its first quoted name under `prefix` (`x` -> `prefix.x`); a name
+    already under it stays as it is."""
+    first = message.find('`')
+    if first >= 0 and message.startswith(f'`{prefix}.', first):
+        return message
+    return message.replace('`', f'`{prefix}.', 1)
 
 
 @dataclass(frozen=True)

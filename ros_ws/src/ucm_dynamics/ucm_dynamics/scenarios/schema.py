@@ -130,9 +130,11 @@ def markdown_table(fields: Iterable[Field]) -> str:
     for f in fields:
         if f.choices:
             allowed = ' / '.join(f.choices)
-        elif f.kind in ('int', 'float', 'floats', 'ints', 'optional_float'):
-            low = '-∞' if math.isinf(f.lo) else f.lo
-            high = '∞' if math.isinf(f.hi) else f.hi
+        elif f.kind in ('int', 'float', 'floats', 'ints', 'optional_float') or (
+            f.kind == 'matrix' and not (math.isinf(f.lo) and math.isinf(f.hi))
+        ):
+            low = '-∞' if math.isinf(f.lo) else bound_text(f.lo)
+            high = '∞' if math.isinf(f.hi) else bound_text(f.hi)
             allowed = f'{"(" if f.strict else "["}{low}, {high}]'
         else:
             allowed = ''
@@ -141,3 +143,8 @@ def markdown_table(fields: Iterable[Field]) -> str:
             f'| `{f.name}` | {f.kind} | `{default}` | {f.unit} | {allowed} | {f.description} |'
         )
     return '\n'.join(rows)
+
+
+def bound_text(x: float) -> str:
+    """A range bound as messages and the table write it: exponent form from 10^6 on."""
+    return f'{x:g}' if math.isfinite(x) and abs(x) >= 1e6 else str(x)
