@@ -52,6 +52,9 @@ PARAMETER_NAMES = {
     SLEEPING: ('alpha', 'beta', 'c', 'e', 'f', 'omega', 'I'),
     NON_SLEEPING: ('alpha', 'beta', 'c', 'e', 'f', 'omega', 'p_phi', 'p_psi'),
 }
+#: most integration steps a run may need (`GyroSystem.check_time_scale`): 10^9 steps take
+#: tens of minutes at the compiled integrator's ~1 µs per step
+MAX_STEPS = 1e9
 #: where each form is singular, for messages
 SINGULAR_AT = {SLEEPING: 'θ = ±π', NON_SLEEPING: 'θ = 0 and θ = ±π'}
 
@@ -645,6 +648,47 @@ class GyroSystem:
                 f'other side of θ = 0 from the master (θ0 = {q0[0]}); all gyros of a '
                 'non-sleeping run must start on the same side of the barrier'
             )
+
+    def check_time_scale(
+        self,
+        q0: np.ndarray,
+        v0: np.ndarray,
+        duration: float,
+        field_of: Callable[[int], str] | None = None,
+    ) -> None:
+        """Refuse a start whose motion is so fast that the run could not end (near a
+        singularity the gyroscopic term grows like 1/δ^3 in the distance δ to it).
+
+        The rate of gyro i is ``sqrt(Σ_j |dq''_i/dq_j|) + Σ_j |dq''_i/dq'_j|`` [1/s] at the
+        start (the frequency of its linearised motion, a Gershgorin bound); an integrator
+        needs at least one step per 1/rate, ``duration · rate`` steps in all.
+
+        Raises
+        ------
+        ValueError
+            One line naming the field and the gyro, the distance to the singularity, the
+            time scale and the step count, when more than `MAX_STEPS` steps would be needed.
+        """
+        label = field_of or (lambda index: 'q0')
+        dq, dv, _ = self.group.jacobian(0.0, np.asarray(q0, float), np.asarray(v0, float))
+        with np.errstate(all='ignore'):
+            rate = np.sqrt(np.abs(dq).sum(axis=1)) + np.abs(dv).sum(axis=1)
+            steps = duration * rate
+        too_many = ~(steps <= MAX_STEPS)  # a nan rate too
+        if not too_many.any():
+            return
+        index = int(np.flatnonzero(too_many)[0])
+        theta = float(q0[index])
+        gap = math.pi - abs(theta)
+        if self.form == NON_SLEEPING:
+            gap = min(gap, abs(theta))
+        raise ValueError(
+            f'`{label(index)}` of gyro `{self.names[index]}`: θ0 = {theta!r} rad is {gap:.2g} '
+            f'rad from a singularity of the {self.form} equations ({SINGULAR_AT[self.form]}): '
+            f'the motion there has a time scale of {1.0 / rate[index]:.2g} s, '
+            f'~{steps[index]:.2g} steps for the {duration:g} s run (at most {MAX_STEPS:.0e}); '
+            'start farther from the singularity'
+        )
 
     def guard(self, q0: np.ndarray) -> SingularityGuard:
         """The open θ interval each gyro started in, as a trajectory check (spec §3.1)."""

@@ -23,6 +23,10 @@ from ucm_dynamics.gyro.model import FORMS, PARAMETER_NAMES, Gyros, GyroSystem
 from ucm_dynamics.scenarios.schema import INF, Field
 
 COUPLING_KINDS = ('chain', 'incidence', 'none')
+#: largest magnitude of a parameter or initial value (SI): the thesis's are below 40; beyond
+#: this the squares and cubes in the equations (alpha^2, e theta'^3) and the control
+#: torques overflow or leave no significant digits
+MAX_MAGNITUDE = 1e9
 LAWS = ('sync', 'none')
 
 # Example 1 (Table 4.1, spec §3.6): the defaults
@@ -50,6 +54,8 @@ FIELDS: tuple[Field, ...] = (
         _EX1_MASTER,
         'parameter set P of the master (7 values sleeping, 8 non-sleeping)',
         'SI (see docs/gyros.md)',
+        lo=-MAX_MAGNITUDE,
+        hi=MAX_MAGNITUDE,
     ),
     Field(
         'gyros.master.initial',
@@ -57,6 +63,8 @@ FIELDS: tuple[Field, ...] = (
         [-1.0, 0.5, 0.0],
         "master initial condition [theta0, theta0', x] (x ignorable)",
         'rad, rad/s',
+        lo=-MAX_MAGNITUDE,
+        hi=MAX_MAGNITUDE,
     ),
     Field(
         'gyros.slaves.params',
@@ -64,6 +72,8 @@ FIELDS: tuple[Field, ...] = (
         _EX1_SLAVES,
         'parameter set P of each slave, one row per slave',
         'SI (see docs/gyros.md)',
+        lo=-MAX_MAGNITUDE,
+        hi=MAX_MAGNITUDE,
     ),
     Field(
         'gyros.slaves.initial',
@@ -71,6 +81,8 @@ FIELDS: tuple[Field, ...] = (
         _EX1_SLAVE_INITIAL,
         "initial condition [theta0, theta0', x] of each slave, one row per slave",
         'rad, rad/s',
+        lo=-MAX_MAGNITUDE,
+        hi=MAX_MAGNITUDE,
     ),
     Field(
         'gyros.coupling.kind',
@@ -93,6 +105,8 @@ FIELDS: tuple[Field, ...] = (
         [[2.0], [1.5], [2.5]],
         'parameters of each law: sine/linear [kappa], toda [a, b], linear_cubic [f, g]',
         'N m (b: 1/rad)',
+        lo=-MAX_MAGNITUDE,
+        hi=MAX_MAGNITUDE,
     ),
     Field(
         'gyros.coupling.incidence',
@@ -206,7 +220,8 @@ def build_parts(
     ------
     ValueError
         One line naming the field: a parameter set of the wrong length, an initial state
-        at a singularity or across θ = 0 (non-sleeping), a bad coupling (unknown type,
+        at a singularity, across θ = 0 (non-sleeping) or so close to a singularity that the
+        run would need more than `model.MAX_STEPS` steps, a bad coupling (unknown type,
         asymmetric matrix, nonzero diagonal, bond to the master), c or k <= 0.
     """
     gyros = data['gyros']
@@ -236,11 +251,12 @@ def build_parts(
     q0 = np.array([s[0] for s in states])
     v0 = np.array([s[1] for s in states])
     system = GyroSystem(master, slaves, _coupling(data, n))
-    system.check_initial(
-        q0,
-        v0,
-        lambda i: 'gyros.master.initial' if i == 0 else f'gyros.slaves.initial[{i - 1}]',
-    )
+
+    def field_of(i: int) -> str:
+        return 'gyros.master.initial' if i == 0 else f'gyros.slaves.initial[{i - 1}]'
+
+    system.check_initial(q0, v0, field_of)
+    system.check_time_scale(q0, v0, data['run']['duration'], field_of)
     control = data['control']
     if control['law'] == 'sync':
         law: SyncLaw | NoControl = SyncLaw(system, control['c'], control['k'], control['solver'])
