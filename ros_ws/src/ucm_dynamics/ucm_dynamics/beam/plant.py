@@ -78,6 +78,23 @@ def build(data: dict) -> Scenario:
     return Scenario(data, model, q0, v0, law, actuated, config, None, names)
 
 
+def build_memory(data: dict) -> tuple[int, str, str]:
+    """The dense matrices a beam takes [bytes], from its sizes (`PlantSpec.build_memory`).
+
+    The scalar mass m (P (n_e + 1) square) is held dense three times (m, the reduced matrix,
+    its Cholesky factor); a partial clamp factorises M = m ⊗ I₃ itself, 9 times larger, and
+    forms it twice more; ``generalized_alpha`` converts the dense M_f once more.
+    """
+    beam = data['beam']
+    scalar = elements.vectors_per_node(beam['element']) * (beam['n_elements'] + 1)
+    full = 3 * scalar
+    squares = 3 * scalar**2 if beam['clamp'] == 'full' else scalar**2 + 3 * full**2
+    if data['integrator']['method'] in IMPLICIT_METHODS:
+        squares += full**2
+    size = full if beam['clamp'] != 'full' or squares > 3 * scalar**2 else scalar
+    return 8 * squares, 'beam.n_elements', f'dense mass matrices of {size} rows'
+
+
 def fast_simulator(scenario: Scenario, duration: float, record_period: float):
     """A continuous ``generalized_alpha`` run as segments (`integrators.implicit_segments`),
     None for the other methods (the generic path). The tracking law enters the residual at
@@ -215,4 +232,5 @@ SPEC = PlantSpec(
     exports=exports,
     outline=analysis.outline,
     markers=markers,
+    build_memory=build_memory,
 )

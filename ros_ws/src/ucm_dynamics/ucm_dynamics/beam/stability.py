@@ -9,7 +9,8 @@ and 1.69e-6 s (60) for the thesis beam (SRI, classical).
 K_f is built by central differences of the elastic force, perturbing many coordinates at
 once: a coordinate of node i only moves the forces of nodes i−1 … i+1, so coordinates of
 nodes three apart never share a row. 2 · 3 · 3P force evaluations give the whole banded
-K_f, whatever the number of elements.
+K_f, whatever the number of elements. Up to `DENSE_EIGEN_LIMIT` coordinates the eigenvalues
+come from the dense problem, beyond from Lanczos on the sparse matrices.
 """
 
 from __future__ import annotations
@@ -23,7 +24,36 @@ import numpy as np
 from ucm_dynamics.beam.model import BeamModel
 
 STABILITY_FACTORS = {'verlet': 2.0, 'modified_verlet': 2.0, 'rk4': 2.0 * math.sqrt(2.0)}
+#: above this many coordinates ω_max comes from Lanczos on the sparse K_f and M_f (memory
+#: O(n_f), ~1 s for 12 000 coordinates) instead of the dense eigenproblem (8 n_f² bytes per
+#: matrix and O(n_f³) time: 300 elements took 780 MB and 14 s)
+DENSE_EIGEN_LIMIT = 1500
 _UNDEFORMED_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _stiffness_columns(model: BeamModel, f: np.ndarray | None, step: float):
+    """The nonzero entries of K_f = ∂Q_el,f/∂f by colour: yields ``(rows, j, values)``,
+    column j's entries on the rows of nodes next to its own (unsymmetrised)."""
+    if f is None:
+        f = model.initial_state()[0]
+    f = np.asarray(f, dtype=float)
+    block = 3 * model.vectors_per_node
+    free = model.clamp.free
+    node = free // block
+    slot = free % block
+    for s in range(block):
+        for residue in range(3):
+            members = np.nonzero((slot == s) & (node % 3 == residue))[0]
+            if members.size == 0:
+                continue
+            direction = np.zeros(free.size)
+            direction[members] = step
+            dQ = (model.elastic_force(f + direction) - model.elastic_force(f - direction)) / (
+                2.0 * step
+            )
+            for j in members:
+                rows = np.flatnonzero(np.abs(node - node[j]) <= 1)
+                yield rows, j, dQ[rows]
 
 
 def tangent_stiffness(model: BeamModel, f: np.ndarray | None = None, step: float = 1e-6):
@@ -37,28 +67,46 @@ def tangent_stiffness(model: BeamModel, f: np.ndarray | None = None, step: float
     step : float
         Central-difference step on each coordinate (positions in m, gradients unitless).
     """
-    if f is None:
-        f = model.initial_state()[0]
-    f = np.asarray(f, dtype=float)
-    block = 3 * model.vectors_per_node
-    free = model.clamp.free
-    node = free // block
-    slot = free % block
-    K = np.zeros((free.size, free.size))
-    for s in range(block):
-        for residue in range(3):
-            members = np.nonzero((slot == s) & (node % 3 == residue))[0]
-            if members.size == 0:
-                continue
-            direction = np.zeros(free.size)
-            direction[members] = step
-            dQ = (model.elastic_force(f + direction) - model.elastic_force(f - direction)) / (
-                2.0 * step
-            )
-            for j in members:
-                rows = np.abs(node - node[j]) <= 1
-                K[rows, j] = dQ[rows]
+    n = model.n_free
+    K = np.zeros((n, n))
+    for rows, j, values in _stiffness_columns(model, f, step):
+        K[rows, j] = values
     return 0.5 * (K + K.T)
+
+
+def sparse_tangent_stiffness(model: BeamModel, f: np.ndarray | None = None, step: float = 1e-6):
+    """`tangent_stiffness` as a scipy.sparse CSR matrix: memory O(n_f), not O(n_f²)."""
+    import scipy.sparse
+
+    rows, cols, values = [], [], []
+    for r, j, v in _stiffness_columns(model, f, step):
+        rows.append(r)
+        cols.append(np.full(r.size, j))
+        values.append(v)
+    n = model.n_free
+    K = scipy.sparse.csr_matrix(
+        (np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
+    return 0.5 * (K + K.T)
+
+
+def _sparse_mass(model: BeamModel):
+    """M_f as a scipy.sparse CSR matrix (from the solver's factored matrix)."""
+    import scipy.sparse
+
+    matrix = scipy.sparse.csr_matrix(model.mass_solver.matrix)
+    if model.mass_solver.kronecker:
+        return scipy.sparse.kron(matrix, scipy.sparse.identity(3), format='csr')
+    return matrix
+
+
+def _largest_sparse_eigenvalue(model: BeamModel, f: np.ndarray | None) -> float:
+    """The largest λ of K x = λ M x by Lanczos (ARPACK) on the sparse matrices."""
+    import scipy.sparse.linalg
+
+    K = sparse_tangent_stiffness(model, f)
+    values = scipy.sparse.linalg.eigsh(K, k=1, M=_sparse_mass(model), which='LA', tol=1e-10)[0]
+    return float(values[-1])
 
 
 def _eigenvalues(K: np.ndarray, M: np.ndarray, subset: list[int] | None) -> np.ndarray:
@@ -86,10 +134,12 @@ def max_frequency(model: BeamModel, f: np.ndarray | None = None) -> float:
     """ω_max [rad/s] of the linearised beam at ``f`` (default: undeformed, cached)."""
     if f is None and model in _UNDEFORMED_CACHE:
         return _UNDEFORMED_CACHE[model]
-    K = tangent_stiffness(model, f)
-    M = model.mass_solver.dense()
-    n = K.shape[0]
-    top = _eigenvalues(K, M, [n - 1, n - 1])[0]
+    n = model.n_free
+    if n > DENSE_EIGEN_LIMIT:
+        top = _largest_sparse_eigenvalue(model, f)
+    else:
+        K = tangent_stiffness(model, f)
+        top = _eigenvalues(K, model.mass_solver.dense(), [n - 1, n - 1])[0]
     omega = math.sqrt(top)
     if f is None:
         _UNDEFORMED_CACHE[model] = omega
