@@ -177,6 +177,33 @@ def summarize(rec: Recording) -> dict:
     return out
 
 
+#: a sampled constraint error above this [m, rad or 1 per row] is reported after a
+#: sample-and-hold run (the continuous law holds the beam's at ~1e-14)
+CONSTRAINT_WARNING = 1e-6
+
+
+def held_control_warning(rec: Recording, hold: float | None) -> str | None:
+    """One warning line when a sample-and-hold run (control held for `hold` [s]; None: the
+    continuous law) let its constraint error grow past `CONSTRAINT_WARNING` and beyond
+    twice its value at the start: the peak, when, the period and what to try. A law that
+    converges from a large initial error (the gyroscopes' synchronisation) says nothing."""
+    error = rec.diagnostics.get('constraint_error')
+    if hold is None or error is None or not error.t.size or not error.position.size:
+        return None
+    size = np.abs(error.position)
+    at, row = np.unravel_index(int(np.argmax(size)), size.shape)
+    peak, start = float(size[at, row]), float(size[0].max())
+    if not (peak > CONSTRAINT_WARNING and peak > 2.0 * start):
+        return None
+    return (
+        f'[ucm] warning: the constraint error reached {peak:.2g} (row {error.names[row]}; '
+        f'> {CONSTRAINT_WARNING:g}) at t = {float(error.t[at]):.6g} s, from {start:.2g} at '
+        f'the start: the control period {hold:g} s is too coarse for this law (the force is '
+        f'held between samples); try `--control-period {hold / 10:g}` or smaller, or '
+        '`--mode embedded` for the continuous law'
+    )
+
+
 def format_summary(summary: dict) -> str:
     """Human-readable lines of a summary."""
     from ucm_dynamics import plants

@@ -6,7 +6,8 @@ Subcommands::
     ucm show SCENARIO [--set k=v ...]         the fully resolved YAML, ready to edit
     ucm show SCENARIO --ros-params [DIR]      one ROS params file per node (start by hand)
     ucm run SCENARIO [--mode embedded|lockstep|realtime] [--duration T] [--out RUN.mcap]
-                     [--force] [--control-period P] [--timeout S] [--single-process]
+                     [--force] [--control-period P] [--timeout S] [--ready-timeout S]
+                     [--single-process]
                      [--real-time-factor R] [--namespace NS] [--discovery localhost|subnet]
                      [--set k=v ...]
     ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE] [--animate FILE.gif]
@@ -34,6 +35,8 @@ import signal
 import sys
 import tempfile
 
+from ucm_dynamics.memory import available_bytes, budget_text
+from ucm_dynamics.memory import size_text as _gb
 from ucm_nodes.fast_exit import run_main
 
 EXIT_BAD_INPUT = 2
@@ -141,14 +144,6 @@ def _default_out(name: str, mode: str) -> Path:
     return Path('runs') / f'{name}_{mode}.mcap'
 
 
-def _gb(n: float) -> str:
-    """Bytes as a short decimal size (MB, GB or TB)."""
-    for unit, scale in (('TB', 1e12), ('GB', 1e9)):
-        if n >= scale:
-            return f'{n / scale:.3g} {unit}'
-    return f'{n / 1e6:.3g} MB'
-
-
 def _existing_ancestor(path: Path) -> Path:
     path = path.absolute()
     while not path.exists():
@@ -172,14 +167,6 @@ def _check_out(out: Path, force: bool) -> None:
         raise ValueError(f'`--out` {out}: cannot write in {base}')
 
 
-def _mem_available() -> int | None:
-    with contextlib.suppress(OSError, ValueError, IndexError):
-        for line in Path('/proc/meminfo').read_text().splitlines():
-            if line.startswith('MemAvailable:'):
-                return int(line.split()[1]) * 1024
-    return None
-
-
 def _check_fits(sc, duration: float, out: Path, log) -> None:
     """Refuse a run whose recording cannot fit on the disk or whose process cannot fit in
     memory; warn when the recording will be large."""
@@ -194,11 +181,11 @@ def _check_fits(sc, duration: float, out: Path, log) -> None:
             f'with {_gb(free)} free in {base}; shorten `--duration` or raise '
             '`run.record_period`'
         )
-    avail = _mem_available()
+    avail = available_bytes()
     if avail is not None and est.memory_bytes > avail:
         raise ValueError(
             f'the run will not fit in memory: ~{_gb(est.memory_bytes)} needed, '
-            f'{_gb(avail)} available; use a smaller state'
+            f'{budget_text()}; use a smaller state'
         )
     if est.disk_bytes > min(0.5 * free, 10e9):
         print(
@@ -221,13 +208,13 @@ def _identity(path: Path):
 SUMMARY_BYTES = 100
 
 
-def _print_summary(path: Path, sc=None) -> int:
+def _print_summary(path: Path, sc=None, hold: float | None = None) -> int:
     from ucm_bringup import analysis
 
     if not path.is_file():
         print(f'ucm: error: the recording {path} is gone (moved or deleted)', file=sys.stderr)
         return EXIT_RUN_FAILED
-    avail = _mem_available()
+    avail = available_bytes()
     if sc is not None and avail is not None:
         from ucm_bringup.mcap_io import read_channels
         from ucm_msgs_py import topics
@@ -250,6 +237,9 @@ def _print_summary(path: Path, sc=None) -> int:
         return EXIT_RUN_FAILED
     print(f'[ucm] recorded {path} ({rec.t.size} states)')
     print(analysis.format_summary(analysis.summarize(rec)))
+    warning = analysis.held_control_warning(rec, hold)
+    if warning:
+        print(warning, file=sys.stderr)
     return 0
 
 
@@ -279,8 +269,10 @@ def next_steps(out: Path, plant: str) -> str:
     )
 
 
-def _summary_and_next(out: Path, sc) -> int:
-    code = _print_summary(out, sc)
+def _summary_and_next(out: Path, sc, hold: float | None) -> int:
+    """The summary, a warning if the held control let the constraints drift (`hold`: the
+    control period [s], None: continuous), and the next steps."""
+    code = _print_summary(out, sc, hold)
     if code == 0:
         print(next_steps(out, sc.plant), flush=True)
     return code
@@ -298,6 +290,7 @@ def _cmd_run(args) -> int:
     plain_interval()  # a bad UCM_PROGRESS_INTERVAL is bad input, before anything starts
     _positive(args.real_time_factor, '--real-time-factor')
     _positive(args.timeout, '--timeout')
+    _positive(args.ready_timeout, '--ready-timeout')
     overrides = scenarios.parse_overrides(args.set)
     if args.duration is not None:
         overrides['run.duration'] = args.duration
@@ -309,7 +302,7 @@ def _cmd_run(args) -> int:
     command = shlex.join(['ucm', *sys.argv[1:]])
     if args.mode == 'embedded':
         return _run_embedded(args, sc, out, command)
-    from ucm_bringup.launch import RunConfig, run_graph
+    from ucm_bringup.launch import STARTUP_TIMEOUT, RunConfig, run_graph
 
     period = sc.control_period if sc.control_period is not None else sc.record_period
     if period > sc.duration:
@@ -327,6 +320,7 @@ def _cmd_run(args) -> int:
         single_process=args.single_process,
         real_time_factor=args.real_time_factor,
         participant_timeout=args.timeout,
+        startup_timeout=STARTUP_TIMEOUT if args.ready_timeout is None else args.ready_timeout,
         record_period=sc.record_period if period < sc.record_period else None,
         command=command,
         namespace=args.namespace,
@@ -354,7 +348,7 @@ def _cmd_run(args) -> int:
         f'({result.ticks_per_s:.0f} ticks/s)',
         file=sys.stderr,
     )
-    return _summary_and_next(out, sc)
+    return _summary_and_next(out, sc, period)
 
 
 def _run_embedded(args, sc, out: Path, command: str) -> int:
@@ -396,7 +390,7 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
         progress.close()  # the bar ends before any message (idempotent)
     if progress.note:
         print(f'[ucm] {progress.note}', file=sys.stderr)
-    return _summary_and_next(out, sc)
+    return _summary_and_next(out, sc, sc.control_period)
 
 
 @contextlib.contextmanager
@@ -509,6 +503,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--control-period', type=float, help='sample-and-hold period [s]')
     run.add_argument(
         '--timeout', type=float, default=5.0, help='watchdog: longest silence of a node [s]'
+    )
+    run.add_argument(
+        '--ready-timeout',
+        type=float,
+        metavar='S',
+        help='lockstep/realtime: wall time the nodes may take to start and match before tick '
+        '0 [s] (default 60; a large state builds for longer)',
     )
     run.add_argument('--single-process', action='store_true', help='all nodes in one process')
     run.add_argument('--real-time-factor', type=float, default=1.0, help='realtime mode')

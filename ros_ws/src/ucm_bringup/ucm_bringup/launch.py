@@ -991,11 +991,12 @@ def _not_ready(children: dict[str, _Child], progress: _Progress, limit: float) -
     """``(label, reason)`` of a graph that did not become ready within `limit` [s]."""
     late = [label for label in children if label not in progress.ready]
     head = f'the graph did not become ready within {limit:g} s'
+    advice = f'; `--ready-timeout S` gives it longer (now {limit:g} s)'
     if late:
         names = ', '.join(f'{label} ({children[label].module})' for label in late)
-        return late[0], f'{head}: {names} still starting (not built yet)'
+        return late[0], f'{head}: {names} still starting (not built yet){advice}'
     waiting = progress.waiting or 'the graph (no report)'
-    return 'clock', f'{head}: every node is built; the clock still waits for {waiting}'
+    return 'clock', f'{head}: every node is built; the clock still waits for {waiting}{advice}'
 
 
 def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary:
