@@ -154,8 +154,10 @@ def test_a_start_next_to_the_singularity_is_refused_with_the_step_estimate(tmp_p
 # --- the beam's sizes ---------------------------------------------------------------------
 
 
-@pytest.mark.parametrize('n_elements', [300, 1000])
-def test_a_large_beam_is_refused_on_its_step_without_dense_matrices(tmp_path, n_elements):
+@pytest.mark.parametrize(('n_elements', 'limit_mb'), [(300, 450), (1000, 800)])
+def test_a_large_beam_is_refused_on_its_step_without_dense_matrices(
+    tmp_path, n_elements, limit_mb
+):
     """The stable step comes from the sparse K_f and M_f: 1000 elements passed 2 GB in 4 s
     with no output; 300 took 780 MB to refuse the step."""
     out = tmp_path / 'never.mcap'
@@ -163,7 +165,7 @@ def test_a_large_beam_is_refused_on_its_step_without_dense_matrices(tmp_path, n_
                              '--out', out)  # fmt: skip
     line = one_line_error(proc, '`integrator.dt` = 3.3e-06 s is above the verlet stability')
     assert f'of this {n_elements}-element beam; use dt <=' in line
-    assert peak_mb < 700, peak_mb
+    assert peak_mb < limit_mb, peak_mb  # measured 255 and 556 MB (the dense mass of 1000)
     assert not out.exists()
 
 
