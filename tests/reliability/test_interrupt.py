@@ -82,7 +82,9 @@ def test_lockstep_exit_codes_are_those_the_docs_give(tmp_path):
     out = tmp_path / 'int.mcap'
     proc = start_ucm(*small_run_args(out, 300.0))
     seen = []
-    wait_for_tick(proc, 50, 120, seen)
+    # the clock keeps the recorder within 50 ticks (docs/reliability.md, "Memory"): at tick
+    # 100 of /clock the recorder holds tick 50 at least
+    wait_for_tick(proc, 100, 120, seen)
     proc.send_signal(signal.SIGINT)
     err = finish(proc, 60, seen)
     assert proc.returncode == 130, err[-2000:]
@@ -90,4 +92,4 @@ def test_lockstep_exit_codes_are_those_the_docs_give(tmp_path):
     assert found, err[-2000:]
     rec = analysis.load_recording(out)
     assert float(found.group(1)) == pytest.approx(rec.t[-1], abs=PERIOD / 2)
-    assert rec.t[-1] > 0.5
+    assert rec.t[-1] >= 0.5 - 1e-9
