@@ -4,19 +4,23 @@ Subcommands::
 
     ucm list                                  built-in scenarios, one line each
     ucm show SCENARIO [--set k=v ...]         the fully resolved YAML, ready to edit
-    ucm show SCENARIO --ros-params [DIR]      one ROS params file per node (start by hand)
+    ucm show SCENARIO --ros-params [DIR] [--force]   one ROS params file per node
     ucm run SCENARIO [--mode embedded|lockstep|realtime] [--duration T] [--out RUN.mcap]
                      [--force] [--control-period P] [--timeout S] [--single-process]
                      [--real-time-factor R] [--namespace NS] [--discovery localhost|subnet]
                      [--set k=v ...]
-    ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE] [--animate FILE.gif]
+    ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE] [--animate FILE.gif] [--force]
     ucm recover RUN.mcap.part [--out FILE] [--force]
     ucm lyapunov SCENARIO [--duration T] [--json]
     ucm replay RUN.mcap [--rate R]
 
 Bad input ends with one line ``ucm: error: ...`` and exit code 2, before anything starts or
-is written; an existing ``--out`` is replaced only with ``--force`` and only by a run that
-recorded something. Exit codes of ``ucm run`` (docs/ros_graph.md): 0 done, 1 a node failed,
+is written. Every file a command writes is checked first (`ucm_bringup.output_path`): a
+regular file or absent, never one of the command's inputs, an existing one replaced only
+with ``--force`` (by a run only if it ends as asked; else its recording goes beside it);
+a run holds its ``--out`` while it runs, so a second run onto it is refused.
+
+Exit codes of ``ucm run`` (docs/ros_graph.md): 0 done, 1 a node failed,
 2 bad input, 3 watchdog (a node went silent), 130 interrupted (SIGINT/SIGTERM; the recording
 is finalised).
 """
@@ -34,6 +38,7 @@ import signal
 import sys
 import tempfile
 
+from ucm_bringup import output_path
 from ucm_nodes.fast_exit import run_main
 
 EXIT_BAD_INPUT = 2
@@ -110,7 +115,10 @@ def _cmd_show(args) -> int:
 
     sc = scenarios.load(args.scenario, args.set)
     if args.ros_params is not None:
-        return _show_ros_params(sc, Path(args.ros_params or Path('ros_params') / sc.name))
+        directory = Path(args.ros_params) if args.ros_params else _default_params_dir(sc.name)
+        return _show_ros_params(sc, directory, args.force, _scenario_input(args.scenario))
+    if args.force:
+        raise ValueError('`--force` applies to `--ros-params` only (show prints to stdout)')
     print(f'# scenario {sc.name}: every field, defaults filled in (schema: docs/scenarios.md)')
     if args.expand:
         import yaml
@@ -121,10 +129,25 @@ def _cmd_show(args) -> int:
     return 0
 
 
-def _show_ros_params(sc, directory: Path) -> int:
-    """``ucm show NAME --ros-params DIR``: the params file of each node, and how to start it."""
-    from ucm_bringup.launch import node_command, write_node_params
+def _scenario_input(scenario: str) -> list[output_path.Input]:
+    """The scenario file a command reads, as an input no output may replace."""
+    return [('the scenario of this command', Path(scenario))]
 
+
+def _default_params_dir(name: str) -> Path:
+    output_path.plain_stem(name, 'name', 'ros_params/<name>', '--ros-params DIR')
+    return Path('ros_params') / name
+
+
+def _show_ros_params(sc, directory: Path, force: bool, inputs: list[output_path.Input]) -> int:
+    """``ucm show NAME --ros-params DIR``: the params file of each node, and how to start it.
+    Refuses (before writing any) a file there that is not regular, is an input, or exists
+    without `force` (a params file edited by hand)."""
+    from ucm_bringup.launch import node_command, node_params_paths, write_node_params
+
+    output_path.check_directory(directory, '--ros-params')
+    for path in node_params_paths(sc, directory):
+        output_path.check_target(path, '--ros-params', force, inputs)
     command = shlex.join(['ucm', *sys.argv[1:]])
     written = write_node_params(sc, directory, command=command)
     print(f'# {sc.name}: one params file per node in {directory} (docs/ros_graph.md, "By hand")')
@@ -138,6 +161,7 @@ def _show_ros_params(sc, directory: Path) -> int:
 
 
 def _default_out(name: str, mode: str) -> Path:
+    output_path.plain_stem(name, 'name', f'runs/<name>_{mode}.mcap', '--out FILE.mcap')
     return Path('runs') / f'{name}_{mode}.mcap'
 
 
@@ -149,27 +173,10 @@ def _gb(n: float) -> str:
     return f'{n / 1e6:.3g} MB'
 
 
-def _existing_ancestor(path: Path) -> Path:
-    path = path.absolute()
-    while not path.exists():
-        path = path.parent
-    return path
-
-
-def _check_out(out: Path, force: bool) -> None:
-    """The recording path: not a directory, writable, not replaced without ``--force``."""
-    if out.is_dir():
-        raise ValueError(f'`--out` {out} is a directory')
-    if out.exists() and not force:
-        raise ValueError(
-            f'`--out` {out} exists; pass --force to replace it (it is replaced only if the '
-            'new run records something)'
-        )
-    base = _existing_ancestor(out.parent)
-    if not base.is_dir():
-        raise ValueError(f'`--out` {out}: {base} is not a directory')
-    if not os.access(base, os.W_OK | os.X_OK):
-        raise ValueError(f'`--out` {out}: cannot write in {base}')
+def _check_out(out: Path, force: bool, inputs: list[output_path.Input], replaced: str) -> None:
+    """A recording path (``--out`` of run and recover): ends in .mcap, a regular file or
+    absent, not an input, replaced only with `force` (`replaced` says when)."""
+    output_path.check_target(out, '--out', force, inputs, suffix='.mcap', replaced=replaced)
 
 
 def _mem_available() -> int | None:
@@ -186,7 +193,7 @@ def _check_fits(sc, duration: float, out: Path, log) -> None:
     from ucm_bringup.embedded import estimate
 
     est = estimate(sc, duration)
-    base = _existing_ancestor(out.parent)
+    base = output_path.existing_ancestor(out.parent)
     free = shutil.disk_usage(base).free
     if est.disk_bytes > free:
         raise ValueError(
@@ -293,6 +300,7 @@ def _positive(value: float | None, name: str) -> None:
 
 def _cmd_run(args) -> int:
     from ucm_bringup.progress import plain_interval
+    from ucm_bringup.run_metadata import new_run_id
     from ucm_dynamics import scenarios
 
     plain_interval()  # a bad UCM_PROGRESS_INTERVAL is bad input, before anything starts
@@ -305,10 +313,19 @@ def _cmd_run(args) -> int:
         overrides['run.control_period'] = args.control_period
     sc = scenarios.load(args.scenario, overrides)
     out = Path(args.out) if args.out else _default_out(sc.name, args.mode)
-    _check_out(out, args.force)
-    command = shlex.join(['ucm', *sys.argv[1:]])
-    if args.mode == 'embedded':
-        return _run_embedded(args, sc, out, command)
+    run_id = new_run_id()
+    # held from here to the rename of the recording: a second run onto `out` is refused
+    with output_path.lease_output(out, f'pid {os.getpid()}, run {run_id}'):
+        replaced = 'it is replaced only if the new run ends as asked'
+        _check_out(out, args.force, _scenario_input(args.scenario), replaced)
+        command = shlex.join(['ucm', *sys.argv[1:]])
+        if args.mode == 'embedded':
+            return _run_embedded(args, sc, out, command, run_id)
+        return _run_graph(args, sc, out, command, run_id)
+
+
+def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
+    """``ucm run --mode lockstep|realtime`` once `out` is held."""
     from ucm_bringup.launch import RunConfig, run_graph
 
     period = sc.control_period if sc.control_period is not None else sc.record_period
@@ -331,13 +348,16 @@ def _cmd_run(args) -> int:
         command=command,
         namespace=args.namespace,
         discovery=args.discovery,
+        run_id=run_id,
     )
     existed = out.exists()
     result = run_graph(sc, config)
     if not result.ok:
         who = f' ({result.failed})' if result.failed else ''
         print(f'ucm: run failed{who}: {result.reason}', file=sys.stderr)
-        if result.out is not None:
+        if result.aside is not None:
+            print(f'[ucm] {_kept_aside(out, result.aside)}', file=sys.stderr)
+        elif result.out is not None:
             print(f'[ucm] partial recording kept: {result.out}', file=sys.stderr)
         elif result.partial is not None:
             print(
@@ -357,7 +377,26 @@ def _cmd_run(args) -> int:
     return _summary_and_next(out, sc)
 
 
-def _run_embedded(args, sc, out: Path, command: str) -> int:
+def _kept_aside(out: Path, aside: Path, held: str = '') -> str:
+    """Where the recording of a run that did not end as asked is, `out` being kept."""
+    return (
+        f'{out} left as it was (the run did not end as asked); '
+        f"this run's recording{held} is {aside}"
+    )
+
+
+def _embedded_kept(out: Path, before, run_id: str, outcome: str, t: float) -> str:
+    """What an embedded run that stopped early left (`before`: `_identity` of `out` at the
+    start), for its last line; '' if it recorded nothing."""
+    aside = output_path.aside_path(out, run_id, outcome)
+    if aside.is_file():
+        return _kept_aside(out, aside, f' (t = 0 .. {t:.6g} s)')
+    if _identity(out) not in (None, before):
+        return f'the recording {out} holds t = 0 .. {t:.6g} s'
+    return ''
+
+
+def _run_embedded(args, sc, out: Path, command: str, run_id: str) -> int:
     from ucm_bringup.embedded import check_embedded, run_embedded
     from ucm_bringup.mcap_io import RunInterrupted
 
@@ -373,23 +412,22 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
     progress = _Progress(sc.duration, sc.record_period)
     before = _identity(out)
     try:
-        run_embedded(sc, out, command=command, progress=progress, on_step=progress.step)
+        run_embedded(
+            sc, out, command=command, progress=progress, on_step=progress.step, run_id=run_id
+        )
     except RunInterrupted as exc:
         progress.close()
         name = signal.Signals(exc.signum).name
-        kept = _identity(out) not in (None, before)
-        where = (
-            f'the recording {out} holds t = 0 .. {progress.t:.6g} s'
-            if kept
-            else f'nothing was recorded{"; " + str(out) + " left as it was" if before else ""}'
+        where = _embedded_kept(out, before, run_id, 'interrupted', progress.t) or (
+            f'nothing was recorded{"; " + str(out) + " left as it was" if before else ""}'
         )
         print(f'ucm: interrupted ({name}) at sim time t = {progress.t_now:.6g} s; {where}',
               file=sys.stderr)  # fmt: skip
         return EXIT_INTERRUPTED
     except ArithmeticError as exc:  # the plant's monitor or the integrator's Newton
         progress.close()
-        kept = _identity(out) not in (None, before)
-        where = f'; the recording {out} holds t = 0 .. {progress.t:.6g} s' if kept else ''
+        where = _embedded_kept(out, before, run_id, 'failed', progress.t)
+        where = f'; {where}' if where else ''
         print(f'ucm: error: {" ".join(str(exc).split())}{where}', file=sys.stderr)
         return EXIT_RUN_FAILED
     finally:
@@ -425,28 +463,40 @@ def _readable(path: Path):
 def _cmd_analyze(args) -> int:
     from ucm_bringup import analysis
 
-    csv_dir = Path(args.csv).absolute().parent if args.csv else None
-    if csv_dir is not None and not csv_dir.is_dir():
-        raise ValueError(f'`--csv` {args.csv}: the directory {csv_dir} does not exist')
-    with _readable(Path(args.run)) as path:
+    run = Path(args.run)
+    inputs = [('the recording analysed', run)]
+    if args.csv:
+        output_path.check_target(Path(args.csv), '--csv', args.force, inputs,
+                                 parent_must_exist=True)  # fmt: skip
+    if args.animate:
+        output_path.check_target(Path(args.animate), '--animate', args.force, inputs,
+                                 suffix='.gif', parent_must_exist=True)  # fmt: skip
+    if args.plots:
+        output_path.check_directory(Path(args.plots), '--plots')
+    with _readable(run) as path:
         rec = analysis.load_recording(path)
         summary = analysis.summarize(rec)
         frame = analysis.load_marker_frame(path, rec) if args.plots else None
+    # every file is made aside and checked before any target is touched
+    with output_path.StagedOutputs(args.force, inputs) as outputs:
+        if args.plots:
+            stage = outputs.stage(Path(args.plots), '--plots')
+            analysis.make_plots(rec, stage)
+            if frame is not None:  # the 3-D picture Foxglove shows (README, "Watch a run in 3-D")
+                analysis.plot_marker_frame(frame, rec.title, stage / 'markers.png')
+        if args.csv:
+            csv = Path(args.csv)
+            analysis.write_csv(rec, outputs.stage(csv.parent, '--csv') / csv.name)
+        if args.animate:
+            gif = Path(args.animate)
+            analysis.animate(rec, outputs.stage(gif.parent, '--animate') / gif.name)
+        written = outputs.publish()
     if args.json:
         print(analysis.summary_json(summary))
     else:
         print(analysis.format_summary(summary))
-    if args.plots:
-        for path in analysis.make_plots(rec, args.plots):
-            print(f'[ucm] wrote {path}', file=sys.stderr)
-        if frame is not None:  # the 3-D picture Foxglove shows (README, "Watch a run in 3-D")
-            still = analysis.plot_marker_frame(frame, rec.title, Path(args.plots) / 'markers.png')
-            print(f'[ucm] wrote {still}', file=sys.stderr)
-    if args.csv:
-        for path in analysis.write_csv(rec, args.csv):
-            print(f'[ucm] wrote {path}', file=sys.stderr)
-    if args.animate:
-        print(f'[ucm] wrote {analysis.animate(rec, args.animate)}', file=sys.stderr)
+    for path in written:
+        print(f'[ucm] wrote {path}', file=sys.stderr)
     return 0
 
 
@@ -457,8 +507,9 @@ def _cmd_recover(args) -> int:
     if src.is_dir() or not src.is_file():
         raise ValueError(f'`RUN` {src} is not a file')
     out = Path(args.out) if args.out else recover.default_output(src)
-    _check_out(out, args.force)
-    report = recover.salvage(src, out)
+    with output_path.lease_output(out, f'pid {os.getpid()}, ucm recover'):
+        _check_out(out, args.force, [('the file recovered', src)], '')
+        report = recover.salvage(src, out)
     print(f'ucm recover: {report.describe()}; wrote {out}')
     return 0
 
@@ -496,6 +547,9 @@ def build_parser() -> argparse.ArgumentParser:
         const='',
         metavar='DIR',
         help='write one ROS params file per node into DIR (default ros_params/<scenario>)',
+    )
+    show.add_argument(
+        '--force', action='store_true', help='replace existing params files (--ros-params)'
     )
     show.set_defaults(func=_cmd_show)
     run = sub.add_parser('run', help='run a scenario and record it to MCAP')
@@ -535,6 +589,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     analyze.add_argument(
         '--animate', metavar='FILE.gif', help='a GIF of the plant over time (a few seconds)'
+    )
+    analyze.add_argument(
+        '--force', action='store_true', help='replace existing plots, CSV and GIF files'
     )
     analyze.set_defaults(func=_cmd_analyze)
     recover = sub.add_parser(

@@ -13,8 +13,10 @@ run whose recording could not be faithful (record period longer than the run) an
 `estimate` says what it will cost; the samples stream to the file as the integration goes
 (memory independent of the duration); Ctrl-C or SIGTERM stop it within a fraction of a
 second (the compiled integrator hands control back every few 0.1 s) and the file is
-finalised; the recording is written next to ``out`` and replaces it only if it holds a
-state.
+finalised; the run holds ``out`` while it writes it (`ucm_bringup.output_path.lease_output`:
+a second run onto it is refused), the recording is written next to ``out`` and replaces it
+only if it holds a state and, when ``out`` held an earlier file, only if the run ended as
+asked (else it is kept beside it, `ucm_bringup.output_path.aside_path`).
 """
 
 from __future__ import annotations
@@ -27,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ucm_bringup.launch import recording_path, state_message_bytes
-from ucm_bringup.mcap_io import RunWriter
+from ucm_bringup import output_path
+from ucm_bringup.launch import state_message_bytes
+from ucm_bringup.mcap_io import RunInterrupted, RunWriter
 from ucm_bringup.run_metadata import new_run_id, run_metadata
 from ucm_dynamics import plants
 from ucm_dynamics.integrators import record_times
@@ -390,27 +393,41 @@ def run_embedded(
     -------
     Path
         `out`, if the run recorded at least one state (an existing `out` is replaced only
-        then: the recording goes to ``<stem>.<run id>.mcap`` first, `recording_path`; a new
-        `out` streams into ``out.part``).
+        then: the recording goes to ``<stem>.<run id>.mcap`` first,
+        `ucm_bringup.output_path.recording_path`; a new `out` streams into ``out.part``).
+        A run that stops early (an error, a signal) and would replace an existing `out`
+        leaves it as it was and keeps its recording beside it,
+        `ucm_bringup.output_path.aside_path` ``(out, run_id, 'failed')`` (or
+        ``'interrupted'``).
 
     Raises
     ------
     ValueError
-        `check_embedded`.
+        `check_embedded`; another ucm run writes `out`.
     """
     duration = scenario.duration if duration is None else float(duration)
     if control_period is None:
         control_period = scenario.control_period
     check_embedded(scenario, duration, control_period)
-    _fixed_mmap_threshold()
     run_id = run_id or new_run_id()
     out = Path(out)
+    with output_path.lease_output(out, f'pid {os.getpid()}, run {run_id}, out {out}'):
+        _fixed_mmap_threshold()
+        return _run_embedded(
+            scenario, out, duration, control_period, command, progress, on_step, run_id
+        )
+
+
+def _run_embedded(scenario, out, duration, control_period, command, progress, on_step, run_id):
+    """`run_embedded` once `out` is held."""
+    replacing = out.exists()
     # A new file streams into out.part (RunWriter) and is renamed at the end; an existing
     # one is replaced only at the end, by a recording made next to it.
-    written = recording_path(out, run_id) if out.exists() else out
+    written = output_path.recording_path(out, run_id) if replacing else out
     meta = run_metadata(scenario, 'embedded', control_period, command, run_id)
     state_topic = topics.state_topic(scenario.plant)
     writer = RunWriter(written, meta, compression_level=ZSTD_LEVEL)
+    outcome = 'failed'  # until the run has reached its duration
     try:
         with writer:
             writer.finalise_on_signals()
@@ -440,10 +457,14 @@ def run_embedded(
                 blocks.close(draining=True)
                 raise
             blocks.close()
+        outcome = ''
+    except RunInterrupted:
+        outcome = 'interrupted'
+        raise
     finally:
         if written.exists():
             if writer.counts.get(state_topic, 0) == 0:
                 written.unlink()
             elif written != out:
-                os.replace(written, out)
+                os.replace(written, output_path.final_path(out, run_id, replacing, outcome))
     return out

@@ -14,10 +14,13 @@ caller's ``ROS_DOMAIN_ID`` if set, refused while another ucm run uses it; else a
 1..101, locked for the run as the test suite locks its own), and a fresh run id that every
 node writes into and requires of the JointStates it acts on (docs/messages.md, "Run id").
 
-Output: the recorder writes ``<stem>.<run id>.mcap`` next to ``out``; that file replaces
-``out`` only if it holds at least one state, so a run that fails before it records leaves an
-existing ``out`` as it was. A recorder that dies leaves ``<...>.mcap.part``, named in the
-summary (`RunSummary.partial`; ``ucm recover`` reads it).
+Output (`ucm_bringup.output_path`): the run holds ``out`` for its whole length (a second
+run onto it is refused before any node starts); the recorder writes ``<stem>.<run id>.mcap``
+next to ``out``; that file replaces ``out`` only if it holds at least one state, so a run
+that fails before it records leaves an existing ``out`` as it was, and only if the run ended
+as asked: an earlier ``out`` is kept and a failed or interrupted run's recording goes
+beside it (`RunSummary.aside`). A recorder that dies leaves ``<...>.mcap.part``, named in
+the summary (`RunSummary.partial`; ``ucm recover`` reads it).
 
 Failures propagate: a node that exits on its own, a watchdog verdict of the clock, a graph
 that never becomes ready (naming the nodes that were not), or Ctrl-C end the run with a
@@ -31,7 +34,6 @@ from __future__ import annotations
 from collections import deque
 import contextlib
 from dataclasses import dataclass, field, replace
-import fcntl
 import functools
 import os
 from pathlib import Path
@@ -46,6 +48,7 @@ from typing import Any, TextIO
 
 import yaml
 
+from ucm_bringup import output_path
 from ucm_msgs_py import topics
 from ucm_nodes import dds
 
@@ -109,6 +112,9 @@ class RunSummary:
     domain_id: int | None = None
     #: the unfinalised recording a dead recorder left (``ucm recover`` reads it)
     partial: Path | None = None
+    #: the recording of a run that did not end as asked, kept beside the earlier file at
+    #: ``out`` (`ucm_bringup.output_path.aside_path`); ``out`` is then as it was
+    aside: Path | None = None
 
     @property
     def ok(self) -> bool:
@@ -487,6 +493,19 @@ def write_params_file(params: dict[str, dict], path: Path) -> Path:
     return path
 
 
+def node_params_paths(scenario, directory: str | os.PathLike) -> list[Path]:
+    """The files `write_node_params` writes into `directory`: one per node, then the
+    run's metadata."""
+    nodes = graph_nodes(scenario, record=True)
+    return [_node_params_file(directory, node) for node in nodes] + [
+        Path(directory) / 'metadata.yaml'
+    ]
+
+
+def _node_params_file(directory: str | os.PathLike, node: NodeSpec) -> Path:
+    return Path(directory) / f'{node.name}.yaml'
+
+
 def write_node_params(
     scenario, directory: str | os.PathLike, mode: str = 'lockstep', command: str = ''
 ) -> list[tuple[NodeSpec, Path]]:
@@ -521,7 +540,7 @@ def write_node_params(
         values = params[node.key]
         if node.kind == 'recorder':
             values['metadata_file'] = str(meta.resolve())
-        path = write_params_file({f'/**/{node.name}': values}, directory / f'{node.name}.yaml')
+        path = write_params_file({f'/**/{node.name}': values}, _node_params_file(directory, node))
         out.append((node, path))
     return out
 
@@ -755,21 +774,7 @@ class DomainLease:
 
 def _flock(name: str, note: str | None):
     """``(handle, '')`` if the lock file `name` was free (now held), else ``(None, holder)``."""
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    handle = open(LOCK_DIR / name, 'a+')  # noqa: SIM115 (held for the run)
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        handle.seek(0)
-        holder = handle.read().strip()
-        handle.close()
-        return None, holder
-    if note is not None:
-        handle.seek(0)
-        handle.truncate()
-        handle.write(note)
-        handle.flush()
-    return handle, ''
+    return output_path.try_lock(LOCK_DIR / name, note)
 
 
 def lease_domain(env: dict[str, str] | None = None, note: str = '') -> DomainLease:
@@ -813,12 +818,6 @@ def lease_domain(env: dict[str, str] | None = None, note: str = '') -> DomainLea
     raise ValueError('no free ROS_DOMAIN_ID in 1..101 (all held by ucm runs or test sessions)')
 
 
-def recording_path(out: Path, run_id: str) -> Path:
-    """Where the recorder writes before the run is known to have recorded something:
-    ``<stem>.<run id><suffix>`` next to `out` (same file system: the final rename is atomic)."""
-    return out.with_name(f'{out.stem}.{run_id}{out.suffix or ".mcap"}')
-
-
 def _recorded(path: Path, topic: str) -> tuple[int, int]:
     """``(messages on topic, last log time [ns])`` of a finalised recording's summary."""
     from mcap.reader import make_reader
@@ -848,8 +847,19 @@ def _salvageable_states(part: Path, topic: str) -> int:
         return 1
 
 
-def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, state: str):
-    """Move the run's recording to `out` if it holds a state; say where a partial one is."""
+def _outcome(exit_code: int) -> str:
+    """'' for a run that ended as asked, else the word for how it ended."""
+    if exit_code == EXIT_OK:
+        return ''
+    return 'interrupted' if exit_code == EXIT_INTERRUPTED else 'failed'
+
+
+def _settle_output(
+    summary: RunSummary, written: Path | None, out: Path | None, state: str, replacing: bool
+):
+    """Move the run's recording to `out` if it holds a state (beside `out` if it would
+    replace an earlier file there and the run did not end as asked); say where a partial
+    one is."""
     if written is None:
         return summary
     part = written.with_name(written.name + '.part')
@@ -862,8 +872,13 @@ def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, 
             summary.reason = summary.reason or f'{written} is unreadable: {exc}'
             states, end_ns = 0, 0
         if states > 0:
-            os.replace(written, out)
-            summary.out = out
+            outcome = _outcome(summary.exit_code)
+            target = output_path.final_path(out, summary.run_id, replacing, outcome)
+            os.replace(written, target)
+            if target == out:
+                summary.out = out
+            else:
+                summary.aside = target
             if summary.exit_code == EXIT_INTERRUPTED:
                 summary.reason += f', last recorded tick at sim time t = {end_ns * 1e-9:.9g} s'
         elif summary.partial is None:
@@ -934,7 +949,7 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
     recorder_nice()  # and a bad UCM_RECORDER_NICE
     run_id = config.run_id or new_run_id()
     out_final = None if config.out is None else Path(config.out).resolve()
-    out_path = None if out_final is None else recording_path(out_final, run_id)
+    out_path = None if out_final is None else output_path.recording_path(out_final, run_id)
     record = out_path is not None
     if shared:
         nodes = shared_graph_nodes(members, record, config.namespace)
@@ -951,10 +966,18 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
     )
     env = dict(os.environ if config.env is None else config.env)
     note = f'pid {os.getpid()}, run {run_id}, out {out_final}'
+    # the output is held first, until the recording is in place (`_settle_output`)
+    held = (
+        contextlib.nullcontext()
+        if out_final is None
+        else output_path.lease_output(out_final, note)
+    )
     with (
+        held,
         lease_domain(env, note) as lease,
         tempfile.TemporaryDirectory(prefix='ucm_run_', dir=config.workdir) as tmp,
     ):
+        replacing = out_final is not None and out_final.exists()
         env['ROS_DOMAIN_ID'] = str(lease.domain_id)
         if config.show_progress:
             how = 'free, chosen for this run' if lease.chosen else 'from ROS_DOMAIN_ID'
@@ -975,9 +998,9 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
         params_file = write_params_file(params, Path(tmp) / 'params.yaml')
         run = _run_single_process if config.single_process else _run_processes
         summary = run(nodes, params_file, replace(config, env=env), out_path, duration, log)
-    summary.run_id, summary.domain_id = run_id, lease.domain_id
-    state = next(n for n in nodes if n.kind == 'plant').publishes[0]
-    return _settle_output(summary, out_path, out_final, state)
+        summary.run_id, summary.domain_id = run_id, lease.domain_id
+        state = next(n for n in nodes if n.kind == 'plant').publishes[0]
+        return _settle_output(summary, out_path, out_final, state, replacing)
 
 
 def _exit_text(code: int) -> str:
