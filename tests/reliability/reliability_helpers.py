@@ -40,15 +40,16 @@ def cli_env(domain: bool = True) -> dict[str, str]:
     return env
 
 
-def ucm(*args, env=None, timeout=300) -> subprocess.CompletedProcess:
-    """``scripts/ucm ARGS`` (the CLI module under the venv's python), output captured."""
+def ucm(*args, env=None, timeout=300, cwd=REPO) -> subprocess.CompletedProcess:
+    """``scripts/ucm ARGS`` (the CLI module under the venv's python) in `cwd`, output
+    captured."""
     return subprocess.run(
         [sys.executable, '-m', 'ucm_bringup.cli', *map(str, args)],
         capture_output=True,
         text=True,
         timeout=timeout,
         env=cli_env() if env is None else env,
-        cwd=REPO,
+        cwd=cwd,
     )
 
 
@@ -62,6 +63,25 @@ def start_ucm(*args, env=None) -> subprocess.Popen:
         env=cli_env() if env is None else env,
         cwd=REPO,
     )
+
+
+def one_line_error(proc, needle: str) -> None:
+    """`proc` was refused as bad input: exit 2, one line ``ucm: error: ...`` holding
+    `needle` on stderr, and no ROS graph started."""
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('ucm: error:'), proc.stderr
+    assert needle in lines[0], lines[0]
+    assert 'ROS_DOMAIN_ID=' not in proc.stderr  # no graph was started
+
+
+def good_recording(directory: Path) -> tuple[Path, bytes]:
+    """A finalised recording the user wants to keep, ``directory/p.mcap``, and its bytes."""
+    from ucm_bringup.embedded import run_embedded
+
+    sc = scenarios.load('ex1_homogeneous', {**SMALL, 'run.duration': 0.5})
+    path = run_embedded(sc, directory / 'p.mcap')
+    return path, path.read_bytes()
 
 
 def small_run_args(out, duration: float, *extra) -> list[str]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from reliability_helpers import SMALL, SMALL_SET, cli_env, ucm
+from reliability_helpers import SMALL, SMALL_SET, cli_env, good_recording, one_line_error, ucm
 
 from ucm_bringup import analysis, cli
 from ucm_bringup.embedded import run_embedded
@@ -24,17 +24,7 @@ pytestmark = [pytest.mark.reliability]
 @pytest.fixture
 def good(tmp_path):
     """A finalised recording the user wants to keep: path and its bytes."""
-    sc = scenarios.load('ex1_homogeneous', {**SMALL, 'run.duration': 0.5})
-    path = run_embedded(sc, tmp_path / 'p.mcap')
-    return path, path.read_bytes()
-
-
-def _one_line_error(proc, needle: str) -> None:
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith('ucm: error:'), proc.stderr
-    assert needle in lines[0], lines[0]
-    assert 'ROS_DOMAIN_ID=' not in proc.stderr  # no graph was started
+    return good_recording(tmp_path)
 
 
 def test_a_refused_run_leaves_the_previous_recording_as_it_was(good):
@@ -42,7 +32,7 @@ def test_a_refused_run_leaves_the_previous_recording_as_it_was(good):
     started = time.monotonic()
     proc = ucm('run', 'ex1_homogeneous', '--mode', 'realtime', '--real-time-factor', '-1',
                '--duration', '2', '--out', path, '--force', *SMALL_SET)  # fmt: skip
-    _one_line_error(proc, '`--real-time-factor` must be a positive number, got -1')
+    one_line_error(proc, '`--real-time-factor` must be a positive number, got -1')
     assert time.monotonic() - started < 30
     assert path.read_bytes() == data
 
@@ -51,7 +41,7 @@ def test_an_existing_recording_is_replaced_only_with_force(good):
     path, data = good
     proc = ucm('run', 'ex1_homogeneous', '--mode', 'embedded', '--duration', '0.3',
                '--out', path, *SMALL_SET)  # fmt: skip
-    _one_line_error(proc, 'exists; pass --force')
+    one_line_error(proc, 'exists; pass --force')
     assert path.read_bytes() == data
     proc = ucm('run', 'ex1_homogeneous', '--mode', 'embedded', '--duration', '0.3',
                '--out', path, '--force', *SMALL_SET)  # fmt: skip
@@ -106,7 +96,7 @@ def test_every_value_is_checked_before_anything_starts(tmp_path, args, needle):
     base = ['--duration', '1'] if '--duration' not in args else []
     started = time.monotonic()
     proc = ucm('run', 'ex1_homogeneous', *SMALL_SET, *base, *args, '--out', out)
-    _one_line_error(proc, needle)
+    one_line_error(proc, needle)
     assert time.monotonic() - started < 30
     assert not any(tmp_path.iterdir())
 
@@ -115,7 +105,7 @@ def test_record_period_longer_than_the_run_is_refused_in_embedded_mode(tmp_path)
     """Issue item 8: 2 states and a wrong summary ('control onset never', peak 2.1e-6 N)."""
     proc = ucm('run', 'ex1_homogeneous', '--mode', 'embedded', '--duration', '20',
                '--set', 'run.record_period=25', '--out', tmp_path / 'x.mcap')  # fmt: skip
-    _one_line_error(proc, '`run.record_period` (25 s) must not exceed the duration (20 s)')
+    one_line_error(proc, '`run.record_period` (25 s) must not exceed the duration (20 s)')
 
 
 def _garbage(tmp_path):
@@ -173,12 +163,12 @@ def test_no_traceback_for_bad_paths(tmp_path, good, capsys):
     blocker.write_text('x')
     proc = ucm('run', 'ex1_homogeneous', '--mode', 'embedded', '--duration', '0.2',
                '--out', blocker / 'x.mcap', *SMALL_SET)  # fmt: skip
-    _one_line_error(proc, 'is not a directory')
+    one_line_error(proc, 'is not a directory')
     proc = ucm('analyze', path, '--csv', tmp_path / 'missing' / 'states.csv')
-    _one_line_error(proc, 'does not exist')
+    one_line_error(proc, 'does not exist')
     assert proc.stdout == ''  # refused before the summary
     proc = ucm('analyze', tmp_path)
-    _one_line_error(proc, 'is a directory, not a recording')
+    one_line_error(proc, 'is a directory, not a recording')
     # the summary after the output was deleted (the run's directory removed meanwhile)
     assert cli._print_summary(tmp_path / 'gone' / 'run.mcap') == 1
     err = capsys.readouterr().err.strip().splitlines()
@@ -190,7 +180,7 @@ def test_a_bad_recorder_niceness_is_refused_before_the_graph_starts(tmp_path, va
     env = {**cli_env(), 'UCM_RECORDER_NICE': value}
     proc = ucm('run', 'ex1_homogeneous', '--duration', '0.1', '--out', tmp_path / 'r.mcap',
                env=env)  # fmt: skip
-    _one_line_error(proc, '`UCM_RECORDER_NICE` must be an integer in 0..19')
+    one_line_error(proc, '`UCM_RECORDER_NICE` must be an integer in 0..19')
     assert not any(tmp_path.iterdir())
 
 
