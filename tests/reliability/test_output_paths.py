@@ -27,7 +27,6 @@ from reliability_helpers import (
     SMALL_SET,
     assert_same_run,
     cli_env,
-    every_tick,
     finish,
     good_recording,
     one_line_error,
@@ -89,16 +88,23 @@ def _files(directory: Path) -> dict[str, bytes]:
     }
 
 
+#: bytes of a recording in progress once its first chunk (1 MiB of messages, compressed) is
+#: on disk: far above its header and metadata, so it holds states
+RECORDED = 100_000
+
+
 def _wait_for(directory: Path, pattern: str, proc: subprocess.Popen, limit: float) -> Path:
-    """The first file in `directory` matching the glob `pattern`, once `proc` has made it."""
+    """The file in `directory` matching the glob `pattern` once `proc` has written
+    `RECORDED` bytes to it."""
     deadline = time.monotonic() + limit
     while time.monotonic() < deadline:
-        found = sorted(directory.glob(pattern))
-        if found:
-            return found[0]
-        assert proc.poll() is None, f'the run ended before {pattern} appeared'
+        for path in directory.glob(pattern):
+            with contextlib.suppress(FileNotFoundError):
+                if path.stat().st_size >= RECORDED:
+                    return path
+        assert proc.poll() is None, f'the run ended before {pattern} held {RECORDED} bytes'
         time.sleep(0.05)
-    raise AssertionError(f'no {pattern} in {directory} within {limit} s')
+    raise AssertionError(f'no {pattern} of {RECORDED} bytes in {directory} within {limit} s')
 
 
 @pytest.mark.ros
@@ -143,7 +149,7 @@ def test_two_runs_onto_one_out_the_second_is_refused_the_first_records_as_alone(
     first = start_ucm(*small_run_args(out, 1000.0, '--mode', first_mode))
     try:
         # the recording in progress: X.<run id>.mcap.part (graph), X.mcap.part (embedded)
-        part = _wait_for(tmp_path, 'X.*part', first, 120)
+        part = _wait_for(tmp_path, 'X.*part', first, 300)
         second = ucm(*small_run_args(out, 3.0, '--mode', second_mode))
         found = re.search(r'another ucm run \(pid (\d+), run (ucm-[0-9a-f]{12})\)', second.stderr)
         one_line_error(second, f'`--out` {out} is being written by another ucm run')
@@ -161,8 +167,8 @@ def test_two_runs_onto_one_out_the_second_is_refused_the_first_records_as_alone(
     assert sorted(p.name for p in tmp_path.iterdir()) == ['X.mcap']
     rec = analysis.load_recording(out)
     assert rec.metadata['ucm_run']['run_id'] == found.group(2)
+    # (interrupted: the last tick's energy may be missing, so no `every_tick`)
     assert_same_run(rec, reference(round(rec.t[-1] + PERIOD, 2), tmp_path), prefix=True)
-    every_tick(rec)
 
 
 @pytest.mark.ros
