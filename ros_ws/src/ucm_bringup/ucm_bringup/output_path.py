@@ -63,7 +63,7 @@ def _kind(mode: int) -> str:
         (stat.S_ISBLK, 'a block device'),
         (stat.S_ISSOCK, 'a socket'),
     )
-    return next((word for test, word in kinds if test(mode)), 'not a regular file')
+    return next((word for test, word in kinds if test(mode)), 'a special file')
 
 
 def _same_file(path: Path, other: Path) -> bool:
@@ -122,27 +122,27 @@ def check_target(
         if not force:
             note = f' ({replaced})' if replaced else ''
             raise ValueError(f'`{param}` {path} exists; pass --force to replace it{note}')
-    check_directory_of(path, param, parent_must_exist)
-
-
-def check_directory_of(path: Path, param: str, must_exist: bool = False) -> None:
-    """Refuse (one-line ValueError) a `path` whose directory cannot hold it: missing (if
-    `must_exist`), not a directory, or not writable."""
     parent = path.absolute().parent
-    if must_exist and not parent.is_dir():
+    if parent_must_exist and not parent.is_dir():
         raise ValueError(f'`{param}` {path}: the directory {parent} does not exist')
-    base = existing_ancestor(parent)
+    _check_writable(parent, path, param)
+
+
+def check_directory(path: Path, param: str) -> None:
+    """Refuse (one-line ValueError naming `param`) a directory to write files into that is
+    a file, or cannot be made or written."""
+    if path.exists() and not path.is_dir():
+        raise ValueError(f'`{param}` {path} is not a directory')
+    _check_writable(path, path, param)
+
+
+def _check_writable(directory: Path, path: Path, param: str) -> None:
+    """`directory` (of `path`) is, or can be made, a writable directory."""
+    base = existing_ancestor(directory)
     if not base.is_dir():
         raise ValueError(f'`{param}` {path}: {base} is not a directory')
     if not os.access(base, os.W_OK | os.X_OK):
         raise ValueError(f'`{param}` {path}: cannot write in {base}')
-
-
-def check_directory(path: Path, param: str) -> None:
-    """Refuse (one-line ValueError) a `path` that should be a directory but is a file."""
-    if path.exists() and not path.is_dir():
-        raise ValueError(f'`{param}` {path} is not a directory')
-    check_directory_of(path / 'x', param)
 
 
 # -- leases ---------------------------------------------------------------------------------
