@@ -437,9 +437,19 @@ def _run_embedded(args, sc, out: Path, command: str, run_id: str) -> int:
     return _summary_and_next(out, sc)
 
 
+def _damaged(path: Path, what: str) -> ValueError:
+    """The one-line refusal of a damaged recording, pointing to ``ucm recover``."""
+    fix = shlex.join([_ucm_command(), 'recover', str(path)])
+    return ValueError(
+        f'`RUN.mcap` {path} is damaged: {what}; no numbers from it: `{fix}` writes a copy of '
+        'what is intact and names what was lost'
+    )
+
+
 @contextlib.contextmanager
 def _readable(path: Path):
-    """`path` if it is a finalised recording, else a salvaged copy of it (said on stderr)."""
+    """`path` if it is an intact finalised recording, else a salvaged copy of an unfinalised
+    one (said on stderr); a damaged one is refused (`_damaged`)."""
     from ucm_bringup import recover
 
     if path.is_dir():
@@ -452,6 +462,8 @@ def _readable(path: Path):
     with tempfile.TemporaryDirectory(prefix='ucm_recover_') as tmp:
         copy = Path(tmp) / 'recovered.mcap'
         report = recover.salvage(path, copy)
+        if report.damage:
+            raise _damaged(path, '; '.join(report.damage))
         print(
             f'[ucm] {path} is not finalised: {report.describe()}; `ucm recover` writes a '
             'finalised copy',
@@ -462,6 +474,7 @@ def _readable(path: Path):
 
 def _cmd_analyze(args) -> int:
     from ucm_bringup import analysis
+    from ucm_bringup.mcap_io import DamagedRecordingError
 
     run = Path(args.run)
     inputs = [('the recording analysed', run)]
@@ -473,10 +486,13 @@ def _cmd_analyze(args) -> int:
                                  suffix='.gif', parent_must_exist=True)  # fmt: skip
     if args.plots:
         output_path.check_directory(Path(args.plots), '--plots')
-    with _readable(run) as path:
-        rec = analysis.load_recording(path)
-        summary = analysis.summarize(rec)
-        frame = analysis.load_marker_frame(path, rec) if args.plots else None
+    try:
+        with _readable(run) as path:
+            rec = analysis.load_recording(path)
+            summary = analysis.summarize(rec)
+            frame = analysis.load_marker_frame(path, rec) if args.plots else None
+    except DamagedRecordingError as exc:
+        raise _damaged(run, exc.what) from None
     # every file is made aside and checked before any target is touched
     with output_path.StagedOutputs(args.force, inputs) as outputs:
         if args.plots:

@@ -155,7 +155,7 @@ def sample_messages(
         frames, forces, torques = spec.wrenches(scenario, answer)
         out += [
             (topics.wrench_topic(plant), m)
-            for m in codecs.wrench_msgs(frames, forces, torques, ns)
+            for m in codecs.wrench_msgs(frames, forces, torques, ns, run_id)
         ]
         for suffix, (names, pos, vel) in spec.diagnostics(scenario, t, q, v).items():
             topic = topics.diagnostic_topic(controller.node, suffix)
@@ -164,7 +164,7 @@ def sample_messages(
     out.append((topics.energy_topic(plant), energy))
     if with_markers and spec.markers is not None:
         shapes = spec.markers(scenario, t, q, v, u)
-        out.append((topics.markers_topic(plant), markers.marker_array(shapes, ns)))
+        out.append((topics.markers_topic(plant), markers.marker_array(shapes, ns, run_id)))
     return out
 
 
@@ -208,7 +208,8 @@ class SampleWriter:
         return self.marker_channel
 
     def _marker_bytes(self, t: float, q, v, u, ns: int) -> bytes:
-        return markers.encode_marker_array(self.spec.markers(self.scenario, t, q, v, u), ns)
+        shapes = self.spec.markers(self.scenario, t, q, v, u)
+        return markers.encode_marker_array(shapes, ns, self.run_id)
 
     def _write_markers(self, t: float, q, v, u, ns: int) -> None:
         channel = self._markers_channel()
@@ -411,7 +412,7 @@ def run_embedded(
     check_embedded(scenario, duration, control_period)
     run_id = run_id or new_run_id()
     out = Path(out)
-    with output_path.lease_output(out, f'pid {os.getpid()}, run {run_id}, out {out}'):
+    with output_path.lease_output(out, f'pid {os.getpid()}, run {run_id}'):
         _fixed_mmap_threshold()
         return _run_embedded(
             scenario, out, duration, control_period, command, progress, on_step, run_id
