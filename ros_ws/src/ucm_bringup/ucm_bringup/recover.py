@@ -91,7 +91,10 @@ def is_finalised(path: str | os.PathLike) -> bool:
 
     try:
         with open(path, 'rb') as stream:
-            return ends_with_magic(stream) and make_reader(stream).get_summary() is not None
+            if not ends_with_magic(stream):
+                return False
+            stream.seek(0)  # ends_with_magic leaves the stream at the end
+            return make_reader(stream).get_summary() is not None
     except Exception:
         return False
 
