@@ -336,17 +336,11 @@ def _cmd_run(args) -> int:
     result = run_graph(sc, config)
     if not result.ok:
         who = f' ({result.failed})' if result.failed else ''
-        print(f'ucm: run failed{who}: {result.reason}', file=sys.stderr)
+        salvage = '' if result.out is not None else _salvage_hint(result.partial)
+        print(f'ucm: run failed{who}: {result.reason}{salvage}', file=sys.stderr)
         if result.out is not None:
             print(f'[ucm] partial recording kept: {result.out}', file=sys.stderr)
-        elif result.partial is not None:
-            print(
-                f'[ucm] the recording was not finalised; the partial data is in '
-                f'{result.partial}: `ucm recover {shlex.quote(str(result.partial))}` salvages '
-                'it (`ucm analyze` reads it as it is)',
-                file=sys.stderr,
-            )
-        elif existed:
+        elif existed and result.partial is None:
             print(f'[ucm] {out} left as it was (this run recorded nothing)', file=sys.stderr)
         return result.exit_code
     print(
@@ -355,6 +349,17 @@ def _cmd_run(args) -> int:
         file=sys.stderr,
     )
     return _summary_and_next(out, sc)
+
+
+def _salvage_hint(partial: Path | None) -> str:
+    """The end of the failure line of a run that left the unfinalised `partial` ('' for
+    none)."""
+    if partial is None:
+        return ''
+    return (
+        f': the partial data is in {partial}: `ucm recover {shlex.quote(str(partial))}` '
+        'salvages it (`ucm analyze` reads it as it is)'
+    )
 
 
 def _run_embedded(args, sc, out: Path, command: str) -> int:

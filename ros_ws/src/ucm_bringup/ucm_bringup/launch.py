@@ -1074,10 +1074,7 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                 dead[label] = child_code
                 said = child.last_error()
                 failed = failed or label
-                dead_reason = dead_reason or (
-                    f'{label} ({child.module}) {_exit_text(child_code)}'
-                    + (f': {said}' if said else '')
-                )
+                dead_reason = dead_reason or _death(label, child, child_code, said)
                 reason = reason or dead_reason
                 # A node that said why (exit 1 or 2) or the recorder ends the run now; a
                 # participant killed by a signal is left to the clock's watchdog, which names
@@ -1116,6 +1113,16 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
         reason=reason,
         logs={label: list(child.lines) for label, child in children.items()},
     )
+
+
+def _death(label: str, child: _Child, code: int, said: str) -> str:
+    """Why the node `label` ended: its own `ucm_bringup.record.FAILED` line as it is (the
+    recorder's one-line reason), else its exit and its last line."""
+    from ucm_bringup.record import FAILED
+
+    if said.startswith(FAILED):
+        return said[len(FAILED) :]
+    return f'{label} ({child.module}) {_exit_text(code)}' + (f': {said}' if said else '')
 
 
 def _silent_label(failure: str, nodes: list[NodeSpec]) -> str | None:

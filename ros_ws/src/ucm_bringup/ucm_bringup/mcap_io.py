@@ -12,7 +12,10 @@ Crash safety: the writer streams into ``<path>.part`` and renames it to ``<path>
 the summary and footer are written, so ``<path>`` is never a half-written file. `close` runs
 on normal exit of a ``with`` block, on any exception through it, at interpreter exit
 (atexit), and on SIGINT/SIGTERM after `finalise_on_signals`; messages buffered in the open
-chunk are flushed by it, so the file holds everything written before the interruption.
+chunk are flushed by it, so the file holds everything written before the interruption. A
+write the file system refuses for want of room (no space left, the file size limit, a quota)
+stops the recording: ``<path>.part`` is cut back to its last complete record, so ``ucm
+recover`` salvages every chunk before it, and `RecordingFullError` says how much it holds.
 Memory stays flat: only the open chunk (<= `chunk_size`) and one index entry per chunk are
 kept.
 """
@@ -25,6 +28,7 @@ from collections import deque
 from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+import errno
 import os
 from pathlib import Path
 import signal
@@ -57,6 +61,38 @@ _LIBRARY = 'ucm_bringup.mcap_io'
 # QoS recorded for a topic that follows no ucm convention and whose offer is unknown:
 # rclpy's default (reliable, keep_last 10, volatile).
 DEFAULT_QOS = ucm_qos.DEFAULT
+
+
+#: errors of a write refused for want of room: the recording stops there (`RecordingFullError`)
+FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EFBIG, errno.EDQUOT})
+
+
+class RecordingFullError(OSError):
+    """The file system refused a write of a recording for want of room (`FULL_ERRNOS`).
+
+    The writer stopped: `part` ends at its last complete record (``ucm recover`` salvages
+    it) and holds `size` bytes, messages of log times `first_ns` .. `last_ns` (None, None:
+    no message).
+    """
+
+    def __init__(
+        self, cause: OSError, part: Path, size: int, first_ns: int | None, last_ns: int | None
+    ):
+        super().__init__(cause.errno, cause.strerror, str(part))
+        self.part, self.size, self.first_ns, self.last_ns = part, size, first_ns, last_ns
+
+    def describe(self) -> str:
+        """One line: what was refused, the file, how much it holds."""
+        what = (self.strerror or 'write refused').lower()
+        held = (
+            'no message recorded'
+            if self.first_ns is None
+            else f'sim time t = {self.first_ns * 1e-9:.6g} .. {self.last_ns * 1e-9:.6g} s recorded'
+        )
+        return f'{what} writing {self.part} after {self.size / 1e6:.1f} MB ({held})'
+
+    def __str__(self) -> str:
+        return self.describe()
 
 
 class RunInterrupted(SystemExit):
@@ -135,6 +171,9 @@ class _ChunkedMcap:
         else:
             self._compress = bytes
         self.pos = 0
+        #: file offset after the last complete record (a chunk with its message indexes, a
+        #: metadata record): where a refused write leaves the file readable
+        self.complete = 0
         #: CRC-32 of every byte written before the DataEnd record (its ``data_section_crc``)
         self.data_crc = 0
         self.chunk: list = []  # the open chunk's records, joined when it is closed
@@ -154,7 +193,11 @@ class _ChunkedMcap:
         self._pending: deque = deque()  # closed chunks not yet written, oldest first
 
     def _write(self, data) -> None:
-        self.stream.write(data)
+        # the stream is unbuffered: a short write (the file system filling up) is retried
+        # here, so an error leaves no bytes in a buffer that a later close would flush
+        view = memoryview(data).cast('B')
+        while view:
+            view = view[self.stream.write(view) :]
         self.pos += len(data)
         if self.data_crc is not None:
             self.data_crc = zlib.crc32(data, self.data_crc)
@@ -171,6 +214,7 @@ class _ChunkedMcap:
     def start(self, profile: str, library: str) -> None:
         self._write(_MAGIC)
         self._write(self._record_bytes(mcap_records.Header(profile=profile, library=library)))
+        self.complete = self.pos
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         schema = mcap_records.Schema(
@@ -252,6 +296,7 @@ class _ChunkedMcap:
         offset = self.pos
         record = self._record_bytes(mcap_records.Metadata(name=name, metadata=data))
         self._write(record)
+        self.complete = self.pos
         self.metadata_indexes.append(mcap_records.MetadataIndex(offset, len(record), name))
 
     def open_chunk_stats(self) -> tuple[int, int, int, dict[int, int]]:
@@ -347,6 +392,7 @@ class _ChunkedMcap:
                 struct.pack('<BQHI', _OP_MESSAGE_INDEX, 6 + pairs.nbytes, channel_id, pairs.nbytes)
             )
             self._write(pairs.tobytes())
+        self.complete = self.pos
         self.chunk_indexes.append(
             mcap_records.ChunkIndex(
                 message_start_time=chunk_start,
@@ -485,7 +531,8 @@ class RunWriter:
             raise ValueError(f'`path` {self.path} is a directory')
         self.part_path = self.path.with_name(self.path.name + '.part')
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._stream = open(self.part_path, 'wb')  # noqa: SIM115 (closed in close())
+        # unbuffered (`_ChunkedMcap._write`): chunks are written whole, a few calls each
+        self._stream = open(self.part_path, 'wb', buffering=0)  # noqa: SIM115 (see close())
         if compression == 'zstd' and compression_level is None:
             compression_level = 1
         self._mcap = _ChunkedMcap(self._stream, int(chunk_size), compression, compression_level)
@@ -612,6 +659,8 @@ class RunWriter:
             self._busy = True
             try:
                 self._mcap.add_message(channel_id, log_time_ns, data, publish, sequence)
+            except OSError as exc:
+                self._refused(exc)
             finally:
                 self._busy = False
         self.raise_deferred_signal()
@@ -693,6 +742,8 @@ class RunWriter:
                 self._mcap.add_records(
                     records, columns, log.astype(np.uint64), publish.astype(np.uint64), extra
                 )
+            except OSError as exc:
+                self._refused(exc)
             finally:
                 self._busy = False
         self.raise_deferred_signal()
@@ -717,7 +768,10 @@ class RunWriter:
         record = _metadata_strings(name, data)
         with self._lock:
             self._check_open()
-            self._mcap.add_metadata(name, record)
+            try:
+                self._mcap.add_metadata(name, record)
+            except OSError as exc:
+                self._refused(exc)
 
     # -- state ----------------------------------------------------------------------------
     @property
@@ -796,17 +850,43 @@ class RunWriter:
             self._closed = True
             self._busy = True  # a signal now is deferred until the file is complete
             atexit.unregister(self.close)
-            self._mcap.finish_chunk()  # the rosbag2 record follows the last chunk, as before
-            self._mcap.add_metadata('rosbag2', {'serialized_metadata': self.rosbag2_metadata()})
-            self._mcap.finish()
-            self._stream.flush()
-            os.fsync(self._stream.fileno())
+            try:
+                self._mcap.finish_chunk()  # the rosbag2 record follows the last chunk
+                self._mcap.add_metadata(
+                    'rosbag2', {'serialized_metadata': self.rosbag2_metadata()}
+                )
+                self._mcap.finish()
+                os.fsync(self._stream.fileno())
+            except OSError as exc:
+                self._refused(exc)
             self._stream.close()
             os.replace(self.part_path, self.path)
             self._busy = False
             self._restore_signals()
         if self._pending_signal is not None:
             self._raise_pending()
+
+    def _refused(self, exc: OSError) -> None:
+        """A write failed: re-raise `exc`, or, if the file system refused it for want of
+        room (`FULL_ERRNOS`), stop writing and raise `RecordingFullError`. The ``.part`` is
+        then cut back to its last complete record and closed; the writer is closed (`close`
+        does nothing more), its open chunk is lost."""
+        if exc.errno not in FULL_ERRNOS:
+            raise exc
+        core = self._mcap
+        self._closed = True
+        atexit.unregister(self.close)
+        if core._packer is not None:
+            core._packer.shutdown(wait=False, cancel_futures=True)
+        # cutting back always succeeds on a full disk or at the size limit: it frees room
+        os.ftruncate(self._stream.fileno(), core.complete)
+        self._stream.close()
+        self._busy = False
+        self._restore_signals()
+        chunks = core.chunk_indexes
+        first = min((c.message_start_time for c in chunks), default=None)
+        last = max((c.message_end_time for c in chunks), default=None)
+        raise RecordingFullError(exc, self.part_path, core.complete, first, last) from None
 
     def __enter__(self) -> RunWriter:
         return self

@@ -85,6 +85,12 @@ set a flag; the node keeps receiving until no message arrived for ``drain_timeou
 what is pending, then `RunWriter.close` finalises the file and renames it, and one line with
 the counts is printed. rclpy's own signal handlers are not installed, so the file is
 finalised in the main thread after the executor returns, never from inside a callback.
+
+A full file system (no space left, the file size limit, a quota: `RunWriter` raises
+`ucm_bringup.mcap_io.RecordingFullError`) stops the node at once: nothing more is written,
+the ``.part`` ends at its last complete record, and the node exits with code 1 after one line
+``ucm_recorder: FAILED <what was refused, the file, how much it holds>`` (`FAILED`), which
+the launcher reports as the run's failure.
 """
 
 from __future__ import annotations
@@ -111,7 +117,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 import yaml
 
-from ucm_bringup.mcap_io import RunWriter
+from ucm_bringup.mcap_io import RecordingFullError, RunWriter
 from ucm_msgs_py import cdr, codecs, markers, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
 from ucm_nodes.dds import use_ucm_dds_profile
@@ -128,6 +134,8 @@ _LENGTH_LE = struct.Struct('<I')
 SMALL_BATCH = 32
 # Longest time spent draining after a stop request, whatever the traffic [s].
 _MAX_DRAIN_S = 10.0
+#: how the recorder's last line says why it ended the run (the launcher reports the rest)
+FAILED = 'ucm_recorder: FAILED '
 
 
 @dataclass
@@ -352,6 +360,8 @@ class Recorder(Node):
         self.batch_writers: dict[str, object] = {}
         self.largest_batch = 0  # most messages of one topic written by one flush
         self.stop_reason: str | None = None
+        #: the write the file system refused: the recording ended there (module docstring)
+        self.full: RecordingFullError | None = None
         self.last_receive = time.monotonic()
         # Explicit list, else every recorded state and control topic (added on subscription).
         self.progress_topics = [self._resolve(t) for t in progress]
@@ -629,16 +639,24 @@ class Recorder(Node):
 
     def flush(self) -> int:
         """Write the messages received since the last flush, topic by topic (`time_topic`
-        first: the others' receive time is its latest stamp); return how many."""
+        first: the others' receive time is its latest stamp); return how many. Once the file
+        system refused a write (`full`), nothing more is written."""
         count = 0
         for topic in sorted(self.pending, key=lambda t: t != self.time_topic):
             pending = self.pending[topic]
-            if pending:
+            if pending and self.full is None:
                 batch = pending.copy()
                 del pending[:]  # the subscription keeps appending to this list
-                self.batch_writers[topic](batch)
+                try:
+                    self.batch_writers[topic](batch)
+                except RecordingFullError as exc:  # caught here: no traceback from the executor
+                    self.full = exc
+                    self.request_stop('recording full')
+                    return count
                 count += len(batch)
                 self.largest_batch = max(self.largest_batch, len(batch))
+            elif pending:
+                del pending[:]
         if count:
             self.last_receive = time.monotonic()
         return count
@@ -646,6 +664,8 @@ class Recorder(Node):
     def _reset_callback(self, msg: Clock) -> None:
         """The sim clock was reset: later stamps restart at 0, the log time continues."""
         self.flush()  # what came before the marker belongs to the episode before it
+        if self.full is not None:
+            return
         self.log_offset_ns += codecs.clock_from_msg(msg)
         self.reset_offsets.append(self.log_offset_ns)
         self.clock_written_ns = -1
@@ -723,8 +743,10 @@ class Recorder(Node):
 
     def finish(self) -> dict[str, int]:
         """Write what is pending, destroy the subscriptions, write the decimation and count
-        metadata, close."""
+        metadata, close. Raises the `RecordingFullError` that ended the recording, if any."""
         self.flush()
+        if self.full is not None:
+            raise self.full
         for sub in self.subscriptions_by_topic.values():
             if sub is not None:
                 self.destroy_subscription(sub)
@@ -774,6 +796,8 @@ def spin_until_stopped(node: Recorder, executor) -> None:
     """
     while node.stop_reason is None and rclpy.ok():
         spin_slice(executor, 0.1)
+    if node.full is not None:  # nothing more can be written: no drain
+        return
     started = time.monotonic()
     node.last_receive = max(node.last_receive, started)
     while rclpy.ok():
@@ -819,6 +843,9 @@ def main(args: list[str] | None = None) -> int:
                 f'({per_topic}); stop: {node.stop_reason}',
                 flush=True,
             )
+        except RecordingFullError as exc:
+            print(f'{FAILED}{exc.describe()}', file=sys.stderr, flush=True)
+            code = 1
         except Exception as exc:  # report, never a traceback; the .part file stays
             print(f'ucm_recorder: could not finalise {node.writer.path}: {exc}', file=sys.stderr)
             code = 1
