@@ -364,7 +364,7 @@ def _salvage_hint(partial: Path | None) -> str:
 
 def _run_embedded(args, sc, out: Path, command: str) -> int:
     from ucm_bringup.embedded import check_embedded, run_embedded
-    from ucm_bringup.mcap_io import RunInterrupted
+    from ucm_bringup.mcap_io import RecordingFullError, RunInterrupted
 
     if args.single_process:
         raise ValueError('`--single-process` applies to lockstep/realtime runs only')
@@ -391,6 +391,13 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
         print(f'ucm: interrupted ({name}) at sim time t = {progress.t_now:.6g} s; {where}',
               file=sys.stderr)  # fmt: skip
         return EXIT_INTERRUPTED
+    except RecordingFullError as exc:  # the writer stopped; its .part ends at a whole record
+        progress.close()
+        if exc.first_ns is None:  # not one message: nothing to salvage
+            exc.part.unlink(missing_ok=True)
+        hint = _salvage_hint(None if exc.first_ns is None else exc.part)
+        print(f'ucm: run failed (recorder): {exc.describe()}{hint}', file=sys.stderr)
+        return EXIT_RUN_FAILED
     except ArithmeticError as exc:  # the plant's monitor or the integrator's Newton
         progress.close()
         kept = _identity(out) not in (None, before)

@@ -859,6 +859,8 @@ def _salvageable_states(part: Path, topic: str) -> int:
 
 def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, state: str):
     """Move the run's recording to `out` if it holds a state; say where a partial one is."""
+    from ucm_bringup.mcap_io import NO_MESSAGE  # a recorder's own line says it recorded none
+
     if written is None:
         return summary
     part = written.with_name(written.name + '.part')
@@ -882,7 +884,8 @@ def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, 
             summary.partial = part
         else:  # a recorder stopped (or killed) before its first state: nothing to keep
             part.unlink()
-            if summary.failed == 'recorder':  # say it: no .part will be named
+            if summary.failed == 'recorder' and NO_MESSAGE not in summary.reason:
+                # say it (unless its own line did): no .part will be named
                 summary.reason += (
                     '; it died before writing its first chunk (held in its memory): nothing '
                     'was recorded'

@@ -65,6 +65,8 @@ DEFAULT_QOS = ucm_qos.DEFAULT
 
 #: errors of a write refused for want of room: the recording stops there (`RecordingFullError`)
 FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EFBIG, errno.EDQUOT})
+#: how `RecordingFullError.describe` says that the file holds no message
+NO_MESSAGE = 'no message recorded'
 
 
 class RecordingFullError(OSError):
@@ -85,7 +87,7 @@ class RecordingFullError(OSError):
         """One line: what was refused, the file, how much it holds."""
         what = (self.strerror or 'write refused').lower()
         held = (
-            'no message recorded'
+            NO_MESSAGE
             if self.first_ns is None
             else f'sim time t = {self.first_ns * 1e-9:.6g} .. {self.last_ns * 1e-9:.6g} s recorded'
         )
