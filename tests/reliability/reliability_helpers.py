@@ -41,8 +41,9 @@ def cli_env(domain: bool = True) -> dict[str, str]:
     return env
 
 
-def ucm(*args, env=None, timeout=300) -> subprocess.CompletedProcess:
-    """``scripts/ucm ARGS`` (the CLI module under the venv's python), output captured."""
+def ucm(*args, env=None, timeout=300, preexec_fn=None) -> subprocess.CompletedProcess:
+    """``scripts/ucm ARGS`` (the CLI module under the venv's python), output captured;
+    `preexec_fn` runs in the child before it starts (e.g. a resource limit)."""
     return subprocess.run(
         [sys.executable, '-m', 'ucm_bringup.cli', *map(str, args)],
         capture_output=True,
@@ -50,6 +51,7 @@ def ucm(*args, env=None, timeout=300) -> subprocess.CompletedProcess:
         timeout=timeout,
         env=cli_env() if env is None else env,
         cwd=REPO,
+        preexec_fn=preexec_fn,
     )
 
 
