@@ -41,9 +41,9 @@ def cli_env(domain: bool = True) -> dict[str, str]:
     return env
 
 
-def ucm(*args, env=None, timeout=300, cwd=REPO) -> subprocess.CompletedProcess:
+def ucm(*args, env=None, timeout=300, cwd=REPO, preexec_fn=None) -> subprocess.CompletedProcess:
     """``scripts/ucm ARGS`` (the CLI module under the venv's python) in `cwd`, output
-    captured."""
+    captured; `preexec_fn` runs in the child before it starts (e.g. a resource limit)."""
     return subprocess.run(
         [sys.executable, '-m', 'ucm_bringup.cli', *map(str, args)],
         capture_output=True,
@@ -51,6 +51,7 @@ def ucm(*args, env=None, timeout=300, cwd=REPO) -> subprocess.CompletedProcess:
         timeout=timeout,
         env=cli_env() if env is None else env,
         cwd=cwd,
+        preexec_fn=preexec_fn,
     )
 
 

@@ -348,19 +348,17 @@ def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
     result = run_graph(sc, config)
     if not result.ok:
         who = f' ({result.failed})' if result.failed else ''
-        print(f'ucm: run failed{who}: {result.reason}', file=sys.stderr)
+        salvage = (
+            ''
+            if result.out is not None or result.aside is not None
+            else (_salvage_hint(result.partial))
+        )
+        print(f'ucm: run failed{who}: {result.reason}{salvage}', file=sys.stderr)
         if result.aside is not None:
             print(f'[ucm] {_kept_aside(out, result.aside)}', file=sys.stderr)
         elif result.out is not None:
             print(f'[ucm] partial recording kept: {result.out}', file=sys.stderr)
-        elif result.partial is not None:
-            print(
-                f'[ucm] the recording was not finalised; the partial data is in '
-                f'{result.partial}: `ucm recover {shlex.quote(str(result.partial))}` salvages '
-                'it (`ucm analyze` reads it as it is)',
-                file=sys.stderr,
-            )
-        elif existed:
+        elif existed and result.partial is None:
             print(f'[ucm] {out} left as it was (this run recorded nothing)', file=sys.stderr)
         return result.exit_code
     print(
@@ -369,6 +367,17 @@ def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
         file=sys.stderr,
     )
     return _summary_and_next(out, sc, period)
+
+
+def _salvage_hint(partial: Path | None) -> str:
+    """The end of the failure line of a run that left the unfinalised `partial` ('' for
+    none)."""
+    if partial is None:
+        return ''
+    return (
+        f': the partial data is in {partial}: `ucm recover {shlex.quote(str(partial))}` '
+        'salvages it (`ucm analyze` reads it as it is)'
+    )
 
 
 def _kept_aside(out: Path, aside: Path, held: str = '') -> str:
@@ -392,7 +401,7 @@ def _embedded_kept(out: Path, before, run_id: str, outcome: str, t: float) -> st
 
 def _run_embedded(args, sc, out: Path, command: str, run_id: str) -> int:
     from ucm_bringup.embedded import check_embedded, run_embedded
-    from ucm_bringup.mcap_io import RunInterrupted
+    from ucm_bringup.mcap_io import RecordingFullError, RunInterrupted
 
     if args.single_process:
         raise ValueError('`--single-process` applies to lockstep/realtime runs only')
@@ -418,6 +427,13 @@ def _run_embedded(args, sc, out: Path, command: str, run_id: str) -> int:
         print(f'ucm: interrupted ({name}) at sim time t = {progress.t_now:.6g} s; {where}',
               file=sys.stderr)  # fmt: skip
         return EXIT_INTERRUPTED
+    except RecordingFullError as exc:  # the writer stopped; its .part ends at a whole record
+        progress.close()
+        if exc.first_ns is None:  # not one message: nothing to salvage
+            exc.part.unlink(missing_ok=True)
+        hint = _salvage_hint(None if exc.first_ns is None else exc.part)
+        print(f'ucm: run failed (recorder): {exc.describe()}{hint}', file=sys.stderr)
+        return EXIT_RUN_FAILED
     except ArithmeticError as exc:  # the plant's monitor or the integrator's Newton
         progress.close()
         where = _embedded_kept(out, before, run_id, 'failed', progress.t)

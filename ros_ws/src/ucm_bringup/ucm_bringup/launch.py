@@ -869,6 +869,8 @@ def _settle_output(
     """Move the run's recording to `out` if it holds a state (beside `out` if it would
     replace an earlier file there and the run did not end as asked); say where a partial
     one is."""
+    from ucm_bringup.mcap_io import NO_MESSAGE  # a recorder's own line says it recorded none
+
     if written is None:
         return summary
     part = written.with_name(written.name + '.part')
@@ -897,7 +899,8 @@ def _settle_output(
             summary.partial = part
         else:  # a recorder stopped (or killed) before its first state: nothing to keep
             part.unlink()
-            if summary.failed == 'recorder':  # say it: no .part will be named
+            if summary.failed == 'recorder' and NO_MESSAGE not in summary.reason:
+                # say it (unless its own line did): no .part will be named
                 summary.reason += (
                     '; it died before writing its first chunk (held in its memory): nothing '
                     'was recorded'
@@ -1098,10 +1101,7 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                 dead[label] = child_code
                 said = child.last_error()
                 failed = failed or label
-                dead_reason = dead_reason or (
-                    f'{label} ({child.module}) {_exit_text(child_code)}'
-                    + (f': {said}' if said else '')
-                )
+                dead_reason = dead_reason or _death(label, child, child_code, said)
                 reason = reason or dead_reason
                 # A node that said why (exit 1 or 2) or the recorder ends the run now; a
                 # participant killed by a signal is left to the clock's watchdog, which names
@@ -1140,6 +1140,16 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
         reason=reason,
         logs={label: list(child.lines) for label, child in children.items()},
     )
+
+
+def _death(label: str, child: _Child, code: int, said: str) -> str:
+    """Why the node `label` ended: its own `ucm_bringup.record.FAILED` line as it is (the
+    recorder's one-line reason), else its exit and its last line."""
+    from ucm_bringup.record import FAILED
+
+    if said.startswith(FAILED):
+        return said[len(FAILED) :]
+    return f'{label} ({child.module}) {_exit_text(code)}' + (f': {said}' if said else '')
 
 
 def _silent_label(failure: str, nodes: list[NodeSpec]) -> str | None:
