@@ -176,6 +176,28 @@ class ClockWatch:
 
         return json.loads(self._call(Trigger, 'get_state', Trigger.Request()).message)
 
+    def wait_until_paused(self, tick: int | None = None, limit: float = 300.0) -> dict:
+        """Poll ``~/get_state`` until the clock is paused (at `tick`, if given) or, started
+        paused, waits before tick 0; its state."""
+        deadline = time.monotonic() + limit
+        while True:
+            state = self.state()
+            held = state['state'] in (0, 2)  # paused, or (started paused) before tick 0
+            if held and (tick is None or state['tick'] == tick):
+                return state
+            assert time.monotonic() < deadline, f'the clock is not held at {tick}: {state}'
+            time.sleep(0.05)
+
+    def run_until(self, tick: int, limit: float = 300.0) -> None:
+        """A held run (``--start-paused``, or paused) goes on to `tick` exactly and pauses
+        there (run-until, then ``~/resume``)."""
+        from std_srvs.srv import Trigger
+
+        self.pause_at(tick)
+        answer = self._call(Trigger, 'resume', Trigger.Request())
+        assert answer.success, answer.message
+        self.wait_until_paused(tick, limit)
+
     def hold_at(self, tick: int, limit: float = 300.0) -> int:
         """Pause the run at `tick` (or the first tick after it, if it is past) and wait until
         it is paused; the tick it is held at."""

@@ -42,25 +42,23 @@ DOMAIN = r'ROS_DOMAIN_ID=(\d+) \(([^;]*);'
 
 
 def test_two_default_runs_at_once_equal_the_embedded_run_bit_for_bit(tmp_path, ros_domain_id):
-    """No ROS_DOMAIN_ID set: each run takes its own free domain, so two at once (the first
-    held at tick 5 until the second is at tick 5 too, then both go on together) both equal
-    the solo reference, every topic every tick."""
+    """No ROS_DOMAIN_ID set: each run takes its own free domain, so two at once (both
+    started paused, resumed together once both are up) both equal the solo reference,
+    every topic every tick."""
     duration = 3.0
     env = cli_env(domain=False)
     outs = [tmp_path / 'a.mcap', tmp_path / 'b.mcap']
-    procs, seen, domains = [], [[], []], []
+    procs, seen, domains, watches = [], [[], []], [], []
     with contextlib.ExitStack() as stack:
         for k, out in enumerate(outs):
-            procs.append(start_ucm(*small_run_args(out, duration), env=env))
+            procs.append(start_ucm(*small_run_args(out, duration, '--start-paused'), env=env))
             found = read_until(procs[k], DOMAIN, 60, seen[k])
             domains.append(int(found.group(1)))
             assert 'free, chosen' in found.group(2)
-            watch = stack.enter_context(ClockWatch(PERIOD, domain=domains[k]))
-            watch.wait_for_tick(5, procs[k])
-            if k == 0:
-                first = watch
-                first.hold_at(5)
-        first.resume()
+            watches.append(stack.enter_context(ClockWatch(PERIOD, domain=domains[k])))
+            watches[k].wait_until_paused()
+        for watch in watches:
+            watch.resume()
     errs = [finish(p, 240, s) for p, s in zip(procs, seen, strict=True)]
     for proc, err in zip(procs, errs, strict=True):
         assert proc.returncode == 0, err[-2000:]
@@ -78,14 +76,13 @@ def test_two_default_runs_at_once_equal_the_embedded_run_bit_for_bit(tmp_path, r
 def test_a_run_on_a_domain_in_use_is_refused_before_it_starts(tmp_path, ros_domain_id):
     """ROS_DOMAIN_ID forced to one that a run is using: the second run says so in one line
     and exits 2 without starting a node or writing a file; the first equals the reference."""
-    duration = 10.0  # the first run is held at tick 5 while the second starts
-    first = start_ucm(*small_run_args(tmp_path / 'first.mcap', duration))
+    duration = 10.0
+    first = start_ucm(*small_run_args(tmp_path / 'first.mcap', duration, '--start-paused'))
     seen: list[str] = []
     found = read_until(first, DOMAIN, 60, seen)
     assert int(found.group(1)) == ros_domain_id and 'from ROS_DOMAIN_ID' in found.group(2)
     with ClockWatch(PERIOD) as watch:
-        watch.wait_for_tick(5, first)
-        watch.hold_at(5)  # the first run waits (paused) while the second one tries
+        watch.wait_until_paused()  # the first run waits (started paused) while the second tries
         second_out = tmp_path / 'second.mcap'
         second = start_ucm(*small_run_args(second_out, duration))
         err2 = finish(second, 60, [])

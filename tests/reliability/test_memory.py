@@ -10,7 +10,6 @@ states); a lockstep start that never became ready said "the graph did not become
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 
@@ -62,27 +61,25 @@ def test_embedded_peak_memory_does_not_grow_with_the_duration(tmp_path):
 
 @pytest.mark.ros
 def test_lockstep_plant_memory_stops_growing(tmp_path):
-    """101 masses: RSS held at tick 500 and at tick 2 400 (the clock paused there) differs by
-    less than 1.5 MB (it grew ~3.5 kB per tick, 6.6 MB over the same ticks, until 10 000
-    states were held). The run's length is in ticks, far past the second hold."""
+    """101 masses, 2 500 ticks: RSS held at tick 500 and at tick 2 400 (the clock paused
+    there: `--start-paused`, then run-until) differs by less than 1.5 MB (it grew ~3.5 kB
+    per tick, 6.6 MB over the same ticks, until 10 000 states were held)."""
     out = tmp_path / 'long.mcap'
-    proc = start_ucm('run', 'ex1_homogeneous', '--duration', '300', '--control-period', '0.01',
-                     '--out', out)  # fmt: skip
+    proc = start_ucm('run', 'ex1_homogeneous', '--duration', '25', '--control-period', '0.01',
+                     '--start-paused', '--out', out)  # fmt: skip
     try:
         with ClockWatch(0.01) as watch:
-            watch.wait_for_tick(1, proc)
-            assert watch.hold_at(500) >= 500
+            watch.run_until(500)
             (plant,) = child_pids(proc.pid, 'ucm_plants.lattice')
             start = rss_kb(plant)
-            watch.resume()
-            assert watch.hold_at(2400) == 2400
+            watch.run_until(2400)
             end = rss_kb(plant)
-        proc.send_signal(signal.SIGINT)
-        err = finish(proc, 120, [])
+            watch.resume()
+        err = finish(proc, 300, [])
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, err[-2000:]
+    assert proc.returncode == 0, err[-2000:]
     assert end - start < 1_500, (start, end)
 
 

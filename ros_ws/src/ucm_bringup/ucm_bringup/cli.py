@@ -343,6 +343,7 @@ def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
         namespace=args.namespace,
         discovery=args.discovery,
         run_id=run_id,
+        start_paused=args.start_paused,
     )
     existed = out.exists()
     result = run_graph(sc, config)
@@ -405,6 +406,8 @@ def _run_embedded(args, sc, out: Path, command: str, run_id: str) -> int:
 
     if args.single_process:
         raise ValueError('`--single-process` applies to lockstep/realtime runs only')
+    if args.start_paused:
+        raise ValueError('`--start-paused` applies to lockstep/realtime runs only')
     check_embedded(sc, sc.duration, sc.control_period)
     _check_fits(sc, sc.duration, out, sys.stderr)
     print(
@@ -598,6 +601,12 @@ def build_parser() -> argparse.ArgumentParser:
         '0 [s] (default 60; a large state builds for longer)',
     )
     run.add_argument('--single-process', action='store_true', help='all nodes in one process')
+    run.add_argument(
+        '--start-paused',
+        action='store_true',
+        help='lockstep/realtime: the clock waits before tick 0 for '
+        '`python -m ucm_plants.clock_ctl resume` (or step, until T)',
+    )
     run.add_argument('--real-time-factor', type=float, default=1.0, help='realtime mode')
     run.add_argument(
         '--namespace', default='', metavar='NS', help='ROS namespace of every node (not /clock)'

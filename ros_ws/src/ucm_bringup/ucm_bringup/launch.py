@@ -329,6 +329,9 @@ class RunConfig:
         ROS namespace of every node (``robot1`` or ``/robot1``; ``''``: the root): each
         node is started with ``-r __ns:=/robot1`` and its topics and services move with it,
         but ``/clock`` (docs/ros_graph.md, "Namespaces").
+    start_paused : bool
+        The clock waits for ``clock_ctl resume`` (or ``step``, ``until T``) before tick 0:
+        attach a viewer, a controller or a test to the run before anything moves.
     discovery : {'localhost', 'subnet'}
         ``ROS_AUTOMATIC_DISCOVERY_RANGE`` of every node: ``localhost`` (default) finds only
         this host's participants, ``subnet`` those on the attached networks as well
@@ -353,6 +356,7 @@ class RunConfig:
     startup_timeout: float = STARTUP_TIMEOUT
     namespace: str = ''
     discovery: str = 'localhost'
+    start_paused: bool = False
 
 
 #: ``--discovery`` choice -> ROS_AUTOMATIC_DISCOVERY_RANGE
@@ -417,6 +421,7 @@ def graph_parameters(
                 'wait_subscribers': [f'{rel(t)}={c}' for t, c in wait.items() if c > 0],
                 'real_time_factor': float(config.real_time_factor),
                 'participant_timeout': float(config.participant_timeout),
+                'start_paused': bool(config.start_paused),
                 'recorder_window': window,
                 'run_id': run_id,
                 'history_depth': depth,
