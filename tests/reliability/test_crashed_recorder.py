@@ -26,6 +26,7 @@ from reliability_helpers import (
     ucm,
     wait_for_tick,
 )
+from run_watch import ClockWatch
 
 from ucm_bringup import analysis
 
@@ -108,10 +109,11 @@ def test_a_recorder_killed_before_its_first_chunk_says_nothing_was_recorded(tmp_
     recorder's memory until it is full, so the file held no state and was removed without a
     word. The run now says so: nothing was recorded, and no file is left."""
     out = tmp_path / 'run.mcap'
-    proc = start_ucm(*small_run_args(out, 300.0, '--timeout', '3'))
+    proc = start_ucm(*small_run_args(out, 300.0, '--timeout', '10', '--start-paused'))
     seen: list[str] = []
     try:
-        wait_for_tick(proc, 50, 300, seen)  # ~1.5 kB per tick: the first 1 MiB chunk is open
+        with ClockWatch(PERIOD) as watch:  # ~1.5 kB per tick: the first 1 MiB chunk is open
+            watch.run_until(50)
         (recorder,) = child_pids(proc.pid, 'ucm_bringup.record')
         os.kill(recorder, signal.SIGKILL)
         err = finish(proc, 60, seen)

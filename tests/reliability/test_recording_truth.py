@@ -32,8 +32,8 @@ from reliability_helpers import (
     stop,
     wait_matched,
 )
+from run_watch import ClockWatch, lines_of
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from ucm_bringup import analysis
@@ -210,22 +210,17 @@ def test_a_live_gain_change_is_recorded_and_the_summary_uses_the_target_in_force
     tick it governs, the energy's target follows from that tick, and the summary reports
     H* 40 and the settling time against the target in force."""
     out = tmp_path / 'gain.mcap'
-    proc = start_ucm(*small_run_args(out, 8.0))
+    proc = start_ucm(*small_run_args(out, 8.0, '--start-paused'))
     try:
-        with rogue_node() as node:
-            set_parameter(node, '/sim_clock', 'pause_at', 1.0)
-            while True:  # the clock pauses at the first tick >= 1 s
-                answer = call(node, Trigger, '/sim_clock/get_state', Trigger.Request())
-                state = json.loads(answer.message)
-                assert proc.poll() is None and state['state'] != 3, state
-                if state['state'] == 2:
-                    break
-                time.sleep(0.05)
-            paused_ns = round(state['t'] * NS)
-            wait_for_control(node, paused_ns)  # the tick is answered: the change is after it
-            set_parameter(node, '/energy', 'control.h_star', 40.0)
-            assert call(node, Trigger, '/sim_clock/resume', Trigger.Request()).success
-        shown, err = proc.communicate(timeout=240)  # the summary is on stdout
+        with ClockWatch(PERIOD) as watch:
+            watch.run_until(100)  # held at t = 1 s exactly
+            paused_ns = 100 * TICK
+            with rogue_node() as node:
+                wait_for_control(node, paused_ns)  # the tick is answered: the change is after
+                set_parameter(node, '/energy', 'control.h_star', 40.0)
+            watch.resume()
+        err = finish(proc, 240, [])
+        shown = lines_of(proc, 'stdout').text()  # the summary is on stdout
     finally:
         if proc.poll() is None:
             proc.kill()
