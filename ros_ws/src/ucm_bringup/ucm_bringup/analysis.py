@@ -186,7 +186,7 @@ def summarize(rec: Recording) -> dict:
 
 
 #: a sampled constraint error above this [m, rad or 1 per row] is reported after a
-#: sample-and-hold run (the continuous law holds the beam's at ~1e-14)
+#: sample-and-hold run (a continuous law holds it at round-off, ~1e-14)
 CONSTRAINT_WARNING = 1e-6
 
 

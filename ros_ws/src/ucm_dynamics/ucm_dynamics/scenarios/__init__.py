@@ -194,8 +194,8 @@ def _read_builtin(name: str) -> dict:
     return parse_yaml((_builtin_dir() / f'{name}.yaml').read_text(), f'built-in {name}')
 
 
-#: largest scenario file read [bytes]: the biggest schema written out (a lattice of 10^5
-#: masses with every array explicit, `ucm show --expand`) takes 11 MB
+#: largest scenario file read [bytes]: the biggest schema written out (10^5 coordinates
+#: with every array explicit, `ucm show --expand`) takes 11 MB
 MAX_SCENARIO_BYTES = 32 * 2**20
 #: memory the YAML loader takes per byte of text (its nodes and marks; measured ~45) [1]
 YAML_BYTES_PER_BYTE = 45
@@ -208,8 +208,8 @@ def _check_file_size(path: Path) -> None:
         raise ScenarioError(
             f'`SCENARIO` {path} is {size / 1e6:.3g} MB: parsing it would take '
             f'~{size * YAML_BYTES_PER_BYTE / 1e9:.2g} GB of memory; a scenario file may '
-            f'hold at most {MAX_SCENARIO_BYTES / 1e6:.3g} MB (a lattice of 10^5 masses '
-            'written out takes 11 MB): draw large arrays from a seed (`lattice.random.*`, '
+            f'hold at most {MAX_SCENARIO_BYTES / 1e6:.3g} MB (10^5 coordinates written out '
+            'take 11 MB): draw large arrays from a seed (a `random` field of the plant, '
             '`initial.random_range`) or give a sparse map'
         )
 
