@@ -19,8 +19,10 @@ Output: the recorder writes ``<stem>.<run id>.mcap`` next to ``out``; that file 
 existing ``out`` as it was. A recorder that dies leaves ``<...>.mcap.part``, named in the
 summary (`RunSummary.partial`; ``ucm recover`` reads it).
 
-Failures propagate: a node that exits on its own, a watchdog verdict of the clock, a graph
-that never becomes ready (naming the nodes that were not), or Ctrl-C end the run with a
+Failures propagate: a node that exits on its own, a watchdog verdict of the clock, a clock
+that printed nothing for the watchdog's timeout once started (stopped: the launcher is the
+clock's watchdog), a graph that never becomes ready (naming the nodes that were not), or
+Ctrl-C end the run with a
 non-zero `RunSummary.exit_code` (1 node failed, 3 watchdog, 130 interrupted) and a one-line
 `RunSummary.reason` that names the node; the recorder is always stopped with SIGINT first, so
 the MCAP is finalised with everything received up to that point.
@@ -613,9 +615,12 @@ class _Child:
         return ''
 
     def stop(self, sig: int = signal.SIGINT) -> None:
+        """Send `sig`, then SIGCONT: a stopped child (SIGSTOP, Ctrl-Z) acts on it only once
+        continued."""
         if self.proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
                 self.proc.send_signal(sig)
+                self.proc.send_signal(signal.SIGCONT)
 
     def wait_or_kill(self, grace: float) -> int:
         try:
@@ -650,12 +655,15 @@ class _Progress:
         self.failure = ''
         self.waiting = ''
         self.ready: set[str] = set()
+        self.clock_heard: float | None = None  # the clock's last line, once it started
         self.tick = 0
         self.t_ns = 0
         self.display = None
         self.stream = _LogStream(self)
 
     def __call__(self, label: str, line: str) -> bool:
+        if label == 'clock' and self.started:
+            self.clock_heard = time.monotonic()
         if line.startswith(READY_LINE):
             self.ready.add(label)
             self.ready_at = time.monotonic()  # the last node built
@@ -667,7 +675,7 @@ class _Progress:
             return True
         if line.startswith('ucm_clock started'):
             self.started = True
-            self.started_at = time.monotonic()
+            self.started_at = self.clock_heard = time.monotonic()
             if self.show:
                 from ucm_bringup.progress import RunProgress
 
@@ -689,6 +697,13 @@ class _Progress:
         if line.startswith('ucm_clock: FAILED'):
             self.failure = line.split('FAILED', 1)[1].strip()
         return False
+
+    def clock_silence(self) -> float:
+        """Seconds since the clock's last line once it started (0 before): it prints progress
+        at least every quarter of the watchdog's timeout, paused too."""
+        if self.clock_heard is None or self.done is not None:
+            return 0.0
+        return time.monotonic() - self.clock_heard
 
     def close(self) -> None:
         """End the progress display (idempotent): what follows starts on a line of its own."""
@@ -1074,6 +1089,14 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                 now_fatal or not progress.started or time.monotonic() - dead_since > timeout + 3.0
             ):
                 code = EXIT_NODE_FAILED
+                break
+            silent = progress.clock_silence()
+            if silent > timeout:
+                code, failed = EXIT_WATCHDOG, 'clock'
+                reason = (
+                    f'the sim clock (pid {clock.proc.pid}) made no progress for {silent:.1f} s '
+                    '(stopped?)'
+                )
                 break
             limit = config.startup_timeout
             if not progress.started and time.monotonic() - wall0 > limit:

@@ -64,9 +64,12 @@ up to the grant) and has sent none for longer than ``participant_timeout`` [s] o
 time (tick 0: ``startup_timeout``, since writers may still be matching; realtime: has sent
 nothing for that long) ends the run:
 one line ``ucm_clock: FAILED participant 'energy' (/lattice/control) silent for 2.0 s
-(timeout 2 s) at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3.
-Progress lines ``ucm_clock progress t_ns=... tick=... ticks_per_s=...`` go to stdout once a
-second; the launcher turns them into its progress display. Exit 0 when tick
+(timeout 2 s) at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3. Time the
+clock itself did not run (a timer callback `CLOCK_STALL` late: SIGSTOP, Ctrl-Z) is not
+counted. Progress lines ``ucm_clock progress t_ns=... tick=... ticks_per_s=...`` go to
+stdout once a second (paused too; every ``participant_timeout / 4`` if that is shorter):
+the launcher turns them into its progress display, and takes their absence for
+``participant_timeout`` as a stopped clock (the clock's own watchdog). Exit 0 when tick
 ``round(duration / period)`` is complete; the ``ucm_clock done`` line then gives
 ``ticks_per_s`` of the loop from the moment tick 0 was complete (``start_s`` after it was
 published: the wait for DDS matching, 0.004 s or ~2.6 s with a recorder, which
@@ -107,6 +110,12 @@ EXIT_BAD_PARAMETER = 2
 EXIT_WATCHDOG = 3
 EXIT_FOREIGN = 1  # a report of another run (header.frame_id is not this run's run_id)
 EXIT_INTERRUPTED = 130
+#: a timer callback this much later than its period [s] means the clock itself did not run
+#: (SIGSTOP, Ctrl-Z, a starved process): the watchdog does not count that time
+CLOCK_STALL = 0.25
+#: longest interval between two progress lines [s]; the launcher takes their absence for
+#: ``participant_timeout`` as a stopped clock (at most a quarter of it between two)
+PROGRESS_PERIOD = 1.0
 
 
 @dataclass
@@ -216,6 +225,7 @@ class SimClock(Node):
         self.loop_start: float | None = None
         self.progress_at = time.monotonic()
         self.progress_tick = 0
+        self.progress_period = min(PROGRESS_PERIOD, self.timeout / 4)
 
         self.run_id = p['run_id']
         depth = p['history_depth']
@@ -252,6 +262,8 @@ class SimClock(Node):
         timer_period = 0.05
         if self.mode == 'realtime':
             timer_period = min(0.05, max(1e-4, self.period_ns * 1e-9 / self.rtf))
+        self.timer_period = timer_period
+        self.timer_at = time.monotonic()  # the last timer callback
         self.create_timer(timer_period, self._timer_callback)
 
     @staticmethod
@@ -564,6 +576,7 @@ class SimClock(Node):
         if self.exit_code is not None:
             return
         now = time.monotonic()
+        self._discount_stall(now)
         if not self.started:
             self._start_when_ready(now)
             return
@@ -629,6 +642,22 @@ class SimClock(Node):
         if self.tick >= self.last_tick and self._tick_complete():
             self._finish(EXIT_DONE, '')
 
+    def _discount_stall(self, now: float) -> None:
+        """A timer callback `CLOCK_STALL` late: the clock was not running (stopped, starved)
+        and could neither hear nor grant; the silences it measures skip that time, so no
+        participant is blamed for it."""
+        last, self.timer_at = self.timer_at, now
+        absent = now - last - self.timer_period
+        if absent < CLOCK_STALL:
+            return
+        for part in self.participants:
+            if part.last_heard <= last:
+                part.last_heard += absent
+        if self.recorder_heard <= last:
+            self.recorder_heard += absent
+        if self.published_at <= last:
+            self.published_at += absent
+
     def _watchdog(self, now: float) -> None:
         # Paused time does not count, once the plants have published what was granted
         # before the pause (lockstep: up to a window of ticks after the request).
@@ -690,7 +719,7 @@ class SimClock(Node):
         return max(0, self._plants_done()) if self.mode == 'lockstep' else self.tick
 
     def _report_progress(self, now: float) -> None:
-        if now - self.progress_at < 1.0:
+        if now - self.progress_at < self.progress_period:
             return
         tick = self._done_tick()
         rate = (tick - self.progress_tick) / (now - self.progress_at)
