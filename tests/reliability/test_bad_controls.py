@@ -70,6 +70,11 @@ def test_a_bad_control_ends_the_run_naming_topic_field_and_value(tmp_path, names
     for needle in needles:
         assert needle in verdict[0], verdict[0]
     assert 'silent for' not in verdict[0]  # the plant's own verdict, not the watchdog's
+    # and the plant said it in one line: no `[FATAL] ... Exception in 'subscriptions'
+    # callback` and stack from the executor before it (issue 23, item 13)
+    said = verdict[0].split('exited with code 1: ', 1)[1]
+    assert f'[plant] {said}' in err.splitlines(), err[-2000:]
+    assert not any(s in err for s in ('[FATAL]', 'Error occurred at', 'File "')), err[-3000:]
 
 
 def test_control_bytes_that_are_no_joint_state_end_the_run_in_one_line(tmp_path):

@@ -25,20 +25,20 @@ from collections.abc import Iterator
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from ucm_dynamics import plants
 from ucm_msgs_py import cdr, qos, topics
 from ucm_msgs_py.run_encoders import ControllerEncoders
 from ucm_nodes.gate import MatchGate
+from ucm_nodes.halt import HaltingNode
 from ucm_nodes.isolation import check_run_id, declare_history_depth, declare_run_id, with_depth
 from ucm_nodes.main import run_node
 from ucm_nodes.params import declare_scenario_parameters, declare_wait_matched, rebuild_scenario
 from ucm_nodes.simtime import follow_sim_time
 
 
-class ControllerNode(Node):
+class ControllerNode(HaltingNode):
     """The node of the controller of law `law` of plant `plant`."""
 
     def __init__(self, plant: str, law: str, **node_kwargs):

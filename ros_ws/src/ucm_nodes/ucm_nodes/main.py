@@ -5,21 +5,27 @@ line ``<node>: <reason>`` on stderr, no traceback), 1 for a failure while runnin
 e.g. a refused message: ``<plant>: ControlError: /<plant>/control (stamp 0 ns): `effort` of
 m9 is nan``). Once built, a node prints `READY_LINE` on stdout: the launcher names the nodes
 that never got there, and stops those with SIGTERM rather than SIGINT (no traceback).
+
+A built node stops through its `ucm_nodes.halt.Halt`: SIGINT/SIGTERM are its handler's (not
+rclpy's, whose KeyboardInterrupt inside a callback the executor logs with a stack), and a
+callback that raised ends the spin with its error, printed here in one line.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 import os
+import signal
 import sys
 import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from ucm_nodes.dds import use_ucm_dds_profile
 from ucm_nodes.executors import make_executor, spin_slice
+from ucm_nodes.halt import Halt, HaltingNode
 
 EXIT_OK = 0
 EXIT_RUNTIME = 1
@@ -28,12 +34,12 @@ EXIT_BAD_PARAMETER = 2
 READY_LINE = 'ucm_node ready'
 
 
-def spin_forever(executor) -> None:
-    """Spin until shutdown, in slices (`ucm_nodes.executors.spin_slice`: never ``spin()``,
-    which delivers nothing from another process in this rclpy; docs/ros_graph.md,
-    "Executor")."""
-    while rclpy.ok():
-        spin_slice(executor, 0.5)
+def spin_until_halted(executor, halt: Halt) -> None:
+    """Spin until `halt` (a signal, a failed callback) or shutdown, in slices
+    (`ucm_nodes.executors.spin_slice`: never ``spin()``, which delivers nothing from another
+    process in this rclpy; docs/ros_graph.md, "Executor")."""
+    while rclpy.ok() and not halt.halted:
+        spin_slice(executor, 0.5, halt.future)
 
 
 def _profiler():
@@ -50,19 +56,22 @@ def _profiler():
 
 def run_node(
     label: str,
-    factory: Callable[[], Node],
+    factory: Callable[[], HaltingNode],
     args: list[str] | None = None,
     *,
     spin: Callable | None = None,
     interrupt_code: int = EXIT_OK,
 ) -> int:
-    """Initialise rclpy, build the node with `factory`, spin it until shutdown.
+    """Initialise rclpy, build the node with `factory`, spin it until it halts.
 
-    ``spin(node, executor) -> int`` replaces the default spin-until-shutdown loop and gives
-    the exit code (the sim clock's ends the run); ``interrupt_code`` is returned on Ctrl-C.
+    ``spin(node, executor) -> int`` replaces the default loop (`spin_until_halted`) and gives
+    the exit code (the sim clock's ends the run); it returns once ``node.halt`` is halted
+    too. ``interrupt_code`` is returned on SIGINT/SIGTERM.
     """
     use_ucm_dds_profile()  # before the participant exists (ucm_nodes.dds: why)
-    rclpy.init(args=args)
+    # While building, Python's own SIGINT (KeyboardInterrupt, below) and SIGTERM (the end,
+    # silent) stop the node; once built, its `Halt`.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = factory()
     except ValueError as exc:
@@ -79,6 +88,9 @@ def run_node(
             return interrupt_code
         print(f'{label}: {type(exc).__name__}: {" ".join(str(exc).split())}', file=sys.stderr)
         return EXIT_RUNTIME
+    halt = node.halt
+    signal.signal(signal.SIGINT, halt.on_signal)
+    signal.signal(signal.SIGTERM, halt.on_signal)
     print(READY_LINE, flush=True)
     executor = make_executor()
     executor.add_node(node)
@@ -86,9 +98,13 @@ def run_node(
     profile = _profiler()
     try:
         if spin is None:
-            spin_forever(executor)
+            spin_until_halted(executor, halt)
         else:
             code = spin(node, executor)
+        if halt.error is not None:
+            raise halt.error
+        if halt.signal is not None:
+            code = interrupt_code
     except (KeyboardInterrupt, ExternalShutdownException):
         code = interrupt_code
     except Exception as exc:  # one line, never a traceback (DESIGN.md "Errors")

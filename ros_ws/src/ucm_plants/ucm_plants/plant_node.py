@@ -40,7 +40,6 @@ import time
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
@@ -52,6 +51,7 @@ from ucm_msgs_py import cdr, markers, qos, topics
 from ucm_msgs_py.run_encoders import PlantEncoders
 from ucm_nodes.fast_exit import run_main
 from ucm_nodes.gate import MatchGate
+from ucm_nodes.halt import HaltingNode
 from ucm_nodes.isolation import (
     ForeignMessageError,
     check_run_id,
@@ -70,7 +70,7 @@ class ControlError(RuntimeError):
     """An incoming control message the plant must not apply."""
 
 
-class PlantNode(Node):
+class PlantNode(HaltingNode):
     """The node of plant `plant` (a name in `ucm_dynamics.plants`)."""
 
     def __init__(self, plant: str, **node_kwargs):

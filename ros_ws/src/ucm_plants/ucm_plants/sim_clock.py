@@ -88,7 +88,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
-from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -98,6 +97,7 @@ from ucm_dynamics.ticks import period_ns
 from ucm_msgs_py import cdr, codecs, qos, topics
 from ucm_nodes.executors import spin_slice
 from ucm_nodes.fast_exit import run_main
+from ucm_nodes.halt import HaltingNode
 from ucm_nodes.isolation import ForeignMessageError, check_run_id, with_depth
 from ucm_nodes.main import run_node
 from ucm_nodes.params import parse_counts
@@ -154,7 +154,7 @@ def parse_participants(
     return out
 
 
-class SimClock(Node):
+class SimClock(HaltingNode):
     """Publishes ``/clock``; lockstep barrier or realtime pacing; pause/step/run-until."""
 
     def __init__(self, **node_kwargs):
@@ -751,8 +751,9 @@ class SimClock(Node):
 
 
 def spin_until_finished(node: SimClock, executor) -> int:
-    """Spin until the clock has finished; returns its exit code."""
-    while node.exit_code is None and rclpy.ok():
+    """Spin until the clock has finished or halted (`ucm_nodes.halt`); returns its exit
+    code (0 if it halted first)."""
+    while node.exit_code is None and rclpy.ok() and not node.halt.halted:
         spin_slice(executor, 0.1, node.finished)
     return EXIT_DONE if node.exit_code is None else node.exit_code
 
