@@ -1156,12 +1156,27 @@ def _stop_all(children: dict[str, _Child], ready: set[str] = frozenset()) -> Non
         child.reader.join(2.0)
 
 
+def _halted(nodes: dict[str, Any]) -> tuple[str, str] | None:
+    """``(label, reason)`` of the first node whose callback failed (`ucm_nodes.halt`)."""
+    for label, node in nodes.items():
+        error = getattr(getattr(node, 'halt', None), 'error', None)
+        if error is not None:
+            return label, f'{label}: {type(error).__name__}: {" ".join(str(error).split())}'
+    return None
+
+
 def _run_single_process(specs, params_file, config, out, duration, log) -> RunSummary:
-    """The same node classes on one executor in this process."""
+    """The same node classes on one executor in this process.
+
+    The loop ends with the clock, a node's failure (`_halted`) or SIGINT/SIGTERM; then the
+    clock leaves the executor (no grant after that) and the recorder drains what was
+    granted and finalises the recording.
+    """
     import importlib
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
+    from rclpy.task import Future
 
     from ucm_nodes.executors import make_executor, spin_slice
 
@@ -1171,7 +1186,21 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
         domain_id=int(config.env['ROS_DOMAIN_ID']),
     )
     interrupted = []
-    previous = signal.signal(signal.SIGINT, lambda s, f: interrupted.append('SIGINT'))
+    # Done at the clock's end, a node's halt or a signal: ends the spin slice at once (the
+    # EventsExecutor runs every ready callback of a slice, so a busy lockstep loop returns
+    # from a slice only when a future it waits on is done).
+    stop = Future()
+
+    def end_spin(*_) -> None:
+        if not stop.done():
+            stop.set_result(True)
+
+    def on_signal(signum, frame):
+        interrupted.append(signal.Signals(signum).name)
+        end_spin()
+
+    previous = signal.signal(signal.SIGINT, on_signal)
+    previous_term = signal.signal(signal.SIGTERM, on_signal)
     nodes: dict[str, Any] = {}
     wall0 = time.monotonic()
     code, failed, reason = EXIT_OK, None, ''
@@ -1186,8 +1215,11 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
                 code, failed, reason = EXIT_NODE_FAILED, spec.label, f'{spec.label}: {exc}'
                 break
             executor.add_node(nodes[spec.label])
+            if hasattr(nodes[spec.label], 'halt'):
+                nodes[spec.label].halt.future.add_done_callback(end_spin)
         clock = nodes.get('clock')
         if clock is not None:
+            clock.finished.add_done_callback(end_spin)
             progress = _Progress(log, duration, config.show_progress)
 
             def report(line: str) -> None:
@@ -1195,15 +1227,17 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
                     print(f'[clock] {line}', file=progress.stream, flush=True)
 
             clock.report = report
-        try:
-            while code == EXIT_OK and clock.exit_code is None and not interrupted:
-                spin_slice(executor, 0.1, clock.finished)
-        except Exception as exc:  # a node refused a message (ControlError, ForeignMessageError)
-            code, reason = EXIT_NODE_FAILED, f'{type(exc).__name__}: {" ".join(str(exc).split())}'
+        halted = None
+        while code == EXIT_OK and clock.exit_code is None and not interrupted and not halted:
+            spin_slice(executor, 0.1, stop)
+            halted = _halted(nodes)
         if clock is not None:
             progress.close()
+            executor.remove_node(clock)
         if interrupted:
-            code, reason = EXIT_INTERRUPTED, 'interrupted (SIGINT)'
+            code, reason = EXIT_INTERRUPTED, f'interrupted ({interrupted[0]})'
+        elif halted is not None:
+            code, (failed, reason) = EXIT_NODE_FAILED, halted
         elif clock is not None and clock.exit_code not in (None, 0):
             code = EXIT_WATCHDOG if clock.exit_code == EXIT_WATCHDOG else EXIT_NODE_FAILED
             reason = clock.failure
@@ -1217,6 +1251,7 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
             recorder.finish()
     finally:
         signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGTERM, previous_term)
         executor.shutdown()
         for node in nodes.values():
             node.destroy_node()
