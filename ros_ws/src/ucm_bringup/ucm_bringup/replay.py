@@ -14,6 +14,10 @@ before the first message of each new log time. Listeners run with ``use_sim_time
 possible). ``--wait-for-subscribers`` waits (up to 30 s) until every publisher has a
 subscriber before the first message, so that a recorder started alongside misses nothing.
 
+SIGINT or SIGTERM stops the replay at once (in the wait for subscribers, between two
+messages or in the pacing sleep): one line ``ucm replay: interrupted (SIGINT) after N of M
+messages`` on stderr and exit code 130, as ``ucm run`` (docs/ros_graph.md).
+
 A file that is not a finalised ROS 2 MCAP (not MCAP, empty, truncated: ``ucm recover`` it
 first) ends with one line and exit code 2; channels of types this installation cannot
 publish (another encoding, an unknown message package) are skipped with a warning.
@@ -39,6 +43,10 @@ from ucm_msgs_py import codecs, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
 
 _WAIT_FOR_SUBSCRIBERS_S = 30.0
+EXIT_INTERRUPTED = 130
+# Longest sleep between two looks at the stop flag [s]: a signal's handler runs during a
+# sleep, but the sleep then goes on to its end (PEP 475).
+_POLL_S = 0.02
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -92,12 +100,13 @@ class Replayer(Node):
             if pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
                 pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
-    def wait_for_subscribers(self, timeout_s: float) -> bool:
+    def wait_for_subscribers(self, timeout_s: float, stop: list[str]) -> bool:
+        """Every publisher has a subscriber (True), or `timeout_s` passed or a stop came."""
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not stop:
             if all(p.get_subscription_count() > 0 for p in self.publishers_by_topic.values()):
                 return True
-            time.sleep(0.02)
+            time.sleep(_POLL_S)
         return False
 
 
@@ -136,21 +145,29 @@ def check_recording(path: str) -> dict:
     return channels
 
 
-def replay(node: Replayer, path: str, rate: float, stop: list[bool]) -> int:
-    """Publish the recording; return the number of messages published."""
+def _sleep_until(wall: float, stop: list[str]) -> None:
+    """Sleep until monotonic time `wall` [s] or a stop, whichever comes first."""
+    while not stop:
+        left = wall - time.monotonic()
+        if left <= 0:
+            return
+        time.sleep(min(left, _POLL_S))
+
+
+def replay(node: Replayer, path: str, rate: float, stop: list[str]) -> int:
+    """Publish the recording until its end or a stop (`stop` not empty); return the number
+    of messages published."""
     count = 0
     last_clock = -1
     wall0 = time.monotonic()
     t0 = None
     for topic, _type, log_ns, _pub_ns, data in iter_raw(path, list(node.publishers_by_topic)):
-        if stop[0]:
-            break
         if t0 is None:
             t0 = log_ns
         if rate > 0:
-            delay = wall0 + (log_ns - t0) / 1e9 / rate - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+            _sleep_until(wall0 + (log_ns - t0) / 1e9 / rate, stop)
+        if stop:
+            break
         if not node.has_clock and log_ns > last_clock:
             node.clock_pub.publish(codecs.clock_msg(log_ns))
             last_clock = log_ns
@@ -175,19 +192,36 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = [False]
+    stop: list[str] = []  # the signals received
 
     def on_signal(signum, frame):
-        stop[0] = True
+        stop.append(signal.Signals(signum).name)
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     node = Replayer(channels, args.topics)
     code = 0
     try:
-        if args.wait_for_subscribers and not node.wait_for_subscribers(_WAIT_FOR_SUBSCRIBERS_S):
-            print('ucm replay: not every topic has a subscriber; replaying anyway', flush=True)
-        count = replay(node, args.recording, args.rate, stop)
+        if args.wait_for_subscribers:
+            print(
+                f'ucm replay: waiting for a subscriber of every topic (up to '
+                f'{_WAIT_FOR_SUBSCRIBERS_S:g} s)',
+                flush=True,
+            )
+            if not node.wait_for_subscribers(_WAIT_FOR_SUBSCRIBERS_S, stop) and not stop:
+                print('ucm replay: not every topic has a subscriber; replaying anyway', flush=True)
+        count = replay(node, args.recording, args.rate, stop) if not stop else 0
+        if stop:
+            total = sum(
+                info.count for t, info in channels.items() if t in node.publishers_by_topic
+            )
+            print(
+                f'ucm replay: interrupted ({stop[0]}) after {count} of {total} messages of '
+                f'{args.recording}',
+                file=sys.stderr,
+                flush=True,
+            )
+            return EXIT_INTERRUPTED
         node.wait_for_delivery(_WAIT_FOR_SUBSCRIBERS_S)
         print(f'ucm replay: published {count} messages from {args.recording}', flush=True)
     except (OSError, ValueError) as exc:
