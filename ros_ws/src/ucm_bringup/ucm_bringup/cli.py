@@ -15,7 +15,9 @@ Subcommands::
     ucm replay RUN.mcap [--rate R]
 
 Bad input ends with one line ``ucm: error: ...`` and exit code 2, before anything starts or
-is written; an existing ``--out`` is replaced only with ``--force`` and only by a run that
+is written (so is a flag the mode would ignore: ``--timeout``, ``--namespace``,
+``--discovery``, ``--single-process`` in embedded mode, ``--real-time-factor`` outside
+realtime); an existing ``--out`` is replaced only with ``--force`` and only by a run that
 recorded something. Exit codes of ``ucm run`` (docs/ros_graph.md): 0 done, 1 a node failed,
 2 bad input, 3 watchdog (a node went silent), 130 interrupted (SIGINT/SIGTERM; the recording
 is finalised).
@@ -291,11 +293,37 @@ def _positive(value: float | None, name: str) -> None:
         raise ValueError(f'`{name}` must be a positive number, got {value}')
 
 
+#: ``ucm run`` flags that only some modes use: their default (None on the command line: not
+#: given) and those modes; another mode refuses them rather than ignore them
+MODE_FLAGS = {
+    'timeout': (5.0, ('lockstep', 'realtime')),
+    'namespace': ('', ('lockstep', 'realtime')),
+    'discovery': ('localhost', ('lockstep', 'realtime')),
+    'single_process': (False, ('lockstep', 'realtime')),
+    'real_time_factor': (1.0, ('realtime',)),
+}
+
+
+def _check_mode_flags(args) -> None:
+    """Refuse a flag the run's mode would ignore (one line naming it and the modes it
+    applies to); then fill in the defaults of the flags not given."""
+    for name, (default, modes) in MODE_FLAGS.items():
+        value = getattr(args, name)
+        if value is None or value is False:  # not given (`--timeout 0` is given)
+            setattr(args, name, default)
+        elif args.mode not in modes:
+            flag = '--' + name.replace('_', '-')
+            raise ValueError(
+                f'`{flag}` applies to --mode {" and ".join(modes)} only, not to --mode {args.mode}'
+            )
+
+
 def _cmd_run(args) -> int:
     from ucm_bringup.progress import plain_interval
     from ucm_dynamics import scenarios
 
     plain_interval()  # a bad UCM_PROGRESS_INTERVAL is bad input, before anything starts
+    _check_mode_flags(args)
     _positive(args.real_time_factor, '--real-time-factor')
     _positive(args.timeout, '--timeout')
     overrides = scenarios.parse_overrides(args.set)
@@ -361,8 +389,6 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
     from ucm_bringup.embedded import check_embedded, run_embedded
     from ucm_bringup.mcap_io import RunInterrupted
 
-    if args.single_process:
-        raise ValueError('`--single-process` applies to lockstep/realtime runs only')
     check_embedded(sc, sc.duration, sc.control_period)
     _check_fits(sc, sc.duration, out, sys.stderr)
     print(
@@ -508,18 +534,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument('--control-period', type=float, help='sample-and-hold period [s]')
     run.add_argument(
-        '--timeout', type=float, default=5.0, help='watchdog: longest silence of a node [s]'
+        '--timeout', type=float, help='graph modes: longest silence of a node [s] (default 5)'
     )
     run.add_argument('--single-process', action='store_true', help='all nodes in one process')
-    run.add_argument('--real-time-factor', type=float, default=1.0, help='realtime mode')
     run.add_argument(
-        '--namespace', default='', metavar='NS', help='ROS namespace of every node (not /clock)'
+        '--real-time-factor', type=float, help='realtime mode: sim s per wall s (default 1)'
+    )
+    run.add_argument(
+        '--namespace', metavar='NS', help='graph modes: ROS namespace of every node (not /clock)'
     )
     run.add_argument(
         '--discovery',
         choices=('localhost', 'subnet'),
-        default='localhost',
-        help='DDS discovery range: this host only, or the attached networks too',
+        help='graph modes: DDS discovery range, this host only (default) or the attached '
+        'networks too',
     )
     run.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     run.set_defaults(func=_cmd_run)
