@@ -47,10 +47,12 @@ recording) a stalled tick 0 is published again.
 Sim control, shaped after ROS 2 ``simulation_interfaces`` where std types allow it
 (std_srvs/Trigger services): ``~/pause``, ``~/resume``, ``~/step`` (one tick while paused);
 step N ticks: set the live parameter ``step_ticks`` to N (like ``StepSimulation.steps``: the
-clock advances N ticks, then pauses); ``~/get_state`` answers with the ``GetSimulationState``
-fields as JSON (``state``: 0 stopped, 1 playing, 2 paused, 3 quitting; ``tick``, ``t``);
-run-until: set parameter ``pause_at`` [s] (live; 0 = never), the clock pauses once it has
-published the first tick at or after it (``python -m ucm_plants.clock_ctl until 5.0``).
+clock advances N ticks, then pauses; before tick 0, after a reset or ``start_paused``, it
+publishes tick 0 and then N ticks, a ``~/step`` tick 0 alone); ``~/get_state`` answers
+with the ``GetSimulationState`` fields as JSON (``state``: 0 stopped, 1 playing, 2 paused,
+3 quitting; ``tick``, ``t``); run-until: set parameter ``pause_at`` [s] (live; 0 = never),
+the clock pauses once it has published the first tick at or after it
+(``python -m ucm_plants.clock_ctl until 5.0``).
 Reset (``~/reset``, lockstep, while paused; ``ResetSimulation`` with the default scope):
 the clock goes back to "stopped at t = 0" (the next resume or step publishes tick 0 again
 after the start checks), publishes the reset marker (`ucm_msgs_py.topics.SIM_RESET`) and
@@ -67,7 +69,8 @@ one line ``ucm_clock: FAILED participant 'energy' (/lattice/control) silent for 
 (timeout 2 s) at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3. Time the
 clock itself did not run (a timer callback `CLOCK_STALL` late: SIGSTOP, Ctrl-Z) is not
 counted. Progress lines ``ucm_clock progress t_ns=... tick=... ticks_per_s=...`` go to
-stdout once a second (paused too; every ``participant_timeout / 4`` if that is shorter):
+stdout once a second (paused, or stopped after a reset, too; every
+``participant_timeout / 4`` if that is shorter):
 the launcher turns them into its progress display, and takes their absence for
 ``participant_timeout`` as a stopped clock (the clock's own watchdog). Exit 0 when tick
 ``round(duration / period)`` is complete; the ``ucm_clock done`` line then gives
@@ -359,21 +362,26 @@ class SimClock(HaltingNode):
         self._try_advance()
 
     # -- services and live parameters --------------------------------------------------
+    def _at(self, word: str = 'at') -> str:
+        """Where the run is for the services' answers: ``at tick 12``, or ``before tick 0``
+        while nothing is published (never tick -1)."""
+        return f'{word} tick {self.tick}' if self.tick >= 0 else 'before tick 0'
+
     def _pause_callback(self, request, response):
         self.paused = True
-        response.success, response.message = True, f'paused at tick {self.tick}'
+        response.success, response.message = True, f'paused {self._at()}'
         return response
 
     def _resume_callback(self, request, response):
         self.paused = False
-        response.success, response.message = True, f'resumed at tick {self.tick}'
+        response.success, response.message = True, f'resumed {self._at()}'
         self._try_advance()
         return response
 
     def _step_callback(self, request, response):
         self.step_requested = True
         self._try_advance()
-        response.success, response.message = True, f'stepped to tick {self.tick}'
+        response.success, response.message = True, f'stepped {self._at("to")}'
         return response
 
     def _reset_refusal(self) -> str:
@@ -577,10 +585,10 @@ class SimClock(HaltingNode):
             return
         now = time.monotonic()
         self._discount_stall(now)
+        self._report_progress(now)  # the launcher's heartbeat: also paused, or reset
         if not self.started:
             self._start_when_ready(now)
             return
-        self._report_progress(now)
         if self.mode == 'realtime':
             self._realtime_tick(now)
         else:
@@ -599,8 +607,8 @@ class SimClock(HaltingNode):
             self.ready_since = now
         if now - self.ready_since < self.settle:
             return
-        if self.paused and not self.step_requested:
-            return
+        if self.paused and not (self.step_requested or self.steps_left):
+            return  # paused before tick 0: a step (tick 0) or `step_ticks` N (0, then N) starts
         self.step_requested = False
         self.started = True
         self.wall_start = now
