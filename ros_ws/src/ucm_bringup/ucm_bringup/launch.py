@@ -73,6 +73,11 @@ RECORDER_GRACE = 20.0
 # recorder window still bounds how far it trails. ``UCM_RECORDER_NICE=0`` turns it off (for
 # comparison; under heavy load from other jobs a starved recorder blocks the window).
 RECORDER_NICE = 10
+# The launcher's loop looks at its children every LOOP_PERIOD [s]; a pass STALL [s] later
+# than that means the launcher itself did not run (Ctrl-Z, starved): the clock's silence
+# does not count that time (its lines waited in the pipe).
+LOOP_PERIOD = 0.05
+STALL = 0.25
 
 
 def recorder_nice() -> int:
@@ -698,6 +703,15 @@ class _Progress:
             self.failure = line.split('FAILED', 1)[1].strip()
         return False
 
+    def discount_stall(self, last: float) -> float:
+        """The launcher's loop passed now, after `last`: a pass `STALL` late (the launcher
+        was stopped) moves the clock's last line on by that time. Returns now."""
+        now = time.monotonic()
+        absent = now - last - LOOP_PERIOD
+        if absent > STALL and self.clock_heard is not None:
+            self.clock_heard = min(now, self.clock_heard + absent)
+        return now
+
     def clock_silence(self) -> float:
         """Seconds since the clock's last line once it started (0 before): it prints progress
         at least every quarter of the watchdog's timeout, paused too."""
@@ -1044,8 +1058,10 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
         dead: dict[str, int] = {}
         dead_reason = ''
         dead_since = None
+        passed = time.monotonic()
         while True:
-            time.sleep(0.05)
+            time.sleep(LOOP_PERIOD)
+            passed = progress.discount_stall(passed)
             if interrupted:
                 code, failed = EXIT_INTERRUPTED, None
                 reason = f'interrupted ({interrupted[0]})'

@@ -658,13 +658,12 @@ class SimClock(HaltingNode):
         absent = now - last - self.timer_period
         if absent < CLOCK_STALL:
             return
+        # a report heard in the gap may be from before the stop or after it: moved on by
+        # the whole gap, but never past now
         for part in self.participants:
-            if part.last_heard <= last:
-                part.last_heard += absent
-        if self.recorder_heard <= last:
-            self.recorder_heard += absent
-        if self.published_at <= last:
-            self.published_at += absent
+            part.last_heard = min(now, part.last_heard + absent)
+        self.recorder_heard = min(now, self.recorder_heard + absent)
+        self.published_at = min(now, self.published_at + absent)
 
     def _watchdog(self, now: float) -> None:
         # Paused time does not count, once the plants have published what was granted
