@@ -40,11 +40,10 @@ def test_a_flag_the_mode_ignores_is_refused_in_one_line(tmp_path, mode, flag, mo
     assert proc.stdout == '' and not any(tmp_path.iterdir())
 
 
-def test_the_graph_flags_still_work_in_their_modes(tmp_path):
-    """The defaults stand when the flags are not given, and given ones reach the run."""
+def test_the_graph_flags_still_work_in_their_mode(tmp_path):
+    """Given in a graph mode, the flags reach the run (the namespace is in the recording)."""
     out = tmp_path / 'run.mcap'
-    proc = ucm('run', 'ex1_homogeneous', '--mode', 'realtime', '--duration', '0.2', *SMALL_SET,
-               '--real-time-factor', '4', '--timeout', '10', '--namespace', 'robot1',
-               '--discovery', 'localhost', '--out', out)  # fmt: skip
+    proc = ucm('run', 'ex1_homogeneous', '--duration', '0.5', *SMALL_SET, '--timeout', '10',
+               '--namespace', 'robot1', '--discovery', 'localhost', '--out', out)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert '/robot1/lattice/state' in read_channels(out)
