@@ -25,6 +25,8 @@ GRAPH = 'lockstep and realtime'
         ('embedded', ['--namespace', 'robot1'], GRAPH),
         ('embedded', ['--discovery', 'subnet'], GRAPH),
         ('embedded', ['--single-process'], GRAPH),
+        ('embedded', ['--start-paused'], GRAPH),
+        ('embedded', ['--ready-timeout', '90'], GRAPH),
         ('embedded', ['--real-time-factor', '2'], 'realtime'),
         ('lockstep', ['--real-time-factor', '2'], 'realtime'),
     ],

@@ -33,7 +33,7 @@ from ucm_bringup import analysis
 
 pytestmark = [pytest.mark.reliability, pytest.mark.ros]
 
-HELD = 50  # the tick a run is held at before its clock is stopped (or the first after)
+HELD = 50  # the tick a run is held at before its clock is stopped
 #: ticks a run must go on after a stop of twice its timeout, to show it was not ended
 GOES_ON = 300
 
@@ -44,14 +44,13 @@ def _reference_for(rec, tmp_path):
 
 
 def test_a_stopped_clock_ends_the_run_naming_the_clock(tmp_path):
-    """Held at a tick, then SIGSTOP of the clock: exit 3 with the clock's pid in one line;
-    the recording is finalised and equals the solo run up to that tick; no process left."""
+    """Held at tick 50, then SIGSTOP of the clock: exit 3 with the clock's pid in one line;
+    the recording is finalised and equals the solo run up to tick 50; no process left."""
     out = tmp_path / 'run.mcap'
-    proc = start_ucm(*small_run_args(out, 300.0, '--timeout', '2'))
+    proc = start_ucm(*small_run_args(out, 300.0, '--timeout', '2', '--start-paused'))
     try:
         with ClockWatch(PERIOD) as watch:
-            watch.wait_for_tick(1, proc)
-            held = watch.hold_at(HELD)
+            watch.run_until(HELD)
         (clock,) = child_pids(proc.pid, 'ucm_plants.sim_clock')
         os.kill(clock, signal.SIGSTOP)
         err = finish(proc, 120, [])  # the watchdog's verdict ends it (a safety net only)
@@ -70,7 +69,7 @@ def test_a_stopped_clock_ends_the_run_naming_the_clock(tmp_path):
     with pytest.raises(ProcessLookupError):  # stopped, then ended by the launcher
         os.kill(clock, 0)
     rec = analysis.load_recording(out)
-    assert rec.t[-1] == pytest.approx(held * PERIOD)
+    assert rec.t[-1] == pytest.approx(HELD * PERIOD)
     assert_same_run(rec, _reference_for(rec, tmp_path), prefix=True)
     every_tick(rec)
 

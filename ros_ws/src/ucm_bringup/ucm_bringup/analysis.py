@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ucm_bringup.mcap_io import read_channels, read_columns, read_metadata
+from ucm_bringup.mcap_io import DamagedRecordingError, read_channels, read_columns, read_metadata
 from ucm_dynamics import plants
 from ucm_dynamics.recording import Recording, Series
 from ucm_msgs_py import topics
@@ -44,7 +44,8 @@ def load_recording(
 ) -> Recording:
     """Read a recording's state, control, energy and diagnostic topics into arrays.
 
-    One streaming pass without rclpy (`mcap_io.read_columns`): memory is the arrays. The
+    One streaming pass without rclpy (`mcap_io.read_columns`): memory is the arrays; a file
+    whose CRCs do not match raises `mcap_io.DamagedRecordingError` (no numbers from it). The
     states are decimated by a whole stride when there are more than `max_states`
     (``metadata['ucm_analysis']['state_stride']`` says by how much). `summary_only` reads
     of the states only the arrays the plant's metrics use (`PlantSpec.summary_fields`; the
@@ -56,6 +57,8 @@ def load_recording(
         raise ValueError(f'`RUN.mcap` {path} {what}')
     try:
         channels = read_channels(path)
+    except DamagedRecordingError:
+        raise
     except Exception as exc:
         raise ValueError(f'`RUN.mcap` {path} is not a finalised MCAP recording ({exc})') from None
     plant, ns = _plant_of(channels)
@@ -126,7 +129,12 @@ def _is_diagnostic(topic: str, plant: str, ns: str = '') -> bool:
     if ns and not topic.startswith(ns + '/'):
         return False
     parts = topic[len(ns) :].strip('/').split('/')
-    return len(parts) == 2 and parts[0] != plant and topics.type_for_topic(topic) is not None
+    return (
+        len(parts) == 2
+        and parts[0] != plant
+        and parts[1] != 'parameter_changes'
+        and topics.type_for_topic(topic) is not None
+    )
 
 
 def _first_time(t: np.ndarray, mask: np.ndarray) -> float | None:
@@ -175,6 +183,33 @@ def summarize(rec: Recording) -> dict:
             peak_control_time=float(rec.control_t[int(np.argmax(mag))]),
         )
     return out
+
+
+#: a sampled constraint error above this [m, rad or 1 per row] is reported after a
+#: sample-and-hold run (the continuous law holds the beam's at ~1e-14)
+CONSTRAINT_WARNING = 1e-6
+
+
+def held_control_warning(rec: Recording, hold: float | None) -> str | None:
+    """One warning line when a sample-and-hold run (control held for `hold` [s]; None: the
+    continuous law) let its constraint error grow past `CONSTRAINT_WARNING` and beyond
+    twice its value at the start: the peak, when, the period and what to try. A law that
+    converges from a large initial error (the gyroscopes' synchronisation) says nothing."""
+    error = rec.diagnostics.get('constraint_error')
+    if hold is None or error is None or not error.t.size or not error.position.size:
+        return None
+    size = np.abs(error.position)
+    at, row = np.unravel_index(int(np.argmax(size)), size.shape)
+    peak, start = float(size[at, row]), float(size[0].max())
+    if not (peak > CONSTRAINT_WARNING and peak > 2.0 * start):
+        return None
+    return (
+        f'[ucm] warning: the constraint error reached {peak:.2g} (row {error.names[row]}; '
+        f'> {CONSTRAINT_WARNING:g}) at t = {float(error.t[at]):.6g} s, from {start:.2g} at '
+        f'the start: the control period {hold:g} s is too coarse for this law (the force is '
+        f'held between samples); try `--control-period {hold / 10:g}` or smaller, or '
+        '`--mode embedded` for the continuous law'
+    )
 
 
 def format_summary(summary: dict) -> str:

@@ -4,21 +4,27 @@ Subcommands::
 
     ucm list                                  built-in scenarios, one line each
     ucm show SCENARIO [--set k=v ...]         the fully resolved YAML, ready to edit
-    ucm show SCENARIO --ros-params [DIR]      one ROS params file per node (start by hand)
+    ucm show SCENARIO --ros-params [DIR] [--force]   one ROS params file per node
     ucm run SCENARIO [--mode embedded|lockstep|realtime] [--duration T] [--out RUN.mcap]
-                     [--force] [--control-period P] [--timeout S] [--single-process]
+                     [--force] [--control-period P] [--timeout S] [--ready-timeout S]
+                     [--single-process]
                      [--real-time-factor R] [--namespace NS] [--discovery localhost|subnet]
                      [--set k=v ...]
-    ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE] [--animate FILE.gif]
+    ucm analyze RUN.mcap [--plots DIR] [--json] [--csv FILE] [--animate FILE.gif] [--force]
     ucm recover RUN.mcap.part [--out FILE] [--force]
     ucm lyapunov SCENARIO [--duration T] [--json]
     ucm replay RUN.mcap [--rate R]
 
 Bad input ends with one line ``ucm: error: ...`` and exit code 2, before anything starts or
-is written (so is a flag the mode would ignore: ``--timeout``, ``--namespace``,
-``--discovery``, ``--single-process`` in embedded mode, ``--real-time-factor`` outside
-realtime); an existing ``--out`` is replaced only with ``--force`` and only by a run that
-recorded something. Exit codes of ``ucm run`` (docs/ros_graph.md): 0 done, 1 a node failed,
+is written (so is a flag the mode would ignore: ``--timeout``, ``--ready-timeout``,
+``--namespace``, ``--discovery``, ``--single-process``, ``--start-paused`` in embedded mode,
+``--real-time-factor`` outside realtime). Every file a command writes is checked first
+(`ucm_bringup.output_path`): a regular file or absent, never one of the command's inputs, an
+existing one replaced only with ``--force`` (by a run only if it ends as asked; else its
+recording goes beside it); a run holds its ``--out`` while it runs, so a second run onto it
+is refused.
+
+Exit codes of ``ucm run`` (docs/ros_graph.md): 0 done, 1 a node failed,
 2 bad input, 3 watchdog (a node went silent), 130 interrupted (SIGINT/SIGTERM; the recording
 is finalised).
 """
@@ -36,6 +42,9 @@ import signal
 import sys
 import tempfile
 
+from ucm_bringup import output_path
+from ucm_dynamics.memory import available_bytes, budget_text
+from ucm_dynamics.memory import size_text as _gb
 from ucm_nodes.fast_exit import run_main
 
 EXIT_BAD_INPUT = 2
@@ -112,7 +121,10 @@ def _cmd_show(args) -> int:
 
     sc = scenarios.load(args.scenario, args.set)
     if args.ros_params is not None:
-        return _show_ros_params(sc, Path(args.ros_params or Path('ros_params') / sc.name))
+        directory = Path(args.ros_params) if args.ros_params else _default_params_dir(sc.name)
+        return _show_ros_params(sc, directory, args.force, _scenario_input(args.scenario))
+    if args.force:
+        raise ValueError('`--force` applies to `--ros-params` only (show prints to stdout)')
     print(f'# scenario {sc.name}: every field, defaults filled in (schema: docs/scenarios.md)')
     if args.expand:
         import yaml
@@ -123,10 +135,25 @@ def _cmd_show(args) -> int:
     return 0
 
 
-def _show_ros_params(sc, directory: Path) -> int:
-    """``ucm show NAME --ros-params DIR``: the params file of each node, and how to start it."""
-    from ucm_bringup.launch import node_command, write_node_params
+def _scenario_input(scenario: str) -> list[output_path.Input]:
+    """The scenario file a command reads, as an input no output may replace."""
+    return [('the scenario of this command', Path(scenario))]
 
+
+def _default_params_dir(name: str) -> Path:
+    output_path.plain_stem(name, 'name', 'ros_params/<name>', '--ros-params DIR')
+    return Path('ros_params') / name
+
+
+def _show_ros_params(sc, directory: Path, force: bool, inputs: list[output_path.Input]) -> int:
+    """``ucm show NAME --ros-params DIR``: the params file of each node, and how to start it.
+    Refuses (before writing any) a file there that is not regular, is an input, or exists
+    without `force` (a params file edited by hand)."""
+    from ucm_bringup.launch import node_command, node_params_paths, write_node_params
+
+    output_path.check_directory(directory, '--ros-params')
+    for path in node_params_paths(sc, directory):
+        output_path.check_target(path, '--ros-params', force, inputs)
     command = shlex.join(['ucm', *sys.argv[1:]])
     written = write_node_params(sc, directory, command=command)
     print(f'# {sc.name}: one params file per node in {directory} (docs/ros_graph.md, "By hand")')
@@ -140,46 +167,14 @@ def _show_ros_params(sc, directory: Path) -> int:
 
 
 def _default_out(name: str, mode: str) -> Path:
+    output_path.plain_stem(name, 'name', f'runs/<name>_{mode}.mcap', '--out FILE.mcap')
     return Path('runs') / f'{name}_{mode}.mcap'
 
 
-def _gb(n: float) -> str:
-    """Bytes as a short decimal size (MB, GB or TB)."""
-    for unit, scale in (('TB', 1e12), ('GB', 1e9)):
-        if n >= scale:
-            return f'{n / scale:.3g} {unit}'
-    return f'{n / 1e6:.3g} MB'
-
-
-def _existing_ancestor(path: Path) -> Path:
-    path = path.absolute()
-    while not path.exists():
-        path = path.parent
-    return path
-
-
-def _check_out(out: Path, force: bool) -> None:
-    """The recording path: not a directory, writable, not replaced without ``--force``."""
-    if out.is_dir():
-        raise ValueError(f'`--out` {out} is a directory')
-    if out.exists() and not force:
-        raise ValueError(
-            f'`--out` {out} exists; pass --force to replace it (it is replaced only if the '
-            'new run records something)'
-        )
-    base = _existing_ancestor(out.parent)
-    if not base.is_dir():
-        raise ValueError(f'`--out` {out}: {base} is not a directory')
-    if not os.access(base, os.W_OK | os.X_OK):
-        raise ValueError(f'`--out` {out}: cannot write in {base}')
-
-
-def _mem_available() -> int | None:
-    with contextlib.suppress(OSError, ValueError, IndexError):
-        for line in Path('/proc/meminfo').read_text().splitlines():
-            if line.startswith('MemAvailable:'):
-                return int(line.split()[1]) * 1024
-    return None
+def _check_out(out: Path, force: bool, inputs: list[output_path.Input], replaced: str) -> None:
+    """A recording path (``--out`` of run and recover): ends in .mcap, a regular file or
+    absent, not an input, replaced only with `force` (`replaced` says when)."""
+    output_path.check_target(out, '--out', force, inputs, suffix='.mcap', replaced=replaced)
 
 
 def _check_fits(sc, duration: float, out: Path, log) -> None:
@@ -188,7 +183,7 @@ def _check_fits(sc, duration: float, out: Path, log) -> None:
     from ucm_bringup.embedded import estimate
 
     est = estimate(sc, duration)
-    base = _existing_ancestor(out.parent)
+    base = output_path.existing_ancestor(out.parent)
     free = shutil.disk_usage(base).free
     if est.disk_bytes > free:
         raise ValueError(
@@ -196,11 +191,11 @@ def _check_fits(sc, duration: float, out: Path, log) -> None:
             f'with {_gb(free)} free in {base}; shorten `--duration` or raise '
             '`run.record_period`'
         )
-    avail = _mem_available()
+    avail = available_bytes()
     if avail is not None and est.memory_bytes > avail:
         raise ValueError(
             f'the run will not fit in memory: ~{_gb(est.memory_bytes)} needed, '
-            f'{_gb(avail)} available; use a smaller state'
+            f'{budget_text()}; use a smaller state'
         )
     if est.disk_bytes > min(0.5 * free, 10e9):
         print(
@@ -223,13 +218,13 @@ def _identity(path: Path):
 SUMMARY_BYTES = 100
 
 
-def _print_summary(path: Path, sc=None) -> int:
+def _print_summary(path: Path, sc=None, hold: float | None = None) -> int:
     from ucm_bringup import analysis
 
     if not path.is_file():
         print(f'ucm: error: the recording {path} is gone (moved or deleted)', file=sys.stderr)
         return EXIT_RUN_FAILED
-    avail = _mem_available()
+    avail = available_bytes()
     if sc is not None and avail is not None:
         from ucm_bringup.mcap_io import read_channels
         from ucm_msgs_py import topics
@@ -252,6 +247,9 @@ def _print_summary(path: Path, sc=None) -> int:
         return EXIT_RUN_FAILED
     print(f'[ucm] recorded {path} ({rec.t.size} states)')
     print(analysis.format_summary(analysis.summarize(rec)))
+    warning = analysis.held_control_warning(rec, hold)
+    if warning:
+        print(warning, file=sys.stderr)
     return 0
 
 
@@ -281,8 +279,10 @@ def next_steps(out: Path, plant: str) -> str:
     )
 
 
-def _summary_and_next(out: Path, sc) -> int:
-    code = _print_summary(out, sc)
+def _summary_and_next(out: Path, sc, hold: float | None) -> int:
+    """The summary, a warning if the held control let the constraints drift (`hold`: the
+    control period [s], None: continuous), and the next steps."""
+    code = _print_summary(out, sc, hold)
     if code == 0:
         print(next_steps(out, sc.plant), flush=True)
     return code
@@ -299,7 +299,9 @@ MODE_FLAGS = {
     'timeout': (5.0, ('lockstep', 'realtime')),
     'namespace': ('', ('lockstep', 'realtime')),
     'discovery': ('localhost', ('lockstep', 'realtime')),
+    'ready_timeout': (None, ('lockstep', 'realtime')),
     'single_process': (False, ('lockstep', 'realtime')),
+    'start_paused': (False, ('lockstep', 'realtime')),
     'real_time_factor': (1.0, ('realtime',)),
 }
 
@@ -320,12 +322,14 @@ def _check_mode_flags(args) -> None:
 
 def _cmd_run(args) -> int:
     from ucm_bringup.progress import plain_interval
+    from ucm_bringup.run_metadata import new_run_id
     from ucm_dynamics import scenarios
 
     plain_interval()  # a bad UCM_PROGRESS_INTERVAL is bad input, before anything starts
     _check_mode_flags(args)
     _positive(args.real_time_factor, '--real-time-factor')
     _positive(args.timeout, '--timeout')
+    _positive(args.ready_timeout, '--ready-timeout')
     overrides = scenarios.parse_overrides(args.set)
     if args.duration is not None:
         overrides['run.duration'] = args.duration
@@ -333,11 +337,20 @@ def _cmd_run(args) -> int:
         overrides['run.control_period'] = args.control_period
     sc = scenarios.load(args.scenario, overrides)
     out = Path(args.out) if args.out else _default_out(sc.name, args.mode)
-    _check_out(out, args.force)
-    command = shlex.join(['ucm', *sys.argv[1:]])
-    if args.mode == 'embedded':
-        return _run_embedded(args, sc, out, command)
-    from ucm_bringup.launch import RunConfig, run_graph
+    run_id = new_run_id()
+    # held from here to the rename of the recording: a second run onto `out` is refused
+    with output_path.lease_output(out, f'pid {os.getpid()}, run {run_id}'):
+        replaced = 'it is replaced only if the new run ends as asked'
+        _check_out(out, args.force, _scenario_input(args.scenario), replaced)
+        command = shlex.join(['ucm', *sys.argv[1:]])
+        if args.mode == 'embedded':
+            return _run_embedded(args, sc, out, command, run_id)
+        return _run_graph(args, sc, out, command, run_id)
+
+
+def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
+    """``ucm run --mode lockstep|realtime`` once `out` is held."""
+    from ucm_bringup.launch import STARTUP_TIMEOUT, RunConfig, run_graph
 
     period = sc.control_period if sc.control_period is not None else sc.record_period
     if period > sc.duration:
@@ -355,26 +368,29 @@ def _cmd_run(args) -> int:
         single_process=args.single_process,
         real_time_factor=args.real_time_factor,
         participant_timeout=args.timeout,
+        startup_timeout=STARTUP_TIMEOUT if args.ready_timeout is None else args.ready_timeout,
         record_period=sc.record_period if period < sc.record_period else None,
         command=command,
         namespace=args.namespace,
         discovery=args.discovery,
+        run_id=run_id,
+        start_paused=args.start_paused,
     )
     existed = out.exists()
     result = run_graph(sc, config)
     if not result.ok:
         who = f' ({result.failed})' if result.failed else ''
-        print(f'ucm: run failed{who}: {result.reason}', file=sys.stderr)
-        if result.out is not None:
+        salvage = (
+            ''
+            if result.out is not None or result.aside is not None
+            else (_salvage_hint(result.partial))
+        )
+        print(f'ucm: run failed{who}: {result.reason}{salvage}', file=sys.stderr)
+        if result.aside is not None:
+            print(f'[ucm] {_kept_aside(out, result.aside)}', file=sys.stderr)
+        elif result.out is not None:
             print(f'[ucm] partial recording kept: {result.out}', file=sys.stderr)
-        elif result.partial is not None:
-            print(
-                f'[ucm] the recording was not finalised; the partial data is in '
-                f'{result.partial}: `ucm recover {shlex.quote(str(result.partial))}` salvages '
-                'it (`ucm analyze` reads it as it is)',
-                file=sys.stderr,
-            )
-        elif existed:
+        elif existed and result.partial is None:
             print(f'[ucm] {out} left as it was (this run recorded nothing)', file=sys.stderr)
         return result.exit_code
     print(
@@ -382,12 +398,42 @@ def _cmd_run(args) -> int:
         f'({result.ticks_per_s:.0f} ticks/s)',
         file=sys.stderr,
     )
-    return _summary_and_next(out, sc)
+    return _summary_and_next(out, sc, period)
 
 
-def _run_embedded(args, sc, out: Path, command: str) -> int:
+def _salvage_hint(partial: Path | None) -> str:
+    """The end of the failure line of a run that left the unfinalised `partial` ('' for
+    none)."""
+    if partial is None:
+        return ''
+    return (
+        f': the partial data is in {partial}: `ucm recover {shlex.quote(str(partial))}` '
+        'salvages it (`ucm analyze` reads it as it is)'
+    )
+
+
+def _kept_aside(out: Path, aside: Path, held: str = '') -> str:
+    """Where the recording of a run that did not end as asked is, `out` being kept."""
+    return (
+        f'{out} left as it was (the run did not end as asked); '
+        f"this run's recording{held} is {aside}"
+    )
+
+
+def _embedded_kept(out: Path, before, run_id: str, outcome: str, t: float) -> str:
+    """What an embedded run that stopped early left (`before`: `_identity` of `out` at the
+    start), for its last line; '' if it recorded nothing."""
+    aside = output_path.aside_path(out, run_id, outcome)
+    if aside.is_file():
+        return _kept_aside(out, aside, f' (t = 0 .. {t:.6g} s)')
+    if _identity(out) not in (None, before):
+        return f'the recording {out} holds t = 0 .. {t:.6g} s'
+    return ''
+
+
+def _run_embedded(args, sc, out: Path, command: str, run_id: str) -> int:
     from ucm_bringup.embedded import check_embedded, run_embedded
-    from ucm_bringup.mcap_io import RunInterrupted
+    from ucm_bringup.mcap_io import RecordingFullError, RunInterrupted
 
     check_embedded(sc, sc.duration, sc.control_period)
     _check_fits(sc, sc.duration, out, sys.stderr)
@@ -399,35 +445,51 @@ def _run_embedded(args, sc, out: Path, command: str) -> int:
     progress = _Progress(sc.duration, sc.record_period)
     before = _identity(out)
     try:
-        run_embedded(sc, out, command=command, progress=progress, on_step=progress.step)
+        run_embedded(
+            sc, out, command=command, progress=progress, on_step=progress.step, run_id=run_id
+        )
     except RunInterrupted as exc:
         progress.close()
         name = signal.Signals(exc.signum).name
-        kept = _identity(out) not in (None, before)
-        where = (
-            f'the recording {out} holds t = 0 .. {progress.t:.6g} s'
-            if kept
-            else f'nothing was recorded{"; " + str(out) + " left as it was" if before else ""}'
+        where = _embedded_kept(out, before, run_id, 'interrupted', progress.t) or (
+            f'nothing was recorded{"; " + str(out) + " left as it was" if before else ""}'
         )
         print(f'ucm: interrupted ({name}) at sim time t = {progress.t_now:.6g} s; {where}',
               file=sys.stderr)  # fmt: skip
         return EXIT_INTERRUPTED
+    except RecordingFullError as exc:  # the writer stopped; its .part ends at a whole record
+        progress.close()
+        if exc.first_ns is None:  # not one message: nothing to salvage
+            exc.part.unlink(missing_ok=True)
+        hint = _salvage_hint(None if exc.first_ns is None else exc.part)
+        print(f'ucm: run failed (recorder): {exc.describe()}{hint}', file=sys.stderr)
+        return EXIT_RUN_FAILED
     except ArithmeticError as exc:  # the plant's monitor or the integrator's Newton
         progress.close()
-        kept = _identity(out) not in (None, before)
-        where = f'; the recording {out} holds t = 0 .. {progress.t:.6g} s' if kept else ''
+        where = _embedded_kept(out, before, run_id, 'failed', progress.t)
+        where = f'; {where}' if where else ''
         print(f'ucm: error: {" ".join(str(exc).split())}{where}', file=sys.stderr)
         return EXIT_RUN_FAILED
     finally:
         progress.close()  # the bar ends before any message (idempotent)
     if progress.note:
         print(f'[ucm] {progress.note}', file=sys.stderr)
-    return _summary_and_next(out, sc)
+    return _summary_and_next(out, sc, sc.control_period)
+
+
+def _damaged(path: Path, what: str) -> ValueError:
+    """The one-line refusal of a damaged recording, pointing to ``ucm recover``."""
+    fix = shlex.join([_ucm_command(), 'recover', str(path)])
+    return ValueError(
+        f'`RUN.mcap` {path} is damaged: {what}; no numbers from it: `{fix}` writes a copy of '
+        'what is intact and names what was lost'
+    )
 
 
 @contextlib.contextmanager
 def _readable(path: Path):
-    """`path` if it is a finalised recording, else a salvaged copy of it (said on stderr)."""
+    """`path` if it is an intact finalised recording, else a salvaged copy of an unfinalised
+    one (said on stderr); a damaged one is refused (`_damaged`)."""
     from ucm_bringup import recover
 
     if path.is_dir():
@@ -440,6 +502,8 @@ def _readable(path: Path):
     with tempfile.TemporaryDirectory(prefix='ucm_recover_') as tmp:
         copy = Path(tmp) / 'recovered.mcap'
         report = recover.salvage(path, copy)
+        if report.damage:
+            raise _damaged(path, '; '.join(report.damage))
         print(
             f'[ucm] {path} is not finalised: {report.describe()}; `ucm recover` writes a '
             'finalised copy',
@@ -450,29 +514,45 @@ def _readable(path: Path):
 
 def _cmd_analyze(args) -> int:
     from ucm_bringup import analysis
+    from ucm_bringup.mcap_io import DamagedRecordingError
 
-    csv_dir = Path(args.csv).absolute().parent if args.csv else None
-    if csv_dir is not None and not csv_dir.is_dir():
-        raise ValueError(f'`--csv` {args.csv}: the directory {csv_dir} does not exist')
-    with _readable(Path(args.run)) as path:
-        rec = analysis.load_recording(path)
-        summary = analysis.summarize(rec)
-        frame = analysis.load_marker_frame(path, rec) if args.plots else None
+    run = Path(args.run)
+    inputs = [('the recording analysed', run)]
+    if args.csv:
+        output_path.check_target(Path(args.csv), '--csv', args.force, inputs,
+                                 parent_must_exist=True)  # fmt: skip
+    if args.animate:
+        output_path.check_target(Path(args.animate), '--animate', args.force, inputs,
+                                 suffix='.gif', parent_must_exist=True)  # fmt: skip
+    if args.plots:
+        output_path.check_directory(Path(args.plots), '--plots')
+    try:
+        with _readable(run) as path:
+            rec = analysis.load_recording(path)
+            summary = analysis.summarize(rec)
+            frame = analysis.load_marker_frame(path, rec) if args.plots else None
+    except DamagedRecordingError as exc:
+        raise _damaged(run, exc.what) from None
+    # every file is made aside and checked before any target is touched
+    with output_path.StagedOutputs(args.force, inputs) as outputs:
+        if args.plots:
+            stage = outputs.stage(Path(args.plots), '--plots')
+            analysis.make_plots(rec, stage)
+            if frame is not None:  # the 3-D picture Foxglove shows (README, "Watch a run in 3-D")
+                analysis.plot_marker_frame(frame, rec.title, stage / 'markers.png')
+        if args.csv:
+            csv = Path(args.csv)
+            analysis.write_csv(rec, outputs.stage(csv.parent, '--csv') / csv.name)
+        if args.animate:
+            gif = Path(args.animate)
+            analysis.animate(rec, outputs.stage(gif.parent, '--animate') / gif.name)
+        written = outputs.publish()
     if args.json:
         print(analysis.summary_json(summary))
     else:
         print(analysis.format_summary(summary))
-    if args.plots:
-        for path in analysis.make_plots(rec, args.plots):
-            print(f'[ucm] wrote {path}', file=sys.stderr)
-        if frame is not None:  # the 3-D picture Foxglove shows (README, "Watch a run in 3-D")
-            still = analysis.plot_marker_frame(frame, rec.title, Path(args.plots) / 'markers.png')
-            print(f'[ucm] wrote {still}', file=sys.stderr)
-    if args.csv:
-        for path in analysis.write_csv(rec, args.csv):
-            print(f'[ucm] wrote {path}', file=sys.stderr)
-    if args.animate:
-        print(f'[ucm] wrote {analysis.animate(rec, args.animate)}', file=sys.stderr)
+    for path in written:
+        print(f'[ucm] wrote {path}', file=sys.stderr)
     return 0
 
 
@@ -483,8 +563,9 @@ def _cmd_recover(args) -> int:
     if src.is_dir() or not src.is_file():
         raise ValueError(f'`RUN` {src} is not a file')
     out = Path(args.out) if args.out else recover.default_output(src)
-    _check_out(out, args.force)
-    report = recover.salvage(src, out)
+    with output_path.lease_output(out, f'pid {os.getpid()}, ucm recover'):
+        _check_out(out, args.force, [('the file recovered', src)], '')
+        report = recover.salvage(src, out)
     print(f'ucm recover: {report.describe()}; wrote {out}')
     return 0
 
@@ -523,6 +604,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar='DIR',
         help='write one ROS params file per node into DIR (default ros_params/<scenario>)',
     )
+    show.add_argument(
+        '--force', action='store_true', help='replace existing params files (--ros-params)'
+    )
     show.set_defaults(func=_cmd_show)
     run = sub.add_parser('run', help='run a scenario and record it to MCAP')
     run.add_argument('scenario', help='built-in name (ucm list) or YAML file')
@@ -536,7 +620,20 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         '--timeout', type=float, help='graph modes: longest silence of a node [s] (default 5)'
     )
+    run.add_argument(
+        '--ready-timeout',
+        type=float,
+        metavar='S',
+        help='lockstep/realtime: wall time the nodes may take to start and match before tick '
+        '0 [s] (default 60; a large state builds for longer)',
+    )
     run.add_argument('--single-process', action='store_true', help='all nodes in one process')
+    run.add_argument(
+        '--start-paused',
+        action='store_true',
+        help='lockstep/realtime: the clock waits before tick 0 for '
+        '`python -m ucm_plants.clock_ctl resume` (or step, until T)',
+    )
     run.add_argument(
         '--real-time-factor', type=float, help='realtime mode: sim s per wall s (default 1)'
     )
@@ -563,6 +660,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     analyze.add_argument(
         '--animate', metavar='FILE.gif', help='a GIF of the plant over time (a few seconds)'
+    )
+    analyze.add_argument(
+        '--force', action='store_true', help='replace existing plots, CSV and GIF files'
     )
     analyze.set_defaults(func=_cmd_analyze)
     recover = sub.add_parser(

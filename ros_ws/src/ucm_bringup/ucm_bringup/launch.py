@@ -14,10 +14,13 @@ caller's ``ROS_DOMAIN_ID`` if set, refused while another ucm run uses it; else a
 1..101, locked for the run as the test suite locks its own), and a fresh run id that every
 node writes into and requires of the JointStates it acts on (docs/messages.md, "Run id").
 
-Output: the recorder writes ``<stem>.<run id>.mcap`` next to ``out``; that file replaces
-``out`` only if it holds at least one state, so a run that fails before it records leaves an
-existing ``out`` as it was. A recorder that dies leaves ``<...>.mcap.part``, named in the
-summary (`RunSummary.partial`; ``ucm recover`` reads it).
+Output (`ucm_bringup.output_path`): the run holds ``out`` for its whole length (a second
+run onto it is refused before any node starts); the recorder writes ``<stem>.<run id>.mcap``
+next to ``out``; that file replaces ``out`` only if it holds at least one state, so a run
+that fails before it records leaves an existing ``out`` as it was, and only if the run ended
+as asked: an earlier ``out`` is kept and a failed or interrupted run's recording goes
+beside it (`RunSummary.aside`). A recorder that dies leaves ``<...>.mcap.part``, named in
+the summary (`RunSummary.partial`; ``ucm recover`` reads it).
 
 Failures propagate: a node that exits on its own, a watchdog verdict of the clock, a clock
 that printed nothing for the watchdog's timeout once started (stopped: the launcher is the
@@ -33,7 +36,6 @@ from __future__ import annotations
 from collections import deque
 import contextlib
 from dataclasses import dataclass, field, replace
-import fcntl
 import functools
 import os
 from pathlib import Path
@@ -48,6 +50,7 @@ from typing import Any, TextIO
 
 import yaml
 
+from ucm_bringup import output_path
 from ucm_msgs_py import topics
 from ucm_nodes import dds
 
@@ -116,6 +119,9 @@ class RunSummary:
     domain_id: int | None = None
     #: the unfinalised recording a dead recorder left (``ucm recover`` reads it)
     partial: Path | None = None
+    #: the recording of a run that did not end as asked, kept beside the earlier file at
+    #: ``out`` (`ucm_bringup.output_path.aside_path`); ``out`` is then as it was
+    aside: Path | None = None
 
     @property
     def ok(self) -> bool:
@@ -203,13 +209,20 @@ def _member_nodes(scenario, ns: str, prefix: str) -> list[NodeSpec]:
     plant = scenario.plant
     state, control = topics.state_topic(plant, ns), topics.control_topic(plant, ns)
     controller = scenario.controller
+    # live parameter changes: each node's own; the plant's views follow the controller's
+    law_changes = (topics.parameter_changes_topic(controller.node, ns),) if controller else ()
     plant_node = NodeSpec(
         f'{prefix}plant',
         plant,
         scenario.spec.node_module,
         ('ucm_plants.plant_node', 'PlantNode', (plant,)),
-        publishes=(state, topics.energy_topic(plant, ns), *_markers(scenario, ns)),
-        subscribes=(topics.CLOCK, *([control] if controller else [])),
+        publishes=(
+            state,
+            topics.energy_topic(plant, ns),
+            *_markers(scenario, ns),
+            topics.parameter_changes_topic(plant, ns),
+        ),
+        subscribes=(topics.CLOCK, *([control] if controller else []), *law_changes),
         namespace=ns,
         role='plant',
         scenario=scenario,
@@ -226,7 +239,7 @@ def _member_nodes(scenario, ns: str, prefix: str) -> list[NodeSpec]:
                 controller.node,
                 controller.module,
                 ('ucm_controllers.controller_node', 'ControllerNode', (plant, law)),
-                publishes=(control, topics.wrench_topic(plant, ns), *diagnostics),
+                publishes=(control, topics.wrench_topic(plant, ns), *diagnostics, *law_changes),
                 subscribes=(state,),
                 namespace=ns,
                 role='controller',
@@ -323,6 +336,9 @@ class RunConfig:
         ROS namespace of every node (``robot1`` or ``/robot1``; ``''``: the root): each
         node is started with ``-r __ns:=/robot1`` and its topics and services move with it,
         but ``/clock`` (docs/ros_graph.md, "Namespaces").
+    start_paused : bool
+        The clock waits for ``clock_ctl resume`` (or ``step``, ``until T``) before tick 0:
+        attach a viewer, a controller or a test to the run before anything moves.
     discovery : {'localhost', 'subnet'}
         ``ROS_AUTOMATIC_DISCOVERY_RANGE`` of every node: ``localhost`` (default) finds only
         this host's participants, ``subnet`` those on the attached networks as well
@@ -347,6 +363,7 @@ class RunConfig:
     startup_timeout: float = STARTUP_TIMEOUT
     namespace: str = ''
     discovery: str = 'localhost'
+    start_paused: bool = False
 
 
 #: ``--discovery`` choice -> ROS_AUTOMATIC_DISCOVERY_RANGE
@@ -411,6 +428,7 @@ def graph_parameters(
                 'wait_subscribers': [f'{rel(t)}={c}' for t, c in wait.items() if c > 0],
                 'real_time_factor': float(config.real_time_factor),
                 'participant_timeout': float(config.participant_timeout),
+                'start_paused': bool(config.start_paused),
                 'recorder_window': window,
                 'run_id': run_id,
                 'history_depth': depth,
@@ -425,11 +443,13 @@ def graph_parameters(
                 history_depth=depth,
             )
             if config.record_period is not None:
-                # markers come at their own visual rate and carry no top-level stamp
+                # markers come at their own visual rate and carry no top-level stamp; every
+                # parameter change is kept
                 own['record_periods'] = [
                     f'{rel(t)}:{config.record_period!r}'
                     for t in node.subscribes
                     if topics.type_for_topic(t) != topics.MARKERS_TYPE
+                    and not t.endswith('/parameter_changes')
                 ]
         else:
             sc = node.scenario or scenario
@@ -494,6 +514,19 @@ def write_params_file(params: dict[str, dict], path: Path) -> Path:
     return path
 
 
+def node_params_paths(scenario, directory: str | os.PathLike) -> list[Path]:
+    """The files `write_node_params` writes into `directory`: one per node, then the
+    run's metadata."""
+    nodes = graph_nodes(scenario, record=True)
+    return [_node_params_file(directory, node) for node in nodes] + [
+        Path(directory) / 'metadata.yaml'
+    ]
+
+
+def _node_params_file(directory: str | os.PathLike, node: NodeSpec) -> Path:
+    return Path(directory) / f'{node.name}.yaml'
+
+
 def write_node_params(
     scenario, directory: str | os.PathLike, mode: str = 'lockstep', command: str = ''
 ) -> list[tuple[NodeSpec, Path]]:
@@ -528,7 +561,7 @@ def write_node_params(
         values = params[node.key]
         if node.kind == 'recorder':
             values['metadata_file'] = str(meta.resolve())
-        path = write_params_file({f'/**/{node.name}': values}, directory / f'{node.name}.yaml')
+        path = write_params_file({f'/**/{node.name}': values}, _node_params_file(directory, node))
         out.append((node, path))
     return out
 
@@ -784,21 +817,7 @@ class DomainLease:
 
 def _flock(name: str, note: str | None):
     """``(handle, '')`` if the lock file `name` was free (now held), else ``(None, holder)``."""
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    handle = open(LOCK_DIR / name, 'a+')  # noqa: SIM115 (held for the run)
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        handle.seek(0)
-        holder = handle.read().strip()
-        handle.close()
-        return None, holder
-    if note is not None:
-        handle.seek(0)
-        handle.truncate()
-        handle.write(note)
-        handle.flush()
-    return handle, ''
+    return output_path.try_lock(LOCK_DIR / name, note)
 
 
 def lease_domain(env: dict[str, str] | None = None, note: str = '') -> DomainLease:
@@ -842,12 +861,6 @@ def lease_domain(env: dict[str, str] | None = None, note: str = '') -> DomainLea
     raise ValueError('no free ROS_DOMAIN_ID in 1..101 (all held by ucm runs or test sessions)')
 
 
-def recording_path(out: Path, run_id: str) -> Path:
-    """Where the recorder writes before the run is known to have recorded something:
-    ``<stem>.<run id><suffix>`` next to `out` (same file system: the final rename is atomic)."""
-    return out.with_name(f'{out.stem}.{run_id}{out.suffix or ".mcap"}')
-
-
 def _recorded(path: Path, topic: str) -> tuple[int, int]:
     """``(messages on topic, last log time [ns])`` of a finalised recording's summary."""
     from mcap.reader import make_reader
@@ -877,8 +890,21 @@ def _salvageable_states(part: Path, topic: str) -> int:
         return 1
 
 
-def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, state: str):
-    """Move the run's recording to `out` if it holds a state; say where a partial one is."""
+def _outcome(exit_code: int) -> str:
+    """'' for a run that ended as asked, else the word for how it ended."""
+    if exit_code == EXIT_OK:
+        return ''
+    return 'interrupted' if exit_code == EXIT_INTERRUPTED else 'failed'
+
+
+def _settle_output(
+    summary: RunSummary, written: Path | None, out: Path | None, state: str, replacing: bool
+):
+    """Move the run's recording to `out` if it holds a state (beside `out` if it would
+    replace an earlier file there and the run did not end as asked); say where a partial
+    one is."""
+    from ucm_bringup.mcap_io import NO_MESSAGE  # a recorder's own line says it recorded none
+
     if written is None:
         return summary
     part = written.with_name(written.name + '.part')
@@ -891,8 +917,13 @@ def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, 
             summary.reason = summary.reason or f'{written} is unreadable: {exc}'
             states, end_ns = 0, 0
         if states > 0:
-            os.replace(written, out)
-            summary.out = out
+            outcome = _outcome(summary.exit_code)
+            target = output_path.final_path(out, summary.run_id, replacing, outcome)
+            os.replace(written, target)
+            if target == out:
+                summary.out = out
+            else:
+                summary.aside = target
             if summary.exit_code == EXIT_INTERRUPTED:
                 summary.reason += f', last recorded tick at sim time t = {end_ns * 1e-9:.9g} s'
         elif summary.partial is None:
@@ -902,6 +933,12 @@ def _settle_output(summary: RunSummary, written: Path | None, out: Path | None, 
             summary.partial = part
         else:  # a recorder stopped (or killed) before its first state: nothing to keep
             part.unlink()
+            if summary.failed == 'recorder' and NO_MESSAGE not in summary.reason:
+                # say it (unless its own line did): no .part will be named
+                summary.reason += (
+                    '; it died before writing its first chunk (held in its memory): nothing '
+                    'was recorded'
+                )
     if summary.out is None and summary.exit_code == EXIT_OK:
         summary.exit_code, summary.failed = EXIT_NODE_FAILED, 'recorder'
         summary.reason = f'{out} was not written (no state recorded)'
@@ -963,7 +1000,7 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
     recorder_nice()  # and a bad UCM_RECORDER_NICE
     run_id = config.run_id or new_run_id()
     out_final = None if config.out is None else Path(config.out).resolve()
-    out_path = None if out_final is None else recording_path(out_final, run_id)
+    out_path = None if out_final is None else output_path.recording_path(out_final, run_id)
     record = out_path is not None
     if shared:
         nodes = shared_graph_nodes(members, record, config.namespace)
@@ -980,10 +1017,18 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
     )
     env = dict(os.environ if config.env is None else config.env)
     note = f'pid {os.getpid()}, run {run_id}, out {out_final}'
+    # the output is held first, until the recording is in place (`_settle_output`)
+    held = (
+        contextlib.nullcontext()
+        if out_final is None
+        else output_path.lease_output(out_final, f'pid {os.getpid()}, run {run_id}')
+    )
     with (
+        held,
         lease_domain(env, note) as lease,
         tempfile.TemporaryDirectory(prefix='ucm_run_', dir=config.workdir) as tmp,
     ):
+        replacing = out_final is not None and out_final.exists()
         env['ROS_DOMAIN_ID'] = str(lease.domain_id)
         if config.show_progress:
             how = 'free, chosen for this run' if lease.chosen else 'from ROS_DOMAIN_ID'
@@ -1004,9 +1049,9 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
         params_file = write_params_file(params, Path(tmp) / 'params.yaml')
         run = _run_single_process if config.single_process else _run_processes
         summary = run(nodes, params_file, replace(config, env=env), out_path, duration, log)
-    summary.run_id, summary.domain_id = run_id, lease.domain_id
-    state = next(n for n in nodes if n.kind == 'plant').publishes[0]
-    return _settle_output(summary, out_path, out_final, state)
+        summary.run_id, summary.domain_id = run_id, lease.domain_id
+        state = next(n for n in nodes if n.kind == 'plant').publishes[0]
+        return _settle_output(summary, out_path, out_final, state, replacing)
 
 
 def _exit_text(code: int) -> str:
@@ -1020,11 +1065,12 @@ def _not_ready(children: dict[str, _Child], progress: _Progress, limit: float) -
     """``(label, reason)`` of a graph that did not become ready within `limit` [s]."""
     late = [label for label in children if label not in progress.ready]
     head = f'the graph did not become ready within {limit:g} s'
+    advice = f'; `--ready-timeout S` gives it longer (now {limit:g} s)'
     if late:
         names = ', '.join(f'{label} ({children[label].module})' for label in late)
-        return late[0], f'{head}: {names} still starting (not built yet)'
+        return late[0], f'{head}: {names} still starting (not built yet){advice}'
     waiting = progress.waiting or 'the graph (no report)'
-    return 'clock', f'{head}: every node is built; the clock still waits for {waiting}'
+    return 'clock', f'{head}: every node is built; the clock still waits for {waiting}{advice}'
 
 
 def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary:
@@ -1091,10 +1137,7 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                 dead[label] = child_code
                 said = child.last_error()
                 failed = failed or label
-                dead_reason = dead_reason or (
-                    f'{label} ({child.module}) {_exit_text(child_code)}'
-                    + (f': {said}' if said else '')
-                )
+                dead_reason = dead_reason or _death(label, child, child_code, said)
                 reason = reason or dead_reason
                 # A node that said why (exit 1 or 2) or the recorder ends the run now; a
                 # participant killed by a signal is left to the clock's watchdog, which names
@@ -1141,6 +1184,16 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
         reason=reason,
         logs={label: list(child.lines) for label, child in children.items()},
     )
+
+
+def _death(label: str, child: _Child, code: int, said: str) -> str:
+    """Why the node `label` ended: its own `ucm_bringup.record.FAILED` line as it is (the
+    recorder's one-line reason), else its exit and its last line."""
+    from ucm_bringup.record import FAILED
+
+    if said.startswith(FAILED):
+        return said[len(FAILED) :]
+    return f'{label} ({child.module}) {_exit_text(code)}' + (f': {said}' if said else '')
 
 
 def _silent_label(failure: str, nodes: list[NodeSpec]) -> str | None:

@@ -18,6 +18,7 @@ topic                                          type
 ``[/ns]/<plant>/energy``                       ``sensor_msgs/msg/JointState``
 ``[/ns]/<plant>/markers``                      ``visualization_msgs/msg/MarkerArray``
 ``[/ns]/<controller>/constraint_error``        ``sensor_msgs/msg/JointState``
+``[/ns]/<node>/parameter_changes``              ``sensor_msgs/msg/JointState``
 =============================================  ===================================
 """
 
@@ -40,6 +41,7 @@ SUFFIX_TYPES: dict[str, str] = {
     'energy': JOINT_STATE_TYPE,
     'constraint_error': JOINT_STATE_TYPE,
     'markers': MARKERS_TYPE,
+    'parameter_changes': JOINT_STATE_TYPE,
 }
 
 # Service that asks the recorder to finalise its file and exit (std_srvs/srv/Trigger);
@@ -58,6 +60,22 @@ RECORD_PROGRESS = 'ucm/record/progress'
 # and at least every `LATEST_HEARTBEAT` s (a silent recorder is told from a silent plant).
 RECORD_LATEST = 'ucm/record/latest'
 LATEST_HEARTBEAT = 0.1
+
+
+def run_scoped(run_id: str, name: str) -> str:
+    """`name` qualified by the run id: ``'<run_id>/<name>'`` (`name` itself for run id ``''``).
+
+    The ``header.frame_id`` of a wrench (``ucm-0123456789ab/m75``) and the ``ns`` of a marker
+    (``ucm-0123456789ab/masses``) (docs/messages.md, "Run id"): their ``frame_id`` carries no
+    run id of its own (the body, or Foxglove's display frame ``world``).
+    """
+    return f'{run_id}/{name}' if run_id else name
+
+
+def run_id_of_scoped(scoped: str) -> str:
+    """The run id of a `run_scoped` name (``''`` for a name without one)."""
+    return scoped.rpartition('/')[0]
+
 
 # The sim clock's reset marker (rosgraph_msgs/Clock, BARRIER_QOS): published when the clock
 # is reset to t = 0 (``~/reset``), stamped with the time the next tick would have had; the
@@ -153,6 +171,13 @@ def energy_topic(plant: str, namespace: str = '') -> str:
 def markers_topic(plant: str, namespace: str = '') -> str:
     """Return ``[/ns]/<plant>/markers``: the 3-D picture (MarkerArray, frame ``world``)."""
     return _topic(plant, 'markers', namespace, 'plant')
+
+
+def parameter_changes_topic(node: str, namespace: str = '') -> str:
+    """Return ``[/ns]/<node>/parameter_changes``: the live parameter changes node `node`
+    accepted (JointState: ``name`` = parameters, ``position`` = values, stamp = the sim
+    time from which they govern; `ucm_nodes.params.LiveChanges`)."""
+    return diagnostic_topic(node, 'parameter_changes', namespace)
 
 
 def constraint_error_topic(controller: str, namespace: str = '') -> str:
