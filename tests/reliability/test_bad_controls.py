@@ -102,3 +102,30 @@ def test_control_bytes_that_are_no_joint_state_end_the_run_in_one_line(tmp_path)
     assert verdict and '/lattice/control' in verdict[0], err[-2000:]
     assert 'not a JointState' in verdict[0] or 'a message of another run' in verdict[0]
     assert 'Traceback' not in err
+
+
+def test_a_bad_control_in_a_single_process_run_names_the_plant_in_one_line(tmp_path):
+    """``--single-process``: the plant's refusal ends the run naming it, exit 1, no
+    ``[FATAL]`` and stack from the executor (issue 23, item 13)."""
+    proc = start_ucm(*small_run_args(tmp_path / 'run.mcap', 3000.0, '--single-process'))
+    seen: list[str] = []
+    try:
+        run_id = read_until(proc, r'run id (ucm-[0-9a-f]+)', 60, seen).group(1)
+        wait_for_tick(proc, 20, 120, seen)
+        with rogue_node() as node:
+            pub = node.create_publisher(
+                JointState, topics.control_topic('lattice'), qos.LOCKSTEP_CONTROL_QOS
+            )
+            wait_matched(pub, 2)
+            pub.publish(_control(run_id, ['m8', 'm9'], [float('nan'), 0.0]))
+            err = finish(proc, 60, seen)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, err[-2000:]
+    verdict = [line for line in err.splitlines() if line.startswith('ucm: ')]
+    assert verdict == [
+        'ucm: run failed (plant): plant: ControlError: /lattice/control (stamp 0 ns): '
+        '`effort` of m8 is nan'
+    ], err[-2000:]
+    assert not any(s in err for s in ('[FATAL]', 'Error occurred at', 'File "')), err[-3000:]

@@ -25,10 +25,10 @@ the summary (`RunSummary.partial`; ``ucm recover`` reads it).
 Failures propagate: a node that exits on its own, a watchdog verdict of the clock, a clock
 that printed nothing for the watchdog's timeout once started (stopped: the launcher is the
 clock's watchdog), a graph that never becomes ready (naming the nodes that were not), or
-Ctrl-C end the run with a
-non-zero `RunSummary.exit_code` (1 node failed, 3 watchdog, 130 interrupted) and a one-line
-`RunSummary.reason` that names the node; the recorder is always stopped with SIGINT first, so
-the MCAP is finalised with everything received up to that point.
+Ctrl-C end the run with a non-zero `RunSummary.exit_code` (1 node failed, 3 watchdog, 130
+interrupted) and a one-line `RunSummary.reason` that names the node; the recorder is
+always stopped with SIGINT first, so the MCAP is finalised with everything received up to
+that point.
 """
 
 from __future__ import annotations
