@@ -69,10 +69,10 @@ one line ``ucm_clock: FAILED participant 'energy' (/lattice/control) silent for 
 (timeout 2 s) at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3. Time the
 clock itself did not run (a timer callback `CLOCK_STALL` late: SIGSTOP, Ctrl-Z) is not
 counted. Progress lines ``ucm_clock progress t_ns=... tick=... ticks_per_s=...`` go to
-stdout once a second (paused, or stopped after a reset, too; every
-``participant_timeout / 4`` if that is shorter):
-the launcher turns them into its progress display, and takes their absence for
-``participant_timeout`` as a stopped clock (the clock's own watchdog). Exit 0 when tick
+stdout once a second (paused, or stopped after a reset, too; every ``participant_timeout /
+4`` if that is shorter): the launcher turns them into its progress display, and takes their
+absence for ``participant_timeout`` as a stopped clock (the clock's own watchdog). Exit 0
+when tick
 ``round(duration / period)`` is complete; the ``ucm_clock done`` line then gives
 ``ticks_per_s`` of the loop from the moment tick 0 was complete (``start_s`` after it was
 published: the wait for DDS matching, 0.004 s or ~2.6 s with a recorder, which
