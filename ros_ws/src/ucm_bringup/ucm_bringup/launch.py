@@ -22,11 +22,13 @@ as asked: an earlier ``out`` is kept and a failed or interrupted run's recording
 beside it (`RunSummary.aside`). A recorder that dies leaves ``<...>.mcap.part``, named in
 the summary (`RunSummary.partial`; ``ucm recover`` reads it).
 
-Failures propagate: a node that exits on its own, a watchdog verdict of the clock, a graph
-that never becomes ready (naming the nodes that were not), or Ctrl-C end the run with a
-non-zero `RunSummary.exit_code` (1 node failed, 3 watchdog, 130 interrupted) and a one-line
-`RunSummary.reason` that names the node; the recorder is always stopped with SIGINT first, so
-the MCAP is finalised with everything received up to that point.
+Failures propagate: a node that exits on its own, a watchdog verdict of the clock, a clock
+that printed nothing for the watchdog's timeout once started (stopped: the launcher is the
+clock's watchdog), a graph that never becomes ready (naming the nodes that were not), or
+Ctrl-C end the run with a non-zero `RunSummary.exit_code` (1 node failed, 3 watchdog, 130
+interrupted) and a one-line `RunSummary.reason` that names the node; the recorder is
+always stopped with SIGINT first, so the MCAP is finalised with everything received up to
+that point.
 """
 
 from __future__ import annotations
@@ -74,6 +76,11 @@ RECORDER_GRACE = 20.0
 # recorder window still bounds how far it trails. ``UCM_RECORDER_NICE=0`` turns it off (for
 # comparison; under heavy load from other jobs a starved recorder blocks the window).
 RECORDER_NICE = 10
+# The launcher's loop looks at its children every LOOP_PERIOD [s]; a pass STALL [s] later
+# than that means the launcher itself did not run (Ctrl-Z, starved): the clock's silence
+# does not count that time (its lines waited in the pipe).
+LOOP_PERIOD = 0.05
+STALL = 0.25
 
 
 def recorder_nice() -> int:
@@ -646,9 +653,12 @@ class _Child:
         return ''
 
     def stop(self, sig: int = signal.SIGINT) -> None:
+        """Send `sig`, then SIGCONT: a stopped child (SIGSTOP, Ctrl-Z) acts on it only once
+        continued."""
         if self.proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
                 self.proc.send_signal(sig)
+                self.proc.send_signal(signal.SIGCONT)
 
     def wait_or_kill(self, grace: float) -> int:
         try:
@@ -683,12 +693,15 @@ class _Progress:
         self.failure = ''
         self.waiting = ''
         self.ready: set[str] = set()
+        self.clock_heard: float | None = None  # the clock's last line, once it started
         self.tick = 0
         self.t_ns = 0
         self.display = None
         self.stream = _LogStream(self)
 
     def __call__(self, label: str, line: str) -> bool:
+        if label == 'clock' and self.started:
+            self.clock_heard = time.monotonic()
         if line.startswith(READY_LINE):
             self.ready.add(label)
             self.ready_at = time.monotonic()  # the last node built
@@ -700,7 +713,7 @@ class _Progress:
             return True
         if line.startswith('ucm_clock started'):
             self.started = True
-            self.started_at = time.monotonic()
+            self.started_at = self.clock_heard = time.monotonic()
             if self.show:
                 from ucm_bringup.progress import RunProgress
 
@@ -722,6 +735,22 @@ class _Progress:
         if line.startswith('ucm_clock: FAILED'):
             self.failure = line.split('FAILED', 1)[1].strip()
         return False
+
+    def discount_stall(self, last: float) -> float:
+        """The launcher's loop passed now, after `last`: a pass `STALL` late (the launcher
+        was stopped) moves the clock's last line on by that time. Returns now."""
+        now = time.monotonic()
+        absent = now - last - LOOP_PERIOD
+        if absent > STALL and self.clock_heard is not None:
+            self.clock_heard = min(now, self.clock_heard + absent)
+        return now
+
+    def clock_silence(self) -> float:
+        """Seconds since the clock's last line once it started (0 before): it prints progress
+        at least every quarter of the watchdog's timeout, paused too."""
+        if self.clock_heard is None or self.done is not None:
+            return 0.0
+        return time.monotonic() - self.clock_heard
 
     def close(self) -> None:
         """End the progress display (idempotent): what follows starts on a line of its own."""
@@ -1075,8 +1104,10 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
         dead: dict[str, int] = {}
         dead_reason = ''
         dead_since = None
+        passed = time.monotonic()
         while True:
-            time.sleep(0.05)
+            time.sleep(LOOP_PERIOD)
+            passed = progress.discount_stall(passed)
             if interrupted:
                 code, failed = EXIT_INTERRUPTED, None
                 reason = f'interrupted ({interrupted[0]})'
@@ -1117,6 +1148,14 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                 now_fatal or not progress.started or time.monotonic() - dead_since > timeout + 3.0
             ):
                 code = EXIT_NODE_FAILED
+                break
+            silent = progress.clock_silence()
+            if silent > timeout:
+                code, failed = EXIT_WATCHDOG, 'clock'
+                reason = (
+                    f'the sim clock (pid {clock.proc.pid}) made no progress for {silent:.1f} s '
+                    '(stopped?)'
+                )
                 break
             limit = config.startup_timeout
             if not progress.started and time.monotonic() - wall0 > limit:
@@ -1186,12 +1225,27 @@ def _stop_all(children: dict[str, _Child], ready: set[str] = frozenset()) -> Non
         child.reader.join(2.0)
 
 
+def _halted(nodes: dict[str, Any]) -> tuple[str, str] | None:
+    """``(label, reason)`` of the first node whose callback failed (`ucm_nodes.halt`)."""
+    for label, node in nodes.items():
+        error = getattr(getattr(node, 'halt', None), 'error', None)
+        if error is not None:
+            return label, f'{label}: {type(error).__name__}: {" ".join(str(error).split())}'
+    return None
+
+
 def _run_single_process(specs, params_file, config, out, duration, log) -> RunSummary:
-    """The same node classes on one executor in this process."""
+    """The same node classes on one executor in this process.
+
+    The loop ends with the clock, a node's failure (`_halted`) or SIGINT/SIGTERM; then the
+    clock leaves the executor (no grant after that) and the recorder drains what was
+    granted and finalises the recording.
+    """
     import importlib
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
+    from rclpy.task import Future
 
     from ucm_nodes.executors import make_executor, spin_slice
 
@@ -1201,7 +1255,21 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
         domain_id=int(config.env['ROS_DOMAIN_ID']),
     )
     interrupted = []
-    previous = signal.signal(signal.SIGINT, lambda s, f: interrupted.append('SIGINT'))
+    # Done at the clock's end, a node's halt or a signal: ends the spin slice at once (the
+    # EventsExecutor runs every ready callback of a slice, so a busy lockstep loop returns
+    # from a slice only when a future it waits on is done).
+    stop = Future()
+
+    def end_spin(*_) -> None:
+        if not stop.done():
+            stop.set_result(True)
+
+    def on_signal(signum, frame):
+        interrupted.append(signal.Signals(signum).name)
+        end_spin()
+
+    previous = signal.signal(signal.SIGINT, on_signal)
+    previous_term = signal.signal(signal.SIGTERM, on_signal)
     nodes: dict[str, Any] = {}
     wall0 = time.monotonic()
     code, failed, reason = EXIT_OK, None, ''
@@ -1216,8 +1284,11 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
                 code, failed, reason = EXIT_NODE_FAILED, spec.label, f'{spec.label}: {exc}'
                 break
             executor.add_node(nodes[spec.label])
+            if hasattr(nodes[spec.label], 'halt'):
+                nodes[spec.label].halt.future.add_done_callback(end_spin)
         clock = nodes.get('clock')
         if clock is not None:
+            clock.finished.add_done_callback(end_spin)
             progress = _Progress(log, duration, config.show_progress)
 
             def report(line: str) -> None:
@@ -1225,15 +1296,17 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
                     print(f'[clock] {line}', file=progress.stream, flush=True)
 
             clock.report = report
-        try:
-            while code == EXIT_OK and clock.exit_code is None and not interrupted:
-                spin_slice(executor, 0.1, clock.finished)
-        except Exception as exc:  # a node refused a message (ControlError, ForeignMessageError)
-            code, reason = EXIT_NODE_FAILED, f'{type(exc).__name__}: {" ".join(str(exc).split())}'
+        halted = None
+        while code == EXIT_OK and clock.exit_code is None and not interrupted and not halted:
+            spin_slice(executor, 0.1, stop)
+            halted = _halted(nodes)
         if clock is not None:
             progress.close()
+            executor.remove_node(clock)
         if interrupted:
-            code, reason = EXIT_INTERRUPTED, 'interrupted (SIGINT)'
+            code, reason = EXIT_INTERRUPTED, f'interrupted ({interrupted[0]})'
+        elif halted is not None:
+            code, (failed, reason) = EXIT_NODE_FAILED, halted
         elif clock is not None and clock.exit_code not in (None, 0):
             code = EXIT_WATCHDOG if clock.exit_code == EXIT_WATCHDOG else EXIT_NODE_FAILED
             reason = clock.failure
@@ -1247,6 +1320,7 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
             recorder.finish()
     finally:
         signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGTERM, previous_term)
         executor.shutdown()
         for node in nodes.values():
             node.destroy_node()

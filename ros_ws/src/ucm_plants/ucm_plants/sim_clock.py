@@ -47,10 +47,12 @@ recording) a stalled tick 0 is published again.
 Sim control, shaped after ROS 2 ``simulation_interfaces`` where std types allow it
 (std_srvs/Trigger services): ``~/pause``, ``~/resume``, ``~/step`` (one tick while paused);
 step N ticks: set the live parameter ``step_ticks`` to N (like ``StepSimulation.steps``: the
-clock advances N ticks, then pauses); ``~/get_state`` answers with the ``GetSimulationState``
-fields as JSON (``state``: 0 stopped, 1 playing, 2 paused, 3 quitting; ``tick``, ``t``);
-run-until: set parameter ``pause_at`` [s] (live; 0 = never), the clock pauses once it has
-published the first tick at or after it (``python -m ucm_plants.clock_ctl until 5.0``).
+clock advances N ticks, then pauses; before tick 0, after a reset or ``start_paused``, it
+publishes tick 0 and then N ticks, a ``~/step`` tick 0 alone); ``~/get_state`` answers
+with the ``GetSimulationState`` fields as JSON (``state``: 0 stopped, 1 playing, 2 paused,
+3 quitting; ``tick``, ``t``); run-until: set parameter ``pause_at`` [s] (live; 0 = never),
+the clock pauses once it has published the first tick at or after it
+(``python -m ucm_plants.clock_ctl until 5.0``).
 Reset (``~/reset``, lockstep, while paused; ``ResetSimulation`` with the default scope):
 the clock goes back to "stopped at t = 0" (the next resume or step publishes tick 0 again
 after the start checks), publishes the reset marker (`ucm_msgs_py.topics.SIM_RESET`) and
@@ -64,9 +66,13 @@ up to the grant) and has sent none for longer than ``participant_timeout`` [s] o
 time (tick 0: ``startup_timeout``, since writers may still be matching; realtime: has sent
 nothing for that long) ends the run:
 one line ``ucm_clock: FAILED participant 'energy' (/lattice/control) silent for 2.0 s
-(timeout 2 s) at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3.
-Progress lines ``ucm_clock progress t_ns=... tick=... ticks_per_s=...`` go to stdout once a
-second; the launcher turns them into its progress display. Exit 0 when tick
+(timeout 2 s) at sim time t = 1.23 s (tick 123)`` on stderr and exit code 3. Time the
+clock itself did not run (a timer callback `CLOCK_STALL` late: SIGSTOP, Ctrl-Z) is not
+counted. Progress lines ``ucm_clock progress t_ns=... tick=... ticks_per_s=...`` go to
+stdout once a second (paused, or stopped after a reset, too; every ``participant_timeout /
+4`` if that is shorter): the launcher turns them into its progress display, and takes their
+absence for ``participant_timeout`` as a stopped clock (the clock's own watchdog). Exit 0
+when tick
 ``round(duration / period)`` is complete; the ``ucm_clock done`` line then gives
 ``ticks_per_s`` of the loop from the moment tick 0 was complete (``start_s`` after it was
 published: the wait for DDS matching, 0.004 s or ~2.6 s with a recorder, which
@@ -85,7 +91,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
-from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -95,6 +100,7 @@ from ucm_dynamics.ticks import period_ns
 from ucm_msgs_py import cdr, codecs, qos, topics
 from ucm_nodes.executors import spin_slice
 from ucm_nodes.fast_exit import run_main
+from ucm_nodes.halt import HaltingNode
 from ucm_nodes.isolation import ForeignMessageError, check_run_id, with_depth
 from ucm_nodes.main import run_node
 from ucm_nodes.params import parse_counts
@@ -107,6 +113,12 @@ EXIT_BAD_PARAMETER = 2
 EXIT_WATCHDOG = 3
 EXIT_FOREIGN = 1  # a report of another run (header.frame_id is not this run's run_id)
 EXIT_INTERRUPTED = 130
+#: a timer callback this much later than its period [s] means the clock itself did not run
+#: (SIGSTOP, Ctrl-Z, a starved process): the watchdog does not count that time
+CLOCK_STALL = 0.25
+#: longest interval between two progress lines [s]; the launcher takes their absence for
+#: ``participant_timeout`` as a stopped clock (at most a quarter of it between two)
+PROGRESS_PERIOD = 1.0
 
 
 @dataclass
@@ -145,7 +157,7 @@ def parse_participants(
     return out
 
 
-class SimClock(Node):
+class SimClock(HaltingNode):
     """Publishes ``/clock``; lockstep barrier or realtime pacing; pause/step/run-until."""
 
     def __init__(self, **node_kwargs):
@@ -216,6 +228,7 @@ class SimClock(Node):
         self.loop_start: float | None = None
         self.progress_at = time.monotonic()
         self.progress_tick = 0
+        self.progress_period = min(PROGRESS_PERIOD, self.timeout / 4)
 
         self.run_id = p['run_id']
         depth = p['history_depth']
@@ -252,6 +265,8 @@ class SimClock(Node):
         timer_period = 0.05
         if self.mode == 'realtime':
             timer_period = min(0.05, max(1e-4, self.period_ns * 1e-9 / self.rtf))
+        self.timer_period = timer_period
+        self.timer_at = time.monotonic()  # the last timer callback
         self.create_timer(timer_period, self._timer_callback)
 
     @staticmethod
@@ -347,21 +362,26 @@ class SimClock(Node):
         self._try_advance()
 
     # -- services and live parameters --------------------------------------------------
+    def _at(self, word: str = 'at') -> str:
+        """Where the run is for the services' answers: ``at tick 12``, or ``before tick 0``
+        while nothing is published (never tick -1)."""
+        return f'{word} tick {self.tick}' if self.tick >= 0 else 'before tick 0'
+
     def _pause_callback(self, request, response):
         self.paused = True
-        response.success, response.message = True, f'paused at tick {self.tick}'
+        response.success, response.message = True, f'paused {self._at()}'
         return response
 
     def _resume_callback(self, request, response):
         self.paused = False
-        response.success, response.message = True, f'resumed at tick {self.tick}'
+        response.success, response.message = True, f'resumed {self._at()}'
         self._try_advance()
         return response
 
     def _step_callback(self, request, response):
         self.step_requested = True
         self._try_advance()
-        response.success, response.message = True, f'stepped to tick {self.tick}'
+        response.success, response.message = True, f'stepped {self._at("to")}'
         return response
 
     def _reset_refusal(self) -> str:
@@ -564,10 +584,11 @@ class SimClock(Node):
         if self.exit_code is not None:
             return
         now = time.monotonic()
+        self._discount_stall(now)
+        self._report_progress(now)  # the launcher's heartbeat: also paused, or reset
         if not self.started:
             self._start_when_ready(now)
             return
-        self._report_progress(now)
         if self.mode == 'realtime':
             self._realtime_tick(now)
         else:
@@ -586,8 +607,8 @@ class SimClock(Node):
             self.ready_since = now
         if now - self.ready_since < self.settle:
             return
-        if self.paused and not self.step_requested:
-            return
+        if self.paused and not (self.step_requested or self.steps_left):
+            return  # paused before tick 0: a step (tick 0) or `step_ticks` N (0, then N) starts
         self.step_requested = False
         self.started = True
         self.wall_start = now
@@ -628,6 +649,21 @@ class SimClock(Node):
         # bounds the wait), so the recording holds the final state and control.
         if self.tick >= self.last_tick and self._tick_complete():
             self._finish(EXIT_DONE, '')
+
+    def _discount_stall(self, now: float) -> None:
+        """A timer callback `CLOCK_STALL` late: the clock was not running (stopped, starved)
+        and could neither hear nor grant; the silences it measures skip that time, so no
+        participant is blamed for it."""
+        last, self.timer_at = self.timer_at, now
+        absent = now - last - self.timer_period
+        if absent < CLOCK_STALL:
+            return
+        # a report heard in the gap may be from before the stop or after it: moved on by
+        # the whole gap, but never past now
+        for part in self.participants:
+            part.last_heard = min(now, part.last_heard + absent)
+        self.recorder_heard = min(now, self.recorder_heard + absent)
+        self.published_at = min(now, self.published_at + absent)
 
     def _watchdog(self, now: float) -> None:
         # Paused time does not count, once the plants have published what was granted
@@ -690,7 +726,7 @@ class SimClock(Node):
         return max(0, self._plants_done()) if self.mode == 'lockstep' else self.tick
 
     def _report_progress(self, now: float) -> None:
-        if now - self.progress_at < 1.0:
+        if now - self.progress_at < self.progress_period:
             return
         tick = self._done_tick()
         rate = (tick - self.progress_tick) / (now - self.progress_at)
@@ -722,8 +758,9 @@ class SimClock(Node):
 
 
 def spin_until_finished(node: SimClock, executor) -> int:
-    """Spin until the clock has finished; returns its exit code."""
-    while node.exit_code is None and rclpy.ok():
+    """Spin until the clock has finished or halted (`ucm_nodes.halt`); returns its exit
+    code (0 if it halted first)."""
+    while node.exit_code is None and rclpy.ok() and not node.halt.halted:
         spin_slice(executor, 0.1, node.finished)
     return EXIT_DONE if node.exit_code is None else node.exit_code
 
