@@ -69,7 +69,7 @@ def test_a_single_process_run_stops_on_a_signal_and_finalises(tmp_path, sig):
     assert seen * PERIOD <= rec.t[-1] + PERIOD / 2
     assert rec.t[-1] < (seen + AFTER_SIGNAL) * PERIOD, (seen, rec.t[-1])
     assert sorted(p.name for p in tmp_path.iterdir()) == ['run.mcap']
-    assert_same_run(rec, reference(10.0, tmp_path), prefix=True)
+    assert_same_run(rec, reference(rec.t[-1] + PERIOD, tmp_path), prefix=True)
     every_tick(rec)
 
 

@@ -2,7 +2,7 @@
 
 rclpy's EventsExecutor logs an exception that leaves a callback (``[FATAL] ... Exception in
 'subscriptions' callback: ...`` and ``Error occurred at:`` with the stack) before re-raising
-it; a Ctrl-C that lands while a callback runs (a beam tick integrates for a second or more)
+it; a Ctrl-C that lands while a callback runs (a long tick can integrate for a second or more)
 is such an exception too. A `HaltingNode` guards its subscription and timer callbacks with
 its `Halt`: an exception is kept (`Halt.error`) and a SIGINT/SIGTERM (`Halt.on_signal`,
 installed by `ucm_nodes.main.run_node`) aborts the callback it lands in; either completes
