@@ -79,7 +79,14 @@ class ClockWatch:
     -1 before the first.
     """
 
-    def __init__(self, period: float, domain: int | None = None, namespace: str = '') -> None:
+    def __init__(
+        self,
+        period: float,
+        domain: int | None = None,
+        namespace: str = '',
+        proc: subprocess.Popen | None = None,
+    ) -> None:
+        self.proc = proc  # the run's process, if known: its exit ends a wait, with its last lines
         self.period_ns = round(period * 1e9)
         self.domain = int(os.environ['ROS_DOMAIN_ID']) if domain is None else domain
         ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
@@ -143,17 +150,34 @@ class ClockWatch:
                 self._cond.wait(min(left, 0.5))
             return self.tick
 
-    def _call(self, srv_type, name: str, request, limit: float = 60.0):
+    def _call(self, srv_type, name: str, request, limit: float = 300.0):
         client = self._caller.create_client(srv_type, f'{self.clock_node}/{name}')
         try:
             assert client.wait_for_service(timeout_sec=limit), f'{self.clock_node}/{name}'
-            answered = threading.Event()
-            future = client.call_async(request)  # answered on the spin thread
-            future.add_done_callback(lambda _: answered.set())
-            assert answered.wait(limit), f'{self.clock_node}/{name}: no answer'
-            return future.result()
+            deadline = time.monotonic() + limit
+            while True:
+                # the calls are idempotent: one is sent again when its answer has not come
+                # within 2 s (a server can answer before it has matched the client's reply
+                # reader, and that answer is lost)
+                answered = threading.Event()
+                future = client.call_async(request)  # answered on the spin thread
+                future.add_done_callback(lambda _, done=answered: done.set())
+                if answered.wait(2.0):
+                    return future.result()
+                client.remove_pending_request(future)
+                self._check_run(f'{self.clock_node}/{name}: no answer')
+                assert time.monotonic() < deadline, f'{self.clock_node}/{name}: no answer'
+
         finally:
             self._caller.destroy_client(client)
+
+    def _check_run(self, what: str) -> None:
+        """AssertionError naming `what` and the run's last lines if its process exited."""
+        if self.proc is not None and self.proc.poll() is not None:
+            raise AssertionError(
+                f'{what}: the run exited ({self.proc.returncode}); '
+                f'last: {lines_of(self.proc).lines[-6:]}'
+            )
 
     def pause_at(self, tick: int) -> None:
         """Set the clock's run-until (`pause_at`) to `tick`: it pauses once there (at once
@@ -185,6 +209,7 @@ class ClockWatch:
             held = state['state'] in (0, 2)  # paused, or (started paused) before tick 0
             if held and (tick is None or state['tick'] == tick):
                 return state
+            self._check_run(f'the clock is not held at {tick}: {state}')
             assert time.monotonic() < deadline, f'the clock is not held at {tick}: {state}'
             time.sleep(0.05)
 

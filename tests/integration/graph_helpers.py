@@ -83,7 +83,7 @@ def wait_for_line(proc: subprocess.Popen, needle: str, limit: float, seen: list[
 def wait_for_tick(proc: subprocess.Popen, tick: int, limit: float = 300.0) -> int:
     """Wait until the run's ``/clock`` (a real subscription on the session's domain)
     reached `tick` (past tick 0: the graph is up and the barrier is cycling)."""
-    with ClockWatch(PERIOD) as watch:
+    with ClockWatch(PERIOD, proc=proc) as watch:
         return watch.wait_for_tick(tick, proc, limit)
 
 

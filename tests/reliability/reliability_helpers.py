@@ -109,7 +109,7 @@ def read_until(proc: subprocess.Popen, pattern: str, limit: float, seen: list[st
 def wait_for_tick(proc: subprocess.Popen, tick: int, limit: float, seen: list[str]) -> int:
     """Wait until the run's ``/clock`` (a real subscription on the session's domain)
     reached `tick` of the small scenario's period; the tick seen. Never reads progress."""
-    with ClockWatch(PERIOD) as watch:
+    with ClockWatch(PERIOD, proc=proc) as watch:
         return watch.wait_for_tick(tick, proc, limit)
 
 

@@ -112,7 +112,8 @@ def test_a_recorder_killed_before_its_first_chunk_says_nothing_was_recorded(tmp_
     proc = start_ucm(*small_run_args(out, 300.0, '--timeout', '10', '--start-paused'))
     seen: list[str] = []
     try:
-        with ClockWatch(PERIOD) as watch:  # ~1.5 kB per tick: the first 1 MiB chunk is open
+        # ~1.5 kB per tick: at tick 50 the first 1 MiB chunk is open
+        with ClockWatch(PERIOD, proc=proc) as watch:
             watch.run_until(50)
         (recorder,) = child_pids(proc.pid, 'ucm_bringup.record')
         os.kill(recorder, signal.SIGKILL)

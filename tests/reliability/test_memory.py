@@ -68,7 +68,7 @@ def test_lockstep_plant_memory_stops_growing(tmp_path):
     proc = start_ucm('run', 'ex1_homogeneous', '--duration', '25', '--control-period', '0.01',
                      '--start-paused', '--out', out)  # fmt: skip
     try:
-        with ClockWatch(0.01) as watch:
+        with ClockWatch(0.01, proc=proc) as watch:
             watch.run_until(500)
             (plant,) = child_pids(proc.pid, 'ucm_plants.lattice')
             start = rss_kb(plant)

@@ -212,7 +212,7 @@ def test_a_live_gain_change_is_recorded_and_the_summary_uses_the_target_in_force
     out = tmp_path / 'gain.mcap'
     proc = start_ucm(*small_run_args(out, 8.0, '--start-paused'))
     try:
-        with ClockWatch(PERIOD) as watch:
+        with ClockWatch(PERIOD, proc=proc) as watch:
             watch.run_until(100)  # held at t = 1 s exactly
             paused_ns = 100 * TICK
             with rogue_node() as node:

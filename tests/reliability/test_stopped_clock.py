@@ -49,7 +49,7 @@ def test_a_stopped_clock_ends_the_run_naming_the_clock(tmp_path):
     out = tmp_path / 'run.mcap'
     proc = start_ucm(*small_run_args(out, 300.0, '--timeout', '2', '--start-paused'))
     try:
-        with ClockWatch(PERIOD) as watch:
+        with ClockWatch(PERIOD, proc=proc) as watch:
             watch.run_until(HELD)
         (clock,) = child_pids(proc.pid, 'ucm_plants.sim_clock')
         os.kill(clock, signal.SIGSTOP)
@@ -78,7 +78,7 @@ def _stop_and_continue(proc, pid: int, timeout: float) -> str:
     """SIGSTOP `pid` once the run is at tick 20, SIGCONT after twice `timeout`, wait until
     the run went `GOES_ON` ticks further, then SIGINT; everything `proc` wrote."""
     try:
-        with ClockWatch(PERIOD) as watch:
+        with ClockWatch(PERIOD, proc=proc) as watch:
             seen = watch.wait_for_tick(20, proc)
             os.kill(pid, signal.SIGSTOP)
             time.sleep(2 * timeout)  # the stimulus: a stop of twice the timeout (not a speed)

@@ -26,9 +26,14 @@ KERNEL = textwrap.dedent(
 
 
 def _run(tmp_path: Path, factor: int, drop_stale: bool) -> float:
-    (tmp_path / 'dep.py').write_text(
+    dep = tmp_path / 'dep.py'
+    dep.write_text(
         f'import numba\n\n@numba.njit(cache=True)\ndef scale(x):\n    return {factor} * x\n'
     )
+    # numba knows a source by its size and mtime: two edits within one tick of the file
+    # system's clock (a fast host) would look the same, so each edit gets its own mtime
+    stamp = (1_700_000_000 + factor) * 10**9
+    os.utime(dep, ns=(stamp, stamp))
     kernel = tmp_path / 'kern.py'
     if not kernel.exists():  # written once: only the dependency changes
         kernel.write_text(KERNEL.replace('USE_DROP_STALE', str(drop_stale)))
