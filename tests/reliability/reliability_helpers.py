@@ -144,12 +144,16 @@ def assert_same_run(rec, ref, prefix: bool = False) -> None:
         assert np.array_equal(values, ref.energy[label][: values.size]), label
 
 
-def every_tick(rec) -> None:
-    """Every recorded topic holds every tick: states, energies and controls on one grid."""
+def every_tick(rec, interrupted: bool = False) -> None:
+    """Every recorded topic holds every tick: states, energies and controls on one grid. An
+    interrupted run may lack the last tick's energy and control (the signal can land between
+    the state and them)."""
     grid = np.round(rec.t / PERIOD)
     assert np.array_equal(grid, np.arange(rec.t.size)), 'states: a tick missing or repeated'
-    assert np.array_equal(rec.energy_t, rec.t), 'energy: a tick missing'
-    assert np.array_equal(rec.control_t, rec.t), 'control: a tick missing'
+    for name, stamps in (('energy', rec.energy_t), ('control', rec.control_t)):
+        whole = np.array_equal(stamps, rec.t)
+        cut = interrupted and np.array_equal(stamps, rec.t[:-1])
+        assert whole or cut, f'{name}: a tick missing'
 
 
 def child_pids(pid: int, needle: str) -> list[int]:

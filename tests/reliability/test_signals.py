@@ -70,7 +70,7 @@ def test_a_single_process_run_stops_on_a_signal_and_finalises(tmp_path, sig):
     assert rec.t[-1] < (seen + AFTER_SIGNAL) * PERIOD, (seen, rec.t[-1])
     assert sorted(p.name for p in tmp_path.iterdir()) == ['run.mcap']
     assert_same_run(rec, reference(rec.t[-1] + PERIOD, tmp_path), prefix=True)
-    every_tick(rec)
+    every_tick(rec, interrupted=True)
 
 
 def test_ctrl_c_of_a_beam_run_says_one_line_and_no_stack(tmp_path):

@@ -103,7 +103,7 @@ def test_a_clock_stopped_longer_than_the_timeout_blames_nobody_once_continued(tm
     assert 'silent for' not in err and 'FAILED' not in err
     rec = analysis.load_recording(out)
     assert_same_run(rec, _reference_for(rec, tmp_path), prefix=True)
-    every_tick(rec)
+    every_tick(rec, interrupted=True)
 
 
 def test_a_launcher_stopped_longer_than_the_timeout_goes_on(tmp_path):
@@ -117,4 +117,4 @@ def test_a_launcher_stopped_longer_than_the_timeout_goes_on(tmp_path):
     assert 'made no progress' not in err and 'FAILED' not in err
     rec = analysis.load_recording(out)
     assert_same_run(rec, _reference_for(rec, tmp_path), prefix=True)
-    every_tick(rec)
+    every_tick(rec, interrupted=True)
