@@ -157,11 +157,20 @@ def parse_participants(
     return out
 
 
+#: The clock publishes /clock from its own ticks; reading /clock back would wait forever.
+SIM_TIME_REFUSED = (
+    '`use_sim_time` must be false: the sim clock is the time source (/clock); '
+    'set use_sim_time:=true on the other nodes'
+)
+
+
 class SimClock(HaltingNode):
     """Publishes ``/clock``; lockstep barrier or realtime pacing; pause/step/run-until."""
 
     def __init__(self, **node_kwargs):
         super().__init__('sim_clock', **node_kwargs)
+        if self.get_parameter('use_sim_time').value:
+            raise ValueError(SIM_TIME_REFUSED)
         p = self._declare_all()
         if p['mode'] not in MODES:
             raise ValueError(f'`mode` must be one of {MODES}, got {p["mode"]!r}')
@@ -466,7 +475,10 @@ class SimClock(HaltingNode):
                 if not param.value >= 0:
                     return SetParametersResult(successful=False, reason='`pause_at` >= 0 [s]')
                 self.pause_at_ns = round(param.value * 1e9)
-            elif param.name not in ('use_sim_time',):
+            elif param.name == 'use_sim_time':
+                if param.value:
+                    return SetParametersResult(successful=False, reason=SIM_TIME_REFUSED)
+            else:
                 return SetParametersResult(
                     successful=False, reason=f'`{param.name}` cannot change during a run'
                 )
