@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scenario_runs import run
 
 from ucm_dynamics.beam.control import BeamTrackingLaw
 from ucm_dynamics.beam.control_scenario import EXAMPLES, load_example
-from ucm_dynamics.beam.simulation import simulate
 from ucm_dynamics.constraints import stack
 from ucm_dynamics.fundamental import MassMatrix, uk_force, uk_force_gram
 
@@ -29,10 +29,12 @@ def examples():
 
 @pytest.fixture(scope='module')
 def bent(examples):
-    """A realistic state: 10 ms of free fall from rest (30 elements, Verlet 2.6e-6 s)."""
+    """A realistic state: 10 ms of free fall from rest (``beam_30_sri``: 30 elements, Verlet
+    2.6e-6 s), for the controlled examples' beam (the same 30-element layout)."""
     model = examples[EXAMPLES[0]].model
-    run = simulate(model, 0.01, 2.6e-6, check_step=None)
-    return model, run.q[-1], run.v[-1]
+    free_fall = run('beam_30_sri', {'run.duration': 0.01, 'run.record_period': 0.01})
+    assert free_fall.model.params == model.params
+    return model, free_fall.q[-1], free_fall.v[-1]
 
 
 @pytest.fixture(scope='module')

@@ -1,11 +1,15 @@
 """Largest stable Verlet step (spec §15): eigen-estimate, validation, and that Verlet
-really blows up just above the limit."""
+really blows up just above the limit (runs of the ``beam_8_verlet`` scenario)."""
+
+import dataclasses
 
 import numpy as np
 import pytest
+from scenario_runs import load, run
 
 from ucm_dynamics.beam import BeamModel, diagnostics, stability
-from ucm_dynamics.beam.simulation import simulate
+from ucm_dynamics.beam.control import BeamInstabilityError
+from ucm_dynamics.scenarios import ScenarioError
 
 
 def test_coloured_stiffness_equals_column_by_column_differences():
@@ -23,7 +27,7 @@ def test_coloured_stiffness_equals_column_by_column_differences():
     assert np.abs(K_plain - K_plain.T).max() < 1e-6 * np.abs(K).max()  # a true Hessian
 
 
-@pytest.mark.parametrize(('n_elements', 'expected'), [(8, 3.39e-6), (30, 2.74e-6)])
+@pytest.mark.parametrize(('n_elements', 'expected'), [(8, 3.39e-6), (30, 2.74e-6)])  # spec §15
 def test_stable_verlet_steps_match_the_spec(n_elements, expected):
     model = BeamModel.from_params(n_elements=n_elements)
     assert stability.stable_step(model) == pytest.approx(expected, rel=0.01)
@@ -39,20 +43,30 @@ def test_first_frequency_of_the_locked_five_element_beam():
 
 
 def test_verlet_is_stable_below_and_unstable_above_the_estimate():
-    model = BeamModel.from_params(n_elements=8)
-    limit = stability.stable_step(model)
-    below = simulate(model, 0.01, 0.97 * limit)
-    with np.errstate(all='ignore'):  # the unstable run overflows on purpose
-        above = simulate(model, 0.01, 1.03 * limit, check_step=None)
-    tip_below = diagnostics.tip_position(model, below.q[-1])
+    short = {'run.duration': 0.01}
+    limit = stability.stable_step(load('beam_8_verlet', short).model)
+    below = run('beam_8_verlet', {**short, 'integrator.dt': 0.97 * limit})
+    tip_below = diagnostics.tip_position(below.model, below.q[-1])
     assert np.all(np.isfinite(below.q)) and abs(tip_below[2]) < 0.01
+    # the scenario refuses a step above the limit (next test): the step goes in after the
+    # check, and the run's instability guard (or the overflow) says it blew up
+    sc = load('beam_8_verlet', short)
+    unstable = dataclasses.replace(
+        sc, integrator=dataclasses.replace(sc.integrator, dt=1.03 * limit)
+    )
+    with np.errstate(all='ignore'):  # the unstable run overflows on purpose
+        try:
+            above = run(unstable)
+        except BeamInstabilityError:
+            return
     assert not np.all(np.isfinite(above.q)) or np.abs(above.q[-1]).max() > 1e3
 
 
 def test_step_above_the_limit_is_refused_with_the_limit_in_the_message():
     model = BeamModel.from_params(n_elements=8)
-    with pytest.raises(ValueError, match=r'`dt` = 4e-06 s is above .* 3\.389e-06 s') as info:
-        simulate(model, 0.01, 4e-6)
+    match = r'`integrator\.dt` = 4e-06 s is above .* 3\.389e-06 s'
+    with pytest.raises(ScenarioError, match=match) as info:
+        load('beam_8_verlet', {'integrator.dt': 4e-6})
     assert '\n' not in str(info.value)
     with pytest.warns(RuntimeWarning, match='3.389e-06'):
         stability.check_time_step(model, 4e-6, 'verlet', action='warn')

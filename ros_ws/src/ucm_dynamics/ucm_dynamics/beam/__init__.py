@@ -3,7 +3,8 @@
 Modules: ``elements`` (shape functions), ``quadrature`` (Gauss rules, SRI), ``materials``
 (Neo-Hookean, Mooney–Rivlin, Yeoh), ``elastic`` (numpy reference kernels), ``mass`` (exact
 mass and gravity), ``boundary`` (clamps, reduced coordinates), ``model`` (`BeamModel`),
-``diagnostics``, ``stability`` (largest stable step) and ``reproduce`` (thesis numbers).
+``diagnostics`` and ``stability`` (largest stable step). A beam runs as a scenario
+(``ucm run beam_30_sri``).
 """
 
 from ucm_dynamics.beam.materials import Material, mooney_rivlin, neo_hookean, yeoh
