@@ -1,45 +1,32 @@
-"""Gyro test helpers: built-in scenarios through `build_parts` (spec §3.6), random systems.
+"""Gyro test helpers: the built-in scenarios' parts (spec §3.6), random systems.
 
-The generic loader does not know the plant yet, so the YAML files are read directly and
-the plant fields missing from them are filled with the schema defaults.
+A built-in scenario is read, defaulted and checked by the scenario loader
+(`ucm_dynamics.scenarios`, with ``--set``-style overrides); `parts` hands the resolved
+mapping to the plant's `build_parts` for the bare `GyroSystem`, its state and law.
 """
 
 from __future__ import annotations
 
-import copy
-from importlib import resources
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
-import yaml
 
-from ucm_dynamics.gyro import Coupling, Gyros, GyroSystem, scenario
+from ucm_dynamics import scenarios
+from ucm_dynamics.gyro import Coupling, Gyros, GyroSystem
+from ucm_dynamics.gyro.scenario import build_parts
 
 EXAMPLES = ('gyro_ex1_sine_chain', 'gyro_ex2_incidence', 'gyro_ex3_toda_nonsleeping')
 
 
-def read_example(name: str) -> dict:
-    """The YAML mapping of a built-in gyro scenario, plant fields defaulted."""
-    text = (resources.files('ucm_dynamics.scenarios') / 'builtin' / f'{name}.yaml').read_text()
-    data = yaml.safe_load(text)
-    for field in scenario.FIELDS:
-        node = data
-        parts = field.name.split('.')
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-        node.setdefault(parts[-1], copy.deepcopy(field.default))
-    return data
+def resolved(name: str, overrides: Mapping[str, Any] | None = None) -> dict:
+    """The resolved mapping of a built-in scenario with ``--set``-style overrides."""
+    return scenarios.resolve(scenarios.read_raw(name), dict(overrides or {}))
 
 
-def with_changes(data: dict, **changes) -> dict:
-    """A deep copy of ``data`` with dotted-name fields replaced (``gyros__form=...``)."""
-    data = copy.deepcopy(data)
-    for dotted, value in changes.items():
-        parts = dotted.split('__')
-        node = data
-        for part in parts[:-1]:
-            node = node[part]
-        node[parts[-1]] = value
-    return data
+def parts(name: str, overrides: Mapping[str, Any] | None = None):
+    """``(system, q0, v0, law, actuated, names)`` of a built-in gyro scenario."""
+    return build_parts(resolved(name, overrides))
 
 
 def random_gyros(rng, form, count, *, damped=True):

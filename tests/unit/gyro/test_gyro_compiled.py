@@ -1,7 +1,7 @@
 """Compiled gyro closed loop: the rhs equals the model + law, the compiled DOP853 takes
 scipy's steps, a trajectory that reaches a singularity is reported (spec §3.1-3.5)."""
 
-from gyro_helpers import random_system, read_example
+from gyro_helpers import parts, random_system
 import numpy as np
 import pytest
 
@@ -14,7 +14,6 @@ from ucm_dynamics.gyro import (
     SyncLaw,
     compiled,
 )
-from ucm_dynamics.gyro.scenario import build_parts
 from ucm_dynamics.integrators import integrate
 
 EPS = np.finfo(float).eps
@@ -56,7 +55,7 @@ def test_supports_only_the_closed_form():
 
 
 def test_ex1_agrees_with_the_scipy_path():
-    system, q0, v0, law, _, _ = build_parts(read_example('gyro_ex1_sine_chain'))
+    system, q0, v0, law, _, _ = parts('gyro_ex1_sine_chain')
     horizon = 20.0
     t, q, v, nfev = compiled.simulate_fast(system, law, q0, v0, horizon, 1e-9, 1e-12, 0.01)
     reference = integrate(

@@ -1,17 +1,16 @@
-"""The three thesis examples embedded (Tables 4.1-4.3, spec §3.6 and §5.5), on the
-compiled closed loop: synchronisation, the analytic error, the tolerance-level floor, and
-uncontrolled slaves that do not synchronise."""
+"""The three thesis examples embedded (Tables 4.1-4.3, spec §3.6 and §5.5): the built-in
+scenarios run as ``ucm run --mode embedded`` runs them (the compiled DOP853 closed loop),
+``control.law: none`` for the uncontrolled slaves. Synchronisation, the analytic error, the
+tolerance-level floor, and uncontrolled slaves that do not synchronise."""
 
 from types import SimpleNamespace
 
-from gyro_helpers import EXAMPLES, read_example, with_changes
+from gyro_helpers import EXAMPLES, parts
 import numpy as np
 import pytest
+from scenario_runs import run as run_scenario
 
-from ucm_dynamics.gyro import compiled
-from ucm_dynamics.gyro.scenario import build_parts
-
-RTOL, ATOL, RECORD = 1e-9, 1e-12, 0.01
+RTOL = 1e-9  # the scenarios' integrator.rtol
 
 #: spec §5.5, |e_i(10)| for the recommended readings (analytic, 6 digits)
 SPEC_E10 = {
@@ -22,11 +21,13 @@ SPEC_E10 = {
 
 
 def run(name, law='sync'):
-    data = with_changes(read_example(name), control__law=law)
-    system, q0, v0, law_, _, _ = build_parts(data)
-    duration = data['run']['duration']
-    t, q, v, _ = compiled.simulate_fast(system, law_, q0, v0, duration, RTOL, ATOL, RECORD)
-    return SimpleNamespace(name=name, system=system, law=law_, q0=q0, v0=v0, t=t, q=q, v=v)
+    r = run_scenario(name, {'control.law': law})
+    sc = r.scenario
+    assert sc.integrator.rtol == RTOL and sc.record_period == 0.01
+    system = parts(name, {'control.law': law})[0]
+    return SimpleNamespace(
+        name=name, system=system, law=sc.law, q0=sc.q0, v0=sc.v0, t=r.t, q=r.q, v=r.v, u=r.u
+    )
 
 
 @pytest.fixture(scope='module', params=EXAMPLES)

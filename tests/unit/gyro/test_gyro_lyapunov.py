@@ -1,18 +1,17 @@
 """Lyapunov spectra (spec §3.7, §5.4): the divergence-sum identity, the τ exponent, the
 compiled and scipy backends, the closed-loop spectrum, and the masters of Tables 4.1-4.3."""
 
-from gyro_helpers import read_example
+from gyro_helpers import parts
 import numpy as np
 import pytest
 
 from ucm_dynamics import lyapunov
 from ucm_dynamics.gyro import ClosedLoop, Coupling, GyroSystem, SyncLaw
 from ucm_dynamics.gyro.compiled import variational_kernels
-from ucm_dynamics.gyro.scenario import build_parts
 
 
 def example(name):
-    system, q0, v0, law, _, _ = build_parts(read_example(name))
+    system, q0, v0, law, _, _ = parts(name)
     return system, q0, v0, law
 
 
