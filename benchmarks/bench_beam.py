@@ -15,7 +15,9 @@ What it measures (issue 4, spec §15):
    GFLOP/s as a fraction of the machine's peak (theoretical, from /proc/cpuinfo, and a
    measured single-thread numpy matmul in a subprocess).
 3. The thesis anchor: 0.5 s of the 8-element beam with Verlet at Δt = 3.3e-6 s
-   (151 515 steps) with the compiled backend, next to the MATLAB 3 h 10 min (11 400 s).
+   (151 516 steps) with the compiled backend, next to the MATLAB 3 h 10 min (11 400 s): the
+   built-in scenario ``beam_8_verlet`` run in process as ``ucm run --mode embedded`` runs it
+   (`simulate_scenario`), its one record interval the whole run.
 4. The tracking control of ch. 6 (`ucm_dynamics.beam.control`, 30 elements, compiled): the
    cost of one law evaluation ``u = law(t, q, v)`` (one elastic force plus O(m n_f) with the
    precomputed M_f^-1 A_f^T and Gram pseudo-inverse) as a ratio to the elastic force alone,
@@ -40,9 +42,10 @@ import time
 
 import numpy as np
 
+from ucm_dynamics import scenarios
 from ucm_dynamics.beam import BeamModel, elastic_compiled
-from ucm_dynamics.beam.simulation import simulate
 from ucm_dynamics.integrators import integrate
+from ucm_dynamics.simulate import simulate_scenario
 
 THESIS_SECONDS = 3 * 3600 + 10 * 60  # MATLAB, 8 elements, Verlet, 0.5 s (spec §13)
 THESIS_DT = 3.3e-6
@@ -274,19 +277,33 @@ def bench_size(n_elements: int, steps: int, repeats: int, parallel: bool) -> dic
     return result
 
 
+def _thesis_scenario(duration: float) -> scenarios.Scenario:
+    """``beam_8_verlet`` (8 elements, SRI, Verlet 3.3e-6 s, numba) over ``duration`` [s],
+    recorded at its start and end only (no record instant shortens a step)."""
+    sc = scenarios.load('beam_8_verlet', {'run.duration': duration, 'run.record_period': duration})
+    if sc.integrator.dt != THESIS_DT or sc.model.params.backend != 'numba':
+        raise RuntimeError('beam_8_verlet is no longer the thesis run (Verlet 3.3e-6 s, numba)')
+    return sc
+
+
 def thesis_run(quick: bool) -> dict:
     """The 0.5 s, 8-element Verlet run (Δt = 3.3e-6 s) with the compiled backend."""
-    model = _model(8, 'numba')
     duration = 0.05 if quick else THESIS_DURATION
-    simulate(model, 20 * THESIS_DT, THESIS_DT, check_step=None)  # compile / load cache
+    simulate_scenario(_thesis_scenario(20 * THESIS_DT))  # compile / load cache
+    sc = _thesis_scenario(duration)
+    last = {}
+
+    def keep(t, q, v, u):
+        last['q'] = q
+
     wall, cpu = time.perf_counter(), time.process_time()
-    trajectory = simulate(model, duration, THESIS_DT, check_step=None)
+    stats = simulate_scenario(sc, recorder=keep)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    tip_z = trajectory.q[-1][model.free_index(8, '1', 2)]
+    tip_z = last['q'][sc.model.free_index(8, '1', 2)]
     scale = THESIS_DURATION / duration
     return {
         'duration': duration,
-        'steps': int(trajectory.nsteps),
+        'steps': stats.nfev - 1,  # Verlet: one force per step after the first
         'wall_s': wall,
         'cpu_s': cpu,
         'wall_s_for_0.5s': wall * scale,

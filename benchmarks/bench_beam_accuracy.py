@@ -9,8 +9,9 @@ Euclidean distance of its tip from the tip of a fine reference (Verlet at 1.25e-
 process and on the same machine:
 
 - Verlet at its stability limit (2.7e-6 s, 0.99 × 2/ω_max) and below (2.6e-6 s, the
-  thesis's step; 2e-6 s), RK4 at its limit (3.8e-6 s) and the thesis's 2.5e-6 s, through
-  ``beam.simulation.simulate`` (the shared ``integrators.integrate``);
+  thesis's step; 2e-6 s), RK4 at its limit (3.8e-6 s) and the thesis's 2.5e-6 s: the
+  built-in scenario ``beam_30_sri`` with ``integrator.method`` and ``integrator.dt`` set,
+  run in process as ``ucm run --mode embedded`` runs it (`simulate_scenario`);
 - generalized-alpha, dt from 1e-5 to 1e-3 s, for ρ∞ = 0.7, 0.9 and 1, through
   ``integrators.integrate_implicit(BeamSystem.of(model), ...)``, with Newton statistics;
 - the step at which generalized-alpha reaches a tip error of 1e-6 m (interpolated in the
@@ -51,11 +52,12 @@ import timeit
 
 import numpy as np
 
+from ucm_dynamics import scenarios
 from ucm_dynamics.beam import BeamModel, elastic_compiled, stability
 from ucm_dynamics.beam.implicit import BeamSystem
-from ucm_dynamics.beam.simulation import simulate
 from ucm_dynamics.generalized_alpha import DEFAULT_RHO_INF, NewtonError
 from ucm_dynamics.integrators import integrate_implicit
+from ucm_dynamics.simulate import simulate_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / 'benchmarks' / 'out'
@@ -89,6 +91,39 @@ def model() -> BeamModel:
     )  # fmt: skip
 
 
+#: force evaluations per step of the fixed-step methods (one more starts the run)
+FORCES_PER_STEP = {'verlet': 1, 'rk4': 4}
+
+
+def explicit_run(method: str, dt: float, duration: float) -> dict:
+    """``beam_30_sri`` with ``method`` at ``dt`` [s] over ``duration`` [s], run as ``ucm run
+    --mode embedded`` runs it: t and q at every `RECORD`, steps, and the wall and CPU
+    seconds of the run (the scenario's build not included)."""
+    sets = {'integrator.method': method, 'integrator.dt': dt, 'run.duration': duration,
+            'run.record_period': min(RECORD, duration)}  # fmt: skip
+    sc = scenarios.load('beam_30_sri', sets)
+    p = sc.model.params
+    if (p.n_elements, p.element, p.integration, p.clamp, p.backend) != (
+        N_ELEMENTS,
+        'classical',
+        'sri',
+        'full',
+        'numba',
+    ):
+        raise RuntimeError('beam_30_sri is no longer the beam of this benchmark (`model`)')
+    t, q = [], []
+
+    def record(time_s, q_now, v_now, u_now):
+        t.append(time_s)
+        q.append(np.array(q_now))
+
+    wall, cpu = time.perf_counter(), time.process_time()
+    stats = simulate_scenario(sc, recorder=record)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    steps = (stats.nfev - 1) // FORCES_PER_STEP[method]
+    return {'t': np.array(t), 'q': np.array(q), 'steps': steps, 'wall': wall, 'cpu': cpu}
+
+
 def tip_index(beam: BeamModel) -> int:
     return beam.free_index(beam.params.n_elements, '1', 0)
 
@@ -100,13 +135,12 @@ def reference(duration: float) -> dict:
         data = np.load(path)
         return {k: data[k] for k in data.files}
     beam = model()
-    wall, cpu = time.perf_counter(), time.process_time()
-    run = simulate(beam, duration, REFERENCE_DT, record_period=RECORD, check_step=None)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    run = explicit_run('verlet', REFERENCE_DT, duration)
     OUT.mkdir(parents=True, exist_ok=True)
     i = tip_index(beam)
-    data = {'t': run.t, 'q': run.q, 'tip': run.q[:, i : i + 3], 'wall': np.array(wall),
-            'cpu': np.array(cpu), 'steps': np.array(run.nsteps)}  # fmt: skip
+    data = {'t': run['t'], 'q': run['q'], 'tip': run['q'][:, i : i + 3],
+            'wall': np.array(run['wall']), 'cpu': np.array(run['cpu']),
+            'steps': np.array(run['steps'])}  # fmt: skip
     np.savez(path, **data)
     return data
 
@@ -117,11 +151,10 @@ def _error(beam: BeamModel, q: np.ndarray, ref: dict) -> float:
 
 
 def run_explicit(beam, method, dt, duration, ref) -> dict:
-    wall, cpu = time.perf_counter(), time.process_time()
-    run = simulate(beam, duration, dt, method=method, record_period=RECORD, check_step=None)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    return {'method': method, 'dt': dt, 'wall_s': wall, 'cpu_s': cpu, 'steps': run.nsteps,
-            'force_evaluations': run.nfev, 'error_m': _error(beam, run.q, ref)}  # fmt: skip
+    run = explicit_run(method, dt, duration)
+    return {'method': method, 'dt': dt, 'wall_s': run['wall'], 'cpu_s': run['cpu'],
+            'steps': run['steps'], 'force_evaluations': 1 + FORCES_PER_STEP[method] * run['steps'],
+            'error_m': _error(beam, run['q'], ref)}  # fmt: skip
 
 
 def run_alpha(beam, dt, rho_inf, duration, ref, **kwargs) -> dict:
@@ -228,11 +261,9 @@ def fair_timing(beam: BeamModel, dt_goal: float, rho: float, duration: float) ->
                            record_period=RECORD)  # fmt: skip
         ga_wall.append(time.perf_counter() - wall)
         ga_cpu.append(time.process_time() - cpu)
-        wall, cpu = time.perf_counter(), time.process_time()
-        window = simulate(beam, FAIR_WINDOW, 2.6e-6, record_period=RECORD, check_step=None)
-        steps = window.nsteps
-        v_wall.append((time.perf_counter() - wall) / steps)
-        v_cpu.append((time.process_time() - cpu) / steps)
+        window = explicit_run('verlet', 2.6e-6, FAIR_WINDOW)
+        v_wall.append(window['wall'] / window['steps'])
+        v_cpu.append(window['cpu'] / window['steps'])
     full = math.ceil(duration / 2.6e-6 - 1e-9)
     return {
         'dt': dt_goal, 'rho_inf': rho, 'ga_wall_s': min(ga_wall), 'ga_cpu_s': min(ga_cpu),
@@ -561,7 +592,7 @@ def main(argv: list[str] | None = None) -> int:
     limit_rk4 = stability.stable_step(beam, 'rk4')
     ref = reference(duration)
     # compile / load the caches before timing anything
-    simulate(beam, 50 * 2.6e-6, 2.6e-6, check_step=None)
+    explicit_run('verlet', 2.6e-6, 50 * 2.6e-6)
     integrate_implicit(BeamSystem.of(beam), (0.0, 2e-3), *beam.initial_state(), dt=1e-4)
     verlet_dts = VERLET_DTS[1:2] if args.quick else VERLET_DTS
     results = [run_explicit(beam, 'verlet', dt, duration, ref) for dt in verlet_dts]

@@ -30,8 +30,10 @@ def sri_run():
 def test_full_integration_locks_five_elements(clamp):
     # spec §15: tip lowest ≈ −0.039 m at t ≈ 0.113 s (thesis Fig. 5.3: 0.04 m at 0.115 s,
     # the partial clamp's curve coincides); ±5e-4 m is the spec's last digit, ±2e-3 s
-    # the spread of the minimum between the clamps (docs/beam.md: 0.1128 and 0.1138 s)
-    locking = {'integrator.dt': THESIS_DT, 'run.duration': 0.125, 'run.record_period': 5e-4}
+    # the spread of the minimum between the clamps (docs/beam.md: 0.1128 and 0.1138 s).
+    # The shipped scenario as it is (its Verlet 3e-6 s and the thesis's 3.3e-6 s give the
+    # same minimum to 1e-10 m), up to the minimum and a little after
+    locking = {'run.duration': 0.125, 'run.record_period': 5e-4}
     r = run('beam_5_locking', {**locking, 'beam.clamp': clamp})
     model = r.model
     assert (model.params.integration, model.params.clamp) == ('full', clamp)
