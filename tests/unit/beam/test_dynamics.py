@@ -95,3 +95,16 @@ def test_tip_history_csv_round_trip(tmp_path):
     )
     with pytest.raises(ValueError, match='`q`'):
         diagnostics.tip_history_csv(model, r.t, r.q[:, :-1])
+
+
+@pytest.mark.slow
+def test_halving_the_verlet_step_moves_the_beam_by_nanometres():
+    # thesis §5.8.6.1 (60 elements, 1.6e-6 vs 0.8e-6 s): ~1e-9 m; spec §15: ~2e-9 m. The
+    # 30-element scenario at 2.5e-6 vs 1.25e-6 s over its first 50 ms, sampled every 5 ms
+    short = {'run.duration': 0.05, 'run.record_period': 5e-3}
+    coarse, fine = (run('beam_30_sri', {**short, 'integrator.dt': dt}) for dt in (2.5e-6, 1.25e-6))
+    model = coarse.model
+    points = diagnostics.axis_points([model.params.length / 2, model.params.length])
+    a, b = (diagnostics.position_history(model, r.q, points) for r in (coarse, fine))
+    assert np.abs(a[-1, 1] - a[0, 1]).max() > 1e-3  # the tip has fallen
+    assert np.abs(a - b).max() < 2e-9

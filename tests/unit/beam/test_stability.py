@@ -34,6 +34,17 @@ def test_stable_verlet_steps_match_the_spec(n_elements, expected):
     assert stability.stable_step(model, 'rk4') == pytest.approx(expected * np.sqrt(2), rel=0.01)
 
 
+@pytest.mark.parametrize(
+    ('n_elements', 'verlet', 'rk4'), [(5, 3.422e-6, 4.839e-6), (60, 1.692e-6, 2.392e-6)]
+)
+def test_stable_steps_of_the_docs_table(n_elements, verlet, rk4):
+    # docs/beam.md "Largest stable Verlet step", printed to 4 digits: rel 5e-4 is half a unit
+    # of the 4th digit (for a mantissa of 1); the thesis's 60-element "largest" step is 1.6e-6 s
+    model = BeamModel.from_params(n_elements=n_elements)
+    assert stability.stable_step(model) == pytest.approx(verlet, rel=5e-4)
+    assert stability.stable_step(model, 'rk4') == pytest.approx(rk4, rel=5e-4)
+
+
 def test_first_frequency_of_the_locked_five_element_beam():
     model = BeamModel.from_params(n_elements=5, integration='full')
     omega = stability.frequencies(model, count=1)[0]
