@@ -47,6 +47,10 @@ def pytest_configure(config: pytest.Config) -> None:
     # tests follow runs by their progress lines: one a second, not the default one per 5 s
     os.environ.setdefault('UCM_PROGRESS_INTERVAL', '1')
     os.environ['ROS_DOMAIN_ID'] = str(_acquire_domain_id())
+    # a slow or loaded host may take minutes to build a graph (first JIT compiles of a
+    # kernel): runs wait for their nodes, not for a wall-clock time (tests that check the
+    # ready timeout pass --ready-timeout, which wins)
+    os.environ.setdefault('UCM_READY_TIMEOUT', '900')
     repo = Path(__file__).resolve().parents[1]
     os.environ.setdefault('AMENT_PREFIX_PATH', str(repo / '.venv'))
 

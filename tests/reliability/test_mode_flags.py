@@ -8,8 +8,10 @@ applies to, exit 2, before anything starts or is written.
 
 from __future__ import annotations
 
+import os
+
 import pytest
-from reliability_helpers import SMALL_SET, ucm
+from reliability_helpers import SMALL_SET, one_line_error, ucm
 
 from ucm_bringup.mcap_io import read_channels
 
@@ -49,3 +51,11 @@ def test_the_graph_flags_still_work_in_their_mode(tmp_path):
                '--namespace', 'robot1', '--discovery', 'localhost', '--out', out)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert '/robot1/lattice/state' in read_channels(out)
+
+
+@pytest.mark.parametrize('value', ['abc', '0', '-5', 'nan'])
+def test_a_bad_ready_timeout_from_the_environment_is_refused_in_one_line(tmp_path, value):
+    env = {**os.environ, 'UCM_READY_TIMEOUT': value}
+    proc = ucm('run', 'ex1_homogeneous', '--out', str(tmp_path / 'x.mcap'), *SMALL_SET, env=env)
+    one_line_error(proc, 'UCM_READY_TIMEOUT must be a positive number of seconds')
+    assert not (tmp_path / 'x.mcap').exists()

@@ -166,9 +166,30 @@ def _show_ros_params(sc, directory: Path, force: bool, inputs: list[output_path.
     return 0
 
 
-def _default_out(name: str, mode: str) -> Path:
+def _ready_timeout(given: float | None) -> float | None:
+    """``--ready-timeout``, else ``UCM_READY_TIMEOUT`` [s] (a slow or loaded host's default
+    for every run), else None (the launcher's `STARTUP_TIMEOUT`)."""
+    if given is not None:
+        return given
+    text = os.environ.get('UCM_READY_TIMEOUT', '').strip()
+    if not text:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f'UCM_READY_TIMEOUT must be a positive number of seconds, got {text!r}')
+    return value
+
+
+def _lease_out(out: str | None, name: str, mode: str, note: str):
+    """The lease of the run's recording path (held to the rename of the recording): ``--out``
+    exactly, or the first free default ``runs/<name>_<mode>[-k].mcap``."""
+    if out:
+        return output_path.lease_output(Path(out), note)
     output_path.plain_stem(name, 'name', f'runs/<name>_{mode}.mcap', '--out FILE.mcap')
-    return Path('runs') / f'{name}_{mode}.mcap'
+    return output_path.lease_free_name(Path('runs'), f'{name}_{mode}', '.mcap', note)
 
 
 def _check_out(out: Path, force: bool, inputs: list[output_path.Input], replaced: str) -> None:
@@ -330,16 +351,19 @@ def _cmd_run(args) -> int:
     _positive(args.real_time_factor, '--real-time-factor')
     _positive(args.timeout, '--timeout')
     _positive(args.ready_timeout, '--ready-timeout')
+    _ready_timeout(args.ready_timeout)  # a bad UCM_READY_TIMEOUT is bad input, before anything
     overrides = scenarios.parse_overrides(args.set)
     if args.duration is not None:
         overrides['run.duration'] = args.duration
     if args.control_period is not None:
         overrides['run.control_period'] = args.control_period
     sc = scenarios.load(args.scenario, overrides)
-    out = Path(args.out) if args.out else _default_out(sc.name, args.mode)
     run_id = new_run_id()
     # held from here to the rename of the recording: a second run onto `out` is refused
-    with output_path.lease_output(out, f'pid {os.getpid()}, run {run_id}'):
+    with _lease_out(args.out, sc.name, args.mode, f'pid {os.getpid()}, run {run_id}') as leased:
+        out = Path(args.out) if args.out else leased
+        if not args.out:
+            print(f'[ucm] recording to {out}', file=sys.stderr, flush=True)
         replaced = 'it is replaced only if the new run ends as asked'
         _check_out(out, args.force, _scenario_input(args.scenario), replaced)
         command = shlex.join(['ucm', *sys.argv[1:]])
@@ -351,6 +375,8 @@ def _cmd_run(args) -> int:
 def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
     """``ucm run --mode lockstep|realtime`` once `out` is held."""
     from ucm_bringup.launch import STARTUP_TIMEOUT, RunConfig, run_graph
+
+    ready = _ready_timeout(args.ready_timeout)
 
     period = sc.control_period if sc.control_period is not None else sc.record_period
     if period > sc.duration:
@@ -368,7 +394,7 @@ def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
         single_process=args.single_process,
         real_time_factor=args.real_time_factor,
         participant_timeout=args.timeout,
-        startup_timeout=STARTUP_TIMEOUT if args.ready_timeout is None else args.ready_timeout,
+        startup_timeout=STARTUP_TIMEOUT if ready is None else ready,
         record_period=sc.record_period if period < sc.record_period else None,
         command=command,
         namespace=args.namespace,
@@ -625,7 +651,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         metavar='S',
         help='lockstep/realtime: wall time the nodes may take to start and match before tick '
-        '0 [s] (default 60; a large state builds for longer)',
+        '0 [s] (default 60, or UCM_READY_TIMEOUT; a large state builds for longer)',
     )
     run.add_argument('--single-process', action='store_true', help='all nodes in one process')
     run.add_argument(

@@ -23,6 +23,7 @@ from collections.abc import Iterator, Sequence
 import contextlib
 import fcntl
 import hashlib
+import itertools
 import os
 from pathlib import Path
 import re
@@ -200,6 +201,32 @@ def lease_output(out: Path, note: str) -> Iterator[None]:
     finally:
         _HELD.discard(lock)
         handle.close()
+
+
+@contextlib.contextmanager
+def lease_free_name(directory: Path, stem: str, suffix: str, note: str) -> Iterator[Path]:
+    """Hold the first free default path ``directory/stem suffix``, then ``stem-2``,
+    ``stem-3``, ... (free: no file there and no other ucm run writing it) while the body
+    writes it; yields the path. A default name never makes a second run fail and never
+    replaces an earlier recording; ``--out`` names exactly one file instead."""
+    for number in itertools.count(1):
+        path = directory / f'{stem}{"" if number == 1 else f"-{number}"}{suffix}'
+        if os.path.lexists(path):
+            continue
+        lock = _lock_file(path)
+        handle, _ = try_lock(lock, note)
+        if handle is None:
+            continue
+        if os.path.lexists(path):  # written between the check and the lock
+            handle.close()
+            continue
+        _HELD.add(lock)
+        try:
+            yield path
+        finally:
+            _HELD.discard(lock)
+            handle.close()
+        return
 
 
 # -- where a recording goes -------------------------------------------------------------------
