@@ -58,7 +58,24 @@ STEP_COLLAPSE = 1e-6
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2 (argparse prints usage too)
-        self.exit(EXIT_BAD_INPUT, f'ucm: error: {message}\n')
+        self.exit(EXIT_BAD_INPUT, f'ucm: error: {message}{self._hint(message)}\n')
+
+    def _hint(self, message: str) -> str:
+        """`` (did you mean --control-period?)`` for a mistyped option, the closest option of
+        this command or of its sub-commands (difflib)."""
+        from ucm_dynamics.scenarios import did_you_mean
+
+        if not message.startswith('unrecognized arguments:'):
+            return ''
+        options = set(self._option_string_actions)
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub in action.choices.values():
+                    options |= set(sub._option_string_actions)
+        for word in message.split(':', 1)[1].split():
+            if word.startswith('--'):
+                return did_you_mean(word.split('=')[0], sorted(options))
+        return ''
 
 
 class _Progress:

@@ -16,6 +16,7 @@ from collections.abc import Iterable, Mapping
 import contextlib
 import copy
 from dataclasses import dataclass
+import difflib
 from importlib import resources
 import math
 from pathlib import Path
@@ -214,6 +215,13 @@ def _check_file_size(path: Path) -> None:
         )
 
 
+def did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """`` (did you mean X?)`` for the closest of `choices` to a mistyped `word` (difflib),
+    or '' when none is close."""
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f' (did you mean {close[0]}?)' if close else ''
+
+
 def read_raw(name_or_path: str) -> dict:
     """The raw mapping of a built-in scenario or a YAML file (no defaults, no checks)."""
     if name_or_path in builtin_names():
@@ -222,7 +230,7 @@ def read_raw(name_or_path: str) -> dict:
     if not path.is_file():
         raise ScenarioError(
             f'`SCENARIO` must be a built-in name (see `ucm list`) or a YAML file; '
-            f'{name_or_path!r} is neither'
+            f'{name_or_path!r} is neither{did_you_mean(name_or_path, builtin_names())}'
         )
     _check_file_size(path)
     raw = parse_yaml(path.read_text(), f'`SCENARIO` {path}')
@@ -320,12 +328,18 @@ def resolve(raw: Mapping, overrides: Mapping[str, Any] | None = None) -> dict:
     sparse = frozenset(name for name, f in fields.items() if f.sparse)
     for key, value in overrides.items():
         if key not in fields:
-            raise ScenarioError(f'`{key}` is not a scenario field (see docs/scenarios.md)')
+            raise ScenarioError(
+                f'`{key}` is not a scenario field{did_you_mean(key, fields)} '
+                '(see docs/scenarios.md)'
+            )
         _set(raw, key, value)
     flat = _flatten(raw, sparse)
     for key in flat:
         if key not in fields:
-            raise ScenarioError(f'`{key}` is not a scenario field (see docs/scenarios.md)')
+            raise ScenarioError(
+                f'`{key}` is not a scenario field{did_you_mean(key, fields)} '
+                '(see docs/scenarios.md)'
+            )
     resolved: dict = {}
     for name, field in fields.items():
         value = flat.get(name, copy.deepcopy(field.default))
@@ -456,7 +470,10 @@ def from_ros_params(flat: Mapping[str, Any]) -> Scenario:
     for key, value in flat.items():
         field = fields.get(key)
         if field is None:
-            raise ScenarioError(f'`{key}` is not a scenario field (see docs/scenarios.md)')
+            raise ScenarioError(
+                f'`{key}` is not a scenario field{did_you_mean(key, fields)} '
+                '(see docs/scenarios.md)'
+            )
         _set(raw, key, _from_ros_value(field, value))
     return build(resolve(raw))
 
