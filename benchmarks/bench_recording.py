@@ -199,7 +199,7 @@ def _types(cdr):
 
 def write_run_writer(path: Path, data: dict) -> None:
     """codecs messages through RunWriter.write (rclpy serialisation, new chunk writer)."""
-    from ucm_bringup.mcap_io import RunWriter
+    from ucm_bringup.mcap_writer import RunWriter
     from ucm_msgs_py import codecs
 
     labels = list(codecs.ENERGY_NAMES)
@@ -219,7 +219,7 @@ def write_run_writer(path: Path, data: dict) -> None:
 
 def write_raw(path: Path, data: dict) -> None:
     """The encoders, one message at a time, through RunWriter.write_raw."""
-    from ucm_bringup.mcap_io import RunWriter
+    from ucm_bringup.mcap_writer import RunWriter
     from ucm_msgs_py import cdr, codecs
 
     state, control = cdr.JointStateEncoder(NAMES), cdr.JointStateEncoder(ACTUATED)
@@ -244,7 +244,7 @@ def write_raw(path: Path, data: dict) -> None:
 
 def write_ticks(path: Path, data: dict, compression: str = 'zstd', per_call: int = 1000) -> None:
     """encode_batch for `per_call` ticks at once, through RunWriter.write_ticks."""
-    from ucm_bringup.mcap_io import RunWriter
+    from ucm_bringup.mcap_writer import RunWriter
     from ucm_msgs_py import cdr, codecs
 
     state, control = cdr.JointStateEncoder(NAMES), cdr.JointStateEncoder(ACTUATED)
@@ -311,7 +311,7 @@ def hwm():
     for line in open('/proc/self/status'):
         if line.startswith('VmHWM:'):
             return int(line.split()[1]) / 1024
-from ucm_bringup.mcap_io import iter_batches, read_columns
+from ucm_bringup.mcap_reader import iter_batches, read_columns
 mode, path, max_samples = sys.argv[1], sys.argv[2], int(sys.argv[3])
 np.zeros(1)
 base = hwm()
@@ -335,7 +335,7 @@ print(json.dumps({'seconds': dt, 'cpu_seconds': dc, 'rss_after_imports_MB': base
 
 
 def reading(ticks: int, max_samples: int, out_dir: Path, workdir: Path) -> dict:
-    from ucm_bringup.mcap_io import read_columns, read_run
+    from ucm_bringup.mcap_reader import read_columns, read_run
 
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f'bench_recording_{ticks}.mcap'
@@ -344,7 +344,7 @@ def reading(ticks: int, max_samples: int, out_dir: Path, workdir: Path) -> dict:
         chunk = 20_000
         rng = np.random.default_rng(2)
         tmp = path.with_name(path.name + '.tmp.mcap')
-        from ucm_bringup.mcap_io import RunWriter
+        from ucm_bringup.mcap_writer import RunWriter
         from ucm_msgs_py import cdr, codecs
 
         state, control = cdr.JointStateEncoder(NAMES), cdr.JointStateEncoder(ACTUATED)

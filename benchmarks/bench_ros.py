@@ -346,7 +346,7 @@ def _spread(values) -> str:
 def sampled_study(periods, horizon, workdir, plot_path):
     """Energy error of lockstep runs vs the continuous embedded run, on a 0.1 s grid."""
     from ucm_bringup.launch import run_graph
-    from ucm_bringup.mcap_io import read_run
+    from ucm_bringup.mcap_reader import read_run
     from ucm_dynamics import scenarios
     from ucm_dynamics.simulate import simulate_continuous, simulate_sampled
     from ucm_msgs_py import codecs

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from ucm_bringup import analysis, recover
+from ucm_bringup import analysis, mcap_recovery
 
 REPO = Path(__file__).resolve().parents[2]
 # Ex. 3 with (s + 1e4)^2 and the force held over 2e-4 s: k R P^2 = 200 m of tip travel in
@@ -36,6 +36,6 @@ def test_unstable_run_stops_with_one_line_and_a_finalised_recording(tmp_path, mo
     assert 'estimated stable step at the last good state (t = 0 s) 3.869e-06 s' in line
     assert 'the control period 0.0002 s is the cause' in line
     assert 'Traceback' not in proc.stderr.split('ucm: ')[-1]
-    assert recover.is_finalised(out)
+    assert mcap_recovery.is_finalised(out)
     rec = analysis.load_recording(out)
     assert rec.t[0] == 0.0 and rec.t[-1] < 0.002  # stopped at once, not at 0.01 s

@@ -259,7 +259,7 @@ def test_lockstep_cli_run_decimates_and_equals_the_embedded_sampled_run(tmp_path
     ucm('run', 'ex1_homogeneous', '--mode', 'lockstep', '--out', str(ros_out), *common)
     ucm('run', 'ex1_homogeneous', '--mode', 'embedded', '--out', str(emb_out), *common)
     from ucm_bringup import analysis
-    from ucm_bringup.mcap_io import read_channels
+    from ucm_bringup.mcap_reader import read_channels
 
     ros, emb = analysis.load_recording(ros_out), analysis.load_recording(emb_out)
     assert np.array_equal(ros.t, emb.t) and ros.t.size == 151
@@ -280,7 +280,7 @@ def test_beam_lockstep_run_is_its_own_plant_node_and_equals_embedded(tmp_path):
     ucm('run', 'beam_8_verlet', '--mode', 'lockstep', '--out', str(ros_out), *common)
     ucm('run', 'beam_8_verlet', '--mode', 'embedded', '--out', str(emb_out), *common)
     from ucm_bringup import analysis
-    from ucm_bringup.mcap_io import read_channels
+    from ucm_bringup.mcap_reader import read_channels
 
     ros, emb = analysis.load_recording(ros_out), analysis.load_recording(emb_out)
     assert ros.t.size == 21 and np.array_equal(ros.t, emb.t)
@@ -318,7 +318,7 @@ def test_gyro_lockstep_equals_embedded_sampled_and_synchronises(tmp_path):
     ucm('run', 'gyro_ex1_sine_chain', '--mode', 'lockstep', '--out', str(ros_out), *common)
     ucm('run', 'gyro_ex1_sine_chain', '--mode', 'embedded', '--out', str(emb_out), *common)
     from ucm_bringup import analysis
-    from ucm_bringup.mcap_io import read_channels
+    from ucm_bringup.mcap_reader import read_channels
 
     ros, emb = analysis.load_recording(ros_out), analysis.load_recording(emb_out)
     assert ros.names == ['master', 'slave1', 'slave2', 'slave3', 'slave4']
@@ -345,7 +345,7 @@ def test_beam_tracking_lockstep_equals_embedded_sampled(tmp_path):
     ucm('run', name, '--mode', 'lockstep', '--out', str(ros_out), *common)
     ucm('run', name, '--mode', 'embedded', '--out', str(emb_out), *common)
     from ucm_bringup import analysis
-    from ucm_bringup.mcap_io import read_channels
+    from ucm_bringup.mcap_reader import read_channels
 
     ros, emb = analysis.load_recording(ros_out), analysis.load_recording(emb_out)
     assert ros.t.size == 21 and np.array_equal(ros.q, emb.q) and np.array_equal(ros.v, emb.v)

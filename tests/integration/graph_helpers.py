@@ -13,7 +13,7 @@ import sys
 import numpy as np
 from run_watch import ClockWatch, finish, lines_of
 
-from ucm_bringup.mcap_io import read_run
+from ucm_bringup.mcap_reader import read_run
 from ucm_dynamics import scenarios
 from ucm_msgs_py import codecs
 

@@ -23,7 +23,7 @@ import yaml
 from ucm_bringup import analysis
 from ucm_bringup.embedded import run_embedded
 from ucm_bringup.launch import history_depth, run_graph, run_shared_graph
-from ucm_bringup.mcap_io import read_channels, read_run
+from ucm_bringup.mcap_reader import read_channels, read_run
 from ucm_msgs_py import codecs, topics
 
 pytestmark = pytest.mark.ros

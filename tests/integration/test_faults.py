@@ -25,7 +25,7 @@ import pytest
 import yaml
 
 from ucm_bringup.launch import EXIT_NODE_FAILED, EXIT_WATCHDOG, run_graph
-from ucm_bringup.mcap_io import read_channels
+from ucm_bringup.mcap_reader import read_channels
 
 pytestmark = pytest.mark.ros
 

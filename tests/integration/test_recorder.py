@@ -21,7 +21,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from ucm_bringup.mcap_io import RunWriter, read_channels, read_metadata, read_run
+from ucm_bringup.mcap_reader import read_channels, read_metadata, read_run
+from ucm_bringup.mcap_writer import RunWriter
 from ucm_msgs_py import codecs
 
 pytestmark = pytest.mark.ros

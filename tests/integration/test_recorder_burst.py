@@ -17,7 +17,7 @@ from mcap.reader import make_reader
 import numpy as np
 import pytest
 
-from ucm_bringup.mcap_io import read_metadata
+from ucm_bringup.mcap_reader import read_metadata
 from ucm_msgs_py import cdr
 
 pytestmark = pytest.mark.ros

@@ -82,7 +82,7 @@ def test_the_partial_recording_of_a_killed_recorder_is_named_and_recovered(tmp_p
 def test_a_cut_recording_gives_back_a_prefix_of_what_was_written(tmp_path, fraction):
     """A copy cut anywhere (a full disk, a power cut): every complete record is salvaged,
     the cut chunk as far as its compressed bytes go, and the source is never written."""
-    from ucm_bringup import recover
+    from ucm_bringup import mcap_recovery
     from ucm_bringup.embedded import run_embedded
     from ucm_dynamics import scenarios
 
@@ -91,7 +91,7 @@ def test_a_cut_recording_gives_back_a_prefix_of_what_was_written(tmp_path, fract
     data = full.read_bytes()
     cut = tmp_path / 'cut.mcap.part'
     cut.write_bytes(data[: int(len(data) * fraction)])
-    report = recover.salvage(cut, tmp_path / 'cut.mcap')
+    report = mcap_recovery.salvage(cut, tmp_path / 'cut.mcap')
     assert cut.read_bytes() == data[: int(len(data) * fraction)]
     assert not report.complete and 'ends inside a record' in report.stopped
     whole = analysis.load_recording(full)

@@ -13,7 +13,7 @@ import os
 import pytest
 from reliability_helpers import SMALL_SET, one_line_error, ucm
 
-from ucm_bringup.mcap_io import read_channels
+from ucm_bringup.mcap_reader import read_channels
 
 pytestmark = [pytest.mark.reliability]
 

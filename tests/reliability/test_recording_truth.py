@@ -37,7 +37,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from ucm_bringup import analysis
-from ucm_bringup.mcap_io import iter_raw, read_metadata
+from ucm_bringup.mcap_reader import iter_raw, read_metadata
 from ucm_dynamics.scene import Shape
 from ucm_msgs_py import cdr, codecs, markers, qos, topics
 

@@ -15,7 +15,7 @@ from rclpy.serialization import deserialize_message
 from reliability_helpers import SMALL, rogue_node, ucm
 
 from ucm_bringup.embedded import run_embedded
-from ucm_bringup.mcap_io import iter_raw, read_channels
+from ucm_bringup.mcap_reader import iter_raw, read_channels
 from ucm_dynamics import scenarios
 from ucm_msgs_py import qos, schemas
 from ucm_nodes.executors import make_executor

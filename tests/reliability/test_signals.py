@@ -28,7 +28,7 @@ from run_watch import ClockWatch, lines_of
 
 from ucm_bringup import analysis
 from ucm_bringup.embedded import run_embedded
-from ucm_bringup.mcap_io import read_channels
+from ucm_bringup.mcap_reader import read_channels
 from ucm_dynamics import scenarios
 
 pytestmark = [pytest.mark.reliability, pytest.mark.ros]

@@ -1,4 +1,4 @@
-"""ucm_msgs_py.cdr against rclpy's serializer, and the fast MCAP paths of ucm_bringup.mcap_io.
+"""ucm_msgs_py.cdr against rclpy's serializer, and the fast MCAP paths (mcap_writer, mcap_reader).
 
 Bit identity with rclpy means: every byte that is not alignment padding is equal (rclpy leaves
 padding uninitialised, so it differs between two rclpy calls), rclpy decodes our bytes to the
@@ -22,15 +22,9 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
-from ucm_bringup.mcap_io import (
-    RunWriter,
-    iter_batches,
-    iter_raw,
-    read_channels,
-    read_columns,
-    read_run,
-    recover_summary,
-)
+from ucm_bringup.mcap_reader import iter_batches, iter_raw, read_channels, read_columns, read_run
+from ucm_bringup.mcap_recovery import recover_summary
+from ucm_bringup.mcap_writer import RunWriter
 from ucm_msgs_py import cdr, codecs
 
 PY = sys.executable
@@ -642,7 +636,7 @@ KILLED_CHILD = textwrap.dedent(
     """
     import os, signal, sys
     import numpy as np
-    from ucm_bringup.mcap_io import RunWriter
+    from ucm_bringup.mcap_writer import RunWriter
     from ucm_msgs_py import cdr
     enc = cdr.JointStateEncoder([f'q{i}' for i in range(101)])
     w = RunWriter(sys.argv[1])

@@ -11,7 +11,8 @@ from visualization_msgs.msg import MarkerArray
 
 from ucm_bringup import embedded
 from ucm_bringup.embedded import SampleWriter
-from ucm_bringup.mcap_io import RunWriter, iter_raw
+from ucm_bringup.mcap_reader import iter_raw
+from ucm_bringup.mcap_writer import RunWriter
 from ucm_dynamics import plants, scenarios
 from ucm_msgs_py import markers
 
@@ -120,7 +121,9 @@ def test_block_thread_writes_what_the_direct_calls_write(tmp_path):
         for t, q, v in segments:
             w.write_block(t, q, v, None, t > 1.0)
     with RunWriter(threaded) as writer:
-        blocks = embedded.BlockThread(SampleWriter(sc, writer, 'run7').write_block, writer)
+        blocks = embedded.BlockThread(
+            SampleWriter(sc, writer, 'run7').write_block, embedded.SignalGuard(writer)
+        )
         for t, q, v in segments:
             buffer_q, buffer_v = q.copy(), v.copy()
             blocks.submit(t, buffer_q, buffer_v, t > 1.0)
@@ -138,13 +141,13 @@ def test_block_thread_raises_a_block_error_at_the_next_block(tmp_path):
             raise ValueError('`q` must be finite')
 
     with RunWriter(tmp_path / 'run.mcap') as writer:
-        blocks = embedded.BlockThread(write_block, writer)
+        blocks = embedded.BlockThread(write_block, embedded.SignalGuard(writer))
         blocks.submit(np.zeros(2), np.zeros((2, 1)), np.zeros((2, 1)), None)
         with pytest.raises(ValueError, match='`q` must be finite'):
             blocks.submit(np.zeros(3), np.zeros((3, 1)), np.zeros((3, 1)), None)
         blocks.close()
         assert calls == [2]  # the block after the failed one was never written
-        blocks = embedded.BlockThread(write_block, writer)
+        blocks = embedded.BlockThread(write_block, embedded.SignalGuard(writer))
         blocks.submit(np.zeros(2), np.zeros((2, 1)), np.zeros((2, 1)), None)
         blocks.close(draining=True)  # the run's own error wins: the block's is not raised
         assert calls == [2, 2]

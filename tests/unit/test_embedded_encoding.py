@@ -6,7 +6,8 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
 from ucm_bringup.embedded import SampleWriter, sample_messages
-from ucm_bringup.mcap_io import RunWriter, iter_raw
+from ucm_bringup.mcap_reader import iter_raw
+from ucm_bringup.mcap_writer import RunWriter
 from ucm_dynamics import scenarios
 from ucm_msgs_py import schemas
 

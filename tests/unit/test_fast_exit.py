@@ -42,7 +42,7 @@ def test_an_unclosed_recording_is_finalised_by_its_atexit_handler(tmp_path):
     """A RunWriter left open registers its close with atexit: the file is complete."""
     path = tmp_path / 'left_open.mcap'
     body = (
-        'from ucm_bringup.mcap_io import RunWriter\n'
+        'from ucm_bringup.mcap_writer import RunWriter\n'
         'def main():\n'
         f'    w = RunWriter({str(path)!r})\n'
         "    w.write_serialized('/clock', 'rosgraph_msgs/msg/Clock', bytes(12), 5)\n"
@@ -51,7 +51,7 @@ def test_an_unclosed_recording_is_finalised_by_its_atexit_handler(tmp_path):
     )
     done = _run(body)
     assert done.returncode == 0, done.stderr
-    from ucm_bringup.mcap_io import iter_raw
+    from ucm_bringup.mcap_reader import iter_raw
 
     assert [(topic, log_ns) for topic, _, log_ns, _, _ in iter_raw(path)] == [('/clock', 5)]
 

@@ -19,7 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ucm_bringup.mcap_io import DamagedRecordingError, read_channels, read_columns, read_metadata
+from ucm_bringup.mcap_reader import (
+    DamagedRecordingError,
+    read_channels,
+    read_columns,
+    read_metadata,
+)
 from ucm_dynamics import plants
 from ucm_dynamics.recording import Recording, Series
 from ucm_msgs_py import topics
@@ -44,8 +49,8 @@ def load_recording(
 ) -> Recording:
     """Read a recording's state, control, energy and diagnostic topics into arrays.
 
-    One streaming pass without rclpy (`mcap_io.read_columns`): memory is the arrays; a file
-    whose CRCs do not match raises `mcap_io.DamagedRecordingError` (no numbers from it). The
+    One streaming pass without rclpy (`mcap_reader.read_columns`): memory is the arrays; a file
+    whose CRCs do not match raises `mcap_reader.DamagedRecordingError` (no numbers from it). The
     states are decimated by a whole stride when there are more than `max_states`
     (``metadata['ucm_analysis']['state_stride']`` says by how much). `summary_only` reads
     of the states only the arrays the plant's metrics use (`PlantSpec.summary_fields`; the
@@ -412,7 +417,7 @@ def load_marker_frame(
     """
     from rclpy.serialization import deserialize_message
 
-    from ucm_bringup.mcap_io import iter_raw
+    from ucm_bringup.mcap_reader import iter_raw
     from ucm_msgs_py import schemas
 
     topic = topics.markers_topic(rec.plant)

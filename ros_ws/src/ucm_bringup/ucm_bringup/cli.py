@@ -264,7 +264,7 @@ def _print_summary(path: Path, sc=None, hold: float | None = None) -> int:
         return EXIT_RUN_FAILED
     avail = available_bytes()
     if sc is not None and avail is not None:
-        from ucm_bringup.mcap_io import read_channels
+        from ucm_bringup.mcap_reader import read_channels
         from ucm_msgs_py import topics
 
         info = read_channels(path).get(topics.state_topic(sc.plant))
@@ -475,8 +475,8 @@ def _embedded_kept(out: Path, before, run_id: str, outcome: str, t: float) -> st
 
 
 def _run_embedded(args, sc, out: Path, command: str, run_id: str) -> int:
-    from ucm_bringup.embedded import check_embedded, run_embedded
-    from ucm_bringup.mcap_io import RecordingFullError, RunInterrupted
+    from ucm_bringup.embedded import RunInterrupted, check_embedded, run_embedded
+    from ucm_bringup.mcap_writer import RecordingFullError
 
     check_embedded(sc, sc.duration, sc.control_period)
     _check_fits(sc, sc.duration, out, sys.stderr)
@@ -533,18 +533,18 @@ def _damaged(path: Path, what: str) -> ValueError:
 def _readable(path: Path):
     """`path` if it is an intact finalised recording, else a salvaged copy of an unfinalised
     one (said on stderr); a damaged one is refused (`_damaged`)."""
-    from ucm_bringup import recover
+    from ucm_bringup import mcap_recovery
 
     if path.is_dir():
         raise ValueError(f'`RUN.mcap` {path} is a directory, not a recording')
     if not path.is_file():
         raise ValueError(f'`RUN.mcap` {path} does not exist')
-    if recover.is_finalised(path):
+    if mcap_recovery.is_finalised(path):
         yield path
         return
     with tempfile.TemporaryDirectory(prefix='ucm_recover_') as tmp:
         copy = Path(tmp) / 'recovered.mcap'
-        report = recover.salvage(path, copy)
+        report = mcap_recovery.salvage(path, copy)
         if report.damage:
             raise _damaged(path, '; '.join(report.damage))
         print(
@@ -557,7 +557,7 @@ def _readable(path: Path):
 
 def _cmd_analyze(args) -> int:
     from ucm_bringup import analysis
-    from ucm_bringup.mcap_io import DamagedRecordingError
+    from ucm_bringup.mcap_reader import DamagedRecordingError
 
     run = Path(args.run)
     inputs = [('the recording analysed', run)]
@@ -600,15 +600,15 @@ def _cmd_analyze(args) -> int:
 
 
 def _cmd_recover(args) -> int:
-    from ucm_bringup import recover
+    from ucm_bringup import mcap_recovery
 
     src = Path(args.run)
     if src.is_dir() or not src.is_file():
         raise ValueError(f'`RUN` {src} is not a file')
-    out = Path(args.out) if args.out else recover.default_output(src)
+    out = Path(args.out) if args.out else mcap_recovery.default_output(src)
     with output_path.lease_output(out, f'pid {os.getpid()}, ucm recover'):
         _check_out(out, args.force, [('the file recovered', src)], '')
-        report = recover.salvage(src, out)
+        report = mcap_recovery.salvage(src, out)
     print(f'ucm recover: {report.describe()}; wrote {out}')
     return 0
 

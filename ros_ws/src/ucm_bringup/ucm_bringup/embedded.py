@@ -26,12 +26,14 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 import os
 from pathlib import Path
+import signal
+import threading
 
 import numpy as np
 
 from ucm_bringup import output_path
 from ucm_bringup.launch import state_message_bytes
-from ucm_bringup.mcap_io import RunInterrupted, RunWriter
+from ucm_bringup.mcap_writer import RunWriter
 from ucm_bringup.run_metadata import new_run_id, run_metadata
 from ucm_dynamics import plants
 from ucm_dynamics.integrators import record_times
@@ -75,20 +77,71 @@ def _fixed_mmap_threshold() -> None:
         pass
 
 
+class RunInterrupted(SystemExit):
+    """SIGINT or SIGTERM ended an embedded run (`SignalGuard`); exit code 128 + signum."""
+
+    def __init__(self, signum: int):
+        super().__init__(128 + signum)
+        self.signum = signum
+
+
+class SignalGuard:
+    """While active, SIGINT and SIGTERM raise `RunInterrupted` in the main thread, so that
+    the ``with`` of the run's `RunWriter` finalises its file, but never inside a call that is
+    changing that file (`RunWriter.writing`, in any thread): a signal landing in one waits
+    for the run's next `raise_pending`, which it calls after each write (and `BlockThread`
+    after each block). The previous handlers come back on exit.
+
+    Enter it before the writer, so that a signal during `RunWriter.close` waits too::
+
+        with SignalGuard(writer) as signals, writer:
+            ...  # writes, each followed by signals.raise_pending()
+        signals.raise_pending()  # a signal during close
+    """
+
+    def __init__(self, writer: RunWriter, signums=(signal.SIGINT, signal.SIGTERM)) -> None:
+        self._writer = writer
+        self._signums = tuple(signums)
+        self._old: dict[int, object] = {}
+        self._pending: int | None = None
+
+    def __enter__(self) -> SignalGuard:
+        for signum in self._signums:
+            self._old[signum] = signal.signal(signum, self._on_signal)
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        for signum, old in self._old.items():
+            signal.signal(signum, old)
+        self._old.clear()
+
+    def _on_signal(self, signum: int, frame) -> None:
+        self._pending = signum
+        if not self._writer.writing:
+            self.raise_pending()
+
+    def raise_pending(self) -> None:
+        """Raise `RunInterrupted` for a signal that arrived during a write, in the main
+        thread only (a worker's write leaves it to the main thread's next call)."""
+        if self._pending is not None and threading.current_thread() is threading.main_thread():
+            signum, self._pending = self._pending, None
+            raise RunInterrupted(signum)
+
+
 class BlockThread:
     """Writes a compiled run's segments in a worker thread while the kernel integrates the
     next one (the kernels release the GIL; so do numpy's array loops and the compressor).
 
     One block in flight at most: `submit` first waits for the previous one, so memory is
     bounded, the blocks reach the file in order (its bytes do not depend on the timing),
-    and a write error surfaces at the next block. A signal that `RunWriter` deferred
-    while the worker was writing is raised here, in the main thread, so the ``with`` of
-    the writer finalises the file as it does without the thread.
+    and a write error surfaces at the next block. A signal that `signals` deferred while the
+    worker was writing is raised here, in the main thread, so the ``with`` of the writer
+    finalises the file as it does without the thread.
     """
 
-    def __init__(self, write_block: Callable, writer: RunWriter) -> None:
+    def __init__(self, write_block: Callable, signals: SignalGuard) -> None:
         self._write_block = write_block
-        self._writer = writer
+        self._signals = signals
         self._pool = ThreadPoolExecutor(1, thread_name_prefix='ucm-record')
         self._job: Future | None = None
 
@@ -105,7 +158,7 @@ class BlockThread:
         job, self._job = self._job, None
         if job is not None:
             job.result()
-        self._writer.raise_deferred_signal()
+        self._signals.raise_pending()
 
     def close(self, draining: bool = False) -> None:
         """Wait for the block in flight and stop the worker. `draining`: the run is ending
@@ -430,9 +483,7 @@ def _run_embedded(scenario, out, duration, control_period, command, progress, on
     writer = RunWriter(written, meta, compression_level=ZSTD_LEVEL)
     outcome = 'failed'  # until the run has reached its duration
     try:
-        with writer:
-            writer.finalise_on_signals()
-
+        with SignalGuard(writer) as signals, writer:
             rate = scenario.data['run']['marker_rate']
             last_frame = [-1]
 
@@ -444,8 +495,9 @@ def _run_embedded(scenario, out, duration, control_period, command, progress, on
                 if drawn:
                     last_frame[0] = frame
                 samples.write(t, q, v, u, drawn)
+                signals.raise_pending()
 
-            blocks = BlockThread(samples.write_block, writer)
+            blocks = BlockThread(samples.write_block, signals)
 
             def record_block(t: np.ndarray, q: np.ndarray, v: np.ndarray) -> None:
                 drawn, last_frame[0] = plants.drawn_samples(t, rate, last_frame[0])
@@ -458,6 +510,7 @@ def _run_embedded(scenario, out, duration, control_period, command, progress, on
                 blocks.close(draining=True)
                 raise
             blocks.close()
+        signals.raise_pending()  # a signal that landed while the file was being finalised
         outcome = ''
     except RunInterrupted:
         outcome = 'interrupted'

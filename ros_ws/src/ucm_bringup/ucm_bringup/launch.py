@@ -880,7 +880,7 @@ _SMALLEST_RECORD = 8 + 9
 
 def _salvageable_states(part: Path, topic: str) -> int:
     """States on `topic` that the unfinalised recording `part` holds (1 if unreadable)."""
-    from ucm_bringup.mcap_io import recover_summary
+    from ucm_bringup.mcap_recovery import recover_summary
 
     if part.stat().st_size < _SMALLEST_RECORD:  # killed before its writes reached the file
         return 0
@@ -903,7 +903,7 @@ def _settle_output(
     """Move the run's recording to `out` if it holds a state (beside `out` if it would
     replace an earlier file there and the run did not end as asked); say where a partial
     one is."""
-    from ucm_bringup.mcap_io import NO_MESSAGE  # a recorder's own line says it recorded none
+    from ucm_bringup.mcap_writer import NO_MESSAGE  # a recorder's own line says it recorded none
 
     if written is None:
         return summary

@@ -87,7 +87,7 @@ the counts is printed. rclpy's own signal handlers are not installed, so the fil
 finalised in the main thread after the executor returns, never from inside a callback.
 
 A full file system (no space left, the file size limit, a quota: `RunWriter` raises
-`ucm_bringup.mcap_io.RecordingFullError`) stops the node at once: nothing more is written,
+`ucm_bringup.mcap_writer.RecordingFullError`) stops the node at once: nothing more is written,
 the ``.part`` ends at its last complete record, and the node exits with code 1 after one line
 ``ucm_recorder: FAILED <what was refused, the file, how much it holds>`` (`FAILED`), which
 the launcher reports as the run's failure.
@@ -117,7 +117,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 import yaml
 
-from ucm_bringup.mcap_io import RecordingFullError, RunWriter
+from ucm_bringup.mcap_writer import RecordingFullError, RunWriter
 from ucm_msgs_py import cdr, codecs, markers, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
 from ucm_nodes.dds import use_ucm_dds_profile

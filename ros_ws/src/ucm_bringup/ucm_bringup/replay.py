@@ -38,7 +38,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
-from ucm_bringup.mcap_io import iter_raw, read_channels
+from ucm_bringup.mcap_reader import iter_raw, read_channels
 from ucm_msgs_py import codecs, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
 
@@ -123,7 +123,7 @@ def check_recording(path: str) -> dict:
     """The channels of a finalised ROS 2 MCAP; ValueError (one line) for anything else."""
     from pathlib import Path
 
-    from ucm_bringup.recover import is_finalised
+    from ucm_bringup.mcap_recovery import is_finalised
 
     file = Path(path)
     if file.is_dir() or not file.is_file():

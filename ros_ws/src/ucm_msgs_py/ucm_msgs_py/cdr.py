@@ -743,7 +743,7 @@ class StreamDecoder:
                 raise ValueError(
                     'JointState names or array lengths change within the topic '
                     f'({len(self.names)} -> {len(layout.names)} names); '
-                    'read it message by message (mcap_io.iter_raw)'
+                    'read it message by message (mcap_reader.iter_raw)'
                 )
         elif self.type_name == WRENCH_STAMPED and layout.frame_id not in self.names:
             self.names = (*self.names, layout.frame_id)

@@ -1,9 +1,11 @@
-"""Salvage what an unfinalised, truncated or damaged MCAP recording holds (``ucm recover``).
+"""What a cut or damaged MCAP recording holds, and its salvage (``ucm recover``).
 
 A recorder killed with SIGKILL (or a full disk, a power cut) leaves ``RUN.mcap.part``: the
 header, schemas, channels, metadata and every complete chunk, but no summary or footer, so
-seeking readers (`ucm_bringup.mcap_io.read_run`, mcap_ros2, rosbags) refuse it; a disk or a
-copy can also change bytes of a finalised one. `salvage` reads the file front to back,
+seeking readers (`ucm_bringup.mcap_reader.read_run`, mcap_ros2, rosbags) refuse it; a disk
+or a copy can also change bytes of a finalised one. `recover_summary` counts what such a
+file holds (the streaming reader's pass, `ucm_bringup.mcap_reader.Scan`); `is_finalised`
+says whether seeking readers accept it. `salvage` reads the file front to back,
 record by record (records parsed with `mcap`'s `StreamReader`), checks every chunk against
 its CRC, and writes what is intact into a finalised recording with `RunWriter` (channels
 keep their offered QoS and type hash, metadata records are copied, the ``rosbag2`` record
@@ -33,22 +35,65 @@ import zlib
 
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
+from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
+from ucm_bringup.mcap_layout import CHUNK_HEAD, LARGEST_CHUNK, MAGIC, RECORD_HEAD
+from ucm_bringup.mcap_reader import (
+    DamagedRecordingError,
+    Scan,
+    check_summary,
+    count_messages,
+    ends_with_magic,
+)
+from ucm_bringup.mcap_writer import RunWriter
+from ucm_msgs_py import qos as ucm_qos
+
 #: what parsing a damaged record raises
 _TRUNCATION = (McapError, EOFError, ValueError, OSError, IndexError, KeyError, struct.error)
-_MAGIC = b'\x89MCAP0\r\n'
-_HEAD = struct.Struct('<BQ')  # opcode, record length
 _U64 = struct.Struct('<Q')
 _U32 = struct.Struct('<I')
-#: chunk body: start, end, uncompressed size, CRC, compression name length
-_CHUNK_HEAD = struct.Struct('<QQQII')
 _COMPRESSIONS = (b'zstd', b'lz4', b'')
-#: a chunk header claiming more uncompressed bytes than this is damaged
-_LARGEST_CHUNK = 1 << 32
 #: the record lengths of DataEnd and Footer
 _CLOSING = {Opcode.DATA_END: 4, Opcode.FOOTER: 20}
+
+
+@dataclass
+class Recovery:
+    """What a (possibly truncated or unfinalised) recording holds; see `recover_summary`."""
+
+    path: Path
+    complete: bool
+    stop_reason: str
+    bytes_read: int
+    file_size: int
+    messages: dict[str, int]
+    channels: dict[str, str]  # topic -> type name
+
+    @property
+    def total(self) -> int:
+        return sum(self.messages.values())
+
+
+def recover_summary(path: str | os.PathLike) -> Recovery:
+    """Count what a recording holds, finalised or not, in one non-seeking pass.
+
+    For a file cut short (a killed run's ``.part``, a copy interrupted by a full disk) it
+    counts the messages up to the last complete record, including the complete records of
+    the cut chunk, and says where the file ends; nothing is decoded.
+    """
+    scan = Scan(path, allow_truncated=True)
+    messages = count_messages(scan)
+    return Recovery(
+        path=scan.path,
+        complete=scan.complete,
+        stop_reason=scan.stop_reason,
+        bytes_read=scan.bytes_read,
+        file_size=scan.file_size,
+        messages=messages,
+        channels={topic: scan.type_of(cid) for cid, (topic, _) in scan.channels.items()},
+    )
 
 
 @dataclass
@@ -85,10 +130,6 @@ class Salvage:
 
 def is_finalised(path: str | os.PathLike) -> bool:
     """True if `path` is an MCAP file with a readable summary (seeking readers accept it)."""
-    from mcap.reader import make_reader
-
-    from ucm_bringup.mcap_io import ends_with_magic
-
     try:
         with open(path, 'rb') as stream:
             if not ends_with_magic(stream):
@@ -152,11 +193,11 @@ class _ChunkHead:
 def _chunk_head(mm, pos: int) -> _ChunkHead | None:
     """The header of the chunk record at `pos`, None if it is cut or makes no sense."""
     at = pos + 9
-    if at + _CHUNK_HEAD.size > len(mm):
+    if at + CHUNK_HEAD.size > len(mm):
         return None
-    start, end, size, crc, name_len = _CHUNK_HEAD.unpack_from(mm, at)
-    name_at = at + _CHUNK_HEAD.size
-    if name_len > 4 or name_at + name_len + 8 > len(mm) or size > _LARGEST_CHUNK:
+    start, end, size, crc, name_len = CHUNK_HEAD.unpack_from(mm, at)
+    name_at = at + CHUNK_HEAD.size
+    if name_len > 4 or name_at + name_len + 8 > len(mm) or size > LARGEST_CHUNK:
         return None
     name = bytes(mm[name_at : name_at + name_len])
     if name not in _COMPRESSIONS:
@@ -182,13 +223,13 @@ class _Walk:
         self.report = report
         self.finalised = finalised  #: the file ends with a footer: no record may be cut
         self.topics: dict[int, str] = {}
-        self.crc: int | None = zlib.crc32(_MAGIC)  # data section CRC; None after damage
+        self.crc: int | None = zlib.crc32(MAGIC)  # data section CRC; None after damage
         self.chunked = False  #: a chunk was met
-        self.last_good = len(_MAGIC)  #: where the last chunk that verified ends
+        self.last_good = len(MAGIC)  #: where the last chunk that verified ends
         self.pending: list = []  #: records after that chunk, not yet trusted
 
     def records(self) -> Iterator[object]:
-        pos: int | None = len(_MAGIC)
+        pos: int | None = len(MAGIC)
         while pos is not None:
             pos = yield from self._step(pos)
         yield from self._trusted()
@@ -202,7 +243,7 @@ class _Walk:
         if pos + 9 > self.size:
             self.report.stopped = 'end of file' if pos == self.size else 'a record cut short'
             return None
-        opcode, length = _HEAD.unpack_from(self.mm, pos)
+        opcode, length = RECORD_HEAD.unpack_from(self.mm, pos)
         if opcode == Opcode.CHUNK:
             return (yield from self._chunk(pos, length))
         end = pos + 9 + length
@@ -233,7 +274,7 @@ class _Walk:
         except _TRUNCATION as exc:
             return self._lost_way(pos, f'it does not parse ({type(exc).__name__})')
         if opcode == Opcode.FOOTER:  # a file without DataEnd ends here, else it is damage
-            if end + len(_MAGIC) != self.size:
+            if end + len(MAGIC) != self.size:
                 return self._lost_way(pos, 'a Footer opcode before the end of the file')
             self.report.complete = True
             return None
@@ -323,7 +364,7 @@ class _Walk:
         counts: dict[str, int] = {}
         at = indexes_at
         while at is not None and at + 9 + 6 <= self.size:
-            opcode, length = _HEAD.unpack_from(self.mm, at)
+            opcode, length = RECORD_HEAD.unpack_from(self.mm, at)
             if opcode != Opcode.MESSAGE_INDEX or at + 9 + length > self.size or length < 6:
                 break
             (channel,) = struct.unpack_from('<H', self.mm, at + 9)
@@ -340,7 +381,7 @@ class _Walk:
     def _after_indexes(self, at: int) -> int:
         """The position after the message index records that follow a chunk."""
         while at + 9 <= self.size:
-            opcode, length = _HEAD.unpack_from(self.mm, at)
+            opcode, length = RECORD_HEAD.unpack_from(self.mm, at)
             if opcode != Opcode.MESSAGE_INDEX or at + 9 + length > self.size:
                 break
             at += 9 + length
@@ -383,10 +424,6 @@ class _Walk:
 def _summary_definitions(stream, src: Path, report: Salvage) -> list:
     """The schemas and channels of the summary of a finalised `src`, if its CRC matches
     (else the damage is reported and the copy's summary is rebuilt from the data)."""
-    from mcap.reader import make_reader
-
-    from ucm_bringup.mcap_io import DamagedRecordingError, check_summary
-
     try:
         check_summary(stream, src)
         stream.seek(0)
@@ -406,8 +443,6 @@ def iter_records(path: str | os.PathLike, report: Salvage) -> Iterator[object]:
     """The intact records of `path`: for a finalised file the schemas and channels of its
     summary first, then the records in file order, chunks opened; `report` says what was
     damaged and why reading ended."""
-    from ucm_bringup.mcap_io import ends_with_magic
-
     with open(path, 'rb') as stream:
         finalised = ends_with_magic(stream)
         definitions = _summary_definitions(stream, Path(path), report) if finalised else []
@@ -423,8 +458,6 @@ def iter_records(path: str | os.PathLike, report: Salvage) -> Iterator[object]:
 def _copy(records, writer, report: Salvage) -> None:
     """Write the messages and metadata of `records` with `writer`, counting into `report`
     (a channel met twice, in the summary and in the data, is the first one)."""
-    from ucm_msgs_py import qos as ucm_qos
-
     schemas: dict[int, Schema] = {}
     channels: dict[int, tuple[str, str] | None] = {}
     orphans: dict[int, int] = {}  # messages whose channel record was lost
@@ -477,15 +510,13 @@ def salvage(path: str | os.PathLike, out: str | os.PathLike) -> Salvage:
     ValueError
         One line if `path` is not an MCAP file at all or holds no intact message.
     """
-    from ucm_bringup.mcap_io import RunWriter
-
     src, out = Path(path), Path(out)
     if out.resolve() == src.resolve():
         raise ValueError(f'`--out` {out} is the file being recovered')
     report = Salvage(src, size=src.stat().st_size)
     with open(src, 'rb') as stream:
         magic = stream.read(8)
-    if magic != _MAGIC:
+    if magic != MAGIC:
         what = 'an empty file' if not magic else 'not an MCAP file'
         raise ValueError(f'`RUN` {src} is {what}: nothing to recover')
     # RunWriter streams into <name>.part: never the source (``X.mcap.part`` -> ``X.mcap``)

@@ -1,4 +1,4 @@
-"""ucm_bringup.mcap_io: recordings that independent readers decode, crash safety, flat memory."""
+"""ucm_bringup.mcap_writer: recordings that independent readers decode, crash safety, flat memory."""
 
 from __future__ import annotations
 
@@ -17,7 +17,8 @@ from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 import yaml
 
-from ucm_bringup.mcap_io import RunWriter, read_channels, read_run
+from ucm_bringup.mcap_reader import read_channels, read_run
+from ucm_bringup.mcap_writer import RunWriter
 from ucm_msgs_py import codecs, qos, schemas
 
 PY = sys.executable
@@ -179,14 +180,16 @@ def test_bad_arguments(tmp_path):
 CHILD = textwrap.dedent(
     """
     import sys, time
-    from ucm_bringup.mcap_io import RunWriter
+    from ucm_bringup.embedded import SignalGuard
+    from ucm_bringup.mcap_writer import RunWriter
     from ucm_msgs_py import codecs
     path, mode = sys.argv[1], sys.argv[2]
-    with RunWriter(path) as w:
-        w.finalise_on_signals()
+    w = RunWriter(path)
+    with SignalGuard(w) as signals, w:
         k = 0
         while True:
             w.write('/clock', codecs.clock_msg(k), k)
+            signals.raise_pending()
             k += 1
             if k == 5000:
                 print('ready', flush=True)
@@ -235,7 +238,7 @@ RSS_CHILD = textwrap.dedent(
     import resource, struct, sys, time
     import numpy as np
     from rclpy.serialization import serialize_message
-    from ucm_bringup.mcap_io import RunWriter
+    from ucm_bringup.mcap_writer import RunWriter
     from ucm_msgs_py import codecs
     path, total = sys.argv[1], int(sys.argv[2])
     JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -285,7 +288,7 @@ def test_chunks_compressed_in_the_background_give_the_same_file(
     """A worker thread compresses closed chunks while the next fills; the file holds the
     chunks of packing each in line: same messages in the same order, same chunk bounds
     and sizes (the run's wall-clock metadata differs between any two files)."""
-    from ucm_bringup import mcap_io
+    from ucm_bringup import mcap_writer
 
     # serialised once: rclpy leaves CDR padding bytes uninitialised, so two serialisations
     # of one message may differ in them
@@ -297,7 +300,7 @@ def test_chunks_compressed_in_the_background_give_the_same_file(
     sent = [(topic, kind, serialize_message(m), t) for topic, kind, m, t in sent]
     layouts = {}
     for in_flight in (0, 1, 3):
-        monkeypatch.setattr(mcap_io, 'CHUNKS_IN_FLIGHT', in_flight)
+        monkeypatch.setattr(mcap_writer, 'CHUNKS_IN_FLIGHT', in_flight)
         path = tmp_path / f'run{in_flight}.mcap'
         with RunWriter(path, compression=compression, chunk_size=4096) as w:
             for i, (topic, kind, data, t) in enumerate(sent):
@@ -328,7 +331,7 @@ def test_a_writer_left_open_is_finalised_at_exit(tmp_path):
     child = textwrap.dedent(
         """
         import sys
-        from ucm_bringup.mcap_io import RunWriter
+        from ucm_bringup.mcap_writer import RunWriter
         from ucm_msgs_py import codecs
         w = RunWriter(sys.argv[1], chunk_size=2048)
         for k in range(3000):
