@@ -69,11 +69,11 @@ STARTUP_TIMEOUT = 60.0
 # because it drains and finalises the MCAP.
 STOP_GRACE = 5.0
 RECORDER_GRACE = 20.0
-# The recorder's niceness (docs/ros_graph.md "Cost per tick"): it is off the lockstep
-# loop's critical path (state -> controller -> control -> plant) but took a quarter of the
-# CPU of a tick on 2 cores; at a lower priority it runs in the loop's idle gaps and takes
-# several messages per wake-up (0.5-0.6 instead of 0.9 ms of CPU per tick), while the
-# recorder window still bounds how far it trails. ``UCM_RECORDER_NICE=0`` turns it off (for
+# The recorder's niceness (docs/ros_graph.md "Cost per tick", with the measurements): it is
+# off the lockstep loop's critical path (state -> controller -> control -> plant) but takes
+# a large share of the CPU of a tick; at a lower priority it runs in the loop's idle gaps
+# and takes several messages per wake-up, while the recorder window still bounds how far it
+# trails. ``UCM_RECORDER_NICE=0`` turns it off (for
 # comparison; under heavy load from other jobs a starved recorder blocks the window).
 RECORDER_NICE = 10
 # The launcher's loop looks at its children every LOOP_PERIOD [s]; a pass STALL [s] later
@@ -488,10 +488,10 @@ def history_depth(scenario, mode: str, recorder_window: int) -> int:
     """Samples each reliable writer of a run keeps (``history_depth`` of the nodes).
 
     Every reliable writer holds its last ``depth`` samples (transient-local ones whatever was
-    acknowledged), so memory is depth x message size: 10 000 states of 101 masses were 35 MB
-    of plant RSS, growing ~3.5 kB per tick until the depth was reached (docs/reliability.md).
-    Lockstep with a recorder needs only what the flow-control window lets be in flight (at
-    most ``recorder_window`` + 1 ticks unconfirmed by the recorder): 4 windows, >= 64.
+    acknowledged), so memory is depth x message size (measured: docs/messages.md, "Depth in
+    a run"). Lockstep with a recorder needs only what the flow-control window lets be in
+    flight (at most ``recorder_window`` + 1 ticks unconfirmed by the recorder): 4 windows,
+    >= 64.
     Realtime has no flow control: as deep as `HISTORY_BUDGET` allows, in [64, 10000].
     """
     from ucm_msgs_py.qos import LOSSLESS_DEPTH

@@ -44,20 +44,15 @@ renewed (K at the current iterate):
 - when h changes (S refactorised from the stored K).
 
 Why not the estimated stopping rule of the simplified Newton iteration (Hairer & Wanner,
-Solving ODEs II, §IV.8, as in RADAU5): with θ_k = ‖Δ_k‖/‖Δ_{k−1}‖ it accepts when
-η_k ‖Δ_k‖ <= κ·tol, η_k = θ_k/(1 − θ_k), the first correction of a step using
-η = max(η_old, ε)^0.8 of the last step, so a well-contracting factor accepts after one
-correction. It was implemented in both paths and measured on the 0.5 s free fall of the
-30-element beam (ρ∞ = 0.7, 1 ms/18, docs/beam.md "The estimated stopping rule"): it never
-pays here. The predictor leaves ‖Δ₁‖ ≈ 3e-7 (the beam's slopes), a factor contracts by
-θ ≈ 0.02-0.1, so one correction leaves ~1e-8 per step, and these errors accumulate over the
-9 000 steps: tip error 3.1e-6 m instead of 9.5e-7 m (κ·tol = 1e-8), 1.1e-6 m (1e-9) and
-9.3e-7 m only at 3e-10, where it needs 2.19 corrections per step against 2.13 with the rule
-above. Worse, θ from the first two corrections underestimates the rate of what remains: Δ₁
-is mostly the predictor's error, which the factor removes at once, Δ₂ the part an old
-factor gets wrong (the turning volumetric stiffness), which contracts slowly (θ ≈ 0.9 at
-the third correction); accepting on η₂ ‖Δ₂‖ let factors age until they stalled (400 instead
-of 35 refreshes within a step). ‖Δ₂‖ <= newton_tol bounds that slow part directly.
+Solving ODEs II, §IV.8, as in RADAU5), which accepts when η_k ‖Δ_k‖ <= κ·tol with
+θ_k = ‖Δ_k‖/‖Δ_{k−1}‖, η_k = θ_k/(1 − θ_k), so a well-contracting factor accepts after one
+correction: on the beam a single correction leaves a Newton error of the order of the
+tolerance at every step, and these errors accumulate over the steps; and θ from the first
+two corrections underestimates the rate of what remains (Δ₁ is mostly the predictor's
+error, which the factor removes at once, Δ₂ the part an old factor gets wrong, the turning
+volumetric stiffness, which contracts slowly), so factors age until they stall.
+‖Δ₂‖ <= newton_tol bounds that slow part directly. The measurements: docs/beam.md, "The
+estimated stopping rule of simplified Newton".
 
 Why an old factor degrades fast on the beam: its error is the stiff volumetric stiffness
 (κ = 1e9 Pa) turning with the cross-sections; in the soft directions, where β'M dominates S,
@@ -76,7 +71,7 @@ called directly in the corrections (one compiled call per residual).
 Compiled steps. A system may also offer ``compiled_steps``: its own numba loop doing
 `GeneralizedAlpha.step` for a held force (or none) with the same arithmetic in the same
 order, so that `GeneralizedAlpha.advance` runs many steps in one call (for the beam,
-``ucm_dynamics.beam.implicit_numba``: the Python loop cost ~1 s of a 6 s run). It must
+``ucm_dynamics.beam.implicit_numba``, which removes the per-step Python). It must
 give the bits, the statistics and the errors of the Python step, which stays the
 reference and runs every case the loop does not cover (a law, ``compiled=False``).
 """
