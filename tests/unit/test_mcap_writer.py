@@ -1,4 +1,4 @@
-"""ucm_bringup.mcap_writer: recordings that independent readers decode, crash safety, flat memory."""
+"""ucm_bringup.mcap_writer: recordings that other readers decode, crash safety, flat memory."""
 
 from __future__ import annotations
 
