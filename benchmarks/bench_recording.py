@@ -407,6 +407,7 @@ def reading(ticks: int, max_samples: int, out_dir: Path, workdir: Path) -> dict:
 # -- 4. end to end --------------------------------------------------------------------------
 LEGACY_CHILD = r"""
 import sys
+import numpy as np
 import ucm_bringup.embedded as embedded
 from ucm_bringup.cli import main
 
@@ -423,6 +424,12 @@ class LegacyWriter:
         for topic, msg in embedded.sample_messages(self.scenario, t, q, v, u, drawn,
                                                    self.run_id):
             self.writer.write(topic, msg, ns)
+
+    def write_block(self, t, q, v, u=None, drawn=None):
+        # a compiled run's segment, sample by sample (u None: the law's answer, continuous)
+        for i in range(len(t)):
+            ui = np.asarray(self.scenario.law(t[i], q[i], v[i])) if u is None else u[i]
+            self.write(float(t[i]), q[i], v[i], ui, drawn is not None and bool(drawn[i]))
 
 
 embedded.SampleWriter = LegacyWriter  # run_embedded looks it up at call time
