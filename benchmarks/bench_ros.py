@@ -145,11 +145,12 @@ def physics_cost(scenario, period: float, ticks: int = 200, rounds: int = 7) -> 
     `rounds` rounds of the same `ticks` ticks from the initial state: on this shared
     machine one round varies 0.29-0.57 ms per tick within a second, and the ceiling should
     not drop, nor the ratio rise, because a round was slow."""
+    from ucm_dynamics.outputs import energy_table
     from ucm_dynamics.simulate import advance_held, prepare_held
     from ucm_msgs_py import cdr
     from ucm_msgs_py.run_encoders import ControllerEncoders, PlantEncoders
 
-    sc, spec = scenario, scenario.spec
+    sc, out = scenario, scenario.spec.outputs
     plant = PlantEncoders(sc.names, 'bench')
     controller = ControllerEncoders(sc.actuated_names, 'bench')
     state_in, control_in = cdr.Decoder(cdr.JOINT_STATE), cdr.Decoder(cdr.JOINT_STATE)
@@ -157,12 +158,14 @@ def physics_cost(scenario, period: float, ticks: int = 200, rounds: int = 7) -> 
 
     def tick(k, q, v, applied):
         t_ns = round(k * period * 1e9)
-        data = plant.state(t_ns, q, v, spec.state_effort(sc, applied))
-        plant.energy(t_ns, spec.energies(sc, k * period, q, v))
+        data = plant.state(t_ns, q, v, out.state_effort(sc, applied[None])[0])
+        labels, values = energy_table(out.energies(sc, np.array([k * period]), q[None], v[None]))
+        plant.energy(t_ns, labels, values[0])
         state = state_in.decode(data)
         u = np.asarray(sc.law(k * period, np.array(state.position), np.array(state.velocity)))
         answer = controller.control(t_ns, u[sc.actuated])
-        controller.wrenches(t_ns, *spec.wrenches(sc, u))
+        frames, forces, torques = out.wrenches(sc, u[None])
+        controller.wrenches(t_ns, frames, forces[0], torques[0])
         held = np.zeros(q.size)
         held[sc.actuated] = control_in.decode(answer).effort
         q, v, _ = advance_held(sc.model, held, k * period, (k + 1) * period, q, v, sc.integrator)

@@ -17,7 +17,7 @@ def test_every_renamed_key_names_its_unit():
     for key, renamed in analysis.JSON_KEYS.items():
         assert renamed.endswith(UNITS), (key, renamed)
     for name in plants.names():
-        keys = plants.get(name).json_keys
+        keys = plants.get(name).analysis.json_keys
         assert 'peak_control' in keys, name  # the control's unit is the plant's
         for key, renamed in keys.items():
             assert renamed.endswith(UNITS), (name, key, renamed)
@@ -36,7 +36,7 @@ def test_json_keys_carry_units_and_the_values_are_unchanged():
 def test_a_markers_frame_is_drawn_to_a_png(tmp_path, name):
     sc = scenarios.load(name)
     u = np.ones(sc.q0.size)
-    array = markers.marker_array(sc.spec.markers(sc, 0.0, sc.q0, sc.v0, u), 0)
+    array = markers.marker_array(sc.spec.outputs.markers(sc, 0.0, sc.q0, sc.v0, u), 0)
     path = analysis.plot_marker_frame((0.0, array), name, tmp_path / 'markers.png')
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 10_000
 

@@ -1,6 +1,7 @@
-"""The embedded run's block writer (`SampleWriter.write_block`, the batched views of
-`ucm_dynamics.plants`) writes byte for byte what the per-sample writer (`SampleWriter.write`,
-the nodes' views) writes; the MarkerArray CDR encoder agrees with rclpy."""
+"""The embedded run's block writer (`SampleWriter.write_block`, the plant's outputs over k
+samples) writes byte for byte what the per-sample writer (`SampleWriter.write`, the outputs
+over one sample, as the nodes call them) writes; the MarkerArray CDR encoder agrees with
+rclpy."""
 
 from collections import defaultdict
 
@@ -14,6 +15,7 @@ from ucm_bringup.embedded import SampleWriter
 from ucm_bringup.mcap_reader import iter_raw
 from ucm_bringup.mcap_writer import RunWriter
 from ucm_dynamics import plants, scenarios
+from ucm_dynamics.outputs import energy_table
 from ucm_msgs_py import markers
 
 SCENARIOS = ['ex1_homogeneous', 'gyro_ex2_incidence', 'beam_ctrl_ex2_pin_two_nodes']
@@ -61,15 +63,16 @@ def test_block_equals_sample_by_sample(name, k, tmp_path, monkeypatch):
 def test_lattice_batch_energies_and_law_are_the_single_state_values(name, k):
     sc = scenarios.load(name)
     t, q, v = _samples(sc, k, seed=100 + k)
-    labels, values = plants.batch_energies(sc, t, q, v)
+    energies = sc.spec.outputs.energies
+    labels, values = energy_table(energies(sc, t, q, v))
     law = plants.batch_law(sc, t, q, v)
     # with the energies already computed (the block writer's path) the law is the same
-    reused = plants.batch_law(sc, t, q, v, sc.spec.energies_batch(sc, t, q, v))
+    reused = plants.batch_law(sc, t, q, v, energies(sc, t, q, v))
     assert reused.tobytes() == law.tobytes()
     for i in range(k):
-        single = sc.spec.energies(sc, t[i], q[i], v[i])
-        assert labels == list(single)
-        assert values[i].tobytes() == np.array(list(single.values())).tobytes()
+        one_labels, one = energy_table(energies(sc, t[i : i + 1], q[i : i + 1], v[i : i + 1]))
+        assert labels == one_labels
+        assert values[i].tobytes() == one[0].tobytes()
         assert law[i].tobytes() == np.asarray(sc.law(t[i], q[i], v[i]), float).tobytes()
 
 
@@ -95,7 +98,7 @@ def test_marker_cdr_is_what_rclpy_serializes(name):
     q = sc.q0 + 1e-2 * rng.normal(size=sc.q0.size)
     v = sc.v0 + rng.normal(size=sc.q0.size)
     u = rng.normal(size=sc.q0.size)
-    shapes = sc.spec.markers(sc, 0.3, q, v, u)
+    shapes = sc.spec.outputs.markers(sc, 0.3, q, v, u)
     msg = markers.marker_array(shapes, 1_234_567_891)
     theirs = serialize_message(msg)
     ours = markers.encode_marker_array(shapes, 1_234_567_891)

@@ -1,4 +1,4 @@
-"""The 3-D views (`PlantSpec.markers`) and their MarkerArray form: geometry that follows the
+"""The 3-D views (`Outputs.markers`) and their MarkerArray form: geometry that follows the
 state, frames at the marker rate, stable namespaces and ids."""
 
 import numpy as np
@@ -13,7 +13,7 @@ def test_lattice_spheres_sit_at_rest_position_plus_displacement():
     sc = scenarios.load('ex1_homogeneous')
     u = np.zeros(sc.q0.size)
     u[sc.actuated] = [10.0, -20.0]
-    shapes = {s.name: s for s in sc.spec.markers(sc, 0.0, sc.q0, sc.v0, u)}
+    shapes = {s.name: s for s in sc.spec.outputs.markers(sc, 0.0, sc.q0, sc.v0, u)}
     x = shapes['masses'].points[:, 0]
     assert np.allclose(x - 2.0 * np.arange(1, 102), sc.q0)
     assert np.allclose(shapes['control_force'].vectors[:, 0], 0.05 * np.array([10.0, -20.0]))
@@ -25,7 +25,9 @@ def test_lattice_spheres_sit_at_rest_position_plus_displacement():
 
 def test_beam_centreline_is_the_nodes_and_the_root_frame_is_the_identity():
     sc = scenarios.load('beam_8_verlet')
-    shapes = {s.name: s for s in sc.spec.markers(sc, 0.0, sc.q0, sc.v0, np.zeros(sc.q0.size))}
+    shapes = {
+        s.name: s for s in sc.spec.outputs.markers(sc, 0.0, sc.q0, sc.v0, np.zeros(sc.q0.size))
+    }
     line = shapes['centreline'].points
     assert np.allclose(line[:, 0], np.linspace(0.0, 0.35, 9)) and np.allclose(line[:, 1:], 0)
     # undeformed: every cross-section frame (r_x, r_y, r_z) is the identity

@@ -19,6 +19,8 @@ GENERIC = [
     'ucm_dynamics/ucm_dynamics/band_storage.py',
     'ucm_dynamics/ucm_dynamics/ahead_of_time.py',
     'ucm_dynamics/ucm_dynamics/plants.py',
+    'ucm_dynamics/ucm_dynamics/outputs.py',
+    'ucm_dynamics/ucm_dynamics/analysis.py',
     'ucm_dynamics/ucm_dynamics/recording.py',
     'ucm_dynamics/ucm_dynamics/scenarios/__init__.py',
     'ucm_dynamics/ucm_dynamics/scenarios/schema.py',

@@ -59,6 +59,12 @@ def test_numba_backend_energy_is_the_reference(material, integration):
         assert abs(compiled.elastic_energy(f) - U_ref) <= RTOL * U_ref
 
 
+def _energy_output(sc, t, q, v) -> dict[str, float]:
+    """The plant's energy output (`Outputs.energies`) of one sample."""
+    named = sc.spec.outputs.energies(sc, np.array([t]), q[None], v[None])
+    return {label: float(column[0]) for label, column in named.items()}
+
+
 @pytest.fixture(scope='module')
 def recorded():
     """A short recorded run of each beam scenario layout (SRI 8 and 30 elements, full 5)."""
@@ -83,7 +89,7 @@ def test_recorded_energies_are_the_reference(recorded, name):
     assert len(rows) == 5  # t = 0 … 4 ms
     floor = _floor(model)
     for t, q, v in rows:
-        view = sc.spec.energies(sc, t, q, v)
+        view = _energy_output(sc, t, q, v)
         U_ref = elastic.elastic_energy(model.nodes(q), *model.kernel_args)
         T, V = model.kinetic_energy(v), model.gravitational_energy(q)
         assert abs(view['elastic'] - U_ref) <= RTOL * abs(U_ref) + floor, t
@@ -102,7 +108,7 @@ def test_view_and_monitor_use_the_compiled_energy(recorded):
     U = elastic_energy_numba(model.nodes(q), *model.kernel_args)
     U_ref = elastic.elastic_energy(model.nodes(q), *model.kernel_args)
     assert U_ref != U  # the two are told apart here
-    assert sc.spec.energies(sc, t, q, v)['elastic'] == U
+    assert _energy_output(sc, t, q, v)['elastic'] == U
     # the instability guard (the plant's monitor) checks T + U_el + V_grav of this model
     assert model.energy(q, v) == model.kinetic_energy(v) + U + model.gravitational_energy(q)
     guard = sc.spec.monitor(sc)

@@ -53,7 +53,7 @@ def load_recording(
     whose CRCs do not match raises `mcap_reader.DamagedRecordingError` (no numbers from it). The
     states are decimated by a whole stride when there are more than `max_states`
     (``metadata['ucm_analysis']['state_stride']`` says by how much). `summary_only` reads
-    of the states only the arrays the plant's metrics use (`PlantSpec.summary_fields`; the
+    of the states only the arrays the plant's metrics use (`Analysis.summary_fields`; the
     others are ``(k, 0)``): what `summarize` needs, at a fraction of the memory.
     """
     path = Path(path)
@@ -79,7 +79,7 @@ def load_recording(
     if summary_only:
         from ucm_dynamics import plants
 
-        state_fields = [f for f in state_fields if f in plants.get(plant).summary_fields]
+        state_fields = [f for f in state_fields if f in plants.get(plant).analysis.summary_fields]
     run = read_columns(
         path,
         wanted,
@@ -147,10 +147,11 @@ def _first_time(t: np.ndarray, mask: np.ndarray) -> float | None:
     return float(t[idx[0]]) if idx.size else None
 
 
-def _spec(rec: Recording):
+def _analysis(rec: Recording):
+    """The plant's `ucm_dynamics.analysis.Analysis`."""
     from ucm_dynamics import plants
 
-    return plants.get(rec.plant)
+    return plants.get(rec.plant).analysis
 
 
 GENERIC_LABELS = (
@@ -176,9 +177,9 @@ def summarize(rec: Recording) -> dict:
         'samples': int(rec.t.size),
         't_end': float(rec.t[-1]),
     }
-    spec = _spec(rec)
-    if spec.metrics is not None:
-        out.update(spec.metrics(rec))
+    metrics = _analysis(rec).metrics
+    if metrics is not None:
+        out.update(metrics(rec))
     if rec.control.size:
         mag = np.max(np.abs(rec.control), axis=1)
         out.update(
@@ -232,7 +233,7 @@ def format_summary(summary: dict) -> str:
 
     labels = [*GENERIC_LABELS, *CONTROL_LABELS]
     if summary.get('plant') in plants.names():
-        labels[4:4] = plants.get(summary['plant']).summary_labels
+        labels[4:4] = plants.get(summary['plant']).analysis.summary_labels
     width = max(len(label) for _, label in labels)
     return '\n'.join(
         f'  {label:<{width}}  {fmt(summary[key])}' for key, label in labels if key in summary
@@ -294,7 +295,7 @@ def write_csv(rec: Recording, path: str | os.PathLike) -> list[Path]:
                 [series.t, series.position, series.velocity],
             )
         )
-    exports = _spec(rec).exports
+    exports = _analysis(rec).exports
     if exports is not None:
         written += exports(rec, stem)
     return written
@@ -344,7 +345,7 @@ def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
         written.append(out_dir / 'control.png')
         fig.savefig(written[-1], dpi=110)
         plt.close(fig)
-    plots = _spec(rec).plots
+    plots = _analysis(rec).plots
     if plots is not None:
         written += plots(rec, out_dir)
     return written
@@ -371,7 +372,7 @@ def animate(
         raise ValueError(f'`--animate` must name a .gif file; got {path}')
     if not path.parent.is_dir():
         raise ValueError(f'`--animate` {path}: the directory {path.parent} does not exist')
-    outline = _spec(rec).outline
+    outline = _analysis(rec).outline
     if outline is None:
         raise ValueError(f'`--animate`: plant {rec.plant!r} has no outline to animate')
     x_label, y_label, xs, ys = outline(rec)
@@ -516,7 +517,7 @@ def plot_marker_frame(frame: tuple[float, object], title: str, path: str | os.Pa
 
 
 #: generic `summarize` key -> ``--json`` key: every number carries its unit as a suffix; each
-#: plant adds its own (`PlantSpec.json_keys`). Keys not listed (names, counts, ratios) keep
+#: plant adds its own (`Analysis.json_keys`). Keys not listed (names, counts, ratios) keep
 #: their name.
 JSON_KEYS: dict[str, str] = {
     't_end': 't_end_s',
@@ -534,7 +535,7 @@ UNITLESS_KEYS = frozenset(
 def json_summary(summary: dict) -> dict:
     """`summary` with the ``--json`` keys (`JSON_KEYS` and the plant's): units in the names."""
     plant = summary.get('plant')
-    own = plants.get(plant).json_keys if plant in plants.names() else {}
+    own = plants.get(plant).analysis.json_keys if plant in plants.names() else {}
     keys = {**JSON_KEYS, **own}
     return {keys.get(key, key): value for key, value in summary.items()}
 

@@ -37,6 +37,7 @@ from ucm_bringup.mcap_writer import RunWriter
 from ucm_bringup.run_metadata import new_run_id, run_metadata
 from ucm_dynamics import plants
 from ucm_dynamics.integrators import record_times
+from ucm_dynamics.outputs import energy_table
 from ucm_dynamics.simulate import simulate_scenario
 from ucm_msgs_py import markers, topics
 
@@ -192,9 +193,10 @@ def sample_messages(
     """
     from ucm_msgs_py import codecs  # the ROS message types: only this reference path
 
-    spec, plant, ns = scenario.spec, scenario.plant, round(t * 1e9)
-    effort = spec.state_effort(scenario, u)
-    out = [
+    plant, ns, out = scenario.plant, round(t * 1e9), scenario.spec.outputs
+    one = (np.array([t]), q[None], v[None])  # a batch of one sample
+    effort = out.state_effort(scenario, u[None])[0]
+    messages = [
         (topics.CLOCK, codecs.clock_msg(ns)),
         (topics.state_topic(plant), codecs.state_msg(scenario.names, q, v, effort, ns, run_id)),
     ]
@@ -204,21 +206,22 @@ def sample_messages(
         control = codecs.control_msg(
             scenario.actuated_names, answer[scenario.actuated], ns, run_id
         )
-        out.append((topics.control_topic(plant), control))
-        frames, forces, torques = spec.wrenches(scenario, answer)
-        out += [
+        messages.append((topics.control_topic(plant), control))
+        frames, forces, torques = out.wrenches(scenario, answer[None])
+        messages += [
             (topics.wrench_topic(plant), m)
-            for m in codecs.wrench_msgs(frames, forces, torques, ns, run_id)
+            for m in codecs.wrench_msgs(frames, forces[0], torques[0], ns, run_id)
         ]
-        for suffix, (names, pos, vel) in spec.diagnostics(scenario, t, q, v).items():
+        for suffix, (names, pos, vel) in out.diagnostics(scenario, *one).items():
             topic = topics.diagnostic_topic(controller.node, suffix)
-            out.append((topic, codecs.named_values_msg(ns, names, pos, vel, run_id)))
-    energy = codecs.energy_msg(ns, spec.energies(scenario, t, q, v), run_id)
-    out.append((topics.energy_topic(plant), energy))
-    if with_markers and spec.markers is not None:
-        shapes = spec.markers(scenario, t, q, v, u)
-        out.append((topics.markers_topic(plant), markers.marker_array(shapes, ns, run_id)))
-    return out
+            messages.append((topic, codecs.named_values_msg(ns, names, pos[0], vel[0], run_id)))
+    labels, values = energy_table(out.energies(scenario, *one))
+    energy = codecs.energy_msg(ns, dict(zip(labels, values[0], strict=True)), run_id)
+    messages.append((topics.energy_topic(plant), energy))
+    if with_markers and out.markers is not None:
+        shapes = out.markers(scenario, t, q, v, u)
+        messages.append((topics.markers_topic(plant), markers.marker_array(shapes, ns, run_id)))
+    return messages
 
 
 class SampleWriter:
@@ -226,13 +229,14 @@ class SampleWriter:
     bytes rclpy's ``serialize_message`` gives): one encoder per topic, its names, frame id
     and CDR prefix fixed for the run, channels registered once.
 
-    `write` records one sample through the per-sample views (the sample-and-hold runs);
-    `write_block` records k samples at once through the batched views
-    (`ucm_dynamics.plants.batch_law` and the others: numpy over the samples, the law
-    evaluated once per sample for control, wrench and state effort), encoded as ``(k,
-    size)`` rows and written as one block (`RunWriter.write_ticks`); the markers of the
-    drawn samples go through `ucm_msgs_py.markers.encode_marker_array` (CDR, no rclpy).
-    Both write the very messages of `sample_messages` (tests/unit/test_embedded_encoding.py).
+    The plant's outputs (`ucm_dynamics.outputs.Outputs`) give the messages over a batch of
+    samples. `write` records one sample, a batch of one as the nodes do (the sample-and-hold
+    runs); `write_block` records k samples at once (the law through
+    `ucm_dynamics.plants.batch_law`, evaluated once per sample for control, wrench and state
+    effort), encoded as ``(k, size)`` rows and written as one block
+    (`RunWriter.write_ticks`); the markers of the drawn samples go through
+    `ucm_msgs_py.markers.encode_marker_array` (CDR, no rclpy). Both write the very messages
+    of `sample_messages` (tests/unit/test_embedded_encoding.py).
     """
 
     def __init__(self, scenario, writer: RunWriter, run_id: str) -> None:
@@ -240,7 +244,7 @@ class SampleWriter:
         from ucm_msgs_py.run_encoders import ControllerEncoders, PlantEncoders
 
         self.cdr, self.scenario, self.writer, self.run_id = cdr, scenario, writer, run_id
-        plant, spec = scenario.plant, scenario.spec
+        plant = scenario.plant
         self.clock = writer.register(topics.CLOCK, cdr.CLOCK)
         self.state = writer.register(topics.state_topic(plant), cdr.JOINT_STATE)
         self.energy = writer.register(topics.energy_topic(plant), cdr.JOINT_STATE)
@@ -252,7 +256,8 @@ class SampleWriter:
             self.controller_enc = ControllerEncoders(scenario.actuated_names, run_id)
             self.diagnostic = {}
         self.marker_channel = None  # registered with the first frame
-        self.spec = spec
+        self.outputs = scenario.spec.outputs
+        self.law_takes_energies = _takes_energies(scenario.law)
 
     def _markers_channel(self) -> int:
         if self.marker_channel is None:
@@ -261,7 +266,7 @@ class SampleWriter:
         return self.marker_channel
 
     def _marker_bytes(self, t: float, q, v, u, ns: int) -> bytes:
-        shapes = self.spec.markers(self.scenario, t, q, v, u)
+        shapes = self.outputs.markers(self.scenario, t, q, v, u)
         return markers.encode_marker_array(shapes, ns, self.run_id)
 
     def _write_markers(self, t: float, q, v, u, ns: int) -> None:
@@ -277,20 +282,24 @@ class SampleWriter:
     def write(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, drawn: bool) -> None:
         """One sample: ``u`` the force applied over the interval ending at ``t``; `drawn`:
         write the markers too."""
-        sc, spec, w, ns, cdr = self.scenario, self.spec, self.writer, round(t * 1e9), self.cdr
+        sc, out, w, ns, cdr = self.scenario, self.outputs, self.writer, round(t * 1e9), self.cdr
+        one = (np.array([t]), q[None], v[None])  # a batch of one sample, as in the nodes
         w.write_raw(self.clock, cdr.encode_clock(ns), ns)
         pe = self.plant_enc
-        w.write_raw(self.state, pe.state(ns, q, v, spec.state_effort(sc, u)), ns)
+        w.write_raw(self.state, pe.state(ns, q, v, out.state_effort(sc, u[None])[0]), ns)
         if self.controller is not None:
             ce = self.controller_enc
             answer = np.asarray(sc.law(t, q, v), dtype=float)
             w.write_raw(self.control, ce.control(ns, answer[sc.actuated]), ns)
-            for data in ce.wrenches(ns, *spec.wrenches(sc, answer)):
+            frames, forces, torques = out.wrenches(sc, answer[None])
+            for data in ce.wrenches(ns, frames, forces[0], torques[0]):
                 w.write_raw(self.wrench, data, ns)
-            for suffix, (names, pos, vel) in spec.diagnostics(sc, t, q, v).items():
-                w.write_raw(self._diagnostic(suffix), ce.diagnostic(ns, names, pos, vel), ns)
-        w.write_raw(self.energy, pe.energy(ns, spec.energies(sc, t, q, v)), ns)
-        if drawn and spec.markers is not None:
+            for suffix, (names, pos, vel) in out.diagnostics(sc, *one).items():
+                data = ce.diagnostic(ns, names, pos[0], vel[0])
+                w.write_raw(self._diagnostic(suffix), data, ns)
+        labels, values = energy_table(out.energies(sc, *one))
+        w.write_raw(self.energy, pe.energy(ns, labels, values[0]), ns)
+        if drawn and out.markers is not None:
             self._write_markers(t, q, v, u, ns)
 
     def write_block(
@@ -314,7 +323,7 @@ class SampleWriter:
         drawn : ndarray of bool, shape (k,), optional
             Samples that also publish markers (`ucm_dynamics.plants.drawn_samples`).
         """
-        sc, spec, cdr = self.scenario, self.spec, self.cdr
+        sc, out, cdr = self.scenario, self.outputs, self.cdr
         t = np.asarray(t, dtype=float)
         k = t.size
         if k == 0:
@@ -329,34 +338,33 @@ class SampleWriter:
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         ns = np.round(t * 1e9).astype(np.int64)  # round half to even, as round()
         answers = None
-        # the plant's vectorised energy view, computed once: its own message and, for a law
-        # that takes it (e.g. a law that needs the total energy), the control
-        named = None if spec.energies_batch is None else spec.energies_batch(sc, t, q, v)
-        takes = named is not None and _takes_energies(sc.law)
+        # the plant's energy output, computed once: its own message and, for a law that
+        # takes it (e.g. a law that needs the total energy), the control
+        named = out.energies(sc, t, q, v)
         if self.controller is not None or u is None:
-            answers = plants.batch_law(sc, t, q, v, named if takes else None)
+            answers = plants.batch_law(sc, t, q, v, named if self.law_takes_energies else None)
         if u is None:
             u = answers
         parts = [
             (self.clock, cdr.encode_clock_batch(ns)),
             (self.state, self.plant_enc.state_encoder.encode_batch(
-                ns, q, v, plants.batch_state_effort(sc, u))),
+                ns, q, v, out.state_effort(sc, u))),
         ]  # fmt: skip
         if self.controller is not None:
             ce = self.controller_enc
             effort = answers[:, sc.actuated]
             parts.append((self.control, ce.control_encoder.encode_batch(ns, None, None, effort)))
-            frames, forces, torques = plants.batch_wrenches(sc, answers)
+            frames, forces, torques = out.wrenches(sc, answers)
             wrench_rows = ce.wrench_encoder(frames).encode_batch(ns, forces, torques)
             parts += [(self.wrench, rows) for rows in wrench_rows]
-            for suffix, (names, pos, vel) in plants.batch_diagnostics(sc, t, q, v).items():
+            for suffix, (names, pos, vel) in out.diagnostics(sc, t, q, v).items():
                 parts.append(
                     (self._diagnostic(suffix), ce.named(names).encode_batch(ns, pos, vel))
                 )
-        labels, values = plants.batch_energies(sc, t, q, v, named)
+        labels, values = energy_table(named)
         parts.append((self.energy, self.plant_enc.named(labels).encode_batch(ns, values)))
         after = []  # a drawn sample's markers follow its messages, as in `write`
-        if drawn is not None and spec.markers is not None:
+        if drawn is not None and out.markers is not None:
             channel = self._markers_channel()
             for i in np.flatnonzero(drawn):
                 data = self._marker_bytes(float(t[i]), q[i], v[i], u[i], int(ns[i]))

@@ -283,7 +283,7 @@ def _assemble(nodes: list[NodeSpec], record: bool, ns: str) -> list[NodeSpec]:
 
 def _markers(scenario, ns: str = '') -> tuple[str, ...]:
     """The plant's markers topic, if it draws itself and the rate is not 0."""
-    shown = scenario.spec.markers is not None and scenario.data['run']['marker_rate'] > 0
+    shown = scenario.spec.outputs.markers is not None and scenario.data['run']['marker_rate'] > 0
     return (topics.markers_topic(scenario.plant, ns),) if shown else ()
 
 

@@ -19,7 +19,7 @@ def spectra(scenario, duration: float) -> list[dict]:
     """One dict per system: label, exponents (θ..., θ'..., τ), sum, mean divergence."""
     from ucm_dynamics import lyapunov
 
-    systems = scenario.spec.lyapunov_systems
+    systems = scenario.spec.analysis.lyapunov_systems
     if systems is None:
         raise ValueError(f'`SCENARIO`: plant {scenario.plant!r} has no Jacobian for `lyapunov`')
     if not duration > 0:

@@ -2,9 +2,9 @@
 
 Wiring only: parameters are read once at construction (the configure step) into a
 `Scenario` (`ucm_nodes.params`: the plant's schema and validation, an empty configuration
-refused); the pure law ``u = scenario.law(t, q, v)`` and the views come from the plant's
-registry entry (`ucm_dynamics.plants`). ``/<plant>/state`` in; out, per state and stamped
-like it:
+refused); the pure law ``u = scenario.law(t, q, v)`` and the outputs (for a batch of one
+sample) come from the plant's registry entry (`ucm_dynamics.plants`). ``/<plant>/state``
+in; out, per state and stamped like it:
 
 - ``/<plant>/control``: ``name`` = the actuated coordinates, ``effort`` = u on them (the
   exact generalised force the plant applies, one atomic message);
@@ -151,17 +151,19 @@ class ControllerNode(HaltingNode):
 
     def messages(self, stamp_ns: int, q: np.ndarray, v: np.ndarray) -> Iterator[tuple]:
         """``(publisher, message)`` pairs answering the state (t, q, v): the control first
-        (it releases the plant, so it is yielded before the views are computed), then the
-        views (`ucm_bringup.embedded.sample_messages` writes the same)."""
-        sc, t = self.scenario, stamp_ns * 1e-9
+        (it releases the plant, so it is yielded before the outputs are computed), then the
+        plant's controller outputs for a batch of one sample (`ucm_dynamics.outputs.Outputs`;
+        `ucm_bringup.embedded.sample_messages` writes the same)."""
+        sc, out, t = self.scenario, self.scenario.spec.outputs, stamp_ns * 1e-9
         u = np.asarray(sc.law(t, q, v), dtype=float)
         enc = self.encoders
         yield self.control_pub, enc.control(stamp_ns, u[self.actuated])
-        frames, forces, torques = sc.spec.wrenches(sc, u)
-        for message in enc.wrenches(stamp_ns, frames, forces, torques):
+        frames, forces, torques = out.wrenches(sc, u[None])
+        for message in enc.wrenches(stamp_ns, frames, forces[0], torques[0]):
             yield self.wrench_pub, message
-        for suffix, (names, pos, vel) in sc.spec.diagnostics(sc, t, q, v).items():
-            yield self.diagnostic_pubs[suffix], enc.diagnostic(stamp_ns, names, pos, vel)
+        diagnostics = out.diagnostics(sc, np.array([t]), q[None], v[None])
+        for suffix, (names, pos, vel) in diagnostics.items():
+            yield self.diagnostic_pubs[suffix], enc.diagnostic(stamp_ns, names, pos[0], vel[0])
 
 
 def controller_main(plant: str, law: str, args: list[str] | None = None) -> int:

@@ -12,7 +12,7 @@ in the file (docs/messages.md).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -56,9 +56,10 @@ class PlantEncoders:
         interval that ends there."""
         return self.state_encoder.encode(stamp_ns, q, v, effort)
 
-    def energy(self, stamp_ns: int, energies: Mapping[str, float]) -> bytes:
-        """``{label: energy [J]}`` as ``name`` and ``position`` (velocity, effort zeros)."""
-        return self.named(list(energies)).encode(stamp_ns, list(energies.values()))
+    def energy(self, stamp_ns: int, labels: Sequence[str], values: np.ndarray) -> bytes:
+        """The energies [J] ``values`` (len(labels),) as ``name`` = `labels` and ``position``
+        (velocity, effort zeros)."""
+        return self.named(labels).encode(stamp_ns, values)
 
 
 class ControllerEncoders:

@@ -5,7 +5,8 @@ A plant node is wiring only (DESIGN.md "Data flow of one run"): parameters -> `S
 ``/<plant>/control`` in, ``/<plant>/state``, ``/<plant>/energy`` and, at ``run.marker_rate``
 frames per simulated second, ``/<plant>/markers`` (the 3-D picture) out. One interval is
 `ucm_dynamics.simulate.advance_held` (the function the embedded sampled-data run calls) and
-the energy message is the plant's registry view, so a lockstep run reproduces
+the effort and energy are the plant's outputs for a batch of one sample
+(`ucm_dynamics.outputs.Outputs`, as the embedded run writes them), so a lockstep run reproduces
 ``ucm run --mode embedded --control-period P`` bit for bit. Wrenches are the controller's.
 
 Tick protocol (docs/ros_graph.md). With ``t_k`` the k-th ``/clock`` time [ns]:
@@ -47,6 +48,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ucm_dynamics import plants
 from ucm_dynamics.integrators import ADAPTIVE_METHODS
+from ucm_dynamics.outputs import energy_table
 from ucm_dynamics.simulate import advance_held, prepare_held
 from ucm_msgs_py import cdr, markers, qos, topics
 from ucm_msgs_py.run_encoders import PlantEncoders
@@ -142,7 +144,7 @@ class PlantNode(HaltingNode):
         writers = [self.state_pub, self.energy_pub]
         self.marker_rate = self.scenario.data['run']['marker_rate']
         self.markers_pub = None
-        if self.scenario.spec.markers is not None and self.marker_rate > 0:
+        if self.scenario.spec.outputs.markers is not None and self.marker_rate > 0:
             markers_topic = topics.markers_topic(plant)
             self.markers_pub = self.create_publisher(
                 MarkerArray, topics.relative(markers_topic), qos.offered_qos(markers_topic)
@@ -388,17 +390,18 @@ class PlantNode(HaltingNode):
         if self.check is not None:  # raises a one-line error: the node stops, the run fails
             self.check(t * 1e-9, self.q, self.v)
         # State first: it releases the controller (the critical path of a lockstep tick);
-        # the energy goes out while the controller works.
-        effort = self.scenario.spec.state_effort(self.scenario, self.applied)
+        # the energy goes out while the controller works. The outputs take a batch: of one.
+        sc, out, t_s = self.scenario, self.scenario.spec.outputs, t * 1e-9
+        effort = out.state_effort(sc, self.applied[None])[0]
         self.state_pub.publish(self.encoders.state(t, self.q, self.v, effort))
-        energies = self.scenario.spec.energies(self.scenario, t * 1e-9, self.q, self.v)
-        self.energy_pub.publish(self.encoders.energy(t, energies))
-        frame = plants.marker_frame(t * 1e-9, self.marker_rate)
+        labels, values = energy_table(
+            out.energies(sc, np.array([t_s]), self.q[None], self.v[None])
+        )
+        self.energy_pub.publish(self.encoders.energy(t, labels, values[0]))
+        frame = plants.marker_frame(t_s, self.marker_rate)
         if self.markers_pub is not None and frame > self.last_frame:
             self.last_frame = frame
-            shapes = self.scenario.spec.markers(
-                self.scenario, t * 1e-9, self.q, self.v, self.applied
-            )
+            shapes = out.markers(sc, t_s, self.q, self.v, self.applied)
             self.markers_pub.publish(markers.encode_marker_array(shapes, t, self.run_id))
 
 

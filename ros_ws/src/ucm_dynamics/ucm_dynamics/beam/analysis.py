@@ -13,7 +13,7 @@ import numpy as np
 
 from ucm_dynamics.recording import Recording
 
-#: `metrics` key -> ``ucm analyze --json`` key (unit suffix, `PlantSpec.json_keys`; ``_si``:
+#: `metrics` key -> ``ucm analyze --json`` key (unit suffix, `Analysis.json_keys`; ``_si``:
 #: m for position rows, 1 for gradient rows, N and N m for their forces)
 JSON_KEYS = {
     'tip_end': 'tip_end_m',

@@ -1,6 +1,8 @@
-"""The beam's registry entry (`ucm_dynamics.plants`): build, names, views, analysis.
+"""The beam's registry entry (`ucm_dynamics.plants`): build, names, outputs, analysis.
 
-Views: energies kinetic, elastic, gravitational, total [J] (``beam.diagnostics.energies``).
+Outputs (`ucm_dynamics.outputs.Outputs`, over a batch of samples): energies kinetic,
+elastic, gravitational, total [J] (``beam.diagnostics.energies``); wrenches on the actuated
+nodes and the tracking law's constraint error; the markers of one instant.
 Continuous ``generalized_alpha`` runs go through `fast_simulator` (the implicit integrator,
 with the exact Jacobian of the UK tracking law); sample-and-hold runs find the beam's
 implicit system through ``integrators.implicit_system`` (registered by
@@ -15,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ucm_dynamics.analysis import Analysis
 from ucm_dynamics.beam import analysis, control_scenario, elements, schema, stability
 from ucm_dynamics.beam import diagnostics as beam_diagnostics
 from ucm_dynamics.beam.control import BeamTrackingLaw, InstabilityGuard
@@ -22,6 +25,7 @@ from ucm_dynamics.beam.control_scenario import build_control
 from ucm_dynamics.beam.implicit import BeamSystem, ImplicitUKLaw
 from ucm_dynamics.beam.model import BeamModel
 from ucm_dynamics.integrators import IMPLICIT_METHODS, implicit_segments
+from ucm_dynamics.outputs import Outputs
 from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
 from ucm_dynamics.scenarios import (
     Scenario,
@@ -126,15 +130,31 @@ def fast_simulator(scenario: Scenario, duration: float, record_period: float):
 
 
 def wrenches(scenario: Scenario, u: np.ndarray):
-    """The force [N] on each actuated node's position coordinates, frames ``node<k>``."""
-    nodes, forces = scenario.law.node_forces(u)
+    """The force [N] on each actuated node's position coordinates, frames ``node<k>``, for
+    k controls ``u`` (k, n), control by control: forces and torques (k, nodes, 3)."""
+    nodes = scenario.law.actuated_nodes()
+    forces = np.empty((u.shape[0], len(nodes), 3))
+    for i, row in enumerate(u):
+        forces[i] = scenario.law.node_forces(row)[1]
     return [f'node{k}' for k in nodes], forces, np.zeros_like(forces)
 
 
-def diagnostics(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray):
-    """``constraint_error``: phi and phi' per constraint row (``node31.r.x`` ...)."""
-    names, phi, phi_dot = scenario.law.constraint_error(t, q, v)
-    return {'constraint_error': (list(names), phi, phi_dot)}
+def diagnostics(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
+    """``constraint_error``: phi and phi' per constraint row (``node31.r.x`` ...), state by
+    state (the rows are matrix products): (k, rows) for k states."""
+    names, phi, phi_dot = [], [], []
+    for ti, qi, vi in zip(t, q, v, strict=True):
+        names, p, p_dot = scenario.law.constraint_error(float(ti), qi, vi)
+        phi.append(p)
+        phi_dot.append(p_dot)
+    rows = len(names)
+    return {
+        'constraint_error': (
+            list(names),
+            np.array(phi, dtype=float).reshape(len(t), rows),
+            np.array(phi_dot, dtype=float).reshape(len(t), rows),
+        )
+    }
 
 
 def monitor(scenario: Scenario):
@@ -150,9 +170,10 @@ def monitor(scenario: Scenario):
     )
 
 
-def energies(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
-    """Kinetic, elastic, gravitational and total energy [J]."""
-    return beam_diagnostics.energies(scenario.model, q, v)
+def energies(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
+    """Kinetic, elastic, gravitational and total energy [J] of k states ``q, v`` (k, n),
+    state by state (``beam.diagnostics.energy_history``): ``{label: (k,)}``."""
+    return beam_diagnostics.energy_history(scenario.model, q, v)
 
 
 #: nodes whose cross-section frame (r_x, r_y, r_z) is drawn: root, middle, tip
@@ -215,22 +236,23 @@ SPEC = PlantSpec(
     ),
     build=build,
     node_module='ucm_plants.beam',
+    outputs=Outputs(
+        energies=energies, wrenches=wrenches, diagnostics=diagnostics, markers=markers
+    ),
     controllers={
         'tracking': ControllerSpec(
             'beam_tracking', 'ucm_controllers.beam_tracking', diagnostics=('constraint_error',)
         )
     },
-    energies=energies,
-    wrenches=wrenches,
-    diagnostics=diagnostics,
+    analysis=Analysis(
+        metrics=analysis.metrics,
+        summary_labels=analysis.SUMMARY_LABELS,
+        json_keys=analysis.JSON_KEYS,
+        plots=analysis.plots,
+        exports=exports,
+        outline=analysis.outline,
+    ),
     monitor=monitor,
     fast_simulator=fast_simulator,
-    metrics=analysis.metrics,
-    summary_labels=analysis.SUMMARY_LABELS,
-    json_keys=analysis.JSON_KEYS,
-    plots=analysis.plots,
-    exports=exports,
-    outline=analysis.outline,
-    markers=markers,
     build_memory=build_memory,
 )

@@ -14,7 +14,7 @@ import numpy as np
 from ucm_dynamics.recording import Recording
 
 SYNC_TOLERANCE = 1e-6  # [rad]
-#: `metrics` key -> ``ucm analyze --json`` key (unit suffix, `PlantSpec.json_keys`)
+#: `metrics` key -> ``ucm analyze --json`` key (unit suffix, `Analysis.json_keys`)
 JSON_KEYS = {
     'sync_time': 'sync_time_s',
     'sync_time_max': 'sync_time_max_s',

@@ -1,7 +1,8 @@
-"""The gyroscopes' registry entry (`ucm_dynamics.plants`): build, views, fast simulator.
+"""The gyroscopes' registry entry (`ucm_dynamics.plants`): build, outputs, fast simulator.
 
 Coordinates ``master``, ``slave1`` ... ``slaveN`` (nutation θ [rad]); M = I, so the control
-is in acceleration units and the physical torque is ``I_i F_c,i`` (spec §3.5). Views:
+is in acceleration units and the physical torque is ``I_i F_c,i`` (spec §3.5). Outputs
+(`ucm_dynamics.outputs.Outputs`, over a batch of samples):
 
 - plant: energies kinetic, potential, total [J] (`GyroSystem.energies`); the state's effort is
   the applied torque ``I_i u_i`` [N m];
@@ -15,9 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ucm_dynamics.analysis import Analysis
 from ucm_dynamics.gyro import analysis
 from ucm_dynamics.gyro.model import GyroSystem, SingularityGuard
 from ucm_dynamics.gyro.scenario import FIELDS, build_parts
+from ucm_dynamics.outputs import Outputs, stacked
 from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
 from ucm_dynamics.scenarios import Scenario, integrator_config, reraise_as
 from ucm_dynamics.scenarios.schema import plant_schema
@@ -64,25 +67,29 @@ def build(data: dict) -> Scenario:
     return Scenario(data, model, q0, v0, law, actuated, config, None, coordinate_names)
 
 
-def energies(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
-    return scenario.model.energies(q, v)
+def energies(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
+    """Kinetic, potential, total [J] of k states ``q, v`` (k, n), state by state
+    (`GyroSystem.energies`): ``{label: (k,)}``."""
+    return stacked([scenario.model.energies(qi, vi) for qi, vi in zip(q, v, strict=True)])
 
 
 def state_effort(scenario: Scenario, u: np.ndarray) -> np.ndarray:
-    """The applied torque ``I_i u_i`` [N m] (the state message's effort)."""
+    """The applied torques ``I_i u_i`` [N m] (the state message's effort), u (k, n)."""
     return scenario.model.torques(u)
 
 
 def wrenches(scenario: Scenario, u: np.ndarray):
-    """torque.x [N m] about each slave's nodal axis, frames ``slave<i>``."""
-    torques = np.zeros((scenario.actuated.size, 3))
-    torques[:, 0] = scenario.model.torques(u)[scenario.actuated]
+    """torque.x [N m] about each slave's nodal axis, frames ``slave<i>``, for k controls
+    ``u`` (k, n): forces and torques (k, actuated, 3)."""
+    torques = np.zeros((u.shape[0], scenario.actuated.size, 3))
+    torques[..., 0] = scenario.model.torques(u)[:, scenario.actuated]
     return scenario.actuated_names, np.zeros_like(torques), torques
 
 
-def diagnostics(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray):
-    """``constraint_error``: e_i = θ_m - θ_i [rad] and e_i' [rad/s] per slave (spec §3.4)."""
-    e, e_dot = q[0] - q[1:], v[0] - v[1:]
+def diagnostics(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
+    """``constraint_error``: e_i = θ_m - θ_i [rad] and e_i' [rad/s] per slave (spec §3.4),
+    (k, slaves) for k states."""
+    e, e_dot = q[:, :1] - q[:, 1:], v[:, :1] - v[:, 1:]
     return {'constraint_error': (list(scenario.names[1:]), e, e_dot)}
 
 
@@ -148,20 +155,24 @@ SPEC = PlantSpec(
     ),
     build=build,
     node_module='ucm_plants.gyros',
+    outputs=Outputs(
+        energies=energies,
+        state_effort=state_effort,
+        wrenches=wrenches,
+        diagnostics=diagnostics,
+        markers=markers,
+    ),
     controllers={
         'sync': ControllerSpec('sync', 'ucm_controllers.sync', diagnostics=('constraint_error',))
     },
-    energies=energies,
-    state_effort=state_effort,
-    wrenches=wrenches,
-    diagnostics=diagnostics,
+    analysis=Analysis(
+        metrics=analysis.metrics,
+        summary_labels=analysis.SUMMARY_LABELS,
+        json_keys=analysis.JSON_KEYS,
+        summary_fields=('position', 'effort'),  # errors without the diagnostic, peak torque
+        plots=analysis.plots,
+        outline=analysis.outline,
+        lyapunov_systems=lyapunov_systems,
+    ),
     fast_simulator=fast_simulator,
-    metrics=analysis.metrics,
-    summary_labels=analysis.SUMMARY_LABELS,
-    json_keys=analysis.JSON_KEYS,
-    summary_fields=('position', 'effort'),  # errors without the diagnostic, peak torque
-    plots=analysis.plots,
-    outline=analysis.outline,
-    lyapunov_systems=lyapunov_systems,
-    markers=markers,
 )

@@ -20,7 +20,7 @@ import numpy as np
 
 from ucm_dynamics.recording import Recording
 
-#: `metrics` key -> ``ucm analyze --json`` key (unit suffix, `PlantSpec.json_keys`)
+#: `metrics` key -> ``ucm analyze --json`` key (unit suffix, `Analysis.json_keys`)
 JSON_KEYS = {
     'H0': 'H0_J',
     'H_end': 'H_end_J',

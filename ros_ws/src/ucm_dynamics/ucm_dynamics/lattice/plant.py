@@ -1,8 +1,8 @@
-"""The lattice's registry entry (`ucm_dynamics.plants`): build, views, fast simulator.
+"""The lattice's registry entry (`ucm_dynamics.plants`): build, outputs, fast simulator.
 
-Views (the same functions serve the embedded run and the nodes): energies kinetic,
-potential, total (H) and target (H*) [J]; wrenches force.x on each actuated mass
-``m<i>`` (1-based) [N].
+Outputs (`ucm_dynamics.outputs.Outputs`, over a batch of samples): energies kinetic,
+potential, total (H) and target (H*) [J]; wrenches force.x on each actuated mass ``m<i>``
+(1-based) [N]; the markers of one instant.
 """
 
 from __future__ import annotations
@@ -13,9 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from ucm_dynamics.analysis import Analysis
 from ucm_dynamics.lattice import analysis, schema
 from ucm_dynamics.lattice.control import EnergyLaw, placement_is_sufficient, placement_message
 from ucm_dynamics.lattice.model import Lattice, draw_mixed_lattice, draw_toda_lattice
+from ucm_dynamics.outputs import Outputs
 from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
 from ucm_dynamics.scenarios import (
     Scenario,
@@ -116,24 +118,19 @@ def explicit(scenario: Scenario) -> dict:
     return data
 
 
-def energies(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
-    """Kinetic, potential, total (H) [J] and the target H* [J] (0 when uncontrolled)."""
-    return {**scenario.model.energies(q, v), 'target': float(getattr(scenario.law, 'h_star', 0.0))}
-
-
-def energies_batch(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
-    """`energies` at k states at once (``q, v`` (k, n) -> {label: (k,)}), row by row the
-    same numbers (`Lattice.energies` of a batch)."""
+def energies(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
+    """Kinetic, potential, total (H) [J] and the target H* [J] (0 when uncontrolled) of k
+    states ``q, v`` (k, n): ``{label: (k,)}`` (`Lattice.energies` of a batch)."""
     out = scenario.model.energies(q, v)
     out['target'] = np.full(len(t), float(getattr(scenario.law, 'h_star', 0.0)))
     return out
 
 
 def wrenches(scenario: Scenario, u: np.ndarray):
-    """force.x [N] on each actuated mass, frames ``m<i>``; ``u`` of shape (n,) -> forces
-    and torques (k, 3), or k controls (k, n) -> (k, actuated, 3) (`plants.batch_wrenches`)."""
-    forces = np.zeros((*u.shape[:-1], scenario.actuated.size, 3))
-    forces[..., 0] = u[..., scenario.actuated]
+    """force.x [N] on each actuated mass, frames ``m<i>``, for k controls ``u`` (k, n):
+    forces and torques (k, actuated, 3)."""
+    forces = np.zeros((u.shape[0], scenario.actuated.size, 3))
+    forces[..., 0] = u[:, scenario.actuated]
     return scenario.actuated_names, forces, np.zeros_like(forces)
 
 
@@ -206,18 +203,16 @@ SPEC = PlantSpec(
     fields=plant_schema('lattice', schema.FIELDS, plants=names(), run__marker_rate=2.0),
     build=build,
     node_module='ucm_plants.lattice',
+    outputs=Outputs(energies=energies, wrenches=wrenches, markers=markers),
     controllers={'energy': ControllerSpec('energy', 'ucm_controllers.energy')},
-    energies=energies,
-    wrenches=wrenches,
+    analysis=Analysis(
+        metrics=analysis.metrics,
+        summary_labels=analysis.SUMMARY_LABELS,
+        json_keys=analysis.JSON_KEYS,
+        summary_fields=(),  # the metrics read the energies
+        plots=analysis.plots,
+        outline=analysis.outline,
+    ),
     explicit=explicit,
     fast_simulator=fast_simulator,
-    metrics=analysis.metrics,
-    summary_labels=analysis.SUMMARY_LABELS,
-    json_keys=analysis.JSON_KEYS,
-    summary_fields=(),  # the metrics read the energies
-    plots=analysis.plots,
-    outline=analysis.outline,
-    markers=markers,
-    energies_batch=energies_batch,
-    wrenches_batch=wrenches,
 )
