@@ -131,30 +131,23 @@ def fast_simulator(scenario: Scenario, duration: float, record_period: float):
 
 def wrenches(scenario: Scenario, u: np.ndarray):
     """The force [N] on each actuated node's position coordinates, frames ``node<k>``, for
-    k controls ``u`` (k, n), control by control: forces and torques (k, nodes, 3)."""
-    nodes = scenario.law.actuated_nodes()
-    forces = np.empty((u.shape[0], len(nodes), 3))
-    for i, row in enumerate(u):
-        forces[i] = scenario.law.node_forces(row)[1]
+    k >= 1 controls ``u`` (k, n), control by control: forces and torques (k, nodes, 3)."""
+    rows = [scenario.law.node_forces(row) for row in u]
+    nodes = rows[0][0]
+    forces = np.array([f for _, f in rows], dtype=float).reshape(len(rows), len(nodes), 3)
     return [f'node{k}' for k in nodes], forces, np.zeros_like(forces)
 
 
 def diagnostics(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
     """``constraint_error``: phi and phi' per constraint row (``node31.r.x`` ...), state by
-    state (the rows are matrix products): (k, rows) for k states."""
-    names, phi, phi_dot = [], [], []
-    for ti, qi, vi in zip(t, q, v, strict=True):
-        names, p, p_dot = scenario.law.constraint_error(float(ti), qi, vi)
-        phi.append(p)
-        phi_dot.append(p_dot)
-    rows = len(names)
-    return {
-        'constraint_error': (
-            list(names),
-            np.array(phi, dtype=float).reshape(len(t), rows),
-            np.array(phi_dot, dtype=float).reshape(len(t), rows),
-        )
-    }
+    state (the rows are matrix products): (k, rows) for k >= 1 states."""
+    law = scenario.law
+    rows = [law.constraint_error(float(ti), qi, vi) for ti, qi, vi in zip(t, q, v, strict=True)]
+    names = list(rows[0][0])
+    shape = (len(rows), len(names))
+    phi = np.array([row[1] for row in rows], dtype=float).reshape(shape)
+    phi_dot = np.array([row[2] for row in rows], dtype=float).reshape(shape)
+    return {'constraint_error': (names, phi, phi_dot)}
 
 
 def monitor(scenario: Scenario):
