@@ -14,6 +14,11 @@ Subcommands::
     ucm recover RUN.mcap.part [--out FILE] [--force]
     ucm lyapunov SCENARIO [--duration T] [--json]
     ucm replay RUN.mcap [--rate R]
+    ucm sweep SCENARIO (--grid KEY=V1,V2,... ... | --random KEY=LO:HI ... --samples N [--seed S])
+                       [--workers N | --scheduler ADDRESS] [--out DIR] [--force] [--keep-runs]
+                       [--duration T] [--set k=v ...]
+    ucm sweep --resume DIR [--workers N | --scheduler ADDRESS]    the points not yet run
+    ucm sweep --plot DIR                      the maps of a finished sweep (DIR/maps/*.png)
 
 Bad input ends with one line ``ucm: error: ...`` and exit code 2, before anything starts or
 is written (so is a flag the mode would ignore: ``--timeout``, ``--ready-timeout``,
@@ -41,6 +46,7 @@ import shutil
 import signal
 import sys
 import tempfile
+import time
 
 from ucm_bringup import output_path
 from ucm_dynamics.memory import available_bytes, budget_text
@@ -632,6 +638,67 @@ def _cmd_replay(args) -> int:
     return replay.main(argv)
 
 
+def _cmd_sweep(args) -> int:
+    """``ucm sweep``: check everything, then run the points (`ucm_bringup.sweep`)."""
+    from ucm_bringup import sweep
+
+    if args.plot:
+        if args.scenario or args.resume or args.grid or args.random:
+            raise ValueError('`--plot DIR` draws the maps of a finished sweep; give it alone')
+        from ucm_bringup import sweep_maps
+
+        for path in sweep_maps.draw(Path(args.plot)):
+            print(f'[ucm] wrote {path}', file=sys.stderr)
+        return 0
+    if args.workers is not None and (args.workers < 1 or args.scheduler):
+        raise ValueError('`--workers` takes N >= 1, and not with `--scheduler`')
+    if args.resume:
+        directory = Path(args.resume)
+        plan = sweep.load_plan(directory)
+        if args.scenario or args.grid or args.random:
+            asked = sweep.make_plan(args.scenario or plan.scenario, args.grid, args.random,
+                                    args.samples, args.seed, args.set, args.duration)  # fmt: skip
+            if not asked.same_sweep(plan):
+                raise ValueError(f'this sweep is not the one in {directory}; `--resume DIR` '
+                                 'alone goes on with that one')  # fmt: skip
+    else:
+        if not args.scenario:
+            raise ValueError('`SCENARIO` is missing (or give `--resume DIR` or `--plot DIR`)')
+        plan = sweep.make_plan(args.scenario, args.grid, args.random, args.samples, args.seed,
+                               args.set, args.duration)  # fmt: skip
+        default = (
+            f'sweeps/{output_path.plain_stem(plan.name, "name", "sweeps/<name>", "--out DIR")}'
+        )
+        directory = Path(args.out or default)
+        output_path.check_directory(directory, '--out')
+    with output_path.lease_output(directory / sweep.PLAN_FILE, f'pid {os.getpid()}, ucm sweep'):
+        if not args.resume:
+            sweep.start(plan, directory, args.force)
+        todo = sweep.pending(plan, directory)
+        seed = f', seed {plan.seed}' if plan.seed is not None else ''
+        print(f'[ucm] sweep of {plan.scenario}: {len(plan.points)} points ({len(todo)} to run'
+              f'{seed}) into {directory}', file=sys.stderr)  # fmt: skip
+        start = time.perf_counter()
+        try:
+            with sweep.cluster_client(args.workers, args.scheduler) as client:
+                outcome = sweep.run_sweep(plan, directory, client, args.keep_runs)
+        except KeyboardInterrupt:
+            print(f'\nucm: interrupted; `{_ucm_command()} sweep --resume {directory}` runs the '
+                  'points not yet written', file=sys.stderr)  # fmt: skip
+            return EXIT_INTERRUPTED
+    counts = ', '.join(f'{n} {status}' for status, n in sorted(outcome.counts.items()))
+    print(f'[ucm] {outcome.ran} points ({counts or "none to run"}) in '
+          f'{time.perf_counter() - start:.1f} s', file=sys.stderr)  # fmt: skip
+    if outcome.written is None or outcome.counts.get('lost'):
+        print(f'ucm: points are missing or lost; `{_ucm_command()} sweep --resume {directory}` '
+              'runs them', file=sys.stderr)  # fmt: skip
+        return EXIT_RUN_FAILED
+    for path in outcome.written:
+        print(f'[ucm] wrote {path}', file=sys.stderr)
+    print(f'[ucm] next: {_ucm_command()} sweep --plot {directory}', file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog='ucm', description='Udwadia-Kalaba control of simulated plants.')
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
@@ -728,6 +795,24 @@ def build_parser() -> argparse.ArgumentParser:
         '--wait-for-subscribers', action='store_true', help='wait until every topic is matched'
     )
     replay.set_defaults(func=_cmd_replay)
+    sw = sub.add_parser('sweep', help='a parameter study: embedded runs on a dask cluster')
+    sw.add_argument('scenario', nargs='?', help='built-in name or YAML file')
+    sw.add_argument('--grid', action='append', default=[], metavar='KEY=V1,V2,...',
+                    help='one axis of the grid (repeated: the cartesian product)')  # fmt: skip
+    sw.add_argument('--random', action='append', default=[], metavar='KEY=LO:HI',
+                    help='draw KEY uniformly from [LO, HI) (with --samples)')  # fmt: skip
+    sw.add_argument('--samples', type=int, help='points of a --random sweep')
+    sw.add_argument('--seed', type=int, help='seed of the --random draw (default: a new one)')
+    sw.add_argument('--workers', type=int, help='local worker processes (default: cores)')
+    sw.add_argument('--scheduler', metavar='ADDRESS', help='a running dask scheduler instead')
+    sw.add_argument('--out', metavar='DIR', help='results directory (default sweeps/<scenario>)')
+    sw.add_argument('--force', action='store_true', help='replace the sweep in --out')
+    sw.add_argument('--keep-runs', action='store_true', help='keep each recording (DIR/runs)')
+    sw.add_argument('--resume', metavar='DIR', help='run the missing points of the sweep in DIR')
+    sw.add_argument('--plot', metavar='DIR', help='draw the maps of the sweep in DIR')
+    sw.add_argument('--duration', type=float, help='sim time of every point [s]')
+    sw.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    sw.set_defaults(func=_cmd_sweep)
     return parser
 
 

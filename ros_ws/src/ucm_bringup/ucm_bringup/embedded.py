@@ -107,8 +107,11 @@ class SignalGuard:
         self._pending: int | None = None
 
     def __enter__(self) -> SignalGuard:
-        for signum in self._signums:
-            self._old[signum] = signal.signal(signum, self._on_signal)
+        # handlers live in the main thread; a run in another (a `ucm sweep` point on a
+        # dask worker) leaves the signals to the thread's owner
+        if threading.current_thread() is threading.main_thread():
+            for signum in self._signums:
+                self._old[signum] = signal.signal(signum, self._on_signal)
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
