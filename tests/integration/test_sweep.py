@@ -115,21 +115,28 @@ def test_killed_worker_loses_no_point_and_resume_runs_the_missing(client, tmp_pa
     finally:
         thread.join(HANG_S)
     assert not thread.is_alive()
-    rows = sweep.read_parts(tmp_path)
+    rows = sweep.read_rows(tmp_path)
     assert sorted(rows) == [0, 1, 2]
     # retried on another worker (the killed one's replacement has a new address) or lost
     assert rows[2]['status'] == 'lost' or rows[2]['worker'] != killed['address']
     if rows[2]['status'] == 'ok':
         assert outcome['o'].written is not None
-    # resume: a lost point and missing ones run again, the others are left as they are
-    sweep.write_part(tmp_path, 2, sweep.lost_row(RuntimeError('worker killed')))
-    sweep.part_path(tmp_path, 0).unlink()
+    # resume: a lost point and a missing one run again, the others are left as they were;
+    # a line cut short by a crash is skipped
+    points = tmp_path / sweep.POINTS_FILE
+    lines = points.read_text().splitlines(keepends=True)
+    kept = next(line for line in lines if line.startswith('{"point": 1,'))
+    points.write_text(kept)
+    sweep.append_row(tmp_path, 2, sweep.lost_row(RuntimeError('worker killed')))
+    with open(points, 'a') as file:
+        file.write('{"point": 0, "status": "o')
+    assert sweep.read_rows(tmp_path)[2]['status'] == 'lost'
     (tmp_path / sweep.RESULTS_PARQUET).unlink(missing_ok=True)
-    kept = sweep.part_path(tmp_path, 1).stat().st_mtime_ns
     assert sweep.pending(plan, tmp_path) == [0, 2]
     again = sweep.run_sweep(plan, tmp_path, client, log=None)
     assert again.ran == 2 and again.counts == {'ok': 2}
-    assert sweep.part_path(tmp_path, 1).stat().st_mtime_ns == kept
+    assert points.read_text().startswith(kept)
+    assert sorted(sweep.read_rows(tmp_path)) == [0, 1, 2]
     import pyarrow.parquet as pq
 
     _same_numbers(pq.read_table(tmp_path / sweep.RESULTS_PARQUET),
@@ -137,17 +144,15 @@ def test_killed_worker_loses_no_point_and_resume_runs_the_missing(client, tmp_pa
 
 
 def test_a_worker_of_another_process_serves_the_points(serial, tmp_path):
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
-    with (
-        LocalCluster(n_workers=0, host='127.0.0.1', dashboard_address=None) as cluster,
-        Client(cluster) as client,
-    ):
+    with sweep.local_cluster(0) as cluster, Client(cluster) as client:
         address = cluster.scheduler_address
         assert address.startswith('tcp://127.0.0.1:')
+        command = ['-m', 'distributed.cli.dask_worker', address, '--nthreads', '1']
+        command += ['--no-nanny', '--host', '127.0.0.1', '--no-dashboard']
         worker = subprocess.Popen(
-            [sys.executable, '-m', 'distributed.cli.dask_worker', address, '--nthreads', '1',
-             '--no-nanny', '--host', '127.0.0.1', '--no-dashboard'],  # fmt: skip
+            [sys.executable, *command],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
@@ -192,8 +197,8 @@ def test_bad_keys_and_values_are_refused_in_one_line(argv, message, tmp_path, ca
 def test_an_existing_sweep_is_kept_without_force(tmp_path, capsys):
     plan = _plan()
     sweep.start(plan, tmp_path, force=False)
-    code = cli.main(['sweep', 'ex1_homogeneous', *sum((['--grid', g] for g in GRID), []),
-                     '--duration', '2', '--out', str(tmp_path)])  # fmt: skip
+    grid = [arg for g in GRID for arg in ('--grid', g)]
+    code = cli.main(['sweep', 'ex1_homogeneous', *grid, '--duration', '2', '--out', str(tmp_path)])
     assert code == cli.EXIT_BAD_INPUT
     assert '`--resume' in capsys.readouterr().err
     assert sorted(p.name for p in Path(tmp_path).iterdir()) == [sweep.PLAN_FILE]

@@ -16,11 +16,12 @@ exactly as ``ucm analyze --json`` does (`ucm_bringup.analysis.json_summary`) and
 The points are tasks of a dask.distributed cluster (`cluster_client`): a `LocalCluster` of
 worker processes on 127.0.0.1, or the scheduler at an address. A worker that dies takes its
 point to another (the scheduler retries it, ``distributed.scheduler.allowed-failures``
-times; after that the point is a row with status ``lost``). The client writes each finished
-point as one parquet part (``DIR/parts/point_NNNNN.parquet``, written aside and renamed);
+times; after that the point is a row with status ``lost``). The client appends each
+finished point's row to ``DIR/points.jsonl`` (one JSON line, flushed: floats as their
+round-trip repr, so the line holds the very bits; a line cut short by a crash is ignored);
 when every point has its row, the table (`write_results`): ``DIR/results.parquet`` and
 ``DIR/results.nc``. ``DIR/sweep.json`` holds the plan (`Plan`), so that `run_sweep` on a
-directory runs only the points without a part or whose worker was lost (``--resume``).
+directory runs only the points without a row or whose worker was lost (``--resume``).
 
 A row: ``point``, the keys' values (a list as its JSON text), ``status`` (ok, failed,
 lost), ``error``, ``wall_s`` (build, run and summary, in the worker [s]), ``worker`` (its
@@ -54,7 +55,7 @@ ROW_COLUMNS = ('status', 'error', 'wall_s', 'worker', 'worker_rss_MB')
 #: columns that depend on where and when a point ran, not on the point
 PLACE_COLUMNS = ('wall_s', 'worker', 'worker_rss_MB')
 PLAN_FILE = 'sweep.json'
-PARTS = 'parts'
+POINTS_FILE = 'points.jsonl'
 RUNS = 'runs'
 RESULTS_PARQUET = 'results.parquet'
 RESULTS_NC = 'results.nc'
@@ -321,39 +322,48 @@ def lost_row(exc: BaseException) -> dict:
             'worker': '', 'worker_rss_MB': math.nan}  # fmt: skip
 
 
-# -- parts and the table ----------------------------------------------------------------
-def part_path(directory: Path, index: int) -> Path:
-    return directory / PARTS / f'point_{index:05d}.parquet'
+# -- rows and the table -----------------------------------------------------------------
+def _plain(value: Any) -> Any:
+    """A numpy scalar or array in a row as the Python number or list JSON writes."""
+    if isinstance(value, np.generic | np.ndarray):
+        return value.tolist()
+    raise TypeError(f'{type(value).__name__} is not a row value')
 
 
-def write_part(directory: Path, index: int, row: dict) -> Path:
-    """One point's row as a one-row parquet file, written aside and renamed (a part is
-    whole or absent)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    path = part_path(directory, index)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    aside = path.with_name(path.name + '.tmp')
-    pq.write_table(pa.table(_columns([{'point': index, **row}])), aside)
-    os.replace(aside, path)
-    return path
+def append_row(directory: Path, index: int, row: dict) -> None:
+    """Append point `index`'s row to ``points.jsonl`` as one line, flushed to the file."""
+    line = json.dumps({'point': index, **row}, default=_plain)
+    with open(Path(directory) / POINTS_FILE, 'a', encoding='utf-8') as file:
+        file.write(line + '\n')
 
 
-def read_parts(directory: Path) -> dict[int, dict]:
-    """Point index -> row of every part in `directory`."""
-    import pyarrow.parquet as pq
+def end_line(directory: Path) -> None:
+    """End ``points.jsonl`` with a newline if a crash cut its last line short, so that the
+    next row starts its own line."""
+    path = Path(directory) / POINTS_FILE
+    if path.is_file() and path.stat().st_size:
+        with open(path, 'rb+') as file:
+            file.seek(-1, os.SEEK_END)
+            if file.read(1) != b'\n':
+                file.write(b'\n')
 
-    rows = {}
-    for path in sorted((directory / PARTS).glob('point_*.parquet')):
-        for row in pq.read_table(path).to_pylist():
-            rows[int(row['point'])] = row
+
+def read_rows(directory: Path) -> dict[int, dict]:
+    """Point index -> its last row in ``points.jsonl`` (a line cut short is skipped)."""
+    path = Path(directory) / POINTS_FILE
+    rows: dict[int, dict] = {}
+    if not path.is_file():
+        return rows
+    for line in path.read_text(encoding='utf-8').splitlines():
+        with contextlib.suppress(ValueError, KeyError, TypeError):
+            row = json.loads(line)
+            rows[int(row.pop('point'))] = row
     return rows
 
 
 def pending(plan: Plan, directory: Path) -> list[int]:
     """The points of `plan` without a row in `directory`, or whose row is ``lost``."""
-    done = read_parts(directory)
+    done = read_rows(directory)
     return [i for i in range(len(plan.points)) if done.get(i, {}).get('status', 'lost') == 'lost']
 
 
@@ -455,11 +465,11 @@ def _variable(name: str, values: list, dims: tuple, shape: tuple) -> tuple:
 
 
 def write_results(plan: Plan, directory: Path) -> list[Path] | None:
-    """``results.parquet`` and ``results.nc`` from the parts (each written aside and
+    """``results.parquet`` and ``results.nc`` from the rows (each written aside and
     renamed); None while a point has no row."""
     import pyarrow.parquet as pq
 
-    rows = read_parts(directory)
+    rows = read_rows(directory)
     if any(i not in rows for i in range(len(plan.points))):
         return None
     results = table(plan, rows)
@@ -508,9 +518,8 @@ def start(plan: Plan, directory: Path, force: bool) -> None:
                 f'`--out` {directory} holds a sweep: `--resume {directory}` goes on with it, '
                 '`--force` replaces it'
             )
-        for name in (PARTS, RUNS):
-            shutil.rmtree(directory / name, ignore_errors=True)
-        for name in (RESULTS_PARQUET, RESULTS_NC, PLAN_FILE):
+        shutil.rmtree(directory / RUNS, ignore_errors=True)
+        for name in (POINTS_FILE, RESULTS_PARQUET, RESULTS_NC, PLAN_FILE):
             (directory / name).unlink(missing_ok=True)
     directory.mkdir(parents=True, exist_ok=True)
     aside = directory / (PLAN_FILE + '.tmp')
@@ -519,26 +528,35 @@ def start(plan: Plan, directory: Path, force: bool) -> None:
 
 
 # -- the cluster ------------------------------------------------------------------------
+def local_cluster(workers: int):
+    """A `LocalCluster` of `workers` processes, one thread each, everything (scheduler,
+    workers, their HTTP routes) on 127.0.0.1 at free ports; warnings and errors logged."""
+    import logging
+
+    from distributed import LocalCluster
+
+    return LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        host='127.0.0.1',
+        dashboard_address='127.0.0.1:0',
+        silence_logs=logging.WARNING,
+    )
+
+
 @contextlib.contextmanager
 def cluster_client(workers: int | None = None, scheduler: str | None = None):
-    """A dask.distributed Client: of the scheduler at `scheduler`, else of a `LocalCluster`
-    of `workers` processes (default: the cores this process may use), one thread each,
-    everything on 127.0.0.1, no dashboard."""
-    from distributed import Client, LocalCluster
+    """A dask.distributed Client: of the scheduler at `scheduler`, else of a `local_cluster`
+    of `workers` processes (default: the cores this process may use)."""
+    from distributed import Client
 
     if scheduler:
         with Client(scheduler, timeout=30) as client:
             yield client
         return
-    workers = workers or len(os.sched_getaffinity(0))
     with (
-        LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            host='127.0.0.1',
-            dashboard_address=None,
-        ) as cluster,  # fmt: skip
+        local_cluster(workers or len(os.sched_getaffinity(0))) as cluster,
         Client(cluster) as client,
     ):
         yield client
@@ -563,11 +581,12 @@ def run_sweep(
     on_row: Callable[[int, dict], None] | None = None,
 ) -> Outcome:
     """Run the `pending` points of the sweep in `directory` (its plan: `start`) on `client`,
-    each row written as its part when it arrives (`on_row(index, row)` after), one progress
+    each row appended to ``points.jsonl`` as it arrives (`on_row(index, row)` after), a progress
     line each on `log`; then the table (`write_results`)."""
     from distributed import as_completed
 
     directory = Path(directory)
+    end_line(directory)
     todo = pending(plan, directory)
     keep = None
     if keep_runs:
@@ -594,7 +613,7 @@ def run_sweep(
                 row = future.result()
             except Exception as exc:  # its workers died (KilledWorker) or the scheduler did
                 row = lost_row(exc)
-            write_part(directory, index, row)
+            append_row(directory, index, row)
             future.release()
             counts[row['status']] = counts.get(row['status'], 0) + 1
             if log is not None:
