@@ -51,16 +51,23 @@ def _warm(client) -> None:
     client.gather(futures)
 
 
-def _sweep_wall(plan, client, rows=None) -> tuple[float, object]:
-    """Wall time [s] of `run_sweep` of `plan` into a fresh directory, and its table."""
+def _cpu(client) -> float:
+    """CPU time [s] of this process (client and, for a local cluster, the scheduler) and
+    of every worker process."""
+    return time.process_time() + sum(client.run(time.process_time).values())
+
+
+def _sweep_wall(plan, client, rows=None) -> tuple[float, float, object]:
+    """Wall and CPU time [s] (`_cpu`) of `run_sweep` of `plan` into a fresh directory,
+    and its table."""
     import pyarrow.parquet as pq
 
     with tempfile.TemporaryDirectory(prefix='bench_sweep_') as tmp:
         sweep.start(plan, tmp, force=False)
-        start = time.perf_counter()
+        cpu, start = _cpu(client), time.perf_counter()
         sweep.run_sweep(plan, tmp, client, log=None, on_row=rows)
-        wall = time.perf_counter() - start
-        return wall, pq.read_table(os.path.join(tmp, sweep.RESULTS_PARQUET))
+        wall, cpu = time.perf_counter() - start, _cpu(client) - cpu
+        return wall, cpu, pq.read_table(os.path.join(tmp, sweep.RESULTS_PARQUET))
 
 
 def _numbers(results) -> str:
@@ -74,31 +81,37 @@ def throughput(plan, workers: int, rounds: int) -> dict:
     from distributed import Client
 
     sweep.run_point(plan.raw, plan.overrides(0))  # this process's kernels, as the workers'
-    serial, warm, cold = [], [], []
+    serial, serial_cpu, warm, warm_cpu, cold = [], [], [], [], []
     reference = None
     for _ in range(rounds):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         rows = sweep.serial_rows(plan)
         serial.append(time.perf_counter() - start)
+        serial_cpu.append(time.process_time() - cpu)
         reference = _numbers(sweep.table(plan, rows))
         start = time.perf_counter()
         with sweep.local_cluster(workers) as cluster, Client(cluster) as client:
-            wall, results = _sweep_wall(plan, client)
+            _, _, results = _sweep_wall(plan, client)
             cold.append(time.perf_counter() - start)
             assert _numbers(results) == reference, 'the sweep differs from the serial loop'
             _warm(client)
-            wall, results = _sweep_wall(plan, client)
+            wall, cpu, results = _sweep_wall(plan, client)
             warm.append(wall)
+            warm_cpu.append(cpu)
             assert _numbers(results) == reference
     bare = [row['wall_s'] for row in rows.values()]
     return {
         'points': len(plan.points),
         'workers': workers,
         'serial_wall_s': min(serial),
+        'serial_cpu_s': min(serial_cpu),
         'sweep_warm_wall_s': min(warm),
+        'sweep_warm_cpu_s': min(warm_cpu),
         'sweep_cold_wall_s': min(cold),
         'speedup_warm': min(serial) / min(warm),
         'speedup_cold': min(serial) / min(cold),
+        # on `workers` idle cores the sweep's CPU spreads over them: the speed-up it allows
+        'speedup_warm_cpu_bound': workers * min(serial_cpu) / min(warm_cpu),
         'point_mean_s': statistics.fmean(bare),
         'tables_equal': True,
     }
@@ -110,7 +123,7 @@ def overhead(plan) -> dict:
     with sweep.local_cluster(1) as cluster, Client(cluster) as client:
         _warm(client)
         rows = {}
-        wall, _ = _sweep_wall(plan, client, lambda i, row: rows.update({i: row}))
+        wall, _, _ = _sweep_wall(plan, client, lambda i, row: rows.update({i: row}))
     inside = sum(row['wall_s'] for row in rows.values())
     n = len(rows)
     return {
@@ -159,6 +172,8 @@ def text(result: dict) -> str:
         f'{t["speedup_warm"]:.2f}x',
         f'  sweep, cluster start incl.  {t["sweep_cold_wall_s"]:8.2f} s   '
         f'{t["speedup_cold"]:.2f}x',
+        f'  CPU: serial {t["serial_cpu_s"]:.2f} s, sweep {t["sweep_warm_cpu_s"]:.2f} s (all '
+        f'processes): on {t["workers"]} idle cores at most {t["speedup_warm_cpu_bound"]:.2f}x',
         f'  tables equal bit for bit: {t["tables_equal"]}',
         '',
         f'engine overhead, {o["points"]} points on 1 worker:',

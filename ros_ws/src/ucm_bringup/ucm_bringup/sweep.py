@@ -530,19 +530,26 @@ def start(plan: Plan, directory: Path, force: bool) -> None:
 # -- the cluster ------------------------------------------------------------------------
 def local_cluster(workers: int):
     """A `LocalCluster` of `workers` processes, one thread each, everything (scheduler,
-    workers, their HTTP routes) on 127.0.0.1 at free ports; warnings and errors logged."""
+    workers, their HTTP routes) on 127.0.0.1 at free ports; warnings and errors logged.
+
+    The workers' statistical profiler is off: it samples the task's stack every 10 ms, and
+    the idle cluster's CPU (heartbeats, monitors) fell from 12 % to 8 % of a core without
+    it (benchmarks/bench_sweep.py measures a sweep's CPU against the serial loop's).
+    """
     import logging
 
+    import dask
     from distributed import LocalCluster
 
-    return LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host='127.0.0.1',
-        dashboard_address='127.0.0.1:0',
-        silence_logs=logging.WARNING,
-    )
+    with dask.config.set({'distributed.worker.profile.enabled': False}):
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host='127.0.0.1',
+            dashboard_address='127.0.0.1:0',
+            silence_logs=logging.WARNING,
+        )
 
 
 @contextlib.contextmanager
