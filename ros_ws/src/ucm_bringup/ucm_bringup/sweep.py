@@ -20,7 +20,7 @@ times; after that the point is a row with status ``lost``). The client appends e
 finished point's row to ``DIR/points.jsonl`` (one JSON line, flushed: floats as their
 round-trip repr, so the line holds the very bits; a line cut short by a crash is ignored);
 when every point has its row, the table (`write_results`): ``DIR/results.parquet`` and
-``DIR/results.nc``. ``DIR/sweep.json`` holds the plan (`Plan`), so that `run_sweep` on a
+``DIR/results.nc``. ``DIR/sweep.yaml`` holds the plan (`Plan`), so that `run_sweep` on a
 directory runs only the points without a row or whose worker was lost (``--resume``).
 
 A row: ``point``, the keys' values (a list as its JSON text), ``status`` (ok, failed,
@@ -54,7 +54,7 @@ import numpy as np
 ROW_COLUMNS = ('status', 'error', 'wall_s', 'worker', 'worker_rss_MB')
 #: columns that depend on where and when a point ran, not on the point
 PLACE_COLUMNS = ('wall_s', 'worker', 'worker_rss_MB')
-PLAN_FILE = 'sweep.json'
+PLAN_FILE = 'sweep.yaml'
 POINTS_FILE = 'points.jsonl'
 RUNS = 'runs'
 RESULTS_PARQUET = 'results.parquet'
@@ -95,12 +95,18 @@ class Plan:
         """``key=value ...`` of point `index`, for a progress line."""
         return ' '.join(f'{k}={_text(v)}' for k, v in self.points[index].items())
 
-    def to_json(self) -> str:
-        return json.dumps(asdict(self), indent=1, sort_keys=True)
+    def to_yaml(self) -> str:
+        """The plan as YAML (floats as their round-trip repr; a map keyed by mass numbers
+        keeps its integer keys, as in a scenario file)."""
+        import yaml
+
+        return yaml.safe_dump(_lists(asdict(self)), sort_keys=True, width=99)
 
     @classmethod
-    def from_json(cls, text: str) -> Plan:
-        data = json.loads(text)
+    def from_yaml(cls, text: str) -> Plan:
+        from ucm_dynamics import scenarios
+
+        data = scenarios.parse_yaml(text, PLAN_FILE)
         return cls(
             scenario=data['scenario'],
             raw=data['raw'],
@@ -115,7 +121,16 @@ class Plan:
 
     def same_sweep(self, other: Plan) -> bool:
         """Whether `other` runs the very points of this plan."""
-        return json.loads(self.to_json()) == json.loads(other.to_json())
+        return self.to_yaml() == other.to_yaml()
+
+
+def _lists(value: Any) -> Any:
+    """`value` with every tuple a list (what YAML writes)."""
+    if isinstance(value, dict):
+        return {k: _lists(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_lists(v) for v in value]
+    return value
 
 
 def _text(value: Any) -> str:
@@ -497,7 +512,7 @@ def load_plan(directory: Path) -> Plan:
     if not path.is_file():
         raise ValueError(f'{directory} holds no sweep ({PLAN_FILE} is missing)')
     try:
-        return Plan.from_json(path.read_text())
+        return Plan.from_yaml(path.read_text())
     except (ValueError, KeyError, TypeError) as exc:
         raise ValueError(f'{path} is not a sweep plan ({exc})') from None
 
@@ -523,7 +538,7 @@ def start(plan: Plan, directory: Path, force: bool) -> None:
             (directory / name).unlink(missing_ok=True)
     directory.mkdir(parents=True, exist_ok=True)
     aside = directory / (PLAN_FILE + '.tmp')
-    aside.write_text(plan.to_json())
+    aside.write_text(plan.to_yaml())
     os.replace(aside, directory / PLAN_FILE)
 
 

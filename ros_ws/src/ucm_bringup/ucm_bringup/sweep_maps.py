@@ -1,7 +1,9 @@
 """The maps of a finished sweep (``ucm sweep --plot DIR``): one PNG per numeric metric.
 
 A grid over two keys draws a heat map (first key down, second across, each cell its value,
-failed or lost points crossed out); over one key, a line; a random sweep, the metric
+failed or lost points crossed out); over one key, a line, or, when its values are pairs of
+numbers (``control.actuators=[1,11],[1,21],...``), a heat map over the pair's first and
+second entry (the cells no pair has left blank); a random sweep, the metric
 against its key (one key) or the points over both keys coloured by the metric (two keys).
 Metrics that are the same at every point (the scenario's H*, the sample count) and the
 columns of where a point ran (`ucm_bringup.sweep.PLACE_COLUMNS`) are not drawn; a
@@ -35,15 +37,17 @@ def metric_values(frame, name: str) -> np.ndarray | None:
     it is not numeric or the same everywhere."""
     values = []
     for value in frame[name]:
-        if isinstance(value, list | tuple | np.ndarray):
-            numbers = [float(x) for x in value if x is not None and not isinstance(x, str)]
+        if value is None:
+            value = math.nan
+        elif isinstance(value, list | tuple | np.ndarray):
+            numbers = [x for x in value if _kind_number(x) and math.isfinite(x)]
             value = max(numbers) if numbers else math.nan
-        if isinstance(value, bool) or not isinstance(value, int | float | np.number):
+        if not _kind_number(value):
             return None
         values.append(float(value))
     array = np.array(values)
     finite = array[np.isfinite(array)]
-    if finite.size == 0 or (np.all(finite == finite[0]) and finite.size == array.size):
+    if finite.size == 0 or np.all(finite == finite[0]):
         return None
     return array
 
@@ -78,6 +82,8 @@ def draw(directory: str | Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
         if plan.kind == 'grid' and len(plan.keys) == 2:
             _heat_map(fig, ax, plan, values, failed, name)
+        elif plan.kind == 'grid' and _pairs(plan.axes[0][1]):
+            _pair_map(fig, ax, plan, values, failed, name)
         elif plan.kind == 'grid':
             _line(ax, plan, values, failed, name)
         else:
@@ -112,6 +118,35 @@ def _heat_map(fig, ax, plan: sweep.Plan, values: np.ndarray, failed: np.ndarray,
         for (i, j), value in np.ndenumerate(grid):
             if math.isfinite(value):
                 ax.text(j, i, f'{value:.3g}', ha='center', va='center', fontsize=7, color='w')
+
+
+def _pairs(values) -> bool:
+    """Whether every value is a pair of numbers."""
+    return all(
+        isinstance(v, list) and len(v) == 2 and all(_kind_number(x) for x in v) for v in values
+    )
+
+
+def _kind_number(x) -> bool:
+    return isinstance(x, int | float | np.number) and not isinstance(x, bool | np.bool_)
+
+
+def _pair_map(fig, ax, plan: sweep.Plan, values: np.ndarray, failed: np.ndarray, name: str):
+    ((key, pairs),) = plan.axes
+    rows = sorted({p[0] for p in pairs})
+    cols = sorted({p[1] for p in pairs})
+    grid = np.full((len(rows), len(cols)), np.nan)
+    for (a, b), value, bad in zip(pairs, values, failed, strict=True):
+        i, j = rows.index(a), cols.index(b)
+        grid[i, j] = value
+        if bad:
+            ax.plot(j, i, 'rx', markersize=10)
+    image = ax.imshow(np.ma.masked_invalid(grid), origin='lower', aspect='auto', cmap='viridis')
+    fig.colorbar(image, ax=ax, label=name)
+    ax.set_xticks(range(len(cols)), _labels(cols), fontsize=8)
+    ax.set_yticks(range(len(rows)), _labels(rows), fontsize=8)
+    ax.set_xlabel(f'{key}[1]')
+    ax.set_ylabel(f'{key}[0]')
 
 
 def _line(ax, plan: sweep.Plan, values: np.ndarray, failed: np.ndarray, name: str):
