@@ -547,9 +547,8 @@ def local_cluster(workers: int):
     """A `LocalCluster` of `workers` processes, one thread each, everything (scheduler,
     workers, their HTTP routes) on 127.0.0.1 at free ports; warnings and errors logged.
 
-    The workers' statistical profiler is off: it samples the task's stack every 10 ms, and
-    the idle cluster's CPU (heartbeats, monitors) fell from 12 % to 8 % of a core without
-    it (benchmarks/bench_sweep.py measures a sweep's CPU against the serial loop's).
+    The workers' statistical profiler is off: it samples the running task's stack every
+    10 ms, CPU that the points need (docs/studies.md, "What a point costs").
     """
     import logging
 
