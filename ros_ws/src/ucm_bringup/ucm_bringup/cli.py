@@ -638,6 +638,10 @@ def _cmd_replay(args) -> int:
     return replay.main(argv)
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def _cmd_sweep(args) -> int:
     """``ucm sweep``: check everything, then run the points (`ucm_bringup.sweep`)."""
     from ucm_bringup import sweep
@@ -679,6 +683,7 @@ def _cmd_sweep(args) -> int:
         print(f'[ucm] sweep of {plan.scenario}: {len(plan.points)} points ({len(todo)} to run'
               f'{seed}) into {directory}', file=sys.stderr)  # fmt: skip
         start = time.perf_counter()
+        signal.signal(signal.SIGTERM, _interrupt)  # as Ctrl-C: the rows so far are kept
         try:
             with sweep.cluster_client(args.workers, args.scheduler) as client:
                 outcome = sweep.run_sweep(plan, directory, client, args.keep_runs)
