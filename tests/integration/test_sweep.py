@@ -176,7 +176,7 @@ def test_a_worker_of_another_process_serves_the_points(serial, tmp_path):
 @pytest.mark.parametrize(
     ('argv', 'message'),
     [
-        (['--grid', 'control.alpah0=0.1,0.2'], 'did you mean `control.alpha0`?'),
+        (['--grid', 'control.alpah0=0.1,0.2'], '(did you mean control.alpha0?)'),
         (['--grid', 'control.alpha0=0.1,-1'], '`control.alpha0` must lie in'),
         (['--grid', 'control.alpha0=0.1,0.1'], 'given twice'),
         (['--grid', 'control.alpha0'], '`--grid` takes KEY=V1,V2,...'),

@@ -36,7 +36,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Sequence
 import contextlib
 from dataclasses import asdict, dataclass
-import difflib
 import itertools
 import json
 import math
@@ -189,14 +188,16 @@ def parse_random(text: str) -> tuple[str, float, float]:
 def check_keys(plant: str, keys: Sequence[str], flag: str) -> dict:
     """The schema fields of `keys` (`flag` names the option in a refusal): each a field of
     `plant`, given once; an unknown one names the closest field."""
-    from ucm_dynamics import plants
+    from ucm_dynamics import plants, scenarios
 
     fields = {f.name: f for f in plants.get(plant).fields}
     for key in keys:
         if key not in fields:
-            close = difflib.get_close_matches(key, list(fields), n=1)
-            hint = f'; did you mean `{close[0]}`?' if close else ' (see docs/scenarios.md)'
-            raise ValueError(f'`{flag} {key}`: not a field of the {plant} scenarios{hint}')
+            hint = scenarios.did_you_mean(key, fields)
+            raise ValueError(
+                f'`{flag} {key}`: not a field of the {plant} scenarios{hint} '
+                '(see docs/scenarios.md)'
+            )
     twice = [k for k in keys if list(keys).count(k) > 1]
     if twice:
         raise ValueError(f'`{flag} {twice[0]}` is given twice')
