@@ -642,6 +642,45 @@ def _interrupt(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
+def _sweep_plan(args):
+    """The plan of ``ucm sweep`` and its directory (None: the default, `_sweep_lease`);
+    `--resume DIR` takes the plan in DIR, and refuses a differing one given with it."""
+    from ucm_bringup import sweep
+
+    def asked(scenario: str):
+        return sweep.make_plan(scenario, args.grid, args.random, args.samples, args.seed,
+                               args.set, args.duration)  # fmt: skip
+
+    if args.resume:
+        directory = Path(args.resume)
+        plan = sweep.load_plan(directory)
+        if (args.scenario or args.grid or args.random) and not asked(
+            args.scenario or plan.scenario
+        ).same_sweep(plan):
+            raise ValueError(f'this sweep is not the one in {directory}; `--resume DIR` alone '
+                             'goes on with that one')  # fmt: skip
+        return plan, directory
+    if not args.scenario:
+        raise ValueError('`SCENARIO` is missing (or give `--resume DIR` or `--plot DIR`)')
+    if args.out:
+        output_path.check_directory(Path(args.out), '--out')
+    return asked(args.scenario), Path(args.out) if args.out else None
+
+
+def _sweep_lease(plan, directory: Path | None):
+    """Hold the sweep's directory while it runs (a second sweep into it is refused); the
+    default is sweeps/<name>, or -2, -3, ... (a default never refuses a sweep)."""
+    note = f'pid {os.getpid()}, ucm sweep'
+    if directory is not None:
+        return output_path.lease_output(directory, note)
+    name = output_path.plain_stem(plan.name, 'name', 'sweeps/<name>', '--out DIR')
+    return output_path.lease_free_name(Path('sweeps'), name, '', note)
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def _cmd_sweep(args) -> int:
     """``ucm sweep``: check everything, then run the points (`ucm_bringup.sweep`)."""
     from ucm_bringup import sweep
@@ -656,26 +695,9 @@ def _cmd_sweep(args) -> int:
         return 0
     if args.workers is not None and (args.workers < 1 or args.scheduler):
         raise ValueError('`--workers` takes N >= 1, and not with `--scheduler`')
-    if args.resume:
-        directory = Path(args.resume)
-        plan = sweep.load_plan(directory)
-        if args.scenario or args.grid or args.random:
-            asked = sweep.make_plan(args.scenario or plan.scenario, args.grid, args.random,
-                                    args.samples, args.seed, args.set, args.duration)  # fmt: skip
-            if not asked.same_sweep(plan):
-                raise ValueError(f'this sweep is not the one in {directory}; `--resume DIR` '
-                                 'alone goes on with that one')  # fmt: skip
-    else:
-        if not args.scenario:
-            raise ValueError('`SCENARIO` is missing (or give `--resume DIR` or `--plot DIR`)')
-        plan = sweep.make_plan(args.scenario, args.grid, args.random, args.samples, args.seed,
-                               args.set, args.duration)  # fmt: skip
-        default = (
-            f'sweeps/{output_path.plain_stem(plan.name, "name", "sweeps/<name>", "--out DIR")}'
-        )
-        directory = Path(args.out or default)
-        output_path.check_directory(directory, '--out')
-    with output_path.lease_output(directory / sweep.PLAN_FILE, f'pid {os.getpid()}, ucm sweep'):
+    plan, directory = _sweep_plan(args)
+    with _sweep_lease(plan, directory) as free:
+        directory = free or directory
         if not args.resume:
             sweep.start(plan, directory, args.force)
         todo = sweep.pending(plan, directory)
