@@ -171,7 +171,7 @@ def run_alpha(beam, dt, rho_inf, duration, ref, **kwargs) -> dict:
         result.update(failed=str(error), wall_s=time.perf_counter() - wall)
         return result
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    stats = run.newton
+    stats = run.stats
     result.update(
         wall_s=wall, cpu_s=cpu, steps=run.nsteps, error_m=_error(beam, run.q, ref),
         force_evaluations=run.nfev, iterations_per_step=stats.mean_iterations,
@@ -470,8 +470,8 @@ def energy_runs(beam: BeamModel, duration: float) -> list[dict]:
             'total_change_at_end_J': float(total[-1] - total[0]),
             'max_kinetic_J': float(T.max()), 'max_distortional_J': float(U_dist.max()),
             'max_volumetric_J': float(U_vol.max()), 'gravity_range_J': float(np.ptp(V)),
-            'newton': {'iterations_per_step': run.newton.mean_iterations,
-                       'refreshes': run.newton.refreshes},
+            'newton': {'iterations_per_step': run.stats.mean_iterations,
+                       'refreshes': run.stats.refreshes},
         })  # fmt: skip
     return out
 

@@ -10,6 +10,7 @@ inputs give the same bits; bad input is refused in one line.
 
 from __future__ import annotations
 
+from dataclasses import replace
 import subprocess
 import sys
 
@@ -18,7 +19,6 @@ import pytest
 
 from ucm_dynamics import compiled_dop853, scenarios
 from ucm_dynamics.gyro import GyroSingularity, SingularityGuard
-from ucm_dynamics.gyro.plant import GuardedGyros
 from ucm_dynamics.integrators import IntegratorConfig, step_interval
 from ucm_dynamics.lattice import Lattice, draw_mixed_lattice
 from ucm_dynamics.lattice.compiled import HeldStepper, energies
@@ -167,13 +167,13 @@ def test_gyro_leaving_its_interval_fails_as_on_the_scipy_path():
     θ < θ0 + 0.05 rad, the mechanism that stops a run at θ = 0 or π): both paths name the
     same gyro, at the same evaluation time (the same steps) and θ."""
     sc = scenarios.load('gyro_ex1_sine_chain')
-    system, config = sc.model.system, sc.integrator
+    system, config = sc.model, sc.integrator
     q, v = np.array(sc.q0, float), np.array(sc.v0, float)
     v[2] = 4.0  # rad/s (its acceleration is -40 rad/s²): through θ0 + 0.05 within 0.02 s
     wide = system.guard(q)
     hi = wide.hi.copy()
     hi[2] = q[2] + 0.05
-    model = GuardedGyros(system, SingularityGuard(wide.lo, hi, wide.names, wide.form))
+    model = replace(system, interval=SingularityGuard(wide.lo, hi, wide.names, wide.form))
     u = np.zeros_like(q)
     with pytest.raises(GyroSingularity) as scipy_error:
         scipy_held(model, u, 0.0, 0.2, q, v, config)

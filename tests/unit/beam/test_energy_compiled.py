@@ -109,9 +109,9 @@ def test_view_and_monitor_use_the_compiled_energy(recorded):
     U_ref = elastic.elastic_energy(model.nodes(q), *model.kernel_args)
     assert U_ref != U  # the two are told apart here
     assert _energy_output(sc, t, q, v)['elastic'] == U
-    # the instability guard (the plant's monitor) checks T + U_el + V_grav of this model
+    # the instability guard (the system's run check) checks T + U_el + V_grav of this model
     assert model.energy(q, v) == model.kinetic_energy(v) + U + model.gravitational_energy(q)
-    guard = sc.spec.monitor(sc)
+    guard = sc.model.run_check(sc.integrator, sc.record_period, sc.control_period)
     for row in rows:
         guard(*row)
     assert guard._last[2] == model.energy(q, v)

@@ -20,7 +20,7 @@ from ucm_dynamics.integrators import (
 )
 
 
-class Chain:
+class Chain(ga.ImplicitSystem):
     """Linear spring-mass system M q̈ = f − K q (an `ImplicitSystem` with a dense band)."""
 
     def __init__(self, M, K, f=None):
@@ -114,7 +114,7 @@ def test_rho_one_conserves_the_energy_of_a_linear_chain_to_the_tolerance():
     )  # fmt: skip
     energies = np.array([system.energy(q, v) for q, v in zip(run.q, run.v, strict=True)])
     assert np.abs(energies - E0).max() <= 1e-10 * abs(E0)
-    assert run.newton.max_iterations <= 3 and run.newton.factorizations == run.newton.refreshes
+    assert run.stats.max_iterations <= 3 and run.stats.factorizations == run.stats.refreshes
     # ρ∞ = 0.9 damps the stiff springs (ω h = 43, 60) and keeps the soft one (ω h = 0.06)
     damped = integrate_implicit(system, (0.0, 30.0), q0, v0, dt=0.06, rho_inf=0.9)
     assert system.energy(damped.q[-1], damped.v[-1]) < 0.5 * E0
@@ -184,7 +184,7 @@ def test_newton_failure_is_one_line_with_time_step_residual_and_advice():
     run = integrate_implicit(
         system, (0.0, 1e-3), q0, v0, dt=1e-4, law=law, law_linearisation=linearisation
     )
-    assert run.newton.mean_iterations <= 3.0
+    assert run.stats.mean_iterations <= 3.0
     tip = model.free_index(4, '1', 0)
     assert np.abs(run.q[-1, tip : tip + 3] - q0[tip : tip + 3]).max() < 1e-6  # held there
 
@@ -231,7 +231,7 @@ def test_held_force_law_and_sample_and_hold_agree():
 def test_newton_statistics_are_reported():
     model = BeamModel.from_params(n_elements=8, backend='numba')
     run = integrate_implicit(BeamSystem.of(model), (0.0, 0.01), *model.initial_state(), dt=1e-4)
-    stats = run.newton
+    stats = run.stats
     assert stats.steps == run.nsteps == 100
     assert 2 <= stats.mean_iterations < 3 and stats.iterations + 1 == run.nfev
     assert 1 <= stats.full_refreshes <= stats.refreshes <= stats.factorizations

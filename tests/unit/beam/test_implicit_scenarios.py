@@ -11,6 +11,7 @@ from ucm_dynamics import generalized_alpha as ga
 from ucm_dynamics import scenarios
 from ucm_dynamics.beam.implicit import BeamSystem, ImplicitUKLaw
 from ucm_dynamics.beam.tangent import dense_to_banded
+from ucm_dynamics.generalized_alpha import ImplicitSystem
 from ucm_dynamics.integrators import (
     IntegratorConfig,
     implicit_system,
@@ -79,7 +80,7 @@ def test_continuous_scenario_run_is_integrate_implicit_and_reports_newton():
     np.testing.assert_array_equal(np.array([r[1] for r in rows]), run.q)
     np.testing.assert_array_equal(np.array([r[2] for r in rows]), run.v)
     assert stats.nfev == run.nfev
-    assert notes[-1] == run.newton.summary() and 'Newton corrections/step' in notes[-1]
+    assert notes[-1] == run.stats.summary() and 'Newton corrections/step' in notes[-1]
 
 
 def test_sample_and_hold_goes_through_step_interval_implicit_bit_for_bit():
@@ -115,13 +116,14 @@ def test_newton_failure_stops_the_run_after_the_instants_reached():
     assert rows and rows[-1] < failed_at <= rows[-1] + 1e-3 + 1e-12  # nothing past the failure
 
 
-class TrackedRows:
+class TrackedRows(ImplicitSystem):
     """ÿ = r̈ − c (ẏ − ṙ) − k (y − r) per row: what A_f f of the controlled beam obeys
     (an `ImplicitSystem` with M = 1; its ∂/∂ẏ is left out of S, as the beam's is)."""
 
+    bandwidth = 2
+
     def __init__(self, target, c, k):
         self.target, self.c, self.k = target, c, k
-        self.bandwidth = 2
 
     def mass_banded(self):
         return dense_to_banded(np.eye(3), 2)
@@ -154,7 +156,7 @@ def test_controlled_circle_meets_its_constraints_to_the_newton_tolerance():
     tol, dt, T = 1e-10, 5e-5, 0.006
     beam = integrate_implicit(
         BeamSystem.of(sc.model), (0.0, T), sc.q0, sc.v0, dt=dt, newton_tol=tol, law=law,
-        law_linearisation=law.linearisation, record_period=1e-3,
+        law_linearisation=law.linearisation, law_from_force=law.from_force, record_period=1e-3,
     )  # fmt: skip
     R, w, L = 0.05, 200.0, 0.35
 
@@ -179,7 +181,7 @@ def test_controlled_circle_meets_its_constraints_to_the_newton_tolerance():
     # Newton with the exact low-rank Jacobian of the law: 10.3 corrections per step before
     # the rank-3 Woodbury correction was fixed, 4.7 now (one correction with the last
     # factor, a refresh at that iterate, then quadratic convergence)
-    assert beam.newton.mean_iterations < 5.5
+    assert beam.stats.mean_iterations < 5.5
 
 
 def test_low_rank_jacobian_of_several_columns_makes_newton_exact_on_a_linear_system():
@@ -202,5 +204,5 @@ def test_low_rank_jacobian_of_several_columns_makes_newton_exact_on_a_linear_sys
         chain, (0.0, 0.05), rng.standard_normal(n), np.zeros(n), dt=1e-3, newton_tol=1e-9,
         law=law, law_linearisation=linearisation,
     )  # fmt: skip
-    assert run.newton.max_iterations == 2 and run.newton.forced_refreshes == 0
+    assert run.stats.max_iterations == 2 and run.stats.forced_refreshes == 0
     assert np.all(np.isfinite(run.q))

@@ -39,7 +39,6 @@ Nonstiff Problems*, 2nd ed., Springer 1993, §II.4 (initial step), §II.10 (DOP8
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
 import hashlib
 import importlib.util
 import math
@@ -53,6 +52,7 @@ import numpy as np
 
 from ucm_dynamics.integrators import record_times, validate_method
 from ucm_dynamics.jit_notice import CompileNotice
+from ucm_dynamics.system import Segment
 
 
 def _scipy_dop853_tableau() -> types.ModuleType:
@@ -548,7 +548,7 @@ def integrate(
     times, states, nfev = [], [], 0
     for segment in segments:
         times.append(segment.t)
-        states.append(segment.y.copy())
+        states.append(np.hstack((segment.q, segment.v)))
         nfev = segment.nfev
         if progress is not None and segment.t.size and len(times) > 1:
             progress(float(segment.t[-1]))
@@ -584,31 +584,6 @@ def integrate_second_order(
     return times, out[:, :n].copy(), out[:, n:].copy(), nfev
 
 
-@dataclass(frozen=True)
-class Segment:
-    """What one kernel call of `iterate` produced.
-
-    Attributes
-    ----------
-    t : ndarray, shape (k,)
-        The record instants reached in this call [s] (k may be 0: a stiff run's steps).
-    y : ndarray, shape (k, m)
-        The states at ``t``: a view of the bounded buffer, valid until the next segment.
-    t_now : float
-        Time the integrator has reached [s] (>= t[-1]).
-    step : float
-        Size of its last step [s] (0 before the first).
-    nfev : int
-        Right-hand-side evaluations so far (as scipy counts them).
-    """
-
-    t: np.ndarray
-    y: np.ndarray
-    t_now: float
-    step: float
-    nfev: int
-
-
 #: bound of the record buffer of one kernel call [bytes]
 CHUNK_BYTES = 32 * 1024 * 1024
 #: steps x state size per kernel call: the caller regains control every few 0.1 s
@@ -625,12 +600,17 @@ def iterate(
     record_period: float | None,
     chunk: int = 2000,
     max_work: int = MAX_WORK,
+    positions: int | None = None,
 ) -> Iterator[Segment]:
     """`integrate`, handed out as it goes: memory bounded whatever the duration (one buffer
     of at most `chunk` instants and `CHUNK_BYTES`), and each kernel call returns after at
     most ``max_work / m`` steps, so the consumer regains control every few tenths of a
     second even when the step size collapses. The steps are those of one uninterrupted
-    call (the integrator state carries over)."""
+    call (the integrator state carries over).
+
+    Each `Segment` holds the states at its record instants split as ``q = y[:, :positions]``
+    and ``v = y[:, positions:]`` (default ``positions = m // 2``: a mechanical state
+    ``y = (q, v)``), views of the bounded buffer valid until the next segment."""
     validate_method('DOP853', None, rtol, atol)
     t0, t1 = float(t_span[0]), float(t_span[1])
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
@@ -643,6 +623,7 @@ def iterate(
     if not np.all(np.isfinite(y0)):
         raise ValueError('`y0` must be finite')
     m = y0.size
+    n = m // 2 if positions is None else int(positions)
     times = record_times(t0, t1, None if record_period is None else float(record_period))
     rows = max(1, min(int(chunk), CHUNK_BYTES // (8 * m)))
     max_steps = max(1, int(max_work) // m)
@@ -657,7 +638,8 @@ def iterate(
     if notice is not None and notice.pending:
         notice()
     kernels.start(params, t0, y0, t1, rtol, atol, y, f, scalars)
-    yield Segment(times[:1], y0[None, :].copy(), t0, 0.0, int(scalars[_NFEV]))
+    first = y0[None, :].copy()
+    yield Segment(times[:1], first[:, :n], first[:, n:], t0, 0.0, int(scalars[_NFEV]))
     done = 1
     while done < times.size:
         last = min(done + rows, times.size)
@@ -675,10 +657,12 @@ def iterate(
         k = reached - done
         yield Segment(
             times[done:reached],
-            out[:k],
+            out[:k, :n],
+            out[:k, n:],
             float(scalars[_T]),
             abs(float(scalars[_H_PREV])),
             int(scalars[_NFEV]),
+            int(scalars[_NSTEPS]),
         )
         done = reached
 

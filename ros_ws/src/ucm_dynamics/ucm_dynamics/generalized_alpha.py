@@ -57,9 +57,9 @@ estimated stopping rule of simplified Newton".
 Why an old factor degrades fast on the beam: its error is the stiff volumetric stiffness
 (κ = 1e9 Pa) turning with the cross-sections; in the soft directions, where β'M dominates S,
 it is amplified by about (ω_max h)²/4, so a rotation of 1e-3 rad since the refresh already
-gives a contraction factor of order one at h = 5e-5 s. A `SplitTangentSystem` therefore
-refreshes only its stiff part at every refresh (cheap) and the rest every
-`SOFT_REFRESH_EVERY`-th time.
+gives a contraction factor of order one at h = 5e-5 s. A system with a split tangent
+(``tangent_part_banded``) therefore refreshes only its stiff part at every refresh (cheap)
+and the rest every `SOFT_REFRESH_EVERY`-th time.
 
 Control. The law's own Jacobian is ignored in S unless the caller supplies a low-rank
 linearisation ∂u/∂q ≈ U V_qᵀ, ∂u/∂v ≈ U V_vᵀ (U, V of a few columns, e.g. u = Aᵀλ of a
@@ -82,13 +82,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 import functools
 import math
-from typing import Protocol
 
 import numpy as np
 
 from ucm_dynamics import band_storage
 
 Law = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+#: ``(t, q, v, Q) -> u``: a law given the force Q(t, q, v) the integrator just evaluated
+ForceLaw = Callable[[float, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 #: ``(t, q, v, K) -> (U, Vq, Vv)`` with ∂u/∂q ≈ U Vqᵀ and ∂u/∂v ≈ U Vvᵀ, each (n, m);
 #: ``K`` is the plant's tangent K = −∂Q/∂q (upper band) the integrator just refreshed
 Linearisation = Callable[
@@ -116,57 +117,50 @@ _NO_FORCE = np.zeros(0)
 _EMPTY_NM = np.zeros((0, 0))
 
 
-class ImplicitSystem(Protocol):
-    """What the implicit integrator needs from a model M q̈ = Q(t, q, v) + u.
+class ImplicitSystem:
+    """What the implicit integrator needs from a model M q̈ = Q(t, q, v) + u (a base class:
+    a system subclasses it and gives the methods below).
 
-    M must be constant, symmetric positive definite and share the band of K. Optional
-    attributes: ``refresh_cost`` (cost of a tangent refresh in Newton corrections, default
-    `WASTE_BUDGET`) and ``compiled_force`` (``(fn, args)`` with a numba function
-    ``fn(q, *args)`` = Q(t, q, v) for a time- and velocity-independent Q, or None), called
-    in place of ``force`` in the corrections, and ``compiled_steps`` (``(fn, args)``, a
-    numba loop of whole steps, see `GeneralizedAlpha.advance`, or None).
-    `SplitTangentSystem` adds a split K.
+    M must be constant, symmetric positive definite and share the band of K. The
+    capabilities have defaults that a system overrides when it has them:
+
+    - ``refresh_cost``: cost of a tangent refresh in Newton corrections;
+    - ``compiled_force``: ``(fn, args)`` with a numba function ``fn(q, *args)`` = Q(t, q, v)
+      for a time- and velocity-independent Q, called in place of ``force`` in the
+      corrections (None: ``force``);
+    - ``compiled_steps``: ``(fn, args)``, a numba loop of whole steps (see
+      `GeneralizedAlpha.advance`; None: the Python step);
+    - ``tangent_part_banded(t, q, v, part)``: K split as K_stiff (``part='stiff'``) +
+      K_soft (``'soft'``), each in the band of `mass_banded` (the part that an old factor
+      gets wrong first and the rest; for the beam the volumetric penalty, whose rotation
+      with the cross-sections is amplified by (ω_max h)² in the iteration): then the
+      integrator refreshes K_stiff at every refresh and K_soft at every
+      ``soft_refresh_every``-th one (None: the whole K by `tangent_banded`).
     """
 
-    @property
-    def bandwidth(self) -> int:
-        """Half-bandwidth kd of M and K (upper band storage has kd + 1 rows)."""
-        ...
+    #: half-bandwidth kd of M and K (upper band storage has kd + 1 rows)
+    bandwidth: int
+    refresh_cost: float = WASTE_BUDGET
+    soft_refresh_every: int = SOFT_REFRESH_EVERY
+    compiled_force: tuple | None = None
+    compiled_steps: tuple | None = None
+    tangent_part_banded: Callable[..., np.ndarray] | None = None
 
     def mass_banded(self) -> np.ndarray:
         """M in upper symmetric band storage, shape (kd + 1, n): ab[kd + i − j, j] = M[i, j]."""
-        ...
-
-    def mass_times(self, x: np.ndarray) -> np.ndarray:
-        """M x."""
-        ...
+        raise NotImplementedError
 
     def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
         """M⁻¹ rhs."""
-        ...
+        raise NotImplementedError
 
     def force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Q(t, q, v): every generalised force except the control u."""
-        ...
+        raise NotImplementedError
 
     def tangent_banded(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """K = −∂Q/∂q (symmetric) in the band storage of `mass_banded`."""
-        ...
-
-
-class SplitTangentSystem(ImplicitSystem, Protocol):
-    """An `ImplicitSystem` whose tangent splits as K = K_stiff + K_soft, where K_stiff is the
-    part that an old factor gets wrong first (for the beam: the volumetric penalty, whose
-    rotation with the cross-sections is amplified by (ω_max h)² in the iteration) and is
-    cheaper to evaluate. The integrator refreshes K_stiff at every refresh and K_soft at
-    every `SOFT_REFRESH_EVERY`-th one (or every ``soft_refresh_every``-th, an optional
-    attribute). Optional attribute ``refresh_cost``: the cost of one refresh in Newton
-    iterations (default `WASTE_BUDGET`).
-    """
-
-    def tangent_part_banded(self, t: float, q: np.ndarray, v: np.ndarray, part: str):
-        """K_stiff (``part='stiff'``) or K_soft (``'soft'``) in the band of `mass_banded`."""
-        ...
+        raise NotImplementedError
 
 
 class NewtonError(RuntimeError, ArithmeticError):
@@ -241,14 +235,14 @@ class NewtonStats:
     forced_refreshes : int
         Refreshes within a step (an old factor converging too slowly or not at all).
     refreshes : int
-        Tangent refreshes (of K, or of K_stiff for a `SplitTangentSystem`; with the law's
+        Tangent refreshes (of K, or of K_stiff for a split tangent; with the law's
         linearisation when given).
     factorizations : int
         Banded Cholesky factorisations of S.
     force_evaluations : int
         Calls of ``system.force`` by the integrator (not counting those inside tangents).
     full_refreshes : int
-        Evaluations of the whole K (K_soft for a `SplitTangentSystem`).
+        Evaluations of the whole K (K_soft for a split tangent).
     """
 
     steps: int = 0
@@ -302,7 +296,7 @@ class NewtonCache:
         self.woodbury: tuple[np.ndarray, np.ndarray] | None = None  # Z = S⁻¹U, C Wᵀ
         self.stale = True  # refresh before the next step
         self.waste = 0  # iterations beyond two per step since the last refresh
-        self.soft: np.ndarray | None = None  # K_soft of a SplitTangentSystem
+        self.soft: np.ndarray | None = None  # K_soft of a split tangent
         self.soft_age = 0  # refreshes since K_soft was evaluated
         self.eager = 0  # steps left that refresh at their iterate after one correction
         self.age = 0  # steps since the last refresh
@@ -332,8 +326,10 @@ class GeneralizedAlpha:
         Held generalised force (sample-and-hold), added to Q.
     law : callable ``law(t, q, v) -> u``, optional
         Control law evaluated at the new state in every residual (continuous control). A
-        law with a method ``from_force(t, q, v, Q)`` (the same u given Q(t, q, v), e.g. a
-        UK law that compensates the plant's force) is called that way, saving a force.
+        law that has ``law_from_force`` is called through it, saving a force.
+    law_from_force : callable ``(t, q, v, Q) -> u``, optional
+        The same u as ``law`` given Q = Q(t, q, v) (e.g. a UK law that compensates the
+        plant's force; only with ``law``).
     law_linearisation : callable, optional
         ``(t, q, v, K) -> (U, Vq, Vv)`` low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the
         iteration matrix (only with ``law``; ``K`` is the plant's tangent band just
@@ -359,6 +355,7 @@ class GeneralizedAlpha:
         u: np.ndarray | None = None,
         law: Law | None = None,
         law_linearisation: Linearisation | None = None,
+        law_from_force: ForceLaw | None = None,
         cache: NewtonCache | None = None,
         max_iterations: int = MAX_ITERATIONS,
         compiled: bool = True,
@@ -367,22 +364,23 @@ class GeneralizedAlpha:
         validate_newton_tol(newton_tol)
         if u is not None and law is not None:
             raise ValueError('give either a held force `u` or a `law`, not both')
-        if law_linearisation is not None and law is None:
-            raise ValueError('`law_linearisation` needs a `law`')
+        if (law_linearisation is not None or law_from_force is not None) and law is None:
+            raise ValueError('`law_linearisation` and `law_from_force` need a `law`')
         validate_max_iterations(max_iterations)
         self.system = system
         self.newton_tol = float(newton_tol)
         self.held = None if u is None else np.asarray(u, dtype=float)
         self.law = law
         self.law_linearisation = law_linearisation
+        self.law_from_force = law_from_force
         self.cache = NewtonCache() if cache is None else cache
         self.max_iterations = int(max_iterations)
         self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
         self.mass_sparse = band_storage.mass_sparse(self.mass_band)
-        self.refresh_cost = float(getattr(system, 'refresh_cost', WASTE_BUDGET))
-        self.soft_refresh_every = int(getattr(system, 'soft_refresh_every', SOFT_REFRESH_EVERY))
+        self.refresh_cost = float(system.refresh_cost)
+        self.soft_refresh_every = int(system.soft_refresh_every)
         self._use_compiled = bool(compiled)
-        self._system_steps = getattr(system, 'compiled_steps', None) if compiled else None
+        self._system_steps = system.compiled_steps if compiled else None
         # steps, iterations, max_iterations, forced_refreshes, jacobians, factorizations,
         # force evaluations (the fields of NewtonStats)
         self._counts = [0, 0, 0, 0, 0, 0, 0, 0]
@@ -401,7 +399,7 @@ class GeneralizedAlpha:
     def compiled(self) -> tuple | None:
         """The system's ``compiled_force`` ``(fn, args)`` for the Python step's corrections,
         or None (``compiled=False``, or the system has none); looked up on first use."""
-        return getattr(self.system, 'compiled_force', None) if self._use_compiled else None
+        return self.system.compiled_force if self._use_compiled else None
 
     @property
     def stats(self) -> NewtonStats:
@@ -413,11 +411,10 @@ class GeneralizedAlpha:
     def control(
         self, t: float, q: np.ndarray, v: np.ndarray, Q: np.ndarray | None = None
     ) -> np.ndarray | None:
-        """u at (t, q, v); ``Q`` = Q(t, q, v) if known, for a law with ``from_force``."""
+        """u at (t, q, v); ``Q`` = Q(t, q, v) if known, for ``law_from_force``."""
         if self.law is not None:
-            from_force = getattr(self.law, 'from_force', None)
-            if Q is not None and from_force is not None:
-                return np.asarray(from_force(t, q, v, Q), dtype=float)
+            if Q is not None and self.law_from_force is not None:
+                return np.asarray(self.law_from_force(t, q, v, Q), dtype=float)
             return np.asarray(self.law(t, q, v), dtype=float)
         return self.held
 
@@ -449,7 +446,7 @@ class GeneralizedAlpha:
 
     def _refresh(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         cache, system = self.cache, self.system
-        split = getattr(system, 'tangent_part_banded', None)
+        split = system.tangent_part_banded
         if split is None:
             cache.stiffness = self._band('tangent_banded', system.tangent_banded(t, q, v))
             self._counts[7] += 1

@@ -14,19 +14,20 @@ an acceleration callback: a model with a mass matrix, a force and a banded tange
 (`ImplicitSystem`). It runs through :func:`integrate_implicit` (or its generator form
 :func:`implicit_segments`) and :func:`step_interval_implicit`, which take such a system in
 place of ``accel``; `integrate` and `step_interval` refuse it with a message saying so. A
-plant package registers the adapter of its model (`register_implicit_system`), so generic
-code finds it with :func:`implicit_system`.
+plant's `ucm_dynamics.system.System` gives it (``implicit_system()``), which generic code
+asks through :func:`implicit_system`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 
 import numpy as np
 
 from ucm_dynamics import generalized_alpha as galpha
+from ucm_dynamics.system import Segment
 
 Accel = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 Observer = Callable[[float, np.ndarray, np.ndarray], None]
@@ -77,27 +78,8 @@ class IntegratorConfig:
         )
 
 
-@dataclass(frozen=True)
-class Trajectory:
-    """Samples of an integration.
-
-    Attributes
-    ----------
-    t : ndarray, shape (k,)
-        Sample times [s].
-    q, v : ndarray, shape (k, n)
-        Coordinates and velocities at ``t``.
-    nfev : int
-        Number of acceleration evaluations.
-    nsteps : int
-        Number of integrator steps taken.
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    nfev: int
-    nsteps: int
+#: the result of a whole run: a `Segment` of every record instant
+Trajectory = Segment
 
 
 def validate_method(
@@ -347,7 +329,7 @@ def integrate(
             nfev += per_step * steps
             nsteps += steps
             emit(i, t, q, v)
-        return Trajectory(times, qs, vs, nfev, nsteps)
+        return Segment(times, qs, vs, t1, h if times.size > 1 else 0.0, nfev, nsteps)
 
     def rhs(t, x):
         return np.concatenate((x[n:], accel(t, x[:n], x[n:])))
@@ -372,68 +354,26 @@ def integrate(
                 x = solver.y if times[i] == solver.t else dense(times[i])
                 emit(i, times[i], x[:n], x[n:])
                 i += 1
-    return Trajectory(times, qs, vs, int(solver.nfev), nsteps)
+    step = abs(solver.step_size or 0.0)
+    return Segment(times, qs, vs, float(solver.t), step, int(solver.nfev), nsteps)
 
 
 # ---------------------------------------------------------------------------------------
 # Implicit integration (generalized-alpha) of an ImplicitSystem.
 
 
-@dataclass(frozen=True)
-class ImplicitTrajectory(Trajectory):
-    """A `Trajectory` of `integrate_implicit`, with the Newton work in ``newton``.
-
-    ``nfev`` counts the integrator's force evaluations (one per Newton iteration, plus the
-    start), not those inside the tangent stiffness (see `NewtonStats`).
-    """
-
-    newton: galpha.NewtonStats = field(default_factory=galpha.NewtonStats)
-
-
 def implicit_system(model) -> galpha.ImplicitSystem:
-    """The `ImplicitSystem` of ``model``: a registered adapter (`register_implicit_system`)
-    or the model itself when it is one; ValueError naming ``integrator.method`` otherwise."""
-    for kind in type(model).__mro__:
-        factory = _IMPLICIT_SYSTEMS.get(kind)
-        if factory is not None:
-            return factory(model)
-    if all(hasattr(model, name) for name in ('mass_banded', 'force', 'tangent_banded')):
-        return model
-    raise ValueError(
-        f"`integrator.method` 'generalized_alpha' needs a model with a banded mass and "
-        f'tangent stiffness; {type(model).__name__} has none (use verlet, rk4 or DOP853)'
-    )
+    """The `ImplicitSystem` of ``model`` (its `System.implicit_system`); ValueError naming
+    ``integrator.method`` when it has none."""
+    from ucm_dynamics.system import System
 
-
-_IMPLICIT_SYSTEMS: dict[type, Callable] = {}
-
-
-def register_implicit_system(model_type: type, factory: Callable) -> None:
-    """Make ``factory(model) -> ImplicitSystem`` the adapter of ``model_type`` (a plant
-    package registers its own, e.g. ``ucm_dynamics.beam.implicit``)."""
-    _IMPLICIT_SYSTEMS[model_type] = factory
-
-
-@dataclass(frozen=True)
-class ImplicitSegment:
-    """A part of an implicit run, as `implicit_segments` hands it out.
-
-    ``t, q, v``: the record instants reached in this segment; ``t_now`` [s] the time
-    reached, ``step`` [s] the step size, ``nfev`` the force evaluations and ``newton`` the
-    Newton work of the run so far; ``note`` a one-line summary of that work.
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    t_now: float
-    step: float
-    nfev: int
-    newton: galpha.NewtonStats
-
-    @property
-    def note(self) -> str:
-        return self.newton.summary()
+    system = model.implicit_system() if isinstance(model, System) else None
+    if system is None:
+        raise ValueError(
+            f"`integrator.method` 'generalized_alpha' needs a model with a banded mass and "
+            f'tangent stiffness; {type(model).__name__} has none (use verlet, rk4 or DOP853)'
+        )
+    return system
 
 
 def implicit_segments(
@@ -448,14 +388,16 @@ def implicit_segments(
     u: np.ndarray | None = None,
     law: galpha.Law | None = None,
     law_linearisation: galpha.Linearisation | None = None,
+    law_from_force: galpha.ForceLaw | None = None,
     record_period: float | None = None,
     cache: galpha.NewtonCache | None = None,
     max_iterations: int = galpha.MAX_ITERATIONS,
     samples_per_segment: int = 20,
 ):
-    """`integrate_implicit` as a generator of `ImplicitSegment` (bounded memory; a caller
-    can show progress or stop between segments). Same arguments, same bits. A
-    `NewtonError` comes after the segment of the instants reached before it."""
+    """`integrate_implicit` as a generator of `Segment` s (bounded memory; a caller can
+    show progress or stop between segments), each with the Newton work so far in
+    ``stats`` (`generalized_alpha.NewtonStats`). Same arguments, same bits. A `NewtonError`
+    comes after the segment of the instants reached before it."""
     t0, t1 = (float(t_span[0]), float(t_span[1]))
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
         raise ValueError(f'`t_span` must be finite with t1 > t0; got {t_span}')
@@ -478,6 +420,7 @@ def implicit_segments(
         u=u,
         law=law,
         law_linearisation=law_linearisation,
+        law_from_force=law_from_force,
         cache=cache,
         max_iterations=int(max_iterations),
     )
@@ -497,14 +440,14 @@ def implicit_segments(
                 except galpha.NewtonError:
                     if j:  # hand out the instants reached, then stop
                         stats = stepper.stats
-                        yield ImplicitSegment(chunk[:j], qs[:j], vs[:j], state.t, h,
-                                              stats.force_evaluations, stats)  # fmt: skip
+                        yield Segment(chunk[:j], qs[:j], vs[:j], state.t, h,
+                                      stats.force_evaluations, stats.steps, stats)  # fmt: skip
                     raise
                 state.t = times[i + j]  # keep the clock on the grid (no drift from summing h)
             qs[j], vs[j] = state.q, state.v
         i += chunk.size
         stats = stepper.stats
-        yield ImplicitSegment(chunk, qs, vs, state.t, h, stats.force_evaluations, stats)
+        yield Segment(chunk, qs, vs, state.t, h, stats.force_evaluations, stats.steps, stats)
 
 
 def integrate_implicit(
@@ -519,12 +462,13 @@ def integrate_implicit(
     u: np.ndarray | None = None,
     law: galpha.Law | None = None,
     law_linearisation: galpha.Linearisation | None = None,
+    law_from_force: galpha.ForceLaw | None = None,
     record_period: float | None = None,
     observer: Observer | None = None,
     progress: Progress | None = None,
     cache: galpha.NewtonCache | None = None,
     max_iterations: int = galpha.MAX_ITERATIONS,
-) -> ImplicitTrajectory:
+) -> Segment:
     """Integrate M q̈ = Q(t, q, v) + u over ``t_span`` with generalized-alpha.
 
     The method, its Newton iteration and the error it raises are described in
@@ -551,6 +495,8 @@ def integrate_implicit(
         Low-rank ∂u/∂q ≈ U Vqᵀ, ∂u/∂v ≈ U Vvᵀ for the iteration matrix, given the plant's
         refreshed tangent band K (default: the law's Jacobian is ignored there). A stiff
         law needs it: the Ex. 3 tip-circle UK law does not converge without it.
+    law_from_force : callable ``(t, q, v, Q) -> u``, optional
+        The law given the force Q(t, q, v) just evaluated (saves a force per residual).
     cache : NewtonCache, optional
         Reuse (and update) a factorisation across calls.
     max_iterations : int
@@ -572,6 +518,7 @@ def integrate_implicit(
         u=u,
         law=law,
         law_linearisation=law_linearisation,
+        law_from_force=law_from_force,
         record_period=record_period,
         cache=cache,
         max_iterations=max_iterations,
@@ -588,7 +535,7 @@ def integrate_implicit(
     times = np.concatenate([p.t for p in parts])
     qs = np.concatenate([p.q for p in parts])
     vs = np.concatenate([p.v for p in parts])
-    return ImplicitTrajectory(times, qs, vs, last.nfev, last.newton.steps, last.newton)
+    return Segment(times, qs, vs, last.t_now, last.step, last.nfev, last.nsteps, last.stats)
 
 
 def step_interval_implicit(

@@ -76,17 +76,6 @@ class PlantSpec:
     explicit : callable, optional
         ``explicit(scenario) -> data``: the scenario mapping with every drawn or sparse
         value written out (ROS parameters cannot hold maps or seeds to re-draw).
-    fast_simulator : callable, optional
-        ``fast(scenario, duration, record_period) -> segments or None``: a compiled
-        continuous run at the record instants (None when it does not cover the scenario's
-        law or integrator); segments: an iterator of objects with ``t, q, v`` (the record
-        instants reached), ``t_now``, ``step`` [s] and ``nfev``, handed out as the run goes
-        (bounded memory, Ctrl-C and progress between them), or one ``(t, q, v, nfev)``
-        tuple of the whole run.
-    monitor : callable, optional
-        ``monitor(scenario) -> check``: a fresh ``check(t, q, v)`` per run, called at every
-        recorded sample (embedded) and every tick (plant node); it raises a one-line error
-        when the run has gone bad (unstable, non-finite) instead of recording nonsense.
     build_memory : callable, optional
         ``build_memory(data) -> (bytes, field, what)``: the memory that building the model
         of a resolved scenario mapping and starting its run will take, estimated from the
@@ -102,8 +91,6 @@ class PlantSpec:
     controllers: Mapping[str, ControllerSpec] = field(default_factory=dict)
     analysis: Analysis = field(default_factory=Analysis)
     explicit: Callable[[Any], dict] | None = None
-    fast_simulator: Callable | None = None
-    monitor: Callable[[Any], Callable] | None = None
     build_memory: Callable[[dict], tuple[int, str, str]] | None = None
 
     def controller_for(self, data: Mapping) -> ControllerSpec | None:

@@ -9,15 +9,15 @@ Two timings of the same law ``u = law(t, q, v)``:
   node calling :func:`advance_held` and the clock using :func:`tick_time`, so the two
   agree bit for bit.
 
-A held interval with DOP853 runs in compiled code when the model's plant registered a
-stepper (`register_held_stepper`): scipy's steps to round-off, without solve_ivp's
-per-call Python (a 202-state plant: ~1-4 ms -> ~0.1 ms per interval). Otherwise, and for
-the other methods, scipy or the fixed-step integrators run it.
+A held interval with DOP853 runs in compiled code when the model (a
+`ucm_dynamics.system.System`) has a ``held_stepper``: scipy's steps to round-off, without
+solve_ivp's per-call Python (a 202-state plant: ~1-4 ms -> ~0.1 ms per interval).
+Otherwise, and for the other methods, scipy or the fixed-step integrators run it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 import os
 
@@ -31,6 +31,7 @@ from ucm_dynamics.integrators import (
     step_interval,
     step_interval_implicit,
 )
+from ucm_dynamics.system import HeldStepper, Segment, System
 from ucm_dynamics.ticks import period_ns, tick_time
 
 __all__ = [
@@ -38,7 +39,6 @@ __all__ = [
     'held_stepper',
     'period_ns',
     'prepare_held',
-    'register_held_stepper',
     'simulate_continuous',
     'simulate_sampled',
     'tick_time',
@@ -59,26 +59,10 @@ def held_accel(model, u: np.ndarray):
     return accel
 
 
-#: ``held(u, t0, t1, q, v) -> (q1, v1, nfev)``: a plant's compiled sample-and-hold interval
-#: (with ``prepare()``: load or compile its kernel), built by the plant package
-HeldStepper = Callable[..., tuple[np.ndarray, np.ndarray, int]]
-
-_HELD_STEPPERS: dict[type, Callable] = {}
 #: (id(model), config) -> (model, stepper or None): one stepper per plant and integrator
 _HELD_CACHE: dict[tuple[int, IntegratorConfig], tuple[object, HeldStepper | None]] = {}
 _HELD_CACHE_SIZE = 8
 _last_held: tuple = (None, None, None)  # (model, config, stepper) of the last call
-
-
-def register_held_stepper(model_type: type, factory: Callable) -> None:
-    """Make ``factory(model, config) -> HeldStepper | None`` the compiled sample-and-hold
-    interval of ``model_type`` (its plant package registers it, in its ``plant.py``).
-    Asked only for ``config.method == 'DOP853'``; the factory returns None for a model it
-    does not cover (then scipy integrates)."""
-    global _last_held
-    _HELD_STEPPERS[model_type] = factory
-    _HELD_CACHE.clear()
-    _last_held = (None, None, None)
 
 
 #: environment variable: ``scipy`` makes `advance_held` take the generic path for every
@@ -87,8 +71,9 @@ HELD_PATH_VARIABLE = 'UCM_HELD_PATH'
 
 
 def held_stepper(model, config: IntegratorConfig) -> HeldStepper | None:
-    """The registered compiled interval of ``model`` under ``config`` (None: the generic
-    path), built once per model and configuration and reused (its buffers too)."""
+    """The compiled interval of ``model`` under ``config`` (`System.held_stepper`; None:
+    the generic path), built once per model and configuration and reused (its buffers
+    too)."""
     global _last_held
     last = _last_held  # one tuple, replaced whole: consistent whichever thread wrote it
     if model is last[0] and config is last[1]:
@@ -100,11 +85,8 @@ def held_stepper(model, config: IntegratorConfig) -> HeldStepper | None:
         if cached is not None and cached[0] is model:
             stepper = cached[1]
         else:
-            for kind in type(model).__mro__:
-                factory = _HELD_STEPPERS.get(kind)
-                if factory is not None:
-                    stepper = factory(model, config)
-                    break
+            if isinstance(model, System):
+                stepper = model.held_stepper(config)
             if len(_HELD_CACHE) >= _HELD_CACHE_SIZE:
                 _HELD_CACHE.pop(next(iter(_HELD_CACHE)))
             _HELD_CACHE[key] = (model, stepper)
@@ -128,9 +110,9 @@ def advance_held(model, u, t0, t1, q, v, config: IntegratorConfig):
     """One sample-and-hold interval ``[t0, t1]`` [s] with force ``u`` [N]; -> (q1, v1, nfev).
 
     The method restarts at ``t0`` (the held force jumps there), so every interval is
-    deterministic on its own. DOP853 runs the plant's compiled interval when it registered
-    one (`register_held_stepper`: scipy's steps to round-off, the same nfev), scipy's
-    otherwise (`integrators.step_interval`). An implicit method integrates the model's
+    deterministic on its own. DOP853 runs the plant's compiled interval when it has one
+    (`System.held_stepper`: scipy's steps to round-off, the same nfev), scipy's otherwise
+    (`integrators.step_interval`). An implicit method integrates the model's
     `integrators.implicit_system` (a fresh Newton factor per interval)."""
     if config.method in IMPLICIT_METHODS:
         system = implicit_system(model)
@@ -139,18 +121,6 @@ def advance_held(model, u, t0, t1, q, v, config: IntegratorConfig):
     if stepper is not None and t1 > t0:  # an empty or backward span: as scipy treats it
         return stepper(u, t0, t1, q, v)
     return step_interval(held_accel(model, u), t0, t1, q, v, config)
-
-
-@dataclass(frozen=True)
-class _Whole:
-    """A fast simulator's whole run as one segment."""
-
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    nfev: int
-    t_now: float = 0.0
-    step: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -169,25 +139,23 @@ def simulate_continuous(
     record_period: float,
     recorder: Recorder | None = None,
     progress: Callable[[float], None] | None = None,
-    fast: Callable[[], object | None] | None = None,
+    fast: Callable[[], Iterator[Segment] | None] | None = None,
     on_step: Callable[[float, float], None] | None = None,
 ) -> RunStats:
     """Integrate with the law inside the right-hand side; record every ``record_period``.
 
     ``fast``, if given, is tried first: ``fast()`` returns the samples at the record
-    instants of a plant's compiled simulator (`PlantSpec.fast_simulator`: segments as the
-    run goes, or one ``(t, q, v, nfev)``), or None when it does not cover this model, law
-    or integrator; then the generic path runs (scipy's solver stepped here, samples kept
-    only by the recorder). ``on_step(t, h)`` gets the time reached and the last step size
-    [s] after every step (generic path) or segment (compiled path); a segment with a
-    ``note`` (one line on the integrator's work so far) calls ``on_step(t, h, note)``. A
+    instants of a plant's compiled run (`System.continuous_run`: `Segment` s as the run
+    goes), or None when it does not cover this model, law or integrator; then the generic
+    path runs (scipy's solver stepped here, samples kept only by the recorder).
+    ``on_step(t, h)`` gets the time reached and the last step size [s] after every step
+    (generic path) or segment (compiled path); a segment with a ``note`` (one line on the
+    integrator's work so far) calls ``on_step(t, h, note)``. A
     recorder with a ``block`` attribute (`Recorder`) gets the compiled path's samples a
     segment at a time (``progress`` then hears of the segment's last instant).
     """
     samples = fast() if fast is not None else None
     if samples is not None:
-        if isinstance(samples, tuple):  # the whole run at once
-            samples = [_Whole(*samples)]
         nfev = 0
         block = getattr(recorder, 'block', None)
         for seg in samples:
@@ -202,7 +170,7 @@ def simulate_continuous(
                     if progress is not None:
                         progress(t)
             if on_step is not None and seg.step:
-                note = getattr(seg, 'note', '')  # e.g. the Newton work of an implicit run
+                note = seg.note  # e.g. the Newton work of an implicit run
                 on_step(seg.t_now, seg.step, *((note,) if note else ()))
             nfev = seg.nfev
         return RunStats(nfev, 0)
@@ -286,14 +254,15 @@ def simulate_scenario(
     progress: Callable[[float], None] | None = None,
     on_step: Callable[[float, float], None] | None = None,
 ) -> RunStats:
-    """Run a `Scenario` in-process: continuous (its plant's fast simulator if it has one)
+    """Run a `Scenario` in-process: continuous (its system's compiled run if it has one)
     or, with a control period [s], sample-and-hold. Defaults come from the scenario. The
-    plant's ``monitor`` (if any) checks every recorded sample first. ``on_step(t, h)``: the
-    integrator's progress and step size (continuous runs)."""
+    system's ``run_check`` (if any) checks every recorded sample first. ``on_step(t, h)``:
+    the integrator's progress and step size (continuous runs)."""
     duration = scenario.duration if duration is None else duration
-    monitor = scenario.spec.monitor
-    if monitor is not None:
-        check, record = monitor(scenario), recorder
+    model = scenario.model
+    check = model.run_check(scenario.integrator, scenario.record_period, scenario.control_period)
+    if check is not None:
+        record = recorder
 
         def recorder(t, q, v, u):
             check(t, q, v)
@@ -316,15 +285,17 @@ def simulate_scenario(
 
     if control_period is None:
         control_period = scenario.control_period
-    args = (scenario.model, scenario.law, scenario.q0, scenario.v0, duration)
+    args = (model, scenario.law, scenario.q0, scenario.v0, duration)
     if control_period is not None:
         return simulate_sampled(
             *args, control_period, scenario.integrator, scenario.record_period, recorder, progress
         )
-    fast = scenario.spec.fast_simulator
 
     def fast_run():
-        return None if fast is None else fast(scenario, duration, scenario.record_period)
+        return model.continuous_run(
+            scenario.law, scenario.q0, scenario.v0, duration, scenario.integrator,
+            scenario.record_period,
+        )  # fmt: skip
 
     return simulate_continuous(
         *args, scenario.integrator, scenario.record_period, recorder, progress, fast_run, on_step

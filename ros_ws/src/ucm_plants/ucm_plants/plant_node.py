@@ -113,8 +113,8 @@ class PlantNode(HaltingNode):
         self.actuated_names = self.scenario.actuated_names
         self.q = np.array(self.scenario.q0, dtype=float)
         self.v = np.array(self.scenario.v0, dtype=float)
-        monitor = self.scenario.spec.monitor  # the plant's check of every tick (unstable ...)
-        self.check = None if monitor is None else monitor(self.scenario)
+        sc = self.scenario  # the system's check of every tick (unstable ...)
+        self.check = sc.model.run_check(sc.integrator, sc.record_period, sc.control_period)
         n = self.q.size
         self.applied = np.zeros(n)  # force over the interval that ends at t_ns
         self.held = np.zeros(n)  # force for the next interval

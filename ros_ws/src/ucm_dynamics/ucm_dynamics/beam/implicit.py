@@ -10,9 +10,10 @@ read-only arrays. Use it with ``integrators.integrate_implicit`` or
     system = BeamSystem.of(model)
     run = integrate_implicit(system, (0.0, 0.5), *model.initial_state(), dt=1e-4)
 
-`BeamSystem.of` is registered as the beam's `integrators.implicit_system`, so the generic
-sample-and-hold path (``simulate.advance_held``) finds it. `ImplicitUKLaw` gives the UK
-tracking law (``beam.control.BeamTrackingLaw``) its exact Jacobian for Newton.
+`BeamSystem.of` is the beam's `System.implicit_system` (``BeamModel.implicit_system``), so
+the generic sample-and-hold path (``simulate.advance_held``) finds it. `ImplicitUKLaw` gives
+the UK tracking law (``beam.control.BeamTrackingLaw``) its exact Jacobian for Newton, and
+`continuous_segments` runs a continuous closed loop with it.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from ucm_dynamics.beam import compiled, elastic_compiled
 from ucm_dynamics.beam import tangent as _tangent
 from ucm_dynamics.beam.control import BeamTrackingLaw
 from ucm_dynamics.beam.model import BeamModel
+from ucm_dynamics.generalized_alpha import ImplicitSystem
 
 _SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 TANGENTS = ('split', 'analytic', 'fd')
@@ -47,7 +49,7 @@ SOFT_REFRESH_EVERY = 10
 
 
 @dataclass(frozen=True, eq=False)
-class BeamSystem:
+class BeamSystem(ImplicitSystem):
     """Mass, force and banded tangent of one beam (for the implicit integrator).
 
     Build with `BeamSystem.of`. Attributes:
@@ -142,10 +144,7 @@ class BeamSystem:
         return self.mass_band
 
     def mass_times(self, x: np.ndarray) -> np.ndarray:
-        solver = self.model.mass_solver
-        if solver.kronecker:
-            return (solver.matrix @ x.reshape(-1, 3)).reshape(-1)
-        return solver.matrix @ x
+        return self.model.mass_times(x)
 
     def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
         return self.model.mass_solver.solve(rhs)
@@ -169,7 +168,7 @@ class BeamSystem:
 
 @dataclass(frozen=True, eq=False)
 class SplitBeamSystem(BeamSystem):
-    """A `BeamSystem` with K = K_stiff + K_soft (a `generalized_alpha.SplitTangentSystem`).
+    """A `BeamSystem` with K = K_stiff + K_soft (``ImplicitSystem.tangent_part_banded``).
 
     K_stiff is the stiffness of the volumetric penalty ½κ(J − 1)² (κ = 1e9 Pa: the part
     whose rotation with the cross-sections spoils an old factor first; at the 5 SRI
@@ -187,9 +186,6 @@ class SplitBeamSystem(BeamSystem):
         if part == 'stiff':
             return self.kernels.tangent_band(q, elastic_compiled.VOLUMETRIC)
         return self.soft_kernels.tangent_band(q, elastic_compiled.DISTORTIONAL)
-
-
-integrators.register_implicit_system(BeamModel, BeamSystem.of)
 
 
 @dataclass(frozen=True, eq=False)
@@ -233,3 +229,33 @@ class ImplicitUKLaw:
         Vq = band_times(K, law.W) - A.T * law.gains_k
         Vv = -A.T * law.gains_c
         return U, Vq, Vv
+
+
+def continuous_segments(model: BeamModel, law, q0, v0, duration: float, config, record_period):
+    """A continuous ``generalized_alpha`` run from t = 0 as segments
+    (`integrators.implicit_segments`). The tracking law enters the residual at the new state
+    with its exact Jacobian (`ImplicitUKLaw`); `NewtonError` stops the run with the time,
+    the step, the residual and the advice."""
+    if isinstance(law, BeamTrackingLaw) and law.m:
+        implicit = ImplicitUKLaw(law)
+        control = {
+            'law': implicit,
+            'law_linearisation': implicit.linearisation,
+            'law_from_force': implicit.from_force,
+        }
+    elif getattr(law, 'is_zero', False):
+        control = {}
+    else:
+        control = {'law': law}
+    return integrators.implicit_segments(
+        BeamSystem.of(model),
+        (0.0, duration),
+        q0,
+        v0,
+        dt=config.dt,
+        rho_inf=config.rho_inf,
+        newton_tol=config.newton_tol,
+        max_iterations=config.max_iterations,
+        record_period=record_period,
+        **control,
+    )

@@ -5,19 +5,23 @@ Equations of motion (5.36) with e = B f + C (§8):
     M_f f̈ = Q_ext,f − Q_el,f(f) + u,     M_f = BᵀMB,  Q_·,f = Bᵀ Q_·
 
 where u is a generalised control force in f-space (zero for the free fall of ch. 5).
-`BeamModel` is pure and frozen: `accel(t, f, fdot, u)` and `energy(f, fdot)` never mutate
-it, so one model serves the plant node, the controller and the tests.
+`BeamModel` is the beam's `ucm_dynamics.system.System`, pure and frozen: `accel(t, f, fdot,
+u)` and `energy(f, fdot)` never mutate it, so one model serves the plant node, the
+controller and the tests. Its capabilities: the implicit system (`implicit_system`), the
+continuous implicit run (`continuous_run`) and the instability check (`run_check`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+import functools
 import math
 
 import numpy as np
 
 from ucm_dynamics.beam import boundary, elastic, elements, mass, materials, quadrature
+from ucm_dynamics.system import MassOperator, System
 
 BACKENDS = ('numpy', 'numba')
 MAX_ELEMENTS = 1000
@@ -107,7 +111,7 @@ def _load_kernel(backend: str) -> Callable:
 
 
 @dataclass(frozen=True, eq=False)
-class BeamModel:
+class BeamModel(System):
     """Precomputed, immutable beam: quadrature gradients, clamp, factorised mass, gravity.
 
     Build with `BeamModel.from_params`. State vectors are reduced coordinates f and ḟ of
@@ -196,6 +200,24 @@ class BeamModel:
         return int(self.clamp.free.size)
 
     @property
+    def n(self) -> int:
+        """Number of generalised coordinates (`n_free`)."""
+        return int(self.clamp.free.size)
+
+    @functools.cached_property
+    def names(self) -> tuple[str, ...]:
+        """``node<k>.<vector>.<x|y|z>`` for every free coordinate (nodes 1-based; vector r,
+        rx, ry, rz, ryz)."""
+        ops = elements.nodal_operators(self.params.element)
+        labels = ['r' if op == '1' else f'r{op}' for op in ops]
+        out = []
+        for e_index in self.clamp.free:
+            node, rest = divmod(int(e_index), 3 * len(ops))
+            vector, component = divmod(rest, 3)
+            out.append(f'node{node + 1}.{labels[vector]}.{"xyz"[component]}')
+        return tuple(out)
+
+    @property
     def n_nodes(self) -> int:
         return self.params.n_elements + 1
 
@@ -253,6 +275,65 @@ class BeamModel:
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """Total T + U_el + V_grav [J]; 0 at the rest start, conserved without control."""
         return self.kinetic_energy(v) + self.elastic_energy(q) + self.gravitational_energy(q)
+
+    def energies(self, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
+        """Kinetic, elastic, gravitational and total energy [J] (spec §10)."""
+        from ucm_dynamics.beam.diagnostics import energies
+
+        return energies(self, q, v)
+
+    @functools.cached_property
+    def _mass(self) -> MassOperator:
+        solver = self.mass_solver
+        dense = solver.dense()
+        rows, cols = np.nonzero(dense)
+        kd = int(np.max(cols - rows, initial=0))
+        band = np.zeros((kd + 1, dense.shape[0]))
+        for k in range(kd + 1):  # band[kd - k, j] = M[j - k, j]
+            band[kd - k, k:] = np.diagonal(dense, k)
+        band.setflags(write=False)
+        return MassOperator.banded(band, apply=self.mass_times, solve=solver.solve,
+                                   matrix=solver.dense)  # fmt: skip
+
+    def mass(self, q: np.ndarray) -> MassOperator:
+        """The constant reduced mass M_f = BᵀMB (banded; solved with its Cholesky factor)."""
+        return self._mass
+
+    def mass_times(self, x: np.ndarray) -> np.ndarray:
+        """M_f x."""
+        solver = self.mass_solver
+        if solver.kronecker:
+            return (solver.matrix @ x.reshape(-1, 3)).reshape(-1)
+        return solver.matrix @ x
+
+    def applied_force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Q_ext,f − Q_el,f(f) [N, N·m] (no velocity-dependent force)."""
+        return self.gravity_force_f - self.elastic_force(q)
+
+    def implicit_system(self):
+        """`ucm_dynamics.beam.implicit.BeamSystem.of` this model (split tangent)."""
+        from ucm_dynamics.beam.implicit import BeamSystem
+
+        return BeamSystem.of(self)
+
+    def continuous_run(self, law, q0, v0, duration, config, record_period):
+        """A continuous ``generalized_alpha`` run (`beam.implicit.continuous_segments`);
+        None for the other methods (the generic solver)."""
+        from ucm_dynamics.integrators import IMPLICIT_METHODS
+
+        if config.method not in IMPLICIT_METHODS:
+            return None
+        from ucm_dynamics.beam.implicit import continuous_segments
+
+        return continuous_segments(self, law, q0, v0, duration, config, record_period)
+
+    def run_check(self, config, record_period, control_period):
+        """A fresh instability guard for one run (spec §15: non-finite state, a node out of
+        reach, an energy jump; the error names the time, the step and the estimated limit)."""
+        from ucm_dynamics.beam.control import InstabilityGuard
+
+        return InstabilityGuard(self, config.dt, config.method, record_period=record_period,
+                                control_period=control_period)  # fmt: skip
 
     def accel(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray | None = None

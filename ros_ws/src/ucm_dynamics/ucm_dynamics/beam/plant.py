@@ -3,10 +3,8 @@
 Outputs (`ucm_dynamics.outputs.Outputs`, over a batch of samples): energies kinetic,
 elastic, gravitational, total [J] (``beam.diagnostics.energies``); wrenches on the actuated
 nodes and the tracking law's constraint error; the markers of one instant.
-Continuous ``generalized_alpha`` runs go through `fast_simulator` (the implicit integrator,
-with the exact Jacobian of the UK tracking law); sample-and-hold runs find the beam's
-implicit system through ``integrators.implicit_system`` (registered by
-`ucm_dynamics.beam.implicit`).
+The physics, the implicit system and the instability check are the model's
+(`ucm_dynamics.beam.model.BeamModel`, a `ucm_dynamics.system.System`).
 Coordinates are named ``node<k>.<vector>.<x|y|z>`` (nodes 1-based; vector r, rx, ry, rz,
 ryz).
 """
@@ -20,11 +18,9 @@ import numpy as np
 from ucm_dynamics.analysis import Analysis
 from ucm_dynamics.beam import analysis, control_scenario, elements, schema, stability
 from ucm_dynamics.beam import diagnostics as beam_diagnostics
-from ucm_dynamics.beam.control import BeamTrackingLaw, InstabilityGuard
 from ucm_dynamics.beam.control_scenario import build_control
-from ucm_dynamics.beam.implicit import BeamSystem, ImplicitUKLaw
 from ucm_dynamics.beam.model import BeamModel
-from ucm_dynamics.integrators import IMPLICIT_METHODS, implicit_segments
+from ucm_dynamics.integrators import IMPLICIT_METHODS
 from ucm_dynamics.outputs import Outputs
 from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
 from ucm_dynamics.scenarios import (
@@ -46,15 +42,8 @@ _UNUSED_CONSTANTS = {
 
 
 def coordinate_names(model: BeamModel) -> list[str]:
-    """``node<k>.<vector>.<x|y|z>`` for every free coordinate."""
-    ops = elements.nodal_operators(model.params.element)
-    labels = ['r' if op == '1' else f'r{op}' for op in ops]
-    out = []
-    for e_index in model.clamp.free:
-        node, rest = divmod(int(e_index), 3 * len(ops))
-        vector, component = divmod(rest, 3)
-        out.append(f'node{node + 1}.{labels[vector]}.{"xyz"[component]}')
-    return out
+    """``node<k>.<vector>.<x|y|z>`` for every free coordinate (`BeamModel.names`)."""
+    return list(model.names)
 
 
 def build(data: dict) -> Scenario:
@@ -99,36 +88,6 @@ def build_memory(data: dict) -> tuple[int, str, str]:
     return 8 * squares, 'beam.n_elements', f'dense mass matrices of {size} rows'
 
 
-def fast_simulator(scenario: Scenario, duration: float, record_period: float):
-    """A continuous ``generalized_alpha`` run as segments (`integrators.implicit_segments`),
-    None for the other methods (the generic path). The tracking law enters the residual at
-    the new state with its exact Jacobian (`ImplicitUKLaw`); `NewtonError` stops the run
-    with the time, the step, the residual and the advice."""
-    config = scenario.integrator
-    if config.method not in IMPLICIT_METHODS:
-        return None
-    law = scenario.law
-    if isinstance(law, BeamTrackingLaw) and law.m:
-        implicit = ImplicitUKLaw(law)
-        control = {'law': implicit, 'law_linearisation': implicit.linearisation}
-    elif getattr(law, 'is_zero', False):
-        control = {}
-    else:
-        control = {'law': law}
-    return implicit_segments(
-        BeamSystem.of(scenario.model),
-        (0.0, duration),
-        scenario.q0,
-        scenario.v0,
-        dt=config.dt,
-        rho_inf=config.rho_inf,
-        newton_tol=config.newton_tol,
-        max_iterations=config.max_iterations,
-        record_period=record_period,
-        **control,
-    )
-
-
 def wrenches(scenario: Scenario, u: np.ndarray):
     """The force [N] on each actuated node's position coordinates, frames ``node<k>``, for
     k >= 1 controls ``u`` (k, n), control by control: forces and torques (k, nodes, 3)."""
@@ -148,19 +107,6 @@ def diagnostics(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray)
     phi = np.array([row[1] for row in rows], dtype=float).reshape(shape)
     phi_dot = np.array([row[2] for row in rows], dtype=float).reshape(shape)
     return {'constraint_error': (names, phi, phi_dot)}
-
-
-def monitor(scenario: Scenario):
-    """A fresh instability guard for one run (spec §15): non-finite state, a node out of
-    reach, an energy jump; the error names the time, the step and the estimated limit."""
-    config = scenario.integrator
-    return InstabilityGuard(
-        scenario.model,
-        config.dt,
-        config.method,
-        record_period=scenario.record_period,
-        control_period=scenario.control_period,
-    )
 
 
 def energies(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
@@ -245,7 +191,5 @@ SPEC = PlantSpec(
         exports=exports,
         outline=analysis.outline,
     ),
-    monitor=monitor,
-    fast_simulator=fast_simulator,
     build_memory=build_memory,
 )

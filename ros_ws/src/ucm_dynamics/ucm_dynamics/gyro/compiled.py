@@ -14,7 +14,7 @@ round-off (the coupling sums differ in order only).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 import math
 import threading
 
@@ -25,6 +25,7 @@ from ucm_dynamics import compiled_dop853
 from ucm_dynamics.gyro.control import NoControl, SyncLaw
 from ucm_dynamics.gyro.coupling import LINEAR, SINE, TODA
 from ucm_dynamics.gyro.model import NON_SLEEPING, GyroGroup, GyroSingularity, GyroSystem
+from ucm_dynamics.system import Segment
 
 # ---------------------------------------------------------------------------------------
 # right-hand sides
@@ -178,7 +179,7 @@ def _held(params, t, y, dydt):
     """``y = (θ, θ')`` -> ``(θ', a + u)`` with the held control ``u = params[1]`` [rad/s²]
     (M = I: the torque ``I_i u_i`` over I_i; spec §3.1, §3.5).
 
-    Checks every evaluation as the scipy path's model does (`GuardedGyros.accel`): the
+    Checks every evaluation as the scipy path's model does (`GyroSystem.accel`): the
     first θ_g outside its interval ``(lo_g, hi_g)``, else the first non-finite
     acceleration, is written to ``params[2] = (g, t, θ_g)`` (kept until reset to
     ``g = -1``); `_held_guard` then stops the run at the next accepted step.
@@ -267,7 +268,11 @@ def supports(system, law) -> bool:
         return False
     if law is None or isinstance(law, NoControl) or getattr(law, 'is_zero', False):
         return True
-    return isinstance(law, SyncLaw) and law.solver == 'closed_form' and law.system is system
+    return (
+        isinstance(law, SyncLaw)
+        and law.solver == 'closed_form'
+        and law.system.same_physics(system)
+    )
 
 
 def kernel_params(system: GyroSystem, law, q0: np.ndarray | None = None) -> tuple:
@@ -367,6 +372,15 @@ def simulate_fast(
         ) from None
 
 
+def segments_fast(
+    system: GyroSystem, law, q0, v0, duration: float, rtol: float, atol: float, record_period
+) -> Iterator[Segment]:
+    """`simulate_fast` as one `Segment` of the whole run (the run starts when the first
+    segment is asked for)."""
+    t, q, v, nfev = simulate_fast(system, law, q0, v0, duration, rtol, atol, record_period)
+    yield Segment(t, q, v, nfev=nfev)
+
+
 def variational_kernels(model: GyroGroup | GyroSystem, q0: np.ndarray) -> tuple:
     """``(kernels, params)`` of the variational system of an uncontrolled group or system.
 
@@ -385,11 +399,10 @@ class HeldStepper:
     (spec §3.1, §3.5; ``u`` [rad/s²] constant, the torque ``I_i u_i``) from ``t0`` to
     ``t1`` [s] with `compiled_dop853.IntervalStepper`: what
     ``integrators.step_interval(simulate.held_accel(model, u), ...)`` computes with scipy's
-    DOP853 for the guarded model of a scenario (`gyro.plant.GuardedGyros`), the same steps
-    to round-off. Like that model it raises `GyroSingularity` at the first evaluation with a
+    DOP853 for the guarded system of a scenario (`GyroSystem.guarded`), the same steps to
+    round-off. Like that system it raises `GyroSingularity` at the first evaluation with a
     θ outside the guard's interval or a non-finite acceleration (gyro, time and value).
-    `ucm_dynamics.simulate.advance_held` dispatches here (registered by
-    `ucm_dynamics.gyro.plant`).
+    `ucm_dynamics.simulate.advance_held` dispatches here (`GyroSystem.held_stepper`).
 
     Parameters
     ----------

@@ -38,12 +38,13 @@ The model is pure: frozen dataclasses of parameters and stateless functions of (
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 
 import numpy as np
 
 from ucm_dynamics.gyro.coupling import Coupling
+from ucm_dynamics.system import MassOperator, System
 
 SLEEPING, NON_SLEEPING = 'sleeping', 'non_sleeping'
 FORMS = (SLEEPING, NON_SLEEPING)
@@ -468,11 +469,14 @@ class GyroGroup:
 
 
 @dataclass(frozen=True, eq=False)
-class GyroSystem:
+class GyroSystem(System):
     """A master gyro and n coupled slaves (spec §3.3, eq. 4.8): ``M = I``, q'' = a + u.
 
     ``q = [θ_m, θ_1, ..., θ_n]`` [rad]. The master is never coupled; the slaves are coupled
-    among themselves by `coupling` (over the n slaves, 0-based slave indices).
+    among themselves by `coupling` (over the n slaves, 0-based slave indices). The gyros'
+    `ucm_dynamics.system.System`: the applied force is the unconstrained acceleration a
+    (M = I), and a system built for a run (`guarded`) checks its singularity guard in every
+    acceleration.
 
     Parameters
     ----------
@@ -482,11 +486,17 @@ class GyroSystem:
         n >= 1 gyros of the same form.
     coupling : Coupling
         Over the n slaves.
+    interval : SingularityGuard, optional
+        Checked by `accel` before every evaluation (spec §3.1): a trajectory that reaches
+        θ = 0 (non-sleeping) or π raises `GyroSingularity` naming the gyro, the time and
+        the value, in the generic integrators, the compiled intervals and the plant node
+        alike. None: only a non-finite acceleration is refused.
     """
 
     master: Gyros
     slaves: Gyros
     coupling: Coupling
+    interval: SingularityGuard | None = None
     group: GyroGroup = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -545,6 +555,26 @@ class GyroSystem:
         """0-based indices of the actuated coordinates: the slaves."""
         return np.arange(1, self.n)
 
+    def mass(self, q: np.ndarray) -> MassOperator:
+        """M = I: the equations are divided by the inertias (the control is in rad/s²)."""
+        return MassOperator.identity(self.n)
+
+    def applied_force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The unconstrained acceleration a (M = I; `unconstrained_accel`)."""
+        return self.group.accel(t, q, v)
+
+    def guarded(self, q0: np.ndarray) -> GyroSystem:
+        """This system with the guard of the intervals ``q0`` starts in (`guard`)."""
+        return replace(self, interval=self.guard(q0))
+
+    def same_physics(self, other: GyroSystem) -> bool:
+        """True if ``other`` has this system's gyros and coupling (guarded or not)."""
+        return (
+            self.master is other.master
+            and self.slaves is other.slaves
+            and self.coupling is other.coupling
+        )
+
     def master_group(self) -> GyroGroup:
         """The master alone (uncoupled)."""
         return GyroGroup(self.master, Coupling.none(1), ('master',))
@@ -560,8 +590,11 @@ class GyroSystem:
     ) -> np.ndarray:
         """``q'' = a(t, q, q') + u`` [rad/s^2], ``u`` the generalised control (M = I).
 
-        Raises `GyroSingularity` when the acceleration is not finite.
+        Raises `GyroSingularity` when the acceleration is not finite, or θ left the
+        interval of the guard (`interval`).
         """
+        if self.interval is not None:
+            self.interval(t, q)
         return self.group.accel(t, q, v, u)
 
     def unconstrained_accel(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -693,6 +726,26 @@ class GyroSystem:
     def guard(self, q0: np.ndarray) -> SingularityGuard:
         """The open θ interval each gyro started in, as a trajectory check (spec §3.1)."""
         return self.group.guard(q0)
+
+    # -- capabilities (`ucm_dynamics.system.System`) -----------------------------------------
+
+    def held_stepper(self, config):
+        """The compiled sample-and-hold interval with this system's guard
+        (`gyro.compiled.HeldStepper`, DOP853)."""
+        from ucm_dynamics.gyro.compiled import HeldStepper
+
+        return HeldStepper(self, self.interval, config.rtol, config.atol)
+
+    def continuous_run(self, law, q0, v0, duration, config, record_period):
+        """The compiled DOP853 closed loop (`gyro.compiled.simulate_fast`) for no control
+        or the closed-form `SyncLaw`, as one segment; None otherwise."""
+        from ucm_dynamics.gyro import compiled
+
+        if config.method != 'DOP853' or not compiled.supports(self, law):
+            return None
+        return compiled.segments_fast(
+            self, law, q0, v0, duration, config.rtol, config.atol, record_period
+        )
 
 
 @dataclass(frozen=True, eq=False)

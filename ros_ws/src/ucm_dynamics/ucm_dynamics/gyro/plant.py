@@ -12,57 +12,22 @@ is in acceleration units and the physical torque is ``I_i F_c,i`` (spec §3.5). 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ucm_dynamics.analysis import Analysis
 from ucm_dynamics.gyro import analysis
-from ucm_dynamics.gyro.model import GyroSystem, SingularityGuard
 from ucm_dynamics.gyro.scenario import FIELDS, build_parts
 from ucm_dynamics.outputs import Outputs, stacked
 from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
 from ucm_dynamics.scenarios import Scenario, integrator_config, reraise_as
 from ucm_dynamics.scenarios.schema import plant_schema
 from ucm_dynamics.scene import Shape
-from ucm_dynamics.simulate import register_held_stepper
-
-
-@dataclass(frozen=True, eq=False)
-class GuardedGyros:
-    """The gyro system with its singularity guard in every acceleration (spec §3.1): a
-    trajectory that reaches θ = 0 (non-sleeping) or π raises `GyroSingularity` naming the
-    gyro, the time and the value, in the generic integrators and the plant node alike."""
-
-    system: GyroSystem
-    guard: SingularityGuard
-
-    def accel(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray | None = None):
-        self.guard(t, q)
-        return self.system.accel(t, q, v, u)
-
-    def __getattr__(self, name: str):
-        return getattr(self.system, name)
-
-
-def held_stepper(model, config):
-    """The compiled sample-and-hold interval (`gyro.compiled.HeldStepper`) of the guarded
-    system or a bare `GyroSystem`, for `simulate.advance_held` (DOP853)."""
-    from ucm_dynamics.gyro.compiled import HeldStepper
-
-    if isinstance(model, GuardedGyros):
-        return HeldStepper(model.system, model.guard, config.rtol, config.atol)
-    return HeldStepper(model, None, config.rtol, config.atol)
-
-
-register_held_stepper(GuardedGyros, held_stepper)
-register_held_stepper(GyroSystem, held_stepper)
 
 
 def build(data: dict) -> Scenario:
     with reraise_as('gyros'):
         system, q0, v0, law, actuated, coordinate_names = build_parts(data)
-    model = GuardedGyros(system, system.guard(q0))
+    model = system.guarded(q0)
     config = integrator_config(data)
     return Scenario(data, model, q0, v0, law, actuated, config, None, coordinate_names)
 
@@ -116,31 +81,12 @@ def lyapunov_systems(scenario: Scenario) -> list:
     """The master and the uncontrolled slave system (spec §3.7, §5.4)."""
     from ucm_dynamics.gyro.compiled import variational_kernels
 
-    system, q0, v0 = scenario.model.system, scenario.q0, scenario.v0
+    system, q0, v0 = scenario.model, scenario.q0, scenario.v0
     parts = [
         ('master', system.master_group(), q0[:1], v0[:1]),
         ('slaves (uncontrolled)', system.slave_group(), q0[1:], v0[1:]),
     ]
     return [(label, g, q, v, variational_kernels(g, q)) for label, g, q, v in parts]
-
-
-def fast_simulator(scenario: Scenario, duration: float, record_period: float):
-    """The compiled DOP853 closed loop (`gyro.compiled.simulate_fast`), or None."""
-    from ucm_dynamics.gyro import compiled
-
-    config = scenario.integrator
-    if config.method != 'DOP853':
-        return None
-    return compiled.simulate_fast(
-        scenario.model.system,
-        scenario.law,
-        scenario.q0,
-        scenario.v0,
-        duration,
-        config.rtol,
-        config.atol,
-        record_period,
-    )
 
 
 SPEC = PlantSpec(
@@ -174,5 +120,4 @@ SPEC = PlantSpec(
         outline=analysis.outline,
         lyapunov_systems=lyapunov_systems,
     ),
-    fast_simulator=fast_simulator,
 )

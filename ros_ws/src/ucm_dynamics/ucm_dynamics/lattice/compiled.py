@@ -20,7 +20,6 @@ physics. This module compiles both:
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 import math
 import threading
 
@@ -30,6 +29,7 @@ import numpy as np
 from ucm_dynamics import compiled_dop853
 from ucm_dynamics.lattice.control import EnergyLaw
 from ucm_dynamics.lattice.model import Lattice
+from ucm_dynamics.system import Segment
 
 # ---------------------------------------------------------------------------------------
 # right-hand side
@@ -267,20 +267,6 @@ def _initial_state(n: int, q0, v0) -> tuple[np.ndarray, np.ndarray]:
     return q0, v0
 
 
-@dataclass(frozen=True)
-class Segment:
-    """One piece of `iter_energy_control_dop853`: record instants ``t`` [s], ``q`` [m] and
-    ``v`` [m/s] there (views, valid until the next piece), the time ``t_now`` [s] and last
-    step ``step`` [s] the integrator reached, right-hand-side evaluations ``nfev``."""
-
-    t: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    t_now: float
-    step: float
-    nfev: int
-
-
 def iter_energy_control_dop853(
     lattice: Lattice,
     law: EnergyLaw | None,
@@ -297,7 +283,7 @@ def iter_energy_control_dop853(
     params = kernel_params(lattice, law)
     n = lattice.n
     q0, v0 = _initial_state(n, q0, v0)
-    for piece in compiled_dop853.iterate(
+    yield from compiled_dop853.iterate(
         _KERNELS,
         params,
         np.concatenate((q0, v0)),
@@ -306,9 +292,8 @@ def iter_energy_control_dop853(
         atol,
         float(record_period),
         chunk,
-    ):
-        yield Segment(piece.t, piece.y[:, :n], piece.y[:, n:], piece.t_now, piece.step,
-                      piece.nfev)  # fmt: skip
+        positions=n,
+    )
 
 
 @njit(cache=True)
@@ -351,7 +336,7 @@ class HeldStepper:
     ``t1`` [s] with `compiled_dop853.IntervalStepper`: what
     ``integrators.step_interval(simulate.held_accel(lattice, u), ...)`` computes with
     scipy's DOP853, the same steps to round-off. `ucm_dynamics.simulate.advance_held`
-    dispatches here (registered by `ucm_dynamics.lattice.plant`).
+    dispatches here (`Lattice.held_stepper`).
 
     Parameters
     ----------

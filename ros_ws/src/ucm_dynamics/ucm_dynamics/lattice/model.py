@@ -9,7 +9,9 @@ removed (fixed-free, n springs). Energy (§2.4, eq. 3.3)::
 
     H(q, q') = Σ ½ m_i q_i'^2 + Σ_springs u_i(q_{i+1} - q_i)
 
-The model is pure: a frozen dataclass of parameters and stateless functions of (q, q').
+The model is pure: a frozen dataclass of parameters and stateless functions of (q, q'),
+the lattice's `ucm_dynamics.system.System` (M = diag(m), F the spring forces), with the
+compiled DOP853 runs as capabilities (`held_stepper`, `continuous_run`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ucm_dynamics.lattice import potentials
+from ucm_dynamics.system import MassOperator, System
 
 BOUNDARIES = ('fixed-fixed', 'fixed-free')
 
@@ -35,7 +38,7 @@ def _as_spring_array(name: str, value, count: int) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class Lattice:
+class Lattice(System):
     """Parameters of an n-mass lattice.
 
     Parameters
@@ -56,6 +59,7 @@ class Lattice:
     b: np.ndarray
     boundary: str = 'fixed-fixed'
     _groups: tuple = field(init=False, repr=False)
+    _mass: MassOperator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.boundary not in BOUNDARIES:
@@ -94,11 +98,25 @@ class Lattice:
             value.setflags(write=False)
             object.__setattr__(self, name, value)
         object.__setattr__(self, '_groups', groups)
+        object.__setattr__(self, '_mass', MassOperator.diagonal(masses))
 
     @property
     def n(self) -> int:
         """Number of moving masses (degrees of freedom)."""
         return self.masses.size
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """``m1`` ... ``mn``."""
+        return tuple(f'm{i + 1}' for i in range(self.n))
+
+    def mass(self, q: np.ndarray) -> MassOperator:
+        """M = diag(m_i) [kg] (constant)."""
+        return self._mass
+
+    def applied_force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The spring forces `force` (q) [N]."""
+        return self.force(q)
 
     @property
     def spring_count(self) -> int:
@@ -181,6 +199,25 @@ class Lattice:
         if u is not None:
             force = force + u
         return force / self.masses
+
+    def held_stepper(self, config):
+        """The compiled sample-and-hold interval (`lattice.compiled.HeldStepper`, DOP853)."""
+        from ucm_dynamics.lattice.compiled import HeldStepper
+
+        return HeldStepper(self, config.rtol, config.atol)
+
+    def continuous_run(self, law, q0, v0, duration, config, record_period):
+        """The compiled DOP853 closed loop (`lattice.compiled.iter_energy_control_dop853`:
+        scipy's steps, segments as it goes) for no control or the closed-form energy law;
+        None otherwise."""
+        from ucm_dynamics.lattice import compiled
+
+        kernel_law = None if getattr(law, 'is_zero', False) else law
+        if config.method != 'DOP853' or not compiled.supports(kernel_law):
+            return None
+        return compiled.iter_energy_control_dop853(
+            self, kernel_law, q0, v0, duration, config.rtol, config.atol, record_period
+        )
 
 
 def draw_toda_lattice(rng: np.random.Generator, n: int, boundary: str) -> dict:

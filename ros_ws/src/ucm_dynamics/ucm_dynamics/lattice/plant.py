@@ -1,4 +1,4 @@
-"""The lattice's registry entry (`ucm_dynamics.plants`): build, outputs, fast simulator.
+"""The lattice's registry entry (`ucm_dynamics.plants`): build, outputs.
 
 Outputs (`ucm_dynamics.outputs.Outputs`, over a batch of samples): energies kinetic,
 potential, total (H) and target (H*) [J]; wrenches force.x on each actuated mass ``m<i>``
@@ -28,7 +28,6 @@ from ucm_dynamics.scenarios import (
 )
 from ucm_dynamics.scenarios.schema import plant_schema
 from ucm_dynamics.scene import Shape, diverging_colors
-from ucm_dynamics.simulate import register_held_stepper
 
 
 def _expand(name: str, value: Any, n: int) -> np.ndarray:
@@ -163,39 +162,6 @@ _YELLOW.setflags(write=False)
 _ARROW_LIFT = np.array([0.0, 0.0, 0.6])  # arrows drawn 0.6 m above the masses
 
 
-def fast_simulator(scenario: Scenario, duration: float, record_period: float):
-    """The compiled DOP853 lattice run (13x scipy's, same steps) as an iterator of
-    `compiled.Segment` s (bounded memory, control back every few 0.1 s), or None if not
-    covered."""
-    from ucm_dynamics.lattice import compiled
-
-    config, law = scenario.integrator, scenario.law
-    kernel_law = None if getattr(law, 'is_zero', False) else law
-    if config.method != 'DOP853' or not compiled.supports(kernel_law):
-        return None
-    return compiled.iter_energy_control_dop853(
-        scenario.model,
-        kernel_law,
-        scenario.q0,
-        scenario.v0,
-        duration,
-        config.rtol,
-        config.atol,
-        record_period,
-    )
-
-
-def held_stepper(model: Lattice, config):
-    """The compiled sample-and-hold interval (`lattice.compiled.HeldStepper`), for
-    `simulate.advance_held` (DOP853)."""
-    from ucm_dynamics.lattice.compiled import HeldStepper
-
-    return HeldStepper(model, config.rtol, config.atol)
-
-
-register_held_stepper(Lattice, held_stepper)
-
-
 SPEC = PlantSpec(
     name='lattice',
     # 2 frames per simulated second: the lattice moves on a seconds scale and its runs are
@@ -214,5 +180,4 @@ SPEC = PlantSpec(
         outline=analysis.outline,
     ),
     explicit=explicit,
-    fast_simulator=fast_simulator,
 )
