@@ -20,7 +20,7 @@ asks through :func:`implicit_system`.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 import math
 
@@ -283,8 +283,9 @@ def integrate(
     progress : callable ``progress(t)``, optional
         Called at every record instant with the current time (for progress bars).
     on_step : callable ``on_step(t, h)``, optional
-        Adaptive methods: called after every accepted step with the time reached and the
-        step size [s] (a stiff run shows as h collapsing; ``ucm run`` reports it).
+        Adaptive methods: called after every segment (`segments`: at most `SEGMENT_STEPS`
+        accepted steps) with the time reached and the last step size [s] (a stiff run shows
+        as h collapsing; ``ucm run`` reports it).
     store : bool
         Keep the samples in the returned `Trajectory` (False: ``q``, ``v`` are empty and
         memory does not grow with the run; the observer gets every sample).
@@ -293,6 +294,48 @@ def integrate(
     -------
     Trajectory
     """
+    parts = segments(accel, t_span, q0, v0, method=method, dt=dt, rtol=rtol, atol=atol,
+                     record_period=record_period)  # fmt: skip
+    kept, last = [], None
+    for last in parts:
+        if store:
+            kept.append(last)
+        for t, q, v in zip(last.t, last.q, last.v, strict=True):
+            if observer is not None:
+                observer(t, q, v)
+            if progress is not None:
+                progress(t)
+        if on_step is not None and last.step:
+            on_step(last.t_now, last.step)
+    n = last.q.shape[1]
+    times = record_times(float(t_span[0]), float(t_span[1]), record_period)
+    qs = np.concatenate([p.q for p in kept]) if store else np.empty((0, n))
+    vs = np.concatenate([p.v for p in kept]) if store else np.empty((0, n))
+    return Segment(times, qs, vs, last.t_now, last.step, last.nfev, last.nsteps)
+
+
+#: a generic run's segment holds at most this many record instants, and is handed out after
+#: at most `SEGMENT_STEPS` adaptive steps (a stiff run's progress shows between them)
+SEGMENT_INSTANTS = 2000
+SEGMENT_STEPS = 200
+
+
+def segments(
+    accel: Accel,
+    t_span: tuple[float, float],
+    q0: np.ndarray,
+    v0: np.ndarray,
+    *,
+    method: str = 'DOP853',
+    dt: float | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-13,
+    record_period: float | None = None,
+) -> Iterator[Segment]:
+    """`integrate` as a generator of `Segment` s (bounded memory; a caller can show
+    progress or stop between them): the same steps and samples, the first segment holding
+    the start. An adaptive method's segment ends after `SEGMENT_STEPS` steps with ``step``
+    its last step size; a fixed-step one's has ``step = 0``."""
     t0, t1 = (float(t_span[0]), float(t_span[1]))
     if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
         raise ValueError(f'`t_span` must be finite with t1 > t0; got {t_span}')
@@ -303,59 +346,64 @@ def integrate(
     q0, v0 = _check_state(q0, v0)
     times = record_times(t0, t1, record_period)
     n = q0.size
-    kept = times.size if store else 0
-    qs = np.empty((kept, n))
-    vs = np.empty((kept, n))
-
-    def emit(i, t, q, v):
-        if store:
-            qs[i], vs[i] = q, v
-        if observer is not None:
-            observer(t, q, v)
-        if progress is not None:
-            progress(t)
+    yield Segment(times[:1], q0[None, :].copy(), v0[None, :].copy(), t0, 0.0, 0, 0)
 
     if method in _FIXED_STEPPERS:
         stepper, per_step = _FIXED_STEPPERS[method]
         t, q, v = t0, q0, v0
         a = accel(t, q, v)
-        nfev, nsteps = 1, 0
-        emit(0, t, q, v)
-        for i in range(1, times.size):
-            steps, h = _fixed_steps(times[i - 1], times[i], dt)
-            for _ in range(steps):
-                t, q, v, a = stepper(accel, t, q, v, a, h)
-            t = times[i]  # keep the clock on the grid (no drift from summing h)
-            nfev += per_step * steps
-            nsteps += steps
-            emit(i, t, q, v)
-        return Segment(times, qs, vs, t1, h if times.size > 1 else 0.0, nfev, nsteps)
+        nfev, nsteps, i = 1, 0, 1
+        while i < times.size:
+            chunk = times[i : i + SEGMENT_INSTANTS]
+            qs, vs = np.empty((chunk.size, n)), np.empty((chunk.size, n))
+            for j in range(chunk.size):
+                steps, h = _fixed_steps(times[i + j - 1], times[i + j], dt)
+                for _ in range(steps):
+                    t, q, v, a = stepper(accel, t, q, v, a, h)
+                t = times[i + j]  # keep the clock on the grid (no drift from summing h)
+                nfev += per_step * steps
+                nsteps += steps
+                qs[j], vs[j] = q, v
+            i += chunk.size
+            yield Segment(chunk, qs, vs, t, 0.0, nfev, nsteps)
+        return
 
     def rhs(t, x):
         return np.concatenate((x[n:], accel(t, x[:n], x[n:])))
 
-    # Drive scipy's OdeSolver step by step (what solve_ivp does inside) so that the
-    # observer and the progress callback run while the integration goes on.
+    # Drive scipy's OdeSolver step by step (what solve_ivp does inside), handing out the
+    # samples as the integration goes on.
     solver = _scipy_solver(method)(
         rhs, t0, np.concatenate((q0, v0)), t1, rtol=rtol, atol=atol, vectorized=False
     )
-    emit(0, t0, q0, v0)
     i, nsteps = 1, 0
+    reached, qs, vs, taken = [], [], [], 0
     while i < times.size:
         message = solver.step()
         if solver.status == 'failed':
             raise RuntimeError(f'integration failed at t = {solver.t:.6g} s: {message}')
         nsteps += 1
-        if on_step is not None:
-            on_step(solver.t, abs(solver.step_size or 0.0))
+        taken += 1
         if solver.t >= times[i] or solver.status == 'finished':
             dense = solver.dense_output()
             while i < times.size and (times[i] <= solver.t or solver.status == 'finished'):
                 x = solver.y if times[i] == solver.t else dense(times[i])
-                emit(i, times[i], x[:n], x[n:])
+                reached.append(times[i])
+                qs.append(x[:n])
+                vs.append(x[n:])
                 i += 1
-    step = abs(solver.step_size or 0.0)
-    return Segment(times, qs, vs, float(solver.t), step, int(solver.nfev), nsteps)
+        if taken >= SEGMENT_STEPS or len(reached) >= SEGMENT_INSTANTS or i == times.size:
+            k = len(reached)
+            yield Segment(
+                np.array(reached),
+                np.array(qs).reshape(k, n),
+                np.array(vs).reshape(k, n),
+                float(solver.t),
+                abs(solver.step_size or 0.0),
+                int(solver.nfev),
+                nsteps,
+            )
+            reached, qs, vs, taken = [], [], [], 0
 
 
 # ---------------------------------------------------------------------------------------

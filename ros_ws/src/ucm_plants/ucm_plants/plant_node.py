@@ -4,7 +4,7 @@ A plant node is wiring only (DESIGN.md "Data flow of one run"): parameters -> `S
 (`ucm_nodes.params`, the plant's schema from `ucm_dynamics.plants`), ``/clock`` and
 ``/<plant>/control`` in, ``/<plant>/state``, ``/<plant>/energy`` and, at ``run.marker_rate``
 frames per simulated second, ``/<plant>/markers`` (the 3-D picture) out. One interval is
-`ucm_dynamics.simulate.advance_held` (the function the embedded sampled-data run calls) and
+`ucm_dynamics.solvers.Solver.advance_to` (the call the embedded sampled-data run makes) and
 the effort and energy are the plant's outputs for a batch of one sample
 (`ucm_dynamics.outputs.Outputs`, as the embedded run writes them), so a lockstep run reproduces
 ``ucm run --mode embedded --control-period P`` bit for bit. Wrenches are the controller's.
@@ -49,7 +49,7 @@ from visualization_msgs.msg import MarkerArray
 from ucm_dynamics import plants
 from ucm_dynamics.integrators import ADAPTIVE_METHODS
 from ucm_dynamics.outputs import energy_table
-from ucm_dynamics.simulate import advance_held, prepare_held
+from ucm_dynamics.solvers import Solver
 from ucm_msgs_py import cdr, markers, qos, topics
 from ucm_msgs_py.run_encoders import PlantEncoders
 from ucm_nodes.fast_exit import run_main
@@ -101,7 +101,8 @@ class PlantNode(HaltingNode):
         self.flat = declare_scenario_parameters(self, plant)
         self.scenario = rebuild_scenario(self.flat)
         # numba load/compile now; a compiled interval needs no scipy.integrate
-        compiled = prepare_held(self.scenario.model, self.scenario.integrator)
+        self.solver = Solver.for_scenario(self.scenario)  # held intervals
+        compiled = self.solver.prepare()
         if not compiled and self.scenario.integrator.method in ADAPTIVE_METHODS:
             # The generic path's solve_ivp: paid while building (0.6-2.5 s; 0.5-0.8 s of a
             # compiled plant's start-up when it was imported for every method), not inside
@@ -194,6 +195,7 @@ class PlantNode(HaltingNode):
             self.flat[p.name] = p.value
         # the views (e.g. the energy target) follow the new law; the model cannot change
         self.scenario = scenario
+        self.solver = Solver.for_scenario(scenario)
         return SetParametersResult(successful=True)
 
     def _next_stamp_ns(self) -> int:
@@ -347,11 +349,9 @@ class PlantNode(HaltingNode):
             self.next_state = (t1_ns, *self._advance(self.held, t1_ns), self.held)
 
     def _advance(self, u: np.ndarray, t1_ns: int) -> tuple[np.ndarray, np.ndarray]:
-        q, v, _ = advance_held(
-            self.scenario.model, u, self.t_ns * 1e-9, t1_ns * 1e-9, self.q, self.v,
-            self.scenario.integrator,
-        )  # fmt: skip
-        return q, v
+        self.solver.set_state(self.t_ns * 1e-9, self.q, self.v)
+        segment = self.solver.advance_to(t1_ns * 1e-9, held_force=u)
+        return segment.q[-1], segment.v[-1]
 
     def _try_step(self) -> None:
         """Lockstep: publish every state the grant allows and the controls make known."""
