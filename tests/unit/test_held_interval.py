@@ -21,7 +21,8 @@ from ucm_dynamics import compiled_dop853, scenarios
 from ucm_dynamics.gyro import GyroSingularity, SingularityGuard
 from ucm_dynamics.integrators import IntegratorConfig, step_interval
 from ucm_dynamics.lattice import Lattice, draw_mixed_lattice
-from ucm_dynamics.lattice.compiled import HeldStepper, energies
+from ucm_dynamics.lattice.compiled import energies
+from ucm_dynamics.lattice.compiled import held_stepper as lattice_held
 from ucm_dynamics.simulate import (
     HELD_PATH_VARIABLE,
     advance_held,
@@ -112,7 +113,7 @@ def test_mixed_lattice_long_intervals_with_many_steps(boundary):
     lat = Lattice(boundary=boundary, **draw_mixed_lattice(rng, 17, boundary))
     assert set(lat.kinds.tolist()) == set(range(7))
     q, v = rng.uniform(-0.5, 0.5, lat.n), rng.uniform(-1.0, 1.0, lat.n)
-    stepper = HeldStepper(lat, DOP853.rtol, DOP853.atol)
+    stepper = lattice_held(lat, DOP853.rtol, DOP853.atol)
     t, steps = 0.0, []
     for length in (0.01, 0.37, 2.0, 0.05):
         u = rng.uniform(-3.0, 3.0, lat.n)
@@ -133,7 +134,7 @@ def test_held_force_does_the_work_u_dot_dq():
     lat = Lattice(boundary='fixed-fixed', **draw_mixed_lattice(rng, 17, 'fixed-fixed'))
     q0, v0 = rng.uniform(-0.5, 0.5, lat.n), rng.uniform(-1.0, 1.0, lat.n)
     u = rng.uniform(-2.0, 2.0, lat.n)
-    stepper = HeldStepper(lat, 1e-12, 1e-14)
+    stepper = lattice_held(lat, 1e-12, 1e-14)
     q1, v1, _ = stepper(u, 0.0, 1.0, q0, v0)
     h0, h1 = energies(lat, np.array([q0, q1]), np.array([v0, v1]))
     work = float(u @ (q1 - q0))
@@ -149,12 +150,12 @@ def test_same_inputs_same_bits():
     lat = sc.model
     rng = np.random.default_rng(0)
     q, v, u = rng.uniform(-0.2, 0.2, (3, lat.n))
-    stepper = HeldStepper(lat, DOP853.rtol, DOP853.atol)
+    stepper = lattice_held(lat, DOP853.rtol, DOP853.atol)
     first = stepper(u, 0.3, 0.31, q, v)
     again = stepper(u, 0.3, 0.31, q, v)
     stepper(-u, 1.0, 1.5, v, q)  # something else in between
     after = stepper(u, 0.3, 0.31, q, v)
-    fresh = HeldStepper(lat, DOP853.rtol, DOP853.atol)(u, 0.3, 0.31, q, v)
+    fresh = lattice_held(lat, DOP853.rtol, DOP853.atol)(u, 0.3, 0.31, q, v)
     for other in (again, after, fresh):
         assert np.array_equal(first[0], other[0]) and np.array_equal(first[1], other[1])
         assert first[2] == other[2]
@@ -202,7 +203,7 @@ def test_prepare_and_dispatch():
 
 def stepper_for_bad_input():
     sc = scenarios.load('ex1_homogeneous')
-    return HeldStepper(sc.model, DOP853.rtol, DOP853.atol)._stepper, sc
+    return lattice_held(sc.model, DOP853.rtol, DOP853.atol)._stepper, sc
 
 
 @pytest.mark.parametrize(

@@ -43,6 +43,7 @@ import hashlib
 import importlib.util
 import math
 from pathlib import Path
+import threading
 import types
 from typing import NamedTuple
 
@@ -768,3 +769,53 @@ class IntervalStepper:
             f'integration failed on [{t0}, {t1}]: Required step size is less than spacing '
             'between numbers.'
         )
+
+
+class HeldInterval:
+    """A mechanical plant's sample-and-hold interval ``held(u, t0, t1, q, v) -> (q1, v1,
+    nfev)``: an `IntervalStepper` over ``y = (q, v)`` whose rhs reads the held force from
+    the array ``force`` inside ``params`` (written here before every call). The held force
+    and the buffers are this object's: one call at a time (a lock).
+
+    Parameters
+    ----------
+    kernels : Kernels
+    params : tuple
+        The plant's parameters, ``force`` among them.
+    force : ndarray, shape (n,)
+        The held force as the rhs reads it.
+    rtol, atol : float
+        DOP853 tolerances.
+    reset : callable, optional
+        Called before every interval (e.g. to clear a guard's event record).
+    refused : callable ``refused(error) -> Exception or None``, optional
+        The plant's error for a failed interval (a tripped guard), or None: the error as is.
+    """
+
+    def __init__(self, kernels: Kernels, params: tuple, force: np.ndarray, rtol: float,
+                 atol: float, reset: Callable[[], None] | None = None,
+                 refused: Callable[[Exception], Exception | None] | None = None):  # fmt: skip
+        self.n = force.size
+        self._force, self._reset, self._refused = force, reset, refused
+        self._lock = threading.Lock()
+        self._stepper = IntervalStepper(kernels, params, 2 * self.n, rtol, atol)
+
+    def prepare(self) -> None:
+        """Load (or compile) the kernel now, not in the first interval."""
+        self._stepper.prepare()
+
+    def __call__(self, u, t0: float, t1: float, q, v) -> tuple[np.ndarray, np.ndarray, int]:
+        """``(q(t1), v(t1), nfev)`` from ``q(t0) = q``, ``v(t0) = v`` under the force ``u``."""
+        n = self.n
+        with self._lock:
+            self._force[:] = u
+            if self._reset is not None:
+                self._reset()
+            try:
+                y, nfev = self._stepper(t0, t1, np.concatenate((q, v)))
+            except RuntimeError as exc:  # GuardTrippedError, or the step size collapsed
+                error = None if self._refused is None else self._refused(exc)
+                if error is not None:
+                    raise error from None
+                raise
+        return y[:n], y[n:], nfev

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 import math
-import threading
 
 from numba import njit
 import numpy as np
@@ -392,17 +391,17 @@ def variational_kernels(model: GyroGroup | GyroSystem, q0: np.ndarray) -> tuple:
     return _VARIATIONAL, _group_params(group, guard.lo, guard.hi)
 
 
-class HeldStepper:
-    """One sample-and-hold interval of the gyros with a held control, compiled.
+def held_stepper(system: GyroSystem, guard, rtol: float, atol: float):
+    """One sample-and-hold interval of the gyros with a held control, compiled
+    (`compiled_dop853.HeldInterval`).
 
     ``stepper(u, t0, t1, q, v) -> (q1, v1, nfev)`` integrates ``q'' = a(t, q, q') + u``
     (spec §3.1, §3.5; ``u`` [rad/s²] constant, the torque ``I_i u_i``) from ``t0`` to
-    ``t1`` [s] with `compiled_dop853.IntervalStepper`: what
-    ``integrators.step_interval(simulate.held_accel(model, u), ...)`` computes with scipy's
-    DOP853 for the guarded system of a scenario (`GyroSystem.guarded`), the same steps to
-    round-off. Like that system it raises `GyroSingularity` at the first evaluation with a
-    θ outside the guard's interval or a non-finite acceleration (gyro, time and value).
-    `ucm_dynamics.simulate.advance_held` dispatches here (`GyroSystem.held_stepper`).
+    ``t1`` [s]: what ``integrators.step_interval(solvers.held_accel(model, u), ...)``
+    computes with scipy's DOP853 for the guarded system of a scenario
+    (`GyroSystem.guarded`), the same steps to round-off. Like that system it raises
+    `GyroSingularity` at the first evaluation with a θ outside the guard's interval or a
+    non-finite acceleration (gyro, time and value). `GyroSystem.held_stepper` builds it.
 
     Parameters
     ----------
@@ -413,42 +412,25 @@ class HeldStepper:
     rtol, atol : float
         DOP853 tolerances.
     """
+    if not isinstance(system, GyroSystem):
+        raise ValueError(f'`system` must be a GyroSystem; got {type(system).__name__}')
+    n = system.n
+    control, event = np.zeros(n), np.full(3, -1.0)
+    if guard is None:
+        lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    else:
+        lo, hi = guard.lo, guard.hi
+    group = _group_params(system.group, lo, hi)
 
-    def __init__(self, system: GyroSystem, guard, rtol: float, atol: float):
-        if not isinstance(system, GyroSystem):
-            raise ValueError(f'`system` must be a GyroSystem; got {type(system).__name__}')
-        self.system = system
-        self.n = system.n
-        self._u = np.zeros(self.n)
-        self._lock = threading.Lock()
-        self._event = np.full(3, -1.0)
-        if guard is None:
-            lo, hi = np.full(self.n, -np.inf), np.full(self.n, np.inf)
-        else:
-            lo, hi = guard.lo, guard.hi
-        group = _group_params(system.group, lo, hi)
-        self._stepper = compiled_dop853.IntervalStepper(
-            _HELD, (group, self._u, self._event), 2 * self.n, rtol, atol
-        )
+    def reset() -> None:
+        event[0] = -1.0
 
-    def prepare(self) -> None:
-        """Load (or compile) the kernel now, not in the first interval."""
-        self._stepper.prepare()
+    def refused(error: Exception) -> Exception | None:
+        if event[0] < 0.0:
+            return None
+        g = int(event[0])
+        return GyroSingularity(system.names[g], event[1], event[2], system.form)
 
-    def __call__(self, u, t0: float, t1: float, q, v) -> tuple[np.ndarray, np.ndarray, int]:
-        """``(q(t1), v(t1), nfev)`` from ``q(t0) = q``, ``v(t0) = v`` under the control ``u``."""
-        event = self._event
-        n = self.n
-        with self._lock:  # the held control, the event and the buffers are the stepper's
-            self._u[:] = u
-            event[0] = -1.0
-            try:
-                y, nfev = self._stepper(t0, t1, np.concatenate((q, v)))
-            except RuntimeError:  # GuardTrippedError, or the step size collapsed
-                if event[0] >= 0.0:
-                    g = int(event[0])
-                    raise GyroSingularity(
-                        self.system.names[g], event[1], event[2], self.system.form
-                    ) from None
-                raise
-        return y[:n], y[n:], nfev
+    return compiled_dop853.HeldInterval(
+        _HELD, (group, control, event), control, rtol, atol, reset, refused
+    )

@@ -731,10 +731,10 @@ class GyroSystem(System):
 
     def held_stepper(self, config):
         """The compiled sample-and-hold interval with this system's guard
-        (`gyro.compiled.HeldStepper`, DOP853)."""
-        from ucm_dynamics.gyro.compiled import HeldStepper
+        (`gyro.compiled.held_stepper`, DOP853)."""
+        from ucm_dynamics.gyro.compiled import held_stepper
 
-        return HeldStepper(self, self.interval, config.rtol, config.atol)
+        return held_stepper(self, self.interval, config.rtol, config.atol)
 
     def continuous_run(self, law, q0, v0, duration, config, record_period):
         """The compiled DOP853 closed loop (`gyro.compiled.simulate_fast`) for no control

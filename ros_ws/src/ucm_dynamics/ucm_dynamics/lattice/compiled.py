@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 import math
-import threading
 
 from numba import njit
 import numpy as np
@@ -328,40 +327,14 @@ def control_forces(lattice: Lattice, law: EnergyLaw, q: np.ndarray, v: np.ndarra
     return force
 
 
-class HeldStepper:
+def held_stepper(lattice: Lattice, rtol: float, atol: float) -> compiled_dop853.HeldInterval:
     """One sample-and-hold interval of the lattice with a held force, compiled.
 
-    ``stepper(u, t0, t1, q, v) -> (q1, v1, nfev)`` integrates
-    ``m_i q_i'' = F_i(q) + u_i`` (lattice spec §2.3, ``u`` [N] constant) from ``t0`` to
-    ``t1`` [s] with `compiled_dop853.IntervalStepper`: what
-    ``integrators.step_interval(simulate.held_accel(lattice, u), ...)`` computes with
-    scipy's DOP853, the same steps to round-off. `ucm_dynamics.simulate.advance_held`
-    dispatches here (`Lattice.held_stepper`).
-
-    Parameters
-    ----------
-    lattice : Lattice
-    rtol, atol : float
-        DOP853 tolerances.
+    ``stepper(u, t0, t1, q, v) -> (q1, v1, nfev)`` integrates ``m_i q_i'' = F_i(q) + u_i``
+    (lattice spec §2.3, ``u`` [N] constant) from ``t0`` to ``t1`` [s]: what
+    ``integrators.step_interval(solvers.held_accel(lattice, u), ...)`` computes with scipy's
+    DOP853, the same steps to round-off (`Lattice.held_stepper`).
     """
-
-    def __init__(self, lattice: Lattice, rtol: float, atol: float):
-        self.n = lattice.n
-        self._u = np.zeros(self.n)
-        self._lock = threading.Lock()
-        params = (kernel_params(lattice, None), self._u)
-        self._stepper = compiled_dop853.IntervalStepper(
-            _HELD_KERNELS, params, 2 * self.n, rtol, atol
-        )
-
-    def prepare(self) -> None:
-        """Load (or compile) the kernel now, not in the first interval."""
-        self._stepper.prepare()
-
-    def __call__(self, u, t0: float, t1: float, q, v) -> tuple[np.ndarray, np.ndarray, int]:
-        """``(q(t1), v(t1), nfev)`` from ``q(t0) = q``, ``v(t0) = v`` under the force ``u``."""
-        n = self.n
-        with self._lock:  # the held force and the buffers are the stepper's
-            self._u[:] = u
-            y, nfev = self._stepper(t0, t1, np.concatenate((q, v)))
-        return y[:n], y[n:], nfev
+    force = np.zeros(lattice.n)
+    params = (kernel_params(lattice, None), force)
+    return compiled_dop853.HeldInterval(_HELD_KERNELS, params, force, rtol, atol)

@@ -201,10 +201,10 @@ class Lattice(System):
         return force / self.masses
 
     def held_stepper(self, config):
-        """The compiled sample-and-hold interval (`lattice.compiled.HeldStepper`, DOP853)."""
-        from ucm_dynamics.lattice.compiled import HeldStepper
+        """The compiled sample-and-hold interval (`lattice.compiled.held_stepper`, DOP853)."""
+        from ucm_dynamics.lattice.compiled import held_stepper
 
-        return HeldStepper(self, config.rtol, config.atol)
+        return held_stepper(self, config.rtol, config.atol)
 
     def continuous_run(self, law, q0, v0, duration, config, record_period):
         """The compiled DOP853 closed loop (`lattice.compiled.iter_energy_control_dop853`:
