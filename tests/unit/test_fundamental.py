@@ -310,28 +310,41 @@ def test_mass_dimension_must_match():
         as_mass_matrix(np.eye(2), 3)
 
 
-def test_every_plant_mass_is_a_mass_operator_for_form_2():
-    """One protocol (n, solve) for the lattice's diagonal, the identity, a dense M and the
-    beam's banded reduced M: form 2 gives the same force with each as with the dense M."""
+def test_every_plant_mass_operator_serves_both_forms():
+    """A plant's `system.MassOperator` (diagonal, identity, dense, the beam's banded
+    reduced M): its product, solve and dense form agree with the matrix, its band storage
+    holds the matrix, and both forms give the same force with it as with the dense M."""
     from ucm_dynamics.beam import BeamModel
-    from ucm_dynamics.fundamental import MassOperator
+    from ucm_dynamics.system import MassOperator
 
     rng = np.random.default_rng(3)
     beam = BeamModel.from_params(n_elements=3)
-    banded = beam.mass_solver
-    dense = banded.dense()
+    banded = beam.mass(beam.initial_state()[0])
+    dense = beam.mass_solver.dense()
     diagonal = rng.uniform(0.5, 2.0, 7)
+    spd = rng.normal(size=(4, 4))
+    spd = spd @ spd.T + 4 * np.eye(4)
     cases = [
-        (MassMatrix.from_diagonal(diagonal), np.diag(diagonal)),
-        (MassMatrix.identity(5), np.eye(5)),
+        (MassOperator.diagonal(diagonal), np.diag(diagonal)),
+        (MassOperator.identity(5), np.eye(5)),
+        (MassOperator.dense(spd), spd),
         (banded, dense),
     ]
     for operator, matrix in cases:
-        assert isinstance(operator, MassOperator)
         n = matrix.shape[0]
+        assert operator.n == n
+        np.testing.assert_array_equal(operator.matrix(), matrix)
         A, b, a = rng.normal(size=(3, n)), rng.normal(size=3), rng.normal(size=n)
         X = rng.normal(size=(n, 4))
         np.testing.assert_allclose(operator.solve(X), np.linalg.solve(matrix, X), rtol=1e-9)
-        got = uk_force_gram(A, b, a, operator).force
+        np.testing.assert_allclose(operator.apply(X), matrix @ X, rtol=1e-12, atol=1e-15)
         ref = uk_force(A, b, a, MassMatrix.from_dense(matrix)).force
-        np.testing.assert_allclose(got, ref, rtol=1e-8, atol=1e-10 * np.abs(ref).max())
+        for form in (uk_force, uk_force_gram):
+            got = form(A, b, a, operator).force
+            np.testing.assert_allclose(got, ref, rtol=1e-8, atol=1e-10 * np.abs(ref).max())
+    kd = banded.bandwidth
+    assert banded.kind == 'banded' and 0 < kd < banded.n - 1
+    for j in range(banded.n):  # upper band storage: band[kd + i - j, j] = M[i, j]
+        for i in range(max(0, j - kd), j + 1):
+            assert banded.band[kd + i - j, j] == dense[i, j]
+    assert not np.any(np.triu(dense, kd + 1))  # nothing outside the band

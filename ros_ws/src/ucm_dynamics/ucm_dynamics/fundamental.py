@@ -16,17 +16,19 @@ The Moore-Penrose inverse is taken by SVD with the numpy tolerance: singular val
 (rank r < m) are therefore harmless, and inconsistent rows give the least-squares
 acceleration, with the remaining ``||A q'' - b||`` reported as ``UKResult.residual``.
 
-Mass matrices come as a dense SPD array ``(n, n)``, a 1-D array of diagonal masses ``(n,)``
-or a `MassMatrix` factorised once (symmetric square roots by ``eigh``) and reused across calls.
-The diagonal path never forms an ``n x n`` matrix.
+Mass matrices come as a dense SPD array ``(n, n)``, a 1-D array of diagonal masses ``(n,)``,
+a `MassMatrix` factorised once (symmetric square roots by ``eigh``) and reused across calls,
+or a plant's `ucm_dynamics.system.MassOperator` (``System.mass(q)``). The diagonal path
+never forms an ``n x n`` matrix.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from ucm_dynamics.system import MassOperator
 
 __all__ = ['MassMatrix', 'UKResult', 'as_mass_matrix', 'pinv_solve', 'uk_force', 'uk_force_gram']
 
@@ -172,24 +174,6 @@ class MassMatrix:
         return A * self._inv if self.is_diagonal else A @ self._inv
 
 
-@runtime_checkable
-class MassOperator(Protocol):
-    """What the fundamental equation needs of a mass matrix: its size and ``M^-1 x``.
-
-    Every plant's M implements it, each factorised once: the lattice's diagonal and the
-    gyros' identity (`MassMatrix.from_diagonal`, `MassMatrix.identity`), a dense SPD matrix
-    (`MassMatrix.from_dense`) and the beam's banded reduced mass
-    (`ucm_dynamics.beam.boundary.MassSolver`). Form 2 (`uk_force_gram`) accepts any of
-    them; form 1 (`uk_force`) needs the symmetric root ``M^(1/2)``, a `MassMatrix`.
-    """
-
-    n: int
-
-    def solve(self, x: np.ndarray) -> np.ndarray:
-        """``M^-1 x`` for ``x`` of shape (n,) or (n, k)."""
-        ...
-
-
 @dataclass(frozen=True)
 class UKResult:
     """Output of the fundamental equation.
@@ -311,8 +295,8 @@ def _prepare(A, b, a, M, F, rcond, check):
 
 
 def _is_operator(M) -> bool:
-    """A factorised mass (`MassMatrix` or any other `MassOperator`), not an array."""
-    return isinstance(M, MassMatrix) or (hasattr(M, 'solve') and hasattr(M, 'n'))
+    """A factorised mass (`MassMatrix` or a plant's `MassOperator`), not an array."""
+    return isinstance(M, MassMatrix | MassOperator)
 
 
 def _result(A, b, a, mass, force, rank) -> UKResult:
@@ -351,8 +335,9 @@ def uk_force(
         Right-hand side.
     a : ndarray, shape (n,), optional
         Unconstrained acceleration ``M^-1 F`` [m/s^2]. Give `a` or `F`, not both.
-    M : ndarray (n, n) SPD, ndarray (n,) of masses, MassMatrix, or None
-        Mass matrix [kg]; None is the identity. Pass a `MassMatrix` to factorise once.
+    M : ndarray (n, n) SPD, ndarray (n,) of masses, MassMatrix, MassOperator, or None
+        Mass matrix [kg]; None is the identity. Pass a `MassMatrix` or a plant's
+        `MassOperator` to factorise once.
     F : ndarray, shape (n,), optional, keyword only
         Applied force [N]; then ``a = M^-1 F``.
     N : ndarray (n, n) SPD, ndarray (n,), MassMatrix, or None, keyword only
@@ -374,10 +359,8 @@ def uk_force(
         On a bad shape, a non-finite entry, a non-SPD `M` or `N`, or a bad `rcond`.
     """
     A, b, a, mass = _prepare(A, b, a, M, F, rcond, check)
-    if not isinstance(mass, MassMatrix):
-        raise ValueError(
-            '`M` must be a MassMatrix for form 1 (it needs M^(1/2)); use uk_force_gram'
-        )
+    if isinstance(mass, MassOperator):  # form 1 needs M^(1/2)
+        mass = mass.factorised
     y = b - A @ a
     if N is None:
         g, rank = pinv_solve(mass.times_inv_sqrt(A), y, rcond)

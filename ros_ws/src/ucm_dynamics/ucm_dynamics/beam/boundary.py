@@ -144,7 +144,7 @@ class MassSolver:
 
     @property
     def n(self) -> int:
-        """Dimension n_f (the `ucm_dynamics.fundamental.MassOperator` protocol)."""
+        """Dimension n_f."""
         return self.size
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:

@@ -130,7 +130,8 @@ class BeamTrackingLaw:
         self._set('gains_c', np.repeat([r.c for r in reduced], counts).astype(float))
         self._set('gains_k', np.repeat([r.k for r in reduced], counts).astype(float))
         # W = M_f^-1 A_f^T, one banded solve per row (once).
-        W = np.column_stack([model.mass_solver.solve(row) for row in A]) if A.size else A.T
+        mass = model.mass(model.initial_state()[0])  # constant
+        W = np.column_stack([mass.solve(row) for row in A]) if A.size else A.T
         self._set('W', W)
         G = A @ W
         G = 0.5 * (G + G.T)

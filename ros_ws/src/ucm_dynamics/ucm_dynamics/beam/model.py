@@ -300,10 +300,10 @@ class BeamModel(System):
         return self._mass
 
     def mass_times(self, x: np.ndarray) -> np.ndarray:
-        """M_f x."""
+        """M_f x for x of shape (n_f,) or (n_f, k)."""
         solver = self.mass_solver
-        if solver.kronecker:
-            return (solver.matrix @ x.reshape(-1, 3)).reshape(-1)
+        if solver.kronecker:  # m_f acts on the node index, the same on x, y, z and columns
+            return (solver.matrix @ x.reshape(solver.matrix.shape[0], -1)).reshape(x.shape)
         return solver.matrix @ x
 
     def applied_force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:

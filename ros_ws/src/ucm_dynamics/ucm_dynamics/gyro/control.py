@@ -104,7 +104,7 @@ class SyncLaw:
 
     def force_closed_form(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``F_c = A b - a``: ``F_c,m = 0``, ``F_c,i = c e_i' + k e_i + a_m - a_i`` (eq. 4.15)."""
-        a = self.system.unconstrained_accel(t, q, v)
+        a = self.system.applied_force(t, q, v)  # M = I: the unconstrained acceleration
         u = self.c * (v[0] - v) + self.k * (q[0] - q) + (a[0] - a)
         u[0] = 0.0
         return u
@@ -118,15 +118,15 @@ class SyncLaw:
         master); rows 1..n: ``R q'' = -c R q' - k R q`` with ``R = [1, -I_n]``.
         """
         if a is None:
-            a = self.system.unconstrained_accel(t, q, v)
-        master = constraints.NoControlConstraint([0], self.system.masses, a)
+            a = self.system.applied_force(t, q, v)
+        master = constraints.NoControlConstraint([0], self.system.mass(q).factorised, a)
         return constraints.stack((master, *self._constraints), t, q, v)
 
     def force_uk(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``F_c = M^{1/2} (A M^{-1/2})^+ (b - A a)`` by SVD (spec §1.3 with eq. 4.12)."""
-        a = self.system.unconstrained_accel(t, q, v)
+        a = self.system.applied_force(t, q, v)
         A, b = self.constraint_matrices(t, q, v, a)
-        return fundamental.uk_force(A, b, a, self.system.masses).force
+        return fundamental.uk_force(A, b, a, self.system.mass(q)).force
 
     def constraint_error(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(e, e')`` per slave: ``e_i = θ_m - θ_i`` [rad], ``e_i' = θ_m' - θ_i'`` [rad/s]."""

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+import functools
 import math
 
 import numpy as np
@@ -557,6 +558,10 @@ class GyroSystem(System):
 
     def mass(self, q: np.ndarray) -> MassOperator:
         """M = I: the equations are divided by the inertias (the control is in rad/s²)."""
+        return self._mass
+
+    @functools.cached_property
+    def _mass(self) -> MassOperator:
         return MassOperator.identity(self.n)
 
     def applied_force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -148,8 +148,10 @@ def energy_constraint_matrices(
     The rows come from the constraint library: the stabilised energy constraint plus
     "no control on the unactuated masses", evaluated at this state.
     """
+    mass = lattice.mass(q).factorised
+    force = lattice.applied_force(0.0, q, v)
     objective = constraints.energy_control_constraints(
-        lattice.energy(q, v), lattice.force(q), lattice.masses, h_star, alpha0, actuators
+        lattice.energy(q, v), force, mass, h_star, alpha0, actuators
     )
     return constraints.stack(objective, 0.0, q, v)
 
@@ -165,4 +167,4 @@ def energy_control_force_uk(
     """Energy control from the general fundamental equation (spec §1.3 with eq. 3.15)."""
     A, b = energy_constraint_matrices(lattice, q, v, h_star, alpha0, actuators)
     a = lattice.accel(0.0, q, v)
-    return fundamental.uk_force(A, b, a, lattice.masses).force
+    return fundamental.uk_force(A, b, a, lattice.mass(q)).force
