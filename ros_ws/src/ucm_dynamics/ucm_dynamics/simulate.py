@@ -66,19 +66,20 @@ def simulate_continuous(
     recorder: Recorder | None = None,
     progress: Callable[[float], None] | None = None,
     on_step: Callable[[float, float], None] | None = None,
+    compiled_run: bool = False,
 ) -> RunStats:
     """Integrate with the law inside the right-hand side; record every ``record_period``.
 
-    A `Solver` hands out the run a `Segment` at a time (the system's compiled run if it
-    has one, else the generic integrators). ``on_step(t, h)`` gets the time reached and
-    the last step size [s] after every segment; a segment with a ``note`` (one line on the
-    integrator's work so far) calls ``on_step(t, h, note)``. A recorder with a ``block``
-    attribute (`Recorder`) gets the samples a segment at a time (``progress`` then hears
-    of the segment's last instant); otherwise it gets ``(t, q, v, law(t, q, v))`` per
-    sample.
+    A `Solver` hands out the run a `Segment` at a time: the generic integrators, or with
+    ``compiled_run`` the system's compiled run when it has one. ``on_step(t, h)`` gets the
+    time reached and the last step size [s] after every segment; a segment with a ``note``
+    (one line on the integrator's work so far) calls ``on_step(t, h, note)``. A recorder
+    with a ``block`` attribute (`Recorder`) gets the samples a segment at a time
+    (``progress`` then hears of the segment's last instant); otherwise it gets ``(t, q, v,
+    law(t, q, v))`` per sample.
     """
     solver = Solver(model, config, q0, v0, t_bound=duration, law=law,
-                    record_period=record_period)  # fmt: skip
+                    record_period=record_period, compiled_run=compiled_run)  # fmt: skip
     block = getattr(recorder, 'block', None)
     while not solver.finished:
         seg = solver.advance_to(duration)
@@ -184,5 +185,6 @@ def simulate_scenario(
         )
 
     return simulate_continuous(
-        *args, scenario.integrator, scenario.record_period, recorder, progress, on_step
-    )
+        *args, scenario.integrator, scenario.record_period, recorder, progress, on_step,
+        compiled_run=True,
+    )  # fmt: skip

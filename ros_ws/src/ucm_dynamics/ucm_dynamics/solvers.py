@@ -130,6 +130,9 @@ class Solver:
         The continuous run's control (None: none).
     record_period : float, optional
         The continuous run's sampling period [s] (None: its two ends).
+    compiled_run : bool
+        Let the system's compiled continuous run serve (default); False: the generic
+        integrators always (the reference path of the benchmarks).
 
     Attributes
     ----------
@@ -155,8 +158,10 @@ class Solver:
         t_bound: float | None = None,
         law: Callable | None = None,
         record_period: float | None = None,
+        compiled_run: bool = True,
     ) -> None:
         self.system, self.config, self.law = system, config, law
+        self.compiled_run = compiled_run
         self.t_bound, self.record_period = t_bound, record_period
         self.t_now = float(t0)
         self.q = np.array(q0, dtype=float)
@@ -217,9 +222,11 @@ class Solver:
         system, config, law = self.system, self.config, self.law
         if self.t_bound is None:
             raise ValueError('`t_bound` must be given for a continuous run [s]')
-        run = system.continuous_run(law, self.q, self.v, self.t_bound, config, self.record_period)
-        if run is not None:
-            return run
+        if self.compiled_run:
+            run = system.continuous_run(law, self.q, self.v, self.t_bound, config,
+                                        self.record_period)  # fmt: skip
+            if run is not None:
+                return run
         closed_loop = getattr(law, 'closed_loop_accel', None)  # a law may fuse model and force
 
         def accel(t, q, v):
