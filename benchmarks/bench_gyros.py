@@ -132,7 +132,7 @@ def main(argv=None) -> int:
     if not duration > TAIL_START:
         parser.error(f'`--duration` must be above {TAIL_START:g} s (the sync tail starts there)')
     sc = scenarios.load(SCENARIO)
-    system, law, q0, v0 = sc.model, sc.law, sc.q0, sc.v0
+    system, law, q0, v0 = sc.law.system, sc.law, sc.q0, sc.v0  # the unguarded system
     result = harness.result_header(SCENARIO, duration, [TAIL_START, duration], 0.0)
     _, result['first_call_wall_s'], _ = harness.timed(
         lambda: compiled.simulate_fast(system, law, q0, v0, 0.1, RTOL, ATOL, RECORD_PERIOD)
