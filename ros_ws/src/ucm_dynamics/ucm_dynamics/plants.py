@@ -1,9 +1,10 @@
 """The plant registry: what the generic layers know about each plant, in one place.
 
-Adding a plant is a folder in ``ucm_dynamics`` with a ``plant.py`` that defines ``SPEC``
-(a `PlantSpec`) plus one line in `_ENTRIES` (docs/adding_a_plant.md). Everything generic
-(scenarios, simulate, embedded runs, analysis, the CLI, the launcher, the node bases) asks
-this module and never names a plant.
+A built-in plant is a folder in ``ucm_dynamics`` with a ``plant.py`` that defines ``SPEC``
+(a `PlantSpec`) plus one line in `_ENTRIES`; a plant of another package registers its
+``SPEC`` module under the entry-point group ``ucm.plants`` (docs/adding_a_plant.md).
+Everything generic (scenarios, simulate, embedded runs, analysis, the CLI, the launcher, the
+node bases) asks this module and never names a plant.
 
 A plant declares its messages once, over a batch of samples (`ucm_dynamics.outputs.Outputs`:
 the embedded run writes k samples at once, the nodes one), and what ``ucm analyze`` adds
@@ -15,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 import importlib
+import importlib.metadata
 from typing import Any
 
 import numpy as np
@@ -140,21 +142,54 @@ def drawn_samples(t: np.ndarray, rate: float, last_frame: int) -> tuple[np.ndarr
     return frames > before, max(last_frame, int(frames.max()))
 
 
+#: the entry-point group through which other packages register plants
+ENTRY_POINT_GROUP = 'ucm.plants'
+
+
+class PlantPackageError(ValueError):
+    """A plant package that cannot be loaded (one line naming the package)."""
+
+
+def _entries() -> dict[str, str]:
+    """Plant name -> module of its ``SPEC``: the built-in plants, then every installed
+    package's ``ucm.plants`` entry points (``name = package.module``; a built-in name
+    cannot be taken)."""
+    entries = dict(_ENTRIES)
+    for point in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if point.name not in entries:
+            entries[point.name] = point.value
+    return entries
+
+
 def names() -> tuple[str, ...]:
-    """The registered plant names."""
-    return tuple(_ENTRIES)
+    """The registered plant names (built-in first)."""
+    return tuple(_entries())
 
 
 _LOADED: dict[str, PlantSpec] = {}
 
 
 def get(name: str) -> PlantSpec:
-    """The `PlantSpec` of plant `name` (ValueError naming `plant` if unknown)."""
-    if name not in _ENTRIES:
-        raise ValueError(f'`plant` must be one of {", ".join(_ENTRIES)}; got {name!r}')
-    if name not in _LOADED:
-        spec = importlib.import_module(_ENTRIES[name]).SPEC
-        if spec.name != name:
-            raise RuntimeError(f'{_ENTRIES[name]}.SPEC is named {spec.name!r}, not {name!r}')
-        _LOADED[name] = spec
-    return _LOADED[name]
+    """The `PlantSpec` of plant `name` (ValueError naming `plant` if unknown;
+    `PlantPackageError` naming the package if its module does not load or holds no
+    `PlantSpec` of that name)."""
+    if name in _LOADED:
+        return _LOADED[name]
+    entries = _entries()
+    if name not in entries:
+        raise ValueError(f'`plant` must be one of {", ".join(entries)}; got {name!r}')
+    module = entries[name]
+    try:
+        spec = importlib.import_module(module).SPEC
+    except Exception as exc:  # a broken plant package must not take the others down
+        reason = ' '.join(str(exc).split()) or type(exc).__name__
+        raise PlantPackageError(
+            f'plant {name!r} (package {module.split(".")[0]}, module {module}) does not load: '
+            f'{type(exc).__name__}: {reason}'
+        ) from None
+    if not isinstance(spec, PlantSpec) or spec.name != name:
+        raise PlantPackageError(
+            f'plant {name!r} (module {module}): SPEC must be a PlantSpec named {name!r}'
+        )
+    _LOADED[name] = spec
+    return spec
