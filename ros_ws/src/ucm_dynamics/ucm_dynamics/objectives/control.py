@@ -1,0 +1,175 @@
+"""The Udwadia-Kalaba force of a written objective on any plant (spec §1.3, eq. 2.6-2.7).
+
+A plant ``M(q) q'' = F(t, q, q') + F_C``, unconstrained acceleration ``a = M^-1 F``, with the
+objective's rows ``A q'' = b``. When only the coordinates ``S_C`` are actuated, the others get
+the no-control rows of the thesis, ``N M q'' = N F`` (`ucm_dynamics.constraints`), held
+exactly: the force is ``F_C = S_C^T u`` and ``u`` is the least-effort solution of the
+objective alone, by `ucm_dynamics.fundamental.uk_force`::
+
+    all actuated        F_C = M^(1/2) (A M^(-1/2))^+ (b - A a)          (form 1; form 2,
+                                                                          `uk_force_gram`, for
+                                                                          an operator M)
+    diagonal M          u = M_C^(1/2) (A_C M_C^(-1/2))^+ (b - A a)      (a sub-plant)
+    any M               u = W^(-1/2) (B W^(-1/2))^+ (b - A a),  B = A M^-1 S_C^T,
+                        W = S_C M^-1 S_C^T                               (weighted form)
+
+The three minimise Gauss's ``F_C^T M^-1 F_C`` over the forces on ``S_C`` that satisfy the
+rows, which is the force of the stacked rows ``[A; N M] q'' = [b; N F]`` whenever the rows
+are consistent. Rows that contradict each other are legal: ``A q'' = b`` holds in least
+squares (the no-control rows still exactly), the residual ``||A q'' - b||`` is kept
+(`ObjectiveLaw.max_residual`) and warned about once (`ContradictoryRows`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+import warnings
+
+import numpy as np
+
+from ucm_dynamics import fundamental
+from ucm_dynamics.fundamental import MassMatrix
+from ucm_dynamics.objectives.derivation import Objective, ObjectiveError
+
+__all__ = ['ContradictoryRows', 'ObjectiveLaw', 'actuated_indices']
+
+#: a residual above this fraction of ``1 + ||b||`` means contradictory rows (round-off stays
+#: near eps; a real contradiction is of the order of the rows' values)
+RESIDUAL_TOLERANCE = 1e-8
+
+
+class ContradictoryRows(UserWarning):
+    """The objective's rows contradict each other: the force is the least-squares one."""
+
+
+def actuated_indices(
+    actuated: Sequence[str] | None, names: Sequence[str], where: str
+) -> np.ndarray:
+    """0-based indices of the coordinates named in `actuated` (None: all), sorted.
+
+    ObjectiveError naming `where` and the closest names for a name that is not a coordinate.
+    """
+    from ucm_dynamics.objectives.expressions import closest
+
+    if actuated is None:
+        return np.arange(len(names))
+    if isinstance(actuated, str) or not all(isinstance(a, str) for a in actuated):
+        raise ObjectiveError(f'`{where}` must be a list of coordinate names, got {actuated!r}')
+    index = {name: i for i, name in enumerate(names)}
+    out = []
+    for name in actuated:
+        if name not in index:
+            raise ObjectiveError(
+                f'`{where}`: {name!r} is not a coordinate of this plant{closest(name, names)}'
+            )
+        out.append(index[name])
+    if not out:
+        raise ObjectiveError(f'`{where}` must name at least one coordinate (or be left out)')
+    if len(set(out)) != len(out):
+        raise ObjectiveError(f'`{where}` names a coordinate twice')
+    return np.array(sorted(out), dtype=int)
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectiveLaw:
+    """``u = law(t, q, v)``: the UK force of an objective on a plant.
+
+    Parameters
+    ----------
+    objective : Objective
+        The rows ``A q'' = b``.
+    mass : callable ``q -> mass operator``
+        ``M(q)``: a `MassMatrix` (form 1) or an operator with ``solve`` and ``matrix()``
+        (form 2).
+    force : callable ``(t, q, v) -> ndarray (n,)``
+        The applied force ``F`` [N] (generalised).
+    actuated : ndarray of int
+        0-based coordinates the control may push; the others get the no-control rows.
+    """
+
+    objective: Objective
+    mass: Callable[[np.ndarray], object]
+    force: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+    actuated: np.ndarray
+    unactuated: np.ndarray = field(init=False, repr=False)
+    _seen: dict = field(init=False, repr=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        actuated = np.asarray(self.actuated, dtype=int)
+        actuated.setflags(write=False)
+        object.__setattr__(self, 'actuated', actuated)
+        unactuated = np.setdiff1d(np.arange(self.objective.n), actuated)
+        unactuated.setflags(write=False)
+        object.__setattr__(self, 'unactuated', unactuated)
+        self._seen['max_residual'] = 0.0
+
+    @property
+    def max_residual(self) -> float:
+        """The largest ``||A q'' - b||`` met so far (round-off when the rows agree)."""
+        return self._seen['max_residual']
+
+    def solve(self, t: float, q: np.ndarray, v: np.ndarray) -> fundamental.UKResult:
+        """The fundamental equation at (t, q, v): force (n,), acceleration, residual of the
+        objective's rows, rank."""
+        mass = self.mass(q)
+        force = np.asarray(self.force(t, q, v), dtype=float)
+        A, b = self.objective.rows(t, q, v)
+        if not self.unactuated.size:
+            if isinstance(mass, MassMatrix):
+                result = fundamental.uk_force(A, b, M=mass, F=force, check=False)
+            else:
+                result = fundamental.uk_force_gram(A, b, M=mass, F=force, check=False)
+        else:
+            result = self._on_actuated(A, b, mass, force)
+        self._record(t, result.residual, b)
+        return result
+
+    def _on_actuated(self, A: np.ndarray, b: np.ndarray, mass, force: np.ndarray):
+        """The force restricted to `actuated` (the no-control rows held exactly)."""
+        C = self.actuated
+        a = mass.solve(force)
+        if isinstance(mass, MassMatrix) and mass.is_diagonal:
+            sub = self._sub_mass(mass)
+            part = fundamental.uk_force(
+                A[:, C], b - A @ a + A[:, C] @ a[C], a[C], sub, check=False
+            )
+            u = part.force
+        else:
+            selection = np.zeros((self.objective.n, C.size))
+            selection[C, np.arange(C.size)] = 1.0
+            inverse_columns = mass.solve(selection)  # M^-1 S_C^T
+            weight = MassMatrix.from_dense(inverse_columns[C], name='S_C M^-1 S_C^T')
+            B = A @ inverse_columns
+            part = fundamental.uk_force(B, b - A @ a, np.zeros(C.size), None, N=weight)
+            u = part.force
+        control = np.zeros(self.objective.n)
+        control[C] = u
+        acceleration = a + mass.solve(control)
+        residual = float(np.linalg.norm(A @ acceleration - b)) if A.shape[0] else 0.0
+        return fundamental.UKResult(control, acceleration, residual, part.rank)
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The control force ``F_C`` [N], shape (n,), zero off `actuated`."""
+        return self.solve(t, q, v).force
+
+    def _sub_mass(self, mass: MassMatrix) -> MassMatrix:
+        """``M_C`` of a diagonal `mass`, factorised once per mass object."""
+        cached = self._seen.get('sub')
+        if cached is None or cached[0] is not mass:
+            cached = (mass, MassMatrix.from_diagonal(mass.diagonal[self.actuated]))
+            self._seen['sub'] = cached
+        return cached[1]
+
+    def _record(self, t: float, residual: float, b: np.ndarray) -> None:
+        seen = self._seen
+        seen['max_residual'] = max(seen['max_residual'], residual)
+        limit = RESIDUAL_TOLERANCE * (1.0 + float(np.linalg.norm(b)))
+        if residual > limit and not seen.get('warned'):
+            seen['warned'] = True
+            warnings.warn(
+                f'the objective rows contradict each other at t = {t:.6g} s: the control is '
+                f"the least-squares force, ||A q'' - b|| = {residual:.3g}",
+                ContradictoryRows,
+                stacklevel=2,
+            )
