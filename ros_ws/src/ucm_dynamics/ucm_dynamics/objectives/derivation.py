@@ -444,6 +444,7 @@ def check_row(row: DerivedRow, t: float, q: np.ndarray, v: np.ndarray, out: list
 def _bug(source: RowSource, what: str, derived: float, estimate: float) -> ObjectiveError:
     return _fail(
         source,
-        f'derived {what} = {derived!r} disagrees with finite differences ({estimate!r}) at the '
+        f'derived {what} = {float(derived):.17g} disagrees with finite differences '
+        f'({float(estimate):.17g}) at the '
         'initial state: a bug of ucm_dynamics.objectives, please report it with this row',
     )
