@@ -44,7 +44,7 @@ def test_written_sync_equals_the_builtin_sync_law(rng):
     law = ObjectiveLaw(
         built,
         lambda q: mass,
-        system.unconstrained_accel,  # M = I: the force is the acceleration
+        system.unconstrained_accel,
         actuated_indices(names[1:], names, 'control.actuated'),
     )
     for _ in range(50):
@@ -75,7 +75,7 @@ def test_actuated_subset_equals_the_stacked_no_control_rows_diagonal_mass(rng):
     masses = rng.uniform(0.5, 2.0, size=8)
     mass = MassMatrix.from_diagonal(masses)
     actuated = actuated_indices(['m3', 'm4', 'm6'], names, 'control.actuated')
-    law = ObjectiveLaw(built, lambda q: mass, lambda t, q, v: -np.sin(q), actuated)
+    law = ObjectiveLaw(built, lambda q: mass, lambda t, q, v: -np.sin(q) / masses, actuated)
     for _ in range(20):
         t, q, v = rng.uniform(0, 5), rng.normal(size=8), rng.normal(size=8)
         A, b = built.rows(t, q, v)
@@ -98,6 +98,10 @@ def pendulum_force(t, q, v):
     return np.array([-s * v[1] ** 2 - 2 * np.sin(q[0]), s * v[0] ** 2 - np.sin(q[1])])
 
 
+def pendulum_accel(t, q, v):
+    return pendulum_mass(q).solve(pendulum_force(t, q, v))
+
+
 def test_actuated_subset_equals_the_stacked_rows_dense_mass(rng):
     names = ('theta1', 'theta2')
     built = objectives.objective(
@@ -105,7 +109,7 @@ def test_actuated_subset_equals_the_stacked_rows_dense_mass(rng):
     )
     for actuated in (['theta1'], ['theta2'], ['theta1', 'theta2']):
         law = ObjectiveLaw(
-            built, pendulum_mass, pendulum_force, actuated_indices(actuated, names, 'a')
+            built, pendulum_mass, pendulum_accel, actuated_indices(actuated, names, 'a')
         )
         for _ in range(10):
             t, q, v = rng.uniform(0, 5), rng.normal(size=2), rng.normal(size=2)

@@ -80,17 +80,16 @@ class ObjectiveLaw:
     objective : Objective
         The rows ``A q'' = b``.
     mass : callable ``q -> mass operator``
-        ``M(q)``: a `MassMatrix` (form 1) or an operator with ``solve`` and ``matrix()``
-        (form 2).
-    force : callable ``(t, q, v) -> ndarray (n,)``
-        The applied force ``F`` [N] (generalised).
+        ``M(q)``: a `MassMatrix` (form 1) or an operator with ``n`` and ``solve`` (form 2).
+    accel : callable ``(t, q, v) -> ndarray (n,)``
+        The unconstrained acceleration ``a = M^-1 F`` [m/s^2] (generalised).
     actuated : ndarray of int
         0-based coordinates the control may push; the others get the no-control rows.
     """
 
     objective: Objective
     mass: Callable[[np.ndarray], object]
-    force: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+    accel: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
     actuated: np.ndarray
     unactuated: np.ndarray = field(init=False, repr=False)
     _seen: dict = field(init=False, repr=False, default_factory=dict)
@@ -113,22 +112,21 @@ class ObjectiveLaw:
         """The fundamental equation at (t, q, v): force (n,), acceleration, residual of the
         objective's rows, rank."""
         mass = self.mass(q)
-        force = np.asarray(self.force(t, q, v), dtype=float)
+        a = np.asarray(self.accel(t, q, v), dtype=float)
         A, b = self.objective.rows(t, q, v)
         if not self.unactuated.size:
             if isinstance(mass, MassMatrix):
-                result = fundamental.uk_force(A, b, M=mass, F=force, check=False)
+                result = fundamental.uk_force(A, b, a, mass, check=False)
             else:
-                result = fundamental.uk_force_gram(A, b, M=mass, F=force, check=False)
+                result = fundamental.uk_force_gram(A, b, a, mass, check=False)
         else:
-            result = self._on_actuated(A, b, mass, force)
+            result = self._on_actuated(A, b, mass, a)
         self._record(t, result.residual, b)
         return result
 
-    def _on_actuated(self, A: np.ndarray, b: np.ndarray, mass, force: np.ndarray):
+    def _on_actuated(self, A: np.ndarray, b: np.ndarray, mass, a: np.ndarray):
         """The force restricted to `actuated` (the no-control rows held exactly)."""
         C = self.actuated
-        a = mass.solve(force)
         if isinstance(mass, MassMatrix) and mass.is_diagonal:
             sub = self._sub_mass(mass)
             part = fundamental.uk_force(

@@ -28,7 +28,7 @@ import yaml
 
 from ucm_dynamics import memory, plants
 from ucm_dynamics.integrators import IntegratorConfig
-from ucm_dynamics.scenarios.schema import Field, bound_text
+from ucm_dynamics.scenarios.schema import LEAF_KINDS, OBJECTIVE_LAW, Field, bound_text
 
 
 class ScenarioError(ValueError):
@@ -303,6 +303,14 @@ def _check_field(field: Field, value: Any) -> Any:
                 f'`{field.name}` entries must be one of {", ".join(field.choices)}; got {bad[0]!r}'
             )
         return list(value)
+    if field.kind == 'mapping':
+        if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+            raise ScenarioError(f'`{field.name}` must be a mapping of names to values')
+        return dict(value)
+    if field.kind == 'mappings':
+        if not isinstance(value, list | tuple) or not all(isinstance(x, Mapping) for x in value):
+            raise ScenarioError(f'`{field.name}` must be a list of mappings')
+        return [dict(x) for x in value]
     if field.kind == 'matrix':
         if not isinstance(value, list | tuple) or not all(
             isinstance(row, list | tuple) for row in value
@@ -325,7 +333,7 @@ def resolve(raw: Mapping, overrides: Mapping[str, Any] | None = None) -> dict:
     raw = copy.deepcopy(dict(raw))
     overrides = dict(overrides or {})
     fields = _fields_of(overrides.pop('plant', raw.get('plant')))
-    sparse = frozenset(name for name, f in fields.items() if f.sparse)
+    sparse = frozenset(name for name, f in fields.items() if f.sparse or f.kind in LEAF_KINDS)
     for key, value in overrides.items():
         if key not in fields:
             raise ScenarioError(
@@ -422,7 +430,8 @@ class Scenario:
     def to_ros_params(self) -> dict[str, Any]:
         """Flat dotted parameter names -> ROS-compatible values (`ros_value` of each kind)."""
         fields = {f.name: f for f in self.spec.fields}
-        flat = _flatten(self.explicit_data())
+        leaves = frozenset(name for name, f in fields.items() if f.kind in LEAF_KINDS)
+        flat = _flatten(self.explicit_data(), leaves)
         return {name: ros_value(fields[name], value) for name, value in flat.items()}
 
 
@@ -448,6 +457,8 @@ def ros_value(field: Field, value: Any) -> Any:
         return [str(s) for s in value]
     if field.kind == 'matrix':
         return yaml.safe_dump([[float(x) for x in row] for row in value], default_flow_style=True)
+    if field.kind in LEAF_KINDS:
+        return yaml.safe_dump(value, default_flow_style=True, width=math.inf).strip()
     return value
 
 
@@ -456,7 +467,7 @@ def _from_ros_value(field: Field, value: Any) -> Any:
         value = list(value)
     if field.kind == 'optional_float' and not value:
         return None
-    if field.kind == 'matrix' and isinstance(value, str):
+    if field.kind in ('matrix', *LEAF_KINDS) and isinstance(value, str):
         return parse_yaml(value, f'`{field.name}`')
     if field.kind == 'strs' and value == ['']:
         return []
@@ -502,7 +513,12 @@ def build(data: dict) -> Scenario:
     """Build the model, initial state and law of a resolved scenario mapping (refused first
     when the plant's estimate says it would not fit in memory, `check_build_memory`)."""
     check_build_memory(data)
-    scenario = plants.get(data['plant']).build(data)
+    if data['control']['law'] == OBJECTIVE_LAW:  # any plant: `ucm_dynamics.objectives`
+        from ucm_dynamics.objectives.scenario import build_objective
+
+        scenario = build_objective(data, plants.get(data['plant']).build)
+    else:
+        scenario = plants.get(data['plant']).build(data)
     run = data['run']
     if run['control_period'] is not None and run['control_period'] > run['duration']:
         raise ScenarioError('`run.control_period` must not exceed `run.duration`')

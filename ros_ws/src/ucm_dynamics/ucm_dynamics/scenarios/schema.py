@@ -16,9 +16,26 @@ from typing import Any
 
 INF = math.inf
 
-#: Field kinds: scalars, lists (a scalar broadcasts), lists of strings, and matrices (a list
-#: of lists of numbers; rows may differ in length).
-KINDS = ('int', 'float', 'str', 'bool', 'floats', 'ints', 'optional_float', 'strs', 'matrix')
+#: Field kinds: scalars, lists (a scalar broadcasts), lists of strings, matrices (a list of
+#: lists of numbers; rows may differ in length), a mapping of names to numbers, and a list
+#: of mappings (the written objective's constraints, checked by `ucm_dynamics.objectives`).
+KINDS = (
+    'int',
+    'float',
+    'str',
+    'bool',
+    'floats',
+    'ints',
+    'optional_float',
+    'strs',
+    'matrix',
+    'mapping',
+    'mappings',
+)
+#: the kinds whose mapping is one value (never flattened into dotted names)
+LEAF_KINDS = ('mapping', 'mappings')
+#: the ``control.law`` of a written objective, offered by every plant (docs/objectives.md)
+OBJECTIVE_LAW = 'constraints'
 
 
 @dataclass(frozen=True)
@@ -56,6 +73,20 @@ COMMON_FIELDS: tuple[Field, ...] = (
     Field('description', 'str', '', 'one line saying what the scenario shows'),
     Field('plant', 'str', '', 'plant model (required)'),
     Field('control.law', 'str', 'none', 'control law (none = the uncontrolled plant)'),
+    Field(
+        'control.actuated',
+        'strs',
+        [],
+        f'law {OBJECTIVE_LAW}: the coordinates the control may push (empty = all)',
+    ),
+    Field('control.params', 'mapping', {}, f'law {OBJECTIVE_LAW}: names -> numbers'),
+    Field(
+        'control.constraints',
+        'mappings',
+        [],
+        f'law {OBJECTIVE_LAW}: the objective, a list of holonomic or nonholonomic rows '
+        '(docs/objectives.md)',
+    ),
     Field(
         'integrator.method',
         'str',
@@ -118,7 +149,10 @@ def plant_schema(
             field = replace(field, default=plant, choices=plants or (plant,))
         elif key in defaults:
             field = replace(field, default=defaults.pop(key))
-        out.append(own.pop(field.name, field))
+        field = own.pop(field.name, field)
+        if field.name == 'control.law' and field.choices and OBJECTIVE_LAW not in field.choices:
+            field = replace(field, choices=(*field.choices, OBJECTIVE_LAW))
+        out.append(field)
     if defaults:
         raise ValueError(f'plant {plant!r}: defaults for unknown common fields {sorted(defaults)}')
     return (*out, *own.values())

@@ -1,0 +1,102 @@
+"""``control.law: constraints`` for any plant: the scenario of a written objective.
+
+The plant is built uncontrolled by its own ``build``; the objective's rows come from
+``control.constraints`` and ``control.params`` (compiled and checked at the initial state),
+the actuated set from ``control.actuated`` (empty: every coordinate), and the law is the UK
+force of `ucm_dynamics.objectives.control.ObjectiveLaw` on the plant's mass and unconstrained
+acceleration. The scenario's views are the plant's, except:
+
+- the controller is the generic node `OBJECTIVE_CONTROLLER` (``python -m
+  ucm_controllers.constraints``), whose ``/objective/constraint_error`` carries each row's
+  value (phi or psi) and rate (phi'; 0 for a nonholonomic row), named by label;
+- no wrench view (the generalised force is on ``/<plant>/control``) and no compiled fast
+  path (the continuous run evaluates the objective in the right-hand side).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import copy
+import dataclasses
+
+import numpy as np
+
+from ucm_dynamics import plants
+from ucm_dynamics.fundamental import MassMatrix
+from ucm_dynamics.objectives import objective
+from ucm_dynamics.objectives.control import ObjectiveLaw, actuated_indices
+from ucm_dynamics.scenarios import Scenario
+from ucm_dynamics.scenarios.schema import OBJECTIVE_LAW
+
+__all__ = ['OBJECTIVE_CONTROLLER', 'ObjectiveScenario', 'build_objective', 'mass_of']
+
+#: the generic controller node of a written objective
+OBJECTIVE_CONTROLLER = plants.ControllerSpec(
+    'objective', 'ucm_controllers.constraints', diagnostics=('constraint_error',)
+)
+
+
+def mass_of(model) -> Callable[[np.ndarray], object]:
+    """``q -> M``: the model's constant mass operator (its ``mass_solver``, or the diagonal
+    of its ``masses``)."""
+    solver = getattr(model, 'mass_solver', None)
+    if solver is None:
+        solver = MassMatrix.from_diagonal(np.asarray(model.masses, dtype=float))
+    return lambda q: solver
+
+
+def _views(spec: plants.PlantSpec) -> plants.PlantSpec:
+    """The plant's views with the objective's controller, diagnostics and no fast path."""
+    return dataclasses.replace(
+        spec,
+        controllers={OBJECTIVE_LAW: OBJECTIVE_CONTROLLER},
+        wrenches=plants.no_wrenches,
+        wrenches_batch=None,
+        diagnostics=diagnostics,
+        diagnostics_batch=None,
+        fast_simulator=None,
+        lyapunov_systems=None,
+    )
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ObjectiveScenario(Scenario):
+    """A `Scenario` whose law is a written objective (its views: `_views`)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, '_spec', _views(plants.get(self.plant)))
+
+    @property
+    def spec(self) -> plants.PlantSpec:
+        return self._spec
+
+
+def diagnostics(scenario: ObjectiveScenario, t: float, q: np.ndarray, v: np.ndarray):
+    """``constraint_error``: each row's phi or psi and phi' (0 for psi), named by label."""
+    objective_ = scenario.law.objective
+    _, _, value, rate = objective_.evaluate(t, q, v)
+    return {'constraint_error': (list(objective_.labels), value, rate)}
+
+
+def build_objective(data: dict, build_plant: Callable[[dict], Scenario]) -> ObjectiveScenario:
+    """The scenario of a resolved mapping with ``control.law: constraints``.
+
+    Raises ScenarioError (`ObjectiveError`) in one line naming the field.
+    """
+    plain = copy.deepcopy(data)
+    plain['control']['law'] = 'none'
+    base = build_plant(plain)
+    control = data['control']
+    names = tuple(base.names)
+    built = objective(
+        control['constraints'],
+        names,
+        control['params'],
+        initial=(0.0, base.q0, base.v0),
+    )
+    actuated = actuated_indices(control['actuated'] or None, names, 'control.actuated')
+    model = base.model
+    law = ObjectiveLaw(built, mass_of(model), model.accel, actuated)
+    return ObjectiveScenario(
+        data, model, base.q0, base.v0, law, actuated, base.integrator, base.seed, names
+    )
