@@ -30,6 +30,7 @@ from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import JointState
 
 from ucm_dynamics import plants
+from ucm_dynamics.scenarios import controller_spec
 from ucm_msgs_py import cdr, qos, topics
 from ucm_msgs_py.run_encoders import ControllerEncoders
 from ucm_nodes.gate import MatchGate
@@ -46,12 +47,16 @@ from ucm_nodes.simtime import follow_sim_time
 
 
 class ControllerNode(HaltingNode):
-    """The node of the controller of law `law` of plant `plant`."""
+    """The node of the controller of law `law` of plant `plant` (None: the generic
+    controller of a written objective learns its plant from the ``plant`` parameter)."""
 
-    def __init__(self, plant: str, law: str, **node_kwargs):
-        spec = plants.get(plant)
-        self.controller = spec.controllers[law]
+    def __init__(self, plant: str | None, law: str, **node_kwargs):
+        self.controller = controller_spec(plant, law)
         super().__init__(self.controller.node, **node_kwargs)
+        if plant is None:
+            plant = str(self.declare_parameter('plant', '').value)
+            self.undeclare_parameter('plant')  # declared again with the plant's schema
+            plants.get(plant)  # one line naming `plant` when it is not one
         self.plant, self.law_name = plant, law
         wait_matched = declare_wait_matched(self)
         self.run_id = declare_run_id(self)

@@ -25,15 +25,10 @@ from ucm_dynamics import plants
 from ucm_dynamics.fundamental import MassMatrix
 from ucm_dynamics.objectives import objective
 from ucm_dynamics.objectives.control import ObjectiveLaw, actuated_indices
-from ucm_dynamics.scenarios import Scenario
+from ucm_dynamics.scenarios import OBJECTIVE_CONTROLLER, Scenario
 from ucm_dynamics.scenarios.schema import OBJECTIVE_LAW
 
-__all__ = ['OBJECTIVE_CONTROLLER', 'ObjectiveScenario', 'build_objective', 'mass_of']
-
-#: the generic controller node of a written objective
-OBJECTIVE_CONTROLLER = plants.ControllerSpec(
-    'objective', 'ucm_controllers.constraints', diagnostics=('constraint_error',)
-)
+__all__ = ['ObjectiveScenario', 'build_objective', 'mass_of']
 
 
 def mass_of(model) -> Callable[[np.ndarray], object]:

@@ -35,6 +35,19 @@ class ScenarioError(ValueError):
     """A scenario field is missing, unknown or out of range (one-line message)."""
 
 
+#: the generic controller node of a written objective (``control.law: constraints``, any plant)
+OBJECTIVE_CONTROLLER = plants.ControllerSpec(
+    'objective', 'ucm_controllers.constraints', diagnostics=('constraint_error',)
+)
+
+
+def controller_spec(plant: str, law: str) -> plants.ControllerSpec:
+    """The controller node of `law` on `plant` (KeyError when the law has none)."""
+    if law == OBJECTIVE_LAW:
+        return OBJECTIVE_CONTROLLER
+    return plants.get(plant).controllers[law]
+
+
 # ---------------------------------------------------------------------------------------
 # YAML 1.2 scalars
 
