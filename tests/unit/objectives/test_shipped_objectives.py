@@ -88,3 +88,17 @@ def test_bad_objectives_are_refused_in_one_line_with_exit_2(tmp_path, override, 
     assert proc.stderr.count('\n') == 1 and message in proc.stderr, proc.stderr
     assert 'Traceback' not in proc.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_beam_clamp_written_force_equals_the_builtin_tracking_law(tmp_path):
+    scenario = scenarios.load('beam_clamp_written')
+    builtin = scenarios.load('beam_ctrl_ex1_clamp_tip').law
+    rec = load_recording(run_embedded(scenario, tmp_path / 'clamp.mcap', duration=0.003))
+    expected = np.array([builtin(t, q, v) for t, q, v in zip(rec.t, rec.q, rec.v, strict=True)])
+    assert rec.control.shape == expected.shape  # every coordinate may be pushed (default)
+    scale = np.abs(expected).max()
+    assert scale > 1e-3  # the clamped tip holds against gravity from rest: the control acts
+    np.testing.assert_allclose(rec.control, expected, rtol=0, atol=1e-12 * scale)
+    error = rec.diagnostics['constraint_error']
+    assert error.names[:3] == ['node31.r.x', 'node31.r.y', 'node31.r.z']
+    assert np.abs(error.position).max() < 1e-10

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+import math
 import warnings
 
 import numpy as np
@@ -34,8 +35,8 @@ from ucm_dynamics.objectives.derivation import Objective, ObjectiveError
 
 __all__ = ['ContradictoryRows', 'ObjectiveLaw', 'actuated_indices']
 
-#: a residual above this fraction of ``1 + ||b||`` means contradictory rows (round-off stays
-#: near eps; a real contradiction is of the order of the rows' values)
+#: a residual above this fraction of ``1 + ||b|| + ||A a||`` means contradictory rows
+#: (round-off stays near eps; a real contradiction is of the order of the rows' values)
 RESIDUAL_TOLERANCE = 1e-8
 
 
@@ -114,15 +115,24 @@ class ObjectiveLaw:
         mass = self.mass(q)
         a = np.asarray(self.accel(t, q, v), dtype=float)
         A, b = self.objective.rows(t, q, v)
-        if not self.unactuated.size:
-            if isinstance(mass, MassMatrix):
-                result = fundamental.uk_force(A, b, a, mass, check=False)
-            else:
-                result = fundamental.uk_force_gram(A, b, a, mass, check=False)
-        else:
+        if self.unactuated.size:
             result = self._on_actuated(A, b, mass, a)
-        self._record(t, result.residual, b)
+        elif isinstance(mass, MassMatrix):
+            result = fundamental.uk_force(A, b, a, mass, check=False)
+        elif self.objective.A_is_constant:
+            result = self._prepared(A, mass).solve(b, a)
+        else:
+            result = fundamental.uk_force_gram(A, b, a, mass, check=False)
+        self._record(t, result.residual, b, A, a)
         return result
+
+    def _prepared(self, A: np.ndarray, mass) -> fundamental.PreparedGram:
+        """Form 2 factorised once for the constant A and this mass operator."""
+        cached = self._seen.get('gram')
+        if cached is None or cached[0] is not mass:
+            cached = (mass, fundamental.PreparedGram.prepare(A, mass))
+            self._seen['gram'] = cached
+        return cached[1]
 
     def _on_actuated(self, A: np.ndarray, b: np.ndarray, mass, a: np.ndarray):
         """The force restricted to `actuated` (the no-control rows held exactly)."""
@@ -147,6 +157,11 @@ class ObjectiveLaw:
         residual = float(np.linalg.norm(A @ acceleration - b)) if A.shape[0] else 0.0
         return fundamental.UKResult(control, acceleration, residual, part.rank)
 
+    def closed_loop_accel(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``q'' = a + M^-1 F_C`` of the controlled plant from one evaluation of ``a`` (the
+        continuous run's right-hand side, `ucm_dynamics.simulate`)."""
+        return self.solve(t, q, v).acceleration
+
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The control force ``F_C`` [N], shape (n,), zero off `actuated`."""
         return self.solve(t, q, v).force
@@ -159,11 +174,17 @@ class ObjectiveLaw:
             self._seen['sub'] = cached
         return cached[1]
 
-    def _record(self, t: float, residual: float, b: np.ndarray) -> None:
+    def _record(self, t: float, residual: float, b: np.ndarray, A: np.ndarray, a) -> None:
+        """Keep the largest residual; warn once when it is beyond round-off of the rows'
+        scale (``b`` and the acceleration ``A a`` that the force cancels)."""
         seen = self._seen
-        seen['max_residual'] = max(seen['max_residual'], residual)
-        limit = RESIDUAL_TOLERANCE * (1.0 + float(np.linalg.norm(b)))
-        if residual > limit and not seen.get('warned'):
+        if residual > seen['max_residual']:
+            seen['max_residual'] = residual
+        if residual <= RESIDUAL_TOLERANCE * (1.0 + math.sqrt(float(b @ b))) or seen.get('warned'):
+            return
+        drift = A @ a
+        limit = RESIDUAL_TOLERANCE * (1.0 + math.sqrt(float(b @ b) + float(drift @ drift)))
+        if residual > limit:
             seen['warned'] = True
             warnings.warn(
                 f'the objective rows contradict each other at t = {t:.6g} s: the control is '

@@ -276,12 +276,12 @@ class Objective:
         ``value`` is phi or psi, ``rate`` phi' (0 for a nonholonomic row). A row that is
         not defined or not finite there raises ObjectiveError naming it and the time.
         """
-        ql, vl = q.tolist(), v.tolist()
+        # the arrays themselves: a row reads only its few entries (no list of all n)
         A = self._template if self.A_is_constant else self._template.copy()
         outs = []
         for i, row in enumerate(self.derived):
             try:
-                out = row.function(t, ql, vl, row.constants)
+                out = row.function(t, q, v, row.constants)
             except MATH_ERRORS as exc:
                 raise _fail(row.source, f'not defined at t = {t:.9g} s ({exc})') from None
             if row.A_constant is None:
