@@ -102,3 +102,23 @@ def test_beam_clamp_written_force_equals_the_builtin_tracking_law(tmp_path):
     error = rec.diagnostics['constraint_error']
     assert error.names[:3] == ['node31.r.x', 'node31.r.y', 'node31.r.z']
     assert np.abs(error.position).max() < 1e-10
+
+
+def test_lattice_rigid_link_energy_changes_only_by_the_control_work(tmp_path):
+    from scipy.integrate import cumulative_simpson
+
+    scenario = scenarios.load('lattice_rigid_link')
+    rec = load_recording(run_embedded(scenario, tmp_path / 'link.mcap'))
+    np.testing.assert_array_equal(rec.energy_t, rec.t)
+    power = np.einsum('ij,ij->i', rec.v[:, [39, 59]], rec.control)  # v . F_C [W]
+    work = cumulative_simpson(power, x=rec.t, initial=0.0)
+    change = rec.energy['total'] - rec.energy['total'][0]
+    assert np.abs(change).max() > 0.1  # the link starts off its length: work is done
+    np.testing.assert_allclose(change, work, rtol=0, atol=1e-6 * np.abs(change).max())
+    error = rec.diagnostics['constraint_error']
+    phi0 = -0.5  # q60 - q40 - D at t = 0, phi0' = 0
+    exact = phi0 * (1 + 2 * rec.t) * np.exp(-2 * rec.t)
+    np.testing.assert_allclose(error.position[:, 0], exact, rtol=0, atol=1e-11)
+    others = np.ones(101, dtype=bool)
+    others[[39, 59]] = False
+    assert np.all(rec.effort[:, others] == 0.0)
