@@ -19,7 +19,7 @@ import sys
 import numpy as np
 import pytest
 
-from ucm_bringup.analysis import load_recording
+from ucm_bringup.analysis import load_recording, make_plots
 from ucm_bringup.embedded import run_embedded
 from ucm_dynamics import scenarios
 
@@ -41,6 +41,8 @@ def test_lattice_follow_sine_error_decays_as_its_ode_then_stays_at_round_off(tmp
     assert rec.control_names == ['m51']
     others = np.arange(101) != 50
     assert np.all(rec.effort[:, others] == 0.0)
+    plots = make_plots(rec, tmp_path / 'plots')  # ucm analyze --plots
+    assert tmp_path / 'plots' / 'constraint_error.png' in plots
 
 
 def test_gyro_sync_written_force_equals_the_builtin_sync_law(tmp_path):

@@ -348,7 +348,33 @@ def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
     plots = _analysis(rec).plots
     if plots is not None:
         written += plots(rec, out_dir)
+    error = rec.diagnostics.get('constraint_error')
+    path = out_dir / 'constraint_error.png'
+    if error is not None and error.t.size and path not in written:  # a written objective's
+        written.append(_constraint_error_plot(plt, error, title, path))
     return written
+
+
+def _constraint_error_plot(plt, error, title: str, path: Path) -> Path:
+    """Each row's |phi| (solid) and |phi'| (dashed) on a log axis, named by label."""
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for j, name in enumerate(error.names[:12]):
+        line = ax.semilogy(error.t, _positive(error.position[:, j]), lw=0.9, label=name)[0]
+        ax.semilogy(error.t, _positive(error.velocity[:, j]), '--', lw=0.6, color=line.get_color())
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel("|phi| (solid), |phi'| (dashed)")
+    ax.set_title(f'{title}: constraint error')
+    ax.legend(fontsize=7, ncol=4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _positive(values: np.ndarray) -> np.ndarray:
+    """|values| with exact zeros as gaps (a log axis has no 0)."""
+    size = np.abs(values)
+    return np.where(size > 0, size, np.nan)
 
 
 def animate(
