@@ -86,12 +86,16 @@ class ObjectiveLaw:
         The unconstrained acceleration ``a = M^-1 F`` [m/s^2] (generalised).
     actuated : ndarray of int
         0-based coordinates the control may push; the others get the no-control rows.
+    constant_mass : bool
+        `mass` returns one operator whatever q: with a constant A, the force is then a
+        constant linear map of ``b - A a``, formed once (`_linear_map`).
     """
 
     objective: Objective
     mass: Callable[[np.ndarray], object]
     accel: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
     actuated: np.ndarray
+    constant_mass: bool = False
     unactuated: np.ndarray = field(init=False, repr=False)
     _seen: dict = field(init=False, repr=False, default_factory=dict)
 
@@ -110,52 +114,63 @@ class ObjectiveLaw:
         return self._seen['max_residual']
 
     def solve(self, t: float, q: np.ndarray, v: np.ndarray) -> fundamental.UKResult:
-        """The fundamental equation at (t, q, v): force (n,), acceleration, residual of the
-        objective's rows, rank."""
+        """The fundamental equation at (t, q, v): force (n,), acceleration, the residual
+        ``||A q'' - b||`` of the objective's rows, rank."""
         mass = self.mass(q)
         a = np.asarray(self.accel(t, q, v), dtype=float)
         A, b = self.objective.rows(t, q, v)
-        if self.unactuated.size:
-            result = self._on_actuated(A, b, mass, a)
-        elif isinstance(mass, MassMatrix):
-            result = fundamental.uk_force(A, b, a, mass, check=False)
-        elif self.objective.A_is_constant:
-            result = self._prepared(A, mass).solve(b, a)
+        y = b - A @ a
+        if self.constant_mass and self.objective.A_is_constant:
+            K, L, R, rank = self._linear_map(A, mass)
+            force, acceleration, gap = K @ y, a + L @ y, R @ y
         else:
-            result = fundamental.uk_force_gram(A, b, a, mass, check=False)
+            force, rank = self._force(A, y, mass)
+            acceleration = a + mass.solve(force)
+            gap = A @ acceleration - b
+        result = fundamental.UKResult(force, acceleration, math.sqrt(float(gap @ gap)), rank)
         self._record(t, result.residual, b, A, a)
         return result
 
-    def _prepared(self, A: np.ndarray, mass) -> fundamental.PreparedGram:
-        """Form 2 factorised once for the constant A and this mass operator."""
-        cached = self._seen.get('gram')
-        if cached is None or cached[0] is not mass:
-            cached = (mass, fundamental.PreparedGram.prepare(A, mass))
-            self._seen['gram'] = cached
-        return cached[1]
+    def _linear_map(self, A: np.ndarray, mass) -> tuple:
+        """For a constant A and mass: the force is linear in ``y = b - A a``, ``F_C = K y``;
+        ``K`` (n, m) is `_force` of the unit vectors, once, with ``L = M^-1 K`` and ``R = A L
+        - I`` (the residual ``A q'' - b = R y``)."""
+        cached = self._seen.get('linear')
+        if cached is None:
+            m = A.shape[0]
+            columns = [self._force(A, unit, mass) for unit in np.eye(m)]
+            K = (
+                np.column_stack([force for force, _ in columns])
+                if m
+                else np.zeros((A.shape[1], 0))
+            )
+            L = mass.solve(K) if m else K
+            rank = max((r for _, r in columns), default=0)
+            cached = self._seen['linear'] = (K, L, A @ L - np.eye(m), rank)
+        return cached
 
-    def _on_actuated(self, A: np.ndarray, b: np.ndarray, mass, a: np.ndarray):
-        """The force restricted to `actuated` (the no-control rows held exactly)."""
+    def _force(self, A: np.ndarray, y: np.ndarray, mass) -> tuple[np.ndarray, int]:
+        """``(F_C, rank)`` for ``A q'' = b`` with ``y = b - A a`` (the solver of the module
+        docstring: all actuated, a diagonal sub-plant, or the weighted form)."""
+        zero = np.zeros(A.shape[1])
+        if not self.unactuated.size:
+            if isinstance(mass, MassMatrix):
+                result = fundamental.uk_force(A, y, zero, mass, check=False)
+            else:
+                result = fundamental.uk_force_gram(A, y, zero, mass, check=False)
+            return result.force, result.rank
         C = self.actuated
         if isinstance(mass, MassMatrix) and mass.is_diagonal:
-            sub = self._sub_mass(mass)
-            part = fundamental.uk_force(
-                A[:, C], b - A @ a + A[:, C] @ a[C], a[C], sub, check=False
-            )
-            u = part.force
+            part = fundamental.uk_force(A[:, C], y, zero[C], self._sub_mass(mass), check=False)
         else:
             selection = np.zeros((self.objective.n, C.size))
             selection[C, np.arange(C.size)] = 1.0
             inverse_columns = mass.solve(selection)  # M^-1 S_C^T
             weight = MassMatrix.from_dense(inverse_columns[C], name='S_C M^-1 S_C^T')
-            B = A @ inverse_columns
-            part = fundamental.uk_force(B, b - A @ a, np.zeros(C.size), None, N=weight)
-            u = part.force
-        control = np.zeros(self.objective.n)
-        control[C] = u
-        acceleration = a + mass.solve(control)
-        residual = float(np.linalg.norm(A @ acceleration - b)) if A.shape[0] else 0.0
-        return fundamental.UKResult(control, acceleration, residual, part.rank)
+            part = fundamental.uk_force(A @ inverse_columns, y, zero[C], None, N=weight)
+        force = np.zeros(self.objective.n)
+        force[C] = part.force
+        return force, part.rank
 
     def closed_loop_accel(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``q'' = a + M^-1 F_C`` of the controlled plant from one evaluation of ``a`` (the

@@ -91,7 +91,7 @@ def build_objective(data: dict, build_plant: Callable[[dict], Scenario]) -> Obje
     )
     actuated = actuated_indices(control['actuated'] or None, names, 'control.actuated')
     model = base.model
-    law = ObjectiveLaw(built, mass_of(model), model.accel, actuated)
+    law = ObjectiveLaw(built, mass_of(model), model.accel, actuated, constant_mass=True)
     return ObjectiveScenario(
         data, model, base.q0, base.v0, law, actuated, base.integrator, base.seed, names
     )
