@@ -123,9 +123,8 @@ def main(argv=None) -> int:
     print('\nloading and one evaluation at the initial state:')
     for name, entry in report['loading'].items():
         objective = f'   objective {entry["objective_s"]:.3f} s' if 'objective_s' in entry else ''
-        print(
-            f'  {name:<28} build {entry["build_s"]:.3f} s{objective}   law {entry["law_us"]:.1f} us'
-        )
+        build, law = entry['build_s'], entry['law_us']
+        print(f'  {name:<28} build {build:.3f} s{objective}   law {law:.1f} us')
     return 0
 
 

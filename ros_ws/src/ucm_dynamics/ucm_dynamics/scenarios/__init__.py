@@ -348,12 +348,13 @@ def resolve(raw: Mapping, overrides: Mapping[str, Any] | None = None) -> dict:
     fields = _fields_of(overrides.pop('plant', raw.get('plant')))
     sparse = frozenset(name for name, f in fields.items() if f.sparse or f.kind in LEAF_KINDS)
     for key, value in overrides.items():
-        if key not in fields:
+        parent = fields.get(key.rpartition('.')[0])
+        if key not in fields and not (parent is not None and parent.kind == 'mapping'):
             raise ScenarioError(
                 f'`{key}` is not a scenario field{did_you_mean(key, fields)} '
                 '(see docs/scenarios.md)'
             )
-        _set(raw, key, value)
+        _set(raw, key, value)  # a key of a mapping field (`control.params.A`) sets that key
     flat = _flatten(raw, sparse)
     for key in flat:
         if key not in fields:
