@@ -13,7 +13,7 @@ import pytest
 from test_citizen import assert_same_run, embedded_states, states_of
 
 from ucm_bringup.launch import run_graph
-from ucm_bringup.mcap_io import read_run
+from ucm_bringup.mcap_reader import read_run
 from ucm_dynamics import scenarios
 from ucm_msgs_py import codecs, topics
 
