@@ -124,3 +124,19 @@ def test_lattice_rigid_link_energy_changes_only_by_the_control_work(tmp_path):
     others = np.ones(101, dtype=bool)
     others[[39, 59]] = False
     assert np.all(rec.effort[:, others] == 0.0)
+
+
+def test_a_nonholonomic_row_decays_as_exp_minus_gamma_t(tmp_path):
+    overrides = {
+        'control.actuated': ['m40', 'm60'],
+        'control.constraints': [
+            {'nonholonomic': 'v[m60] - v[m40] - 0.3', 'gamma': 1.5, 'label': 'drift'}
+        ],
+        'run.duration': 5.0,
+    }
+    scenario = scenarios.load('lattice_follow_sine', overrides)
+    rec = load_recording(run_embedded(scenario, tmp_path / 'psi.mcap'))
+    error = rec.diagnostics['constraint_error']
+    assert error.names == ['drift']
+    np.testing.assert_allclose(error.position[:, 0], -0.3 * np.exp(-1.5 * error.t), atol=1e-11)
+    assert np.all(error.velocity == 0.0)  # a nonholonomic row has no rate
