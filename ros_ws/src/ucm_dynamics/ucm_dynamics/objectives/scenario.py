@@ -25,6 +25,7 @@ from ucm_dynamics import plants
 from ucm_dynamics.fundamental import MassMatrix
 from ucm_dynamics.objectives import objective
 from ucm_dynamics.objectives.control import ObjectiveLaw, actuated_indices
+from ucm_dynamics.outputs import no_wrenches
 from ucm_dynamics.scenarios import OBJECTIVE_CONTROLLER, Scenario
 from ucm_dynamics.scenarios.schema import OBJECTIVE_LAW
 
@@ -41,16 +42,14 @@ def mass_of(model) -> Callable[[np.ndarray], object]:
 
 
 def _views(spec: plants.PlantSpec) -> plants.PlantSpec:
-    """The plant's views with the objective's controller, diagnostics and no fast path."""
+    """The plant's outputs with the objective's controller and diagnostics, no wrenches, no
+    compiled fast path and no Lyapunov systems (those are of the plant's own laws)."""
     return dataclasses.replace(
         spec,
         controllers={OBJECTIVE_LAW: OBJECTIVE_CONTROLLER},
-        wrenches=plants.no_wrenches,
-        wrenches_batch=None,
-        diagnostics=diagnostics,
-        diagnostics_batch=None,
+        outputs=dataclasses.replace(spec.outputs, wrenches=no_wrenches, diagnostics=diagnostics),
+        analysis=dataclasses.replace(spec.analysis, lyapunov_systems=None),
         fast_simulator=None,
-        lyapunov_systems=None,
     )
 
 
@@ -66,10 +65,14 @@ class ObjectiveScenario(Scenario):
         return self._spec
 
 
-def diagnostics(scenario: ObjectiveScenario, t: float, q: np.ndarray, v: np.ndarray):
-    """``constraint_error``: each row's phi or psi and phi' (0 for psi), named by label."""
+def diagnostics(scenario: ObjectiveScenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
+    """``constraint_error`` at k samples: each row's phi or psi and phi' (0 for psi), named
+    by label, shapes (k, m); sample by sample (each row of the answer its own sample's)."""
     objective_ = scenario.law.objective
-    _, _, value, rate = objective_.evaluate(t, q, v)
+    m = objective_.m
+    value, rate = np.empty((len(t), m)), np.empty((len(t), m))
+    for i in range(len(t)):
+        _, _, value[i], rate[i] = objective_.evaluate(float(t[i]), q[i], v[i])
     return {'constraint_error': (list(objective_.labels), value, rate)}
 
 
