@@ -56,6 +56,6 @@ def test_lockstep_equals_embedded_sample_and_hold(tmp_path, name, overrides):
     run = read_run(summary.out)
     errors = [codecs.state_from_msg(m) for _, m in run.topics['/objective/constraint_error']]
     assert len(errors) == round(DURATION / PERIOD) + 1
-    labels = [row.source.label for row in scenario.law.objective.derived]
+    labels = [*(row.source.label for row in scenario.law.objective.derived), 'uk_residual']
     message = run.topics['/objective/constraint_error'][0][1]
     assert list(message.name) == labels

@@ -30,7 +30,8 @@ def test_lattice_follow_sine_error_decays_as_its_ode_then_stays_at_round_off(tmp
     scenario = scenarios.load('lattice_follow_sine')
     rec = load_recording(run_embedded(scenario, tmp_path / 'follow.mcap'))
     error = rec.diagnostics['constraint_error']
-    assert error.names == ['follow']
+    assert error.names == ['follow', 'uk_residual']
+    assert np.abs(error.position[:, 1]).max() < 1e-12  # the fundamental equation's residual
     t, phi, rate = error.t, error.position[:, 0], error.velocity[:, 0]
     phi0, rate0 = 3.0, -1.0  # q51(0) = 3; phi'(0) = -A w
     assert (phi[0], rate[0]) == (phi0, rate0)
@@ -53,7 +54,7 @@ def test_gyro_sync_written_force_equals_the_builtin_sync_law(tmp_path):
     assert rec.control_names == ['slave1', 'slave2', 'slave3', 'slave4']
     np.testing.assert_allclose(rec.control, expected[:, 1:], rtol=0, atol=1e-11)
     error = rec.diagnostics['constraint_error']
-    np.testing.assert_array_equal(error.position, rec.q[:, :1] - rec.q[:, 1:])
+    np.testing.assert_array_equal(error.position[:, :4], rec.q[:, :1] - rec.q[:, 1:])
 
 
 def ucm(*args):
@@ -103,7 +104,7 @@ def test_beam_clamp_written_force_equals_the_builtin_tracking_law(tmp_path):
     np.testing.assert_allclose(rec.control, expected, rtol=0, atol=1e-12 * scale)
     error = rec.diagnostics['constraint_error']
     assert error.names[:3] == ['node31.r.x', 'node31.r.y', 'node31.r.z']
-    assert np.abs(error.position).max() < 1e-10
+    assert np.abs(error.position[:, :12]).max() < 1e-10
 
 
 def test_lattice_rigid_link_energy_changes_only_by_the_control_work(tmp_path):
@@ -137,6 +138,25 @@ def test_a_nonholonomic_row_decays_as_exp_minus_gamma_t(tmp_path):
     scenario = scenarios.load('lattice_follow_sine', overrides)
     rec = load_recording(run_embedded(scenario, tmp_path / 'psi.mcap'))
     error = rec.diagnostics['constraint_error']
-    assert error.names == ['drift']
+    assert error.names == ['drift', 'uk_residual']
     np.testing.assert_allclose(error.position[:, 0], -0.3 * np.exp(-1.5 * error.t), atol=1e-11)
-    assert np.all(error.velocity == 0.0)  # a nonholonomic row has no rate
+    assert np.all(error.velocity[:, 0] == 0.0)  # a nonholonomic row has no rate
+
+
+def test_contradictory_rows_record_their_residual(tmp_path):
+    overrides = {
+        'run.duration': 0.5,
+        'control.actuated': ['m51'],
+        'control.constraints': [
+            {'holonomic': 'q[m51] - 1', 'k': 1.0, 'label': 'one'},
+            {'holonomic': 'q[m51] - 2', 'k': 1.0, 'label': 'two'},
+        ],
+    }
+    scenario = scenarios.load('lattice_follow_sine', overrides)
+    with pytest.warns(UserWarning, match='contradict each other'):
+        rec = load_recording(run_embedded(scenario, tmp_path / 'both.mcap'))
+    error = rec.diagnostics['constraint_error']
+    assert error.names == ['one', 'two', 'uk_residual']
+    # q51'' = -(q51 - 1) and = -(q51 - 2): the least-squares acceleration misses each by 1/2
+    np.testing.assert_allclose(error.position[:, 2], np.sqrt(0.5), rtol=1e-9)
+    assert np.all(error.velocity[:, 2] == 1.0)  # rank 1

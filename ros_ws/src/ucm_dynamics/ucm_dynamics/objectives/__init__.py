@@ -30,6 +30,7 @@ from ucm_dynamics.objectives.derivation import (
 )
 
 __all__ = [
+    'RESIDUAL',
     'Objective',
     'ObjectiveError',
     'RowSource',
@@ -38,6 +39,9 @@ __all__ = [
     'objective',
     'row_sources',
 ]
+
+#: the name of the fundamental equation's residual beside the rows in ``constraint_error``
+RESIDUAL = 'uk_residual'
 
 #: the keys a constraint mapping of a scenario may have
 ROW_KEYS = {'holonomic': ('c', 'k', 'label'), 'nonholonomic': ('gamma', 'label')}
@@ -133,8 +137,10 @@ def row_sources(rows: object, where: str = 'control.constraints') -> list[RowSou
                     f'{", ".join(allowed)})'
                 )
         label = row.get('label', f'constraint{index}')
-        if not (isinstance(label, str) and label and label.isprintable()):
-            raise ObjectiveError(f'`{here}.label` must be a non-empty string, got {label!r}')
+        if not (isinstance(label, str) and label and label.isprintable()) or label == RESIDUAL:
+            raise ObjectiveError(
+                f'`{here}.label` must be a non-empty string other than {RESIDUAL!r}, got {label!r}'
+            )
         gains = {name: row[name] for name in ROW_KEYS[kind] if name != 'label' and name in row}
         sources.append(RowSource(kind, row[kind], label=label, where=here, **gains))
     labels = [s.label for s in sources]

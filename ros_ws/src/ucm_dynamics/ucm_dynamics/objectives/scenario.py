@@ -8,7 +8,8 @@ acceleration. The scenario's views are the plant's, except:
 
 - the controller is the generic node `OBJECTIVE_CONTROLLER` (``python -m
   ucm_controllers.constraints``), whose ``/objective/constraint_error`` carries each row's
-  value (phi or psi) and rate (phi'; 0 for a nonholonomic row), named by label;
+  value (phi or psi) and rate (phi'; 0 for a nonholonomic row), named by label, and a
+  last entry `RESIDUAL`: the residual ``||A q'' - b||`` (position) and the rank (velocity);
 - no wrench view (the generalised force is on ``/<plant>/control``) and no compiled fast
   path (the continuous run evaluates the objective in the right-hand side).
 """
@@ -23,7 +24,7 @@ import numpy as np
 
 from ucm_dynamics import plants
 from ucm_dynamics.fundamental import MassMatrix
-from ucm_dynamics.objectives import objective
+from ucm_dynamics.objectives import RESIDUAL, objective
 from ucm_dynamics.objectives.control import ObjectiveLaw, actuated_indices
 from ucm_dynamics.outputs import no_wrenches
 from ucm_dynamics.scenarios import OBJECTIVE_CONTROLLER, Scenario
@@ -66,14 +67,20 @@ class ObjectiveScenario(Scenario):
 
 
 def diagnostics(scenario: ObjectiveScenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
-    """``constraint_error`` at k samples: each row's phi or psi and phi' (0 for psi), named
-    by label, shapes (k, m); sample by sample (each row of the answer its own sample's)."""
-    objective_ = scenario.law.objective
-    m = objective_.m
-    value, rate = np.empty((len(t), m)), np.empty((len(t), m))
-    for i in range(len(t)):
-        _, _, value[i], rate[i] = objective_.evaluate(float(t[i]), q[i], v[i])
-    return {'constraint_error': (list(objective_.labels), value, rate)}
+    """``constraint_error`` at k samples, sample by sample (each row of the answer its own
+    sample's), shapes (k, m + 1): each row's phi or psi and phi' (0 for psi), named by
+    label, then `RESIDUAL`: ``||A q'' - b||`` of the fundamental equation (round-off unless
+    rows contradict each other) and the rank."""
+    law = scenario.law
+    objective_ = law.objective
+    k, m = len(t), objective_.m
+    value, rate = np.empty((k, m + 1)), np.empty((k, m + 1))
+    for i in range(k):
+        ti = float(t[i])
+        _, _, value[i, :m], rate[i, :m] = objective_.evaluate(ti, q[i], v[i])
+        result = law.solve(ti, q[i], v[i])
+        value[i, m], rate[i, m] = result.residual, result.rank
+    return {'constraint_error': ([*objective_.labels, RESIDUAL], value, rate)}
 
 
 def build_objective(data: dict, build_plant: Callable[[dict], Scenario]) -> ObjectiveScenario:
