@@ -193,3 +193,18 @@ def test_a_closed_loop_obeys_the_stabilised_error_law():
     expected = phi0 * (2 * np.exp(-times) - np.exp(-2 * times))
     np.testing.assert_allclose(phi, expected, atol=1e-8)
     assert law.max_residual < 1e-12
+
+
+def test_the_python_api_takes_a_system_and_checks_a_state():
+    from ucm_dynamics import scenarios
+
+    scenario = scenarios.load('gyro_ex1_sine_chain')
+    system = scenario.model  # anything with `names`
+    at = (0.0, scenario.q0, scenario.v0)
+    row = objectives.holonomic('q[master] - q[slave2]', system, c=1.0, k=2.0, at=at)
+    A, _ = row.rows(*at)
+    np.testing.assert_array_equal(A, [[1.0, 0.0, -1.0, 0.0, 0.0]])
+    with pytest.raises(ObjectiveError, match=r"`holonomic`: unknown coordinate 'slave9'"):
+        objectives.holonomic('q[slave9]', system)
+    with pytest.raises(ObjectiveError, match='`nonholonomic`: not finite at the initial state'):
+        objectives.nonholonomic('v[master] / q[slave1]', system, at=(0.0, 0 * at[1], at[2]))

@@ -95,7 +95,7 @@ def holonomic(
     ObjectiveError
         One line naming the field and what is wrong.
     """
-    return _single(RowSource('holonomic', text, c=c, k=k, where='holonomic'), system, params, at)
+    return _single(RowSource('holonomic', text, c=c, k=k), system, params, at)
 
 
 def nonholonomic(
@@ -107,7 +107,7 @@ def nonholonomic(
     at: tuple | None = None,
 ) -> NonholonomicConstraint:
     """``psi(q, v, t) = 0`` from text, stabilised as ``psi' + gamma psi = 0`` (as `holonomic`)."""
-    source = RowSource('nonholonomic', text, gamma=gamma, where='nonholonomic')
+    source = RowSource('nonholonomic', text, gamma=gamma)
     return _single(source, system, params, at)
 
 

@@ -71,7 +71,8 @@ class RowSource:
     label : str
         The row's name in diagnostics.
     where : str
-        What names the constraint in messages (``control.constraints[2]``).
+        What names the constraint in messages (``control.constraints[2]``; '' for a row
+        given alone, from Python).
     """
 
     kind: str
@@ -80,12 +81,16 @@ class RowSource:
     k: float = 0.0
     gamma: float = 0.0
     label: str = ''
-    where: str = 'constraint'
+    where: str = ''
+
+    def path(self, name: str) -> str:
+        """A field of this constraint in messages: `` `where.name` `` (`` `name` `` alone)."""
+        return f'`{self.where}.{name}`' if self.where else f'`{name}`'
 
     @property
     def field(self) -> str:
         """The message prefix naming the expression field: `` `where.kind` ``."""
-        return f'`{self.where}.{self.kind}`'
+        return self.path(self.kind)
 
 
 def symbol_table(names: Sequence[str], params: Mapping | None, where: str) -> SymbolTable:
@@ -203,13 +208,13 @@ def compile_exprs(exprs: Sequence[sympy.Expr]):
 def derive(source: RowSource, table: SymbolTable) -> DerivedRow:
     """Parse, derive and compile one row (ObjectiveError naming the row on bad input)."""
     if source.kind not in KINDS:
-        raise ObjectiveError(f'`{source.where}`: kind must be one of {", ".join(KINDS)}')
+        raise ObjectiveError(f'{source.path("kind")} must be one of {", ".join(KINDS)}')
     for name in ('c', 'k', 'gamma'):
         value = getattr(source, name)
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ObjectiveError(f'`{source.where}.{name}` must be a number >= 0, got {value!r}')
+            raise ObjectiveError(f'{source.path(name)} must be a number >= 0, got {value!r}')
         if not (math.isfinite(value) and value >= 0):
-            raise ObjectiveError(f'`{source.where}.{name}` must be finite and >= 0, got {value}')
+            raise ObjectiveError(f'{source.path(name)} must be finite and >= 0, got {value}')
     try:
         parsed = expressions.parse(source.text, table, velocities=source.kind == 'nonholonomic')
         exprs = _derive_exprs(source, parsed)
