@@ -35,7 +35,7 @@ def sync_rows(n_slaves: int, c: float = 1.0, k: float = 2.0) -> list[dict]:
 
 def test_written_sync_equals_the_builtin_sync_law(rng):
     scenario = scenarios.load('gyro_ex1_sine_chain')
-    system, builtin = scenario.model.system, scenario.law
+    system, builtin = scenario.model, scenario.law
     names = system.names
     built = objectives.objective(
         sync_rows(system.n_slaves), names, initial=(0.0, scenario.q0, scenario.v0)

@@ -81,7 +81,8 @@ class ObjectiveLaw:
     objective : Objective
         The rows ``A q'' = b``.
     mass : callable ``q -> mass operator``
-        ``M(q)``: a `MassMatrix` (form 1) or an operator with ``n`` and ``solve`` (form 2).
+        ``M(q)``: a plant's `ucm_dynamics.system.MassOperator` (``System.mass``) or a
+        `MassMatrix`.
     accel : callable ``(t, q, v) -> ndarray (n,)``
         The unconstrained acceleration ``a = M^-1 F`` [m/s^2] (generalised).
     actuated : ndarray of int
@@ -154,13 +155,13 @@ class ObjectiveLaw:
         docstring: all actuated, a diagonal sub-plant, or the weighted form)."""
         zero = np.zeros(A.shape[1])
         if not self.unactuated.size:
-            if isinstance(mass, MassMatrix):
-                result = fundamental.uk_force(A, y, zero, mass, check=False)
-            else:
+            if _kind(mass) == 'banded':  # no square root: form 2 through the operator
                 result = fundamental.uk_force_gram(A, y, zero, mass, check=False)
+            else:
+                result = fundamental.uk_force(A, y, zero, mass, check=False)
             return result.force, result.rank
         C = self.actuated
-        if isinstance(mass, MassMatrix) and mass.is_diagonal:
+        if _kind(mass) == 'diagonal':
             part = fundamental.uk_force(A[:, C], y, zero[C], self._sub_mass(mass), check=False)
         else:
             selection = np.zeros((self.objective.n, C.size))
@@ -181,11 +182,12 @@ class ObjectiveLaw:
         """The control force ``F_C`` [N], shape (n,), zero off `actuated`."""
         return self.solve(t, q, v).force
 
-    def _sub_mass(self, mass: MassMatrix) -> MassMatrix:
+    def _sub_mass(self, mass) -> MassMatrix:
         """``M_C`` of a diagonal `mass`, factorised once per mass object."""
         cached = self._seen.get('sub')
         if cached is None or cached[0] is not mass:
-            cached = (mass, MassMatrix.from_diagonal(mass.diagonal[self.actuated]))
+            diagonal = mass.diagonal if isinstance(mass, MassMatrix) else mass.values
+            cached = (mass, MassMatrix.from_diagonal(diagonal[self.actuated]))
             self._seen['sub'] = cached
         return cached[1]
 
@@ -207,3 +209,10 @@ class ObjectiveLaw:
                 ContradictoryRows,
                 stacklevel=2,
             )
+
+
+def _kind(mass) -> str:
+    """'diagonal', 'dense' or 'banded' of a plant's `MassOperator` or a `MassMatrix`."""
+    if isinstance(mass, MassMatrix):
+        return 'diagonal' if mass.is_diagonal else 'dense'
+    return mass.kind

@@ -4,14 +4,14 @@ The plant is built uncontrolled by its own ``build``; the objective's rows come 
 ``control.constraints`` and ``control.params`` (compiled and checked at the initial state),
 the actuated set from ``control.actuated`` (empty: every coordinate), and the law is the UK
 force of `ucm_dynamics.objectives.control.ObjectiveLaw` on the plant's mass and unconstrained
-acceleration. The scenario's views are the plant's, except:
+acceleration (its `ucm_dynamics.system.System`). The scenario's views are the plant's, except:
 
 - the controller is the generic node `OBJECTIVE_CONTROLLER` (``python -m
   ucm_controllers.constraints``), whose ``/objective/constraint_error`` carries each row's
   value (phi or psi) and rate (phi'; 0 for a nonholonomic row), named by label, and a
   last entry `RESIDUAL`: the residual ``||A q'' - b||`` (position) and the rank (velocity);
-- no wrench view (the generalised force is on ``/<plant>/control``) and no compiled fast
-  path (the continuous run evaluates the objective in the right-hand side).
+- no wrench view (the generalised force is on ``/<plant>/control``); the continuous run
+  evaluates the objective in the right-hand side (no plant's compiled run covers it).
 """
 
 from __future__ import annotations
@@ -23,34 +23,29 @@ import dataclasses
 import numpy as np
 
 from ucm_dynamics import plants
-from ucm_dynamics.fundamental import MassMatrix
 from ucm_dynamics.objectives import RESIDUAL, objective
 from ucm_dynamics.objectives.control import ObjectiveLaw, actuated_indices
 from ucm_dynamics.outputs import no_wrenches
 from ucm_dynamics.scenarios import OBJECTIVE_CONTROLLER, Scenario
 from ucm_dynamics.scenarios.schema import OBJECTIVE_LAW
 
-__all__ = ['ObjectiveScenario', 'build_objective', 'mass_of']
+__all__ = ['ObjectiveScenario', 'build_objective', 'has_constant_mass']
 
 
-def mass_of(model) -> Callable[[np.ndarray], object]:
-    """``q -> M``: the model's constant mass operator (its ``mass_solver``, or the diagonal
-    of its ``masses``)."""
-    solver = getattr(model, 'mass_solver', None)
-    if solver is None:
-        solver = MassMatrix.from_diagonal(np.asarray(model.masses, dtype=float))
-    return lambda q: solver
+def has_constant_mass(system, q0: np.ndarray) -> bool:
+    """Whether ``system.mass`` gives one operator whatever q (the same object at q0 and at
+    a displaced q): then a constant A makes the force a constant linear map."""
+    return system.mass(q0) is system.mass(q0 + 0.5)
 
 
 def _views(spec: plants.PlantSpec) -> plants.PlantSpec:
-    """The plant's outputs with the objective's controller and diagnostics, no wrenches, no
-    compiled fast path and no Lyapunov systems (those are of the plant's own laws)."""
+    """The plant's outputs with the objective's controller and diagnostics, no wrenches and
+    no Lyapunov systems (those are of the plant's own laws)."""
     return dataclasses.replace(
         spec,
         controllers={OBJECTIVE_LAW: OBJECTIVE_CONTROLLER},
         outputs=dataclasses.replace(spec.outputs, wrenches=no_wrenches, diagnostics=diagnostics),
         analysis=dataclasses.replace(spec.analysis, lyapunov_systems=None),
-        fast_simulator=None,
     )
 
 
@@ -100,8 +95,9 @@ def build_objective(data: dict, build_plant: Callable[[dict], Scenario]) -> Obje
         initial=(0.0, base.q0, base.v0),
     )
     actuated = actuated_indices(control['actuated'] or None, names, 'control.actuated')
-    model = base.model
-    law = ObjectiveLaw(built, mass_of(model), model.accel, actuated, constant_mass=True)
+    system = base.model
+    constant = has_constant_mass(system, base.q0)
+    law = ObjectiveLaw(built, system.mass, system.accel, actuated, constant_mass=constant)
     return ObjectiveScenario(
-        data, model, base.q0, base.v0, law, actuated, base.integrator, base.seed, names
+        data, system, base.q0, base.v0, law, actuated, base.integrator, base.seed, names
     )
