@@ -45,7 +45,7 @@ def ucm(env, *args, timeout=600):
 
 
 def test_mass_and_force_equal_a_symbolic_lagrangian(registered):
-    sympy = pytest.importorskip('sympy')
+    import sympy
     from ucm_double_pendulum.model import DoublePendulum
 
     m1, m2, l1, l2, g = 1.3, 0.7, 0.9, 1.1, 9.81
@@ -146,3 +146,24 @@ def test_lockstep_equals_embedded_sample_and_hold_and_is_analysed(registered, tm
     total = lockstep.energy['total']
     assert summary['energy_drift_J'] == pytest.approx(float(np.max(np.abs(total - total[0]))))
     assert summary['energy_drift_J'] < 1e-6  # held zero control: free motion, DOP853 per tick
+
+
+def test_a_written_objective_holds_the_elbow_on_a_sinusoid(registered, tmp_path):
+    """The elbow follows A sin(w t) with an elbow motor alone on the dense, configuration-
+    dependent M: the error obeys its stabilisation ODE, then stays at round-off, and the
+    shoulder gets no control."""
+    from ucm_bringup.analysis import load_recording
+
+    out = tmp_path / 'follow.mcap'
+    ucm(registered, 'run', str(HERE / 'follow.yaml'), '--mode', 'embedded', '--out', str(out))
+    rec = load_recording(out)
+    error = rec.diagnostics['constraint_error']
+    t, phi = error.t, error.position[:, 0]
+    phi0, rate0 = 0.2, -0.3 * 2.0  # elbow(0) = 0.2; phi'(0) = -A w
+    exact = (phi0 + (rate0 + 2 * phi0) * t) * np.exp(-2 * t)
+    np.testing.assert_allclose(phi, exact, rtol=0, atol=1e-9)  # DOP853, rtol 1e-11
+    late = t > 18.0  # exact < 1e-14 there
+    assert np.abs(phi[late]).max() < 1e-11
+    assert rec.control_names == ['elbow']
+    assert np.all(rec.effort[:, 0] == 0.0)
+    assert np.abs(rec.effort[:, 1]).max() > 1.0  # the motor works
