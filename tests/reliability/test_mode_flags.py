@@ -51,6 +51,9 @@ def test_the_graph_flags_still_work_in_their_mode(tmp_path):
                '--namespace', 'robot1', '--discovery', 'localhost', '--out', out)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert '/robot1/lattice/state' in read_channels(out)
+    # the Foxglove hint names the namespaced markers topic (the one in the recording)
+    assert 'topic /robot1/lattice/markers (README.md' in proc.stdout, proc.stdout[-1000:]
+    assert '/robot1/lattice/markers' in read_channels(out)
 
 
 @pytest.mark.parametrize('value', ['abc', '0', '-5', 'nan'])

@@ -69,3 +69,12 @@ def test_ucm_replay_publishes_the_recording_into_a_subscriber(tmp_path):
         sent = [deserialize_message(m, cls) for m in messages]
         arrived = [deserialize_message(m, cls) for m in got[topic]]
         assert arrived == sent, (topic, len(arrived), len(sent))
+
+
+def test_ucm_replay_topics_replays_only_those(tmp_path):
+    sc = scenarios.load('ex1_homogeneous', {**SMALL, 'run.duration': 0.5})
+    path = run_embedded(sc, tmp_path / 'run.mcap')
+    states = sum(1 for topic, *_ in iter_raw(path) if topic == '/lattice/state')
+    proc = ucm('replay', path, '--rate', '0', '--topics', '/lattice/state', timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert f'published {states} messages' in proc.stdout, proc.stdout

@@ -308,14 +308,15 @@ def _ucm_command() -> str:
     return str(script)
 
 
-def next_steps(out: Path, plant: str) -> str:
+def next_steps(out: Path, plant: str, namespace: str = '') -> str:
     """The two ways to look at a recording `out`: the analysis command with its plots
-    directory, and Foxglove's 3-D panel (README.md, "Watch a run in 3-D")."""
+    directory, and Foxglove's 3-D panel (README.md, "Watch a run in 3-D"); the markers
+    topic carries the run's `namespace`."""
     from ucm_msgs_py import topics
 
     plots = out.with_name(out.stem + '_plots')
     analyze = shlex.join([_ucm_command(), 'analyze', str(out), '--plots', str(plots)])
-    markers = topics.markers_topic(plant)
+    markers = topics.markers_topic(plant, namespace)
     return (
         f'[ucm] next: {analyze}\n'
         f'[ucm]   or open {shlex.quote(str(out))} in Foxglove, 3D panel, frame `world`, topic '
@@ -323,12 +324,12 @@ def next_steps(out: Path, plant: str) -> str:
     )
 
 
-def _summary_and_next(out: Path, sc, hold: float | None) -> int:
+def _summary_and_next(out: Path, sc, hold: float | None, namespace: str = '') -> int:
     """The summary, a warning if the held control let the constraints drift (`hold`: the
     control period [s], None: continuous), and the next steps."""
     code = _print_summary(out, sc, hold)
     if code == 0:
-        print(next_steps(out, sc.plant), flush=True)
+        print(next_steps(out, sc.plant, namespace), flush=True)
     return code
 
 
@@ -447,7 +448,7 @@ def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
         f'({result.ticks_per_s:.0f} ticks/s)',
         file=sys.stderr,
     )
-    return _summary_and_next(out, sc, period)
+    return _summary_and_next(out, sc, period, args.namespace or '')
 
 
 def _salvage_hint(partial: Path | None) -> str:
@@ -633,6 +634,8 @@ def _cmd_replay(args) -> int:
 
     # replay.main reads argv as sys.argv does: the program name first
     argv = ['ucm replay', args.run] + (['--rate', str(args.rate)] if args.rate is not None else [])
+    if args.topics:
+        argv += ['--topics', *args.topics]
     if args.wait_for_subscribers:
         argv.append('--wait-for-subscribers')
     return replay.main(argv)
@@ -732,7 +735,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser('list', help='list the built-in scenarios').set_defaults(func=_cmd_list)
     show = sub.add_parser('show', help='print the fully resolved YAML of a scenario')
     show.add_argument('scenario', help='built-in name or YAML file')
-    show.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    show.add_argument(
+        '--set',
+        action='append',
+        default=[],
+        metavar='KEY=VALUE',
+        help='set a scenario field (dotted name, YAML value; repeated; default: the scenario)',
+    )
     show.add_argument('--expand', action='store_true', help='explicit per-mass arrays')
     show.add_argument(
         '--ros-params',
@@ -747,7 +756,14 @@ def build_parser() -> argparse.ArgumentParser:
     show.set_defaults(func=_cmd_show)
     run = sub.add_parser('run', help='run a scenario and record it to MCAP')
     run.add_argument('scenario', help='built-in name (ucm list) or YAML file')
-    run.add_argument('--mode', choices=('embedded', 'lockstep', 'realtime'), default='lockstep')
+    run.add_argument(
+        '--mode',
+        choices=('embedded', 'lockstep', 'realtime'),
+        default='lockstep',
+        help='embedded: in-process, the law in the right-hand side; lockstep: the ROS graph '
+        'on a sim clock that waits for every node (bit-identical to embedded --control-period); '
+        'realtime: the graph paced to the wall clock (default: lockstep)',
+    )
     run.add_argument('--duration', type=float, help='sim time [s]')
     run.add_argument('--out', help='recording path (default runs/<scenario>_<mode>.mcap)')
     run.add_argument(
@@ -783,7 +799,13 @@ def build_parser() -> argparse.ArgumentParser:
         help='graph modes: DDS discovery range, this host only (default) or the attached '
         'networks too',
     )
-    run.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    run.add_argument(
+        '--set',
+        action='append',
+        default=[],
+        metavar='KEY=VALUE',
+        help='set a scenario field (dotted name, YAML value; repeated; default: the scenario)',
+    )
     run.set_defaults(func=_cmd_run)
     analyze = sub.add_parser('analyze', help='metrics and plots of a recording')
     analyze.add_argument('run', help='RUN.mcap (an unfinalised one is salvaged first)')
@@ -813,13 +835,22 @@ def build_parser() -> argparse.ArgumentParser:
     lyap.add_argument('scenario', help='built-in name or YAML file')
     lyap.add_argument('--duration', type=float, default=1000.0, help='T [s] (thesis: 1000)')
     lyap.add_argument('--json', action='store_true', help='print the spectra as JSON')
-    lyap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    lyap.add_argument(
+        '--set',
+        action='append',
+        default=[],
+        metavar='KEY=VALUE',
+        help='set a scenario field (dotted name, YAML value; repeated; default: the scenario)',
+    )
     lyap.set_defaults(func=_cmd_lyapunov)
     replay = sub.add_parser('replay', help='republish a recording with /clock')
     replay.add_argument('run', help='RUN.mcap')
     replay.add_argument('--rate', type=float, help='sim seconds per wall second (0: max)')
+    replay.add_argument('--topics', nargs='+', metavar='TOPIC', help='replay only these topics')
     replay.add_argument(
-        '--wait-for-subscribers', action='store_true', help='wait until every topic is matched'
+        '--wait-for-subscribers',
+        action='store_true',
+        help='wait (up to 30 s, saying so) until every topic has a subscriber, then replay',
     )
     replay.set_defaults(func=_cmd_replay)
     sw = sub.add_parser('sweep', help='a parameter study: embedded runs on a dask cluster')
@@ -838,7 +869,13 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument('--resume', metavar='DIR', help='run the missing points of the sweep in DIR')
     sw.add_argument('--plot', metavar='DIR', help='draw the maps of the sweep in DIR')
     sw.add_argument('--duration', type=float, help='sim time of every point [s]')
-    sw.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    sw.add_argument(
+        '--set',
+        action='append',
+        default=[],
+        metavar='KEY=VALUE',
+        help='set a scenario field (dotted name, YAML value; repeated; default: the scenario)',
+    )
     sw.set_defaults(func=_cmd_sweep)
     return parser
 
