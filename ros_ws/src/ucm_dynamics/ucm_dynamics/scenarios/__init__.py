@@ -467,8 +467,8 @@ def ros_value(field: Field, value: Any) -> Any:
         return [cast(x) for x in value] if isinstance(value, list | tuple) else cast(value)
     if field.kind == 'float':
         return float(value)
-    if field.kind == 'strs':
-        return [str(s) for s in value]
+    if field.kind == 'strs':  # an empty list is [''] (rclpy cannot type an empty list)
+        return [str(s) for s in value] or ['']
     if field.kind == 'matrix':
         return yaml.safe_dump([[float(x) for x in row] for row in value], default_flow_style=True)
     if field.kind in LEAF_KINDS:
