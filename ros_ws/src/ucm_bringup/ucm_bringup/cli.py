@@ -324,6 +324,19 @@ def next_steps(out: Path, plant: str, namespace: str = '') -> str:
     )
 
 
+def wall_time_line(result) -> str:
+    """What a graph run's wall time went to: start-up (the nodes built, discovery and
+    matching, tick 0 complete), the loop (its ticks/s are the loop's) and finalising (the
+    nodes stopped, the recording closed and renamed)."""
+    start = (result.first_tick_s or 0.0) + (result.start_s or 0.0)
+    loop = result.ticks / result.ticks_per_s if result.ticks_per_s > 0 else 0.0
+    rest = max(result.wall_s - start - loop, 0.0)
+    return (
+        f'[ucm] {result.ticks} ticks in {result.wall_s:.1f} s wall: start-up {start:.1f} s, '
+        f'loop {loop:.1f} s ({result.ticks_per_s:.0f} ticks/s), finalising {rest:.1f} s'
+    )
+
+
 def _summary_and_next(out: Path, sc, hold: float | None, namespace: str = '') -> int:
     """The summary, a warning if the held control let the constraints drift (`hold`: the
     control period [s], None: continuous), and the next steps."""
@@ -443,11 +456,7 @@ def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
         elif existed and result.partial is None:
             print(f'[ucm] {out} left as it was (this run recorded nothing)', file=sys.stderr)
         return result.exit_code
-    print(
-        f'[ucm] {result.ticks} ticks in {result.wall_s:.1f} s wall '
-        f'({result.ticks_per_s:.0f} ticks/s)',
-        file=sys.stderr,
-    )
+    print(wall_time_line(result), file=sys.stderr)
     return _summary_and_next(out, sc, period, args.namespace or '')
 
 
