@@ -361,6 +361,7 @@ MODE_FLAGS = {
     'single_process': (False, ('lockstep', 'realtime')),
     'start_paused': (False, ('lockstep', 'realtime')),
     'real_time_factor': (1.0, ('realtime',)),
+    'controller': ('ucm', ('lockstep',)),
 }
 
 
@@ -438,6 +439,7 @@ def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
         discovery=args.discovery,
         run_id=run_id,
         start_paused=args.start_paused,
+        controller=args.controller,
     )
     existed = out.exists()
     result = run_graph(sc, config)
@@ -814,6 +816,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar='KEY=VALUE',
         help='set a scenario field (dotted name, YAML value; repeated; default: the scenario)',
+    )
+    run.add_argument(
+        '--controller',
+        choices=('ucm', 'external'),
+        help="lockstep: ucm's own controller node (default), or external: none is started and "
+        'the plant waits each tick for the control of your node (the run prints how to attach)',
     )
     run.set_defaults(func=_cmd_run)
     analyze = sub.add_parser('analyze', help='metrics and plots of a recording')

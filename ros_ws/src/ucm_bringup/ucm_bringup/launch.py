@@ -151,7 +151,9 @@ class NodeSpec:
     gives each node its names relative to its `namespace` (`ucm_msgs_py.topics.relative`).
     ``role`` is ``plant``, ``controller``, ``clock`` or ``recorder`` (default: the label;
     labels are unique, e.g. ``robot1/plant`` in a shared graph); ``scenario`` the one a
-    plant or controller runs.
+    plant or controller runs. An ``external`` node is one the run does not start (a
+    foreign controller, `EXTERNAL`): it counts in the barrier, the subscriber counts and
+    the recorder's topics like the node it stands for.
     """
 
     label: str
@@ -163,6 +165,7 @@ class NodeSpec:
     namespace: str = ''
     role: str = ''
     scenario: Any = field(default=None, compare=False, repr=False)
+    external: bool = False
 
     @property
     def kind(self) -> str:
@@ -181,13 +184,44 @@ class NodeSpec:
 
 CLOCK_NODE = 'sim_clock'
 RECORDER_NODE = 'ucm_recorder'
+#: ``controller`` choices: ucm's own controller node, or a foreign one the run waits for
+CONTROLLERS = ('ucm', 'external')
+#: the barrier name of a foreign controller (`NodeSpec.external`)
+EXTERNAL = 'external_controller'
 
 
-def graph_nodes(scenario, record: bool, namespace: str = '') -> list[NodeSpec]:
+def graph_nodes(
+    scenario, record: bool, namespace: str = '', controller: str = 'ucm'
+) -> list[NodeSpec]:
     """The nodes of a run of `scenario`, in start order: recorder, plant, controller, clock;
-    every node in `namespace` (``''``: the root namespace)."""
+    every node in `namespace` (``''``: the root namespace). ``controller='external'``: the
+    controller is a foreign node the run does not start (`external_controller`)."""
     ns = topics.normalise_namespace(namespace)
-    return _assemble(_member_nodes(scenario, ns, ''), record, ns)
+    return _assemble(_member_nodes(scenario, ns, '', controller == 'external'), record, ns)
+
+
+def external_controller(scenario, ns: str, label: str) -> NodeSpec:
+    """The foreign controller of `scenario`'s plant: it reads ``/<plant>/state`` and answers
+    each with ``/<plant>/control`` (and, if it likes, ``/<plant>/wrench``); ValueError if
+    the scenario actuates nothing (no control it could send)."""
+    plant = scenario.plant
+    if not scenario.actuated_names:
+        raise ValueError(
+            '`controller` external needs actuated coordinates, and scenario '
+            f'{scenario.name!r} actuates none (set its control section)'
+        )
+    return NodeSpec(
+        label,
+        EXTERNAL,
+        '',
+        ('', '', ()),
+        publishes=(topics.control_topic(plant, ns), topics.wrench_topic(plant, ns)),
+        subscribes=(topics.state_topic(plant, ns),),
+        namespace=ns,
+        role='controller',
+        scenario=scenario,
+        external=True,
+    )
 
 
 def shared_graph_nodes(members, record: bool, namespace: str = '') -> list[NodeSpec]:
@@ -204,11 +238,12 @@ def shared_graph_nodes(members, record: bool, namespace: str = '') -> list[NodeS
     return _assemble(nodes, record, topics.normalise_namespace(namespace))
 
 
-def _member_nodes(scenario, ns: str, prefix: str) -> list[NodeSpec]:
-    """Plant and (if any) controller of `scenario` in namespace `ns`."""
+def _member_nodes(scenario, ns: str, prefix: str, external: bool = False) -> list[NodeSpec]:
+    """Plant and (if any) controller of `scenario` in namespace `ns`; `external`: the
+    controller is a foreign node (`external_controller`)."""
     plant = scenario.plant
     state, control = topics.state_topic(plant, ns), topics.control_topic(plant, ns)
-    controller = scenario.controller
+    controller = None if external else scenario.controller
     # live parameter changes: each node's own; the plant's views follow the controller's
     law_changes = (topics.parameter_changes_topic(controller.node, ns),) if controller else ()
     plant_node = NodeSpec(
@@ -222,13 +257,15 @@ def _member_nodes(scenario, ns: str, prefix: str) -> list[NodeSpec]:
             *_markers(scenario, ns),
             topics.parameter_changes_topic(plant, ns),
         ),
-        subscribes=(topics.CLOCK, *([control] if controller else []), *law_changes),
+        subscribes=(topics.CLOCK, *([control] if controller or external else []), *law_changes),
         namespace=ns,
         role='plant',
         scenario=scenario,
     )
     nodes = [plant_node]
-    if controller is not None:
+    if external:
+        nodes.append(external_controller(scenario, ns, f'{prefix}controller'))
+    elif controller is not None:
         law = scenario.data['control']['law']
         diagnostics = tuple(
             topics.diagnostic_topic(controller.node, d, ns) for d in controller.diagnostics
@@ -339,6 +376,13 @@ class RunConfig:
     start_paused : bool
         The clock waits for ``clock_ctl resume`` (or ``step``, ``until T``) before tick 0:
         attach a viewer, a controller or a test to the run before anything moves.
+    controller : {'ucm', 'external'}
+        ``external``: no ucm controller runs; a foreign node on the run's domain and
+        namespace answers each ``/<plant>/state`` with a ``/<plant>/control`` of the same
+        stamp and the run's id, and the clock waits for it as for ucm's own (lockstep only;
+        docs/ros_graph.md, "Your own controller"). The run prints how to attach and fails
+        with one line naming the topic when no controller answers within
+        ``participant_timeout`` of the graph being ready.
     discovery : {'localhost', 'subnet'}
         ``ROS_AUTOMATIC_DISCOVERY_RANGE`` of every node: ``localhost`` (default) finds only
         this host's participants, ``subnet`` those on the attached networks as well
@@ -364,6 +408,7 @@ class RunConfig:
     namespace: str = ''
     discovery: str = 'localhost'
     start_paused: bool = False
+    controller: str = 'ucm'
 
 
 #: ``--discovery`` choice -> ROS_AUTOMATIC_DISCOVERY_RANGE
@@ -411,6 +456,8 @@ def graph_parameters(
     depth = min(history_depth(sc, config.mode, window) for sc in members)
     params: dict[str, dict] = {}
     for node in nodes:
+        if node.external:
+            continue  # not started by the run: it has no parameters
 
         def rel(topic: str, node: NodeSpec = node) -> str:
             return topics.relative(topic, node.namespace)
@@ -441,6 +488,7 @@ def graph_parameters(
                 topics=[topics.CLOCK, *map(rel, node.subscribes)],
                 clock_from='' if clock_read else rel(plants[0].publishes[0]),
                 history_depth=depth,
+                durable_topics=[rel(t) for n in nodes if n.external for t in n.publishes] or [''],
             )
             if config.record_period is not None:
                 # markers come at their own visual rate and carry no top-level stamp; every
@@ -710,6 +758,9 @@ class _Progress:
             return False
         if line.startswith('ucm_clock waiting for'):
             self.waiting = line.split('waiting for', 1)[1].strip()
+            return True
+        if line.startswith('ucm_clock nothing missing'):
+            self.waiting = ''
             return True
         if line.startswith('ucm_clock started'):
             self.started = True
@@ -996,6 +1047,7 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
     log = sys.stderr if config.log is None else config.log
     duration, control_period = _duration(scenario, config), _period(scenario, config)
     _check_run_args(config.mode, duration, control_period)
+    _check_controller(config)
     node_env(None, config.discovery)  # a bad `discovery` before anything starts
     recorder_nice()  # and a bad UCM_RECORDER_NICE
     run_id = config.run_id or new_run_id()
@@ -1003,9 +1055,13 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
     out_path = None if out_final is None else output_path.recording_path(out_final, run_id)
     record = out_path is not None
     if shared:
+        if config.controller != 'ucm':
+            raise ValueError(
+                '`controller` external serves one plant (`run_graph`), not a shared graph'
+            )
         nodes = shared_graph_nodes(members, record, config.namespace)
     else:
-        nodes = graph_nodes(scenario, record, config.namespace)
+        nodes = graph_nodes(scenario, record, config.namespace, config.controller)
     params = graph_parameters(
         scenario,
         nodes,
@@ -1038,6 +1094,9 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
                 file=log,
                 flush=True,
             )
+        for node in nodes:
+            if node.external:
+                print(attach_text(node, lease.domain_id, run_id, config), file=log, flush=True)
         if out_path is not None:
             # the records every ucm recording carries (ucm_run, ucm_scenario)
             command = config.command or shlex.join(sys.argv)
@@ -1052,6 +1111,68 @@ def _run(scenario, members, config: RunConfig, shared: bool) -> RunSummary:
         summary.run_id, summary.domain_id = run_id, lease.domain_id
         state = next(n for n in nodes if n.kind == 'plant').publishes[0]
         return _settle_output(summary, out_path, out_final, state, replacing)
+
+
+def _check_controller(config: RunConfig) -> None:
+    if config.controller not in CONTROLLERS:
+        raise ValueError(f'`controller` must be one of {CONTROLLERS}, got {config.controller!r}')
+    if config.controller == 'external' and config.mode != 'lockstep':
+        raise ValueError(
+            f'`controller` external needs mode lockstep (the clock waits for the foreign '
+            f'control each tick), got {config.mode!r}'
+        )
+    if config.controller == 'external' and config.single_process:
+        raise ValueError(
+            '`controller` external runs the nodes as processes: `single_process` must be off'
+        )
+
+
+def attach_text(node: NodeSpec, domain_id: int, run_id: str, config: RunConfig) -> str:
+    """How a foreign controller joins the run (`external_controller` `node`): the lines
+    ``ucm run --controller external`` prints."""
+    from ucm_msgs_py.qos import LOCKSTEP_CONTROL
+
+    state, (control, wrench) = node.subscribes[0], node.publishes
+    names = node.scenario.actuated_names
+    shown = ', '.join(names[:6]) + (f', ... ({len(names)} names)' if len(names) > 6 else '')
+    ns = node.namespace or '/ (the root namespace)'
+    durability = LOCKSTEP_CONTROL.durability
+    return '\n'.join(
+        [
+            '[ucm] --controller external: no ucm controller runs; the plant waits each tick '
+            'for the control of yours',
+            f'[ucm]   attach: ROS_DOMAIN_ID={domain_id} '
+            f'ROS_AUTOMATIC_DISCOVERY_RANGE={DISCOVERY_RANGES[config.discovery]}, '
+            f'namespace {ns}',
+            f'[ucm]   read    {state} ({topics.JOINT_STATE_TYPE}): name, position [q], '
+            'velocity [v], effort [the force held over the last tick]',
+            f'[ucm]   answer  each state with one {control} ({topics.JOINT_STATE_TYPE}), '
+            f'published {LOCKSTEP_CONTROL.reliability} and {durability}: header = the '
+            f"state's header (stamp t_k; frame_id = the run id {run_id}), name = [{shown}], "
+            'effort = the generalised force on each [N or N m]',
+            f'[ucm]   optional {wrench} ({topics.WRENCH_TYPE}), stamped like the control',
+            f'[ucm]   the run ends if no controller answers within '
+            f'{config.participant_timeout:g} s (--timeout) once its nodes are ready',
+        ]
+    )
+
+
+def _unanswered(nodes, progress: _Progress, timeout: float) -> tuple[str, str] | None:
+    """``(label, reason)`` once the run's own nodes are all ready, tick 0 has not gone out
+    and `timeout` [s] passed: the foreign controller never attached (`NodeSpec.external`)."""
+    external = [n for n in nodes if n.external]
+    own = {n.label for n in nodes if not n.external}
+    if not external or progress.started or not progress.waiting or not own <= progress.ready:
+        return None
+    if time.monotonic() - progress.ready_at <= timeout:
+        return None
+    node = external[0]
+    waiting = f' (the clock waits for {progress.waiting})'
+    return node.label, (
+        f'no controller answered {node.subscribes[0]} on {node.publishes[0]} within '
+        f'{timeout:g} s (--timeout) of the graph being ready{waiting}: start one on this '
+        'ROS_DOMAIN_ID and namespace that publishes it reliable and transient_local'
+    )
 
 
 def _exit_text(code: int) -> str:
@@ -1090,7 +1211,7 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
     wall0 = time.monotonic()
     code, failed, reason = EXIT_OK, None, ''
     try:
-        for node in nodes:
+        for node in (n for n in nodes if not n.external):
             children[node.label] = _Child(
                 node.label,
                 node.module,
@@ -1156,6 +1277,10 @@ def _run_processes(nodes, params_file, config, out, duration, log) -> RunSummary
                     f'the sim clock (pid {clock.proc.pid}) made no progress for {silent:.1f} s '
                     '(stopped?)'
                 )
+                break
+            unanswered = _unanswered(nodes, progress, timeout)
+            if unanswered is not None:
+                code, (failed, reason) = EXIT_NODE_FAILED, unanswered
                 break
             limit = config.startup_timeout
             if not progress.started and time.monotonic() - wall0 > limit:
@@ -1361,6 +1486,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--namespace', default='', help='ROS namespace of every node')
     parser.add_argument('--discovery', default='localhost', choices=tuple(DISCOVERY_RANGES))
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    parser.add_argument('--controller', default='ucm', choices=CONTROLLERS)
+    parser.add_argument('--start-paused', action='store_true')
+    parser.add_argument('--run-id', default='', help='the run id (default: a fresh one)')
+    parser.add_argument('--ready-timeout', type=float, default=STARTUP_TIMEOUT)
     args = parser.parse_args(argv)
     try:
         scenario = scenarios.load(args.scenario, args.set)
@@ -1375,6 +1504,10 @@ def main(argv: list[str] | None = None) -> int:
             real_time_factor=args.real_time_factor,
             namespace=args.namespace,
             discovery=args.discovery,
+            controller=args.controller,
+            start_paused=args.start_paused,
+            run_id=args.run_id or None,
+            startup_timeout=args.ready_timeout,
         )
     except ValueError as exc:
         print(f'ucm run: {exc}', file=sys.stderr)

@@ -27,6 +27,9 @@ Parameters (ROS; also ``--params-file``):
   reads ``/clock``.
 - ``run_id``: the run's id (docs/messages.md, "Run id"); a JointState, WrenchStamped or
   MarkerArray of another run is dropped and counted (``ucm_recorder_counts.foreign``).
+- ``durable_topics`` (string[]): topics read transient local: a writer the run does not
+  hold back until the recorder matched (a foreign controller, ``ucm run --controller
+  external``) hands the recorder its first messages however late the two match.
 - ``compression`` (``zstd`` | ``lz4`` | ``none``), ``metadata_file`` (YAML mapping
   record name -> {key: value}, written into the file), ``drain_timeout`` [s].
 
@@ -324,9 +327,13 @@ class Recorder(Node):
             'topics whose lowest latest stamp is published on /ucm/record/progress; '
             'empty = every recorded state and control topic',
         )
+        durable = self._declare(
+            'durable_topics', [''], 'topics read transient local (foreign lockstep writers)'
+        )
         if not output:
             raise ValueError('`output` must be set (the MCAP file to write)')
         self.topics = [self._resolve(t) for t in wanted if t.strip()]
+        durable = {self._resolve(t) for t in durable}
         self.periods = {
             self._resolve(t): p
             for t, p in parse_record_periods([p for p in periods if p.strip()]).items()
@@ -407,7 +414,10 @@ class Recorder(Node):
         for topic in self.topics:
             type_name = topics.type_for_topic(topic)
             if type_name is not None and not (self.clock_from and topic == topics.CLOCK):
-                self._subscribe(topic, type_name, ucm_qos.qos_for_topic(topic))
+                qos = ucm_qos.qos_for_topic(topic)
+                if topic in durable:
+                    qos = ucm_qos.lockstep_qos(qos)
+                self._subscribe(topic, type_name, qos)
         self.discovery_timer = self.create_timer(discovery_period, self._discover, clock=steady)
 
     def _resolve(self, topic: str) -> str:

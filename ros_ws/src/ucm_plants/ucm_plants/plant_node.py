@@ -27,11 +27,15 @@ Tick protocol (docs/ros_graph.md). With ``t_k`` the k-th ``/clock`` time [ns]:
 - lockstep ``/clock`` back to 0 from the run's only clock (the sim clock's ``~/reset``):
   back to the initial state (q0, v0, no held force), then tick 0 as at the start.
 
-A control message whose names, length or values are wrong stops the node with one line
-naming the topic, the field and the value (never applied, never a hang). So does a message
-of another run (`ucm_nodes.isolation`): a control whose ``header.frame_id`` is not this run's
-``run_id``, a first ``/clock`` that is not tick 0, a ``/clock`` off the tick grid, a
-realtime ``/clock`` going back, or one with a second publisher.
+A control message whose names, length or values are wrong, or (lockstep) whose stamp is
+not that of the last state published (the state it answers), stops the node with one line
+naming the topic, the field and the value (never applied, never a hang); so does, at tick
+0, a writer of the control whose QoS the plant's reader cannot match (lockstep: reliable,
+transient local; a foreign controller's, docs/ros_graph.md "Your own controller"). So
+does a message of another run (`ucm_nodes.isolation`): a control whose
+``header.frame_id`` is not this run's ``run_id``, a first ``/clock`` that is not tick 0,
+a ``/clock`` off the tick grid, a realtime ``/clock`` going back, or one with a second
+publisher.
 """
 
 from __future__ import annotations
@@ -315,6 +319,8 @@ class PlantNode(HaltingNode):
         stamp_ns, effort = control.stamp_ns, control.effort
         check_run_id(self.control_topic, control.frame_id, self.run_id, stamp_ns)
         self._check_control(stamp_ns, list(control.names), effort)
+        if self.mode == 'lockstep':
+            self._check_control_stamp(stamp_ns)
         u = np.zeros(self.q.size)
         u[self.actuated] = effort
         self.held = u
@@ -338,6 +344,39 @@ class PlantNode(HaltingNode):
         bad = np.flatnonzero(~np.isfinite(effort))
         if bad.size:
             raise ControlError(f'{where}: `effort` of {names[bad[0]]} is {effort[bad[0]]}')
+
+    def _check_control_stamp(self, stamp_ns: int) -> None:
+        """Lockstep: a control answers the last state published, so carries its stamp."""
+        if self.t_ns is None or self.gate.waiting:
+            raise ControlError(
+                f'{self.control_topic} (stamp {stamp_ns} ns): `header.stamp` answers no state '
+                '(none published yet): a control must carry the stamp of the state it answers'
+            )
+        if stamp_ns != self.t_ns:
+            raise ControlError(
+                f'{self.control_topic} (stamp {stamp_ns} ns): `header.stamp` must be that of '
+                f'the state it answers, {self.t_ns} ns (the last state published)'
+            )
+
+    def _check_control_writers(self) -> None:
+        """Lockstep, controlled: every writer of the control must offer what the plant's
+        reader requests (reliable, transient local); one that does not would never be heard,
+        and the run would stall on it."""
+        from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+        for info in self.get_publishers_info_by_topic(self.control_topic):
+            offered = info.qos_profile
+            if (
+                offered.reliability == ReliabilityPolicy.RELIABLE
+                and offered.durability == DurabilityPolicy.TRANSIENT_LOCAL
+            ):
+                continue
+            raise ControlError(
+                f'{self.control_topic}: the writer of node {info.node_namespace.rstrip("/")}/'
+                f'{info.node_name} offers {offered.reliability.name.lower()}, '
+                f'{offered.durability.name.lower()}; a lockstep control must be published '
+                'reliable and transient_local (the plant would never receive it)'
+            )
 
     def _answered(self) -> bool:
         return not self.controlled or self.held_stamp_ns == self.t_ns
@@ -369,6 +408,8 @@ class PlantNode(HaltingNode):
 
     def _publish_first(self) -> None:
         """The initial state (held until its readers matched), then what the grant allows."""
+        if self.mode == 'lockstep' and self.controlled:
+            self._check_control_writers()
         self._publish()
         if self.mode == 'lockstep':
             self._try_step()

@@ -119,6 +119,8 @@ CLOCK_STALL = 0.25
 #: longest interval between two progress lines [s]; the launcher takes their absence for
 #: ``participant_timeout`` as a stopped clock (at most a quarter of it between two)
 PROGRESS_PERIOD = 1.0
+#: said once tick 0 no longer waits for anything (a paused start may still wait for a step)
+READY_LINE = 'ucm_clock nothing missing for tick 0'
 
 
 @dataclass
@@ -226,6 +228,7 @@ class SimClock(HaltingNode):
         self.ready_since: float | None = None
         self.recorder_progress_ns = -1
         self.waiting_reported = time.monotonic()
+        self.missing = ''  # what tick 0 waited for at the last look ('' = nothing)
         self.recorder_heard = time.monotonic()
         self.step_requested = False
         self.exit_code: int | None = None
@@ -611,10 +614,14 @@ class SimClock(HaltingNode):
         missing = self._missing()
         if missing:
             self.ready_since = None
-            if now - self.waiting_reported > 5.0:  # the launcher names it if it never comes
-                self.waiting_reported = now
+            # the launcher names it if it never comes: said when it changes, else every 5 s
+            if missing != self.missing or now - self.waiting_reported > 5.0:
+                self.waiting_reported, self.missing = now, missing
                 self.report(f'ucm_clock waiting for {missing}')
             return
+        if self.missing:
+            self.missing = ''
+            self.report(READY_LINE)
         if self.ready_since is None:
             self.ready_since = now
         if now - self.ready_since < self.settle:
