@@ -20,6 +20,9 @@ from pathlib import Path
 
 import pytest
 
+#: the `ucm_graph` fixture (also registered by an installed ucm_bringup: a no-op then)
+pytest_plugins = ['ucm_bringup.testing']
+
 _LOCK_DIR = Path(os.environ.get('TMPDIR', '/tmp')) / 'ucm_ros_domains'
 _held_lock = None
 

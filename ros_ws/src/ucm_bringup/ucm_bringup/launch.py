@@ -898,6 +898,19 @@ def lease_domain(env: dict[str, str] | None = None, note: str = '') -> DomainLea
                 'a free domain, or wait for that run to end'
             )
         return DomainLease(domain, False, [handle])
+    return _free_domain(note, run=True)
+
+
+def reserve_domain(note: str = '') -> DomainLease:
+    """Reserve a free ROS domain (as a test session does) without running on it: a run
+    started with ``ROS_DOMAIN_ID`` set to it takes it (`lease_domain`), no other run chooses
+    it while reserved (`ucm_bringup.testing` gives each test graph its own)."""
+    return _free_domain(note, run=False)
+
+
+def _free_domain(note: str, run: bool) -> DomainLease:
+    """The first id in 1..101 neither reserved nor in use by a run, reserved (and, if
+    `run`, held as in use)."""
     first = os.getpid() % 101
     for offset in range(101):
         domain = 1 + (first + offset) % 101
@@ -908,6 +921,9 @@ def lease_domain(env: dict[str, str] | None = None, note: str = '') -> DomainLea
         if running is None:
             reserved.close()
             continue
+        if not run:
+            running.close()
+            return DomainLease(domain, True, [reserved])
         return DomainLease(domain, True, [reserved, running])
     raise ValueError('no free ROS_DOMAIN_ID in 1..101 (all held by ucm runs or test sessions)')
 
