@@ -1,17 +1,15 @@
 """Shared pieces of the ROS graph integration tests: a small fast scenario, recordings as
-arrays, the launcher as a subprocess and its children."""
+arrays, nodes started by hand. A graph started for one test, stepped and torn down, is the
+`ucm_graph` fixture's (`ucm_bringup.testing`, docs/testing.md)."""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-import re
 import signal
 import subprocess
-import sys
 
 import numpy as np
-from run_watch import ClockWatch, finish, lines_of
 
 from ucm_bringup.mcap_reader import read_run
 from ucm_dynamics import scenarios
@@ -56,69 +54,10 @@ def recorded_states(path) -> dict[str, np.ndarray]:
     }
 
 
-def start_launcher(out: Path, duration: float, timeout: float = 2.0, extra=()) -> subprocess.Popen:
-    """``python -m ucm_bringup.launch`` on the small scenario, stderr drained from the start
-    (`run_watch.lines_of`; `finish` waits and returns it)."""
-    cmd = [PYTHON, '-m', 'ucm_bringup.launch', 'ex1_homogeneous', '--out', str(out),
-           '--duration', str(duration), '--control-period', str(PERIOD),
-           '--timeout', str(timeout), *extra]  # fmt: skip
-    for item in SMALL_SET:
-        cmd += ['--set', item]
-    env = dict(os.environ, PYTHONUNBUFFERED='1')
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
-                            env=env)  # fmt: skip
-    lines_of(proc)
-    return proc
-
-
-def wait_for_line(proc: subprocess.Popen, needle: str, limit: float, seen: list[str]) -> None:
-    """Wait for a stderr line of the launcher containing `needle` (an event line, never a
-    progress line); the lines read are appended to `seen`."""
-    lines = lines_of(proc)
-    start = getattr(proc, 'ucm_cursor', 0)
-    _, proc.ucm_cursor = lines.wait_for(re.escape(needle), limit, start)
-    seen.extend(lines.lines[start : proc.ucm_cursor])
-
-
-def wait_for_tick(proc: subprocess.Popen, tick: int, limit: float = 300.0) -> int:
-    """Wait until the run's ``/clock`` (a real subscription on the session's domain)
-    reached `tick` (past tick 0: the graph is up and the barrier is cycling)."""
-    with ClockWatch(PERIOD, proc=proc) as watch:
-        return watch.wait_for_tick(tick, proc, limit)
-
-
-def children_of(pid: int) -> dict[int, str]:
-    """pid -> command line of the direct children of `pid` (from /proc)."""
-    out = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / 'stat').read_text()
-            ppid = int(stat.rsplit(')', 1)[1].split()[1])
-            if ppid == pid:
-                out[int(entry.name)] = (
-                    (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
-                )
-        except (OSError, IndexError, ValueError):
-            continue
-    return out
-
-
-def alive(pid: int) -> bool:
-    try:
-        stat = Path(f'/proc/{pid}/stat').read_text()
-    except OSError:
-        return False
-    return stat.rsplit(')', 1)[1].split()[0] != 'Z'
-
-
-def run_python(args: list[str], timeout: float = 60.0) -> subprocess.CompletedProcess:
+def run_python(args: list[str], timeout: float = 60.0, env=None) -> subprocess.CompletedProcess:
+    """The venv's python with `args` (environment `env`, default this one's)."""
     return subprocess.run([PYTHON, *args], capture_output=True, text=True, timeout=timeout,
-                          env=dict(os.environ))  # fmt: skip
-
-
-__all__ = ['DURATION', 'PERIOD', 'SMALL', 'finish', 'sys']
+                          env=dict(os.environ if env is None else env))  # fmt: skip
 
 
 def stop_nodes(procs: list[subprocess.Popen]) -> None:

@@ -9,23 +9,14 @@ from __future__ import annotations
 import os
 import signal
 
-from graph_helpers import (
-    PERIOD,
-    alive,
-    children_of,
-    finish,
-    recorded_states,
-    run_python,
-    small_scenario,
-    start_launcher,
-    wait_for_tick,
-)
+from graph_helpers import PERIOD, SMALL_SET, recorded_states, run_python, small_scenario
 import numpy as np
 import pytest
 import yaml
 
 from ucm_bringup.launch import EXIT_NODE_FAILED, EXIT_WATCHDOG, run_graph
 from ucm_bringup.mcap_reader import read_channels
+from ucm_bringup.testing import alive
 
 pytestmark = pytest.mark.ros
 
@@ -42,22 +33,24 @@ def _check_prefix_of_run(path):
     return rec
 
 
-def test_controller_killed_mid_run(tmp_path):
-    out = tmp_path / 'killed.mcap'
-    proc = start_launcher(out, duration=600.0, timeout=WATCHDOG)
-    try:
-        wait_for_tick(proc, 20)
-        controllers = [
-            pid for pid, cmd in children_of(proc.pid).items() if 'ucm_controllers.energy' in cmd
-        ]
-        assert len(controllers) == 1, children_of(proc.pid)
-        others = list(children_of(proc.pid))
-        os.kill(controllers[0], signal.SIGKILL)  # no chance to clean up
-        text = finish(proc, WATCHDOG + 60.0)  # the watchdog ends it (the limit: a safety net)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == EXIT_WATCHDOG, text[-2000:]
+def _small_graph(ucm_graph, timeout: float):
+    """The small scenario's graph, paused at tick 20 (the barrier has been cycling)."""
+    graph = ucm_graph('ex1_homogeneous', set=SMALL_SET, duration=600.0, control_period=PERIOD,
+                      timeout=timeout)  # fmt: skip
+    graph.step(20)
+    return graph
+
+
+def test_controller_killed_mid_run(ucm_graph):
+    graph = _small_graph(ucm_graph, WATCHDOG)
+    kids = {pid: cmd for pid, cmd in graph.processes().items() if pid != graph.launcher.pid}
+    controllers = [pid for pid, cmd in kids.items() if 'ucm_controllers.energy' in cmd]
+    assert len(controllers) == 1, kids
+    os.kill(controllers[0], signal.SIGKILL)  # no chance to clean up
+    with pytest.raises(AssertionError, match='the run ended'):
+        graph.step(5)  # the plant waits for the dead node's control: the watchdog ends it
+    text = graph.output()
+    assert graph.launcher.returncode == EXIT_WATCHDOG, text[-2000:]
     verdict = [line for line in text.splitlines() if line.startswith('ucm run: FAILED')]
     assert verdict, text[-2000:]
     # the dead node is named first by the launcher; the clock's verdict follows it
@@ -65,35 +58,27 @@ def test_controller_killed_mid_run(tmp_path):
         "participant 'energy'" in verdict[0]
     )
     assert 'at sim time t = ' in verdict[0]
-    assert not any(alive(pid) for pid in others)
-    rec = _check_prefix_of_run(out)
-    # The last recorded state is the tick the clock waited on, or the one before it: the
-    # clock sends tick k+1 once state k is in (the controls trail by a tick), and when the
-    # recorder holds control k but the plant does not (the controller died between the
-    # deliveries of one control), the clock names the plant, owing tick k+1.
+    assert not any(alive(pid) for pid in kids)
+    rec = _check_prefix_of_run(graph.recording)
+    # Killed while paused at tick 20, every report of it in: the plant publishes state 21
+    # and waits for its control, which never comes; the clock names the tick owed.
     t_fail = float(verdict[0].split('at sim time t = ')[1].split()[0])
     last = rec['stamp'][-1] * 1e-9
     assert t_fail - PERIOD - 1e-12 <= last <= t_fail + 1e-12, (last, verdict[0])
 
 
-def test_sigint_stops_every_child_and_finalises(tmp_path):
-    out = tmp_path / 'sigint.mcap'
-    proc = start_launcher(out, duration=600.0, timeout=5.0)
-    try:
-        wait_for_tick(proc, 20)
-        kids = children_of(proc.pid)
-        assert len(kids) == 4, kids  # recorder, plant, controller, clock
-        proc.send_signal(signal.SIGINT)
-        err = finish(proc, 60.0)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130, err[-2000:]
+def test_sigint_stops_every_child_and_finalises(ucm_graph):
+    graph = _small_graph(ucm_graph, 5.0)
+    kids = [pid for pid in graph.pids() if pid != graph.launcher.pid]
+    assert len(kids) == 4, graph.processes()  # recorder, plant, controller, clock
+    assert graph.stop() == 130
+    err = graph.output()
     assert 'interrupted (SIGINT)' in err
     assert not any(alive(pid) for pid in kids)
+    out = graph.recording
     assert out.exists() and not out.with_name(out.name + '.part').exists()
     rec = _check_prefix_of_run(out)
-    assert rec['stamp'].size > 1
+    assert rec['stamp'].size == 21
 
 
 def test_plant_with_invalid_parameter_exits_with_one_line(tmp_path):

@@ -2,19 +2,9 @@
 
 from __future__ import annotations
 
-import json
-import signal
 import time
 
-from graph_helpers import (
-    PERIOD,
-    finish,
-    recorded_states,
-    run_python,
-    small_scenario,
-    start_launcher,
-    wait_for_tick,
-)
+from graph_helpers import PERIOD, SMALL_SET, recorded_states, run_python, small_scenario
 import numpy as np
 import pytest
 
@@ -53,18 +43,19 @@ def test_realtime_run_follows_wall_time_and_raises_energy(tmp_path):
     assert h[-1] > h[0] + 1.0 and h[-1] < 50.0 * (1 + 1e-3)
 
 
-def _ctl(*args) -> str:
-    result = run_python(['-m', 'ucm_plants.clock_ctl', *args], timeout=60)
+def _ctl(graph, *args) -> str:
+    """``python -m ucm_plants.clock_ctl ARGS`` on the graph's domain."""
+    result = run_python(['-m', 'ucm_plants.clock_ctl', *args], timeout=60, env=graph.env)
     assert result.returncode == 0, result.stderr
     return result.stdout.strip()
 
 
-def _paused_at(tick: int, limit: float = 300.0) -> dict:
-    """Poll ``clock_ctl state`` until the clock is paused at `tick` (the ticks, not a
-    time, decide; `limit` is a safety net)."""
+def _paused_at(graph, tick: int, limit: float = 300.0) -> dict:
+    """Poll the clock's state until it is paused at `tick` (the ticks, not a time, decide;
+    `limit` is a safety net)."""
     deadline = time.monotonic() + limit
     while True:
-        state = json.loads(_ctl('state'))
+        state = graph.clock_state()
         if state['state'] == 2 and state['tick'] == tick:
             return state
         assert state['tick'] <= tick and time.monotonic() < deadline, (state, tick)
@@ -90,32 +81,29 @@ print('ok')
 """
 
 
-def test_pause_step_live_gain_and_run_until(tmp_path):
-    out = tmp_path / 'ctl.mcap'
-    proc = start_launcher(out, duration=600.0, timeout=30.0)
-    try:
-        wait_for_tick(proc, 20)
-        paused = _ctl('pause')
-        tick = int(paused.split()[-1])
-        time.sleep(0.5)
-        assert _ctl('step').endswith(f'tick {tick + 1}')
-        assert _ctl('step').endswith(f'tick {tick + 2}')
-        # StepSimulation-like: N ticks, then paused again (GetSimulationState: 2 = paused)
-        _ctl('step', '5')
-        _paused_at(tick + 7)
-        tick += 5
-        # a live gain while paused: H* 50 -> 55 J on the controller (and the plant's target)
-        result = run_python(['-c', _SET_H_STAR, '55.0'], timeout=60)
-        assert result.returncode == 0, result.stderr
-        changed_at = (tick + 2) * round(PERIOD * 1e9)
-        target = round((tick + 2) * PERIOD + 4.0, 2)  # four more seconds of sim time
-        _ctl('until', str(target))
-        _paused_at(round(target / PERIOD))
-        proc.send_signal(signal.SIGINT)
-        finish(proc, 60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+def test_pause_step_live_gain_and_run_until(ucm_graph):
+    graph = ucm_graph('ex1_homogeneous', set=SMALL_SET, duration=600.0, control_period=PERIOD,
+                      timeout=30.0)  # fmt: skip
+    graph.step(20)
+    _ctl(graph, 'resume')
+    paused = _ctl(graph, 'pause')  # a running run pauses where its grant ends
+    tick = int(paused.split()[-1])
+    _paused_at(graph, tick)
+    assert _ctl(graph, 'step').endswith(f'tick {tick + 1}')
+    assert _ctl(graph, 'step').endswith(f'tick {tick + 2}')
+    # StepSimulation-like: N ticks, then paused again (GetSimulationState: 2 = paused)
+    _ctl(graph, 'step', '5')
+    _paused_at(graph, tick + 7)
+    tick += 5
+    # a live gain while paused: H* 50 -> 55 J on the controller (and the plant's target)
+    result = run_python(['-c', _SET_H_STAR, '55.0'], timeout=60, env=graph.env)
+    assert result.returncode == 0, result.stderr
+    changed_at = (tick + 2) * round(PERIOD * 1e9)
+    target = round((tick + 2) * PERIOD + 4.0, 2)  # four more seconds of sim time
+    _ctl(graph, 'until', str(target))
+    _paused_at(graph, round(target / PERIOD))
+    assert graph.stop() == 130
+    out = graph.recording
     rec = recorded_states(out)
     assert rec['stamp'][-1] == round(target * 1e9)
     assert np.array_equal(rec['stamp'], np.arange(rec['stamp'].size) * round(PERIOD * 1e9))

@@ -184,6 +184,14 @@ class UcmGraph:
         own = [p.pid for p in self._procs if p.poll() is None]
         return own + [c for pid in own for c in _children(pid)]
 
+    def processes(self) -> dict[int, str]:
+        """pid -> command line of every process of `pids`."""
+        out = {}
+        for pid in self.pids():
+            with contextlib.suppress(OSError):
+                out[pid] = Path(f'/proc/{pid}/cmdline').read_bytes().replace(b'\0', b' ').decode()
+        return out
+
     @property
     def log(self) -> str:
         """What the launcher wrote so far (its stderr)."""
@@ -239,31 +247,44 @@ class UcmGraph:
         """Every state received so far, in order."""
         return list(self._states)
 
+    def _call(self, srv_type, name: str, request, limit: float):
+        """Call the service `name` of the graph (waits for it) and return the answer."""
+        node = self._probe()
+        client = node.create_client(srv_type, name)
+        try:
+            self._spin_until(client.service_is_ready, limit, f'waiting for {name}')
+            future = client.call_async(request)
+            self._spin_until(future.done, limit, f'calling {name}')
+            return future.result()
+        finally:
+            node.destroy_client(client)
+
+    def clock_state(self, limit: float = WAIT_LIMIT) -> dict:
+        """The sim clock's ``~/get_state`` (``state``: 0 stopped, 1 playing, 2 paused,
+        3 quitting; ``tick``: the last tick granted; ``t`` [s])."""
+        import json
+
+        from std_srvs.srv import Trigger
+
+        name = f'{self.namespace}/sim_clock/get_state'
+        return json.loads(self._call(Trigger, name, Trigger.Request(), limit).message)
+
     def step(self, n: int = 1, limit: float = WAIT_LIMIT) -> State:
-        """Advance a paused run `n` ticks (the first call: tick 0, then `n`) and return the
-        state of the last one (the clock's live parameter ``step_ticks``)."""
+        """Advance a paused run `n` ticks (from before tick 0: tick 0, then `n`) and return
+        the state of the last one (the clock's live parameter ``step_ticks``)."""
         from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
         from rcl_interfaces.srv import SetParameters
 
         if not (isinstance(n, int) and n >= 1):
             raise ValueError(f'`n` must be a positive integer, got {n!r}')
-        node = self._probe()
-        period_ns = round(self.period * 1e9)
-        target = (self._states[-1].stamp_ns if self._states else 0) + n * period_ns
+        clock = self.clock_state(limit)
+        target = (n if clock['state'] == 0 else clock['tick'] + n) * round(self.period * 1e9)
         name = f'{self.namespace}/sim_clock/set_parameters'
-        client = node.create_client(SetParameters, name)
-        try:
-            self._spin_until(client.service_is_ready, limit, f'waiting for {name}')
-            value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=n)
-            future = client.call_async(
-                SetParameters.Request(parameters=[Parameter(name='step_ticks', value=value)])
-            )
-            self._spin_until(future.done, limit, f'calling {name}')
-            result = future.result().results[0]
-            if not result.successful:
-                raise AssertionError(f'{name}: step_ticks {n} refused: {result.reason}')
-        finally:
-            node.destroy_client(client)
+        value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=n)
+        request = SetParameters.Request(parameters=[Parameter(name='step_ticks', value=value)])
+        result = self._call(SetParameters, name, request, limit).results[0]
+        if not result.successful:
+            raise AssertionError(f'{name}: step_ticks {n} refused: {result.reason}')
         self._spin_until(
             lambda: bool(self._states) and self._states[-1].stamp_ns >= target,
             limit,
