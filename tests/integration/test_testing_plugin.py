@@ -7,7 +7,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from graph_helpers import PERIOD, SMALL_SET, recorded_states
+from graph_helpers import PERIOD, REPO, SMALL_SET, recorded_states
 import numpy as np
 import pytest
 
@@ -58,3 +58,18 @@ def test_a_failing_test_leaves_no_process_behind(tmp_path):
     pids = [int(p) for p in (tmp_path / 'pids.txt').read_text().split()]
     assert len(pids) >= 6, pids  # launcher, recorder, plant, controller, clock, sleep
     assert not [pid for pid in pids if alive(pid)]
+
+
+def test_the_example_of_docs_testing_passes(tmp_path):
+    """docs/testing.md's complete example, run as it is written (from a checkout)."""
+    text = (REPO / 'docs' / 'testing.md').read_text()
+    code = text.split('```python\n# test_my_controller.py\n', 1)[1].split('```', 1)[0]
+    (tmp_path / 'test_my_controller.py').write_text(code)
+    (tmp_path / 'examples').symlink_to(REPO / 'examples')
+    proc = subprocess.run(
+        [sys.executable, '-m', 'pytest', '-q', '-p', 'ucm_bringup.testing',
+         '-p', 'no:cacheprovider', 'test_my_controller.py'],
+        cwd=tmp_path, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    assert '2 passed' in proc.stdout
