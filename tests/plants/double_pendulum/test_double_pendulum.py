@@ -22,7 +22,8 @@ import pytest
 
 HERE = Path(__file__).resolve().parent
 SITE = HERE / 'site'
-SCENARIO = HERE / 'swing.yaml'
+SCENARIOS = SITE / 'ucm_double_pendulum' / 'scenarios'  # shipped with the package
+SCENARIO = SCENARIOS / 'double_pendulum_swing.yaml'
 
 
 @pytest.fixture
@@ -155,7 +156,15 @@ def test_a_written_objective_holds_the_elbow_on_a_sinusoid(registered, tmp_path)
     from ucm_bringup.analysis import load_recording
 
     out = tmp_path / 'follow.mcap'
-    ucm(registered, 'run', str(HERE / 'follow.yaml'), '--mode', 'embedded', '--out', str(out))
+    ucm(
+        registered,
+        'run',
+        str(SCENARIOS / 'double_pendulum_follow.yaml'),
+        '--mode',
+        'embedded',
+        '--out',
+        str(out),
+    )
     rec = load_recording(out)
     error = rec.diagnostics['constraint_error']
     t, phi = error.t, error.position[:, 0]

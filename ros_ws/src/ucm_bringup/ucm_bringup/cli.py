@@ -132,7 +132,7 @@ class _Progress:
 def _cmd_list(args) -> int:
     from ucm_dynamics import scenarios
 
-    rows = scenarios.builtin_descriptions()
+    rows = scenarios.descriptions()  # the built-ins, then the plant packages'
     width = max(len(name) for name, _ in rows)
     for name, description in rows:
         print(f'{name:<{width}}  {description}')
@@ -743,7 +743,9 @@ def _cmd_sweep(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog='ucm', description='Udwadia-Kalaba control of simulated plants.')
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
-    sub.add_parser('list', help='list the built-in scenarios').set_defaults(func=_cmd_list)
+    sub.add_parser(
+        'list', help="list the scenarios (built-in, then plant packages')"
+    ).set_defaults(func=_cmd_list)
     show = sub.add_parser('show', help='print the fully resolved YAML of a scenario')
     show.add_argument('scenario', help='built-in name or YAML file')
     show.add_argument(

@@ -152,11 +152,16 @@ class PlantPackageError(ValueError):
 
 def _entries() -> dict[str, str]:
     """Plant name -> module of its ``SPEC``: the built-in plants, then every installed
-    package's ``ucm.plants`` entry points (``name = package.module``; a built-in name
-    cannot be taken)."""
-    entries = dict(_ENTRIES)
+    package's ``ucm.plants`` entry points (`package_entries`)."""
+    return {**_ENTRIES, **package_entries()}
+
+
+def package_entries() -> dict[str, str]:
+    """Plant name -> module of its ``SPEC`` of the installed packages' ``ucm.plants``
+    entry points (``name = package.module``; a built-in name cannot be taken)."""
+    entries: dict[str, str] = {}
     for point in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-        if point.name not in entries:
+        if point.name not in _ENTRIES and point.name not in entries:
             entries[point.name] = point.value
     return entries
 

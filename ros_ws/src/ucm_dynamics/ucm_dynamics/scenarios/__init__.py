@@ -199,13 +199,37 @@ def builtin_names() -> list[str]:
     return sorted(p.name[:-5] for p in _builtin_dir().iterdir() if p.name.endswith('.yaml'))
 
 
-def builtin_descriptions() -> list[tuple[str, str]]:
-    """``(name, one-line description)`` of every built-in scenario."""
-    return [(name, str(_read_builtin(name).get('description', ''))) for name in builtin_names()]
+def _yaml_files(folder) -> dict[str, Any]:
+    """Stem -> file of the ``*.yaml`` in `folder` (a resources Traversable), sorted."""
+    files = [p for p in folder.iterdir() if p.name.endswith('.yaml')] if folder.is_dir() else []
+    return {p.name[:-5]: p for p in sorted(files, key=lambda p: p.name)}
 
 
-def _read_builtin(name: str) -> dict:
-    return parse_yaml((_builtin_dir() / f'{name}.yaml').read_text(), f'built-in {name}')
+def catalogue() -> dict[str, Any]:
+    """Scenario name -> its YAML file (a resources Traversable): the built-ins, then the
+    ``scenarios/*.yaml`` beside the ``SPEC`` module of each plant package
+    (`ucm_dynamics.plants.package_entries`; ``ucm_double_pendulum/scenarios/`` for
+    ``ucm_double_pendulum.plant``), named by file stem. A built-in name, or one an earlier
+    package took, is not replaced; a package that does not import has none here (using its
+    plant names it, `plants.get`)."""
+    out = _yaml_files(_builtin_dir())
+    for module in plants.package_entries().values():
+        try:
+            folder = resources.files(module.rpartition('.')[0] or module) / 'scenarios'
+            found = _yaml_files(folder)
+        except Exception:  # a broken package must not take the catalogue down
+            continue
+        for name, path in found.items():
+            out.setdefault(name, path)
+    return out
+
+
+def descriptions() -> list[tuple[str, str]]:
+    """``(name, one-line description)`` of every scenario of the `catalogue`."""
+    return [
+        (name, str(parse_yaml(path.read_text(), f'scenario {name}').get('description', '')))
+        for name, path in catalogue().items()
+    ]
 
 
 #: largest scenario file read [bytes]: the biggest schema written out (10^5 coordinates
@@ -236,14 +260,17 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
 
 
 def read_raw(name_or_path: str) -> dict:
-    """The raw mapping of a built-in scenario or a YAML file (no defaults, no checks)."""
-    if name_or_path in builtin_names():
-        return _read_builtin(name_or_path)
+    """The raw mapping of a scenario of the `catalogue` (built-in or a plant package's) or
+    a YAML file (no defaults, no checks)."""
+    known = catalogue()
+    if name_or_path in known:
+        text = known[name_or_path].read_text()
+        return parse_yaml(text, f'scenario {name_or_path}')
     path = Path(name_or_path)
     if not path.is_file():
         raise ScenarioError(
-            f'`SCENARIO` must be a built-in name (see `ucm list`) or a YAML file; '
-            f'{name_or_path!r} is neither{did_you_mean(name_or_path, builtin_names())}'
+            f'`SCENARIO` must be a scenario name (see `ucm list`) or a YAML file; '
+            f'{name_or_path!r} is neither{did_you_mean(name_or_path, known)}'
         )
     _check_file_size(path)
     raw = parse_yaml(path.read_text(), f'`SCENARIO` {path}')
