@@ -25,7 +25,7 @@ def test_the_foreign_controller_is_in_the_barrier_but_has_no_parameters():
                               out=Path('x.mcap'))  # fmt: skip
     assert 'external_controller' not in params
     assert params['sim_clock']['followers'] == ['external_controller=lattice/control']
-    assert params['ucm_recorder']['durable_topics'] == ['lattice/control', 'lattice/wrench']
+    assert params['ucm_recorder']['durable_topics'] == ['lattice/control']
     assert params['lattice']['controlled'] is True
     # the plant's first state waits for the foreign reader too (and the recorder's)
     assert params['lattice']['wait_matched'][0] == 'lattice/state=2'

@@ -488,7 +488,9 @@ def graph_parameters(
                 topics=[topics.CLOCK, *map(rel, node.subscribes)],
                 clock_from='' if clock_read else rel(plants[0].publishes[0]),
                 history_depth=depth,
-                durable_topics=[rel(t) for n in nodes if n.external for t in n.publishes] or [''],
+                # a foreign control reaches the recorder however late the two match (the
+                # optional wrench is read as any other topic: volatile matches every writer)
+                durable_topics=[rel(n.publishes[0]) for n in nodes if n.external] or [''],
             )
             if config.record_period is not None:
                 # markers come at their own visual rate and carry no top-level stamp; every
@@ -1166,7 +1168,8 @@ def attach_text(node: NodeSpec, domain_id: int, run_id: str, config: RunConfig) 
             f'published {LOCKSTEP_CONTROL.reliability} and {durability}: header = the '
             f"state's header (stamp t_k; frame_id = the run id {run_id}), name = [{shown}], "
             'effort = the generalised force on each [N or N m]',
-            f'[ucm]   optional {wrench} ({topics.WRENCH_TYPE}), stamped like the control',
+            f'[ucm]   optional {wrench} ({topics.WRENCH_TYPE}), stamped like the control, '
+            'reliable',
             f'[ucm]   the run ends if no controller answers within '
             f'{config.participant_timeout:g} s (--timeout) once its nodes are ready',
         ]
