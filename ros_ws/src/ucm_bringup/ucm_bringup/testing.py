@@ -143,6 +143,7 @@ class UcmGraph:
         }
         self.directory = directory
         self._procs: list[subprocess.Popen] = []
+        self._logs: list = []  # the node logs `popen` opened
         self._states: list[State] = []
         self._node = self._context = self._executor = None
         cmd = self._command(config)
@@ -173,6 +174,7 @@ class UcmGraph:
         kwargs.setdefault('text', True)
         if 'stdout' not in kwargs or 'stderr' not in kwargs:
             log = open(self.directory / f'node_{len(self._procs)}.log', 'w')  # noqa: SIM115
+            self._logs.append(log)
             kwargs.setdefault('stdout', log)
             kwargs.setdefault('stderr', subprocess.STDOUT)
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, **kwargs)
@@ -330,6 +332,8 @@ class UcmGraph:
         for proc in self._procs:
             with contextlib.suppress(subprocess.TimeoutExpired):
                 proc.wait(5.0)
+        for log in self._logs:
+            log.close()
         if self._node is not None:
             self._executor.shutdown()
             self._node.destroy_node()
