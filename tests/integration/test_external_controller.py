@@ -93,6 +93,8 @@ def answer(state):
         msg.effort = [math.nan]
     elif case == 'stamp':
         msg.header.stamp.nanosec += 1
+    elif case == 'stops' and state.header.stamp.nanosec >= 200_000_000:
+        return  # answers the states before t = 0.2 s, then none
     pub.publish(msg)
 node.create_subscription(JointState, 'lattice/state', answer, 10)
 rclpy.spin(node)
@@ -132,3 +134,16 @@ def test_no_controller_ends_the_run_in_one_line_naming_the_topic(ucm_graph):
     verdict = [line for line in graph.output().splitlines() if line.startswith('ucm run: FAILED')]
     assert len(verdict) == 1, graph.output()[-3000:]
     assert 'no controller answered /lattice/state on /lattice/control within 3 s' in verdict[0]
+
+
+def test_a_controller_that_stops_answering_is_named_by_the_watchdog(ucm_graph):
+    graph = ucm_graph('ex1_homogeneous', controller='external', set=PD_SET, duration=1.0,
+                      control_period=PERIOD, timeout=3.0, start_paused=False)  # fmt: skip
+    graph.popen([sys.executable, '-c', _FOREIGN, 'stops'])
+    assert graph.wait() == 3  # the watchdog
+    verdict = [line for line in graph.output().splitlines() if line.startswith('ucm run: FAILED')]
+    assert len(verdict) == 1, graph.output()[-3000:]
+    assert "participant 'external_controller' (/lattice/control) silent for" in verdict[0]
+    assert 'at sim time t = 0.2 s (tick 20)' in verdict[0], verdict[0]
+    rec = _recorded(graph.recording)
+    assert rec['control_stamp'][-1] == 190_000_000 and rec['stamp'][-1] == 200_000_000
