@@ -22,6 +22,11 @@ as asked: an earlier ``out`` is kept and a failed or interrupted run's recording
 beside it (`RunSummary.aside`). A recorder that dies leaves ``<...>.mcap.part``, named in
 the summary (`RunSummary.partial`; ``ucm recover`` reads it).
 
+A foreign controller (``controller='external'``, `external_controller`): the run starts
+clock, plant and recorder only, prints how to attach (`attach_text`) and waits for a node
+of the user's to answer each state; none within ``participant_timeout`` of the graph being
+ready ends the run with one line naming the topics (`_unanswered`).
+
 Failures propagate: a node that exits on its own, a watchdog verdict of the clock, a clock
 that printed nothing for the watchdog's timeout once started (stopped: the launcher is the
 clock's watchdog), a graph that never becomes ready (naming the nodes that were not), or

@@ -40,7 +40,11 @@ sampled-data run uses).
 Start: the clock publishes tick 0 only once every participant topic has a publisher, every
 topic in ``wait_subscribers`` ('topic=count') has that many subscribers, and then
 ``settle`` seconds have passed (endpoint matching can trail graph discovery); its own
-``/clock`` writer must have the ``/clock`` count of *matched* readers. Optionally
+``/clock`` writer must have the ``/clock`` count of *matched* readers. What it still waits
+for goes to stdout as ``ucm_clock waiting for ...`` when it changes (and every 5 s), and
+``ucm_clock nothing missing for tick 0`` once nothing is (a paused start may then still
+wait for a step): the launcher names it, or, with a foreign controller, gives up on it
+after ``--timeout`` (`ucm_bringup.launch`). Optionally
 (``resend_period`` > 0; off by default, since it puts a second tick-0 ``/clock`` into the
 recording) a stalled tick 0 is published again.
 
