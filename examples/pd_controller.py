@@ -21,8 +21,9 @@ MASS, Q_SET, KP, KD = 'm51', 0.5, 20.0, 6.0  # set point [m], gains [N/m], [N s/
 def main() -> None:
     rclpy.init()
     node = rclpy.create_node('pd_controller')
-    # the plant reads its control reliable and transient local (the ucm lockstep profile)
-    qos = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    # reliable, transient local, 100 deep: the plant and the recorder read the control so,
+    # and get what they missed when they match late (docs/ros_graph.md)
+    qos = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     control = node.create_publisher(JointState, 'lattice/control', qos)
 
     def answer(state: JointState) -> None:

@@ -51,12 +51,13 @@ def _ctl(graph, *args) -> str:
 
 
 def _paused_at(graph, tick: int, limit: float = 300.0) -> dict:
-    """Poll the clock's state until it is paused at `tick` (the ticks, not a time, decide;
+    """Poll the clock's state until it is paused at `tick` and the plant has published it
+    (``done``: a step is granted only from a complete tick; the ticks, not a time, decide;
     `limit` is a safety net)."""
     deadline = time.monotonic() + limit
     while True:
         state = graph.clock_state()
-        if state['state'] == 2 and state['tick'] == tick:
+        if state['state'] == 2 and state['tick'] == tick and state['done'] == tick:
             return state
         assert state['tick'] <= tick and time.monotonic() < deadline, (state, tick)
         time.sleep(0.2)

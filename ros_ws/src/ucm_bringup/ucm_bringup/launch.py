@@ -189,6 +189,10 @@ class NodeSpec:
 
 CLOCK_NODE = 'sim_clock'
 RECORDER_NODE = 'ucm_recorder'
+#: lockstep: ticks the loop may run ahead of what the recorder confirmed (the clock's
+#: ``recorder_window``); also what a foreign controller may publish before the recorder
+#: matched its writer, so its transient-local history must hold one more
+RECORDER_WINDOW = 50
 #: ``controller`` choices: ucm's own controller node, or a foreign one the run waits for
 CONTROLLERS = ('ucm', 'external')
 #: the barrier name of a foreign controller (`NodeSpec.external`)
@@ -428,7 +432,7 @@ def graph_parameters(
     duration: float,
     control_period: float,
     out: Path | None,
-    recorder_window: int = 50,
+    recorder_window: int = RECORDER_WINDOW,
     run_id: str = '',
 ) -> dict[str, dict]:
     """Params-file section (`NodeSpec.key`) -> parameters of one run.
@@ -1170,7 +1174,8 @@ def attach_text(node: NodeSpec, domain_id: int, run_id: str, config: RunConfig) 
             f'[ucm]   read    {state} ({topics.JOINT_STATE_TYPE}): name, position [q], '
             'velocity [v], effort [the force held over the last tick]',
             f'[ucm]   answer  each state with one {control} ({topics.JOINT_STATE_TYPE}), '
-            f'published {LOCKSTEP_CONTROL.reliability} and {durability}: header = the '
+            f'published {LOCKSTEP_CONTROL.reliability}, {durability}, keep last >= '
+            f'{RECORDER_WINDOW + 1}: header = the '
             f"state's header (stamp t_k; frame_id = the run id {run_id}), name = [{shown}], "
             'effort = the generalised force on each [N or N m]',
             f'[ucm]   optional {wrench} ({topics.WRENCH_TYPE}), stamped like the control, '
