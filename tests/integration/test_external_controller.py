@@ -81,7 +81,7 @@ case = sys.argv[1]
 rclpy.init()
 node = rclpy.create_node('foreign')
 durable = DurabilityPolicy.VOLATILE if case == 'qos' else DurabilityPolicy.TRANSIENT_LOCAL
-qos = QoSProfile(depth=10, durability=durable)
+qos = QoSProfile(depth=100, durability=durable)
 pub = node.create_publisher(JointState, 'lattice/control', qos)
 def answer(state):
     msg = JointState(header=state.header, name=['m51'], effort=[1.0])
