@@ -17,7 +17,7 @@ import pytest
 from ucm_dynamics import constraints, fundamental, objectives, scenarios
 from ucm_dynamics.fundamental import MassMatrix
 from ucm_dynamics.objectives import ObjectiveError
-from ucm_dynamics.objectives.control import ContradictoryRows, ObjectiveLaw, actuated_indices
+from ucm_dynamics.objectives.control import ObjectiveLaw, actuated_indices
 
 
 @pytest.fixture
@@ -121,7 +121,7 @@ def test_actuated_subset_equals_the_stacked_rows_dense_mass(rng):
             np.testing.assert_allclose(A @ result.acceleration, b, rtol=1e-10, atol=1e-10)
 
 
-def test_contradictory_rows_give_the_least_squares_force_and_warn_once():
+def test_contradictory_rows_give_the_least_squares_force_and_warn_once(capsys):
     names = ('x', 'y')
     built = objectives.objective(
         [
@@ -132,14 +132,19 @@ def test_contradictory_rows_give_the_least_squares_force_and_warn_once():
     )
     mass = MassMatrix.from_diagonal(np.ones(2))
     law = ObjectiveLaw(built, lambda q: mass, lambda t, q, v: np.zeros(2), np.arange(2))
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter('always')
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')  # a line on stderr, not a Python warning
         for x in (0.0, 0.5, 3.0):
             result = law.solve(0.0, np.array([x, 0.0]), np.zeros(2))
             # x'' = -(x - 1) and x'' = -(x - 2): the least-squares x'' is their mean
             assert result.acceleration[0] == pytest.approx(1.5 - x, abs=1e-12)
             assert result.residual == pytest.approx(np.sqrt(0.5), rel=1e-12)
-    assert [w.category for w in caught] == [ContradictoryRows]
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == [
+        "[ucm] warning: the objective rows contradict each other at t = 0 s: the control is "
+        "the least-squares force, ||A q'' - b|| = 0.707 (the uk_residual row of "
+        '/objective/constraint_error)'
+    ]
     assert law.max_residual == pytest.approx(np.sqrt(0.5), rel=1e-12)
 
 

@@ -143,7 +143,7 @@ def test_a_nonholonomic_row_decays_as_exp_minus_gamma_t(tmp_path):
     assert np.all(error.velocity[:, 0] == 0.0)  # a nonholonomic row has no rate
 
 
-def test_contradictory_rows_record_their_residual(tmp_path):
+def test_contradictory_rows_record_their_residual(tmp_path, capsys):
     overrides = {
         'run.duration': 0.5,
         'control.actuated': ['m51'],
@@ -153,8 +153,9 @@ def test_contradictory_rows_record_their_residual(tmp_path):
         ],
     }
     scenario = scenarios.load('lattice_follow_sine', overrides)
-    with pytest.warns(UserWarning, match='contradict each other'):
-        rec = load_recording(run_embedded(scenario, tmp_path / 'both.mcap'))
+    rec = load_recording(run_embedded(scenario, tmp_path / 'both.mcap'))
+    warned = [line for line in capsys.readouterr().err.splitlines() if 'contradict' in line]
+    assert len(warned) == 1 and warned[0].startswith('[ucm] warning: the objective rows')
     error = rec.diagnostics['constraint_error']
     assert error.names == ['one', 'two', 'uk_residual']
     # q51'' = -(q51 - 1) and = -(q51 - 2): the least-squares acceleration misses each by 1/2

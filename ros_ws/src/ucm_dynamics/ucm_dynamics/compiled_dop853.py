@@ -436,6 +436,34 @@ def _digest(sources: Sequence[str | Path]) -> str:
     return hasher.hexdigest()[:16]
 
 
+def specialise(
+    templates: Sequence[Callable], module_globals: dict, bindings: dict, key: str
+) -> tuple[dict, dict]:
+    """numba copies of `templates` whose globals are `module_globals` with `bindings`
+    (the functions they call by name), compiled with ``cache=True`` under the cache name
+    ``<key>.<template>`` (module docstring: one cache entry per key).
+
+    Returns ``(namespace, compiled)``: the copies' globals (each copy bound in it under its
+    template's name, so the copies call one another) and ``{name: dispatcher}``.
+    """
+    namespace = dict(module_globals)
+    namespace.update(bindings)
+    compiled = {}
+    for template in templates:
+        copy = types.FunctionType(
+            template.__code__, namespace, template.__name__, template.__defaults__
+        )
+        copy.__qualname__ = f'{key}.{template.__name__}'
+        copy.__module__ = module_globals['__name__']
+        copy.__doc__ = template.__doc__
+        # nogil: an embedded run encodes and writes one segment in a thread while the
+        # kernel integrates the next (`ucm_bringup.embedded`)
+        jitted = njit(cache=True, nogil=True)(copy)
+        namespace[template.__name__] = jitted
+        compiled[template.__name__] = jitted
+    return namespace, compiled
+
+
 def build(
     rhs: Callable, guard: Callable | None = None, *, name: str, sources: Sequence[str | Path]
 ) -> Kernels:
@@ -459,22 +487,8 @@ def build(
     if not name.isidentifier():
         raise ValueError(f'`name` must be an identifier; got {name!r}')
     key = f'{name}_{_digest(sources)}'
-    namespace = dict(globals())
-    namespace['_plant_rhs'] = rhs
-    namespace['_plant_guard'] = guard if guard is not None else no_guard
-    compiled = {}
-    for template in _TEMPLATES:
-        copy = types.FunctionType(
-            template.__code__, namespace, template.__name__, template.__defaults__
-        )
-        copy.__qualname__ = f'{key}.{template.__name__}'
-        copy.__module__ = __name__
-        copy.__doc__ = template.__doc__
-        # nogil: an embedded run encodes and writes one segment in a thread while the
-        # kernel integrates the next (`ucm_bringup.embedded`)
-        jitted = njit(cache=True, nogil=True)(copy)
-        namespace[template.__name__] = jitted
-        compiled[template.__name__] = jitted
+    bindings = {'_plant_rhs': rhs, '_plant_guard': guard if guard is not None else no_guard}
+    namespace, compiled = specialise(_TEMPLATES, globals(), bindings, key)
     # a first run compiles the copies: 28 s of CPU measured for the lattice (empty cache)
     _NOTICES[name] = CompileNotice(f'{name} kernels', 30, compiled['_start'], compiled['_advance'])
     _INTERVAL_NOTICES[name] = CompileNotice(f'{name} interval kernel', 20, compiled['_interval'])

@@ -21,7 +21,10 @@ method that returns None, never probes with ``getattr``):
 - ``implicit_system()``: the banded mass and tangent the implicit solver needs
   (`ucm_dynamics.generalized_alpha.ImplicitSystem`);
 - ``run_check(config, record_period, control_period)``: a fresh check of the states of one
-  run (a recorded sample, a tick) that raises a one-line error when the run has gone bad.
+  run (a recorded sample, a tick) that raises a one-line error when the run has gone bad;
+- ``compiled_accel(q0)``: the unconstrained acceleration as a numba function
+  (`CompiledAccel`), for closed loops compiled elsewhere (a written objective's,
+  `ucm_dynamics.objectives.compiled`).
 """
 
 from __future__ import annotations
@@ -37,13 +40,41 @@ if TYPE_CHECKING:
     from ucm_dynamics.fundamental import MassMatrix
     from ucm_dynamics.integrators import IntegratorConfig
 
-__all__ = ['KINDS', 'HeldStepper', 'MassOperator', 'Segment', 'System']
+__all__ = ['KINDS', 'CompiledAccel', 'HeldStepper', 'MassOperator', 'Segment', 'System']
 
 KINDS = ('diagonal', 'dense', 'banded')
 
 #: ``held(u, t0, t1, q, v) -> (q1, v1, nfev)``: one compiled sample-and-hold interval with
 #: the force u held; its ``prepare()`` loads or compiles the kernel
 HeldStepper = Callable[..., tuple[np.ndarray, np.ndarray, int]]
+
+
+@dataclass(frozen=True)
+class CompiledAccel:
+    """A plant's unconstrained acceleration ``a = M^-1 F(t, q, v)`` as numba code.
+
+    Attributes
+    ----------
+    name : str
+        The plant (an identifier; part of the names of compiled kernels).
+    accel : numba dispatcher ``accel(params, t, y, out)``
+        Writes ``a`` into ``out[:n]`` from the state ``y = (q, v)``.
+    guard : numba dispatcher ``guard(params, t, y) -> int``
+        ``>= 0`` refuses an accepted state (`compiled_dop853`), ``-1`` accepts it.
+    params : tuple
+        What `accel` and `guard` read.
+    sources : tuple of str
+        The files that define `accel` and `guard` (their content keys numba's cache).
+    refused : callable ``(code, t, y) -> Exception``
+        The plant's one-line error for a state `guard` refused.
+    """
+
+    name: str
+    accel: Callable
+    guard: Callable
+    params: tuple
+    sources: tuple[str, ...]
+    refused: Callable[[int, float, np.ndarray], Exception]
 
 
 @dataclass(frozen=True)
@@ -284,4 +315,9 @@ class System:
     ) -> Callable[[float, np.ndarray, np.ndarray], None] | None:
         """A fresh ``check(t, q, v)`` for one run, called at every recorded sample and
         every tick; it raises a one-line error when the run has gone bad. None: no check."""
+        return None
+
+    def compiled_accel(self, q0: np.ndarray) -> CompiledAccel | None:
+        """The unconstrained acceleration as numba code for a run from ``q0`` (its guard
+        that of ``q0``), or None (closed loops around this plant run in Python)."""
         return None

@@ -17,7 +17,13 @@ The three minimise Gauss's ``F_C^T M^-1 F_C`` over the forces on ``S_C`` that sa
 rows, which is the force of the stacked rows ``[A; N M] q'' = [b; N F]`` whenever the rows
 are consistent. Rows that contradict each other are legal: ``A q'' = b`` holds in least
 squares (the no-control rows still exactly), the residual ``||A q'' - b||`` is kept
-(`ObjectiveLaw.max_residual`) and warned about once (`ContradictoryRows`).
+(`ObjectiveLaw.max_residual`) and said once, as a ``[ucm] warning:`` line on stderr
+(`contradictory_rows`).
+
+Given the plant's `ucm_dynamics.system.System` with a compiled acceleration
+(`System.compiled_accel`) and a constant diagonal mass, the continuous run and the
+recorded samples run in compiled code (`ucm_dynamics.objectives.compiled`); the single
+samples of the nodes and of sample-and-hold runs always take the Python path here.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 import math
-import warnings
+import sys
 
 import numpy as np
 
@@ -33,15 +39,20 @@ from ucm_dynamics import fundamental
 from ucm_dynamics.fundamental import MassMatrix
 from ucm_dynamics.objectives.derivation import Objective, ObjectiveError
 
-__all__ = ['ContradictoryRows', 'ObjectiveLaw', 'actuated_indices']
+__all__ = ['ObjectiveLaw', 'actuated_indices', 'contradictory_rows']
 
 #: a residual above this fraction of ``1 + ||b|| + ||A a||`` means contradictory rows
 #: (round-off stays near eps; a real contradiction is of the order of the rows' values)
 RESIDUAL_TOLERANCE = 1e-8
 
 
-class ContradictoryRows(UserWarning):
-    """The objective's rows contradict each other: the force is the least-squares one."""
+def contradictory_rows(t: float, residual: float) -> str:
+    """The warning line for rows that contradict each other (at `t`, `residual`)."""
+    return (
+        f'[ucm] warning: the objective rows contradict each other at t = {t:.6g} s: the '
+        f"control is the least-squares force, ||A q'' - b|| = {residual:.3g} "
+        '(the uk_residual row of /objective/constraint_error)'
+    )
 
 
 def actuated_indices(
@@ -90,6 +101,10 @@ class ObjectiveLaw:
     constant_mass : bool
         `mass` returns one operator whatever q: with a constant A, the force is then a
         constant linear map of ``b - A a``, formed once (`_linear_map`).
+    plant : System, optional
+        The plant whose `mass` and `accel` these are: its compiled acceleration
+        (`System.compiled_accel`) runs the continuous loop and the recorded samples in
+        compiled code (module docstring).
     """
 
     objective: Objective
@@ -97,6 +112,7 @@ class ObjectiveLaw:
     accel: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
     actuated: np.ndarray
     constant_mass: bool = False
+    plant: object = None
     unactuated: np.ndarray = field(init=False, repr=False)
     _seen: dict = field(init=False, repr=False, default_factory=dict)
 
@@ -194,21 +210,95 @@ class ObjectiveLaw:
     def _record(self, t: float, residual: float, b: np.ndarray, A: np.ndarray, a) -> None:
         """Keep the largest residual; warn once when it is beyond round-off of the rows'
         scale (``b`` and the acceleration ``A a`` that the force cancels)."""
+        if residual <= RESIDUAL_TOLERANCE * (1.0 + math.sqrt(float(b @ b))):
+            self._keep(t, residual, 0.0)
+            return
+        drift = A @ a
+        self._keep(t, residual, math.sqrt(float(b @ b) + float(drift @ drift)))
+
+    def _keep(self, t: float, residual: float, scale: float) -> None:
+        """The largest residual so far; the warning line once, when `residual` is beyond
+        round-off of `scale` (``sqrt(||b||^2 + ||A a||^2)``)."""
         seen = self._seen
         if residual > seen['max_residual']:
             seen['max_residual'] = residual
-        if residual <= RESIDUAL_TOLERANCE * (1.0 + math.sqrt(float(b @ b))) or seen.get('warned'):
-            return
-        drift = A @ a
-        limit = RESIDUAL_TOLERANCE * (1.0 + math.sqrt(float(b @ b) + float(drift @ drift)))
-        if residual > limit:
+        if not seen.get('warned') and residual > RESIDUAL_TOLERANCE * (1.0 + scale):
             seen['warned'] = True
-            warnings.warn(
-                f'the objective rows contradict each other at t = {t:.6g} s: the control is '
-                f"the least-squares force, ||A q'' - b|| = {residual:.3g}",
-                ContradictoryRows,
-                stacklevel=2,
-            )
+            print(contradictory_rows(t, residual), file=sys.stderr, flush=True)
+
+    # --- compiled code (`ucm_dynamics.objectives.compiled`) ---------------------------------
+
+    def _compiled(self, q0: np.ndarray, v0: np.ndarray):
+        """The `CompiledObjective` of a run from ``(q0, v0)`` at t = 0, or None (Python
+        only): needs the plant's compiled acceleration, a constant diagonal mass and a tape
+        of the rows (checked against the Python rows at the start)."""
+        if self.plant is None or not self.constant_mass:
+            return None
+        mass = self.mass(q0)
+        if _kind(mass) != 'diagonal':
+            return None
+        arrays = self._seen.get('arrays')
+        if arrays is None:
+            arrays = self._seen['arrays'] = self._law_arrays(mass, q0, v0)
+        if arrays is False:
+            return None
+        accel = self.plant.compiled_accel(q0)
+        if accel is None:
+            return None
+        from ucm_dynamics.objectives.compiled import CompiledObjective
+
+        return CompiledObjective(self.objective, arrays, accel)
+
+    def _law_arrays(self, mass, q0: np.ndarray, v0: np.ndarray):
+        """What `compiled.objective_force` reads, or False when the rows have no tape."""
+        from ucm_dynamics.objectives.compiled import build_tape, check_tape
+
+        tape = build_tape(self.objective)
+        if tape is None:
+            return False
+        check_tape(tape, self.objective, 0.0, q0, v0)
+        n, m = self.objective.n, self.objective.m
+        diagonal = mass.diagonal if isinstance(mass, MassMatrix) else mass.values
+        if self.objective.A_is_constant:
+            K, _, _, rank = self._linear_map(self.objective.constant_A, mass)
+        else:
+            K, rank = np.zeros((n, 0)), 0
+        rcond = max(m, self.actuated.size) * np.finfo(float).eps
+        return (tape.arrays(), np.ascontiguousarray(diagonal, dtype=float),
+                np.ascontiguousarray(self.actuated, dtype=np.int64),
+                np.ascontiguousarray(K, dtype=float), int(rank), float(rcond))  # fmt: skip
+
+    def continuous_run(self, q0, v0, duration: float, config, record_period: float):
+        """The compiled DOP853 closed loop from t = 0 (segments at the record instants),
+        or None (the generic solver runs the Python `closed_loop_accel`)."""
+        if config.method != 'DOP853':
+            return None
+        compiled = self._compiled(np.asarray(q0, dtype=float), np.asarray(v0, dtype=float))
+        if compiled is None:
+            return None
+        self._seen['samples'] = compiled
+        return compiled.run(q0, v0, duration, config.rtol, config.atol, record_period)
+
+    def solve_samples(self, t: np.ndarray, q: np.ndarray, v: np.ndarray):
+        """At k samples: ``(force (k, n), residual (k,), rank (k,), value (k, m),
+        rate (k, m))``, in compiled code when a compiled run is under way (else None).
+        Keeps the largest residual and warns as `solve` does."""
+        compiled = self._seen.get('samples')
+        if compiled is None or len(t) == 0:
+            return None
+        force, gap, rank, value, rate = compiled.solve_samples(t, q, v)
+        worst = int(np.argmax(gap[:, 0]))
+        self._keep(float(t[worst]), float(gap[worst, 0]), float(gap[worst, 1]))
+        return force, gap[:, 0], rank, value, rate
+
+    def batch(self, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``F_C`` at k samples (k, n) (`ucm_dynamics.plants.batch_law`)."""
+        solved = self.solve_samples(t, q, v)
+        if solved is not None:
+            return solved[0]
+        return np.array([self(float(t[i]), q[i], v[i]) for i in range(len(t))]).reshape(
+            np.shape(q)
+        )
 
 
 def _kind(mass) -> str:

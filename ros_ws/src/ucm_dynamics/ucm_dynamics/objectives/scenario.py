@@ -11,7 +11,8 @@ acceleration (its `ucm_dynamics.system.System`). The scenario's views are the pl
   value (phi or psi) and rate (phi'; 0 for a nonholonomic row), named by label, and a
   last entry `RESIDUAL`: the residual ``||A q'' - b||`` (position) and the rank (velocity);
 - no wrench view (the generalised force is on ``/<plant>/control``); the continuous run
-  evaluates the objective in the right-hand side (no plant's compiled run covers it).
+  evaluates the objective in the right-hand side, compiled where the plant gives its
+  acceleration as numba code (`ObjectiveLaw.continuous_run`).
 """
 
 from __future__ import annotations
@@ -70,6 +71,11 @@ def diagnostics(scenario: ObjectiveScenario, t: np.ndarray, q: np.ndarray, v: np
     objective_ = law.objective
     k, m = len(t), objective_.m
     value, rate = np.empty((k, m + 1)), np.empty((k, m + 1))
+    solved = law.solve_samples(t, q, v) if k > 1 else None  # a compiled run's blocks
+    if solved is not None:
+        _, residual, rank, value[:, :m], rate[:, :m] = solved
+        value[:, m], rate[:, m] = residual, rank
+        return {'constraint_error': ([*objective_.labels, RESIDUAL], value, rate)}
     for i in range(k):
         ti = float(t[i])
         _, _, value[i, :m], rate[i, :m] = objective_.evaluate(ti, q[i], v[i])
@@ -97,7 +103,9 @@ def build_objective(data: dict, build_plant: Callable[[dict], Scenario]) -> Obje
     actuated = actuated_indices(control['actuated'] or None, names, 'control.actuated')
     system = base.model
     constant = has_constant_mass(system, base.q0)
-    law = ObjectiveLaw(built, system.mass, system.accel, actuated, constant_mass=constant)
+    law = ObjectiveLaw(
+        built, system.mass, system.accel, actuated, constant_mass=constant, plant=system
+    )
     return ObjectiveScenario(
         data, system, base.q0, base.v0, law, actuated, base.integrator, base.seed, names
     )
