@@ -22,7 +22,7 @@ method that returns None, never probes with ``getattr``):
   (`ucm_dynamics.generalized_alpha.ImplicitSystem`);
 - ``run_check(config, record_period, control_period)``: a fresh check of the states of one
   run (a recorded sample, a tick) that raises a one-line error when the run has gone bad;
-- ``compiled_accel(q0)``: the unconstrained acceleration as a numba function
+- ``compiled_accel(q0)``: the uncontrolled right-hand side ``(v, a)`` as a numba function
   (`CompiledAccel`), for closed loops compiled elsewhere (a written objective's,
   `ucm_dynamics.objectives.compiled`).
 """
@@ -51,26 +51,26 @@ HeldStepper = Callable[..., tuple[np.ndarray, np.ndarray, int]]
 
 @dataclass(frozen=True)
 class CompiledAccel:
-    """A plant's unconstrained acceleration ``a = M^-1 F(t, q, v)`` as numba code.
+    """A plant's uncontrolled motion ``y' = (v, a)``, ``a = M^-1 F(t, q, v)``, as numba code.
 
     Attributes
     ----------
     name : str
         The plant (an identifier; part of the names of compiled kernels).
-    accel : numba dispatcher ``accel(params, t, y, out)``
-        Writes ``a`` into ``out[:n]`` from the state ``y = (q, v)``.
+    rhs : numba dispatcher ``rhs(params, t, y, dydt)``
+        Writes ``(v, a)`` into ``dydt`` (2n,) from the state ``y = (q, v)``.
     guard : numba dispatcher ``guard(params, t, y) -> int``
         ``>= 0`` refuses an accepted state (`compiled_dop853`), ``-1`` accepts it.
     params : tuple
-        What `accel` and `guard` read.
+        What `rhs` and `guard` read.
     sources : tuple of str
-        The files that define `accel` and `guard` (their content keys numba's cache).
+        The files that define `rhs` and `guard` (their content keys numba's cache).
     refused : callable ``(code, t, y) -> Exception``
         The plant's one-line error for a state `guard` refused.
     """
 
     name: str
-    accel: Callable
+    rhs: Callable
     guard: Callable
     params: tuple
     sources: tuple[str, ...]
@@ -318,6 +318,6 @@ class System:
         return None
 
     def compiled_accel(self, q0: np.ndarray) -> CompiledAccel | None:
-        """The unconstrained acceleration as numba code for a run from ``q0`` (its guard
+        """The uncontrolled right-hand side as numba code for a run from ``q0`` (its guard
         that of ``q0``), or None (closed loops around this plant run in Python)."""
         return None

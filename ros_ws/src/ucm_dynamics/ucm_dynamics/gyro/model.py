@@ -742,21 +742,19 @@ class GyroSystem(System):
         return held_stepper(self, self.interval, config.rtol, config.atol)
 
     def compiled_accel(self, q0):
-        """``a`` of the gyros as numba code (`gyro.compiled`), guarded by the intervals of
-        ``q0`` (`guard`)."""
+        """The uncontrolled gyros as numba code (`gyro.compiled`), guarded by the intervals
+        of ``q0`` (`guard`)."""
         from ucm_dynamics.gyro import compiled
         from ucm_dynamics.system import CompiledAccel
-
-        guard = self.guard(np.asarray(q0, dtype=float))
 
         def refused(code, t, y):
             return GyroSingularity(self.names[code], t, y[code], self.form)
 
-        params = compiled._group_params(self.group, guard.lo, guard.hi)
-        sources = tuple(compiled._SOURCES)
+        params = compiled.kernel_params(self, None, np.asarray(q0, dtype=float))
         return CompiledAccel(
-            'gyro', compiled._unconstrained, compiled._guard, params, sources, refused
-        )
+            'gyro', compiled._closed_loop, compiled._guard, params, tuple(compiled._SOURCES),
+            refused,
+        )  # fmt: skip
 
     def continuous_run(self, law, q0, v0, duration, config, record_period):
         """The compiled DOP853 closed loop (`gyro.compiled.simulate_fast`) for no control

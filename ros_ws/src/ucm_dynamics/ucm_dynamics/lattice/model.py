@@ -206,6 +206,21 @@ class Lattice(System):
 
         return held_stepper(self, config.rtol, config.atol)
 
+    def compiled_accel(self, q0):
+        """The uncontrolled lattice as numba code (`lattice.compiled`; no guard)."""
+        from ucm_dynamics import compiled_dop853
+        from ucm_dynamics.lattice import compiled
+        from ucm_dynamics.system import CompiledAccel
+
+        def refused(code, t, y):  # no guard: never called
+            return RuntimeError(f'the lattice state was refused at t = {t:.9g} s')
+
+        params = compiled.kernel_params(self, None)
+        sources = (compiled.__file__,)
+        return CompiledAccel(
+            'lattice', compiled._rhs_t, compiled_dop853.no_guard, params, sources, refused
+        )
+
     def continuous_run(self, law, q0, v0, duration, config, record_period):
         """The compiled DOP853 closed loop (`lattice.compiled.iter_energy_control_dop853`:
         scipy's steps, segments as it goes) for no control or the closed-form energy law;

@@ -376,10 +376,10 @@ def objective_force(law, t, y, a, reg, force):
 
 
 # ---------------------------------------------------------------------------------------
-# templates: copied per plant with `_free_accel` and `_free_guard` bound
+# templates: copied per plant with `_free_rhs` and `_free_guard` bound
 
 
-def _free_accel(params, t, y, out):  # pragma: no cover - replaced in every copy
+def _free_rhs(params, t, y, dydt):  # pragma: no cover - replaced in every copy
     raise NotImplementedError('bound per plant by CompiledObjective')
 
 
@@ -392,10 +392,8 @@ def _rhs(params, t, y, dydt):
     plant, law, event = params
     mass = law[1]
     n = mass.size
-    for i in range(n):
-        dydt[i] = y[n + i]
+    _free_rhs(plant, t, y, dydt)
     accel = dydt[n:]
-    _free_accel(plant, t, y, accel)
     force = np.empty(n)
     bad, _ = objective_force(law, t, y, accel, law[0][1].copy(), force)
     if bad >= 0 and event[0] < 0.0:
@@ -426,11 +424,12 @@ def _samples(params, t, q, v, force, gap, rank, value, rate):
     reg = tape[1].copy()
     n, m = mass.size, b_regs.size
     y = np.empty(2 * n)
-    accel = np.empty(n)
+    dydt = np.empty(2 * n)
+    accel = dydt[n:]
     for s in range(t.size):
         y[:n] = q[s]
         y[n:] = v[s]
-        _free_accel(plant, t[s], y, accel)
+        _free_rhs(plant, t[s], y, dydt)
         bad, rank[s] = objective_force(law, t[s], y, accel, reg, force[s])
         if bad >= 0:
             return s
@@ -461,12 +460,12 @@ _KERNELS: dict[tuple, tuple] = {}
 
 def _kernels(plant: CompiledAccel):
     """``(dop853 kernels, samples kernel)`` around the plant's acceleration (cached)."""
-    key = (plant.name, plant.accel, plant.guard, plant.sources)
+    key = (plant.name, plant.rhs, plant.guard, plant.sources)
     if key not in _KERNELS:
         sources = (__file__, compiled_dop853.__file__, *plant.sources)
         name = f'objective_{plant.name}'
         digest = compiled_dop853._digest(sources)
-        bindings = {'_free_accel': plant.accel, '_free_guard': plant.guard}
+        bindings = {'_free_rhs': plant.rhs, '_free_guard': plant.guard}
         _, copies = compiled_dop853.specialise(_TEMPLATES, globals(), bindings, f'{name}_{digest}')
         dop853 = compiled_dop853.build(copies['_rhs'], copies['_guard'], name=name,
                                        sources=sources)  # fmt: skip
