@@ -141,7 +141,7 @@ def test_contradictory_rows_give_the_least_squares_force_and_warn_once(capsys):
             assert result.residual == pytest.approx(np.sqrt(0.5), rel=1e-12)
     lines = capsys.readouterr().err.splitlines()
     assert lines == [
-        "[ucm] warning: the objective rows contradict each other at t = 0 s: the control is "
+        '[ucm] warning: the objective rows contradict each other at t = 0 s: the control is '
         "the least-squares force, ||A q'' - b|| = 0.707 (the uk_residual row of "
         '/objective/constraint_error)'
     ]

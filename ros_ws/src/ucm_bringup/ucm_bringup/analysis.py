@@ -177,8 +177,10 @@ def summarize(rec: Recording) -> dict:
         'samples': int(rec.t.size),
         't_end': float(rec.t[-1]),
     }
-    metrics = _analysis(rec).metrics
-    if metrics is not None:
+    from ucm_dynamics.objectives import analysis as objective
+
+    metrics = objective.metrics if objective.is_objective_run(rec) else _analysis(rec).metrics
+    if metrics is not None:  # a written objective's rows, else the plant's own numbers
         out.update(metrics(rec))
     if rec.control.size:
         mag = np.max(np.abs(rec.control), axis=1)
@@ -231,8 +233,12 @@ def format_summary(summary: dict) -> str:
             return ', '.join(f'{x:.6g}' for x in value)
         return str(value)
 
+    from ucm_dynamics.objectives import analysis as objective
+
     labels = [*GENERIC_LABELS, *CONTROL_LABELS]
-    if summary.get('plant') in plants.names():
+    if summary.get(objective.LAW_KEY) == objective.LAW:
+        labels[4:4] = objective.summary_labels(summary)
+    elif summary.get('plant') in plants.names():
         labels[4:4] = plants.get(summary['plant']).analysis.summary_labels
     width = max(len(label) for _, label in labels)
     return '\n'.join(

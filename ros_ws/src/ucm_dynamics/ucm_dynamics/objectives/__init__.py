@@ -14,20 +14,13 @@ its mass operator and applied force (spec §1.2-1.3; docs/objectives.md).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ucm_dynamics.constraints import HolonomicConstraint, NonholonomicConstraint
-from ucm_dynamics.objectives.derivation import (
-    KINDS,
-    Objective,
-    ObjectiveError,
-    RowSource,
-    as_constraint,
-    check_initial,
-    derive,
-    symbol_table,
-)
+if TYPE_CHECKING:
+    from ucm_dynamics.constraints import HolonomicConstraint, NonholonomicConstraint
+    from ucm_dynamics.objectives.derivation import Objective, ObjectiveError, RowSource
 
 __all__ = [
     'RESIDUAL',
@@ -43,6 +36,19 @@ __all__ = [
 #: the name of the fundamental equation's residual beside the rows in ``constraint_error``
 RESIDUAL = 'uk_residual'
 
+#: the names of `derivation` this package hands out, imported on first use: sympy loads only
+#: for an objective, not for a summary (`ucm_dynamics.objectives.analysis`)
+_DERIVED = ('Objective', 'ObjectiveError', 'RowSource')
+
+
+def __getattr__(name: str):
+    if name in _DERIVED:
+        from ucm_dynamics.objectives import derivation
+
+        return getattr(derivation, name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+
+
 #: the keys a constraint mapping of a scenario may have
 ROW_KEYS = {'holonomic': ('c', 'k', 'label'), 'nonholonomic': ('gamma', 'label')}
 
@@ -56,6 +62,14 @@ def _names(system) -> tuple[str, ...]:
 
 
 def _single(source: RowSource, system, params, at) -> HolonomicConstraint | NonholonomicConstraint:
+    from ucm_dynamics.objectives.derivation import (
+        Objective,
+        as_constraint,
+        check_initial,
+        derive,
+        symbol_table,
+    )
+
     names = _names(system)
     table = symbol_table(names, params, 'params')
     row = derive(source, table)
@@ -95,6 +109,8 @@ def holonomic(
     ObjectiveError
         One line naming the field and what is wrong.
     """
+    from ucm_dynamics.objectives.derivation import RowSource
+
     return _single(RowSource('holonomic', text, c=c, k=k), system, params, at)
 
 
@@ -107,12 +123,16 @@ def nonholonomic(
     at: tuple | None = None,
 ) -> NonholonomicConstraint:
     """``psi(q, v, t) = 0`` from text, stabilised as ``psi' + gamma psi = 0`` (as `holonomic`)."""
+    from ucm_dynamics.objectives.derivation import RowSource
+
     source = RowSource('nonholonomic', text, gamma=gamma)
     return _single(source, system, params, at)
 
 
 def row_sources(rows: object, where: str = 'control.constraints') -> list[RowSource]:
     """The scenario's ``control.constraints`` list of mappings as `RowSource` objects."""
+    from ucm_dynamics.objectives.derivation import KINDS, ObjectiveError, RowSource
+
     if not isinstance(rows, Sequence) or isinstance(rows, str):
         raise ObjectiveError(f'`{where}` must be a list of constraints (mappings)')
     if not rows:
@@ -163,6 +183,8 @@ def objective(
     `initial` = (t0, q0, v0): every row is checked there (finite; A and b against finite
     differences). Errors name ``<where>.constraints[i].<field>``.
     """
+    from ucm_dynamics.objectives.derivation import Objective, check_initial, derive, symbol_table
+
     table = symbol_table(names, params, f'{where}.params')
     derived = tuple(derive(s, table) for s in row_sources(rows, f'{where}.constraints'))
     built = Objective(derived, len(names))

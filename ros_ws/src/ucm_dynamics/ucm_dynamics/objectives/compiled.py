@@ -523,11 +523,19 @@ class CompiledObjective:
             yield from segments
         except compiled_dop853.GuardTrippedError as exc:
             if exc.code >= n:
-                raise ObjectiveError(
-                    f'{self.objective.derived[exc.code - n].source.field}: not defined at '
-                    f't = {self.event[1]:.9g} s (A or b is not finite)'
-                ) from None
+                raise self._undefined() from None
             raise self.plant.refused(exc.code, exc.t, exc.y) from None
+        except RuntimeError:  # the step size collapsed: at a row that is not defined?
+            if self.event[0] >= 0.0:
+                raise self._undefined() from None
+            raise
+
+    def _undefined(self) -> ObjectiveError:
+        """The row `_rhs` noted not finite, with the time."""
+        source = self.objective.derived[int(self.event[0])].source
+        return ObjectiveError(
+            f'{source.field}: not defined at t = {self.event[1]:.9g} s (A or b is not finite)'
+        )
 
     def solve_samples(self, t, q, v) -> tuple[np.ndarray, ...]:
         """``(force (k, n), gap (k, 2), rank (k,), value (k, m), rate (k, m))`` (`_samples`)
