@@ -175,7 +175,7 @@ def main(argv=None) -> int:
         print(f'  {name:<28} build {build:.3f} s{objective}   law {law:.1f} us')
         if 'tape_s' in entry:
             runs = ''.join(
-                f'   {label} {entry[key]:.2f} s'
+                f'   {label} {entry[key]:.3f} s'
                 for key, label in (('first_run_s', '1 s run, first'), ('second_run_s', 'second'))
                 if key in entry
             )

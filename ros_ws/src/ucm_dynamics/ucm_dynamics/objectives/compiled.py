@@ -33,6 +33,7 @@ import numpy as np
 import sympy
 
 from ucm_dynamics import compiled_dop853
+from ucm_dynamics.jit_notice import CompileNotice
 from ucm_dynamics.objectives.derivation import Objective, ObjectiveError
 from ucm_dynamics.system import CompiledAccel, Segment
 
@@ -459,7 +460,8 @@ _KERNELS: dict[tuple, tuple] = {}
 
 
 def _kernels(plant: CompiledAccel):
-    """``(dop853 kernels, samples kernel)`` around the plant's acceleration (cached)."""
+    """``(dop853 kernels, samples kernel, its compile notice)`` around the plant's
+    right-hand side (built once per process)."""
     key = (plant.name, plant.rhs, plant.guard, plant.sources)
     if key not in _KERNELS:
         sources = (__file__, compiled_dop853.__file__, *plant.sources)
@@ -469,7 +471,8 @@ def _kernels(plant: CompiledAccel):
         _, copies = compiled_dop853.specialise(_TEMPLATES, globals(), bindings, f'{name}_{digest}')
         dop853 = compiled_dop853.build(copies['_rhs'], copies['_guard'], name=name,
                                        sources=sources)  # fmt: skip
-        _KERNELS[key] = (dop853, copies['_samples'])
+        notice = CompileNotice(f'{name} samples kernel', 10, copies['_samples'])
+        _KERNELS[key] = (dop853, copies['_samples'], notice)
     return _KERNELS[key]
 
 
@@ -493,7 +496,7 @@ class CompiledObjective:
         self.law = law_arrays
         self.plant = plant
         self.event = np.full(2, -1.0)
-        self.dop853, self.samples_kernel = _kernels(plant)
+        self.dop853, self.samples_kernel, self._notice = _kernels(plant)
 
     @property
     def params(self) -> tuple:
@@ -548,6 +551,8 @@ class CompiledObjective:
         force, gap = np.empty((k, n)), np.empty((k, 2))
         rank = np.empty(k, dtype=np.int64)
         value, rate = np.empty((k, m)), np.empty((k, m))
+        if self._notice.pending:
+            self._notice()
         bad = self.samples_kernel(self.params, t, q, v, force, gap, rank, value, rate)
         if bad >= 0:
             raise self._refusal(float(t[bad]), q[bad], v[bad], 0)
