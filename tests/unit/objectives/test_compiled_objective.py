@@ -27,7 +27,7 @@ from ucm_bringup.embedded import run_embedded
 from ucm_dynamics import objectives, scenarios
 from ucm_dynamics.integrators import IntegratorConfig
 from ucm_dynamics.objectives import ObjectiveError
-from ucm_dynamics.objectives.compiled import build_tape, evaluate_tape
+from ucm_dynamics.objectives.compiled import build_tape, check_tape, evaluate_tape
 
 REPO = Path(__file__).resolve().parents[3]
 
@@ -53,6 +53,17 @@ def test_the_tape_equals_the_python_rows_for_the_whole_grammar():
         v = rng.normal(size=2)
         for got, want in zip(evaluate_tape(tape, t, q, v), built.evaluate(t, q, v), strict=True):
             np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13)
+
+
+def test_a_tape_that_disagrees_with_the_rows_is_reported_as_a_bug():
+    names = ('x', 'y')
+    built = objectives.objective(GRAMMAR_ROWS, names, {'A': 0.7, 'w': 1.3})
+    tape = build_tape(built)
+    q, v = np.array([1.0, 1.5]), np.array([0.3, -0.2])
+    check_tape(tape, built, 0.0, q, v)  # as built: agrees
+    tape.registers[1 + 2 * len(names)] *= 1.0 + 1e-6  # corrupt the first constant
+    with pytest.raises(ObjectiveError, match=r'disagrees with the derived one.*a bug'):
+        check_tape(tape, built, 0.0, q, v)
 
 
 @pytest.mark.parametrize(

@@ -80,7 +80,10 @@ def summary_labels(summary: dict) -> list[tuple[str, str]]:
     for row in rows:
         labels += [
             (f'settled[{row}]', f'{row}: |error| < {SETTLED:g} for good from [s]'),
-            (f'max_error_after_settling[{row}]', f'{row}: max |error| after (or last 10%)'),
+            (
+                f'max_error_after_settling[{row}]',
+                f'{row}: max |error| once settled (else last 10%)',
+            ),
             (f'final_error[{row}]', f'{row}: final |error|'),
         ]
     labels += [
