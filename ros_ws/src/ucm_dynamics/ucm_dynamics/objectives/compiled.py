@@ -8,7 +8,7 @@ nothing is compiled per objective: the tape is data, built from the validated sy
 only (numbers, symbols, ``+ * **`` and the grammar's functions; a node of any other kind
 leaves the objective in Python).
 
-Around it, for a plant that gives its unconstrained acceleration as numba code
+Around it, for a plant that gives its uncontrolled right-hand side ``(v, a)`` as numba code
 (`ucm_dynamics.system.CompiledAccel`), the templates below are copied once per plant and
 compiled with ``cache=True`` (`compiled_dop853.specialise`): the closed-loop right-hand
 side of the compiled DOP853 (``q'' = a + M^-1 F_C``, the force of `control.ObjectiveLaw`)
@@ -37,7 +37,15 @@ from ucm_dynamics.jit_notice import CompileNotice
 from ucm_dynamics.objectives.derivation import Objective, ObjectiveError
 from ucm_dynamics.system import CompiledAccel, Segment
 
-__all__ = ['CompiledObjective', 'Tape', 'build_tape', 'run_tape']
+__all__ = [
+    'CompiledObjective',
+    'Tape',
+    'build_tape',
+    'check_tape',
+    'evaluate_tape',
+    'objective_force',
+    'run_tape',
+]
 
 # opcodes of a tape: dst = op(a, b) over registers
 ADD, MUL, DIV, POW, NEG = 0, 1, 2, 3, 4
@@ -106,6 +114,7 @@ class _Emitter:
         self.results = 0  # registers written by ops, numbered after the constants
 
     def constant(self, value: float) -> tuple[str, int]:
+        """The register of a finite constant (one register per value)."""
         value = float(value)
         if not math.isfinite(value):
             raise TapeError(f'constant {value}')
@@ -116,6 +125,7 @@ class _Emitter:
         return ('c', self.constant_index[key])
 
     def emit(self, op: int, a, b=('c', -1)) -> tuple[str, int]:
+        """A new result register ``op(a, b)`` (``b`` unused by a unary op)."""
         self.ops.append((op, self.results, a, b))
         self.results += 1
         return ('r', self.results - 1)
@@ -172,6 +182,7 @@ class _Emitter:
         return self.emit(NEG, out) if sign < 0 else out
 
     def bind(self, symbol: sympy.Symbol, register: tuple[str, int]) -> None:
+        """Read `symbol` from `register` (a row's constant, a common subexpression)."""
         self.symbols[symbol] = register
 
     def resolve(self, register: tuple[str, int]) -> int:
