@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+import functools
 import math
 
 from numba import njit
@@ -44,6 +45,7 @@ __all__ = [
     'check_tape',
     'evaluate_tape',
     'objective_force',
+    'rows_into',
     'run_tape',
 ]
 
@@ -93,6 +95,7 @@ class Tape:
     value_regs: np.ndarray
     rate_regs: np.ndarray
 
+    @functools.cached_property
     def arrays(self) -> tuple:
         """The tape as the tuple the kernels read."""
         return (self.ops, self.registers, self.a_rows, self.a_cols, self.a_regs,
@@ -249,12 +252,10 @@ def build_tape(objective: Objective) -> Tape | None:
 
 def evaluate_tape(tape: Tape, t: float, q: np.ndarray, v: np.ndarray) -> tuple:
     """``(A (m, n), b, value, rate)`` of the tape at one state (as `Objective.evaluate`)."""
-    n, m = q.size, tape.b_regs.size
-    reg = tape.registers.copy()
-    run_tape(tape.ops, reg, float(t), np.concatenate((q, v)).astype(float), n)
-    A = np.zeros((m, n))
-    np.add.at(A, (tape.a_rows, tape.a_cols), reg[tape.a_regs])
-    return A, reg[tape.b_regs], reg[tape.value_regs], reg[tape.rate_regs]
+    q, v = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float)
+    A, out = np.zeros((tape.b_regs.size, q.size)), np.empty((3, tape.b_regs.size))
+    rows_into(tape.arrays, float(t), q, v, A, out, True)
+    return A, out[0], out[1], out[2]
 
 
 #: relative agreement asked of the tape and the Python evaluation at the initial state
@@ -265,7 +266,7 @@ def check_tape(tape: Tape, objective: Objective, t: float, q, v) -> None:
     """The tape against `Objective.evaluate` at ``(t, q, v)``: a mismatch is a bug of this
     module, reported (ObjectiveError) with the row."""
     q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
-    expected = objective.evaluate(t, q, v)
+    expected = objective.evaluate_python(t, q, v)
     for name, got, want in zip(('A', 'b', 'value', 'rate'), evaluate_tape(tape, t, q, v),
                                expected, strict=True):  # fmt: skip
         bad = np.abs(got - want) > TAPE_TOLERANCE * (1.0 + np.abs(want))
@@ -284,11 +285,13 @@ def check_tape(tape: Tape, objective: Objective, t: float, q, v) -> None:
 
 
 @njit(cache=True, error_model='numpy')
-def run_tape(ops, reg, t, y, n):
-    """Execute a tape at ``(t, q = y[:n], v = y[n:2n])`` into the register file ``reg``."""
+def run_tape(ops, reg, t, q, v):
+    """Execute a tape at ``(t, q, v)`` (n each) into the register file ``reg``."""
+    n = q.size
     reg[0] = t
-    for i in range(2 * n):
-        reg[1 + i] = y[i]
+    for i in range(n):
+        reg[1 + i] = q[i]
+        reg[1 + n + i] = v[i]
     for k in range(ops.shape[0]):
         op, dst, a, b = ops[k, 0], ops[k, 1], ops[k, 2], ops[k, 3]
         x = reg[a]
@@ -325,6 +328,27 @@ def run_tape(ops, reg, t, y, n):
 
 
 @njit(cache=True)
+def rows_into(tape, t, q, v, A, out, fill_A):
+    """The rows at ``(t, q, v)``: ``out`` (3, m) = b, value, rate; the A entries into ``A``
+    (m, n) when ``fill_A``. True if every A entry and b are finite."""
+    ops, registers, a_rows, a_cols, a_regs, b_regs, value_regs, rate_regs = tape
+    reg = registers.copy()
+    run_tape(ops, reg, t, q, v)
+    finite = True
+    for e in range(a_regs.size):
+        x = reg[a_regs[e]]
+        finite = finite and math.isfinite(x)
+        if fill_A:
+            A[a_rows[e], a_cols[e]] = x
+    for i in range(b_regs.size):
+        out[0, i] = reg[b_regs[i]]
+        out[1, i] = reg[value_regs[i]]
+        out[2, i] = reg[rate_regs[i]]
+        finite = finite and math.isfinite(out[0, i])
+    return finite
+
+
+@njit(cache=True)
 def _pinv_solve(B, y, rcond):
     """`fundamental.pinv_solve`: ``(B^+ y, rank)`` by SVD, cut-off ``rcond * s_max``."""
     U, s, Vt = np.linalg.svd(B, full_matrices=False)
@@ -354,7 +378,7 @@ def objective_force(law, t, y, a, reg, force):
     ops, _, a_rows, a_cols, a_regs, b_regs = tape[:6]
     n = mass.size
     m = b_regs.size
-    run_tape(ops, reg, t, y, n)
+    run_tape(ops, reg, t, y[:n], y[n:])
     rhs = np.empty(m)
     bad = -1
     for i in range(m):

@@ -20,10 +20,11 @@ squares (the no-control rows still exactly), the residual ``||A q'' - b||`` is k
 (`ObjectiveLaw.max_residual`) and said once, as a ``[ucm] warning:`` line on stderr
 (`contradictory_rows`).
 
-Given the plant's `ucm_dynamics.system.System` with a compiled acceleration
+Given the plant's `ucm_dynamics.system.System` with a compiled right-hand side
 (`System.compiled_accel`) and a constant diagonal mass, the continuous run and the
 recorded samples run in compiled code (`ucm_dynamics.objectives.compiled`); the single
-samples of the nodes and of sample-and-hold runs always take the Python path here.
+samples of the nodes and of sample-and-hold runs take `solve` (the rows by one call of
+their tape, the force by numpy), the same code in every process.
 """
 
 from __future__ import annotations
@@ -228,10 +229,10 @@ class ObjectiveLaw:
 
     # --- compiled code (`ucm_dynamics.objectives.compiled`) ---------------------------------
 
-    def _compiled(self, q0: np.ndarray, v0: np.ndarray):
-        """The `CompiledObjective` of a run from ``(q0, v0)`` at t = 0, or None (Python
-        only): needs the plant's compiled acceleration, a constant diagonal mass and a tape
-        of the rows (checked against the Python rows at the start)."""
+    def _compiled(self, q0: np.ndarray):
+        """The `CompiledObjective` of a run from ``q0`` at t = 0, or None (Python
+        only): needs the plant's compiled right-hand side, a constant diagonal mass and a
+        tape of the rows (`Objective.tape`)."""
         if self.plant is None or not self.constant_mass:
             return None
         mass = self.mass(q0)
@@ -239,7 +240,7 @@ class ObjectiveLaw:
             return None
         arrays = self._seen.get('arrays')
         if arrays is None:
-            arrays = self._seen['arrays'] = self._law_arrays(mass, q0, v0)
+            arrays = self._seen['arrays'] = self._law_arrays(mass)
         if arrays is False:
             return None
         accel = self.plant.compiled_accel(q0)
@@ -249,14 +250,11 @@ class ObjectiveLaw:
 
         return CompiledObjective(self.objective, arrays, accel)
 
-    def _law_arrays(self, mass, q0: np.ndarray, v0: np.ndarray):
+    def _law_arrays(self, mass):
         """What `compiled.objective_force` reads, or False when the rows have no tape."""
-        from ucm_dynamics.objectives.compiled import build_tape, check_tape
-
-        tape = build_tape(self.objective)
+        tape = self.objective.tape
         if tape is None:
             return False
-        check_tape(tape, self.objective, 0.0, q0, v0)
         n, m = self.objective.n, self.objective.m
         diagonal = mass.diagonal if isinstance(mass, MassMatrix) else mass.values
         if self.objective.A_is_constant:
@@ -264,7 +262,7 @@ class ObjectiveLaw:
         else:
             K, rank = np.zeros((n, 0)), 0
         rcond = max(m, self.actuated.size) * np.finfo(float).eps
-        return (tape.arrays(), np.ascontiguousarray(diagonal, dtype=float),
+        return (tape.arrays, np.ascontiguousarray(diagonal, dtype=float),
                 np.ascontiguousarray(self.actuated, dtype=np.int64),
                 np.ascontiguousarray(K, dtype=float), int(rank), float(rcond))  # fmt: skip
 
@@ -273,7 +271,7 @@ class ObjectiveLaw:
         or None (the generic solver runs the Python `closed_loop_accel`)."""
         if config.method != 'DOP853':
             return None
-        compiled = self._compiled(np.asarray(q0, dtype=float), np.asarray(v0, dtype=float))
+        compiled = self._compiled(np.asarray(q0, dtype=float))
         if compiled is None:
             return None
         self._seen['samples'] = compiled
