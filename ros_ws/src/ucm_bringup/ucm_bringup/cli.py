@@ -19,6 +19,8 @@ Subcommands::
                        [--duration T] [--set k=v ...]
     ucm sweep --resume DIR [--workers N | --scheduler ADDRESS]    the points not yet run
     ucm sweep --plot DIR                      the maps of a finished sweep (DIR/maps/*.png)
+    ucm reproduce [--quick|--full] [--only lattice,gyros,beam] [--out DIR] [--workers N]
+                  [--force]                   the thesis's examples, one report row per number
 
 Bad input ends with one line ``ucm: error: ...`` and exit code 2, before anything starts or
 is written (so is a flag the mode would ignore: ``--timeout``, ``--ready-timeout``,
@@ -740,6 +742,29 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    """``ucm reproduce``: the thesis's examples, one report row per number
+    (`ucm_bringup.reproduce`)."""
+    from ucm_bringup.reproduce import command
+
+    return command.run(args)
+
+
+def _add_reproduce(sub) -> None:
+    rep = sub.add_parser('reproduce', help="re-run the thesis's examples into one report")
+    length = rep.add_mutually_exclusive_group()
+    length.add_argument('--quick', action='store_true',
+                        help='shortened durations, fits CI (the default)')  # fmt: skip
+    length.add_argument('--full', action='store_true', help="the thesis's durations")
+    rep.add_argument('--only', metavar='GROUPS',
+                     help='comma-separated: lattice, gyros, beam (default: all)')  # fmt: skip
+    rep.add_argument('--out', metavar='DIR',
+                     help='report directory (default runs/reproduce_quick or _full)')  # fmt: skip
+    rep.add_argument('--workers', type=int, help='worker processes (default: cores)')
+    rep.add_argument('--force', action='store_true', help='replace an older report in --out')
+    rep.set_defaults(func=_cmd_reproduce)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog='ucm', description='Udwadia-Kalaba control of simulated plants.')
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
@@ -896,6 +921,7 @@ def build_parser() -> argparse.ArgumentParser:
         help='set a scenario field (dotted name, YAML value; repeated; default: the scenario)',
     )
     sw.set_defaults(func=_cmd_sweep)
+    _add_reproduce(sub)
     return parser
 
 

@@ -1,0 +1,10 @@
+"""``ucm reproduce``: the thesis's examples re-run, one report row per number.
+
+- `table`: the examples (which scenario, which overrides, how long) and the rows (which
+  number, the thesis's or the spec's value and where it is, the tolerance and why): data.
+- `runner`: runs an example through the embedded runner and the analysis of ``ucm run`` /
+  ``ucm analyze`` (or the Lyapunov tool of ``ucm lyapunov``), on a process pool.
+- `checks`: a row's status (pass / differs / not reproducible / failed / skipped).
+- `figures`: the report's PNGs (the plants' own plots, and thesis-vs-ucm overlays).
+- `report`: report.md and the self-contained report.html.
+"""
