@@ -83,7 +83,7 @@ def cells(index: int, result: Result) -> list[str]:
         row.example,
         f'{row.quantity} [{row.unit}]',
         f'{reference} ({row.where})',
-        fmt(result.value),
+        '–' if result.status in ('failed', 'skipped') else fmt(result.value),
         f'{tolerance(row.check)} ({row.why})',
         status,
         result.command,

@@ -538,7 +538,7 @@ ROWS: tuple[Row, ...] = (
         'J',
         'max_energy_error_last_10pct_J',
         '< 1e-5 (4.5e-7 over [400, 500] s)',
-        'thesis Fig. 3.12 (bottom: "commensurate with the tolerance"); spec §5.2',
+        'spec §5.2 (thesis Fig. 3.12, bottom: "commensurate with the tolerance")',
         'spec',
         ('below', 1e-5),
         "spec §5.2; needs the thesis's 500 s horizon",
@@ -783,7 +783,7 @@ ROWS: tuple[Row, ...] = (
         'J',
         'max_abs_H_minus_H0_J',
         "H never moves (≤ 1e-11 in the spec's run)",
-        'thesis App. F; spec §5.1',
+        'spec §5.1 (thesis App. F)',
         'spec',
         ('below', 1e-7),
         "no control acts (row above): what moves is the integrator's energy "

@@ -1,0 +1,59 @@
+"""The table of ``ucm reproduce`` is consistent data (no run): every row names an example
+and a known check, says where its reference is, and every example has rows and a scenario;
+a row's status follows its check."""
+
+import pytest
+
+from ucm_bringup.reproduce import checks
+from ucm_bringup.reproduce.runner import Outcome
+from ucm_bringup.reproduce.table import EXAMPLES, GROUPS, ROWS
+from ucm_dynamics import scenarios
+
+NAMES = {e.name: e for e in EXAMPLES}
+KINDS = {'abs': 2, 'rel': 2, 'below': 2, 'above': 2, 'never': 1}
+
+
+def test_examples_are_unique_and_load_with_their_overrides():
+    assert len(NAMES) == len(EXAMPLES)
+    for example in EXAMPLES:
+        assert example.group in GROUPS
+        assert example.kind in ('run', 'lyapunov')
+        assert example.quick is None or 0 < example.quick <= example.full
+        sc = scenarios.load(example.scenario, {**dict(example.overrides), 'run.duration': 1.0})
+        assert sc.name == example.scenario
+
+
+@pytest.mark.parametrize('row', ROWS, ids=lambda r: f'{r.example}:{r.value}')
+def test_row_is_complete(row):
+    assert row.example in NAMES and (not row.other or row.other in NAMES)
+    assert row.source in ('thesis', 'spec') and row.where.startswith(row.source)
+    assert row.check[0] in KINDS and len(row.check) == KINDS[row.check[0]]
+    if row.check[0] in ('abs', 'rel'):
+        assert isinstance(row.reference, float | int) and row.check[1] > 0
+    assert row.quantity and row.unit and row.why
+    assert row.combine in ('', 'ratio', 'tip_difference')
+
+
+def test_every_example_has_a_row():
+    used = {r.example for r in ROWS} | {r.other for r in ROWS if r.other}
+    assert set(NAMES) <= used
+
+
+def test_status_follows_the_check():
+    row = next(r for r in ROWS if r.value == 'H0_J' and r.check == ('abs', 1e-4))
+    good = {row.example: Outcome(row.example, 1.0, numbers={'H0_J': row.reference + 5e-5})}
+    bad = {row.example: Outcome(row.example, 1.0, numbers={'H0_J': row.reference + 2e-4})}
+    failed = {row.example: Outcome(row.example, 1.0, error='ScenarioError: broken')}
+    assert checks.evaluate(row, good, quick=True).status == 'pass'
+    assert checks.evaluate(row, bad, quick=True).status == 'differs'
+    result = checks.evaluate(row, failed, quick=True)
+    assert result.status == 'failed' and 'broken' in result.note
+    assert checks.evaluate(row, {}, quick=True).status == 'skipped'
+
+
+def test_never_and_bounds():
+    assert checks.holds(('never',), None, '')
+    assert not checks.holds(('never',), 3.0, '')
+    assert checks.holds(('below', 1e-9), 1e-10, '') and not checks.holds(('below', 1e-9), 1e-8, '')
+    assert checks.holds(('above', 1.0), 2.0, '') and not checks.holds(('above', 1.0), None, '')
+    assert checks.lookup({'a': [1.0, 2.0]}, 'a[1]') == 2.0
