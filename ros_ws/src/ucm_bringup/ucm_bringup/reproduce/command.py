@@ -15,6 +15,7 @@ import datetime
 import os
 from pathlib import Path
 import platform
+import signal
 import subprocess
 import sys
 import time
@@ -73,18 +74,22 @@ def _cpu() -> str:
     return platform.processor() or 'unknown CPU'
 
 
-def run_info(mode: str, workers: int, wall: float, loads: tuple, outcomes: dict) -> report.RunInfo:
+def source_state() -> str:
+    """The commit the code is at, and whether tracked files differ from it (taken at the
+    start: the report's numbers come from this code)."""
     commit = _git('rev-parse', '--short=12', 'HEAD') or 'unknown'
-    dirty = (
-        ' (with uncommitted changes)'
-        if _git('status', '--porcelain', '--untracked-files=no')
-        else ''
-    )
+    dirty = _git('status', '--porcelain', '--untracked-files=no')
+    return f'commit {commit}' + (' (with uncommitted changes)' if dirty else '')
+
+
+def run_info(
+    mode: str, workers: int, wall: float, loads: tuple, outcomes: dict, source: str
+) -> report.RunInfo:
     date = datetime.datetime.now(datetime.UTC).strftime('%Y-%m-%d %H:%M UTC')
     cores = len(os.sched_getaffinity(0))
     walls = ', '.join(f'{name} {o.wall_s:.1f} s' for name, o in outcomes.items())
     lines = [
-        f'- date: {date}; commit {commit}{dirty}',
+        f'- date: {date}; {source}',
         f'- machine: {platform.node()}, {_cpu()}, {cores} cores, '
         f'Python {platform.python_version()}',
         f'- command: `ucm {" ".join(sys.argv[1:]) or "reproduce"}` ({workers} workers)',
@@ -93,6 +98,10 @@ def run_info(mode: str, workers: int, wall: float, loads: tuple, outcomes: dict)
         f'- wall time per example: {walls}',
     ]
     return report.RunInfo(lines, mode)
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 def run(args) -> int:
@@ -105,15 +114,16 @@ def run(args) -> int:
     examples = [e for e in EXAMPLES if e.group in groups and e.runs_in(quick)]
     workers = args.workers or len(os.sched_getaffinity(0))
     mode = 'quick' if quick else 'full'
+    signal.signal(signal.SIGTERM, _interrupt)  # as Ctrl-C: the workers end, --out is kept
     print(f'[ucm] reproduce ({mode}): {len(examples)} examples of {", ".join(groups)} on '
           f'{workers} workers into {out}', file=sys.stderr, flush=True)  # fmt: skip
-    start, load0 = time.perf_counter(), os.getloadavg()[0]
+    start, load0, source = time.perf_counter(), os.getloadavg()[0], source_state()
     outcomes = runner.run_all(examples, quick, workers, log=sys.stderr)
     rows = [r for r in ROWS if r.example in {e.name for e in EXAMPLES if e.group in groups}]
     results = [checks.evaluate(r, outcomes, quick) for r in rows]
     figs = figures.figures(outcomes, quick)
     wall = time.perf_counter() - start
-    info = run_info(mode, workers, wall, (load0, os.getloadavg()[0]), outcomes)
+    info = run_info(mode, workers, wall, (load0, os.getloadavg()[0]), outcomes, source)
     with output_path.StagedOutputs(args.force) as staged:
         page = staged.stage(out, '--out')
         pictures = staged.stage(out / report.FIGURES, '--out')

@@ -112,13 +112,29 @@ def run_example(example: Example, quick: bool) -> Outcome:
     return outcome
 
 
+class _Pool(ProcessPoolExecutor):
+    """A process pool whose workers end with it when it is left by an exception (Ctrl-C,
+    SIGTERM): a running example is not waited for."""
+
+    def __init__(self, workers: int, context) -> None:
+        super().__init__(max_workers=workers, mp_context=context)
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            for process in list((self._processes or {}).values()):
+                process.kill()  # SIGTERM would only stop its current run
+            self.shutdown(wait=False, cancel_futures=True)
+            return False
+        return super().__exit__(exc_type, exc, tb)
+
+
 def run_all(examples: list[Example], quick: bool, workers: int, log=None) -> dict[str, Outcome]:
     """Every example on a pool of `workers` processes (spawned: a clean interpreter each),
     the longest first; ``{name: Outcome}`` in the order of `examples`."""
     order = sorted(examples, key=lambda e: -e.cost_of(quick))
     results: dict[str, Outcome] = {}
     context = multiprocessing.get_context('spawn')
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with _Pool(workers, context) as pool:
         futures = {pool.submit(run_example, e, quick): e for e in order}
         for future in as_completed(futures):
             example = futures[future]
