@@ -389,7 +389,7 @@ EXAMPLES: tuple[Example, ...] = (
 
 # -- the rows ---------------------------------------------------------------------------
 T31 = 'thesis Table 3.1 and Sec. 3.6'
-GRID = "the record grid (0.05 s) and the spec's own grid"
+GRID = "the record grid (0.01 or 0.05 s) and the spec's own grid"
 RANDOM = 'a random lattice: the thesis gives no seed or draw order (spec §2.8)'
 CHAOTIC = (
     'chaotic before the control acts: round-off grows exponentially, so the seconds '
