@@ -2,13 +2,18 @@
 and a known check, says where its reference is, and every example has rows and a scenario;
 a row's status follows its check."""
 
+from pathlib import Path
+import re
+
 import pytest
 
 from ucm_bringup.reproduce import checks
+from ucm_bringup.reproduce.report import HEADER_END
 from ucm_bringup.reproduce.runner import Outcome
 from ucm_bringup.reproduce.table import EXAMPLES, GROUPS, ROWS
 from ucm_dynamics import scenarios
 
+REPO = Path(__file__).resolve().parents[2]
 NAMES = {e.name: e for e in EXAMPLES}
 KINDS = {'abs': 2, 'rel': 2, 'below': 2, 'above': 2, 'never': 1}
 
@@ -57,3 +62,22 @@ def test_never_and_bounds():
     assert checks.holds(('below', 1e-9), 1e-10, '') and not checks.holds(('below', 1e-9), 1e-8, '')
     assert checks.holds(('above', 1.0), 2.0, '') and not checks.holds(('above', 1.0), None, '')
     assert checks.lookup({'a': [1.0, 2.0]}, 'a[1]') == 2.0
+
+
+def test_the_committed_full_report_has_the_rows_of_the_table():
+    """docs/reproduction/report.md is the table's --full run: the same rows in the same order,
+    none differing, failed or skipped, with its date, commit and machine (rerun
+    ``scripts/ucm reproduce --full --workers 2 --out docs/reproduction --force`` after a
+    change of the table)."""
+    text = (REPO / 'docs' / 'reproduction' / 'report.md').read_text()
+    header = text.split(HEADER_END, 1)[0]
+    assert re.search(r'- date: \d{4}-\d\d-\d\d .*; commit [0-9a-f]{12}', header)
+    assert '- machine: ' in header and 'Mode `full`' in text
+    rows = [line for line in text.splitlines() if re.match(r'\| \d+ \|', line)]
+    cells = [re.split(r'(?<!\\)\|', line.strip().strip('|')) for line in rows]
+    got = [(c[1].strip(), c[2].strip().replace('\\|', '|')) for c in cells]
+    assert got == [(r.example, f'{r.quantity} [{r.unit}]') for r in ROWS]
+    statuses = {c[6].strip().split(':', 1)[0] for c in cells}
+    assert statuses <= {'pass', 'not reproducible'}, statuses
+    for name in re.findall(r'\]\(figures/([^)]+)\)', text):
+        assert (REPO / 'docs' / 'reproduction' / 'figures' / name).is_file(), name
