@@ -88,6 +88,7 @@ def test_same_report_with_one_and_two_workers(tmp_path):
     assert below_header(reports[0] / 'report.md') == below_header(reports[1] / 'report.md')
     first, second = (sorted((r / 'figures').iterdir()) for r in reports)
     assert [p.name for p in first] == [p.name for p in second]
+    assert [p.read_bytes() for p in first] == [p.read_bytes() for p in second]
     assert len(table_rows(reports[0] / 'report.md')) == len(rows_of({'lattice'}))
 
 
