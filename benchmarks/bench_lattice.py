@@ -108,7 +108,7 @@ def kernel_loop(sc, states: np.ndarray):
 
 
 def energy(sc, run: dict) -> np.ndarray:
-    return compiled.energies(sc.model, run['q'], run['v'])
+    return sc.model.energies(run['q'], run['v'])['total']
 
 
 def run_compiled(sc, duration: float, rounds: int) -> dict:

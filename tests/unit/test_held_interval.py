@@ -21,7 +21,6 @@ from ucm_dynamics import compiled_dop853, scenarios
 from ucm_dynamics.gyro import GyroSingularity, SingularityGuard
 from ucm_dynamics.integrators import IntegratorConfig, step_interval
 from ucm_dynamics.lattice import Lattice, draw_mixed_lattice
-from ucm_dynamics.lattice.compiled import energies
 from ucm_dynamics.lattice.compiled import held_stepper as lattice_held
 from ucm_dynamics.simulate import (
     HELD_PATH_VARIABLE,
@@ -136,7 +135,7 @@ def test_held_force_does_the_work_u_dot_dq():
     u = rng.uniform(-2.0, 2.0, lat.n)
     stepper = lattice_held(lat, 1e-12, 1e-14)
     q1, v1, _ = stepper(u, 0.0, 1.0, q0, v0)
-    h0, h1 = energies(lat, np.array([q0, q1]), np.array([v0, v1]))
+    h0, h1 = lat.energies(np.array([q0, q1]), np.array([v0, v1]))['total']
     work = float(u @ (q1 - q0))
     assert abs(work) > 0.1  # the force did work
     # the integrator's error per unit time, times the energy scale: well below 1e-8

@@ -2,6 +2,7 @@
 closed-form vs general UK control, actuator placement (lattice spec §2, §5.1)."""
 
 import numpy as np
+from oracles import lattice_potentials as potentials
 import pytest
 
 from ucm_dynamics import scenarios
@@ -13,7 +14,7 @@ from ucm_dynamics.lattice import (
     energy_constraint_matrices,
     energy_control_force,
     energy_control_force_uk,
-    potentials,
+    springs,
 )
 from ucm_dynamics.simulate import simulate_scenario
 
@@ -206,27 +207,31 @@ def test_energy_law_is_pure_and_validates():
 
 
 @pytest.mark.parametrize('boundary', ['fixed-fixed', 'fixed-free'])
-def test_stretches_and_energies_are_the_textbook_sums_bit_for_bit(boundary):
-    """x = diff of the positions padded with the walls' zeros (-0.0, NaN and inf as numpy
-    gives them), V = Σ u_i(x_i) family by family and T = Σ ½ m v² as numpy sums them: the
-    in-place stretches and reductions round exactly as those plain formulas, one state or a
-    batch (the embedded run's block writer relies on the rows' bits)."""
+def test_forces_and_energies_equal_the_numpy_oracle(boundary):
+    """The compiled springs (`springs`, what every path of the plant runs) equal the numpy
+    transcription of spec §2.2–2.4 to round-off, all seven families, both walls."""
+    lat, rng = random_mixed_lattice(7, n=40, boundary=boundary)
+    assert set(lat.kinds.tolist()) == set(springs.KINDS)
+    for _ in range(5):
+        q = rng.normal(0.0, 0.5, lat.n)
+        v = rng.normal(0.0, 1.0, lat.n)
+        force, energy = potentials.lattice_force_and_energy(lat, q, v)
+        np.testing.assert_allclose(lat.force(q), force, rtol=1e-13, atol=1e-13 * abs(force).max())
+        assert lat.energy(q, v) == pytest.approx(energy, rel=1e-13)
+
+
+@pytest.mark.parametrize('boundary', ['fixed-fixed', 'fixed-free'])
+def test_a_batch_of_states_is_row_by_row_the_single_states_bit_for_bit(boundary):
+    """The embedded run's block writer relies on the rows' bits: forces and energies of a
+    batch (k, n) are those of each state alone, -0.0, NaN and inf included."""
     lat, rng = random_mixed_lattice(7, boundary=boundary)
     q = rng.normal(0.0, 0.5, (4, lat.n))
     q[0, 0], q[0, -1], q[1, 2], q[2, -1] = -0.0, 0.0, np.nan, np.inf
     v = rng.normal(0.0, 1.0, (4, lat.n))
-    walls = [(1, 1) if boundary == 'fixed-fixed' else (1, 0)]
-    padded = np.pad(q, [(0, 0), *walls])
-    for qi, vi, xi in zip(q, v, np.diff(padded, axis=-1), strict=True):
-        assert lat.stretches(qi).tobytes() == xi.tobytes()
-        with np.errstate(invalid='ignore'):
-            potential = 0
-            for kind in np.unique(lat.kinds):
-                family = lat.kinds == kind
-                terms = potentials.potential(kind, xi[family], lat.a[family], lat.b[family])
-                potential = potential + np.sum(terms)
-            kinetic = 0.5 * np.sum(lat.masses * (vi * vi))
-            assert np.array_equal(lat.potential_energy(qi), potential, equal_nan=True)
-        assert lat.kinetic_energy(vi) == kinetic
-    with np.errstate(invalid='ignore'):
-        assert lat.stretches(q).tobytes() == np.diff(padded, axis=-1).tobytes()
+    batch = lat.energies(q, v)
+    forces = lat.force(q)
+    for i, (qi, vi) in enumerate(zip(q, v, strict=True)):
+        one = lat.energies(qi, vi)
+        for name, value in one.items():
+            assert np.float64(value).tobytes() == batch[name][i].tobytes(), name
+        assert lat.force(qi).tobytes() == forces[i].tobytes()

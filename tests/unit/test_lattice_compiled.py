@@ -9,8 +9,6 @@ from ucm_dynamics.integrators import IntegratorConfig
 from ucm_dynamics.lattice import EnergyLaw, Lattice, draw_mixed_lattice
 from ucm_dynamics.lattice.compiled import (
     closed_loop_rhs,
-    control_forces,
-    energies,
     simulate_energy_control_dop853,
     supports,
 )
@@ -45,7 +43,6 @@ def test_rhs_equals_model_accel_with_law(boundary, seed):
             free[lat.n :], model, rtol=1e-14, atol=1e-15 * np.abs(model).max()
         )
         assert np.array_equal(free[: lat.n], v)
-        assert energies(lat, q, v)[0] == pytest.approx(lat.energy(q, v), rel=1e-14)
 
 
 def test_every_spring_kind_is_covered():
@@ -111,7 +108,7 @@ def test_ex1_agrees_with_the_scipy_path(ex1_runs):
     assert abs(nfev - nfev_ref) <= 0.02 * nfev_ref
     assert np.abs(q - q_ref).max() < 1e-8
     h, h_ref, h_nud = (
-        energies(sc.model, a, b) for a, b in ((q, v), (q_ref, v_ref), (q_nud, v_nud))
+        sc.model.energies(a, b)['total'] for a, b in ((q, v), (q_ref, v_ref), (q_nud, v_nud))
     )
     early = t <= 10.0
     assert np.abs(h - h_ref)[early].max() < 1e-7
@@ -123,12 +120,12 @@ def test_ex1_agrees_with_the_scipy_path(ex1_runs):
 
 def test_ex1_onset_and_energy_of_the_thesis(ex1_runs):
     sc, (t, q, v, _), _, _ = ex1_runs
-    h = energies(sc.model, q, v)
+    h = sc.model.energies(q, v)['total']
     assert h[0] == pytest.approx(36.27065, abs=1e-4)
     force = -sc.law.alpha0 * (h - sc.law.h_star)[:, None] * v[:, sc.law.actuators]
     law_rows = np.array([sc.law(0.0, a, b) for a, b in zip(q[::97], v[::97], strict=True)])
     np.testing.assert_allclose(
-        control_forces(sc.model, sc.law, q[::97], v[::97]), law_rows, rtol=1e-9, atol=1e-12
+        sc.law.batch(t[::97], q[::97], v[::97]), law_rows, rtol=1e-9, atol=1e-12
     )
     onset = t[np.argmax(np.abs(force).max(axis=1) > 1.0)]
     assert onset == pytest.approx(8.56, abs=1e-9)
@@ -141,7 +138,7 @@ def test_uncontrolled_mixed_lattice_conserves_energy(boundary):
     q0 = rng.uniform(-0.8, 0.8, lat.n)
     v0 = rng.uniform(-0.8, 0.8, lat.n)
     t, q, v, _ = simulate_energy_control_dop853(lat, None, q0, v0, 20.0, 1e-10, 1e-13, 0.05)
-    h = energies(lat, q, v)
+    h = lat.energies(q, v)['total']
     assert t[-1] == 20.0
     drift = np.abs(h - h[0]).max() / h[0]
     assert drift < 1e-8

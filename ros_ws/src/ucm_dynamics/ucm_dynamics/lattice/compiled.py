@@ -5,8 +5,8 @@ thesis eq. 3.4–3.18) spends its time in scipy's per-step Python bookkeeping, n
 physics. This module compiles both:
 
 - :func:`closed_loop_rhs`: ``x = (q, q')`` -> ``x' = (q', M^-1 (F(q) + F_C))`` with the
-  spring force of :meth:`Lattice.force` (all seven families, per-spring kind, both
-  boundaries) and the closed-form control (eq. 3.18)::
+  spring force of :mod:`.springs` (all seven families, per-spring kind, both boundaries;
+  what `Lattice.force` returns) and the closed-form control (eq. 3.18)::
 
       F_C = -α0 (H(q, q') - H*) C^T C M q'
 
@@ -20,60 +20,28 @@ physics. This module compiles both:
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-import math
 
 from numba import njit
 import numpy as np
 
-from ucm_dynamics import compiled_dop853
+from ucm_dynamics import compiled_dop853, jit_cache
+from ucm_dynamics.lattice import springs
 from ucm_dynamics.lattice.control import EnergyLaw
-from ucm_dynamics.lattice.model import Lattice
-from ucm_dynamics.system import Segment
+from ucm_dynamics.system import Segment, System
+
+#: the files whose compiled functions the kernels of this module call
+SOURCES = (__file__, springs.__file__)
 
 # ---------------------------------------------------------------------------------------
 # right-hand side
 
 
-@njit(cache=True, inline='always')
-def _spring(kind, a, b, x):
-    """(tension f(x) [N], potential u(x) [J]) of one spring, as :mod:`.potentials`."""
-    if kind == 6:
-        e = math.expm1(b * x)
-        return a * e, (a / b) * e - a * x
-    x2 = x * x
-    if kind == 1:
-        return x * (a + b * x2), x2 * (0.5 * a + 0.25 * b * x2)
-    if kind == 0:
-        return a * x2 * x, 0.25 * a * x2 * x2
-    if kind == 2:
-        return a * x2 * x2 * x, a * x2 * x2 * x2 / 6.0
-    if kind == 3:
-        return x2 * x * (a + b * x2), x2 * x2 * (0.25 * a + b * x2 / 6.0)
-    if kind == 4:
-        return a * x2 * x2 * x2 * x, 0.125 * a * x2 * x2 * x2 * x2
-    return x2 * x2 * x * (a + b * x2), x2 * x2 * x2 * (a / 6.0 + 0.125 * b * x2)
-
-
 @njit(cache=True)
 def _forces(params, y, dydt):
     """Write ``(q', F(q))`` of the state ``y = (q, q')`` into ``dydt``; return the spring
-    potential energy [J]. ``F_i = f_{i+1}(q_{i+1} - q_i) - f_i(q_i - q_{i-1})`` (§2.3)."""
-    masses, kinds, a, b, fixed_free = params[:5]
-    n = masses.size
-    springs = kinds.size
-    potential = 0.0
-    previous = 0.0
-    for j in range(springs):
-        # spring j joins mass j-1 and mass j (index -1 and n are the walls)
-        left = y[j - 1] if j > 0 else 0.0
-        right = y[j] if j < n else 0.0
-        f, u = _spring(kinds[j], a[j], b[j], right - left)
-        potential += u
-        if j > 0:
-            dydt[n + j - 1] = f - previous  # F_i = f_{i+1} - f_i
-        previous = f
-    if fixed_free:
-        dydt[2 * n - 1] = -previous
+    potential energy [J] (`springs.spring_forces`, §2.3)."""
+    n = params[0].size
+    potential = springs.spring_forces(params[:5], y[:n], dydt[n:])
     for i in range(n):
         dydt[i] = y[n + i]
     return potential
@@ -86,48 +54,20 @@ def _rhs(params, y, dydt):
     n = masses.size
     potential = _forces(params, y, dydt)
     if controlled:
-        kinetic = 0.0
-        for i in range(n):
-            kinetic += masses[i] * (y[n + i] * y[n + i])
-        gain = -alpha0 * (0.5 * kinetic + potential - h_star)
+        gain = -alpha0 * (springs.kinetic(masses, y[n:]) + potential - h_star)
         for i in actuators:
             dydt[n + i] += gain * masses[i] * y[n + i]
     for i in range(n):
         dydt[n + i] /= masses[i]
 
 
-@njit(cache=True)
-def _energy(params, y):
-    """Total energy H(q, q') [J] of the state ``y = (q, q')`` (eq. 3.3)."""
-    masses, kinds, a, b, _, _, _, _, _ = params
-    n = masses.size
-    total = 0.0
-    for j in range(kinds.size):
-        left = y[j - 1] if j > 0 else 0.0
-        right = y[j] if j < n else 0.0
-        total += _spring(kinds[j], a[j], b[j], right - left)[1]
-    for i in range(n):
-        total += 0.5 * masses[i] * y[n + i] * y[n + i]
-    return total
-
-
-def _read_only(values, dtype) -> np.ndarray:
-    """A contiguous read-only view of `values`: numba types a read-only array apart from a
-    writable one, so every caller (a law's frozen actuators or none) gets one signature and
-    one compiled copy of each kernel."""
-    view = np.ascontiguousarray(values, dtype=dtype).view()
-    view.flags.writeable = False
-    return view
-
-
-def kernel_params(lattice: Lattice, law: EnergyLaw | None) -> tuple:
-    """The lattice and law as the flat tuple of arrays and scalars the kernels read.
+def kernel_params(lattice: System, law: EnergyLaw | None) -> tuple:
+    """The lattice and law as the flat tuple of arrays and scalars the kernels read:
+    `Lattice.spring_arrays`, then the actuators, H*, α0 and whether the law is on.
 
     ``law=None`` is the uncontrolled lattice (``F_C = 0``). Only the closed-form energy
     law is compiled: its force equals the general UK solution to round-off (spec §2.6).
     """
-    if not isinstance(lattice, Lattice):
-        raise ValueError(f'`lattice` must be a Lattice; got {type(lattice).__name__}')
     if law is None:
         actuators, h_star, alpha0, controlled = np.zeros(0, dtype=np.int64), 0.0, 0.0, False
     elif isinstance(law, EnergyLaw) and law.solver == 'closed_form':
@@ -135,24 +75,16 @@ def kernel_params(lattice: Lattice, law: EnergyLaw | None) -> tuple:
             raise ValueError(
                 f'`law` is for a lattice of {law.lattice.n} masses; `lattice` has {lattice.n}'
             )
-        actuators = np.asarray(law.actuators, dtype=np.int64)
+        actuators = law.actuators.astype(np.int64)
         h_star, alpha0, controlled = float(law.h_star), float(law.alpha0), True
     else:
         raise ValueError(
             "`law` must be None (uncontrolled) or an EnergyLaw with solver='closed_form'; "
             f'got {law!r:.80}'
         )
-    return (
-        _read_only(lattice.masses, float),
-        _read_only(lattice.kinds, np.int64),
-        _read_only(lattice.a, float),
-        _read_only(lattice.b, float),
-        lattice.boundary == 'fixed-free',
-        _read_only(actuators, np.int64),
-        h_star,
-        alpha0,
-        controlled,
-    )
+    # read-only, as `Lattice.spring_arrays`: one numba signature whoever calls
+    actuators.setflags(write=False)
+    return (*lattice.spring_arrays, actuators, h_star, alpha0, controlled)
 
 
 def supports(law) -> bool:
@@ -160,7 +92,7 @@ def supports(law) -> bool:
     return law is None or (isinstance(law, EnergyLaw) and law.solver == 'closed_form')
 
 
-def closed_loop_rhs(lattice: Lattice, law: EnergyLaw | None, y: np.ndarray) -> np.ndarray:
+def closed_loop_rhs(lattice: System, law: EnergyLaw | None, y: np.ndarray) -> np.ndarray:
     """Compiled ``x' = (q', M^-1 (F(q) + F_C(q, q')))`` [m/s, m/s²], shape (2n,).
 
     Equals ``concatenate((v, lattice.accel(t, q, v, law(t, q, v))))`` to round-off.
@@ -179,7 +111,7 @@ def _rhs_t(params, t, y, dydt):
     _rhs(params, y, dydt)
 
 
-_KERNELS = compiled_dop853.build(_rhs_t, name='lattice', sources=[__file__])
+_KERNELS = compiled_dop853.build(_rhs_t, name='lattice', sources=SOURCES)
 
 
 @njit(cache=True)
@@ -194,7 +126,7 @@ def _held_rhs(params, t, y, dydt):
         dydt[n + i] = (dydt[n + i] + u[i]) / masses[i]
 
 
-_HELD_KERNELS = compiled_dop853.build(_held_rhs, name='lattice_held', sources=[__file__])
+_HELD_KERNELS = compiled_dop853.build(_held_rhs, name='lattice_held', sources=SOURCES)
 
 
 # ---------------------------------------------------------------------------------------
@@ -202,7 +134,7 @@ _HELD_KERNELS = compiled_dop853.build(_held_rhs, name='lattice_held', sources=[_
 
 
 def simulate_energy_control_dop853(
-    lattice: Lattice,
+    lattice: System,
     law: EnergyLaw | None,
     q0: np.ndarray,
     v0: np.ndarray,
@@ -267,7 +199,7 @@ def _initial_state(n: int, q0, v0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def iter_energy_control_dop853(
-    lattice: Lattice,
+    lattice: System,
     law: EnergyLaw | None,
     q0: np.ndarray,
     v0: np.ndarray,
@@ -295,39 +227,7 @@ def iter_energy_control_dop853(
     )
 
 
-@njit(cache=True)
-def _energies(params, states, out):
-    for k in range(states.shape[0]):
-        out[k] = _energy(params, states[k])
-
-
-def energies(lattice: Lattice, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """H(q, q') [J] of each row of ``q, v`` (shape (k, n)), compiled (eq. 3.3)."""
-    states = np.ascontiguousarray(np.hstack((np.atleast_2d(q), np.atleast_2d(v))), dtype=float)
-    if states.shape[1] != 2 * lattice.n:
-        raise ValueError(f'`q` and `v` must have {lattice.n} columns; got {states.shape}')
-    out = np.empty(states.shape[0])
-    _energies(kernel_params(lattice, None), states, out)
-    return out
-
-
-def control_forces(lattice: Lattice, law: EnergyLaw, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Closed-form ``F_C = -α0 (H - H*) C^T C M q'`` [N] for each row of ``q, v`` (k, n).
-
-    The force the compiled run applied at the record instants (eq. 3.18), row for row
-    what ``law(t, q, v)`` returns.
-    """
-    kernel_params(lattice, law)  # validates the pair
-    q = np.atleast_2d(q)
-    v = np.atleast_2d(v)
-    gain = -law.alpha0 * (energies(lattice, q, v) - law.h_star)
-    force = np.zeros_like(v, dtype=float)
-    act = law.actuators
-    force[:, act] = gain[:, None] * lattice.masses[act] * v[:, act]
-    return force
-
-
-def held_stepper(lattice: Lattice, rtol: float, atol: float) -> compiled_dop853.HeldInterval:
+def held_stepper(lattice: System, rtol: float, atol: float) -> compiled_dop853.HeldInterval:
     """One sample-and-hold interval of the lattice with a held force, compiled.
 
     ``stepper(u, t0, t1, q, v) -> (q1, v1, nfev)`` integrates ``m_i q_i'' = F_i(q) + u_i``
@@ -338,3 +238,6 @@ def held_stepper(lattice: Lattice, rtol: float, atol: float) -> compiled_dop853.
     force = np.zeros(lattice.n)
     params = (kernel_params(lattice, None), force)
     return compiled_dop853.HeldInterval(_HELD_KERNELS, params, force, rtol, atol)
+
+
+jit_cache.drop_stale([_forces, _rhs, _rhs_t, _held_rhs], SOURCES)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ucm_dynamics import constraints, fundamental
-from ucm_dynamics.lattice.model import Lattice
+from ucm_dynamics.system import System
 
 SOLVERS = ('closed_form', 'uk')
 
@@ -60,6 +60,7 @@ class EnergyLaw:
     Parameters
     ----------
     lattice : Lattice
+        The lattice's `System` (`ucm_dynamics.lattice.model.Lattice`).
     h_star : float
         Target energy H* [J], > 0.
     alpha0 : float
@@ -70,7 +71,7 @@ class EnergyLaw:
         Closed form (eq. 3.18) or the general fundamental equation with A, b of eq. 3.15.
     """
 
-    lattice: Lattice
+    lattice: System
     h_star: float
     alpha0: float
     actuators: np.ndarray
@@ -113,7 +114,7 @@ class EnergyLaw:
 
 
 def energy_control_force(
-    lattice: Lattice,
+    lattice: System,
     q: np.ndarray,
     v: np.ndarray,
     h_star: float,
@@ -136,7 +137,7 @@ def energy_control_force(
 
 
 def energy_constraint_matrices(
-    lattice: Lattice,
+    lattice: System,
     q: np.ndarray,
     v: np.ndarray,
     h_star: float,
@@ -157,7 +158,7 @@ def energy_constraint_matrices(
 
 
 def energy_control_force_uk(
-    lattice: Lattice,
+    lattice: System,
     q: np.ndarray,
     v: np.ndarray,
     h_star: float,

@@ -11,7 +11,8 @@ removed (fixed-free, n springs). Energy (§2.4, eq. 3.3)::
 
 The model is pure: a frozen dataclass of parameters and stateless functions of (q, q'),
 the lattice's `ucm_dynamics.system.System` (M = diag(m), F the spring forces), with the
-compiled DOP853 runs as capabilities (`held_stepper`, `continuous_run`).
+compiled DOP853 runs as capabilities (`held_stepper`, `continuous_run`). Forces and
+energies are the compiled kernels of :mod:`.springs`, which the compiled runs also call.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ucm_dynamics.lattice import potentials
+from ucm_dynamics.lattice import compiled, springs
 from ucm_dynamics.system import MassOperator, System
 
 BOUNDARIES = ('fixed-fixed', 'fixed-free')
@@ -46,7 +47,7 @@ class Lattice(System):
     masses : ndarray, shape (n,)
         Masses m_i [kg], positive.
     kinds : ndarray of int, shape (s,)
-        Spring family per spring (0..6, see :mod:`.potentials`); ``s = n + 1``
+        Spring family per spring (0..6, see :mod:`.springs`); ``s = n + 1``
         (fixed-fixed) or ``n`` (fixed-free).
     a, b : ndarray, shape (s,)
         Spring parameters, positive (``b`` unused by kinds 0, 2, 4).
@@ -58,7 +59,7 @@ class Lattice(System):
     a: np.ndarray
     b: np.ndarray
     boundary: str = 'fixed-fixed'
-    _groups: tuple = field(init=False, repr=False)
+    spring_arrays: tuple = field(init=False, repr=False)
     _mass: MassOperator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -71,33 +72,31 @@ class Lattice(System):
         if not np.all(np.isfinite(masses) & (masses > 0)):
             bad = int(np.argmax(~(np.isfinite(masses) & (masses > 0))))
             raise ValueError(f'`masses` must be positive [kg]; mass {bad + 1} is {masses[bad]}')
-        springs = n + 1 if self.boundary == 'fixed-fixed' else n
+        count = n + 1 if self.boundary == 'fixed-fixed' else n
         kinds = np.array(self.kinds).ravel()
         if kinds.size == 1:
-            kinds = np.full(springs, kinds[0])
-        if kinds.shape != (springs,) or not np.all(np.isin(kinds, potentials.KINDS)):
+            kinds = np.full(count, kinds[0])
+        if kinds.shape != (count,) or not np.all(np.isin(kinds, springs.KINDS)):
             raise ValueError(
-                f'`kinds` must be a kind in 0..6 or a list of {springs} of them; got {kinds}'
+                f'`kinds` must be a kind in 0..6 or a list of {count} of them; got {kinds}'
             )
         kinds = kinds.astype(int)
-        a = _as_spring_array('a', self.a, springs)
-        b = _as_spring_array('b', self.b, springs)
+        a = _as_spring_array('a', self.a, count)
+        b = _as_spring_array('b', self.b, count)
         if np.any(a <= 0):
             bad = int(np.argmax(a <= 0))
             raise ValueError(f'`a` must be positive; spring {bad} has a = {a[bad]}')
-        needs_b = ~np.isin(kinds, potentials.SINGLE_PARAMETER_KINDS)
+        needs_b = ~np.isin(kinds, springs.SINGLE_PARAMETER_KINDS)
         if np.any(needs_b & (b <= 0)):
             bad = int(np.argmax(needs_b & (b <= 0)))
             raise ValueError(f'`b` must be positive; spring {bad} has b = {b[bad]}')
-        # spring index groups per kind, so each family is evaluated vectorised
-        groups = tuple(
-            (int(k), np.flatnonzero(kinds == k), a[kinds == k], b[kinds == k])
-            for k in np.unique(kinds)
-        )
         for name, value in (('masses', masses), ('kinds', kinds), ('a', a), ('b', b)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
-        object.__setattr__(self, '_groups', groups)
+        # the read-only arrays the kernels of `springs` read (numba types a read-only array
+        # apart from a writable one: one signature, one compiled copy)
+        fixed_free = self.boundary == 'fixed-free'
+        object.__setattr__(self, 'spring_arrays', (masses, kinds, a, b, fixed_free))
         object.__setattr__(self, '_mass', MassOperator.diagonal(masses))
 
     @property
@@ -118,80 +117,42 @@ class Lattice(System):
         """The spring forces `force` (q) [N]."""
         return self.force(q)
 
-    @property
-    def spring_count(self) -> int:
-        return self.kinds.size
-
-    def stretches(self, q: np.ndarray) -> np.ndarray:
-        """Spring stretches ``x_i = q_{i+1} - q_i`` [m], shape (s,), walls at 0.
-
-        ``q`` may also be a batch of states, shape (k, n) -> (k, s) (row by row the same
-        numbers). The differences are written in place, the walls' as ``q_1 - 0`` and
-        ``0 - q_n`` exactly (the numbers of ``np.diff`` of the padded positions, -0.0 too).
-        """
-        n = q.shape[-1]
-        x = np.empty((*q.shape[:-1], self.spring_count))
-        x[..., 0] = q[..., 0]  # q_1 - 0 is q_1 itself, -0.0 included
-        np.subtract(q[..., 1:], q[..., :-1], out=x[..., 1:n])
-        if self.boundary == 'fixed-fixed':
-            np.subtract(0.0, q[..., -1], out=x[..., n])
-        return x
-
-    def tensions(self, q: np.ndarray) -> np.ndarray:
-        """Spring tensions ``f_i(x_i)`` [N], shape (s,)."""
-        x = self.stretches(q)
-        if len(self._groups) == 1:
-            kind, _, a, b = self._groups[0]
-            return potentials.tension(kind, x, a, b)
-        s = np.empty_like(x)
-        for kind, index, a, b in self._groups:
-            s[index] = potentials.tension(kind, x[index], a, b)
-        return s
-
     def force(self, q: np.ndarray) -> np.ndarray:
-        """Spring force on each mass ``F_i = f_i - f_{i-1}`` [N], shape (n,) (§2.3)."""
-        s = self.tensions(q)
-        if self.boundary == 'fixed-fixed':
-            return s[1:] - s[:-1]
-        force = -s
-        force[:-1] += s[1:]
-        return force
-
-    def potential_energy(self, q: np.ndarray) -> float:
-        """Total spring energy ``Σ u_i(x_i)`` [J]; a batch of states (k, n) -> (k,)."""
-        x = self.stretches(q)
-        total = 0  # the family sums added in order, as ``sum`` of them would
-        for kind, index, a, b in self._groups:
-            # one family is every spring: no gather; a batch's rows made contiguous so
-            # that numpy sums each pairwise, as it sums one state
-            terms = potentials.potential(
-                kind, x if len(self._groups) == 1 else x[..., index], a, b
-            )
-            total = total + np.add.reduce(np.ascontiguousarray(terms), axis=-1)
-        return float(total) if x.ndim == 1 else total
-
-    def kinetic_energy(self, v: np.ndarray) -> float:
-        """``Σ ½ m_i q_i'^2`` [J]; a batch of velocities (k, n) -> (k,).
-
-        Summed by numpy's pairwise sum over each contiguous row (not a BLAS dot): a batch
-        rounds exactly as the single states.
-        """
-        total = 0.5 * np.add.reduce(self.masses * (v * v), axis=-1)
-        return float(total) if v.ndim == 1 else total
-
-    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
-        """Total energy H(q, q') [J] (eq. 3.3); batches as `energies`."""
-        return self.kinetic_energy(v) + self.potential_energy(q)
+        """Spring force on each mass ``F_i = f_i - f_{i-1}`` [N] (§2.3): shape (n,), or
+        (k, n) for a batch of states (k, n), row by row the single-state numbers."""
+        q = np.asarray(q, dtype=float)
+        rows = q.reshape(-1, self.n)
+        out = np.empty_like(rows)
+        springs.forces(self.spring_arrays, rows, out)
+        return out.reshape(q.shape)
 
     def energies(self, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
-        """Kinetic, potential and total energy [J]: the plant's energy diagnostic.
+        """Kinetic ``Σ ½ m_i q_i'²``, potential ``Σ u_i(x_i)`` and total energy H [J]
+        (§2.4, eq. 3.3): the plant's energy diagnostic.
 
         For a batch of states ``q, v`` of shape (k, n) the values are (k,) arrays, row i
         bit for bit the single-state values of state i (the embedded run's block writer).
         """
-        kinetic = self.kinetic_energy(v)
-        potential = self.potential_energy(q)
-        return {'kinetic': kinetic, 'potential': potential, 'total': kinetic + potential}
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        k = q.size // self.n
+        kinetic, potential = np.empty(k), np.empty(k)
+        springs.energies(
+            self.spring_arrays, q.reshape(k, self.n), v.reshape(k, self.n), kinetic, potential
+        )
+        total = kinetic + potential
+        if q.ndim == 1:
+            return {'kinetic': float(kinetic[0]), 'potential': float(potential[0]),
+                    'total': float(total[0])}  # fmt: skip
+        return {'kinetic': kinetic, 'potential': potential, 'total': total}
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Total spring energy ``Σ u_i(x_i)`` [J]; a batch of states (k, n) -> (k,)."""
+        return self.energies(q, np.zeros_like(q, dtype=float))['potential']
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Total energy H(q, q') [J] (eq. 3.3); batches as `energies`."""
+        return self.energies(q, v)['total']
 
     def accel(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray | None = None):
         """Acceleration ``q'' = M^-1 (F(q) + u)`` [m/s²]; ``u`` is the control force [N]."""
@@ -202,9 +163,7 @@ class Lattice(System):
 
     def held_stepper(self, config):
         """The compiled sample-and-hold interval (`lattice.compiled.held_stepper`, DOP853)."""
-        from ucm_dynamics.lattice.compiled import held_stepper
-
-        return held_stepper(self, config.rtol, config.atol)
+        return compiled.held_stepper(self, config.rtol, config.atol)
 
     def compiled_accel(self, q0):
         """The uncontrolled lattice as numba code (`lattice.compiled`; no guard)."""
@@ -225,8 +184,6 @@ class Lattice(System):
         """The compiled DOP853 closed loop (`lattice.compiled.iter_energy_control_dop853`:
         scipy's steps, segments as it goes) for no control or the closed-form energy law;
         None otherwise."""
-        from ucm_dynamics.lattice import compiled
-
         kernel_law = None if getattr(law, 'is_zero', False) else law
         if config.method != 'DOP853' or not compiled.supports(kernel_law):
             return None
@@ -244,12 +201,12 @@ def draw_toda_lattice(rng: np.random.Generator, n: int, boundary: str) -> dict:
     a = rng.uniform(1.5, 2.5, n + 1)
     b = rng.uniform(0.5, 1.5, n + 1)
     m = rng.uniform(0.5, 1.5, n)
-    springs = n + 1 if boundary == 'fixed-fixed' else n
+    count = n + 1 if boundary == 'fixed-fixed' else n
     return {
         'masses': m,
-        'kinds': np.full(springs, potentials.TODA),
-        'a': a[:springs],
-        'b': b[:springs],
+        'kinds': np.full(count, springs.TODA),
+        'a': a[:count],
+        'b': b[:count],
     }
 
 
@@ -265,5 +222,5 @@ def draw_mixed_lattice(
     a = rng.uniform(0.5, 1.5, n + 1)
     b = rng.uniform(0.5, 1.5, n + 1)
     m = rng.uniform(mass_range[0], mass_range[1], n)
-    springs = n + 1 if boundary == 'fixed-fixed' else n
-    return {'masses': m, 'kinds': kinds[:springs], 'a': a[:springs], 'b': b[:springs]}
+    count = n + 1 if boundary == 'fixed-fixed' else n
+    return {'masses': m, 'kinds': kinds[:count], 'a': a[:count], 'b': b[:count]}

@@ -1,20 +1,9 @@
-"""The seven spring families of the lattice spec (§2.2, thesis eq. 3.38).
+"""Numpy oracle of the lattice's spring families (lattice spec §2.2, thesis eq. 3.38).
 
-Every potential ``u(x)`` is C², strictly convex with ``u(0) = 0`` its global minimum.
-``f(x) = u'(x)`` is the spring tension [N] at stretch ``x`` [m].
-
-======  ==================================  =========================
-kind    u(x)                                f(x) = u'(x)
-======  ==================================  =========================
-0       a/4 x^4                             a x^3
-1       a/2 x^2 + b/4 x^4   (FPU-β)         a x + b x^3
-2       a/6 x^6                             a x^5
-3       a/4 x^4 + b/6 x^6                   a x^3 + b x^5
-4       a/8 x^8                             a x^7
-5       a/6 x^6 + b/8 x^8                   a x^5 + b x^7
-6       (a/b) e^{bx} - a x - a/b  (Toda)    a (e^{bx} - 1)
-======  ==================================  =========================
-
+The physics the plant runs is `ucm_dynamics.lattice.springs` (numba); this independent
+numpy transcription of the same table is what the tests compare it against, to round-off.
+Every potential ``u(x)`` is C², strictly convex with ``u(0) = 0`` its global minimum;
+``f(x) = u'(x)`` is the spring tension [N] at stretch ``x`` [m]; ``f'(x)`` the stiffness.
 The Toda spring is evaluated with ``expm1`` to avoid cancellation near ``x = 0``.
 """
 
@@ -22,20 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-TODA = 6
-FPU_BETA = 1
 KINDS = tuple(range(7))
-KIND_NAMES = {
-    0: 'quartic',
-    1: 'fpu_beta',
-    2: 'sextic',
-    3: 'quartic_sextic',
-    4: 'octic',
-    5: 'sextic_octic',
-    6: 'toda',
-}
-#: kinds whose ``b`` parameter is unused
-SINGLE_PARAMETER_KINDS = (0, 2, 4)
 
 
 def tension(kind: int, x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -96,3 +72,19 @@ def stiffness(kind: int, x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndar
     if kind == 5:
         return x2 * x2 * (5.0 * a + 7.0 * b * x2)
     raise ValueError(f'`kind` must be one of {KINDS}; got {kind}')
+
+
+def lattice_force_and_energy(lattice, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, float]:
+    """``F_i = f_{i+1}(x_{i+1}) - f_i(x_i)`` [N] and ``H = Σ ½ m v² + Σ u(x)`` [J] of one state,
+    from the stretches ``x = diff`` of the positions padded with the walls (§2.3–2.4)."""
+    walls = (1, 1) if lattice.boundary == 'fixed-fixed' else (1, 0)
+    x = np.diff(np.pad(q, walls))
+    f = np.array(
+        [tension(k, xi, a, b) for k, xi, a, b in zip(lattice.kinds, x, lattice.a, lattice.b, strict=True)]
+    )
+    u = np.array(
+        [potential(k, xi, a, b) for k, xi, a, b in zip(lattice.kinds, x, lattice.a, lattice.b, strict=True)]
+    )
+    if lattice.boundary == 'fixed-free':
+        f = np.append(f, 0.0)
+    return f[1:] - f[:-1], float(0.5 * np.sum(lattice.masses * v * v) + np.sum(u))
