@@ -79,12 +79,9 @@ def lattice_force_and_energy(lattice, q: np.ndarray, v: np.ndarray) -> tuple[np.
     from the stretches ``x = diff`` of the positions padded with the walls (§2.3–2.4)."""
     walls = (1, 1) if lattice.boundary == 'fixed-fixed' else (1, 0)
     x = np.diff(np.pad(q, walls))
-    f = np.array(
-        [tension(k, xi, a, b) for k, xi, a, b in zip(lattice.kinds, x, lattice.a, lattice.b, strict=True)]
-    )
-    u = np.array(
-        [potential(k, xi, a, b) for k, xi, a, b in zip(lattice.kinds, x, lattice.a, lattice.b, strict=True)]
-    )
+    springs = list(zip(lattice.kinds, x, lattice.a, lattice.b, strict=True))
+    f = np.array([tension(kind, xi, a, b) for kind, xi, a, b in springs])
+    u = np.array([potential(kind, xi, a, b) for kind, xi, a, b in springs])
     if lattice.boundary == 'fixed-free':
         f = np.append(f, 0.0)
     return f[1:] - f[:-1], float(0.5 * np.sum(lattice.masses * v * v) + np.sum(u))
