@@ -2,10 +2,31 @@
 convention for the asymmetric Toda law, incidence-matrix validation."""
 
 import numpy as np
+from oracles.gyro_equations import coupling_stiffness, coupling_torques, law_force, law_stiffness
 import pytest
 
 from ucm_dynamics.gyro import Coupling
-from ucm_dynamics.gyro.coupling import TYPES, law_force, law_potential, law_stiffness
+from ucm_dynamics.gyro.coupling import TYPES, law_potential
+from ucm_dynamics.gyro.model import GyroGroup, Gyros
+
+
+def torques(coupling, theta):
+    """The coupling torques the plant runs [N m]: `GyroGroup.accel` of gyros whose own
+    terms vanish (α = β = c = e = f = 0), times I = 1."""
+    n = coupling.n
+    gyros = Gyros('sleeping', *np.zeros((6, n)), np.ones(n), np.zeros(n), np.zeros(n))
+    return GyroGroup(gyros, coupling, tuple(f'g{i}' for i in range(n))).accel(
+        0.0, theta, 0 * theta
+    )
+
+
+def stiffness_of(coupling, theta):
+    """``∂T/∂θ`` [N m/rad] the plant runs (`GyroGroup.jacobian` of those gyros)."""
+    n = coupling.n
+    gyros = Gyros('sleeping', *np.zeros((6, n)), np.ones(n), np.zeros(n), np.zeros(n))
+    group = GyroGroup(gyros, coupling, tuple(f'g{i}' for i in range(n)))
+    return group.jacobian(0.0, theta, 0 * theta)[0]
+
 
 PARAMS = {'sine': [2.0], 'toda': [1.5, 0.4], 'linear': [0.5], 'linear_cubic': [0.8, 0.3]}
 
@@ -30,9 +51,11 @@ def test_total_coupling_torque_is_zero(seed):
     coupling = random_incidence(rng, 7)
     for _ in range(20):
         theta = rng.uniform(-3, 3, 7)
-        torques = coupling.torques(theta)
-        assert abs(torques.sum()) <= 64 * np.finfo(float).eps * np.abs(torques).sum()
-        assert np.abs(torques).max() > 0
+        got = torques(coupling, theta)
+        oracle = coupling_torques(coupling, theta)
+        np.testing.assert_allclose(got, oracle, rtol=1e-13, atol=1e-13 * np.abs(oracle).max())
+        assert abs(got.sum()) <= 64 * np.finfo(float).eps * np.abs(got).sum()
+        assert np.abs(got).max() > 0
 
 
 @pytest.mark.parametrize('seed', range(3))
@@ -45,15 +68,18 @@ def test_torque_is_minus_the_energy_gradient_and_stiffness_its_jacobian(seed):
     grad = np.array(
         [(coupling.energy(theta + h * e) - coupling.energy(theta - h * e)) / (2 * h) for e in eye]
     )
-    np.testing.assert_allclose(coupling.torques(theta), -grad, rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(torques(coupling, theta), -grad, rtol=1e-7, atol=1e-8)
     jac = np.column_stack(
         [
-            (coupling.torques(theta + h * e) - coupling.torques(theta - h * e)) / (2 * h)
+            (torques(coupling, theta + h * e) - torques(coupling, theta - h * e)) / (2 * h)
             for e in eye
         ]
     )
-    stiffness = coupling.stiffness(theta)
+    stiffness = stiffness_of(coupling, theta)
     np.testing.assert_allclose(stiffness, jac, rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(
+        stiffness, coupling_stiffness(coupling, theta), rtol=1e-13, atol=1e-14
+    )
     np.testing.assert_array_equal(stiffness, stiffness.T)
     np.testing.assert_allclose(stiffness.sum(axis=1), 0.0, atol=1e-13)
 
@@ -74,10 +100,10 @@ def test_chain_sign_convention_and_toda_antisymmetry():
     a, b = 1.2, 0.11
     chain = Coupling.chain(3, 'toda', [[a, b], [1.5, 0.13]])
     theta = np.array([0.3, 1.1, -0.4])
-    torques = chain.torques(theta)
+    got = torques(chain, theta)
     f12 = a * np.expm1(b * (theta[1] - theta[0]))  # gyro 2 on gyro 1
     f23 = 1.5 * np.expm1(0.13 * (theta[2] - theta[1]))
-    np.testing.assert_allclose(torques, [f12, -f12 + f23, -f23], rtol=1e-15)
+    np.testing.assert_allclose(got, [f12, -f12 + f23, -f23], rtol=1e-15)
     # F_21 = -F_12, which is not the law evaluated at θ_1 - θ_2 (Toda is asymmetric)
     assert -f12 != pytest.approx(a * np.expm1(b * (theta[0] - theta[1])), rel=1e-3)
     # chain of n gyros has n - 1 bonds; a one-gyro chain has none

@@ -5,9 +5,11 @@ import math
 
 from gyro_helpers import finite_difference_jacobian, random_gyros, random_system
 import numpy as np
+from oracles import gyro_equations as oracle
 import pytest
 
 from ucm_dynamics.gyro import Coupling, Gyros, GyroSingularity, GyroSystem
+from ucm_dynamics.gyro.model import GyroGroup
 from ucm_dynamics.integrators import integrate
 
 EPS = np.finfo(float).eps
@@ -32,7 +34,12 @@ def test_non_sleeping_barrier_near_zero():
     for theta in (1e-3, 1e-4):
         expected = -(alpha**2) * (p_phi - p_psi) ** 2 / theta**3
         assert gyros.gyroscopic(np.array([theta]))[0] == pytest.approx(expected, rel=3 * theta)
-    assert gyros.free_accel(0.0, np.array([1e-3]), np.array([0.0]))[0] > 1e8
+    assert free(gyros).accel(0.0, np.array([1e-3]), np.array([0.0]))[0] > 1e8
+
+
+def free(gyros):
+    """The gyros uncoupled, as a group (`GyroGroup.accel` is ``F^gyro``)."""
+    return GyroGroup(gyros, Coupling.none(gyros.count), tuple(f'g{i}' for i in range(gyros.count)))
 
 
 @pytest.mark.parametrize('form', ['sleeping', 'non_sleeping'])
@@ -42,8 +49,8 @@ def test_gyro_equation_is_odd(form):
     theta = rng.uniform(0.2, 2.9, 50) * rng.choice([-1, 1], 50)
     rate = rng.uniform(-3, 3, 50)
     for t in (0.0, 0.37, 12.9):
-        forward = gyros.free_accel(t, theta, rate)
-        assert np.array_equal(gyros.free_accel(t, -theta, -rate), -forward)
+        forward = free(gyros).accel(t, theta, rate)
+        assert np.array_equal(free(gyros).accel(t, -theta, -rate), -forward)
 
 
 def test_system_with_odd_couplings_is_odd():
@@ -81,8 +88,28 @@ def test_gyroscopic_slope_matches_finite_differences_over_the_range(form):
     theta = np.linspace(0.05, 3.05, 61) if form == 'non_sleeping' else np.linspace(-3, 3, 61)
     h = 1e-6
     numeric = (gyros.gyroscopic(theta + h) - gyros.gyroscopic(theta - h)) / (2 * h)
-    slope = gyros.gyroscopic_slope(theta)
+    slope = oracle.gyroscopic_slope(gyros, theta)
     np.testing.assert_allclose(slope, numeric, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(
+        gyros.gyroscopic(theta), oracle.gyroscopic(gyros, theta), rtol=1e-13
+    )
+
+
+@pytest.mark.parametrize('form', ['sleeping', 'non_sleeping'])
+@pytest.mark.parametrize('seed', range(3))
+def test_accel_and_jacobian_equal_the_numpy_oracle(form, seed):
+    """The compiled equations (`gyro.dynamics`, what every path of the plant runs) equal
+    the numpy transcription of spec §3.1-3.3 to round-off."""
+    system, q, v, _ = random_system(seed, form)
+    t = 0.9 + seed
+    group = system.group
+    expected = oracle.group_accel(group, t, q, v)
+    scale = np.abs(expected).max()
+    np.testing.assert_allclose(system.accel(t, q, v), expected, rtol=1e-12, atol=1e-13 * scale)
+    for got, want in zip(
+        system.jacobian(t, q, v), oracle.group_jacobian(group, t, q, v), strict=True
+    ):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
 
 
 @pytest.mark.parametrize('form', ['sleeping', 'non_sleeping'])

@@ -7,9 +7,8 @@
 - :func:`variational_kernels`: the uncontrolled equations with their variational equations
   ``Φ' = J Φ`` and the divergence integral, for :mod:`ucm_dynamics.lyapunov`.
 
-The numba functions evaluate the same expressions in the same order as the numpy model
-(`Gyros.free_accel`, `Coupling.torques`, `SyncLaw.force_closed_form`), so the two agree to
-round-off (the coupling sums differ in order only).
+The physics is :mod:`.dynamics`, which the model (`GyroGroup.accel`, `jacobian`) calls too;
+the closed-form control is `SyncLaw.force_closed_form`'s expression.
 """
 
 from __future__ import annotations
@@ -20,60 +19,22 @@ import math
 from numba import njit
 import numpy as np
 
-from ucm_dynamics import compiled_dop853
+from ucm_dynamics import compiled_dop853, jit_cache
+from ucm_dynamics.gyro import dynamics
 from ucm_dynamics.gyro.control import NoControl, SyncLaw
-from ucm_dynamics.gyro.coupling import LINEAR, SINE, TODA
-from ucm_dynamics.gyro.model import NON_SLEEPING, GyroGroup, GyroSingularity, GyroSystem
+from ucm_dynamics.gyro.model import GyroGroup, GyroSingularity, GyroSystem
 from ucm_dynamics.system import Segment
 
 # ---------------------------------------------------------------------------------------
 # right-hand sides
 
 
-@njit(cache=True, inline='always')
-def _bond_force(code, p1, p2, delta):
-    """``(F(Δ), F'(Δ))`` of one coupling law (as :mod:`.coupling`)."""
-    if code == SINE:
-        return p1 * math.sin(delta), p1 * math.cos(delta)
-    if code == TODA:
-        return p1 * math.expm1(p2 * delta), p1 * p2 * math.exp(p2 * delta)
-    if code == LINEAR:
-        return p1 * delta, p1
-    return delta * (p1 + p2 * delta * delta), p1 + 3.0 * p2 * delta * delta
-
-
 @njit(cache=True)
 def _unconstrained(params, t, y, out):
-    """``a = F^gyro + T(θ)/I`` of the ``N`` gyros of ``y = (θ, θ', ...)`` into ``out[:N]``."""
-    non_sleeping = params[0]
-    alpha2, beta, c, e, f, omega, inertia, p_phi, p_psi = params[1:10]
-    bond_i, bond_j, bond_code, p1, p2 = params[10:15]
-    N = alpha2.size
-    for g in range(N):
-        theta = y[g]
-        rate = y[N + g]
-        if non_sleeping:
-            cos = math.cos(theta)
-            sin = math.sin(theta)
-            gyroscopic = (
-                alpha2[g] * (p_phi[g] - p_psi[g] * cos) * (p_psi[g] - p_phi[g] * cos)
-            ) / (sin * sin * sin)
-        else:
-            half = 0.5 * theta
-            cos_half = math.cos(half)
-            gyroscopic = alpha2[g] * math.sin(half) / (2.0 * cos_half * cos_half * cos_half)
-            sin = math.sin(theta)
-        out[g] = (
-            -gyroscopic
-            - rate * (c[g] + e[g] * rate * rate)
-            + sin * (beta[g] - f[g] * math.sin(omega[g] * t))
-        )
-    for b in range(bond_i.size):
-        i = bond_i[b]
-        j = bond_j[b]
-        force = _bond_force(bond_code[b], p1[b], p2[b], y[j] - y[i])[0]
-        out[i] += force / inertia[i]
-        out[j] -= force / inertia[j]
+    """``a = F^gyro + T(θ)/I`` of the ``N`` gyros of ``y = (θ, θ', ...)`` into ``out[:N]``
+    (`dynamics.unconstrained`)."""
+    N = params[1].size
+    dynamics.unconstrained(params, t, y[:N], y[N : 2 * N], out)
 
 
 @njit(cache=True)
@@ -112,10 +73,7 @@ def _variational(params, t, y, dydt):
     ``J = [[0, I, 0], [∂a/∂θ, ∂a/∂θ', ∂a/∂τ], [0, 0, 0]]``, and the divergence
     ``tr J = Σ (-c_g - 3 e_g θ_g'^2)`` integrated in the last slot (spec §3.7).
     """
-    non_sleeping = params[0]
-    alpha2, beta, c, e, f, omega, inertia, p_phi, p_psi = params[1:10]
-    bond_i, bond_j, bond_code, p1, p2 = params[10:15]
-    N = alpha2.size
+    N = params[1].size
     m = 2 * N + 1
     tau = y[2 * N]
     for g in range(N):
@@ -123,40 +81,10 @@ def _variational(params, t, y, dydt):
     _unconstrained(params, tau, y, dydt[N : 2 * N])
     dydt[2 * N] = 1.0
     # Jacobian blocks: dq (N×N), dv (diagonal), dt (N)
-    dq = np.zeros((N, N))
+    dq = np.empty((N, N))
     dv = np.empty(N)
     dt = np.empty(N)
-    divergence = 0.0
-    for g in range(N):
-        theta = y[g]
-        rate = y[N + g]
-        cos = math.cos(theta)
-        sin = math.sin(theta)
-        if non_sleeping:
-            a = p_phi[g]
-            b = p_psi[g]
-            numerator = (a - b * cos) * (b - a * cos)
-            s2 = sin * sin
-            slope = alpha2[g] * ((a * a + b * b - 2.0 * a * b * cos) * s2 - 3.0 * numerator * cos)
-            slope /= s2 * s2
-        else:
-            half = 0.5 * theta
-            c2 = math.cos(half) ** 2
-            sh2 = math.sin(half) ** 2
-            slope = alpha2[g] * (c2 + 3.0 * sh2) / (4.0 * c2 * c2)
-        forcing = math.sin(omega[g] * tau)
-        dq[g, g] = -slope + cos * (beta[g] - f[g] * forcing)
-        dv[g] = -c[g] - 3.0 * e[g] * rate * rate
-        dt[g] = -f[g] * omega[g] * sin * math.cos(omega[g] * tau)
-        divergence += dv[g]
-    for bnd in range(bond_i.size):
-        i = bond_i[bnd]
-        j = bond_j[bnd]
-        k = _bond_force(bond_code[bnd], p1[bnd], p2[bnd], y[j] - y[i])[1]
-        dq[i, i] -= k / inertia[i]
-        dq[i, j] += k / inertia[i]
-        dq[j, j] -= k / inertia[j]
-        dq[j, i] += k / inertia[j]
+    divergence = dynamics.jacobian(params, tau, y[:N], y[N : 2 * N], dq, dv, dt)
     base = m
     # rows 0..N-1 of Φ' are rows N..2N-1 of Φ
     for r in range(N):
@@ -215,7 +143,7 @@ def _held_guard(params, t, y):
     return int(params[2][0])
 
 
-_SOURCES = [__file__]
+_SOURCES = [__file__, dynamics.__file__]
 _CLOSED_LOOP = compiled_dop853.build(_closed_loop, _guard, name='gyro', sources=_SOURCES)
 _VARIATIONAL = compiled_dop853.build(
     _variational, _guard, name='gyro_variational', sources=_SOURCES
@@ -228,36 +156,17 @@ _HELD = compiled_dop853.build(_held, _held_guard, name='gyro_held', sources=_SOU
 
 
 def _group_params(group: GyroGroup, lo: np.ndarray, hi: np.ndarray, law=None) -> tuple:
-    gyros = group.gyros
-    bond_i, bond_j, code, p1, p2 = group.coupling.arrays()
+    """`GyroGroup.physics`, then the closed-form law's gains and the guard's intervals."""
     controlled = isinstance(law, SyncLaw)
     gain_c = float(law.c) if controlled else 0.0
     gain_k = float(law.k) if controlled else 0.0
-
-    def arr(x):
-        return np.ascontiguousarray(x, dtype=float)
-
     return (
-        gyros.form == NON_SLEEPING,
-        arr(gyros.alpha * gyros.alpha),
-        arr(gyros.beta),
-        arr(gyros.c),
-        arr(gyros.e),
-        arr(gyros.f),
-        arr(gyros.omega),
-        arr(gyros.inertia),
-        arr(gyros.p_phi),
-        arr(gyros.p_psi),
-        np.ascontiguousarray(bond_i),
-        np.ascontiguousarray(bond_j),
-        np.ascontiguousarray(code),
-        arr(p1),
-        arr(p2),
+        *group.physics,
         controlled,
         gain_c,
         gain_k,
-        arr(lo),
-        arr(hi),
+        np.ascontiguousarray(lo, dtype=float),
+        np.ascontiguousarray(hi, dtype=float),
     )
 
 
@@ -434,3 +343,7 @@ def held_stepper(system: GyroSystem, guard, rtol: float, atol: float):
     return compiled_dop853.HeldInterval(
         _HELD, (group, control, event), control, rtol, atol, reset, refused
     )
+
+
+jit_cache.drop_stale([_unconstrained, _closed_loop, _guard, _variational, _held, _held_guard],
+                     _SOURCES)  # fmt: skip

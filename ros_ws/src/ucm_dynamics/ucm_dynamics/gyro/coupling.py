@@ -1,7 +1,7 @@
 """Torsional couplings between slave gyros (spec lattice_and_gyros.md §3.2, eq. 4.3-4.19).
 
 Every coupling is a potential ``V(Δ)`` of the angle difference ``Δ = θ_j - θ_i`` (i < j)
-with force ``F(Δ) = V'(Δ)``:
+with force ``F(Δ) = V'(Δ)`` (the torques are computed by :mod:`.dynamics`, the energy here):
 
 =============  ================================  ====================  ==========
 type           V(Δ)                              F(Δ) = V'(Δ)          parameters
@@ -46,17 +46,6 @@ TYPE_PARAMETERS = {
 }
 
 
-def law_force(code: int, delta: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
-    """``F(Δ)`` [N m] of the law ``code`` (arrays broadcast)."""
-    if code == SINE:
-        return p1 * np.sin(delta)
-    if code == TODA:
-        return p1 * np.expm1(p2 * delta)
-    if code == LINEAR:
-        return p1 * delta
-    return delta * (p1 + p2 * delta * delta)
-
-
 def law_potential(code: int, delta: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
     """``V(Δ)`` [J] of the law ``code``, zero at Δ = 0."""
     if code == SINE:
@@ -68,17 +57,6 @@ def law_potential(code: int, delta: np.ndarray, p1: np.ndarray, p2: np.ndarray) 
     if code == LINEAR:
         return 0.5 * p1 * d2
     return d2 * (0.5 * p1 + 0.25 * p2 * d2)
-
-
-def law_stiffness(code: int, delta: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
-    """``F'(Δ)`` [N m/rad] of the law ``code``."""
-    if code == SINE:
-        return p1 * np.cos(delta)
-    if code == TODA:
-        return p1 * p2 * np.exp(p2 * delta)
-    if code == LINEAR:
-        return p1 + 0.0 * delta
-    return p1 + 3.0 * p2 * delta * delta
 
 
 @dataclass(frozen=True)
@@ -360,25 +338,6 @@ class Coupling:
         for b in self.bonds:
             gamma[b.i, b.j] = gamma[b.j, b.i] = 1
         return gamma
-
-    def torques(self, theta: np.ndarray) -> np.ndarray:
-        """Coupling torque on each gyro ``T_i = Σ_j Γ_ij F_ij`` [N m], shape (n,)."""
-        out = np.zeros(self.n)
-        for code, i, j, p1, p2 in self._groups:
-            force = law_force(code, theta[j] - theta[i], p1, p2)
-            out += np.bincount(i, force, self.n) - np.bincount(j, force, self.n)
-        return out
-
-    def stiffness(self, theta: np.ndarray) -> np.ndarray:
-        """``∂T_a/∂θ_b`` [N m/rad], shape (n, n): symmetric, rows sum to zero."""
-        out = np.zeros((self.n, self.n))
-        for code, i, j, p1, p2 in self._groups:
-            slope = law_stiffness(code, theta[j] - theta[i], p1, p2)
-            np.add.at(out, (i, i), -slope)
-            np.add.at(out, (j, j), -slope)
-            np.add.at(out, (i, j), slope)
-            np.add.at(out, (j, i), slope)
-        return out
 
     def energy(self, theta: np.ndarray) -> float:
         """Total coupling energy ``Σ_bonds V(θ_j - θ_i)`` [J]."""

@@ -44,6 +44,7 @@ import math
 
 import numpy as np
 
+from ucm_dynamics.gyro import dynamics
 from ucm_dynamics.gyro.coupling import Coupling
 from ucm_dynamics.system import MassOperator, System
 
@@ -267,64 +268,16 @@ class Gyros:
     # the equation of motion, vectorised over the gyros
 
     def gyroscopic(self, theta: np.ndarray) -> np.ndarray:
-        """Gyroscopic term ``G(θ)`` [1/s^2] entering as ``θ'' = -G + ...`` (spec §3.1)."""
-        if self.form == SLEEPING:
-            half = 0.5 * theta
-            cos_half = np.cos(half)
-            return self._alpha2 * np.sin(half) / (2.0 * cos_half * cos_half * cos_half)
-        cos, sin = np.cos(theta), np.sin(theta)
-        return (
-            self._alpha2 * (self.p_phi - self.p_psi * cos) * (self.p_psi - self.p_phi * cos)
-        ) / (sin * sin * sin)
-
-    def gyroscopic_slope(self, theta: np.ndarray) -> np.ndarray:
-        """``dG/dθ`` [1/s^2] (spec §3.1).
-
-        Sleeping: ``α^2 (cos^2(θ/2) + 3 sin^2(θ/2)) / (4 cos^4(θ/2))``; non-sleeping:
-        ``α^2 [(p_φ^2 + p_ψ^2 - 2 p_φ p_ψ C) S^2 - 3 N C] / S^4`` with
-        ``N = (p_φ - p_ψ C)(p_ψ - p_φ C)``, ``C = cos θ``, ``S = sin θ``.
-        """
-        if self.form == SLEEPING:
-            half = 0.5 * theta
-            c2 = np.cos(half) ** 2
-            s2 = np.sin(half) ** 2
-            return self._alpha2 * (c2 + 3.0 * s2) / (4.0 * c2 * c2)
-        cos, sin = np.cos(theta), np.sin(theta)
-        a, b = self.p_phi, self.p_psi
-        numerator = (a - b * cos) * (b - a * cos)
-        s2 = sin * sin
-        return (
-            self._alpha2
-            * ((a * a + b * b - 2.0 * a * b * cos) * s2 - 3.0 * numerator * cos)
-            / (s2 * s2)
+        """Gyroscopic term ``G(θ)`` [1/s^2] entering as ``θ'' = -G + ...`` (spec §3.1;
+        `dynamics.gyroscopic`). ``θ`` holds one angle per gyro, or any number for one gyro."""
+        theta = np.ascontiguousarray(theta, dtype=float)
+        if self.count != 1 and theta.shape != (self.count,):
+            raise ValueError(f'`theta` must hold {self.count} angles; got shape {theta.shape}')
+        out = np.empty_like(theta)
+        dynamics.gyroscopic_into(
+            self.form == NON_SLEEPING, self._alpha2, self.p_phi, self.p_psi, theta, out
         )
-
-    def free_accel(self, t: float, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
-        """``F^gyro(θ, θ', t)`` [rad/s^2] of each gyro (spec §3.1, eq. 4.2)."""
-        sin = np.sin(theta)
-        return (
-            -self.gyroscopic(theta)
-            - theta_dot * (self.c + self.e * theta_dot * theta_dot)
-            + sin * (self.beta - self.f * np.sin(self.omega * t))
-        )
-
-    def free_jacobian(
-        self, t: float, theta: np.ndarray, theta_dot: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Diagonal derivatives of ``F^gyro``: ``(dF/dθ, dF/dθ', dF/dt)``, each (g,).
-
-        ::
-
-            dF/dθ  = -dG/dθ + cos θ (β - f sin ωt)
-            dF/dθ' = -c - 3 e θ'^2
-            dF/dt  = -f ω sin θ cos ωt
-        """
-        d_theta = -self.gyroscopic_slope(theta) + np.cos(theta) * (
-            self.beta - self.f * np.sin(self.omega * t)
-        )
-        d_rate = -self.c - 3.0 * self.e * theta_dot * theta_dot
-        d_time = -self.f * self.omega * np.sin(theta) * np.cos(self.omega * t)
-        return d_theta, d_rate, d_time
+        return out
 
     def potential(self, theta: np.ndarray) -> np.ndarray:
         """Conservative potential per unit inertia ``U(θ)`` [1/s^2] with ``U' = G - β sin θ``.
@@ -402,14 +355,41 @@ class GyroGroup:
         index = int(bad[0])
         raise GyroSingularity(self.names[index], t, q[index], self.gyros.form)
 
+    @functools.cached_property
+    def physics(self) -> tuple:
+        """The group as the tuple the kernels of :mod:`.dynamics` read."""
+        gyros = self.gyros
+        bond_i, bond_j, code, p1, p2 = self.coupling.arrays()
+
+        def arr(x):
+            return np.ascontiguousarray(x, dtype=float)
+
+        return (
+            gyros.form == NON_SLEEPING,
+            arr(gyros.alpha * gyros.alpha),
+            arr(gyros.beta),
+            arr(gyros.c),
+            arr(gyros.e),
+            arr(gyros.f),
+            arr(gyros.omega),
+            arr(gyros.inertia),
+            arr(gyros.p_phi),
+            arr(gyros.p_psi),
+            np.ascontiguousarray(bond_i),
+            np.ascontiguousarray(bond_j),
+            np.ascontiguousarray(code),
+            arr(p1),
+            arr(p2),
+        )
+
     def accel(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray | None = None
     ) -> np.ndarray:
-        """``q'' = F^gyro + T(θ)/I + u`` [rad/s^2] (M = I); raises `GyroSingularity`."""
-        with np.errstate(all='ignore'):
-            out = self.gyros.free_accel(t, q, v)
-            if self.coupling.bonds:
-                out += self.coupling.torques(q) / self.gyros.inertia
+        """``q'' = F^gyro + T(θ)/I + u`` [rad/s^2] (M = I; `dynamics.unconstrained`);
+        raises `GyroSingularity`."""
+        q = np.ascontiguousarray(q, dtype=float)
+        out = np.empty(self.n)
+        dynamics.accel_into(self.physics, float(t), q, np.ascontiguousarray(v, dtype=float), out)
         if u is not None:
             out = out + u
         self._raise_if_singular(t, q, out)
@@ -418,18 +398,20 @@ class GyroGroup:
     def jacobian(
         self, t: float, q: np.ndarray, v: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(dq''/dq (n, n), dq''/dq' (n, n), dq''/dt (n,))`` of the uncontrolled group.
+        """``(dq''/dq (n, n), dq''/dq' (n, n), dq''/dt (n,))`` of the uncontrolled group
+        (`dynamics.jacobian`).
 
         ``dq''/dq' = diag(-c - 3 e θ'^2)`` (the divergence of the flow is its trace), the
         coupling enters ``dq''/dq`` as ``K(θ) / I_i`` row by row.
         """
-        with np.errstate(all='ignore'):
-            d_theta, d_rate, d_time = self.gyros.free_jacobian(t, q, v)
-            dq = np.diag(d_theta)
-            if self.coupling.bonds:
-                dq += self.coupling.stiffness(q) / self.gyros.inertia[:, None]
-        self._raise_if_singular(t, q, d_theta)
-        return dq, np.diag(d_rate), d_time
+        q = np.ascontiguousarray(q, dtype=float)
+        n = self.n
+        dq, dv, dt = np.empty((n, n)), np.empty(n), np.empty(n)
+        dynamics.jacobian_into(
+            self.physics, float(t), q, np.ascontiguousarray(v, dtype=float), dq, dv, dt
+        )
+        self._raise_if_singular(t, q, np.diagonal(dq))
+        return dq, np.diag(dv), dt
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """Energy-like function ``E = Σ I_i (θ_i'^2/2 + U_i(θ_i)) + V(θ)`` [J].
@@ -737,9 +719,9 @@ class GyroSystem(System):
     def held_stepper(self, config):
         """The compiled sample-and-hold interval with this system's guard
         (`gyro.compiled.held_stepper`, DOP853)."""
-        from ucm_dynamics.gyro.compiled import held_stepper
+        from ucm_dynamics.gyro import compiled
 
-        return held_stepper(self, self.interval, config.rtol, config.atol)
+        return compiled.held_stepper(self, self.interval, config.rtol, config.atol)
 
     def compiled_accel(self, q0):
         """The uncontrolled gyros as numba code (`gyro.compiled`), guarded by the intervals
