@@ -8,8 +8,10 @@ What it measures (issue 4, spec §15):
 1. Verlet steps per second of the real model (``BeamModel``, classical element, selective
    reduced integration, fully clamped, Neo-Hookean): each step is one elastic force
    evaluation plus the reduced-coordinate solve with the factorised constant mass matrix,
-   driven by ``ucm_dynamics.integrators.integrate``. Both backends (``'numpy'``,
-   ``'numba'``) are measured alternately, best of several repeats, and their ratio printed.
+   driven by ``ucm_dynamics.integrators.integrate``. The compiled kernel the beam runs
+   (``'numba'``) and the numpy oracle of the tests (``'numpy'``, tests/oracles/beam_elastic.py,
+   swapped in as the model's kernel) are measured alternately, best of several repeats, and
+   their ratio printed.
 2. The time of one force evaluation alone, the floating-point operations it executes
    (counted analytically per quadrature point, see `flops_per_point`) and the resulting
    GFLOP/s as a fraction of the machine's peak (theoretical, from /proc/cpuinfo, and a
@@ -32,6 +34,7 @@ rates (less sensitive to other jobs), and the load average when the run started.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -46,6 +49,9 @@ from ucm_dynamics import scenarios
 from ucm_dynamics.beam import BeamModel, elastic_compiled
 from ucm_dynamics.integrators import integrate
 from ucm_dynamics.simulate import simulate_scenario
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tests'))
+from oracles import beam_elastic  # the numpy oracle lives with the tests
 
 THESIS_SECONDS = 3 * 3600 + 10 * 60  # MATLAB, 8 elements, Verlet, 0.5 s (spec §13)
 THESIS_DT = 3.3e-6
@@ -179,13 +185,13 @@ def measured_matmul_gflops(quick: bool) -> float | None:
 
 
 def _model(n_elements: int, backend: str) -> BeamModel:
-    return BeamModel.from_params(
-        element='classical',
-        n_elements=n_elements,
-        integration='sri',
-        clamp='full',
-        backend=backend,
+    """The beam with the compiled kernel (``'numba'``) or the numpy oracle's force."""
+    model = BeamModel.from_params(
+        element='classical', n_elements=n_elements, integration='sri', clamp='full'
     )
+    if backend == 'numpy':
+        return dataclasses.replace(model, kernel=beam_elastic.elastic_force)
+    return model
 
 
 def _verlet_run(model: BeamModel, steps: int, dt: float, q0, v0) -> tuple[float, float]:

@@ -2,9 +2,10 @@
 reference, rigid-motion invariance, objectivity and a homogeneous stretch (spec §6–§7)."""
 
 import numpy as np
+from oracles import beam_elastic as elastic
 import pytest
 
-from ucm_dynamics.beam import BeamModel, elastic, elements, materials
+from ucm_dynamics.beam import BeamModel, elements, materials
 
 LAWS = {
     'neo_hookean': materials.neo_hookean(),

@@ -1,18 +1,21 @@
 """Compiled elastic kernel (``elastic_numba``) against independent formulations (spec §5–§7).
 
 - a straightforward per-point numpy version written here (det, inverse, F⁻ᵀ forms of §6);
-- the team's vectorised numpy reference ``ucm_dynamics.beam.elastic`` with its own shape
+- the vectorised numpy oracle ``tests/oracles/beam_elastic.py`` with its own shape
   functions and quadrature, while the kernel gets the gradients of ``classical_gradients``
   (written separately from ``ucm_dynamics.beam.elements``);
 - the gradient of its own energy (finite differences), closed-form energies of homogeneous
   deformations, objectivity, translation invariance and bit-reproducibility.
 """
 
+import dataclasses
+
 import numba
 import numpy as np
+from oracles import beam_elastic as elastic
 import pytest
 
-from ucm_dynamics.beam import BeamModel, elastic, elastic_compiled, materials
+from ucm_dynamics.beam import BeamModel, elastic_compiled, materials
 from ucm_dynamics.beam.elastic_compiled import elastic_energy_numba, elastic_force_numba
 from ucm_dynamics.beam.elastic_numba import classical_gradients, classical_reference_nodes
 
@@ -162,10 +165,10 @@ def test_other_elements_match_the_numpy_reference(element):
         assert abs(elastic_energy_numba(E, *args) - U_ref) < RTOL * abs(U_ref)
 
 
-def test_numba_backend_of_the_model_gives_the_numpy_acceleration():
+def test_the_model_gives_the_acceleration_of_the_numpy_reference():
     rng = np.random.default_rng(13)
-    numpy_model = BeamModel.from_params(n_elements=30, backend='numpy')
-    numba_model = BeamModel.from_params(n_elements=30, backend='numba')
+    numba_model = BeamModel.from_params(n_elements=30)
+    numpy_model = dataclasses.replace(numba_model, kernel=elastic.elastic_force)
     f0, v0 = numpy_model.initial_state()
     f = f0 + 1e-3 * rng.standard_normal(f0.shape)
     a_ref = numpy_model.accel(0.0, f, v0)

@@ -1,10 +1,10 @@
 """The compiled elastic energy in the beam's energy view and instability monitor.
 
-A model with ``backend='numba'`` (every scenario's default) evaluates U_el with
-``elastic_compiled.elastic_energy_numba``; the ``'numpy'`` model keeps the reference. Checked:
+The model evaluates U_el with ``elastic_compiled.elastic_energy_numba``; the numpy oracle
+(``tests/oracles/beam_elastic.py``) is the reference. Checked:
 
-- the two backends agree to 1e-12 relative on strained states for the three materials and
-  the quadratures (full, SRI, reduced), and the classical element the scenarios use;
+- the two agree to 1e-12 relative on strained states for the three materials and the
+  quadratures (full, SRI, reduced), and the classical element the scenarios use;
 - the energies a short scenario run records (the plant's energy view) are the reference's,
   to 1e-12 relative above the round-off floor of the reference itself (below);
 - the view and the monitor's total energy are the compiled energy, bit for bit.
@@ -18,10 +18,11 @@ start it gives −4.7e-16 J instead of 0. At the small strains of the first reco
 """
 
 import numpy as np
+from oracles import beam_elastic as elastic
 import pytest
 
 from ucm_dynamics import scenarios
-from ucm_dynamics.beam import BeamModel, elastic, materials
+from ucm_dynamics.beam import BeamModel, materials
 from ucm_dynamics.beam.elastic_compiled import elastic_energy_numba
 from ucm_dynamics.simulate import simulate_scenario
 
@@ -43,20 +44,15 @@ def _floor(model: BeamModel) -> float:
 
 @pytest.mark.parametrize('material', list(LAWS))
 @pytest.mark.parametrize('integration', ['sri', 'full', 'reduced'])
-def test_numba_backend_energy_is_the_reference(material, integration):
-    compiled, reference = (
-        BeamModel.from_params(
-            n_elements=6, integration=integration, material=LAWS[material], backend=backend
-        )
-        for backend in ('numba', 'numpy')
-    )
+def test_model_energy_is_the_reference(material, integration):
+    model = BeamModel.from_params(n_elements=6, integration=integration, material=LAWS[material])
     rng = np.random.default_rng(31)
-    f0, _ = reference.initial_state()
+    f0, _ = model.initial_state()
     for size in (1e-3, 1e-2):
         f = f0 + size * rng.standard_normal(f0.shape)
-        U_ref = reference.elastic_energy(f)
-        assert U_ref > 1e3 * _floor(reference)  # genuinely strained: the relative test bites
-        assert abs(compiled.elastic_energy(f) - U_ref) <= RTOL * U_ref
+        U_ref = elastic.elastic_energy(model.nodes(f), *model.kernel_args)
+        assert U_ref > 1e3 * _floor(model)  # genuinely strained: the relative test bites
+        assert abs(model.elastic_energy(f) - U_ref) <= RTOL * U_ref
 
 
 def _energy_output(sc, t, q, v) -> dict[str, float]:

@@ -130,8 +130,6 @@ def test_what_the_compiled_path_does_not_cover_runs_the_python_step():
     law = lambda t, q, v: np.zeros(q.size)  # noqa: E731
     assert ga.GeneralizedAlpha(BeamSystem.of(model), law=law).compiled_steps is None
     assert BeamSystem.of(model, 'fd').compiled_steps is None
-    numpy_model = BeamModel.from_params(n_elements=4, backend='numpy')
-    assert BeamSystem.of(numpy_model).compiled_steps is None
     assert ga.GeneralizedAlpha(BeamSystem.of(model)).compiled_steps is not None
 
 

@@ -1,7 +1,7 @@
 """Hyperelastic ANCF cantilever beam (thesis ch. 5; spec/beam.md).
 
 Modules: ``elements`` (shape functions), ``quadrature`` (Gauss rules, SRI), ``materials``
-(Neo-Hookean, Mooney–Rivlin, Yeoh), ``elastic`` (numpy reference kernels), ``mass`` (exact
+(Neo-Hookean, Mooney–Rivlin, Yeoh), ``elastic_compiled`` (the elastic kernels), ``mass`` (exact
 mass and gravity), ``boundary`` (clamps, reduced coordinates), ``model`` (`BeamModel`),
 ``diagnostics`` and ``stability`` (largest stable step). A beam runs as a scenario
 (``ucm run beam_30_sri``).

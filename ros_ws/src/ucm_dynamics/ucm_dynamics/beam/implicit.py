@@ -67,8 +67,7 @@ class BeamSystem(ImplicitSystem):
     mass_band : ndarray, shape (kd + 1, n_f), [kg, kg·m, kg·m²]
         M_f in upper symmetric band storage with the tangent's kd.
     kernels : elastic_compiled.ReducedKernels
-        Compiled reduced force (used when the model's backend is ``'numba'``) and
-        analytic tangent.
+        Compiled reduced force and analytic tangent.
     soft_kernels : elastic_compiled.ReducedKernels
         The kernels with the coarse distortional rule (``tangent.soft_kernels``): K_soft
         of the split tangent.
@@ -119,18 +118,16 @@ class BeamSystem(ImplicitSystem):
         return self.colouring.bandwidth
 
     @property
-    def compiled_force(self) -> tuple | None:
-        """(fn, args), ``fn(q, *args)`` = `force` compiled (numba backend only)."""
-        if self.model.params.backend != 'numba':
-            return None
+    def compiled_force(self) -> tuple:
+        """(fn, args), ``fn(q, *args)`` = `force` compiled."""
         return self.kernels.compiled_force(self.gravity)
 
     @property
     def compiled_steps(self) -> tuple | None:
         """(fn, args) of the compiled step loop (`ucm_dynamics.beam.implicit_numba`) for
-        `generalized_alpha.GeneralizedAlpha.advance`: numba backend and an analytic tangent
-        only (None otherwise: the Python step)."""
-        if self.model.params.backend != 'numba' or self.tangent == 'fd':
+        `generalized_alpha.GeneralizedAlpha.advance`: an analytic tangent only (None for
+        ``'fd'``: the Python step)."""
+        if self.tangent == 'fd':
             return None
         k = self.kernels
         q_ext = np.ascontiguousarray(self.gravity, dtype=np.float64)
@@ -154,9 +151,7 @@ class BeamSystem(ImplicitSystem):
         return self.gravity - self._elastic(q)
 
     def _elastic(self, q: np.ndarray) -> np.ndarray:
-        if self.model.params.backend == 'numba':  # the same bits in one compiled call
-            return self.kernels.force(q)
-        return self.model.elastic_force(q)
+        return self.kernels.force(q)
 
     def tangent_banded(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """K = −∂Q/∂f = ∂Q_el,f/∂f, symmetric upper band (kd + 1, n_f)."""

@@ -20,10 +20,10 @@ import math
 
 import numpy as np
 
-from ucm_dynamics.beam import boundary, elastic, elements, mass, materials, quadrature
+from ucm_dynamics.beam import boundary, elastic_compiled, elements, mass, materials, quadrature
 from ucm_dynamics.system import MassOperator, System
 
-BACKENDS = ('numpy', 'numba')
+BACKENDS = ('numba',)
 MAX_ELEMENTS = 1000
 
 
@@ -58,7 +58,8 @@ class BeamParams:
     gravity : float, [m/s²]
         g = 9.81, acting along −z [R-1]; 0 is allowed.
     backend : str
-        Elastic-force kernel: ``'numpy'`` (reference) or ``'numba'`` (compiled).
+        Elastic-force kernel: ``'numba'``, the compiled kernels of ``elastic_compiled`` (the
+        one implementation; its numpy oracle lives in the tests).
     """
 
     element: str = 'classical'
@@ -71,7 +72,7 @@ class BeamParams:
     height: float = 5e-3
     density: float = 2150.0
     gravity: float = 9.81
-    backend: str = 'numpy'
+    backend: str = 'numba'
 
     def __post_init__(self) -> None:
         elements.validate_element(self.element)
@@ -99,15 +100,6 @@ class BeamParams:
     def element_length(self) -> float:
         """l = L / n_e [m]."""
         return self.length / self.n_elements
-
-
-def _load_kernel(backend: str) -> Callable:
-    """The elastic-force kernel of a backend (the compiled one loaded on its first call)."""
-    if backend == 'numpy':
-        return elastic.elastic_force
-    from ucm_dynamics.beam.elastic_compiled import elastic_force_numba
-
-    return elastic_force_numba
 
 
 @dataclass(frozen=True, eq=False)
@@ -189,7 +181,7 @@ class BeamModel(System):
             w_vol=w_vol,
             material_code=p.material.code,
             material_params=p.material.params,
-            kernel=_load_kernel(p.backend),
+            kernel=elastic_compiled.elastic_force_numba,
         )
 
     # --- sizes and coordinates -------------------------------------------------------------
@@ -252,14 +244,9 @@ class BeamModel(System):
         return self.kernel(self.nodes(f), *self.kernel_args).reshape(-1)[self.clamp.free]
 
     def elastic_energy(self, f: np.ndarray) -> float:
-        """U_el [J] with the force's quadrature (spec §10), by the force's backend: the numpy
-        reference, or ``elastic_compiled.elastic_energy_numba`` (equal to 1e-12 relative, and
-        the energy whose exact gradient the compiled force is)."""
-        if self.params.backend == 'numba':
-            from ucm_dynamics.beam.elastic_compiled import elastic_energy_numba
-
-            return elastic_energy_numba(self.nodes(f), *self.kernel_args)
-        return elastic.elastic_energy(self.nodes(f), *self.kernel_args)
+        """U_el [J] with the force's quadrature (spec §10): ``elastic_compiled``'s energy,
+        whose exact gradient the elastic force is."""
+        return elastic_compiled.elastic_energy_numba(self.nodes(f), *self.kernel_args)
 
     def kinetic_energy(self, fdot: np.ndarray) -> float:
         """T = ½ ḟᵀ M_f ḟ [J]."""

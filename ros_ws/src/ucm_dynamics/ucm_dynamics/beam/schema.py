@@ -82,5 +82,5 @@ FIELDS: tuple[Field, ...] = (
     Field('beam.height', 'float', 5e-3, 'height h (z)', 'm', 0),
     Field('beam.density', 'float', 2150.0, 'density rho', 'kg/m^3', 0),
     Field('beam.gravity', 'float', 9.81, 'gravity along -z', 'm/s^2', 0, strict=False),
-    Field('beam.backend', 'str', 'numba', 'elastic-force kernel', choices=('numba', 'numpy')),
+    Field('beam.backend', 'str', 'numba', 'elastic-force kernel', choices=('numba',)),
 )

@@ -1,11 +1,12 @@
-"""Numpy reference kernels: elastic energy and generalised elastic force (spec §6–§7).
+"""Numpy oracle of the beam's elastic energy and generalised elastic force (spec §6–§7).
 
 U = Σ_k [ Σ_p w_p U_dist(F_kp) + Σ_q w_q U_vol(F_kq) ] and
 Q^k = ∫ P G dV, i.e. Q^k[a, i] = Σ_p w_p Σ_j P_ij(F_kp) G[p, a, j], assembled node-major.
 Q is the exact gradient ∂U/∂E of the quadrature energy for any point set.
 
-The signature is the shared one of docs/architecture.md "Beam kernels"; the compiled kernel
-in ``elastic_numba`` is tested against this one.
+The signature is the shared one of docs/architecture.md "Beam kernels". The beam runs the
+compiled kernels (``ucm_dynamics.beam.elastic_compiled``); the tests compare them with this
+vectorised transcription (its material laws: ``ucm_dynamics.beam.materials``), to round-off.
 """
 
 from __future__ import annotations
