@@ -36,12 +36,30 @@ SOURCES = (__file__, springs.__file__)
 # right-hand side
 
 
+#: one spring's (tension, potential): the model's formulas (`springs.spring`), compiled
+_spring = njit(cache=True, inline='always')(springs.spring)
+
+
 @njit(cache=True)
 def _forces(params, y, dydt):
     """Write ``(q', F(q))`` of the state ``y = (q, q')`` into ``dydt``; return the spring
-    potential energy [J] (`springs.spring_forces`, §2.3)."""
-    n = params[0].size
-    potential = springs.spring_forces(params[:5], y[:n], dydt[n:])
+    potential energy [J]. ``F_i = f_{i+1}(q_{i+1} - q_i) - f_i(q_i - q_{i-1})`` (§2.3)."""
+    masses, kinds, a, b, fixed_free = params[:5]
+    n = masses.size
+    count = kinds.size
+    potential = 0.0
+    previous = 0.0
+    for j in range(count):
+        # spring j joins mass j-1 and mass j (index -1 and n are the walls)
+        left = y[j - 1] if j > 0 else 0.0
+        right = y[j] if j < n else 0.0
+        f, u = _spring(kinds[j], a[j], b[j], right - left)
+        potential += u
+        if j > 0:
+            dydt[n + j - 1] = f - previous  # F_i = f_{i+1} - f_i
+        previous = f
+    if fixed_free:
+        dydt[2 * n - 1] = -previous
     for i in range(n):
         dydt[i] = y[n + i]
     return potential
@@ -54,16 +72,28 @@ def _rhs(params, y, dydt):
     n = masses.size
     potential = _forces(params, y, dydt)
     if controlled:
-        gain = -alpha0 * (springs.kinetic(masses, y[n:]) + potential - h_star)
+        kinetic = 0.0
+        for i in range(n):
+            kinetic += masses[i] * (y[n + i] * y[n + i])
+        gain = -alpha0 * (0.5 * kinetic + potential - h_star)
         for i in actuators:
             dydt[n + i] += gain * masses[i] * y[n + i]
     for i in range(n):
         dydt[n + i] /= masses[i]
 
 
+def _read_only(values, dtype) -> np.ndarray:
+    """A contiguous read-only view of `values`: numba types a read-only array apart from a
+    writable one, so every caller (a law's frozen actuators or none) gets one signature and
+    one compiled copy of each kernel."""
+    view = np.ascontiguousarray(values, dtype=dtype).view()
+    view.flags.writeable = False
+    return view
+
+
 def kernel_params(lattice: System, law: EnergyLaw | None) -> tuple:
     """The lattice and law as the flat tuple of arrays and scalars the kernels read:
-    `Lattice.spring_arrays`, then the actuators, H*, α0 and whether the law is on.
+    masses, kinds, a, b, fixed-free, then the actuators, H*, α0 and whether the law is on.
 
     ``law=None`` is the uncontrolled lattice (``F_C = 0``). Only the closed-form energy
     law is compiled: its force equals the general UK solution to round-off (spec §2.6).
@@ -82,9 +112,18 @@ def kernel_params(lattice: System, law: EnergyLaw | None) -> tuple:
             "`law` must be None (uncontrolled) or an EnergyLaw with solver='closed_form'; "
             f'got {law!r:.80}'
         )
-    # read-only, as `Lattice.spring_arrays`: one numba signature whoever calls
-    actuators.setflags(write=False)
-    return (*lattice.spring_arrays, actuators, h_star, alpha0, controlled)
+    actuators = _read_only(actuators, np.int64)
+    return (
+        _read_only(lattice.masses, float),
+        _read_only(lattice.kinds, np.int64),
+        _read_only(lattice.a, float),
+        _read_only(lattice.b, float),
+        lattice.boundary == 'fixed-free',
+        actuators,
+        h_star,
+        alpha0,
+        controlled,
+    )
 
 
 def supports(law) -> bool:

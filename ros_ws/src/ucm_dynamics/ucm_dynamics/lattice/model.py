@@ -11,8 +11,8 @@ removed (fixed-free, n springs). Energy (§2.4, eq. 3.3)::
 
 The model is pure: a frozen dataclass of parameters and stateless functions of (q, q'),
 the lattice's `ucm_dynamics.system.System` (M = diag(m), F the spring forces), with the
-compiled DOP853 runs as capabilities (`held_stepper`, `continuous_run`). Forces and
-energies are the compiled kernels of :mod:`.springs`, which the compiled runs also call.
+compiled DOP853 runs as capabilities (`held_stepper`, `continuous_run`). The spring laws
+are `springs.spring`, which the compiled runs compile.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ucm_dynamics.lattice import compiled, springs
+from ucm_dynamics.lattice import springs
 from ucm_dynamics.system import MassOperator, System
 
 BOUNDARIES = ('fixed-fixed', 'fixed-free')
@@ -59,7 +59,7 @@ class Lattice(System):
     a: np.ndarray
     b: np.ndarray
     boundary: str = 'fixed-fixed'
-    spring_arrays: tuple = field(init=False, repr=False)
+    _groups: tuple = field(init=False, repr=False)
     _mass: MassOperator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -90,13 +90,15 @@ class Lattice(System):
         if np.any(needs_b & (b <= 0)):
             bad = int(np.argmax(needs_b & (b <= 0)))
             raise ValueError(f'`b` must be positive; spring {bad} has b = {b[bad]}')
+        # spring index groups per kind, so each family is evaluated vectorised
+        groups = tuple(
+            (int(k), np.flatnonzero(kinds == k), a[kinds == k], b[kinds == k])
+            for k in np.unique(kinds)
+        )
         for name, value in (('masses', masses), ('kinds', kinds), ('a', a), ('b', b)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
-        # the read-only arrays the kernels of `springs` read (numba types a read-only array
-        # apart from a writable one: one signature, one compiled copy)
-        fixed_free = self.boundary == 'fixed-free'
-        object.__setattr__(self, 'spring_arrays', (masses, kinds, a, b, fixed_free))
+        object.__setattr__(self, '_groups', groups)
         object.__setattr__(self, '_mass', MassOperator.diagonal(masses))
 
     @property
@@ -117,42 +119,78 @@ class Lattice(System):
         """The spring forces `force` (q) [N]."""
         return self.force(q)
 
+    @property
+    def spring_count(self) -> int:
+        return self.kinds.size
+
+    def stretches(self, q: np.ndarray) -> np.ndarray:
+        """Spring stretches ``x_i = q_{i+1} - q_i`` [m], shape (s,), walls at 0.
+
+        ``q`` may also be a batch of states, shape (k, n) -> (k, s) (row by row the same
+        numbers). The differences are written in place, the walls' as ``q_1 - 0`` and
+        ``0 - q_n`` exactly (the numbers of ``np.diff`` of the padded positions, -0.0 too).
+        """
+        n = q.shape[-1]
+        x = np.empty((*q.shape[:-1], self.spring_count))
+        x[..., 0] = q[..., 0]  # q_1 - 0 is q_1 itself, -0.0 included
+        np.subtract(q[..., 1:], q[..., :-1], out=x[..., 1:n])
+        if self.boundary == 'fixed-fixed':
+            np.subtract(0.0, q[..., -1], out=x[..., n])
+        return x
+
+    def tensions(self, q: np.ndarray) -> np.ndarray:
+        """Spring tensions ``f_i(x_i)`` [N], shape (s,)."""
+        x = self.stretches(q)
+        if len(self._groups) == 1:
+            kind, _, a, b = self._groups[0]
+            return springs.spring(kind, a, b, x)[0]
+        s = np.empty_like(x)
+        for kind, index, a, b in self._groups:
+            s[index] = springs.spring(kind, a, b, x[index])[0]
+        return s
+
     def force(self, q: np.ndarray) -> np.ndarray:
-        """Spring force on each mass ``F_i = f_i - f_{i-1}`` [N] (§2.3): shape (n,), or
-        (k, n) for a batch of states (k, n), row by row the single-state numbers."""
-        q = np.asarray(q, dtype=float)
-        rows = q.reshape(-1, self.n)
-        out = np.empty_like(rows)
-        springs.forces(self.spring_arrays, rows, out)
-        return out.reshape(q.shape)
+        """Spring force on each mass ``F_i = f_i - f_{i-1}`` [N], shape (n,) (§2.3)."""
+        s = self.tensions(q)
+        if self.boundary == 'fixed-fixed':
+            return s[1:] - s[:-1]
+        force = -s
+        force[:-1] += s[1:]
+        return force
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Total spring energy ``Σ u_i(x_i)`` [J]; a batch of states (k, n) -> (k,)."""
+        x = self.stretches(q)
+        total = 0  # the family sums added in order, as ``sum`` of them would
+        for kind, index, a, b in self._groups:
+            # one family is every spring: no gather; a batch's rows made contiguous so
+            # that numpy sums each pairwise, as it sums one state
+            terms = springs.spring(kind, a, b, x if len(self._groups) == 1 else x[..., index])[1]
+            total = total + np.add.reduce(np.ascontiguousarray(terms), axis=-1)
+        return float(total) if x.ndim == 1 else total
+
+    def kinetic_energy(self, v: np.ndarray) -> float:
+        """``Σ ½ m_i q_i'^2`` [J]; a batch of velocities (k, n) -> (k,).
+
+        Summed by numpy's pairwise sum over each contiguous row (not a BLAS dot): a batch
+        rounds exactly as the single states.
+        """
+        total = 0.5 * np.add.reduce(self.masses * (v * v), axis=-1)
+        return float(total) if v.ndim == 1 else total
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Total energy H(q, q') [J] (eq. 3.3); batches as `energies`."""
+        return self.kinetic_energy(v) + self.potential_energy(q)
 
     def energies(self, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
-        """Kinetic ``Σ ½ m_i q_i'²``, potential ``Σ u_i(x_i)`` and total energy H [J]
-        (§2.4, eq. 3.3): the plant's energy diagnostic.
+        """Kinetic, potential and total energy [J]: the plant's energy diagnostic.
 
         For a batch of states ``q, v`` of shape (k, n) the values are (k,) arrays, row i
         bit for bit the single-state values of state i (the embedded run's block writer).
         """
-        q = np.asarray(q, dtype=float)
-        v = np.asarray(v, dtype=float)
-        k = q.size // self.n
-        kinetic, potential = np.empty(k), np.empty(k)
-        springs.energies(
-            self.spring_arrays, q.reshape(k, self.n), v.reshape(k, self.n), kinetic, potential
-        )
-        total = kinetic + potential
-        if q.ndim == 1:
-            return {'kinetic': float(kinetic[0]), 'potential': float(potential[0]),
-                    'total': float(total[0])}  # fmt: skip
-        return {'kinetic': kinetic, 'potential': potential, 'total': total}
-
-    def potential_energy(self, q: np.ndarray) -> float:
-        """Total spring energy ``Σ u_i(x_i)`` [J]; a batch of states (k, n) -> (k,)."""
-        return self.energies(q, np.zeros_like(q, dtype=float))['potential']
-
-    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
-        """Total energy H(q, q') [J] (eq. 3.3); batches as `energies`."""
-        return self.energies(q, v)['total']
+        kinetic = self.kinetic_energy(v)
+        potential = self.potential_energy(q)
+        return {'kinetic': kinetic, 'potential': potential, 'total': kinetic + potential}
 
     def accel(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray | None = None):
         """Acceleration ``q'' = M^-1 (F(q) + u)`` [m/s²]; ``u`` is the control force [N]."""
@@ -163,7 +201,9 @@ class Lattice(System):
 
     def held_stepper(self, config):
         """The compiled sample-and-hold interval (`lattice.compiled.held_stepper`, DOP853)."""
-        return compiled.held_stepper(self, config.rtol, config.atol)
+        from ucm_dynamics.lattice.compiled import held_stepper
+
+        return held_stepper(self, config.rtol, config.atol)
 
     def compiled_accel(self, q0):
         """The uncontrolled lattice as numba code (`lattice.compiled`; no guard)."""
@@ -184,6 +224,8 @@ class Lattice(System):
         """The compiled DOP853 closed loop (`lattice.compiled.iter_energy_control_dop853`:
         scipy's steps, segments as it goes) for no control or the closed-form energy law;
         None otherwise."""
+        from ucm_dynamics.lattice import compiled
+
         kernel_law = None if getattr(law, 'is_zero', False) else law
         if config.method != 'DOP853' or not compiled.supports(kernel_law):
             return None
@@ -202,12 +244,7 @@ def draw_toda_lattice(rng: np.random.Generator, n: int, boundary: str) -> dict:
     b = rng.uniform(0.5, 1.5, n + 1)
     m = rng.uniform(0.5, 1.5, n)
     count = n + 1 if boundary == 'fixed-fixed' else n
-    return {
-        'masses': m,
-        'kinds': np.full(count, springs.TODA),
-        'a': a[:count],
-        'b': b[:count],
-    }
+    return {'masses': m, 'kinds': np.full(count, springs.TODA), 'a': a[:count], 'b': b[:count]}
 
 
 def draw_mixed_lattice(
