@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ucm_dynamics.gyro.coupling import LINEAR, SINE, TODA
+from ucm_dynamics.gyro.dynamics import LINEAR, SINE, TODA
 from ucm_dynamics.gyro.model import SLEEPING
 
 

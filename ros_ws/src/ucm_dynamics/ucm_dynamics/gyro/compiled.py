@@ -7,8 +7,9 @@
 - :func:`variational_kernels`: the uncontrolled equations with their variational equations
   ``Φ' = J Φ`` and the divergence integral, for :mod:`ucm_dynamics.lyapunov`.
 
-The physics is :mod:`.dynamics`, which the model (`GyroGroup.accel`, `jacobian`) calls too;
-the closed-form control is `SyncLaw.force_closed_form`'s expression.
+The physics is the formulas of :mod:`.dynamics`, compiled here and evaluated over arrays by
+the model (`GyroGroup.accel`, `jacobian`), so the two agree to round-off (the coupling sums
+differ in order only); the closed-form control is `SyncLaw.force_closed_form`'s expression.
 """
 
 from __future__ import annotations
@@ -22,19 +23,37 @@ import numpy as np
 from ucm_dynamics import compiled_dop853, jit_cache
 from ucm_dynamics.gyro import dynamics
 from ucm_dynamics.gyro.control import NoControl, SyncLaw
-from ucm_dynamics.gyro.model import GyroGroup, GyroSingularity, GyroSystem
+from ucm_dynamics.gyro.model import NON_SLEEPING, GyroGroup, GyroSingularity, GyroSystem
 from ucm_dynamics.system import Segment
 
 # ---------------------------------------------------------------------------------------
 # right-hand sides
 
 
+# the formulas of `dynamics`, compiled for one gyro or bond
+_bond_force = njit(cache=True, inline='always')(dynamics.bond_force)
+_gyroscopic = njit(cache=True, inline='always')(dynamics.gyroscopic)
+_free_accel = njit(cache=True, inline='always')(dynamics.free_accel)
+_gyroscopic_slope = njit(cache=True, inline='always')(dynamics.gyroscopic_slope)
+_free_jacobian = njit(cache=True, inline='always')(dynamics.free_jacobian)
+
+
 @njit(cache=True)
 def _unconstrained(params, t, y, out):
-    """``a = F^gyro + T(θ)/I`` of the ``N`` gyros of ``y = (θ, θ', ...)`` into ``out[:N]``
-    (`dynamics.unconstrained`)."""
-    N = params[1].size
-    dynamics.unconstrained(params, t, y[:N], y[N : 2 * N], out)
+    """``a = F^gyro + T(θ)/I`` of the ``N`` gyros of ``y = (θ, θ', ...)`` into ``out[:N]``."""
+    non_sleeping = params[0]
+    alpha2, beta, c, e, f, omega, inertia, p_phi, p_psi = params[1:10]
+    bond_i, bond_j, bond_code, p1, p2 = params[10:15]
+    N = alpha2.size
+    for g in range(N):
+        term, sin = _gyroscopic(non_sleeping, alpha2[g], p_phi[g], p_psi[g], y[g])
+        out[g] = _free_accel(term, sin, y[N + g], beta[g], c[g], e[g], f[g], omega[g], t)
+    for b in range(bond_i.size):
+        i = bond_i[b]
+        j = bond_j[b]
+        force = _bond_force(bond_code[b], p1[b], p2[b], y[j] - y[i])[0]
+        out[i] += force / inertia[i]
+        out[j] -= force / inertia[j]
 
 
 @njit(cache=True)
@@ -73,7 +92,10 @@ def _variational(params, t, y, dydt):
     ``J = [[0, I, 0], [∂a/∂θ, ∂a/∂θ', ∂a/∂τ], [0, 0, 0]]``, and the divergence
     ``tr J = Σ (-c_g - 3 e_g θ_g'^2)`` integrated in the last slot (spec §3.7).
     """
-    N = params[1].size
+    non_sleeping = params[0]
+    alpha2, beta, c, e, f, omega, inertia, p_phi, p_psi = params[1:10]
+    bond_i, bond_j, bond_code, p1, p2 = params[10:15]
+    N = alpha2.size
     m = 2 * N + 1
     tau = y[2 * N]
     for g in range(N):
@@ -81,10 +103,24 @@ def _variational(params, t, y, dydt):
     _unconstrained(params, tau, y, dydt[N : 2 * N])
     dydt[2 * N] = 1.0
     # Jacobian blocks: dq (N×N), dv (diagonal), dt (N)
-    dq = np.empty((N, N))
+    dq = np.zeros((N, N))
     dv = np.empty(N)
     dt = np.empty(N)
-    divergence = dynamics.jacobian(params, tau, y[:N], y[N : 2 * N], dq, dv, dt)
+    divergence = 0.0
+    for g in range(N):
+        slope, cos, sin = _gyroscopic_slope(non_sleeping, alpha2[g], p_phi[g], p_psi[g], y[g])
+        dq[g, g], dv[g], dt[g] = _free_jacobian(
+            slope, cos, sin, y[N + g], beta[g], c[g], e[g], f[g], omega[g], tau
+        )
+        divergence += dv[g]
+    for bnd in range(bond_i.size):
+        i = bond_i[bnd]
+        j = bond_j[bnd]
+        k = _bond_force(bond_code[bnd], p1[bnd], p2[bnd], y[j] - y[i])[1]
+        dq[i, i] -= k / inertia[i]
+        dq[i, j] += k / inertia[i]
+        dq[j, j] -= k / inertia[j]
+        dq[j, i] += k / inertia[j]
     base = m
     # rows 0..N-1 of Φ' are rows N..2N-1 of Φ
     for r in range(N):
@@ -156,17 +192,36 @@ _HELD = compiled_dop853.build(_held, _held_guard, name='gyro_held', sources=_SOU
 
 
 def _group_params(group: GyroGroup, lo: np.ndarray, hi: np.ndarray, law=None) -> tuple:
-    """`GyroGroup.physics`, then the closed-form law's gains and the guard's intervals."""
+    gyros = group.gyros
+    bond_i, bond_j, code, p1, p2 = group.coupling.arrays()
     controlled = isinstance(law, SyncLaw)
     gain_c = float(law.c) if controlled else 0.0
     gain_k = float(law.k) if controlled else 0.0
+
+    def arr(x):
+        return np.ascontiguousarray(x, dtype=float)
+
     return (
-        *group.physics,
+        gyros.form == NON_SLEEPING,
+        arr(gyros.alpha * gyros.alpha),
+        arr(gyros.beta),
+        arr(gyros.c),
+        arr(gyros.e),
+        arr(gyros.f),
+        arr(gyros.omega),
+        arr(gyros.inertia),
+        arr(gyros.p_phi),
+        arr(gyros.p_psi),
+        np.ascontiguousarray(bond_i),
+        np.ascontiguousarray(bond_j),
+        np.ascontiguousarray(code),
+        arr(p1),
+        arr(p2),
         controlled,
         gain_c,
         gain_k,
-        np.ascontiguousarray(lo, dtype=float),
-        np.ascontiguousarray(hi, dtype=float),
+        arr(lo),
+        arr(hi),
     )
 
 
@@ -345,5 +400,6 @@ def held_stepper(system: GyroSystem, guard, rtol: float, atol: float):
     )
 
 
-jit_cache.drop_stale([_unconstrained, _closed_loop, _guard, _variational, _held, _held_guard],
-                     _SOURCES)  # fmt: skip
+jit_cache.drop_stale(
+    [_unconstrained, _closed_loop, _guard, _variational, _held, _held_guard], _SOURCES
+)

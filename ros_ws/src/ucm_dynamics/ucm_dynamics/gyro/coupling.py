@@ -1,7 +1,7 @@
 """Torsional couplings between slave gyros (spec lattice_and_gyros.md §3.2, eq. 4.3-4.19).
 
 Every coupling is a potential ``V(Δ)`` of the angle difference ``Δ = θ_j - θ_i`` (i < j)
-with force ``F(Δ) = V'(Δ)`` (the torques are computed by :mod:`.dynamics`, the energy here):
+with force ``F(Δ) = V'(Δ)`` (`dynamics.bond_force`, which the compiled runs compile too):
 
 =============  ================================  ====================  ==========
 type           V(Δ)                              F(Δ) = V'(Δ)          parameters
@@ -34,7 +34,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-SINE, TODA, LINEAR, LINEAR_CUBIC = 0, 1, 2, 3
+from ucm_dynamics.gyro import dynamics
+from ucm_dynamics.gyro.dynamics import LINEAR, SINE, TODA
+
 TYPES = ('sine', 'toda', 'linear', 'linear_cubic')
 ALIASES = {'harmonic': 'sine'}
 #: parameter names of each law, in order
@@ -338,6 +340,25 @@ class Coupling:
         for b in self.bonds:
             gamma[b.i, b.j] = gamma[b.j, b.i] = 1
         return gamma
+
+    def torques(self, theta: np.ndarray) -> np.ndarray:
+        """Coupling torque on each gyro ``T_i = Σ_j Γ_ij F_ij`` [N m], shape (n,)."""
+        out = np.zeros(self.n)
+        for code, i, j, p1, p2 in self._groups:
+            force = dynamics.bond_force(code, p1, p2, theta[j] - theta[i])[0]
+            out += np.bincount(i, force, self.n) - np.bincount(j, force, self.n)
+        return out
+
+    def stiffness(self, theta: np.ndarray) -> np.ndarray:
+        """``∂T_a/∂θ_b`` [N m/rad], shape (n, n): symmetric, rows sum to zero."""
+        out = np.zeros((self.n, self.n))
+        for code, i, j, p1, p2 in self._groups:
+            slope = dynamics.bond_force(code, p1, p2, theta[j] - theta[i])[1]
+            np.add.at(out, (i, i), -slope)
+            np.add.at(out, (j, j), -slope)
+            np.add.at(out, (i, j), slope)
+            np.add.at(out, (j, i), slope)
+        return out
 
     def energy(self, theta: np.ndarray) -> float:
         """Total coupling energy ``Σ_bonds V(θ_j - θ_i)`` [J]."""

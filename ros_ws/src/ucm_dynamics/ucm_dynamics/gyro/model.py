@@ -127,6 +127,7 @@ class Gyros:
     p_phi: np.ndarray
     p_psi: np.ndarray
     _alpha2: np.ndarray = field(init=False, repr=False)
+    _non_sleeping: bool = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         _check_form(self.form)
@@ -137,6 +138,7 @@ class Gyros:
         alpha2 = self.alpha * self.alpha
         alpha2.setflags(write=False)
         object.__setattr__(self, '_alpha2', alpha2)
+        object.__setattr__(self, '_non_sleeping', self.form == NON_SLEEPING)
 
     @classmethod
     def from_sets(
@@ -269,15 +271,36 @@ class Gyros:
 
     def gyroscopic(self, theta: np.ndarray) -> np.ndarray:
         """Gyroscopic term ``G(θ)`` [1/s^2] entering as ``θ'' = -G + ...`` (spec §3.1;
-        `dynamics.gyroscopic`). ``θ`` holds one angle per gyro, or any number for one gyro."""
-        theta = np.ascontiguousarray(theta, dtype=float)
-        if self.count != 1 and theta.shape != (self.count,):
-            raise ValueError(f'`theta` must hold {self.count} angles; got shape {theta.shape}')
-        out = np.empty_like(theta)
-        dynamics.gyroscopic_into(
-            self.form == NON_SLEEPING, self._alpha2, self.p_phi, self.p_psi, theta, out
+        `dynamics.gyroscopic`)."""
+        return dynamics.gyroscopic(self._non_sleeping, self._alpha2, self.p_phi, self.p_psi,
+                                   theta)[0]  # fmt: skip
+
+    def gyroscopic_slope(self, theta: np.ndarray) -> np.ndarray:
+        """``dG/dθ`` [1/s^2] (spec §3.1; `dynamics.gyroscopic_slope`)."""
+        return dynamics.gyroscopic_slope(self._non_sleeping, self._alpha2, self.p_phi,
+                                         self.p_psi, theta)[0]  # fmt: skip
+
+    def free_accel(self, t: float, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+        """``F^gyro(θ, θ', t)`` [rad/s^2] of each gyro (spec §3.1, eq. 4.2;
+        `dynamics.free_accel`)."""
+        term, sin = dynamics.gyroscopic(
+            self._non_sleeping, self._alpha2, self.p_phi, self.p_psi, theta
         )
-        return out
+        return dynamics.free_accel(
+            term, sin, theta_dot, self.beta, self.c, self.e, self.f, self.omega, t
+        )
+
+    def free_jacobian(
+        self, t: float, theta: np.ndarray, theta_dot: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Diagonal derivatives of ``F^gyro``: ``(dF/dθ, dF/dθ', dF/dt)``, each (g,)
+        (`dynamics.free_jacobian`)."""
+        slope, cos, sin = dynamics.gyroscopic_slope(
+            self._non_sleeping, self._alpha2, self.p_phi, self.p_psi, theta
+        )
+        return dynamics.free_jacobian(
+            slope, cos, sin, theta_dot, self.beta, self.c, self.e, self.f, self.omega, t
+        )
 
     def potential(self, theta: np.ndarray) -> np.ndarray:
         """Conservative potential per unit inertia ``U(θ)`` [1/s^2] with ``U' = G - β sin θ``.
@@ -355,41 +378,14 @@ class GyroGroup:
         index = int(bad[0])
         raise GyroSingularity(self.names[index], t, q[index], self.gyros.form)
 
-    @functools.cached_property
-    def physics(self) -> tuple:
-        """The group as the tuple the kernels of :mod:`.dynamics` read."""
-        gyros = self.gyros
-        bond_i, bond_j, code, p1, p2 = self.coupling.arrays()
-
-        def arr(x):
-            return np.ascontiguousarray(x, dtype=float)
-
-        return (
-            gyros.form == NON_SLEEPING,
-            arr(gyros.alpha * gyros.alpha),
-            arr(gyros.beta),
-            arr(gyros.c),
-            arr(gyros.e),
-            arr(gyros.f),
-            arr(gyros.omega),
-            arr(gyros.inertia),
-            arr(gyros.p_phi),
-            arr(gyros.p_psi),
-            np.ascontiguousarray(bond_i),
-            np.ascontiguousarray(bond_j),
-            np.ascontiguousarray(code),
-            arr(p1),
-            arr(p2),
-        )
-
     def accel(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray | None = None
     ) -> np.ndarray:
-        """``q'' = F^gyro + T(θ)/I + u`` [rad/s^2] (M = I; `dynamics.unconstrained`);
-        raises `GyroSingularity`."""
-        q = np.ascontiguousarray(q, dtype=float)
-        out = np.empty(self.n)
-        dynamics.accel_into(self.physics, float(t), q, np.ascontiguousarray(v, dtype=float), out)
+        """``q'' = F^gyro + T(θ)/I + u`` [rad/s^2] (M = I); raises `GyroSingularity`."""
+        with np.errstate(all='ignore'):
+            out = self.gyros.free_accel(t, q, v)
+            if self.coupling.bonds:
+                out += self.coupling.torques(q) / self.gyros.inertia
         if u is not None:
             out = out + u
         self._raise_if_singular(t, q, out)
@@ -398,20 +394,18 @@ class GyroGroup:
     def jacobian(
         self, t: float, q: np.ndarray, v: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(dq''/dq (n, n), dq''/dq' (n, n), dq''/dt (n,))`` of the uncontrolled group
-        (`dynamics.jacobian`).
+        """``(dq''/dq (n, n), dq''/dq' (n, n), dq''/dt (n,))`` of the uncontrolled group.
 
         ``dq''/dq' = diag(-c - 3 e θ'^2)`` (the divergence of the flow is its trace), the
         coupling enters ``dq''/dq`` as ``K(θ) / I_i`` row by row.
         """
-        q = np.ascontiguousarray(q, dtype=float)
-        n = self.n
-        dq, dv, dt = np.empty((n, n)), np.empty(n), np.empty(n)
-        dynamics.jacobian_into(
-            self.physics, float(t), q, np.ascontiguousarray(v, dtype=float), dq, dv, dt
-        )
-        self._raise_if_singular(t, q, np.diagonal(dq))
-        return dq, np.diag(dv), dt
+        with np.errstate(all='ignore'):
+            d_theta, d_rate, d_time = self.gyros.free_jacobian(t, q, v)
+            dq = np.diag(d_theta)
+            if self.coupling.bonds:
+                dq += self.coupling.stiffness(q) / self.gyros.inertia[:, None]
+        self._raise_if_singular(t, q, d_theta)
+        return dq, np.diag(d_rate), d_time
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """Energy-like function ``E = Σ I_i (θ_i'^2/2 + U_i(θ_i)) + V(θ)`` [J].
@@ -719,9 +713,9 @@ class GyroSystem(System):
     def held_stepper(self, config):
         """The compiled sample-and-hold interval with this system's guard
         (`gyro.compiled.held_stepper`, DOP853)."""
-        from ucm_dynamics.gyro import compiled
+        from ucm_dynamics.gyro.compiled import held_stepper
 
-        return compiled.held_stepper(self, self.interval, config.rtol, config.atol)
+        return held_stepper(self, self.interval, config.rtol, config.atol)
 
     def compiled_accel(self, q0):
         """The uncontrolled gyros as numba code (`gyro.compiled`), guarded by the intervals
