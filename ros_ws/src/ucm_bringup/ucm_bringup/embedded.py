@@ -38,7 +38,7 @@ from ucm_bringup.run_metadata import new_run_id, run_metadata
 from ucm_dynamics import plants
 from ucm_dynamics.integrators import record_times
 from ucm_dynamics.outputs import energy_table
-from ucm_dynamics.simulate import simulate_scenario
+from ucm_dynamics.simulate import Recorder, simulate_scenario
 from ucm_msgs_py import markers, topics
 
 #: zstd level of an embedded recording: float64 states hardly compress (Ex. 1: ratio 2.30 at
@@ -514,9 +514,9 @@ def _run_embedded(scenario, out, duration, control_period, command, progress, on
                 drawn, last_frame[0] = plants.drawn_samples(t, rate, last_frame[0])
                 blocks.submit(t, q, v, drawn)
 
-            record.block = record_block  # a compiled run's segments, as blocks
+            recorder = Recorder(record, record_block)  # a compiled run's segments, as blocks
             try:
-                simulate_scenario(scenario, duration, control_period, record, progress, on_step)
+                simulate_scenario(scenario, duration, control_period, recorder, progress, on_step)
             except BaseException:
                 blocks.close(draining=True)
                 raise

@@ -33,7 +33,9 @@ from ucm_dynamics.ticks import period_ns, tick_time
 
 __all__ = [
     'HELD_PATH_VARIABLE',
+    'Recorder',
     'advance_held',
+    'as_recorder',
     'held_accel',
     'held_stepper',
     'period_ns',
@@ -43,10 +45,29 @@ __all__ = [
     'tick_time',
 ]
 
-#: called at every record instant with (t, q, v, u): u is the control force applied at t.
-#: A recorder with a ``block(t, q, v)`` attribute gets a continuous run's samples a segment
-#: at a time instead (``t`` (k,), ``q, v`` (k, n); the law's force is its to evaluate).
-Recorder = Callable[[float, np.ndarray, np.ndarray, np.ndarray], None]
+
+@dataclass(frozen=True)
+class Recorder:
+    """Where a run's samples go.
+
+    ``sample(t, q, v, u)`` at every record instant (``u`` the control force applied at t);
+    ``block(t, q, v)``, if given, gets a continuous run's samples a segment at a time
+    instead (``t`` (k,), ``q, v`` (k, n); the law's force is its to evaluate). A plain
+    function is a recorder of samples (`as_recorder`).
+    """
+
+    sample: Callable[[float, np.ndarray, np.ndarray, np.ndarray], None]
+    block: Callable[[np.ndarray, np.ndarray, np.ndarray], None] | None = None
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> None:
+        self.sample(t, q, v, u)
+
+
+def as_recorder(recorder) -> Recorder | None:
+    """``recorder`` as a `Recorder`: None stays None, a function records samples."""
+    if recorder is None or isinstance(recorder, Recorder):
+        return recorder
+    return Recorder(recorder)
 
 
 @dataclass(frozen=True)
@@ -73,14 +94,15 @@ def simulate_continuous(
     A `Solver` hands out the run a `Segment` at a time: the generic integrators, or with
     ``compiled_run`` the system's compiled run when it has one. ``on_step(t, h)`` gets the
     time reached and the last step size [s] after every segment; a segment with a ``note``
-    (one line on the integrator's work so far) calls ``on_step(t, h, note)``. A recorder
-    with a ``block`` attribute (`Recorder`) gets the samples a segment at a time
-    (``progress`` then hears of the segment's last instant); otherwise it gets ``(t, q, v,
-    law(t, q, v))`` per sample.
+    (one line on the integrator's work so far) calls ``on_step(t, h, note)``. A `Recorder`
+    with a ``block`` gets the samples a segment at a time (``progress`` then hears of the
+    segment's last instant); otherwise it gets ``(t, q, v, law(t, q, v))`` per sample.
     """
     solver = Solver(model, config, q0, v0, t_bound=duration, law=law,
                     record_period=record_period, compiled_run=compiled_run)  # fmt: skip
-    block = getattr(recorder, 'block', None)
+    recorder = as_recorder(recorder)
+    block = None if recorder is None else recorder.block
+    law = solver.law
     while not solver.finished:
         seg = solver.advance_to(duration)
         if block is not None:
@@ -155,27 +177,7 @@ def simulate_scenario(
     model = scenario.model
     check = model.run_check(scenario.integrator, scenario.record_period, scenario.control_period)
     if check is not None:
-        record = recorder
-
-        def recorder(t, q, v, u):
-            check(t, q, v)
-            if record is not None:
-                record(t, q, v, u)
-
-        record_block = getattr(record, 'block', None)
-        if record_block is not None:
-
-            def checked_block(t, q, v):
-                for i in range(len(t)):
-                    try:
-                        check(t[i], q[i], v[i])
-                    except Exception:
-                        record_block(t[:i], q[:i], v[:i])  # what was good, then the error
-                        raise
-                record_block(t, q, v)
-
-            recorder.block = checked_block
-
+        recorder = _checked(as_recorder(recorder), check)
     if control_period is None:
         control_period = scenario.control_period
     args = (model, scenario.law, scenario.q0, scenario.v0, duration)
@@ -188,3 +190,27 @@ def simulate_scenario(
         *args, scenario.integrator, scenario.record_period, recorder, progress, on_step,
         compiled_run=True,
     )  # fmt: skip
+
+
+def _checked(record: Recorder | None, check: Callable) -> Recorder:
+    """`record` behind the system's ``check(t, q, v)`` of every sample: a block whose
+    sample i fails is recorded up to i, then the error raised."""
+
+    def sample(t, q, v, u):
+        check(t, q, v)
+        if record is not None:
+            record(t, q, v, u)
+
+    if record is None or record.block is None:
+        return Recorder(sample)
+
+    def block(t, q, v):
+        for i in range(len(t)):
+            try:
+                check(t[i], q[i], v[i])
+            except Exception:
+                record.block(t[:i], q[:i], v[:i])  # what was good, then the error
+                raise
+        record.block(t, q, v)
+
+    return Recorder(sample, block)

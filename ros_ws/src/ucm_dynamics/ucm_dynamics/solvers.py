@@ -35,6 +35,7 @@ from ucm_dynamics.integrators import (
     step_interval,
     step_interval_implicit,
 )
+from ucm_dynamics.law import Law, as_law
 from ucm_dynamics.system import HeldStepper, Segment, System
 
 __all__ = [
@@ -126,8 +127,8 @@ class Solver:
         Start time [s] (a continuous run starts at 0).
     t_bound : float, optional
         End of a continuous run [s] (needed without a held force).
-    law : callable ``law(t, q, v) -> u``, optional
-        The continuous run's control (None: none).
+    law : Law or callable ``law(t, q, v) -> u``, optional
+        The continuous run's control (None: none; a function is wrapped by `law.as_law`).
     record_period : float, optional
         The continuous run's sampling period [s] (None: its two ends).
     compiled_run : bool
@@ -156,11 +157,11 @@ class Solver:
         *,
         t0: float = 0.0,
         t_bound: float | None = None,
-        law: Callable | None = None,
+        law: Law | Callable | None = None,
         record_period: float | None = None,
         compiled_run: bool = True,
     ) -> None:
-        self.system, self.config, self.law = system, config, law
+        self.system, self.config, self.law = system, config, as_law(law)
         self.compiled_run = compiled_run
         self.t_bound, self.record_period = t_bound, record_period
         self.t_now = float(t0)
@@ -230,7 +231,7 @@ class Solver:
                 run = own(self.q, self.v, self.t_bound, config, self.record_period)
             if run is not None:
                 return run
-        closed_loop = getattr(law, 'closed_loop_accel', None)  # a law may fuse model and force
+        closed_loop = None if law is None else law.closed_loop_accel
 
         def accel(t, q, v):
             if closed_loop is not None:

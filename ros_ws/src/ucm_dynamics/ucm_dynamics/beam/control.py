@@ -39,6 +39,7 @@ from ucm_dynamics.beam.constraints import NodalConstraint
 from ucm_dynamics.beam.model import BeamModel
 from ucm_dynamics.constraints import LinearConstraint
 from ucm_dynamics.integrators import IntegratorConfig, Trajectory, integrate
+from ucm_dynamics.law import Law
 
 __all__ = [
     'BeamInstabilityError',
@@ -56,7 +57,7 @@ _CHECK_TIMES = (0.0, 1.0e-3, 0.0123, 0.0377, 0.1, 0.2345, 0.5, 1.0)
 
 
 @dataclass(frozen=True, eq=False)
-class BeamTrackingLaw:
+class BeamTrackingLaw(Law):
     """``u = law(t, f, f')``: the UK control force of beam constraints in f-space (pure).
 
     Same call signature as the lattice's `EnergyLaw`; `u` is the generalised force on the

@@ -30,6 +30,7 @@ from ucm_dynamics.beam import tangent as _tangent
 from ucm_dynamics.beam.control import BeamTrackingLaw
 from ucm_dynamics.beam.model import BeamModel
 from ucm_dynamics.generalized_alpha import ImplicitSystem
+from ucm_dynamics.law import Law
 
 _SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 TANGENTS = ('split', 'analytic', 'fd')
@@ -184,7 +185,7 @@ class SplitBeamSystem(BeamSystem):
 
 
 @dataclass(frozen=True, eq=False)
-class ImplicitUKLaw:
+class ImplicitUKLaw(Law):
     """The UK tracking law Q_c = A_fᵀ G⁺ (b_f − Wᵀ Q_f) (spec §12) for generalized-alpha.
 
     With Q_f = Q_ext,f − Q_el,f(f) the force the integrator has just evaluated, the law is
@@ -238,7 +239,7 @@ def continuous_segments(model: BeamModel, law, q0, v0, duration: float, config, 
             'law_linearisation': implicit.linearisation,
             'law_from_force': implicit.from_force,
         }
-    elif getattr(law, 'is_zero', False):
+    elif law is None or law.is_zero:
         control = {}
     else:
         control = {'law': law}

@@ -22,7 +22,7 @@ import numpy as np
 
 from ucm_dynamics import compiled_dop853, jit_cache
 from ucm_dynamics.gyro import dynamics
-from ucm_dynamics.gyro.control import NoControl, SyncLaw
+from ucm_dynamics.gyro.control import SyncLaw
 from ucm_dynamics.gyro.model import NON_SLEEPING, GyroGroup, GyroSingularity, GyroSystem
 from ucm_dynamics.system import Segment
 
@@ -229,7 +229,7 @@ def supports(system, law) -> bool:
     """True if :func:`simulate_fast` runs this pair (closed-form `SyncLaw`, no control)."""
     if not isinstance(system, GyroSystem):
         return False
-    if law is None or isinstance(law, NoControl) or getattr(law, 'is_zero', False):
+    if law is None or law.is_zero:
         return True
     return (
         isinstance(law, SyncLaw)

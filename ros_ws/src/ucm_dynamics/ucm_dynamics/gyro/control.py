@@ -34,6 +34,7 @@ import numpy as np
 
 from ucm_dynamics import constraints, fundamental
 from ucm_dynamics.gyro.model import GyroSystem
+from ucm_dynamics.law import Law
 
 SOLVERS = ('closed_form', 'uk')
 
@@ -57,7 +58,7 @@ def tracking_matrix(n_slaves: int) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class SyncLaw:
+class SyncLaw(Law):
     """Synchronisation law ``u = law(t, q, v)`` (pure), shape (n+1,), ``u[0] = 0``.
 
     Parameters
@@ -232,7 +233,7 @@ class ClosedLoop:
 
 
 @dataclass(frozen=True)
-class NoControl:
+class NoControl(Law):
     """The uncontrolled system: ``u = 0`` (``control.law: none``)."""
 
     n: int

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ucm_dynamics import constraints, fundamental
+from ucm_dynamics.law import Law
 from ucm_dynamics.system import System
 
 SOLVERS = ('closed_form', 'uk')
@@ -54,7 +55,7 @@ def placement_message(actuators: np.ndarray, n: int) -> str:
 
 
 @dataclass(frozen=True)
-class EnergyLaw:
+class EnergyLaw(Law):
     """Energy-control law ``u = law(t, q, v)`` for one lattice (pure).
 
     Parameters

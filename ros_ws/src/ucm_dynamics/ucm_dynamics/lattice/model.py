@@ -226,7 +226,7 @@ class Lattice(System):
         None otherwise."""
         from ucm_dynamics.lattice import compiled
 
-        kernel_law = None if getattr(law, 'is_zero', False) else law
+        kernel_law = None if law is None or law.is_zero else law
         if config.method != 'DOP853' or not compiled.supports(kernel_law):
             return None
         return compiled.iter_energy_control_dop853(

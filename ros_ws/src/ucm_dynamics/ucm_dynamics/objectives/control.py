@@ -38,6 +38,7 @@ import numpy as np
 
 from ucm_dynamics import fundamental
 from ucm_dynamics.fundamental import MassMatrix
+from ucm_dynamics.law import Law
 from ucm_dynamics.objectives.derivation import Objective, ObjectiveError
 
 __all__ = ['ObjectiveLaw', 'actuated_indices', 'contradictory_rows']
@@ -85,7 +86,7 @@ def actuated_indices(
 
 
 @dataclass(frozen=True, eq=False)
-class ObjectiveLaw:
+class ObjectiveLaw(Law):
     """``u = law(t, q, v)``: the UK force of an objective on a plant.
 
     Parameters

@@ -28,6 +28,7 @@ import yaml
 
 from ucm_dynamics import memory, plants
 from ucm_dynamics.integrators import IntegratorConfig
+from ucm_dynamics.law import Law
 from ucm_dynamics.scenarios.schema import LEAF_KINDS, OBJECTIVE_LAW, Field, bound_text
 
 
@@ -628,7 +629,7 @@ def _prefixed(message: str, prefix: str) -> str:
 
 
 @dataclass(frozen=True)
-class ZeroLaw:
+class ZeroLaw(Law):
     """The uncontrolled plant: ``u = 0``."""
 
     n: int

@@ -1,0 +1,51 @@
+"""The interface of a control law: what a solver may ask of any law.
+
+A law is ``u = law(t, q, v)``: the generalised force on the system's coordinates [the
+plant's force units] at time ``t`` [s] and state ``(q, q')``, shape (n,) (`System.accel`
+applies it as ``M⁻¹ (F + u)``). Its capabilities are attributes of this base class, with
+defaults, so no caller probes for them:
+
+- ``is_zero``: True for a law that never acts (``u ≡ 0``); a solver then runs the
+  uncontrolled system (a compiled run, where the system has one);
+- ``closed_loop_accel(t, q, v) -> q''`` [coordinate units/s²]: the closed-loop acceleration
+  in one call, for a law that computes it along with its force (one elastic force per
+  stage instead of two); None: ``system.accel(t, q, v, law(t, q, v))``.
+
+A plain function ``f(t, q, v)`` is a law too: `as_law` wraps it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class Law:
+    """Base of the control laws (see the module docstring for the capabilities)."""
+
+    is_zero: bool = False
+    closed_loop_accel: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        raise NotImplementedError(f'{type(self).__name__} must define __call__(t, q, v)')
+
+
+@dataclass(frozen=True, eq=False)
+class FunctionLaw(Law):
+    """A plain function ``u = function(t, q, v)`` as a `Law` (no capabilities)."""
+
+    function: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.function(t, q, v)
+
+
+def as_law(law) -> Law | None:
+    """``law`` as a `Law`: None stays None (no control), a function is wrapped."""
+    if law is None or isinstance(law, Law):
+        return law
+    if not callable(law):
+        raise ValueError(f'`law` must be a Law or a function law(t, q, v); got {law!r:.80}')
+    return FunctionLaw(law)
