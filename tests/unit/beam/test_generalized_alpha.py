@@ -18,6 +18,7 @@ from ucm_dynamics.integrators import (
     step_interval,
     step_interval_implicit,
 )
+from ucm_dynamics.system import MassOperator
 
 
 class Chain(ga.ImplicitSystem):
@@ -28,6 +29,11 @@ class Chain(ga.ImplicitSystem):
         self.K = np.atleast_2d(np.asarray(K, dtype=float))
         self.f = np.zeros(self.M.shape[0]) if f is None else np.asarray(f, dtype=float)
         self.bandwidth = self.M.shape[0] - 1
+        self.mass = MassOperator.banded(
+            dense_to_banded(self.M, self.bandwidth),
+            apply=lambda x: self.M @ x,
+            solve=lambda rhs: np.linalg.solve(self.M, rhs),
+        )
 
     @classmethod
     def springs(cls, masses, stiffnesses):
@@ -44,15 +50,6 @@ class Chain(ga.ImplicitSystem):
 
     def energy(self, q, v):
         return 0.5 * v @ self.M @ v + 0.5 * q @ self.K @ q - self.f @ q
-
-    def mass_banded(self):
-        return dense_to_banded(self.M, self.bandwidth)
-
-    def mass_times(self, x):
-        return self.M @ x
-
-    def mass_solve(self, rhs):
-        return np.linalg.solve(self.M, rhs)
 
     def force(self, t, q, v):
         return self.f - self.K @ q

@@ -140,7 +140,7 @@ def test_the_band_cholesky_is_lapacks_to_round_off_and_reports_the_pivot():
     system = BeamSystem.of(model)
     f = model.initial_state()[0] + 1e-6 * np.random.default_rng(2).standard_normal(model.n_free)
     K = np.asfortranarray(system.kernels.tangent_band(f))
-    M = np.asfortranarray(system.mass_band)
+    M = np.asfortranarray(system.mass.band)
     for beta_prime in (1e9, 1e7):
         factor = np.empty(M.shape, order='F')
         assert band_kernels.factorise_band(M, K, beta_prime, factor) == 0
@@ -164,7 +164,7 @@ def test_the_band_cholesky_is_lapacks_to_round_off_and_reports_the_pivot():
 
 def test_the_compressed_mass_product_is_the_band_product():
     model = _beam(8)
-    band = np.asfortranarray(BeamSystem.of(model).mass_band)
+    band = np.asfortranarray(BeamSystem.of(model).mass.band)
     ptr, idx, val = band_kernels.mass_sparse(band)
     x = np.random.default_rng(3).standard_normal(band.shape[1])
     out = np.empty_like(x)

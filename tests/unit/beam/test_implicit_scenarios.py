@@ -20,6 +20,7 @@ from ucm_dynamics.integrators import (
 )
 from ucm_dynamics.scenarios import ScenarioError
 from ucm_dynamics.simulate import simulate_scenario
+from ucm_dynamics.system import MassOperator
 
 ALPHA = ['integrator.method=generalized_alpha', 'integrator.dt=1e-4']
 SMALL = ['beam.n_elements=4', 'run.duration=0.01', 'run.record_period=1e-3']
@@ -121,18 +122,10 @@ class TrackedRows(ImplicitSystem):
     (an `ImplicitSystem` with M = 1; its ∂/∂ẏ is left out of S, as the beam's is)."""
 
     bandwidth = 2
+    mass = MassOperator.banded(dense_to_banded(np.eye(3), 2), solve=lambda rhs: rhs)
 
     def __init__(self, target, c, k):
         self.target, self.c, self.k = target, c, k
-
-    def mass_banded(self):
-        return dense_to_banded(np.eye(3), 2)
-
-    def mass_times(self, x):
-        return x
-
-    def mass_solve(self, rhs):
-        return rhs
 
     def force(self, t, y, v):
         r, r_dot, r_ddot = self.target(t)

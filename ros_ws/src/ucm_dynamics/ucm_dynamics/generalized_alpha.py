@@ -86,6 +86,15 @@ import math
 import numpy as np
 
 from ucm_dynamics import band_storage
+from ucm_dynamics.integrator_config import (
+    DEFAULT_NEWTON_TOL,
+    DEFAULT_RHO_INF,
+    MAX_ITERATIONS,
+    validate_max_iterations,
+    validate_newton_tol,
+    validate_rho_inf,
+)
+from ucm_dynamics.system import MassOperator
 
 Law = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 #: ``(t, q, v, Q) -> u``: a law given the force Q(t, q, v) the integrator just evaluated
@@ -96,9 +105,6 @@ Linearisation = Callable[
     [float, np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]
 ]
 
-DEFAULT_RHO_INF = 0.9
-DEFAULT_NEWTON_TOL = 1e-8
-MAX_ITERATIONS = 10
 SLOW_ITERATIONS = 6
 WASTE_BUDGET = 20
 SOFT_REFRESH_EVERY = 10
@@ -131,7 +137,7 @@ class ImplicitSystem:
     - ``compiled_steps``: ``(fn, args)``, a numba loop of whole steps (see
       `GeneralizedAlpha.advance`; None: the Python step);
     - ``tangent_part_banded(t, q, v, part)``: K split as K_stiff (``part='stiff'``) +
-      K_soft (``'soft'``), each in the band of `mass_banded` (the part that an old factor
+      K_soft (``'soft'``), each in the band of `mass` (the part that an old factor
       gets wrong first and the rest; for the beam the volumetric penalty, whose rotation
       with the cross-sections is amplified by (ω_max h)² in the iteration): then the
       integrator refreshes K_stiff at every refresh and K_soft at every
@@ -140,26 +146,21 @@ class ImplicitSystem:
 
     #: half-bandwidth kd of M and K (upper band storage has kd + 1 rows)
     bandwidth: int
+    #: M as a banded `ucm_dynamics.system.MassOperator` with the band of K (``mass.band``,
+    #: ``mass.solve``)
+    mass: MassOperator
     refresh_cost: float = WASTE_BUDGET
     soft_refresh_every: int = SOFT_REFRESH_EVERY
     compiled_force: tuple | None = None
     compiled_steps: tuple | None = None
     tangent_part_banded: Callable[..., np.ndarray] | None = None
 
-    def mass_banded(self) -> np.ndarray:
-        """M in upper symmetric band storage, shape (kd + 1, n): ab[kd + i − j, j] = M[i, j]."""
-        raise NotImplementedError
-
-    def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
-        """M⁻¹ rhs."""
-        raise NotImplementedError
-
     def force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Q(t, q, v): every generalised force except the control u."""
         raise NotImplementedError
 
     def tangent_banded(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """K = −∂Q/∂q (symmetric) in the band storage of `mass_banded`."""
+        """K = −∂Q/∂q (symmetric) in the band storage of `mass` (``mass.band``)."""
         raise NotImplementedError
 
 
@@ -197,27 +198,6 @@ class AlphaCoefficients:
         gamma = 0.5 - alpha_m + alpha_f
         beta = 0.25 * (1.0 - alpha_m + alpha_f) ** 2
         return cls(rho, alpha_m, alpha_f, gamma, beta)
-
-
-def validate_rho_inf(rho_inf: float) -> None:
-    if isinstance(rho_inf, bool) or not isinstance(rho_inf, int | float):
-        raise ValueError(f'`rho_inf` must be a number in [0, 1]; got {rho_inf!r}')
-    if not (math.isfinite(rho_inf) and 0.0 <= rho_inf <= 1.0):
-        raise ValueError(f'`rho_inf` must lie in [0, 1]; got {rho_inf}')
-
-
-def validate_newton_tol(newton_tol: float) -> None:
-    if isinstance(newton_tol, bool) or not isinstance(newton_tol, int | float):
-        raise ValueError(f'`newton_tol` must be a positive number; got {newton_tol!r}')
-    if not (math.isfinite(newton_tol) and newton_tol > 0):
-        raise ValueError(f'`newton_tol` must be positive (units of q); got {newton_tol}')
-
-
-def validate_max_iterations(max_iterations: int) -> None:
-    if isinstance(max_iterations, bool) or not isinstance(max_iterations, int | np.integer):
-        raise ValueError(f'`max_iterations` must be an integer >= 1; got {max_iterations!r}')
-    if max_iterations < 1:
-        raise ValueError(f'`max_iterations` must be an integer >= 1; got {max_iterations}')
 
 
 @dataclass(frozen=True)
@@ -375,7 +355,7 @@ class GeneralizedAlpha:
         self.law_from_force = law_from_force
         self.cache = NewtonCache() if cache is None else cache
         self.max_iterations = int(max_iterations)
-        self.mass_band = np.asfortranarray(system.mass_banded(), dtype=float)
+        self.mass_band = np.asfortranarray(system.mass.band, dtype=float)
         self.mass_sparse = band_storage.mass_sparse(self.mass_band)
         self.refresh_cost = float(system.refresh_cost)
         self.soft_refresh_every = int(system.soft_refresh_every)
@@ -425,7 +405,7 @@ class GeneralizedAlpha:
         u = self.control(t, q, v, rhs)
         if u is not None:
             rhs = rhs + u
-        return self.system.mass_solve(rhs)
+        return self.system.mass.solve(rhs)
 
     def start(self, t: float, q: np.ndarray, v: np.ndarray) -> _State:
         q = np.array(q, dtype=float)
@@ -440,7 +420,7 @@ class GeneralizedAlpha:
         if band.shape != self.mass_band.shape:
             raise ValueError(
                 f'`{name}` must return the band shape {self.mass_band.shape} of '
-                f'`mass_banded`; got {band.shape}'
+                f'`mass.band`; got {band.shape}'
             )
         return band
 

@@ -21,22 +21,24 @@ asks through :func:`implicit_system`.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 import math
 
 import numpy as np
 
 from ucm_dynamics import generalized_alpha as galpha
+from ucm_dynamics.integrator_config import (  # noqa: F401 (the settings, re-exported)
+    ADAPTIVE_METHODS,
+    FIXED_STEP_METHODS,
+    IMPLICIT_METHODS,
+    METHODS,
+    IntegratorConfig,
+    validate_method,
+)
 from ucm_dynamics.system import Segment
 
 Accel = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 Observer = Callable[[float, np.ndarray, np.ndarray], None]
 Progress = Callable[[float], None]
-
-FIXED_STEP_METHODS = ('verlet', 'modified_verlet', 'rk4')
-ADAPTIVE_METHODS = ('DOP853', 'RK45', 'RK23', 'Radau', 'BDF', 'LSODA')
-IMPLICIT_METHODS = ('generalized_alpha',)
-METHODS = FIXED_STEP_METHODS + ADAPTIVE_METHODS + IMPLICIT_METHODS
 
 
 def _scipy_solver(method: str):
@@ -48,65 +50,8 @@ def _scipy_solver(method: str):
     return getattr(scipy.integrate, method)
 
 
-@dataclass(frozen=True)
-class IntegratorConfig:
-    """How to integrate: method name, fixed step ``dt`` [s] or tolerances.
-
-    ``rho_inf`` (spectral radius at infinite frequency, in [0, 1]), ``newton_tol``
-    (accepted size of the last Newton correction, units of q) and ``max_iterations``
-    (Newton corrections per fresh factor within a step) are used by
-    ``'generalized_alpha'`` only.
-    """
-
-    method: str = 'DOP853'
-    dt: float | None = None
-    rtol: float = 1e-10
-    atol: float = 1e-13
-    rho_inf: float = galpha.DEFAULT_RHO_INF
-    newton_tol: float = galpha.DEFAULT_NEWTON_TOL
-    max_iterations: int = galpha.MAX_ITERATIONS
-
-    def __post_init__(self) -> None:
-        validate_method(
-            self.method,
-            self.dt,
-            self.rtol,
-            self.atol,
-            rho_inf=self.rho_inf,
-            newton_tol=self.newton_tol,
-            max_iterations=self.max_iterations,
-        )
-
-
 #: the result of a whole run: a `Segment` of every record instant
 Trajectory = Segment
-
-
-def validate_method(
-    method: str,
-    dt: float | None,
-    rtol: float,
-    atol: float,
-    *,
-    rho_inf: float = galpha.DEFAULT_RHO_INF,
-    newton_tol: float = galpha.DEFAULT_NEWTON_TOL,
-    max_iterations: int = galpha.MAX_ITERATIONS,
-) -> None:
-    """Raise ValueError naming the argument when the integrator settings are unusable."""
-    if method not in METHODS:
-        raise ValueError(f'`method` must be one of {", ".join(METHODS)}; got {method!r}')
-    if method in IMPLICIT_METHODS:
-        galpha.validate_rho_inf(rho_inf)
-        galpha.validate_newton_tol(newton_tol)
-        galpha.validate_max_iterations(max_iterations)
-    if method in FIXED_STEP_METHODS or method in IMPLICIT_METHODS:
-        if dt is None or not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f'`dt` must be a positive step [s] for method {method!r}; got {dt}')
-    else:
-        if not (math.isfinite(rtol) and 0 < rtol < 1):
-            raise ValueError(f'`rtol` must lie in (0, 1); got {rtol}')
-        if not (math.isfinite(atol) and atol > 0):
-            raise ValueError(f'`atol` must be positive; got {atol}')
 
 
 # ---------------------------------------------------------------------------------------

@@ -37,10 +37,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from ucm_dynamics.fundamental import MassMatrix
-    from ucm_dynamics.integrators import IntegratorConfig
+    from ucm_dynamics.integrator_config import IntegratorConfig
 
-__all__ = ['KINDS', 'CompiledAccel', 'HeldStepper', 'MassOperator', 'Segment', 'System']
+_EPS = np.finfo(float).eps
+
+__all__ = [
+    'KINDS',
+    'CompiledAccel',
+    'HeldStepper',
+    'MassMatrix',
+    'MassOperator',
+    'Segment',
+    'System',
+]
 
 KINDS = ('diagonal', 'dense', 'banded')
 
@@ -231,13 +240,151 @@ class MassOperator:
 
     @functools.cached_property
     def factorised(self) -> MassMatrix:
-        """The same M with its symmetric square roots (`fundamental.MassMatrix`), for the
-        fundamental equation's form 1."""
-        from ucm_dynamics.fundamental import MassMatrix
-
+        """The same M with its symmetric square roots (`MassMatrix`), for the fundamental
+        equation's form 1."""
         if self.kind == 'diagonal':
             return MassMatrix.from_diagonal(self.values)
         return MassMatrix.from_dense(self.matrix())
+
+
+@dataclass(frozen=True, eq=False)
+class MassMatrix:
+    """A symmetric positive definite matrix with its square roots, factorised once.
+
+    Dense matrices are factorised by the symmetric eigen-decomposition ``M = V diag(w) V^T``
+    (``numpy.linalg.eigh``), which gives the symmetric roots ``M^(+-1/2) = V diag(w^(+-1/2))
+    V^T`` used literally in spec eq. 2.7. A Cholesky factor ``L`` would give the same force
+    (``F_C = L (A L^-T)^+ (b - A a)``), but the symmetric root is the one the spec writes.
+    Diagonal matrices keep only the vectors ``m``, ``m^(1/2)``, ``m^(-1/2)``, ``1/m``.
+
+    The same class serves for the cost weight ``N`` of the fundamental equation's weighted
+    form (`ucm_dynamics.fundamental`).
+
+    Build it with `from_dense` or `from_diagonal`; do not call the constructor directly.
+
+    Attributes
+    ----------
+    n : int
+        Dimension.
+    diagonal : ndarray, shape (n,) or None
+        The diagonal entries [kg] when the matrix is diagonal, otherwise None.
+    """
+
+    n: int
+    diagonal: np.ndarray | None
+    _dense: np.ndarray | None
+    _sqrt: np.ndarray
+    _inv_sqrt: np.ndarray
+    _inv: np.ndarray
+
+    @classmethod
+    def from_dense(cls, M: np.ndarray, *, name: str = 'M') -> MassMatrix:
+        """Factorise a dense symmetric positive definite matrix.
+
+        Parameters
+        ----------
+        M : ndarray, shape (n, n)
+            Symmetric (to relative 1e-10) positive definite, every entry finite.
+        name : str
+            Name of the argument, used in error messages.
+
+        Raises
+        ------
+        ValueError
+            If `M` is not square, not finite, not symmetric or not positive definite.
+        """
+        M = np.asarray(M, dtype=float)
+        if M.ndim != 2 or M.shape[0] != M.shape[1]:
+            raise ValueError(f'`{name}` must be a square matrix (n, n), got shape {M.shape}')
+        if not np.all(np.isfinite(M)):
+            raise ValueError(f'`{name}` must be finite')
+        scale = np.max(np.abs(M), initial=0.0)
+        if np.max(np.abs(M - M.T), initial=0.0) > 1e-10 * scale:
+            raise ValueError(f'`{name}` must be symmetric')
+        M = 0.5 * (M + M.T)
+        w, V = np.linalg.eigh(M)
+        n = M.shape[0]
+        if n and not w[0] > max(n, 1) * _EPS * w[-1]:
+            raise ValueError(
+                f'`{name}` must be positive definite (smallest eigenvalue {w[0]:.3g}, '
+                f'largest {w[-1]:.3g})'
+            )
+        root = np.sqrt(w)
+        return cls(
+            n=n,
+            diagonal=None,
+            _dense=M,
+            _sqrt=(V * root) @ V.T,
+            _inv_sqrt=(V / root) @ V.T,
+            _inv=(V / w) @ V.T,
+        )
+
+    @classmethod
+    def from_diagonal(cls, m: np.ndarray, *, name: str = 'M') -> MassMatrix:
+        """Store a diagonal matrix ``diag(m)`` without forming an ``n x n`` array.
+
+        Parameters
+        ----------
+        m : ndarray, shape (n,)
+            Diagonal entries, each finite and > 0 [kg].
+        name : str
+            Name of the argument, used in error messages.
+
+        Raises
+        ------
+        ValueError
+            If `m` is not 1-D, not finite or has an entry <= 0.
+        """
+        m = np.array(m, dtype=float)
+        if m.ndim != 1:
+            raise ValueError(f'`{name}` diagonal masses must be 1-D (n,), got shape {m.shape}')
+        if not np.all(np.isfinite(m)) or not np.all(m > 0.0):
+            raise ValueError(f'`{name}` diagonal masses must be finite and > 0')
+        m.setflags(write=False)
+        root = np.sqrt(m)
+        return cls(
+            n=m.size, diagonal=m, _dense=None, _sqrt=root, _inv_sqrt=1.0 / root, _inv=1.0 / m
+        )
+
+    @classmethod
+    def identity(cls, n: int) -> MassMatrix:
+        """The identity (the gyros' master-slave system, spec §3.3: M = I)."""
+        return cls.from_diagonal(np.ones(n), name='M')
+
+    @property
+    def is_diagonal(self) -> bool:
+        """True when only the diagonal is stored."""
+        return self.diagonal is not None
+
+    def to_dense(self) -> np.ndarray:
+        """The matrix as a dense ``(n, n)`` array (for tests and small systems)."""
+        return np.diag(self.diagonal) if self.is_diagonal else self._dense.copy()
+
+    def matvec(self, x: np.ndarray) -> np.ndarray:
+        """``M x`` for ``x`` of shape (n,)."""
+        return self.diagonal * x if self.is_diagonal else self._dense @ x
+
+    def solve(self, x: np.ndarray) -> np.ndarray:
+        """``M^-1 x`` for ``x`` of shape (n,) or (n, k)."""
+        if not self.is_diagonal:
+            return self._inv @ x
+        return self._inv * x if np.ndim(x) == 1 else self._inv[:, None] * x
+
+    def sqrt_matvec(self, x: np.ndarray) -> np.ndarray:
+        """``M^(1/2) x`` for ``x`` of shape (n,)."""
+        return self._sqrt * x if self.is_diagonal else self._sqrt @ x
+
+    def inv_sqrt_matvec(self, x: np.ndarray) -> np.ndarray:
+        """``M^(-1/2) x`` for ``x`` of shape (n,)."""
+        return self._inv_sqrt * x if self.is_diagonal else self._inv_sqrt @ x
+
+    def times_inv_sqrt(self, A: np.ndarray) -> np.ndarray:
+        """``A M^(-1/2)`` for ``A`` of shape (m, n)."""
+        return A * self._inv_sqrt if self.is_diagonal else A @ self._inv_sqrt
+
+    def times_inv(self, A: np.ndarray) -> np.ndarray:
+        """``A M^-1`` for ``A`` of shape (m, n)."""
+        return A * self._inv if self.is_diagonal else A @ self._inv
 
 
 class System:

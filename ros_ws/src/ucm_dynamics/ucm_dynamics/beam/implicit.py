@@ -31,6 +31,7 @@ from ucm_dynamics.beam.control import BeamTrackingLaw
 from ucm_dynamics.beam.model import BeamModel
 from ucm_dynamics.generalized_alpha import ImplicitSystem
 from ucm_dynamics.law import Law
+from ucm_dynamics.system import MassOperator
 
 _SYSTEMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 TANGENTS = ('split', 'analytic', 'fd')
@@ -65,8 +66,9 @@ class BeamSystem(ImplicitSystem):
         central differences of the force (`ucm_dynamics.beam.tangent`).
     colouring : tangent.BandColouring
         Where the coloured differences of the tangent land in the band.
-    mass_band : ndarray, shape (kd + 1, n_f), [kg, kg·m, kg·m²]
-        M_f in upper symmetric band storage with the tangent's kd.
+    mass : MassOperator
+        M_f [kg, kg·m, kg·m²], banded with the tangent's kd (``mass.band``, shape
+        (kd + 1, n_f)); products and solves by the model's `boundary.MassSolver`.
     kernels : elastic_compiled.ReducedKernels
         Compiled reduced force and analytic tangent.
     soft_kernels : elastic_compiled.ReducedKernels
@@ -82,7 +84,7 @@ class BeamSystem(ImplicitSystem):
     model: BeamModel
     tangent: str
     colouring: _tangent.BandColouring
-    mass_band: np.ndarray
+    mass: MassOperator
     kernels: elastic_compiled.ReducedKernels
     soft_kernels: elastic_compiled.ReducedKernels
     gravity: np.ndarray
@@ -100,12 +102,15 @@ class BeamSystem(ImplicitSystem):
             colouring = _tangent.BandColouring.build(model)
             mass_band = _tangent.dense_to_banded(model.mass_solver.dense(), colouring.bandwidth)
             mass_band.setflags(write=False)
+            mass = MassOperator.banded(mass_band, apply=model.mass_times,
+                                       solve=model.mass_solver.solve,
+                                       matrix=model.mass_solver.dense)  # fmt: skip
             kind = SplitBeamSystem if tangent == 'split' else BeamSystem
             system = kind(
                 model,
                 tangent,
                 colouring,
-                mass_band,
+                mass,
                 _tangent.reduced_kernels(model),
                 _tangent.soft_kernels(model),
                 model.gravity_force_f,
@@ -137,15 +142,6 @@ class BeamSystem(ImplicitSystem):
                 k.n_nodes, k.P, k.bandwidth, *k.args, elastic_compiled.BLOCK, G_s,
                 w_s)  # fmt: skip
         return compiled.function('advance_steps'), args
-
-    def mass_banded(self) -> np.ndarray:
-        return self.mass_band
-
-    def mass_times(self, x: np.ndarray) -> np.ndarray:
-        return self.model.mass_times(x)
-
-    def mass_solve(self, rhs: np.ndarray) -> np.ndarray:
-        return self.model.mass_solver.solve(rhs)
 
     def force(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Q = Q_ext,f − Q_el,f(f) [N, N·m] (the beam has no velocity-dependent force)."""
