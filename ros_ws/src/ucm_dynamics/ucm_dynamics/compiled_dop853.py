@@ -98,10 +98,18 @@ _MAX_FACTOR = 10.0
 _ERROR_EXPONENT = -1.0 / 8.0  # -1 / (error estimator order 7 + 1)
 
 # kernel status codes
-RUNNING, FINISHED, TOO_SMALL_STEP, GUARD_TRIPPED, BAD_STATE = 0, 1, -1, -2, -3
+RUNNING, FINISHED, TOO_SMALL_STEP, GUARD_TRIPPED, BAD_STATE, TOO_MANY_STEPS = 0, 1, -1, -2, -3, -4
+#: most steps of one sample-and-hold interval (`IntervalStepper`): a held force that drives
+#: the plant unstable can shrink the step without end; this bounds a call to seconds
+MAX_INTERVAL_STEPS = 100_000
 # slots of the scalar state vector carried between kernel calls
 _T, _H_ABS, _T_OLD, _H_PREV, _NFEV, _NSTEPS, _STATUS, _HAS_DENSE, _GUARD = range(9)
 N_SCALARS = 9
+
+
+class StepLimitError(RuntimeError, ArithmeticError):
+    """An interval's step size collapsed (one-line message; an `ArithmeticError` like the
+    plants' instability errors, so that ``ucm run`` stops with it and keeps the recording)."""
 
 
 class GuardTrippedError(RuntimeError):
@@ -405,6 +413,9 @@ def _interval(params, tableau, t0, t1, rtol, atol, y0, K, V, scalars):
     y, f, y_old, work, y_new, err5, err3 = V[0], V[1], V[2], V[3], V[4], V[5], V[6]
     _start(params, t0, y0, t1, rtol, atol, y, f, scalars)
     while scalars[_STATUS] == RUNNING:
+        if scalars[_NSTEPS] >= MAX_INTERVAL_STEPS:
+            scalars[_STATUS] = TOO_MANY_STEPS
+            break
         _step(params, tableau, t1, rtol, atol, y, f, y_old, K, scalars, work, y_new, err5,
               err3)  # fmt: skip
     return scalars[_STATUS]
@@ -779,7 +790,13 @@ class IntervalStepper:
             raise ValueError('`y0` must be finite')
         if status == GUARD_TRIPPED:
             raise GuardTrippedError(int(scalars[_GUARD]), scalars[_T], self._V[0])
-        raise RuntimeError(
+        if status == TOO_MANY_STEPS:
+            raise StepLimitError(
+                f'integration failed on [{t0:.6g}, {t1:.6g}] s: {MAX_INTERVAL_STEPS} steps '
+                f'reached t = {scalars[_T]:.6g} s (step {scalars[_H_ABS]:.3g} s): the held '
+                'force drives the plant unstable; use a shorter control period or a smaller gain'
+            )
+        raise StepLimitError(
             f'integration failed on [{t0}, {t1}]: Required step size is less than spacing '
             'between numbers.'
         )
