@@ -23,8 +23,8 @@ import numpy as np
 from ucm_dynamics import compiled_dop853, jit_cache
 from ucm_dynamics.gyro import dynamics
 from ucm_dynamics.gyro.control import SyncLaw
-from ucm_dynamics.gyro.model import NON_SLEEPING, GyroGroup, GyroSingularity, GyroSystem
-from ucm_dynamics.system import Segment
+from ucm_dynamics.gyro.dynamics import NON_SLEEPING, GyroSingularity
+from ucm_dynamics.system import Segment, System
 
 # ---------------------------------------------------------------------------------------
 # right-hand sides
@@ -191,7 +191,7 @@ _HELD = compiled_dop853.build(_held, _held_guard, name='gyro_held', sources=_SOU
 # parameters
 
 
-def _group_params(group: GyroGroup, lo: np.ndarray, hi: np.ndarray, law=None) -> tuple:
+def _group_params(group, lo: np.ndarray, hi: np.ndarray, law=None) -> tuple:
     gyros = group.gyros
     bond_i, bond_j, code, p1, p2 = group.coupling.arrays()
     controlled = isinstance(law, SyncLaw)
@@ -227,7 +227,7 @@ def _group_params(group: GyroGroup, lo: np.ndarray, hi: np.ndarray, law=None) ->
 
 def supports(system, law) -> bool:
     """True if :func:`simulate_fast` runs this pair (closed-form `SyncLaw`, no control)."""
-    if not isinstance(system, GyroSystem):
+    if not isinstance(system, System):
         return False
     if law is None or law.is_zero:
         return True
@@ -238,7 +238,7 @@ def supports(system, law) -> bool:
     )
 
 
-def kernel_params(system: GyroSystem, law, q0: np.ndarray | None = None) -> tuple:
+def kernel_params(system: System, law, q0: np.ndarray | None = None) -> tuple:
     """The system and law as the flat tuple the closed-loop kernel reads.
 
     ``q0`` fixes the guard's intervals (`GyroSystem.guard`); None disables the guard's
@@ -257,7 +257,7 @@ def kernel_params(system: GyroSystem, law, q0: np.ndarray | None = None) -> tupl
     return _group_params(system.group, lo, hi, law)
 
 
-def closed_loop_rhs(system: GyroSystem, law, t: float, y: np.ndarray) -> np.ndarray:
+def closed_loop_rhs(system: System, law, t: float, y: np.ndarray) -> np.ndarray:
     """Compiled ``(θ', a + F_c)``, shape (2(n+1),): the model's closed loop to round-off."""
     y = np.ascontiguousarray(y, dtype=float)
     if y.shape != (2 * system.n,):
@@ -272,7 +272,7 @@ def closed_loop_rhs(system: GyroSystem, law, t: float, y: np.ndarray) -> np.ndar
 
 
 def simulate_fast(
-    system: GyroSystem,
+    system: System,
     law,
     q0: np.ndarray,
     v0: np.ndarray,
@@ -336,7 +336,7 @@ def simulate_fast(
 
 
 def segments_fast(
-    system: GyroSystem, law, q0, v0, duration: float, rtol: float, atol: float, record_period
+    system: System, law, q0, v0, duration: float, rtol: float, atol: float, record_period
 ) -> Iterator[Segment]:
     """`simulate_fast` as one `Segment` of the whole run (the run starts when the first
     segment is asked for)."""
@@ -344,18 +344,18 @@ def segments_fast(
     yield Segment(t, q, v, nfev=nfev)
 
 
-def variational_kernels(model: GyroGroup | GyroSystem, q0: np.ndarray) -> tuple:
+def variational_kernels(model, q0: np.ndarray) -> tuple:
     """``(kernels, params)`` of the variational system of an uncontrolled group or system.
 
     The state layout is ``(θ (N), θ' (N), τ, Φ ((2N+1)^2, row-major), ∫ div)``; the guard
     checks θ against the intervals of ``q0`` (`GyroGroup.guard`).
     """
     guard = model.guard(np.asarray(q0, dtype=float))
-    group = model.group if isinstance(model, GyroSystem) else model
+    group = model.group  # a GyroSystem's, or a GyroGroup itself
     return _VARIATIONAL, _group_params(group, guard.lo, guard.hi)
 
 
-def held_stepper(system: GyroSystem, guard, rtol: float, atol: float):
+def held_stepper(system: System, guard, rtol: float, atol: float):
     """One sample-and-hold interval of the gyros with a held control, compiled
     (`compiled_dop853.HeldInterval`).
 
@@ -376,7 +376,7 @@ def held_stepper(system: GyroSystem, guard, rtol: float, atol: float):
     rtol, atol : float
         DOP853 tolerances.
     """
-    if not isinstance(system, GyroSystem):
+    if not isinstance(system, System):
         raise ValueError(f'`system` must be a GyroSystem; got {type(system).__name__}')
     n = system.n
     control, event = np.zeros(n), np.full(3, -1.0)

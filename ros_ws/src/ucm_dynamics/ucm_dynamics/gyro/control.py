@@ -33,8 +33,8 @@ import math
 import numpy as np
 
 from ucm_dynamics import constraints, fundamental
-from ucm_dynamics.gyro.model import GyroSystem
 from ucm_dynamics.law import Law
+from ucm_dynamics.system import System
 
 SOLVERS = ('closed_form', 'uk')
 
@@ -64,6 +64,7 @@ class SyncLaw(Law):
     Parameters
     ----------
     system : GyroSystem
+        The gyros' `System` (`ucm_dynamics.gyro.model.GyroSystem`).
     c : float
         Damping gain of the error dynamics [1/s], > 0 (thesis: 1).
     k : float
@@ -72,14 +73,14 @@ class SyncLaw(Law):
         Closed form (eq. 4.15) or the general fundamental equation with A, b of eq. 4.12.
     """
 
-    system: GyroSystem
+    system: System
     c: float = 1.0
     k: float = 2.0
     solver: str = 'closed_form'
     _constraints: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.system, GyroSystem):
+        if not isinstance(self.system, System):
             raise ValueError(f'`system` must be a GyroSystem; got {type(self.system).__name__}')
         object.__setattr__(self, 'c', _check_gain(self.c, 'control.c'))
         object.__setattr__(self, 'k', _check_gain(self.k, 'control.k'))

@@ -9,7 +9,8 @@ not pay numba's import. For gyro g::
     θ'' = -G(θ) - c θ' - e θ'^3 + sin θ (β - f sin ω t) + T_g(θ) / I_g
 
 with the gyroscopic term ``G`` (`gyroscopic`) and the coupling torque
-``T_g = Σ_bonds ±F(θ_j - θ_i)`` of the laws of :mod:`.coupling` (`bond_force`).
+``T_g = Σ_bonds ±F(θ_j - θ_i)`` of the laws of :mod:`.coupling` (`bond_force`). The two
+forms and their singularities (`GyroSingularity`) are defined here too.
 """
 
 from __future__ import annotations
@@ -18,6 +19,31 @@ import numpy as np
 
 #: the coupling laws' codes (`coupling.TYPES` in this order)
 SINE, TODA, LINEAR, LINEAR_CUBIC = 0, 1, 2, 3
+SLEEPING, NON_SLEEPING = 'sleeping', 'non_sleeping'
+FORMS = (SLEEPING, NON_SLEEPING)
+#: where each form is singular, for messages
+SINGULAR_AT = {SLEEPING: 'θ = ±π', NON_SLEEPING: 'θ = 0 and θ = ±π'}
+
+
+class GyroSingularity(FloatingPointError):  # noqa: N818 (the name the issue fixes)
+    """A gyro reached a singularity of its equation of motion (one-line message).
+
+    Attributes
+    ----------
+    gyro : str
+        Name of the gyro (``master``, ``slave1``, ...).
+    t : float
+        Time [s].
+    theta : float
+        Nutation angle there [rad].
+    """
+
+    def __init__(self, gyro: str, t: float, theta: float, form: str, what: str = 'reached'):
+        self.gyro, self.t, self.theta, self.form = gyro, float(t), float(theta), form
+        super().__init__(
+            f'gyro `{gyro}` {what} θ = {theta:.9g} rad at t = {t:.9g} s: the {form} '
+            f'equations are singular at {SINGULAR_AT[form]}'
+        )
 
 
 def bond_force(code: int, p1, p2, delta):

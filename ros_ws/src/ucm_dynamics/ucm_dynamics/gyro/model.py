@@ -46,10 +46,15 @@ import numpy as np
 
 from ucm_dynamics.gyro import dynamics
 from ucm_dynamics.gyro.coupling import Coupling
+from ucm_dynamics.gyro.dynamics import (
+    FORMS,
+    NON_SLEEPING,
+    SINGULAR_AT,
+    SLEEPING,
+    GyroSingularity,
+)
 from ucm_dynamics.system import MassOperator, System
 
-SLEEPING, NON_SLEEPING = 'sleeping', 'non_sleeping'
-FORMS = (SLEEPING, NON_SLEEPING)
 #: the parameter set of each form, in the thesis's order (spec §3.1)
 PARAMETER_NAMES = {
     SLEEPING: ('alpha', 'beta', 'c', 'e', 'f', 'omega', 'I'),
@@ -58,29 +63,6 @@ PARAMETER_NAMES = {
 #: most integration steps a run may need (`GyroSystem.check_time_scale`): 10^9 steps take
 #: tens of minutes at the compiled integrator's ~1 µs per step
 MAX_STEPS = 1e9
-#: where each form is singular, for messages
-SINGULAR_AT = {SLEEPING: 'θ = ±π', NON_SLEEPING: 'θ = 0 and θ = ±π'}
-
-
-class GyroSingularity(FloatingPointError):  # noqa: N818 (the name the issue fixes)
-    """A gyro reached a singularity of its equation of motion (one-line message).
-
-    Attributes
-    ----------
-    gyro : str
-        Name of the gyro (``master``, ``slave1``, ...).
-    t : float
-        Time [s].
-    theta : float
-        Nutation angle there [rad].
-    """
-
-    def __init__(self, gyro: str, t: float, theta: float, form: str, what: str = 'reached'):
-        self.gyro, self.t, self.theta, self.form = gyro, float(t), float(theta), form
-        super().__init__(
-            f'gyro `{gyro}` {what} θ = {theta:.9g} rad at t = {t:.9g} s: the {form} '
-            f'equations are singular at {SINGULAR_AT[form]}'
-        )
 
 
 def _check_form(form: str) -> str:
@@ -370,6 +352,11 @@ class GyroGroup:
     def n(self) -> int:
         """Number of coordinates (gyros)."""
         return self.gyros.count
+
+    @property
+    def group(self) -> GyroGroup:
+        """The group itself (as `GyroSystem.group`: the compiled kernels read either)."""
+        return self
 
     def _raise_if_singular(self, t: float, q: np.ndarray, out: np.ndarray) -> None:
         if np.all(np.isfinite(out)):
