@@ -9,17 +9,24 @@ defaults, so no caller probes for them:
   uncontrolled system (a compiled run, where the system has one);
 - ``closed_loop_accel(t, q, v) -> q''`` [coordinate units/s²]: the closed-loop acceleration
   in one call, for a law that computes it along with its force (one elastic force per
-  stage instead of two); None: ``system.accel(t, q, v, law(t, q, v))``.
+  stage instead of two); None: ``system.accel(t, q, v, law(t, q, v))``;
+- ``continuous_run(q0, v0, duration, config, record_period) -> Iterator[Segment] | None``:
+  the closed loop from t = 0 compiled by the law with its plant (a written objective's),
+  for a system without a compiled run of that law; None: none.
 
 A plain function ``f(t, q, v)`` is a law too: `as_law` wraps it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ucm_dynamics.system import Segment
 
 
 class Law:
@@ -27,6 +34,7 @@ class Law:
 
     is_zero: bool = False
     closed_loop_accel: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None
+    continuous_run: Callable[..., Iterator[Segment]] | None = None
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         raise NotImplementedError(f'{type(self).__name__} must define __call__(t, q, v)')

@@ -226,7 +226,7 @@ class Solver:
         if self.compiled_run:
             run = system.continuous_run(law, self.q, self.v, self.t_bound, config,
                                         self.record_period)  # fmt: skip
-            own = getattr(law, 'continuous_run', None)  # a law compiled with its plant
+            own = None if law is None else law.continuous_run  # a law compiled with its plant
             if run is None and own is not None and self.t_now == 0.0:
                 run = own(self.q, self.v, self.t_bound, config, self.record_period)
             if run is not None:

@@ -215,7 +215,7 @@ class Lattice(System):
             return RuntimeError(f'the lattice state was refused at t = {t:.9g} s')
 
         params = compiled.kernel_params(self, None)
-        sources = (compiled.__file__,)
+        sources = compiled.SOURCES
         return CompiledAccel(
             'lattice', compiled._rhs_t, compiled_dop853.no_guard, params, sources, refused
         )
