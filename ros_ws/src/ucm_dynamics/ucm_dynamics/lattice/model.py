@@ -143,10 +143,10 @@ class Lattice(System):
         x = self.stretches(q)
         if len(self._groups) == 1:
             kind, _, a, b = self._groups[0]
-            return springs.spring(kind, a, b, x)[0]
+            return springs.spring(kind, a, b, x, potential=False)[0]
         s = np.empty_like(x)
         for kind, index, a, b in self._groups:
-            s[index] = springs.spring(kind, a, b, x[index])[0]
+            s[index] = springs.spring(kind, a, b, x[index], potential=False)[0]
         return s
 
     def force(self, q: np.ndarray) -> np.ndarray:
@@ -165,7 +165,9 @@ class Lattice(System):
         for kind, index, a, b in self._groups:
             # one family is every spring: no gather; a batch's rows made contiguous so
             # that numpy sums each pairwise, as it sums one state
-            terms = springs.spring(kind, a, b, x if len(self._groups) == 1 else x[..., index])[1]
+            terms = springs.spring(
+                kind, a, b, x if len(self._groups) == 1 else x[..., index], tension=False
+            )[1]
             total = total + np.add.reduce(np.ascontiguousarray(terms), axis=-1)
         return float(total) if x.ndim == 1 else total
 

@@ -42,24 +42,30 @@ KIND_NAMES = {
 SINGLE_PARAMETER_KINDS = (0, 2, 4)
 
 
-def spring(kind: int, a, b, x):
+def spring(kind: int, a, b, x, tension: bool = True, potential: bool = True):
     """(tension f(x) [N], potential u(x) [J]) of springs of family `kind` at stretch ``x`` [m].
 
     Plain arithmetic and numpy ufuncs: numpy evaluates it over arrays of springs of one
-    kind (`Lattice`), numba compiles it for one spring (:mod:`.compiled`).
+    kind (`Lattice`), numba compiles it for one spring (:mod:`.compiled`). ``tension`` or
+    ``potential`` False: that part is not evaluated (0.0), so numpy does only the work asked.
     """
     if kind == 6:
         e = np.expm1(b * x)
-        return a * e, (a / b) * e - a * x
+        return (a * e if tension else 0.0), ((a / b) * e - a * x if potential else 0.0)
     x2 = x * x
     if kind == 1:
-        return x * (a + b * x2), x2 * (0.5 * a + 0.25 * b * x2)
+        f = x * (a + b * x2) if tension else 0.0
+        return f, (x2 * (0.5 * a + 0.25 * b * x2) if potential else 0.0)
     if kind == 0:
-        return a * x2 * x, 0.25 * a * x2 * x2
+        return (a * x2 * x if tension else 0.0), (0.25 * a * x2 * x2 if potential else 0.0)
     if kind == 2:
-        return a * x2 * x2 * x, a * x2 * x2 * x2 / 6.0
+        f = a * x2 * x2 * x if tension else 0.0
+        return f, (a * x2 * x2 * x2 / 6.0 if potential else 0.0)
     if kind == 3:
-        return x2 * x * (a + b * x2), x2 * x2 * (0.25 * a + b * x2 / 6.0)
+        f = x2 * x * (a + b * x2) if tension else 0.0
+        return f, (x2 * x2 * (0.25 * a + b * x2 / 6.0) if potential else 0.0)
     if kind == 4:
-        return a * x2 * x2 * x2 * x, 0.125 * a * x2 * x2 * x2 * x2
-    return x2 * x2 * x * (a + b * x2), x2 * x2 * x2 * (a / 6.0 + 0.125 * b * x2)
+        f = a * x2 * x2 * x2 * x if tension else 0.0
+        return f, (0.125 * a * x2 * x2 * x2 * x2 if potential else 0.0)
+    f = x2 * x2 * x * (a + b * x2) if tension else 0.0
+    return f, (x2 * x2 * x2 * (a / 6.0 + 0.125 * b * x2) if potential else 0.0)
