@@ -266,15 +266,9 @@ def test_small_and_large_batches_write_the_same_records(tmp_path):
     fifth = len(range(0, len(ticks), 5))  # ticks with a repeated state and a kept wrench
     assert [r[0] for r in small].count('/lattice/state') == len(ticks) + fifth
     assert len(small) == 3 * len(ticks) + 2 * fifth  # + /clock, control; wrenches decimated
-    # the same records; publish_time (the receive time) is the clock at the flush: a state's
-    # own stamp (the clock follows it), for the others the latest state stamp of the flush
-    assert [(r[0], r[1], r[3]) for r in small] == [(r[0], r[1], r[3]) for r in large]
-    last = (len(ticks) - 1) * TICK_NS
-    for r, q in zip(small, large, strict=True):
-        if r[0] in ('/clock', '/lattice/state'):
-            assert r[2] == q[2] == r[1]
-        else:
-            assert (r[2], q[2]) == (r[1], last)
+    # the same records; publish_time is the log time, the stamp (whatever the flush)
+    assert small == large
+    assert all(r[2] == r[1] for r in small)
     counts = [read_metadata(files[n])['ucm_recorder_counts'] for n in ('small', 'large')]
     foreign_counts = json.loads(counts[0]['foreign'])
     wrenches = len(range(1, len(ticks), 5))

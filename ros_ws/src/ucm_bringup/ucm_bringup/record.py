@@ -47,11 +47,14 @@ history, rmw reports ``unknown``/0); a topic without ucm convention keeps what t
 reports. ``/clock`` written from the state's stamps gets the clock's offer. A subscribed
 topic that never had a message gets the definition at `Recorder.finish`.
 
-Times (parameter ``log_time``): with ``stamp`` (default) ``log_time`` is the header stamp of
-stamped types (sim time of the sample, as the embedded run writes it) and ``publish_time``
-the receive time on this node's clock (sim time under ``use_sim_time``), so a recording of a
-lockstep run is deterministic and receive lag stays visible. With ``receive`` the two are
-swapped, as rosbag2 does (log = receive, publish = send). Why not receive time by default: a
+Times (parameter ``log_time``): with ``stamp`` (default) ``log_time`` and ``publish_time`` are
+both the header stamp of stamped types (sim time of the sample: the instant the plant or
+controller published it, as the embedded run writes it; a MarkerArray: its markers' stamp),
+so every topic of one instant has the same log time, a lockstep recording is deterministic
+and Foxglove, which plays by log time, shows the 3-D markers and the plots of an instant
+together (``publish_time <= log_time`` as in rosbag2, here equal). With ``receive``,
+rosbag2's semantics: ``log_time`` is the receive time on this node's clock (sim time under
+``use_sim_time``) and ``publish_time`` the stamp. Why not receive time by default: a
 recorder that lags the loop reads a sim clock that has already moved on (rclpy's time source
 keeps only the latest /clock); replaying 300 ticks of 1 ms as fast as possible gave receive
 times up to 63 ms ahead of the stamps. Unstamped types always log the receive time (the
@@ -547,10 +550,10 @@ class Recorder(Node):
                 write_ticks(stamps, [(channel, rows)])
                 return
             log = stamps + self.log_offset_ns
-            # the receive time: a message of `time_topic` is received at its own stamp (the
-            # node's clock follows it), any other at the time of this flush
-            recv = stamps if sets_time else np.full(len(stamps), now_ns(), np.int64)
-            if not by_stamp:
+            if by_stamp:  # published at the sim time of its stamp (module docstring, "Times")
+                recv = log
+            else:  # received at its own stamp (`time_topic`: the clock follows it) or now
+                recv = stamps if sets_time else np.full(len(stamps), now_ns(), np.int64)
                 log, recv = recv, stamps
             if not gives_clock:
                 write_ticks(log, [(channel, rows)], recv)
@@ -605,8 +608,10 @@ class Recorder(Node):
                 self.clock_written_ns = stamp_ns
                 received[topics.CLOCK] += 1
                 write_raw(clock_channel, encode_clock(stamp_ns), log_ns, log_ns)
-            if by_stamp or not has_stamp:
+            if not has_stamp:
                 write_raw(channel, data, log_ns, recv_ns)
+            elif by_stamp:
+                write_raw(channel, data, log_ns, log_ns)
             else:
                 write_raw(channel, data, recv_ns, stamp_ns)
 

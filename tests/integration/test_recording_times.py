@@ -1,0 +1,78 @@
+"""Times of a recording (docs/messages.md, "MCAP layout"): in a sim-time recording every
+message is logged at the sim time of its instant, the same for every topic of one instant,
+and published then (``publish_time == log_time``); lockstep (the recorder node) and
+embedded (in-process writer) alike, on all three plants."""
+
+from __future__ import annotations
+
+from graph_helpers import small_scenario
+from mcap.reader import make_reader
+import pytest
+
+from ucm_bringup.embedded import run_embedded
+from ucm_bringup.launch import run_graph
+from ucm_dynamics import scenarios
+from ucm_msgs_py import codecs, markers, topics
+
+pytestmark = pytest.mark.ros
+
+#: (scenario, overrides, duration [s], control period [s]): a few ticks of each plant
+PLANTS = {
+    'lattice': (None, {}, 1.0, 0.01),
+    'gyros': ('gyro_ex1_sine_chain', {}, 0.2, 0.01),
+    'beam': ('beam_ctrl_ex1_clamp_tip', {}, 0.004, 0.001),
+}
+
+
+def _scenario(plant: str):
+    name, overrides, duration, period = PLANTS[plant]
+    sc = small_scenario() if name is None else scenarios.load(name, overrides)
+    return sc, duration, period
+
+
+def _record(plant: str, mode: str, path):
+    sc, duration, period = _scenario(plant)
+    if mode == 'embedded':
+        run_embedded(sc, path, duration=duration, control_period=period)
+        return path
+    summary = run_graph(
+        sc, mode='lockstep', out=path, duration=duration, control_period=period,
+        show_progress=False,
+    )  # fmt: skip
+    assert summary.ok, (summary.failed, summary.reason)
+    return summary.out
+
+
+def _times(path) -> list[tuple[str, str, int, int, int | None]]:
+    """(topic, type, log_time, publish_time, stamp or None) of every message."""
+    rows = []
+    with open(path, 'rb') as stream:
+        for schema, channel, message in make_reader(stream).iter_messages():
+            if schema.name == topics.MARKERS_TYPE:
+                stamp = markers.stamp_from_cdr(message.data)
+            elif schema.name in codecs.STAMP_FIRST_TYPES:
+                stamp = codecs.stamp_from_cdr(message.data)
+            else:
+                stamp = None
+            rows.append(
+                (channel.topic, schema.name, message.log_time, message.publish_time, stamp)
+            )
+    return rows
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'embedded'])
+@pytest.mark.parametrize('plant', sorted(PLANTS))
+def test_every_message_is_logged_and_published_at_its_instant(plant, mode, tmp_path):
+    rows = _times(_record(plant, mode, tmp_path / f'{plant}_{mode}.mcap'))
+    seen = {topic for topic, *_ in rows}
+    assert topics.markers_topic(plant) in seen
+    assert f'/{plant}/state' in seen and '/clock' in seen
+    for topic, type_name, log, publish, stamp in rows:
+        where = f'{topic} [{type_name}] at log time {log} ns'
+        assert publish == log, where
+        if stamp is not None:
+            assert log == stamp, where
+    # one instant, one log time: each marker frame is logged with the state of its instant
+    states = {log for topic, _, log, _, _ in rows if topic == f'/{plant}/state'}
+    frames = [log for topic, _, log, _, _ in rows if topic == topics.markers_topic(plant)]
+    assert frames and set(frames) <= states
