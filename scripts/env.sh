@@ -16,6 +16,15 @@ export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$UCM_ROOT/.venv/numba_cache}"
 export UCM_AOT_DIR="${UCM_AOT_DIR-$UCM_ROOT/.venv/aot${NUMBA_CPU_NAME:+-$NUMBA_CPU_NAME}}"
 "$UCM_ROOT/scripts/setup"
 UCM_PY="$UCM_ROOT/.venv/bin/python"
+# The venv is active in the shell that sources this file: `python -m ucm_plants.lattice ...`
+# (the commands `ucm show --ros-params` prints, README "Each node also runs alone") is the
+# venv's python, as in `source .venv/bin/activate`.
+export VIRTUAL_ENV="$UCM_ROOT/.venv"
+case ":$PATH:" in
+  *":$VIRTUAL_ENV/bin:"*) ;;
+  *) PATH="$VIRTUAL_ENV/bin:$PATH" ;;
+esac
+export PATH
 # The ROS wheels' bootstrapper (a .pth file) re-executes every new interpreter once, to put the
 # ROS libraries on LD_LIBRARY_PATH. Set that path here, as it would, and mark it done: every
 # ucm process (the CLI, each node, each test's child) then starts once, not twice

@@ -182,7 +182,10 @@ def _show_ros_params(sc, directory: Path, force: bool, inputs: list[output_path.
     command = shlex.join(['ucm', *sys.argv[1:]])
     written = write_node_params(sc, directory, command=command)
     print(f'# {sc.name}: one params file per node in {directory} (docs/ros_graph.md, "By hand")')
-    print('# start each in its own terminal, same ROS_DOMAIN_ID (any order; the clock waits):')
+    print(
+        "# start each in its own terminal after `source scripts/env.sh` (the venv's python), "
+        'same ROS_DOMAIN_ID (any order; the clock waits):'
+    )
     for node, path in written:
         cmd = node_command(node.module, path)
         cmd[0] = 'python'
