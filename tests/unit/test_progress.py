@@ -85,3 +85,20 @@ def test_the_plain_interval_comes_from_the_environment(monkeypatch):
     monkeypatch.setenv('UCM_PROGRESS_INTERVAL', 'soon')
     with pytest.raises(ValueError, match='`UCM_PROGRESS_INTERVAL`'):
         RunProgress(1.0, bar=False)
+
+
+@pytest.mark.parametrize('ticks', [None, 2000])
+def test_a_run_whose_first_report_is_its_end_shows_a_rate(ticks):
+    """A compiled embedded run reports once per segment: one update at the end. Its rate is
+    the mean since the display started, on the plain line and on the bar alike."""
+    unit = 'sim-s/s' if ticks is None else 'ticks/s'
+    for bar in (False, True):
+        out = io.StringIO()
+        p = RunProgress(200.0, total_ticks=ticks, stream=out, bar=bar, interval=3600.0)
+        time.sleep(0.01)  # some wall time passes before the report (never waited on)
+        p.update(200.0, tick=ticks)
+        p.close()
+        text = out.getvalue().rsplit('\r', 1)[-1]
+        found = re.search(rf'([0-9.e+]+|\?) {unit}', text)
+        assert found and found[1] != '?', text
+        assert float(found[1]) <= (200.0 if ticks is None else ticks) / 0.01

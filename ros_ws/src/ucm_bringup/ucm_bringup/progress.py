@@ -2,10 +2,13 @@
 
 On a terminal it is a tqdm bar on stderr::
 
-    [ucm]  37%|██████▎          | t = 9.22 / 25 s, tick 922 [00:07<00:12, 131 ticks/s]
+    [ucm]  37%|██████▎          | t = 9.22 / 25 s, tick 922 [0:07<0:12, 131 ticks/s]
 
 (percent, sim time, the rate and the ETA; an embedded run counts sim seconds instead of
-ticks, so its rate reads ``sim-s/s``, and it adds the integrator's step size). When stderr is
+ticks, so its rate reads ``sim-s/s``, and it adds the integrator's step size). The rate is
+the mean since the first update (`RunProgress.rate`), the same figure on the bar and the
+plain lines; a run whose first update is already its end (a compiled embedded run reports
+once per segment) gets the mean since the display started. When stderr is
 not a terminal (a CI log, a test reading the pipe) the bar becomes a plain line at the first
 update, then at most one every `PLAIN_INTERVAL` (5) seconds of wall time, and one at the end::
 
@@ -169,36 +172,44 @@ class RunProgress:
         self.printed_at, self.pending = now, False
         if self._bar is None:
             self._bar = _make_bar(self)
-        # smoothing 0: tqdm's rate is (n - initial) / elapsed, the mean since the first
-        # update, as the plain lines have it; n is set, not added, so a run that stalls
-        # still redraws (its elapsed time, its note)
+        # n is set, not added, so a run that stalls still redraws (its elapsed time, its
+        # note); rate and ETA are `RunProgress.rate`'s (`_make_bar`)
         self._bar.sim = self._sim_text()
         self._bar.n = self._count()
         self._bar.refresh()
 
-    def _rate(self, now: float) -> float:
-        if self.first is None or now <= self.first[0]:
-            return math.nan
-        return (self._count() - self.first[1]) / (now - self.first[0])
+    def rate(self, now: float) -> float:
+        """Ticks (sim seconds) per wall second: the mean since the first update, or since
+        the display started (from 0) when nothing moved after the first update; NaN before
+        any wall time passed."""
+        count = self._count()
+        if self.first is not None and count != self.first[1] and now > self.first[0]:
+            return (count - self.first[1]) / (now - self.first[0])
+        return count / (now - self.start) if now > self.start else math.nan
+
+    def _rate_text(self, now: float) -> str:
+        unit = 'ticks/s' if self.total_ticks is not None else 'sim-s/s'
+        rate = self.rate(now)
+        if not math.isfinite(rate):
+            return f'? {unit}'
+        return f'{rate:.0f} {unit}' if rate >= 100 else f'{rate:.3g} {unit}'
+
+    def _eta(self, now: float) -> float:
+        total = self.total_ticks if self.total_ticks is not None else self.total
+        rate = self.rate(now)
+        return (total - self._count()) / rate if rate > 0 else math.nan
 
     def _print_line(self, now: float) -> None:
         self.printed_at, self.pending = now, False
         total = self.total_ticks if self.total_ticks is not None else self.total
         count = self._count()
         pct = 100.0 * count / total if total else 100.0
-        rate = self._rate(now)
-        unit = 'ticks/s' if self.total_ticks is not None else 'sim-s/s'
-        eta = (total - count) / rate if rate > 0 else math.nan
         head = f'[ucm] t = {self.t:.6g} / {self.total:g} s ({pct:.1f} %)'
         tick = f', tick {self.tick}' if self.tick is not None else ''
-        if not math.isfinite(rate):
-            rate_text = f'? {unit}'
-        else:
-            rate_text = f'{rate:.0f} {unit}' if rate >= 100 else f'{rate:.3g} {unit}'
         note = f', {self.note}' if self.note else ''
         self.out.write(
-            f'{head}{tick}, {rate_text}, {_clock(now - self.start)} elapsed, '
-            f'ETA {_clock(eta)}{note}\n'
+            f'{head}{tick}, {self._rate_text(now)}, {_clock(now - self.start)} elapsed, '
+            f'ETA {_clock(self._eta(now))}{note}\n'
         )
         self.out.flush()
 
@@ -213,7 +224,15 @@ def _make_bar(progress: RunProgress):
 
         @property
         def format_dict(self):
-            return {**super().format_dict, 'sim': self.sim}
+            # rate and ETA as on the plain lines (`RunProgress.rate`), not tqdm's own
+            now = time.monotonic()
+            return {
+                **super().format_dict,
+                'sim': self.sim,
+                'ucm_rate': progress._rate_text(now),
+                'ucm_elapsed': _clock(now - progress.start),
+                'ucm_eta': _clock(progress._eta(now)),
+            }
 
     ticks = progress.total_ticks is not None
     # the terminal's size (tqdm's own probe gives -1 on a pty without one, and draws nothing)
@@ -229,7 +248,7 @@ def _make_bar(progress: RunProgress):
         ncols=min(size.columns if size.columns > 20 else 100, 120),
         nrows=size.lines if size.lines > 1 else 24,
         leave=True,
-        bar_format='[ucm] {percentage:3.0f}%|{bar}| {sim} [{elapsed}<{remaining}, {rate_fmt}]',
+        bar_format='[ucm] {percentage:3.0f}%|{bar}| {sim} [{ucm_elapsed}<{ucm_eta}, {ucm_rate}]',
     )
     return bar
 
