@@ -2,7 +2,8 @@
 
 The same summary serves every mode (embedded, lockstep, realtime): it is computed from
 the MCAP, never from the live run. Generic metrics: scenario, mode, seed, sim time;
-``control_onset`` (first time max |F_C| exceeds 1, the thesis's "around 9 s" of ch. 3; and
+``control_onset`` (first time max |F_C| exceeds 1 in the plant's unit of F_C, `control_unit`:
+the thesis's "around 9 s" of ch. 3; and
 ``control_onset_1e_3``), ``peak_control`` and when it occurs. Each plant adds its own
 numbers, plots and CSV exports through its registry entry (`ucm_dynamics.plants`).
 ``--json`` writes the same numbers with their units in the key names (`json_summary`:
@@ -160,10 +161,26 @@ GENERIC_LABELS = (
     ('seed', 'seed'),
     ('t_end', 'sim time [s]'),
 )
-CONTROL_LABELS = (
-    ('control_onset', 'control onset, max|F_C| > 1 N [s]'),
-    ('peak_control', 'peak |F_C| [N]'),
-)
+#: the unit suffix of a ``--json`` key (`Analysis.json_keys`) as the summary writes it
+UNIT_TEXT = {'N': 'N', 'Nm': 'N m', 'rad_s2': 'rad/s²', 'si': 'SI'}
+
+
+def control_unit(plant: str) -> str:
+    """The unit of the plant's control F_C, from its ``peak_control`` json key
+    (`Analysis.json_keys`: ``peak_control_rad_s2`` -> ``rad/s²``); ``SI`` (each coordinate's
+    own) for a plant that names none."""
+    own = plants.get(plant).analysis.json_keys if plant in plants.names() else {}
+    suffix = own.get('peak_control', 'peak_control_si').removeprefix('peak_control_')
+    return UNIT_TEXT.get(suffix, suffix)
+
+
+def control_labels(plant: str) -> tuple[tuple[str, str], ...]:
+    """The summary labels of the control's numbers, in the plant's unit of F_C."""
+    unit = control_unit(plant)
+    return (
+        ('control_onset', f'control onset, max|F_C| > 1 {unit} [s]'),
+        ('peak_control', f'peak |F_C| [{unit}]'),
+    )
 
 
 def summarize(rec: Recording) -> dict:
@@ -235,7 +252,7 @@ def format_summary(summary: dict) -> str:
 
     from ucm_dynamics.objectives import analysis as objective
 
-    labels = [*GENERIC_LABELS, *CONTROL_LABELS]
+    labels = [*GENERIC_LABELS, *control_labels(summary.get('plant', ''))]
     if summary.get(objective.LAW_KEY) == objective.LAW:
         labels[4:4] = objective.summary_labels(summary)
     elif summary.get('plant') in plants.names():

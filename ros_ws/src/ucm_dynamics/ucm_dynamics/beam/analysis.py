@@ -1,8 +1,9 @@
 """The beam's numbers and pictures of a recording (``ucm analyze``; beam spec §13, §15).
 
 - ``tip_lowest_z`` [m] and when (the locking study's number), the tip at the end, the
-  largest |y| of the tip (zero by symmetry for an in-plane load);
-- ``energy_drift``: max |E - E0| of the total energy [J], and relative to max |V_grav|.
+  largest |y| of the tip (zero by symmetry for an in-plane load; free fall only);
+- ``energy_drift``: max |E - E0| of the total energy [J], and relative to max |V_grav|
+  (free fall only: under control the energy changes by the control's work).
 """
 
 from __future__ import annotations
@@ -74,12 +75,15 @@ def tip(rec: Recording) -> np.ndarray:
 def metrics(rec: Recording) -> dict:
     tip_xyz = tip(rec)
     low = int(np.argmin(tip_xyz[:, 2]))
+    # the free fall's checks (symmetry, energy) mean nothing under control
+    free = rec.control.size == 0
     out = {
         'tip_end': [float(x) for x in tip_xyz[-1]],
         'tip_lowest_z': float(tip_xyz[low, 2]),
         'tip_lowest_time': float(rec.t[low]),
-        'tip_max_abs_y': float(np.max(np.abs(tip_xyz[:, 1]))),
     }
+    if free:
+        out['tip_max_abs_y'] = float(np.max(np.abs(tip_xyz[:, 1])))
     error = rec.diagnostics.get('constraint_error')
     if error is not None and error.t.size:
         late = error.t >= error.t[0] + 0.5 * (error.t[-1] - error.t[0])
@@ -88,7 +92,7 @@ def metrics(rec: Recording) -> dict:
         out['constraint_error_second_half'] = [float(x) for x in per_row]
         out['constraint_error_max_second_half'] = float(per_row.max())
         out['constraint_error_end_max'] = float(np.max(np.abs(error.position[-1])))
-    if 'total' in rec.energy and rec.energy['total'].size:
+    if free and 'total' in rec.energy and rec.energy['total'].size:
         total = rec.energy['total']
         scale = max(np.max(np.abs(rec.energy.get('gravitational', total))), 1e-300)
         out['energy_drift'] = float(np.max(np.abs(total - total[0])))
