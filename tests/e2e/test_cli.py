@@ -145,7 +145,8 @@ def test_analyze_reports_the_thesis_numbers_and_writes_plots(tmp_path):
     for name in ('energy.png', 'control.png', 'spacetime.png', 'markers.png'):
         assert (tmp_path / 'plots' / name).stat().st_size > 10_000
     header = (tmp_path / 'states.csv').read_text().splitlines()[0].split(',')
-    assert header[:2] == ['t', 'q_m1'] and len(header) == 1 + 3 * 101
+    assert header[:2] == ['t [s]', 'q_m1 [m]'] and len(header) == 1 + 3 * 101
+    assert header[-1] == 'effort_m101 [N]'
 
 
 @pytest.mark.parametrize(

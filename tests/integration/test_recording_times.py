@@ -76,3 +76,17 @@ def test_every_message_is_logged_and_published_at_its_instant(plant, mode, tmp_p
     states = {log for topic, _, log, _, _ in rows if topic == f'/{plant}/state'}
     frames = [log for topic, _, log, _, _ in rows if topic == topics.markers_topic(plant)]
     assert frames and set(frames) <= states
+
+
+def test_the_recorder_line_names_no_staging_file(tmp_path, capfd):
+    """Under the launcher the recorder writes a staging file (`output_path.recording_path`)
+    that the launcher moves to its name: its last line names none, the launcher's the file."""
+    sc, _, period = _scenario('lattice')
+    summary = run_graph(
+        sc, mode='lockstep', out=tmp_path / 'named.mcap', duration=0.1, control_period=period,
+        show_progress=False,
+    )  # fmt: skip
+    assert summary.ok, (summary.failed, summary.reason)
+    err = capfd.readouterr().err
+    (line,) = [x for x in err.splitlines() if 'ucm_recorder: wrote' in x]
+    assert summary.run_id not in line and '.mcap' not in line, line

@@ -27,6 +27,7 @@ from ucm_bringup.mcap_reader import (
     read_metadata,
 )
 from ucm_dynamics import plants
+from ucm_dynamics.analysis import log_rows
 from ucm_dynamics.recording import Recording, Series
 from ucm_msgs_py import topics
 
@@ -174,6 +175,13 @@ def control_unit(plant: str) -> str:
     return UNIT_TEXT.get(suffix, suffix)
 
 
+def coordinate_units(plant: str, name: str) -> tuple[str, str, str]:
+    """Units of coordinate `name` of `plant`: (q, q', effort) (`Analysis.coordinate_units`;
+    ``SI`` for each when the plant names none)."""
+    units = plants.get(plant).analysis.coordinate_units if plant in plants.names() else None
+    return ('SI', 'SI', 'SI') if units is None else units(name)
+
+
 def control_labels(plant: str) -> tuple[tuple[str, str], ...]:
     """The summary labels of the control's numbers, in the plant's unit of F_C."""
     unit = control_unit(plant)
@@ -283,13 +291,14 @@ def write_csv(rec: Recording, path: str | os.PathLike) -> list[Path]:
     if not path.parent.is_dir():
         raise ValueError(f'`--csv` {path}: the directory {path.parent} does not exist')
     stem = path.with_suffix('')
+    units = [coordinate_units(rec.plant, n) for n in rec.names]
     written = [
         _write_table(
             path,
-            ['t']
-            + [f'q_{n}' for n in rec.names]
-            + [f'v_{n}' for n in rec.names]
-            + [f'effort_{n}' for n in rec.names],
+            ['t [s]']
+            + [f'q_{n} [{u[0]}]' for n, u in zip(rec.names, units, strict=True)]
+            + [f'v_{n} [{u[1]}]' for n, u in zip(rec.names, units, strict=True)]
+            + [f'effort_{n} [{u[2]}]' for n, u in zip(rec.names, units, strict=True)],
             [rec.t, rec.q, rec.v, rec.effort],
         )
     ]
@@ -298,7 +307,7 @@ def write_csv(rec: Recording, path: str | os.PathLike) -> list[Path]:
         written.append(
             _write_table(
                 stem.with_name(stem.name + '_energy.csv'),
-                ['t'] + [f'{k} [J]' for k in labels],
+                ['t [s]'] + [f'{k} [J]' for k in labels],
                 [rec.energy_t, *[rec.energy[k] for k in labels]],
             )
         )
@@ -306,7 +315,7 @@ def write_csv(rec: Recording, path: str | os.PathLike) -> list[Path]:
         written.append(
             _write_table(
                 stem.with_name(stem.name + '_control.csv'),
-                ['t', *rec.control_names],
+                ['t [s]'] + [f'{n} [{control_unit(rec.plant)}]' for n in rec.control_names],
                 [rec.control_t, rec.control],
             )
         )
@@ -314,7 +323,7 @@ def write_csv(rec: Recording, path: str | os.PathLike) -> list[Path]:
         written.append(
             _write_table(
                 stem.with_name(f'{stem.name}_{suffix}.csv'),
-                ['t'] + [f'{n}' for n in series.names] + [f'{n}_rate' for n in series.names],
+                ['t [s]'] + [f'{n}' for n in series.names] + [f'{n}_rate' for n in series.names],
                 [series.t, series.position, series.velocity],
             )
         )
@@ -361,7 +370,7 @@ def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
         for j, name in enumerate(rec.control_names[:12]):
             ax.plot(rec.control_t, rec.control[:, j], lw=0.8, label=name)
         ax.set_xlabel('t [s]')
-        ax.set_ylabel('control force')
+        ax.set_ylabel(f'control F_C [{control_unit(rec.plant)}]')
         ax.set_title(f'{title}: UK control forces')
         ax.legend(fontsize=7, ncol=4)
         fig.tight_layout()
@@ -381,9 +390,12 @@ def make_plots(rec: Recording, directory: str | os.PathLike) -> list[Path]:
 def _constraint_error_plot(plt, error, title: str, path: Path) -> Path:
     """Each row's |phi| (solid) and |phi'| (dashed) on a log axis, named by label."""
     fig, ax = plt.subplots(figsize=(8, 3.5))
-    for j, name in enumerate(error.names[:12]):
-        line = ax.semilogy(error.t, _positive(error.position[:, j]), lw=0.9, label=name)[0]
-        ax.semilogy(error.t, _positive(error.velocity[:, j]), '--', lw=0.6, color=line.get_color())
+    names = error.names[:12]
+    lines = log_rows(ax, error.t, error.position[:, : len(names)], names, lw=0.9)
+    for j, line in enumerate(lines):
+        rate = _positive(error.velocity[:, j])
+        if line is not None and np.isfinite(rate).any():
+            ax.semilogy(error.t, rate, '--', lw=0.6, color=line.get_color())
     ax.set_xlabel('t [s]')
     ax.set_ylabel("|phi| (solid), |phi'| (dashed)")
     ax.set_title(f'{title}: constraint error')
@@ -522,20 +534,82 @@ def plot_marker_frame(frame: tuple[float, object], title: str, path: str | os.Pa
             pieces.append(('line', m.ns, pts, colour[None].repeat(2, 0), m.scale.x, None))
     if not pieces:
         raise ValueError('the markers frame has nothing to draw')
-    every = np.vstack([p[2] for p in pieces] + [p[2] + p[5] for p in pieces if p[0] == 'arrow'])
-    lo, hi = every.min(axis=0), every.max(axis=0)
+    lo, hi = _bounds(pieces)
     span = float(np.max(hi - lo)) or 1.0
-    pad = 0.05 * span
-    # a flat picture (a chain along x) keeps some depth, as a 3-D view does
-    extent = np.maximum(hi - lo, 0.06 * span) + 2 * pad
+    arrows = [p for p in pieces if p[0] == 'arrow']
+    longest = max((float(np.linalg.norm(p[5])) for p in arrows), default=0.0)
+    # arrows below DETAIL_ARROW of the picture's size vanish in it: a second view around them
+    detail = bool(arrows) and longest < DETAIL_ARROW * span
+    row = 3.8 if _extent(lo, hi)[0] > CHAIN * _extent(lo, hi)[1:].max() else 4.6  # [in]
+    fig = plt.figure(figsize=(10, row * (1.5 if detail else 1.0) + 0.4))
+    ax = fig.add_subplot(2 if detail else 1, 1, 1, projection='3d', computed_zorder=False)
+    _draw_pieces(ax, pieces, lo, hi)
+    ax.set_title(f'{title}: /markers at t = {t:.4g} s (frame world)')
+    ax.legend(loc='upper left', fontsize=8, bbox_to_anchor=(0.0, 1.0))
+    if detail:
+        box_lo, box_hi = _bounds(arrows)
+        pad = max(2.0 * longest, 0.04 * span)
+        box_lo, box_hi = box_lo - pad, box_hi + pad
+        near = _within(pieces, box_lo, box_hi)
+        zoom = fig.add_subplot(2, 1, 2, projection='3d', computed_zorder=False)
+        lo2, hi2 = _bounds(near)
+        _draw_pieces(zoom, near, lo2, hi2)
+        zoom.set_title(
+            f'around the control force arrows (x {box_lo[0]:.4g} to {box_hi[0]:.4g} m)', fontsize=9
+        )
+    fig.subplots_adjust(left=0.0, right=0.9, bottom=0.02, top=0.92, hspace=0.05)
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+#: an arrow shorter than this fraction of the frame's size gets a detail view (`plot_marker_frame`)
+DETAIL_ARROW = 0.05
+
+
+def _bounds(pieces) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest corner [m] of the pieces' points (and arrow heads)."""
+    every = np.vstack([p[2] for p in pieces] + [p[2] + p[5] for p in pieces if p[0] == 'arrow'])
+    return every.min(axis=0), every.max(axis=0)
+
+
+def _within(pieces, lo: np.ndarray, hi: np.ndarray) -> list:
+    """The pieces' points inside the box [lo, hi] (a line keeps its segments that touch it)."""
+    kept = []
+    for kind, ns, pts, cols, scale, vec in pieces:
+        inside = np.all((pts >= lo) & (pts <= hi), axis=1)
+        if kind == 'line':  # a segment stays if either end is inside
+            inside[:-1] |= inside[1:]
+            inside[1:] |= inside[:-1].copy()
+        if inside.any():
+            kept.append((kind, ns, pts[inside], cols[inside], scale, vec))
+    return kept
+
+
+#: a picture this many times longer along x than across is a chain, seen from the front
+CHAIN = 4.0
+
+
+def _extent(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The drawn box's size [m]: the points' with a margin; a flat picture (a chain along
+    x) keeps some depth, as a 3-D view does."""
+    span = float(np.max(hi - lo)) or 1.0
+    return np.maximum(hi - lo, 0.06 * span) + 0.1 * span
+
+
+def _draw_pieces(ax, pieces, lo: np.ndarray, hi: np.ndarray) -> None:
+    """Draw the pieces on the 3-D axes `ax` with equal axes over the box [lo, hi]."""
+    extent = _extent(lo, hi)
     centre = 0.5 * (lo + hi)
-    fig = plt.figure(figsize=(10, 5.2))
-    ax = fig.add_subplot(projection='3d', computed_zorder=False)
     ax.set_xlim(centre[0] - extent[0] / 2, centre[0] + extent[0] / 2)
     ax.set_ylim(centre[1] - extent[1] / 2, centre[1] + extent[1] / 2)
     ax.set_zlim(centre[2] - extent[2] / 2, centre[2] + extent[2] / 2)
-    ax.set_box_aspect(tuple(extent))  # (matplotlib scales an array in place)
-    ax.view_init(elev=22, azim=-62)
+    # a long box along x (a chain) is seen from the front and fills the canvas's width
+    chain = extent[0] > CHAIN * extent[1:].max()
+    ax.set_box_aspect(tuple(extent), zoom=2.2 if chain else 1.0)
+    ax.view_init(elev=14, azim=-82) if chain else ax.view_init(elev=22, azim=-62)
+    fig = ax.get_figure()
     points_per_m = 0.75 * fig.get_figwidth() * 72 / float(np.max(extent))
     seen = set()
     for kind, ns, pts, cols, scale, vec in pieces:
@@ -544,25 +618,22 @@ def plot_marker_frame(frame: tuple[float, object], title: str, path: str | os.Pa
         if kind == 'spheres':
             size = max(scale * points_per_m, 5.0) ** 2  # at least 5 pt across
             ax.scatter(*pts.T, s=size, c=np.clip(cols, 0, 1), edgecolors='0.3',
-                       linewidths=0.3, depthshade=False, label=label)  # fmt: skip
+                       linewidths=0.3, depthshade=False, label=label, clip_on=False)  # fmt: skip
         elif kind == 'line':
             width = float(np.clip(scale * points_per_m, 1.0, 12.0))
-            ax.plot(*pts.T, color=np.clip(cols[0], 0, 1), lw=width, label=label)
+            ax.plot(*pts.T, color=np.clip(cols[0], 0, 1), lw=width, label=label, clip_on=False)
         else:
-            ax.quiver(*pts[0], *vec, color=np.clip(cols[0, :3], 0, 1), lw=1.5,
-                      arrow_length_ratio=0.25, label=label)  # fmt: skip
-    ax.set_xlabel('x [m]')
+            for tail, arrow in zip(pts, np.broadcast_to(vec, pts.shape), strict=True):
+                ax.quiver(*tail, *arrow, color=np.clip(cols[0, :3], 0, 1), lw=3.0,
+                          arrow_length_ratio=0.3, label=label)  # fmt: skip
+                label = None
+    ax.set_xlabel('x [m]', labelpad=14)  # clear of the tick labels
     ax.set_ylabel('y [m]')
     ax.set_zlabel('z [m]')
     ax.locator_params(axis='y', nbins=3)
     ax.locator_params(axis='z', nbins=3)
-    ax.set_title(f'{title}: /markers at t = {t:.4g} s (frame world)')
-    ax.legend(loc='upper left', fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    if chain:  # the depth seen edge-on: one tick, not a pile of labels
+        ax.set_yticks([round(float(centre[1]), 6)])
 
 
 #: generic `summarize` key -> ``--json`` key: every number carries its unit as a suffix; each

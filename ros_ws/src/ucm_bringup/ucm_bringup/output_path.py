@@ -236,6 +236,12 @@ def recording_path(out: Path, run_id: str) -> Path:
     return out.with_name(f'{out.stem}.{run_id}{out.suffix or ".mcap"}')
 
 
+def is_recording_path(path: Path, run_id: str) -> bool:
+    """Whether `path` is a `recording_path` of run `run_id`: a file the launcher moves to
+    its final name (`final_path`) once the run is over, so not the name to tell a user."""
+    return bool(run_id) and Path(path).stem.endswith(f'.{run_id}')
+
+
 def aside_path(out: Path, run_id: str, outcome: str) -> Path:
     """Where the recording of a run that did not end as asked (`outcome`: ``failed`` or
     ``interrupted``) is kept when `out` holds an earlier file:

@@ -123,6 +123,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 import yaml
 
+from ucm_bringup import output_path
 from ucm_bringup.mcap_writer import RecordingFullError, RunWriter
 from ucm_msgs_py import cdr, codecs, markers, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
@@ -853,8 +854,11 @@ def main(args: list[str] | None = None) -> int:
             written = node.finish()
             total = sum(written.values())
             per_topic = ', '.join(f'{t}: {n}' for t, n in written.items())
+            # a launcher's staging file: the launcher names the file the run ends up in
+            staged = output_path.is_recording_path(node.writer.path, node.run_id)
+            where = '' if staged else f' to {node.writer.path}'
             print(
-                f'ucm_recorder: wrote {total} messages to {node.writer.path} '
+                f'ucm_recorder: wrote {total} messages{where} '
                 f'({per_topic}); stop: {node.stop_reason}',
                 flush=True,
             )

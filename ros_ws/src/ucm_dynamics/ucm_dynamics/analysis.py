@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class Analysis:
@@ -27,6 +29,10 @@ class Analysis:
         ``metrics`` key (and ``peak_control``) -> its ``ucm analyze --json`` key, the unit
         as a suffix (``_s``, ``_J``, ``_m``, ``_rad``, ``_Nm``, ``_N``; ``_si``: the SI
         unit of each generalised coordinate or row). Names, counts and ratios keep theirs.
+    coordinate_units : callable, optional
+        ``coordinate_units(name) -> (q unit, q' unit, effort unit)`` of the generalised
+        coordinate `name` (``('m', 'm/s', 'N')``), for the CSV headers and plot axes; None:
+        ``SI`` for each.
     summary_fields : tuple of str
         The state arrays (``'position'``, ``'velocity'``, ``'effort'``) that `metrics`
         reads: the summary after a run loads only these (memory).
@@ -47,8 +53,34 @@ class Analysis:
     metrics: Callable[[Any], dict] | None = None
     summary_labels: tuple[tuple[str, str], ...] = ()
     json_keys: Mapping[str, str] = field(default_factory=dict)
+    coordinate_units: Callable[[str], tuple[str, str, str]] | None = None
     summary_fields: tuple[str, ...] = ('position', 'velocity', 'effort')
     plots: Callable[[Any, Path], list[Path]] | None = None
     exports: Callable[[Any, Path], list[Path]] | None = None
     outline: Callable[[Any], tuple] | None = None
     lyapunov_systems: Callable[[Any], list] | None = None
+
+
+def log_rows(ax, t: np.ndarray, values: np.ndarray, names: list[str], **style) -> list:
+    """Each column j of `values` (k, m) as |values[:, j]| over `t` [s] on the log axis `ax`,
+    labelled ``names[j]``; `style` goes to ``semilogy``.
+
+    A log axis has no 0: exact zeros are gaps in a line, and a row that is 0 at every sample
+    has no line at all; it is named in a note at the foot of the axes (why it is missing)
+    instead of in the legend. Returns the line of each row (None for a row not drawn).
+    """
+    ax.set_yscale('log')
+    lines, zero = [], []
+    for j, name in enumerate(names):
+        size = np.abs(values[:, j])
+        if not np.any(size > 0):
+            zero.append(name)
+            lines.append(None)
+            continue
+        lines.append(ax.semilogy(t, np.where(size > 0, size, np.nan), label=name, **style)[0])
+    if zero:
+        ax.text(
+            0.01, 0.01, f'exactly 0 at every sample, no point on a log axis: {", ".join(zero)}',
+            transform=ax.transAxes, fontsize=7, va='bottom', color='0.3',
+        )  # fmt: skip
+    return lines

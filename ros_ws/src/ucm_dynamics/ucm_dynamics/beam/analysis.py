@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ucm_dynamics.analysis import log_rows
 from ucm_dynamics.recording import Recording
 
 #: `metrics` key -> ``ucm analyze --json`` key (unit suffix, `Analysis.json_keys`; ``_si``:
@@ -151,9 +152,7 @@ def _control_plots(rec: Recording, error, directory: Path, plt) -> list[Path]:
     """``constraint_error.png`` (|phi| per row, log), ``tip_yz.png`` (tip path against the
     target in the yz-plane), ``control_forces.png`` (force per actuated coordinate)."""
     fig, ax = plt.subplots(figsize=(8, 4))
-    for j, name in enumerate(error.names):
-        phi = np.abs(error.position[:, j])
-        ax.semilogy(error.t, np.where(phi > 0, phi, np.nan), lw=0.8, label=name)
+    log_rows(ax, error.t, error.position, error.names, lw=0.8)
     ax.set_xlabel('t [s]')
     ax.set_ylabel('|phi| [m or -]')
     ax.set_title(f'{rec.title}: constraint errors')
@@ -198,3 +197,11 @@ def _control_plots(rec: Recording, error, directory: Path, plt) -> list[Path]:
         fig.savefig(paths[-1], dpi=110)
         plt.close(fig)
     return paths
+
+
+def coordinate_units(name: str) -> tuple[str, str, str]:
+    """Units of an ANCF coordinate (``node31.r.x``: a position [m]; ``node31.rx.y``: a
+    gradient component [1]), its rate and its generalised force (``ucm analyze --csv``)."""
+    if '.r.' in name:
+        return 'm', 'm/s', 'N'
+    return '1', '1/s', 'N m'

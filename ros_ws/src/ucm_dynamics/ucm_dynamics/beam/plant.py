@@ -187,6 +187,7 @@ SPEC = PlantSpec(
         metrics=analysis.metrics,
         summary_labels=analysis.SUMMARY_LABELS,
         json_keys=analysis.JSON_KEYS,
+        coordinate_units=analysis.coordinate_units,
         plots=analysis.plots,
         exports=exports,
         outline=analysis.outline,

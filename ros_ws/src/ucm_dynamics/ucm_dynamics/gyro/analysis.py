@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ucm_dynamics.analysis import log_rows
 from ucm_dynamics.recording import Recording
 
 SYNC_TOLERANCE = 1e-6  # [rad]
@@ -110,9 +111,7 @@ def plots(rec: Recording, directory: Path) -> list[Path]:
 
     t, slaves, e = _errors(rec)
     fig, ax = plt.subplots(figsize=(8, 4))
-    for j, name in enumerate(slaves):
-        err = np.abs(e[:, j])
-        ax.semilogy(t, np.where(err > 0, err, np.nan), lw=0.8, label=name)
+    log_rows(ax, t, e, list(slaves), lw=0.8)
     ax.axhline(SYNC_TOLERANCE, color='k', lw=0.6, ls='--')
     ax.set_xlabel('t [s]')
     ax.set_ylabel('|e_i| = |θ_m - θ_i| [rad]')
@@ -130,3 +129,9 @@ def plots(rec: Recording, directory: Path) -> list[Path]:
         ax.legend(fontsize=7, ncol=3)
         save(fig, 'torque.png')
     return written
+
+
+def coordinate_units(name: str) -> tuple[str, str, str]:
+    """Units of a gyroscope's nutation angle, its rate and the state's effort, the torque
+    I_i F_c,i (``ucm analyze --csv``)."""
+    return 'rad', 'rad/s', 'N m'

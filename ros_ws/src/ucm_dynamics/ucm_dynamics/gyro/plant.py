@@ -115,6 +115,7 @@ SPEC = PlantSpec(
         metrics=analysis.metrics,
         summary_labels=analysis.SUMMARY_LABELS,
         json_keys=analysis.JSON_KEYS,
+        coordinate_units=analysis.coordinate_units,
         summary_fields=('position', 'effort'),  # errors without the diagnostic, peak torque
         plots=analysis.plots,
         outline=analysis.outline,

@@ -105,3 +105,8 @@ def plots(rec: Recording, directory: Path) -> list[Path]:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return [path]
+
+
+def coordinate_units(name: str) -> tuple[str, str, str]:
+    """Units of a mass's displacement, velocity and applied force (``ucm analyze --csv``)."""
+    return 'm', 'm/s', 'N'

@@ -175,6 +175,7 @@ SPEC = PlantSpec(
         metrics=analysis.metrics,
         summary_labels=analysis.SUMMARY_LABELS,
         json_keys=analysis.JSON_KEYS,
+        coordinate_units=analysis.coordinate_units,
         summary_fields=(),  # the metrics read the energies
         plots=analysis.plots,
         outline=analysis.outline,
