@@ -131,6 +131,57 @@ def load_recording(
     )
 
 
+def load(path: str | os.PathLike, max_states: int | None = MAX_STATES):
+    """A recording's histories as one `xarray.Dataset`, for analysis in a notebook.
+
+    Variables, each with its ``units`` attribute (``'SI'``: each coordinate's own, named in
+    the ``*_unit`` coordinates), along their own time axis [s]:
+
+    - ``q``, ``v``, ``effort`` (``t``, ``coordinate``): the states (`load_recording`, decimated
+      beyond `max_states`); ``q_unit``, ``v_unit``, ``effort_unit`` per coordinate;
+    - ``energy_<label>`` (``energy_t``) [J]: each energy of ``/<plant>/energy``;
+    - ``control`` (``control_t``, ``actuated``): the controller's answers, in the plant's unit
+      of F_C (`control_unit`);
+    - ``<suffix>``, ``<suffix>_rate`` (``<suffix>_t``, ``<suffix>_row``): each diagnostic
+      (``constraint_error``: phi and phi' per row).
+
+    The attributes carry the plant, the run's ``ucm_run`` metadata (scenario, mode, run id,
+    ...). ``load(RUN).to_dataframe()`` and ``ds['q'].to_pandas()`` give pandas tables.
+    """
+    import xarray as xr
+
+    rec = load_recording(path, max_states=max_states)
+    units = [coordinate_units(rec.plant, n) for n in rec.names]
+    coords = {
+        't': ('t', rec.t, {'units': 's'}),
+        'coordinate': rec.names,
+        'energy_t': ('energy_t', rec.energy_t, {'units': 's'}),
+        'control_t': ('control_t', rec.control_t, {'units': 's'}),
+        'actuated': rec.control_names,
+    }
+    data = {}
+    for i, name in enumerate(('q', 'v', 'effort')):
+        per_coordinate = [u[i] for u in units]
+        coords[f'{name}_unit'] = ('coordinate', per_coordinate)
+        uniform = per_coordinate[0] if len(set(per_coordinate)) == 1 else 'SI'
+        data[name] = (('t', 'coordinate'), getattr(rec, name), {'units': uniform})
+    for label, values in rec.energy.items():
+        data[f'energy_{label}'] = ('energy_t', values, {'units': 'J'})
+    data['control'] = (
+        ('control_t', 'actuated'),
+        rec.control.reshape(rec.control_t.size, len(rec.control_names)),
+        {'units': control_unit(rec.plant)},
+    )
+    for suffix, series in rec.diagnostics.items():
+        coords[f'{suffix}_t'] = (f'{suffix}_t', series.t, {'units': 's'})
+        coords[f'{suffix}_row'] = series.names
+        dims = (f'{suffix}_t', f'{suffix}_row')
+        data[suffix] = (dims, series.position, {'units': 'SI'})
+        data[f'{suffix}_rate'] = (dims, series.velocity, {'units': 'SI/s'})
+    attrs = {'plant': rec.plant, **rec.metadata.get('ucm_run', {})}
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
 def _is_diagnostic(topic: str, plant: str, ns: str = '') -> bool:
     """A JointState diagnostic of a controller (``[/ns]/<controller>/constraint_error``)."""
     if ns and not topic.startswith(ns + '/'):
