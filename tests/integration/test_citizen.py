@@ -25,10 +25,13 @@ from ucm_bringup.embedded import run_embedded
 from ucm_bringup.launch import history_depth, run_graph, run_shared_graph
 from ucm_bringup.mcap_reader import read_channels, read_run
 from ucm_msgs_py import codecs, topics
+from ucm_msgs_py.tf import TF_STATIC
 
 pytestmark = pytest.mark.ros
 
 DURATION = 1.0
+#: topics that stay global in a namespace: the one sim clock, the frames in `world`
+GLOBAL = {topics.CLOCK, TF_STATIC}
 
 
 def embedded_states(scenario, tmp: Path, name: str, duration: float = DURATION):
@@ -141,7 +144,7 @@ def test_recorded_offered_qos_is_what_the_publishers_offer(tmp_path):
                  topics.wrench_topic(plant): 'energy', changes[0]: plant,
                  changes[1]: 'energy'}  # fmt: skip
     channels = read_channels(summary.out)
-    assert set(channels) == set(publisher)
+    assert set(channels) == set(publisher) | {TF_STATIC}  # /tf_static: the recorder's own
     for topic, node in publisher.items():
         recorded = yaml.safe_load(channels[topic].metadata['offered_qos_profiles'])
         live = {(r, d) for name, r, d in seen[topic] if name == node}
@@ -183,7 +186,7 @@ def test_two_plants_in_namespaces_share_one_clock_and_each_equals_its_embedded_r
     channels = set(read_channels(summary.out))
     for ns in ('/robot1', '/robot2'):
         assert {f'{ns}/lattice/{s}' for s in ('state', 'control', 'wrench', 'energy')} <= channels
-    assert all(t == topics.CLOCK or t.startswith(('/robot1/', '/robot2/')) for t in channels)
+    assert all(t in GLOBAL or t.startswith(('/robot1/', '/robot2/')) for t in channels)
     got_a = states_of(summary.out, '/robot1/lattice/state')
     got_b = states_of(summary.out, '/robot2/lattice/state')
     assert got_a[0].size == round(DURATION / PERIOD) + 1
@@ -402,7 +405,7 @@ def test_ucm_run_namespace_moves_the_run_and_analyze_reads_it(tmp_path):
     assert run.returncode == 0, run.stderr[-3000:]
     channels = set(read_channels(out))
     assert topics.CLOCK in channels and '/robot1/lattice/state' in channels
-    assert all(t == topics.CLOCK or t.startswith('/robot1/') for t in channels), channels
+    assert all(t in GLOBAL or t.startswith('/robot1/') for t in channels), channels
     expected = embedded_states(small_scenario(), tmp_path, 'emb')
     assert_same_run(states_of(out, '/robot1/lattice/state'), expected)
     analyze = _ucm('analyze', str(out), '--json', cwd=tmp_path)

@@ -29,7 +29,7 @@ def _read_two_ways(path) -> dict[str, list[int]]:
     by_rosbags: dict[str, list[int]] = {}
     with AnyReader([path]) as reader:
         for conn, _, raw in reader.messages():
-            if conn.msgtype.endswith('MarkerArray'):
+            if conn.msgtype.endswith(('MarkerArray', 'TFMessage')):  # no header of their own
                 continue
             by_rosbags.setdefault(conn.topic, []).append(
                 stamp_of(reader.deserialize(raw, conn.msgtype))
@@ -39,7 +39,7 @@ def _read_two_ways(path) -> dict[str, list[int]]:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         assert reader.get_header().profile == 'ros2'
         for _, channel, message, msg in reader.iter_decoded_messages():
-            if channel.topic.endswith('markers'):
+            if channel.topic.endswith(('markers', '/tf_static')):
                 continue
             by_mcap.setdefault(channel.topic, []).append(stamp_of(msg))
             if channel.topic in ('/clock', '/lattice/state'):

@@ -26,10 +26,12 @@ pytestmark = [pytest.mark.reliability, pytest.mark.ros]
 def test_ucm_replay_publishes_the_recording_into_a_subscriber(tmp_path):
     sc = scenarios.load('ex1_homogeneous', {**SMALL, 'run.duration': 1.0})
     path = run_embedded(sc, tmp_path / 'run.mcap')
-    channels = read_channels(path)
+    # /tf_static (tf2_msgs has no wheel: no class to publish it with) is skipped, and said
+    channels = {t: c for t, c in read_channels(path).items() if t != '/tf_static'}
     expected: dict[str, list[bytes]] = {}
     for topic, _type, _log, _pub, data in iter_raw(path):
-        expected.setdefault(topic, []).append(bytes(data))
+        if topic in channels:
+            expected.setdefault(topic, []).append(bytes(data))
     got: dict[str, list[bytes]] = {topic: [] for topic in channels}
     with rogue_node('replay_listener') as node:
         for topic, info in channels.items():
@@ -62,6 +64,7 @@ def test_ucm_replay_publishes_the_recording_into_a_subscriber(tmp_path):
             spinner.join(5)
             executor.shutdown()
     assert proc.returncode == 0, proc.stderr
+    assert 'skipping /tf_static (tf2_msgs/msg/TFMessage)' in proc.stderr
     assert f'published {sum(len(v) for v in expected.values())} messages' in proc.stdout
     for topic, messages in expected.items():
         # CDR alignment padding is not initialised by rclpy's serializer: compare messages

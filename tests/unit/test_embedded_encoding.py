@@ -26,8 +26,11 @@ def test_cdr_samples_equal_the_message_path(name, tmp_path):
         fast = SampleWriter(sc, writer, 'run42')
         fast.write(0.25, q, v, u, True)
         fast.write(0.5, q, v, -u, False)
-    got = [(topic, deserialize_message(raw, schemas.message_class(type_name)))
-           for topic, type_name, _, _, raw in iter_raw(path)]  # fmt: skip
+    got = [
+        (topic, deserialize_message(raw, schemas.message_class(type_name)))
+        for topic, type_name, _, _, raw in iter_raw(path)
+        if topic != '/tf_static'
+    ]  # fmt: skip  (the frames: tests/unit/test_tf_static.py)
     expected = sample_messages(sc, 0.25, q, v, u, True, 'run42')
     expected += sample_messages(sc, 0.5, q, v, -u, False, 'run42')
     key = [topic for topic, _ in expected]

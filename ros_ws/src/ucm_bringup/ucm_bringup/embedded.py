@@ -243,6 +243,7 @@ class SampleWriter:
     """
 
     def __init__(self, scenario, writer: RunWriter, run_id: str) -> None:
+        from ucm_bringup.frames import static_frames, write_static
         from ucm_msgs_py import cdr
         from ucm_msgs_py.run_encoders import ControllerEncoders, PlantEncoders
 
@@ -260,6 +261,9 @@ class SampleWriter:
             self.diagnostic = {}
         self.marker_channel = None  # registered with the first frame
         self.outputs = scenario.spec.outputs
+        frames = static_frames(scenario, run_id)  # /tf_static, as the recorder writes it
+        if frames is not None:
+            write_static(writer, *frames)
         self.law_takes_energies = _takes_energies(scenario.law)
 
     def _markers_channel(self) -> int:

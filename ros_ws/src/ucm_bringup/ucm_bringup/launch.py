@@ -55,7 +55,7 @@ from typing import Any, TextIO
 
 import yaml
 
-from ucm_bringup import output_path
+from ucm_bringup import frames, output_path
 from ucm_msgs_py import topics
 from ucm_nodes import dds
 
@@ -500,6 +500,7 @@ def graph_parameters(
                 # a foreign control reaches the recorder however late the two match (the
                 # optional wrench is read as any other topic: volatile matches every writer)
                 durable_topics=[rel(n.publishes[0]) for n in nodes if n.external] or [''],
+                tf_static=frames.static_frames_param(members, run_id),
             )
             if config.record_period is not None:
                 # markers come at their own visual rate and carry no top-level stamp; every

@@ -151,15 +151,29 @@ def read_run(path: str | os.PathLike, topics: list[str] | None = None) -> RunDat
     """Read a recording, deserializing every message with ``rclpy.serialization``.
 
     Message classes come from the schema names by import (``sensor_msgs/msg/JointState`` ->
-    ``sensor_msgs.msg.JointState``).
+    ``sensor_msgs.msg.JointState``); a type without one (``tf2_msgs/msg/TFMessage``, no
+    wheel: `ucm_msgs_py.schemas.VENDORED`) is decoded by rosbags' Jazzy type store.
     """
+    data: dict[str, list[tuple[int, Any]]] = {}
+    decoders: dict[str, Any] = {}
+    for topic, type_name, log_ns, _pub_ns, raw in iter_raw(path, topics):
+        decode = decoders.get(type_name) or decoders.setdefault(type_name, _decoder(type_name))
+        data.setdefault(topic, []).append((log_ns, decode(raw)))
+    return RunData(topics=data, metadata=read_metadata(path), channels=read_channels(path))
+
+
+def _decoder(type_name: str):
+    """``decode(cdr_bytes) -> message`` of `type_name`: rclpy's, else rosbags' (Jazzy)."""
     from rclpy.serialization import deserialize_message
 
-    data: dict[str, list[tuple[int, Any]]] = {}
-    for topic, type_name, log_ns, _pub_ns, raw in iter_raw(path, topics):
+    try:
         cls = schemas.message_class(type_name)
-        data.setdefault(topic, []).append((log_ns, deserialize_message(raw, cls)))
-    return RunData(topics=data, metadata=read_metadata(path), channels=read_channels(path))
+    except ValueError:
+        from rosbags.typesys import Stores, get_typestore
+
+        store = get_typestore(Stores.ROS2_JAZZY)
+        return lambda raw: store.deserialize_cdr(raw, type_name)
+    return lambda raw: deserialize_message(raw, cls)
 
 
 @dataclass

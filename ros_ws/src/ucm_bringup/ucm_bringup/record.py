@@ -30,6 +30,9 @@ Parameters (ROS; also ``--params-file``):
 - ``durable_topics`` (string[]): topics read transient local: a writer the run does not
   hold back until the recorder matched (a foreign controller, ``ucm run --controller
   external``) hands the recorder its first messages however late the two match.
+- ``tf_static`` (string[]): ``'child x y z'`` frames placed in ``world``, written once to
+  ``/tf_static`` at log time 0 (`ucm_bringup.frames`; the launcher gives the wrenches'
+  bodies: tf2_msgs has no wheel, so no node publishes it).
 - ``compression`` (``zstd`` | ``lz4`` | ``none``), ``metadata_file`` (YAML mapping
   record name -> {key: value}, written into the file), ``drain_timeout`` [s].
 
@@ -123,9 +126,9 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 import yaml
 
-from ucm_bringup import output_path
+from ucm_bringup import frames, output_path
 from ucm_bringup.mcap_writer import RecordingFullError, RunWriter
-from ucm_msgs_py import cdr, codecs, markers, schemas, topics
+from ucm_msgs_py import cdr, codecs, markers, schemas, tf, topics
 from ucm_msgs_py import qos as ucm_qos
 from ucm_nodes.dds import use_ucm_dds_profile
 from ucm_nodes.executors import spin_slice
@@ -334,6 +337,10 @@ class Recorder(Node):
         durable = self._declare(
             'durable_topics', [''], 'topics read transient local (foreign lockstep writers)'
         )
+        static = self._declare(
+            'tf_static', [''], "'child x y z' frames in world, written once to /tf_static"
+        )
+        tf.parse_frames_param(static)  # a bad entry: one line before any file exists
         if not output:
             raise ValueError('`output` must be set (the MCAP file to write)')
         self.topics = [self._resolve(t) for t in wanted if t.strip()]
@@ -363,6 +370,8 @@ class Recorder(Node):
         )
         for name, data in extra.items():
             self.writer.add_metadata(str(name), {str(k): str(v) for k, v in data.items()})
+        if static:  # the bodies' frames (`ucm_bringup.frames`: the embedded run's very bytes)
+            frames.write_static(self.writer, *tf.parse_frames_param(static))
         self.decimators = {t: Decimator(p) for t, p in self.periods.items()}
         self.received: dict[str, int] = {}
         self.subscriptions_by_topic: dict[str, object] = {}

@@ -66,6 +66,11 @@ class Outputs:
         ``markers(scenario, t, q, v, u) -> [ucm_dynamics.scene.Shape]``: the 3-D picture of
         one instant for ``/<plant>/markers`` (``t`` float, ``q, v, u`` (n,); ``u`` the force
         applied over the interval ending at t). None: the plant draws nothing.
+    frames : callable, optional
+        ``frames(scenario, q) -> (f, 3)`` [m]: where in ``world`` the body of each wrench
+        frame (the names `wrenches` gives, in order) is at the state ``q`` (n,), as the
+        markers draw it; recordings place the frames at q0 on ``/tf_static``
+        (`ucm_msgs_py.tf`). None: no frames.
     """
 
     energies: Callable[..., dict[str, np.ndarray]]
@@ -73,6 +78,7 @@ class Outputs:
     wrenches: Callable[..., Wrenches] = no_wrenches
     diagnostics: Callable[..., Diagnostics] = no_diagnostics
     markers: Callable[..., list] | None = None
+    frames: Callable[..., np.ndarray] | None = None
 
 
 def energy_table(named: Mapping[str, np.ndarray]) -> tuple[list[str], np.ndarray]:

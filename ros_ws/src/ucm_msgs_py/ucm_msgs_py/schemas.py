@@ -10,7 +10,8 @@ schema alone, so the schema must carry the complete definition, exactly as rosba
    (the name as it appears in a field, completed with the package of the referring file).
 
 The RIHS01 type hash (``topic_type_hash`` channel metadata) is read from the ``.json`` file
-that rosidl generates next to the ``.msg``; it equals what a live publisher announces.
+that rosidl generates next to the ``.msg``; it equals what a live publisher announces. A
+type of a package without a wheel (`VENDORED`: tf2_msgs/msg/TFMessage) carries both here.
 """
 
 from __future__ import annotations
@@ -43,6 +44,15 @@ _PRIMITIVES = frozenset(
         'string',
     ]
 )
+#: types of packages without a Jazzy wheel, written by ucm itself (`ucm_msgs_py.tf`): their
+#: .msg text (Jazzy's, verbatim) and RIHS01 hash (rosbags' Jazzy type store gives the same:
+#: tests/unit/test_tf_static.py)
+VENDORED = {
+    ('tf2_msgs', 'TFMessage'): (
+        'geometry_msgs/TransformStamped[] transforms\n',
+        'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087',
+    ),
+}
 _NAME = re.compile(r'^([A-Za-z][A-Za-z0-9_]*)/(?:(msg)/)?([A-Za-z][A-Za-z0-9_]*)$')
 _DELIMITER = '=' * 80
 
@@ -86,7 +96,10 @@ def interface_file(package: str, name: str, suffix: str) -> Path:
 @cache
 def _definition(package: str, name: str) -> tuple[str, tuple[str, ...]]:
     """Return the .msg text of a type and its dependencies (``pkg/Type``), sorted."""
-    text = interface_file(package, name, '.msg').read_text()
+    if (package, name) in VENDORED:
+        text = VENDORED[package, name][0]
+    else:
+        text = interface_file(package, name, '.msg').read_text()
     deps = set()
     for field_type in _FIELD_TYPE.findall(text):
         if field_type in _PRIMITIVES:
@@ -133,6 +146,8 @@ def schema_text(type_name: str) -> str:
 def type_hash(type_name: str) -> str:
     """Return the RIHS01 type hash of `type_name` (``'RIHS01_<64 hex>'``)."""
     package, name = split_type_name(type_name)
+    if (package, name) in VENDORED:
+        return VENDORED[package, name][1]
     data = json.loads(interface_file(package, name, '.json').read_text())
     wanted = f'{package}/msg/{name}'
     for entry in data['type_hashes']:

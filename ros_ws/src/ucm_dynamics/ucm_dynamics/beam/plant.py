@@ -126,6 +126,13 @@ def nodal_vectors(model: BeamModel, q: np.ndarray) -> np.ndarray:
     return model.clamp.expand(q).reshape(-1, len(ops), 3)
 
 
+def frames(scenario: Scenario, q: np.ndarray) -> np.ndarray:
+    """The actuated nodes' positions r (f, 3) [m] (the wrenches' ``node<k>``, in order)."""
+    names = wrenches(scenario, np.zeros((1, q.size)))[0]
+    r = nodal_vectors(scenario.model, q)[:, 0, :]
+    return r[[int(name[4:]) - 1 for name in names]].reshape(len(names), 3)
+
+
 def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray):
     """The centreline through the nodes (LINE_STRIP), the cross-section frames (r_x, r_y,
     r_z) of the root, middle and tip nodes, and the tip target when the law has one."""
@@ -176,7 +183,11 @@ SPEC = PlantSpec(
     build=build,
     node_module='ucm_plants.beam',
     outputs=Outputs(
-        energies=energies, wrenches=wrenches, diagnostics=diagnostics, markers=markers
+        energies=energies,
+        wrenches=wrenches,
+        diagnostics=diagnostics,
+        markers=markers,
+        frames=frames,
     ),
     controllers={
         'tracking': ControllerSpec(

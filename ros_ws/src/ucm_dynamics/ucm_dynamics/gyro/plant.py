@@ -77,6 +77,13 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
     ]
 
 
+def frames(scenario: Scenario, q: np.ndarray) -> np.ndarray:
+    """The actuated slaves' supports (f, 3) [m] as `markers` draws them (x = 1.5 m * i)."""
+    out = np.zeros((scenario.actuated.size, 3))
+    out[:, 0] = MARKER_SPACING * scenario.actuated
+    return out
+
+
 def lyapunov_systems(scenario: Scenario) -> list:
     """The master and the uncontrolled slave system (spec §3.7, §5.4)."""
     from ucm_dynamics.gyro.compiled import variational_kernels
@@ -107,6 +114,7 @@ SPEC = PlantSpec(
         wrenches=wrenches,
         diagnostics=diagnostics,
         markers=markers,
+        frames=frames,
     ),
     controllers={
         'sync': ControllerSpec('sync', 'ucm_controllers.sync', diagnostics=('constraint_error',))

@@ -157,6 +157,14 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
     return shapes
 
 
+def frames(scenario: Scenario, q: np.ndarray) -> np.ndarray:
+    """The actuated masses' centres (f, 3) [m] as `markers` draws them (x_i = 2 m * i + q_i)."""
+    act = scenario.actuated
+    out = np.zeros((act.size, 3))
+    out[:, 0] = MARKER_SPACING * (act + 1) + q[act]
+    return out
+
+
 _YELLOW = np.array([1.0, 0.85, 0.1, 0.5])
 _YELLOW.setflags(write=False)
 _ARROW_LIFT = np.array([0.0, 0.0, 0.6])  # arrows drawn 0.6 m above the masses
@@ -169,7 +177,7 @@ SPEC = PlantSpec(
     fields=plant_schema('lattice', schema.FIELDS, plants=names(), run__marker_rate=2.0),
     build=build,
     node_module='ucm_plants.lattice',
-    outputs=Outputs(energies=energies, wrenches=wrenches, markers=markers),
+    outputs=Outputs(energies=energies, wrenches=wrenches, markers=markers, frames=frames),
     controllers={'energy': ControllerSpec('energy', 'ucm_controllers.energy')},
     analysis=Analysis(
         metrics=analysis.metrics,
