@@ -26,7 +26,7 @@ pytestmark = [pytest.mark.reliability, pytest.mark.ros]
 def test_ucm_replay_publishes_the_recording_into_a_subscriber(tmp_path):
     sc = scenarios.load('ex1_homogeneous', {**SMALL, 'run.duration': 1.0})
     path = run_embedded(sc, tmp_path / 'run.mcap')
-    # /tf_static (tf2_msgs has no wheel: no class to publish it with) is skipped, and said
+    # /tf_static (tf2_msgs has no wheel: no class to publish it with) is skipped, silently
     channels = {t: c for t, c in read_channels(path).items() if t != '/tf_static'}
     expected: dict[str, list[bytes]] = {}
     for topic, _type, _log, _pub, data in iter_raw(path):
@@ -64,7 +64,7 @@ def test_ucm_replay_publishes_the_recording_into_a_subscriber(tmp_path):
             spinner.join(5)
             executor.shutdown()
     assert proc.returncode == 0, proc.stderr
-    assert 'skipping /tf_static (tf2_msgs/msg/TFMessage)' in proc.stderr
+    assert 'skipping' not in proc.stderr, proc.stderr
     assert f'published {sum(len(v) for v in expected.values())} messages' in proc.stdout
     for topic, messages in expected.items():
         # CDR alignment padding is not initialised by rclpy's serializer: compare messages

@@ -20,7 +20,9 @@ messages`` on stderr and exit code 130, as ``ucm run`` (docs/ros_graph.md).
 
 A file that is not a finalised ROS 2 MCAP (not MCAP, empty, truncated: ``ucm recover`` it
 first) ends with one line and exit code 2; channels of types this installation cannot
-publish (another encoding, an unknown message package) are skipped with a warning.
+publish (another encoding, an unknown message package) are skipped with a warning, but for
+the types ucm writes without a wheel to publish them with (`ucm_msgs_py.schemas.VENDORED`:
+the recording's ``/tf_static``), which are skipped silently: no ucm replay can publish them.
 """
 
 from __future__ import annotations
@@ -113,6 +115,8 @@ class Replayer(Node):
 def replayable(info):
     """The message class of a recorded channel, or None (warned) if it cannot be published."""
     try:
+        if schemas.split_type_name(info.type_name) in schemas.VENDORED:
+            return None  # ucm's own frames (module docstring): never publishable here
         return schemas.message_class(info.type_name)
     except (ValueError, ImportError, AttributeError) as exc:
         print(f'ucm replay: skipping {info.topic} ({info.type_name}): {exc}', file=sys.stderr)
