@@ -384,6 +384,18 @@ def _check_mode_flags(args) -> None:
             )
 
 
+def _check_live(args) -> None:
+    """``--live``: its address once the port is free (a taken one is refused here, before
+    anything starts), and where a viewer connects (docs/live.md)."""
+    if args.live is None:
+        return
+    from ucm_bringup import live
+
+    args.live = live.check_free(args.live)
+    print(f'[ucm] live: Foxglove, Open connection, {live.url(args.live)} (docs/live.md)',
+          file=sys.stderr, flush=True)  # fmt: skip
+
+
 def _cmd_run(args) -> int:
     from ucm_bringup.progress import plain_interval
     from ucm_bringup.run_metadata import new_run_id
@@ -391,6 +403,7 @@ def _cmd_run(args) -> int:
 
     plain_interval()  # a bad UCM_PROGRESS_INTERVAL is bad input, before anything starts
     _check_mode_flags(args)
+    _check_live(args)
     _positive(args.real_time_factor, '--real-time-factor')
     _positive(args.timeout, '--timeout')
     _positive(args.ready_timeout, '--ready-timeout')
@@ -417,7 +430,7 @@ def _cmd_run(args) -> int:
 
 def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
     """``ucm run --mode lockstep|realtime`` once `out` is held."""
-    from ucm_bringup.launch import STARTUP_TIMEOUT, RunConfig, run_graph
+    from ucm_bringup.launch import RECORDER_NODE, STARTUP_TIMEOUT, RunConfig, run_graph
 
     ready = _ready_timeout(args.ready_timeout)
 
@@ -445,6 +458,7 @@ def _run_graph(args, sc, out: Path, command: str, run_id: str) -> int:
         run_id=run_id,
         start_paused=args.start_paused,
         controller=args.controller,
+        node_overrides={RECORDER_NODE: {'live': args.live}} if args.live else None,
     )
     existed = out.exists()
     result = run_graph(sc, config)
@@ -511,9 +525,8 @@ def _run_embedded(args, sc, out: Path, command: str, run_id: str) -> int:
     progress = _Progress(sc.duration, sc.record_period)
     before = _identity(out)
     try:
-        run_embedded(
-            sc, out, command=command, progress=progress, on_step=progress.step, run_id=run_id
-        )
+        run_embedded(sc, out, command=command, progress=progress, on_step=progress.step,
+                     run_id=run_id, live=args.live)  # fmt: skip
     except RunInterrupted as exc:
         progress.close()
         name = signal.Signals(exc.signum).name
@@ -654,6 +667,8 @@ def _cmd_replay(args) -> int:
         argv += ['--topics', *args.topics]
     if args.wait_for_subscribers:
         argv.append('--wait-for-subscribers')
+    if args.live is not None:
+        argv += ['--live', args.live]
     return replay.main(argv)
 
 
@@ -768,6 +783,19 @@ def _add_reproduce(sub) -> None:
     rep.set_defaults(func=_cmd_reproduce)
 
 
+def _add_live(parser, what: str) -> None:
+    from ucm_bringup.live import DEFAULT_HOST, DEFAULT_PORT
+
+    parser.add_argument(
+        '--live',
+        nargs='?',
+        const=str(DEFAULT_PORT),
+        metavar='PORT',
+        help=f'{what} to Foxglove over WebSocket as it goes, on {DEFAULT_HOST}:PORT (default '
+        f'{DEFAULT_PORT}; HOST:PORT binds HOST; docs/live.md)',
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog='ucm', description='Udwadia-Kalaba control of simulated plants.')
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
@@ -853,6 +881,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="lockstep: ucm's own controller node (default), or external: none is started and "
         'the plant waits each tick for the control of your node (the run prints how to attach)',
     )
+    _add_live(run, 'serve the run')
     run.set_defaults(func=_cmd_run)
     analyze = sub.add_parser('analyze', help='metrics and plots of a recording')
     analyze.add_argument('run', help='RUN.mcap (an unfinalised one is salvaged first)')
@@ -899,6 +928,7 @@ def build_parser() -> argparse.ArgumentParser:
         action='store_true',
         help='wait (up to 30 s, saying so) until every topic has a subscriber, then replay',
     )
+    _add_live(replay, 'serve the replayed messages')
     replay.set_defaults(func=_cmd_replay)
     sw = sub.add_parser('sweep', help='a parameter study: embedded runs on a dask cluster')
     sw.add_argument('scenario', nargs='?', help='built-in name or YAML file')

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
+import contextlib
 from dataclasses import dataclass
 import os
 from pathlib import Path
@@ -33,6 +34,7 @@ import numpy as np
 
 from ucm_bringup import output_path
 from ucm_bringup.launch import state_message_bytes
+from ucm_bringup.live import LiveTee
 from ucm_bringup.mcap_writer import RunWriter
 from ucm_bringup.run_metadata import new_run_id, run_metadata
 from ucm_dynamics import plants
@@ -443,6 +445,7 @@ def run_embedded(
     progress: Callable[[float], None] | None = None,
     on_step: Callable[[float, float], None] | None = None,
     run_id: str | None = None,
+    live: str | None = None,
 ) -> Path:
     """Simulate ``scenario`` in-process and write ``out`` (finalised even on Ctrl-C).
 
@@ -457,6 +460,10 @@ def run_embedded(
         and last step size [s] (continuous runs), every step or every few 0.1 s.
     run_id : str, optional
         Written to ``header.frame_id`` and the ``ucm_run`` metadata (default: a new one).
+    live : str, optional
+        ``'[HOST:]PORT'``: serve every recorded message as it is written over the Foxglove
+        WebSocket protocol (`ucm_bringup.live.LiveTee`, docs/live.md), until the file is
+        finalised.
 
     Returns
     -------
@@ -482,20 +489,24 @@ def run_embedded(
     out = Path(out)
     with output_path.lease_output(out, f'pid {os.getpid()}, run {run_id}'):
         _fixed_mmap_threshold()
-        return _run_embedded(
-            scenario, out, duration, control_period, command, progress, on_step, run_id
-        )
+        served = LiveTee(live, f'ucm {run_id}') if live else contextlib.nullcontext()
+        with served as tee:
+            return _run_embedded(
+                scenario, out, duration, control_period, command, progress, on_step, run_id, tee
+            )
 
 
-def _run_embedded(scenario, out, duration, control_period, command, progress, on_step, run_id):
-    """`run_embedded` once `out` is held."""
+def _run_embedded(
+    scenario, out, duration, control_period, command, progress, on_step, run_id, tee=None
+):
+    """`run_embedded` once `out` is held (`tee`: `RunWriter`'s)."""
     replacing = out.exists()
     # A new file streams into out.part (RunWriter) and is renamed at the end; an existing
     # one is replaced only at the end, by a recording made next to it.
     written = output_path.recording_path(out, run_id) if replacing else out
     meta = run_metadata(scenario, 'embedded', control_period, command, run_id)
     state_topic = topics.state_topic(scenario.plant)
-    writer = RunWriter(written, meta, compression_level=ZSTD_LEVEL)
+    writer = RunWriter(written, meta, compression_level=ZSTD_LEVEL, tee=tee)
     outcome = 'failed'  # until the run has reached its duration
     try:
         with SignalGuard(writer) as signals, writer:

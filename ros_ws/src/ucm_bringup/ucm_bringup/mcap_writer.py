@@ -60,6 +60,8 @@ from ucm_msgs_py import schemas
 if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
 
+    from ucm_bringup.live import LiveTee
+
 _COMPRESSION = ('zstd', 'lz4', 'none')
 # libyaml's loader and dumper when PyYAML has them: the same text, faster (the rosbag2
 # record written at every close; docs/messages.md, "Numbers")
@@ -488,6 +490,10 @@ class RunWriter:
     compression_level : int, optional
         zstd level (default 1: on float64 states it compresses as well as level 3, and
         faster; docs/messages.md) or lz4 level (default 0).
+    tee : ucm_bringup.live.LiveTee, optional
+        A second destination of every channel and message (docs/live.md): told of each
+        channel when it is created, handed each message after the file has it (the file's
+        bytes do not depend on it).
 
     Three ways in, from the most convenient to the fastest (docs/messages.md, "Fast CDR
     encoding and streaming reads"): `write` (an rclpy message), `write_serialized` /
@@ -511,6 +517,7 @@ class RunWriter:
         compression: str = 'zstd',
         chunk_size: int = 1 << 20,
         compression_level: int | None = None,
+        tee: LiveTee | None = None,
     ):
         if compression not in _COMPRESSION:
             raise ValueError(f'`compression` must be one of {sorted(_COMPRESSION)}')
@@ -535,6 +542,7 @@ class RunWriter:
         self._closed = False
         self._lock = threading.RLock()
         self._writing = False
+        self.tee = tee
         atexit.register(self.close)
         for name, data in records.items():
             self.add_metadata(name, data)
@@ -578,6 +586,9 @@ class RunWriter:
             )
             self._channels[topic] = _Channel(channel_id, full, qos_yaml, type_hash)
             self._channel_ids.add(channel_id)
+            if self.tee is not None:
+                schema = self._mcap.schemas[self._schemas[full] - 1]  # ids count from 1
+                self.tee.add_channel(channel_id, topic, full, schema.data)
             return channel_id
 
     # -- messages -------------------------------------------------------------------------
@@ -653,6 +664,8 @@ class RunWriter:
                 self._refused(exc)
             finally:
                 self._writing = False
+        if self.tee is not None:
+            self.tee.log(channel_id, data, log_time_ns)
 
     def write_ticks(
         self,
@@ -736,6 +749,8 @@ class RunWriter:
                 self._refused(exc)
             finally:
                 self._writing = False
+        if self.tee is not None:
+            self.tee.log_ticks(log, checked, extra)
 
     def write_batch(
         self, channel_id: int, rows: np.ndarray, log_times_ns, publish_times_ns=None

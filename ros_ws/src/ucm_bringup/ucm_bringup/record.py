@@ -35,6 +35,9 @@ Parameters (ROS; also ``--params-file``):
   bodies: tf2_msgs has no wheel, so no node publishes it).
 - ``compression`` (``zstd`` | ``lz4`` | ``none``), ``metadata_file`` (YAML mapping
   record name -> {key: value}, written into the file), ``drain_timeout`` [s].
+- ``live`` (string, ``[HOST:]PORT``; empty = off): serve every recorded message, as it is
+  written, over the Foxglove WebSocket protocol (`ucm_bringup.live.LiveTee`, docs/live.md);
+  a port that cannot be bound stops the node before the file exists (exit 2).
 
 How it records: subscriptions are ``raw=True`` (the CDR bytes go to the file without being
 deserialized); types come from the ucm topic conventions (`ucm_msgs_py.topics`) or from the
@@ -127,6 +130,7 @@ from std_srvs.srv import Trigger
 import yaml
 
 from ucm_bringup import frames, output_path
+from ucm_bringup.live import LiveTee
 from ucm_bringup.mcap_writer import RecordingFullError, RunWriter
 from ucm_msgs_py import cdr, codecs, markers, schemas, tf, topics
 from ucm_msgs_py import qos as ucm_qos
@@ -301,6 +305,7 @@ class Recorder(Node):
         )
         compression = self._declare('compression', 'zstd', 'chunk compression zstd|lz4|none')
         metadata_file = self._declare('metadata_file', '', 'YAML of extra metadata records')
+        live = self._declare('live', '', "'[HOST:]PORT': serve the recording live; '' = off")
         self.run_id = self._declare(
             'run_id', '', "this run's id: messages of another run are dropped and counted"
         )
@@ -357,7 +362,16 @@ class Recorder(Node):
         if metadata_file:
             with open(metadata_file) as f:
                 extra = yaml.safe_load(f) or {}
-        self.writer = RunWriter(output, compression=compression)
+        # the server first (a port that cannot be bound leaves no file), with the channels
+        # of the topics known now (`LiveTee`: a viewer is then told of them as it connects)
+        known = {t: topics.type_for_topic(t) for t in self.topics}
+        if self.clock_from:
+            known[topics.CLOCK] = topics.CLOCK_TYPE
+        if static:
+            known[tf.TF_STATIC] = tf.TF_MESSAGE_TYPE
+        known = {t: type_name for t, type_name in known.items() if type_name is not None}
+        self.live = LiveTee(live, f'ucm {self.run_id}'.strip(), known) if live else None
+        self.writer = RunWriter(output, compression=compression, tee=self.live)
         self.writer.add_metadata(
             'ucm_recorder',
             {
@@ -808,6 +822,11 @@ class Recorder(Node):
         )
         self.writer.close()
         return written
+
+    def destroy_node(self) -> None:
+        if self.live is not None:  # after `finish`: the viewers get every message written
+            self.live.close()
+        super().destroy_node()
 
 
 def spin_until_stopped(node: Recorder, executor) -> None:

@@ -3,6 +3,7 @@
 Usage::
 
     python -m ucm_bringup.replay RUN.mcap [--rate R] [--topics T ...] [--wait-for-subscribers]
+        [--live [[HOST:]PORT]]
 
 Messages are published in log-time order as the recorded CDR bytes (no deserialization),
 each topic with the QoS its publishers offered (``offered_qos_profiles`` of the channel;
@@ -13,6 +14,9 @@ before the first message of each new log time. Listeners run with ``use_sim_time
 ``--rate R`` plays R seconds of recorded time per wall second (``0``: as fast as
 possible). ``--wait-for-subscribers`` waits (up to 30 s) until every publisher has a
 subscriber before the first message, so that a recorder started alongside misses nothing.
+``--live [PORT]`` also serves each message, as it is published, over the Foxglove WebSocket
+protocol on 127.0.0.1:PORT (`ucm_bringup.live.LiveTee`, docs/live.md); a port that cannot
+be bound ends the replay before it starts (one line, exit 2).
 
 SIGINT or SIGTERM stops the replay at once (in the wait for subscribers, between two
 messages or in the pacing sleep): one line ``ucm replay: interrupted (SIGINT) after N of M
@@ -40,6 +44,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
+from ucm_bringup.live import DEFAULT_PORT, LiveTee, check_free, url
 from ucm_bringup.mcap_reader import iter_raw, read_channels
 from ucm_msgs_py import codecs, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
@@ -63,6 +68,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         action='store_true',
         help='wait until every publisher is matched before the first message',
     )
+    parser.add_argument(
+        '--live', nargs='?', const=str(DEFAULT_PORT), metavar='PORT',
+        help='serve the messages to Foxglove over WebSocket on [HOST:]PORT (docs/live.md)',
+    )  # fmt: skip
     args = parser.parse_args(argv)
     if not args.rate >= 0 or args.rate == float('inf'):
         parser.error(f'`--rate` must be a finite number >= 0, got {args.rate}')
@@ -158,9 +167,18 @@ def _sleep_until(wall: float, stop: list[str]) -> None:
         time.sleep(min(left, _POLL_S))
 
 
-def replay(node: Replayer, path: str, rate: float, stop: list[str]) -> int:
-    """Publish the recording until its end or a stop (`stop` not empty); return the number
-    of messages published."""
+def serve_live(address: str, node: Replayer, channels: dict) -> LiveTee:
+    """A `LiveTee` on `address` with the replayed topics (keys: the topic names)."""
+    return LiveTee(
+        address, 'ucm replay', {t: channels[t].type_name for t in node.publishers_by_topic}
+    )
+
+
+def replay(
+    node: Replayer, path: str, rate: float, stop: list[str], live: LiveTee | None = None
+) -> int:
+    """Publish the recording until its end or a stop (`stop` not empty), and send each
+    message to `live`; return the number of messages published."""
     count = 0
     last_clock = -1
     wall0 = time.monotonic()
@@ -176,6 +194,8 @@ def replay(node: Replayer, path: str, rate: float, stop: list[str]) -> int:
             node.clock_pub.publish(codecs.clock_msg(log_ns))
             last_clock = log_ns
         node.publishers_by_topic[topic].publish(data)
+        if live is not None:
+            live.log(topic, data, log_ns)
         count += 1
     return count
 
@@ -195,6 +215,12 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    if args.live is not None:
+        try:  # before any node: a port taken starts nothing
+            args.live = check_free(args.live)
+        except ValueError as exc:
+            print(f'ucm replay: {exc}', file=sys.stderr)
+            return 2
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[str] = []  # the signals received
 
@@ -205,7 +231,11 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     node = Replayer(channels, args.topics)
     code = 0
+    live = None
     try:
+        if args.live is not None:  # the replayed topics, advertised before a viewer connects
+            live = serve_live(args.live, node, channels)
+            print(f'ucm replay: live: Foxglove, Open connection, {url(live.address)}', flush=True)
         if args.wait_for_subscribers:
             print(
                 f'ucm replay: waiting for a subscriber of every topic (up to '
@@ -214,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             if not node.wait_for_subscribers(_WAIT_FOR_SUBSCRIBERS_S, stop) and not stop:
                 print('ucm replay: not every topic has a subscriber; replaying anyway', flush=True)
-        count = replay(node, args.recording, args.rate, stop) if not stop else 0
+        count = replay(node, args.recording, args.rate, stop, live) if not stop else 0
         if stop:
             total = sum(
                 info.count for t, info in channels.items() if t in node.publishers_by_topic
@@ -232,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f'ucm replay: {exc}', file=sys.stderr)
         code = 1
     finally:
+        if live is not None:
+            live.close()
         node.destroy_node()
         rclpy.try_shutdown()
     return code
