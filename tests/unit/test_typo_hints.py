@@ -40,3 +40,25 @@ def test_a_word_close_to_nothing_gets_no_hint(capsys):
         raise SystemExit(cli.main(['run', 'zzzzqqqq']))
     assert exit_.value.code == 2
     assert 'did you mean' not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ('argv', 'hint'),
+    [
+        # `--out` is an option of `ucm run`, not of `ucm analyze`: never "did you mean --out?"
+        (['analyze', 'RUN.mcap', '--out', 'x'], None),
+        (['analyze', 'RUN.mcap', '--plotz', 'x'], '(did you mean --plots?)'),
+        (['run', 'ex1_homogeneous', '--durration', '3'], '(did you mean --duration?)'),
+        (['run', 'ex1_homogeneous', '--bogus'], None),
+    ],
+)
+def test_an_option_hint_names_an_option_of_the_command_given(argv, hint, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        raise SystemExit(cli.main(argv))
+    assert exit_.value.code == 2
+    line = capsys.readouterr().err.strip()
+    assert line.startswith('ucm: error: unrecognized arguments:'), line
+    if hint is None:
+        assert 'did you mean' not in line, line
+    else:
+        assert line.endswith(hint), line

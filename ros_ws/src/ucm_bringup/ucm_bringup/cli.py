@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import difflib
 import math
 import os
 from pathlib import Path
@@ -68,21 +69,32 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2 (argparse prints usage too)
         self.exit(EXIT_BAD_INPUT, f'ucm: error: {message}{self._hint(message)}\n')
 
-    def _hint(self, message: str) -> str:
-        """`` (did you mean --control-period?)`` for a mistyped option, the closest option of
-        this command or of its sub-commands (difflib)."""
-        from ucm_dynamics.scenarios import did_you_mean
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, but an unrecognized argument is reported by the sub-command that
+        was given it, so that the hint names an option of that command."""
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self._command_parser(parsed).error(f'unrecognized arguments: {" ".join(extras)}')
+        return parsed
 
-        if not message.startswith('unrecognized arguments:'):
-            return ''
-        options = set(self._option_string_actions)
+    def _command_parser(self, parsed: argparse.Namespace) -> argparse.ArgumentParser:
         for action in self._actions:
             if isinstance(action, argparse._SubParsersAction):
-                for sub in action.choices.values():
-                    options |= set(sub._option_string_actions)
+                return action.choices.get(getattr(parsed, action.dest, None), self)
+        return self
+
+    def _hint(self, message: str) -> str:
+        """`` (did you mean --control-period?)`` for a mistyped option: the closest other
+        option of this command (difflib)."""
+        if not message.startswith('unrecognized arguments:'):
+            return ''
         for word in message.split(':', 1)[1].split():
             if word.startswith('--'):
-                return did_you_mean(word.split('=')[0], sorted(options))
+                option = word.split('=')[0]
+                # compared without the dashes, which every option shares
+                others = {o.lstrip('-'): o for o in self._option_string_actions if o != option}
+                close = difflib.get_close_matches(option.lstrip('-'), sorted(others), n=1)
+                return f' (did you mean {others[close[0]]}?)' if close else ''
         return ''
 
 
