@@ -658,7 +658,7 @@ def _draw_pieces(ax, pieces, lo: np.ndarray, hi: np.ndarray) -> None:
     ax.set_zlim(centre[2] - extent[2] / 2, centre[2] + extent[2] / 2)
     # a long box along x (a chain) is seen from the front and fills the canvas's width
     chain = extent[0] > CHAIN * extent[1:].max()
-    ax.set_box_aspect(tuple(extent), zoom=2.2 if chain else 1.0)
+    ax.set_box_aspect(tuple(extent), zoom=2.0 if chain else 1.0)
     ax.view_init(elev=14, azim=-82) if chain else ax.view_init(elev=22, azim=-62)
     fig = ax.get_figure()
     points_per_m = 0.75 * fig.get_figwidth() * 72 / float(np.max(extent))
@@ -683,8 +683,11 @@ def _draw_pieces(ax, pieces, lo: np.ndarray, hi: np.ndarray) -> None:
     ax.set_zlabel('z [m]')
     ax.locator_params(axis='y', nbins=3)
     ax.locator_params(axis='z', nbins=3)
-    if chain:  # the depth seen edge-on: one tick, not a pile of labels
-        ax.set_yticks([round(float(centre[1]), 6)])
+    if chain:  # the depth is seen edge-on: no ticks; z's label inside the canvas
+        ax.set_yticks([])
+        ax.set_ylabel('')
+        ax.zaxis.set_rotate_label(False)
+        ax.set_zlabel('z [m]', labelpad=-2)
 
 
 #: generic `summarize` key -> ``--json`` key: every number carries its unit as a suffix; each
