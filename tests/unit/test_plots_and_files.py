@@ -8,6 +8,7 @@ from __future__ import annotations
 import matplotlib
 
 matplotlib.use('Agg')
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 import matplotlib.figure
 import matplotlib.image
 import numpy as np
@@ -62,6 +63,25 @@ def test_the_lattice_markers_fill_the_canvas_and_show_the_arrows(runs, tmp_path)
     assert (drawn[-1] - drawn[0]) / image.shape[1] > 0.7  # not half of the width
     arrows = (np.abs(image - ARROW_RGB).max(axis=2) < 0.08).sum()
     assert arrows > 300, arrows  # the arrows (and the legend's short line) in their colour
+
+
+@pytest.mark.parametrize('plant', ['lattice', 'beam'])
+def test_a_chain_seen_from_the_front_keeps_its_axis_labels_on_the_canvas(
+    runs, tmp_path, saved, plant
+):
+    path, rec = runs[plant]
+    analysis.plot_marker_frame(
+        analysis.load_marker_frame(path, rec), rec.title, tmp_path / 'm.png'
+    )
+    fig = saved['m.png']
+    FigureCanvasAgg(fig).draw()  # the saved figure was closed: lay it out again
+    canvas, renderer = fig.bbox, fig.canvas.get_renderer()
+    for ax in fig.axes:
+        for label in (ax.xaxis.label, ax.zaxis.label):
+            box = label.get_window_extent(renderer)
+            assert label.get_text(), 'an axis without its label'
+            assert canvas.x0 <= box.x0 and box.x1 <= canvas.x1, (label.get_text(), box, canvas)
+        assert not ax.get_yticks().size  # the depth, seen edge-on, has no ticks to pile up
 
 
 @pytest.mark.parametrize(('plant', 'unit'), [('lattice', '[N]'), ('gyros', '[rad/s²]')])

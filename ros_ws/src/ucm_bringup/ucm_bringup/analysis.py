@@ -658,7 +658,7 @@ def _draw_pieces(ax, pieces, lo: np.ndarray, hi: np.ndarray) -> None:
     ax.set_zlim(centre[2] - extent[2] / 2, centre[2] + extent[2] / 2)
     # a long box along x (a chain) is seen from the front and fills the canvas's width
     chain = extent[0] > CHAIN * extent[1:].max()
-    ax.set_box_aspect(tuple(extent), zoom=2.0 if chain else 1.0)
+    ax.set_box_aspect(tuple(extent), zoom=2.2 if chain else 1.0)
     ax.view_init(elev=14, azim=-82) if chain else ax.view_init(elev=22, azim=-62)
     fig = ax.get_figure()
     points_per_m = 0.75 * fig.get_figwidth() * 72 / float(np.max(extent))
@@ -687,7 +687,7 @@ def _draw_pieces(ax, pieces, lo: np.ndarray, hi: np.ndarray) -> None:
         ax.set_yticks([])
         ax.set_ylabel('')
         ax.zaxis.set_rotate_label(False)
-        ax.set_zlabel('z [m]', labelpad=-2)
+        ax.set_zlabel('z [m]', labelpad=-6)
 
 
 #: generic `summarize` key -> ``--json`` key: every number carries its unit as a suffix; each
