@@ -781,13 +781,16 @@ def _cmd_reproduce(args) -> int:
 
 
 def _add_reproduce(sub) -> None:
+    from ucm_dynamics import plants  # the registry's names (its SPECs load only when run)
+
     rep = sub.add_parser('reproduce', help="re-run the thesis's examples into one report")
     length = rep.add_mutually_exclusive_group()
     length.add_argument('--quick', action='store_true',
                         help='shortened durations, fits CI (the default)')  # fmt: skip
     length.add_argument('--full', action='store_true', help="the thesis's durations")
     rep.add_argument('--only', metavar='GROUPS',
-                     help='comma-separated: lattice, gyros, beam (default: all)')  # fmt: skip
+                     help=f'comma-separated plants: {", ".join(plants.names())} (default: all '
+                     'that have a reproduction)')  # fmt: skip
     rep.add_argument('--out', metavar='DIR',
                      help='report directory (default runs/reproduce_quick or _full)')  # fmt: skip
     rep.add_argument('--workers', type=int, help='worker processes (default: cores)')

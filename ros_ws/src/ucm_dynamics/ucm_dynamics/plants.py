@@ -23,6 +23,7 @@ import numpy as np
 
 from ucm_dynamics.analysis import Analysis
 from ucm_dynamics.outputs import Outputs
+from ucm_dynamics.reproduction import Reproduction
 
 #: plant name -> module whose ``SPEC`` is the plant's `PlantSpec` (one line per plant)
 _ENTRIES: dict[str, str] = {
@@ -83,6 +84,9 @@ class PlantSpec:
         of a resolved scenario mapping and starting its run will take, estimated from the
         model's sizes before anything is allocated; the field that sets it and what takes
         it (`ucm_dynamics.scenarios.build` refuses a scenario that would not fit).
+    reproduction : Reproduction, optional
+        The plant's part of ``ucm reproduce`` (its examples, rows, probes, figures and
+        report section: `ucm_dynamics.reproduction.Reproduction`). None: it has none.
     """
 
     name: str
@@ -94,6 +98,7 @@ class PlantSpec:
     analysis: Analysis = field(default_factory=Analysis)
     explicit: Callable[[Any], dict] | None = None
     build_memory: Callable[[dict], tuple[int, str, str]] | None = None
+    reproduction: Reproduction | None = None
 
     def controller_for(self, data: Mapping) -> ControllerSpec | None:
         """The controller node of a resolved scenario mapping (None: uncontrolled)."""

@@ -17,17 +17,12 @@ from pathlib import Path
 
 from ucm_bringup.reproduce.checks import Result
 from ucm_bringup.reproduce.figures import Figure
-from ucm_bringup.reproduce.table import GROUPS
+from ucm_bringup.reproduce.table import EXAMPLES, GROUPS, REPRODUCTIONS
 
 HEADER_START = '<!-- run header: date, commit, machine, timings -->'
 HEADER_END = '<!-- end of run header -->'
 FIGURES = 'figures'
 STATUSES = ('pass', 'differs', 'not reproducible', 'failed', 'skipped')
-GROUP_TITLES = {
-    'lattice': 'Lattice energy control (thesis ch. 3)',
-    'gyros': 'Gyroscope synchronisation and Lyapunov spectra (thesis ch. 4)',
-    'beam': 'Hyperelastic beam: free fall (ch. 5) and tracking control (ch. 6)',
-}
 LEGEND = (
     "**pass**: the check holds. **differs**: it does not. **not reproducible**: the thesis's "
     "number cannot be had (the note says why; ucm's value is shown). **failed**: the example "
@@ -100,9 +95,8 @@ def counts(results: list[Result]) -> str:
 
 
 def _groups(results: list[Result], figures: list[Figure]):
-    """(group, [(index, result)], [figure]) in `GROUPS` order, numbering rows 1.. overall."""
-    from ucm_bringup.reproduce.table import EXAMPLES
-
+    """(group, [(index, result)], [figure]) in `GROUPS` order (the registry's), numbering
+    rows 1.. overall."""
     group_of = {e.name: e.group for e in EXAMPLES}
     numbered = list(enumerate(results, start=1))
     for group in GROUPS:
@@ -121,7 +115,7 @@ def markdown(info: RunInfo, results: list[Result], figures: list[Figure]) -> str
     lines += [*info.lines, HEADER_END, '']
     lines += [f'Mode `{info.mode}`: {len(results)} rows, {counts(results)}.', '', LEGEND, '']
     for group, rows, figs in _groups(results, figures):
-        lines += [f'## {GROUP_TITLES[group]}', '']
+        lines += [f'## {REPRODUCTIONS[group].title}', '']
         if rows:
             lines.append('| ' + ' | '.join(HEAD) + ' |')
             lines.append('|' + '---|' * len(HEAD))
@@ -170,7 +164,7 @@ def html_page(info: RunInfo, results: list[Result], figures: list[Figure]) -> st
     out.append(f'<p>Mode <code>{info.mode}</code>: {len(results)} rows, {counts(results)}.</p>')
     out.append(f'<p>{_inline(LEGEND)}</p>')
     for group, rows, figs in _groups(results, figures):
-        out.append(f'<h2>{html.escape(GROUP_TITLES[group])}</h2>')
+        out.append(f'<h2>{html.escape(REPRODUCTIONS[group].title)}</h2>')
         if rows:
             out.append(f'<table class="rows" data-group="{group}"><thead><tr>')
             out += [f'<th>{html.escape(h)}</th>' for h in HEAD]

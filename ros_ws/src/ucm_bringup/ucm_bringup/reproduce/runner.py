@@ -5,10 +5,11 @@ A ``run`` example builds its scenario (`ucm_dynamics.scenarios.load` with the ex
 ``--set`` overrides and duration), runs it with `ucm_bringup.embedded.run_embedded` into a
 temporary MCAP, reads it back with `ucm_bringup.analysis.load_recording` and summarises it
 with `ucm_bringup.analysis.summarize` / `json_summary` (the ``ucm analyze --json`` keys),
-then adds the example's probes (`probes`) and draws the plant's own plots
+then adds the example's probes and its plant's series (`probes`) and draws the plant's own plots
 (`ucm_bringup.analysis.make_plots`). A ``lyapunov`` example is `ucm_bringup.spectra.spectra`.
 Each example runs alone in a worker process and returns an `Outcome` (plain data), so the
-report depends on the examples only, not on the number of workers or their order.
+report depends on the examples only, not on the number of workers or their order (an
+`Outcome` is `ucm_dynamics.reproduction.Outcome`: the plants' overlays read it).
 
 ``UCM_REPRODUCE_SCENARIO=EXAMPLE=PATH[,EXAMPLE=PATH...]`` points an example at another
 scenario file (the failure test uses it to make one example fail for real).
@@ -17,7 +18,6 @@ scenario file (the failure test uses it to make one example fail for real).
 from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
 import multiprocessing
 import os
 from pathlib import Path
@@ -27,23 +27,10 @@ import traceback
 
 from ucm_bringup.reproduce import probes
 from ucm_bringup.reproduce.table import Example
+from ucm_dynamics.reproduction import Outcome
 
 #: the environment variable that points examples at other scenarios (tests)
 SCENARIO_ENV = 'UCM_REPRODUCE_SCENARIO'
-
-
-@dataclass
-class Outcome:
-    """What one example gave: its numbers (``ucm analyze --json`` keys and probes), the
-    plant's plots (file name -> PNG bytes), series for the overlay figures, or its error."""
-
-    name: str
-    duration: float
-    numbers: dict = field(default_factory=dict)
-    plots: dict = field(default_factory=dict)
-    series: dict = field(default_factory=dict)
-    error: str = ''
-    wall_s: float = 0.0
 
 
 def scenario_of(example: Example) -> str:
@@ -74,7 +61,7 @@ def _run(example: Example, duration: float, outcome: Outcome) -> None:
         rec = analysis.load_recording(out)
     outcome.numbers.update(analysis.json_summary(analysis.summarize(rec)))
     for probe in example.probes:
-        outcome.numbers.update(probes.measure(probe, rec))
+        outcome.numbers.update(probes.measure(example, probe, rec))
     outcome.series.update(probes.series(rec))
     with tempfile.TemporaryDirectory(prefix='ucm_reproduce_plots_') as tmp:
         for path in analysis.make_plots(rec, tmp):

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ucm_dynamics.analysis import Analysis
-from ucm_dynamics.beam import analysis, control_scenario, elements, schema, stability
+from ucm_dynamics.beam import analysis, control_scenario, elements, reproduction, schema, stability
 from ucm_dynamics.beam import diagnostics as beam_diagnostics
 from ucm_dynamics.beam.control_scenario import build_control
 from ucm_dynamics.beam.model import BeamModel
@@ -204,4 +204,5 @@ SPEC = PlantSpec(
         outline=analysis.outline,
     ),
     build_memory=build_memory,
+    reproduction=reproduction.REPRODUCTION,
 )

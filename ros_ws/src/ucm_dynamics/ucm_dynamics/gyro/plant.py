@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ucm_dynamics.analysis import Analysis
-from ucm_dynamics.gyro import analysis
+from ucm_dynamics.gyro import analysis, reproduction
 from ucm_dynamics.gyro.scenario import FIELDS, build_parts
 from ucm_dynamics.outputs import Outputs, stacked
 from ucm_dynamics.plants import ControllerSpec, PlantSpec, names
@@ -129,4 +129,5 @@ SPEC = PlantSpec(
         outline=analysis.outline,
         lyapunov_systems=lyapunov_systems,
     ),
+    reproduction=reproduction.REPRODUCTION,
 )

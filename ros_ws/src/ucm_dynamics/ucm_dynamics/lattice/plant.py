@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ucm_dynamics.analysis import Analysis
-from ucm_dynamics.lattice import analysis, schema
+from ucm_dynamics.lattice import analysis, reproduction, schema
 from ucm_dynamics.lattice.control import EnergyLaw, placement_is_sufficient, placement_message
 from ucm_dynamics.lattice.model import Lattice, draw_mixed_lattice, draw_toda_lattice
 from ucm_dynamics.outputs import Outputs
@@ -189,4 +189,5 @@ SPEC = PlantSpec(
         outline=analysis.outline,
     ),
     explicit=explicit,
+    reproduction=reproduction.REPRODUCTION,
 )
