@@ -1,28 +1,15 @@
-"""The beam's part of ``ucm reproduce``: thesis ch. 5 (free fall: locking, solvers,
-energy, materials) and ch. 6 (tracking control) re-run, one row per number
-(`ucm_dynamics.reproduction`).
-
-Thesis places are Mylapilli 2015 (sections, tables, figures); spec places are
-docs/spec/beam.md (§ numbers).
+"""What ``ucm reproduce`` re-runs of the beam (`ucm_dynamics.reproduction`): Mylapilli
+2015 ch. 5 (free fall: locking, solvers, energy, materials) and ch. 6 (tracking control),
+with docs/spec/beam.md where the thesis gives no number.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ucm_dynamics import reproduction as rp
 from ucm_dynamics.beam.analysis import tip
-from ucm_dynamics.reproduction import (
-    Example,
-    Outcome,
-    Overlay,
-    Reproduction,
-    Row,
-    constraint_error,
-    pyplot,
-    sample_at,
-    series_of,
-    thin,
-)
+from ucm_dynamics.reproduction import Example, Reproduction, Row
 
 
 def _beam(name, title, scenario, full, quick, cost, overrides=(), plots=('shapes.png', 'tip.png')):
@@ -431,7 +418,7 @@ def _position_rows(names) -> np.ndarray:
 
 def max_phi(rec) -> dict:
     """max |φ| over the run of the position rows [m] and of the slope rows [-]."""
-    error = constraint_error(rec)
+    error = rp.constraint_error(rec)
     position = _position_rows(error.names)
     phi = np.abs(error.position)
     out = {'max_phi_position_m': float(phi[:, position].max())}
@@ -442,8 +429,8 @@ def max_phi(rec) -> dict:
 
 def phi_at(rec, when: float) -> dict:
     """max |φ| over the rows at `when` [m or -]."""
-    error = constraint_error(rec)
-    k = sample_at(error.t, when)
+    error = rp.constraint_error(rec)
+    k = rp.sample_at(error.t, when)
     value = None if k is None else float(np.max(np.abs(error.position[k])))
     return {f'phi_at_{when:g}_s_m': value}
 
@@ -452,7 +439,7 @@ def circle_error_minus_exact(rec, radius: float, omega: float, rate: float) -> d
     """max |φ − φ_exact| [m] of a stabilised circle (Ex. 3, spec §13): with
     φ0 = (0, 0, −R), φ0' = (0, −Rω, 0) and c = 2 rate, k = rate², the error is exactly
     φ(t) = (φ0 + (φ0' + rate φ0) t) e^{−rate t}."""
-    error = constraint_error(rec)
+    error = rp.constraint_error(rec)
     rows = {name.rsplit('.', 1)[-1]: j for j, name in enumerate(error.names)}
     t = error.t
     exact_y = -radius * omega * t * np.exp(-rate * t)
@@ -485,18 +472,18 @@ def force_y_share(rec) -> dict:
 def series(rec) -> dict:
     """The tip over the run (``tip``: [t, x, y, z])."""
     xyz = tip(rec)
-    return {'tip': thin(rec.t, xyz[:, 0], xyz[:, 1], xyz[:, 2])}
+    return {'tip': rp.thin(rec.t, xyz[:, 0], xyz[:, 1], xyz[:, 2])}
 
 
 _BY_NAME = {e.name: e for e in EXAMPLES}
 
 
-def _locking(outcomes: dict[str, Outcome], quick: bool) -> Overlay | None:
+def _locking(outcomes: dict[str, rp.Outcome], quick: bool) -> rp.Overlay | None:
     names = ('beam_locking_full', 'beam_locking_partial', 'beam_locking_sri')
-    runs = [n for n in names if 'tip' in series_of(outcomes, n)]
+    runs = [n for n in names if 'tip' in rp.series_of(outcomes, n)]
     if not runs:
         return None
-    plt = pyplot()
+    plt = rp.pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for name in runs:
         t, _, _, z = (np.asarray(c) for c in outcomes[name].series['tip'])
@@ -512,15 +499,15 @@ def _locking(outcomes: dict[str, Outcome], quick: bool) -> Overlay | None:
         'Locking (thesis Sec. 5.8.1, Fig. 5.3): the tip height of the 5-element beam '
         f'with full integration (both clamps) and with SRI. Commands: `{commands}`'
     )
-    return Overlay('beam_locking.png', fig, caption)
+    return rp.Overlay('beam_locking.png', fig, caption)
 
 
-def _materials(outcomes: dict[str, Outcome], quick: bool) -> Overlay | None:
+def _materials(outcomes: dict[str, rp.Outcome], quick: bool) -> rp.Overlay | None:
     names = ('beam_neo_hookean', 'beam_mooney_rivlin', 'beam_yeoh')
-    runs = [n for n in names if 'tip' in series_of(outcomes, n)]
+    runs = [n for n in names if 'tip' in rp.series_of(outcomes, n)]
     if not runs:
         return None
-    plt = pyplot()
+    plt = rp.pyplot()
     fig, (path_ax, z_ax) = plt.subplots(1, 2, figsize=(11, 4))
     for name in runs:
         t, x, _, z = (np.asarray(c) for c in outcomes[name].series['tip'])
@@ -537,7 +524,7 @@ def _materials(outcomes: dict[str, Outcome], quick: bool) -> Overlay | None:
     commands = '; '.join(_BY_NAME[n].command_in(quick) for n in runs)
     caption = (f'The three materials (thesis Sec. 5.8.7, qualitative): tip paths and heights '
                f'of the 30-element SRI beam. Commands: `{commands}`')  # fmt: skip
-    return Overlay('beam_materials.png', fig, caption)
+    return rp.Overlay('beam_materials.png', fig, caption)
 
 
 REPRODUCTION = Reproduction(

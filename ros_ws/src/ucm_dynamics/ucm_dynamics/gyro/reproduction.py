@@ -1,26 +1,14 @@
-"""The gyroscopes' part of ``ucm reproduce``: thesis ch. 4 (Tables 4.1-4.3: the
-synchronisation examples and the Lyapunov spectra) re-run, one row per number
-(`ucm_dynamics.reproduction`).
-
-Thesis places are Mylapilli 2015 (sections, tables, figures); spec places are
-docs/spec/lattice_and_gyros.md (§ numbers).
+"""The gyroscopes' rows of ``ucm reproduce``: the synchronisation examples and Lyapunov
+spectra of Mylapilli 2015 ch. 4 (Tables 4.1-4.3), each number against the thesis or
+docs/spec/lattice_and_gyros.md (`ucm_dynamics.reproduction`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ucm_dynamics.reproduction import (
-    Example,
-    Outcome,
-    Overlay,
-    Reproduction,
-    Row,
-    constraint_error,
-    pyplot,
-    sample_at,
-    thin,
-)
+from ucm_dynamics import reproduction as rp
+from ucm_dynamics.reproduction import Example, Reproduction, Row
 
 
 def _gyro(name, title, scenario, full, quick, **kw) -> Example:
@@ -314,8 +302,8 @@ ROWS: tuple[Row, ...] = (
 
 def sync_error_at(rec, when: float) -> dict:
     """|e_i(when)| = |θ_m − θ_i| of each slave [rad] (spec §5.5)."""
-    error = constraint_error(rec)
-    k = sample_at(error.t, when)
+    error = rp.constraint_error(rec)
+    k = rp.sample_at(error.t, when)
     value = None if k is None else np.abs(error.position[k]).tolist()
     return {f'sync_error_at_{when:g}_s_rad': value}
 
@@ -330,19 +318,19 @@ def series(rec) -> dict:
     out: dict = {}
     if 'constraint_error' in rec.diagnostics:
         error = rec.diagnostics['constraint_error']
-        out['sync_error'] = thin(error.t, *np.abs(error.position).T)
+        out['sync_error'] = rp.thin(error.t, *np.abs(error.position).T)
     return out
 
 
 _BY_NAME = {e.name: e for e in EXAMPLES}
 
 
-def _lyapunov(outcomes: dict[str, Outcome], quick: bool) -> Overlay | None:
+def _lyapunov(outcomes: dict[str, rp.Outcome], quick: bool) -> rp.Overlay | None:
     tables = [n for n in ('lyap_4_1', 'lyap_4_2', 'lyap_4_3') if n in outcomes]
     tables = [n for n in tables if not outcomes[n].error]
     if not tables:
         return None
-    plt = pyplot()
+    plt = rp.pyplot()
     fig, axes = plt.subplots(1, len(tables), figsize=(5 * len(tables), 4), squeeze=False)
     for ax, name in zip(axes[0], tables, strict=True):
         key = 'slaves (uncontrolled).exponents'
@@ -361,7 +349,7 @@ def _lyapunov(outcomes: dict[str, Outcome], quick: bool) -> Overlay | None:
     commands = '; '.join(_BY_NAME[n].command_in(quick) for n in tables)
     caption = (f'Lyapunov spectra of the uncontrolled slave systems, ucm and the thesis '
                f'(Tables 4.1-4.3 sections), side by side. Commands: `{commands}`')  # fmt: skip
-    return Overlay('gyros_lyapunov.png', fig, caption)
+    return rp.Overlay('gyros_lyapunov.png', fig, caption)
 
 
 REPRODUCTION = Reproduction(

@@ -1,25 +1,14 @@
-"""The lattice's part of ``ucm reproduce``: thesis ch. 3 (Table 3.1, Secs. 3.6.1-3.6.2,
-App. F) re-run, one row per number (`ucm_dynamics.reproduction`).
-
-Thesis places are Mylapilli 2015 (sections, tables, figures); spec places are
-docs/spec/lattice_and_gyros.md (§ numbers).
+"""The lattice's part of ``ucm reproduce`` (`ucm_dynamics.reproduction`): Mylapilli 2015
+ch. 3 (Table 3.1, Secs. 3.6.1-3.6.2, App. F) re-run, one row per number; the spec's places
+are those of docs/spec/lattice_and_gyros.md.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ucm_dynamics.reproduction import (
-    Example,
-    Outcome,
-    Overlay,
-    Reproduction,
-    Row,
-    pyplot,
-    series_of,
-    thesis_reference,
-    thin,
-)
+from ucm_dynamics import reproduction as rp
+from ucm_dynamics.reproduction import Example, Reproduction, Row
 
 #: the lattice runs' record period [s] (docs/reproduction.md: times carry ± this)
 LATTICE_RECORD = 0.05
@@ -465,26 +454,26 @@ def series(rec) -> dict:
     out: dict = {}
     if 'total' in rec.energy:
         target = rec.energy.get('target', np.full(rec.energy_t.size, np.nan))
-        out['energy'] = thin(rec.energy_t, rec.energy['total'], target)
+        out['energy'] = rp.thin(rec.energy_t, rec.energy['total'], target)
     return out
 
 
 _BY_NAME = {e.name: e for e in EXAMPLES}
 
 
-def _energy(outcomes: dict[str, Outcome], quick: bool) -> Overlay | None:
+def _energy(outcomes: dict[str, rp.Outcome], quick: bool) -> rp.Overlay | None:
     names = [n for n in ('ex1_homogeneous', 'ex1_inhomogeneous') if n in outcomes]
     runs = [n for n in names if 'energy' in outcomes[n].series]
     if not runs:
         return None
-    plt = pyplot()
+    plt = rp.pyplot()
     fig, axes = plt.subplots(1, len(runs), figsize=(5.5 * len(runs), 4), squeeze=False)
     for ax, name in zip(axes[0], runs, strict=True):
         t, h, target = (np.asarray(c) for c in outcomes[name].series['energy'])
         early = t <= 25.0
         ax.plot(t[early], h[early], label='ucm H(t)')
         ax.plot(t[early], target[early], 'k--', lw=0.8, label='H* = 150 J')
-        onset = thesis_reference(ROWS, name, 'control_onset_s')
+        onset = rp.thesis_reference(ROWS, name, 'control_onset_s')
         if onset is not None:
             ax.axvline(onset, color='tab:red', ls=':', label=f'thesis: control from ≈ {onset:g} s')
         ax.set_xlabel('t [s]')
@@ -496,7 +485,7 @@ def _energy(outcomes: dict[str, Outcome], quick: bool) -> Overlay | None:
         "Ex. 1 energy over 0-25 s, ucm (solid) with the thesis's onset reading "
         f'(Sec. 3.6.1.1, thesis Fig. 3.12). Scenarios {", ".join(runs)}: `{commands}`'
     )
-    return Overlay('lattice_ex1_energy.png', fig, caption)
+    return rp.Overlay('lattice_ex1_energy.png', fig, caption)
 
 
 EX2 = (
@@ -508,11 +497,11 @@ EX2 = (
 )
 
 
-def _ex2(outcomes: dict[str, Outcome], quick: bool) -> Overlay | None:
-    runs = [(n, label, ref) for n, label, ref in EX2 if 'energy' in series_of(outcomes, n)]
+def _ex2(outcomes: dict[str, rp.Outcome], quick: bool) -> rp.Overlay | None:
+    runs = [(n, label, ref) for n, label, ref in EX2 if 'energy' in rp.series_of(outcomes, n)]
     if not runs:
         return None
-    plt = pyplot()
+    plt = rp.pyplot()
     fig, (ax, err_ax) = plt.subplots(1, 2, figsize=(11, 4))
     for k, (name, label, ref) in enumerate(runs):
         t, h, target = (np.asarray(c) for c in outcomes[name].series['energy'])
@@ -537,7 +526,7 @@ def _ex2(outcomes: dict[str, Outcome], quick: bool) -> Overlay | None:
         'against thesis Fig. 3.13 (its times marked; a different random lattice, so the ratios '
         f'are what carry over). Commands: `{commands}`'
     )
-    return Overlay('lattice_ex2_actuators.png', fig, caption)
+    return rp.Overlay('lattice_ex2_actuators.png', fig, caption)
 
 
 REPRODUCTION = Reproduction(
