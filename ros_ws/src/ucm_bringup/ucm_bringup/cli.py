@@ -780,17 +780,28 @@ def _cmd_reproduce(args) -> int:
     return command.run(args)
 
 
-def _add_reproduce(sub) -> None:
-    from ucm_dynamics import plants  # the registry's names (its SPECs load only when run)
+class _ReproduceHelp(argparse.HelpFormatter):
+    """``ucm reproduce --help``: ``{groups}`` is the plants with a reproduction, read from
+    the registry only when the help is printed (every ``ucm`` call builds the parser)."""
 
-    rep = sub.add_parser('reproduce', help="re-run the thesis's examples into one report")
+    def _get_help_string(self, action) -> str:
+        text = super()._get_help_string(action)
+        if '{groups}' in text:
+            from ucm_bringup.reproduce.table import GROUPS
+
+            text = text.replace('{groups}', ', '.join(GROUPS))
+        return text
+
+
+def _add_reproduce(sub) -> None:
+    rep = sub.add_parser('reproduce', help="re-run the thesis's examples into one report",
+                         formatter_class=_ReproduceHelp)  # fmt: skip
     length = rep.add_mutually_exclusive_group()
     length.add_argument('--quick', action='store_true',
                         help='shortened durations, fits CI (the default)')  # fmt: skip
     length.add_argument('--full', action='store_true', help="the thesis's durations")
     rep.add_argument('--only', metavar='GROUPS',
-                     help=f'comma-separated plants: {", ".join(plants.names())} (default: all '
-                     'that have a reproduction)')  # fmt: skip
+                     help='comma-separated: {groups} (default: all)')  # fmt: skip
     rep.add_argument('--out', metavar='DIR',
                      help='report directory (default runs/reproduce_quick or _full)')  # fmt: skip
     rep.add_argument('--workers', type=int, help='worker processes (default: cores)')
