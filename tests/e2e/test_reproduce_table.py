@@ -10,8 +10,8 @@ import pytest
 from ucm_bringup.reproduce import checks
 from ucm_bringup.reproduce.report import HEADER_END
 from ucm_bringup.reproduce.runner import Outcome
-from ucm_bringup.reproduce.table import EXAMPLES, GROUPS, ROWS
-from ucm_dynamics import scenarios
+from ucm_bringup.reproduce.table import EXAMPLES, GROUPS, REPRODUCTIONS, ROWS
+from ucm_dynamics import plants, scenarios
 
 REPO = Path(__file__).resolve().parents[2]
 NAMES = {e.name: e for e in EXAMPLES}
@@ -37,6 +37,24 @@ def test_row_is_complete(row):
         assert isinstance(row.reference, float | int) and row.check[1] > 0
     assert row.quantity and row.unit and row.why
     assert row.combine in ('', 'ratio', 'tip_difference')
+
+
+def test_the_table_is_the_plants_parts_in_registry_order():
+    """Each plant brings its examples and rows (its `PlantSpec.reproduction`); the table is
+    their concatenation, an example's group is its plant, and what an example names (its
+    probes, its plots' thesis figures) its plant's part has."""
+    parts = {n: plants.get(n).reproduction for n in plants.names()}
+    parts = {n: p for n, p in parts.items() if p is not None}
+    assert tuple(parts) == GROUPS and parts == REPRODUCTIONS
+    assert tuple(row for part in parts.values() for row in part.rows) == ROWS
+    assert [(e.group, e.name) for e in EXAMPLES] == [
+        (n, e.name) for n, part in parts.items() for e in part.examples
+    ]
+    for example in EXAMPLES:
+        part = parts[example.group]
+        assert {probe[0] for probe in example.probes} <= set(part.probes), example.name
+        assert set(example.plots) <= set(part.plot_figures), example.name
+        assert part.title
 
 
 def test_every_example_has_a_row():
