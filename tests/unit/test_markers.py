@@ -38,6 +38,20 @@ def test_beam_centreline_is_the_nodes_and_the_root_frame_is_the_identity():
     assert len(ids) == len(set(ids))  # a viewer replaces, never accumulates
 
 
+def test_beam_tracking_draws_the_tip_target_and_other_laws_none():
+    # Ex. 4 (beam spec §12): the tip's target is (L, R (1 - e^(-40 t)) sin(200 t), .. cos)
+    sc = scenarios.load('beam_ctrl_ex4_circle_smooth')
+    t, zero = 0.01, np.zeros(sc.q0.size)
+    shapes = {s.name: s for s in sc.spec.outputs.markers(sc, t, sc.q0, sc.v0, zero)}
+    radius = 0.05 * (1.0 - np.exp(-40.0 * t))
+    expected = [0.35, radius * np.sin(200.0 * t), radius * np.cos(200.0 * t)]
+    assert np.allclose(shapes['target'].points, [expected], rtol=0, atol=1e-12)
+    for name in ('beam_8_verlet', 'beam_clamp_written'):  # uncontrolled; a written objective
+        other = scenarios.load(name)
+        drawn = other.spec.outputs.markers(other, t, other.q0, other.v0, zero)
+        assert 'target' not in {s.name for s in drawn}
+
+
 @pytest.mark.parametrize(('t', 'rate', 'frame'), [(0.0, 30, 0), (1 / 30, 30, 1), (0.5, 0, None)])
 def test_marker_frames(t, rate, frame):
     assert plants.marker_frame(t, rate) == frame

@@ -266,7 +266,6 @@ class SampleWriter:
         frames = static_frames(scenario, run_id)  # /tf_static, as the recorder writes it
         if frames is not None:
             write_static(writer, *frames)
-        self.law_takes_energies = _takes_energies(scenario.law)
 
     def _markers_channel(self) -> int:
         if self.marker_channel is None:
@@ -347,11 +346,11 @@ class SampleWriter:
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         ns = np.round(t * 1e9).astype(np.int64)  # round half to even, as round()
         answers = None
-        # the plant's energy output, computed once: its own message and, for a law that
-        # takes it (e.g. a law that needs the total energy), the control
+        # the plant's energy output, computed once: its own message and the control's (a
+        # law may read its H there, `Law.batch`)
         named = out.energies(sc, t, q, v)
         if self.controller is not None or u is None:
-            answers = plants.batch_law(sc, t, q, v, named if self.law_takes_energies else None)
+            answers = plants.batch_law(sc, t, q, v, named)
         if u is None:
             u = answers
         parts = [
@@ -379,14 +378,6 @@ class SampleWriter:
                 data = self._marker_bytes(float(t[i]), q[i], v[i], u[i], int(ns[i]))
                 after.append((int(i), channel, data))
         self.writer.write_ticks(ns, parts, after=after)
-
-
-def _takes_energies(law) -> bool:
-    """Whether the law's ``batch`` accepts the plant's energy view (``energies=``)."""
-    import inspect
-
-    batch = getattr(law, 'batch', None)
-    return batch is not None and 'energies' in inspect.signature(batch).parameters
 
 
 def check_embedded(scenario, duration: float, control_period: float | None) -> None:

@@ -12,7 +12,11 @@ defaults, so no caller probes for them:
   stage instead of two); None: ``system.accel(t, q, v, law(t, q, v))``;
 - ``continuous_run(q0, v0, duration, config, record_period) -> Iterator[Segment] | None``:
   the closed loop from t = 0 compiled by the law with its plant (a written objective's),
-  for a system without a compiled run of that law; None: none.
+  for a system without a compiled run of that law; None: none;
+- ``batch(t, q, v, energies=None) -> u`` (k, n): the law at k samples ``t`` (k,), ``q, v``
+  (k, n), row i bit for bit ``law(t[i], q[i], v[i])``; ``energies`` is the plant's energy
+  output of these samples (``{label: (k,)}``, `ucm_dynamics.outputs.Outputs.energies`) for
+  a law that reads its H there instead of computing it again. Default: sample by sample.
 
 A plain function ``f(t, q, v)`` is a law too: `as_law` wraps it.
 """
@@ -38,6 +42,15 @@ class Law:
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         raise NotImplementedError(f'{type(self).__name__} must define __call__(t, q, v)')
+
+    def batch(
+        self, t: np.ndarray, q: np.ndarray, v: np.ndarray, energies: dict | None = None
+    ) -> np.ndarray:
+        """The law at k samples (k, n), sample by sample (`energies` unused)."""
+        out = np.empty(np.shape(q))
+        for i in range(len(t)):
+            out[i] = self(float(t[i]), q[i], v[i])
+        return out
 
 
 @dataclass(frozen=True, eq=False)

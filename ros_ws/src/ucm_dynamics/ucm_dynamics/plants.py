@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ucm_dynamics.analysis import Analysis
+from ucm_dynamics.law import as_law
 from ucm_dynamics.outputs import Outputs
 from ucm_dynamics.reproduction import Reproduction
 
@@ -109,19 +110,11 @@ def batch_law(
     scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray, energies: dict | None = None
 ) -> np.ndarray:
     """``scenario.law`` at k samples: ``t`` (k,), ``q, v`` (k, n) -> (k, n) [generalised
-    force]; the law's ``batch`` method if it has one, else sample by sample. `energies`: the
-    plant's energy output of these samples if already computed (``{label: (k,)}``,
-    `Outputs.energies`), handed to a ``batch`` that takes it (an energy-shaping law reads
-    H there instead of computing it again)."""
-    law = scenario.law
-    batch = getattr(law, 'batch', None)
-    if batch is not None:
-        answer = batch(t, q, v) if energies is None else batch(t, q, v, energies=energies)
-        return np.asarray(answer, dtype=float).reshape(q.shape)
-    out = np.empty(q.shape)
-    for i in range(len(t)):
-        out[i] = law(float(t[i]), q[i], v[i])
-    return out
+    force] (`ucm_dynamics.law.Law.batch`). `energies`: the plant's energy output of these
+    samples if already computed (``{label: (k,)}``, `Outputs.energies`), for a law that
+    reads H there instead of computing it again."""
+    answer = as_law(scenario.law).batch(t, q, v, energies)
+    return np.asarray(answer, dtype=float).reshape(q.shape)
 
 
 def marker_frame(t: float, rate: float) -> int | None:

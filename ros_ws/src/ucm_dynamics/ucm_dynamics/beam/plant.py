@@ -18,6 +18,7 @@ import numpy as np
 from ucm_dynamics.analysis import Analysis
 from ucm_dynamics.beam import analysis, control_scenario, elements, reproduction, schema, stability
 from ucm_dynamics.beam import diagnostics as beam_diagnostics
+from ucm_dynamics.beam.control import BeamTrackingLaw
 from ucm_dynamics.beam.control_scenario import build_control
 from ucm_dynamics.beam.model import BeamModel
 from ucm_dynamics.integrators import IMPLICIT_METHODS
@@ -144,9 +145,8 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
     nodes = _frame_nodes(e.shape[0])
     frames = np.stack([e[nodes, ops.index(axis), :] for axis in 'xyz'], axis=1)
     shapes.append(Shape('axes', 'sections', e[nodes, 0, :], blue, 0.02, frames))
-    error = getattr(scenario.law, 'constraint_error', None)
-    if error is not None:  # the targets of tracked positions: value - phi per r-row
-        names, phi, _ = error(t, q, v)
+    if isinstance(scenario.law, BeamTrackingLaw):  # tracked positions: value - phi per r-row
+        names, phi, _ = scenario.law.constraint_error(t, q, v)
         index = {name: i for i, name in enumerate(scenario.names)}
         targets: dict[str, np.ndarray] = {}
         for row, name in enumerate(names):

@@ -121,7 +121,8 @@ def energies(scenario: Scenario, t: np.ndarray, q: np.ndarray, v: np.ndarray):
     """Kinetic, potential, total (H) [J] and the target H* [J] (0 when uncontrolled) of k
     states ``q, v`` (k, n): ``{label: (k,)}`` (`Lattice.energies` of a batch)."""
     out = scenario.model.energies(q, v)
-    out['target'] = np.full(len(t), float(getattr(scenario.law, 'h_star', 0.0)))
+    law = scenario.law
+    out['target'] = np.full(len(t), float(law.h_star if isinstance(law, EnergyLaw) else 0.0))
     return out
 
 

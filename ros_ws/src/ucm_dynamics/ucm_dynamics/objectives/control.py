@@ -290,8 +290,10 @@ class ObjectiveLaw(Law):
         self._keep(float(t[worst]), float(gap[worst, 0]), float(gap[worst, 1]))
         return force, gap[:, 0], rank, value, rate
 
-    def batch(self, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """``F_C`` at k samples (k, n) (`ucm_dynamics.plants.batch_law`)."""
+    def batch(
+        self, t: np.ndarray, q: np.ndarray, v: np.ndarray, energies: dict | None = None
+    ) -> np.ndarray:
+        """``F_C`` at k samples (k, n) (`Law.batch`; `energies` unused)."""
         solved = self.solve_samples(t, q, v)
         if solved is not None:
             return solved[0]
