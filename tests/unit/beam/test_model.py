@@ -68,7 +68,7 @@ def test_energy_pieces_match_their_definitions():
     rng = np.random.default_rng(41)
     f = model.initial_state()[0] + 1e-3 * rng.standard_normal(model.n_free)
     v = rng.standard_normal(model.n_free)
-    e = diagnostics.energies(model, f, v)
+    e = model.energies(f, v)
     assert e['kinetic'] == pytest.approx(0.5 * v @ model.mass_solver.dense() @ v, rel=1e-13)
     # V_grav = ρ g ∫ r_z dV: for a rigid lift by dz it is m g dz
     lifted = model.initial_state()[0].copy()

@@ -2,7 +2,8 @@
 
 Modules: ``elements`` (shape functions), ``quadrature`` (Gauss rules, SRI), ``materials``
 (Neo-Hookean, Mooney–Rivlin, Yeoh), ``elastic_compiled`` (the elastic kernels), ``mass`` (exact
-mass and gravity), ``boundary`` (clamps, reduced coordinates), ``model`` (`BeamModel`),
+mass and gravity), ``boundary`` (clamps, reduced coordinates), ``physics`` (`BeamPhysics`),
+``model`` (`BeamModel`: the physics with its solver capabilities),
 ``diagnostics`` and ``stability`` (largest stable step). A beam runs as a scenario
 (``ucm run beam_30_sri``).
 """

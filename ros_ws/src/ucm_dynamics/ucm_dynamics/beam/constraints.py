@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from ucm_dynamics.beam import elements
-from ucm_dynamics.beam.model import BeamModel
+from ucm_dynamics.beam.physics import BeamPhysics
 from ucm_dynamics.constraints import LinearConstraint, selection_matrix
 
 __all__ = [
@@ -58,7 +58,7 @@ def vector_labels(element: str) -> tuple[str, ...]:
     return tuple('r' if op == '1' else f'r{op}' for op in elements.nodal_operators(element))
 
 
-def coordinate_name(model: BeamModel, e_index: int) -> str:
+def coordinate_name(model: BeamPhysics, e_index: int) -> str:
     """``node<k>.<vector>.<axis>`` of the 0-based index of e (node k 1-based)."""
     labels = vector_labels(model.params.element)
     node, rest = divmod(int(e_index), 3 * len(labels))
@@ -66,13 +66,13 @@ def coordinate_name(model: BeamModel, e_index: int) -> str:
     return f'node{node + 1}.{labels[vector]}.{AXES[axis]}'
 
 
-def coordinate_names(model: BeamModel, e_indices: Sequence[int] | None = None) -> list[str]:
+def coordinate_names(model: BeamPhysics, e_indices: Sequence[int] | None = None) -> list[str]:
     """Names of e-indices (default: every free coordinate, in f order)."""
     indices = model.clamp.free if e_indices is None else e_indices
     return [coordinate_name(model, i) for i in indices]
 
 
-def _check_node(model: BeamModel, node, field: str) -> int:
+def _check_node(model: BeamPhysics, node, field: str) -> int:
     """A 1-based node number within the beam, as int."""
     n_nodes = model.n_nodes
     if (
@@ -87,7 +87,7 @@ def _check_node(model: BeamModel, node, field: str) -> int:
     return int(node)
 
 
-def coordinate_index(model: BeamModel, name: str, field: str = 'coordinate') -> int:
+def coordinate_index(model: BeamPhysics, name: str, field: str = 'coordinate') -> int:
     """0-based index in e of a coordinate named ``node<k>.<vector>.<axis>``."""
     labels = vector_labels(model.params.element)
     parts = name.split('.') if isinstance(name, str) else []
@@ -104,18 +104,18 @@ def coordinate_index(model: BeamModel, name: str, field: str = 'coordinate') -> 
     return ((node - 1) * len(labels) + labels.index(parts[1])) * 3 + AXES.index(parts[2])
 
 
-def node_distance(model: BeamModel, node: int) -> float:
+def node_distance(model: BeamPhysics, node: int) -> float:
     """Arc length [m] of 1-based `node` from the clamp along the undeformed beam."""
     return (node - 1) * model.params.element_length
 
 
-def _position_indices(model: BeamModel, node: int) -> np.ndarray:
+def _position_indices(model: BeamPhysics, node: int) -> np.ndarray:
     """e-indices of the position r of 1-based `node`."""
     block = 3 * model.vectors_per_node
     return (node - 1) * block + np.arange(3)
 
 
-def _reject_clamped(model: BeamModel, e_indices: np.ndarray, field: str) -> None:
+def _reject_clamped(model: BeamPhysics, e_indices: np.ndarray, field: str) -> None:
     clamped = np.intersect1d(e_indices, model.clamp.fixed)
     if clamped.size:
         names = ', '.join(coordinate_name(model, i) for i in clamped)
@@ -306,7 +306,7 @@ def _group(model, e_indices, target, c, k, field) -> NodalConstraint:
 
 
 def fixed_coordinates(
-    model: BeamModel,
+    model: BeamPhysics,
     coordinates: Sequence[int | str],
     *,
     c: float = 0.0,
@@ -317,7 +317,7 @@ def fixed_coordinates(
 
     Parameters
     ----------
-    model : BeamModel
+    model : BeamPhysics
     coordinates : sequence of str or int
         Names ``node<k>.<vector>.<axis>`` or 0-based e-indices; non-empty.
     c, k : float, [1/s], [1/s^2]
@@ -344,7 +344,7 @@ def fixed_coordinates(
 
 
 def fixed_nodes(
-    model: BeamModel,
+    model: BeamPhysics,
     nodes: Sequence[int],
     *,
     c: float = 0.0,
@@ -366,7 +366,7 @@ def fixed_nodes(
 
 
 def prescribed_position(
-    model: BeamModel,
+    model: BeamPhysics,
     node: int,
     target: np.ndarray | CircleTrajectory | None = None,
     *,
@@ -378,7 +378,7 @@ def prescribed_position(
 
     Parameters
     ----------
-    model : BeamModel
+    model : BeamPhysics
     node : int
         1-based node number (thesis: 21 in Ex. 2, the tip 31 in Ex. 3-4).
     target : ndarray (3,), CircleTrajectory or None

@@ -36,7 +36,7 @@ import numpy as np
 
 from ucm_dynamics.beam import stability
 from ucm_dynamics.beam.constraints import NodalConstraint
-from ucm_dynamics.beam.model import BeamModel
+from ucm_dynamics.beam.physics import BeamPhysics
 from ucm_dynamics.constraints import LinearConstraint
 from ucm_dynamics.integrators import IntegratorConfig, Trajectory, integrate
 from ucm_dynamics.law import Law
@@ -65,7 +65,7 @@ class BeamTrackingLaw(Law):
 
     Parameters
     ----------
-    model : BeamModel
+    model : BeamPhysics
     constraints : sequence of NodalConstraint
         Groups of e-space rows (`ucm_dynamics.beam.constraints`). May be empty (u = 0).
     rcond : float or None
@@ -94,7 +94,7 @@ class BeamTrackingLaw(Law):
         If redundant rows prescribe the same coordinates differently (naming their fields).
     """
 
-    model: BeamModel
+    model: BeamPhysics
     constraints: tuple[NodalConstraint, ...]
     rcond: float | None = None
     reduced: tuple[LinearConstraint, ...] = field(init=False, repr=False)
@@ -447,7 +447,7 @@ class InstabilityGuard:
 
     Parameters
     ----------
-    model : BeamModel
+    model : BeamPhysics
     dt : float or None, [s]
         Fixed step (None for adaptive methods: no step number or limit).
     method : str
@@ -470,7 +470,7 @@ class InstabilityGuard:
         ``scripts/bench beam-control``, docs/beam.md).
     """
 
-    model: BeamModel
+    model: BeamPhysics
     dt: float | None
     method: str = 'verlet'
     jump: float = 1.0e3

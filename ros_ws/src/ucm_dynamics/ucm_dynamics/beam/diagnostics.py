@@ -13,29 +13,22 @@ import os
 import numpy as np
 
 from ucm_dynamics.beam import elements, materials
-from ucm_dynamics.beam.model import BeamModel
+from ucm_dynamics.beam.physics import BeamPhysics
 
 # --- energies (spec §10) ---------------------------------------------------------------
 
 
-def energies(model: BeamModel, f: np.ndarray, fdot: np.ndarray) -> dict[str, float]:
-    """Kinetic T, elastic U_el, gravitational V_grav and total energy [J] (spec §10)."""
-    T = model.kinetic_energy(fdot)
-    U = model.elastic_energy(f)
-    V = model.gravitational_energy(f)
-    return {'kinetic': T, 'elastic': U, 'gravitational': V, 'total': T + U + V}
-
-
-def energy_history(model: BeamModel, q: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
-    """`energies` along a recorded trajectory q, v of shape (k, n_f); arrays of shape (k,)."""
-    rows = [energies(model, qi, vi) for qi, vi in zip(q, v, strict=True)]
+def energy_history(model: BeamPhysics, q: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
+    """`BeamPhysics.energies` along a recorded trajectory q, v of shape (k, n_f): arrays of
+    shape (k,)."""
+    rows = [model.energies(qi, vi) for qi, vi in zip(q, v, strict=True)]
     return {key: np.array([row[key] for row in rows]) for key in rows[0]}
 
 
 # --- material points ----------------------------------------------------------------------
 
 
-def _locate(model: BeamModel, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _locate(model: BeamPhysics, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Element index (0-based) and element-local points for beam points (n, 3)."""
     points = np.atleast_2d(np.asarray(points, dtype=float))
     p = model.params
@@ -54,7 +47,7 @@ def axis_points(x: np.ndarray) -> np.ndarray:
     return np.stack((x, np.zeros_like(x), np.zeros_like(x)), axis=-1)
 
 
-def element_midpoints(model: BeamModel, element_numbers) -> np.ndarray:
+def element_midpoints(model: BeamPhysics, element_numbers) -> np.ndarray:
     """Centreline midpoints of 1-based elements (thesis Fig. 5.20 uses 37, 75, 112, 150)."""
     numbers = np.atleast_1d(np.asarray(element_numbers))
     if np.any(numbers < 1) or np.any(numbers > model.params.n_elements):
@@ -62,7 +55,7 @@ def element_midpoints(model: BeamModel, element_numbers) -> np.ndarray:
     return axis_points((numbers - 0.5) * model.params.element_length)
 
 
-def deformation_gradients(model: BeamModel, f: np.ndarray, points: np.ndarray) -> np.ndarray:
+def deformation_gradients(model: BeamPhysics, f: np.ndarray, points: np.ndarray) -> np.ndarray:
     """F = ∂r/∂X at beam material points, shape (n, 3, 3) (spec §5)."""
     k, local = _locate(model, points)
     element_nodes = elements.element_coordinates(model.nodes(f))[k]  # (n, 2P, 3)
@@ -70,23 +63,23 @@ def deformation_gradients(model: BeamModel, f: np.ndarray, points: np.ndarray) -
     return np.einsum('nai,naj->nij', element_nodes, G)
 
 
-def jacobians(model: BeamModel, f: np.ndarray, points: np.ndarray) -> np.ndarray:
+def jacobians(model: BeamPhysics, f: np.ndarray, points: np.ndarray) -> np.ndarray:
     """J = det F at beam material points, shape (n,); ≈ 1 for the penalised beam."""
     return materials.jacobian(deformation_gradients(model, f, points))
 
 
-def second_piola(model: BeamModel, f: np.ndarray, points: np.ndarray) -> np.ndarray:
+def second_piola(model: BeamPhysics, f: np.ndarray, points: np.ndarray) -> np.ndarray:
     """PK2 stress S [Pa] at points, shape (n, 3, 3); (5.47) for Neo-Hookean [R-8]."""
     F = deformation_gradients(model, f, points)
     return materials.second_piola(F, model.material_code, model.material_params)
 
 
-def free_end_stress(model: BeamModel, f: np.ndarray) -> np.ndarray:
+def free_end_stress(model: BeamPhysics, f: np.ndarray) -> np.ndarray:
     """PK2 S (3, 3) [Pa] at the free end's centroid (L, 0, 0); S[0, 0] is Fig. 5.21's S_xx."""
     return second_piola(model, f, axis_points([model.params.length]))[0]
 
 
-def positions(model: BeamModel, f: np.ndarray, points: np.ndarray) -> np.ndarray:
+def positions(model: BeamPhysics, f: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Current positions r(X) [m] of beam material points, shape (n, 3)."""
     k, local = _locate(model, points)
     element_nodes = elements.element_coordinates(model.nodes(f))[k]
@@ -96,17 +89,17 @@ def positions(model: BeamModel, f: np.ndarray, points: np.ndarray) -> np.ndarray
     return np.einsum('na,nai->ni', s, element_nodes)
 
 
-def tip_position(model: BeamModel, f: np.ndarray) -> np.ndarray:
+def tip_position(model: BeamPhysics, f: np.ndarray) -> np.ndarray:
     """Tip centroid r(L, 0, 0) [m], the last node's position vector."""
     return model.nodes(f)[-1, 0].copy()
 
 
-def mid_position(model: BeamModel, f: np.ndarray) -> np.ndarray:
+def mid_position(model: BeamPhysics, f: np.ndarray) -> np.ndarray:
     """Mid-span centroid r(L/2, 0, 0) [m]."""
     return positions(model, f, axis_points([model.params.length / 2.0]))[0]
 
 
-def position_history(model: BeamModel, q: np.ndarray, points: np.ndarray) -> np.ndarray:
+def position_history(model: BeamPhysics, q: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Positions of material points along a trajectory q (k, n_f): shape (k, n_points, 3)."""
     k, local = _locate(model, points)
     s = elements.shape_functions(
@@ -145,12 +138,12 @@ def lrms_error(reference: np.ndarray, other: np.ndarray) -> np.ndarray:
 TIP_CSV_COLUMNS = ('t', 'tip_x', 'tip_y', 'tip_z', 'mid_x', 'mid_y', 'mid_z')
 
 
-def tip_history_csv(model: BeamModel, t: np.ndarray, q: np.ndarray, path=None) -> str:
+def tip_history_csv(model: BeamPhysics, t: np.ndarray, q: np.ndarray, path=None) -> str:
     """Tip and mid-span centroid history as CSV (columns `TIP_CSV_COLUMNS`, SI units).
 
     Parameters
     ----------
-    model : BeamModel
+    model : BeamPhysics
     t : ndarray, shape (k,), [s]
     q : ndarray, shape (k, n_f)
         Recorded reduced coordinates (e.g. ``Trajectory.q``).

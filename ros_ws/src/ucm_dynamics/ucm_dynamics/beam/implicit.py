@@ -28,7 +28,7 @@ from ucm_dynamics import integrators
 from ucm_dynamics.beam import compiled, elastic_compiled
 from ucm_dynamics.beam import tangent as _tangent
 from ucm_dynamics.beam.control import BeamTrackingLaw
-from ucm_dynamics.beam.model import BeamModel
+from ucm_dynamics.beam.physics import BeamPhysics
 from ucm_dynamics.generalized_alpha import ImplicitSystem
 from ucm_dynamics.law import Law
 from ucm_dynamics.system import MassOperator
@@ -58,7 +58,7 @@ class BeamSystem(ImplicitSystem):
 
     Attributes
     ----------
-    model : BeamModel
+    model : BeamPhysics
     tangent : str
         ``'split'`` (default; `SplitBeamSystem`): the analytic tangent refreshed as its
         volumetric part every time and its distortional part every tenth time;
@@ -81,7 +81,7 @@ class BeamSystem(ImplicitSystem):
         refresh rule.
     """
 
-    model: BeamModel
+    model: BeamPhysics
     tangent: str
     colouring: _tangent.BandColouring
     mass: MassOperator
@@ -91,7 +91,7 @@ class BeamSystem(ImplicitSystem):
     refresh_cost: float
 
     @staticmethod
-    def of(model: BeamModel, tangent: str = 'split') -> BeamSystem:
+    def of(model: BeamPhysics, tangent: str = 'split') -> BeamSystem:
         """The (cached) system of ``model`` with the tangent ``'split'``, ``'analytic'`` or
         ``'fd'``."""
         if tangent not in TANGENTS:
@@ -223,7 +223,7 @@ class ImplicitUKLaw(Law):
         return U, Vq, Vv
 
 
-def continuous_segments(model: BeamModel, law, q0, v0, duration: float, config, record_period):
+def continuous_segments(model: BeamPhysics, law, q0, v0, duration: float, config, record_period):
     """A continuous ``generalized_alpha`` run from t = 0 as segments
     (`integrators.implicit_segments`). The tracking law enters the residual at the new state
     with its exact Jacobian (`ImplicitUKLaw`); `NewtonError` stops the run with the time,

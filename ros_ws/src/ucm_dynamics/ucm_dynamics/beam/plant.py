@@ -1,7 +1,7 @@
 """The beam's registry entry (`ucm_dynamics.plants`): build, names, outputs, analysis.
 
 Outputs (`ucm_dynamics.outputs.Outputs`, over a batch of samples): energies kinetic,
-elastic, gravitational, total [J] (``beam.diagnostics.energies``); wrenches on the actuated
+elastic, gravitational, total [J] (``BeamPhysics.energies``); wrenches on the actuated
 nodes and the tracking law's constraint error; the markers of one instant.
 The physics, the implicit system and the instability check are the model's
 (`ucm_dynamics.beam.model.BeamModel`, a `ucm_dynamics.system.System`).

@@ -21,7 +21,7 @@ import weakref
 
 import numpy as np
 
-from ucm_dynamics.beam.model import BeamModel
+from ucm_dynamics.beam.physics import BeamPhysics
 
 STABILITY_FACTORS = {'verlet': 2.0, 'modified_verlet': 2.0, 'rk4': 2.0 * math.sqrt(2.0)}
 #: above this many coordinates ω_max comes from Lanczos on the sparse K_f and M_f (memory
@@ -31,7 +31,7 @@ DENSE_EIGEN_LIMIT = 1500
 _UNDEFORMED_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _stiffness_columns(model: BeamModel, f: np.ndarray | None, step: float):
+def _stiffness_columns(model: BeamPhysics, f: np.ndarray | None, step: float):
     """The nonzero entries of K_f = ∂Q_el,f/∂f by colour: yields ``(rows, j, values)``,
     column j's entries on the rows of nodes next to its own (unsymmetrised)."""
     if f is None:
@@ -56,12 +56,12 @@ def _stiffness_columns(model: BeamModel, f: np.ndarray | None, step: float):
                 yield rows, j, dQ[rows]
 
 
-def tangent_stiffness(model: BeamModel, f: np.ndarray | None = None, step: float = 1e-6):
+def tangent_stiffness(model: BeamPhysics, f: np.ndarray | None = None, step: float = 1e-6):
     """K_f = ∂Q_el,f/∂f at ``f`` (default: undeformed), dense (n_f, n_f), symmetrised.
 
     Parameters
     ----------
-    model : BeamModel
+    model : BeamPhysics
     f : ndarray, shape (n_f,), optional
         State to linearise about [m, –].
     step : float
@@ -74,7 +74,7 @@ def tangent_stiffness(model: BeamModel, f: np.ndarray | None = None, step: float
     return 0.5 * (K + K.T)
 
 
-def sparse_tangent_stiffness(model: BeamModel, f: np.ndarray | None = None, step: float = 1e-6):
+def sparse_tangent_stiffness(model: BeamPhysics, f: np.ndarray | None = None, step: float = 1e-6):
     """`tangent_stiffness` as a scipy.sparse CSR matrix: memory O(n_f), not O(n_f²)."""
     import scipy.sparse
 
@@ -90,7 +90,7 @@ def sparse_tangent_stiffness(model: BeamModel, f: np.ndarray | None = None, step
     return 0.5 * (K + K.T)
 
 
-def _sparse_mass(model: BeamModel):
+def _sparse_mass(model: BeamPhysics):
     """M_f as a scipy.sparse CSR matrix (from the solver's factored matrix)."""
     import scipy.sparse
 
@@ -100,7 +100,7 @@ def _sparse_mass(model: BeamModel):
     return matrix
 
 
-def _largest_sparse_eigenvalue(model: BeamModel, f: np.ndarray | None) -> float:
+def _largest_sparse_eigenvalue(model: BeamPhysics, f: np.ndarray | None) -> float:
     """The largest λ of K x = λ M x by Lanczos (ARPACK) on the sparse matrices."""
     import scipy.sparse.linalg
 
@@ -120,7 +120,7 @@ def _eigenvalues(K: np.ndarray, M: np.ndarray, subset: list[int] | None) -> np.n
     return eigenvalues if subset is None else eigenvalues[subset[0] : subset[1] + 1]
 
 
-def frequencies(model: BeamModel, f: np.ndarray | None = None, count: int | None = None):
+def frequencies(model: BeamPhysics, f: np.ndarray | None = None, count: int | None = None):
     """Angular frequencies ω [rad/s] of K_f x = ω² M_f x, ascending (all, or the lowest
     ``count``). Negative eigenvalues (a buckling state) come out as negative ω = −√|λ|."""
     K = tangent_stiffness(model, f)
@@ -130,7 +130,7 @@ def frequencies(model: BeamModel, f: np.ndarray | None = None, count: int | None
     return np.sign(eigenvalues) * np.sqrt(np.abs(eigenvalues))
 
 
-def max_frequency(model: BeamModel, f: np.ndarray | None = None) -> float:
+def max_frequency(model: BeamPhysics, f: np.ndarray | None = None) -> float:
     """ω_max [rad/s] of the linearised beam at ``f`` (default: undeformed, cached)."""
     if f is None and model in _UNDEFORMED_CACHE:
         return _UNDEFORMED_CACHE[model]
@@ -146,7 +146,7 @@ def max_frequency(model: BeamModel, f: np.ndarray | None = None) -> float:
     return omega
 
 
-def stable_step(model: BeamModel, method: str = 'verlet', f: np.ndarray | None = None) -> float:
+def stable_step(model: BeamPhysics, method: str = 'verlet', f: np.ndarray | None = None) -> float:
     """Largest stable fixed step [s] of ``method`` for the beam linearised at ``f``.
 
     ``'verlet'``/``'modified_verlet'``: 2/ω_max; ``'rk4'``: 2√2/ω_max.
@@ -157,7 +157,7 @@ def stable_step(model: BeamModel, method: str = 'verlet', f: np.ndarray | None =
 
 
 def check_time_step(
-    model: BeamModel,
+    model: BeamPhysics,
     dt: float,
     method: str = 'verlet',
     f: np.ndarray | None = None,

@@ -32,7 +32,7 @@ import numpy as np
 
 from ucm_dynamics.band_storage import banded_to_dense  # noqa: F401 (re-exported)
 from ucm_dynamics.beam import elastic_compiled, elements, quadrature
-from ucm_dynamics.beam.model import BeamModel
+from ucm_dynamics.beam.physics import BeamPhysics
 
 DEFAULT_STEP = 1e-6
 TANGENT_METHODS = ('analytic', 'fd')
@@ -63,7 +63,7 @@ class BandColouring:
     cols: np.ndarray
 
     @classmethod
-    def build(cls, model: BeamModel) -> BandColouring:
+    def build(cls, model: BeamPhysics) -> BandColouring:
         block = 3 * model.vectors_per_node
         free = model.clamp.free
         node = free // block
@@ -115,7 +115,7 @@ def band_from_columns(D: np.ndarray, colouring: BandColouring) -> np.ndarray:
     return ab
 
 
-def reduced_kernels(model: BeamModel) -> elastic_compiled.ReducedKernels:
+def reduced_kernels(model: BeamPhysics) -> elastic_compiled.ReducedKernels:
     """The compiled reduced force and analytic tangent of ``model`` (built once per model)."""
     kernels = _KERNELS.get(model)
     if kernels is None:
@@ -133,7 +133,7 @@ def soft_rule_counts(counts: tuple[int, int, int]) -> tuple[int, int, int]:
     return tuple((int(n) + 1) // 2 for n in counts)
 
 
-def soft_kernels(model: BeamModel) -> elastic_compiled.ReducedKernels:
+def soft_kernels(model: BeamPhysics) -> elastic_compiled.ReducedKernels:
     """Reduced kernels of ``model`` whose distortional rule is `soft_rule_counts` of the
     model's (built once per model): the K_soft of the split tangent of Newton's iteration
     matrix (``beam.implicit.SplitBeamSystem``), never a force.
@@ -164,7 +164,7 @@ def soft_kernels(model: BeamModel) -> elastic_compiled.ReducedKernels:
 
 
 def tangent_banded(
-    model: BeamModel,
+    model: BeamPhysics,
     f: np.ndarray | None = None,
     *,
     method: str = 'analytic',
@@ -176,7 +176,7 @@ def tangent_banded(
 
     Parameters
     ----------
-    model : BeamModel
+    model : BeamPhysics
         Any element, clamp, quadrature and material.
     f : ndarray, shape (n_f,), optional
         State [m, –] to linearise about (default: the undeformed rest state, spec §9).
