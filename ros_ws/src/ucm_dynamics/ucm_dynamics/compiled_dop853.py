@@ -51,7 +51,13 @@ import numba
 from numba import njit
 import numpy as np
 
-from ucm_dynamics.integrators import record_times, validate_method
+from ucm_dynamics.integrators import (
+    MAX_INTERVAL_STEPS,
+    StepLimitError,
+    record_times,
+    step_limit_error,
+    validate_method,
+)
 from ucm_dynamics.jit_notice import CompileNotice
 from ucm_dynamics.system import Segment
 
@@ -99,17 +105,9 @@ _ERROR_EXPONENT = -1.0 / 8.0  # -1 / (error estimator order 7 + 1)
 
 # kernel status codes
 RUNNING, FINISHED, TOO_SMALL_STEP, GUARD_TRIPPED, BAD_STATE, TOO_MANY_STEPS = 0, 1, -1, -2, -3, -4
-#: most steps of one sample-and-hold interval (`IntervalStepper`): a held force that drives
-#: the plant unstable can shrink the step without end; this bounds a call to seconds
-MAX_INTERVAL_STEPS = 100_000
 # slots of the scalar state vector carried between kernel calls
 _T, _H_ABS, _T_OLD, _H_PREV, _NFEV, _NSTEPS, _STATUS, _HAS_DENSE, _GUARD = range(9)
 N_SCALARS = 9
-
-
-class StepLimitError(RuntimeError, ArithmeticError):
-    """An interval's step size collapsed (one-line message; an `ArithmeticError` like the
-    plants' instability errors, so that ``ucm run`` stops with it and keeps the recording)."""
 
 
 class GuardTrippedError(RuntimeError):
@@ -791,11 +789,7 @@ class IntervalStepper:
         if status == GUARD_TRIPPED:
             raise GuardTrippedError(int(scalars[_GUARD]), scalars[_T], self._V[0])
         if status == TOO_MANY_STEPS:
-            raise StepLimitError(
-                f'integration failed on [{t0:.6g}, {t1:.6g}] s: {MAX_INTERVAL_STEPS} steps '
-                f'reached t = {scalars[_T]:.6g} s (step {scalars[_H_ABS]:.3g} s): the held '
-                'force drives the plant unstable; use a shorter control period or a smaller gain'
-            )
+            raise step_limit_error(t0, t1, scalars[_T], scalars[_H_ABS])
         raise StepLimitError(
             f'integration failed on [{t0}, {t1}]: Required step size is less than spacing '
             'between numbers.'

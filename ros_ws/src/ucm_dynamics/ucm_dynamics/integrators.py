@@ -53,6 +53,26 @@ def _scipy_solver(method: str):
 #: the result of a whole run: a `Segment` of every record instant
 Trajectory = Segment
 
+#: most steps of one adaptive sample-and-hold interval (scipy's and the compiled one,
+#: `ucm_dynamics.compiled_dop853.IntervalStepper`): a held force that drives the plant
+#: unstable can shrink the step without end; this bounds a call to seconds
+MAX_INTERVAL_STEPS = 100_000
+
+
+class StepLimitError(RuntimeError, ArithmeticError):
+    """An interval's step size collapsed (one-line message; an `ArithmeticError` like the
+    plants' instability errors, so that ``ucm run`` stops with it and keeps the recording)."""
+
+
+def step_limit_error(t0: float, t1: float, t: float, step: float) -> StepLimitError:
+    """The error of an interval ``[t0, t1]`` [s] that took `MAX_INTERVAL_STEPS` steps and
+    reached ``t`` [s] with step ``step`` [s]."""
+    return StepLimitError(
+        f'integration failed on [{t0:.6g}, {t1:.6g}] s: {MAX_INTERVAL_STEPS} steps '
+        f'reached t = {t:.6g} s (step {step:.3g} s): the held '
+        'force drives the plant unstable; use a shorter control period or a smaller gain'
+    )
+
 
 # ---------------------------------------------------------------------------------------
 # Fixed-step methods. Each advances (t, q, v, a) by one step and returns the new tuple,
@@ -158,20 +178,20 @@ def step_interval(
     def rhs(t, x):
         return np.concatenate((x[n:], accel(t, x[:n], x[n:])))
 
-    from scipy.integrate import solve_ivp
-
-    sol = solve_ivp(
-        rhs,
-        (t0, t1),
-        np.concatenate((q0, v0)),
-        method=config.method,
-        rtol=config.rtol,
-        atol=config.atol,
+    # solve_ivp's loop without its list of every step, and at most MAX_INTERVAL_STEPS
+    solver = _scipy_solver(config.method)(
+        rhs, float(t0), np.concatenate((q0, v0)), float(t1), rtol=config.rtol, atol=config.atol
     )
-    if not sol.success:
-        raise RuntimeError(f'integration failed on [{t0}, {t1}]: {sol.message}')
-    x1 = sol.y[:, -1]
-    return x1[:n].copy(), x1[n:].copy(), int(sol.nfev)
+    steps = 0
+    while solver.status == 'running':
+        if steps >= MAX_INTERVAL_STEPS:
+            raise step_limit_error(t0, t1, solver.t, solver.step_size)
+        message = solver.step()
+        steps += 1
+    if solver.status == 'failed':
+        raise RuntimeError(f'integration failed on [{t0}, {t1}]: {message}')
+    x1 = solver.y
+    return x1[:n].copy(), x1[n:].copy(), int(solver.nfev)
 
 
 def record_times(t0: float, t1: float, record_period: float | None) -> np.ndarray:
