@@ -245,7 +245,7 @@ class SampleWriter:
     """
 
     def __init__(self, scenario, writer: RunWriter, run_id: str) -> None:
-        from ucm_bringup.frames import static_frames, write_static
+        from ucm_bringup import frames
         from ucm_msgs_py import cdr
         from ucm_msgs_py.run_encoders import ControllerEncoders, PlantEncoders
 
@@ -263,9 +263,8 @@ class SampleWriter:
             self.diagnostic = {}
         self.marker_channel = None  # registered with the first frame
         self.outputs = scenario.spec.outputs
-        frames = static_frames(scenario, run_id)  # /tf_static, as the recorder writes it
-        if frames is not None:
-            write_static(writer, *frames)
+        self.tf_frames = frames.body_frames(scenario, run_id)  # /tf, as the recorder writes it
+        self.tf = frames.register(writer) if self.tf_frames is not None else None
 
     def _markers_channel(self) -> int:
         if self.marker_channel is None:
@@ -295,6 +294,8 @@ class SampleWriter:
         w.write_raw(self.clock, cdr.encode_clock(ns), ns)
         pe = self.plant_enc
         w.write_raw(self.state, pe.state(ns, q, v, out.state_effort(sc, u[None])[0]), ns)
+        if self.tf_frames is not None:
+            w.write_raw(self.tf, self.tf_frames.rows(np.array([ns]), q[None])[0].tobytes(), ns)
         if self.controller is not None:
             ce = self.controller_enc
             answer = np.asarray(sc.law(t, q, v), dtype=float)
@@ -358,6 +359,8 @@ class SampleWriter:
             (self.state, self.plant_enc.state_encoder.encode_batch(
                 ns, q, v, out.state_effort(sc, u))),
         ]  # fmt: skip
+        if self.tf_frames is not None:
+            parts.append((self.tf, self.tf_frames.rows(ns, q)))
         if self.controller is not None:
             ce = self.controller_enc
             effort = answers[:, sc.actuated]

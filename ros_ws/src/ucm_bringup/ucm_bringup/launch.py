@@ -500,7 +500,10 @@ def graph_parameters(
                 # a foreign control reaches the recorder however late the two match (the
                 # optional wrench is read as any other topic: volatile matches every writer)
                 durable_topics=[rel(n.publishes[0]) for n in nodes if n.external] or [''],
-                tf_static=frames.static_frames_param(members, run_id),
+                # the plants' scenarios: the recorder writes their frames from each state
+                tf_from=frames.tf_from_param(
+                    [(rel(n.publishes[0]), n.scenario or scenario) for n in plants], run_id
+                ),
             )
             if config.record_period is not None:
                 # markers come at their own visual rate and carry no top-level stamp; every

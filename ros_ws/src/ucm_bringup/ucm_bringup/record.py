@@ -30,9 +30,11 @@ Parameters (ROS; also ``--params-file``):
 - ``durable_topics`` (string[]): topics read transient local: a writer the run does not
   hold back until the recorder matched (a foreign controller, ``ucm run --controller
   external``) hands the recorder its first messages however late the two match.
-- ``tf_static`` (string[]): ``'child x y z'`` frames placed in ``world``, written once to
-  ``/tf_static`` at log time 0 (`ucm_bringup.frames`; the launcher gives the wrenches'
-  bodies: tf2_msgs has no wheel, so no node publishes it).
+- ``tf_from`` (string[]): ``'<state topic>=<scenario JSON>'`` entries (the plant's flat
+  ROS parameters, `ucm_bringup.frames.tf_from_param`): with each kept message of that state
+  topic the recorder writes a ``/tf`` record, the plant's body frames in that state, at
+  its stamp (`ucm_bringup.frames.BodyFrames`: the embedded run's very bytes; tf2_msgs has
+  no wheel, so no node publishes it). The launcher fills it for every controlled plant.
 - ``compression`` (``zstd`` | ``lz4`` | ``none``), ``metadata_file`` (YAML mapping
   record name -> {key: value}, written into the file), ``drain_timeout`` [s].
 - ``live`` (string, ``[HOST:]PORT``; empty = off): serve every recorded message, as it is
@@ -132,7 +134,7 @@ import yaml
 from ucm_bringup import frames, output_path
 from ucm_bringup.live import LiveTee
 from ucm_bringup.mcap_writer import RecordingFullError, RunWriter
-from ucm_msgs_py import cdr, codecs, markers, schemas, tf, topics
+from ucm_msgs_py import cdr, codecs, markers, schemas, topics
 from ucm_msgs_py import qos as ucm_qos
 from ucm_nodes.dds import use_ucm_dds_profile
 from ucm_nodes.executors import spin_slice
@@ -342,10 +344,13 @@ class Recorder(Node):
         durable = self._declare(
             'durable_topics', [''], 'topics read transient local (foreign lockstep writers)'
         )
-        static = self._declare(
-            'tf_static', [''], "'child x y z' frames in world, written once to /tf_static"
+        tf_from = self._declare(
+            'tf_from', [''], "'state_topic=<scenario JSON>': /tf from each kept state"
         )
-        tf.parse_frames_param(static)  # a bad entry: one line before any file exists
+        # a bad entry: one line before any file exists
+        self.tf_from = {
+            self._resolve(t): f for t, f in frames.parse_tf_from(tf_from, self.run_id).items()
+        }
         if not output:
             raise ValueError('`output` must be set (the MCAP file to write)')
         self.topics = [self._resolve(t) for t in wanted if t.strip()]
@@ -384,8 +389,8 @@ class Recorder(Node):
         )
         for name, data in extra.items():
             self.writer.add_metadata(str(name), {str(k): str(v) for k, v in data.items()})
-        if static:  # the bodies' frames (`ucm_bringup.frames`: the embedded run's very bytes)
-            frames.write_static(self.writer, *tf.parse_frames_param(static))
+        # the bodies' frames (`ucm_bringup.frames`: the embedded run's very bytes)
+        self.tf_channel = frames.register(self.writer) if self.tf_from else None
         self.decimators = {t: Decimator(p) for t, p in self.periods.items()}
         self.received: dict[str, int] = {}
         self.subscriptions_by_topic: dict[str, object] = {}
@@ -534,6 +539,9 @@ class Recorder(Node):
         encode_clock_batch = cdr.encode_clock_batch
         encode_clock = cdr.encode_clock
         unpack_stamp = _STAMP_LE.unpack_from
+        # a plant's state: a /tf record after each kept one (`ucm_bringup.frames`)
+        body = self.tf_from.get(topic) if stamped else None
+        tf_channel = self.tf_channel
 
         def write_rows(rows: np.ndarray, batch: list[bytes]) -> None:
             """Messages of one size, `rows` (K, size) uint8 = `batch` as an array."""
@@ -574,13 +582,21 @@ class Recorder(Node):
                 write_ticks(stamps, [(channel, rows)])
                 return
             log = stamps + self.log_offset_ns
+            own_log = log  # a record the recorder makes (/clock, /tf): at its instant
             if by_stamp:  # published at the sim time of its stamp (module docstring, "Times")
                 recv = log
             else:  # received at its own stamp (`time_topic`: the clock follows it) or now
                 recv = stamps if sets_time else np.full(len(stamps), now_ns(), np.int64)
                 log, recv = recv, stamps
+            tf_ok, tf_rows = body.from_states(rows) if body is not None else (None, None)
+            # the /tf records go with their states (same times), else one by one below
+            together = by_stamp and tf_ok is not None and tf_ok.all()
+            tf_part = [(tf_channel, tf_rows)] if together else []
+            if tf_ok is not None and not together:
+                tf_log = own_log[tf_ok]
+                write_ticks(tf_log, [(tf_channel, tf_rows)], tf_log)
             if not gives_clock:
-                write_ticks(log, [(channel, rows)], recv)
+                write_ticks(log, [(channel, rows), *tf_part], recv)
                 return
             # /clock before each state with a new stamp (the sim clock's CDR bytes)
             before = np.maximum.accumulate(np.concatenate(([self.clock_written_ns], stamps)))
@@ -590,13 +606,16 @@ class Recorder(Node):
             clock_rows = encode_clock_batch(stamps)
             clock_log = stamps + self.log_offset_ns
             if new.all() and by_stamp and not self.log_offset_ns:  # clock and state: same times
-                write_ticks(log, [(clock_channel, clock_rows), (channel, rows)], recv)
+                write_ticks(log, [(clock_channel, clock_rows), (channel, rows), *tf_part], recv)
                 return
             for i in range(len(rows)):  # some stamps repeat: one record at a time
                 if new[i]:
                     t = int(clock_log[i])
                     write_raw(clock_channel, clock_rows[i].tobytes(), t, t)
                 write_raw(channel, rows[i].tobytes(), int(log[i]), int(recv[i]))
+                if together:
+                    t = int(own_log[i])
+                    write_raw(tf_channel, tf_rows[i].tobytes(), t, t)
 
         def write_one(data: bytes) -> None:
             """One message: `write_rows`'s rules without numpy (a small batch, markers)."""
@@ -648,8 +667,9 @@ class Recorder(Node):
                     channel = self._register(topic)
                 if gives_clock:
                     clock_channel = channel_ids.get(topics.CLOCK) or self._register(topics.CLOCK)
-            # numpy's fixed cost per batch would be more; markers have no stamp at a fixed place
-            if len(batch) < SMALL_BATCH or is_markers:
+            # numpy's fixed cost per batch would be more (a state with frames pays it anyway:
+            # its /tf is numpy); markers have no stamp at a fixed place
+            if (len(batch) < SMALL_BATCH and body is None) or is_markers:
                 for data in batch:
                     write_one(data)
                 return

@@ -67,10 +67,11 @@ class Outputs:
         one instant for ``/<plant>/markers`` (``t`` float, ``q, v, u`` (n,); ``u`` the force
         applied over the interval ending at t). None: the plant draws nothing.
     frames : callable, optional
-        ``frames(scenario, q) -> (f, 3)`` [m]: where in ``world`` the body of each wrench
-        frame (the names `wrenches` gives, in order) is at the state ``q`` (n,), as the
-        markers draw it; recordings place the frames at q0 on ``/tf_static``
-        (`ucm_msgs_py.tf`). None: no frames.
+        ``frames(scenario, q) -> (k, f, 3)`` [m]: where in ``world`` the body of each
+        wrench frame (the names `wrenches` gives, in order) is at each of k states ``q``
+        (k, n), as the markers draw it; recordings place the frames there on ``/tf`` at
+        every recorded instant (`ucm_bringup.frames`), no rotation (a wrench's components
+        are world axes). None: no frames.
     """
 
     energies: Callable[..., dict[str, np.ndarray]]

@@ -1,30 +1,38 @@
-"""The bodies' frames of a run as ``tf2_msgs/msg/TFMessage`` on ``/tf_static``, encoded here.
+"""The bodies' frames of a run as ``tf2_msgs/msg/TFMessage`` on ``/tf``, encoded here.
 
 A wrench is drawn at its ``header.frame_id`` (the body it acts on: ``<run id>/m75``,
 ``<run id>/slave1``, ``<run id>/node31``), so a 3-D viewer (Foxglove) needs that frame's
-place in ``world``, the markers' frame. Each recording holds one ``/tf_static`` message
-(transient local, as tf2's static broadcaster offers it) with a transform ``world`` ->
-body per frame: where the body is at t = 0 (`ucm_dynamics.outputs.Outputs.frames`), no
-rotation.
+place in ``world``, the markers' frame, at every instant. Each recorded instant of a
+controlled run has one ``/tf`` message stamped and logged at it, with a transform
+``world`` -> body per frame: where the body is then
+(`ucm_dynamics.outputs.Outputs.frames`), no rotation.
 
 tf2_msgs has no Jazzy wheel (docs/architecture.md), so no node can publish it through rclpy:
-the file gets the bytes `encode_tf_static` builds (little-endian CDR, as rclpy serialises)
-and the schema `ucm_msgs_py.schemas` vendors; the embedded run writes them itself, in ROS
-runs the recorder does, from the ``tf_static`` parameter the launcher gives it
-(`frames_param`): the same bytes either way.
+the file gets the bytes `TFEncoder` builds (little-endian CDR, as rclpy serialises) and the
+schema `ucm_msgs_py.schemas` vendors. A run's children are fixed, so, as for the encoders of
+`ucm_msgs_py.cdr`, the message with zero data is a template and only the stamps and the
+translations change from instant to instant: the embedded run and the recorder
+(`ucm_bringup.frames`) fill it from the same state values, so both write the same bytes.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 import struct
 
 import numpy as np
 
-TF_STATIC = '/tf_static'
+from ucm_msgs_py.qos import QosPolicy
+
+TF = '/tf'
 TF_MESSAGE_TYPE = 'tf2_msgs/msg/TFMessage'
 #: the markers' frame and the parent of every body frame
 WORLD = 'world'
+#: what tf2's ``TransformBroadcaster`` offers (``DynamicBroadcasterQoS``: reliable,
+#: volatile, keep_last 100)
+TF_QOS = QosPolicy(depth=100)
 _NS = 1_000_000_000
+_IDENTITY = (0.0, 0.0, 0.0, 1.0)
 
 
 class _Cdr:
@@ -36,57 +44,78 @@ class _Cdr:
     def align(self, size: int) -> None:
         self.out += b'\0' * (-(len(self.out) - 4) % size)
 
-    def u32(self, value: int, fmt: str = '<I') -> None:
+    def u32(self, value: int) -> None:
         self.align(4)
-        self.out += struct.pack(fmt, value)
+        self.out += struct.pack('<I', value)
 
     def string(self, text: str) -> None:
         raw = text.encode()
         self.u32(len(raw) + 1)
         self.out += raw + b'\0'
 
-    def f8(self, values) -> None:
+    def f8(self, values) -> int:
+        """Append float64 `values`; return the offset of the first."""
         self.align(8)
+        at = len(self.out)
         self.out += struct.pack(f'<{len(values)}d', *values)
+        return at
 
 
-def encode_tf_static(stamp_ns: int, children: list[str], translations: np.ndarray) -> bytes:
-    """TFMessage bytes: one transform ``world`` -> ``children[i]`` per frame, translation
-    ``translations[i]`` (f, 3) [m], rotation identity, stamped `stamp_ns`."""
-    translations = np.asarray(translations, dtype=float).reshape(len(children), 3)
-    sec, nanosec = divmod(int(stamp_ns), _NS)
-    w = _Cdr()
-    w.u32(len(children))
-    for child, xyz in zip(children, translations, strict=True):
-        w.u32(sec, '<i')
-        w.u32(nanosec)
-        w.string(WORLD)
-        w.string(child)
-        w.f8([float(x) for x in xyz])
-        w.f8([0.0, 0.0, 0.0, 1.0])
-    return bytes(w.out)
+class TFEncoder:
+    """TFMessages of fixed children: transform i is ``world`` -> ``children[i]``.
 
+    Per transform: ``header`` (stamp, ``frame_id`` = ``world``), ``child_frame_id``, then
+    ``transform`` (translation x, y, z [m], rotation quaternion x, y, z, w), 7 float64
+    aligned to 8. The stamps sit at `stamp_at`, the 7 float64 of each transform at
+    `values_at`.
+    """
 
-def frames_param(children: list[str], translations: np.ndarray) -> list[str]:
-    """The recorder's ``tf_static`` parameter: ``'child x y z'`` per frame (exact floats)."""
-    rows = np.asarray(translations, dtype=float).reshape(len(children), 3)
-    return [
-        ' '.join([c, *(repr(float(x)) for x in xyz)])
-        for c, xyz in zip(children, rows, strict=True)
-    ]
+    def __init__(self, children: Sequence[str]) -> None:
+        self.children = tuple(children)
+        w = _Cdr()
+        w.u32(len(self.children))
+        stamps, values = [], []
+        for child in self.children:
+            w.align(4)
+            stamps.append(len(w.out))
+            w.out += bytes(8)
+            w.string(WORLD)
+            w.string(child)
+            values.append(w.f8([0.0, 0.0, 0.0, *_IDENTITY]))
+        self.stamp_at, self.values_at = stamps, values
+        self.template = np.frombuffer(bytes(w.out), np.uint8)
+        self.size = self.template.size
 
+    def encode_batch(self, stamps_ns, translations, rotations=None) -> np.ndarray:
+        """k messages at once: ``(k, size)`` uint8, row i the message of instant i.
 
-def parse_frames_param(entries: list[str]) -> tuple[list[str], np.ndarray]:
-    """`frames_param`'s entries back as ``(children, translations (f, 3))``; ValueError (one
-    line naming ``tf_static``) for an entry that is not ``'child x y z'``."""
-    children, rows = [], []
-    for entry in entries:
-        parts = entry.split()
-        try:
-            if len(parts) != 4:
-                raise ValueError
-            rows.append([float(x) for x in parts[1:]])
-        except ValueError:
-            raise ValueError(f'`tf_static` entries must be "child x y z", got {entry!r}') from None
-        children.append(parts[0])
-    return children, np.array(rows, dtype=float).reshape(len(children), 3)
+        Parameters
+        ----------
+        stamps_ns : array_like of int, shape (k,)
+            ``header.stamp`` [ns] of every transform of message i.
+        translations : array_like, shape (k, f, 3)
+            Each frame's origin in ``world`` [m].
+        rotations : array_like, shape (k, f, 4), optional
+            Unit quaternions (x, y, z, w); default identity.
+        """
+        stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+        k, f = stamps.size, len(self.children)
+        values = np.empty((k, f, 7))
+        values[:, :, :3] = np.asarray(translations, dtype=float).reshape(k, f, 3)
+        values[:, :, 3:] = _IDENTITY if rotations is None else rotations
+        sec, nanosec = np.divmod(stamps, _NS)
+        stamp_rows = np.empty((k, 2), '<u4')
+        stamp_rows[:, 0] = sec.astype('<i4').view('<u4')
+        stamp_rows[:, 1] = nanosec
+        out = np.empty((k, self.size), np.uint8)
+        out[:] = self.template
+        raw = stamp_rows.view(np.uint8)
+        for i, (s, v) in enumerate(zip(self.stamp_at, self.values_at, strict=True)):
+            out[:, s : s + 8] = raw
+            out[:, v : v + 56] = np.ascontiguousarray(values[:, i]).view(np.uint8)
+        return out
+
+    def encode(self, stamp_ns: int, translations, rotations=None) -> bytes:
+        """One message: `encode_batch` of one instant (translations (f, 3))."""
+        one = None if rotations is None else np.asarray(rotations)[None]
+        return self.encode_batch([stamp_ns], np.asarray(translations)[None], one)[0].tobytes()

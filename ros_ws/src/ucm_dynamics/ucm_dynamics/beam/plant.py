@@ -128,10 +128,18 @@ def nodal_vectors(model: BeamModel, q: np.ndarray) -> np.ndarray:
 
 
 def frames(scenario: Scenario, q: np.ndarray) -> np.ndarray:
-    """The actuated nodes' positions r (f, 3) [m] (the wrenches' ``node<k>``, in order)."""
-    names = wrenches(scenario, np.zeros((1, q.size)))[0]
-    r = nodal_vectors(scenario.model, q)[:, 0, :]
-    return r[[int(name[4:]) - 1 for name in names]].reshape(len(names), 3)
+    """The actuated nodes' positions r (k, f, 3) [m] of k states q (k, n) (the wrenches'
+    ``node<j>``, in order), the centreline's points as `markers` draws them: the first
+    three nodal coordinates of each node, e = B f + C (``Clamp.expand``) row by row."""
+    model = scenario.model
+    names = wrenches(scenario, np.zeros((1, q.shape[1])))[0]
+    per_node = 3 * len(elements.nodal_operators(model.params.element))
+    clamp = model.clamp
+    e = np.empty((q.shape[0], clamp.n_coordinates))
+    e[:, clamp.fixed] = clamp.fixed_values
+    e[:, clamp.free] = q
+    nodes = np.array([int(name[4:]) - 1 for name in names], dtype=int)
+    return e[:, (per_node * nodes)[:, None] + np.arange(3)].reshape(q.shape[0], len(names), 3)
 
 
 def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray):

@@ -78,9 +78,10 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
 
 
 def frames(scenario: Scenario, q: np.ndarray) -> np.ndarray:
-    """The actuated slaves' supports (f, 3) [m] as `markers` draws them (x = 1.5 m * i)."""
-    out = np.zeros((scenario.actuated.size, 3))
-    out[:, 0] = MARKER_SPACING * scenario.actuated
+    """The actuated slaves' supports (k, f, 3) [m] of k states q (k, n), as `markers` draws
+    them (x = 1.5 m * i, the tail of the spin axis): fixed whatever θ."""
+    out = np.zeros((q.shape[0], scenario.actuated.size, 3))
+    out[..., 0] = MARKER_SPACING * scenario.actuated
     return out
 
 

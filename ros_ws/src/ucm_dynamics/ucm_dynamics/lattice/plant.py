@@ -159,10 +159,11 @@ def markers(scenario: Scenario, t: float, q: np.ndarray, v: np.ndarray, u: np.nd
 
 
 def frames(scenario: Scenario, q: np.ndarray) -> np.ndarray:
-    """The actuated masses' centres (f, 3) [m] as `markers` draws them (x_i = 2 m * i + q_i)."""
+    """The actuated masses' centres (k, f, 3) [m] of k states q (k, n), as `markers` draws
+    them (x_i = 2 m * i + q_i)."""
     act = scenario.actuated
-    out = np.zeros((act.size, 3))
-    out[:, 0] = MARKER_SPACING * (act + 1) + q[act]
+    out = np.zeros((q.shape[0], act.size, 3))
+    out[..., 0] = MARKER_SPACING * (act + 1) + q[:, act]
     return out
 
 
