@@ -81,7 +81,7 @@ def test_embedded_recording_equals_the_simulation_in_two_readers(tmp_path):
         '/lattice/control',
         '/lattice/wrench',
         '/lattice/energy',
-        '/tf_static',  # the wrenches' frames in world
+        '/tf',  # the wrenches' frames in world, at every instant
     }
     assert len(got) == len(expected) == 201
     for (ts, msg), (ns, q, u) in zip(got, expected, strict=True):

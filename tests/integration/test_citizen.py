@@ -25,13 +25,13 @@ from ucm_bringup.embedded import run_embedded
 from ucm_bringup.launch import history_depth, run_graph, run_shared_graph
 from ucm_bringup.mcap_reader import read_channels, read_run
 from ucm_msgs_py import codecs, topics
-from ucm_msgs_py.tf import TF_STATIC
+from ucm_msgs_py.tf import TF
 
 pytestmark = pytest.mark.ros
 
 DURATION = 1.0
 #: topics that stay global in a namespace: the one sim clock, the frames in `world`
-GLOBAL = {topics.CLOCK, TF_STATIC}
+GLOBAL = {topics.CLOCK, TF}
 
 
 def embedded_states(scenario, tmp: Path, name: str, duration: float = DURATION):
@@ -144,7 +144,7 @@ def test_recorded_offered_qos_is_what_the_publishers_offer(tmp_path):
                  topics.wrench_topic(plant): 'energy', changes[0]: plant,
                  changes[1]: 'energy'}  # fmt: skip
     channels = read_channels(summary.out)
-    assert set(channels) == set(publisher) | {TF_STATIC}  # /tf_static: the recorder's own
+    assert set(channels) == set(publisher) | {TF}  # /tf: the recorder's own
     for topic, node in publisher.items():
         recorded = yaml.safe_load(channels[topic].metadata['offered_qos_profiles'])
         live = {(r, d) for name, r, d in seen[topic] if name == node}

@@ -23,13 +23,19 @@ def _read_two_ways(path) -> dict[str, list[int]]:
     from rosbags.highlevel import AnyReader
 
     def stamp_of(msg) -> int:
-        t = msg.clock if hasattr(msg, 'clock') else msg.header.stamp
+        if hasattr(msg, 'transforms'):  # /tf: every transform of an instant carries its stamp
+            t = msg.transforms[0].header.stamp
+            assert {(x.header.stamp.sec, x.header.stamp.nanosec) for x in msg.transforms} == {
+                (t.sec, t.nanosec)
+            }
+        else:
+            t = msg.clock if hasattr(msg, 'clock') else msg.header.stamp
         return t.sec * _NS + t.nanosec
 
     by_rosbags: dict[str, list[int]] = {}
     with AnyReader([path]) as reader:
         for conn, _, raw in reader.messages():
-            if conn.msgtype.endswith(('MarkerArray', 'TFMessage')):  # no header of their own
+            if conn.msgtype.endswith('MarkerArray'):  # no header of its own
                 continue
             by_rosbags.setdefault(conn.topic, []).append(
                 stamp_of(reader.deserialize(raw, conn.msgtype))
@@ -39,10 +45,10 @@ def _read_two_ways(path) -> dict[str, list[int]]:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         assert reader.get_header().profile == 'ros2'
         for _, channel, message, msg in reader.iter_decoded_messages():
-            if channel.topic.endswith(('markers', '/tf_static')):
+            if channel.topic.endswith('markers'):
                 continue
             by_mcap.setdefault(channel.topic, []).append(stamp_of(msg))
-            if channel.topic in ('/clock', '/lattice/state'):
+            if channel.topic in ('/clock', '/lattice/state', '/tf'):
                 assert message.log_time == stamp_of(msg)
     assert {t: sorted(v) for t, v in by_mcap.items()} == {
         t: sorted(v) for t, v in by_rosbags.items()

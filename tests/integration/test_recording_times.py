@@ -30,42 +30,79 @@ def _scenario(plant: str):
     return sc, duration, period
 
 
+#: one run id for both modes of a plant: the frames' names, so their bytes, are comparable
+RUN_ID = 'ucm-000000000027'
+
+
 def _record(plant: str, mode: str, path):
     sc, duration, period = _scenario(plant)
     if mode == 'embedded':
-        run_embedded(sc, path, duration=duration, control_period=period)
+        run_embedded(sc, path, duration=duration, control_period=period, run_id=RUN_ID)
         return path
     summary = run_graph(
         sc, mode='lockstep', out=path, duration=duration, control_period=period,
-        show_progress=False,
+        show_progress=False, run_id=RUN_ID,
     )  # fmt: skip
     assert summary.ok, (summary.failed, summary.reason)
     return summary.out
 
 
-def path_of(tmp_path, plant: str, mode: str):
-    return tmp_path / f'{plant}_{mode}.mcap'
+@pytest.fixture(scope='module')
+def recordings(tmp_path_factory):
+    """``recordings(plant, mode)``: the path of that run's recording, made once."""
+    tmp, made = tmp_path_factory.mktemp('times'), {}
+
+    def get(plant: str, mode: str):
+        if (plant, mode) not in made:
+            made[plant, mode] = _record(plant, mode, tmp / f'{plant}_{mode}.mcap')
+        return made[plant, mode]
+
+    return get
 
 
-def _assert_every_wrench_frame_is_placed(path) -> None:
-    """Each wrench's ``header.frame_id`` is the child of a transform from ``world`` on
-    ``/tf_static`` (decoded from the file's own schema by mcap_ros2), at the body's place."""
+def _body_place(plant: str, state, body: str) -> tuple:
+    """Where a wrench's body (``m75``, ``node31``, ``slave1``) is in a recorded state (its
+    names and positions), from the state alone: a lattice mass at 2 m * i + q_i, a beam
+    node at its r (the state's ``node<j>.r.*``); a gyroscope's support x = 1.5 m * i does
+    not move (the markers' places: tests/unit/test_tf.py)."""
+    names, q = list(state.name), list(state.position)
+    if plant == 'lattice':
+        return (2.0 * int(body[1:]) + q[names.index(body)], 0.0, 0.0)
+    if plant == 'beam':
+        return tuple(q[names.index(f'{body}.r.{axis}')] for axis in 'xyz')
+    return (1.5 * int(body[5:]), 0.0, 0.0)
+
+
+def _assert_every_wrench_is_placed_at_its_body(plant: str, path) -> None:
+    """At every recorded instant, each wrench's ``header.frame_id`` is the child of a
+    transform from ``world`` on ``/tf`` (decoded from the file's own schema by mcap_ros2),
+    stamped and logged at that instant, at the body's place in that instant's state."""
     from mcap_ros2.decoder import DecoderFactory
 
-    wrench_frames, placed = set(), {}
+    wrenches, placed, states = {}, {}, {}
     with open(path, 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         for _, channel, message, msg in reader.iter_decoded_messages():
             if channel.topic.endswith('/wrench'):
-                wrench_frames.add(msg.header.frame_id)
-            elif channel.topic == '/tf_static':
-                # at the start, transient local as tf2's static broadcaster offers it
-                assert message.log_time == 0
-                assert 'durability: transient_local' in channel.metadata['offered_qos_profiles']
+                wrenches.setdefault(message.log_time, set()).add(msg.header.frame_id)
+            elif channel.topic.endswith('/state'):
+                states[message.log_time] = msg
+            elif channel.topic == '/tf':
+                assert 'durability: volatile' in channel.metadata['offered_qos_profiles']
+                assert message.log_time == message.publish_time
                 for transform in msg.transforms:
+                    stamp = transform.header.stamp
+                    assert stamp.sec * 10**9 + stamp.nanosec == message.log_time
                     assert transform.header.frame_id == 'world'
-                    placed[transform.child_frame_id] = transform.transform.translation
-    assert wrench_frames and wrench_frames <= set(placed), (wrench_frames, placed)
+                    t = transform.transform.translation
+                    key = (message.log_time, transform.child_frame_id)
+                    placed[key] = (t.x, t.y, t.z)
+    assert wrenches and set(wrenches) == set(states), 'one wrench set per recorded state'
+    for log_time, frame_ids in wrenches.items():
+        for frame_id in frame_ids:
+            body = _body_place(plant, states[log_time], frame_id.rpartition('/')[2])
+            assert placed[log_time, frame_id] == body, (log_time, frame_id)
+    assert len(placed) == sum(len(f) for f in wrenches.values())  # no other frames
 
 
 def _times(path) -> list[tuple[str, str, int, int, int | None]]:
@@ -87,8 +124,8 @@ def _times(path) -> list[tuple[str, str, int, int, int | None]]:
 
 @pytest.mark.parametrize('mode', ['lockstep', 'embedded'])
 @pytest.mark.parametrize('plant', sorted(PLANTS))
-def test_every_message_is_logged_and_published_at_its_instant(plant, mode, tmp_path):
-    rows = _times(_record(plant, mode, path_of(tmp_path, plant, mode)))
+def test_every_message_is_logged_and_published_at_its_instant(plant, mode, recordings):
+    rows = _times(recordings(plant, mode))
     seen = {topic for topic, *_ in rows}
     assert topics.markers_topic(plant) in seen
     assert f'/{plant}/state' in seen and '/clock' in seen
@@ -97,7 +134,7 @@ def test_every_message_is_logged_and_published_at_its_instant(plant, mode, tmp_p
         assert publish == log, where
         if stamp is not None:
             assert log == stamp, where
-    _assert_every_wrench_frame_is_placed(path_of(tmp_path, plant, mode))
+    _assert_every_wrench_is_placed_at_its_body(plant, recordings(plant, mode))
     # one instant, one log time: each marker frame is logged with the state of its instant
     states = {log for topic, _, log, _, _ in rows if topic == f'/{plant}/state'}
     frames = [log for topic, _, log, _, _ in rows if topic == topics.markers_topic(plant)]
@@ -118,22 +155,15 @@ def test_the_recorder_line_names_no_staging_file(tmp_path, capfd):
     assert summary.run_id not in line and '.mcap' not in line, line
 
 
-def test_lockstep_and_embedded_write_the_same_frames(tmp_path):
-    """One function gives the recorder's parameter and the embedded run's message: the same
-    ``/tf_static`` bytes for one run id."""
-    sc, _, period = _scenario('lattice')
-    run_id = 'ucm-000000000027'
-    embedded = run_embedded(sc, tmp_path / 'e.mcap', duration=0.1, control_period=period,
-                            run_id=run_id)  # fmt: skip
-    summary = run_graph(
-        sc, mode='lockstep', out=tmp_path / 'l.mcap', duration=0.1, control_period=period,
-        show_progress=False, run_id=run_id,
-    )  # fmt: skip
-    assert summary.ok, (summary.failed, summary.reason)
+@pytest.mark.parametrize('plant', sorted(PLANTS))
+def test_lockstep_and_embedded_write_the_same_frames(plant, recordings):
+    """The recorder computes ``/tf`` from each state it receives, the embedded run from each
+    state it integrates: the same bytes, one message per recorded state."""
+    embedded = _messages(recordings(plant, 'embedded'), '/tf')
+    assert len(embedded) == len(_messages(recordings(plant, 'embedded'), f'/{plant}/state')) > 1
+    assert _messages(recordings(plant, 'lockstep'), '/tf') == embedded
 
-    def static(path) -> list[bytes]:
-        with open(path, 'rb') as stream:
-            reader = make_reader(stream)
-            return [m.data for _, _, m in reader.iter_messages(topics=['/tf_static'])]
 
-    assert len(static(embedded)) == 1 and static(embedded) == static(summary.out)
+def _messages(path, topic: str) -> list[bytes]:
+    with open(path, 'rb') as stream:
+        return [m.data for _, _, m in make_reader(stream).iter_messages(topics=[topic])]

@@ -26,8 +26,8 @@ pytestmark = [pytest.mark.reliability, pytest.mark.ros]
 def test_ucm_replay_publishes_the_recording_into_a_subscriber(tmp_path):
     sc = scenarios.load('ex1_homogeneous', {**SMALL, 'run.duration': 1.0})
     path = run_embedded(sc, tmp_path / 'run.mcap')
-    # /tf_static (tf2_msgs has no wheel: no class to publish it with) is skipped, silently
-    channels = {t: c for t, c in read_channels(path).items() if t != '/tf_static'}
+    # /tf (tf2_msgs has no wheel: no class to publish it with) is skipped, silently
+    channels = {t: c for t, c in read_channels(path).items() if t != '/tf'}
     expected: dict[str, list[bytes]] = {}
     for topic, _type, _log, _pub, data in iter_raw(path):
         if topic in channels:

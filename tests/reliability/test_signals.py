@@ -101,11 +101,11 @@ def test_ctrl_c_of_a_beam_run_says_one_line_and_no_stack(tmp_path):
 @pytest.fixture(scope='module')
 def recording(tmp_path_factory):
     """A 2 s embedded recording of the small scenario and its number of messages to replay
-    (all but /tf_static: no replay can publish it, `ucm_bringup.replay`)."""
+    (all but /tf: no replay can publish it, `ucm_bringup.replay`)."""
     sc = scenarios.load('ex1_homogeneous', {**SMALL, 'run.duration': 2.0})
     path = run_embedded(sc, tmp_path_factory.mktemp('replay') / 'run.mcap')
     channels = read_channels(path)
-    return path, sum(info.count for topic, info in channels.items() if topic != '/tf_static')
+    return path, sum(info.count for topic, info in channels.items() if topic != '/tf')
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])

@@ -29,8 +29,8 @@ def test_cdr_samples_equal_the_message_path(name, tmp_path):
     got = [
         (topic, deserialize_message(raw, schemas.message_class(type_name)))
         for topic, type_name, _, _, raw in iter_raw(path)
-        if topic != '/tf_static'
-    ]  # fmt: skip  (the frames: tests/unit/test_tf_static.py)
+        if topic != '/tf'
+    ]  # fmt: skip  (the frames: tests/unit/test_tf.py)
     expected = sample_messages(sc, 0.25, q, v, u, True, 'run42')
     expected += sample_messages(sc, 0.5, q, v, -u, False, 'run42')
     key = [topic for topic, _ in expected]

@@ -26,7 +26,7 @@ A file that is not a finalised ROS 2 MCAP (not MCAP, empty, truncated: ``ucm rec
 first) ends with one line and exit code 2; channels of types this installation cannot
 publish (another encoding, an unknown message package) are skipped with a warning, but for
 the types ucm writes without a wheel to publish them with (`ucm_msgs_py.schemas.VENDORED`:
-the recording's ``/tf_static``), which are skipped silently: no ucm replay can publish them.
+the recording's ``/tf``), which are skipped silently: no ucm replay can publish them.
 """
 
 from __future__ import annotations

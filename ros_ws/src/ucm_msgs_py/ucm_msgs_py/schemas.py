@@ -46,7 +46,7 @@ _PRIMITIVES = frozenset(
 )
 #: types of packages without a Jazzy wheel, written by ucm itself (`ucm_msgs_py.tf`): their
 #: .msg text (Jazzy's, verbatim) and RIHS01 hash (rosbags' Jazzy type store gives the same:
-#: tests/unit/test_tf_static.py)
+#: tests/unit/test_tf.py)
 VENDORED = {
     ('tf2_msgs', 'TFMessage'): (
         'geometry_msgs/TransformStamped[] transforms\n',
