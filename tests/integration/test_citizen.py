@@ -60,6 +60,28 @@ def assert_same_run(got, expected) -> None:
         assert np.array_equal(a, b), what  # bit for bit
 
 
+def frames_of(path: Path):
+    """(stamps [ns], bodies, translations (k, f, 3)) of a recording's ``/tf`` (the frames'
+    names without the run id, which differs from run to run)."""
+    run = read_run(path)
+    stamps, bodies, where = [], set(), []
+    for _, msg in run.topics[TF]:
+        t = msg.transforms[0].header.stamp
+        stamps.append(t.sec * 10**9 + t.nanosec)
+        bodies.add(tuple(x.child_frame_id.rpartition('/')[2] for x in msg.transforms))
+        where.append(
+            [[getattr(x.transform.translation, a) for a in 'xyz'] for x in msg.transforms]
+        )
+    return np.array(stamps, dtype=np.int64), bodies, np.array(where)
+
+
+def assert_same_frames(got: Path, expected: Path) -> None:
+    """The frames of two recordings of one run, lockstep and embedded: bit for bit."""
+    (s0, b0, w0), (s1, b1, w1) = frames_of(got), frames_of(expected)
+    assert np.array_equal(s0, s1) and b0 == b1 and len(b0) == 1
+    assert w0.shape == w1.shape and np.array_equal(w0, w1)
+
+
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
@@ -276,6 +298,7 @@ def test_nodes_started_by_hand_from_ros_params_files_in_a_namespace(tmp_path):
     scenario = small_scenario()
     expected = embedded_states(scenario, tmp_path, 'emb')
     assert_same_run(states_of(recording, '/robot1/lattice/state'), expected)
+    assert_same_frames(recording, tmp_path / 'emb.mcap')
     rec = analysis.load_recording(recording)  # analysis reads a namespaced recording
     assert np.array_equal(rec.q, expected[1]) and rec.control.shape == expected[3].shape
     assert rec.metadata['ucm_run']['scenario'] == 'ex1_homogeneous'
@@ -356,6 +379,13 @@ def test_reset_while_paused_restarts_from_the_initial_state(tmp_path):
     assert len(marker) == 1 and codecs.clock_from_msg(marker[0][1]) == 51 * round(PERIOD * 1e9)
     logs = [log for log, _ in run.topics[topics.state_topic('lattice')]]
     assert np.all(np.diff(logs) > 0)  # the log time continues across the reset
+    # the frames follow: one /tf per state, logged with it, both episodes as embedded
+    assert [log for log, _ in run.topics[TF]] == logs
+    tf_stamps, _, where = frames_of(summary.out)
+    _, _, embedded_where = frames_of(tmp_path / 'emb.mcap')
+    assert np.array_equal(tf_stamps, stamps)
+    assert np.array_equal(where[:restart], embedded_where[:restart])
+    assert np.array_equal(where[restart:], embedded_where)
     counts = read_run(summary.out).metadata['ucm_recorder_counts']
     assert json.loads(counts['resets']) == [51 * round(PERIOD * 1e9)]
 
@@ -386,6 +416,7 @@ def test_a_reset_at_tick_0_succeeds_and_the_run_goes_on(tmp_path):
     assert reset and reset[0][1] == 0 and 'already at t = 0' in reset[0][2], answers
     expected = embedded_states(scenario, tmp_path, 'emb')
     assert_same_run(states_of(summary.out, topics.state_topic('lattice')), expected)
+    assert_same_frames(summary.out, tmp_path / 'emb.mcap')
     assert '/ucm/sim/reset' not in read_channels(summary.out)
 
 
@@ -408,6 +439,7 @@ def test_ucm_run_namespace_moves_the_run_and_analyze_reads_it(tmp_path):
     assert all(t in GLOBAL or t.startswith('/robot1/') for t in channels), channels
     expected = embedded_states(small_scenario(), tmp_path, 'emb')
     assert_same_run(states_of(out, '/robot1/lattice/state'), expected)
+    assert_same_frames(out, tmp_path / 'emb.mcap')
     analyze = _ucm('analyze', str(out), '--json', cwd=tmp_path)
     assert analyze.returncode == 0, analyze.stderr
     bad = _ucm('run', 'ex1_homogeneous', '--namespace', '9lives', '--out',

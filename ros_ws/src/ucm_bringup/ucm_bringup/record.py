@@ -589,7 +589,8 @@ class Recorder(Node):
                 recv = stamps if sets_time else np.full(len(stamps), now_ns(), np.int64)
                 log, recv = recv, stamps
             tf_ok, tf_rows = body.from_states(rows) if body is not None else (None, None)
-            # the /tf records go with their states (same times), else one by one below
+            # the /tf records go with their states (same times), else in a block at their
+            # own instants
             together = by_stamp and tf_ok is not None and tf_ok.all()
             tf_part = [(tf_channel, tf_rows)] if together else []
             if tf_ok is not None and not together:
@@ -604,13 +605,12 @@ class Recorder(Node):
             self.clock_written_ns = int(before[-1])
             received[topics.CLOCK] += int(new.sum())
             clock_rows = encode_clock_batch(stamps)
-            clock_log = stamps + self.log_offset_ns
             if new.all() and by_stamp and not self.log_offset_ns:  # clock and state: same times
                 write_ticks(log, [(clock_channel, clock_rows), (channel, rows), *tf_part], recv)
                 return
             for i in range(len(rows)):  # some stamps repeat: one record at a time
                 if new[i]:
-                    t = int(clock_log[i])
+                    t = int(own_log[i])
                     write_raw(clock_channel, clock_rows[i].tobytes(), t, t)
                 write_raw(channel, rows[i].tobytes(), int(log[i]), int(recv[i]))
                 if together:
