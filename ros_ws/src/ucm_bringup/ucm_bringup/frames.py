@@ -53,7 +53,9 @@ class BodyFrames:
         layout = self.state_layout
         if rows.shape[1] != layout.size:
             return np.zeros(len(rows), bool), np.empty((0, self.encoder.size), np.uint8)
-        ok = layout.check_rows(rows)
+        # every structure byte, row by row: one struct call each (a few times cheaper than
+        # `Layout.check_rows` for the batches of a flush, ~10 states)
+        ok = np.fromiter(map(layout.matches, rows), bool, len(rows))
         mine = rows if ok.all() else rows[ok]
         q = layout.block_views(mine)[0]
         return ok, self.rows(cdr.stamps_of_rows(mine), q)
