@@ -188,7 +188,7 @@ def test_replay_serves_what_it_publishes(tmp_path):
                 assert time.monotonic() < deadline, 'the viewer did not subscribe'
                 time.sleep(0.02)
             count = replay.replay(node, str(path), 0.0, [], live)
-            replayed = node.publishers_by_topic  # the recording's /tf_static is not replayed
+            replayed = node.publishers_by_topic  # the recording's /tf is not replayed
             assert count == sum(info.count for t, info in channels.items() if t in replayed)
             expected = {STATE: [], MARKERS: []}
             for topic, _type, log, _pub, data in iter_raw(path, [STATE, MARKERS]):

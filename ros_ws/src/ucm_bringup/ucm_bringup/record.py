@@ -134,7 +134,7 @@ import yaml
 from ucm_bringup import frames, output_path
 from ucm_bringup.live import LiveTee
 from ucm_bringup.mcap_writer import RecordingFullError, RunWriter
-from ucm_msgs_py import cdr, codecs, markers, schemas, topics
+from ucm_msgs_py import cdr, codecs, markers, schemas, tf, topics
 from ucm_msgs_py import qos as ucm_qos
 from ucm_nodes.dds import use_ucm_dds_profile
 from ucm_nodes.executors import spin_slice
@@ -372,8 +372,8 @@ class Recorder(Node):
         known = {t: topics.type_for_topic(t) for t in self.topics}
         if self.clock_from:
             known[topics.CLOCK] = topics.CLOCK_TYPE
-        if static:
-            known[tf.TF_STATIC] = tf.TF_MESSAGE_TYPE
+        if self.tf_from:
+            known[tf.TF] = tf.TF_MESSAGE_TYPE
         known = {t: type_name for t, type_name in known.items() if type_name is not None}
         self.live = LiveTee(live, f'ucm {self.run_id}'.strip(), known) if live else None
         self.writer = RunWriter(output, compression=compression, tee=self.live)
