@@ -78,9 +78,11 @@ size into a numpy array and reads the stamps (`stamps_from_rows`), compares the 
 bytes in place (`run_id_check`; only a mismatch is decoded; a MarkerArray, a few per
 simulated second, is decoded whole and logged at its markers' stamp), decimates
 (`Decimator.keep_many`), builds the ``/clock`` records (`ucm_msgs_py.cdr.encode_clock_batch`)
-and appends the records to the open chunk in one call (`RunWriter.write_ticks`); per topic
-the file keeps the order of arrival, a ``/clock`` record right before the first state of its
-stamp. A message reaches the file within one progress period, and the progress published
+and, for a ``tf_from`` state, the ``/tf`` records (positions read in place, one numpy pass,
+`ucm_bringup.frames.BodyFrames.from_states`: such a state always takes the batch path), and
+appends the records to the open chunk in one call (`RunWriter.write_ticks`); per topic the
+file keeps the order of arrival, a ``/clock`` record right before the first state of its
+stamp and a ``/tf`` record right after it. A message reaches the file within one progress period, and the progress published
 covers only what is written. ``publish_time`` of a message (``log_time`` with ``receive``)
 is this node's clock at the flush that wrote it (for ``clock_from``'s topic, its own stamp:
 the clock follows it), not per message. The executor runs in 0.1 s slices
