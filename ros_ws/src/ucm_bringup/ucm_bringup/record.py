@@ -82,8 +82,8 @@ and, for a ``tf_from`` state, the ``/tf`` records (positions read in place, one 
 `ucm_bringup.frames.BodyFrames.from_states`: such a state always takes the batch path), and
 appends the records to the open chunk in one call (`RunWriter.write_ticks`); per topic the
 file keeps the order of arrival, a ``/clock`` record right before the first state of its
-stamp and a ``/tf`` record right after it. A message reaches the file within one progress period, and the progress published
-covers only what is written. ``publish_time`` of a message (``log_time`` with ``receive``)
+stamp and (log time ``stamp``) its ``/tf`` record right after it. A message reaches the
+file within one progress period, and the progress published covers only what is written. ``publish_time`` of a message (``log_time`` with ``receive``)
 is this node's clock at the flush that wrote it (for ``clock_from``'s topic, its own stamp:
 the clock follows it), not per message. The executor runs in 0.1 s slices
 (`spin_until_stopped`).
