@@ -83,9 +83,10 @@ and, for a ``tf_from`` state, the ``/tf`` records (positions read in place, one 
 appends the records to the open chunk in one call (`RunWriter.write_ticks`); per topic the
 file keeps the order of arrival, a ``/clock`` record right before the first state of its
 stamp and (log time ``stamp``) its ``/tf`` record right after it. A message reaches the
-file within one progress period, and the progress published covers only what is written. ``publish_time`` of a message (``log_time`` with ``receive``)
-is this node's clock at the flush that wrote it (for ``clock_from``'s topic, its own stamp:
-the clock follows it), not per message. The executor runs in 0.1 s slices
+file within one progress period, and the progress published covers only what is written.
+``publish_time`` of a message (``log_time`` with ``receive``) is this node's clock at the
+flush that wrote it (for ``clock_from``'s topic, its own stamp: the clock follows it), not
+per message. The executor runs in 0.1 s slices
 (`spin_until_stopped`).
 
 Reset (the sim clock's ``~/reset``, docs/ros_graph.md "Sim control"): the recorder writes
