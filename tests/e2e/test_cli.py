@@ -269,6 +269,18 @@ def test_lockstep_cli_run_decimates_and_equals_the_embedded_sampled_run(tmp_path
     assert np.array_equal(ros.control, emb.control)
     assert abs(ros.energy['total'][-1] - ros.energy['total'][0]) > 1.0  # the control acted
     assert read_channels(ros_out)['/lattice/wrench'].count == 2 * 151  # m8 and m9 every kept tick
+    # their frames: one /tf per kept state, where the embedded run puts them (run ids differ)
+    from ucm_bringup.mcap_reader import read_run
+
+    def frames(path) -> list:
+        return [
+            [(x.child_frame_id.rpartition('/')[2], x.header.stamp.sec, x.header.stamp.nanosec,
+              x.transform.translation.x) for x in msg.transforms]
+            for _, msg in read_run(path, ['/tf']).topics['/tf']
+        ]  # fmt: skip
+
+    ros_frames = frames(ros_out)
+    assert len(ros_frames) == 151 and ros_frames == frames(emb_out)
     assert ros.metadata['ucm_run']['scenario'] == 'ex1_homogeneous'
     assert 'ucm_decimation' in ros.metadata or any('decimat' in k for k in ros.metadata)
 
