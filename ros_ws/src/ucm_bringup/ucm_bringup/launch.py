@@ -1385,8 +1385,10 @@ def _stop_all(children: dict[str, _Child], ready: set[str] = frozenset()) -> Non
 
 def _halted(nodes: dict[str, Any]) -> tuple[str, str] | None:
     """``(label, reason)`` of the first node whose callback failed (`ucm_nodes.halt`)."""
+    from ucm_nodes.halt import HaltingNode
+
     for label, node in nodes.items():
-        error = getattr(getattr(node, 'halt', None), 'error', None)
+        error = node.halt.error if isinstance(node, HaltingNode) else None
         if error is not None:
             return label, f'{label}: {type(error).__name__}: {" ".join(str(error).split())}'
     return None
@@ -1406,6 +1408,7 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
     from rclpy.task import Future
 
     from ucm_nodes.executors import make_executor, spin_slice
+    from ucm_nodes.halt import HaltingNode
 
     rclpy.init(
         args=['--ros-args', '--params-file', str(params_file)],
@@ -1442,7 +1445,7 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
                 code, failed, reason = EXIT_NODE_FAILED, spec.label, f'{spec.label}: {exc}'
                 break
             executor.add_node(nodes[spec.label])
-            if hasattr(nodes[spec.label], 'halt'):
+            if isinstance(nodes[spec.label], HaltingNode):
                 nodes[spec.label].halt.future.add_done_callback(end_spin)
         clock = nodes.get('clock')
         if clock is not None:
@@ -1494,7 +1497,7 @@ def _run_single_process(specs, params_file, config, out, duration, log) -> RunSu
         ticks=max(ticks, 0),
         sim_time=max(ticks, 0) * period_ns * 1e-9,
         wall_s=wall,
-        ticks_per_s=getattr(clock, 'ticks_per_s', 0.0),
+        ticks_per_s=clock.ticks_per_s if clock is not None else 0.0,
         failed=failed,
         reason=reason,
     )

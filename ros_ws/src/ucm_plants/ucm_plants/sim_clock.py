@@ -225,11 +225,13 @@ class SimClock(HaltingNode):
         self.paused = p['start_paused']
 
         self.tick = -1  # last published tick
+        self.ticks_per_s = 0.0  # of the loop, set when the run ends
         self.clock_msgs = 0  # /clock messages sent (lockstep: grants)
         self.published_at = time.monotonic()
         self.resent_at = self.published_at
         self.started = False
         self.ready_since: float | None = None
+        self._last_timer: float | None = None  # realtime: the last timer call (pause accounting)
         self.recorder_progress_ns = -1
         self.waiting_reported = time.monotonic()
         self.missing = ''  # what tick 0 waited for at the last look ('' = nothing)
@@ -656,7 +658,7 @@ class SimClock(HaltingNode):
             self.wall_start = now
             return
         if self.paused and not self.step_requested:
-            self.wall_start += now - getattr(self, '_last_timer', now)
+            self.wall_start += now - (now if self._last_timer is None else self._last_timer)
             self._last_timer = now
             return
         self._last_timer = now
