@@ -62,20 +62,15 @@ def _names(system) -> tuple[str, ...]:
 
 
 def _single(source: RowSource, system, params, at) -> HolonomicConstraint | NonholonomicConstraint:
-    from ucm_dynamics.objectives.derivation import (
-        Objective,
-        as_constraint,
-        check_initial,
-        derive,
-        symbol_table,
-    )
+    from ucm_dynamics.objectives.compiled import TapedObjective, check_objective
+    from ucm_dynamics.objectives.derivation import as_constraint, derive, symbol_table
 
     names = _names(system)
     table = symbol_table(names, params, 'params')
     row = derive(source, table)
     if at is not None:
         t, q, v = at
-        check_initial(Objective((row,), len(names)), float(t), np.asarray(q), np.asarray(v))
+        check_objective(TapedObjective((row,), len(names)), float(t), np.asarray(q), np.asarray(v))
     return as_constraint(row, len(names))
 
 
@@ -183,12 +178,13 @@ def objective(
     `initial` = (t0, q0, v0): every row is checked there (finite; A and b against finite
     differences). Errors name ``<where>.constraints[i].<field>``.
     """
-    from ucm_dynamics.objectives.derivation import Objective, check_initial, derive, symbol_table
+    from ucm_dynamics.objectives.compiled import TapedObjective, check_objective
+    from ucm_dynamics.objectives.derivation import derive, symbol_table
 
     table = symbol_table(names, params, f'{where}.params')
     derived = tuple(derive(s, table) for s in row_sources(rows, f'{where}.constraints'))
-    built = Objective(derived, len(names))
+    built = TapedObjective(derived, len(names))
     if initial is not None:
         t, q, v = initial
-        check_initial(built, float(t), np.asarray(q, dtype=float), np.asarray(v, dtype=float))
+        check_objective(built, float(t), np.asarray(q, dtype=float), np.asarray(v, dtype=float))
     return built

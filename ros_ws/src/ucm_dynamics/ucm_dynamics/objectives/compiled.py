@@ -35,13 +35,15 @@ import sympy
 
 from ucm_dynamics import compiled_dop853
 from ucm_dynamics.jit_notice import CompileNotice
-from ucm_dynamics.objectives.derivation import Objective, ObjectiveError
+from ucm_dynamics.objectives.derivation import Objective, ObjectiveError, check_initial
 from ucm_dynamics.system import CompiledAccel, Segment
 
 __all__ = [
     'CompiledObjective',
     'Tape',
+    'TapedObjective',
     'build_tape',
+    'check_objective',
     'check_tape',
     'evaluate_tape',
     'objective_force',
@@ -278,6 +280,47 @@ def check_tape(tape: Tape, objective: Objective, t: float, q, v) -> None:
                 'derived one at the initial state: a bug of ucm_dynamics.objectives, please '
                 'report it with this row'
             )
+
+
+@dataclass(frozen=True, eq=False)
+class TapedObjective(Objective):
+    """An `Objective` whose `evaluate` runs its rows' `tape` (one numba call for all rows;
+    the rows' Python functions where a node has no tape operation)."""
+
+    @functools.cached_property
+    def tape(self) -> Tape | None:
+        """The rows as a `Tape`, or None when a node has no tape operation (then
+        `evaluate_python` serves)."""
+        return build_tape(self)
+
+    def evaluate(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(A (m, n), b (m,), value (m,), rate (m,))`` at (t, q, v), by the `tape`.
+
+        ``value`` is phi or psi, ``rate`` phi' (0 for a nonholonomic row). A row that is
+        not defined or not finite there raises ObjectiveError naming it and the time.
+        """
+        tape = self.tape
+        if tape is None:
+            return self.evaluate_python(t, q, v)
+        q = np.ascontiguousarray(q, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
+        constant = self.A_is_constant
+        A = self._template if constant else self._template.copy()
+        out = np.empty((3, self.m))
+        if not rows_into(tape.arrays, float(t), q, v, self._scratch if constant else A, out,
+                         not constant):  # fmt: skip
+            self.evaluate_python(t, q, v)  # names the row (and why), else:
+            source = self.derived[0].source
+            raise ObjectiveError(f'{source.field}: A is not finite at t = {t:.9g} s')
+        return A, out[0], out[1], out[2]
+
+
+def check_objective(objective: TapedObjective, t: float, q: np.ndarray, v: np.ndarray) -> None:
+    """`derivation.check_initial` of the rows at ``(t, q, v)``, then the tape that
+    `TapedObjective.evaluate` runs against them (`check_tape`)."""
+    check_initial(objective, t, q, v)
+    if objective.tape is not None:
+        check_tape(objective.tape, objective, t, q, v)
 
 
 # ---------------------------------------------------------------------------------------

@@ -19,15 +19,14 @@ sparse by rows); A entries that do not depend on the state are filled once.
 
 At load, `check_row` compares A and b with central finite differences of the compiled
 value at the initial state: a mismatch is a bug of the derivation, reported with the row.
-`Objective.evaluate` runs the rows' `compiled.Tape` (all rows in one numba call), checked
-against these functions at the initial state too.
+`compiled.TapedObjective` runs the rows as one `compiled.Tape` (all rows in one numba
+call), checked against these functions at the initial state too.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-import functools
 import math
 
 import numpy as np
@@ -36,7 +35,7 @@ import sympy
 from ucm_dynamics.constraints import HolonomicConstraint, NonholonomicConstraint
 from ucm_dynamics.objectives import expressions
 from ucm_dynamics.objectives.expressions import ExpressionError, SymbolTable
-from ucm_dynamics.scenarios import ScenarioError
+from ucm_dynamics.scenarios.base import ScenarioError
 
 __all__ = [
     'KINDS',
@@ -279,35 +278,14 @@ class Objective:
         """A when no entry depends on the state (read-only), else None."""
         return self._template if self.A_is_constant else None
 
-    @functools.cached_property
-    def tape(self):
-        """The rows as a `compiled.Tape` (one numba call evaluates them all), or None when
-        a node has no tape operation (then `evaluate_python` serves)."""
-        from ucm_dynamics.objectives.compiled import build_tape
-
-        return build_tape(self)
-
     def evaluate(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
-        """``(A (m, n), b (m,), value (m,), rate (m,))`` at (t, q, v), by the `tape`.
+        """``(A (m, n), b (m,), value (m,), rate (m,))`` at (t, q, v), by the rows'
+        functions (`evaluate_python`; `compiled.TapedObjective` runs them as one tape).
 
         ``value`` is phi or psi, ``rate`` phi' (0 for a nonholonomic row). A row that is
         not defined or not finite there raises ObjectiveError naming it and the time.
         """
-        tape = self.tape
-        if tape is None:
-            return self.evaluate_python(t, q, v)
-        from ucm_dynamics.objectives.compiled import rows_into
-
-        q = np.ascontiguousarray(q, dtype=float)
-        v = np.ascontiguousarray(v, dtype=float)
-        constant = self.A_is_constant
-        A = self._template if constant else self._template.copy()
-        out = np.empty((3, self.m))
-        if not rows_into(tape.arrays, float(t), q, v, self._scratch if constant else A, out,
-                         not constant):  # fmt: skip
-            self.evaluate_python(t, q, v)  # names the row (and why), else:
-            raise _fail(self.derived[0].source, f'A is not finite at t = {t:.9g} s')
-        return A, out[0], out[1], out[2]
+        return self.evaluate_python(t, q, v)
 
     def evaluate_python(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
         """`evaluate` by the rows' lambdified functions, one by one (the reference the tape
@@ -389,8 +367,8 @@ def _list(x) -> list:
 
 
 def check_initial(objective: Objective, t: float, q: np.ndarray, v: np.ndarray) -> None:
-    """Every row finite at the initial state, its A and b equal to finite differences, and
-    the objective's tape equal to the rows (`compiled.check_tape`).
+    """Every row finite at the initial state and its A and b equal to finite differences
+    (the tape is checked against the rows by `compiled.check_tape`).
 
     Raises ObjectiveError naming the row: "not finite at the initial state" for bad input,
     "disagrees with finite differences" for a bug of the derivation.
@@ -407,10 +385,6 @@ def check_initial(objective: Objective, t: float, q: np.ndarray, v: np.ndarray) 
             detail = f'{what} = {out[-2]}' if not math.isfinite(out[-2]) else 'a derivative'
             raise _fail(row.source, f'not finite at the initial state ({detail} is {bad[0]})')
         check_row(row, t, np.asarray(q, dtype=float), np.asarray(v, dtype=float), out)
-    if objective.tape is not None:  # what `Objective.evaluate` runs, against the rows
-        from ucm_dynamics.objectives.compiled import check_tape
-
-        check_tape(objective.tape, objective, t, q, v)
 
 
 #: relative agreement asked of the derivatives and their finite differences

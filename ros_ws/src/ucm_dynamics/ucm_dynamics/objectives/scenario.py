@@ -27,7 +27,7 @@ from ucm_dynamics import plants
 from ucm_dynamics.objectives import RESIDUAL, objective
 from ucm_dynamics.objectives.control import ObjectiveLaw, actuated_indices
 from ucm_dynamics.outputs import no_wrenches
-from ucm_dynamics.scenarios import OBJECTIVE_CONTROLLER, Scenario
+from ucm_dynamics.scenarios.base import OBJECTIVE_CONTROLLER, Scenario
 from ucm_dynamics.scenarios.schema import OBJECTIVE_LAW
 
 __all__ = ['ObjectiveScenario', 'build_objective', 'has_constant_mass']
