@@ -265,7 +265,7 @@ TAPE_TOLERANCE = 1e-9
 
 
 def check_tape(tape: Tape, objective: Objective, t: float, q, v) -> None:
-    """The tape against `Objective.evaluate` at ``(t, q, v)``: a mismatch is a bug of this
+    """The tape against `Objective.evaluate_python` at ``(t, q, v)``: a mismatch is a bug of this
     module, reported (ObjectiveError) with the row."""
     q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
     expected = objective.evaluate_python(t, q, v)

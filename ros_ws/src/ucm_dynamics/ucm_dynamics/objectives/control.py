@@ -233,7 +233,7 @@ class ObjectiveLaw(Law):
     def _compiled(self, q0: np.ndarray):
         """The `CompiledObjective` of a run from ``q0`` at t = 0, or None (Python
         only): needs the plant's compiled right-hand side, a constant diagonal mass and a
-        tape of the rows (`Objective.tape`)."""
+        tape of the rows (`compiled.TapedObjective.tape`)."""
         if self.plant is None or not self.constant_mass:
             return None
         mass = self.mass(q0)

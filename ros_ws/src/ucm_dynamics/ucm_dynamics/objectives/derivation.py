@@ -252,6 +252,8 @@ class Objective:
     derived: tuple[DerivedRow, ...]
     n: int
     labels: tuple[str, ...] = field(init=False)
+    #: the rows as one compiled tape (`compiled.TapedObjective`); None: the rows' functions
+    tape = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'labels', tuple(r.source.label for r in self.derived))
