@@ -3,7 +3,7 @@
 - ``--quick`` over every group: every row passes (or is declared not reproducible, or is a
   ``--full`` number); a row that differs or failed is printed with its example, numbers and
   command;
-- the report is the same with 1 and 2 workers (below the run header);
+- the report is the same on 1 worker and on a dask cluster of 2 (below the run header);
 - a failing example (pointed at an invalid scenario through ``UCM_REPRODUCE_SCENARIO``)
   is a failed row with its error, the other rows still run, the exit code is 1;
 - bad input: an unknown ``--only`` group, an ``--out`` holding a report without ``--force``.
@@ -78,13 +78,17 @@ def test_quick_report_every_row_passes(tmp_path):
 
 
 @pytest.mark.slow
-def test_same_report_with_one_and_two_workers(tmp_path):
+def test_same_report_with_one_worker_and_on_a_dask_cluster_of_two(tmp_path):
+    from ucm_bringup import sweep
+
     reports = []
-    for workers in ('1', '2'):
-        out = tmp_path / f'w{workers}'
-        proc = reproduce('--quick', '--only', 'lattice', '--out', str(out), '--workers', workers)
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        reports.append(out)
+    with sweep.local_cluster(2) as cluster:  # the engine of `ucm sweep`, at an address
+        for where in (['--workers', '1'], ['--scheduler', cluster.scheduler_address]):
+            out = tmp_path / where[0].strip('-')
+            proc = reproduce('--quick', '--only', 'lattice', '--out', str(out), *where)
+            assert proc.returncode == 0, proc.stderr[-3000:]
+            reports.append(out)
+    assert 'the dask scheduler at tcp://127.0.0.1:' in reports[1].joinpath('report.md').read_text()
     assert below_header(reports[0] / 'report.md') == below_header(reports[1] / 'report.md')
     first, second = (sorted((r / 'figures').iterdir()) for r in reports)
     assert [p.name for p in first] == [p.name for p in second]
@@ -152,3 +156,14 @@ def test_quick_and_full_are_exclusive(tmp_path):
     proc = reproduce('--quick', '--full', '--out', str(tmp_path / 'r'))
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_workers_and_scheduler_are_exclusive(tmp_path):
+    proc = reproduce(
+        '--workers', '2', '--scheduler', 'tcp://127.0.0.1:1', '--out', str(tmp_path / 'r')
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        'ucm: error: `--workers` and `--scheduler` are exclusive (the scheduler has its own)'
+    ]
+    assert not (tmp_path / 'r').exists()

@@ -19,8 +19,8 @@ Subcommands::
                        [--duration T] [--set k=v ...]
     ucm sweep --resume DIR [--workers N | --scheduler ADDRESS]    the points not yet run
     ucm sweep --plot DIR                      the maps of a finished sweep (DIR/maps/*.png)
-    ucm reproduce [--quick|--full] [--only lattice,gyros,beam] [--out DIR] [--workers N]
-                  [--force]                   the thesis's examples, one report row per number
+    ucm reproduce [--quick|--full] [--only PLANTS] [--out DIR] [--workers N | --scheduler
+                  ADDRESS] [--force]          the thesis's examples, one report row per number
 
 Bad input ends with one line ``ucm: error: ...`` and exit code 2, before anything starts or
 is written (so is a flag the mode would ignore: ``--timeout``, ``--ready-timeout``,
@@ -805,6 +805,8 @@ def _add_reproduce(sub) -> None:
     rep.add_argument('--out', metavar='DIR',
                      help='report directory (default runs/reproduce_quick or _full)')  # fmt: skip
     rep.add_argument('--workers', type=int, help='worker processes (default: cores)')
+    rep.add_argument('--scheduler', metavar='ADDRESS',
+                     help="a running dask scheduler's workers instead (as ucm sweep)")  # fmt: skip
     rep.add_argument('--force', action='store_true', help='replace an older report in --out')
     rep.set_defaults(func=_cmd_reproduce)
 

@@ -1,4 +1,5 @@
-"""``ucm reproduce [--quick|--full] [--only GROUPS] [--out DIR] [--workers N] [--force]``:
+"""``ucm reproduce [--quick|--full] [--only GROUPS] [--out DIR] [--workers N | --scheduler
+ADDRESS] [--force]``:
 check the input, run the examples, evaluate the rows, write the report.
 
 Bad input (an unknown ``--only`` group, ``--workers`` < 1, an ``--out`` that is a file or
@@ -83,7 +84,7 @@ def source_state() -> str:
 
 
 def run_info(
-    mode: str, workers: int, wall: float, loads: tuple, outcomes: dict, source: str
+    mode: str, where: str, wall: float, loads: tuple, outcomes: dict, source: str
 ) -> report.RunInfo:
     date = datetime.datetime.now(datetime.UTC).strftime('%Y-%m-%d %H:%M UTC')
     cores = len(os.sched_getaffinity(0))
@@ -92,7 +93,7 @@ def run_info(
         f'- date: {date}; {source}',
         f'- machine: {platform.node()}, {_cpu()}, {cores} cores, '
         f'Python {platform.python_version()}',
-        f'- command: `ucm {" ".join(sys.argv[1:]) or "reproduce"}` ({workers} workers)',
+        f'- command: `ucm {" ".join(sys.argv[1:]) or "reproduce"}` ({where})',
         f'- wall time {wall:.1f} s; load average {loads[0]:.2f} at the start, '
         f'{loads[1]:.2f} at the end (shared machine: wall times are indicative)',
         f'- wall time per example: {walls}',
@@ -109,21 +110,24 @@ def run(args) -> int:
     groups = parse_only(args.only)
     if args.workers is not None and args.workers < 1:
         raise ValueError(f'`--workers` takes N >= 1; got {args.workers}')
+    if args.workers is not None and args.scheduler:
+        raise ValueError('`--workers` and `--scheduler` are exclusive (the scheduler has its own)')
     out = Path(args.out) if args.out else default_out(quick)
     check_out(out, args.force)
     examples = [e for e in EXAMPLES if e.group in groups and e.runs_in(quick)]
     workers = args.workers or len(os.sched_getaffinity(0))
+    where = f'the dask scheduler at {args.scheduler}' if args.scheduler else f'{workers} workers'
     mode = 'quick' if quick else 'full'
     signal.signal(signal.SIGTERM, _interrupt)  # as Ctrl-C: the workers end, --out is kept
     print(f'[ucm] reproduce ({mode}): {len(examples)} examples of {", ".join(groups)} on '
-          f'{workers} workers into {out}', file=sys.stderr, flush=True)  # fmt: skip
+          f'{where} into {out}', file=sys.stderr, flush=True)  # fmt: skip
     start, load0, source = time.perf_counter(), os.getloadavg()[0], source_state()
-    outcomes = runner.run_all(examples, quick, workers, log=sys.stderr)
+    outcomes = runner.run_all(examples, quick, workers, log=sys.stderr, scheduler=args.scheduler)
     rows = [r for r in ROWS if r.example in {e.name for e in EXAMPLES if e.group in groups}]
     results = [checks.evaluate(r, outcomes, quick) for r in rows]
     figs = figures.figures(outcomes, quick)
     wall = time.perf_counter() - start
-    info = run_info(mode, workers, wall, (load0, os.getloadavg()[0]), outcomes, source)
+    info = run_info(mode, where, wall, (load0, os.getloadavg()[0]), outcomes, source)
     with output_path.StagedOutputs(args.force) as staged:
         page = staged.stage(out, '--out')
         pictures = staged.stage(out / report.FIGURES, '--out')

@@ -115,24 +115,41 @@ class _Pool(ProcessPoolExecutor):
         return super().__exit__(exc_type, exc, tb)
 
 
-def run_all(examples: list[Example], quick: bool, workers: int, log=None) -> dict[str, Outcome]:
-    """Every example on a pool of `workers` processes (spawned: a clean interpreter each),
-    the longest first; ``{name: Outcome}`` in the order of `examples`."""
+def run_all(
+    examples: list[Example], quick: bool, workers: int, log=None, scheduler: str | None = None
+) -> dict[str, Outcome]:
+    """Every example, the longest first, on a pool of `workers` processes (spawned: a clean
+    interpreter each), or as tasks of the dask scheduler at `scheduler` (the engine of
+    ``ucm sweep``: `ucm_bringup.sweep.cluster_client`); ``{name: Outcome}`` in the order of
+    `examples`."""
     order = sorted(examples, key=lambda e: -e.cost_of(quick))
     results: dict[str, Outcome] = {}
-    context = multiprocessing.get_context('spawn')
-    with _Pool(workers, context) as pool:
-        futures = {pool.submit(run_example, e, quick): e for e in order}
-        for future in as_completed(futures):
-            example = futures[future]
-            try:
-                outcome = future.result()
-            except Exception as exc:  # the worker died (a crash, out of memory)
-                outcome = Outcome(example.name, example.duration(quick),
-                                  error=f'worker lost: {type(exc).__name__}: {exc}')  # fmt: skip
-            results[example.name] = outcome
-            if log is not None:
-                state = 'failed: ' + outcome.error if outcome.error else 'done'
-                print(f'[ucm] reproduce: {example.name} {state} ({outcome.wall_s:.1f} s)',
-                      file=log, flush=True)  # fmt: skip
+    if scheduler:
+        from distributed import as_completed as completed
+
+        from ucm_bringup.sweep import cluster_client
+
+        with cluster_client(scheduler=scheduler) as client:
+            futures = {client.submit(run_example, e, quick, pure=False): e for e in order}
+            for future in completed(futures):
+                _collect(futures[future], future, quick, results, log)
+    else:
+        with _Pool(workers, multiprocessing.get_context('spawn')) as pool:
+            futures = {pool.submit(run_example, e, quick): e for e in order}
+            for future in as_completed(futures):
+                _collect(futures[future], future, quick, results, log)
     return {e.name: results[e.name] for e in examples}
+
+
+def _collect(example: Example, future, quick: bool, results: dict, log) -> None:
+    """The finished `future`'s Outcome into `results` (a lost worker: a failed row)."""
+    try:
+        outcome = future.result()
+    except Exception as exc:  # the worker died (a crash, out of memory)
+        outcome = Outcome(example.name, example.duration(quick),
+                          error=f'worker lost: {type(exc).__name__}: {exc}')  # fmt: skip
+    results[example.name] = outcome
+    if log is not None:
+        state = 'failed: ' + outcome.error if outcome.error else 'done'
+        print(f'[ucm] reproduce: {example.name} {state} ({outcome.wall_s:.1f} s)',
+              file=log, flush=True)  # fmt: skip
