@@ -13,11 +13,11 @@ from pathlib import Path
 import runpy
 import sys
 
+from graph_helpers import recorded_states
 import numpy as np
 import pytest
 
 from ucm_bringup.mcap_reader import read_run
-from ucm_msgs_py import codecs
 
 pytestmark = pytest.mark.ros
 
@@ -25,20 +25,6 @@ EXAMPLE = Path(__file__).resolve().parents[2] / 'examples' / 'pd_controller.py'
 # mass 51 of the homogeneous lattice, released from q51 = 3 m, is the only actuated one
 PD_SET = ['control.law=none', 'control.actuators=[51]']
 PERIOD = 0.01
-
-
-def _recorded(path: Path) -> dict[str, np.ndarray]:
-    run = read_run(path)
-    states = [codecs.state_from_msg(m) for _, m in run.topics['/lattice/state']]
-    controls = [codecs.control_from_msg(m) for _, m in run.topics['/lattice/control']]
-    return {
-        'stamp': np.array([s[0] for s in states], dtype=np.int64),
-        'q': np.array([s[1] for s in states]),
-        'v': np.array([s[2] for s in states]),
-        'effort': np.array([s[3] for s in states]),
-        'control_stamp': np.array([c[0] for c in controls], dtype=np.int64),
-        'control': np.array([c[2] for c in controls]),
-    }
 
 
 def _pd_run(ucm_graph, duration: float) -> dict[str, np.ndarray]:
@@ -49,13 +35,13 @@ def _pd_run(ucm_graph, duration: float) -> dict[str, np.ndarray]:
     assert code == 0, graph.output()[-3000:]
     text = graph.output()
     assert f'ROS_DOMAIN_ID={graph.domain_id}' in text and graph.run_id in text
-    return _recorded(graph.recording)
+    return recorded_states(graph.recording)
 
 
 def test_the_pd_example_drives_the_plant_deterministically(ucm_graph):
     duration = 4.0
     a, b = _pd_run(ucm_graph, duration), _pd_run(ucm_graph, duration)
-    for key in a:
+    for key in ('stamp', 'q', 'v', 'effort', 'control_stamp', 'control', 'clock'):
         assert a[key].shape == b[key].shape and np.array_equal(a[key], b[key]), key
     ticks = np.arange(round(duration / PERIOD) + 1) * round(PERIOD * 1e9)
     assert np.array_equal(a['stamp'], ticks) and np.array_equal(a['control_stamp'], ticks)
@@ -145,5 +131,5 @@ def test_a_controller_that_stops_answering_is_named_by_the_watchdog(ucm_graph):
     assert len(verdict) == 1, graph.output()[-3000:]
     assert "participant 'external_controller' (/lattice/control) silent for" in verdict[0]
     assert 'at sim time t = 0.2 s (tick 20)' in verdict[0], verdict[0]
-    rec = _recorded(graph.recording)
+    rec = recorded_states(graph.recording)
     assert rec['control_stamp'][-1] == 190_000_000 and rec['stamp'][-1] == 200_000_000

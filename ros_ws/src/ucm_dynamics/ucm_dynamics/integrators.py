@@ -164,12 +164,11 @@ def step_interval(
     q0 = np.asarray(q0, dtype=float)
     v0 = np.asarray(v0, dtype=float)
     if config.method in _FIXED_STEPPERS:
-        stepper, _ = _FIXED_STEPPERS[config.method]
+        stepper, per_step = _FIXED_STEPPERS[config.method]
         steps, h = _fixed_steps(t0, t1, config.dt)
         t, q, v = t0, q0, v0
         a = accel(t, q, v)
         nfev = 1
-        per_step = _FIXED_STEPPERS[config.method][1]
         for _ in range(steps):
             t, q, v, a = stepper(accel, t, q, v, a, h)
         return q, v, nfev + per_step * steps
