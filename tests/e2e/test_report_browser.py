@@ -56,9 +56,14 @@ def _chromium() -> str | None:
 def chromium() -> str:
     found = _chromium()
     if found is None and shutil.which('apt-get') and os.geteuid() == 0:
-        subprocess.run(['apt-get', 'install', '-y', '-q', 'chromium'], capture_output=True,
-                       timeout=900, check=False)  # fmt: skip
-        found = _chromium()
+        # a fresh machine may have no package lists yet: fetch them if the first try fails
+        for command in (['install'], ['update'], ['install']):
+            args = ['-y', '-q', 'chromium'] if command == ['install'] else ['-q']
+            subprocess.run(['apt-get', *command, *args], capture_output=True, timeout=900,
+                           check=False)  # fmt: skip
+            found = _chromium()
+            if found is not None:
+                break
     if found is None:
         pytest.skip('no chromium, and it cannot be installed here (apt-get as root)')
     return found
